@@ -38,7 +38,7 @@ def fmus_stale() -> bool:
     """True if an FMU is missing or older than the code it packs."""
     from fmus.blocks import FMUS
 
-    sources = [p for d in ("plant", "controllers", "fmus", "fmus/native")
+    sources = [p for d in ("plant", "controllers", "fmus", "fmus/native", "fmus/shim")
                for p in (ROOT / d).iterdir() if p.suffix in (".py", ".c")]
     newest = max(p.stat().st_mtime for p in sources)
     names = [f.name for f in FMUS] + (["QuadrotorPlantC"] if shutil.which("gcc") else [])

@@ -517,8 +517,8 @@ def test_reset_returns_to_the_initial_state(fmus, name):
             bad = input_signal(name, 0.4)
             bad[0] = math.nan
             inst.set_inputs(bad)
-            assert status_of(inst.step, 0.33, STEP) == DISCARD
-            assert status_of(inst.step, 0.33, STEP) == DISCARD
+            assert status_of(inst.step, 0.33, STEP) == ERROR
+            assert status_of(inst.step, 0.33, STEP) == ERROR
         assert status_of(inst.reset) == OK
         reals = [q for q in block.parameters if q.kind == "Real"]
         ints = [q for q in block.parameters if q.kind == "Integer"]
@@ -595,14 +595,14 @@ def test_non_finite_inputs_are_discarded_with_an_error_naming_them(fmus, name):
             u = input_signal(name, 3 * STEP)
             u[i] = bad
             inst.set_inputs(u)
-            assert status_of(inst.step, 3 * STEP, STEP) == DISCARD
+            assert status_of(inst.step, 3 * STEP, STEP) == ERROR
             errors = inst.messages(ERROR)
             assert len(errors) == 1, errors
             assert f"input {names[i]}={bad!r} is not finite" in errors[0], errors
             assert f"at t={3 * STEP:.9g} s" in errors[0] and f"'bad{i}'" in errors[0]
             assert inst.get_outputs() == before  # kept, finite
             inst.set_inputs(input_signal(name, 3 * STEP))  # the instance stays failed
-            assert status_of(inst.step, 3 * STEP, STEP) == DISCARD
+            assert status_of(inst.step, 3 * STEP, STEP) == ERROR
             assert "fmi2Reset clears it" in inst.messages(ERROR)[-1]
             assert inst.get_outputs() == before and finite(before)
 
@@ -630,23 +630,25 @@ def test_invalid_parameters_are_logged_and_the_instance_refuses_to_step(
     with new(fmus, name, "param") as inst:
         inst.fmu.setupExperiment(startTime=0.0)
         inst.fmu.enterInitializationMode()
-        # pythonfmu 0.7.0's fmi2SetReal cannot return fmi2Error: the log and doStep tell it
-        assert status_of(inst.set, {param: value}) in (OK, ERROR)
-        read = inst.get_int([param])[0] if p.kind == "Integer" else inst.get([param])[0]
-        if applied:  # valid alone: refused when the model is built
-            assert read == value
+        # a value invalid alone is refused by the setter (fmi2Error through the FMI front,
+        # fmus/shim/); one that breaks a relation when the model is built
+        assert status_of(inst.set, {param: value}) == (OK if applied else ERROR)
+        if applied:  # valid alone: refused when the model is built, here by this read
+            assert status_of(inst.get, [param]) == ERROR
         else:
+            read = inst.get_int([param])[0] if p.kind == "Integer" else inst.get([param])[0]
             assert read == p.default
-        assert status_of(inst.fmu.exitInitializationMode) in (OK, ERROR)
+        assert status_of(inst.fmu.exitInitializationMode) == (ERROR if applied else OK)
+        inst.set_inputs(u0(name))
         errors = inst.messages(ERROR)
         assert errors and text in errors[0], errors
         assert f"{name} 'param' at t=0 s" in errors[0]
         assert applied or "the value was not applied" in errors[0]
         inst.set_inputs(u0(name))
-        assert status_of(inst.step, 0.0, STEP) == DISCARD
+        assert status_of(inst.step, 0.0, STEP) == ERROR
         assert "no step after the error" in inst.messages(ERROR)[-1]
         assert finite(inst.get_outputs())
-        assert status_of(inst.step, 0.0, STEP) == DISCARD  # still
+        assert status_of(inst.step, 0.0, STEP) == ERROR  # still
 
 
 def test_diverging_plant_step_is_discarded_keeping_the_state_and_a_smaller_step_works(fmus):
@@ -733,8 +735,9 @@ def test_random_abuse_never_kills_the_instance_or_the_process(fmus, name):
                 _check(inst.set_inputs, u)
                 status = _check(inst.step, t, h)
                 y.clear()
-                assert _check(lambda: y.append(inst.get_outputs())) == OK
-                assert finite(y[0]), (u, h, y[0])  # read with OK: never NaN/inf
+                # Error where the outputs cannot be computed; a read with OK is never NaN/inf
+                if _check(lambda: y.append(inst.get_outputs())) == OK:
+                    assert finite(y[0]), (u, h, y[0])
                 if status == OK:
                     t += h
             if state is not None:
@@ -763,6 +766,6 @@ def test_fmi_call_exception_is_what_status_of_reads(fmus):
         inst.set_inputs([math.nan] + [0.0] * 9)
         with pytest.raises(FMICallException) as exc:
             inst.step(0.0, STEP)
-        assert exc.value.status == DISCARD
-        assert status_of(inst.step, 0.0, STEP) == DISCARD
+        assert exc.value.status == ERROR
+        assert status_of(inst.step, 0.0, STEP) == ERROR
         assert status_of(inst.get_outputs) == OK

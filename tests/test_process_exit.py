@@ -1,0 +1,92 @@
+"""Every process that hosts our FMUs ends with its own exit status, never a signal (issue 9).
+
+pythonfmu 0.7.0's library releases its interpreter state twice at process exit (docs/fmus.md,
+"The FMI front"): a decrement in freed heap memory that aborted about one process in eight on
+this machine (`corrupted double-linked list`, SIGABRT) after all its work was done, depending
+on the heap layout and timing. Each path below once ended that way, or by a segfault; each runs
+several times in fresh processes, and the test fails on any death by a signal. A single green
+run proves little on its own: the note of the issue says how this was measured under load.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+FMPY = [sys.executable, "-m", "fmpy.cli"]  # the `fmpy` command of the venv
+RUNS = 4
+
+
+def _run(cmd, cwd, timeout=180) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([str(c) for c in cmd], cwd=cwd, env=env, capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def _assert_own_exit(procs, expected: int) -> None:
+    codes = [p.returncode for p in procs]
+    dead = [(c, p.stderr[-400:]) for c, p in zip(codes, procs, strict=True) if c < 0]
+    assert not dead, f"died of a signal: {dead}"
+    assert codes == [expected] * len(procs), [(c, p.stderr[-400:]) for c, p in
+                                              zip(codes, procs, strict=True)]
+
+
+def _fmpy_entry() -> list[str]:
+    import fmpy.cli  # noqa: F401  (fails clearly if fmpy's CLI moved)
+
+    return FMPY
+
+
+HOST = textwrap.dedent("""
+    # load every block FMU of the PC&STSM system, run it, free it and exit normally
+    import sys
+    from orchestration.master import System, simulate
+    from orchestration.systems import system_file
+    system = System.load(system_file("pcstsm", "ground"), fmu_dir=sys.argv[1])
+    res = simulate(system, 0.3)
+    assert len(res) == 301
+""")
+
+
+def test_master_process_exits_cleanly(fmu_dir, tmp_path):
+    """Our master over the five Python FMUs: the path that aborted most often."""
+    script = tmp_path / "host.py"
+    script.write_text(HOST)
+    _assert_own_exit([_run([sys.executable, script, fmu_dir], tmp_path)
+                      for _ in range(2 * RUNS)], 0)
+
+
+def test_fmpy_simulate_of_a_block_with_a_bad_start_value_fails_cleanly(fmu_dir, tmp_path):
+    """Once exit 0 with a 2-row CSV; now the setter's fmi2Error stops fmpy (exit 1)."""
+    procs = [_run([*_fmpy_entry(), "simulate", fmu_dir / "QuadrotorPlant.fmu",
+                   "--stop-time", "1", "--start-values", "m", "-1",
+                   "--output-file", tmp_path / "r.csv"], tmp_path) for _ in range(RUNS)]
+    _assert_own_exit(procs, 1)
+    assert all("parameter m=-1.0 must be > 0" in p.stdout + p.stderr for p in procs)
+
+
+@pytest.mark.parametrize("debug", [False, True], ids=["quiet", "debug-logging"])
+def test_assembled_fmu_with_a_bad_start_value_fails_cleanly(container_fmu, tmp_path, debug):
+    """Once heap corruption (exit 134), or a segfault with --debug-logging: fmpy's container
+    hands its components a callback struct from its stack, which pythonfmu kept."""
+    cmd = [*_fmpy_entry(), "simulate", container_fmu, "--stop-time", "1",
+           "--start-values", "QuadrotorPlant.m", "-1", "--output-file", tmp_path / "r.csv"]
+    procs = [_run(cmd + (["--debug-logging"] if debug else []), tmp_path)
+             for _ in range(RUNS)]
+    _assert_own_exit(procs, 1)
+    assert all("parameter m=-1.0 must be > 0" in p.stdout + p.stderr for p in procs)
+
+
+def test_assembled_fmu_runs_and_exits_cleanly(container_fmu, tmp_path):
+    procs = [_run([*_fmpy_entry(), "simulate", container_fmu, "--stop-time", "0.3",
+                   "--output-interval", "0.001", "--output-file", tmp_path / f"r{i}.csv"],
+                  tmp_path) for i in range(RUNS)]
+    _assert_own_exit(procs, 0)
+    rows = [len((tmp_path / f"r{i}.csv").read_text().splitlines()) for i in range(RUNS)]
+    assert rows == [302] * RUNS  # header + t = 0 … 0.3 s
