@@ -19,6 +19,7 @@ import io
 import math
 import os
 import shutil
+import struct
 import subprocess
 import sys
 import sysconfig
@@ -163,6 +164,24 @@ class Plant:
     def free_state(self, state) -> None:
         assert self.f["fmi2FreeFMUstate"](self.c, ctypes.byref(state)) == OK
 
+    def serialize(self, state=None) -> bytes:
+        """The serialized form of ``state`` (default: the instance's current state)."""
+        own = state is None
+        state = self.get_state() if own else state
+        size = ctypes.c_size_t()
+        assert self.f["fmi2SerializedFMUstateSize"](self.c, state, ctypes.byref(size)) == OK
+        buf = ctypes.create_string_buffer(size.value)
+        assert self.f["fmi2SerializeFMUstate"](self.c, state, buf, size) == OK
+        if own:
+            self.free_state(state)
+        return buf.raw
+
+    def deserialize(self, blob: bytes, state=None) -> tuple[int, fmi2FMUstate]:
+        state = fmi2FMUstate() if state is None else state
+        buf = ctypes.create_string_buffer(blob, len(blob))
+        return self.f["fmi2DeSerializeFMUstate"](self.c, buf, len(blob),
+                                                  ctypes.byref(state)), state
+
     def messages(self, status=None) -> list[str]:
         return [m for i, s, _, m in LOG if i == self.name and (status is None or s == status)]
 
@@ -187,6 +206,17 @@ def plant(native_fmu, request):
     p = Plant(native_fmu, name=f"plant_{request.node.name}")
     yield p
     p.free()
+
+
+def refused(p: Plant, call: str, state: str, remedy: str) -> str:
+    """The one log line of a call refused in an FMI state (the Python FMUs' wording too)."""
+    return (f"QuadrotorPlant '{p.name}': {call} is not allowed in state {state} "
+            f"(call {remedy} first)")
+
+
+def fixed(p: Plant, name: str) -> str:
+    return (f"QuadrotorPlant '{p.name}': parameter {name} is fixed; it can only be set before "
+            "fmi2ExitInitializationMode")
 
 
 def _python_steps(n, inputs, **params):
@@ -274,9 +304,11 @@ def test_outputs_after_initialization_are_the_initial_state(plant):
     assert status.value == 2.5
 
 
-def test_defaults_before_and_after_initialization(plant):
+def test_defaults_in_and_after_initialization(plant):
+    assert plant.f["fmi2SetupExperiment"](plant.c, 0, 0.0, 0.0, 0, 0.0) == OK
+    assert plant.f["fmi2EnterInitializationMode"](plant.c) == OK
     assert plant.outputs() == Quadrotor().outputs()
-    plant.init()
+    assert plant.f["fmi2ExitInitializationMode"](plant.c) == OK
     assert plant.outputs() == Quadrotor().outputs()
     assert plant.get("m", "g", "Ixx") == [0.5, 9.8, 0.004]
 
@@ -323,7 +355,7 @@ def test_non_finite_input_is_an_error_with_a_log(plant, value, text):
     assert msg == (f"{MODEL_IDENTIFIER} '{plant.name}' at t=0.001 s: input U2={text} is not "
                    "finite; the value was not applied")
     assert plant.step(H) == ERROR  # no step until reset
-    assert "no step after the error" in plant.messages(ERROR)[-1]
+    assert plant.messages(ERROR)[-1] == refused(plant, "fmi2DoStep", "Error", "fmi2Reset")
     assert plant.reset() == OK
     plant.init()
     assert plant.step(0.0) == OK
@@ -334,15 +366,17 @@ def test_non_finite_input_is_an_error_with_a_log(plant, value, text):
 def test_parameter_out_of_range_is_an_error_naming_it(plant, name, value):
     with pytest.raises(ParameterError) as py:  # the Python plant's wording
         QUADROTOR_PLANT.resolve({name: value})
+    assert plant.f["fmi2SetupExperiment"](plant.c, 0, 0.0, 0.0, 0, 0.0) == OK
+    assert plant.f["fmi2EnterInitializationMode"](plant.c) == OK
     default = plant.get(name)
     assert plant.set(**{name: value}) == ERROR
     assert plant.get(name) == default
     (msg,) = plant.messages(ERROR)
     assert msg == f"{MODEL_IDENTIFIER} '{plant.name}' at t=0 s: {py.value}; the value was not " \
         "applied"
-    assert plant.f["fmi2SetupExperiment"](plant.c, 0, 0.0, 0.0, 0, 0.0) == OK
-    assert plant.f["fmi2EnterInitializationMode"](plant.c) == OK
     assert plant.f["fmi2ExitInitializationMode"](plant.c) == ERROR  # refuses to run
+    assert plant.messages(ERROR)[-1] == refused(plant, "fmi2ExitInitializationMode", "Error",
+                                                "fmi2Reset")
 
 
 def test_integer_parameter_checked(plant):
@@ -350,7 +384,9 @@ def test_integer_parameter_checked(plant):
         QUADROTOR_PLANT.resolve({"d2_mode": 2})
     assert plant.set_int(d2_mode=2) == ERROR
     assert str(py.value) in plant.messages(ERROR)[0]
+    assert plant.reset() == OK
     assert plant.set(d2_mode=1.0) == ERROR  # an Integer through fmi2SetReal
+    assert plant.messages(ERROR)[-1].endswith("d2_mode is an Integer: set it with fmi2SetInteger")
 
 
 def test_misuse_is_an_error(plant):
@@ -358,15 +394,280 @@ def test_misuse_is_an_error(plant):
     assert "x is an output" in plant.messages(ERROR)[-1]
     plant.reset()
     plant.init()
-    assert plant.set(m=0.6) == ERROR  # fixed parameter after initialization
-    assert "cannot be set after initialization" in plant.messages(ERROR)[-1]
-    plant.reset()
-    plant.init()
     assert plant.step(0.0, 0.0) == ERROR
     assert "communication step size 0.0 must be positive and finite" in plant.messages(ERROR)[-1]
     plant.reset()
+    plant.init()
     vrs = (ctypes.c_uint * 1)(999)
     assert plant.f["fmi2GetReal"](plant.c, vrs, 1, (ctypes.c_double * 1)()) == ERROR
+    assert plant.messages(ERROR)[-1].endswith("unknown value reference 999")
+    assert plant.step(0.0) == ERROR  # in Error like any refused call
+
+
+# -- the FMI 2.0 call sequence ---------------------------------------------------------------------
+STATES = ("Instantiated", "InitializationMode", "StepComplete", "Terminated", "Error")
+ENTER, EXIT, RESET = "fmi2EnterInitializationMode", "fmi2ExitInitializationMode", "fmi2Reset"
+FIXED = "fixed"
+T0 = 0.40625  # a start time no value of the FMU has: it marks its place in a serialized state
+
+
+def _setup(p):
+    return p.f["fmi2SetupExperiment"](p.c, 0, 0.0, T0, 0, 0.0)
+
+
+def _get_x(p):
+    vrs, buf = (ctypes.c_uint * 1)(p.vr["x"]), (ctypes.c_double * 1)()
+    return p.f["fmi2GetReal"](p.c, vrs, 1, buf)
+
+
+#: call -> (its FMI function, what it does in each of STATES): a state name = allowed and the
+#: state it leads to; an FMI function = refused, with "(call <that> first)"; FIXED = refused
+#: as a fixed parameter.
+MATRIX = {
+    "setupExperiment": ("fmi2SetupExperiment", _setup,
+                        ("Instantiated", RESET, RESET, RESET, RESET)),
+    "enter": (ENTER, lambda p: p.f[ENTER](p.c), ("InitializationMode", RESET, RESET, RESET, RESET)),
+    "exit": (EXIT, lambda p: p.f[EXIT](p.c), (ENTER, "StepComplete", RESET, RESET, RESET)),
+    "doStep": ("fmi2DoStep", lambda p: p.step(T0 + H),
+               (EXIT, EXIT, "StepComplete", RESET, RESET)),
+    "terminate": ("fmi2Terminate", lambda p: p.f["fmi2Terminate"](p.c),
+                  (EXIT, EXIT, "Terminated", RESET, "Terminated")),
+    "set input": ("fmi2SetReal", lambda p: p.set(U1=4.5),
+                  ("Instantiated", "InitializationMode", "StepComplete", RESET, RESET)),
+    "set parameter": ("fmi2SetReal", lambda p: p.set(m=0.6),
+                      ("Instantiated", "InitializationMode", FIXED, RESET, RESET)),
+    "set Integer parameter": ("fmi2SetInteger", lambda p: p.set_int(d2_mode=1),
+                              ("Instantiated", "InitializationMode", FIXED, RESET, RESET)),
+    "get": ("fmi2GetReal", _get_x,
+            (ENTER, "InitializationMode", "StepComplete", "Terminated", "Error")),
+    "reset": (RESET, lambda p: p.reset(), ("Instantiated",) * 5),
+}
+
+
+def _layout(p: Plant) -> dict[str, int]:
+    """Byte offsets in the serialized state, found from the values (not restated from C):
+    ``phase`` follows the start time, which follows the time (``State`` in the C source)."""
+    assert _setup(p) == OK
+    blob = p.serialize()
+    at = blob.rfind(struct.pack("<d", T0))
+    assert at > 0 and blob.find(struct.pack("<d", T0)) == at - 8  # time, start time
+    return {"phase": at + 8}
+
+
+def _phase(p: Plant, layout) -> str:
+    return STATES[struct.unpack_from("<i", p.serialize(), layout["phase"])[0]]
+
+
+def _bring(p: Plant, state: str) -> None:
+    """From Instantiated (after setupExperiment(T0)) into ``state`` the ordinary way."""
+    if state == "Instantiated":
+        return
+    assert p.f[ENTER](p.c) == OK
+    if state == "InitializationMode":
+        return
+    assert p.f[EXIT](p.c) == OK and p.set(U1=4.9) == OK and p.step(T0) == OK
+    if state == "Terminated":
+        assert p.f["fmi2Terminate"](p.c) == OK
+    elif state == "Error":
+        assert p.set(U2=math.nan) == ERROR  # a model failure
+
+
+def _masked(blob: bytes, layout) -> bytes:
+    at = layout["phase"]
+    return blob[:at] + blob[at + 4:]
+
+
+@pytest.mark.parametrize("call", list(MATRIX))
+@pytest.mark.parametrize("state", STATES)
+def test_call_sequence(plant, native_fmu, state, call):
+    """Every call in every state: allowed (OK, the next state) or refused (fmi2Error, one log
+    line, nothing changed, Error, doStep refused), then fmi2Reset gives a working instance."""
+    layout = _layout(plant)
+    _bring(plant, state)
+    assert _phase(plant, layout) == state
+    function, do, outcomes = MATRIX[call]
+    expected = outcomes[STATES.index(state)]
+    before, errors = plant.serialize(), len(plant.messages(ERROR))
+    status = do(plant)
+    after, new = plant.serialize(), plant.messages(ERROR)[errors:]
+    if expected in STATES:
+        assert (status, new) == (OK, [])
+        assert _phase(plant, layout) == expected
+        if call == "get" or (call == "setupExperiment" and expected == state):
+            assert after == before  # reading, or setting up the same experiment again
+        return
+    assert status == ERROR
+    assert new == [fixed(plant, "m" if "Real" in function else "d2_mode") if expected == FIXED
+                   else refused(plant, function, state, expected)]
+    assert _masked(after, layout) == _masked(before, layout)  # nothing but the state changed
+    assert _phase(plant, layout) == "Error"
+    assert plant.step(T0 + H) == ERROR  # in Error: no step
+    assert plant.messages(ERROR)[errors + 1:] == [refused(plant, "fmi2DoStep", "Error", RESET)]
+    assert _masked(plant.serialize(), layout) == _masked(before, layout)
+    assert plant.reset() == OK
+    fresh = Plant(native_fmu, "fresh")
+    assert plant.serialize() == fresh.serialize()  # as right after instantiation
+    fresh.free()
+    plant.init()
+    u = [4.9, 1e-3, 0, 0, 0, 0, 0, 0, 0, 0]
+    assert plant.set_inputs(u) == OK and plant.step(0.0) == OK
+    assert plant.outputs() == Quadrotor().step(u, H)
+
+
+def test_issue_9_fixed_parameter_after_500_steps(native_fmu):
+    """The issue's scenario: 500 steps of 1 ms with U1 = 6 N, then fmi2SetReal(m = 0.5), the
+    value m already has. Refused; it must not re-initialize the state from z0 and friends."""
+    p = Plant(native_fmu, "plant")
+    errors = len(p.messages(ERROR))  # "plant" may have logged in another test
+    p.init()
+    u = [6.0, 0, 0, 0, 0, 0, 0, 0, 0, 0]
+    q = Quadrotor()
+    for k in range(500):
+        assert p.set_inputs(u) == OK and p.step(k * H) == OK
+        ref = q.step(u, H)
+    xz = p.get("x", "z", "vz")
+    assert p.outputs() == ref  # the Python plant, bit for bit
+    # the attitude stays at its initial tilt, so the acceleration is constant (eq. 1)
+    x0, _, z0, _, _, _, phi, theta, psi = Quadrotor().outputs()[:9]
+    k = 6.0 / 0.5
+    ax = k * (math.cos(psi) * math.sin(theta) * math.cos(phi) + math.sin(psi) * math.sin(phi))
+    az = k * math.cos(theta) * math.cos(phi) - 9.8
+    t = 0.5
+    assert xz == pytest.approx([x0 + ax * t**2 / 2, z0 + az * t**2 / 2, az * t], rel=1e-9)
+    assert az > 1.0  # climbing
+    assert p.set(m=0.5) == ERROR
+    assert p.messages(ERROR)[errors:] == [
+        "QuadrotorPlant 'plant': parameter m is fixed; it can only be set before "
+        "fmi2ExitInitializationMode"]
+    assert p.get("x", "z", "vz") == xz
+    assert p.outputs() == ref
+    assert p.step(500 * H) == ERROR
+    assert p.messages(ERROR)[-1] == ("QuadrotorPlant 'plant': fmi2DoStep is not allowed in "
+                                     "state Error (call fmi2Reset first)")
+    assert p.get("x", "z", "vz") == xz
+    assert p.reset() == OK
+    p.init(m=0.6)  # now it may be set
+    assert p.get("m") == [0.6]
+    p.free()
+
+
+# -- serialized states from elsewhere ------------------------------------------------------------
+def _value_at(blob: bytes, value: float) -> int:
+    """The one offset of the double ``value`` in ``blob``."""
+    b = struct.pack("<d", value)
+    at = blob.find(b)
+    assert at >= 0 and blob.find(b, at + 1) < 0, value
+    return at
+
+
+def _put(blob: bytes, at: int, fmt: str, value) -> bytes:
+    b = bytearray(blob)
+    struct.pack_into(fmt, b, at, value)
+    return bytes(b)
+
+
+def _garbage(blob: bytes, p: Plant, layout) -> dict[str, tuple[bytes, str]]:
+    """Corrupted copies of ``blob`` (a state of ``p`` after a few steps, see the test) and
+    what the FMU must say about each."""
+    out = p.outputs()
+    z, phi = _value_at(blob, out[2]), _value_at(blob, out[6])
+    m, u2 = _value_at(blob, 0.6171875), _value_at(blob, 0.0123456789)
+    t = _value_at(blob, T0 + 2 * H + H)  # as doStep(T0 + 2 H, H) computes it
+    version = 8  # after the 8-byte tag: version, size of the state
+    return {
+        "empty": (b"", "not a serialized QuadrotorPlantC state (0 bytes)"),
+        "truncated": (blob[:-1], f"not a serialized QuadrotorPlantC state ({len(blob) - 1} "
+                                 "bytes)"),
+        "too long": (blob + b"\0", f"({len(blob) + 1} bytes)"),
+        "tag": (b"X" + blob[1:], f"not a serialized QuadrotorPlantC state ({len(blob)} bytes)"),
+        "old version": (_put(blob, version, "<I", 1), "serialized state version 1/"),
+        "size field": (_put(blob, version + 4, "<I", len(blob)), "serialized state version 2/"),
+        "all ones": (blob[:16] + b"\xff" * (len(blob) - 16), "magic number is wrong"),
+        "NaN output": (_put(blob, z, "<d", math.nan), "state z=nan is not finite"),
+        "phi out of domain": (_put(blob, phi, "<d", 2.0), "state phi=2 rad left |phi| < pi/2"),
+        "negative m": (_put(blob, m, "<d", -1.0), "parameter m=-1.0 is not > 0"),
+        "inf input": (_put(blob, u2, "<d", math.inf), "input U2 is not finite"),
+        "NaN time": (_put(blob, t, "<d", math.nan), "the time is not finite"),
+        "unknown FMI state": (_put(blob, layout["phase"], "<i", 7),
+                              "state code 7 is not an FMI state"),
+        "negative FMI state": (_put(blob, layout["phase"], "<i", -1),
+                               "state code -1 is not an FMI state"),
+    }
+
+
+def test_corrupt_serialized_states_are_refused_and_change_nothing(plant, native_fmu):
+    layout = _layout(plant)
+    assert plant.f[ENTER](plant.c) == OK
+    assert plant.set(m=0.6171875) == OK and plant.f[EXIT](plant.c) == OK
+    for k in range(3):
+        assert plant.set_inputs([4.9, 0.0123456789, 0, 0, 0, 0, 0, 0, 0, 0]) == OK
+        assert plant.step(T0 + k * H) == OK
+    good = plant.serialize()
+    saved = plant.get_state()  # deserializing into it must not touch it when refused
+    cases = _garbage(good, plant, layout)
+    for kind, (blob, text) in cases.items():
+        errors = len(plant.messages(ERROR))
+        status, state = plant.deserialize(blob, saved)
+        new = plant.messages(ERROR)[errors:]
+        assert status == ERROR, kind
+        assert len(new) == 1 and text in new[0], (kind, new)
+        assert new[0].startswith(f"QuadrotorPlantC '{plant.name}' at t=0.40925 s: "), new
+        assert state.value == saved.value
+        assert plant.serialize(saved) == good, kind  # the target state is as it was
+        assert plant.serialize() == good, kind  # and so is the instance
+    # still usable: it steps, and the good blob is accepted
+    assert plant.step(T0 + 3 * H) == OK
+    status, back = plant.deserialize(good)
+    assert status == OK and plant.serialize(back) == good
+    # after a reset too, and the rejection works the same there
+    assert plant.reset() == OK
+    errors = len(plant.messages(ERROR))
+    assert plant.deserialize(cases["negative m"][0], back)[0] == ERROR
+    assert len(plant.messages(ERROR)) == errors + 1
+    plant.init()
+    assert plant.step(0.0) == OK
+    assert plant.set_state(back) == OK and plant.serialize() == good
+    other = Plant(native_fmu, "other")  # a good blob in another instance
+    status, copy = other.deserialize(good)
+    assert status == OK and other.set_state(copy) == OK and other.serialize() == good
+    for s in (saved, back):
+        plant.free_state(s)
+    other.free_state(copy)
+    other.free()
+
+
+def test_a_serialized_state_is_checked_value_by_value(plant, native_fmu):
+    """d2_mode out of its choices, a value in the unused Real slot of an Integer."""
+    layout = _layout(plant)
+    assert plant.f[ENTER](plant.c) == OK and plant.set(m=0.6171875) == OK
+    zero = plant.serialize()
+    assert plant.set_int(d2_mode=1) == OK
+    one = plant.serialize()
+    (at,) = [i for i in range(len(one)) if one[i] != zero[i]]  # the d2_mode slot
+    assert plant.deserialize(_put(one, at, "<i", 5))[0] == ERROR
+    assert plant.messages(ERROR)[-1].endswith(
+        "corrupt serialized state: parameter d2_mode=5 is not one of 0, 1; it was not read")
+    vr = plant.vr  # the Reals are stored by value reference, so d2_mode's Real slot is at
+    real_slot = _value_at(one, 0.6171875) + 8 * (vr["d2_mode"] - vr["m"])
+    assert one[real_slot:real_slot + 8] == bytes(8)
+    assert plant.deserialize(_put(one, real_slot, "<d", 1.0))[0] == ERROR
+    assert plant.messages(ERROR)[-1].endswith("unused slot of d2_mode is not 0; it was not read")
+    assert _phase(plant, layout) == "InitializationMode"  # usable, unchanged
+
+
+def test_fmpy_simulate_with_a_bad_start_value_fails_cleanly(native_fmu, tmp_path):
+    """``fmpy simulate QuadrotorPlantC.fmu --start-values m -1``: exits non-zero, not by a
+    signal, with the FMU's message."""
+    fmpy_cli = Path(sys.executable).parent / "fmpy"
+    proc = subprocess.run([str(fmpy_cli), "simulate", str(native_fmu), "--stop-time", "1",
+                           "--start-values", "m", "-1"], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=120)
+    assert proc.returncode == 1, (proc.returncode, proc.stderr)  # < 0 would be a signal
+    out = proc.stdout + proc.stderr
+    assert (f"{MODEL_IDENTIFIER} '{MODEL_IDENTIFIER}' at t=0 s: parameter m=-1.0 must be > 0; "
+            "the value was not applied") in out
+    assert "fmi2SetReal failed with status 3 (error)" in out
+    assert not list(tmp_path.iterdir())  # no result file
 
 
 def test_our_master_reports_its_errors_with_percent_intact(native_fmu):
@@ -473,8 +774,7 @@ def test_reset_returns_to_just_instantiated(plant, native_fmu):
     plant.set(U1=math.nan)
     assert plant.reset() == OK
     fresh = Plant(native_fmu, "fresh")
-    names = [v.name for v in fresh.md.modelVariables if v.type == "Real"]
-    assert plant.get(*names) == fresh.get(*names)
+    assert plant.serialize() == fresh.serialize()  # the whole state, byte for byte
     for p in (plant, fresh):
         p.init(z0=2.0)
         for k in range(200):

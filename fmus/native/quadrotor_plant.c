@@ -9,12 +9,15 @@
  * plant.quadrotor.QUADROTOR_PLANT; nothing of the contract is restated here.
  *
  * Behaviour (docs/native.md):
- *   - NaN/inf input, parameter outside its range, a call in the wrong phase: logged (variable,
- *     value, time) and fmi2Error; the value is not applied and the instance refuses to step
- *     until fmi2Reset or fmi2SetFMUstate.
+ *   - the FMI 2.0 Co-Simulation call sequence is enforced (Instantiated, InitializationMode,
+ *     StepComplete, Terminated, Error; the ALLOWED_* masks below). A call the current state
+ *     does not allow, NaN/inf input, a parameter outside its range or set when fixed: one log
+ *     line at fmi2Error, nothing applied, fmi2Error, and the instance is in Error (it refuses
+ *     to step) until fmi2Reset or fmi2SetFMUstate.
  *   - a step that leaves the model's domain (non-finite state, |phi| or |theta| >= pi/2): logged,
  *     the state stays as it was before the step, fmi2Discard.
- *   - get/set/serialize FMU state: the whole instance state (values, time, flags).
+ *   - get/set/serialize FMU state: the whole instance state (values, time, flags); a
+ *     serialized state is checked (header, size, every value) before it is accepted.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -32,7 +35,24 @@
 #error "the contract changed: port plant/quadrotor.py again"
 #endif
 
-enum { PHASE_INSTANTIATED, PHASE_INIT, PHASE_STEP, PHASE_TERMINATED };
+/* The FMI 2.0 Co-Simulation states, in the order a normal run passes them (Error aside). */
+enum { PHASE_INSTANTIATED, PHASE_INIT, PHASE_STEP, PHASE_TERMINATED, PHASE_ERROR, PHASE_COUNT };
+static const char *const PHASE_NAME[PHASE_COUNT] = {"Instantiated", "InitializationMode",
+                                                    "StepComplete", "Terminated", "Error"};
+/* The call that leads into each state of a normal run (the hint of a refused call). */
+static const char *const PHASE_ENTRY[PHASE_TERMINATED + 1] = {
+    "fmi2Reset", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode", "fmi2Terminate"};
+
+/* In which states each call is allowed: one bit per state. */
+#define IN(p) (1u << (p))
+#define ALLOWED_SETUP IN(PHASE_INSTANTIATED)
+#define ALLOWED_ENTER IN(PHASE_INSTANTIATED)
+#define ALLOWED_EXIT IN(PHASE_INIT)
+#define ALLOWED_STEP IN(PHASE_STEP)
+#define ALLOWED_TERMINATE (IN(PHASE_STEP) | IN(PHASE_ERROR))
+#define ALLOWED_SET (IN(PHASE_INSTANTIATED) | IN(PHASE_INIT) | IN(PHASE_STEP))
+#define ALLOWED_FIXED (IN(PHASE_INSTANTIATED) | IN(PHASE_INIT)) /* every parameter is fixed */
+#define ALLOWED_GET (IN(PHASE_INIT) | IN(PHASE_STEP) | IN(PHASE_TERMINATED) | IN(PHASE_ERROR))
 
 /* Everything an FMU state holds: plain data, so a copy is a snapshot. */
 typedef struct {
@@ -41,9 +61,8 @@ typedef struct {
     int i[QT_NVR];      /* Integer values by value reference */
     double time;
     double start_time;
-    int phase;
-    int stepped;
-    char failed[600];   /* first error message; "" when the instance is usable */
+    int phase;          /* PHASE_* */
+    int stepped;        /* 0 or 1: a step was taken since initialization */
 } State;
 
 typedef struct {
@@ -54,7 +73,7 @@ typedef struct {
 } Instance;
 
 #define STATE_MAGIC 0x51545043u /* "QTPC" */
-#define STATE_VERSION 1u
+#define STATE_VERSION 2u /* 2: the Error state replaced the error text */
 static const char SERIAL_TAG[8] = {'Q', 'T', 'P', 'L', 'A', 'N', 'T', 'C'};
 
 /* -- physics: plant/quadrotor.py ------------------------------------------------------------ */
@@ -182,21 +201,73 @@ static void emit(Instance *c, fmi2Status status, const char *text)
     c->cb.logger(c->cb.componentEnvironment, c->name, status, CATEGORY[status], safe);
 }
 
-/* Log "QuadrotorPlantC 'name' at t=... s: <msg>" as fmi2Error, remember the first such error
- * (no step until reset), return fmi2Error. */
-static fmi2Status fail(Instance *c, const char *fmt, ...)
+/* Log "QuadrotorPlantC 'name' at t=... s: <msg>" as fmi2Error; return fmi2Error. */
+static fmi2Status vlog_error(Instance *c, const char *fmt, va_list ap)
 {
     char msg[400], text[600];
-    va_list ap;
-    va_start(ap, fmt);
     vsnprintf(msg, sizeof msg, fmt, ap);
-    va_end(ap);
     snprintf(text, sizeof text, "%s '%s' at t=%.9g s: %s", QT_MODEL_IDENTIFIER, c->name,
              c->s.time, msg);
     emit(c, fmi2Error, text);
-    if (!c->s.failed[0]) snprintf(c->s.failed, sizeof c->s.failed, "%s", text);
     return fmi2Error;
 }
+
+/* A refused call: log it as above and put the instance into Error (no step until reset). */
+static fmi2Status fail(Instance *c, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vlog_error(c, fmt, ap);
+    va_end(ap);
+    c->s.phase = PHASE_ERROR;
+    return fmi2Error;
+}
+
+/* Rejected data that leaves the instance as it was and usable (a bad serialized state). */
+static fmi2Status reject(Instance *c, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    vlog_error(c, fmt, ap);
+    va_end(ap);
+    return fmi2Error;
+}
+
+/* Log "<Block> 'name': <text>" as fmi2Error (the wording the Python FMUs share), go to Error. */
+static fmi2Status refuse(Instance *c, const char *text)
+{
+    char line[400];
+    snprintf(line, sizeof line, "%s '%s': %s", QT_BLOCK_NAME, c->name, text);
+    emit(c, fmi2Error, line);
+    c->s.phase = PHASE_ERROR;
+    return fmi2Error;
+}
+
+/* What to call so that a call allowed in the states `allowed` becomes possible: the entry of
+ * the next such state of a normal run, else fmi2Reset. */
+static const char *remedy(int phase, unsigned allowed)
+{
+    int p;
+    if (phase != PHASE_ERROR)
+        for (p = phase + 1; p <= PHASE_TERMINATED; p++)
+            if (allowed & IN(p)) return PHASE_ENTRY[p];
+    return PHASE_ENTRY[PHASE_INSTANTIATED];
+}
+
+/* "fmi2DoStep is not allowed in state Instantiated (call fmi2ExitInitializationMode first)" */
+static fmi2Status refuse_call(Instance *c, const char *call, unsigned allowed)
+{
+    char text[300];
+    snprintf(text, sizeof text, "%s is not allowed in state %s (call %s first)", call,
+             PHASE_NAME[c->s.phase], remedy(c->s.phase, allowed));
+    return refuse(c, text);
+}
+
+/* Refuse `call` unless the current state is one of `allowed` (one test on the hot path). */
+#define REQUIRE(call, allowed)                                                               \
+    do {                                                                                     \
+        if (!((allowed) & IN(c->s.phase))) return refuse_call(c, call, allowed);             \
+    } while (0)
 
 /* -- state ------------------------------------------------------------------------------------ */
 
@@ -280,8 +351,12 @@ static fmi2Status bad_param(Instance *c, fmi2ValueReference vr, double v, int in
 
 static int parameters_settable(Instance *c, fmi2ValueReference vr)
 {
-    if (c->s.phase == PHASE_INSTANTIATED || c->s.phase == PHASE_INIT) return 1;
-    fail(c, "parameter %s is fixed: it cannot be set after initialization", QT_NAME[vr]);
+    char text[200];
+    if (ALLOWED_FIXED & IN(c->s.phase)) return 1;
+    snprintf(text, sizeof text,
+             "parameter %s is fixed; it can only be set before fmi2ExitInitializationMode",
+             QT_NAME[vr]);
+    refuse(c, text);
     return 0;
 }
 
@@ -368,8 +443,7 @@ FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toler
     (void)stopTimeDefined;
     (void)stopTime;
     if (!c) return fmi2Error;
-    if (c->s.phase != PHASE_INSTANTIATED)
-        return fail(c, "fmi2SetupExperiment is only allowed right after instantiation");
+    REQUIRE("fmi2SetupExperiment", ALLOWED_SETUP);
     if (!isfinite(startTime)) return fail(c, "start time %g is not finite", startTime);
     c->s.start_time = c->s.time = startTime;
     return fmi2OK;
@@ -379,8 +453,7 @@ FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
 {
     Instance *c = comp;
     if (!c) return fmi2Error;
-    if (c->s.phase != PHASE_INSTANTIATED)
-        return fail(c, "fmi2EnterInitializationMode is only allowed after instantiation");
+    REQUIRE("fmi2EnterInitializationMode", ALLOWED_ENTER);
     c->s.phase = PHASE_INIT;
     return fmi2OK;
 }
@@ -389,9 +462,7 @@ FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
 {
     Instance *c = comp;
     if (!c) return fmi2Error;
-    if (c->s.phase != PHASE_INIT)
-        return fail(c, "fmi2ExitInitializationMode outside initialization mode");
-    if (c->s.failed[0]) return fmi2Error;
+    REQUIRE("fmi2ExitInitializationMode", ALLOWED_EXIT);
     c->s.phase = PHASE_STEP;
     return fmi2OK;
 }
@@ -400,6 +471,7 @@ FMI2_Export fmi2Status fmi2Terminate(fmi2Component comp)
 {
     Instance *c = comp;
     if (!c) return fmi2Error;
+    REQUIRE("fmi2Terminate", ALLOWED_TERMINATE);
     c->s.phase = PHASE_TERMINATED;
     return fmi2OK;
 }
@@ -420,6 +492,7 @@ FMI2_Export fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference 
     Instance *c = comp;
     size_t k;
     if (!c) return fmi2Error;
+    REQUIRE("fmi2GetReal", ALLOWED_GET);
     CHECK_VRS(vr, nvr);
     for (k = 0; k < nvr; k++) {
         if (QT_KIND[vr[k]] == QT_PARAM_INTEGER)
@@ -435,6 +508,7 @@ FMI2_Export fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReferen
     Instance *c = comp;
     size_t k;
     if (!c) return fmi2Error;
+    REQUIRE("fmi2GetInteger", ALLOWED_GET);
     CHECK_VRS(vr, nvr);
     for (k = 0; k < nvr; k++) {
         if (QT_KIND[vr[k]] != QT_PARAM_INTEGER)
@@ -451,6 +525,7 @@ FMI2_Export fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReferen
     (void)vr;
     (void)value;
     if (!c) return fmi2Error;
+    REQUIRE("fmi2GetBoolean", ALLOWED_GET);
     return nvr ? fail(c, "the FMU has no Boolean variables") : fmi2OK;
 }
 
@@ -461,6 +536,7 @@ FMI2_Export fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReferenc
     (void)vr;
     (void)value;
     if (!c) return fmi2Error;
+    REQUIRE("fmi2GetString", ALLOWED_GET);
     return nvr ? fail(c, "the FMU has no String variables") : fmi2OK;
 }
 
@@ -471,8 +547,8 @@ FMI2_Export fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference 
     size_t k;
     int reinit = 0;
     if (!c) return fmi2Error;
+    REQUIRE("fmi2SetReal", ALLOWED_SET);
     CHECK_VRS(vr, nvr);
-    if (c->s.phase == PHASE_TERMINATED) return fail(c, "fmi2SetReal after fmi2Terminate");
     /* check everything first: a refused call changes nothing */
     for (k = 0; k < nvr; k++) {
         const fmi2ValueReference r = vr[k];
@@ -508,6 +584,7 @@ FMI2_Export fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReferen
     Instance *c = comp;
     size_t k;
     if (!c) return fmi2Error;
+    REQUIRE("fmi2SetInteger", ALLOWED_SET);
     CHECK_VRS(vr, nvr);
     for (k = 0; k < nvr; k++) {
         if (QT_KIND[vr[k]] != QT_PARAM_INTEGER)
@@ -526,6 +603,7 @@ FMI2_Export fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReferen
     (void)vr;
     (void)value;
     if (!c) return fmi2Error;
+    REQUIRE("fmi2SetBoolean", ALLOWED_SET);
     return nvr ? fail(c, "the FMU has no Boolean variables") : fmi2OK;
 }
 
@@ -536,6 +614,7 @@ FMI2_Export fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReferenc
     (void)vr;
     (void)value;
     if (!c) return fmi2Error;
+    REQUIRE("fmi2SetString", ALLOWED_SET);
     return nvr ? fail(c, "the FMU has no String variables") : fmi2OK;
 }
 
@@ -612,6 +691,43 @@ FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate FM
     return fmi2OK;
 }
 
+/* NULL if a deserialized state is one this FMU could have produced, else why not (into buf):
+ * the values must pass the checks the setters and doStep apply. */
+static const char *state_problem(const State *s, char *buf, size_t n)
+{
+    int vr;
+    if (s->magic != STATE_MAGIC) return "the state's magic number is wrong";
+    if (s->phase < 0 || s->phase >= PHASE_COUNT) {
+        snprintf(buf, n, "state code %d is not an FMI state", s->phase);
+        return buf;
+    }
+    if (s->stepped != 0 && s->stepped != 1) return "the step flag is neither 0 nor 1";
+    if (!isfinite(s->time) || !isfinite(s->start_time)) return "the time is not finite";
+    for (vr = 0; vr < QT_NVR; vr++) {
+        const int integer = QT_KIND[vr] == QT_PARAM_INTEGER;
+        const double v = integer ? (double)s->i[vr] : s->r[vr];
+        /* the slot of the other type is never used and always 0 */
+        if (integer ? s->r[vr] != 0.0 : s->i[vr] != 0) {
+            snprintf(buf, n, "unused slot of %s is not 0", QT_NAME[vr]);
+            return buf;
+        }
+        if (QT_KIND[vr] == QT_PARAM_REAL || integer) {
+            if (!param_ok((fmi2ValueReference)vr, v)) {
+                char text[40];
+                if (integer) snprintf(text, sizeof text, "%d", s->i[vr]);
+                else repr(v, text, sizeof text);
+                snprintf(buf, n, "parameter %s=%s is not %s", QT_NAME[vr], text,
+                         isfinite(v) ? QT_BOUNDS[vr] : "finite");
+                return buf;
+            }
+        } else if (QT_KIND[vr] == QT_INPUT && !isfinite(v)) {
+            snprintf(buf, n, "input %s is not finite", QT_NAME[vr]);
+            return buf;
+        }
+    }
+    return check_state(s->r + QT_OUTPUT_FIRST, buf, n);
+}
+
 FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp,
                                                const fmi2Byte serializedState[], size_t size,
                                                fmi2FMUstate *FMUstate)
@@ -619,21 +735,27 @@ FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp,
     Instance *c = comp;
     unsigned head[2];
     State tmp, *s;
+    char why[200];
+    const char *problem;
+    /* a bad buffer is data, not a wrong call: it is refused and the instance stays usable */
     if (!c || !FMUstate) return fmi2Error;
     if (!serializedState || size != SERIAL_HEAD + sizeof(State)
         || memcmp(serializedState, SERIAL_TAG, sizeof SERIAL_TAG) != 0)
-        return fail(c, "not a serialized " QT_MODEL_IDENTIFIER " state (%zu bytes)", size);
+        return reject(c, "not a serialized " QT_MODEL_IDENTIFIER " state (%zu bytes)", size);
     memcpy(head, serializedState + sizeof SERIAL_TAG, sizeof head);
     if (head[0] != STATE_VERSION || head[1] != sizeof(State))
-        return fail(c, "serialized state version %u/%u, expected %u/%u", head[0], head[1],
-                    STATE_VERSION, (unsigned)sizeof(State));
+        return reject(c, "serialized state version %u/%u, expected %u/%u", head[0], head[1],
+                      STATE_VERSION, (unsigned)sizeof(State));
     memcpy(&tmp, serializedState + SERIAL_HEAD, sizeof tmp);
-    if (tmp.magic != STATE_MAGIC) return fail(c, "corrupt serialized state");
-    tmp.failed[sizeof tmp.failed - 1] = '\0';
+    problem = state_problem(&tmp, why, sizeof why);
+    if (problem) return reject(c, "corrupt serialized state: %s; it was not read", problem);
     s = *FMUstate;
     if (!s) {
         s = malloc(sizeof *s);
-        if (!s) return fail(c, "out of memory for an FMU state");
+        if (!s) return reject(c, "out of memory for an FMU state");
+    } else if (s->magic != STATE_MAGIC) {
+        return reject(c, "fmi2DeSerializeFMUstate was given a state that is not a "
+                         QT_MODEL_IDENTIFIER " state");
     }
     *s = tmp;
     *FMUstate = s;
@@ -670,6 +792,7 @@ FMI2_Export fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp,
     (void)order;
     (void)value;
     if (!c) return fmi2Error;
+    REQUIRE("fmi2SetRealInputDerivatives", ALLOWED_SET);
     return nvr ? fail(c, "input derivatives are not supported (canInterpolateInputs=false)")
                : fmi2OK;
 }
@@ -683,6 +806,7 @@ FMI2_Export fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp,
     (void)order;
     (void)value;
     if (!c) return fmi2Error;
+    REQUIRE("fmi2GetRealOutputDerivatives", ALLOWED_GET);
     return nvr ? fail(c, "output derivatives are not provided") : fmi2OK;
 }
 
@@ -696,15 +820,7 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicat
     const double *r;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!c) return fmi2Error;
-    if (c->s.failed[0]) {
-        char again[800];
-        snprintf(again, sizeof again,
-                 "%s '%s': no step after the error \"%s\" (fmi2Reset clears it)",
-                 QT_MODEL_IDENTIFIER, c->name, c->s.failed);
-        emit(c, fmi2Error, again);
-        return fmi2Error;
-    }
-    if (c->s.phase != PHASE_STEP) return fail(c, "fmi2DoStep outside step mode");
+    REQUIRE("fmi2DoStep", ALLOWED_STEP);
     if (!(communicationStepSize > 0.0 && isfinite(communicationStepSize))) {
         char h[40];
         repr(communicationStepSize, h, sizeof h);
