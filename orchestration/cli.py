@@ -2,6 +2,7 @@
 
     quadtrack build                  build every block FMU and the assembled QuadrotorTracking.fmu
     quadtrack simulate SYSTEM.ssd    run a system with our master, write a CSV
+    quadtrack simulate MODEL.fmu     run one FMU on its own (same master, same options)
     quadtrack reproduce              every paper scenario; tables, figures and report into out/
     quadtrack linearize              python-control checks of the inner and outer loops
     quadtrack variables              the variables of every FMU (Markdown)
@@ -26,6 +27,13 @@ def _positive(text: str) -> float:
     v = float(text)
     if not (v > 0 and math.isfinite(v)):
         raise argparse.ArgumentTypeError(f"{text!r} is not a positive number")
+    return v
+
+
+def _finite(text: str) -> float:
+    v = float(text)
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
     return v
 
 
@@ -90,22 +98,98 @@ def cmd_build(args) -> int:
     return build(Path(args.dest))
 
 
-def cmd_simulate(args) -> int:
-    from .master import MasterError, System, simulate
+class UsageError(Exception):
+    """Bad options or files, found before anything runs (exit status 2)."""
+
+
+def start_value_pairs(items) -> dict[str, float]:
+    """``--start-values`` as given (lists of strings, one list per flag) -> {name: value}.
+    Each flag takes NAME VALUE pairs (fmpy's form); the flag may be repeated."""
+    out = {}
+    for group in items or []:
+        if len(group) % 2:
+            raise UsageError(f"--start-values takes NAME VALUE pairs; got {len(group)} words "
+                             f"({' '.join(group)})")
+        for name, value in zip(group[::2], group[1::2], strict=True):
+            try:
+                v = float(value)
+            except ValueError:
+                raise UsageError(f"start value {name}={value!r} is not a number") from None
+            if not math.isfinite(v):
+                raise UsageError(f"start value {name}={value!r} is not finite")
+            out[name] = v
+    return out
+
+
+def load_system(args):
+    """The System of ``args.system`` (.ssd, or one .fmu as a one-component system) with the
+    parameter sets and start values applied. UsageError on any problem."""
+    from .master import System
     from .ssp import SystemFileError
+
+    start = start_value_pairs(args.start_values)
+    try:
+        if args.system.suffix.lower() == ".fmu":
+            if args.parameters:
+                raise UsageError("--parameters applies to a system file (.ssd), not an FMU")
+            return System.single_fmu(args.system, start)
+        return System.load(args.system, args.parameters or [], start)
+    except SystemFileError as exc:
+        raise UsageError(str(exc)) from exc
+
+
+def validation_problems(system) -> list[str]:
+    """fmpy's validation of every FMU file of ``system``: ``"file: problem"`` lines."""
+    from fmpy.validation import validate_fmu
+
+    problems = []
+    for path in dict.fromkeys(c.fmu.path for c in system.components.values()):
+        try:
+            found = validate_fmu(str(path))
+        except Exception as exc:  # noqa: BLE001 - fmpy raises several kinds for a broken FMU
+            found = [f"{type(exc).__name__}: {exc}"]
+        problems += [f"{path.name}: {str(p).strip()}" for p in found]
+    return problems
+
+
+def run_options(args, system) -> dict:
+    """The master's options (orchestration.master.Cosimulation) from the simulate flags."""
+    from .inputs import InputFile, InputFileError
+    from .ssp import SystemFileError
+
+    opts = {"echo_level": 0 if args.debug_logging else 2}
+    if args.fmi_logging:
+        opts["fmi_logger"] = lambda message: print(f"[FMI] {message}", file=sys.stderr)
+    if args.output_variables:
+        try:
+            opts["outputs"] = system.columns_for(args.output_variables)
+        except SystemFileError as exc:
+            raise UsageError(str(exc)) from exc
+    if args.input_file:
+        try:
+            opts["inputs"] = InputFile.read(args.input_file, system)
+        except InputFileError as exc:
+            raise UsageError(str(exc)) from exc
+    return opts
+
+
+def cmd_simulate(args) -> int:
+    from .master import MasterError, simulate
 
     if args.system.resolve().is_relative_to(ROOT):
         ensure_fmus()
-    start = {}
-    for name, value in args.start_values or []:
-        try:
-            start[name] = float(value)
-        except ValueError:
-            print(f"error: start value {name}={value!r} is not a number", file=sys.stderr)
-            return 2
     try:
-        system = System.load(args.system, args.parameters or [], start)
-    except SystemFileError as exc:
+        if not args.stop_time > args.start_time:
+            raise UsageError(f"--stop-time {args.stop_time:g} must be after --start-time "
+                             f"{args.start_time:g}")
+        system = load_system(args)
+        if args.validate:
+            problems = validation_problems(system)
+            if problems:
+                raise UsageError(f"{len(problems)} problem(s) found by fmpy's validation:\n  "
+                                 + "\n  ".join(problems))
+        options = run_options(args, system)
+    except UsageError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 
@@ -116,7 +200,8 @@ def cmd_simulate(args) -> int:
     try:
         res = simulate(system, args.stop_time, step=args.step,
                        output_interval=args.output_interval, mode=args.mode,
-                       progress=None if args.quiet else progress)
+                       start_time=args.start_time, progress=None if args.quiet else progress,
+                       **options)
     except MasterError as exc:
         print(f"\nerror: {exc}", file=sys.stderr)
         if exc.results is not None and len(exc.results):
@@ -127,8 +212,9 @@ def cmd_simulate(args) -> int:
     if not args.quiet:
         print(file=sys.stderr)
     res.write_csv(args.output_file)
-    print(f"{system.name}: {args.stop_time:g} s in {wall:.2f} s wall "
-          f"(real-time factor {args.stop_time / wall:.1f}), {args.mode}, step {args.step:g} s")
+    span = args.stop_time - args.start_time
+    print(f"{system.name}: {span:g} s in {wall:.2f} s wall "
+          f"(real-time factor {span / wall:.1f}), {args.mode}, step {args.step:g} s")
     print(f"wrote {args.output_file} ({len(res)} rows, {len(res.names)} columns)")
     if all(f"target_{q}" in res for q in "xyz"):
         from . import metrics
@@ -136,6 +222,10 @@ def cmd_simulate(args) -> int:
         s = metrics.summary(res)
         print(f"distance convergence time (2 cm): {s['rho_tconv_s']:.3f} s, "
               f"final |rho - rho_d| = {abs(metrics.distance_error(res)[-1]):.4f} m")
+    if args.show_plot:
+        from .plots import show_signals
+
+        show_signals(res, title=f"{system.name} ({args.system.name})")
     return 0
 
 
@@ -235,18 +325,34 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--dest", default=str(FMU_DIR), help="output folder (default fmus/build)")
     p.set_defaults(func=cmd_build)
 
-    p = sub.add_parser("simulate", help="simulate an SSP system with our master")
-    p.add_argument("system", type=Path, help="system structure file (.ssd)")
+    p = sub.add_parser("simulate", help="simulate an SSP system (or one FMU) with our master",
+                       description="Options follow `fmpy simulate` (README.md lists them).")
+    p.add_argument("system", type=Path,
+                   help="system structure file (.ssd), or one FMU (.fmu) run on its own")
     p.add_argument("--parameters", nargs="*", type=Path, metavar="SSV",
-                   help="parameter set files (.ssv) applied in order")
+                   help="parameter set files (.ssv) applied in order (systems only)")
+    p.add_argument("--start-time", type=_finite, default=0.0, help="s (default 0)")
     p.add_argument("--stop-time", type=_positive, default=20.0, help="s (default 20)")
     p.add_argument("--step", type=_positive, default=1e-3, help="communication step, s")
     p.add_argument("--output-interval", type=_positive, default=None,
                    help="recording interval, s (default: every step)")
-    p.add_argument("--start-values", nargs=2, action="append", metavar=("NAME", "VALUE"),
-                   help="a parameter as Component.name VALUE (repeatable)")
+    p.add_argument("--start-values", nargs="+", action="append", metavar="NAME VALUE",
+                   help="NAME VALUE pairs (Component.name for a system); repeatable")
+    p.add_argument("--output-variables", nargs="+", metavar="NAME",
+                   help="record only these outputs (plus time): contract names or "
+                        "Component.variable")
+    p.add_argument("--input-file", type=Path, metavar="CSV",
+                   help="drive unconnected inputs from a CSV (time first, fmpy's rules)")
     p.add_argument("--mode", choices=MODES, default="gauss-seidel")
     p.add_argument("--output-file", type=Path, default=Path("result.csv"))
+    p.add_argument("--validate", action="store_true",
+                   help="validate every FMU with fmpy first; stop on any problem")
+    p.add_argument("--show-plot", action="store_true", help="plot the recorded signals")
+    p.add_argument("--debug-logging", action="store_true",
+                   help="print every FMU log message to stderr as it comes (default: only "
+                        "messages worse than Warning)")
+    p.add_argument("--fmi-logging", action="store_true",
+                   help="print every FMI call the master makes to stderr")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_simulate)
 

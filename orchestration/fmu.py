@@ -12,6 +12,7 @@ import atexit
 import ctypes
 import itertools
 import shutil
+import sys
 import tempfile
 from collections import deque
 from pathlib import Path
@@ -87,18 +88,22 @@ def drop_sink(key: int) -> None:
 
 class LogBook:
     """Collects FMU log messages by instance name (the last ``keep`` lines of each) for the
-    instances created with its :attr:`callbacks`."""
+    instances created with its :attr:`callbacks`. Messages of status ``echo_level`` or worse
+    (0 = every message) are also printed to ``stream`` as they come (default: none)."""
 
-    def __init__(self, keep: int = 200):
+    def __init__(self, keep: int = 200, echo_level: int | None = None, stream=None):
         self.lines: dict[str, deque] = {}
         self.keep = keep
+        self.echo_level, self.stream = echo_level, stream
         self.callbacks, self.key = log_callbacks(self.add)
 
     def add(self, instance_name, status, category, message) -> None:
         name = instance_name.decode(errors="replace") if instance_name else "?"
         text = message.decode(errors="replace") if isinstance(message, bytes) else str(message)
-        self.lines.setdefault(name, deque(maxlen=self.keep)).append(
-            f"[{STATUS.get(status, status)}] {text}")
+        line = f"[{STATUS.get(status, status)}] {text}"
+        self.lines.setdefault(name, deque(maxlen=self.keep)).append(line)
+        if self.echo_level is not None and status >= self.echo_level:
+            print(f"{name}: {line}", file=self.stream or sys.stderr, flush=True)
 
     def of(self, name: str) -> list[str]:
         return list(self.lines.get(name, ()))
@@ -172,15 +177,31 @@ class FmuFile:
 
 
 
+def _logged(slave: FMU2Slave, name: str, fn):
+    """``fn`` (a raw FMI function of ``slave``) that reports each call to slave's call logger."""
+    def call(*args):
+        res = fn(*args)
+        shown = args
+        if len(args) == 4 and isinstance(args[3], ctypes.POINTER(ctypes.c_double)):
+            # the master passes a bare pointer into its buffer: show all nvr values
+            values = (ctypes.c_double * args[2]).from_address(ctypes.addressof(args[3].contents))
+            shown = (*args[:3], values)
+        slave._log_fmi_args(name, fn.argnames, fn.argtypes, shown, fn.restype, res)
+        return res
+    return call
+
+
 class FmuInstance:
     """One instance of an FMU: instantiate, parameters, raw I/O, step, state, free."""
 
-    def __init__(self, name: str, fmu: FmuFile, logbook: LogBook):
+    def __init__(self, name: str, fmu: FmuFile, logbook: LogBook, fmi_logger=None):
+        """``fmi_logger(message)``: called with every FMI call made on this instance, its
+        arguments and status (fmpy's format), raw calls of the master's loop included."""
         self.name, self.file, self.logbook = name, fmu, logbook
         md = fmu.md
         self.slave = FMU2Slave(guid=md.guid, unzipDirectory=str(fmu.unzipdir),
                                modelIdentifier=md.coSimulation.modelIdentifier,
-                               instanceName=name)
+                               instanceName=name, fmiCallLogger=fmi_logger)
         try:
             self.slave.instantiate(loggingOn=True, callbacks=logbook.callbacks)
         except Exception as exc:
@@ -188,6 +209,8 @@ class FmuInstance:
             raise FmuError(f"{name}: failed to instantiate {fmu.path.name}: {exc}\n  {log}") \
                 from exc
         f = self.slave._functions
+        if fmi_logger is not None:
+            f = {n: _logged(self.slave, n, fn) for n, fn in f.items()}
         self.c = self.slave.component
         self._get_real, self._set_real = f["fmi2GetReal"], f["fmi2SetReal"]
         self._set_integer, self._do_step = f["fmi2SetInteger"], f["fmi2DoStep"]

@@ -22,7 +22,7 @@ import numpy as np
 from .fmu import FmuError, FmuFile, FmuInstance, LogBook
 from .results import Results
 from .schedule import causal_order, check_mode
-from .ssp import SystemDesc, SystemFileError, read_ssd
+from .ssp import ComponentDesc, SystemDesc, SystemFileError, read_ssd
 
 
 class MasterError(RuntimeError):
@@ -105,6 +105,41 @@ class System:
         desc.apply(start_values or {})
         return cls(desc)
 
+    @classmethod
+    def single_fmu(cls, path, start_values=None) -> System:
+        """One FMU as a one-component system (no connections: its inputs keep their start
+        values unless an input file drives them). The component is named after the model
+        (modelName if it is an identifier, else the modelIdentifier). ``start_values`` names
+        may be plain variable names or ``Component.variable``."""
+        path = Path(path).resolve()
+        try:
+            md = FmuFile(path).md
+        except FmuError as exc:
+            raise SystemFileError(str(exc)) from exc
+        name = md.modelName if md.modelName.isidentifier() else md.coSimulation.modelIdentifier
+        known = {v.name for v in md.modelVariables}
+        params = {}
+        for key, value in (start_values or {}).items():
+            # a variable's own name wins: third-party FMUs use dotted names (``a.b``)
+            var = key if key in known else key.removeprefix(name + ".")
+            if var not in known:
+                raise SystemFileError(f"{path.name}: {name} has no variable {key!r}")
+            params[var] = value
+        return cls(SystemDesc(name, path, [ComponentDesc(name, path, params)], []))
+
+    def columns_for(self, names) -> list[str]:
+        """The recorded column names for ``names`` (contract names, or ``Component.variable``
+        for any output), in the given order without repeats. SystemFileError lists unknown
+        names."""
+        cols = self.output_columns()
+        lookup = {col: col for col, _, _ in cols}
+        lookup.update({f"{c}.{v}": col for col, c, v in cols})
+        unknown = [n for n in names if n not in lookup]
+        if unknown:
+            raise SystemFileError(f"{self.name} records no output {', '.join(map(repr, unknown))}"
+                                  f"; its outputs: {', '.join(col for col, _, _ in cols)}")
+        return list(dict.fromkeys(lookup[n] for n in names))
+
     def output_columns(self) -> list[tuple[str, str, str]]:
         """(column name, component, variable) of every recorded output: the contract name, or
         ``Component.variable`` where two components have an output of the same name."""
@@ -119,9 +154,10 @@ class System:
 class _Run:
     """Instantiated FMUs with their buffers; one per simulate() call."""
 
-    def __init__(self, system: System):
+    def __init__(self, system: System, echo_level: int | None = None, fmi_logger=None):
         self.system = system
-        self.logbook = LogBook()
+        self.logbook = LogBook(echo_level=echo_level)
+        self.fmi_logger = fmi_logger
         self.inst: dict[str, FmuInstance] = {}
         cols = system.output_columns()
         self.columns = cols
@@ -147,7 +183,7 @@ class _Run:
         for entry in self.io:
             name = entry[0]
             comp = self.system.components[name]
-            inst = FmuInstance(name, comp.fmu, self.logbook)
+            inst = FmuInstance(name, comp.fmu, self.logbook, fmi_logger=self.fmi_logger)
             inst.feedthrough = comp.feedthrough
             self.inst[name] = inst
             entry[1] = inst
@@ -167,22 +203,37 @@ class Cosimulation:
     whole system state can be saved with :meth:`snapshot` and brought back with
     :meth:`restore` (every FMU's fmi2GetFMUstate/SetFMUstate): the base of rollback and of
     linearization through FMI. Raises MasterError on any FMU failure.
+
+    Options (all default off): ``outputs``, the column names to record (see
+    :meth:`System.columns_for`; default all); ``inputs``, an object whose
+    ``setter(instances)`` returns ``apply(t)`` that sets the unconnected inputs it drives at t
+    (orchestration/inputs.py), called in initialization and at the start of every step;
+    ``echo_level``, FMU log messages of this status or worse go to stderr as they come;
+    ``fmi_logger(message)``, called with every FMI call the master makes.
     """
 
     def __init__(self, system: System, step: float = 1e-3, mode: str = "gauss-seidel",
-                 start_time: float = 0.0):
+                 start_time: float = 0.0, *, outputs=None, inputs=None,
+                 echo_level: int | None = None, fmi_logger=None):
         if not (step > 0 and math.isfinite(step)):
             raise MasterError(f"step must be a positive number of seconds, got {step!r}")
         self.system, self.step, self.mode = system, step, check_mode(mode)
         self.start_time = start_time
         self.k = 0
-        self._run = _Run(system)
-        self.columns = ["time", *[c for c, _, _ in self._run.columns]]
+        self._run = _Run(system, echo_level, fmi_logger)
+        all_cols = [c for c, _, _ in self._run.columns]
+        recorded = all_cols if outputs is None else list(outputs)
+        self._record = np.array([all_cols.index(c) for c in recorded], dtype=np.intp)
+        self.columns = ["time", *recorded]
+        self._drive = None
         io = self._run.io
         try:
             self._run.instantiate(start_time)
             for e in io:
                 e[1].call("enterInitializationMode", start_time)
+            if inputs is not None:
+                self._drive = inputs.setter(self._run.inst)
+                self._drive(start_time)
             _propagate(io, self._run.Yn, start_time, everything=True)
             for e in io:
                 e[1].call("exitInitializationMode", start_time)
@@ -227,12 +278,15 @@ class Cosimulation:
         Yn = self._run.Yn
         jacobi = self.mode == "jacobi"
         first, late, step_plan = self._first, self._late, self._step_plan
+        rec, drive = self._record, self._drive
         report = max(1, n_steps // 100)
         t = self.time
         try:
             for i in range(n_steps + 1):
                 k = k0 + i
                 t = t0 + k * step
+                if drive is not None:
+                    drive(t)  # input-file hook: unconnected inputs at t, before any output
                 for inst, c, get, ovr, no, optr, set_, ivr, ni, ibuf, iview, src, _, ft in first:
                     if ni and ft and not jacobi:
                         iview[:] = Yn[src]
@@ -245,7 +299,7 @@ class Cosimulation:
                             inst.fail("fmi2GetReal", status, t)
                 if i % every == 0:
                     rows[r, 0] = t
-                    rows[r, 1:] = Yn
+                    rows[r, 1:] = Yn[rec]
                     r += 1
                     if progress is not None and i % report == 0:
                         progress(i / n_steps)
@@ -295,16 +349,17 @@ class Cosimulation:
 
 def simulate(system: System, stop_time: float, step: float = 1e-3,
              output_interval: float | None = None, mode: str = "gauss-seidel",
-             start_time: float = 0.0, progress=None) -> Results:
+             start_time: float = 0.0, progress=None, **options) -> Results:
     """Run ``system`` from ``start_time`` to ``stop_time`` (s) at the fixed communication step
     ``step`` (s) in ``mode`` (``gauss-seidel`` | ``jacobi``), recording every output each
     ``output_interval`` (s, rounded to a multiple of ``step``; default every step).
 
-    ``progress(fraction)`` is called about 100 times. Raises MasterError on any failure.
+    ``progress(fraction)`` is called about 100 times; ``options`` go to :class:`Cosimulation`
+    (outputs, inputs, echo_level, fmi_logger). Raises MasterError on any failure.
     """
     if not (stop_time > start_time and math.isfinite(stop_time)):
         raise MasterError(f"stop time {stop_time!r} must be finite and after {start_time!r}")
-    with Cosimulation(system, step, mode, start_time) as co:
+    with Cosimulation(system, step, mode, start_time, **options) as co:
         return co.run(stop_time, output_interval, progress)
 
 

@@ -9,12 +9,14 @@ Per case (ground = Figs. 5/6, aerial = Figs. 7/8):
   with the same three panels.
 
 Figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas directly, so the
-global pyplot backend is never touched. Missing scenarios are left out; a figure with no data at
+global pyplot backend is never touched (only :func:`show_signals`, for ``quadtrack simulate
+--show-plot``, opens a pyplot window). Missing scenarios are left out; a figure with no data at
 all is not written.
 """
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -161,4 +163,81 @@ def write_figures(results_by_name: Mapping[str, Results], outdir, *, rho_d: floa
     return written
 
 
-__all__ = ["attitude_panels", "paths_3d", "position_panels", "write_figures"]
+# -- any recorded run (quadtrack simulate --show-plot) ------------------------------------------
+SIGNAL_GROUPS = (
+    ("position (m)", ("x", "y", "z", "target_x", "target_y", "target_z")),
+    ("attitude (rad)", ("phi", "theta", "psi", "phi_d", "theta_d", "psi_d")),
+    ("distance ρ (m)", ("rho",)),
+    ("input U1 (N)", ("U1",)),
+    ("inputs U2–U4 (N·m)", ("U2", "U3", "U4")),
+)
+_AXIS_SUFFIX = re.compile(r"^(.+?)_?(x|y|z|phi|theta|psi)$")
+_AXIS_PREFIX = re.compile(r"^(phi|theta|psi)_(.+)$")
+
+
+def family(name: str) -> str:
+    """The panel of a signal outside :data:`SIGNAL_GROUPS`: its name without the axis
+    (``vx`` -> ``v``, ``d1_phi`` -> ``d1``, ``theta_dot`` -> ``*_dot``), else the name."""
+    m = _AXIS_PREFIX.match(name)
+    if m:
+        return f"*_{m.group(2)}"
+    m = _AXIS_SUFFIX.match(name)
+    return m.group(1) if m else name
+
+
+def signal_panels(names) -> list[tuple[str, list[str]]]:
+    """(panel title, signal names) for the recorded ``names`` (time excluded): position,
+    attitude, distance and the inputs first, then one panel per family of the others."""
+    names = [n for n in names if n != "time"]
+    panels, used = [], set()
+    for title, members in SIGNAL_GROUPS:
+        present = [n for n in members if n in names]
+        if present:
+            panels.append((title, present))
+            used.update(present)
+    others: dict[str, list[str]] = {}
+    for n in names:
+        if n not in used:
+            others.setdefault(family(n), []).append(n)
+    panels += [(key if len(ns) > 1 else ns[0], ns) for key, ns in others.items()]
+    return panels
+
+
+def signal_figure(res: Results, title: str = "", fig: Figure | None = None) -> Figure:
+    """Every recorded signal of ``res`` over time, one panel per :func:`signal_panels` group
+    (like fmpy's plot_result, grouped); a target or reference is dashed."""
+    panels = signal_panels(res.names)
+    if fig is None:
+        fig = _new(len(panels), height=1.8)
+    axs = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0])
+    for ax, (label, members) in zip(axs, panels, strict=True):
+        for n in members:
+            dashed = n.startswith("target_") or n.endswith("_d")
+            ax.plot(res.time, res[n], linewidth=1.0, label=n, linestyle="--" if dashed else "-")
+        ax.set_ylabel(label, fontsize="small")
+        ax.grid(True, alpha=0.3)
+        if len(members) > 1:
+            ax.legend(loc="best", fontsize="x-small", ncol=min(len(members), 6))
+    axs[-1].set_xlabel("time (s)")
+    if len(res):
+        axs[-1].set_xlim(res.time[0], res.time[-1])
+    if title:
+        axs[0].set_title(title)
+    return fig
+
+
+def show_signals(res: Results, title: str = "") -> Figure:
+    """:func:`signal_figure` in a pyplot window (blocks until it is closed; with a
+    non-interactive backend such as Agg it returns at once)."""
+    import matplotlib.pyplot as plt
+
+    n = len(signal_panels(res.names))
+    fig = plt.figure(figsize=(9.0, min(2.0 * n, 40.0)), layout="constrained")
+    signal_figure(res, title, fig)
+    if plt.get_backend().lower() != "agg":
+        plt.show()
+    return fig
+
+
+__all__ = ["attitude_panels", "family", "paths_3d", "position_panels", "show_signals",
+           "signal_figure", "signal_panels", "write_figures"]
