@@ -216,11 +216,11 @@ def cmd_simulate(args) -> int:
     print(f"{system.name}: {span:g} s in {wall:.2f} s wall "
           f"(real-time factor {span / wall:.1f}), {args.mode}, step {args.step:g} s")
     print(f"wrote {args.output_file} ({len(res)} rows, {len(res.names)} columns)")
-    if all(f"target_{q}" in res for q in "xyz"):
+    if all(n in res for q in "xyz" for n in (q, f"target_{q}")):  # --output-variables may drop
         from . import metrics
 
-        s = metrics.summary(res)
-        print(f"distance convergence time (2 cm): {s['rho_tconv_s']:.3f} s, "
+        print(f"distance convergence time (2 cm): "
+              f"{metrics.distance_convergence_time(res):.3f} s, "
               f"final |rho - rho_d| = {abs(metrics.distance_error(res)[-1]):.4f} m")
     if args.show_plot:
         from .plots import show_signals

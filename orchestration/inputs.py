@@ -168,6 +168,9 @@ def _resolve(name: str, system):
         hits = [(comp, var)]
     else:
         hits = [(c.name, name) for c in comps.values() if name in c.fmu.variables]
+        # a bare name means an input: another component's output of that name is its source
+        as_input = [(c, v) for c, v in hits if comps[c].fmu.variables[v].causality == "input"]
+        hits = as_input or hits[:1]
     if not hits:
         return "no component has a variable of that name"
     if len(hits) > 1:

@@ -1,0 +1,383 @@
+"""``quadtrack simulate`` with fmpy's options (issue 14).
+
+Option parsing and every error found before a run are tested in-process through
+``orchestration.cli.main`` (no FMU is instantiated there: the system files are read, the FMUs'
+modelDescriptions parsed); runs that step FMUs go through a subprocess. The FMUs come from the
+session's ``fmu_dir``; the system files are copies pointing at it.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.simulation import Input
+
+from orchestration import cli
+from orchestration.fmu import LogBook
+from orchestration.inputs import InputFile, InputFileError, interpolate
+from orchestration.master import System
+from orchestration.plots import signal_figure, signal_panels
+from orchestration.results import Results
+from orchestration.ssp import SystemFileError, ssd_text
+from orchestration.systems import SYSTEMS_DIR
+from plant import TARGET_TRAJECTORY
+
+INPUTS = ["U1", "U2", "U3", "U4", "d1_x", "d1_y", "d1_z", "d2_phi", "d2_theta", "d2_psi"]
+STATES = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "phi_dot", "theta_dot",
+          "psi_dot"]
+
+
+# -- fixtures and helpers ------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def systems(fmu_dir, tmp_path_factory) -> Path:
+    """orchestration/systems/ copied, every component's source pointing into ``fmu_dir``."""
+    d = tmp_path_factory.mktemp("systems")
+    for f in SYSTEMS_DIR.iterdir():
+        if f.suffix in (".ssd", ".ssv"):
+            (d / f.name).write_text(f.read_text().replace("../../fmus/build/", f"{fmu_dir}/"))
+    return d
+
+
+@pytest.fixture(scope="module")
+def native_fmu(tmp_path_factory, build_in_subprocess) -> Path:
+    if shutil.which("gcc") is None:
+        pytest.skip("no gcc: the native plant cannot be built")
+    out = tmp_path_factory.mktemp("native")
+    build_in_subprocess("fmus.native.build", out)
+    return out / "QuadrotorPlantC.fmu"
+
+
+def run(*args, cwd) -> subprocess.CompletedProcess:
+    """``quadtrack simulate ...`` in a subprocess (FMUs are loaded there, not in pytest)."""
+    env = dict(os.environ, MPLBACKEND="Agg")
+    return subprocess.run([sys.executable, "-m", "orchestration.cli", "simulate", *map(str, args),
+                           "--quiet"], cwd=cwd, capture_output=True, text=True, timeout=600,
+                          env=env)
+
+
+def main_error(capsys, *args) -> str:
+    """Run ``cli.main(["simulate", ...])`` expecting exit 2; the error text."""
+    assert cli.main(["simulate", *map(str, args)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: "), err
+    return err
+
+
+def plant_parameters(system: Path, *ssv: Path) -> list[str]:
+    """The plant's bound parameters of a system as NAME VALUE words (exact repr)."""
+    params = System.load(system, list(ssv)).components["QuadrotorPlant"].parameters
+    return [w for k, v in params.items() for w in (k, repr(float(v)))]
+
+
+# -- --start-values ------------------------------------------------------------------------------
+def test_start_values_take_several_pairs_after_one_flag_and_the_flag_repeats():
+    args = cli.parser().parse_args(["simulate", "s.ssd", "--start-values", "P.m", "0.6",
+                                    "P.g", "-9.7", "--start-values", "P.z0", "2e0"])
+    assert args.start_values == [["P.m", "0.6", "P.g", "-9.7"], ["P.z0", "2e0"]]
+    assert cli.start_value_pairs(args.start_values) == {"P.m": 0.6, "P.g": -9.7, "P.z0": 2.0}
+
+
+@pytest.mark.parametrize("words, message", [
+    (["QuadrotorPlant.m", "0.6", "QuadrotorPlant.z0"], "takes NAME VALUE pairs; got 3 words"),
+    (["QuadrotorPlant.m", "heavy"], "start value QuadrotorPlant.m='heavy' is not a number"),
+    (["QuadrotorPlant.m", "nan"], "is not finite"),
+    (["QuadrotorPlant.mass", "0.6"], "QuadrotorPlant has no parameter 'mass'"),
+    (["Rotor.m", "0.6"], "has no component 'Rotor'"),
+])
+def test_bad_start_values_stop_before_the_run(systems, tmp_path, capsys, words, message):
+    out = tmp_path / "r.csv"
+    err = main_error(capsys, systems / "pcstsm.ssd", "--start-values", *words,
+                     "--output-file", out)
+    assert message in err
+    assert not out.exists()
+
+
+def test_single_fmu_start_values_accept_plain_and_component_names(fmu_dir):
+    s = System.single_fmu(fmu_dir / "QuadrotorPlant.fmu", {"z0": 3.0, "QuadrotorPlant.g": 10})
+    assert list(s.components) == ["QuadrotorPlant"]
+    assert s.components["QuadrotorPlant"].parameters == {"z0": 3.0, "g": 10}
+    assert s.components["QuadrotorPlant"].inputs == []  # nothing connected
+    with pytest.raises(SystemFileError, match="has no variable 'zz0'"):
+        System.single_fmu(fmu_dir / "QuadrotorPlant.fmu", {"zz0": 1.0})
+    with pytest.raises(SystemFileError, match="does not exist"):
+        System.single_fmu(fmu_dir / "Nothing.fmu")
+
+
+# -- --output-variables --------------------------------------------------------------------------
+def test_output_variables_resolve_contract_and_component_names(systems, fmu_dir, tmp_path):
+    s = System.load(systems / "pcstsm.ssd")
+    assert s.columns_for(["z", "QuadrotorPlant.x", "rho", "z"]) == ["z", "x", "rho"]
+    with pytest.raises(SystemFileError, match="records no output 'zz'"):
+        s.columns_for(["z", "zz"])
+    # two components with the same outputs: the bare name is ambiguous, Component.name is not
+    src = fmu_dir / "QuadrotorPlant.fmu"
+    two = tmp_path / "two.ssd"
+    two.write_text(ssd_text("two", [("A", str(src), {}, {}), ("B", str(src), {}, {})], []))
+    s2 = System.load(two)
+    assert s2.columns_for(["B.z", "A.z"]) == ["B.z", "A.z"]
+    with pytest.raises(SystemFileError, match="records no output 'z'"):
+        s2.columns_for(["z"])
+
+
+def test_unknown_output_variable_stops_before_the_run(systems, tmp_path, capsys):
+    out = tmp_path / "r.csv"
+    err = main_error(capsys, systems / "pcstsm.ssd", "--output-variables", "x", "altitude",
+                     "--output-file", out)
+    assert "records no output 'altitude'" in err and "its outputs: target_x" in err
+    assert not out.exists()
+
+
+def test_system_run_with_several_options(systems, tmp_path):
+    """--output-variables, --start-values (two pairs after one flag, then a second flag),
+    --start-time, --output-interval and --show-plot (Agg: nothing shown), closed loop."""
+    out = tmp_path / "r.csv"
+    proc = run(systems / "pcstsm.ssd", "--start-time", "1", "--stop-time", "1.2",
+               "--output-interval", "0.01", "--output-variables", "QuadrotorPlant.z", "rho",
+               "x", "y", "target_x", "target_y", "target_z",
+               "--start-values", "QuadrotorPlant.z0", "1.8", "TargetTrajectory.x_offset", "0.5",
+               "--start-values", "TargetTrajectory.x_rate", "2", "--show-plot",
+               "--output-file", out, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    res = Results.read_csv(out)
+    assert res.names == ("time", "z", "rho", "x", "y", "target_x", "target_y", "target_z")
+    np.testing.assert_allclose(res.time, 1.0 + 0.01 * np.arange(21), rtol=0, atol=1e-12)
+    assert res["z"][0] == 1.8
+    rates = {p.name: p.default for p in TARGET_TRAJECTORY.parameters}
+    np.testing.assert_allclose(res["target_x"], 0.5 + 2.0 * res.time, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res["target_y"], rates["y_amp"] * np.sin(rates["y_freq"]
+                                                                     * res.time), atol=1e-12)
+    # the position controller's rho is the quadrotor-target distance at the same instant
+    rho = np.sqrt((res["x"] - res["target_x"]) ** 2 + (res["y"] - res["target_y"]) ** 2
+                  + (res["z"] - res["target_z"]) ** 2)
+    np.testing.assert_allclose(res["rho"], rho, rtol=1e-12)
+
+
+# -- a single FMU: ours and a third-party one ----------------------------------------------------
+@pytest.mark.parametrize("which", ["python", "native"])
+def test_single_fmu_free_fall_from_start_values(fmu_dir, native_fmu, tmp_path, which):
+    """No thrust (U1 keeps its start 0): z = z0 - g (t - t0)^2 / 2, vz = -g (t - t0), from
+    --start-time 0.5; RK4 integrates the parabola exactly."""
+    fmu = fmu_dir / "QuadrotorPlant.fmu" if which == "python" else native_fmu
+    out = tmp_path / "r.csv"
+    proc = run(fmu, "--start-time", "0.5", "--stop-time", "1.5", "--start-values", "z0", "3",
+               "QuadrotorPlant.g", "10", "phi0", "0", "--output-variables", "z", "vz", "phi",
+               "--output-file", out, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    res = Results.read_csv(out)
+    assert res.names == ("time", "z", "vz", "phi")
+    tau = res.time - 0.5
+    assert res.time[0] == 0.5 and res.time[-1] == pytest.approx(1.5) and len(res) == 1001
+    np.testing.assert_allclose(res["z"], 3.0 - 5.0 * tau**2, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res["vz"], -10.0 * tau, rtol=0, atol=1e-12)
+    assert np.all(res["phi"] == 0.0)
+
+
+# -- --input-file --------------------------------------------------------------------------------
+def _fmpy_interpolate(time, t, table, discrete):
+    v, _ = Input.interpolate(time, t, table.T, discrete=discrete, after_event=True)
+    return np.asarray(v)
+
+
+def test_interpolation_follows_fmpy_input():
+    """Against fmpy's own Input.interpolate (as applied before a co-simulation step), with a
+    step change (repeated time) and times before, at, between and after the samples."""
+    t = np.array([0.0, 0.1, 0.25, 0.25, 0.5, 1.0])
+    table = np.array([[1.0, 10.0], [2.0, 20.0], [3.0, 30.0], [-3.0, -30.0], [4.0, 40.0],
+                      [5.0, 50.0]])
+    times = [-1.0, 0.0, 0.05, 0.1, 0.2, 0.25, 0.3, 0.5, 0.75, 1.0, 2.0]
+    for discrete in (False, True):
+        mask = np.array([discrete, discrete])
+        for tt in times:
+            np.testing.assert_array_equal(interpolate(tt, t, table, mask),
+                                          _fmpy_interpolate(tt, t, table, discrete),
+                                          err_msg=f"t={tt}, discrete={discrete}")
+    # a mixed table: column 0 continuous, column 1 discrete
+    v = interpolate(0.05, t, table, np.array([False, True]))
+    assert v[0] == pytest.approx(1.5) and v[1] == 10.0
+    # at a sample time (within 1e-9) the sample itself, exactly
+    assert interpolate(0.1 + 1e-12, t, table, np.array([False, False]))[0] == 2.0
+    assert interpolate(0.3 * 3 - 0.4, t, table, np.array([False, False]))[0] == 4.0
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def test_input_file_columns_are_checked(systems, fmu_dir, tmp_path, capsys):
+    closed = System.load(systems / "pcstsm.ssd")
+    alone = System.single_fmu(fmu_dir / "QuadrotorPlant.fmu")
+    good = _write(tmp_path / "good.csv", "time,QuadrotorPlant.U1,d2_psi\n0,4.9,0\n1,5.0,0.1\n")
+    f = InputFile.read(good, alone)
+    assert f.targets == [("QuadrotorPlant", "U1"), ("QuadrotorPlant", "d2_psi")]
+    np.testing.assert_allclose(f.values(0.5), [4.95, 0.05])
+    cases = [
+        ("time,U1\n0,4.9\n", closed, "QuadrotorPlant.U1 is connected (from "
+                                     "APFPCPositionController.U1)"),
+        ("time,thrust\n0,4.9\n", alone, "column 'thrust': no component has a variable"),
+        ("time,z\n0,1\n", alone, "QuadrotorPlant.z is not an input (causality output)"),
+        ("time,U1\n0,4.9\n1,x\n", alone, "line 3, column U1: 'x' is not a number"),
+        ("time,U1\n1,4.9\n0,5\n", alone, "the time column (time) decreases"),
+        ("time,U1,QuadrotorPlant.U1\n0,1,1\n", alone, "driven by two columns"),
+        ("time,U1\n", alone, "at least one row"),
+    ]
+    for text, system, message in cases:
+        with pytest.raises(InputFileError) as exc:
+            InputFile.read(_write(tmp_path / "bad.csv", text), system)
+        assert message in str(exc.value)
+    # and through the CLI: exit 2 before the run
+    bad = _write(tmp_path / "bad.csv", "time,U1,x_rate\n0,4.9,1\n")
+    err = main_error(capsys, systems / "pcstsm.ssd", "--input-file", bad)
+    assert "U1 is connected" in err and "'x_rate': TargetTrajectory.x_rate is not an input" in err
+
+
+def test_plant_alone_driven_by_recorded_inputs_reproduces_the_closed_loop(systems, fmu_dir,
+                                                                          tmp_path):
+    """The closed loop (disturbed ground case, every step recorded) gives U1…U4, d1, d2 at each
+    t_k; the Gauss-Seidel master holds those over [t_k, t_k + h]. The plant FMU alone, driven
+    by that file (exact at the samples) with the same parameters, retraces the states."""
+    ssd, ssv = systems / "pcstsm.ssd", systems / "disturbed.ssv"
+    closed_csv = tmp_path / "closed.csv"
+    proc = run(ssd, "--parameters", ssv, "--stop-time", "2", "--output-file", closed_csv,
+               cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    closed = Results.read_csv(closed_csv)
+    assert np.ptp(closed["d1_x"]) > 0 and np.ptp(closed["U2"]) > 0  # the inputs do vary
+    inputs = tmp_path / "inputs.csv"
+    Results(["time", *INPUTS], np.column_stack([closed.time, *[closed[n] for n in INPUTS]])) \
+        .write_csv(inputs)
+    alone_csv = tmp_path / "alone.csv"
+    proc = run(fmu_dir / "QuadrotorPlant.fmu", "--stop-time", "2", "--input-file", inputs,
+               "--start-values", *plant_parameters(ssd, ssv), "--output-file", alone_csv,
+               cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    alone = Results.read_csv(alone_csv)
+    assert alone.names == ("time", *STATES)
+    np.testing.assert_array_equal(alone.time, closed.time)
+    for n in STATES:
+        np.testing.assert_allclose(alone[n], closed[n], rtol=0, atol=1e-12, err_msg=n)
+    assert np.ptp(closed["x"]) > 1.0  # it went somewhere: the target moves at 1 m/s
+
+
+# -- --validate ----------------------------------------------------------------------------------
+def test_validate_lists_fmpy_problems_and_stops(fmu_dir, tmp_path, capsys):
+    bad = tmp_path / "QuadrotorPlant.fmu"
+    with zipfile.ZipFile(fmu_dir / "QuadrotorPlant.fmu") as zin, \
+            zipfile.ZipFile(bad, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item.filename)
+            if item.filename == "modelDescription.xml":
+                data = data.replace(b'name="U2"', b'name="U1"', 1)
+            zout.writestr(item, data)
+    err = main_error(capsys, bad, "--validate", "--output-file", tmp_path / "r.csv")
+    assert "1 problem(s) found by fmpy's validation" in err
+    assert 'QuadrotorPlant.fmu: The variable name "U1"' in err and "is not unique" in err
+    assert not (tmp_path / "r.csv").exists()
+
+
+def test_our_fmus_pass_fmpy_validation(systems):
+    assert cli.validation_problems(System.load(systems / "pcstsm.ssd")) == []
+    assert cli.validation_problems(System.load(systems / "smc2.ssd")) == []
+
+
+# -- logging -------------------------------------------------------------------------------------
+def test_logbook_echoes_messages_from_its_level(capsys):
+    quiet, loud = LogBook(echo_level=2), LogBook(echo_level=0)
+    try:
+        for book in (quiet, loud):
+            book.add(b"plant", 0, b"logAll", b"stepped")
+            book.add(b"plant", 1, b"logStatusWarning", b"odd")
+            book.add(b"plant", 3, b"logStatusError", b"broken")
+        err = capsys.readouterr().err.splitlines()
+        assert err == ["plant: [Error] broken",
+                       "plant: [OK] stepped", "plant: [Warning] odd", "plant: [Error] broken"]
+        assert quiet.of("plant") == ["[OK] stepped", "[Warning] odd", "[Error] broken"]
+    finally:
+        quiet.close()
+        loud.close()
+
+
+def test_logging_flags_choose_the_echo_level_and_the_fmi_logger(fmu_dir):
+    alone = System.single_fmu(fmu_dir / "QuadrotorPlant.fmu")
+    for flags, level, fmi in (([], 2, False), (["--debug-logging"], 0, False),
+                              (["--fmi-logging"], 2, True)):
+        args = cli.parser().parse_args(["simulate", "m.fmu", *flags])
+        opts = cli.run_options(args, alone)
+        assert opts["echo_level"] == level and ("fmi_logger" in opts) == fmi
+
+
+def test_fmi_logging_prints_every_call_of_the_run(fmu_dir, tmp_path):
+    proc = run(fmu_dir / "QuadrotorPlant.fmu", "--stop-time", "0.005", "--fmi-logging",
+               "--start-values", "U1", "4.9", "--output-file", tmp_path / "r.csv", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    calls = [ln for ln in proc.stderr.splitlines() if ln.startswith("[FMI] ")]
+    names = [ln[6:].split("(")[0] for ln in calls]
+    assert names[:2] == ["fmi2Instantiate", "fmi2SetupExperiment"]
+    assert names.count("fmi2DoStep") == 5 and names[-2:] == ["fmi2Terminate", "fmi2FreeInstance"]
+    # the start value set with its value reference and value, and the status
+    vr = next(v.valueReference for v in System.single_fmu(fmu_dir / "QuadrotorPlant.fmu")
+              .components["QuadrotorPlant"].fmu.md.modelVariables if v.name == "U1")
+    assert any(f"vr=[{vr}], nvr=1, value=[4.9]) -> OK" in ln for ln in calls), calls[:6]
+    steps = [ln for ln in calls if ln.startswith("[FMI] fmi2DoStep")]
+    assert "currentCommunicationPoint=0.004, communicationStepSize=0.001" in steps[-1]
+    gets = [ln for ln in calls if ln.startswith("[FMI] fmi2GetReal")]
+    assert all(ln.endswith("-> OK") and "nvr=12" in ln for ln in gets)
+
+
+def test_fmu_errors_are_shown_as_they_come_without_flags(fmu_dir, tmp_path):
+    """A refused parameter (m = -1): the plant logs it at Error; without --debug-logging that
+    line still reaches stderr as it comes, and the run stops (exit 1)."""
+    proc = run(fmu_dir / "QuadrotorPlant.fmu", "--stop-time", "0.01", "--start-values", "m",
+               "-1", "--output-file", tmp_path / "r.csv", cwd=tmp_path)
+    assert proc.returncode == 1
+    echoed = [ln for ln in proc.stderr.splitlines() if ln.startswith("QuadrotorPlant: [Error]")]
+    assert echoed and "m=-1" in echoed[0], proc.stderr
+
+
+# -- --show-plot ---------------------------------------------------------------------------------
+def test_signal_figure_groups_the_recorded_signals(tmp_path):
+    names = ["time", "x", "y", "z", "target_x", "phi", "phi_d", "rho", "U1", "U2", "U3", "U4",
+             "vx", "vy", "vz", "phi_dot", "theta_dot", "custom"]
+    t = np.linspace(0.0, 1.0, 11)
+    res = Results(names, np.column_stack([t] + [np.sin(t + k) for k in range(len(names) - 1)]))
+    panels = signal_panels(res.names)
+    assert [p for p, _ in panels] == ["position (m)", "attitude (rad)", "distance ρ (m)",
+                                      "input U1 (N)", "inputs U2–U4 (N·m)", "v", "*_dot",
+                                      "custom"]
+    fig = signal_figure(res, "run")
+    axes = fig.get_axes()
+    assert [ax.get_ylabel() for ax in axes] == [p for p, _ in panels]
+    assert [[ln.get_label() for ln in ax.get_lines()] for ax in axes] == [m for _, m in panels]
+    target = axes[0].get_lines()[3]
+    assert target.get_label() == "target_x" and target.get_linestyle() == "--"
+    np.testing.assert_array_equal(axes[5].get_lines()[1].get_ydata(), res["vy"])
+    assert axes[0].get_title() == "run" and axes[-1].get_xlabel() == "time (s)"
+    png = tmp_path / "signals.png"
+    fig.savefig(png, dpi=60)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+
+
+def test_show_signals_builds_a_pyplot_figure_without_a_display():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from orchestration.plots import show_signals
+
+    t = np.linspace(0.0, 2.0, 5)
+    res = Results(["time", "z", "U1"], np.column_stack([t, 1.5 - t, 4.9 + 0 * t]))
+    fig = show_signals(res, "alone")
+    try:
+        assert plt.fignum_exists(fig.number)
+        assert [ax.get_ylabel() for ax in fig.get_axes()] == ["position (m)", "input U1 (N)"]
+        np.testing.assert_array_equal(fig.get_axes()[0].get_lines()[0].get_ydata(), res["z"])
+    finally:
+        plt.close(fig)
