@@ -381,3 +381,17 @@ def test_show_signals_builds_a_pyplot_figure_without_a_display():
         np.testing.assert_array_equal(fig.get_axes()[0].get_lines()[0].get_ydata(), res["z"])
     finally:
         plt.close(fig)
+
+
+# -- README --------------------------------------------------------------------------------------
+def test_readme_lists_every_simulate_option_with_its_fmpy_counterpart():
+    sub = next(a for a in cli.parser()._actions if a.dest == "command").choices["simulate"]
+    ours = {o for a in sub._actions for o in a.option_strings if o.startswith("--")} - {"--help"}
+    text = (SYSTEMS_DIR.parent.parent / "README.md").read_text()
+    table = text[text.index("### `quadtrack simulate` options"):]
+    rows = [r for r in table.splitlines() if r.startswith("| `--")]
+    listed = {r.split("`")[1].split()[0] for r in rows}
+    assert listed == ours
+    for r in rows:  # the last cell: an fmpy option, or "–"
+        last = r.rstrip(" |").rsplit("|", 1)[1].strip()
+        assert last == "–" or last.startswith("`--"), r
