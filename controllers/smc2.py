@@ -27,7 +27,7 @@ from .stsm import sgn
 
 
 def _gain(name, default, unit, text):
-    return Parameter(name, default, unit, text, min=0.0)
+    return Parameter(name, default, unit, text, min=0.0, tunable=True)
 
 
 _by_name = {p.name: p for p in _APF}

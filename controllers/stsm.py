@@ -26,15 +26,16 @@ def _nominal(p: Parameter) -> Parameter:
 
 PARAMETERS = (
     _nominal(IXX), _nominal(IYY), _nominal(IZZ),
-    Parameter("lam", 10.0, "1/s", "λ, sliding-surface slope", min=0.0, min_open=True),
-    Parameter("k1", 0.5, "1", "k1, power (super-twisting) reaching gain", min=0.0),
-    Parameter("k2", 1.0, "rad/s3", "k2, integral twisting gain", min=0.0),
-    Parameter("k3", 3.0, "rad/s2", "k3, constant-rate reaching gain (robustness)", min=0.0),
-    Parameter("k4", 2.0, "1/s", "k4, proportional reaching gain", min=0.0),
+    Parameter("lam", 10.0, "1/s", "λ, sliding-surface slope", min=0.0, min_open=True, tunable=True),
+    Parameter("k1", 0.5, "1", "k1, power (super-twisting) reaching gain", min=0.0, tunable=True),
+    Parameter("k2", 1.0, "rad/s3", "k2, integral twisting gain", min=0.0, tunable=True),
+    Parameter("k3", 3.0, "rad/s2", "k3, constant-rate reaching gain (robustness)", min=0.0,
+              tunable=True),
+    Parameter("k4", 2.0, "1/s", "k4, proportional reaching gain", min=0.0, tunable=True),
     Parameter("filter_wn", 40.0, "rad/s", "ωn, natural frequency of the Θd command filter",
-              min=0.0, min_open=True, tag="X"),
+              min=0.0, min_open=True, tag="X", tunable=True),
     Parameter("filter_zeta", 1.0, "1", "ζ, damping ratio of the Θd command filter",
-              min=0.0, min_open=True, tag="X"),
+              min=0.0, min_open=True, tag="X", tunable=True),
 )
 
 STSM_ATTITUDE_CONTROLLER = Block(

@@ -137,11 +137,13 @@ def _unit_name(unit: str) -> str:
 
 
 def rewrite_model_description(xml_text: bytes, block) -> bytes:
-    """Add units, min/max, descriptions and the model structure that pythonfmu cannot write."""
+    """Add units, min/max, descriptions, variabilities (fixed or tunable, from each
+    :class:`~plant.variables.Parameter`) and the model structure that pythonfmu cannot write."""
     root = ET.fromstring(xml_text)
     params = {p.name: p for p in block.parameters}
     signals = {s.name: s for s in (*block.inputs, *block.outputs)}
     calculated = {s.name: s for s, _ in block.calculated}
+    any_tunable = any(p.tunable for p in block.parameters)
     units = sorted({_unit_name(v.unit) for v in (*params.values(), *signals.values(),
                                                     *calculated.values())} - {""})
     mv = root.find("ModelVariables")
@@ -154,6 +156,10 @@ def rewrite_model_description(xml_text: bytes, block) -> bytes:
             continue
         sv.set("description", info.description)
         p = params.get(name)
+        if p is not None:
+            sv.set("variability", "tunable" if p.tunable else "fixed")
+        elif name in calculated:  # follows the parameters it is computed from
+            sv.set("variability", "tunable" if any_tunable else "fixed")
         if p is not None:
             # exact decimal of the default (pythonfmu writes %.16g: 9.8 -> 9.800000000000001)
             typ = sv.find("Integer") if p.kind == "Integer" else sv.find("Real")

@@ -3,25 +3,36 @@ variables and a model object of ``plant/`` or ``controllers/``.
 
 FMI semantics (the same for every block, see docs/fmus.md):
 
+* The FMI 2.0 Co-Simulation call sequence is enforced: Instantiated -> (fmi2SetupExperiment)
+  -> InitializationMode (fmi2EnterInitializationMode) -> StepComplete
+  (fmi2ExitInitializationMode; fmi2DoStep keeps it there) -> Terminated (fmi2Terminate); Error
+  after any refused call or model failure; fmi2Reset from any state gives Instantiated
+  (pythonfmu constructs a new slave). A call outside its states, or a write the variable does
+  not allow, changes nothing, logs one line at fmi2Error (block, instance, call, state) and
+  puts the instance in Error: it refuses to step until fmi2Reset.
 * Parameters are checked when set (fmi2Error with the parameter, value and bound in the log);
   relations between them when the model is built, at the latest at exit of initialization.
+  Fixed parameters can be set before fmi2ExitInitializationMode only; tunable ones also between
+  steps, where the model is rebuilt from the new values and keeps its whole state.
 * Outputs are valid at every communication point, including t0 after initialization. For a
   feedthrough block (a controller) they are computed lazily from the current inputs when read;
   before the first step they are provisional (the model's state is not changed by reading them).
 * ``doStep(t, h)`` advances the model over [t, t+h] with the inputs held.
-* A NaN/inf input, an invalid parameter, or a model error is logged with status fmi2Error
-  (block, instance, time, variable and value) and the instance is marked failed: every later
-  ``doStep`` answers fmi2Discard until fmi2Reset. A state that leaves the model's domain answers
-  fmi2Discard and keeps the state as it was before the step, so a master may retry with a
-  smaller step.
+* A NaN/inf input or a model error is logged with status fmi2Error (block, instance, time,
+  variable and value) and the instance goes to Error. A state that leaves the model's domain
+  answers fmi2Discard and keeps the state as it was before the step, so a master may retry with
+  a smaller step.
 * Nothing here raises into pythonfmu: pythonfmu 0.7.0 turns any Python exception into
   fmi2Fatal and frees the Python object, after which the instance is unusable. A ``doStep``
-  that returns False is the one non-OK status it can return (fmi2Discard).
-* get/set FMU state covers the model's whole internal state.
+  that returns False is the one non-OK status it can return (fmi2Discard); every other refusal
+  is the fmi2Error log line, which the quadtrack shim (fmus/shim/) turns into the call's status.
+* get/set FMU state covers the model's whole internal state and the call-sequence state;
+  a serialized state that does not decode is refused by fmi2SetFMUstate, never by a raise.
 """
 
 from __future__ import annotations
 
+import json
 import math
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
@@ -29,7 +40,31 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from plant.variables import DivergenceError, InputError, ParameterError
 
-_STATE_VERSION = 1
+_STATE_VERSION = 2
+
+# Call-sequence states (FMI 2.0 Co-Simulation). The order matters: the hot paths test
+# ``phase < TERMINATED`` (inputs may be set) and ``phase == STEP_COMPLETE`` with one comparison.
+INSTANTIATED, INITIALIZATION, STEP_COMPLETE, TERMINATED, ERROR = range(5)
+STATE_NAMES = ("Instantiated", "InitializationMode", "StepComplete", "Terminated", "Error")
+_GET = (INITIALIZATION, STEP_COMPLETE, TERMINATED, ERROR)
+_SET_INPUT = (INSTANTIATED, INITIALIZATION, STEP_COMPLETE)
+_SET_FIXED = (INSTANTIATED, INITIALIZATION)
+_ANY_BUT_TERMINATED = (INSTANTIATED, INITIALIZATION, STEP_COMPLETE, ERROR)
+_PARAM, _CALCULATED, _INPUT, _OUTPUT = range(4)
+_ROLE_NAMES = ("parameter", "calculated parameter", "input", "output")
+
+
+def refusal_hint(phase: int, allowed: tuple[int, ...]) -> str:
+    """What an importer has to do first so that a call allowed in ``allowed`` may be made."""
+    if phase in (TERMINATED, ERROR):
+        return "call fmi2Reset first"
+    if INITIALIZATION in allowed and phase == INSTANTIATED:
+        return "call fmi2EnterInitializationMode first"
+    if STEP_COMPLETE in allowed and phase < STEP_COMPLETE:
+        return "call fmi2ExitInitializationMode first"
+    if allowed == (INSTANTIATED,):
+        return "only allowed before fmi2EnterInitializationMode; fmi2Reset starts over"
+    return "initialization is over; fmi2Reset starts over"
 
 
 class BlockSlave(Fmi2Slave):
@@ -51,6 +86,7 @@ class BlockSlave(Fmi2Slave):
         self._real = []  # current Real values, indexed by value reference
         self._int_vr = set()
         self._param_by_vr = {}
+        self._role = []  # role of each value reference (_PARAM, _CALCULATED, ...)
         self._in_vr = []
         self._out_vr = []
         for p in b.parameters:
@@ -68,8 +104,9 @@ class BlockSlave(Fmi2Slave):
         self.start_time = 0.0
         self.stepped = False
         self.cache_valid = False
-        self.failed = None
+        self.failed = None  # the first error's log line, once in Error
         self.outputs_stale = False
+        self._phase = INSTANTIATED
         self._refresh_outputs(provisional=True, quiet=True)
 
     # -- registration ------------------------------------------------------------------------
@@ -79,16 +116,22 @@ class BlockSlave(Fmi2Slave):
         vr = len(self._real)
         self._real.append(float(start))
         self._vr[name] = vr
+        self._role.append(("parameter", "calculated", "input", "output").index(role))
+        tunable = Fmi2Variability.tunable
         if role == "parameter":
             self._param_by_vr[vr] = param
             if integer:
                 self._int_vr.add(vr)
             var = (Integer if integer else Real)(
-                name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                name, causality=Fmi2Causality.parameter,
+                variability=tunable if param.tunable else Fmi2Variability.fixed,
                 description=param.description)
         elif role == "calculated":
+            # derived from tunable parameters it follows them (APF&PC's b from k, c, rho_d)
+            any_tunable = any(p.tunable for p in self.block.parameters)
             var = Real(name, causality=Fmi2Causality.calculatedParameter,
-                       variability=Fmi2Variability.fixed, initial=Fmi2Initial.calculated)
+                       variability=tunable if any_tunable else Fmi2Variability.fixed,
+                       initial=Fmi2Initial.calculated)
         elif role == "input":
             var = Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous)
         else:
@@ -99,83 +142,158 @@ class BlockSlave(Fmi2Slave):
             raise RuntimeError(f"{name}: value reference {var.value_reference} != {vr}")
         return vr
 
-    # -- logging -----------------------------------------------------------------------------
-    def _fail(self, msg) -> None:
-        """Log ``msg`` as fmi2Error and mark the instance failed (see the module docstring)."""
-        text = f"{self.block.name} '{self.instance_name}' at t={self.time:.9g} s: {msg}"
+    # -- logging and the call sequence ------------------------------------------------------
+    def _error(self, text: str) -> None:
+        """Log ``text`` at fmi2Error and put the instance in Error (first error kept)."""
         self.log(text, Fmi2Status.error)
+        self._phase = ERROR
         if self.failed is None:
             self.failed = text
 
+    def _fail(self, msg) -> None:
+        """A model failure at self.time: logged with the time, the instance goes to Error."""
+        self._error(f"{self.block.name} '{self.instance_name}' at t={self.time:.9g} s: {msg}")
+
+    def _refuse(self, msg) -> None:
+        """A refused call or write: nothing was changed; logged, the instance goes to Error."""
+        self._error(f"{self.block.name} '{self.instance_name}': {msg}")
+
+    def _allowed(self, call: str, allowed: tuple[int, ...]) -> bool:
+        """True if ``call`` may be made in the current state, else refuse it (logged)."""
+        phase = self._phase
+        if phase in allowed:
+            return True
+        self._refuse(f"{call} is not allowed in state {STATE_NAMES[phase]} "
+                     f"({refusal_hint(phase, allowed)})")
+        return False
+
     # -- setters (FMI -> model) --------------------------------------------------------------
-    def _set_param(self, vr, value):
-        p = self._param_by_vr[vr]
-        try:
-            v = p.check(value)
-        except ParameterError as exc:
-            self._fail(f"{exc}; the value was not applied")
-            return
-        self._real[vr] = float(v)
-        self.model = None  # rebuilt from the new values when next needed
-        self.outputs_stale = True
-
-    def _set_input(self, vr, value):
-        self._real[vr] = value
-        self.cache_valid = False
-
     def set_real(self, vrs, values):
-        if vrs == self._in_vr:  # the master's batched set of all inputs, in order
+        if vrs == self._in_vr and self._phase < TERMINATED:  # the master's batched inputs
             a, b = self._in_slice
             self._real[a:b] = values
             self.cache_valid = False
             return
-        real = self._real
-        params = self._param_by_vr
-        for vr, v in zip(vrs, values, strict=True):
-            if vr in params:
-                self._set_param(vr, v)
-            else:
-                real[vr] = v
-        self.cache_valid = False
+        self._set(vrs, values, "fmi2SetReal")
 
     def set_integer(self, vrs, values):
-        for vr, v in zip(vrs, values, strict=True):
+        for vr in vrs:
             if vr not in self._int_vr:
-                self._fail(f"value reference {vr} is not an Integer parameter")
+                self._refuse(f"fmi2SetInteger: value reference {vr} is not an Integer parameter")
+                return
+        self._set(vrs, values, "fmi2SetInteger")
+
+    def _set(self, vrs, values, call) -> None:
+        """Check every write of one set call against the state, the variable and its range;
+        apply all of them or none."""
+        if not self._allowed(call, _SET_INPUT):
+            return
+        phase, role, n = self._phase, self._role, len(self._role)
+        params, inputs = {}, []
+        for vr, v in zip(vrs, values):  # noqa: B905 - pythonfmu passes equal lengths
+            r = role[vr] if 0 <= vr < n else None
+            if r == _INPUT:
+                inputs.append((vr, v))
+                continue
+            if r != _PARAM:
+                what = (f"value reference {vr} does not exist" if r is None else
+                        f"{self.block.name}.{self._name_of(vr)} is a {_ROLE_NAMES[r]}")
+                self._refuse(f"{call}: {what}; it cannot be set")
+                return
+            p = self._param_by_vr[vr]
+            if phase == STEP_COMPLETE and not p.tunable:
+                self._refuse(f"parameter {p.name} is fixed; it can only be set before "
+                             f"fmi2ExitInitializationMode")
+                return
+            try:
+                params[vr] = p.check(v)
+            except ParameterError as exc:
+                self._fail(f"{exc}; the value was not applied")
+                return
+        if params:
+            if phase == STEP_COMPLETE:
+                if not self._retune(params):
+                    return
             else:
-                self._set_param(vr, v)
+                for vr, v in params.items():
+                    self._real[vr] = float(v)
+                self.model = None  # built from the new values when next needed
+                self.outputs_stale = True
+        for vr, v in inputs:
+            self._real[vr] = v
+        self.cache_valid = False
+
+    def _name_of(self, vr) -> str:
+        """The variable name of value reference ``vr``."""
+        return next(name for name, r in self._vr.items() if r == vr)
+
+    def _retune(self, params) -> bool:
+        """Tunable parameters changed between steps: a model built from the new values takes
+        over the old model's whole state. False (logged, nothing changed) if the values do not
+        give a model together."""
+        real = list(self._real)
+        for vr, v in params.items():
+            real[vr] = float(v)
+        built = self._build(real)
+        if built is None:
+            return False
+        model, calculated = built
+        old = self.model
+        if old is not None and self.kind != "source":
+            model.set_state(old.get_state())
+        self._real = real
+        self._commit(model, calculated)
+        self.outputs_stale = True
+        return True
 
     # -- getters (model -> FMI) --------------------------------------------------------------
     def get_real(self, vrs):
-        if self.failed is None and (self.outputs_stale or
-                                    (not self.cache_valid and self.kind == "controller")):
+        phase = self._phase
+        if phase == INSTANTIATED:
+            self._allowed("fmi2GetReal", _GET)
+        elif phase < TERMINATED and (self.outputs_stale or
+                                     (not self.cache_valid and self.kind == "controller")):
             self._refresh_outputs(provisional=not self.stepped)
         real = self._real
         return [real[vr] for vr in vrs]
 
     def get_integer(self, vrs):
+        if self._phase == INSTANTIATED:
+            self._allowed("fmi2GetInteger", _GET)
         return [int(self._real[vr]) for vr in vrs]
 
     # -- model plumbing ----------------------------------------------------------------------
-    def _params(self):
-        return {p.name: self._real[self._vr[p.name]] for p in self.block.parameters}
+    def _params(self, real=None):
+        real = self._real if real is None else real
+        return {p.name: real[self._vr[p.name]] for p in self.block.parameters}
+
+    def _build(self, real=None):
+        """(model, calculated parameter values) from the parameter values in ``real`` (default
+        the current ones), or None (logged) if they are invalid together."""
+        try:
+            model = self.model_class(**self._params(real))
+            calculated = [float(fn(model.params)) for _, fn in self.block.calculated]
+        except ParameterError as exc:
+            self._fail(f"{exc}; the value was not applied" if real is not None else str(exc))
+            return None
+        except (ArithmeticError, ValueError) as exc:  # e.g. exp() overflow in APF&PC's b
+            self._fail(f"the parameters give no usable model ({type(exc).__name__}: {exc})")
+            return None
+        return model, calculated
+
+    def _commit(self, model, calculated) -> None:
+        self.model = model
+        for (s, _), v in zip(self.block.calculated, calculated, strict=True):
+            self._real[self._vr[s.name]] = v
 
     def _ensure_model(self):
         """The model built from the current parameter values, or None (logged) if they are
         invalid together."""
         if self.model is None:
-            try:
-                model = self.model_class(**self._params())
-                calculated = [float(fn(model.params)) for _, fn in self.block.calculated]
-            except ParameterError as exc:
-                self._fail(str(exc))
+            built = self._build()
+            if built is None:
                 return None
-            except (ArithmeticError, ValueError) as exc:  # e.g. exp() overflow in APF&PC's b
-                self._fail(f"the parameters give no usable model ({type(exc).__name__}: {exc})")
-                return None
-            self.model = model
-            for (s, _), v in zip(self.block.calculated, calculated, strict=True):
-                self._real[self._vr[s.name]] = v
+            self._commit(*built)
         return self.model
 
     def _inputs(self):
@@ -233,23 +351,37 @@ class BlockSlave(Fmi2Slave):
 
     # -- FMI calls ---------------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self.start_time = self.time = float(start_time or 0.0)
+        if self._allowed("fmi2SetupExperiment", (INSTANTIATED,)):
+            self.start_time = self.time = float(start_time or 0.0)
 
     def enter_initialization_mode(self):
-        self._ensure_model()
+        # no model check here: relations may still be repaired during initialization
+        if self._allowed("fmi2EnterInitializationMode", (INSTANTIATED,)):
+            self._phase = INITIALIZATION
 
     def exit_initialization_mode(self):
-        self._ensure_model()
+        if not self._allowed("fmi2ExitInitializationMode", (INITIALIZATION,)):
+            return
+        if self._ensure_model() is None:
+            return  # logged; in Error
         self._refresh_outputs(provisional=True)
+        if self._phase == INITIALIZATION:
+            self._phase = STEP_COMPLETE
+
+    def terminate(self):
+        if self._allowed("fmi2Terminate", (STEP_COMPLETE, ERROR)):
+            self._phase = TERMINATED
 
     def do_step(self, current_time, step_size):
-        if self.failed is None and not (step_size > 0.0 and math.isfinite(step_size)):
-            self._fail(f"communication step size {step_size!r} must be positive and finite")
-        model = None if self.failed is not None else self._ensure_model()
-        if model is None:
-            self.log(f"{self.block.name} '{self.instance_name}': no step after the error "
-                     f"\"{self.failed}\" (fmi2Reset clears it)", Fmi2Status.error)
+        if self._phase != STEP_COMPLETE:
+            self._refuse_step()
             return False
+        if not (step_size > 0.0 and math.isfinite(step_size)):
+            self._fail(f"communication step size {step_size!r} must be positive and finite")
+            return False
+        model = self.model or self._ensure_model()
+        if model is None:
+            return False  # logged; in Error
         try:
             if self.kind == "plant":
                 y = model.step(self._inputs(), step_size)
@@ -274,28 +406,109 @@ class BlockSlave(Fmi2Slave):
             return self._store(y)
         return True
 
+    def _refuse_step(self) -> None:
+        phase = self._phase
+        if phase == ERROR:
+            # one line, and it names the error the instance is stuck on
+            self.log(f"{self.block.name} '{self.instance_name}': fmi2DoStep is not allowed in "
+                     f"state Error (no step after the error \"{self.failed}\"; fmi2Reset clears "
+                     f"it)", Fmi2Status.error)
+        else:
+            self._allowed("fmi2DoStep", (STEP_COMPLETE,))
+
     # fmi2Reset: pythonfmu 0.7.0 constructs a new instance of this class, which is exactly
-    # "back to the state right after instantiation"; nothing to do here.
+    # "back to the state right after instantiation" (Instantiated); nothing to do here.
 
     # -- FMU state ---------------------------------------------------------------------------
     def _get_fmu_state(self):
-        model = self._ensure_model()
+        self._allowed("fmi2GetFMUstate", _ANY_BUT_TERMINATED)  # the state is returned anyway
+        model = self.model
         return {"version": _STATE_VERSION, "real": list(self._real), "time": self.time,
                 "start_time": self.start_time, "stepped": self.stepped,
-                "cache_valid": self.cache_valid, "failed": self.failed,
+                "cache_valid": self.cache_valid, "failed": self.failed, "phase": self._phase,
+                "outputs_stale": self.outputs_stale,
                 "model": None if model is None or self.kind == "source"  # stateless
                 else model.get_state()}
 
+    @staticmethod
+    def _fmu_state_from_bytes(state):
+        """Decode a serialized state; never raises (pythonfmu calls this on the class, so there
+        is no instance to log to): bytes that do not decode give ``{"invalid": why}``, which
+        fmi2SetFMUstate then refuses."""
+        try:
+            decoded = json.loads(bytes(state).rstrip(b"\0").decode("utf-8"))
+        except (TypeError, ValueError, RecursionError) as exc:  # e.g. JSONDecodeError
+            return {"invalid": f"the bytes do not decode ({type(exc).__name__}: {exc})"}
+        if not isinstance(decoded, dict):
+            return {"invalid": f"the bytes decode to a {type(decoded).__name__}, not an object"}
+        return decoded
+
     def _set_fmu_state(self, state):
-        if not isinstance(state, dict) or state.get("version") != _STATE_VERSION:
-            self._fail(f"not a {self.block.name} FMU state of version {_STATE_VERSION}")
+        if not self._allowed("fmi2SetFMUstate", _ANY_BUT_TERMINATED):
             return
-        self._real = [float(v) for v in state["real"]]
-        self.model = None
-        model = self._ensure_model()
-        if model is not None and state["model"] is not None:
-            model.set_state(state["model"])
-        self.time, self.start_time = state["time"], state["start_time"]
-        self.stepped, self.cache_valid = state["stepped"], state["cache_valid"]
-        self.failed = state["failed"]
-        self.outputs_stale = False
+        why = self._invalid_state(state)
+        if why is None:
+            try:
+                restored = self._restore(state)
+            except (TypeError, ValueError, IndexError, ArithmeticError) as exc:
+                restored, why = None, f"{type(exc).__name__}: {exc}"
+            if restored is None and why is None:
+                why = "its parameter values give no model"
+        if why is not None:
+            self._refuse(f"fmi2SetFMUstate: not a valid {self.block.name} FMU state of version "
+                         f"{_STATE_VERSION} ({why}); nothing was changed")
+            return
+        self.__dict__.update(restored)
+
+    def _invalid_state(self, state):
+        """Why ``state`` is not one of ours (shape and types), or None."""
+        if not isinstance(state, dict):
+            return f"a {type(state).__name__}"
+        if "invalid" in state:
+            return str(state["invalid"])
+        if state.get("version") != _STATE_VERSION:
+            return f"version {state.get('version')!r}"
+        real, model = state.get("real"), state.get("model")
+        if not isinstance(real, list) or len(real) != len(self._real):
+            return f"'real' is not a list of {len(self._real)} numbers"
+        if not all(isinstance(v, (int, float)) for v in real):
+            return "'real' holds something that is not a number"
+        for key in ("time", "start_time"):
+            v = state.get(key)
+            if not isinstance(v, (int, float)) or not math.isfinite(v):
+                return f"{key!r} is not a finite number"
+        for key in ("stepped", "cache_valid", "outputs_stale"):
+            if not isinstance(state.get(key), bool):
+                return f"{key!r} is not a boolean"
+        if state.get("phase") not in range(len(STATE_NAMES)):
+            return "'phase' is not a call-sequence state"
+        if not (state.get("failed") is None or isinstance(state.get("failed"), str)):
+            return "'failed' is not a text"
+        if model is not None and not (isinstance(model, list)
+                                      and all(isinstance(v, (int, float)) for v in model)):
+            return "'model' is not a list of numbers"
+        return None
+
+    def _restore(self, state):
+        """The attributes ``state`` restores, or None if its parameters give no model; checks
+        the model state's length. Changes nothing itself."""
+        real = [float(v) for v in state["real"]]
+        model = None
+        if state["model"] is not None or state["phase"] in (STEP_COMPLETE, TERMINATED):
+            try:
+                built = self.model_class(**self._params(real))
+                calculated = [float(fn(built.params)) for _, fn in self.block.calculated]
+            except (ParameterError, ArithmeticError, ValueError):
+                return None
+            if state["model"] is not None:
+                if len(state["model"]) != len(built.get_state()):
+                    raise ValueError(f"'model' has {len(state['model'])} values, not "
+                                     f"{len(built.get_state())}")
+                built.set_state(state["model"])
+            model = built
+            for (s, _), v in zip(self.block.calculated, calculated, strict=True):
+                real[self._vr[s.name]] = v
+        return {"_real": real, "model": model, "time": float(state["time"]),
+                "start_time": float(state["start_time"]), "stepped": state["stepped"],
+                "cache_valid": state["cache_valid"], "failed": state["failed"],
+                "_phase": state["phase"], "outputs_stale": state["outputs_stale"]}

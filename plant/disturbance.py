@@ -13,7 +13,7 @@ from .signals import DISTURBANCE, take
 from .variables import Block, Parameter
 
 SCALE = Parameter("scale", 1.0, "", "multiplies d1 and d2: 1 = the paper's disturbance, 0 = none",
-                  min=0.0, tag="X")
+                  min=0.0, tag="X", tunable=True)
 
 PAPER_DISTURBANCE = Block(
     name="PaperDisturbance",

@@ -18,11 +18,16 @@ _AXIS_DEFAULTS = {"x": (0.0, 1.0, 0.0, 0.0, 0.0), "y": (0.0, 0.0, 1.0, 1.0, 0.0)
 def _axis_parameters(q: str) -> tuple[Parameter, ...]:
     off, rate, amp, freq, phase = _AXIS_DEFAULTS[q]
     return (
-        Parameter(f"{q}_offset", off, "m", f"{q} offset of the target path", tag="X"),
-        Parameter(f"{q}_rate", rate, "m/s", f"{q} constant-rate term of the target path", tag="X"),
-        Parameter(f"{q}_amp", amp, "m", f"{q} sinusoid amplitude of the target path", tag="X"),
-        Parameter(f"{q}_freq", freq, "rad/s", f"{q} sinusoid angular frequency", tag="X"),
-        Parameter(f"{q}_phase", phase, "rad", f"{q} sinusoid phase", tag="X"),
+        Parameter(f"{q}_offset", off, "m", f"{q} offset of the target path", tag="X",
+                  tunable=True),
+        Parameter(f"{q}_rate", rate, "m/s", f"{q} constant-rate term of the target path", tag="X",
+                  tunable=True),
+        Parameter(f"{q}_amp", amp, "m", f"{q} sinusoid amplitude of the target path", tag="X",
+                  tunable=True),
+        Parameter(f"{q}_freq", freq, "rad/s", f"{q} sinusoid angular frequency", tag="X",
+                  tunable=True),
+        Parameter(f"{q}_phase", phase, "rad", f"{q} sinusoid phase", tag="X",
+                  tunable=True),
     )
 
 

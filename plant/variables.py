@@ -45,7 +45,9 @@ class Parameter:
     ``min``/``max`` are bounds of the valid range; ``min_open``/``max_open`` make them strict.
     ``kind`` is ``"Real"`` or ``"Integer"`` (FMI type). ``tag`` is the provenance of the default in
     docs/model.md: R recovered from the paper, X reconstructed, S standard literature form.
-    ``choices`` lists the meaning of each value of an Integer switch.
+    ``choices`` lists the meaning of each value of an Integer switch. ``tunable``: the value may
+    change between communication steps (FMI variability ``tunable``; the block keeps its state);
+    otherwise it is fixed at the end of initialization.
     """
 
     name: str
@@ -59,6 +61,7 @@ class Parameter:
     kind: str = "Real"
     tag: str = "R"
     choices: Mapping[int, str] | None = None
+    tunable: bool = False
 
     def bounds_text(self) -> str:
         """The valid range in words, e.g. ``> 0`` or ``in [0, 1]``."""
