@@ -51,7 +51,7 @@ _SET_INPUT = (INSTANTIATED, INITIALIZATION, STEP_COMPLETE)
 _SET_FIXED = (INSTANTIATED, INITIALIZATION)
 _ANY_BUT_TERMINATED = (INSTANTIATED, INITIALIZATION, STEP_COMPLETE, ERROR)
 _PARAM, _CALCULATED, _INPUT, _OUTPUT = range(4)
-_ROLE_NAMES = ("parameter", "calculated parameter", "input", "output")
+_ROLE_NAMES = ("a parameter", "a calculated parameter", "an input", "an output")
 
 
 def refusal_hint(phase: int, allowed: tuple[int, ...]) -> str:
@@ -197,7 +197,7 @@ class BlockSlave(Fmi2Slave):
                 continue
             if r != _PARAM:
                 what = (f"value reference {vr} does not exist" if r is None else
-                        f"{self.block.name}.{self._name_of(vr)} is a {_ROLE_NAMES[r]}")
+                        f"{self._name_of(vr)} is {_ROLE_NAMES[r]}")
                 self._refuse(f"{call}: {what}; it cannot be set")
                 return
             p = self._param_by_vr[vr]

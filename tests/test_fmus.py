@@ -50,6 +50,11 @@ NAMES = [s.name for s in FMUS]
 WITH_INPUTS = [n for n in NAMES if block_of(BY_NAME[n]).inputs]
 CONTROLLERS = [s.name for s in FMUS if s.kind == "controller"]
 N_REF = int(round((STOP - START) / STEP))
+# A step of a failed instance: the slave's doStep returns False (fmi2Discard) and logs at
+# fmi2Error, which the quadtrack shim turns into fmi2Error. A refused setter: fmi2Error from the
+# shim (pythonfmu 0.7.0 alone answers fmi2OK; the log line says it).
+FAILED_STEP = (DISCARD, ERROR)
+REFUSED = (OK, ERROR)
 
 
 # -- fixtures ------------------------------------------------------------------------------------
@@ -136,7 +141,8 @@ def test_model_description_is_the_block_contract(fmus, name):
 
     for p in block.parameters:
         v = var[p.name]
-        assert (v.causality, v.variability, v.type) == ("parameter", "fixed", p.kind), p.name
+        variability = "tunable" if p.tunable else "fixed"
+        assert (v.causality, v.variability, v.type) == ("parameter", variability, p.kind), p.name
         assert v.unit == _unit(p.unit), p.name
         assert v.description == p.description, p.name
         if p.kind == "Integer":
@@ -158,6 +164,9 @@ def test_model_description_is_the_block_contract(fmus, name):
     for s, _ in block.calculated:
         v = var[s.name]
         assert (v.causality, v.initial) == ("calculatedParameter", "calculated"), s.name
+        # b follows k, c and rho_d, which are tunable
+        assert v.variability == ("tunable" if any(p.tunable for p in block.parameters)
+                                 else "fixed"), s.name
         assert v.unit == _unit(s.unit) and v.description == s.description, s.name
 
     units = {u.name for u in md.unitDefinitions}
@@ -476,7 +485,7 @@ def test_get_set_and_serialized_state_reproduce_a_step_bit_for_bit(fmus, referen
         assert inst.get_outputs() == first2
 
         blob = inst.serialize(state)
-        assert json.loads(blob.rstrip(b"\0"))["version"] == 1
+        assert json.loads(blob.rstrip(b"\0"))["version"] == 2
         restored = inst.deserialize(blob)
         for j in range(5):  # wander off first
             inst.set_inputs(input_signal(name, 1.5 + j * STEP))
@@ -517,13 +526,15 @@ def test_reset_returns_to_the_initial_state(fmus, name):
             bad = input_signal(name, 0.4)
             bad[0] = math.nan
             inst.set_inputs(bad)
-            assert status_of(inst.step, 0.33, STEP) == DISCARD
-            assert status_of(inst.step, 0.33, STEP) == DISCARD
+            assert status_of(inst.step, 0.33, STEP) in FAILED_STEP
+            assert status_of(inst.step, 0.33, STEP) in FAILED_STEP
         assert status_of(inst.reset) == OK
+        inst.fmu.enterInitializationMode()  # values can be read from initialization on
         reals = [q for q in block.parameters if q.kind == "Real"]
         ints = [q for q in block.parameters if q.kind == "Integer"]
         assert inst.get(q.name for q in reals) == [q.default for q in reals]
         assert inst.get_int(q.name for q in ints) == [q.default for q in ints]
+        inst.reset()
         got = run_reference_inputs(inst, name, 50)
         want = run_reference_inputs(fresh, name, 50)
         assert got == want
@@ -595,14 +606,17 @@ def test_non_finite_inputs_are_discarded_with_an_error_naming_them(fmus, name):
             u = input_signal(name, 3 * STEP)
             u[i] = bad
             inst.set_inputs(u)
-            assert status_of(inst.step, 3 * STEP, STEP) == DISCARD
+            assert status_of(inst.step, 3 * STEP, STEP) in FAILED_STEP
             errors = inst.messages(ERROR)
             assert len(errors) == 1, errors
             assert f"input {names[i]}={bad!r} is not finite" in errors[0], errors
             assert f"at t={3 * STEP:.9g} s" in errors[0] and f"'bad{i}'" in errors[0]
             assert inst.get_outputs() == before  # kept, finite
-            inst.set_inputs(input_signal(name, 3 * STEP))  # the instance stays failed
-            assert status_of(inst.step, 3 * STEP, STEP) == DISCARD
+            # the instance stays failed: it takes no inputs and makes no step
+            assert status_of(inst.set_inputs, input_signal(name, 3 * STEP)) in REFUSED
+            assert inst.messages(ERROR)[-1] == (f"{name} 'bad{i}': fmi2SetReal is not allowed in "
+                                                "state Error (call fmi2Reset first)")
+            assert status_of(inst.step, 3 * STEP, STEP) in FAILED_STEP
             assert "fmi2Reset clears it" in inst.messages(ERROR)[-1]
             assert inst.get_outputs() == before and finite(before)
 
@@ -642,11 +656,11 @@ def test_invalid_parameters_are_logged_and_the_instance_refuses_to_step(
         assert errors and text in errors[0], errors
         assert f"{name} 'param' at t=0 s" in errors[0]
         assert applied or "the value was not applied" in errors[0]
-        inst.set_inputs(u0(name))
-        assert status_of(inst.step, 0.0, STEP) == DISCARD
+        assert status_of(inst.step, 0.0, STEP) in FAILED_STEP
         assert "no step after the error" in inst.messages(ERROR)[-1]
+        assert errors[0] in inst.messages(ERROR)[-1]  # it names the first error
         assert finite(inst.get_outputs())
-        assert status_of(inst.step, 0.0, STEP) == DISCARD  # still
+        assert status_of(inst.step, 0.0, STEP) in FAILED_STEP  # still
 
 
 def test_diverging_plant_step_is_discarded_keeping_the_state_and_a_smaller_step_works(fmus):

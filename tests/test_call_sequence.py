@@ -1,0 +1,462 @@
+"""The FMI 2.0 Co-Simulation call sequence of every Python FMU (issue 9): which call is allowed
+in which state, what a refused call does (status, the one log line, nothing changed, no step
+until fmi2Reset), tunable parameters between steps, and corrupted serialized states.
+
+The expected messages are written out here on purpose (not imported from fmus/runtime.py):
+they are the contract the native plant shares.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import fmpy
+import pytest
+from fmu_helpers import ERROR, OK, Instance, status_of
+
+from controllers.apfpc import APFPC
+from controllers.stsm import STSM
+from fmus.blocks import BY_NAME, FMUS, block_of
+from fmus.reference import START, STEP, input_signal, reference_run
+
+NAMES = [s.name for s in FMUS]
+I, N, S, T, E = "Instantiated", "InitializationMode", "StepComplete", "Terminated", "Error"
+STATES = (I, N, S, T, E)
+
+# per block: a fixed parameter, a tunable parameter (each with a valid new value), an output
+FIXED = {"QuadrotorPlant": ("m", 0.6), "APFPCPositionController": ("rho_max", 6.0),
+         "STSMAttitudeController": ("Ixx", 0.005), "SMC2Controller": ("variant", 0)}
+TUNABLE = {"TargetTrajectory": ("x_amp", 0.5), "PaperDisturbance": ("scale", 0.5),
+           "APFPCPositionController": ("k", 12.0), "STSMAttitudeController": ("k1", 0.7),
+           "SMC2Controller": ("eta1", 2.0)}
+GARBAGE = b"\x00not json at all\xff"
+
+ALL = set(STATES)
+ALLOWED = {
+    "setupExperiment": {I}, "enterInitializationMode": {I}, "exitInitializationMode": {N},
+    "doStep": {S}, "set_fixed": {I, N}, "set_tunable": {I, N, S}, "set_input": {I, N, S},
+    "set_output": set(), "get": {N, S, T, E}, "terminate": {S, E}, "reset": ALL,
+    "getFMUstate": ALL - {T}, "setFMUstate": ALL - {T}, "set_garbage_state": set(),
+}
+# the state an allowed call leaves the instance in (default: where it was)
+NEXT = {("enterInitializationMode", I): N, ("exitInitializationMode", N): S,
+        ("terminate", S): T, ("terminate", E): T, ("setFMUstate", I): S, ("setFMUstate", N): S,
+        ("setFMUstate", E): S, **{("reset", s): I for s in STATES}}
+FMI_CALL = {"setupExperiment": "fmi2SetupExperiment",
+            "enterInitializationMode": "fmi2EnterInitializationMode",
+            "exitInitializationMode": "fmi2ExitInitializationMode", "doStep": "fmi2DoStep",
+            "set_fixed": "fmi2SetReal", "set_tunable": "fmi2SetReal", "set_input": "fmi2SetReal",
+            "set_output": "fmi2SetReal", "get": "fmi2GetReal", "terminate": "fmi2Terminate",
+            "getFMUstate": "fmi2GetFMUstate", "setFMUstate": "fmi2SetFMUstate",
+            "set_garbage_state": "fmi2SetFMUstate"}
+BEFORE = "only allowed before fmi2EnterInitializationMode; fmi2Reset starts over"
+HINT = {
+    I: {"exitInitializationMode": "call fmi2EnterInitializationMode first",
+        "get": "call fmi2EnterInitializationMode first",
+        "doStep": "call fmi2ExitInitializationMode first",
+        "terminate": "call fmi2ExitInitializationMode first"},
+    N: {"setupExperiment": BEFORE, "enterInitializationMode": BEFORE,
+        "doStep": "call fmi2ExitInitializationMode first",
+        "terminate": "call fmi2ExitInitializationMode first"},
+    S: {"setupExperiment": BEFORE, "enterInitializationMode": BEFORE,
+        "exitInitializationMode": "initialization is over; fmi2Reset starts over"},
+}
+
+
+def _applicable(name: str, call: str) -> bool:
+    block = block_of(BY_NAME[name])
+    return {"set_fixed": name in FIXED, "set_tunable": name in TUNABLE,
+            "set_input": bool(block.inputs)}.get(call, True)
+
+
+CASES = [(n, s, c) for n in NAMES for s in STATES for c in ALLOWED if _applicable(n, c)]
+
+
+# -- fixtures and helpers ------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def fmus(fmu_dir, tmp_path_factory):
+    """name -> (unzip dir, model description, an instance that keeps the library loaded)."""
+    root = tmp_path_factory.mktemp("seq")
+    out = {}
+    for name in NAMES:
+        unzipdir = Path(fmpy.extract(str(fmu_dir / f"{name}.fmu"), str(root / name)))
+        md = fmpy.read_model_description(str(unzipdir))
+        out[name] = (unzipdir, md, Instance(unzipdir, md, "keep"))
+    yield out
+    for _, _, keep in out.values():
+        keep.free()
+
+
+@pytest.fixture(scope="module")
+def references():
+    """name -> the in-process outputs at the first four communication points."""
+    return {n: [list(y) for y in reference_run(BY_NAME[n], stop=START + 3 * STEP)[2]]
+            for n in NAMES}
+
+
+@pytest.fixture(scope="module")
+def donor_blobs(fmus):
+    """name -> a serialized FMU state (StepComplete, after one step) of another instance."""
+    out = {}
+    for name in NAMES:
+        d = new(fmus, name, "donor")
+        try:
+            to_step_complete(d, name)
+            state = d.get_state()
+            out[name] = d.serialize(state)
+            d.free_state(state)
+        finally:
+            d.free(library=False)
+    return out
+
+
+def new(fmus, name, inst="seq") -> Instance:
+    unzipdir, md, keep = fmus[name]
+    return Instance(unzipdir, md, inst, fmu=keep.fmu)
+
+
+def refused(status: int) -> bool:
+    """A refused call answers fmi2Error (the shim turns the slave's error line into it)."""
+    return status >= ERROR
+
+
+def to_step_complete(inst: Instance, name: str) -> None:
+    inst.initialize(inputs=input_signal(name, START), start=START)
+    inst.set_inputs(input_signal(name, START))
+    inst.step(START, STEP)
+
+
+def bring_to(inst: Instance, name: str, state: str) -> None:
+    """Drive a fresh instance into ``state`` through allowed calls only (Error: one refusal)."""
+    if state == I:
+        return
+    if state == N:
+        inst.fmu.setupExperiment(startTime=START)
+        inst.fmu.enterInitializationMode()
+        return
+    to_step_complete(inst, name)
+    if state == T:
+        inst.fmu.terminate()
+    elif state == E:
+        status_of(inst.fmu.enterInitializationMode)  # refused: into Error
+    assert len(inst.messages(ERROR)) == (state == E)
+
+
+def snapshot(inst: Instance, state: str):
+    """What a refused call must not change: every variable (Terminated: no FMU state there), or
+    the whole serialized FMU state except the call-sequence state and the error text."""
+    if state == T:
+        return inst.get(_reals(inst))
+    st = inst.get_state()
+    data = json.loads(inst.serialize(st).rstrip(b"\0"))
+    inst.free_state(st)
+    for key in ("phase", "failed"):
+        data.pop(key)
+    return data
+
+
+def _reals(inst: Instance) -> list[str]:
+    return [v.name for v in inst.md.modelVariables if v.type == "Real"]
+
+
+def phase_of(inst: Instance) -> str:
+    st = inst.get_state()
+    data = json.loads(inst.serialize(st).rstrip(b"\0"))
+    inst.free_state(st)
+    return STATES[data["phase"]]
+
+
+def make_call(inst: Instance, name: str, call: str, donor: bytes) -> int:
+    """Run one call; its FMI status."""
+    fmu = inst.fmu
+    block = block_of(BY_NAME[name])
+    if call == "setupExperiment":
+        return status_of(fmu.setupExperiment, startTime=START)
+    if call in ("enterInitializationMode", "exitInitializationMode", "terminate", "reset"):
+        return status_of(getattr(fmu, call))
+    if call == "doStep":
+        return status_of(inst.step, START + STEP, STEP)
+    if call == "set_fixed":
+        return status_of(inst.set, dict([FIXED[name]]))
+    if call == "set_tunable":
+        return status_of(inst.set, dict([TUNABLE[name]]))
+    if call == "set_input":
+        return status_of(inst.set_inputs, input_signal(name, 0.5))
+    if call == "set_output":
+        return status_of(inst.set, {block.output_names[0]: 1.0})
+    if call == "get":
+        return status_of(inst.get, block.output_names)
+    if call == "getFMUstate":
+        got = []
+        status = status_of(lambda: got.append(fmu.getFMUstate()))
+        if got:
+            fmu.freeFMUstate(got[0])
+        return status
+    blob = donor if call == "setFMUstate" else GARBAGE
+    st = inst.deserialize(blob)  # a class-level decode: never fails
+    try:
+        return status_of(inst.set_state, st)
+    finally:
+        inst.free_state(st)
+
+
+def expected_refusal(name: str, inst: str, call: str, state: str) -> str:
+    head = f"{name} '{inst}': "
+    if call == "set_fixed" and state == S:
+        p = FIXED[name][0]
+        return head + f"parameter {p} is fixed; it can only be set before " \
+                      "fmi2ExitInitializationMode"
+    if call == "set_output" and state in (I, N, S):
+        return head + f"fmi2SetReal: {block_of(BY_NAME[name]).output_names[0]} is an output; " \
+                      "it cannot be set"
+    if call == "set_garbage_state" and state != T:
+        return head + (f"fmi2SetFMUstate: not a valid {name} FMU state of version 2 (the bytes "
+                       "do not decode (UnicodeDecodeError: ")
+    if call == "doStep" and state == E:  # it names the error the instance is stuck on
+        return head + "fmi2DoStep is not allowed in state Error (no step after the error \""
+    fmi = FMI_CALL[call]
+    if call == "set_fixed" and FIXED[name][0] == "variant":
+        fmi = "fmi2SetInteger"
+    hint = "call fmi2Reset first" if state in (T, E) else HINT[state][call]
+    return head + f"{fmi} is not allowed in state {state} ({hint})"
+
+
+def assert_working(inst: Instance, name: str, references) -> None:
+    """After fmi2Reset: an initialization and three steps give the in-process model's outputs."""
+    inst.initialize(inputs=input_signal(name, START), start=START)
+    got = [inst.get_outputs()]
+    for k in range(3):
+        t = START + k * STEP
+        inst.set_inputs(input_signal(name, t))
+        inst.step(t, (START + (k + 1) * STEP) - t)
+        got.append(inst.get_outputs())
+    assert got == references[name]
+    assert not inst.messages(ERROR)
+
+
+# -- the matrix ----------------------------------------------------------------------------------
+@pytest.mark.parametrize(("name", "state", "call"), CASES)
+def test_call_in_state(fmus, references, donor_blobs, name, state, call):
+    inst = new(fmus, name, "seq")
+    try:
+        bring_to(inst, name, state)
+        errors_before = len(inst.messages(ERROR))
+        before = snapshot(inst, state)
+        status = make_call(inst, name, call, donor_blobs[name])
+        new_errors = inst.messages(ERROR)[errors_before:]
+        if state in ALLOWED[call]:
+            assert status == OK and not new_errors, (status, new_errors)
+            after = NEXT.get((call, state), state)
+            if after != T:
+                assert phase_of(inst) == after
+            else:  # Terminated: values can be read, nothing steps
+                assert status_of(inst.get, _reals(inst)) == OK
+                assert refused(status_of(inst.step, START + STEP, STEP))
+            return
+        want = expected_refusal(name, "seq", call, state)
+        assert len(new_errors) == 1, new_errors
+        assert new_errors[0].startswith(want), (new_errors[0], want)
+        assert refused(status), status
+        assert snapshot(inst, state) == before  # nothing changed
+        # in Error now: no step (every time) until fmi2Reset
+        for _ in range(2):
+            n = len(inst.messages(ERROR))
+            assert refused(status_of(inst.step, START + STEP, STEP))
+            msg = inst.messages(ERROR)[n:]
+            assert len(msg) == 1 and msg[0].startswith(
+                f"{name} 'seq': fmi2DoStep is not allowed in state Error (no step after the "
+                "error \""), msg
+            assert "fmi2Reset clears it" in msg[0]
+        assert status_of(inst.reset) == OK
+        inst.logs.clear()
+        assert_working(inst, name, references)
+    finally:
+        inst.free(library=False)
+
+
+def test_the_matrix_covers_every_state_and_call():
+    assert {s for _, s, _ in CASES} == set(STATES)
+    assert {c for _, _, c in CASES} == set(ALLOWED)
+    refusals = sum(1 for n, s, c in CASES if s not in ALLOWED[c])
+    assert refusals > len(CASES) // 2  # most combinations are refused
+
+
+# -- the issue's scenarios -----------------------------------------------------------------------
+def test_fixed_mass_change_mid_run_is_refused_and_keeps_the_state(fmus, references):
+    """Issue 9: 500 steps at U1 = 6, then setReal m = 0.5 answered OK and reset x, z, vz."""
+    inst = new(fmus, "QuadrotorPlant", "plant")
+    try:
+        inst.initialize()
+        u = [6.0] + [0.0] * 9  # thrust above the weight (4.9 N): it climbs
+        for k in range(500):
+            inst.set_inputs(u)
+            inst.step(k * STEP, STEP)
+        before = inst.get(["x", "z", "vz"])
+        assert before[1] > 1.6 and before[2] > 0.5  # moved away from z0 = 1.5, vz = 0
+        assert refused(status_of(inst.set, {"m": 0.5}))
+        assert inst.messages(ERROR) == ["QuadrotorPlant 'plant': parameter m is fixed; it can "
+                                        "only be set before fmi2ExitInitializationMode"]
+        assert inst.get(["x", "z", "vz"]) == before
+        assert inst.get(["m"]) == [0.5]  # the default was never replaced (0.5 is it)
+        assert refused(status_of(inst.step, 500 * STEP, STEP))
+        assert inst.get(["x", "z", "vz"]) == before
+        assert status_of(inst.reset) == OK
+        inst.logs.clear()
+        assert_working(inst, "QuadrotorPlant", references)
+    finally:
+        inst.free(library=False)
+
+
+def _stsm_run(changed_at: int | None, gains: dict[str, float], steps: int):
+    """In-process STSM over the reference inputs; at step ``changed_at`` a model with
+    ``gains`` takes over the state (what a tunable change between steps means)."""
+    model = STSM()
+    out = []
+    for k in range(steps):
+        t = START + k * STEP
+        u = input_signal("STSMAttitudeController", t)
+        if k == changed_at:
+            state = model.get_state()
+            model = STSM(**gains)
+            model.set_state(state)
+        out.append(model.outputs(u))
+        model.advance((START + (k + 1) * STEP) - t)
+    return out
+
+
+def test_tunable_stsm_gains_change_mid_run_keeping_the_state(fmus):
+    name, k_change, steps = "STSMAttitudeController", 300, 340
+    gains = {"k1": 0.9, "k2": 2.0, "filter_wn": 30.0}
+    inst = new(fmus, name, "stsm")
+    try:
+        inst.initialize(inputs=input_signal(name, START), start=START)
+        got = []
+        for k in range(steps):
+            t = START + k * STEP
+            if k == k_change:
+                assert status_of(inst.set, gains) == OK
+                assert inst.get(list(gains)) == list(gains.values())
+            inst.set_inputs(input_signal(name, t))
+            got.append(inst.get_outputs())
+            inst.step(t, (START + (k + 1) * STEP) - t)
+        assert not inst.messages(ERROR)
+    finally:
+        inst.free(library=False)
+    want = _stsm_run(k_change, gains, steps)
+    assert got == want
+    unchanged = _stsm_run(None, {}, steps)
+    assert got[:k_change] == unchanged[:k_change]
+    assert max(abs(a - b) for a, b in zip(got[-1], unchanged[-1], strict=True)) > 1e-6
+    # the state was kept: a model restarted with the new gains at that point differs
+    fresh = STSM(**gains)
+    u = input_signal(name, START + k_change * STEP)
+    assert max(abs(a - b) for a, b in zip(fresh.outputs(u), got[k_change], strict=True)) > 1e-9
+
+
+def test_tunable_change_that_breaks_a_relation_is_refused_and_changes_nothing(fmus):
+    name = "APFPCPositionController"
+    inst = new(fmus, name, "apf")
+    try:
+        to_step_complete(inst, name)
+        for k in range(1, 50):
+            inst.set_inputs(input_signal(name, k * STEP))
+            inst.step(k * STEP, STEP)
+        names = ["rho_d", "k", "b"]
+        before, y_before = inst.get(names), inst.get_outputs()
+        assert refused(status_of(inst.set, {"k": 11.0, "rho_d": 0.5}))  # rho_min = 0.9589
+        errors = inst.messages(ERROR)
+        assert errors == [f"{name} 'apf' at t={50 * STEP:.9g} s: parameter rho_min=0.9589 must "
+                          f"be < rho_d=0.5 ({name}); the value was not applied"]
+        assert inst.get(names) == before and inst.get_outputs() == y_before
+        assert refused(status_of(inst.step, 50 * STEP, STEP))
+    finally:
+        inst.free(library=False)
+
+
+def test_tunable_apfpc_change_updates_the_calculated_b_and_keeps_d_hat(fmus):
+    name = "APFPCPositionController"
+    inst = new(fmus, name, "apf2")
+    model = APFPC()
+    try:
+        inst.initialize(inputs=input_signal(name, START), start=START)
+        for k in range(200):
+            t = k * STEP
+            if k == 100:
+                assert status_of(inst.set, {"k": 12.0, "rho_d": 2.5}) == OK
+                state = model.get_state()
+                model = APFPC(k=12.0, rho_d=2.5)
+                model.set_state(state)
+            u = input_signal(name, t)
+            inst.set_inputs(u)
+            assert inst.get_outputs() == model.outputs(u)
+            inst.step(t, STEP)
+            model.advance(STEP)
+        assert inst.get(["b"]) == [model.b] and model.b != APFPC().b
+        assert any(abs(d) > 1e-6 for d in model.d_hat)
+        assert not inst.messages(ERROR)
+    finally:
+        inst.free(library=False)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_wrong_shaped_states_are_refused_and_a_valid_one_restores(fmus, donor_blobs, name):
+    good = json.loads(donor_blobs[name].rstrip(b"\0"))
+    bad = [b"[1, 2, 3]", b"\"text\"", b"{" * 100000,
+           json.dumps({**good, "version": 1}).encode(),
+           json.dumps({**good, "real": good["real"][:-1]}).encode(),
+           json.dumps({**good, "time": "soon"}).encode(),
+           json.dumps({**good, "phase": 7}).encode()]
+    if good["model"] is not None:
+        bad.append(json.dumps({**good, "model": good["model"] + [1.0]}).encode())
+    for blob in bad:
+        inst = new(fmus, name, "shape")
+        try:
+            to_step_complete(inst, name)
+            y = inst.get_outputs()
+            st = inst.deserialize(blob)
+            assert refused(status_of(inst.set_state, st))
+            inst.free_state(st)
+            errors = inst.messages(ERROR)
+            assert len(errors) == 1 and errors[0].startswith(
+                f"{name} 'shape': fmi2SetFMUstate: not a valid {name} FMU state of version 2 ("
+            ), errors
+            assert errors[0].endswith("; nothing was changed")
+            assert inst.get_outputs() == y
+            assert refused(status_of(inst.step, START + STEP, STEP))
+            assert status_of(inst.reset) == OK
+            n_errors = len(inst.messages(ERROR))
+            st = inst.deserialize(donor_blobs[name])
+            assert status_of(inst.set_state, st) == OK  # a valid state brings StepComplete
+            inst.free_state(st)
+            inst.set_inputs(input_signal(name, START + STEP))
+            assert status_of(inst.step, START + STEP, STEP) == OK
+            assert len(inst.messages(ERROR)) == n_errors
+        finally:
+            inst.free(library=False)
+
+
+# -- fmpy simulate with a bad start value --------------------------------------------------------
+BAD_START = {"QuadrotorPlant": ("m", "-1", "parameter m=-1.0 must be > 0"),
+             "TargetTrajectory": ("x_amp", "inf", "parameter x_amp=inf must be finite"),
+             "PaperDisturbance": ("scale", "-0.1", "parameter scale=-0.1 must be >= 0"),
+             "APFPCPositionController": ("lam1", "-0.5", "parameter lam1=-0.5 must be >= 0"),
+             "STSMAttitudeController": ("filter_wn", "0", "parameter filter_wn=0.0 must be > 0"),
+             "SMC2Controller": ("variant", "2", "parameter variant=2 must be one of 0, 1")}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmpy_simulate_with_a_bad_start_value_fails_with_the_message(fmu_dir, tmp_path, name):
+    param, value, text = BAD_START[name]
+    # --debug-logging: pythonfmu forwards the FMU's log lines only when logging is on
+    cmd = [sys.executable, "-m", "fmpy.cli", "simulate", str(fmu_dir / f"{name}.fmu"),
+           "--stop-time", "1", "--start-values", param, value, "--debug-logging",
+           "--output-file", str(tmp_path / "out.csv")]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode > 0, (proc.returncode, out)  # an error exit, not a signal
+    assert f"[ERROR] {name} '{name}' at t=0 s: {text}; the value was not applied" in out, out
+    assert "fmi2SetReal failed with status 3" in out or "fmi2SetInteger failed with status 3" \
+        in out, out
