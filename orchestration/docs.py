@@ -27,8 +27,9 @@ def block_markdown(block) -> str:
              "|---|---|---|---|---|---|"]
     for p in block.parameters:
         default = int(p.default) if p.kind == "Integer" else f"{p.default:.10g}"
-        lines.append(f"| `{p.name}` | parameter ({p.kind}) | {p.unit or '–'} | {default} | "
-                     f"{_cell(p.bounds_text())} | {_cell(p.description)} |")
+        variability = "tunable" if p.tunable else "fixed"
+        lines.append(f"| `{p.name}` | {variability} parameter ({p.kind}) | {p.unit or '–'} | "
+                     f"{default} | {_cell(p.bounds_text())} | {_cell(p.description)} |")
     for s, _ in block.calculated:
         lines.append(f"| `{s.name}` | calculated parameter | {s.unit or '–'} | – | – | "
                      f"{_cell(s.description)} |")
@@ -40,8 +41,13 @@ def block_markdown(block) -> str:
     return "\n".join(lines)
 
 
+VARIABILITY_NOTE = ("A *fixed* parameter can be set until the end of initialization, a *tunable* "
+                    "one also between communication steps, keeping the block's state "
+                    "([docs/fmus.md](docs/fmus.md)).")
+
+
 def variables_markdown() -> str:
-    return "\n\n".join(block_markdown(b) for b in _blocks())
+    return "\n\n".join([VARIABILITY_NOTE, *(block_markdown(b) for b in _blocks())])
 
 
 def readme_with_variables(text: str) -> str:
