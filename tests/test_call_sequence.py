@@ -460,3 +460,17 @@ def test_fmpy_simulate_with_a_bad_start_value_fails_with_the_message(fmu_dir, tm
     assert f"[ERROR] {name} '{name}' at t=0 s: {text}; the value was not applied" in out, out
     assert "fmi2SetReal failed with status 3" in out or "fmi2SetInteger failed with status 3" \
         in out, out
+
+
+def test_variable_tables_and_model_description_say_fixed_or_tunable(fmus):
+    from orchestration.docs import variables_markdown
+
+    md = variables_markdown()
+    for spec in FMUS:
+        block = block_of(spec)
+        var = {v.name: v for v in fmus[spec.name][1].modelVariables}
+        for p in block.parameters:
+            kind = "tunable" if p.tunable else "fixed"
+            assert f"| `{p.name}` | {kind} parameter ({p.kind}) |" in md, p.name
+            assert var[p.name].variability == kind, (spec.name, p.name)
+    assert "| `k1` | tunable parameter (Real) |" in md and "| `m` | fixed parameter (Real) |" in md
