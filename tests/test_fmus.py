@@ -647,8 +647,12 @@ def test_invalid_parameters_are_logged_and_the_instance_refuses_to_step(
         else:
             read = inst.get_int([param])[0] if p.kind == "Integer" else inst.get([param])[0]
             assert read == p.default
-        assert status_of(inst.fmu.exitInitializationMode) == (ERROR if applied else OK)
-        inst.set_inputs(u0(name))
+        # in Error since that refusal: initialization cannot end, inputs are refused
+        assert status_of(inst.fmu.exitInitializationMode) == ERROR
+        assert inst.messages(ERROR)[-1] == (f"{name} 'param': fmi2ExitInitializationMode is not "
+                                            "allowed in state Error (call fmi2Reset first)")
+        if block_of(BY_NAME[name]).inputs:
+            assert status_of(inst.set_inputs, u0(name)) == ERROR
         errors = inst.messages(ERROR)
         assert errors and text in errors[0], errors
         assert f"{name} 'param' at t=0 s" in errors[0]
