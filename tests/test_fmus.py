@@ -136,7 +136,8 @@ def test_model_description_is_the_block_contract(fmus, name):
 
     for p in block.parameters:
         v = var[p.name]
-        assert (v.causality, v.variability, v.type) == ("parameter", "fixed", p.kind), p.name
+        variability = "tunable" if p.tunable else "fixed"
+        assert (v.causality, v.variability, v.type) == ("parameter", variability, p.kind), p.name
         assert v.unit == _unit(p.unit), p.name
         assert v.description == p.description, p.name
         if p.kind == "Integer":
@@ -158,6 +159,9 @@ def test_model_description_is_the_block_contract(fmus, name):
     for s, _ in block.calculated:
         v = var[s.name]
         assert (v.causality, v.initial) == ("calculatedParameter", "calculated"), s.name
+        # b follows k, c and rho_d, which are tunable
+        assert v.variability == ("tunable" if any(p.tunable for p in block.parameters)
+                                 else "fixed"), s.name
         assert v.unit == _unit(s.unit) and v.description == s.description, s.name
 
     units = {u.name for u in md.unitDefinitions}
@@ -476,7 +480,7 @@ def test_get_set_and_serialized_state_reproduce_a_step_bit_for_bit(fmus, referen
         assert inst.get_outputs() == first2
 
         blob = inst.serialize(state)
-        assert json.loads(blob.rstrip(b"\0"))["version"] == 1
+        assert json.loads(blob.rstrip(b"\0"))["version"] == 2
         restored = inst.deserialize(blob)
         for j in range(5):  # wander off first
             inst.set_inputs(input_signal(name, 1.5 + j * STEP))
@@ -520,10 +524,12 @@ def test_reset_returns_to_the_initial_state(fmus, name):
             assert status_of(inst.step, 0.33, STEP) == ERROR
             assert status_of(inst.step, 0.33, STEP) == ERROR
         assert status_of(inst.reset) == OK
+        inst.fmu.enterInitializationMode()  # values can be read from initialization on
         reals = [q for q in block.parameters if q.kind == "Real"]
         ints = [q for q in block.parameters if q.kind == "Integer"]
         assert inst.get(q.name for q in reals) == [q.default for q in reals]
         assert inst.get_int(q.name for q in ints) == [q.default for q in ints]
+        inst.reset()
         got = run_reference_inputs(inst, name, 50)
         want = run_reference_inputs(fresh, name, 50)
         assert got == want
@@ -601,7 +607,10 @@ def test_non_finite_inputs_are_discarded_with_an_error_naming_them(fmus, name):
             assert f"input {names[i]}={bad!r} is not finite" in errors[0], errors
             assert f"at t={3 * STEP:.9g} s" in errors[0] and f"'bad{i}'" in errors[0]
             assert inst.get_outputs() == before  # kept, finite
-            inst.set_inputs(input_signal(name, 3 * STEP))  # the instance stays failed
+            # the instance stays failed: it takes no inputs and makes no step
+            assert status_of(inst.set_inputs, input_signal(name, 3 * STEP)) == ERROR
+            assert inst.messages(ERROR)[-1] == (f"{name} 'bad{i}': fmi2SetReal is not allowed in "
+                                                "state Error (call fmi2Reset first)")
             assert status_of(inst.step, 3 * STEP, STEP) == ERROR
             assert "fmi2Reset clears it" in inst.messages(ERROR)[-1]
             assert inst.get_outputs() == before and finite(before)
@@ -638,15 +647,19 @@ def test_invalid_parameters_are_logged_and_the_instance_refuses_to_step(
         else:
             read = inst.get_int([param])[0] if p.kind == "Integer" else inst.get([param])[0]
             assert read == p.default
-        assert status_of(inst.fmu.exitInitializationMode) == (ERROR if applied else OK)
-        inst.set_inputs(u0(name))
+        # in Error since that refusal: initialization cannot end, inputs are refused
+        assert status_of(inst.fmu.exitInitializationMode) == ERROR
+        assert inst.messages(ERROR)[-1] == (f"{name} 'param': fmi2ExitInitializationMode is not "
+                                            "allowed in state Error (call fmi2Reset first)")
+        if block_of(BY_NAME[name]).inputs:
+            assert status_of(inst.set_inputs, u0(name)) == ERROR
         errors = inst.messages(ERROR)
         assert errors and text in errors[0], errors
         assert f"{name} 'param' at t=0 s" in errors[0]
         assert applied or "the value was not applied" in errors[0]
-        inst.set_inputs(u0(name))
         assert status_of(inst.step, 0.0, STEP) == ERROR
         assert "no step after the error" in inst.messages(ERROR)[-1]
+        assert errors[0] in inst.messages(ERROR)[-1]  # it names the first error
         assert finite(inst.get_outputs())
         assert status_of(inst.step, 0.0, STEP) == ERROR  # still
 
