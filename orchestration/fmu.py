@@ -91,6 +91,7 @@ class LogBook:
 
     def __init__(self, keep: int = 200):
         self.lines: dict[str, deque] = {}
+        self.worst: dict[str, int] = {}  # the worst status each instance has logged
         self.keep = keep
         self.callbacks, self.key = log_callbacks(self.add)
 
@@ -99,6 +100,8 @@ class LogBook:
         text = message.decode(errors="replace") if isinstance(message, bytes) else str(message)
         self.lines.setdefault(name, deque(maxlen=self.keep)).append(
             f"[{STATUS.get(status, status)}] {text}")
+        if isinstance(status, int) and status > self.worst.get(name, 0):
+            self.worst[name] = status
 
     def of(self, name: str) -> list[str]:
         return list(self.lines.get(name, ()))
@@ -194,12 +197,35 @@ class FmuInstance:
         self.alive = True
         self.fatal = False
 
-    def fail(self, what: str, status: int, t: float):
+    def fail(self, what: str, status: int, t: float, note: str = ""):
+        """Raise FmuError: ``status`` was the answer to ``what`` at t (s), with the FMU's log
+        and an optional ``note`` of the master's."""
         if status >= 4:
             self.fatal = True
         log = "\n  ".join(self.logbook.of(self.name)) or "(no log lines)"
+        note = f" ({note})" if note else ""
         raise FmuError(f"{self.name} answered {STATUS.get(status, status)} to {what} at "
-                       f"t={t:.9g} s; its log:\n  {log}")
+                       f"t={t:.9g} s{note}; its log:\n  {log}")
+
+    def check(self, status: int, what: str, t: float) -> None:
+        """FmuError (see :meth:`fail`) if ``status`` is worse than Warning."""
+        if status > 1:
+            self.fail(what, status, t)
+
+    def last_log_is_error(self) -> bool:
+        """True if the FMU's last log line has status Error or Fatal: its Discard then reports
+        a failure (our slaves log Error and answer Discard, see docs/fmus.md), not a step
+        that was too large, and a retry with smaller steps cannot help."""
+        lines = self.logbook.of(self.name)
+        return bool(lines) and lines[-1].startswith(("[Error]", "[Fatal]"))
+
+    def check_log(self, what: str, t: float) -> None:
+        """FmuError if the FMU has logged at status Error or worse, whatever the status it
+        answered: an FMU that reports a problem only in its log has still failed."""
+        if self.logbook.worst.get(self.name, 0) >= 3:
+            log = "\n  ".join(self.logbook.of(self.name))
+            raise FmuError(f"{self.name} logged an error during {what} at t={t:.9g} s; its "
+                           f"log:\n  {log}")
 
     def call(self, what: str, t: float, *args):
         """Call fmpy's ``self.slave.<what>(*args)``, turning a failed status into FmuError."""

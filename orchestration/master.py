@@ -13,7 +13,12 @@ results recorded up to then.
 from __future__ import annotations
 
 import ctypes
+import logging
 import math
+import signal
+import sys
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,6 +29,19 @@ from .results import Results
 from .schedule import causal_order, check_mode
 from .ssp import SystemDesc, SystemFileError, read_ssd
 
+_log = logging.getLogger("quadtrack.master")
+
+MAX_RETRIES = 4
+"""Default number of retries of a step answered with fmi2Discard (h/2, h/4, h/8, h/16)."""
+
+CHECKPOINT_EVERY = 100
+"""Steps between two checkpoints of the whole system while a Discard can be retried: the cost
+of one checkpoint (every FMU's fmi2GetFMUstate) spread over this many steps, against at most
+this many steps replayed per retry."""
+
+MAX_RECORD_BYTES = 1 << 30
+"""Largest record the master allocates (rows x columns x 8 bytes): 1 GiB."""
+
 
 class MasterError(RuntimeError):
     """A run stopped. ``results`` holds what was recorded before the failure (may be None)."""
@@ -31,6 +49,100 @@ class MasterError(RuntimeError):
     def __init__(self, message: str, results: Results | None = None):
         super().__init__(message)
         self.results = results
+
+
+class Interrupted(MasterError):
+    """The run was stopped between two steps by a signal (``signum``) at ``time`` (s);
+    ``results`` holds every row recorded up to and including ``time``. No FMU failed."""
+
+    def __init__(self, signum: int, time: float, results: Results):
+        try:
+            name = signal.Signals(signum).name
+        except ValueError:
+            name = str(signum)
+        super().__init__(f"interrupted ({name}) at t = {time:.9g} s", results)
+        self.signum, self.time = signum, time
+
+
+class StopRequest:
+    """A flag set by a signal handler (:func:`stop_on_signals`) and read by the master
+    between steps: ``signum`` is 0 until a stop is requested."""
+
+    __slots__ = ("signum",)
+
+    def __init__(self):
+        self.signum = 0
+
+
+@contextmanager
+def stop_on_signals(signums=(signal.SIGINT, signal.SIGTERM)):
+    """Within the block, the signals ``signums`` only set the :class:`StopRequest` it yields
+    (the master stops between two steps with :class:`Interrupted`); the previous handlers
+    are restored afterwards. Why: a pythonfmu slave runs its Python code in this process, so
+    the KeyboardInterrupt of the default handler would be raised inside the slave and turned
+    into fmi2Fatal. Outside the main thread no handler can be installed: a plain flag."""
+    stop = StopRequest()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+
+    def handler(signum, frame):
+        stop.signum = stop.signum or signum
+
+    old = {s: signal.signal(s, handler) for s in signums}
+    try:
+        yield stop
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def time_grid(start: float, stop: float, step: float,
+              output_interval: float | None = None) -> tuple[int, int, int]:
+    """``(n_steps, every, rows)`` of a run from ``start`` to ``stop`` (s) at ``step`` (s),
+    recording each ``every`` steps (``output_interval`` rounded to a multiple of the step,
+    at least one step; default every step) plus the last point: ``rows`` points in all.
+
+    The run ends at ``stop``, so the step must divide the run: a step that leaves more than
+    rounding (1e-9 of a step) over is refused with a step that would do, as is a step longer
+    than the run. t_k = start + k*step (an integer count, no accumulated rounding), and the
+    last row is labelled ``stop`` exactly (t_n differs from it by rounding only: every step
+    has the same size, so a resumed run repeats one long run bit for bit). Raises
+    MasterError."""
+    if not (math.isfinite(start) and math.isfinite(stop) and stop > start):
+        raise MasterError(f"the stop time {stop!r} s must be finite and after the start time "
+                          f"{start!r} s")
+    if not (step > 0 and math.isfinite(step)):
+        raise MasterError(f"the step must be a positive number of seconds, got {step!r}")
+    span = stop - start
+    ratio = span / step
+    n = round(ratio)
+    if n < 1:
+        raise MasterError(f"the step {step:g} s is longer than the run ({span:g} s from "
+                          f"t = {start:g} s to {stop:g} s); choose a step of at most {span:g} s")
+    if abs(ratio - n) > 1e-9 + 4 * sys.float_info.epsilon * n:
+        better = span / math.ceil(ratio)
+        raise MasterError(f"the step {step:g} s does not divide the run of {span:g} s "
+                          f"({ratio:.6g} steps), so it would not end at {stop:g} s; "
+                          f"choose a step that does, e.g. {better:.6g} s")
+    if output_interval is not None and not (output_interval > 0
+                                            and math.isfinite(output_interval)):
+        raise MasterError(f"the output interval must be a positive number of seconds, "
+                          f"got {output_interval!r}")
+    every = 1 if output_interval is None else max(1, round(output_interval / step))
+    every = min(every, n)
+    return n, every, n // every + 1 + (1 if n % every else 0)
+
+
+def check_record_size(rows: int, columns: int, limit: int = MAX_RECORD_BYTES) -> int:
+    """The record's size in bytes (rows x columns x 8); MasterError above ``limit``."""
+    size = rows * columns * 8
+    if size > limit:
+        raise MasterError(f"the results would take {size / 1e9:.3g} GB ({rows} rows x "
+                          f"{columns} columns x 8 bytes), more than the {limit / 2**30:g} GiB "
+                          f"the master allocates; record less often (a longer output "
+                          f"interval, --output-interval) or run a shorter time")
+    return size
 
 
 @dataclass
@@ -176,6 +288,8 @@ class Cosimulation:
         self.system, self.step, self.mode = system, step, check_mode(mode)
         self.start_time = start_time
         self.k = 0
+        self._ck = None        # the checkpoint of a run that may retry a Discard
+        self._no_retry = None  # why a Discard cannot be retried, if it cannot
         self._run = _Run(system)
         self.columns = ["time", *[c for c, _, _ in self._run.columns]]
         io = self._run.io
@@ -186,6 +300,8 @@ class Cosimulation:
             _propagate(io, self._run.Yn, start_time, everything=True)
             for e in io:
                 e[1].call("exitInitializationMode", start_time)
+            for e in io:  # an error logged during initialization, even with status OK
+                e[1].check_log("initialization", start_time)
         except (FmuError, OSError) as exc:
             self._run.free()
             raise MasterError(f"{system.name}: initialization failed: {exc}") from exc
@@ -213,26 +329,33 @@ class Cosimulation:
         self._run.free()
 
     def run(self, stop_time: float, output_interval: float | None = None,
-            progress=None) -> Results:
+            progress=None, *, max_retries: int = MAX_RETRIES,
+            stop: StopRequest | None = None) -> Results:
         """Step from the current time to ``stop_time`` (s), recording every output each
-        ``output_interval`` (s, a multiple of the step; default every step), both ends
-        included. ``progress(fraction)`` is called about 100 times."""
-        if not (stop_time > self.time and math.isfinite(stop_time)):
-            raise MasterError(f"stop time {stop_time!r} must be finite and after {self.time!r}")
+        ``output_interval`` (s, rounded to a multiple of the step; default every step), both
+        ends included; the last row is at ``stop_time`` exactly (see :func:`time_grid`).
+        ``progress(fraction)`` is called about 100 times.
+
+        A step answered with fmi2Discard is retried in 2, 4, ... substeps up to
+        ``max_retries`` times (see :meth:`_retry`). ``stop``: when a signal handler sets it,
+        the run stops between two steps with :class:`Interrupted`. Raises MasterError."""
         step, t0, k0 = self.step, self.start_time, self.k
-        n_steps = int(round((stop_time - self.time) / step))
-        every = 1 if output_interval is None else max(1, int(round(output_interval / step)))
-        rows = np.empty((n_steps // every + 1, len(self.columns)))
+        n_steps, every, n_rows = time_grid(self.time, stop_time, step, output_interval)
+        check_record_size(n_rows, len(self.columns))
+        rows = np.empty((n_rows, len(self.columns)))
         r = 0
         Yn = self._run.Yn
         jacobi = self.mode == "jacobi"
         first, late, step_plan = self._first, self._late, self._step_plan
         report = max(1, n_steps // 100)
+        retry = self._retry_plan(max_retries)
         t = self.time
         try:
             for i in range(n_steps + 1):
                 k = k0 + i
-                t = t0 + k * step
+                t = t0 + k * step if i < n_steps else stop_time
+                if retry is not None and i % retry == 0 and i < n_steps:
+                    self._checkpoint(k)
                 for inst, c, get, ovr, no, optr, set_, ivr, ni, ibuf, iview, src, _, ft in first:
                     if ni and ft and not jacobi:
                         iview[:] = Yn[src]
@@ -243,7 +366,7 @@ class Cosimulation:
                         status = get(c, ovr, no, optr)
                         if status > 1:
                             inst.fail("fmi2GetReal", status, t)
-                if i % every == 0:
+                if i % every == 0 or i == n_steps:
                     rows[r, 0] = t
                     rows[r, 1:] = Yn
                     r += 1
@@ -251,6 +374,14 @@ class Cosimulation:
                         progress(i / n_steps)
                 if i == n_steps:
                     break
+                if stop is not None and stop.signum:  # between steps, never inside an FMU call
+                    if i % every:  # the row at t, where the run stops, was not recorded yet
+                        rows[r, 0] = t
+                        rows[r, 1:] = Yn
+                        r += 1
+                    raise Interrupted(stop.signum, t, Results(
+                        self.columns, rows[:r], meta={"system": self.system.name,
+                                                      "partial": True}))
                 for inst, c, _, _, _, _, set_, ivr, ni, ibuf, iview, src, _, _ in late:
                     iview[:] = Yn[src]
                     status = set_(c, ivr, ni, ibuf)
@@ -259,17 +390,123 @@ class Cosimulation:
                 for inst, c, do_step in step_plan:
                     status = do_step(c, t, step, 1)
                     if status > 1:
+                        if status == 2 and max_retries > 0:
+                            self._retry(inst, k, t, step, max_retries)
+                            break
                         inst.fail(f"fmi2DoStep({t:.9g}, {step:g})", status, t)
                 self.k = k + 1
         except (FmuError, OSError) as exc:
-            partial = Results(self.columns, rows[:r], meta={"system": self.system.name})
+            partial = Results(self.columns, rows[:r],
+                              meta={"system": self.system.name, "partial": True})
             raise MasterError(f"{self.system.name}: stopped at t={t:.9g} s: {exc}",
                               partial) from exc
+        finally:
+            self._drop_checkpoint()
         if progress is not None:
             progress(1.0)
         return Results(self.columns, rows[:r],
                        meta={"system": self.system.name, "step": step, "mode": self.mode,
                              "runner": "master"})
+
+    # -- Discard: roll back and substep ------------------------------------------------------
+    def _retry_plan(self, max_retries: int) -> int | None:
+        """Steps between two checkpoints, or None when no retry is possible (max_retries 0, or
+        an FMU that cannot save its state: then a Discard ends the run, saying why)."""
+        self._no_retry = None
+        if max_retries <= 0:
+            return None
+        for name, inst in self._run.inst.items():
+            if not inst.file.md.coSimulation.canGetAndSetFMUstate:
+                self._no_retry = f"{name} cannot save its state (canGetAndSetFMUstate=false)"
+                return None
+        return CHECKPOINT_EVERY
+
+    def _checkpoint(self, k: int) -> None:
+        """Save the whole system at the top of step k (before its exchange): every FMU's
+        state and the inputs each was last given, and free the previous checkpoint."""
+        self._drop_checkpoint()
+        states = [(e[1], e[1].slave.getFMUstate(), None if e[6] is None else e[6].copy())
+                  for e in self._run.io]
+        self._ck = (k, states)
+
+    def _drop_checkpoint(self) -> None:
+        ck, self._ck = self._ck, None
+        if ck is not None:
+            for inst, st, _ in ck[1]:
+                if not inst.fatal:
+                    inst.slave.freeFMUstate(st)
+
+    def _exchange(self, t: float) -> None:
+        """The outputs at t and every input set from them: the same FMU calls in the same
+        order as one pass of the loop in :meth:`run` (so a replay repeats it bit for bit)."""
+        Yn, jacobi = self._run.Yn, self.mode == "jacobi"
+        for inst, c, get, ovr, no, optr, set_, ivr, ni, ibuf, iview, src, _, ft in self._first:
+            if ni and ft and not jacobi:
+                iview[:] = Yn[src]
+                inst.check(set_(c, ivr, ni, ibuf), "fmi2SetReal", t)
+            if no:
+                inst.check(get(c, ovr, no, optr), "fmi2GetReal", t)
+        for inst, c, _, _, _, _, set_, ivr, ni, ibuf, iview, src, _, _ in self._late:
+            iview[:] = Yn[src]
+            inst.check(set_(c, ivr, ni, ibuf), "fmi2SetReal", t)
+
+    def _advance(self, t: float, h: float):
+        """fmi2DoStep(t, h) of every FMU; the instance that did not answer OK/Warning and its
+        status, or None."""
+        for inst, c, do_step in self._step_plan:
+            status = do_step(c, t, h, 1)
+            if status > 1:
+                return inst, status
+        return None
+
+    def _retry(self, inst: FmuInstance, k: int, t: float, h: float, max_retries: int) -> None:
+        """Step k, [t, t + h], was answered with fmi2Discard by ``inst``. Go back to the last
+        checkpoint, replay the steps up to t (deterministic: the same calls with the same
+        values), then cover [t, t + h] in 2, 4, ... 2**max_retries substeps, each with the full
+        exchange. Returns when a level succeeds; raises FmuError with the last reason when
+        none does. Only the communication points of the grid are recorded."""
+        what = f"fmi2DoStep({t:.9g}, {h:g})"
+        if self._no_retry is not None or self._ck is None:
+            inst.fail(what, 2, t, note=f"no retry: {self._no_retry or 'no checkpoint'}")
+        if inst.last_log_is_error():
+            inst.fail(what, 2, t, note="no retry: the FMU reported an error, not a step "
+                      "too large")
+        k_ck, states = self._ck
+        failed = inst
+        for level in range(1, max_retries + 1):
+            n_sub = 2 ** level
+            h_sub = h / n_sub
+            _log.warning("%s answered Discard to %s; retry %d/%d: %d substeps of %g s",
+                         failed.name, what, level, max_retries, n_sub, h_sub)
+            # back to the top of step k_ck: states, then the inputs each FMU had been given
+            for e, (ck_inst, st, inputs) in zip(self._run.io, states, strict=True):
+                ck_inst.slave.setFMUstate(st)
+                if inputs is not None:
+                    e[6][:] = inputs
+                    e[1].set_real(e[4], e[5], t)
+            for j in range(k_ck, k):
+                tj = self.start_time + j * self.step
+                self._exchange(tj)
+                bad = self._advance(tj, self.step)
+                if bad is not None:
+                    bad[0].fail(f"fmi2DoStep({tj:.9g}, {self.step:g}) while replaying to "
+                                f"t={t:.9g} s (not deterministic?)", bad[1], tj)
+            bad = None
+            for m in range(n_sub):
+                ts = t + m * h_sub
+                self._exchange(ts)
+                bad = self._advance(ts, h_sub)
+                if bad is not None:
+                    break
+            if bad is None:
+                _log.warning("retry %d/%d succeeded: [%.9g, %.9g] s in %d substeps", level,
+                             max_retries, t, t + h, n_sub)
+                return
+            failed, status = bad
+            if status != 2 or failed.last_log_is_error():
+                failed.fail(f"fmi2DoStep({ts:.9g}, {h_sub:g}) (retry {level})", status, ts)
+        failed.fail(what, 2, t, note=f"still Discard after {max_retries} retries, the last "
+                    f"with {2 ** max_retries} substeps of {h / 2 ** max_retries:g} s")
 
     def snapshot(self):
         """The whole system state at the current communication point (opaque)."""
@@ -295,17 +532,21 @@ class Cosimulation:
 
 def simulate(system: System, stop_time: float, step: float = 1e-3,
              output_interval: float | None = None, mode: str = "gauss-seidel",
-             start_time: float = 0.0, progress=None) -> Results:
+             start_time: float = 0.0, progress=None, *, max_retries: int = MAX_RETRIES,
+             stop: StopRequest | None = None) -> Results:
     """Run ``system`` from ``start_time`` to ``stop_time`` (s) at the fixed communication step
     ``step`` (s) in ``mode`` (``gauss-seidel`` | ``jacobi``), recording every output each
-    ``output_interval`` (s, rounded to a multiple of ``step``; default every step).
+    ``output_interval`` (s, rounded to a multiple of ``step``; default every step); both ends
+    are recorded and the step must divide the run (:func:`time_grid`).
 
-    ``progress(fraction)`` is called about 100 times. Raises MasterError on any failure.
+    ``progress(fraction)`` is called about 100 times. ``max_retries``, ``stop``: see
+    :meth:`Cosimulation.run`. Raises MasterError (:class:`Interrupted` on a stop request);
+    the grid and the record size are checked before any FMU is instantiated.
     """
-    if not (stop_time > start_time and math.isfinite(stop_time)):
-        raise MasterError(f"stop time {stop_time!r} must be finite and after {start_time!r}")
+    _, _, rows = time_grid(start_time, stop_time, step, output_interval)
+    check_record_size(rows, 1 + len(system.output_columns()))
     with Cosimulation(system, step, mode, start_time) as co:
-        return co.run(stop_time, output_interval, progress)
+        return co.run(stop_time, output_interval, progress, max_retries=max_retries, stop=stop)
 
 
 def _propagate(io, Yn, t, everything=False):
