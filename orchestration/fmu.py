@@ -12,7 +12,9 @@ import atexit
 import ctypes
 import itertools
 import shutil
+import struct
 import tempfile
+import zipfile
 from collections import deque
 from pathlib import Path
 
@@ -121,6 +123,58 @@ def _ascii_dir(prefix: str) -> Path:
     return d
 
 
+PLATFORM = "linux64"
+
+
+def _elf_problem(head: bytes, size: int) -> str | None:
+    """Why the first bytes ``head`` of a ``size``-byte file are not an x86-64 ELF shared
+    library whose section table lies inside the file, or None (a truncated copy has its
+    section headers past its end)."""
+    if len(head) < 64 or head[:4] != b"\x7fELF":
+        return "not an ELF file"
+    if head[4] != 2 or head[5] != 1:
+        return "not a 64-bit little-endian ELF file"
+    e_type, e_machine = struct.unpack_from("<HH", head, 16)
+    if e_type != 3 or e_machine != 62:
+        return f"not an x86-64 shared library (ELF type {e_type}, machine {e_machine})"
+    e_shoff, = struct.unpack_from("<Q", head, 40)
+    e_shentsize, e_shnum = struct.unpack_from("<HH", head, 58)
+    end = e_shoff + e_shentsize * e_shnum
+    if end > size:
+        return f"truncated ({size} bytes, its section table ends at byte {end})"
+    return None
+
+
+def check_archive(path: Path, md) -> None:
+    """FmuError (one line) unless ``path`` holds what loading it will need: the binary
+    ``binaries/linux64/<modelIdentifier>.so`` as an x86-64 shared library, and for a pythonfmu
+    FMU ``resources/slavemodule.txt`` and the slave script it names (without it pythonfmu
+    0.7.0 crashes the host process: measured, a segfault)."""
+    ident = md.coSimulation.modelIdentifier
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+            lib = f"binaries/{PLATFORM}/{ident}.so"
+            if lib not in names:
+                raise FmuError(f"{path}: no {lib} in the archive (the FMU was not built for "
+                               f"{PLATFORM}; rebuild it here)")
+            info = z.getinfo(lib)
+            with z.open(info) as f:
+                head = f.read(64)
+            problem = _elf_problem(head, info.file_size)
+            if problem:
+                raise FmuError(f"{path}: {lib} is {problem}; rebuild the FMU")
+            if (md.generationTool or "").lower().startswith("pythonfmu"):
+                if "resources/slavemodule.txt" not in names:
+                    raise FmuError(f"{path}: pythonfmu FMU without resources/slavemodule.txt")
+                module = z.read("resources/slavemodule.txt").decode(errors="replace").strip()
+                if f"resources/{module}.py" not in names:
+                    raise FmuError(f"{path}: pythonfmu FMU without its slave script "
+                                   f"resources/{module}.py (named in slavemodule.txt)")
+    except (zipfile.BadZipFile, OSError, KeyError) as exc:
+        raise FmuError(f"{path}: not a readable FMU archive ({exc})") from exc
+
+
 class FmuFile:
     """An FMU on disk, read and extracted once (several instances may share it)."""
 
@@ -134,6 +188,7 @@ class FmuFile:
             raise FmuError(f"{self.path}: not a readable FMU ({exc})") from exc
         if self.md.coSimulation is None:
             raise FmuError(f"{self.path}: not a Co-Simulation FMU")
+        check_archive(self.path, self.md)
         self.variables = {v.name: v for v in self.md.modelVariables}
         self._dir = None
 
@@ -181,9 +236,13 @@ class FmuInstance:
     def __init__(self, name: str, fmu: FmuFile, logbook: LogBook):
         self.name, self.file, self.logbook = name, fmu, logbook
         md = fmu.md
-        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=str(fmu.unzipdir),
-                               modelIdentifier=md.coSimulation.modelIdentifier,
-                               instanceName=name)
+        try:
+            self.slave = FMU2Slave(guid=md.guid, unzipDirectory=str(fmu.unzipdir),
+                                   modelIdentifier=md.coSimulation.modelIdentifier,
+                                   instanceName=name)
+        except OSError as exc:  # dlopen: not a loadable library, or a missing dependency
+            raise FmuError(f"{fmu.path}: binaries/{PLATFORM}/{md.coSimulation.modelIdentifier}"
+                           f".so cannot be loaded: {exc}") from exc
         try:
             self.slave.instantiate(loggingOn=True, callbacks=logbook.callbacks)
         except Exception as exc:
