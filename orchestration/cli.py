@@ -12,9 +12,12 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import shutil
+import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -26,6 +29,16 @@ def _positive(text: str) -> float:
     v = float(text)
     if not (v > 0 and math.isfinite(v)):
         raise argparse.ArgumentTypeError(f"{text!r} is not a positive number")
+    return v
+
+
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        v = -1
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 0")
     return v
 
 
@@ -90,8 +103,75 @@ def cmd_build(args) -> int:
     return build(Path(args.dest))
 
 
+INPUT_SUFFIXES = (".ssd", ".ssv", ".fmu")
+
+EXIT_FAILED, EXIT_USAGE = 1, 2
+EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + the signal, as a shell has it
+
+
+def output_problem(path: Path, inputs=()) -> str | None:
+    """Why results cannot be written to ``path``, found before the run, or None: it is a
+    folder, an input of the run (one of ``inputs``, or any .ssd/.ssv/.fmu), or its folder
+    does not exist or refuses a new file (tried for real: permissions, a read-only file
+    system such as /sys, root's rights)."""
+    if path.is_dir():
+        return f"--output-file {path} is a folder"
+    if path.suffix.lower() in INPUT_SUFFIXES:
+        return f"--output-file {path} would overwrite an input ({path.suffix} file)"
+    for i in inputs:
+        try:
+            if path.exists() and Path(i).exists() and path.samefile(i):
+                return f"--output-file {path} is the input {i}"
+        except OSError:
+            pass
+    folder = path.parent
+    if not folder.is_dir():
+        what = "is not a folder" if folder.exists() else "does not exist"
+        return f"--output-file {path}: {folder} {what}"
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        return f"--output-file {path}: cannot create a file in {folder} ({exc.strerror})"
+    return None
+
+
+def write_results(res, path: Path) -> tuple[Path | None, str | None]:
+    """Write ``res`` to ``path`` (atomically); if that fails, to a new file in the temp dir.
+    Returns (where it went, the error of the first attempt or None)."""
+    try:
+        return res.write_csv(path), None
+    except OSError as exc:
+        error = f"cannot write {path}: {exc.strerror or exc}"
+    try:
+        fd, rescue = tempfile.mkstemp(prefix=f"quadtrack-{path.stem}-", suffix=path.suffix)
+        os.close(fd)
+        return res.write_csv(rescue), error
+    except OSError as exc:
+        return None, f"{error}; nor in {tempfile.gettempdir()}: {exc.strerror or exc}"
+
+
+def _terminate(signum, frame):
+    """SIGTERM outside the run: unwind (temporary files are removed on the way, the FMU
+    folders at exit)."""
+    raise SystemExit(EXIT_SIGNAL[signal.SIGTERM])
+
+
 def cmd_simulate(args) -> int:
-    from .master import MasterError, System, simulate
+    old = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return _simulate(args)
+    except KeyboardInterrupt:  # outside the run (loading, writing): nothing half-written
+        print("\ninterrupted", file=sys.stderr)
+        return EXIT_SIGNAL[signal.SIGINT]
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _simulate(args) -> int:
+    from .master import Interrupted, MasterError, System, simulate, stop_on_signals
+    from .results import partial_path
     from .ssp import SystemFileError
 
     if args.system.resolve().is_relative_to(ROOT):
@@ -102,41 +182,87 @@ def cmd_simulate(args) -> int:
             start[name] = float(value)
         except ValueError:
             print(f"error: start value {name}={value!r} is not a number", file=sys.stderr)
-            return 2
+            return EXIT_USAGE
     try:
         system = System.load(args.system, args.parameters or [], start)
     except SystemFileError as exc:
         print(f"error: {exc}", file=sys.stderr)
-        return 2
+        return EXIT_USAGE
+    out = args.output_file
+    inputs = [args.system, *(args.parameters or []),
+              *{c.source for c in system.desc.components}]
+    problem = output_problem(out, inputs) or _grid_problem(system, args)
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
+        return EXIT_USAGE
 
     def progress(f):
         print("\r" + _bar(f), end="", file=sys.stderr, flush=True)
 
+    show = not args.quiet and sys.stderr.isatty()  # no carriage returns into logs and pipes
     t0 = time.perf_counter()
     try:
-        res = simulate(system, args.stop_time, step=args.step,
-                       output_interval=args.output_interval, mode=args.mode,
-                       progress=None if args.quiet else progress)
+        with stop_on_signals() as stop:
+            res = simulate(system, args.stop_time, step=args.step,
+                           output_interval=args.output_interval, mode=args.mode,
+                           progress=progress if show else None,
+                           max_retries=args.max_retries, stop=stop)
+    except Interrupted as exc:
+        print(f"\ninterrupted at t = {exc.time:.9g} s" if show
+              else f"interrupted at t = {exc.time:.9g} s", file=sys.stderr)
+        _save_partial(exc.results, out, partial_path(out))
+        return EXIT_SIGNAL.get(exc.signum, EXIT_FAILED)
     except MasterError as exc:
-        print(f"\nerror: {exc}", file=sys.stderr)
-        if exc.results is not None and len(exc.results):
-            exc.results.write_csv(args.output_file)
-            print(f"partial results up to the failure: {args.output_file}", file=sys.stderr)
-        return 1
+        print(f"\nerror: {exc}" if show else f"error: {exc}", file=sys.stderr)
+        _save_partial(exc.results, out, partial_path(out))
+        return EXIT_FAILED
     wall = time.perf_counter() - t0
-    if not args.quiet:
+    if show:
         print(file=sys.stderr)
-    res.write_csv(args.output_file)
+    where, error = write_results(res, out)
+    if error:
+        print(f"error: {error}", file=sys.stderr)
+        if where is not None:
+            print(f"the results are saved in {where}", file=sys.stderr)
+        return EXIT_FAILED
     print(f"{system.name}: {args.stop_time:g} s in {wall:.2f} s wall "
-          f"(real-time factor {args.stop_time / wall:.1f}), {args.mode}, step {args.step:g} s")
-    print(f"wrote {args.output_file} ({len(res)} rows, {len(res.names)} columns)")
+          f"(real-time factor {args.stop_time / max(wall, 1e-9):.1f}), {args.mode}, "
+          f"step {args.step:g} s")
+    print(f"wrote {where} ({len(res)} rows, {len(res.names)} columns)")
     if all(f"target_{q}" in res for q in "xyz"):
         from . import metrics
 
         s = metrics.summary(res)
         print(f"distance convergence time (2 cm): {s['rho_tconv_s']:.3f} s, "
-              f"final |rho - rho_d| = {abs(metrics.distance_error(res)[-1]):.4f} m")
+              f"|rho - rho_d| at t = {res.time[-1]:g} s: "
+              f"{abs(metrics.distance_error(res)[-1]):.4f} m")
     return 0
+
+
+def _grid_problem(system, args) -> str | None:
+    """The time grid and the record size checked before any FMU is loaded, or None."""
+    from .master import MasterError, check_record_size, time_grid
+
+    try:
+        _, _, rows = time_grid(0.0, args.stop_time, args.step, args.output_interval)
+        check_record_size(rows, 1 + len(system.output_columns()))
+    except MasterError as exc:
+        return str(exc)
+    return None
+
+
+def _save_partial(res, out: Path, path: Path) -> None:
+    """The rows of a run that stopped early go to ``path`` (``<stem>.partial.csv``), never
+    over ``out``; nothing is written when nothing real was recorded."""
+    if res is None or not len(res):
+        print(f"no results were recorded; {out} is unchanged", file=sys.stderr)
+        return
+    where, error = write_results(res, path)
+    if error:
+        print(f"error: {error}", file=sys.stderr)
+    if where is not None:
+        print(f"partial results up to t = {res.time[-1]:.9g} s: {where} ({out} is unchanged)",
+              file=sys.stderr)
 
 
 def cmd_reproduce(args) -> int:
@@ -224,6 +350,7 @@ def cmd_demo(args) -> int:
 
 
 def parser() -> argparse.ArgumentParser:
+    from .master import MAX_RETRIES
     from .scenarios import VARIATIONS
     from .schedule import MODES
 
@@ -248,6 +375,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=MODES, default="gauss-seidel")
     p.add_argument("--output-file", type=Path, default=Path("result.csv"))
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--max-retries", type=_count, default=MAX_RETRIES, metavar="N",
+                   help="retry a step an FMU discards with h/2, h/4, ... up to N times "
+                   f"(default {MAX_RETRIES}; 0: stop at the first Discard)")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("reproduce", help="every paper scenario: tables, figures, report")
