@@ -240,7 +240,7 @@ class FmuInstance:
             self.slave = FMU2Slave(guid=md.guid, unzipDirectory=str(fmu.unzipdir),
                                    modelIdentifier=md.coSimulation.modelIdentifier,
                                    instanceName=name)
-        except OSError as exc:  # dlopen: not a loadable library, or a missing dependency
+        except Exception as exc:  # noqa: BLE001 - fmpy wraps dlopen's OSError in Exception
             raise FmuError(f"{fmu.path}: binaries/{PLATFORM}/{md.coSimulation.modelIdentifier}"
                            f".so cannot be loaded: {exc}") from exc
         try:

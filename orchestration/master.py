@@ -201,6 +201,10 @@ class System:
                                       f"({seen[(ee, ec)]} and {se}.{sc})")
             seen[(ee, ec)] = f"{se}.{sc}"
             dst.inputs.append((ec, se, sc))
+        for (ee, ec), source in seen.items():
+            if ec in self.components[ee].parameters:  # the connection would overwrite it
+                raise SystemFileError(f"{desc.path}: {ee}.{ec} is an input connected to "
+                                      f"{source}; a start value for it would be ignored")
         names = list(self.components)
         edges = [(se, ee) for se, _, ee, _ in desc.connections]
         try:
