@@ -1,0 +1,346 @@
+"""Every row of the table "Bad input: what the user sees" (docs/fmus.md): `quadtrack simulate`
+in a subprocess, asserting the exit status (never a signal, never a traceback), the message,
+and that nothing was lost or overwritten."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestration import metrics
+from orchestration.results import Results
+from orchestration.systems import SYSTEMS_DIR
+
+ROOT = Path(__file__).resolve().parent.parent
+OLD = "previous results\n"
+
+
+@pytest.fixture(scope="module")
+def systems(tmp_path_factory, fmu_dir) -> Path:
+    """The committed system files, pointing at the session's FMUs."""
+    d = tmp_path_factory.mktemp("systems")
+    for f in SYSTEMS_DIR.iterdir():
+        if f.suffix in (".ssd", ".ssv"):
+            (d / f.name).write_text(f.read_text().replace("../../fmus/build/", f"{fmu_dir}/"))
+    return d
+
+
+@pytest.fixture
+def out(tmp_path) -> Path:
+    """An output file that already holds earlier results: they must survive any failure."""
+    p = tmp_path / "out" / "r.csv"
+    p.parent.mkdir()
+    p.write_text(OLD)
+    return p
+
+
+def command(*args) -> list[str]:
+    return [sys.executable, "-m", "orchestration.cli", "simulate", *map(str, args)]
+
+
+def env_with(tmpdir: Path | None = None) -> dict:
+    env = dict(os.environ)
+    if tmpdir is not None:
+        tmpdir.mkdir(exist_ok=True)
+        env["TMPDIR"] = str(tmpdir)
+    return env
+
+
+def checked(proc: subprocess.CompletedProcess | subprocess.Popen, stderr: str):
+    assert proc.returncode >= 0, f"killed by signal {-proc.returncode}:\n{stderr}"
+    assert "Traceback" not in stderr, stderr
+
+
+def simulate(*args, env=None) -> subprocess.CompletedProcess:
+    proc = subprocess.run(command(*args), cwd=ROOT, capture_output=True, text=True,
+                          timeout=600, env=env)
+    checked(proc, proc.stderr)
+    return proc
+
+
+def unchanged(out: Path) -> None:
+    assert out.read_text() == OLD
+    assert sorted(p.name for p in out.parent.iterdir()) == ["r.csv"]  # no partial, no temp
+
+
+def _fmu_copy(systems: Path, tmp_path: Path, damage) -> Path:
+    """A copy of pcstsm.ssd whose TargetTrajectory FMU is a damaged copy made by ``damage``
+    (zip in, zip out)."""
+    ssd = systems / "pcstsm.ssd"
+    src = Path(re.search(r'source="([^"]*TargetTrajectory.fmu)"', ssd.read_text()).group(1))
+    bad = tmp_path / "fmus" / "TargetTrajectory.fmu"
+    bad.parent.mkdir()
+    damage(src, bad)
+    copy = tmp_path / "pcstsm.ssd"
+    copy.write_text(ssd.read_text().replace(str(src), str(bad)))
+    for f in systems.glob("*.ssv"):
+        shutil.copy(f, tmp_path / f.name)
+    return copy
+
+
+def _rezip(drop=(), replace=None):
+    def damage(src, dst):
+        with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dst, "w") as zo:
+            for info in zi.infolist():
+                if not any(info.filename.startswith(d) for d in drop):
+                    zo.writestr(info, (replace or {}).get(info.filename,
+                                                           zi.read(info.filename)))
+    return damage
+
+
+LIB = "binaries/linux64/TargetTrajectory.so"
+DAMAGED = {
+    "FMU without its slave script": (_rezip(drop=["resources/quadtrack_"]),
+                                     "without its slave script"),
+    "FMU without its binary": (_rezip(drop=[LIB]), f"no {LIB} in the archive"),
+    "FMU with a garbage binary": (_rezip(replace={LIB: b"\x00junk" * 200}),
+                                  f"{LIB} is not an ELF file"),
+    "FMU that is not a zip": (lambda src, dst: dst.write_bytes(b"not a zip"),
+                              "not a readable FMU"),
+}
+
+
+@pytest.mark.parametrize("case", list(DAMAGED))
+def test_damaged_fmu(systems, tmp_path, out, case):
+    damage, message = DAMAGED[case]
+    ssd = _fmu_copy(systems, tmp_path, damage)
+    p = simulate(ssd, "--stop-time", 0.1, "--output-file", out)
+    assert p.returncode == 2
+    assert p.stderr.startswith("error: ") and message in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1  # one line
+    unchanged(out)
+
+
+def _edit_ssd(systems, tmp_path, edit) -> Path:
+    for f in systems.iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    ssd = tmp_path / "pcstsm.ssd"
+    ssd.write_text(edit(ssd.read_text()))
+    return ssd
+
+
+SYSTEM_FILES = {
+    "missing FMU": (lambda t: t.replace("TargetTrajectory.fmu", "Nowhere.fmu", 1),
+                    [], "Nowhere.fmu does not exist"),
+    "malformed .ssd": (lambda t: t[: len(t) // 2], [], "not well-formed XML"),
+    "missing .ssv": (lambda t: t, ["nothing.ssv"], "nothing.ssv"),
+    "malformed .ssv": (lambda t: t, ["broken.ssv"], "broken.ssv"),
+    "unknown parameter": (lambda t: t, ["--start-values", "QuadrotorPlant.mass", "1"],
+                          "no parameter 'mass'"),
+    "start value that is not a number": (lambda t: t, ["--start-values", "QuadrotorPlant.m",
+                                                       "heavy"], "is not a number"),
+    "NaN start value for a connected input": (
+        lambda t: t, ["--start-values", "QuadrotorPlant.U1", "nan"],
+        "QuadrotorPlant.U1 is an input connected to APFPCPositionController.U1"),
+}
+
+
+@pytest.mark.parametrize("case", list(SYSTEM_FILES))
+def test_bad_system_input(systems, tmp_path, out, case):
+    edit, extra, message = SYSTEM_FILES[case]
+    ssd = _edit_ssd(systems, tmp_path, edit)
+    (tmp_path / "broken.ssv").write_text("<ssv:ParameterSet")
+    if extra and extra[0].endswith(".ssv"):
+        extra = ["--parameters", str(tmp_path / extra[0])]
+    p = simulate(ssd, "--stop-time", 0.1, "--output-file", out, *extra)
+    assert p.returncode == 2
+    assert p.stderr.startswith("error: ") and message in p.stderr
+    unchanged(out)
+
+
+OUTPUTS = {
+    "the .ssd itself": (lambda s, t: s / "pcstsm.ssd", "would overwrite an input (.ssd file)"),
+    "an .ssv": (lambda s, t: s / "heavy.ssv", "would overwrite an input (.ssv file)"),
+    "an FMU": (lambda s, t: t / "x.fmu", "would overwrite an input (.fmu file)"),
+    "a read-only place (/sys)": (lambda s, t: Path("/sys/r.csv"), "cannot create a file in /sys"),
+    "a folder that does not exist": (lambda s, t: t / "nowhere" / "r.csv",
+                                     "nowhere does not exist"),
+    "a file used as a folder": (lambda s, t: t / "out" / "r.csv" / "r.csv",
+                                "r.csv is not a folder"),
+    "a folder": (lambda s, t: t / "out", "is a folder"),
+}
+
+
+@pytest.mark.parametrize("case", list(OUTPUTS))
+def test_output_file_checked_before_the_run(systems, tmp_path, out, case):
+    where, message = OUTPUTS[case]
+    target = where(systems, tmp_path)
+    before = {p: p.read_bytes() for p in systems.iterdir()}
+    t0 = time.perf_counter()
+    p = simulate(systems / "pcstsm.ssd", "--stop-time", 20, "--output-file", target)
+    assert p.returncode == 2
+    assert p.stderr.startswith("error: --output-file") and message in p.stderr
+    assert p.stdout == ""  # refused before the run: nothing simulated
+    assert time.perf_counter() - t0 < 60
+    assert {p: p.read_bytes() for p in systems.iterdir()} == before
+    unchanged(out)
+
+
+GRIDS = {
+    "step longer than the run": (["--stop-time", 1, "--step", 2], "is longer than the run"),
+    "stop time shorter than one step": (["--stop-time", 0.0004], "is longer than the run"),
+    "step that does not divide the run": (["--stop-time", 1, "--step", 0.3],
+                                          "does not divide the run of 1 s"),
+    "huge stop time": (["--stop-time", 1e9], "record less often"),
+    "tiny step": (["--step", 1e-9], "record less often"),
+    "non-positive step": (["--step", 0], "is not a positive number"),
+}
+
+
+@pytest.mark.parametrize("case", list(GRIDS))
+def test_time_grid_refused_before_the_run(systems, out, case):
+    args, message = GRIDS[case]
+    p = simulate(systems / "pcstsm.ssd", *args, "--output-file", out)
+    assert p.returncode == 2 and message in p.stderr
+    unchanged(out)
+
+
+def test_output_interval_longer_than_the_run_records_both_ends(systems, out):
+    p = simulate(systems / "pcstsm.ssd", "--stop-time", 1, "--output-interval", 5,
+                 "--output-file", out, "--quiet")
+    assert p.returncode == 0, p.stderr
+    r = Results.read_csv(out)
+    assert r.time.tolist() == [0.0, 1.0]
+    err = abs(metrics.distance_error(r)[-1])
+    assert f"|rho - rho_d| at t = 1 s: {err:.4f} m" in p.stdout
+    assert err != pytest.approx(abs(metrics.distance_error(r)[0]), abs=1e-3)  # not t = 0's
+
+
+RUN_FAILURES = {
+    "parameter out of range": (["QuadrotorPlant.m", "-1"], "parameter m=-1.0 must be > 0"),
+    "parameters that contradict each other": (["APFPCPositionController.rho_min", "3"],
+                                              "rho_min=3.0 must be < rho_d=2.0"),
+    "non-finite parameter": (["PaperDisturbance.scale", "nan"], "scale=nan must be finite"),
+}
+
+
+@pytest.mark.parametrize("case", list(RUN_FAILURES))
+def test_fmu_refuses_a_value_nothing_is_recorded(systems, out, case):
+    values, message = RUN_FAILURES[case]
+    p = simulate(systems / "pcstsm.ssd", "--stop-time", 0.5, "--start-values", *values,
+                 "--output-file", out)
+    assert p.returncode == 1
+    assert message in p.stderr and "initialization failed" in p.stderr
+    assert "no results were recorded" in p.stderr
+    unchanged(out)  # no made-up row at t = 0
+
+
+def test_diverging_state_is_retried_then_partial_results_kept(systems, out):
+    p = simulate(systems / "pcstsm.ssd", "--stop-time", 5, "--start-values",
+                 "PaperDisturbance.scale", 400, "--max-retries", 2, "--output-file", out)
+    assert p.returncode == 1
+    assert "retry 1/2: 2 substeps" in p.stderr and "retry 2/2: 4 substeps" in p.stderr
+    assert "still Discard after 2 retries" in p.stderr and "left |" in p.stderr
+    t_fail = float(re.search(r"stopped at t=([0-9.]+) s", p.stderr).group(1))
+    partial = out.with_name("r.partial.csv")
+    assert f"partial results up to t = {t_fail:.9g} s: {partial}" in p.stderr
+    r = Results.read_csv(partial)
+    assert r.meta["partial"] and r.time[-1] == pytest.approx(t_fail, abs=1e-12)
+    assert np.all(np.isfinite(r.data))
+    assert out.read_text() == OLD
+
+
+def test_no_retry_without_fmu_state(systems, tmp_path, out):
+    def no_state(src, dst):
+        md = zipfile.ZipFile(src).read("modelDescription.xml").decode()
+        _rezip(replace={"modelDescription.xml": md.replace(
+            'canGetAndSetFMUstate="true"', 'canGetAndSetFMUstate="false"').encode()})(src, dst)
+
+    ssd = _fmu_copy(systems, tmp_path, no_state)
+    p = simulate(ssd, "--stop-time", 5, "--start-values", "PaperDisturbance.scale", 400,
+                 "--output-file", out)
+    assert p.returncode == 1
+    assert "no retry: TargetTrajectory cannot save its state" in p.stderr
+    assert "retry 1/" not in p.stderr
+
+
+def _wait_for_run(tmpdir: Path, proc, timeout=120) -> None:
+    """Until the FMUs are extracted into ``tmpdir`` (the run is starting), then a moment."""
+    t0 = time.time()
+    while len(list(tmpdir.glob("quadtrack_fmu_*"))) < 5:
+        assert proc.poll() is None, proc.communicate()
+        assert time.time() - t0 < timeout
+        time.sleep(0.05)
+    time.sleep(1.0)
+
+
+@pytest.mark.parametrize("signum,status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_mid_run(systems, tmp_path, out, signum, status):
+    tmpdir = tmp_path / "tmp"
+    proc = subprocess.Popen(command(systems / "pcstsm.ssd", "--stop-time", 600,
+                                    "--output-interval", 0.1, "--output-file", out),
+                            cwd=ROOT, env=env_with(tmpdir), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    _wait_for_run(tmpdir, proc)
+    proc.send_signal(signum)
+    stdout, stderr = proc.communicate(timeout=120)
+    checked(proc, stderr)
+    assert proc.returncode == status, stderr
+    t_stop = float(re.search(r"interrupted at t = ([0-9.]+) s", stderr).group(1))
+    assert 0 < t_stop < 600
+    assert "answered" not in stderr and "Fatal" not in stderr  # no FMU is blamed
+    r = Results.read_csv(out.with_name("r.partial.csv"))
+    assert r.meta["partial"] and r.time[-1] == pytest.approx(t_stop, abs=1e-9)
+    assert np.all(np.isfinite(r.data)) and np.all(np.diff(r.time) > 0)
+    assert out.read_text() == OLD
+    assert list(tmpdir.iterdir()) == []  # the extracted FMUs are gone
+
+
+FULL_DISK = """
+import errno, os, sys
+real = os.fsync
+def fsync(fd):
+    if os.readlink(f"/proc/self/fd/{fd}").startswith(sys.argv[1]):
+        raise OSError(errno.ENOSPC, "No space left on device")
+    return real(fd)
+os.fsync = fsync
+from orchestration.cli import main
+sys.exit(main(["simulate", *sys.argv[2:]]))
+"""
+
+
+def test_full_disk_at_the_write_keeps_the_old_file_and_saves_a_copy(systems, tmp_path, out):
+    tmpdir = tmp_path / "tmp"
+    p = subprocess.run([sys.executable, "-c", FULL_DISK, str(out.parent),
+                        str(systems / "pcstsm.ssd"), "--stop-time", "0.5", "--output-file",
+                        str(out)], cwd=ROOT, capture_output=True, text=True, timeout=600,
+                       env=env_with(tmpdir))
+    checked(p, p.stderr)
+    assert p.returncode == 1
+    assert f"cannot write {out}: No space left on device" in p.stderr
+    rescue = Path(re.search(r"the results are saved in (\S+)", p.stderr).group(1))
+    assert rescue.parent == tmpdir and rescue.name.startswith("quadtrack-r-")
+    r = Results.read_csv(rescue)
+    assert len(r) == 501 and r.time[-1] == 0.5
+    unchanged(out)
+
+
+def test_two_runs_on_one_output_file_never_mix(systems, out):
+    procs = [subprocess.Popen(command(systems / "pcstsm.ssd", "--stop-time", stop,
+                                      "--output-file", out, "--quiet"),
+                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True) for stop in (1.0, 1.5)]
+    for proc in procs:
+        _, stderr = proc.communicate(timeout=600)
+        checked(proc, stderr)
+        assert proc.returncode == 0, stderr
+    r = Results.read_csv(out)
+    assert (len(r), r.time[-1]) in ((1001, 1.0), (1501, 1.5))  # one whole run, not a mix
+    assert np.all(np.diff(r.time) > 0)
+    assert [p.name for p in out.parent.iterdir()] == ["r.csv"]
+
+
+def test_progress_bar_only_on_a_terminal(systems, out):
+    p = simulate(systems / "pcstsm.ssd", "--stop-time", 0.2, "--output-file", out)
+    assert p.returncode == 0
+    assert "\r" not in p.stderr and "#" not in p.stderr  # stderr is a pipe here
