@@ -344,3 +344,57 @@ def test_progress_bar_only_on_a_terminal(systems, out):
     p = simulate(systems / "pcstsm.ssd", "--stop-time", 0.2, "--output-file", out)
     assert p.returncode == 0
     assert "\r" not in p.stderr and "#" not in p.stderr  # stderr is a pipe here
+
+
+def test_nan_reaching_an_fmu_input_at_run_time(systems, tmp_path, out):
+    conn = ('<ssd:Connection startElement="PaperDisturbance" startConnector="d1_x" '
+            'endElement="QuadrotorPlant" endConnector="d1_x" />')
+    ssd = _edit_ssd(systems, tmp_path, lambda t: t.replace(conn, ""))
+    p = simulate(ssd, "--stop-time", 0.5, "--start-values", "QuadrotorPlant.d1_x", "nan",
+                 "--output-file", out)
+    assert p.returncode == 1
+    assert "QuadrotorPlant" in p.stderr and "d1_x" in p.stderr and "nan" in p.stderr
+    assert "retry 1/" not in p.stderr  # the FMU logged an error: a smaller step cannot help
+    assert out.read_text() == OLD
+
+
+def test_library_that_dlopen_refuses(systems, tmp_path, out):
+    def unmappable(src, dst):
+        data = bytearray(zipfile.ZipFile(src).read(LIB))
+        data[64:4096] = b"\xff" * (4096 - 64)  # program headers destroyed, header intact
+        _rezip(replace={LIB: bytes(data)})(src, dst)
+
+    p = simulate(_fmu_copy(systems, tmp_path, unmappable), "--stop-time", 0.1,
+                 "--output-file", out)
+    assert p.returncode == 1
+    assert p.stderr.startswith("error: ") and f"{LIB} cannot be loaded" in p.stderr
+    assert "no results were recorded" in p.stderr
+    unchanged(out)
+
+
+SIGNAL_IN_WRITE = """
+import os, signal, sys
+from orchestration import results
+real = results.Results._write_rows
+def write_rows(self, f):
+    f.write("time,half a row")
+    f.flush()
+    os.kill(os.getpid(), int(sys.argv[1]))
+    real(self, f)
+results.Results._write_rows = write_rows
+from orchestration.cli import main
+sys.exit(main(["simulate", *sys.argv[2:]]))
+"""
+
+
+@pytest.mark.parametrize("signum,status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_while_writing_keeps_the_old_file(systems, tmp_path, out, signum, status):
+    tmpdir = tmp_path / "tmp"
+    p = subprocess.run([sys.executable, "-c", SIGNAL_IN_WRITE, str(int(signum)),
+                        str(systems / "pcstsm.ssd"), "--stop-time", "0.2", "--output-file",
+                        str(out)], cwd=ROOT, capture_output=True, text=True, timeout=600,
+                       env=env_with(tmpdir))
+    checked(p, p.stderr)
+    assert p.returncode == status, p.stderr
+    unchanged(out)  # neither the half-written file nor its temporary is left
+    assert list(tmpdir.iterdir()) == []
