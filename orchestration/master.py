@@ -5,9 +5,12 @@ runs: every FMU file exists and is Co-Simulation, every connection joins an exis
 an existing input of the same type, no input has two sources, every parameter exists.
 :func:`simulate` then runs it at a fixed communication step in the Gauss-Seidel or Jacobi scheme
 of orchestration/schedule.py. Values move with one batched fmi2GetReal/fmi2SetReal per FMU and
-step through preallocated buffers. An FMU status worse than Warning stops the run with a
-:class:`MasterError` that names the FMU, the time and the FMU's own log, and carries the
-results recorded up to then.
+step through preallocated buffers. A step answered with fmi2Discard is retried from a
+checkpoint with halved steps (:meth:`Cosimulation._retry`); any other status worse than Warning,
+or an error logged during initialization, stops the run with a :class:`MasterError` that names
+the FMU, the time and the FMU's own log, and carries the results recorded up to then. A signal
+set up with :func:`stop_on_signals` stops it between two steps (:class:`Interrupted`).
+Bad input and what the user sees: docs/fmus.md.
 """
 
 from __future__ import annotations
