@@ -12,8 +12,10 @@ import atexit
 import ctypes
 import itertools
 import shutil
+import struct
 import sys
 import tempfile
+import zipfile
 from collections import deque
 from pathlib import Path
 
@@ -93,6 +95,7 @@ class LogBook:
 
     def __init__(self, keep: int = 200, echo_level: int | None = None, stream=None):
         self.lines: dict[str, deque] = {}
+        self.worst: dict[str, int] = {}  # the worst status each instance has logged
         self.keep = keep
         self.echo_level, self.stream = echo_level, stream
         self.callbacks, self.key = log_callbacks(self.add)
@@ -102,6 +105,8 @@ class LogBook:
         text = message.decode(errors="replace") if isinstance(message, bytes) else str(message)
         line = f"[{STATUS.get(status, status)}] {text}"
         self.lines.setdefault(name, deque(maxlen=self.keep)).append(line)
+        if isinstance(status, int) and status > self.worst.get(name, 0):
+            self.worst[name] = status
         if self.echo_level is not None and status >= self.echo_level:
             print(f"{name}: {line}", file=self.stream or sys.stderr, flush=True)
 
@@ -123,6 +128,58 @@ def _ascii_dir(prefix: str) -> Path:
     return d
 
 
+PLATFORM = "linux64"
+
+
+def _elf_problem(head: bytes, size: int) -> str | None:
+    """Why the first bytes ``head`` of a ``size``-byte file are not an x86-64 ELF shared
+    library whose section table lies inside the file, or None (a truncated copy has its
+    section headers past its end)."""
+    if len(head) < 64 or head[:4] != b"\x7fELF":
+        return "not an ELF file"
+    if head[4] != 2 or head[5] != 1:
+        return "not a 64-bit little-endian ELF file"
+    e_type, e_machine = struct.unpack_from("<HH", head, 16)
+    if e_type != 3 or e_machine != 62:
+        return f"not an x86-64 shared library (ELF type {e_type}, machine {e_machine})"
+    e_shoff, = struct.unpack_from("<Q", head, 40)
+    e_shentsize, e_shnum = struct.unpack_from("<HH", head, 58)
+    end = e_shoff + e_shentsize * e_shnum
+    if end > size:
+        return f"truncated ({size} bytes, its section table ends at byte {end})"
+    return None
+
+
+def check_archive(path: Path, md) -> None:
+    """FmuError (one line) unless ``path`` holds what loading it will need: the binary
+    ``binaries/linux64/<modelIdentifier>.so`` as an x86-64 shared library, and for a pythonfmu
+    FMU ``resources/slavemodule.txt`` and the slave script it names (without it pythonfmu
+    0.7.0 crashes the host process: measured, a segfault)."""
+    ident = md.coSimulation.modelIdentifier
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+            lib = f"binaries/{PLATFORM}/{ident}.so"
+            if lib not in names:
+                raise FmuError(f"{path}: no {lib} in the archive (the FMU was not built for "
+                               f"{PLATFORM}; rebuild it here)")
+            info = z.getinfo(lib)
+            with z.open(info) as f:
+                head = f.read(64)
+            problem = _elf_problem(head, info.file_size)
+            if problem:
+                raise FmuError(f"{path}: {lib} is {problem}; rebuild the FMU")
+            if (md.generationTool or "").lower().startswith("pythonfmu"):
+                if "resources/slavemodule.txt" not in names:
+                    raise FmuError(f"{path}: pythonfmu FMU without resources/slavemodule.txt")
+                module = z.read("resources/slavemodule.txt").decode(errors="replace").strip()
+                if f"resources/{module}.py" not in names:
+                    raise FmuError(f"{path}: pythonfmu FMU without its slave script "
+                                   f"resources/{module}.py (named in slavemodule.txt)")
+    except (zipfile.BadZipFile, OSError, KeyError) as exc:
+        raise FmuError(f"{path}: not a readable FMU archive ({exc})") from exc
+
+
 class FmuFile:
     """An FMU on disk, read and extracted once (several instances may share it)."""
 
@@ -136,6 +193,7 @@ class FmuFile:
             raise FmuError(f"{self.path}: not a readable FMU ({exc})") from exc
         if self.md.coSimulation is None:
             raise FmuError(f"{self.path}: not a Co-Simulation FMU")
+        check_archive(self.path, self.md)
         self.variables = {v.name: v for v in self.md.modelVariables}
         self._dir = None
 
@@ -199,9 +257,13 @@ class FmuInstance:
         arguments and status (fmpy's format), raw calls of the master's loop included."""
         self.name, self.file, self.logbook = name, fmu, logbook
         md = fmu.md
-        self.slave = FMU2Slave(guid=md.guid, unzipDirectory=str(fmu.unzipdir),
-                               modelIdentifier=md.coSimulation.modelIdentifier,
-                               instanceName=name, fmiCallLogger=fmi_logger)
+        try:
+            self.slave = FMU2Slave(guid=md.guid, unzipDirectory=str(fmu.unzipdir),
+                                   modelIdentifier=md.coSimulation.modelIdentifier,
+                                   instanceName=name, fmiCallLogger=fmi_logger)
+        except Exception as exc:  # noqa: BLE001 - fmpy wraps dlopen's OSError in Exception
+            raise FmuError(f"{fmu.path}: binaries/{PLATFORM}/{md.coSimulation.modelIdentifier}"
+                           f".so cannot be loaded: {exc}") from exc
         try:
             self.slave.instantiate(loggingOn=True, callbacks=logbook.callbacks)
         except Exception as exc:
@@ -217,12 +279,35 @@ class FmuInstance:
         self.alive = True
         self.fatal = False
 
-    def fail(self, what: str, status: int, t: float):
+    def fail(self, what: str, status: int, t: float, note: str = ""):
+        """Raise FmuError: ``status`` was the answer to ``what`` at t (s), with the FMU's log
+        and an optional ``note`` of the master's."""
         if status >= 4:
             self.fatal = True
         log = "\n  ".join(self.logbook.of(self.name)) or "(no log lines)"
+        note = f" ({note})" if note else ""
         raise FmuError(f"{self.name} answered {STATUS.get(status, status)} to {what} at "
-                       f"t={t:.9g} s; its log:\n  {log}")
+                       f"t={t:.9g} s{note}; its log:\n  {log}")
+
+    def check(self, status: int, what: str, t: float) -> None:
+        """FmuError (see :meth:`fail`) if ``status`` is worse than Warning."""
+        if status > 1:
+            self.fail(what, status, t)
+
+    def last_log_is_error(self) -> bool:
+        """True if the FMU's last log line has status Error or Fatal: its Discard then reports
+        a failure (our slaves log Error and answer Discard, see docs/fmus.md), not a step
+        that was too large, and a retry with smaller steps cannot help."""
+        lines = self.logbook.of(self.name)
+        return bool(lines) and lines[-1].startswith(("[Error]", "[Fatal]"))
+
+    def check_log(self, what: str, t: float) -> None:
+        """FmuError if the FMU has logged at status Error or worse, whatever the status it
+        answered: an FMU that reports a problem only in its log has still failed."""
+        if self.logbook.worst.get(self.name, 0) >= 3:
+            log = "\n  ".join(self.logbook.of(self.name))
+            raise FmuError(f"{self.name} logged an error during {what} at t={t:.9g} s; its "
+                           f"log:\n  {log}")
 
     def call(self, what: str, t: float, *args):
         """Call fmpy's ``self.slave.<what>(*args)``, turning a failed status into FmuError."""
