@@ -292,6 +292,38 @@ class Cosimulation:
         for inst, st in snap[1]:
             inst.slave.freeFMUstate(st)
 
+    def reinitialize(self, parameters: dict | None = None) -> None:
+        """Start again from ``start_time`` with new parameter values, reusing the instances.
+
+        Every instance gets fmi2Reset (no new fmi2Instantiate), then setupExperiment, the
+        system's own values with ``parameters`` (``{"Component.parameter": value}``) on top,
+        and initialization as in ``__init__``. Raises MasterError; after one, close this
+        object and build a new one (an instance may be half initialized).
+        """
+        over: dict[str, dict] = {}
+        for key, value in (parameters or {}).items():
+            comp, sep, name = key.partition(".")
+            if not sep or comp not in self.system.components:
+                raise MasterError(f"{self.system.name}: parameter {key!r} names no component "
+                                  f"({', '.join(self.system.components)})")
+            over.setdefault(comp, {})[name] = value
+        io, t0, book = self._run.io, self.start_time, self._run.logbook
+        try:
+            for e in io:
+                inst, comp = e[1], self.system.components[e[0]]
+                inst.call("reset", t0)
+                book.lines.pop(e[0], None)  # so set_start sees this run's messages only
+                inst.call("setupExperiment", t0, None, t0)
+                inst.set_start({**comp.parameters, **over.get(e[0], {})})
+            for e in io:
+                e[1].call("enterInitializationMode", t0)
+            _propagate(io, self._run.Yn, t0, everything=True)
+            for e in io:
+                e[1].call("exitInitializationMode", t0)
+        except (FmuError, OSError) as exc:
+            raise MasterError(f"{self.system.name}: reinitialization failed: {exc}") from exc
+        self.k = 0
+
 
 def simulate(system: System, stop_time: float, step: float = 1e-3,
              output_interval: float | None = None, mode: str = "gauss-seidel",
