@@ -6,6 +6,8 @@
     quadtrack linearize              python-control checks of the inner and outer loops
     quadtrack variables              the variables of every FMU (Markdown)
     quadtrack demo                   the ground scenario in-process, errors printed over time
+    quadtrack campaign SPEC.toml     a Monte-Carlo campaign on Dask workers, into --out DIR
+    quadtrack campaign-report DIR    DIR/report.md again from the stored runs
 """
 
 from __future__ import annotations
@@ -223,6 +225,64 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def cmd_campaign(args) -> int:
+    from .campaigns.engine import CampaignError, run_campaign
+    from .campaigns.report import write_report
+    from .campaigns.spec import SpecError, load_spec
+
+    if args.workers is not None and args.workers < 0:
+        print(f"error: --workers {args.workers}: expected 0 (serial) or more", file=sys.stderr)
+        return 2
+    ensure_fmus()
+    try:
+        spec = load_spec(args.spec)
+    except SpecError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    bar = None
+
+    def progress(done, failed, total):
+        nonlocal bar
+        if not sys.stderr.isatty():  # a progress bar on a terminal only, never in logs
+            return
+        if bar is None:
+            from tqdm import tqdm
+
+            # runs already stored (a resume) are the initial count, not part of the rate
+            bar = tqdm(total=total, initial=done, unit="run", file=sys.stderr,
+                       dynamic_ncols=True)
+        bar.update(done - bar.n)
+        bar.set_postfix(failed=failed, refresh=False)
+
+    try:
+        out = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler,
+                           save_traces=args.save_traces, progress=progress)
+    except CampaignError as exc:
+        print(f"\nerror: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        if bar is not None:
+            bar.close()
+    report = write_report(args.out)
+    print(f"{spec.name}: {out.ok + out.failed} runs in {out.wall_s:.1f} s ({out.ok} ok, "
+          f"{out.failed} failed), {out.skipped} already stored; total {out.total}")
+    for line in out.failures[:10]:
+        print(f"failed: {line.splitlines()[0]}")
+    print(f"results: {Path(args.out) / 'runs.parquet'}\nreport: {report}")
+    return 0
+
+
+def cmd_campaign_report(args) -> int:
+    from .campaigns.report import write_report
+
+    try:
+        print(f"report: {write_report(args.dir)}")
+    except FileNotFoundError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     from .scenarios import VARIATIONS
     from .schedule import MODES
@@ -276,6 +336,22 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--step", type=_positive, default=1e-3)
     p.add_argument("--print-every", type=_positive, default=0.25)
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("campaign", help="a Monte-Carlo campaign of a TOML spec on Dask workers")
+    p.add_argument("spec", type=Path, help="campaign spec (.toml, see docs/campaigns.md)")
+    p.add_argument("--out", type=Path, required=True,
+                   help="results folder; running again on it resumes")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes of the local cluster (default: cores; 0: serial)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--save-traces", action="store_true",
+                   help="also store every run's record (DIR/traces/)")
+    p.set_defaults(func=cmd_campaign)
+
+    p = sub.add_parser("campaign-report", help="write DIR/report.md again from DIR's runs")
+    p.add_argument("dir", type=Path, help="a campaign's --out folder")
+    p.set_defaults(func=cmd_campaign_report)
     return ap
 
 

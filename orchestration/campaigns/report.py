@@ -1,0 +1,292 @@
+"""DIR/report.md of a campaign, computed from DIR/runs.parquet (plus DIR/rho.parquet or the
+traces for the ρ(t) envelopes, and DIR/campaign.json for labels, when they are there).
+
+Sections: success and settling per system, settle-time histogram and CDF, settle time against
+each varied parameter, percentile envelopes of ρ(t), the worst samples with their parameters,
+and the paired comparison of two systems on identical samples.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from . import store
+from .worker import METRICS
+
+_FIXED = {"sample", "system", "status", "error", "wall_s", *METRICS}
+PERCENTILES = (5, 25, 50, 75, 95)
+
+
+def _columns(table) -> dict[str, np.ndarray]:
+    out = {}
+    for n in table.column_names:
+        col = table[n].to_pylist()
+        out[n] = (np.array(col, dtype=float) if n not in ("system", "status", "error")
+                  else np.array(col, dtype=object))
+    return out
+
+
+def _fmt(v: float, unit: str = "", digits: int = 3) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "–"
+    return f"{v:.{digits}g}{unit}"
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a proportion k/n (n > 0)."""
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, c - h), min(1.0, c + h)
+
+
+def _table(header: list[str], rows: list[list[str]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def success_section(c, systems, labels, goal) -> str:
+    rows = []
+    for s in systems:
+        sel = c["system"] == s
+        n = int(sel.sum())
+        ok = sel & (c["status"] == "ok")
+        ts = c["settle_time_s"][ok]
+        settled = np.isfinite(ts)
+        fast = int((ts[settled] < goal).sum())
+        lo, hi = wilson(fast, n) if n else (math.nan, math.nan)
+        rows.append([labels.get(s, s), str(n), f"{int(ok.sum())} ({ok.sum() / max(n, 1):.1%})",
+                     f"{int(settled.sum())}", f"{fast / max(n, 1):.1%} [{lo:.1%}, {hi:.1%}]",
+                     _fmt(float(np.median(ts[settled])) if settled.any() else math.nan, " s"),
+                     _fmt(float(np.percentile(ts[settled], 90)) if settled.any() else math.nan,
+                          " s")])
+    return _table(["system", "runs", "ok", "settled", f"P(settle < {goal:g} s) [95 % CI]",
+                   "median settle", "90th pct settle"], rows)
+
+
+def _plot_settle(c, systems, labels, goal, path: Path):
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    finite = c["settle_time_s"][np.isfinite(c["settle_time_s"])]
+    bins = np.linspace(0, float(finite.max()) if finite.size else 1.0, 31)
+    for s in systems:
+        sel = c["system"] == s
+        ts = np.where(c["status"][sel] == "ok", c["settle_time_s"][sel], np.nan)
+        ok = ts[np.isfinite(ts)]
+        ax1.hist(ok, bins=bins, alpha=0.55, label=labels.get(s, s))
+        x = np.sort(ok)
+        # CDF over every run: unsettled and failed runs never reach the band
+        ax2.step(x, np.arange(1, x.size + 1) / max(ts.size, 1), where="post",
+                 label=labels.get(s, s))
+    for ax in (ax1, ax2):
+        ax.axvline(goal, color="k", lw=0.8, ls="--")
+        ax.set_xlabel("settle time (2 cm band) [s]")
+    ax1.set_ylabel("runs")
+    ax2.set_ylabel("fraction of all runs settled")
+    ax2.set_ylim(0, 1)
+    ax1.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_vs_params(c, systems, labels, params, path: Path):
+    import matplotlib.pyplot as plt
+
+    n = len(params)
+    cols = min(3, n)
+    rows = math.ceil(n / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
+    for ax, p in zip(axes.flat, params, strict=False):
+        for s in systems:
+            sel = c["system"] == s
+            ax.plot(c[p][sel], c["settle_time_s"][sel], ".", ms=3, alpha=0.6,
+                    label=labels.get(s, s))
+        ax.set_xlabel(p)
+        ax.set_ylabel("settle time [s]")
+    for ax in list(axes.flat)[n:]:
+        ax.axis("off")
+    axes.flat[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def rho_matrix(directory: Path, c, system: str):
+    """(t, ρ array of shape (runs, samples)) of the system's ok runs, from rho.parquet or
+    else the traces; None if neither is stored."""
+    ok = {int(s) for s, sy, st in zip(c["sample"], c["system"], c["status"], strict=True)
+          if sy == system and st == "ok"}
+    rho = store.read_rho(directory)
+    series, dt = [], None
+    if rho is not None:
+        for s, sy, d, r in zip(*(rho[k].to_pylist() for k in ("sample", "system", "dt_s",
+                                                                "rho_m")), strict=True):
+            if sy == system and s in ok:
+                series.append(r)
+                dt = d
+    else:
+        for s in sorted(ok):
+            tr = store.read_trace(directory, system, s)
+            if tr is not None:
+                dt = float(tr["time"][1] - tr["time"][0])
+                series.append(np.sqrt(sum((tr[q] - tr[f"target_{q}"]) ** 2 for q in "xyz")))
+    if not series:
+        return None
+    n = min(len(r) for r in series)
+    m = np.array([r[:n] for r in series], dtype=float)
+    return np.arange(n) * dt, m
+
+
+def _plot_envelopes(directory, c, systems, labels, rho_d, path: Path) -> bool:
+    import matplotlib.pyplot as plt
+
+    data = {s: rho_matrix(directory, c, s) for s in systems}
+    data = {s: d for s, d in data.items() if d is not None}
+    if not data:
+        return False
+    fig, axes = plt.subplots(1, len(data), figsize=(5 * len(data), 3.6), squeeze=False,
+                             sharey=True)
+    for ax, (s, (t, m)) in zip(axes.flat, data.items(), strict=True):
+        p = np.percentile(m, PERCENTILES, axis=0)
+        ax.fill_between(t, p[0], p[4], alpha=0.25, label="5–95 %")
+        ax.fill_between(t, p[1], p[3], alpha=0.45, label="25–75 %")
+        ax.plot(t, p[2], lw=1.2, label="median")
+        ax.axhline(rho_d, color="k", lw=0.8, ls="--")
+        ax.set_title(f"{labels.get(s, s)} ({m.shape[0]} runs)")
+        ax.set_xlabel("t [s]")
+    axes.flat[0].set_ylabel("ρ(t) [m]")
+    axes.flat[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def worst_section(c, systems, labels, params, n: int = 5) -> str:
+    out = []
+    for s in systems:
+        idx = np.flatnonzero(c["system"] == s)
+        failed = c["status"][idx] != "ok"
+        ts = np.where(failed, np.inf, np.nan_to_num(c["settle_time_s"][idx], nan=1e300))
+        order = idx[np.lexsort((-c["overshoot_m"][idx], -ts))][:n]
+        rows = []
+        for i in order:
+            if c["status"][i] != "ok":
+                what = "failed: " + str(c["error"][i]).splitlines()[0][:120]
+            elif math.isnan(c["settle_time_s"][i]):
+                what = "not settled"
+            else:
+                what = f"{c['settle_time_s'][i]:.3f} s"
+            rows.append([str(int(c["sample"][i])), what, _fmt(c["overshoot_m"][i], " m")]
+                        + [f"{c[p][i]:.4g}" for p in params])
+        out.append(f"**{labels.get(s, s)}**\n\n" + _table(["sample", "settle", "overshoot",
+                                                          *params], rows))
+    return "\n\n".join(out)
+
+
+def paired_section(c, pair, labels, goal) -> str:
+    a, b = pair
+    by = {}
+    for i, (s, sy) in enumerate(zip(c["sample"], c["system"], strict=True)):
+        by.setdefault(int(s), {})[sy] = i
+    common = sorted(s for s, d in by.items() if a in d and b in d)
+    if not common:
+        return "No sample ran on both systems."
+    ia = np.array([by[s][a] for s in common])
+    ib = np.array([by[s][b] for s in common])
+
+    def settle(ix):
+        return np.where(c["status"][ix] == "ok", c["settle_time_s"][ix], np.nan)
+
+    ta, tb = settle(ia), settle(ib)
+    sa, sb = np.isfinite(ta), np.isfinite(tb)
+    both = sa & sb
+    d = ta[both] - tb[both]
+    la, lb = labels.get(a, a), labels.get(b, b)
+    rows = [
+        ["samples on both", str(len(common))],
+        [f"both settle / only {la} / only {lb} / neither",
+         f"{int(both.sum())} / {int((sa & ~sb).sum())} / {int((~sa & sb).sum())} / "
+         f"{int((~sa & ~sb).sum())}"],
+        [f"P(settle < {goal:g} s): {la} vs {lb}",
+         f"{np.mean(np.nan_to_num(ta, nan=np.inf) < goal):.1%} vs "
+         f"{np.mean(np.nan_to_num(tb, nan=np.inf) < goal):.1%}"],
+        [f"{la} settles faster (both settled)",
+         f"{np.mean(d < 0):.1%}" if d.size else "–"],
+        [f"median settle difference {la} − {lb} (both settled)",
+         _fmt(float(np.median(d)) if d.size else math.nan, " s")],
+        [f"median overshoot {la} vs {lb}",
+         f"{_fmt(float(np.nanmedian(c['overshoot_m'][ia])), ' m')} vs "
+         f"{_fmt(float(np.nanmedian(c['overshoot_m'][ib])), ' m')}"],
+        [f"median RMS error after settling {la} vs {lb}",
+         f"{_fmt(float(np.nanmedian(c['rms_error_m'][ia[both]])) if both.any() else math.nan)}"
+         f" vs {_fmt(float(np.nanmedian(c['rms_error_m'][ib[both]])) if both.any() else math.nan)}"
+         " m"],
+    ]
+    return _table(["paired on identical samples", "value"], rows)
+
+
+def write_report(directory) -> Path:
+    """Write DIR/report.md and its figures (DIR/figures/); returns the report's path."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    directory = Path(directory)
+    table = store.read_runs(directory)
+    meta = store.read_meta(directory) or {}
+    c = _columns(table)
+    systems = meta.get("systems") or sorted(set(c["system"]))
+    labels = meta.get("labels", {})
+    params = [n for n in table.column_names if n not in _FIXED]
+    shown = meta.get("factor_columns") or params
+    goal = float(meta.get("settle_goal_s", 2.0))
+    rho_d = float(meta.get("rho_d_m", 2.0))
+    figs = directory / "figures"
+    figs.mkdir(exist_ok=True)
+    parts = [f"# Campaign {meta.get('name', directory.name)}",
+             f"{len(set(c['sample'].astype(int)))} samples × {len(systems)} system(s), "
+             f"{table.num_rows} runs stored; stop time {meta.get('stop_time_s', '?')} s; "
+             f"settling: |ρ − {rho_d:g} m| ≤ {meta.get('band_m', 0.02):g} m held to the end "
+             "(and for at least 1 s).",
+             "## Success and settling", success_section(c, systems, labels, goal)]
+    _plot_settle(c, systems, labels, goal, figs / "settle_time.png")
+    parts += ["## Settle time: histogram and CDF",
+              "Unsettled and failed runs count in the CDF's denominator.",
+              "![settle time](figures/settle_time.png)"]
+    if shown:
+        _plot_vs_params(c, systems, labels, shown, figs / "settle_vs_parameters.png")
+        parts += ["## Settle time against each varied parameter",
+                  "![settle vs parameters](figures/settle_vs_parameters.png)"]
+    parts.append("## Percentile envelopes of ρ(t)")
+    if _plot_envelopes(directory, c, systems, labels, rho_d, figs / "rho_envelopes.png"):
+        parts.append(f"Percentiles {', '.join(map(str, PERCENTILES))} over the ok runs.\n\n"
+                     "![rho envelopes](figures/rho_envelopes.png)")
+    else:
+        parts.append("No ρ(t) stored (no rho.parquet and no traces).")
+    parts += ["## Worst samples", worst_section(c, systems, labels, params)]
+    pair = meta.get("paired") or (systems if len(systems) == 2 else [])
+    if len(pair) == 2:
+        parts += [f"## Paired comparison: {labels.get(pair[0], pair[0])} vs "
+                  f"{labels.get(pair[1], pair[1])}", paired_section(c, pair, labels, goal)]
+    failed = [str(e).splitlines()[0] for e, st in zip(c["error"], c["status"], strict=True)
+              if st != "ok"]
+    if failed:
+        kinds: dict[str, int] = {}
+        for f in failed:
+            key = f[:100]
+            kinds[key] = kinds.get(key, 0) + 1
+        parts += ["## Failure reasons", _table(["reason (first line)", "runs"],
+                                                [[k.replace("|", "/"), str(v)] for k, v in
+                                                 sorted(kinds.items(), key=lambda kv: -kv[1])])]
+    path = directory / "report.md"
+    tmp = directory / ".report.md.tmp"
+    tmp.write_text("\n\n".join(parts) + "\n")
+    tmp.replace(path)
+    return path

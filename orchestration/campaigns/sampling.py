@@ -1,0 +1,48 @@
+"""The campaign's samples: unit-cube designs (scipy.stats.qmc) mapped through each factor's law.
+
+Sample i depends only on the seed, the method, the number of factors and i (for ``lhs``, also
+on the number of samples: a Latin hypercube stratifies the whole design). The points are drawn
+here, once, by the client; workers receive plain parameter values, so the results cannot depend
+on how many workers there are.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+from scipy.stats import qmc
+
+from .spec import CampaignSpec
+
+# keep draws off the cube's faces: a normal law's inverse CDF is infinite there
+_EPS = 1e-12
+
+
+def unit_design(method: str, dims: int, n: int, seed: int) -> np.ndarray:
+    """(n, dims) points in (0, 1): ``sobol`` (scrambled), ``lhs`` or ``random``."""
+    if method == "sobol":
+        with warnings.catch_warnings():
+            # scipy warns that balance needs n = 2^k; any prefix of the sequence is still valid
+            warnings.simplefilter("ignore", UserWarning)
+            u = qmc.Sobol(dims, scramble=True, seed=seed).random(n)
+    elif method == "lhs":
+        u = qmc.LatinHypercube(dims, seed=seed).random(n)
+    elif method == "random":
+        # row-major draws: row i is the same whatever n is
+        u = np.random.default_rng(seed).random((n, dims))
+    else:
+        raise ValueError(f"unknown sampling method {method!r}")
+    return np.clip(u, _EPS, 1.0 - _EPS)
+
+
+def samples(spec: CampaignSpec) -> list[dict[str, float]]:
+    """Parameter values of every sample, ``{"Component.parameter": value}``, in sample order."""
+    u = unit_design(spec.method, len(spec.factors), spec.samples, spec.seed)
+    out = []
+    for row in u:
+        values: dict[str, float] = {}
+        for f, ui in zip(spec.factors, row, strict=True):
+            values.update(f.values(float(ui)))
+        out.append(values)
+    return out

@@ -1,0 +1,326 @@
+"""Campaign specification files (TOML): what runs, for how long, and what is varied.
+
+A spec names one or more systems (an .ssd with .ssv sets, or a controller and a case), the run
+settings, the sampling design and one *factor* per sampled dimension. A factor is either one
+``Component.parameter`` with a law, or a tie: one sampled scale applied to several parameters'
+nominal values (m, Ixx, Iyy, Izz scaled together). Every system runs on the same samples.
+:func:`load_spec` checks everything against the systems' FMUs before anything runs and raises
+:class:`SpecError` with a message that names the offending entry. The format is documented
+in docs/campaigns.md.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .. import metrics
+from ..systems import SYSTEMS_DIR, system_file
+
+METHODS = ("sobol", "lhs", "random")
+LAWS = ("uniform", "normal", "relative", "scale")
+CASES = ("ground", "aerial")
+CONTROLLERS = ("pcstsm", "smc2")
+
+
+class SpecError(ValueError):
+    """A campaign spec is malformed or names something that does not exist."""
+
+
+@dataclass(frozen=True)
+class SystemRef:
+    """Where a system's files are: absolute paths, so that every worker finds them."""
+
+    name: str
+    ssd: str
+    ssv: tuple[str, ...] = ()
+    fmu_dir: str | None = None
+    label: str = ""
+
+    def load(self):
+        from ..master import System
+
+        return System.load(self.ssd, list(self.ssv), fmu_dir=self.fmu_dir)
+
+    @property
+    def key(self) -> tuple:
+        return (self.ssd, self.ssv, self.fmu_dir)
+
+
+@dataclass(frozen=True)
+class Factor:
+    """One sampled dimension. ``law``: ``uniform`` (a, b = low, high), ``normal`` (a, b = mean,
+    std; truncated to [low, high]), or ``scale`` (a, b = low, high of a factor applied to each
+    target's nominal value; ``relative = r`` in the spec is the scale range [1 − r, 1 + r])."""
+
+    name: str
+    law: str
+    a: float
+    b: float
+    targets: tuple[str, ...]
+    nominal: tuple[float, ...]
+    low: float = -math.inf
+    high: float = math.inf
+
+    def values(self, u: float) -> dict[str, float]:
+        """The targets' values (their units) for a unit-interval draw ``u`` in (0, 1)."""
+        if self.law == "uniform":
+            return {self.targets[0]: self.a + u * (self.b - self.a)}
+        if self.law == "normal":
+            from scipy.stats import norm
+
+            lo, hi = norm.cdf((self.low - self.a) / self.b), norm.cdf((self.high - self.a) / self.b)
+            x = float(self.a + self.b * norm.ppf(lo + u * (hi - lo)))
+            return {self.targets[0]: min(max(x, self.low), self.high)}
+        s = self.a + u * (self.b - self.a)
+        return {t: v * s for t, v in zip(self.targets, self.nominal, strict=True)}
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    name: str
+    path: str
+    systems: tuple[SystemRef, ...]
+    factors: tuple[Factor, ...]
+    samples: int
+    seed: int
+    method: str
+    stop_time: float
+    step: float
+    output_interval: float
+    mode: str = "gauss-seidel"
+    rho_d: float = metrics.RHO_D
+    band: float = metrics.RHO_BAND
+    settle_goal: float = 2.0
+    paired: tuple[str, ...] = ()
+    raw: dict = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def columns(self) -> list[str]:
+        """Every sampled parameter, ``Component.parameter``, in factor order."""
+        return [t for f in self.factors for t in f.targets]
+
+    def fingerprint(self) -> str:
+        """A hash of everything that decides the samples and the results."""
+        text = json.dumps(self.raw, sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def system(self, name: str) -> SystemRef:
+        return next(s for s in self.systems if s.name == name)
+
+
+_TOP = {"name", "stop_time", "step", "output_interval", "mode", "rho_d", "band", "settle_goal",
+        "sampling", "system", "parameters", "tied", "paired"}
+
+
+def _number(where: str, value, *, positive=False, integer=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise SpecError(f"{where}: expected a number, got {value!r}")
+    if integer and not isinstance(value, int):
+        raise SpecError(f"{where}: expected an integer, got {value!r}")
+    if not math.isfinite(value) or (positive and value <= 0):
+        raise SpecError(f"{where}: expected a {'positive ' if positive else ''}finite number, "
+                        f"got {value!r}")
+    return value
+
+
+def _pair(where: str, value) -> tuple[float, float]:
+    if not isinstance(value, list) or len(value) != 2:
+        raise SpecError(f"{where}: expected [low, high], got {value!r}")
+    lo, hi = (_number(where, v) for v in value)
+    if not lo < hi:
+        raise SpecError(f"{where}: low {lo!r} must be below high {hi!r}")
+    return float(lo), float(hi)
+
+
+def _systems(entries, base: Path) -> tuple[SystemRef, ...]:
+    if not isinstance(entries, list) or not entries:
+        raise SpecError("the spec needs at least one [[system]] table")
+    out = []
+    for i, e in enumerate(entries):
+        where = f"[[system]] #{i + 1}"
+        if not isinstance(e, dict):
+            raise SpecError(f"{where}: expected a table")
+        extra = set(e) - {"name", "label", "controller", "case", "ssd", "parameters", "fmu_dir"}
+        if extra:
+            raise SpecError(f"{where}: unknown key(s) {', '.join(sorted(extra))}")
+        if "ssd" in e:
+            ssd = (base / e["ssd"]).resolve()
+            ssv = tuple(str((base / p).resolve()) for p in e.get("parameters", []))
+            name = e.get("name", ssd.stem)
+        else:
+            controller, case = e.get("controller"), e.get("case", "ground")
+            if controller not in CONTROLLERS:
+                raise SpecError(f"{where}: unknown system: controller {controller!r} "
+                                f"(choose {' | '.join(CONTROLLERS)}, or give ssd = \"file.ssd\")")
+            if case not in CASES:
+                raise SpecError(f"{where}: unknown case {case!r} (choose {' | '.join(CASES)})")
+            ssd = system_file(controller, case)
+            ssv = tuple(str((SYSTEMS_DIR / p).resolve()) for p in e.get("parameters", []))
+            name = e.get("name", controller)
+        if not ssd.is_file():
+            raise SpecError(f"{where}: unknown system: {ssd} does not exist")
+        fmu_dir = e.get("fmu_dir")
+        fmu_dir = str((base / fmu_dir).resolve()) if fmu_dir else None
+        out.append(SystemRef(name, str(ssd), ssv, fmu_dir, e.get("label", name)))
+    names = [s.name for s in out]
+    if len(set(names)) != len(names):
+        raise SpecError(f"system names must differ, got {names}")
+    return tuple(out)
+
+
+def _variable(loaded: dict, target: str, where: str):
+    """The FMU variable of ``target`` in every system (must exist in all), and its value in the
+    first system (the system files' value, else the FMU's start value)."""
+    comp, sep, param = target.partition(".")
+    if not sep or not param:
+        raise SpecError(f"{where}: {target!r} is not 'Component.parameter'")
+    first = None
+    for name, system in loaded.items():
+        c = system.components.get(comp)
+        if c is None:
+            raise SpecError(f"{where}: system {name} has no component {comp!r} "
+                            f"({', '.join(system.components)})")
+        v = c.fmu.variables.get(param)
+        if v is None or v.causality != "parameter":
+            raise SpecError(f"{where}: bad parameter name: {comp} of system {name} has no "
+                            f"parameter {param!r}")
+        if v.type != "Real":
+            raise SpecError(f"{where}: {target} is {v.type}; only Real parameters are sampled")
+        if first is None:
+            nominal = float(c.parameters.get(param, v.start))
+            lo = float(v.min) if v.min is not None else -math.inf
+            hi = float(v.max) if v.max is not None else math.inf
+            first = (nominal, lo, hi)
+    return first
+
+
+def _in_range(where: str, target: str, low: float, high: float, lo: float, hi: float) -> None:
+    if low < lo or high > hi:
+        raise SpecError(f"{where}: bad range: {target} would take values in [{low:g}, {high:g}], "
+                        f"outside its valid range [{lo:g}, {hi:g}]")
+
+
+def _factor(name: str, entry, targets: list[str], loaded: dict, where: str) -> Factor:
+    if not isinstance(entry, dict):
+        raise SpecError(f"{where}: expected a table with one of {', '.join(LAWS)}")
+    laws = [k for k in entry if k in LAWS]
+    extra = set(entry) - set(LAWS) - {"parameters", "min", "max"}
+    if extra:
+        raise SpecError(f"{where}: unknown key(s) {', '.join(sorted(extra))}")
+    if len(laws) != 1:
+        raise SpecError(f"{where}: give exactly one of {', '.join(LAWS)}, got {laws or 'none'}")
+    law = laws[0]
+    info = [_variable(loaded, t, where) for t in targets]
+    if law in ("relative", "scale"):
+        if law == "relative":
+            r = _number(f"{where}.relative", entry["relative"], positive=True)
+            if r >= 1:
+                raise SpecError(f"{where}: bad range: relative = {r!r} must be below 1 "
+                                "(a scale of 1 - r must stay positive)")
+            a, b = 1.0 - r, 1.0 + r
+        else:
+            a, b = _pair(f"{where}.scale", entry["scale"])
+        for t, (nom, lo, hi) in zip(targets, info, strict=True):
+            ends = sorted((nom * a, nom * b))
+            _in_range(where, t, ends[0], ends[1], lo, hi)
+        return Factor(name, "scale", a, b, tuple(targets), tuple(i[0] for i in info))
+    if len(targets) != 1:
+        raise SpecError(f"{where}: a tie of several parameters takes relative or scale")
+    nom, lo, hi = info[0]
+    if law == "uniform":
+        a, b = _pair(f"{where}.uniform", entry["uniform"])
+        _in_range(where, targets[0], a, b, lo, hi)
+        return Factor(name, law, a, b, tuple(targets), (nom,))
+    n = entry["normal"]
+    if not isinstance(n, dict) or set(n) != {"mean", "std"}:
+        raise SpecError(f"{where}.normal: expected {{mean = ..., std = ...}}, got {n!r}")
+    mean = _number(f"{where}.normal.mean", n["mean"])
+    std = _number(f"{where}.normal.std", n["std"], positive=True)
+    # truncated to the parameter's valid range, and to min/max where the spec gives them
+    low = max(lo, _number(f"{where}.min", entry["min"])) if "min" in entry else lo
+    high = min(hi, _number(f"{where}.max", entry["max"])) if "max" in entry else hi
+    if not (low <= mean <= high) or not low < high:
+        raise SpecError(f"{where}: bad range: mean {mean:g} outside [{low:g}, {high:g}]")
+    return Factor(name, law, float(mean), float(std), tuple(targets), (nom,), low, high)
+
+
+def parse_spec(raw: dict, path: Path) -> CampaignSpec:
+    """Validate a parsed TOML document (see the module docstring); raises SpecError."""
+    extra = set(raw) - _TOP
+    if extra:
+        raise SpecError(f"{path}: unknown key(s) {', '.join(sorted(extra))}")
+    base = path.parent
+    systems = _systems(raw.get("system"), base)
+    try:
+        loaded = {s.name: s.load() for s in systems}
+    except Exception as exc:  # noqa: BLE001 - SystemFileError, FmuError: both mean "cannot run"
+        raise SpecError(f"{path}: a system cannot be loaded: {exc}") from exc
+    factors, seen = [], set()
+    for target, entry in (raw.get("parameters") or {}).items():
+        factors.append(_factor(target, entry, [target], loaded, f"[parameters.\"{target}\"]"))
+    for name, entry in (raw.get("tied") or {}).items():
+        where = f"[tied.{name}]"
+        targets = entry.get("parameters") if isinstance(entry, dict) else None
+        if not isinstance(targets, list) or not targets:
+            raise SpecError(f"{where}: needs parameters = [\"Component.parameter\", ...]")
+        factors.append(_factor(name, entry, list(targets), loaded, where))
+    for f in factors:
+        for t in f.targets:
+            if t in seen:
+                raise SpecError(f"{path}: {t} is varied twice")
+            seen.add(t)
+    if not factors:
+        raise SpecError(f"{path}: nothing is varied (add [parameters] or [tied] entries)")
+    s = raw.get("sampling") or {}
+    extra = set(s) - {"samples", "seed", "method"}
+    if extra:
+        raise SpecError(f"[sampling]: unknown key(s) {', '.join(sorted(extra))}")
+    samples = int(_number("sampling.samples", s.get("samples"), positive=True, integer=True))
+    seed = int(_number("sampling.seed", s.get("seed", 0), integer=True))
+    if seed < 0:
+        raise SpecError(f"sampling.seed: must be >= 0, got {seed}")
+    method = s.get("method", "sobol")
+    if method not in METHODS:
+        raise SpecError(f"sampling.method: {method!r} is not one of {', '.join(METHODS)}")
+    stop = float(_number("stop_time", raw.get("stop_time"), positive=True))
+    step = float(_number("step", raw.get("step", 1e-3), positive=True))
+    every = float(_number("output_interval", raw.get("output_interval", 0.01), positive=True))
+    ratio = every / step
+    if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        raise SpecError(f"output_interval {every!r} must be a multiple of step {step!r}")
+    paired = tuple(raw.get("paired", [s.name for s in systems] if len(systems) == 2 else []))
+    for p in paired:
+        if p not in loaded:
+            raise SpecError(f"paired: no system named {p!r} ({', '.join(loaded)})")
+    if paired and len(paired) != 2:
+        raise SpecError(f"paired: expected two system names, got {list(paired)}")
+    from ..schedule import MODES
+
+    mode = raw.get("mode", "gauss-seidel")
+    if mode not in MODES:
+        raise SpecError(f"mode: {mode!r} is not one of {', '.join(MODES)}")
+    return CampaignSpec(
+        name=str(raw.get("name", path.stem)), path=str(path), systems=systems,
+        factors=tuple(factors), samples=samples, seed=seed, method=method, stop_time=stop,
+        step=step, output_interval=every, mode=mode,
+        rho_d=float(_number("rho_d", raw.get("rho_d", metrics.RHO_D), positive=True)),
+        band=float(_number("band", raw.get("band", metrics.RHO_BAND), positive=True)),
+        settle_goal=float(_number("settle_goal", raw.get("settle_goal", 2.0), positive=True)),
+        paired=paired, raw={**raw, "system": [vars(x) for x in systems]})
+
+
+def load_spec(path) -> CampaignSpec:
+    """Read and validate a spec file; raises SpecError (also for unreadable TOML)."""
+    path = Path(path).resolve()
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise SpecError(f"{path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(f"{path}: not valid TOML: {exc}") from exc
+    return parse_spec(raw, path)

@@ -1,0 +1,151 @@
+"""Campaign results on disk: parquet datasets that only ever grow by whole files.
+
+``DIR/runs.parquet/`` is a folder of part files, one per batch of finished runs, each written
+to a hidden temporary name and renamed into place (a rename is atomic: a reader or a resumed
+campaign sees a part whole or not at all). A (sample, system) pair already stored is never
+written again, and reading drops duplicates too (keeping the first), so a crash between two
+steps leaves nothing counted twice. ``DIR/rho.parquet/`` holds the decimated ρ(t) of each run
+the same way, and ``DIR/traces/<system>/sample-NNNNNN.parquet`` each run's whole record when
+asked. :meth:`PartStore.compact` merges the parts into one.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import uuid
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from .worker import METRICS
+
+RUNS = "runs.parquet"
+RHO = "rho.parquet"
+META = "campaign.json"
+
+
+def runs_schema(parameters: list[str]) -> pa.Schema:
+    fields = [("sample", pa.int64()), ("system", pa.string()), ("status", pa.string()),
+              ("error", pa.string())]
+    fields += [(p, pa.float64()) for p in parameters]
+    fields += [(m, pa.float64()) for m in METRICS] + [("wall_s", pa.float64())]
+    return pa.schema(fields)
+
+
+RHO_SCHEMA = pa.schema([("sample", pa.int64()), ("system", pa.string()),
+                        ("dt_s", pa.float64()), ("rho_m", pa.list_(pa.float64()))])
+
+
+def _write_atomic(table: pa.Table, path: Path) -> None:
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+    pq.write_table(table, tmp)
+    os.replace(tmp, path)
+
+
+def _parts(folder: Path) -> list[Path]:
+    return sorted(folder.glob("part-*.parquet"))
+
+
+def read_dataset(folder: Path, schema: pa.Schema | None = None) -> pa.Table | None:
+    """Every part of ``folder`` with duplicate (sample, system) rows dropped, sorted by
+    (sample, system); None if there is no part."""
+    parts = _parts(folder)
+    if not parts:
+        return None
+    table = pa.concat_tables([pq.read_table(p, schema=schema) for p in parts],
+                             promote_options="default")
+    keys = list(zip(table["sample"].to_pylist(), table["system"].to_pylist(), strict=True))
+    first, seen = [], set()
+    for i, k in enumerate(keys):
+        if k not in seen:
+            seen.add(k)
+            first.append(i)
+    table = table.take(pa.array(first, type=pa.int64()))
+    return table.sort_by([("sample", "ascending"), ("system", "ascending")])
+
+
+class PartStore:
+    """One append-only dataset folder with write-time deduplication."""
+
+    def __init__(self, folder: Path, schema: pa.Schema):
+        self.folder, self.schema = Path(folder), schema
+        self.folder.mkdir(parents=True, exist_ok=True)
+        table = read_dataset(self.folder, schema)
+        self.keys: set[tuple[int, str]] = set()
+        if table is not None:
+            self.keys = set(zip(table["sample"].to_pylist(), table["system"].to_pylist(),
+                                strict=True))
+        self._seq = max((int(p.name.split("-")[1]) for p in _parts(self.folder)), default=0)
+
+    def append(self, rows: list[dict]) -> int:
+        """Write the rows not stored yet as one new part; returns how many were written."""
+        new, batch = [], set()
+        for r in rows:
+            k = (int(r["sample"]), str(r["system"]))
+            if k not in self.keys and k not in batch:
+                batch.add(k)
+                new.append(r)
+        if not new:
+            return 0
+        table = pa.Table.from_pylist(new, schema=self.schema)
+        self._seq += 1
+        _write_atomic(table, self.folder / f"part-{self._seq:07d}-{uuid.uuid4().hex[:8]}.parquet")
+        self.keys |= batch
+        return len(new)
+
+    def compact(self) -> None:
+        """Merge every part into one (written first, then the old parts removed)."""
+        parts = _parts(self.folder)
+        if len(parts) < 2:
+            return
+        table = read_dataset(self.folder, self.schema)
+        self._seq += 1
+        _write_atomic(table, self.folder / f"part-{self._seq:07d}-compacted.parquet")
+        for p in parts:  # a crash in this loop leaves duplicates, which reading drops
+            p.unlink()
+
+
+def write_trace(directory: Path, system: str, sample: int, names, data) -> Path:
+    """One run's record as a columnar parquet file (one column per recorded signal)."""
+    path = Path(directory) / "traces" / system / f"sample-{sample:06d}.parquet"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = np.asarray(data)
+    table = pa.table({n: data[:, i] for i, n in enumerate(names)})
+    _write_atomic(table, path)
+    return path
+
+
+def read_trace(directory: Path, system: str, sample: int) -> dict[str, np.ndarray] | None:
+    path = Path(directory) / "traces" / system / f"sample-{sample:06d}.parquet"
+    if not path.is_file():
+        return None
+    t = pq.read_table(path)
+    return {n: t[n].to_numpy() for n in t.column_names}
+
+
+def read_runs(directory) -> pa.Table:
+    """DIR/runs.parquet, deduplicated and sorted by (sample, system). FileNotFoundError if
+    the folder holds no campaign."""
+    table = read_dataset(Path(directory) / RUNS)
+    if table is None:
+        raise FileNotFoundError(f"{directory}: no {RUNS} with any run in it")
+    return table
+
+
+def read_rho(directory) -> pa.Table | None:
+    return read_dataset(Path(directory) / RHO, RHO_SCHEMA)
+
+
+def write_meta(directory: Path, meta: dict) -> None:
+    path = Path(directory) / META
+    tmp = path.with_name(f".{META}.tmp")
+    tmp.write_text(json.dumps(meta, indent=2, sort_keys=True, default=str))
+    os.replace(tmp, path)
+
+
+def read_meta(directory: Path) -> dict | None:
+    path = Path(directory) / META
+    return json.loads(path.read_text()) if path.is_file() else None
