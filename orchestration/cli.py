@@ -225,6 +225,17 @@ def cmd_demo(args) -> int:
     return 0
 
 
+def _uses_project_fmus(spec: Path) -> bool:
+    """True if a system of the spec takes its FMUs from fmus/build (no fmu_dir of its own)."""
+    import tomllib
+
+    try:
+        systems = tomllib.loads(spec.read_text()).get("system", [])
+    except (OSError, tomllib.TOMLDecodeError):
+        return False  # load_spec reports it
+    return any(isinstance(s, dict) and not s.get("fmu_dir") for s in systems)
+
+
 def cmd_campaign(args) -> int:
     from .campaigns.engine import CampaignError, run_campaign
     from .campaigns.report import write_report
@@ -233,7 +244,8 @@ def cmd_campaign(args) -> int:
     if args.workers is not None and args.workers < 0:
         print(f"error: --workers {args.workers}: expected 0 (serial) or more", file=sys.stderr)
         return 2
-    ensure_fmus()
+    if _uses_project_fmus(args.spec):
+        ensure_fmus()
     try:
         spec = load_spec(args.spec)
     except SpecError as exc:
