@@ -272,6 +272,10 @@ def cmd_campaign(args) -> int:
     except CampaignError as exc:
         print(f"\nerror: {exc}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: the finished runs are in {args.out}; the same command resumes",
+              file=sys.stderr)
+        return 130
     finally:
         if bar is not None:
             bar.close()

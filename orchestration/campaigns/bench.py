@@ -1,7 +1,8 @@
 """``make bench`` (campaigns): throughput, per-run overhead and worker memory.
 
 * 200 runs of 3 s (PC&STSM ground, the robustness factors): a plain loop of
-  ``System.load`` + ``simulate()`` + metrics in one process, then the campaign engine with a
+  ``System.load`` + ``simulate()`` + metrics in one process, the same runs through the
+  worker's reused Cosimulation without Dask, then the campaign engine with a
   LocalCluster of 1 and of 2 workers. Runs/s over the whole call (cluster start included) and
   in steady state (first to last stored batch).
 * Worker memory: one process runs 1000 runs of 0.5 s through the worker's reused
@@ -70,6 +71,19 @@ def plain(spec) -> float:
     return time.perf_counter() - t0
 
 
+def reused(spec) -> float:
+    """Wall time (s) of every run of ``spec`` through the worker's reused Cosimulation, in
+    this process, without Dask or parquet: the engine's own cost is the difference."""
+    from .engine import tasks
+    from .worker import drop_all, run_task
+
+    t0 = time.perf_counter()
+    for task in tasks(spec):
+        run_task(task)
+    drop_all()
+    return time.perf_counter() - t0
+
+
 def engine(spec, workers: int, folder: Path) -> dict:
     from .engine import run_campaign
 
@@ -119,6 +133,7 @@ def main(argv=None) -> int:
         folder = Path(d)
         spec = _spec(folder, args.runs, args.stop)
         base = plain(spec)
+        loop = reused(spec)
         one = engine(spec, 1, folder)
         two = engine(spec, 2, folder)
     mem = subprocess.run([sys.executable, "-m", "orchestration.campaigns.bench", "--memory-only",
@@ -128,18 +143,23 @@ def main(argv=None) -> int:
     per_plain = base / args.runs
     per_one = 1.0 / one["steady_runs_per_s"]
     fig = {"runs": args.runs, "stop_time_s": args.stop, "plain_wall_s": base,
-           "plain_runs_per_s": args.runs / base, "engine_1": one, "engine_2": two,
+           "plain_runs_per_s": args.runs / base, "reused_wall_s": loop,
+           "engine_1": one, "engine_2": two,
            "overhead_1_worker_pct": 100.0 * (per_one / per_plain - 1.0),
+           "overhead_vs_reused_pct": 100.0 * (per_one / (loop / args.runs) - 1.0),
            "speedup_2_vs_1": two["steady_runs_per_s"] / one["steady_runs_per_s"],
            "memory": mem}
     print(f"{args.runs} runs of {args.stop:g} s (PC&STSM ground), cores: {os.cpu_count()}")
     print(f"  plain loop (load + simulate + metrics): {base:7.1f} s  "
           f"{args.runs / base:6.2f} runs/s")
+    print(f"  reused Cosimulation loop, no Dask:      {loop:7.1f} s  "
+          f"{args.runs / loop:6.2f} runs/s")
     for e in (one, two):
         print(f"  campaign, {e['workers']} worker(s):           {e['wall_s']:7.1f} s  "
               f"{e['runs_per_s']:6.2f} runs/s overall, {e['steady_runs_per_s']:6.2f} steady")
     print(f"  per-run overhead of the engine (1 worker, steady): "
-          f"{fig['overhead_1_worker_pct']:+.1f} %")
+          f"{fig['overhead_1_worker_pct']:+.1f} % against the plain loop, "
+          f"{fig['overhead_vs_reused_pct']:+.1f} % against the reused loop")
     print(f"  speedup 2 workers / 1 (steady): {fig['speedup_2_vs_1']:.2f} (goal >= 1.6)")
     n = mem["runs"]
     print(f"  worker RSS after 100 runs: {mem['rss_100_mb']:.1f} MiB, after {n}: "
