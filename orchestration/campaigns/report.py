@@ -96,7 +96,9 @@ def _plot_settle(c, systems, labels, goal, path: Path):
     plt.close(fig)
 
 
-def _plot_vs_params(c, systems, labels, params, path: Path):
+def _plot_vs_params(c, systems, labels, params, ceiling: float, path: Path):
+    """Settle time against each parameter; runs that did not settle (or failed) are crosses
+    at ``ceiling`` (the stop time, s)."""
     import matplotlib.pyplot as plt
 
     n = len(params)
@@ -104,10 +106,14 @@ def _plot_vs_params(c, systems, labels, params, path: Path):
     rows = math.ceil(n / cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
     for ax, p in zip(axes.flat, params, strict=False):
-        for s in systems:
+        for k, s in enumerate(systems):
             sel = c["system"] == s
-            ax.plot(c[p][sel], c["settle_time_s"][sel], ".", ms=3, alpha=0.6,
+            ts = c["settle_time_s"][sel]
+            never = ~np.isfinite(ts)
+            ax.plot(c[p][sel][~never], ts[~never], ".", ms=3, alpha=0.6, color=f"C{k}",
                     label=labels.get(s, s))
+            ax.plot(c[p][sel][never], np.full(int(never.sum()), ceiling), "x", ms=3,
+                    alpha=0.5, color=f"C{k}")
         ax.set_xlabel(p)
         ax.set_ylabel("settle time [s]")
     for ax in list(axes.flat)[n:]:
@@ -261,8 +267,10 @@ def write_report(directory) -> Path:
               "Unsettled and failed runs count in the CDF's denominator.",
               "![settle time](figures/settle_time.png)"]
     if shown:
-        _plot_vs_params(c, systems, labels, shown, figs / "settle_vs_parameters.png")
+        ceiling = float(meta.get("stop_time_s", np.nanmax(c["settle_time_s"], initial=1.0)))
+        _plot_vs_params(c, systems, labels, shown, ceiling, figs / "settle_vs_parameters.png")
         parts += ["## Settle time against each varied parameter",
+                  f"Crosses at {ceiling:g} s: not settled or failed.",
                   "![settle vs parameters](figures/settle_vs_parameters.png)"]
     parts.append("## Percentile envelopes of ρ(t)")
     if _plot_envelopes(directory, c, systems, labels, rho_d, figs / "rho_envelopes.png"):
