@@ -159,7 +159,7 @@ def test_reused_worker_equals_fresh_run_and_survives_a_bad_sample(serial, fmu_di
 # -- store and report ---------------------------------------------------------------------------
 
 
-def test_store_deduplicates_and_report_counts(tmp_path):
+def test_store_deduplicates_and_report_counts(tmp_path, monkeypatch):
     schema = store.runs_schema(["P.a"])
     runs = store.PartStore(tmp_path / store.RUNS, schema)
     nan = float("nan")
@@ -176,6 +176,12 @@ def test_store_deduplicates_and_report_counts(tmp_path):
     runs.append([row(2, "B", 1.2), row(3, "A", 2.5), row(3, "B", 1.9)])
     runs.compact()
     assert len(list((tmp_path / store.RUNS).glob("part-*"))) == 1
+    monkeypatch.setattr(store, "MERGE_EVERY", 2)  # merged after every 2 appends
+    other = store.PartStore(tmp_path / "other", schema)
+    for i in range(5):
+        other.append([row(i, "A", 1.0)])
+    assert len(list((tmp_path / "other").glob("part-*"))) == 2
+    assert store.read_dataset(tmp_path / "other")["sample"].to_pylist() == list(range(5))
     t = store.read_runs(tmp_path)
     keys = list(zip(t["sample"].to_pylist(), t["system"].to_pylist(), strict=True))
     assert keys == sorted(keys) and len(keys) == 8

@@ -23,6 +23,8 @@ import pyarrow.parquet as pq
 from .worker import METRICS
 
 RUNS = "runs.parquet"
+#: Parts appended before they are merged (keeps a long study's folder to a few files).
+MERGE_EVERY = 500
 RHO = "rho.parquet"
 META = "campaign.json"
 
@@ -79,6 +81,7 @@ class PartStore:
             self.keys = set(zip(table["sample"].to_pylist(), table["system"].to_pylist(),
                                 strict=True))
         self._seq = max((int(p.name.split("-")[1]) for p in _parts(self.folder)), default=0)
+        self._since = 0
 
     def append(self, rows: list[dict]) -> int:
         """Write the rows not stored yet as one new part; returns how many were written."""
@@ -94,11 +97,15 @@ class PartStore:
         self._seq += 1
         _write_atomic(table, self.folder / f"part-{self._seq:07d}-{uuid.uuid4().hex[:8]}.parquet")
         self.keys |= batch
+        self._since += 1
+        if self._since >= MERGE_EVERY:
+            self.compact()
         return len(new)
 
     def compact(self) -> None:
         """Merge every part into one (written first, then the old parts removed)."""
         parts = _parts(self.folder)
+        self._since = 0
         if len(parts) < 2:
             return
         table = read_dataset(self.folder, self.schema)
