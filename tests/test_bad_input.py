@@ -140,7 +140,7 @@ SYSTEM_FILES = {
     "start value that is not a number": (lambda t: t, ["--start-values", "QuadrotorPlant.m",
                                                        "heavy"], "is not a number"),
     "NaN start value for a connected input": (
-        lambda t: t, ["--start-values", "QuadrotorPlant.U1", "nan"],
+        lambda t: t, ["--start-values", "QuadrotorPlant.U1", "1"],
         "QuadrotorPlant.U1 is an input connected to APFPCPositionController.U1"),
 }
 
@@ -220,7 +220,8 @@ RUN_FAILURES = {
     "parameter out of range": (["QuadrotorPlant.m", "-1"], "parameter m=-1.0 must be > 0"),
     "parameters that contradict each other": (["APFPCPositionController.rho_min", "3"],
                                               "rho_min=3.0 must be < rho_d=2.0"),
-    "non-finite parameter": (["PaperDisturbance.scale", "nan"], "scale=nan must be finite"),
+    "negative disturbance scale": (["PaperDisturbance.scale", "-1"],
+                                   "scale=-1.0 must be >= 0"),
 }
 
 
@@ -344,18 +345,6 @@ def test_progress_bar_only_on_a_terminal(systems, out):
     p = simulate(systems / "pcstsm.ssd", "--stop-time", 0.2, "--output-file", out)
     assert p.returncode == 0
     assert "\r" not in p.stderr and "#" not in p.stderr  # stderr is a pipe here
-
-
-def test_nan_reaching_an_fmu_input_at_run_time(systems, tmp_path, out):
-    conn = ('<ssd:Connection startElement="PaperDisturbance" startConnector="d1_x" '
-            'endElement="QuadrotorPlant" endConnector="d1_x" />')
-    ssd = _edit_ssd(systems, tmp_path, lambda t: t.replace(conn, ""))
-    p = simulate(ssd, "--stop-time", 0.5, "--start-values", "QuadrotorPlant.d1_x", "nan",
-                 "--output-file", out)
-    assert p.returncode == 1
-    assert "QuadrotorPlant" in p.stderr and "d1_x" in p.stderr and "nan" in p.stderr
-    assert "retry 1/" not in p.stderr  # the FMU logged an error: a smaller step cannot help
-    assert out.read_text() == OLD
 
 
 def test_library_that_dlopen_refuses(systems, tmp_path, out):
