@@ -139,7 +139,9 @@ SYSTEM_FILES = {
                           "no parameter 'mass'"),
     "start value that is not a number": (lambda t: t, ["--start-values", "QuadrotorPlant.m",
                                                        "heavy"], "is not a number"),
-    "NaN start value for a connected input": (
+    "non-finite start value": (lambda t: t, ["--start-values", "PaperDisturbance.scale",
+                                             "nan"], "scale='nan' is not finite"),
+    "start value for a connected input": (
         lambda t: t, ["--start-values", "QuadrotorPlant.U1", "1"],
         "QuadrotorPlant.U1 is an input connected to APFPCPositionController.U1"),
 }

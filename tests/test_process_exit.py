@@ -90,3 +90,20 @@ def test_assembled_fmu_runs_and_exits_cleanly(container_fmu, tmp_path):
     _assert_own_exit(procs, 0)
     rows = [len((tmp_path / f"r{i}.csv").read_text().splitlines()) for i in range(RUNS)]
     assert rows == [302] * RUNS  # header + t = 0 … 0.3 s
+
+
+def test_assembled_fmu_unknown_start_value_name_is_an_error(container_fmu, tmp_path):
+    """fmpy's CLI sets only the names it finds and says nothing of the others unless asked
+    (`--validate`); our CLI on the same FMU refuses an unknown name before anything runs."""
+    out = tmp_path / "r.csv"
+    fmpy_run = _run([*_fmpy_entry(), "simulate", container_fmu, "--validate", "--stop-time",
+                     "0.1", "--start-values", "QuadrotorPlant.mass", "1", "--output-file", out],
+                    tmp_path)
+    ours = _run([sys.executable, "-m", "orchestration.cli", "simulate", container_fmu,
+                 "--stop-time", "0.1", "--start-values", "QuadrotorPlant.mass", "1",
+                 "--output-file", out], tmp_path)
+    _assert_own_exit([fmpy_run], 1)
+    _assert_own_exit([ours], 2)
+    assert "could not be set: QuadrotorPlant.mass" in fmpy_run.stderr
+    assert "has no variable 'QuadrotorPlant.mass'" in ours.stderr
+    assert not out.exists()
