@@ -376,10 +376,13 @@ def cmd_reproduce(args) -> int:
     def progress(done, total, outcome):
         status = "ok" if outcome.error is None else "FAILED"
         print(f"\r{_bar(done / total)} {outcome.job.scenario.name:<26} {status}", end="",
-              flush=True)
+              file=sys.stderr, flush=True)
 
-    outcomes = run_all(jobs, workers=args.workers, progress=progress)
-    print(f"\n{len(jobs)} runs in {time.perf_counter() - t0:.1f} s ({args.route})")
+    show = sys.stderr.isatty()  # no carriage returns into logs and pipes
+    outcomes = run_all(jobs, workers=args.workers, progress=progress if show else None)
+    if show:
+        print(file=sys.stderr)
+    print(f"{len(jobs)} runs in {time.perf_counter() - t0:.1f} s ({args.route})")
     results = {}
     failed = []
     for o in outcomes:

@@ -343,10 +343,43 @@ def test_two_runs_on_one_output_file_never_mix(systems, out):
     assert [p.name for p in out.parent.iterdir()] == ["r.csv"]
 
 
+def _stderr_on_a_terminal(cmd) -> tuple[int, str]:
+    """Run ``cmd`` with stderr on a pseudo-terminal; its exit status and what it wrote there."""
+    import pty
+
+    main_fd, term = pty.openpty()
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=term)
+    os.close(term)
+    chunks = []
+    while True:
+        try:
+            data = os.read(main_fd, 4096)
+        except OSError:  # the terminal closed with the process
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(main_fd)
+    return proc.wait(timeout=600), b"".join(chunks).decode(errors="replace")
+
+
 def test_progress_bar_only_on_a_terminal(systems, out):
     p = simulate(systems / "pcstsm.ssd", "--stop-time", 0.2, "--output-file", out)
     assert p.returncode == 0
     assert "\r" not in p.stderr and "#" not in p.stderr  # stderr is a pipe here
+    status, text = _stderr_on_a_terminal(command(systems / "pcstsm.ssd", "--stop-time", 0.2,
+                                                 "--output-file", out))
+    assert status == 0 and "\r[" in text and "100%" in text, text
+
+
+def test_reproduce_prints_no_progress_bar_into_a_pipe(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "orchestration.cli", "reproduce", "--route",
+                        "inprocess", "--stop-time", "0.05", "--no-linearize", "--out",
+                        str(tmp_path / "out")], cwd=ROOT, capture_output=True, text=True,
+                       timeout=600)
+    checked(p, p.stderr)
+    assert p.returncode == 0, p.stderr
+    assert "\r" not in p.stdout + p.stderr and "16 runs in" in p.stdout
 
 
 def test_library_that_dlopen_refuses(systems, tmp_path, out):

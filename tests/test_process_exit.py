@@ -107,3 +107,33 @@ def test_assembled_fmu_unknown_start_value_name_is_an_error(container_fmu, tmp_p
     assert "could not be set: QuadrotorPlant.mass" in fmpy_run.stderr
     assert "has no variable 'QuadrotorPlant.mass'" in ours.stderr
     assert not out.exists()
+
+
+CORRUPT_STATE = textwrap.dedent("""
+    # a garbage serialized state into every block FMU, then reset, step, free and exit
+    import sys
+    from pathlib import Path
+    import fmpy
+    sys.path.insert(0, sys.argv[2])
+    from fmu_helpers import ERROR, Instance, status_of
+    for fmu in sorted(Path(sys.argv[1]).glob("*.fmu")):
+        if fmu.stem.endswith("C") or fmu.stem == "QuadrotorTracking":
+            continue
+        unzip = fmpy.extract(str(fmu))
+        inst = Instance(unzip, name="garbage")
+        inst.initialize()
+        state = inst.deserialize(b"{not json")
+        assert status_of(inst.set_state, state) == ERROR, fmu
+        inst.free_state(state)
+        inst.reset()
+        inst.initialize()
+        inst.free()
+""")
+
+
+def test_corrupted_serialized_state_then_reset_exits_cleanly(fmu_dir, tmp_path):
+    """Once fmi2Fatal, and a segfault at exit in 9 of 10 runs after the reset."""
+    script = tmp_path / "state.py"
+    script.write_text(CORRUPT_STATE)
+    _assert_own_exit([_run([sys.executable, script, fmu_dir, ROOT / "tests"], tmp_path)
+                      for _ in range(RUNS)], 0)
