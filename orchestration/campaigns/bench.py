@@ -132,10 +132,17 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as d:
         folder = Path(d)
         spec = _spec(folder, args.runs, args.stop)
+        # the 1-minute load average after each phase: on a shared machine a load above the
+        # core count means the phase shared its cores with other work
+        load = {}
         base = plain(spec)
+        load["plain"] = os.getloadavg()[0]
         loop = reused(spec)
+        load["reused"] = os.getloadavg()[0]
         one = engine(spec, 1, folder)
+        load["engine_1"] = os.getloadavg()[0]
         two = engine(spec, 2, folder)
+        load["engine_2"] = os.getloadavg()[0]
     mem = subprocess.run([sys.executable, "-m", "orchestration.campaigns.bench", "--memory-only",
                           "--memory-runs", str(args.memory_runs)], cwd=ROOT, check=True,
                          capture_output=True, text=True)
@@ -148,15 +155,17 @@ def main(argv=None) -> int:
            "overhead_1_worker_pct": 100.0 * (per_one / per_plain - 1.0),
            "overhead_vs_reused_pct": 100.0 * (per_one / (loop / args.runs) - 1.0),
            "speedup_2_vs_1": two["steady_runs_per_s"] / one["steady_runs_per_s"],
-           "memory": mem}
+           "memory": mem, "load_average_1min": load}
     print(f"{args.runs} runs of {args.stop:g} s (PC&STSM ground), cores: {os.cpu_count()}")
     print(f"  plain loop (load + simulate + metrics): {base:7.1f} s  "
-          f"{args.runs / base:6.2f} runs/s")
+          f"{args.runs / base:6.2f} runs/s   (load {load['plain']:.1f})")
     print(f"  reused Cosimulation loop, no Dask:      {loop:7.1f} s  "
-          f"{args.runs / loop:6.2f} runs/s")
+          f"{args.runs / loop:6.2f} runs/s   (load {load['reused']:.1f})")
     for e in (one, two):
+        phase = f"engine_{e['workers']}"
         print(f"  campaign, {e['workers']} worker(s):           {e['wall_s']:7.1f} s  "
-              f"{e['runs_per_s']:6.2f} runs/s overall, {e['steady_runs_per_s']:6.2f} steady")
+              f"{e['runs_per_s']:6.2f} runs/s overall, {e['steady_runs_per_s']:6.2f} steady"
+              f"   (load {load[phase]:.1f})")
     print(f"  per-run overhead of the engine (1 worker, steady): "
           f"{fig['overhead_1_worker_pct']:+.1f} % against the plain loop, "
           f"{fig['overhead_vs_reused_pct']:+.1f} % against the reused loop")
