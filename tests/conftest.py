@@ -44,3 +44,15 @@ def container_fmu(fmu_dir) -> Path:
 
     system = System.load(system_file("pcstsm", "ground"), fmu_dir=fmu_dir)
     return build_container(system, fmu_dir / "QuadrotorTracking.fmu")
+
+
+@pytest.fixture(scope="session")
+def systems(fmu_dir, tmp_path_factory) -> Path:
+    """orchestration/systems/ copied, every component's source pointing into ``fmu_dir``."""
+    from orchestration.systems import SYSTEMS_DIR
+
+    d = tmp_path_factory.mktemp("systems")
+    for f in SYSTEMS_DIR.iterdir():
+        if f.suffix in (".ssd", ".ssv"):
+            (d / f.name).write_text(f.read_text().replace("../../fmus/build/", f"{fmu_dir}/"))
+    return d

@@ -19,20 +19,9 @@ import pytest
 
 from orchestration import metrics
 from orchestration.results import Results
-from orchestration.systems import SYSTEMS_DIR
 
 ROOT = Path(__file__).resolve().parent.parent
 OLD = "previous results\n"
-
-
-@pytest.fixture(scope="module")
-def systems(tmp_path_factory, fmu_dir) -> Path:
-    """The committed system files, pointing at the session's FMUs."""
-    d = tmp_path_factory.mktemp("systems")
-    for f in SYSTEMS_DIR.iterdir():
-        if f.suffix in (".ssd", ".ssv"):
-            (d / f.name).write_text(f.read_text().replace("../../fmus/build/", f"{fmu_dir}/"))
-    return d
 
 
 @pytest.fixture

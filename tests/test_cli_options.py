@@ -36,16 +36,6 @@ STATES = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "phi_dot", "th
 
 # -- fixtures and helpers ------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def systems(fmu_dir, tmp_path_factory) -> Path:
-    """orchestration/systems/ copied, every component's source pointing into ``fmu_dir``."""
-    d = tmp_path_factory.mktemp("systems")
-    for f in SYSTEMS_DIR.iterdir():
-        if f.suffix in (".ssd", ".ssv"):
-            (d / f.name).write_text(f.read_text().replace("../../fmus/build/", f"{fmu_dir}/"))
-    return d
-
-
-@pytest.fixture(scope="module")
 def native_fmu(tmp_path_factory, build_in_subprocess) -> Path:
     if shutil.which("gcc") is None:
         pytest.skip("no gcc: the native plant cannot be built")
