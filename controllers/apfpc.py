@@ -14,21 +14,28 @@ Inputs (15): ``x y z vx vy vz target_x … target_az``. Outputs (5): ``U1 phi_d 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
-from plant.quadrotor import G, M
-from plant.signals import POSITION_STATE, TARGET, take
-from plant.variables import Block, DivergenceError, Parameter, Relation, Signal, check_inputs
+from contract.signals import POSITION_STATE, TARGET, take
+from contract.variables import (
+    Block,
+    DivergenceError,
+    Parameter,
+    Relation,
+    Signal,
+    check_inputs,
+)
+from plant.quadrotor import G
+
+from .common import NOMINAL_MASS, PSI_REF, RHO_D
 
 PARAMETERS = (
-    dataclasses.replace(M, description="m0, nominal mass the controller assumes"),
+    NOMINAL_MASS,
     G,
     Parameter("a", 1.0, "1", "a, potential-field gain", min=0.0, min_open=True, tunable=True),
     Parameter("k", 10.0, "m/s", "k, attraction strength", min=0.0, min_open=True, tunable=True),
     Parameter("c", 2.0, "m", "c, repulsion decay length", min=0.0, min_open=True, tunable=True),
-    Parameter("rho_d", 2.0, "m", "ρd, desired stand-off distance", min=0.0, min_open=True,
-              tunable=True),
+    RHO_D,
     Parameter("rho_min", 0.9589, "m", "ρmin, minimum safe distance (back-solved from b = 16.83)",
               min=0.0, tag="X"),
     Parameter("rho_max", 5.0, "m", "ρmax, maximum distance of the field's action area", tag="X"),
@@ -37,8 +44,7 @@ PARAMETERS = (
     Parameter("beta", 2.0, "1/s", "β, passivity feedback gain", min=0.0, tunable=True),
     Parameter("lam1", 4.0, "kg/s", "λ1, adaptation gain of d̂1 (d̂̇1 = λ1·e_v)", min=0.0,
               tunable=True),
-    Parameter("psi_ref", math.pi / 3, "rad", "ψd, yaw reference", min=-math.pi, max=math.pi,
-              tunable=True),
+    PSI_REF,
 )
 
 

@@ -18,22 +18,19 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from plant.quadrotor import IXX, IYY, IZZ, G, M
-from plant.signals import STATE, TARGET, THRUST_TORQUES, take
-from plant.variables import Block, DivergenceError, Parameter, check_inputs
+from contract.signals import STATE, TARGET, THRUST_TORQUES, take
+from contract.variables import Block, DivergenceError, Parameter, check_inputs
+from plant.quadrotor import IXX, IYY, IZZ, G
 
-from .apfpc import PARAMETERS as _APF
-from .stsm import sgn
+from .common import NOMINAL_MASS, PSI_REF, RHO_D, sgn
 
 
 def _gain(name, default, unit, text):
     return Parameter(name, default, unit, text, min=0.0, tunable=True)
 
 
-_by_name = {p.name: p for p in _APF}
-
 PARAMETERS = (
-    dataclasses.replace(M, description="m0, nominal mass the controller assumes"),
+    NOMINAL_MASS,
     G,
     *(dataclasses.replace(p, description=p.description + " (nominal)") for p in (IXX, IYY, IZZ)),
     _gain("cz", 1.0, "1/s", "c_z, slope of the altitude manifold"),
@@ -46,8 +43,8 @@ PARAMETERS = (
     _gain("eta2", 1.0, "1/s", "η2, proportional reaching gain, yaw manifold"),
     _gain("eta3", 4.0, "1/s", "η3, proportional reaching gain, x–θ manifold"),
     _gain("eta4", 4.0, "1/s", "η4, proportional reaching gain, y–φ manifold"),
-    _by_name["rho_d"],
-    _by_name["psi_ref"],
+    RHO_D,
+    PSI_REF,
     Parameter("variant", 1, "", "0 = literal law, 1 = heading frame + feed-forward (default)",
               kind="Integer", tag="X", choices={0: "literal", 1: "heading frame + feed-forward"}),
 )

@@ -15,9 +15,11 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from contract.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, take
+from contract.variables import Block, Parameter, check_inputs
 from plant.quadrotor import IXX, IYY, IZZ, lagrange_terms
-from plant.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, take
-from plant.variables import Block, Parameter, check_inputs
+
+from .common import sgn
 
 
 def _nominal(p: Parameter) -> Parameter:
@@ -46,10 +48,6 @@ STSM_ATTITUDE_CONTROLLER = Block(
     parameters=PARAMETERS,
     direct_feedthrough=True,
 )
-
-
-def sgn(x: float) -> float:
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
 def filter_coefficients(wn: float, zeta: float, dt: float):

@@ -1,10 +1,11 @@
 """Build every block as an FMI 2.0 Co-Simulation FMU: ``python -m fmus.build [-d DIR] [NAME…]``.
 
-For each block of :data:`fmus.blocks.FMUS` it stages a private copy of the model code
-(``plant/``, ``controllers/``, ``fmus/runtime.py``) with its hash, writes a uniquely named slave
-script that loads that copy in isolation, packs it with pythonfmu, then rewrites
-``modelDescription.xml`` with units, ranges, descriptions and the model structure, and writes the
-block's reference results next to it (``<Name>_ref.csv``, ``_ref.opt``, ``_in.csv``).
+For each block of the registry (:mod:`contract.registry`) it stages a private copy of the
+model code (``contract/``, ``plant/``, ``controllers/``, the block's own package and
+``fmus/runtime.py``) with its hash, writes a uniquely named slave script that loads that copy in
+isolation, packs it with pythonfmu, then rewrites ``modelDescription.xml`` with units, ranges,
+descriptions and the model structure, and writes the block's reference results next to it
+(``<Name>_ref.csv``, ``_ref.opt``, ``_in.csv``).
 
 Run it in its own process: pythonfmu imports the slave script while building, and a process
 that then loaded the FMU would run that import instead of the packaged copy.
@@ -29,7 +30,7 @@ from .blocks import BY_NAME, FMUS, FmuSpec, block_of
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILD_DIR = ROOT / "fmus" / "build"
-PACKAGES = ("plant", "controllers")
+PACKAGES = ("contract", "plant", "controllers")
 SHIM_SOURCE = ROOT / "fmus" / "shim" / "pythonfmu_shim.c"
 #: pythonfmu's own library inside the FMU, next to the front (fmus/shim/pythonfmu_shim.c)
 REAL_SUFFIX = "_pythonfmu.so"
@@ -56,7 +57,7 @@ while sys.path.count(sys.path[0]) > 1:  # it also inserts the resources folder p
 
 _CODE = Path(__file__).resolve().parent / "qtcode"
 _DIGEST = "{digest}"
-_OWN = ("plant", "controllers", "fmus")
+_OWN = ("contract", "plant", "controllers", "fmus")
 
 
 {digest_source}
@@ -142,7 +143,7 @@ def _unit_name(unit: str) -> str:
 
 def rewrite_model_description(xml_text: bytes, block) -> bytes:
     """Add units, min/max, descriptions, variabilities (fixed or tunable, from each
-    :class:`~plant.variables.Parameter`) and the model structure that pythonfmu cannot write."""
+    :class:`~contract.variables.Parameter`) and the model structure that pythonfmu cannot write."""
     root = ET.fromstring(xml_text)
     params = {p.name: p for p in block.parameters}
     signals = {s.name: s for s in (*block.inputs, *block.outputs)}

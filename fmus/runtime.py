@@ -38,7 +38,7 @@ import math
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
-from plant.variables import DivergenceError, InputError, ParameterError
+from contract.variables import DivergenceError, InputError, ParameterError
 
 _STATE_VERSION = 2
 
@@ -68,7 +68,7 @@ def refusal_hint(phase: int, allowed: tuple[int, ...]) -> str:
 
 
 class BlockSlave(Fmi2Slave):
-    """Generic slave. Subclasses set ``block`` (plant.variables.Block), ``model_class`` and
+    """Generic slave. Subclasses set ``block`` (contract.variables.Block), ``model_class`` and
     ``kind``: ``"plant"`` (state only), ``"source"`` (function of time) or ``"controller"``."""
 
     block = None

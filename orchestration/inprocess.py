@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from contract.variables import DivergenceError, InputError
 from controllers import APFPC, SMC2, STSM
 from plant import Disturbance, Quadrotor, Target
-from plant.variables import DivergenceError, InputError
 
 from .results import Results
 from .scenarios import Scenario

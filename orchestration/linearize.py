@@ -43,10 +43,10 @@ import control as ct
 import numpy as np
 from scipy.linalg import expm
 
+from contract.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, STATE, THRUST_TORQUES
 from controllers.apfpc import APFPC, APFPC_POSITION_CONTROLLER, position_law, thrust_and_attitude
 from controllers.stsm import STSM, STSM_ATTITUDE_CONTROLLER
 from plant.quadrotor import QUADROTOR_PLANT, Quadrotor, derivatives, rk4_step
-from plant.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, STATE, THRUST_TORQUES
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_OUTDIR = ROOT / "out" / "linearize"

@@ -9,6 +9,7 @@ import pytest
 from model_helpers import central_difference, jacobian_fd
 from scipy.integrate import solve_ivp
 
+from contract import DivergenceError, InputError
 from controllers import APFPC
 from controllers.apfpc import (
     APFPC_POSITION_CONTROLLER,
@@ -22,7 +23,7 @@ from controllers.apfpc import (
     thrust_and_attitude,
     velocity_field,
 )
-from plant import DivergenceError, InputError, Target
+from plant import Target
 from plant.quadrotor import rotation_matrix
 
 P = APFPC_POSITION_CONTROLLER.defaults()

@@ -40,6 +40,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.validation import validate_fmu
 
+from contract.variables import DivergenceError, ParameterError
 from fmus.native.build import MODEL_IDENTIFIER, native_ssd_text
 from fmus.reference import input_signal
 from orchestration.fmu import FmuError, FmuFile, FmuInstance, LogBook
@@ -47,7 +48,6 @@ from orchestration.master import System, simulate
 from orchestration.systems import SYSTEMS_DIR, system_file, variation_files
 from plant.quadrotor import QUADROTOR_PLANT, Quadrotor, check_state, rk4_step
 from plant.target import Target
-from plant.variables import DivergenceError, ParameterError
 
 ROOT = Path(__file__).resolve().parent.parent
 HOST_C = Path(__file__).resolve().parent / "native_host" / "host.c"

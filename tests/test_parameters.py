@@ -7,8 +7,9 @@ import re
 
 import pytest
 
+from contract import ParameterError
 from controllers import APFPC, SMC2, STSM
-from plant import Disturbance, ParameterError, Quadrotor, Target
+from plant import Disturbance, Quadrotor, Target
 
 CLASSES = (Quadrotor, APFPC, STSM, SMC2, Target, Disturbance)
 

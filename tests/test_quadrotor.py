@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from model_helpers import jacobian_fd
 
-from plant import DivergenceError, InputError, Quadrotor
+from contract import DivergenceError, InputError
+from plant import Quadrotor
 from plant.quadrotor import (
     coriolis_matrix,
     derivatives,

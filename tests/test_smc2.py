@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from contract import DivergenceError, InputError
 from controllers import SMC2
 from controllers.smc2 import _C1, _C2, _C3, _C4
-from plant import DivergenceError, InputError
 from plant.quadrotor import derivatives
 
 P = SMC2.block.defaults()

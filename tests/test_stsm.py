@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
+from contract import InputError
 from controllers import STSM
-from controllers.stsm import filter_coefficients, reaching_term, sgn
-from plant import InputError, Quadrotor
+from controllers.common import sgn
+from controllers.stsm import filter_coefficients, reaching_term
+from plant import Quadrotor
 from plant.disturbance import paper_disturbance
 from plant.quadrotor import derivatives
 

@@ -1,0 +1,21 @@
+"""The vocabulary every layer of quadtrack imports: parameters, signals, block contracts, the
+errors a model raises.
+
+``contract/`` imports nothing of the project and no FMI library; ``plant/``, ``controllers/``,
+``fmus/`` and ``orchestration/`` import it, never the other way round. (The block registry,
+:mod:`contract.registry`, names the model modules but imports them only when asked.)
+"""
+
+from .variables import (
+    Block,
+    DivergenceError,
+    InputError,
+    Parameter,
+    ParameterError,
+    Relation,
+    Signal,
+    check_inputs,
+)
+
+__all__ = ["Block", "DivergenceError", "InputError", "Parameter", "ParameterError", "Relation",
+           "Signal", "check_inputs"]
