@@ -1,11 +1,12 @@
 """The vocabulary every layer of quadtrack imports: parameters, signals, block contracts, the
-errors a model raises.
+errors a model raises, and the block protocol every model class follows.
 
 ``contract/`` imports nothing of the project and no FMI library; ``plant/``, ``controllers/``,
 ``fmus/`` and ``orchestration/`` import it, never the other way round. (The block registry,
 :mod:`contract.registry`, names the model modules but imports them only when asked.)
 """
 
+from .protocol import Model, step
 from .variables import (
     Block,
     DivergenceError,
@@ -17,5 +18,5 @@ from .variables import (
     check_inputs,
 )
 
-__all__ = ["Block", "DivergenceError", "InputError", "Parameter", "ParameterError", "Relation",
-           "Signal", "check_inputs"]
+__all__ = ["Block", "DivergenceError", "InputError", "Model", "Parameter", "ParameterError",
+           "Relation", "Signal", "check_inputs", "step"]

@@ -127,9 +127,9 @@ class Relation:
 class Block:
     """The contract of one swappable block (docs/interfaces.md): what an FMU of it exposes.
 
-    ``inputs`` and ``outputs`` are in the order the model's ``step``/``outputs`` methods take and
-    return them. ``calculated`` are derived parameters (FMI causality calculatedParameter),
-    given as ``(Signal, function(params) -> value)``.
+    ``inputs`` and ``outputs`` are in the order the model's ``outputs``/``advance`` methods
+    (:mod:`contract.protocol`) take and return them. ``calculated`` are derived parameters (FMI
+    causality calculatedParameter), given as ``(Signal, function(params) -> value)``.
     """
 
     name: str
@@ -149,6 +149,14 @@ class Block:
         dup = {n for n in names if names.count(n) > 1}
         if dup:
             raise ValueError(f"block {self.name}: duplicate variable names {sorted(dup)}")
+
+    @property
+    def kind(self) -> str:
+        """``"controller"`` (direct feedthrough), ``"source"`` (no inputs: a function of time)
+        or ``"plant"`` (inputs, outputs from the state only): derived, never declared."""
+        if self.direct_feedthrough:
+            return "controller"
+        return "plant" if self.inputs else "source"
 
     @cached_property
     def input_names(self) -> tuple[str, ...]:

@@ -1,8 +1,9 @@
 """Controllers of quadtrack, FMI-free: APF&PC (position), STSM (attitude), 2-SMC (baseline).
 
-Each is a small class that owns its state and exposes ``outputs(u)`` (the feedthrough at the
-current sample), ``advance(dt)`` (integrate internal state over the step) and
-``step(u, dt)`` (both). Equations: docs/model.md.
+Each is a small class that owns its state and follows the block protocol of
+:mod:`contract.protocol`: pure ``outputs(t, u)`` (the feedthrough at the current sample) and
+``advance(t, u, h)`` (integrate the internal state over the step with ``u`` held).
+Equations: docs/model.md.
 """
 
 from .apfpc import APFPC, APFPC_POSITION_CONTROLLER

@@ -159,8 +159,9 @@ def storage_function(pr, ev, d_tilde, m, lam1, a, k, b, c, rho_d, rho_min, rho_m
 
 
 class APFPC:
-    """The APF&PC block. State: d̂1 (N). ``outputs(u)`` is the feedthrough at the current
-    sample; ``advance(dt)`` integrates d̂1 over the step (explicit Euler with the held e_v)."""
+    """The APF&PC block (:class:`contract.Model`). State: d̂1 (N). ``outputs(t, u)`` is the
+    feedthrough for the inputs ``u``; ``advance(t, u, h)`` integrates d̂1 over the step
+    (explicit Euler with the e_v of the held ``u``)."""
 
     block = APFPC_POSITION_CONTROLLER
 
@@ -176,30 +177,27 @@ class APFPC:
 
     def reset(self) -> None:
         self.d_hat = [0.0, 0.0, 0.0]
-        self._ev = (0.0, 0.0, 0.0)
 
-    def outputs(self, u) -> list[float]:
-        """``U1 phi_d theta_d psi_d rho`` for the 15 inputs ``u``."""
+    def outputs(self, t: float, u) -> list[float]:
+        """``U1 phi_d theta_d psi_d rho`` for the 15 inputs ``u`` (``t`` is not used)."""
         check_inputs(self.block.input_names, u)
-        Ux, Uy, Uz, ex, ey, ez, rho = position_law(u, self.d_hat, *self._law)
-        self._ev = (ex, ey, ez)
+        Ux, Uy, Uz, _, _, _, rho = position_law(u, self.d_hat, *self._law)
         U1, phi_d, theta_d = thrust_and_attitude(Ux, Uy, Uz, self._m, self._g, self._psi)
         return [U1, phi_d, theta_d, self._psi, rho]
 
-    def advance(self, dt: float) -> None:
-        """d̂1 += λ1·e_v·dt with the e_v of the last :meth:`outputs` call."""
-        g = self._lam1 * dt
-        d, e = self.d_hat, self._ev
-        self.d_hat = [d[0] + g * e[0], d[1] + g * e[1], d[2] + g * e[2]]
-
-    def step(self, u, dt: float) -> list[float]:
-        y = self.outputs(u)
-        self.advance(dt)
-        return y
+    def advance(self, t: float, u, h: float) -> None:
+        """d̂1 += λ1·e_v·h, e_v from the held inputs ``u`` and d̂1 at t."""
+        check_inputs(self.block.input_names, u)
+        _, _, _, ex, ey, ez, _ = position_law(u, self.d_hat, *self._law)
+        g = self._lam1 * h
+        d = self.d_hat
+        self.d_hat = [d[0] + g * ex, d[1] + g * ey, d[2] + g * ez]
 
     def get_state(self) -> list[float]:
-        return [*self.d_hat, *self._ev]
+        return list(self.d_hat)
 
     def set_state(self, state) -> None:
         s = [float(v) for v in state]
-        self.d_hat, self._ev = s[:3], tuple(s[3:6])
+        if len(s) != 3:
+            raise ValueError(f"{self.block.name} state has 3 values (d̂1), not {len(s)}")
+        self.d_hat = s

@@ -65,7 +65,8 @@ _C1, _C2, _C3, _C4 = 10.0, 5.0, 1.0, 5.0
 
 
 class SMC2:
-    """The 2-SMC block. State: the stand-off direction n0 (fixed at the first sample)."""
+    """The 2-SMC block (:class:`contract.Model`). State: the stand-off direction n0, fixed by
+    the first :meth:`advance`."""
 
     block = SMC2_CONTROLLER
 
@@ -78,22 +79,17 @@ class SMC2:
         self.started = False
         self.n0 = [0.0, 0.0, 0.0]
 
-    def outputs(self, u) -> list[float]:
-        """``U1 U2 U3 U4 phi_d theta_d psi_d`` for the 21 inputs ``u``."""
+    def outputs(self, t: float, u) -> list[float]:
+        """``U1 U2 U3 U4 phi_d theta_d psi_d`` for the 21 inputs ``u`` (``t`` is not used).
+        Before the first :meth:`advance` the stand-off direction is the one ``u`` gives."""
         check_inputs(self.block.input_names, u)
         p = self.params
         m, g, Ixx, Iyy, Izz = p["m"], p["g"], p["Ixx"], p["Iyy"], p["Izz"]
         (x, y, z, vx, vy, vz, phi, theta, psi, dp, dt_, dy,
          tx, ty, tz, tvx, tvy, tvz, tax, tay, taz) = u
-        if not self.started:
-            r = math.sqrt((x - tx) ** 2 + (y - ty) ** 2 + (z - tz) ** 2)
-            if not r > 1e-9:
-                raise DivergenceError(
-                    "rho=0 at the first sample: the stand-off direction is undefined")
-            self.n0 = [(x - tx) / r, (y - ty) / r, (z - tz) / r]
-            self.started = True
+        n0 = self.n0 if self.started else stand_off_direction(u)
         rd = p["rho_d"]
-        ex, ey, ez = x - tx - rd * self.n0[0], y - ty - rd * self.n0[1], z - tz - rd * self.n0[2]
+        ex, ey, ez = x - tx - rd * n0[0], y - ty - rd * n0[1], z - tz - rd * n0[2]
         dex, dey, dez = vx - tvx, vy - tvy, vz - tvz
         cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
         cp, sp = math.cos(psi), math.sin(psi)
@@ -142,15 +138,27 @@ class SMC2:
                             - _C4 * dp) - (Iyy - Izz) * dt_ * dy
         return [U1, U2, U3, U4, phi_ff, theta_ff, p["psi_ref"]]
 
-    def advance(self, dt: float) -> None:
-        """Nothing integrates inside 2-SMC; present so every controller steps alike."""
-
-    def step(self, u, dt: float) -> list[float]:
-        return self.outputs(u)
+    def advance(self, t: float, u, h: float) -> None:
+        """Nothing integrates inside 2-SMC; the first step fixes n0 from the inputs ``u``."""
+        if not self.started:
+            check_inputs(self.block.input_names, u)
+            self.n0 = stand_off_direction(u)
+            self.started = True
 
     def get_state(self) -> list[float]:
         return [float(self.started), *self.n0]
 
     def set_state(self, state) -> None:
         s = [float(v) for v in state]
+        if len(s) != 4:
+            raise ValueError(f"{self.block.name} state has 4 values (started, n0), not {len(s)}")
         self.started, self.n0 = bool(s[0]), s[1:4]
+
+
+def stand_off_direction(u) -> list[float]:
+    """n0 = P_r/|P_r| from the 21 inputs ``u``; DivergenceError at ρ = 0."""
+    x, y, z, tx, ty, tz = u[0], u[1], u[2], u[12], u[13], u[14]
+    r = math.sqrt((x - tx) ** 2 + (y - ty) ** 2 + (z - tz) ** 2)
+    if not r > 1e-9:
+        raise DivergenceError("rho=0 at the first sample: the stand-off direction is undefined")
+    return [(x - tx) / r, (y - ty) / r, (z - tz) / r]

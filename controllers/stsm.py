@@ -79,9 +79,11 @@ def reaching_term(s: float, v: float, k1: float, k3: float, k4: float) -> float:
 
 
 class STSM:
-    """The STSM block. State: command-filter (Θd, Θ̇d), super-twisting integral v, all 3-vectors.
+    """The STSM block (:class:`contract.Model`). State: command-filter (Θd, Θ̇d) and the
+    super-twisting integral v, all 3-vectors.
 
-    The filter starts at the first reference it sees (Θd(0) = raw Θd(0), Θ̇d(0) = 0).
+    The filter starts at the first reference it is advanced with (Θd(0) = raw Θd(0),
+    Θ̇d(0) = 0); before that, :meth:`outputs` computes as if it had started at ``u``'s reference.
     """
 
     block = STSM_ATTITUDE_CONTROLLER
@@ -103,20 +105,21 @@ class STSM:
         self.ref = [0.0, 0.0, 0.0]       # filtered Θd (rad)
         self.ref_dot = [0.0, 0.0, 0.0]   # Θ̇d (rad/s)
         self.v = [0.0, 0.0, 0.0]         # super-twisting integral (rad/s²)
-        self._raw = (0.0, 0.0, 0.0)
-        self._s = (0.0, 0.0, 0.0)
 
-    def outputs(self, u) -> list[float]:
-        """``U2 U3 U4`` (N·m) for the 9 inputs ``u``."""
+    def _filter(self, u):
+        """(Θd, Θ̇d) of the filter, or where it starts for ``u`` if it has not started."""
+        if self.started:
+            return self.ref, self.ref_dot
+        return [u[6], u[7], u[8]], [0.0, 0.0, 0.0]
+
+    def outputs(self, t: float, u) -> list[float]:
+        """``U2 U3 U4`` (N·m) for the 9 inputs ``u`` (``t`` is not used)."""
         check_inputs(self.block.input_names, u)
         phi, theta, psi, dp, dt_, dy, rp, rt, ry = u
-        if not self.started:
-            self.ref = [rp, rt, ry]
-            self.ref_dot = [0.0, 0.0, 0.0]
-            self.started = True
         lam, k1, _, k3, k4 = self._g
         w2, d = self._w2, self._d
-        (f1, f2, f3), (g1, g2, g3), (v1, v2, v3) = self.ref, self.ref_dot, self.v
+        (f1, f2, f3), (g1, g2, g3) = self._filter(u)
+        v1, v2, v3 = self.v
         # per axis (unrolled for speed): Θ̈d from the filter, e2, s and the bracket of eq. 43
         e2a, e2b, e2c = dp - g1, dt_ - g2, dy - g3
         sa = lam * (phi - f1) + e2a
@@ -127,24 +130,30 @@ class STSM:
         wc = w2 * (ry - f3) - d * g3 - lam * e2c + reaching_term(sc, v3, k1, k3, k4)
         Ixx, Iyy, Izz = self._I
         j13, j22, j23, j33, h1, h2, h3 = lagrange_terms(phi, theta, dp, dt_, dy, Ixx, Iyy, Izz)
-        self._raw = (rp, rt, ry)
-        self._s = (sa, sb, sc)
         return [h1 + Ixx * wa + j13 * wc, h2 + j22 * wb + j23 * wc,
                 h3 + j13 * wa + j23 * wb + j33 * wc]
 
-    def sliding_variable(self) -> tuple[float, float, float]:
-        """s of the last :meth:`outputs` call (rad/s)."""
-        return self._s
+    def sliding_variable(self, u) -> tuple[float, float, float]:
+        """s = λ·e1 + e2 (rad/s) for the 9 inputs ``u`` and the current filter state."""
+        lam = self._g[0]
+        (f1, f2, f3), (g1, g2, g3) = self._filter(u)
+        return (lam * (u[0] - f1) + (u[3] - g1), lam * (u[1] - f2) + (u[4] - g2),
+                lam * (u[2] - f3) + (u[5] - g3))
 
-    def advance(self, dt: float) -> None:
-        """v += −k2·sgn(s)·dt (Euler, s held) and one RK4 step of the command filter."""
-        if self._coef_dt != dt:
-            self._coef = filter_coefficients(self._wn, self._zeta, dt)
-            self._coef_dt = dt
+    def advance(self, t: float, u, h: float) -> None:
+        """v += −k2·sgn(s)·h (Euler, s of the held ``u``) and one RK4 step of the command
+        filter towards ``u``'s raw reference."""
+        check_inputs(self.block.input_names, u)
+        if not self.started:
+            self.ref, self.ref_dot = self._filter(u)
+            self.started = True
+        if self._coef_dt != h:
+            self._coef = filter_coefficients(self._wn, self._zeta, h)
+            self._coef_dt = h
         p11, p12, p21, p22, g1, g2 = self._coef
-        k2dt = self._g[2] * dt
-        (f1, f2, f3), (d1, d2, d3), (r1, r2, r3) = self.ref, self.ref_dot, self._raw
-        sa, sb, sc = self._s
+        k2dt = self._g[2] * h
+        sa, sb, sc = self.sliding_variable(u)
+        (f1, f2, f3), (d1, d2, d3), (r1, r2, r3) = self.ref, self.ref_dot, u[6:9]
         v1, v2, v3 = self.v
         self.ref = [p11 * f1 + p12 * d1 + g1 * r1, p11 * f2 + p12 * d2 + g1 * r2,
                     p11 * f3 + p12 * d3 + g1 * r3]
@@ -152,16 +161,13 @@ class STSM:
                         p21 * f3 + p22 * d3 + g2 * r3]
         self.v = [v1 - k2dt * sgn(sa), v2 - k2dt * sgn(sb), v3 - k2dt * sgn(sc)]
 
-    def step(self, u, dt: float) -> list[float]:
-        y = self.outputs(u)
-        self.advance(dt)
-        return y
-
     def get_state(self) -> list[float]:
-        return [float(self.started), *self.ref, *self.ref_dot, *self.v, *self._raw, *self._s]
+        return [float(self.started), *self.ref, *self.ref_dot, *self.v]
 
     def set_state(self, state) -> None:
         s = [float(x) for x in state]
+        if len(s) != 10:
+            raise ValueError(f"{self.block.name} state has 10 values (started, Θd, Θ̇d, v), "
+                             f"not {len(s)}")
         self.started = bool(s[0])
         self.ref, self.ref_dot, self.v = s[1:4], s[4:7], s[7:10]
-        self._raw, self._s = tuple(s[10:13]), tuple(s[13:16])

@@ -102,7 +102,6 @@ except NameError:
     class {name}(_runtime.BlockSlave):
         block = _models.{block}
         model_class = _models.{model}
-        kind = "{kind}"
         build_digest = _DIGEST
 else:
     {name} = {name}  # the checked class of the first import, into pythonfmu's locals
@@ -132,7 +131,7 @@ def stage(spec: FmuSpec, tmp: Path) -> tuple[Path, Path, str]:
     script = tmp / f"quadtrack_{spec.name.lower()}_{digest}.py"
     script.write_text(SLAVE_TEMPLATE.format(
         name=spec.name, digest=digest, module=spec.module, block=spec.block, model=spec.model,
-        kind=spec.kind, digest_source=inspect.getsource(tree_digest)))
+        digest_source=inspect.getsource(tree_digest)))
     return script, code, digest
 
 

@@ -11,11 +11,18 @@ t_k + h is computed from its state at t_k + h and the inputs of t_k).
 from __future__ import annotations
 
 import csv
-import importlib
 import math
 from pathlib import Path
 
-from .blocks import FmuSpec, block_of
+from contract.signals import (
+    ATTITUDE_REFERENCE,
+    DISTURBANCE,
+    STATE,
+    TARGET,
+    THRUST_TORQUES,
+)
+
+from .blocks import BY_NAME, block_of, model_class_of
 
 START, STOP, STEP = 0.0, 2.0, 1e-3
 REL_TOL = 1e-9
@@ -38,53 +45,50 @@ def _target(t: float) -> list[float]:
     return [t, math.sin(t), 0.0, 1.0, math.cos(t), 0.0, 0.0, -math.sin(t), 0.0]
 
 
+def reference_signals(t: float) -> dict[str, float]:
+    """Every contract signal's reference value at time ``t`` (s), by name: the state near the
+    ground target, the target itself, hover thrust with small torques, slowly moving attitude
+    references and the paper's disturbance."""
+    from plant.disturbance import paper_disturbance
+
+    values = dict(zip(STATE, _state(t), strict=True))
+    values.update(zip(TARGET, _target(t), strict=True))
+    values.update(zip(THRUST_TORQUES, (0.5 * 9.8 * (1.0 + 0.05 * math.sin(2 * t)),
+                                       2e-3 * math.sin(3 * t), -1.5e-3 * math.cos(2 * t),
+                                       1e-3 * math.sin(t)), strict=True))
+    values.update(zip(ATTITUDE_REFERENCE, (0.05 * math.sin(t), -0.05 * math.cos(t), math.pi / 3),
+                      strict=True))
+    values.update(zip(DISTURBANCE, paper_disturbance(t), strict=True))
+    return values
+
+
+def block_inputs(block, t: float) -> list[float]:
+    """The reference input vector of ``block`` at time ``t`` (s), in its input order: the
+    contract signal of each input's name, an input outside the contract at its start value."""
+    if not block.inputs:
+        return []
+    values = reference_signals(t)
+    return [values.get(s.name, s.start) for s in block.inputs]
+
+
 def input_signal(name: str, t: float) -> list[float]:
-    """The reference input vector of FMU ``name`` at time ``t`` (s), in contract order."""
-    if name == "QuadrotorPlant":
-        from plant.disturbance import paper_disturbance
-
-        return [0.5 * 9.8 * (1.0 + 0.05 * math.sin(2 * t)), 2e-3 * math.sin(3 * t),
-                -1.5e-3 * math.cos(2 * t), 1e-3 * math.sin(t), *paper_disturbance(t)]
-    if name == "APFPCPositionController":
-        return _state(t)[:6] + _target(t)
-    if name == "STSMAttitudeController":
-        return _state(t)[6:] + [0.05 * math.sin(t), -0.05 * math.cos(t), math.pi / 3]
-    if name == "SMC2Controller":
-        return _state(t) + _target(t)
-    return []
+    """The reference input vector of the registered block ``name`` at time ``t`` (s)."""
+    return block_inputs(block_of(BY_NAME[name]), t)
 
 
-def reference_run(spec: FmuSpec, stop: float = STOP, step: float = STEP):
+def reference_run(spec, stop: float = STOP, step: float = STEP):
     """(times, inputs, outputs) of the in-process model under fmpy's Co-Simulation sampling."""
-    module = importlib.import_module(spec.module)
-    model = getattr(module, spec.model)()
+    block = block_of(spec)
+    model = model_class_of(spec)()
     n = int(round((stop - START) / step))
     times = [START + k * step for k in range(n + 1)]
-    inputs = [input_signal(spec.name, t) for t in times]
-    outputs = []
-
-    def sample(t, u, provisional=False):
-        if spec.kind == "plant":
-            return model.outputs()
-        if spec.kind == "source":
-            return model.outputs(t)
-        if provisional:
-            saved = model.get_state()
-            y = model.outputs(u)
-            model.set_state(saved)
-            return y
-        return model.outputs(u)
-
-    outputs.append(sample(times[0], inputs[0], provisional=True))
+    inputs = [block_inputs(block, t) for t in times]
+    outputs = [model.outputs(times[0], inputs[0])]
     for k in range(n):
         u = inputs[k]
         h = times[k + 1] - times[k]  # what fmpy passes to doStep (not always `step` exactly)
-        if spec.kind == "plant":
-            model.step(u, h)
-        elif spec.kind == "controller":
-            model.outputs(u)
-            model.advance(h)
-        outputs.append(sample(times[k] + h, u))  # a source's time after doStep(t_k, h)
+        model.advance(times[k], u, h)
+        outputs.append(model.outputs(times[k] + h, u))  # the inputs are still those of t_k
     return times, inputs, outputs
 
 
@@ -96,7 +100,7 @@ def _write_csv(path: Path, names, times, rows) -> None:
             w.writerow([repr(t), *(repr(float(v)) for v in r)])
 
 
-def write_reference(spec: FmuSpec, outdir: Path) -> list[Path]:
+def write_reference(spec, outdir: Path) -> list[Path]:
     """Write the reference files of ``spec`` into ``outdir``; returns their paths."""
     block = block_of(spec)
     times, inputs, outputs = reference_run(spec)

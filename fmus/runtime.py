@@ -15,9 +15,9 @@ FMI semantics (the same for every block, see docs/fmus.md):
   Fixed parameters can be set before fmi2ExitInitializationMode only; tunable ones also between
   steps, where the model is rebuilt from the new values and keeps its whole state.
 * Outputs are valid at every communication point, including t0 after initialization. For a
-  feedthrough block (a controller) they are computed lazily from the current inputs when read;
-  before the first step they are provisional (the model's state is not changed by reading them).
-* ``doStep(t, h)`` advances the model over [t, t+h] with the inputs held.
+  feedthrough block (a controller) they are computed lazily from the current inputs when read
+  (the model's ``outputs(t, u)`` is pure, contract/protocol.py, so reading never changes it).
+* ``doStep(t, h)`` is the model's ``advance(t, u, h)``: [t, t+h] with the inputs held.
 * A NaN/inf input or a model error is logged with status fmi2Error (block, instance, time,
   variable and value) and the instance goes to Error. A state that leaves the model's domain
   answers fmi2Discard and keeps the state as it was before the step, so a master may retry with
@@ -68,12 +68,12 @@ def refusal_hint(phase: int, allowed: tuple[int, ...]) -> str:
 
 
 class BlockSlave(Fmi2Slave):
-    """Generic slave. Subclasses set ``block`` (contract.variables.Block), ``model_class`` and
-    ``kind``: ``"plant"`` (state only), ``"source"`` (function of time) or ``"controller"``."""
+    """Generic slave. Subclasses set ``block`` (contract.variables.Block) and ``model_class``
+    (a :class:`contract.protocol.Model`); how the slave treats the block follows from
+    ``block.direct_feedthrough`` alone."""
 
     block = None
     model_class = None
-    kind = "controller"
     description = None
     author = "quadtrack"
     license = "MIT"
@@ -99,6 +99,7 @@ class BlockSlave(Fmi2Slave):
             self._out_vr.append(self._add(s.name, 0.0, "output", None, False))
         self._out_slice = (self._out_vr[0], self._out_vr[-1] + 1) if self._out_vr else (0, 0)
         self._in_slice = (self._in_vr[0], self._in_vr[-1] + 1) if self._in_vr else (0, 0)
+        self.feedthrough = b.direct_feedthrough
         self.model = None
         self.time = 0.0
         self.start_time = 0.0
@@ -107,7 +108,7 @@ class BlockSlave(Fmi2Slave):
         self.failed = None  # the first error's log line, once in Error
         self.outputs_stale = False
         self._phase = INSTANTIATED
-        self._refresh_outputs(provisional=True, quiet=True)
+        self._refresh_outputs(quiet=True)
 
     # -- registration ------------------------------------------------------------------------
     def _add(self, name, start, role, param, integer):
@@ -239,7 +240,7 @@ class BlockSlave(Fmi2Slave):
             return False
         model, calculated = built
         old = self.model
-        if old is not None and self.kind != "source":
+        if old is not None:
             model.set_state(old.get_state())
         self._real = real
         self._commit(model, calculated)
@@ -252,8 +253,8 @@ class BlockSlave(Fmi2Slave):
         if phase == INSTANTIATED:
             self._allowed("fmi2GetReal", _GET)
         elif phase < TERMINATED and (self.outputs_stale or
-                                     (not self.cache_valid and self.kind == "controller")):
-            self._refresh_outputs(provisional=not self.stepped)
+                                     (not self.cache_valid and self.feedthrough)):
+            self._refresh_outputs()
         real = self._real
         return [real[vr] for vr in vrs]
 
@@ -300,13 +301,6 @@ class BlockSlave(Fmi2Slave):
         a, b = self._in_slice
         return self._real[a:b]
 
-    def _compute(self, model):
-        if self.kind == "plant":
-            return model.outputs()
-        if self.kind == "source":
-            return model.outputs(self.time)
-        return model.outputs(self._inputs())
-
     def _store(self, y) -> bool:
         """Copy finite outputs into the variables; log and refuse non-finite ones."""
         if not math.isfinite(sum(y)):  # one test on the happy path
@@ -319,27 +313,17 @@ class BlockSlave(Fmi2Slave):
         self._real[a:b] = y
         return True
 
-    def _refresh_outputs(self, provisional, quiet=False):
-        """Compute the outputs at self.time. ``provisional``: leave the model's state as it is
-        (before the first step the inputs may not be final yet)."""
+    def _refresh_outputs(self, quiet=False):
+        """Compute the outputs at self.time from the current inputs (``outputs(t, u)`` is
+        pure: the model's state does not change)."""
         model = self._ensure_model()
         if model is None:
             return
         self.outputs_stale = False
         try:
-            if provisional and self.kind == "controller":
-                saved = model.get_state()
-                try:
-                    y = self._compute(model)
-                finally:
-                    model.set_state(saved)
-            else:
-                y = self._compute(model)
-                self.cache_valid = True
+            y = model.outputs(self.time, self._inputs())
         except (InputError, DivergenceError, ZeroDivisionError, OverflowError, ValueError) as exc:
-            if quiet:
-                return
-            if provisional:
+            if quiet or not self.stepped:
                 # Inputs not propagated yet (an importer may read outputs before it sets any):
                 # keep the last outputs and say nothing now; the first doStep computes them
                 # for real and reports a failure then. (Silence also matters: fmpy 0.3.32's
@@ -347,7 +331,8 @@ class BlockSlave(Fmi2Slave):
                 return
             self._fail(str(exc))
             return
-        self._store(y)
+        if self._store(y):
+            self.cache_valid = True
 
     # -- FMI calls ---------------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -364,7 +349,7 @@ class BlockSlave(Fmi2Slave):
             return
         if self._ensure_model() is None:
             return  # logged; in Error
-        self._refresh_outputs(provisional=True)
+        self._refresh_outputs()
         if self._phase == INITIALIZATION:
             self._phase = STEP_COMPLETE
 
@@ -382,15 +367,15 @@ class BlockSlave(Fmi2Slave):
         model = self.model or self._ensure_model()
         if model is None:
             return False  # logged; in Error
+        u = self._inputs()
         try:
-            if self.kind == "plant":
-                y = model.step(self._inputs(), step_size)
-            elif self.kind == "controller":
-                if not self.cache_valid and not self._store(model.outputs(self._inputs())):
+            if self.feedthrough and not self.cache_valid:
+                # the outputs this step holds: computed (and checked) now if nobody read them
+                if not self._store(model.outputs(current_time, u)):
                     return False
-                model.advance(step_size)
-            else:
-                y = model.outputs(current_time + step_size)  # e.g. sin(inf) raises ValueError
+            model.advance(current_time, u, step_size)
+            if not self.feedthrough:  # state (and time) only: known right after the step
+                y = model.outputs(current_time + step_size, u)  # e.g. sin(inf): ValueError
         except DivergenceError as exc:
             self.log(f"{self.block.name} '{self.instance_name}' step t={current_time:.9g} s, "
                      f"h={step_size:.3g} s discarded: {exc}", Fmi2Status.discard)
@@ -402,7 +387,7 @@ class BlockSlave(Fmi2Slave):
         self.stepped = True
         self.time = current_time + step_size
         self.cache_valid = False
-        if self.kind in ("plant", "source"):
+        if not self.feedthrough:
             return self._store(y)
         return True
 
@@ -427,8 +412,7 @@ class BlockSlave(Fmi2Slave):
                 "start_time": self.start_time, "stepped": self.stepped,
                 "cache_valid": self.cache_valid, "failed": self.failed, "phase": self._phase,
                 "outputs_stale": self.outputs_stale,
-                "model": None if model is None or self.kind == "source"  # stateless
-                else model.get_state()}
+                "model": None if model is None else model.get_state()}
 
     @staticmethod
     def _fmu_state_from_bytes(state):

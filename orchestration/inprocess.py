@@ -31,23 +31,6 @@ class SimulationError(RuntimeError):
         super().__init__(message)
         self.results = results
 
-class _Adapter:
-    """Gives every model the same three calls: ``out(t, u)``, ``advance(dt, u)``."""
-
-    __slots__ = ("name", "model", "block", "out", "advance")
-
-    def __init__(self, name, model):
-        self.name, self.model, self.block = name, model, model.block
-        if isinstance(model, Quadrotor):
-            self.out = lambda t, u: model.outputs()
-            self.advance = model.step
-        elif isinstance(model, (Target, Disturbance)):
-            self.out = lambda t, u: model.outputs(t)
-            self.advance = lambda u, dt: None
-        else:
-            self.out = lambda t, u: model.outputs(u)
-            self.advance = lambda u, dt: model.advance(dt)
-
 def build_models(scenario: Scenario) -> list:
     """The model objects of ``scenario``'s system, with its parameter values."""
     return [MODEL_CLASSES[name](**scenario.params.get(name, {}))
@@ -66,12 +49,14 @@ def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = 
     n_steps = int(round(stop / step))
     every = 1 if output_interval is None else max(1, int(round(output_interval / step)))
     jacobi = check_mode(mode) == "jacobi"
-    adapters = [_Adapter(m.block.name, m) for m in (models or build_models(scenario))]
-    by_name = {a.name: a for a in adapters}
-    producer = {n: a.name for a in adapters for n in a.block.output_names}
-    edges = [(producer[n], a.name) for a in adapters for n in a.block.input_names if n in producer]
+    # every model follows contract.protocol.Model: outputs(t, u) pure, advance(t, u, h)
+    blocks = [m for m in (models or build_models(scenario))]
+    by_name = {m.block.name: m for m in blocks}
+    producer = {n: m.block.name for m in blocks for n in m.block.output_names}
+    edges = [(producer[n], m.block.name) for m in blocks for n in m.block.input_names
+             if n in producer]
     order = [by_name[n] for n in causal_order(
-        [a.name for a in adapters], {a.name: a.block.direct_feedthrough for a in adapters}, edges)]
+        list(by_name), {n: m.block.direct_feedthrough for n, m in by_name.items()}, edges)]
     names = ["time"]
     slots = {}  # output name -> (adapter index, position)
     for i, a in enumerate(order):
@@ -97,17 +82,17 @@ def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = 
         return u
 
     k = 0
-    blocks = range(len(order))
+    indices = range(len(order))
     try:
         if jacobi:  # initial outputs in causal order at t0, then every block reads old outputs
-            for i in blocks:
-                outs[i] = order[i].out(0.0, gather(i) if feed[i] else ins[i])
-            for i in blocks:
+            for i in indices:
+                outs[i] = order[i].outputs(0.0, gather(i) if feed[i] else ins[i])
+            for i in indices:
                 gather(i)
         for k in range(n_steps + 1):
             t = k * step
             for i, a in enumerate(order):
-                outs[i] = a.out(t, ins[i] if jacobi or not feed[i] else gather(i))
+                outs[i] = a.outputs(t, ins[i] if jacobi or not feed[i] else gather(i))
             if k % every == 0:
                 row = [t]
                 for o in outs:
@@ -116,16 +101,14 @@ def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = 
                 r += 1
             if k == n_steps:
                 break
-            if jacobi:
-                for i in blocks:
+            if jacobi:  # every block steps with its new inputs
+                for i in indices:
                     gather(i)
                 for i, a in enumerate(order):
-                    if feed[i]:
-                        a.out(t, ins[i])  # a feedthrough block steps with its new inputs
-                    a.advance(ins[i], step)
+                    a.advance(t, ins[i], step)
             else:
                 for i, a in enumerate(order):
-                    a.advance(ins[i] if feed[i] else gather(i), step)
+                    a.advance(t, ins[i] if feed[i] else gather(i), step)
     except (DivergenceError, InputError, ZeroDivisionError, ValueError, OverflowError) as exc:
         partial = Results(names, rows[:r], meta={"scenario": scenario.name})
         raise SimulationError(f"{scenario.name}: stopped at t={k * step:.6g} s: {exc}",

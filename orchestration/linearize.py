@@ -132,12 +132,14 @@ def stsm_linear_part(params=None, name: str = "stsm") -> ct.NonlinearIOSystem:
     def load(x, u):
         x = [float(v) for v in x]
         u = [float(v) for v in u]
-        model.set_state([1.0, *x[:3], *x[3:6], 0.0, 0.0, 0.0, *u[6:9], 0.0, 0.0, 0.0])
-        return model.outputs(u)
+        model.set_state([1.0, *x[:3], *x[3:6], 0.0, 0.0, 0.0])
+        return model.outputs(0.0, u)
 
     def rhs(t, x, u, params):
         load(x, u)
-        return _rate_of_advance(model, model.advance, lambda: (*model.ref, *model.ref_dot))
+        u = [float(v) for v in u]
+        return _rate_of_advance(model, lambda h: model.advance(0.0, u, h),
+                                lambda: (*model.ref, *model.ref_dot))
 
     def out(t, x, u, params):
         return np.array(load(x, u))
@@ -175,9 +177,9 @@ def sampled_attitude_loop(h: float, plant_params=None, stsm_params=None, scale: 
 
     def upd(t, x, u, params):
         x, u = [float(v) for v in x], [float(v) for v in u]
-        model.set_state([1.0, *x[6:9], *x[9:12], 0.0, 0.0, 0.0, *u, 0.0, 0.0, 0.0])
-        tau = model.outputs([*x[:6], *u])
-        model.advance(h)
+        model.set_state([1.0, *x[6:9], *x[9:12], 0.0, 0.0, 0.0])
+        tau = model.outputs(t, [*x[:6], *u])
+        model.advance(t, [*x[:6], *u], h)
         new = rk4_step([0.0] * 6 + x[:6], [u1, *tau, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], h, *args)
         return np.array([*new[6:], *model.ref, *model.ref_dot])
 
@@ -219,14 +221,15 @@ def position_loop(apfpc_params=None, plant_params=None, name: str = "position_lo
 
     def load(x):
         x = [float(v) for v in x]
-        model.set_state([*x[6:9], 0.0, 0.0, 0.0])
-        return x, model.outputs([*x[:6], *target])
+        model.set_state(x[6:9])
+        return x, model.outputs(0.0, [*x[:6], *target])
 
     def rhs(t, x, u, params):
         x, (U1, phi_d, theta_d, psi_d, _) = load(x)
         s = [*x[:6], phi_d, theta_d, psi_d, 0.0, 0.0, 0.0]
         acc = derivatives(s, [U1, 0.0, 0.0, 0.0, *map(float, u), 0.0, 0.0, 0.0], *args)[3:6]
-        dhat = _rate_of_advance(model, model.advance, lambda: model.d_hat)
+        dhat = _rate_of_advance(model, lambda h: model.advance(0.0, [*x[:6], *target], h),
+                                lambda: model.d_hat)
         return np.array([*x[3:6], *acc, *dhat])
 
     def out(t, x, u, params):
@@ -314,7 +317,8 @@ def ground_point(t: float = 10.0, step: float = 1e-3) -> AttitudePoint:
     x = np.array([*q.state[6:12], *st[1:4], *st[4:7]])
     rel = np.array([res[n][-1] - res[f"target_{n}"][-1] for n in "xyz"])
     text = f"ground scenario (nominal) at t = {t:g} s, ρ = {np.linalg.norm(rel):.4f} m"
-    return AttitudePoint("ground", x, np.array(st[10:13]), text, rel)
+    raw = np.array([res[n][-1] for n in ATTITUDE_REFERENCE])  # the references STSM last saw
+    return AttitudePoint("ground", x, raw, text, rel)
 
 
 # -- attitude analysis ------------------------------------------------------------------------
@@ -492,10 +496,10 @@ class _PyPlant:
         self.u = list(u)
 
     def outputs(self):
-        return self.model.outputs()
+        return self.model.outputs(0.0, self.u)
 
     def step(self, h):
-        self.model.step(self.u, h)
+        self.model.advance(0.0, self.u, h)
 
     def close(self):
         pass
@@ -512,10 +516,10 @@ class _PyCtrl:
         self.u = list(u)
 
     def outputs(self):
-        return self.model.outputs(self.u)
+        return self.model.outputs(0.0, self.u)
 
     def step(self, h):
-        self.model.advance(h)
+        self.model.advance(0.0, self.u, h)
 
     def close(self):
         pass
@@ -874,10 +878,10 @@ class _PyPlantInstance:
         self.u = [float(v) for v in u]
 
     def outputs(self):
-        return self.model.outputs()
+        return self.model.outputs(self.time, self.u)
 
     def step(self, h):
-        self.model.step(self.u, h)
+        self.model.advance(self.time, self.u, h)
         self.time += h
 
     def snapshot(self):

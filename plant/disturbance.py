@@ -34,7 +34,7 @@ def paper_disturbance(t: float, scale: float = 1.0) -> list[float]:
 
 
 class Disturbance:
-    """The disturbance block: a pure function of time; no state."""
+    """The disturbance block (:class:`contract.Model`): a pure function of time; no state."""
 
     block = PAPER_DISTURBANCE
 
@@ -42,5 +42,16 @@ class Disturbance:
         self.params = self.block.resolve(params)
         self.scale = self.params["scale"]
 
-    def outputs(self, t: float) -> list[float]:
+    def outputs(self, t: float, u=()) -> list[float]:
+        """``d1_x d1_y d1_z d2_phi d2_theta d2_psi`` at time ``t`` (s); no inputs."""
         return paper_disturbance(t, self.scale)
+
+    def advance(self, t: float, u, h: float) -> None:
+        """Nothing to integrate: the outputs are a function of time."""
+
+    def get_state(self) -> list[float]:
+        return []
+
+    def set_state(self, state) -> None:
+        if len(state):
+            raise ValueError(f"{self.block.name} has no state; got {len(state)} values")

@@ -234,7 +234,8 @@ def check_state(s) -> None:
 
 # -- the block ---------------------------------------------------------------------------------
 class Quadrotor:
-    """The plant block: owns the 12-state, steps it by RK4 with held inputs.
+    """The plant block (:class:`contract.Model`): owns the 12-state, advances it by RK4 with
+    held inputs.
 
     ``Quadrotor(m=0.65)`` overrides defaults; invalid values raise ParameterError.
     """
@@ -253,21 +254,21 @@ class Quadrotor:
         self.state = [p["x0"], p["y0"], p["z0"], 0.0, 0.0, 0.0,
                       p["phi0"], p["theta0"], p["psi0"], 0.0, 0.0, 0.0]
 
-    def outputs(self) -> list[float]:
-        """The 12 outputs (the state), in ``block.output_names`` order."""
+    def outputs(self, t: float = 0.0, u=()) -> list[float]:
+        """The 12 outputs (the state), in ``block.output_names`` order; ``t`` and ``u`` are
+        not used (no direct feedthrough)."""
         return list(self.state)
 
-    def step(self, inputs, dt: float) -> list[float]:
-        """Advance by ``dt`` (s) with ``inputs`` (10) held; returns the new outputs.
+    def advance(self, t: float, u, h: float) -> None:
+        """RK4 over [t, t + h] (s) with the 10 inputs ``u`` held.
 
         Raises InputError for a non-finite input and DivergenceError if the new state leaves
         the model's domain; in both cases the state is left as it was.
         """
-        check_inputs(self.block.input_names, inputs)
-        new = rk4_step(self.state, inputs, dt, *self._args)
+        check_inputs(self.block.input_names, u)
+        new = rk4_step(self.state, u, h, *self._args)
         check_state(new)
         self.state = new
-        return list(new)
 
     def get_state(self) -> list[float]:
         """Everything :meth:`set_state` needs, JSON-serialisable."""

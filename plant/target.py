@@ -53,7 +53,7 @@ def axis(t: float, offset: float, rate: float, amp: float, freq: float, phase: f
 
 
 class Target:
-    """The target block: a pure function of time; no state."""
+    """The target block (:class:`contract.Model`): a pure function of time; no state."""
 
     block = TARGET_TRAJECTORY
 
@@ -65,7 +65,17 @@ class Target:
             for q in "xyz"
         )
 
-    def outputs(self, t: float) -> list[float]:
-        """``target_x y z vx vy vz ax ay az`` at time ``t`` (s)."""
+    def outputs(self, t: float, u=()) -> list[float]:
+        """``target_x y z vx vy vz ax ay az`` at time ``t`` (s); no inputs."""
         (x, vx, ax), (y, vy, ay), (z, vz, az) = (axis(t, *a) for a in self._axes)
         return [x, y, z, vx, vy, vz, ax, ay, az]
+
+    def advance(self, t: float, u, h: float) -> None:
+        """Nothing to integrate: the outputs are a function of time."""
+
+    def get_state(self) -> list[float]:
+        return []
+
+    def set_state(self, state) -> None:
+        if len(state):
+            raise ValueError(f"{self.block.name} has no state; got {len(state)} values")

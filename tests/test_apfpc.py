@@ -9,7 +9,7 @@ import pytest
 from model_helpers import central_difference, jacobian_fd
 from scipy.integrate import solve_ivp
 
-from contract import DivergenceError, InputError
+from contract import DivergenceError, InputError, step
 from controllers import APFPC
 from controllers.apfpc import (
     APFPC_POSITION_CONTROLLER,
@@ -167,22 +167,23 @@ def test_block_outputs_and_adaptation():
     c = APFPC()
     tg = Target().outputs(0.0)
     u = [0.0, 0.0, 1.5, 0.0, 0.0, 0.0, *tg]
-    U1, phi_d, theta_d, psi_d, rho = c.outputs(u)
+    U1, phi_d, theta_d, psi_d, rho = c.outputs(0.0, u)
     assert rho == pytest.approx(1.5) and psi_d == pytest.approx(math.pi / 3)
     Ux, Uy, Uz, ex, ey, ez, _ = position_law(u, (0, 0, 0), *LAW)
     assert (U1, phi_d, theta_d) == thrust_and_attitude(Ux, Uy, Uz, P["m"], P["g"], math.pi / 3)
     # below ρd (target straight below): the field pushes up, so U1 exceeds hover thrust
     assert U1 > P["m"] * P["g"]
-    c.advance(0.01)
+    assert c.outputs(0.0, u) == [U1, phi_d, theta_d, psi_d, rho] and c.d_hat == [0, 0, 0]
+    c.advance(0.0, u, 0.01)
     np.testing.assert_allclose(c.d_hat, [P["lam1"] * 0.01 * e for e in (ex, ey, ez)], rtol=1e-15)
     state = c.get_state()
-    first = c.step(u, 0.01)
+    first = step(c, 0.01, u, 0.01)
     c.set_state(state)
-    assert c.step(u, 0.01) == first
+    assert step(c, 0.01, u, 0.01) == first
     c.reset()
     assert c.d_hat == [0.0, 0.0, 0.0]
     with pytest.raises(InputError, match="target_vy"):
-        c.outputs([*u[:10], math.nan, *u[11:]])
+        c.outputs(0.0, [*u[:10], math.nan, *u[11:]])
 
 
 # -- passivity (Theorem 1) ------------------------------------------------------------------------

@@ -322,8 +322,8 @@ def _stsm_run(changed_at: int | None, gains: dict[str, float], steps: int):
             state = model.get_state()
             model = STSM(**gains)
             model.set_state(state)
-        out.append(model.outputs(u))
-        model.advance((START + (k + 1) * STEP) - t)
+        out.append(model.outputs(t, u))
+        model.advance(t, u, (START + (k + 1) * STEP) - t)
     return out
 
 
@@ -353,7 +353,7 @@ def test_tunable_stsm_gains_change_mid_run_keeping_the_state(fmus):
     # the state was kept: a model restarted with the new gains at that point differs
     fresh = STSM(**gains)
     u = input_signal(name, START + k_change * STEP)
-    assert max(abs(a - b) for a, b in zip(fresh.outputs(u), got[k_change], strict=True)) > 1e-9
+    assert max(abs(a - b) for a, b in zip(fresh.outputs(0.0, u), got[k_change], strict=True)) > 1e-9
 
 
 def test_tunable_change_that_breaks_a_relation_is_refused_and_changes_nothing(fmus):
@@ -391,9 +391,9 @@ def test_tunable_apfpc_change_updates_the_calculated_b_and_keeps_d_hat(fmus):
                 model.set_state(state)
             u = input_signal(name, t)
             inst.set_inputs(u)
-            assert inst.get_outputs() == model.outputs(u)
+            assert inst.get_outputs() == model.outputs(t, u)
             inst.step(t, STEP)
-            model.advance(STEP)
+            model.advance(t, u, STEP)
         assert inst.get(["b"]) == [model.b] and model.b != APFPC().b
         assert any(abs(d) > 1e-6 for d in model.d_hat)
         assert not inst.messages(ERROR)

@@ -36,6 +36,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import plant
+from contract import step
 from controllers.apfpc import apf_b
 from fmus.blocks import BY_NAME, FMUS, block_of
 from fmus.build import tree_digest
@@ -48,7 +49,7 @@ ROOT = Path(__file__).resolve().parent.parent
 TESTS = Path(__file__).resolve().parent
 NAMES = [s.name for s in FMUS]
 WITH_INPUTS = [n for n in NAMES if block_of(BY_NAME[n]).inputs]
-CONTROLLERS = [s.name for s in FMUS if s.kind == "controller"]
+CONTROLLERS = [s.name for s in FMUS if block_of(s).kind == "controller"]
 N_REF = int(round((STOP - START) / STEP))
 
 
@@ -217,7 +218,7 @@ def test_plant_outputs_at_t0_are_its_initial_state(fmus):
         inst.step(0.4, STEP)
         y1 = inst.get_outputs()
     assert y == [1.25, -2.0, 3.5, 0.0, 0.0, 0.0, 0.1, -0.3, 2.5, 0.0, 0.0, 0.0]
-    assert y1 == Quadrotor(**x0).step(u0("QuadrotorPlant", 0.4), STEP)
+    assert y1 == step(Quadrotor(**x0), 0.4, u0("QuadrotorPlant", 0.4), STEP)
 
 
 @pytest.mark.parametrize(("name", "model", "params"), [
@@ -232,8 +233,8 @@ def test_source_outputs_at_t0_are_the_function_at_t0(fmus, name, model, params):
         y = inst.get_outputs()
         inst.step(t0, 0.25)
         y1 = inst.get_outputs()
-    assert y == model(**params).outputs(t0)
-    assert y1 == model(**params).outputs(t0 + 0.25)
+    assert y == model(**params).outputs(t0, [])
+    assert y1 == model(**params).outputs(t0 + 0.25, [])
 
 
 @pytest.mark.parametrize("name", CONTROLLERS)
@@ -251,9 +252,9 @@ def test_controller_outputs_at_t0_follow_inputs_set_in_initialization(fmus, name
         calc = inst.get([s.name for s, _ in block_of(spec).calculated])
         assert not inst.messages(ERROR)
     model = cls(**params)
-    assert y == again == model.outputs(u)
-    model.advance(STEP)
-    assert y1 == model.outputs(u)
+    assert y == again == model.outputs(0.37, u)
+    model.advance(0.37, u, STEP)
+    assert y1 == model.outputs(0.37 + STEP, u)
     if name == "APFPCPositionController":
         p = model.params
         assert calc == [apf_b(p["k"], p["c"], p["rho_d"], p["rho_min"])]
@@ -347,8 +348,8 @@ def test_two_builds_of_one_fmu_from_different_code_coexist(fmus, fmu_dir, tmp_pa
             for inst in (a, b):
                 inst.set_inputs(u)
                 inst.step(t, h)
-            assert a.get_outputs() == ma.step(u, h)
-            assert b.get_outputs() == mb.step(u, h)
+            assert a.get_outputs() == step(ma, t, u, h)
+            assert b.get_outputs() == step(mb, t, u, h)
         assert a.get(["g"]) == [9.8] and b.get(["g"]) == [9.81]
     finally:
         a.free()
@@ -372,8 +373,8 @@ def test_two_instances_with_different_parameters_keep_their_own_state(fmus):
             b.set_inputs(u)
             a.step(t, STEP)
             b.step(t, STEP)
-            assert a.get_outputs() == ma.step(u, STEP)
-            assert b.get_outputs() == mb.step(u, STEP)
+            assert a.get_outputs() == step(ma, t, u, STEP)
+            assert b.get_outputs() == step(mb, t, u, STEP)
         assert a.get(["m", "z0"]) == [0.5, 1.5] and b.get(["m", "z0"]) == [0.8, 2.0]
         assert a.get_outputs() != b.get_outputs()
     finally:
@@ -453,10 +454,10 @@ def test_fmu_with_modified_model_code_refuses_to_instantiate(fmu_dir, tmp_path):
 def test_get_set_and_serialized_state_reproduce_a_step_bit_for_bit(fmus, references, name):
     k = 400  # the STSM filter and v, the APF d̂1 and the 2-SMC n0 are set by then
     spec = BY_NAME[name]
-    if spec.kind == "controller":
+    if block_of(spec).kind == "controller":
         model = getattr(sys.modules[spec.module], spec.model)()
         for j in range(k):
-            model.step(input_signal(name, grid(j)[0]), grid(j)[1])
+            model.advance(grid(j)[0], input_signal(name, grid(j)[0]), grid(j)[1])
         assert any(abs(v) > 1e-6 for v in model.get_state()), "the state should matter"
     t, h = grid(k)
     u = input_signal(name, t)
@@ -683,8 +684,8 @@ def test_diverging_plant_step_is_discarded_keeping_the_state_and_a_smaller_step_
         after = inst.get_outputs()
         assert status_of(inst.step, STEP + 1e-4, 1e-4) == OK  # and goes on
         model = Quadrotor(**level)
-        model.step(input_signal("QuadrotorPlant", 0.0), STEP)
-        assert after == model.step(u, 1e-4) and finite(after)
+        model.advance(0.0, input_signal("QuadrotorPlant", 0.0), STEP)
+        assert after == step(model, STEP, u, 1e-4) and finite(after)
         assert 0.0 < after[7] < math.pi / 2
 
 

@@ -47,15 +47,14 @@ def test_controller_state_equation_is_the_dt_to_zero_limit_of_its_step():
     u = np.array([0.02, -0.01, 1.05, 0.1, 0.2, -0.3, 0.05, 0.0, 1.1])
     rate = sys_._rhs(0.0, x, u)
     m = STSM(k1=0.0, k2=0.0, k3=0.0)
-    m.set_state([1.0, *x, 0.0, 0.0, 0.0, *u[6:], 0.0, 0.0, 0.0])
-    y = m.outputs(list(u))
+    m.set_state([1.0, *x, 0.0, 0.0, 0.0])
+    y = m.outputs(0.0, list(u))
     np.testing.assert_allclose(sys_._out(0.0, x, u), y, rtol=1e-15)
     dt = 1e-5
     ends = []
     for step in (dt, -dt):
-        m.set_state([1.0, *x, 0.0, 0.0, 0.0, *u[6:], 0.0, 0.0, 0.0])
-        m.outputs(list(u))
-        m.advance(step)
+        m.set_state([1.0, *x, 0.0, 0.0, 0.0])
+        m.advance(0.0, list(u), step)
         ends.append(np.array([*m.ref, *m.ref_dot]))
     np.testing.assert_allclose(rate, (ends[0] - ends[1]) / (2 * dt), rtol=1e-5)
     # the filter's own law: f' = fd, fd' = wn^2 (r - f) - 2 zeta wn fd

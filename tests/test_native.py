@@ -40,7 +40,7 @@ from fmpy.fmi2 import (
 )
 from fmpy.validation import validate_fmu
 
-from contract.variables import DivergenceError, ParameterError
+from contract import DivergenceError, ParameterError, step
 from fmus.native.build import MODEL_IDENTIFIER, native_ssd_text
 from fmus.reference import input_signal
 from orchestration.fmu import FmuError, FmuFile, FmuInstance, LogBook
@@ -222,7 +222,7 @@ def fixed(p: Plant, name: str) -> str:
 def _python_steps(n, inputs, **params):
     """The in-process Python plant over n steps of H: list of outputs after each step."""
     q = Quadrotor(**params)
-    return [q.step(inputs(k * H), H) for k in range(n)]
+    return [step(q, 0.0, inputs(k * H), H) for k in range(n)]
 
 
 def _ref_inputs(t):
@@ -524,7 +524,7 @@ def test_issue_9_fixed_parameter_after_500_steps(native_fmu):
     q = Quadrotor()
     for k in range(500):
         assert p.set_inputs(u) == OK and p.step(k * H) == OK
-        ref = q.step(u, H)
+        ref = step(q, 0.0, u, H)
     xz = p.get("x", "z", "vz")
     assert p.outputs() == ref  # the Python plant, bit for bit
     # the attitude stays at its initial tilt, so the acceleration is constant (eq. 1)
@@ -920,7 +920,7 @@ def test_c_host_runs_the_native_plant_without_python(host, native_fmu):
     q = Quadrotor(z0=2.0, d2_mode=1)
     assert rows[0][1:] == q.outputs()
     for row in rows[1:]:
-        assert row[1:] == q.step(u, H)
+        assert row[1:] == step(q, 0.0, u, H)
 
 
 def test_bench_step_costs_run(native_fmu, fmu_dir):

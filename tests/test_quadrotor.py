@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from model_helpers import jacobian_fd
 
-from contract import DivergenceError, InputError
+from contract import DivergenceError, InputError, step
 from plant import Quadrotor
 from plant.quadrotor import (
     coriolis_matrix,
@@ -63,7 +63,7 @@ def test_hover_stays_put(m):
     q = Quadrotor(m=m, x0=0.3, y0=-0.7, z0=1.5, phi0=0.0, theta0=0.0, psi0=0.5)
     start = q.get_state()
     for _ in range(1000):
-        q.step([m * G, 0.0, 0.0, 0.0, *ZERO_D], 1e-3)
+        step(q, 0.0, [m * G, 0.0, 0.0, 0.0, *ZERO_D], 1e-3)
     assert np.max(np.abs(np.subtract(q.get_state(), start))) < 1e-12
 
 
@@ -72,7 +72,7 @@ def test_free_fall_is_minus_g():
     q = Quadrotor(z0=1.5, phi0=0.2, theta0=-0.1, psi0=0.5)
     dt, n = 1e-3, 1000
     for k in range(1, n + 1):
-        s = q.step([0.0] * 10, dt)
+        s = step(q, 0.0, [0.0] * 10, dt)
         t = k * dt
         assert s[2] == pytest.approx(1.5 - 0.5 * G * t * t, abs=1e-12)
         assert s[5] == pytest.approx(-G * t, abs=1e-12)
@@ -224,7 +224,7 @@ def test_quadrotor_step_is_rk4_step():
     q = Quadrotor(m=0.6, Ixx=0.005)
     s0 = q.get_state()
     u = [6.0, 1e-3, -2e-3, 5e-4, 0.1, 0.0, -0.1, 0.2, 0.1, 0.0]
-    assert q.step(u, 2e-3) == rk4_step(s0, u, 2e-3, 0.6, 9.8, 0.005, 0.004, 0.008)
+    assert step(q, 0.0, u, 2e-3) == rk4_step(s0, u, 2e-3, 0.6, 9.8, 0.005, 0.004, 0.008)
 
 
 # -- the block: errors leave the state alone, modes, state round trip ---------------------------
@@ -239,12 +239,12 @@ def test_initial_state_from_parameters():
 def test_nonfinite_input_rejected_state_unchanged(index, bad):
     q = Quadrotor()
     for _ in range(3):
-        q.step([M * G, 1e-4, 0, 0, *ZERO_D], 1e-3)
+        step(q, 0.0, [M * G, 1e-4, 0, 0, *ZERO_D], 1e-3)
     before = q.get_state()
     u = [M * G, 1e-4, 0, 0, *ZERO_D]
     u[index] = bad
     with pytest.raises(InputError, match=q.block.input_names[index]):
-        q.step(u, 1e-3)
+        step(q, 0.0, u, 1e-3)
     assert q.get_state() == before
 
 
@@ -253,15 +253,15 @@ def test_divergence_rejected_state_unchanged():
     state = [0, 0, 1, 0, 0, 0, 0.0, 0.5 * math.pi - 1e-3, 0.0, 0.0, 5.0, 0.0]
     q.set_state(state)
     with pytest.raises(DivergenceError, match="theta"):
-        q.step([M * G, 0, 0, 0, *ZERO_D], 1e-3)
+        step(q, 0.0, [M * G, 0, 0, 0, *ZERO_D], 1e-3)
     assert q.get_state() == state
     q.set_state([0, 0, 1, 0, 0, 0, -0.5 * math.pi + 1e-3, 0.0, 0.0, -5.0, 0.0, 0.0])
     with pytest.raises(DivergenceError, match="phi"):
-        q.step([M * G, 0, 0, 0, *ZERO_D], 1e-3)
+        step(q, 0.0, [M * G, 0, 0, 0, *ZERO_D], 1e-3)
     # a non-finite state (overflowing rates) is divergence too
     q.set_state([0, 0, 1, 0, 0, 0, 0.1, 0.1, 0.0, 1e300, 1e300, 1e300])
     with pytest.raises(DivergenceError):
-        q.step([M * G, 0, 0, 0, *ZERO_D], 1e-3)
+        step(q, 0.0, [M * G, 0, 0, 0, *ZERO_D], 1e-3)
 
 
 def test_d2_mode_torque_vs_accel_differ_by_inverse_inertia():
@@ -279,8 +279,8 @@ def test_d2_mode_torque_vs_accel_differ_by_inverse_inertia():
     # the same through the block: from rest, Θ̇ after a tiny step ≈ dt·d2 or dt·J⁻¹·d2
     dt = 1e-6
     u = [M * G, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *d2]
-    accel_rate = np.array(Quadrotor(d2_mode=0).step(u, dt)[9:]) / dt
-    torque_rate = np.array(Quadrotor(d2_mode=1).step(u, dt)[9:]) / dt
+    accel_rate = np.array(step(Quadrotor(d2_mode=0), 0.0, u, dt)[9:]) / dt
+    torque_rate = np.array(step(Quadrotor(d2_mode=1), 0.0, u, dt)[9:]) / dt
     J0 = J_of([0.2, 0.2, 0.5], I)
     np.testing.assert_allclose(accel_rate, d2, rtol=1e-4)
     np.testing.assert_allclose(torque_rate, np.linalg.solve(J0, d2), rtol=1e-4)
@@ -291,21 +291,21 @@ def test_state_round_trip_is_bit_exact():
     q = Quadrotor()
     u = [1.1 * M * G, 1e-3, -1e-3, 5e-4, 0.1, 0.05, -0.02, 0.3, 0.4, 0.5]
     for _ in range(50):
-        q.step(u, 1e-3)
+        step(q, 0.0, u, 1e-3)
     saved = json.loads(json.dumps(q.get_state()))
-    first = q.step(u, 1e-3)
-    q.step(u, 1e-3)
+    first = step(q, 0.0, u, 1e-3)
+    step(q, 0.0, u, 1e-3)
     q.set_state(saved)
-    assert q.step(u, 1e-3) == first
+    assert step(q, 0.0, u, 1e-3) == first
     other = Quadrotor(z0=-4.0)
     other.set_state(saved)
-    assert other.step(u, 1e-3) == first
+    assert step(other, 0.0, u, 1e-3) == first
 
 
 def test_reset_restores_initial_state():
     q = Quadrotor()
     start = q.get_state()
-    q.step([0.0] * 10, 0.1)
+    step(q, 0.0, [0.0] * 10, 0.1)
     assert q.get_state() != start
     q.reset()
     assert q.get_state() == start

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from contract import DivergenceError, InputError
+from contract import DivergenceError, InputError, step
 from controllers import SMC2
-from controllers.smc2 import _C1, _C2, _C3, _C4
+from controllers.smc2 import _C1, _C2, _C3, _C4, stand_off_direction
 from plant.quadrotor import derivatives
 
 P = SMC2.block.defaults()
@@ -22,7 +22,7 @@ def _inputs(state, target):
 
 def _U(c, u):
     """U1..U4 of ``c.outputs(u)`` (the 2-SMC also outputs diagnostic attitude references)."""
-    y = dict(zip(c.block.output_names, c.outputs(u), strict=True))
+    y = dict(zip(c.block.output_names, c.outputs(0.0, u), strict=True))
     return [y["U1"], y["U2"], y["U3"], y["U4"]]
 
 
@@ -35,35 +35,39 @@ def test_equilibrium_gives_hover(variant, psi_ref):
     n = np.array([0.6, 0.0, 0.8])
     p = np.array(target[:3]) + P["rho_d"] * n
     y = dict(zip(c.block.output_names,
-                 c.outputs(_inputs([*p, 0, 0, 0, 0.0, 0.0, psi_ref, 0, 0, 0], target)),
+                 c.outputs(0.0, _inputs([*p, 0, 0, 0, 0.0, 0.0, psi_ref, 0, 0, 0], target)),
                  strict=True))
     np.testing.assert_allclose([y["U1"], y["U2"], y["U3"], y["U4"]], [M * G, 0.0, 0.0, 0.0],
                                atol=1e-12)
     assert (y["phi_d"], y["theta_d"], y["psi_d"]) == (0.0, 0.0, psi_ref)
+    c.advance(0.0, _inputs([*p, 0, 0, 0, 0.0, 0.0, psi_ref, 0, 0, 0], target), 1e-3)
     np.testing.assert_allclose(c.n0, n, atol=1e-15)
 
 
 def test_stand_off_direction_fixed_at_first_sample():
     c = SMC2()
     target = [0.0] * 9
-    c.outputs(_inputs([0, 0, 1.5, 0, 0, 0, 0.2, 0.2, 0.5, 0, 0, 0], target))
+    first = _inputs([0, 0, 1.5, 0, 0, 0, 0.2, 0.2, 0.5, 0, 0, 0], target)
+    later = _inputs([3, 0, 0, 0, 0, 0, 0.2, 0.2, 0.5, 0, 0, 0], target)
+    c.outputs(0.0, first)
+    assert not c.started  # reading the outputs fixes nothing
+    c.advance(0.0, first, 1e-3)
     assert c.n0 == [0.0, 0.0, 1.0]
-    c.outputs(_inputs([3, 0, 0, 0, 0, 0, 0.2, 0.2, 0.5, 0, 0, 0], target))
+    c.advance(1e-3, later, 1e-3)
     assert c.n0 == [0.0, 0.0, 1.0]
     state = c.get_state()
     c.reset()
     assert not c.started
     c.set_state(state)
     assert c.started and c.n0 == [0.0, 0.0, 1.0]
-    assert c.step(_inputs([3, 0, 0, 0, 0, 0, 0.2, 0.2, 0.5, 0, 0, 0], target), 1e-3) == \
-        c.outputs(_inputs([3, 0, 0, 0, 0, 0, 0.2, 0.2, 0.5, 0, 0, 0], target))
+    assert step(c, 0.0, later, 1e-3) == c.outputs(0.0, later)  # nothing integrates
 
 
 def test_rejects_rho_zero_and_nonfinite_inputs():
     with pytest.raises(DivergenceError, match="rho"):
-        SMC2().outputs([1, 2, 3] + [0] * 9 + [1, 2, 3] + [0] * 6)
+        SMC2().outputs(0.0, [1, 2, 3] + [0] * 9 + [1, 2, 3] + [0] * 6)
     with pytest.raises(InputError, match="target_az"):
-        SMC2().outputs([0, 0, 1.5] + [0] * 9 + [0] * 8 + [math.nan])
+        SMC2().outputs(0.0, [0, 0, 1.5] + [0] * 9 + [0] * 8 + [math.nan])
 
 
 @pytest.mark.parametrize("variant", [0, 1])
@@ -78,7 +82,7 @@ def test_altitude_manifold_obeys_reaching_law(variant):
         state[2] += 3.0  # keep ρ away from zero
         U = _U(c, _inputs(state, target))
         acc = derivatives(state, [*U, 0, 0, 0, 0, 0, 0], M, G, IXX, IYY, IZZ)
-        ez = state[2] - target[2] - P["rho_d"] * c.n0[2]
+        ez = state[2] - target[2] - P["rho_d"] * stand_off_direction(_inputs(state, target))[2]
         dez = state[5] - target[5]
         sz = P["cz"] * ez + dez
         sz_dot = P["cz"] * dez + acc[5] - target[8]
@@ -142,6 +146,6 @@ def test_variants_agree_at_zero_heading_without_target_acceleration():
     feed-forward is zero, so both variants give the same law."""
     state = [0.4, -0.3, 1.6, 0.5, 0.2, -0.1, 0.05, -0.08, 0.0, 0.1, 0.2, -0.1]
     target = [0.1, 0.2, 0.0, 1.0, 0.3, 0.0, 0.0, 0.0, 0.0]
-    u0 = SMC2(variant=0, psi_ref=0.0).outputs(_inputs(state, target))
-    u1 = SMC2(variant=1, psi_ref=0.0).outputs(_inputs(state, target))
+    u0 = SMC2(variant=0, psi_ref=0.0).outputs(0.0, _inputs(state, target))
+    u1 = SMC2(variant=1, psi_ref=0.0).outputs(0.0, _inputs(state, target))
     np.testing.assert_allclose(u0, u1, rtol=1e-12, atol=1e-15)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from contract import InputError
+from contract import InputError, step
 from controllers import STSM
 from controllers.common import sgn
 from controllers.stsm import filter_coefficients, reaching_term
@@ -34,11 +34,12 @@ def attitude_loop(T: float, disturbance: float = 0.0, plant_scale: float = 1.0, 
     ts, thetas, ss = np.empty(n), np.empty((n, 3)), np.empty((n, 3))
     for k in range(n):
         t = k * DT
-        y = q.outputs()
-        tau = c.outputs([*y[6:12], *ref])
-        ts[k], thetas[k], ss[k] = t, y[6:9], c.sliding_variable()
-        q.step([u1, *tau, 0.0, 0.0, 0.0, *paper_disturbance(t, disturbance)[3:]], DT)
-        c.advance(DT)
+        y = q.outputs(t, ())
+        uc = [*y[6:12], *ref]
+        tau = c.outputs(t, uc)
+        ts[k], thetas[k], ss[k] = t, y[6:9], c.sliding_variable(uc)
+        q.advance(t, [u1, *tau, 0.0, 0.0, 0.0, *paper_disturbance(t, disturbance)[3:]], DT)
+        c.advance(t, uc, DT)
     return ts, thetas, ss
 
 
@@ -97,10 +98,11 @@ def test_without_robust_term_disturbance_is_not_rejected():
     q, c = Quadrotor(), STSM(k1=0.0, k2=0.0, k3=0.0)
     u1 = q.params["m"] * q.params["g"]
     for k in range(3000):
-        y = q.outputs()
-        tau = c.step([*y[6:12], *REF], DT)
-        q.step([u1, *tau, 0.0, 0.0, 0.0, *paper_disturbance(k * DT)[3:]], DT)
-    assert np.abs(np.subtract(q.outputs()[6:9], REF)).max() > 0.01
+        y = q.outputs(k * DT, ())
+        tau = c.outputs(k * DT, [*y[6:12], *REF])
+        c.advance(k * DT, [*y[6:12], *REF], DT)
+        q.advance(k * DT, [u1, *tau, 0.0, 0.0, 0.0, *paper_disturbance(k * DT)[3:]], DT)
+    assert np.abs(np.subtract(q.outputs(3000 * DT, ())[6:9], REF)).max() > 0.01
 
 
 @pytest.mark.parametrize("with_d2", [False, True])
@@ -112,21 +114,19 @@ def test_closed_loop_sliding_dynamics_is_the_reaching_law(with_d2):
     w2, dmp = p["filter_wn"] ** 2, 2 * p["filter_zeta"] * p["filter_wn"]
     for _ in range(30):
         c = STSM()
-        c.outputs([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # start the filter
-        c.ref = list(rng.uniform(-0.5, 0.5, 3))
-        c.ref_dot = list(rng.normal(size=3))
-        c.v = list(rng.normal(size=3))
+        c.set_state([1.0, *rng.uniform(-0.5, 0.5, 3), *rng.normal(size=3),
+                     *rng.normal(size=3)])  # a started filter, Θd, Θ̇d and v at random
         th = rng.uniform(-1.2, 1.2, 3)
         thd = rng.normal(size=3)
         raw = rng.uniform(-0.5, 0.5, 3)
-        tau = c.outputs([*th, *thd, *raw])
+        tau = c.outputs(0.0, [*th, *thd, *raw])
         d2 = rng.normal(size=3) if with_d2 else np.zeros(3)
         s_state = [0.0] * 6 + [*th, *thd]
         acc = np.array(derivatives(s_state, [0.0, *tau, 0, 0, 0, *d2], 0.5, 9.8,
                                    *(p[k] for k in ("Ixx", "Iyy", "Izz")))[9:])
         fdd = w2 * (raw - np.array(c.ref)) - dmp * np.array(c.ref_dot)
         e2 = thd - np.array(c.ref_dot)
-        s = np.array(c.sliding_variable())
+        s = np.array(c.sliding_variable([*th, *thd, *raw]))
         np.testing.assert_allclose(s, lam * (th - c.ref) + e2, atol=1e-12)
         s_dot = lam * e2 + acc - fdd
         law = [reaching_term(s[i], c.v[i], k1, k3, k4) for i in range(3)]
@@ -161,14 +161,17 @@ def test_filter_coefficients_are_rk4_of_the_filter():
 
 def test_filter_starts_at_first_reference_and_tracks_without_overshoot():
     c = STSM()
-    c.outputs([0.0] * 6 + [0.3, -0.2, 1.0])
-    assert c.ref == [0.3, -0.2, 1.0] and c.ref_dot == [0.0, 0.0, 0.0]
-    c.advance(DT)
+    first = [0.0] * 6 + [0.3, -0.2, 1.0]
+    before = c.outputs(0.0, first)
+    assert not c.started and c.outputs(0.0, first) == before  # reading changes nothing
+    assert c._filter(first) == ([0.3, -0.2, 1.0], [0.0, 0.0, 0.0])
+    c.advance(0.0, first, DT)
+    assert c.started
     assert c.ref == pytest.approx([0.3, -0.2, 1.0], abs=1e-15)
     # a step of the raw reference: critically damped 2nd order, 40 rad/s
     hist = []
     for _ in range(300):
-        c.step([0.0] * 6 + [0.5, -0.2, 1.0], DT)
+        c.advance(0.0, [0.0] * 6 + [0.5, -0.2, 1.0], DT)
         hist.append(c.ref[0])
     hist = np.array(hist)
     assert np.all(np.diff(hist) >= -1e-15) and hist.max() <= 0.5 + 1e-12  # monotone, no overshoot
@@ -181,17 +184,17 @@ def test_state_round_trip_and_input_check():
     c = STSM()
     u = [0.2, 0.2, 0.5, 0.1, -0.1, 0.3, *REF]
     for _ in range(20):
-        c.step(u, DT)
+        c.advance(0.0, u, DT)
     state = c.get_state()
-    first = c.step(u, DT)
+    first = step(c, 0.0, u, DT)
     after = c.get_state()
-    c.step(u, DT)
+    c.advance(0.0, u, DT)
     c.set_state(state)
-    assert c.step(u, DT) == first and c.get_state() == after
+    assert step(c, 0.0, u, DT) == first and c.get_state() == after
     fresh = STSM()
     fresh.set_state(state)
-    assert fresh.step(u, DT) == first
+    assert step(fresh, 0.0, u, DT) == first
     c.reset()
     assert not c.started and c.v == [0.0, 0.0, 0.0]
     with pytest.raises(InputError, match="psi_d"):
-        c.outputs([*u[:8], math.inf])
+        c.outputs(0.0, [*u[:8], math.inf])
