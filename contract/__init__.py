@@ -2,8 +2,8 @@
 errors a model raises, and the block protocol every model class follows.
 
 ``contract/`` imports nothing of the project and no FMI library; ``plant/``, ``controllers/``,
-``fmus/`` and ``orchestration/`` import it, never the other way round. (The block registry,
-:mod:`contract.registry`, names the model modules but imports them only when asked.)
+``fmus/`` and ``orchestration/`` import it, never the other way round. The block registry, which
+imports the models, is :mod:`fmus.blocks`.
 """
 
 from .protocol import Model, step

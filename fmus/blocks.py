@@ -1,40 +1,135 @@
-"""Which model backs which FMU: the one table the build, the docs and the tests read."""
+"""The block registry: the one list of blocks the build, the reference results, the
+in-process runner, the system generator and the docs read.
+
+Adding a block means writing its model file (a :class:`contract.protocol.Model` class whose
+``block`` is its :class:`~contract.variables.Block`) and one :class:`Entry` here, or, for a
+plug-in or a test, one :func:`register` call from its own module. Entries name their model by
+module path; registering imports it (the name comes from its Block). It lives in fmus/, the
+first layer above the models, because it imports them (contract/ sits below them).
+
+Systems are named lists of registered blocks (``pcstsm``, ``smc2``); their wiring follows from
+the signal names.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import importlib
+from dataclasses import dataclass, field
+
+#: packages every FMU carries (the vocabulary and the built-in models)
+CORE_PACKAGES = ("contract", "plant", "controllers")
 
 
 @dataclass(frozen=True)
-class FmuSpec:
-    """``module``/``block``/``model`` name the model code."""
+class Entry:
+    """One registered block: the model class ``model`` of module ``module``.
 
-    name: str
+    ``name``, the :class:`Block` and the kind all follow from ``model_class.block``.
+    """
+
     module: str
-    block: str
     model: str
+    _cls: list = field(default_factory=list, repr=False, compare=False)
+
+    @property
+    def model_class(self):
+        """The model class (imports the module on first use)."""
+        if not self._cls:
+            cls = getattr(importlib.import_module(self.module), self.model)
+            for attr in ("block", "outputs", "advance", "get_state", "set_state"):
+                if not hasattr(cls, attr):
+                    raise TypeError(f"{self.module}.{self.model} has no {attr!r}: not a block "
+                                    "model (contract/protocol.py)")
+            self._cls.append(cls)
+        return self._cls[0]
+
+    @property
+    def block(self):
+        """The block's contract, :class:`contract.variables.Block`."""
+        return self.model_class.block
+
+    @property
+    def name(self) -> str:
+        return self.block.name
+
+    @property
+    def package(self) -> str:
+        """The top-level package the model code lives in (copied into its FMU)."""
+        return self.module.split(".")[0]
 
 
-FMUS = (
-    FmuSpec("QuadrotorPlant", "plant.quadrotor", "QUADROTOR_PLANT", "Quadrotor"),
-    FmuSpec("TargetTrajectory", "plant.target", "TARGET_TRAJECTORY", "Target"),
-    FmuSpec("PaperDisturbance", "plant.disturbance", "PAPER_DISTURBANCE", "Disturbance"),
-    FmuSpec("APFPCPositionController", "controllers.apfpc", "APFPC_POSITION_CONTROLLER", "APFPC"),
-    FmuSpec("STSMAttitudeController", "controllers.stsm", "STSM_ATTITUDE_CONTROLLER", "STSM"),
-    FmuSpec("SMC2Controller", "controllers.smc2", "SMC2_CONTROLLER", "SMC2"),
-)
-BY_NAME = {f.name: f for f in FMUS}
+_BLOCKS: dict[str, Entry] = {}
+_SYSTEMS: dict[str, tuple[str, ...]] = {}
 
 
-def block_of(spec: FmuSpec):
-    """The plant.variables.Block of an FMU (imports the model module)."""
-    import importlib
+def register(entry: Entry) -> Entry:
+    """Add ``entry``; ValueError if a block of that name is registered already."""
+    name = entry.name
+    if name in _BLOCKS:
+        raise ValueError(f"a block named {name} is registered already "
+                         f"({_BLOCKS[name].module}.{_BLOCKS[name].model})")
+    _BLOCKS[name] = entry
+    return entry
 
-    return getattr(importlib.import_module(spec.module), spec.block)
+
+def unregister(name: str) -> None:
+    """Remove the block ``name`` (and nothing else): for tests and plug-ins that clean up."""
+    if any(name in blocks for blocks in _SYSTEMS.values()):
+        raise ValueError(f"block {name} is part of a registered system")
+    del _BLOCKS[name]
 
 
-def model_class_of(spec: FmuSpec):
-    """The model class of an FMU (imports the model module)."""
-    import importlib
+def register_system(name: str, blocks: tuple[str, ...]) -> None:
+    """Add the system ``name``: registered blocks, wired by signal name."""
+    unknown = [b for b in blocks if b not in _BLOCKS]
+    if unknown:
+        raise ValueError(f"system {name}: no registered block {', '.join(unknown)}")
+    if name in _SYSTEMS:
+        raise ValueError(f"a system named {name} is registered already")
+    _SYSTEMS[name] = tuple(blocks)
 
-    return getattr(importlib.import_module(spec.module), spec.model)
+
+def entries() -> tuple[Entry, ...]:
+    """Every registered block, in registration order."""
+    return tuple(_BLOCKS.values())
+
+
+def registered() -> tuple[str, ...]:
+    """The names of the registered blocks."""
+    return tuple(_BLOCKS)
+
+
+def entry(name: str) -> Entry:
+    """The registered block ``name``; KeyError listing the known ones otherwise."""
+    try:
+        return _BLOCKS[name]
+    except KeyError:
+        raise KeyError(f"no registered block {name!r}; known: {', '.join(_BLOCKS)}") from None
+
+
+def systems() -> dict[str, tuple[Entry, ...]]:
+    """System name -> its blocks."""
+    return {s: tuple(_BLOCKS[b] for b in blocks) for s, blocks in _SYSTEMS.items()}
+
+
+def system(name: str) -> tuple[Entry, ...]:
+    """The blocks of system ``name``; KeyError listing the known ones otherwise."""
+    if name not in _SYSTEMS:
+        raise KeyError(f"no registered system {name!r}; known: {', '.join(_SYSTEMS)}")
+    return tuple(_BLOCKS[b] for b in _SYSTEMS[name])
+
+
+def packages(e: Entry) -> tuple[str, ...]:
+    """The top-level packages an FMU of ``e`` carries: the core ones and the block's own."""
+    return CORE_PACKAGES if e.package in CORE_PACKAGES else (*CORE_PACKAGES, e.package)
+
+
+# -- the built-in blocks and systems ----------------------------------------------------------
+for _module, _model in (("plant.quadrotor", "Quadrotor"), ("plant.target", "Target"),
+                        ("plant.disturbance", "Disturbance"), ("controllers.apfpc", "APFPC"),
+                        ("controllers.stsm", "STSM"), ("controllers.smc2", "SMC2")):
+    register(Entry(_module, _model))
+register_system("pcstsm", ("TargetTrajectory", "PaperDisturbance", "QuadrotorPlant",
+                           "APFPCPositionController", "STSMAttitudeController"))
+register_system("smc2", ("TargetTrajectory", "PaperDisturbance", "QuadrotorPlant",
+                         "SMC2Controller"))

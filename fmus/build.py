@@ -1,6 +1,6 @@
 """Build every block as an FMI 2.0 Co-Simulation FMU: ``python -m fmus.build [-d DIR] [NAME…]``.
 
-For each block of the registry (:mod:`contract.registry`) it stages a private copy of the
+For each block of the registry (:mod:`fmus.blocks`) it stages a private copy of the
 model code (``contract/``, ``plant/``, ``controllers/``, the block's own package and
 ``fmus/runtime.py``) with its hash, writes a uniquely named slave script that loads that copy in
 isolation, packs it with pythonfmu, then rewrites ``modelDescription.xml`` with units, ranges,
@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import importlib
+import importlib.util
 import inspect
 import shutil
 import subprocess
@@ -26,11 +27,11 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-from .blocks import BY_NAME, FMUS, FmuSpec, block_of
+from . import blocks
+from .blocks import Entry
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILD_DIR = ROOT / "fmus" / "build"
-PACKAGES = ("contract", "plant", "controllers")
 SHIM_SOURCE = ROOT / "fmus" / "shim" / "pythonfmu_shim.c"
 #: pythonfmu's own library inside the FMU, next to the front (fmus/shim/pythonfmu_shim.c)
 REAL_SUFFIX = "_pythonfmu.so"
@@ -57,7 +58,7 @@ while sys.path.count(sys.path[0]) > 1:  # it also inserts the resources folder p
 
 _CODE = Path(__file__).resolve().parent / "qtcode"
 _DIGEST = "{digest}"
-_OWN = ("contract", "plant", "controllers", "fmus")
+_OWN = {own}
 
 
 {digest_source}
@@ -100,7 +101,7 @@ except NameError:
     _runtime, _models = _load()
 
     class {name}(_runtime.BlockSlave):
-        block = _models.{block}
+        block = _models.{model}.block
         model_class = _models.{model}
         build_digest = _DIGEST
 else:
@@ -118,20 +119,29 @@ def tree_digest(root: Path) -> str:
     return h.hexdigest()[:16]
 
 
-def stage(spec: FmuSpec, tmp: Path) -> tuple[Path, Path, str]:
+def _package_dir(pkg: str) -> Path:
+    """Where the top-level package ``pkg`` is imported from."""
+    spec = importlib.util.find_spec(pkg)
+    if spec is None or not spec.submodule_search_locations:
+        raise ValueError(f"{pkg} is not an importable package")
+    return Path(list(spec.submodule_search_locations)[0])
+
+
+def stage(spec: Entry, tmp: Path) -> tuple[Path, Path, str]:
     """Write the model code copy and the slave script into ``tmp``; return (script, code, hash)."""
     code = tmp / "qtcode"
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
-    for pkg in PACKAGES:
-        shutil.copytree(ROOT / pkg, code / pkg, ignore=ignore)
+    packages = blocks.packages(spec)
+    for pkg in packages:
+        shutil.copytree(_package_dir(pkg), code / pkg, ignore=ignore)
     (code / "fmus").mkdir(parents=True)
     (code / "fmus" / "__init__.py").write_text('"""quadtrack FMU runtime (packaged copy)."""\n')
     shutil.copy2(ROOT / "fmus" / "runtime.py", code / "fmus" / "runtime.py")
     digest = tree_digest(code)
     script = tmp / f"quadtrack_{spec.name.lower()}_{digest}.py"
     script.write_text(SLAVE_TEMPLATE.format(
-        name=spec.name, digest=digest, module=spec.module, block=spec.block, model=spec.model,
-        digest_source=inspect.getsource(tree_digest)))
+        name=spec.name, digest=digest, module=spec.module, model=spec.model,
+        own=repr((*packages, "fmus")), digest_source=inspect.getsource(tree_digest)))
     return script, code, digest
 
 
@@ -242,12 +252,12 @@ def _rewrite_fmu(path: Path, name: str, block, shim: Path | None) -> None:
     tmp.replace(path)
 
 
-def build_one(spec: FmuSpec, outdir: Path, shim: Path | None = None) -> Path:
+def build_one(spec: Entry, outdir: Path, shim: Path | None = None) -> Path:
     """Build ``outdir/<Name>.fmu`` (with the front ``shim`` in front of pythonfmu's library,
     see compile_shim) and its reference files."""
     from pythonfmu.builder import FmuBuilder
 
-    block = block_of(spec)
+    block = spec.block
     outdir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="quadtrack_fmu_") as t:
         tmp = Path(t)
@@ -264,13 +274,18 @@ def build_one(spec: FmuSpec, outdir: Path, shim: Path | None = None) -> Path:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m fmus.build", description=__doc__.split("\n")[0])
-    ap.add_argument("names", nargs="*", help=f"FMUs to build (default all: {', '.join(BY_NAME)})")
+    ap.add_argument("names", nargs="*", help="FMUs to build (default all registered: "
+                    f"{', '.join(blocks.registered())})")
     ap.add_argument("-d", "--dest", type=Path, default=BUILD_DIR, help="output folder")
+    ap.add_argument("--plugin", action="append", default=[], metavar="MODULE",
+                    help="import MODULE first (a plug-in that registers its blocks)")
     args = ap.parse_args(argv)
-    unknown = [n for n in args.names if n not in BY_NAME]
+    for module in args.plugin:
+        importlib.import_module(module)
+    unknown = [n for n in args.names if n not in blocks.registered()]
     if unknown:
-        ap.error(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(BY_NAME)}")
-    specs = [BY_NAME[n] for n in args.names] if args.names else list(FMUS)
+        ap.error(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(blocks.registered())}")
+    specs = [blocks.entry(n) for n in args.names] if args.names else list(blocks.entries())
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="quadtrack_shim_") as t:
         shim = compile_shim(Path(t) / "front.so")

@@ -22,7 +22,7 @@ from contract.signals import (
     THRUST_TORQUES,
 )
 
-from .blocks import BY_NAME, block_of, model_class_of
+from . import blocks
 
 START, STOP, STEP = 0.0, 2.0, 1e-3
 REL_TOL = 1e-9
@@ -73,13 +73,13 @@ def block_inputs(block, t: float) -> list[float]:
 
 def input_signal(name: str, t: float) -> list[float]:
     """The reference input vector of the registered block ``name`` at time ``t`` (s)."""
-    return block_inputs(block_of(BY_NAME[name]), t)
+    return block_inputs(blocks.entry(name).block, t)
 
 
-def reference_run(spec, stop: float = STOP, step: float = STEP):
+def reference_run(spec: blocks.Entry, stop: float = STOP, step: float = STEP):
     """(times, inputs, outputs) of the in-process model under fmpy's Co-Simulation sampling."""
-    block = block_of(spec)
-    model = model_class_of(spec)()
+    block = spec.block
+    model = spec.model_class()
     n = int(round((stop - START) / step))
     times = [START + k * step for k in range(n + 1)]
     inputs = [block_inputs(block, t) for t in times]
@@ -100,9 +100,9 @@ def _write_csv(path: Path, names, times, rows) -> None:
             w.writerow([repr(t), *(repr(float(v)) for v in r)])
 
 
-def write_reference(spec, outdir: Path) -> list[Path]:
+def write_reference(spec: blocks.Entry, outdir: Path) -> list[Path]:
     """Write the reference files of ``spec`` into ``outdir``; returns their paths."""
-    block = block_of(spec)
+    block = spec.block
     times, inputs, outputs = reference_run(spec)
     out = []
     if block.inputs:

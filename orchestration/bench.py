@@ -56,14 +56,14 @@ def _measure(route: str) -> dict:
 
 def fmu_step_costs(repeats: int = 5, steps: int = 2000) -> dict[str, float]:
     """µs per (set inputs, doStep, get outputs) of each block FMU, median of ``repeats``."""
-    from fmus.blocks import FMUS
+    from fmus.blocks import entries
     from fmus.reference import input_signal
 
     from .fmu import FmuFile, FmuInstance, LogBook
 
     book = LogBook()
     costs = {}
-    for spec in FMUS:
+    for spec in entries():
         f = FmuFile(ROOT / "fmus" / "build" / f"{spec.name}.fmu")
         ivr, ovr, ibuf, obuf = f.io_arrays()
         ni, no = len(ivr), len(ovr)

@@ -59,12 +59,12 @@ def _bar(fraction: float, width: int = 30) -> str:
 
 def fmus_stale() -> bool:
     """True if an FMU is missing or older than the code it packs."""
-    from fmus.blocks import FMUS
+    from fmus.blocks import entries
 
-    sources = [p for d in ("plant", "controllers", "fmus", "fmus/native", "fmus/shim")
+    sources = [p for d in ("contract", "plant", "controllers", "fmus", "fmus/native", "fmus/shim")
                for p in (ROOT / d).iterdir() if p.suffix in (".py", ".c")]
     newest = max(p.stat().st_mtime for p in sources)
-    names = [f.name for f in FMUS] + (["QuadrotorPlantC"] if shutil.which("gcc") else [])
+    names = [f.name for f in entries()] + (["QuadrotorPlantC"] if shutil.which("gcc") else [])
     for name in names:
         p = FMU_DIR / f"{name}.fmu"
         if not p.exists() or p.stat().st_mtime < newest:

@@ -12,9 +12,9 @@ BEGIN, END = "<!-- BEGIN VARIABLES (python -m orchestration.docs) -->", "<!-- EN
 
 
 def _blocks():
-    from fmus.blocks import FMUS, block_of
+    from fmus.blocks import entries
 
-    return [block_of(f) for f in FMUS]
+    return [e.block for e in entries()]
 
 
 def _cell(text) -> str:

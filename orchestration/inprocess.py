@@ -10,19 +10,12 @@ from __future__ import annotations
 import numpy as np
 
 from contract.variables import DivergenceError, InputError
-from controllers import APFPC, SMC2, STSM
-from plant import Disturbance, Quadrotor, Target
+from fmus import blocks as registry
 
 from .results import Results
 from .scenarios import Scenario
 from .schedule import causal_order, check_mode
 
-MODEL_CLASSES = {cls.block.name: cls for cls in (Quadrotor, Target, Disturbance, APFPC, STSM, SMC2)}
-SYSTEM_BLOCKS = {
-    "pcstsm": ("TargetTrajectory", "PaperDisturbance", "QuadrotorPlant",
-               "APFPCPositionController", "STSMAttitudeController"),
-    "smc2": ("TargetTrajectory", "PaperDisturbance", "QuadrotorPlant", "SMC2Controller"),
-}
 
 class SimulationError(RuntimeError):
     """A block failed during a run. ``results`` holds everything recorded before it."""
@@ -33,8 +26,8 @@ class SimulationError(RuntimeError):
 
 def build_models(scenario: Scenario) -> list:
     """The model objects of ``scenario``'s system, with its parameter values."""
-    return [MODEL_CLASSES[name](**scenario.params.get(name, {}))
-            for name in SYSTEM_BLOCKS[scenario.controller]]
+    return [e.model_class(**scenario.params.get(e.name, {}))
+            for e in registry.system(scenario.controller)]
 
 def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = None,
         stop_time: float | None = None, models=None, mode: str = "gauss-seidel") -> Results:

@@ -14,19 +14,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from controllers import APFPC_POSITION_CONTROLLER, SMC2_CONTROLLER, STSM_ATTITUDE_CONTROLLER
-from plant import PAPER_DISTURBANCE, QUADROTOR_PLANT, TARGET_TRAJECTORY
+from fmus import blocks as registry
 
 from .scenarios import VARIATIONS, scenario
 from .ssp import ssd_text, ssv_text
 
 SYSTEMS_DIR = Path(__file__).resolve().parent / "systems"
 FMU_SOURCE = "../../fmus/build/{}.fmu"  # relative to SYSTEMS_DIR
-SYSTEM_BLOCKS = {
-    "pcstsm": (TARGET_TRAJECTORY, PAPER_DISTURBANCE, QUADROTOR_PLANT, APFPC_POSITION_CONTROLLER,
-               STSM_ATTITUDE_CONTROLLER),
-    "smc2": (TARGET_TRAJECTORY, PAPER_DISTURBANCE, QUADROTOR_PLANT, SMC2_CONTROLLER),
-}
 
 
 def wiring(blocks) -> list[tuple[str, str, str, str]]:
@@ -67,7 +61,8 @@ def files() -> dict[str, str]:
         changed["QuadrotorPlant"] = {k: v for k, v in changed.get("QuadrotorPlant", {}).items()
                                      if k in ("m", "Ixx", "Iyy", "Izz")}
         out[f"{var}.ssv"] = ssv_text(var, _flat({k: v for k, v in changed.items() if v}))
-    for system, blocks in SYSTEM_BLOCKS.items():
+    for system, entries in registry.systems().items():  # the block lists: fmus/blocks.py
+        blocks = [e.block for e in entries]
         comps = [(b.name, FMU_SOURCE.format(b.name), _connectors(b), {}) for b in blocks]
         for case, suffix in (("ground", ""), ("aerial", "-aerial")):
             out[f"{system}{suffix}.ssd"] = ssd_text(f"{system}{suffix}", comps, wiring(blocks),

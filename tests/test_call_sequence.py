@@ -19,10 +19,10 @@ from fmu_helpers import ERROR, OK, Instance, status_of
 
 from controllers.apfpc import APFPC
 from controllers.stsm import STSM
-from fmus.blocks import BY_NAME, FMUS, block_of
+from fmus.blocks import entries, entry
 from fmus.reference import START, STEP, input_signal, reference_run
 
-NAMES = [s.name for s in FMUS]
+NAMES = [s.name for s in entries()]
 I, N, S, T, E = "Instantiated", "InitializationMode", "StepComplete", "Terminated", "Error"
 STATES = (I, N, S, T, E)
 
@@ -67,7 +67,7 @@ HINT = {
 
 
 def _applicable(name: str, call: str) -> bool:
-    block = block_of(BY_NAME[name])
+    block = entry(name).block
     return {"set_fixed": name in FIXED, "set_tunable": name in TUNABLE,
             "set_input": bool(block.inputs)}.get(call, True)
 
@@ -93,7 +93,7 @@ def fmus(fmu_dir, tmp_path_factory):
 @pytest.fixture(scope="module")
 def references():
     """name -> the in-process outputs at the first four communication points."""
-    return {n: [list(y) for y in reference_run(BY_NAME[n], stop=START + 3 * STEP)[2]]
+    return {n: [list(y) for y in reference_run(entry(n), stop=START + 3 * STEP)[2]]
             for n in NAMES}
 
 
@@ -172,7 +172,7 @@ def phase_of(inst: Instance) -> str:
 def make_call(inst: Instance, name: str, call: str, donor: bytes) -> int:
     """Run one call; its FMI status."""
     fmu = inst.fmu
-    block = block_of(BY_NAME[name])
+    block = entry(name).block
     if call == "setupExperiment":
         return status_of(fmu.setupExperiment, startTime=START)
     if call in ("enterInitializationMode", "exitInitializationMode", "terminate", "reset"):
@@ -210,7 +210,7 @@ def expected_refusal(name: str, inst: str, call: str, state: str) -> str:
         return head + f"parameter {p} is fixed; it can only be set before " \
                       "fmi2ExitInitializationMode"
     if call == "set_output" and state in (I, N, S):
-        return head + f"fmi2SetReal: {block_of(BY_NAME[name]).output_names[0]} is an output; " \
+        return head + f"fmi2SetReal: {entry(name).block.output_names[0]} is an output; " \
                       "it cannot be set"
     if call == "set_garbage_state" and state != T:
         return head + (f"fmi2SetFMUstate: not a valid {name} FMU state of version 2 (the bytes "
@@ -466,8 +466,8 @@ def test_variable_tables_and_model_description_say_fixed_or_tunable(fmus):
     from orchestration.docs import variables_markdown
 
     md = variables_markdown()
-    for spec in FMUS:
-        block = block_of(spec)
+    for spec in entries():
+        block = spec.block
         var = {v.name: v for v in fmus[spec.name][1].modelVariables}
         for p in block.parameters:
             kind = "tunable" if p.tunable else "fixed"

@@ -38,7 +38,7 @@ from hypothesis import strategies as st
 import plant
 from contract import step
 from controllers.apfpc import apf_b
-from fmus.blocks import BY_NAME, FMUS, block_of
+from fmus.blocks import entries, entry
 from fmus.build import tree_digest
 from fmus.reference import START, STEP, STOP, input_signal, reference_run
 from plant.disturbance import Disturbance
@@ -47,9 +47,9 @@ from plant.target import AERIAL, Target
 
 ROOT = Path(__file__).resolve().parent.parent
 TESTS = Path(__file__).resolve().parent
-NAMES = [s.name for s in FMUS]
-WITH_INPUTS = [n for n in NAMES if block_of(BY_NAME[n]).inputs]
-CONTROLLERS = [s.name for s in FMUS if block_of(s).kind == "controller"]
+NAMES = [s.name for s in entries()]
+WITH_INPUTS = [n for n in NAMES if entry(n).block.inputs]
+CONTROLLERS = [s.name for s in entries() if s.block.kind == "controller"]
 N_REF = int(round((STOP - START) / STEP))
 
 
@@ -69,7 +69,7 @@ def fmus(fmu_dir, tmp_path_factory):
 @pytest.fixture(scope="module")
 def references():
     """name -> (times, inputs, outputs) of the in-process model under fmpy's sampling."""
-    return {name: reference_run(BY_NAME[name]) for name in NAMES}
+    return {name: reference_run(entry(name)) for name in NAMES}
 
 
 def new(fmus, name, inst="i", **kw) -> Instance:
@@ -125,7 +125,7 @@ def _unit(unit: str) -> str | None:
 
 @pytest.mark.parametrize("name", NAMES)
 def test_model_description_is_the_block_contract(fmus, name):
-    block = block_of(BY_NAME[name])
+    block = entry(name).block
     md = fmus[name][1]
     var = {v.name: v for v in md.modelVariables}
     expected = {*block.input_names, *block.output_names, *block.parameter_names,
@@ -180,7 +180,7 @@ def test_simulate_fmu_reproduces_the_reference_csv(fmu_dir, name):
     opt = read_opt(fmu_dir / f"{name}_ref.opt")
     ref = read_csv(fmu_dir / f"{name}_ref.csv")
     in_csv = fmu_dir / f"{name}_in.csv"
-    block = block_of(BY_NAME[name])
+    block = entry(name).block
     assert in_csv.exists() == bool(block.inputs)
     res = fmpy.simulate_fmu(str(fmu_dir / f"{name}.fmu"), start_time=opt["StartTime"],
                             stop_time=opt["StopTime"], output_interval=opt["StepSize"],
@@ -239,7 +239,7 @@ def test_source_outputs_at_t0_are_the_function_at_t0(fmus, name, model, params):
 
 @pytest.mark.parametrize("name", CONTROLLERS)
 def test_controller_outputs_at_t0_follow_inputs_set_in_initialization(fmus, name):
-    spec = BY_NAME[name]
+    spec = entry(name)
     cls = getattr(sys.modules[spec.module], spec.model)
     params = {"rho_d": 1.7} if name != "STSMAttitudeController" else {"lam": 8.0}
     u = input_signal(name, 0.37)
@@ -249,7 +249,7 @@ def test_controller_outputs_at_t0_follow_inputs_set_in_initialization(fmus, name
         again = inst.get_outputs()  # reading is provisional: it changes no state
         inst.step(0.37, STEP)
         y1 = inst.get_outputs()
-        calc = inst.get([s.name for s, _ in block_of(spec).calculated])
+        calc = inst.get([s.name for s, _ in spec.block.calculated])
         assert not inst.messages(ERROR)
     model = cls(**params)
     assert y == again == model.outputs(0.37, u)
@@ -296,7 +296,7 @@ def test_different_fmus_coexist_interleaved(fmus, references):
     for n, mod in loaded.items():
         model_file = Path(mod._models.__file__)
         assert "qtcode" in model_file.parts and not model_file.is_relative_to(ROOT), n
-        assert mod._models is not sys.modules[BY_NAME[n].module], n
+        assert mod._models is not sys.modules[entry(n).module], n
     runtimes = {id(mod._runtime) for mod in loaded.values()}
     assert len(runtimes) == len(names)
 
@@ -453,8 +453,8 @@ def test_fmu_with_modified_model_code_refuses_to_instantiate(fmu_dir, tmp_path):
 @pytest.mark.parametrize("name", NAMES)
 def test_get_set_and_serialized_state_reproduce_a_step_bit_for_bit(fmus, references, name):
     k = 400  # the STSM filter and v, the APF d̂1 and the 2-SMC n0 are set by then
-    spec = BY_NAME[name]
-    if block_of(spec).kind == "controller":
+    spec = entry(name)
+    if spec.block.kind == "controller":
         model = getattr(sys.modules[spec.module], spec.model)()
         for j in range(k):
             model.advance(grid(j)[0], input_signal(name, grid(j)[0]), grid(j)[1])
@@ -509,7 +509,7 @@ def test_get_set_and_serialized_state_reproduce_a_step_bit_for_bit(fmus, referen
 # -- reset ---------------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", NAMES)
 def test_reset_returns_to_the_initial_state(fmus, name):
-    block = block_of(BY_NAME[name])
+    block = entry(name).block
     p = block.parameters[0]
     changed = {p.name: (p.default + 1) if p.kind == "Real" else p.default}
     inst, fresh = new(fmus, name, "reset"), new(fmus, name, "fresh")
@@ -589,7 +589,7 @@ def test_1000_instantiate_free_cycles_per_fmu_do_not_grow_memory(fmus, capsys):
 # -- bad input -----------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", WITH_INPUTS)
 def test_non_finite_inputs_are_discarded_with_an_error_naming_them(fmus, name):
-    names = block_of(BY_NAME[name]).input_names
+    names = entry(name).block.input_names
     cases = [(i, math.nan) for i in range(len(names))]
     cases += [(0, math.inf), (len(names) - 1, -math.inf)]
     for i, bad in cases:
@@ -636,7 +636,7 @@ def test_non_finite_inputs_are_discarded_with_an_error_naming_them(fmus, name):
 ])
 def test_invalid_parameters_are_logged_and_the_instance_refuses_to_step(
         fmus, name, param, value, text, applied):
-    p = {q.name: q for q in block_of(BY_NAME[name]).parameters}[param]
+    p = {q.name: q for q in entry(name).block.parameters}[param]
     with new(fmus, name, "param") as inst:
         inst.fmu.setupExperiment(startTime=0.0)
         inst.fmu.enterInitializationMode()
@@ -652,7 +652,7 @@ def test_invalid_parameters_are_logged_and_the_instance_refuses_to_step(
         assert status_of(inst.fmu.exitInitializationMode) == ERROR
         assert inst.messages(ERROR)[-1] == (f"{name} 'param': fmi2ExitInitializationMode is not "
                                             "allowed in state Error (call fmi2Reset first)")
-        if block_of(BY_NAME[name]).inputs:
+        if entry(name).block.inputs:
             assert status_of(inst.set_inputs, u0(name)) == ERROR
         errors = inst.messages(ERROR)
         assert errors and text in errors[0], errors
@@ -696,7 +696,7 @@ ODD_FLOATS = st.one_of(ANY_FLOAT, st.sampled_from([0.0, -0.0, 1e-300, -1e300, 1e
 
 @st.composite
 def scenario(draw, name):
-    block = block_of(BY_NAME[name])
+    block = entry(name).block
     by_name = {p.name: p for p in block.parameters}
     params = {}
     for n in draw(st.lists(st.sampled_from(block.parameter_names), max_size=3, unique=True)):
