@@ -14,21 +14,28 @@ Inputs (15): ``x y z vx vy vz target_x … target_az``. Outputs (5): ``U1 phi_d 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
-from plant.quadrotor import G, M
-from plant.signals import POSITION_STATE, TARGET, take
-from plant.variables import Block, DivergenceError, Parameter, Relation, Signal, check_inputs
+from contract.signals import POSITION_STATE, TARGET, take
+from contract.variables import (
+    Block,
+    DivergenceError,
+    Parameter,
+    Relation,
+    Signal,
+    check_inputs,
+)
+from plant.quadrotor import G
+
+from .common import NOMINAL_MASS, PSI_REF, RHO_D
 
 PARAMETERS = (
-    dataclasses.replace(M, description="m0, nominal mass the controller assumes"),
+    NOMINAL_MASS,
     G,
     Parameter("a", 1.0, "1", "a, potential-field gain", min=0.0, min_open=True, tunable=True),
     Parameter("k", 10.0, "m/s", "k, attraction strength", min=0.0, min_open=True, tunable=True),
     Parameter("c", 2.0, "m", "c, repulsion decay length", min=0.0, min_open=True, tunable=True),
-    Parameter("rho_d", 2.0, "m", "ρd, desired stand-off distance", min=0.0, min_open=True,
-              tunable=True),
+    RHO_D,
     Parameter("rho_min", 0.9589, "m", "ρmin, minimum safe distance (back-solved from b = 16.83)",
               min=0.0, tag="X"),
     Parameter("rho_max", 5.0, "m", "ρmax, maximum distance of the field's action area", tag="X"),
@@ -37,8 +44,7 @@ PARAMETERS = (
     Parameter("beta", 2.0, "1/s", "β, passivity feedback gain", min=0.0, tunable=True),
     Parameter("lam1", 4.0, "kg/s", "λ1, adaptation gain of d̂1 (d̂̇1 = λ1·e_v)", min=0.0,
               tunable=True),
-    Parameter("psi_ref", math.pi / 3, "rad", "ψd, yaw reference", min=-math.pi, max=math.pi,
-              tunable=True),
+    PSI_REF,
 )
 
 
@@ -153,8 +159,9 @@ def storage_function(pr, ev, d_tilde, m, lam1, a, k, b, c, rho_d, rho_min, rho_m
 
 
 class APFPC:
-    """The APF&PC block. State: d̂1 (N). ``outputs(u)`` is the feedthrough at the current
-    sample; ``advance(dt)`` integrates d̂1 over the step (explicit Euler with the held e_v)."""
+    """The APF&PC block (:class:`contract.Model`). State: d̂1 (N). ``outputs(t, u)`` is the
+    feedthrough for the inputs ``u``; ``advance(t, u, h)`` integrates d̂1 over the step
+    (explicit Euler with the e_v of the held ``u``)."""
 
     block = APFPC_POSITION_CONTROLLER
 
@@ -170,30 +177,27 @@ class APFPC:
 
     def reset(self) -> None:
         self.d_hat = [0.0, 0.0, 0.0]
-        self._ev = (0.0, 0.0, 0.0)
 
-    def outputs(self, u) -> list[float]:
-        """``U1 phi_d theta_d psi_d rho`` for the 15 inputs ``u``."""
+    def outputs(self, t: float, u) -> list[float]:
+        """``U1 phi_d theta_d psi_d rho`` for the 15 inputs ``u`` (``t`` is not used)."""
         check_inputs(self.block.input_names, u)
-        Ux, Uy, Uz, ex, ey, ez, rho = position_law(u, self.d_hat, *self._law)
-        self._ev = (ex, ey, ez)
+        Ux, Uy, Uz, _, _, _, rho = position_law(u, self.d_hat, *self._law)
         U1, phi_d, theta_d = thrust_and_attitude(Ux, Uy, Uz, self._m, self._g, self._psi)
         return [U1, phi_d, theta_d, self._psi, rho]
 
-    def advance(self, dt: float) -> None:
-        """d̂1 += λ1·e_v·dt with the e_v of the last :meth:`outputs` call."""
-        g = self._lam1 * dt
-        d, e = self.d_hat, self._ev
-        self.d_hat = [d[0] + g * e[0], d[1] + g * e[1], d[2] + g * e[2]]
-
-    def step(self, u, dt: float) -> list[float]:
-        y = self.outputs(u)
-        self.advance(dt)
-        return y
+    def advance(self, t: float, u, h: float) -> None:
+        """d̂1 += λ1·e_v·h, e_v from the held inputs ``u`` and d̂1 at t."""
+        check_inputs(self.block.input_names, u)
+        _, _, _, ex, ey, ez, _ = position_law(u, self.d_hat, *self._law)
+        g = self._lam1 * h
+        d = self.d_hat
+        self.d_hat = [d[0] + g * ex, d[1] + g * ey, d[2] + g * ez]
 
     def get_state(self) -> list[float]:
-        return [*self.d_hat, *self._ev]
+        return list(self.d_hat)
 
     def set_state(self, state) -> None:
         s = [float(v) for v in state]
-        self.d_hat, self._ev = s[:3], tuple(s[3:6])
+        if len(s) != 3:
+            raise ValueError(f"{self.block.name} state has 3 values (d̂1), not {len(s)}")
+        self.d_hat = s
