@@ -511,7 +511,7 @@ def test_call_sequence(plant, native_fmu, state, call):
     plant.init()
     u = [4.9, 1e-3, 0, 0, 0, 0, 0, 0, 0, 0]
     assert plant.set_inputs(u) == OK and plant.step(0.0) == OK
-    assert plant.outputs() == Quadrotor().step(u, H)
+    assert plant.outputs() == step(Quadrotor(), 0.0, u, H)
 
 
 def test_issue_9_fixed_parameter_after_500_steps(native_fmu):
