@@ -18,6 +18,7 @@ import tempfile
 import zipfile
 from collections import deque
 from pathlib import Path
+from typing import NamedTuple
 
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
@@ -48,7 +49,10 @@ def _remove_extracted() -> None:
 
 
 class FmuError(RuntimeError):
-    """An FMU could not be loaded or answered a call with a status worse than Warning."""
+    """An FMU could not be loaded or answered a call with a status worse than Warning
+    (``status``: the FMI status, None when no call failed)."""
+
+    status: int | None = None
 
 
 # fmpy's logger proxy (it formats the variadic FMI message) keeps ONE Python logger per process,
@@ -196,6 +200,7 @@ class FmuFile:
         check_archive(self.path, self.md)
         self.variables = {v.name: v for v in self.md.modelVariables}
         self._dir = None
+        self._feedthrough: bool | None = None
 
     @property
     def unzipdir(self) -> Path:
@@ -221,6 +226,11 @@ class FmuFile:
 
     def feedthrough(self) -> bool:
         """True if any output depends on an input (ModelStructure/Outputs dependencies)."""
+        if self._feedthrough is None:
+            self._feedthrough = self._any_dependency()
+        return self._feedthrough
+
+    def _any_dependency(self) -> bool:
         inputs = {i + 1 for i, v in enumerate(self.md.modelVariables) if v.causality == "input"}
         for out in self.md.outputs:
             deps = out.dependencies
@@ -249,8 +259,69 @@ def _logged(slave: FMU2Slave, name: str, fn):
     return call
 
 
+class FmuDiscard(FmuError):
+    """The FMU answered fmi2Discard: the call (a step) was refused, the instance is usable."""
+
+
+class FmuFatal(FmuError):
+    """The FMU answered fmi2Fatal: the instance is gone and must not be freed again."""
+
+
+def status_error(name: str, status: int, what: str, t: float, log: str,
+                 note: str = "") -> FmuError:
+    """The exception for ``status`` (> Warning) answered by instance ``name`` to ``what`` at
+    t (s): FmuDiscard, FmuError (Error) or FmuFatal, with ``.status``; ``log``: its log lines."""
+    cls = {2: FmuDiscard, 4: FmuFatal}.get(status, FmuError)
+    note = f" ({note})" if note else ""
+    exc = cls(f"{name} answered {STATUS.get(status, status)} to {what} at t={t:.9g} s{note}; "
+              f"its log:\n  {log}")
+    exc.status = status
+    return exc
+
+
+# FMI types and their ctypes scalars, fmpy setters and Python conversions: written once
+_TYPES = {
+    "Real": (ctypes.c_double, "fmi2SetReal", "fmi2GetReal"),
+    "Integer": (ctypes.c_int, "fmi2SetInteger", "fmi2GetInteger"),
+    "Boolean": (ctypes.c_int, "fmi2SetBoolean", "fmi2GetBoolean"),
+}
+
+
+def to_fmi(var, value, owner: str = ""):
+    """``value`` as the Python number FMI type ``var.type`` takes (float, int, 0/1); FmuError
+    for a non-integral Integer, a Boolean other than 0/1, or a String/Enumeration."""
+    kind = var.type
+    if kind == "Real":
+        return float(value)
+    if kind in ("Integer", "Boolean"):
+        x = float(value)
+        if x != int(x) or (kind == "Boolean" and int(x) not in (0, 1)):
+            raise FmuError(f"{owner}{var.name} is "
+                           f"{'an Integer' if kind == 'Integer' else 'a Boolean'};"
+                           f" {value!r} is not")
+        return int(x)
+    raise FmuError(f"{owner}{var.name} has type {kind}; only Real, Integer and Boolean are "
+                   "set")
+
+
+class RawCalls(NamedTuple):
+    """The instance's raw FMI functions (fmpy's ``_functions``, logged when asked): the
+    master's loop calls them with preallocated buffers and checks the status itself."""
+
+    get_real: object
+    set_real: object
+    do_step: object
+
+
 class FmuInstance:
-    """One instance of an FMU: instantiate, parameters, raw I/O, step, state, free."""
+    """One instance of an FMU, the one driver every part of the project uses (master,
+    linearization, benchmarks, third-party runners, tests).
+
+    Every FMI status goes through :meth:`check` (OK and Warning pass; Discard, Error and Fatal
+    raise :class:`FmuDiscard`, :class:`FmuError`, :class:`FmuFatal` with the FMU's log), and
+    every value by name through :func:`to_fmi`. ``raw`` holds the function pointers of the
+    master's inner loop; ``feedthrough`` comes from the modelDescription.
+    """
 
     def __init__(self, name: str, fmu: FmuFile, logbook: LogBook, fmi_logger=None):
         """``fmi_logger(message)``: called with every FMI call made on this instance, its
@@ -273,26 +344,28 @@ class FmuInstance:
         f = self.slave._functions
         if fmi_logger is not None:
             f = {n: _logged(self.slave, n, fn) for n, fn in f.items()}
+        self._f = f
         self.c = self.slave.component
-        self._get_real, self._set_real = f["fmi2GetReal"], f["fmi2SetReal"]
-        self._set_integer, self._do_step = f["fmi2SetInteger"], f["fmi2DoStep"]
+        self.raw = RawCalls(f["fmi2GetReal"], f["fmi2SetReal"], f["fmi2DoStep"])
+        self.feedthrough = fmu.feedthrough()
+        self.can_save = bool(md.coSimulation.canGetAndSetFMUstate)
         self.alive = True
         self.fatal = False
 
+    # -- statuses: the one place ----------------------------------------------------------------
     def fail(self, what: str, status: int, t: float, note: str = ""):
-        """Raise FmuError: ``status`` was the answer to ``what`` at t (s), with the FMU's log
-        and an optional ``note`` of the master's."""
+        """Raise the :func:`status_error` for ``status`` answered to ``what`` at t (s), with
+        the FMU's log and an optional ``note`` of the master's."""
         if status >= 4:
             self.fatal = True
         log = "\n  ".join(self.logbook.of(self.name)) or "(no log lines)"
-        note = f" ({note})" if note else ""
-        raise FmuError(f"{self.name} answered {STATUS.get(status, status)} to {what} at "
-                       f"t={t:.9g} s{note}; its log:\n  {log}")
+        raise status_error(self.name, status, what, t, log, note)
 
-    def check(self, status: int, what: str, t: float) -> None:
-        """FmuError (see :meth:`fail`) if ``status`` is worse than Warning."""
+    def check(self, status: int, what: str, t: float) -> int:
+        """``status`` if it is OK or Warning, else raise (see :meth:`fail`)."""
         if status > 1:
             self.fail(what, status, t)
+        return status
 
     def last_log_is_error(self) -> bool:
         """True if the FMU's last log line has status Error or Fatal: its Discard then reports
@@ -316,43 +389,90 @@ class FmuInstance:
         except FMICallException as exc:
             self.fail(what, exc.status, t)
 
-    def vr(self, name: str) -> int:
+    # -- the FMI life cycle -----------------------------------------------------------------------
+    def setup(self, start_time: float = 0.0, values: dict | None = None) -> None:
+        """fmi2SetupExperiment at ``start_time`` (s) and the start ``values`` by name."""
+        self.call("setupExperiment", start_time, None, start_time)
+        self.set_start(values or {})
+
+    def initialize(self, start_time: float = 0.0, values: dict | None = None) -> None:
+        """:meth:`setup`, then enter and exit initialization mode."""
+        self.setup(start_time, values)
+        self.call("enterInitializationMode", start_time)
+        self.call("exitInitializationMode", start_time)
+
+    def reset(self, t: float = 0.0) -> None:
+        self.call("reset", t)
+
+    def do_step(self, t: float, h: float) -> None:
+        """fmi2DoStep over [t, t + h] (s); FmuDiscard if the FMU refuses the step."""
+        self.check(self.raw.do_step(self.c, t, h, 1), f"fmi2DoStep({t:.9g}, {h:g})", t)
+
+    # -- FMU state ----------------------------------------------------------------------------
+    def get_state(self, t: float = 0.0):
+        if not self.can_save:
+            raise FmuError(f"{self.name} cannot save its state (canGetAndSetFMUstate=false)")
+        return self.call("getFMUstate", t)
+
+    def set_state(self, state, t: float = 0.0) -> None:
+        self.call("setFMUstate", t, state)
+
+    def free_state(self, state) -> None:
+        if not self.fatal:
+            self.call("freeFMUstate", 0.0, state)
+
+    # -- values ---------------------------------------------------------------------------------
+    def variable(self, name: str):
         v = self.file.variables.get(name)
         if v is None:
             raise FmuError(f"{self.name} has no variable {name!r}")
-        return v.valueReference
+        return v
+
+    def refs(self, names) -> ctypes.Array:
+        """The value references of ``names`` as the ctypes array the raw calls take."""
+        vrs = [self.variable(n).valueReference for n in names]
+        return (ctypes.c_uint * len(vrs))(*vrs)
+
+    def set_values(self, values: dict, t: float = 0.0) -> None:
+        """Set variables by name, each converted by its type (:func:`to_fmi`)."""
+        for name, value in values.items():
+            v = self.variable(name)
+            ctype, setter, _ = _TYPES.get(v.type, (None, None, None))
+            x = to_fmi(v, value, f"{self.name}.")
+            status = self._f[setter](self.c, (ctypes.c_uint * 1)(v.valueReference), 1,
+                                     (ctype * 1)(x))
+            self.check(status, f"setting {name}={value!r}", t)
+
+    def get_values(self, names, t: float = 0.0) -> list:
+        """The values of ``names`` (float, int or bool by their FMI type)."""
+        out = []
+        for name in names:
+            v = self.variable(name)
+            if v.type not in _TYPES:
+                raise FmuError(f"{self.name}.{name} has type {v.type}; only Real, Integer and "
+                               "Boolean are read")
+            ctype, _, getter = _TYPES[v.type]
+            buf = (ctype * 1)()
+            self.check(self._f[getter](self.c, (ctypes.c_uint * 1)(v.valueReference), 1, buf),
+                       f"reading {name}", t)
+            out.append(bool(buf[0]) if v.type == "Boolean" else buf[0])
+        return out
 
     def set_start(self, values: dict) -> None:
-        """Set parameter/start values by name (Real or Integer), t is 0 for messages."""
+        """Set parameter/start values by name (:meth:`set_values`, t = 0 in messages), and
+        turn a refusal our slaves can only log into FmuError."""
         for name, value in values.items():
-            v = self.file.variables.get(name)
-            if v is None:
-                raise FmuError(f"{self.name} has no variable {name!r}")
-            vr = (ctypes.c_uint * 1)(v.valueReference)
-            if v.type == "Integer":
-                if float(value) != int(float(value)):
-                    raise FmuError(f"{self.name}.{name} is an Integer; {value!r} is not")
-                status = self._set_integer(self.c, vr, 1, (ctypes.c_int * 1)(int(float(value))))
-            elif v.type == "Real":
-                status = self._set_real(self.c, vr, 1, (ctypes.c_double * 1)(float(value)))
-            else:
-                raise FmuError(f"{self.name}.{name} has type {v.type}; only Real/Integer are set")
-            if status > 1:
-                self.fail(f"setting {name}={value!r}", status, 0.0)
+            self.set_values({name: value})
             # our slaves log a refused parameter and return OK (pythonfmu cannot return Error)
             for line in self.logbook.of(self.name)[-3:]:
                 if line.startswith("[Error]") and f"parameter {name}=" in line:
                     raise FmuError(f"{self.name}: {line}")
 
     def get_real(self, vrs, buf, t: float) -> None:
-        status = self._get_real(self.c, vrs, len(vrs), buf)
-        if status > 1:
-            self.fail("fmi2GetReal", status, t)
+        self.check(self.raw.get_real(self.c, vrs, len(vrs), buf), "fmi2GetReal", t)
 
     def set_real(self, vrs, buf, t: float) -> None:
-        status = self._set_real(self.c, vrs, len(vrs), buf)
-        if status > 1:
-            self.fail("fmi2SetReal", status, t)
+        self.check(self.raw.set_real(self.c, vrs, len(vrs), buf), "fmi2SetReal", t)
 
     def free(self) -> None:
         if self.alive:
@@ -367,3 +487,9 @@ class FmuInstance:
                 pass
             # fmi2FreeInstance only: fmpy's freeInstance() would also unload the library
             self.slave.fmi2FreeInstance(self.c)
+
+    def __enter__(self) -> FmuInstance:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.free()

@@ -147,7 +147,7 @@ class InputFile:
         for comp in dict.fromkeys(c for c, _ in self.targets):
             cols = [j for j, (c, _) in enumerate(self.targets) if c == comp]
             inst = instances[comp]
-            vrs = (ctypes.c_uint * len(cols))(*[inst.vr(self.targets[j][1]) for j in cols])
+            vrs = inst.refs([self.targets[j][1] for j in cols])
             buf = (ctypes.c_double * len(cols))()
             groups.append((inst, vrs, buf, np.frombuffer(buf, dtype=np.float64),
                            np.array(cols, dtype=np.intp)))

@@ -270,8 +270,47 @@ class System:
                 for n in self.order for c in (self.components[n],) for o in c.outputs]
 
 
+class Port:
+    """One component's place in the loop: its instance, raw FMI functions and buffers.
+
+    ``out_vrs``/``n_out``/``out_ptr``: its outputs, read with one fmi2GetReal straight into
+    their columns of the system's output vector; ``in_vrs``/``n_in``/``in_buf``/``in_view``:
+    its connected inputs, gathered from the output vector at ``sources`` and set with one
+    fmi2SetReal. Plain slots: the loop reads them tens of thousands of times a second.
+    """
+
+    __slots__ = ("name", "inst", "c", "get_real", "set_real", "do_step", "feedthrough",
+                 "out_vrs", "n_out", "out_ptr", "in_vrs", "n_in", "in_buf", "in_view",
+                 "sources")
+
+    def __init__(self, name, out_vrs, out_ptr, in_vrs, sources):
+        self.name, self.inst = name, None
+        self.out_vrs, self.n_out, self.out_ptr = out_vrs, len(out_vrs), out_ptr
+        self.in_vrs, self.n_in, self.sources = in_vrs, len(in_vrs), sources
+        self.in_buf = (ctypes.c_double * self.n_in)()
+        self.in_view = np.frombuffer(self.in_buf, dtype=np.float64) if self.n_in else None
+
+    def attach(self, inst: FmuInstance) -> None:
+        """Take the instance's component pointer and raw calls (it owns them)."""
+        self.inst, self.c, self.feedthrough = inst, inst.c, inst.feedthrough
+        self.get_real, self.set_real, self.do_step = inst.raw
+
+    def read(self, t: float) -> None:
+        """Its outputs into the output vector."""
+        if self.n_out:
+            self.inst.check(self.get_real(self.c, self.out_vrs, self.n_out, self.out_ptr),
+                            "fmi2GetReal", t)
+
+    def write(self, Yn: np.ndarray, t: float) -> None:
+        """Its connected inputs from the output vector ``Yn``."""
+        if self.n_in:
+            self.in_view[:] = Yn[self.sources]
+            self.inst.check(self.set_real(self.c, self.in_vrs, self.n_in, self.in_buf),
+                            "fmi2SetReal", t)
+
+
 class _Run:
-    """Instantiated FMUs with their buffers; one per simulate() call."""
+    """Instantiated FMUs with their ports (buffers); one per Cosimulation."""
 
     def __init__(self, system: System, echo_level: int | None = None, fmi_logger=None):
         self.system = system
@@ -281,33 +320,28 @@ class _Run:
         cols = system.output_columns()
         self.columns = cols
         out_index = {(c, v): i for i, (_, c, v) in enumerate(cols)}
-        n_out = len(cols)
-        self.Y = (ctypes.c_double * n_out)()
+        self.Y = (ctypes.c_double * len(cols))()
         self.Yn = np.frombuffer(self.Y, dtype=np.float64)
-        self.io = []  # per component in causal order: (inst, out ptr/vrs, in ptr/vrs, gather idx)
+        self.ports: list[Port] = []  # in causal order
         for name in system.order:
             comp = system.components[name]
             first = out_index[(name, comp.outputs[0])] if comp.outputs else 0
+            var = comp.fmu.variables
             out_vrs = (ctypes.c_uint * len(comp.outputs))(
-                *[comp.fmu.variables[o].valueReference for o in comp.outputs])
+                *[var[o].valueReference for o in comp.outputs])
             out_ptr = ctypes.cast(ctypes.byref(self.Y, first * 8), ctypes.POINTER(ctypes.c_double))
             in_vrs = (ctypes.c_uint * len(comp.inputs))(
-                *[comp.fmu.variables[i].valueReference for i, _, _ in comp.inputs])
-            in_buf = (ctypes.c_double * len(comp.inputs))()
+                *[var[i].valueReference for i, _, _ in comp.inputs])
             src = np.array([out_index[(s, o)] for _, s, o in comp.inputs], dtype=np.intp)
-            self.io.append([name, None, out_vrs, out_ptr, in_vrs, in_buf,
-                            np.frombuffer(in_buf, dtype=np.float64) if comp.inputs else None, src])
+            self.ports.append(Port(name, out_vrs, out_ptr, in_vrs, src))
 
     def instantiate(self, start_time: float):
-        for entry in self.io:
-            name = entry[0]
-            comp = self.system.components[name]
-            inst = FmuInstance(name, comp.fmu, self.logbook, fmi_logger=self.fmi_logger)
-            inst.feedthrough = comp.feedthrough
-            self.inst[name] = inst
-            entry[1] = inst
-            inst.call("setupExperiment", start_time, None, start_time)
-            inst.set_start(comp.parameters)
+        for port in self.ports:
+            comp = self.system.components[port.name]
+            inst = FmuInstance(port.name, comp.fmu, self.logbook, fmi_logger=self.fmi_logger)
+            self.inst[port.name] = inst
+            port.attach(inst)
+            inst.setup(start_time, comp.parameters)
 
     def free(self):
         for inst in self.inst.values():
@@ -321,7 +355,9 @@ class Cosimulation:
     ``with Cosimulation(system, step, mode) as co: co.run(stop_time)``. Between steps the
     whole system state can be saved with :meth:`snapshot` and brought back with
     :meth:`restore` (every FMU's fmi2GetFMUstate/SetFMUstate): the base of rollback and of
-    linearization through FMI. Raises MasterError on any FMU failure.
+    linearization through FMI (orchestration/linearize/). :meth:`step` advances one
+    communication step without recording; :meth:`outputs` reads the output vector and
+    :meth:`set_inputs` drives unconnected inputs by name. Raises MasterError on any FMU failure.
 
     Options (all default off): ``outputs``, the column names to record (see
     :meth:`System.columns_for`; default all); ``inputs``, an object whose
@@ -347,31 +383,36 @@ class Cosimulation:
         self._record = np.array([all_cols.index(c) for c in recorded], dtype=np.intp)
         self.columns = ["time", *recorded]
         self._drive = None
-        io = self._run.io
+        ports = self._run.ports
         try:
             self._run.instantiate(start_time)
-            for e in io:
-                e[1].call("enterInitializationMode", start_time)
+            for port in ports:
+                port.inst.call("enterInitializationMode", start_time)
             if inputs is not None:
                 self._drive = inputs.setter(self._run.inst)
                 self._drive(start_time)
-            _propagate(io, self._run.Yn, start_time, everything=True)
-            for e in io:
-                e[1].call("exitInitializationMode", start_time)
-            for e in io:  # an error logged during initialization, even with status OK
-                e[1].check_log("initialization", start_time)
+            _propagate(ports, self._run.Yn, start_time, everything=True)
+            for port in ports:
+                port.inst.call("exitInitializationMode", start_time)
+            for port in ports:  # an error logged during initialization, even with status OK
+                port.inst.check_log("initialization", start_time)
         except (FmuError, OSError) as exc:
             self._run.free()
             raise MasterError(f"{system.name}: initialization failed: {exc}") from exc
-        plan = [(e[1], e[1].c, e[1]._get_real, e[2], len(e[2]), e[3], e[1]._set_real, e[4],
-                 len(e[4]), e[5], e[6], e[7], e[1]._do_step, e[1].feedthrough) for e in io]
-        self._step_plan = [(p[0], p[1], p[12]) for p in plan]
+        # which ports read outputs and which set inputs in each half of the exchange
+        # (orchestration/schedule.py): Gauss-Seidel sets a feedthrough port's inputs just
+        # before reading its outputs, in causal order; Jacobi reads everything first
         if self.mode == "jacobi":
-            self._first = [p for p in plan if p[4]]  # read every output
-            self._late = [p for p in plan if p[8]]   # then set every input
+            self._early_in = []
+            self._late_in = [p for p in ports if p.n_in]
         else:
-            self._first = plan                       # causal order: feedthrough set, then get
-            self._late = [p for p in plan if p[8] and not p[13]]
+            self._early_in = [p for p in ports if p.n_in and p.feedthrough]
+            self._late_in = [p for p in ports if p.n_in and not p.feedthrough]
+        self._reads = [p for p in ports if p.n_out]
+        early = {id(p) for p in self._early_in}
+        # one list in causal order: (port, set its inputs first?, read its outputs?)
+        self._first = [(p, id(p) in early, p.n_out > 0) for p in ports
+                       if id(p) in early or p.n_out]
 
     @property
     def time(self) -> float:
@@ -394,18 +435,18 @@ class Cosimulation:
         ends included; the last row is at ``stop_time`` exactly (see :func:`time_grid`).
         ``progress(fraction)`` is called about 100 times.
 
-        A step answered with fmi2Discard is retried in 2, 4, ... substeps up to
-        ``max_retries`` times (see :meth:`_retry`). ``stop``: when a signal handler sets it,
-        the run stops between two steps with :class:`Interrupted`. Raises MasterError."""
+        Each communication point t_k: drive the input-file inputs, read the outputs
+        (:meth:`_outputs_at`), record them, set the remaining inputs (:meth:`_inputs_at`),
+        then fmi2DoStep every FMU over [t_k, t_k + h] (:meth:`_advance`). A step answered
+        with fmi2Discard is retried in 2, 4, ... substeps up to ``max_retries`` times (see
+        :meth:`_retry`). ``stop``: when a signal handler sets it, the run stops between two
+        steps with :class:`Interrupted`. Raises MasterError."""
         step, t0, k0 = self.step, self.start_time, self.k
         n_steps, every, n_rows = time_grid(self.time, stop_time, step, output_interval)
         check_record_size(n_rows, len(self.columns))
         rows = np.empty((n_rows, len(self.columns)))
         r = 0
-        Yn = self._run.Yn
-        jacobi = self.mode == "jacobi"
-        first, late, step_plan = self._first, self._late, self._step_plan
-        rec, drive = self._record, self._drive
+        Yn, rec, drive = self._run.Yn, self._record, self._drive
         report = max(1, n_steps // 100)
         retry = self._retry_plan(max_retries)
         t = self.time
@@ -417,16 +458,7 @@ class Cosimulation:
                     self._checkpoint(k)
                 if drive is not None:
                     drive(t)  # input-file hook: unconnected inputs at t, before any output
-                for inst, c, get, ovr, no, optr, set_, ivr, ni, ibuf, iview, src, _, ft in first:
-                    if ni and ft and not jacobi:
-                        iview[:] = Yn[src]
-                        status = set_(c, ivr, ni, ibuf)
-                        if status > 1:
-                            inst.fail("fmi2SetReal", status, t)
-                    if no:
-                        status = get(c, ovr, no, optr)
-                        if status > 1:
-                            inst.fail("fmi2GetReal", status, t)
+                self._outputs_at(t)
                 if i % every == 0 or i == n_steps:
                     rows[r, 0] = t
                     rows[r, 1:] = Yn[rec]
@@ -440,27 +472,19 @@ class Cosimulation:
                         rows[r, 0] = t
                         rows[r, 1:] = Yn[rec]
                         r += 1
-                    raise Interrupted(stop.signum, t, Results(
-                        self.columns, rows[:r], meta={"system": self.system.name,
-                                                      "partial": True}))
-                for inst, c, _, _, _, _, set_, ivr, ni, ibuf, iview, src, _, _ in late:
-                    iview[:] = Yn[src]
-                    status = set_(c, ivr, ni, ibuf)
-                    if status > 1:
-                        inst.fail("fmi2SetReal", status, t)
-                for inst, c, do_step in step_plan:
-                    status = do_step(c, t, step, 1)
-                    if status > 1:
-                        if status == 2 and max_retries > 0:
-                            self._retry(inst, k, t, step, max_retries)
-                            break
+                    raise Interrupted(stop.signum, t, self._partial(rows[:r]))
+                self._inputs_at(t)
+                bad = self._advance(t, step)
+                if bad is not None:
+                    inst, status = bad
+                    if status == 2 and max_retries > 0:
+                        self._retry(inst, k, t, step, max_retries)
+                    else:
                         inst.fail(f"fmi2DoStep({t:.9g}, {step:g})", status, t)
                 self.k = k + 1
         except (FmuError, OSError) as exc:
-            partial = Results(self.columns, rows[:r],
-                              meta={"system": self.system.name, "partial": True})
             raise MasterError(f"{self.system.name}: stopped at t={t:.9g} s: {exc}",
-                              partial) from exc
+                              self._partial(rows[:r])) from exc
         finally:
             self._drop_checkpoint()
         if progress is not None:
@@ -468,6 +492,77 @@ class Cosimulation:
         return Results(self.columns, rows[:r],
                        meta={"system": self.system.name, "step": step, "mode": self.mode,
                              "runner": "master"})
+
+    def _partial(self, rows: np.ndarray) -> Results:
+        return Results(self.columns, rows, meta={"system": self.system.name, "partial": True})
+
+    # -- one communication point: the schedule of orchestration/schedule.py ----------------
+    def _outputs_at(self, t: float) -> None:
+        """Every output at t, in causal order; in Gauss-Seidel a feedthrough FMU first takes
+        its inputs from the outputs already read at t."""
+        Yn = self._run.Yn
+        for port, set_first, read in self._first:
+            if set_first:
+                port.write(Yn, t)
+            if read:
+                port.read(t)
+
+    def _inputs_at(self, t: float) -> None:
+        """The inputs not yet set at t (all of them in Jacobi), from the outputs at t."""
+        Yn = self._run.Yn
+        for port in self._late_in:
+            port.write(Yn, t)
+
+    def _exchange(self, t: float) -> None:
+        """The outputs at t and every input set from them: the same FMU calls in the same
+        order as one pass of the loop in :meth:`run` (so a replay repeats it bit for bit)."""
+        self._outputs_at(t)
+        self._inputs_at(t)
+
+    def _advance(self, t: float, h: float):
+        """fmi2DoStep(t, h) of every FMU; the instance that did not answer OK/Warning and its
+        status, or None."""
+        for port in self._run.ports:
+            status = port.do_step(port.c, t, h, 1)
+            if status > 1:
+                return port.inst, status
+        return None
+
+    def step_once(self, inputs: dict | None = None) -> None:
+        """One communication step from the current time without recording: ``inputs``
+        (``{"Component.input": value}``, unconnected inputs) are set at t first. Raises
+        MasterError (a Discard is not retried here)."""
+        t = self.time
+        try:
+            if inputs:
+                self.set_inputs(inputs)
+            self._exchange(t)
+            bad = self._advance(t, self.step)
+            if bad is not None:
+                bad[0].fail(f"fmi2DoStep({t:.9g}, {self.step:g})", bad[1], t)
+        except (FmuError, OSError) as exc:
+            raise MasterError(f"{self.system.name}: step at t={t:.9g} s failed: {exc}") from exc
+        self.k += 1
+
+    def set_inputs(self, values: dict) -> None:
+        """Set variables by ``Component.variable`` name (an unconnected input, typically)."""
+        for key, value in values.items():
+            comp, _, var = key.partition(".")
+            inst = self._run.inst.get(comp)
+            if inst is None:
+                raise MasterError(f"{self.system.name}: {key!r} names no component")
+            inst.set_values({var: value}, self.time)
+
+    def outputs(self, names=None) -> np.ndarray:
+        """The outputs at the current time (columns ``names``, default all), read afresh."""
+        try:
+            self._outputs_at(self.time)
+        except (FmuError, OSError) as exc:
+            raise MasterError(f"{self.system.name}: reading outputs failed: {exc}") from exc
+        if names is None:
+            return self._run.Yn.copy()
+        index = {c: i for i, (c, _, _) in enumerate(self._run.columns)}
+        return self._run.Yn[[index[n] for n in self.system.columns_for(names)]].copy()
 
     # -- Discard: roll back and substep ------------------------------------------------------
     def _retry_plan(self, max_retries: int) -> int | None:
@@ -477,7 +572,7 @@ class Cosimulation:
         if max_retries <= 0:
             return None
         for name, inst in self._run.inst.items():
-            if not inst.file.md.coSimulation.canGetAndSetFMUstate:
+            if not inst.can_save:
                 self._no_retry = f"{name} cannot save its state (canGetAndSetFMUstate=false)"
                 return None
         return CHECKPOINT_EVERY
@@ -486,39 +581,15 @@ class Cosimulation:
         """Save the whole system at the top of step k (before its exchange): every FMU's
         state and the inputs each was last given, and free the previous checkpoint."""
         self._drop_checkpoint()
-        states = [(e[1], e[1].slave.getFMUstate(), None if e[6] is None else e[6].copy())
-                  for e in self._run.io]
+        states = [(p.inst, p.inst.get_state(), None if p.in_view is None else p.in_view.copy())
+                  for p in self._run.ports]
         self._ck = (k, states)
 
     def _drop_checkpoint(self) -> None:
         ck, self._ck = self._ck, None
         if ck is not None:
             for inst, st, _ in ck[1]:
-                if not inst.fatal:
-                    inst.slave.freeFMUstate(st)
-
-    def _exchange(self, t: float) -> None:
-        """The outputs at t and every input set from them: the same FMU calls in the same
-        order as one pass of the loop in :meth:`run` (so a replay repeats it bit for bit)."""
-        Yn, jacobi = self._run.Yn, self.mode == "jacobi"
-        for inst, c, get, ovr, no, optr, set_, ivr, ni, ibuf, iview, src, _, ft in self._first:
-            if ni and ft and not jacobi:
-                iview[:] = Yn[src]
-                inst.check(set_(c, ivr, ni, ibuf), "fmi2SetReal", t)
-            if no:
-                inst.check(get(c, ovr, no, optr), "fmi2GetReal", t)
-        for inst, c, _, _, _, _, set_, ivr, ni, ibuf, iview, src, _, _ in self._late:
-            iview[:] = Yn[src]
-            inst.check(set_(c, ivr, ni, ibuf), "fmi2SetReal", t)
-
-    def _advance(self, t: float, h: float):
-        """fmi2DoStep(t, h) of every FMU; the instance that did not answer OK/Warning and its
-        status, or None."""
-        for inst, c, do_step in self._step_plan:
-            status = do_step(c, t, h, 1)
-            if status > 1:
-                return inst, status
-        return None
+                inst.free_state(st)
 
     def _retry(self, inst: FmuInstance, k: int, t: float, h: float, max_retries: int) -> None:
         """Step k, [t, t + h], was answered with fmi2Discard by ``inst``. Go back to the last
@@ -540,11 +611,11 @@ class Cosimulation:
             _log.warning("%s answered Discard to %s; retry %d/%d: %d substeps of %g s",
                          failed.name, what, level, max_retries, n_sub, h_sub)
             # back to the top of step k_ck: states, then the inputs each FMU had been given
-            for e, (ck_inst, st, inputs) in zip(self._run.io, states, strict=True):
-                ck_inst.slave.setFMUstate(st)
+            for port, (ck_inst, st, inputs) in zip(self._run.ports, states, strict=True):
+                ck_inst.set_state(st, t)
                 if inputs is not None:
-                    e[6][:] = inputs
-                    e[1].set_real(e[4], e[5], t)
+                    port.in_view[:] = inputs
+                    ck_inst.set_real(port.in_vrs, port.in_buf, t)
             for j in range(k_ck, k):
                 tj = self.start_time + j * self.step
                 self._exchange(tj)
@@ -572,23 +643,26 @@ class Cosimulation:
     def snapshot(self):
         """The whole system state at the current communication point (opaque)."""
         states = []
-        for name, inst in self._run.inst.items():
-            if not inst.file.md.coSimulation.canGetAndSetFMUstate:
-                raise MasterError(f"{name} cannot save its state (canGetAndSetFMUstate=false)")
-            states.append((inst, inst.slave.getFMUstate()))
+        try:
+            for inst in self._run.inst.values():
+                states.append((inst, inst.get_state(self.time)))
+        except FmuError as exc:
+            for inst, st in states:
+                inst.free_state(st)
+            raise MasterError(str(exc)) from exc
         return self.k, states
 
     def restore(self, snap) -> None:
         """Go back to a :meth:`snapshot` of this run (it can be restored more than once)."""
         k, states = snap
         for inst, st in states:
-            inst.slave.setFMUstate(st)
+            inst.set_state(st, self.start_time + k * self.step)
         self.k = k
 
     def release(self, snap) -> None:
         """Free the FMU states of a snapshot no longer needed."""
         for inst, st in snap[1]:
-            inst.slave.freeFMUstate(st)
+            inst.free_state(st)
 
     def reinitialize(self, parameters: dict | None = None) -> None:
         """Start again from ``start_time`` with new parameter values, reusing the instances.
@@ -605,19 +679,18 @@ class Cosimulation:
                 raise MasterError(f"{self.system.name}: parameter {key!r} names no component "
                                   f"({', '.join(self.system.components)})")
             over.setdefault(comp, {})[name] = value
-        io, t0, book = self._run.io, self.start_time, self._run.logbook
+        ports, t0, book = self._run.ports, self.start_time, self._run.logbook
         try:
-            for e in io:
-                inst, comp = e[1], self.system.components[e[0]]
-                inst.call("reset", t0)
-                book.lines.pop(e[0], None)  # so set_start sees this run's messages only
-                inst.call("setupExperiment", t0, None, t0)
-                inst.set_start({**comp.parameters, **over.get(e[0], {})})
-            for e in io:
-                e[1].call("enterInitializationMode", t0)
-            _propagate(io, self._run.Yn, t0, everything=True)
-            for e in io:
-                e[1].call("exitInitializationMode", t0)
+            for port in ports:
+                inst, comp = port.inst, self.system.components[port.name]
+                inst.reset(t0)
+                book.lines.pop(port.name, None)  # so set_start sees this run's messages only
+                inst.setup(t0, {**comp.parameters, **over.get(port.name, {})})
+            for port in ports:
+                port.inst.call("enterInitializationMode", t0)
+            _propagate(ports, self._run.Yn, t0, everything=True)
+            for port in ports:
+                port.inst.call("exitInitializationMode", t0)
         except (FmuError, OSError) as exc:
             raise MasterError(f"{self.system.name}: reinitialization failed: {exc}") from exc
         self.k = 0
@@ -644,19 +717,14 @@ def simulate(system: System, stop_time: float, step: float = 1e-3,
         return co.run(stop_time, output_interval, progress, max_retries=max_retries, stop=stop)
 
 
-def _propagate(io, Yn, t, everything=False):
+def _propagate(ports, Yn, t, everything=False):
     """Causal-order pass at t: feedthrough components take their inputs, then report outputs.
     With ``everything`` (initialization) the other components' inputs are set too."""
-    for e in io:
-        comp_in = e[7]
-        inst = e[1]
-        if comp_in.size and (everything or inst.feedthrough):
-            e[6][:] = Yn[comp_in]
-            inst.set_real(e[4], e[5], t)
-        if len(e[2]):
-            inst.get_real(e[2], e[3], t)
+    for port in ports:
+        if everything or port.feedthrough:
+            port.write(Yn, t)
+        port.read(t)
     if everything:
-        for e in io:
-            if e[7].size and not e[1].feedthrough:
-                e[6][:] = Yn[e[7]]
-                e[1].set_real(e[4], e[5], t)
+        for port in ports:
+            if not port.feedthrough:
+                port.write(Yn, t)
