@@ -28,7 +28,7 @@ test: venv lint
 
 bench: fmus
 	$(BIN)/python -m orchestration.bench
-	$(BIN)/python -m fmus.native.bench
+	$(BIN)/python -m orchestration.bench_native
 	$(BIN)/python -m orchestration.campaigns.bench
 
 clean:

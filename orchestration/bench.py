@@ -17,9 +17,9 @@ import statistics
 import subprocess
 import sys
 import time
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+from .paths import BUILD_DIR, ROOT
+
 STOP, STEP = 20.0, 1e-3
 
 
@@ -39,7 +39,7 @@ def _one(route: str) -> dict:
     elif route == "container":
         import fmpy
 
-        fmpy.simulate_fmu(str(ROOT / "fmus" / "build" / "QuadrotorTracking.fmu"),
+        fmpy.simulate_fmu(str(BUILD_DIR / "QuadrotorTracking.fmu"),
                           stop_time=STOP, output_interval=STEP,
                           start_values={"PaperDisturbance.scale": 1.0})
     else:
@@ -64,17 +64,15 @@ def fmu_step_costs(repeats: int = 5, steps: int = 2000) -> dict[str, float]:
     book = LogBook()
     costs = {}
     for spec in FMUS:
-        f = FmuFile(ROOT / "fmus" / "build" / f"{spec.name}.fmu")
+        f = FmuFile(BUILD_DIR / f"{spec.name}.fmu")
         ivr, ovr, ibuf, obuf = f.io_arrays()
         ni, no = len(ivr), len(ovr)
         signal = [input_signal(spec.name, k * STEP) for k in range(steps)]
         samples = []
         for _ in range(repeats):
             inst = FmuInstance(spec.name, f, book)
-            inst.slave.setupExperiment(startTime=0.0)
-            inst.slave.enterInitializationMode()
-            inst.slave.exitInitializationMode()
-            c, get, set_, step = inst.c, inst._get_real, inst._set_real, inst._do_step
+            inst.initialize(0.0)
+            c, (get, set_, step) = inst.c, inst.raw
             t0 = time.perf_counter()
             for k in range(steps):
                 if ni:

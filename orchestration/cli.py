@@ -24,8 +24,9 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-FMU_DIR = ROOT / "fmus" / "build"
+from .paths import BUILD_DIR, ROOT
+
+FMU_DIR = BUILD_DIR
 
 
 def _positive(text: str) -> float:

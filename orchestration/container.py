@@ -35,11 +35,11 @@ from fmpy.model_description import (
 )
 
 from .master import System
+from .paths import BUILD_DIR
 from .systems import system_file
 
 NAME = "QuadrotorTracking"
-ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_OUT = ROOT / "fmus" / "build" / f"{NAME}.fmu"
+DEFAULT_OUT = BUILD_DIR / f"{NAME}.fmu"
 
 
 def _values(system: System, comp, v: ModelVariable):

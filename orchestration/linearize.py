@@ -48,9 +48,10 @@ from controllers.stsm import STSM, STSM_ATTITUDE_CONTROLLER
 from plant.quadrotor import QUADROTOR_PLANT, Quadrotor, derivatives, rk4_step
 from plant.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, STATE, THRUST_TORQUES
 
-ROOT = Path(__file__).resolve().parent.parent
+from .paths import BUILD_DIR, ROOT
+
 DEFAULT_OUTDIR = ROOT / "out" / "linearize"
-DEFAULT_FMU_DIR = ROOT / "fmus" / "build"
+DEFAULT_FMU_DIR = BUILD_DIR
 
 AXES = ("phi", "theta", "psi")
 AXIS_LABEL = {"phi": "roll φ", "theta": "pitch θ", "psi": "yaw ψ"}

@@ -47,11 +47,9 @@ from pathlib import Path
 import numpy as np
 
 from .master import System
+from .paths import BUILD_DIR, ROOT
 from .results import Results
 from .ssp import ssd_text
-
-ROOT = Path(__file__).resolve().parent.parent
-BUILD_DIR = ROOT / "fmus" / "build"
 
 #: The separate environment for third-party generators (never the project venv).
 THIRDPARTY_ENV = Path(os.environ.get("QUADTRACK_THIRDPARTY_ENV", ROOT / ".venv" / "thirdparty"))

@@ -924,7 +924,7 @@ def test_c_host_runs_the_native_plant_without_python(host, native_fmu):
 
 
 def test_bench_step_costs_run(native_fmu, fmu_dir):
-    from fmus.native.bench import step_costs
+    from orchestration.bench_native import step_costs
 
     costs = step_costs({"py": fmu_dir / "QuadrotorPlant.fmu", "c": native_fmu}, 1, 50)
     assert all(min(c.values()) > 0 for c in costs.values()) and len(costs["c"]) == 3

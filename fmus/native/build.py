@@ -34,11 +34,11 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+from fmus.build import BUILD_DIR
 from plant.quadrotor import HALF_PI, QUADROTOR_PLANT
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
-BUILD_DIR = ROOT / "fmus" / "build"
 SOURCE = HERE / "quadrotor_plant.c"
 HEADER = "quadrotor_plant_vars.h"
 MODEL_IDENTIFIER = "QuadrotorPlantC"

@@ -1,4 +1,4 @@
-"""Native vs Python plant: ``python -m fmus.native.bench [--repeats N]``.
+"""Native vs Python plant: ``python -m orchestration.bench_native [--repeats N]``.
 
 Prints, from ``fmus/build/`` (built first if missing or stale):
 
@@ -22,9 +22,9 @@ import sys
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent.parent
-BUILD_DIR = ROOT / "fmus" / "build"
+from .paths import BUILD_DIR, ROOT
+
+NATIVE = ROOT / "fmus" / "native"
 STOP, STEP = 20.0, 1e-3
 SYSTEMS = {"python": "pcstsm.ssd", "native": "pcstsm-native.ssd"}
 
@@ -32,7 +32,7 @@ SYSTEMS = {"python": "pcstsm.ssd", "native": "pcstsm-native.ssd"}
 def _time_plant(f, book, signal, steps):
     """(empty-call µs, doStep-only µs, set+doStep+get µs) per step of fresh instances of
     FmuFile ``f``; the empty call is an fmi2GetReal of no variables (the price of one call)."""
-    from orchestration.fmu import FmuInstance
+    from .fmu import FmuInstance
 
     md = f.md
     ivr, ovr, ibuf, obuf = f.io_arrays()
@@ -40,10 +40,8 @@ def _time_plant(f, book, signal, steps):
     result = []
     for what in ("empty", "doStep", "step"):
         inst = FmuInstance(f"bench_{md.coSimulation.modelIdentifier}", f, book)
-        inst.slave.setupExperiment(startTime=0.0)
-        inst.slave.enterInitializationMode()
-        inst.slave.exitInitializationMode()
-        c, get, set_, step = inst.c, inst._get_real, inst._set_real, inst._do_step
+        inst.initialize(0.0)
+        c, (get, set_, step) = inst.c, inst.raw
         ibuf[:] = signal[0]
         set_(c, ivr, ni, ibuf)
         status = 0
@@ -71,7 +69,8 @@ def step_costs(fmus: dict[str, Path], repeats: int = 5, steps: int = 2000) -> di
     """``{label: {"empty": µs, "doStep": µs, "step": µs}}`` per plant FMU, medians of
     ``repeats`` (see :func:`_time_plant`)."""
     from fmus.reference import input_signal
-    from orchestration.fmu import FmuFile, LogBook
+
+    from .fmu import FmuFile, LogBook
 
     book = LogBook()
     signal = [input_signal("QuadrotorPlant", k * STEP) for k in range(steps)]
@@ -86,8 +85,8 @@ def step_costs(fmus: dict[str, Path], repeats: int = 5, steps: int = 2000) -> di
 
 
 def _one(which: str, fmu_dir: Path | None) -> dict:
-    from orchestration.master import System, simulate
-    from orchestration.systems import SYSTEMS_DIR, variation_files
+    from .master import System, simulate
+    from .systems import SYSTEMS_DIR, variation_files
 
     system = System.load(SYSTEMS_DIR / SYSTEMS[which], variation_files("disturbed"),
                          fmu_dir=fmu_dir)
@@ -98,7 +97,7 @@ def _one(which: str, fmu_dir: Path | None) -> dict:
 
 
 def _measure(which: str, fmu_dir: Path) -> dict:
-    out = subprocess.run([sys.executable, "-m", "fmus.native.bench", "--one", which,
+    out = subprocess.run([sys.executable, "-m", "orchestration.bench_native", "--one", which,
                           "--fmu-dir", str(fmu_dir)], cwd=ROOT, capture_output=True, text=True,
                          check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -107,7 +106,7 @@ def _measure(which: str, fmu_dir: Path) -> dict:
 def ensure_native(build_dir: Path = BUILD_DIR) -> Path:
     """``QuadrotorPlantC.fmu``, rebuilt (in a subprocess) if missing or older than its sources."""
     fmu = build_dir / "QuadrotorPlantC.fmu"
-    sources = [HERE / "quadrotor_plant.c", HERE / "build.py", ROOT / "plant" / "quadrotor.py",
+    sources = [NATIVE / "quadrotor_plant.c", NATIVE / "build.py", ROOT / "plant" / "quadrotor.py",
                ROOT / "plant" / "variables.py", ROOT / "plant" / "signals.py"]
     if not fmu.exists() or fmu.stat().st_mtime < max(p.stat().st_mtime for p in sources):
         subprocess.run([sys.executable, "-m", "fmus.native.build", "-d", str(build_dir)],
@@ -116,7 +115,7 @@ def ensure_native(build_dir: Path = BUILD_DIR) -> Path:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m fmus.native.bench")
+    ap = argparse.ArgumentParser(prog="python -m orchestration.bench_native")
     ap.add_argument("--one", choices=sorted(SYSTEMS), help=argparse.SUPPRESS)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--fmu-dir", type=Path, default=None,
@@ -128,7 +127,7 @@ def main(argv=None) -> int:
         return 0
     fmu_dir = args.fmu_dir or BUILD_DIR
     if args.fmu_dir is None:
-        from orchestration.cli import ensure_fmus
+        from .cli import ensure_fmus
 
         ensure_fmus()
     elif not (fmu_dir / "QuadrotorPlant.fmu").exists():
