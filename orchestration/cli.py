@@ -24,6 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from .linearize.cli import add_arguments as linearize_arguments
 from .paths import BUILD_DIR, ROOT
 
 FMU_DIR = BUILD_DIR
@@ -411,10 +412,9 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_linearize(args) -> int:
-    from .linearize import main as linearize_main
+    from .linearize.cli import run
 
-    argv = ["--out", str(args.out)] if args.out else []
-    return linearize_main(argv)
+    return run(args)
 
 
 def cmd_variables(args) -> int:
@@ -579,7 +579,7 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("linearize", help="python-control checks of the loops")
-    p.add_argument("--out", default=None, help="output folder (default out/linearize)")
+    linearize_arguments(p)  # linearize's own options, --quick and --no-fmu included
     p.set_defaults(func=cmd_linearize)
 
     p = sub.add_parser("variables", help="print the variables of every FMU")

@@ -355,9 +355,9 @@ class Cosimulation:
     ``with Cosimulation(system, step, mode) as co: co.run(stop_time)``. Between steps the
     whole system state can be saved with :meth:`snapshot` and brought back with
     :meth:`restore` (every FMU's fmi2GetFMUstate/SetFMUstate): the base of rollback and of
-    linearization through FMI (orchestration/linearize/). :meth:`step` advances one
-    communication step without recording; :meth:`outputs` reads the output vector and
-    :meth:`set_inputs` drives unconnected inputs by name. Raises MasterError on any FMU failure.
+    linearization through FMI (orchestration/linearize/), which steps it from outside with
+    :meth:`exchange` (unconnected inputs by name, then the exchange of :meth:`run`),
+    :meth:`values` and :meth:`advance`. Raises MasterError on any FMU failure.
 
     Options (all default off): ``outputs``, the column names to record (see
     :meth:`System.columns_for`; default all); ``inputs``, an object whose
@@ -528,15 +528,25 @@ class Cosimulation:
                 return port.inst, status
         return None
 
-    def step_once(self, inputs: dict | None = None) -> None:
-        """One communication step from the current time without recording: ``inputs``
-        (``{"Component.input": value}``, unconnected inputs) are set at t first. Raises
-        MasterError (a Discard is not retried here)."""
+    # -- stepping from outside: linearization and other analyses ---------------------------
+    def exchange(self, inputs: dict | None = None) -> None:
+        """At the current time: set ``inputs`` (``{"Component.variable": value}``, unconnected
+        inputs), then the exchange of :meth:`run` (read every output, set every connected
+        input). Read the outputs with :meth:`values`. Raises MasterError."""
         t = self.time
         try:
             if inputs:
                 self.set_inputs(inputs)
             self._exchange(t)
+        except (FmuError, OSError) as exc:
+            raise MasterError(f"{self.system.name}: exchange at t={t:.9g} s failed: {exc}") \
+                from exc
+
+    def advance(self) -> None:
+        """fmi2DoStep of every FMU over one communication step from the current time, after
+        an :meth:`exchange` (a Discard is not retried here). Raises MasterError."""
+        t = self.time
+        try:
             bad = self._advance(t, self.step)
             if bad is not None:
                 bad[0].fail(f"fmi2DoStep({t:.9g}, {self.step:g})", bad[1], t)
@@ -545,7 +555,7 @@ class Cosimulation:
         self.k += 1
 
     def set_inputs(self, values: dict) -> None:
-        """Set variables by ``Component.variable`` name (an unconnected input, typically)."""
+        """Set variables by ``Component.variable`` name (FmuError if one is refused)."""
         for key, value in values.items():
             comp, _, var = key.partition(".")
             inst = self._run.inst.get(comp)
@@ -553,16 +563,27 @@ class Cosimulation:
                 raise MasterError(f"{self.system.name}: {key!r} names no component")
             inst.set_values({var: value}, self.time)
 
+    def column_index(self, names) -> np.ndarray:
+        """Where the outputs ``names`` (see :meth:`System.columns_for`) are in :meth:`values`."""
+        index = {c: i for i, (c, _, _) in enumerate(self._run.columns)}
+        return np.array([index[n] for n in self.system.columns_for(names)], dtype=np.intp)
+
+    def values(self) -> np.ndarray:
+        """Every output as of the last exchange (read-only view: copy what you keep), in the
+        order of :meth:`System.output_columns`."""
+        view = self._run.Yn.view()
+        view.flags.writeable = False
+        return view
+
     def outputs(self, names=None) -> np.ndarray:
-        """The outputs at the current time (columns ``names``, default all), read afresh."""
+        """The outputs at the current time (``names``, default all), read afresh from the
+        FMUs (no input is set). Raises MasterError."""
         try:
             self._outputs_at(self.time)
         except (FmuError, OSError) as exc:
             raise MasterError(f"{self.system.name}: reading outputs failed: {exc}") from exc
-        if names is None:
-            return self._run.Yn.copy()
-        index = {c: i for i, (c, _, _) in enumerate(self._run.columns)}
-        return self._run.Yn[[index[n] for n in self.system.columns_for(names)]].copy()
+        y = self._run.Yn
+        return y.copy() if names is None else y[self.column_index(names)]
 
     # -- Discard: roll back and substep ------------------------------------------------------
     def _retry_plan(self, max_retries: int) -> int | None:

@@ -8,6 +8,7 @@ session's ``fmu_dir``; the system files are copies pointing at it.
 
 from __future__ import annotations
 
+import argparse
 import os
 import shutil
 import subprocess
@@ -395,3 +396,19 @@ def test_readme_lists_every_simulate_option_with_its_fmpy_counterpart():
     for r in rows:  # the last cell: an fmpy option, or "–"
         last = r.rstrip(" |").rsplit("|", 1)[1].strip()
         assert last == "–" or last.startswith("`--"), r
+
+
+def test_quadtrack_linearize_takes_linearize_s_own_options(tmp_path, capsys):
+    args = cli.parser().parse_args(["linearize", "--quick", "--no-fmu", "--out", str(tmp_path),
+                                    "--step", "2e-3"])
+    assert (args.quick, args.no_fmu, args.outdir, args.step) == (True, True, tmp_path, 2e-3)
+    assert args.fine_step == 1e-4
+    # the same options and defaults as ``python -m orchestration.linearize``
+    from orchestration.linearize.cli import add_arguments
+    own = vars(add_arguments(argparse.ArgumentParser()).parse_args([]))
+    ours = vars(cli.parser().parse_args(["linearize"]))
+    assert {k: ours[k] for k in own} == own
+    # a bad step is refused before anything runs
+    assert cli.main(["linearize", "--no-fmu", "--step", "-1", "--out", str(tmp_path)]) == 2
+    assert "steps must be positive" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
