@@ -97,80 +97,94 @@ def blackbox_jacobian(instance, start: dict, pre_inputs: Sequence[Sequence[float
     if not pre_inputs:
         raise ValueError("at least one pre-step is needed to reach the base point")
     u0 = np.asarray(u0, dtype=float)
-    nu = u0.size
-    keys = [f"{PLANT}.{n}" for n in PLANT_INPUTS]
-
-    def step(inst, u):
-        inst.exchange(dict(zip(keys, u, strict=True)))
-        inst.advance()
-
-    def state(inst):
-        return np.array(inst.outputs(STATE), dtype=float)
-
-    def reinit(inst, values):
-        inst.reinitialize({f"{PLANT}.{k}": v for k, v in values.items()})
-
-    def run_pre(inst):
-        for k, u in enumerate(pre_inputs):
-            if k == len(pre_inputs) - 1:
-                snap_last = inst.snapshot()
-            step(inst, u)
-        return snap_last
-
-    def step_from(inst, snap, u):
-        inst.restore(snap)
-        step(inst, u)
-        return state(inst)
-
-    reinit(instance, start)
-    snap0 = run_pre(instance)
-    x1 = state(instance)
+    probe = _Probe(instance, pre_inputs)
+    probe.reinit(start)
+    snap0 = probe.run_pre()
+    x1 = probe.state()
     snap1 = instance.snapshot()
-    n = x1.size
-    dus = du * np.maximum(1.0, np.abs(u0))
-    B = np.empty((n, nu))
-    for j in range(nu):
-        e = np.zeros(nu)
-        e[j] = dus[j]
-        B[:, j] = (step_from(instance, snap1, u0 + e) - step_from(instance, snap1, u0 - e)) \
-            / (2 * dus[j])
-    dX, dY = [], []
-    # velocity and rate directions: perturb one input of the last pre-step
-    u_last = np.asarray(pre_inputs[-1], dtype=float)
-    for j in range(nu):
-        size = dx / max(float(np.linalg.norm(B[:, j])), 1e-300)
-        pair = []
-        for sign in (1.0, -1.0):
-            e = np.zeros(nu)
-            e[j] = sign * size
-            xp = step_from(instance, snap0, u_last + e)
-            s = instance.snapshot()
-            yp = step_from(instance, s, u0)
+    try:
+        dus = du * np.maximum(1.0, np.abs(u0))
+        B = np.column_stack([(probe.step_from(snap1, u0 + e) - probe.step_from(snap1, u0 - e))
+                             / (2 * dus[j]) for j, e in enumerate(np.diag(dus))])
+        dX, dY = _rate_directions(probe, snap0, np.asarray(pre_inputs[-1], float), u0, B, dx)
+    finally:
+        for s in (snap0, snap1):
             instance.release(s)
-            pair.append((xp, yp))
-        dX.append(pair[0][0] - pair[1][0])
-        dY.append(pair[0][1] - pair[1][1])
-    for s in (snap0, snap1):
-        instance.release(s)
-    # position and angle directions: the start values
-    for name in START_NAMES:
-        pair = []
-        for sign in (1.0, -1.0):
-            reinit(instance, {**start, name: start[name] + sign * dx})
-            snap_a = run_pre(instance)
-            instance.release(snap_a)
-            xp = state(instance)
-            step(instance, u0)
-            pair.append((xp, state(instance)))
-        dX.append(pair[0][0] - pair[1][0])
-        dY.append(pair[0][1] - pair[1][1])
+    for x, y in _start_directions(probe, start, u0, dx):
+        dX.append(x)
+        dY.append(y)
     DX, DY = np.column_stack(dX), np.column_stack(dY)
-    scale = np.linalg.norm(DX, axis=0)
-    cond = float(np.linalg.cond(DX / scale))
+    cond = float(np.linalg.cond(DX / np.linalg.norm(DX, axis=0)))
     At, *_ = np.linalg.lstsq(DX.T, DY.T, rcond=None)
     A = At.T
     residual = float(np.max(np.abs(A @ DX - DY)) / np.max(np.abs(DY)))
     return Jacobian(A, B, x1, u0, h, cond, residual)
+
+
+class _Probe:
+    """The plant seen through FMI, one step at a time: inputs (10) in, state (12) out."""
+
+    def __init__(self, instance, pre_inputs):
+        self.inst, self.pre = instance, pre_inputs
+        self.keys = [f"{PLANT}.{n}" for n in PLANT_INPUTS]
+
+    def step(self, u) -> None:
+        self.inst.exchange(dict(zip(self.keys, u, strict=True)))
+        self.inst.advance()
+
+    def state(self) -> np.ndarray:
+        return np.array(self.inst.outputs(STATE), dtype=float)
+
+    def reinit(self, values: dict) -> None:
+        """fmi2Reset and a new initialization with the start ``values``."""
+        self.inst.reinitialize({f"{PLANT}.{k}": v for k, v in values.items()})
+
+    def run_pre(self):
+        """The pre-steps from the start; the snapshot taken before the last one."""
+        for k, u in enumerate(self.pre):
+            if k == len(self.pre) - 1:
+                snap_last = self.inst.snapshot()
+            self.step(u)
+        return snap_last
+
+    def step_from(self, snap, u) -> np.ndarray:
+        """The state one step with ``u`` after the snapshot ``snap``."""
+        self.inst.restore(snap)
+        self.step(u)
+        return self.state()
+
+
+def _rate_directions(probe: _Probe, snap0, u_last, u0, B, dx: float):
+    """(ΔX, ΔY) column lists for the velocity and rate directions: one input of the last
+    pre-step perturbed by ± a size that moves the state by about ``dx``."""
+    dX, dY = [], []
+    for j in range(u0.size):
+        size = dx / max(float(np.linalg.norm(B[:, j])), 1e-300)
+        pair = []
+        for sign in (1.0, -1.0):
+            e = np.zeros(u0.size)
+            e[j] = sign * size
+            xp = probe.step_from(snap0, u_last + e)
+            s = probe.inst.snapshot()
+            yp = probe.step_from(s, u0)
+            probe.inst.release(s)
+            pair.append((xp, yp))
+        dX.append(pair[0][0] - pair[1][0])
+        dY.append(pair[0][1] - pair[1][1])
+    return dX, dY
+
+
+def _start_directions(probe: _Probe, start: dict, u0, dx: float):
+    """(Δx, Δy) per position/angle direction: the start values x0 … psi0 ± dx."""
+    for name in START_NAMES:
+        pair = []
+        for sign in (1.0, -1.0):
+            probe.reinit({**start, name: start[name] + sign * dx})
+            probe.inst.release(probe.run_pre())
+            xp = probe.state()
+            probe.step(u0)
+            pair.append((xp, probe.state()))
+        yield pair[0][0] - pair[1][0], pair[0][1] - pair[1][1]
 
 
 def model_jacobian(params: dict, x, u, h: float, dx: float = 1e-6) -> tuple[np.ndarray, ...]:
