@@ -426,7 +426,7 @@ def cmd_variables(args) -> int:
 
 def cmd_demo(args) -> int:
     from .inprocess import SimulationError, run
-    from .metrics import attitude_error_inf, distance
+    from .metrics import RHO_D, attitude_error_inf, distance
     from .scenarios import scenario
 
     sc = scenario(args.case, args.variation, "pcstsm", args.stop_time)
@@ -435,7 +435,7 @@ def cmd_demo(args) -> int:
     except SimulationError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    err = distance(res) - 2.0
+    err = distance(res) - RHO_D
     att = attitude_error_inf(res)
     print(f"{sc.name}: in-process, fixed step {args.step:g} s, {args.stop_time:g} s")
     print(f"{'t [s]':>8} {'rho - rho_d [m]':>16} {'|e_att| [rad]':>14}")

@@ -27,14 +27,19 @@ import math
 
 import numpy as np
 
+from controllers.apfpc import APFPC_POSITION_CONTROLLER
+
 from .results import Results
 
 ATTITUDE_AXES = ("phi", "theta", "psi")
 
-#: Defaults of :func:`summary` (m, rad, s).
-RHO_D = 2.0
-RHO_BAND = 0.02
-ATT_BAND = 0.01
+#: Defaults of :func:`summary` and of every table, figure and claim (m, rad, s). ρd is the
+#: APF&PC controller's own parameter default, written once in controllers/apfpc.py.
+RHO_D = APFPC_POSITION_CONTROLLER.defaults()["rho_d"]
+RHO_BAND = 0.02       # |ρ − ρd| band of the convergence time, m
+RHO_BAND_WIDE = 0.05  # the wider ρ band (the 2-SMC's steady state), m
+ATT_BAND = 0.01       # ‖e‖∞ band of the attitude convergence time, rad
+ATT_BAND_WIDE = 0.05  # the wider attitude band, rad
 WINDOW = 5.0
 MIN_HOLD = 1.0
 
@@ -227,8 +232,8 @@ def tail_max(time, values, window: float | None = WINDOW) -> float:
 
 
 def summary(results: Results, rho_d: float = RHO_D, *, rho_band: float = RHO_BAND,
-            rho_band_wide: float = 0.05, att_band: float = ATT_BAND,
-            att_band_wide: float = 0.05, att_t_ignore: float = 0.0, window: float = WINDOW,
+            rho_band_wide: float = RHO_BAND_WIDE, att_band: float = ATT_BAND,
+            att_band_wide: float = ATT_BAND_WIDE, att_t_ignore: float = 0.0, window: float = WINDOW,
             min_hold: float = MIN_HOLD) -> dict[str, float]:
     """All metrics of one run, as a flat dict (keys end in their unit).
 

@@ -76,7 +76,8 @@ def paths_3d(curves, title: str) -> Figure:
     return fig
 
 
-def position_panels(curves, title: str, rho_d: float = 2.0, band: float = 0.02) -> Figure:
+def position_panels(curves, title: str, rho_d: float = metrics.RHO_D,
+                    band: float = metrics.RHO_BAND) -> Figure:
     """x, y, z over time (quadrotor solid, target dashed) and ρ(t) with ρd and its band."""
     fig = _new(4)
     axs = fig.subplots(4, 1, sharex=True)
@@ -103,7 +104,7 @@ def position_panels(curves, title: str, rho_d: float = 2.0, band: float = 0.02) 
     return fig
 
 
-def attitude_panels(curves, title: str, band: float = 0.01) -> Figure:
+def attitude_panels(curves, title: str, band: float = metrics.ATT_BAND) -> Figure:
     """φ, θ, ψ over time (solid) with their references Θd (dashed, same colour), and ‖e‖∞."""
     fig = _new(4)
     axs = fig.subplots(4, 1, sharex=True)
@@ -131,8 +132,9 @@ def attitude_panels(curves, title: str, band: float = 0.01) -> Figure:
     return fig
 
 
-def write_figures(results_by_name: Mapping[str, Results], outdir, *, rho_d: float = 2.0,
-                  rho_band: float = 0.02, att_band: float = 0.01) -> list[Path]:
+def write_figures(results_by_name: Mapping[str, Results], outdir, *, rho_d: float = metrics.RHO_D,
+                  rho_band: float = metrics.RHO_BAND,
+                  att_band: float = metrics.ATT_BAND) -> list[Path]:
     """Write Figs. 5–8 (a: 3-D paths, b: position and ρ, c: attitude) as PNG in ``outdir``.
 
     Files: ``fig5a_ground_paths.png``, ``fig5b_ground_position.png``,

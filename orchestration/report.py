@@ -21,10 +21,6 @@ from .tables import build_tables, parse_name, to_markdown, write_tables
 #: Relative deviation from a paper number that we still call agreement.
 TOLERANCE = 0.25
 
-RHO_BAND = 0.02
-RHO_BAND_SMC = 0.05
-ATT_BAND = 0.01
-
 
 def _fmt_t(t: float) -> str:
     return "not settled" if math.isinf(t) else ("–" if math.isnan(t) else f"{t:.2f} s")
@@ -61,15 +57,15 @@ class _Claims:
     def s(self, case, variation, controller) -> dict:
         key = (case, variation, controller)
         if key not in self._cache:
-            self._cache[key] = metrics.summary(self.runs[key], self.rho_d, rho_band=RHO_BAND,
-                                               rho_band_wide=RHO_BAND_SMC, att_band=ATT_BAND)
+            self._cache[key] = metrics.summary(self.runs[key], self.rho_d)
         return self._cache[key]
 
     def iae(self, case, variation, controller, t_end=5.0) -> float:
         return metrics.distance_iae(self.runs[(case, variation, controller)], self.rho_d, t_end)
 
 
-def claim_rows(results_by_name: Mapping[str, Results], rho_d: float = 2.0) -> list[tuple]:
+def claim_rows(results_by_name: Mapping[str, Results],
+               rho_d: float = metrics.RHO_D) -> list[tuple]:
     """Rows (claim, paper, ours, verdict) comparing the paper's Section 4 with our results."""
     c = _Claims(results_by_name, rho_d)
     rows = []
@@ -295,7 +291,8 @@ def _figure_section(figures: Iterable[Path], outdir: Path) -> str:
 
 def write_report(results_by_name: Mapping[str, Results], outdir,
                  extra_sections: Iterable[tuple[str, str]] = (), *,
-                 figures: Iterable[Path] | None = None, rho_d: float = 2.0) -> Path:
+                 figures: Iterable[Path] | None = None,
+                 rho_d: float = metrics.RHO_D) -> Path:
     """Write ``outdir/report.md`` and return its path.
 
     Also writes the tables to ``outdir/tables/`` (:func:`~orchestration.tables.write_tables`)

@@ -90,8 +90,9 @@ def _id(variation, controller, name):
             "controller": CONTROLLER_LABEL.get(controller, controller)}
 
 
-def position_rows(results_by_name: Mapping[str, Results], case: str, *, rho_d: float = 2.0,
-                  band: float = 0.02, band_wide: float = 0.05,
+def position_rows(results_by_name: Mapping[str, Results], case: str, *,
+                  rho_d: float = metrics.RHO_D,
+                  band: float = metrics.RHO_BAND, band_wide: float = metrics.RHO_BAND_WIDE,
                   window: float = 5.0) -> list[dict]:
     """Rows of the position table of ``case``: distance convergence, overshoot, steady RMS.
 
@@ -110,8 +111,9 @@ def position_rows(results_by_name: Mapping[str, Results], case: str, *, rho_d: f
     return rows
 
 
-def attitude_rows(results_by_name: Mapping[str, Results], case: str, *, band: float = 0.01,
-                  band_wide: float = 0.05, t_ignore: float = 0.0,
+def attitude_rows(results_by_name: Mapping[str, Results], case: str, *,
+                  band: float = metrics.ATT_BAND, band_wide: float = metrics.ATT_BAND_WIDE,
+                  t_ignore: float = 0.0,
                   window: float = 5.0) -> list[dict]:
     """Rows of the attitude table of ``case``: convergence time, per-axis overshoot, RMS.
 
@@ -145,9 +147,10 @@ def _end_notes(rows) -> list[str]:
     return notes
 
 
-def build_tables(results_by_name: Mapping[str, Results], *, rho_d: float = 2.0,
-                 rho_band: float = 0.02, rho_band_wide: float = 0.05, att_band: float = 0.01,
-                 att_band_wide: float = 0.05, att_t_ignore: float = 0.0,
+def build_tables(results_by_name: Mapping[str, Results], *, rho_d: float = metrics.RHO_D,
+                 rho_band: float = metrics.RHO_BAND, rho_band_wide: float = metrics.RHO_BAND_WIDE,
+                 att_band: float = metrics.ATT_BAND, att_band_wide: float = metrics.ATT_BAND_WIDE,
+                 att_t_ignore: float = 0.0,
                  window: float = 5.0) -> list[Table]:
     """Tables 1–4: (ground position, ground attitude, aerial position, aerial attitude)."""
     pos_cols = [
