@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 import os
 import re
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 from . import metrics
@@ -64,106 +65,147 @@ class _Claims:
         return metrics.distance_iae(self.runs[(case, variation, controller)], self.rho_d, t_end)
 
 
+G, A, P, S = "ground", "aerial", "pcstsm", "smc2"
+ROBUST = ("disturbed", "heavy", "light")
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper's Section 4, as data: its wording, the paper's value, the runs
+    it needs (``needs``: every one of these (case, variation, controller); ``any_of``:
+    (case, variations, controller) of which at least one run is present), how our value is
+    stated (``ours(c, present)``) and judged (``verdict(c, present)``), with ``present`` the
+    variations of ``any_of`` that ran. ``when_missing``: a "not run" row if the runs are
+    missing (else the claim is left out)."""
+
+    text: str
+    paper: str
+    ours: Callable
+    verdict: Callable
+    needs: tuple = ()
+    any_of: tuple | None = None
+    when_missing: bool = False
+
+
+def _conv(c, case, var, ctrl, key="rho_tconv_s") -> float:
+    return c.s(case, var, ctrl)[key]
+
+
+def _ratio(tp: float, ts: float) -> str:
+    return f"{_fmt_t(tp)} vs {_fmt_t(ts)}" + (f" (ratio {tp / ts:.2f})" if math.isfinite(ts)
+                                              else "")
+
+
+def _by_variation(values: dict, fmt) -> str:
+    return ", ".join(f"{v} {fmt(x)}" for v, x in values.items())
+
+
+CLAIMS = (
+    Claim("Ground, nominal: APF&PC reaches null position error in", "1.8 s",
+          lambda c, _: f"{_fmt_t(_conv(c, G, 'nominal', P))} (|ρ−ρd| ≤ 2 cm)",
+          lambda c, _: _verdict_value(_conv(c, G, "nominal", P), 1.8),
+          needs=((G, "nominal", P),), when_missing=True),
+    Claim("Ground, nominal: 2-SMC reaches steady state in", "3.8 s",
+          lambda c, _: f"{_fmt_t(_conv(c, G, 'nominal', S, 'rho_tconv_wide_s'))} (5 cm), "
+                       f"{_fmt_t(_conv(c, G, 'nominal', S))} (2 cm)",
+          lambda c, _: _verdict_value(_conv(c, G, "nominal", S), 3.8) + " at 2 cm; "
+                       + _verdict_value(_conv(c, G, "nominal", S, "rho_tconv_wide_s"), 3.8)
+                       + " at 5 cm",
+          needs=((G, "nominal", S),), when_missing=True),
+    Claim("Ground, nominal: PC&STSM converges faster than 2-SMC (2 cm band)",
+          "1.8 s vs 3.8 s (ratio 0.47)",
+          lambda c, _: _ratio(_conv(c, G, "nominal", P), _conv(c, G, "nominal", S)),
+          lambda c, _: _yes(_conv(c, G, "nominal", P) < _conv(c, G, "nominal", S)),
+          needs=((G, "nominal", P), (G, "nominal", S))),
+    Claim("Ground, nominal: 2-SMC is slightly off the desired track at the beginning",
+          "qualitative (Fig. 5a)",
+          lambda c, _: f"∫₀⁵|ρ−ρd|dt: 2-SMC {c.iae(G, 'nominal', S):.3f} m·s vs PC&STSM "
+                       f"{c.iae(G, 'nominal', P):.3f} m·s",
+          lambda c, _: _yes(c.iae(G, "nominal", S) > c.iae(G, "nominal", P)),
+          needs=((G, "nominal", P), (G, "nominal", S))),
+    Claim("Ground, nominal: STSM attitude converges faster than 2-SMC", "qualitative (Fig. 5c)",
+          lambda c, _: f"‖e‖∞ ≤ 0.01 rad: {_fmt_t(_conv(c, G, 'nominal', P, 'att_tconv_s'))} vs "
+                       f"{_fmt_t(_conv(c, G, 'nominal', S, 'att_tconv_s'))}; ≤ 0.05 rad: "
+                       f"{_fmt_t(_conv(c, G, 'nominal', P, 'att_tconv_wide_s'))} vs "
+                       f"{_fmt_t(_conv(c, G, 'nominal', S, 'att_tconv_wide_s'))}",
+          lambda c, _: _yes(all(_conv(c, G, "nominal", P, k) < _conv(c, G, "nominal", S, k)
+                                for k in ("att_tconv_s", "att_tconv_wide_s"))),
+          needs=((G, "nominal", P), (G, "nominal", S))),
+    Claim("Ground, ±30 % m, I and disturbances: PC&STSM position converges in", "2 s",
+          lambda c, vs: _by_variation({v: _conv(c, G, v, P) for v in vs}, _fmt_t),
+          lambda c, vs: _verdict_value(max(_conv(c, G, v, P) for v in vs), 2.0)
+                        + " (slowest run)",
+          any_of=(G, ROBUST, P), when_missing=True),
+    Claim("Ground, ±30 % m, I and disturbances: attitude overshoots a little but converges "
+          "quickly", "qualitative (Fig. 6c)",
+          lambda c, vs: "largest per-axis overshoot "
+                        f"{max(_conv(c, G, v, P, 'att_overshoot_max_rad') for v in vs):.3f} rad "
+                        "(\"a little\": < 0.1 rad); ‖e‖∞ ≤ 0.01 rad by "
+                        f"{_fmt_t(max(_conv(c, G, v, P, 'att_tconv_s') for v in vs))} at the "
+                        "latest",
+          lambda c, vs: _yes(math.isfinite(max(_conv(c, G, v, P, "att_tconv_s") for v in vs))
+                             and max(_conv(c, G, v, P, "att_overshoot_max_rad")
+                                     for v in vs) < 0.1),
+          any_of=(G, ROBUST, P)),
+    Claim("Aerial, nominal: APF&PC converges faster than 2-SMC; 2-SMC takes longer",
+          "qualitative (Fig. 7b)",
+          lambda c, _: f"2 cm: {_fmt_t(_conv(c, A, 'nominal', P))} vs "
+                       f"{_fmt_t(_conv(c, A, 'nominal', S))}; 5 cm: "
+                       f"{_fmt_t(_conv(c, A, 'nominal', P, 'rho_tconv_wide_s'))} vs "
+                       f"{_fmt_t(_conv(c, A, 'nominal', S, 'rho_tconv_wide_s'))}",
+          lambda c, _: _yes(_conv(c, A, "nominal", P) < _conv(c, A, "nominal", S)),
+          needs=((A, "nominal", P), (A, "nominal", S))),
+    Claim("Aerial, nominal: 2-SMC oscillates with a larger amplitude in attitude",
+          "qualitative (Fig. 7c)",
+          lambda c, _: "max ‖e‖∞ over the last 5 s: "
+                       f"{_conv(c, A, 'nominal', S, 'att_ss_max_rad'):.4f} rad vs PC&STSM "
+                       f"{_conv(c, A, 'nominal', P, 'att_ss_max_rad'):.4f} rad",
+          lambda c, _: _yes(_conv(c, A, "nominal", S, "att_ss_max_rad")
+                            > _conv(c, A, "nominal", P, "att_ss_max_rad")),
+          needs=((A, "nominal", P), (A, "nominal", S))),
+    Claim("Aerial: APF&PC is insensitive to disturbances", "qualitative (Fig. 7b)",
+          lambda c, _: f"t_conv changes by "
+                       f"{_conv(c, A, 'disturbed', P) - _conv(c, A, 'nominal', P):+.2f} s; RMS "
+                       f"ρ−ρd (last 5 s) {_conv(c, A, 'nominal', P, 'rho_rms_m') * 1000:.2f} → "
+                       f"{_conv(c, A, 'disturbed', P, 'rho_rms_m') * 1000:.2f} mm",
+          lambda c, _: _yes(abs(_conv(c, A, "disturbed", P) - _conv(c, A, "nominal", P)) < 0.2
+                            and _conv(c, A, "disturbed", P, "rho_rms_m") < 0.01),
+          needs=((A, "nominal", P), (A, "disturbed", P))),
+    Claim("Aerial: STSM reaches zero steady-state error with an overshoot of", "0–0.09 rad",
+          lambda c, vs: _by_variation({v: _conv(c, A, v, P, "att_overshoot_max_rad")
+                                       for v in vs}, lambda o: f"{o:.3f} rad")
+                        + "; max ‖e‖∞ over the last 5 s "
+                        + f"{max(_conv(c, A, v, P, 'att_ss_max_rad') for v in vs):.4f} rad",
+          lambda c, vs: _yes(max(_conv(c, A, v, P, "att_overshoot_max_rad") for v in vs)
+                             <= 0.09),
+          any_of=(A, ("nominal", *ROBUST), P)),
+    Claim("Aerial (Fig. 8): parameter variations affect convergence only slightly",
+          "qualitative",
+          lambda c, vs: _by_variation({v: _conv(c, A, v, P) for v in ("nominal", *vs)},
+                                      _fmt_t),
+          lambda c, vs: _yes(max(_conv(c, A, v, P) for v in ("nominal", *vs))
+                             - _conv(c, A, "nominal", P) < 1.0),
+          needs=((A, "nominal", P),), any_of=(A, ROBUST, P)),
+)
+"""The paper's claims in the order of the report (our own summary of its Section 4)."""
+
+
 def claim_rows(results_by_name: Mapping[str, Results],
                rho_d: float = metrics.RHO_D) -> list[tuple]:
-    """Rows (claim, paper, ours, verdict) comparing the paper's Section 4 with our results."""
+    """Rows (claim, paper, ours, verdict) comparing the paper's Section 4 (:data:`CLAIMS`)
+    with our results."""
     c = _Claims(results_by_name, rho_d)
     rows = []
-    G, A, P, S = "ground", "aerial", "pcstsm", "smc2"
-    not_run = "not run"
-    robust = ("disturbed", "heavy", "light")
-
-    # ground, nominal
-    claim = "Ground, nominal: APF&PC reaches null position error in"
-    if c.has((G, "nominal", P)):
-        t = c.s(G, "nominal", P)["rho_tconv_s"]
-        rows.append((claim, "1.8 s", f"{_fmt_t(t)} (|ρ−ρd| ≤ 2 cm)", _verdict_value(t, 1.8)))
-    else:
-        rows.append((claim, "1.8 s", not_run, "–"))
-    claim = "Ground, nominal: 2-SMC reaches steady state in"
-    if c.has((G, "nominal", S)):
-        s = c.s(G, "nominal", S)
-        rows.append((claim, "3.8 s", f"{_fmt_t(s['rho_tconv_wide_s'])} (5 cm), "
-                     f"{_fmt_t(s['rho_tconv_s'])} (2 cm)", _verdict_value(s["rho_tconv_s"], 3.8)
-                     + " at 2 cm; " + _verdict_value(s["rho_tconv_wide_s"], 3.8) + " at 5 cm"))
-    else:
-        rows.append((claim, "3.8 s", not_run, "–"))
-    if c.has((G, "nominal", P), (G, "nominal", S)):
-        tp, ts = c.s(G, "nominal", P)["rho_tconv_s"], c.s(G, "nominal", S)["rho_tconv_s"]
-        rows.append(("Ground, nominal: PC&STSM converges faster than 2-SMC (2 cm band)",
-                     "1.8 s vs 3.8 s (ratio 0.47)",
-                     f"{_fmt_t(tp)} vs {_fmt_t(ts)}"
-                     + (f" (ratio {tp / ts:.2f})" if math.isfinite(ts) else ""),
-                     _yes(tp < ts)))
-        ip, is_ = c.iae(G, "nominal", P), c.iae(G, "nominal", S)
-        rows.append(("Ground, nominal: 2-SMC is slightly off the desired track at the beginning",
-                     "qualitative (Fig. 5a)",
-                     f"∫₀⁵|ρ−ρd|dt: 2-SMC {is_:.3f} m·s vs PC&STSM {ip:.3f} m·s",
-                     _yes(is_ > ip)))
-        ap, as_ = c.s(G, "nominal", P)["att_tconv_s"], c.s(G, "nominal", S)["att_tconv_s"]
-        apw = c.s(G, "nominal", P)["att_tconv_wide_s"]
-        asw = c.s(G, "nominal", S)["att_tconv_wide_s"]
-        rows.append(("Ground, nominal: STSM attitude converges faster than 2-SMC",
-                     "qualitative (Fig. 5c)",
-                     f"‖e‖∞ ≤ 0.01 rad: {_fmt_t(ap)} vs {_fmt_t(as_)}; "
-                     f"≤ 0.05 rad: {_fmt_t(apw)} vs {_fmt_t(asw)}",
-                     _yes(ap < as_ and apw < asw)))
-
-    # ground, robustness
-    present = [v for v in robust if c.has((G, v, P))]
-    if present:
-        ts = {v: c.s(G, v, P)["rho_tconv_s"] for v in present}
-        worst = max(ts.values())
-        rows.append(("Ground, ±30 % m, I and disturbances: PC&STSM position converges in",
-                     "2 s", ", ".join(f"{v} {_fmt_t(t)}" for v, t in ts.items()),
-                     _verdict_value(worst, 2.0) + " (slowest run)"))
-        os_ = max(c.s(G, v, P)["att_overshoot_max_rad"] for v in present)
-        at = max(c.s(G, v, P)["att_tconv_s"] for v in present)
-        rows.append(("Ground, ±30 % m, I and disturbances: attitude overshoots a little but "
-                     "converges quickly", "qualitative (Fig. 6c)",
-                     f"largest per-axis overshoot {os_:.3f} rad (\"a little\": < 0.1 rad); "
-                     "‖e‖∞ ≤ 0.01 rad by "
-                     f"{_fmt_t(at)} at the latest", _yes(math.isfinite(at) and os_ < 0.1)))
-    else:
-        rows.append(("Ground, ±30 % m, I and disturbances: PC&STSM position converges in",
-                     "2 s", not_run, "–"))
-
-    # aerial
-    if c.has((A, "nominal", P), (A, "nominal", S)):
-        sp, ss = c.s(A, "nominal", P), c.s(A, "nominal", S)
-        rows.append(("Aerial, nominal: APF&PC converges faster than 2-SMC; 2-SMC takes longer",
-                     "qualitative (Fig. 7b)",
-                     f"2 cm: {_fmt_t(sp['rho_tconv_s'])} vs {_fmt_t(ss['rho_tconv_s'])}; "
-                     f"5 cm: {_fmt_t(sp['rho_tconv_wide_s'])} vs "
-                     f"{_fmt_t(ss['rho_tconv_wide_s'])}",
-                     _yes(sp["rho_tconv_s"] < ss["rho_tconv_s"])))
-        rows.append(("Aerial, nominal: 2-SMC oscillates with a larger amplitude in attitude",
-                     "qualitative (Fig. 7c)",
-                     f"max ‖e‖∞ over the last 5 s: {ss['att_ss_max_rad']:.4f} rad vs PC&STSM "
-                     f"{sp['att_ss_max_rad']:.4f} rad",
-                     _yes(ss["att_ss_max_rad"] > sp["att_ss_max_rad"])))
-    if c.has((A, "nominal", P), (A, "disturbed", P)):
-        sn, sd = c.s(A, "nominal", P), c.s(A, "disturbed", P)
-        dt = sd["rho_tconv_s"] - sn["rho_tconv_s"]
-        rows.append(("Aerial: APF&PC is insensitive to disturbances", "qualitative (Fig. 7b)",
-                     f"t_conv changes by {dt:+.2f} s; RMS ρ−ρd (last 5 s) "
-                     f"{sn['rho_rms_m'] * 1000:.2f} → {sd['rho_rms_m'] * 1000:.2f} mm",
-                     _yes(abs(dt) < 0.2 and sd["rho_rms_m"] < 0.01)))
-    present = [v for v in ("nominal", *robust) if c.has((A, v, P))]
-    if present:
-        os_ = {v: c.s(A, v, P)["att_overshoot_max_rad"] for v in present}
-        worst = max(os_.values())
-        rows.append(("Aerial: STSM reaches zero steady-state error with an overshoot of",
-                     "0–0.09 rad", ", ".join(f"{v} {o:.3f} rad" for v, o in os_.items())
-                     + "; max ‖e‖∞ over the last 5 s "
-                     + f"{max(c.s(A, v, P)['att_ss_max_rad'] for v in present):.4f} rad",
-                     _yes(worst <= 0.09)))
-    robust_aer = [v for v in robust if c.has((A, v, P))]
-    if robust_aer and c.has((A, "nominal", P)):
-        ts = {v: c.s(A, v, P)["rho_tconv_s"] for v in ("nominal", *robust_aer)}
-        rows.append(("Aerial (Fig. 8): parameter variations affect convergence only slightly",
-                     "qualitative", ", ".join(f"{v} {_fmt_t(t)}" for v, t in ts.items()),
-                     _yes(max(ts.values()) - ts["nominal"] < 1.0)))
+    for claim in CLAIMS:
+        present = ()
+        if claim.any_of is not None:
+            case, variations, ctrl = claim.any_of
+            present = tuple(v for v in variations if c.has((case, v, ctrl)))
+        if c.has(*claim.needs) and (claim.any_of is None or present):
+            rows.append((claim.text, claim.paper, claim.ours(c, present),
+                         claim.verdict(c, present)))
+        elif claim.when_missing:
+            rows.append((claim.text, claim.paper, "not run", "–"))
     return rows
 
 
