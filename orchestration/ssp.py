@@ -2,8 +2,12 @@
 and ``.ssv`` (parameter sets), and write the ones the repository keeps.
 
 A system file names each component's FMU (``source``, relative to the .ssd), its parameter
-values (inline ``ssv:ParameterValues`` or a bound ``.ssv`` file) and the connections, any output
-to any input, names need not match. Swapping a block means editing this file only.
+values (inline ``ssv:ParameterValues`` or a bound ``.ssv`` file) and its connections. The
+systems the repository generates (orchestration/systems.py) connect by name: each input to the
+output of the same contract name (plant/signals.py). The format itself, and so the reader here,
+takes any connection from an output to an input of the same type; that is how a third-party
+block with its own port names is wired in (``pcstsm-pid.ssd``). Swapping a block whose ports
+follow the contract means editing its component's ``source`` only.
 """
 
 from __future__ import annotations

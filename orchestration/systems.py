@@ -3,10 +3,15 @@ contracts and the scenario table so that they cannot drift from them.
 
 * ``pcstsm.ssd``, ``smc2.ssd``: the two systems of docs/interfaces.md, wired by name, with the
   ground case bound; ``pcstsm-aerial.ssd``, ``smc2-aerial.ssd``: the same with the aerial case.
+* ``pcstsm-native.ssd``: ``pcstsm.ssd`` with the plant's source the native C FMU
+  (fmus/native/), nothing else changed.
 * ``ground.ssv``, ``aerial.ssv``: the case (initial state, target path).
 * ``disturbed.ssv``, ``heavy.ssv``, ``light.ssv``: the variations, applied on top.
 
-``python -m orchestration.systems`` rewrites them; tests/test_systems.py checks they are current.
+Every system file of the repository is written by :func:`components` and
+:func:`orchestration.ssp.ssd_text` (the third-party systems too:
+orchestration/thirdparty/systemfiles.py). ``python -m orchestration.systems`` rewrites them;
+tests/test_master.py checks they are current.
 """
 
 from __future__ import annotations
@@ -45,6 +50,15 @@ def _connectors(block):
     return c
 
 
+def components(blocks, sources: dict[str, str] | None = None) -> list[tuple]:
+    """The ``ssd_text`` component entries of ``blocks``: each named after its block, its FMU
+    ``FMU_SOURCE`` of the block's name (or of ``sources[block name]``, another FMU with the
+    same contract), its connectors from the block, no inline values."""
+    sources = sources or {}
+    return [(b.name, FMU_SOURCE.format(sources.get(b.name, b.name)), _connectors(b), {})
+            for b in blocks]
+
+
 def _flat(params: dict[str, dict[str, float]]) -> dict[str, float]:
     return {f"{comp}.{k}": v for comp, vals in params.items() for k, v in vals.items()}
 
@@ -68,10 +82,16 @@ def files() -> dict[str, str]:
                                      if k in ("m", "Ixx", "Iyy", "Izz")}
         out[f"{var}.ssv"] = ssv_text(var, _flat({k: v for k, v in changed.items() if v}))
     for system, blocks in SYSTEM_BLOCKS.items():
-        comps = [(b.name, FMU_SOURCE.format(b.name), _connectors(b), {}) for b in blocks]
+        comps = components(blocks)
         for case, suffix in (("ground", ""), ("aerial", "-aerial")):
             out[f"{system}{suffix}.ssd"] = ssd_text(f"{system}{suffix}", comps, wiring(blocks),
                                                     bound_ssv=f"{case}.ssv")
+    from fmus.native.build import MODEL_IDENTIFIER  # the native plant's FMU file name
+
+    blocks = SYSTEM_BLOCKS["pcstsm"]
+    out["pcstsm-native.ssd"] = ssd_text(
+        "pcstsm", components(blocks, {QUADROTOR_PLANT.name: MODEL_IDENTIFIER}), wiring(blocks),
+        bound_ssv="ground.ssv")
     return out
 
 

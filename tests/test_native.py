@@ -40,11 +40,11 @@ from fmpy.fmi2 import (
 )
 from fmpy.validation import validate_fmu
 
-from fmus.native.build import MODEL_IDENTIFIER, native_ssd_text
+from fmus.native.build import MODEL_IDENTIFIER
 from fmus.reference import input_signal
 from orchestration.fmu import FmuError, FmuFile, FmuInstance, LogBook
 from orchestration.master import System, simulate
-from orchestration.systems import SYSTEMS_DIR, system_file, variation_files
+from orchestration.systems import SYSTEMS_DIR, files, system_file, variation_files
 from plant.quadrotor import QUADROTOR_PLANT, Quadrotor, check_state, rk4_step
 from plant.target import Target
 from plant.variables import DivergenceError, ParameterError
@@ -265,7 +265,7 @@ def test_model_description_equals_the_python_plants(native_fmu, fmu_dir):
 
 def test_native_system_file_differs_only_in_the_plant_source():
     native = SYSTEMS_DIR / "pcstsm-native.ssd"
-    assert native.read_text() == native_ssd_text(), "python -m fmus.native.build --write-ssd"
+    assert native.read_text() == files()["pcstsm-native.ssd"], "python -m orchestration.systems"
     a = ET.parse(system_file("pcstsm", "ground")).getroot()
     b = ET.parse(native).getroot()
     ea, eb = list(a.iter()), list(b.iter())

@@ -16,8 +16,8 @@ generates
 The value references are the variables' positions in the Block (parameters, inputs, outputs).
 The build is deterministic: the GUID is a hash of the C source, the header and the XML.
 
-``--write-ssd`` also (re)writes ``orchestration/systems/pcstsm-native.ssd``: ``pcstsm.ssd`` with
-the QuadrotorPlant component's ``source`` pointing at this FMU, and nothing else changed.
+The system file that uses it, ``orchestration/systems/pcstsm-native.ssd``, is generated with
+the others by ``python -m orchestration.systems`` (fmus/ knows no systems).
 """
 
 from __future__ import annotations
@@ -43,8 +43,6 @@ SOURCE = HERE / "quadrotor_plant.c"
 HEADER = "quadrotor_plant_vars.h"
 MODEL_IDENTIFIER = "QuadrotorPlantC"
 BLOCK = QUADROTOR_PLANT
-SYSTEMS = ROOT / "orchestration" / "systems"
-SSD_SOURCE = 'source="../../fmus/build/{}.fmu"'
 
 #: gcc flags. -ffp-contract=off: no fused multiply-add, so every product and sum is rounded as
 #: in Python (results bit for bit equal to plant/quadrotor.py); no -ffast-math for the same
@@ -277,29 +275,14 @@ def build(dest: Path = BUILD_DIR, cc: str = "gcc") -> Path:
     return fmu
 
 
-def native_ssd_text() -> str:
-    """``pcstsm.ssd`` with the QuadrotorPlant component's source pointing at the native FMU."""
-    text = (SYSTEMS / "pcstsm.ssd").read_text()
-    old, new = SSD_SOURCE.format(BLOCK.name), SSD_SOURCE.format(MODEL_IDENTIFIER)
-    if text.count(old) != 1:
-        raise ValueError(f"pcstsm.ssd has {text.count(old)} occurrences of {old}, expected 1")
-    return text.replace(old, new)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m fmus.native.build",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("-d", "--dest", type=Path, default=BUILD_DIR, help="output folder")
     ap.add_argument("--cc", default="gcc", help="C compiler (default gcc)")
-    ap.add_argument("--write-ssd", action="store_true",
-                    help="also rewrite orchestration/systems/pcstsm-native.ssd")
     args = ap.parse_args(argv)
     path = build(args.dest, args.cc)
     print(f"built {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
-    if args.write_ssd:
-        ssd = SYSTEMS / "pcstsm-native.ssd"
-        ssd.write_text(native_ssd_text())
-        print(f"wrote {ssd.relative_to(ROOT)}")
     return 0
 
 
