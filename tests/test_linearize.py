@@ -1,4 +1,4 @@
-"""Linearized loop checks (orchestration/linearize.py, docs/linearization.md).
+"""Linearized loop checks (orchestration/linearize/, docs/linearization.md).
 
 The FMU tests take the ``fmu_dir`` session fixture of tests/conftest.py (the FMUs built in a
 subprocess); everything else runs on the Python models.
