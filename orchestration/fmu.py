@@ -18,6 +18,7 @@ import tempfile
 import zipfile
 from collections import deque
 from pathlib import Path
+from types import MappingProxyType
 from typing import NamedTuple
 
 from fmpy import extract, read_model_description
@@ -99,6 +100,7 @@ class LogBook:
 
     def __init__(self, keep: int = 200, echo_level: int | None = None, stream=None):
         self.lines: dict[str, deque] = {}
+        self.entries: dict[str, deque] = {}  # (status, category, text) by instance name
         self.worst: dict[str, int] = {}  # the worst status each instance has logged
         self.keep = keep
         self.echo_level, self.stream = echo_level, stream
@@ -109,6 +111,9 @@ class LogBook:
         text = message.decode(errors="replace") if isinstance(message, bytes) else str(message)
         line = f"[{STATUS.get(status, status)}] {text}"
         self.lines.setdefault(name, deque(maxlen=self.keep)).append(line)
+        category = category.decode(errors="replace") if isinstance(category, bytes) else category
+        self.entries.setdefault(name, deque(maxlen=self.keep)).append(
+            (int(status), category or "", text))
         if isinstance(status, int) and status > self.worst.get(name, 0):
             self.worst[name] = status
         if self.echo_level is not None and status >= self.echo_level:
@@ -116,6 +121,11 @@ class LogBook:
 
     def of(self, name: str) -> list[str]:
         return list(self.lines.get(name, ()))
+
+    def messages(self, name: str, status: int | None = None) -> list[str]:
+        """The texts instance ``name`` logged (of one ``status`` only, if given)."""
+        return [text for s, _, text in self.entries.get(name, ())
+                if status is None or s == status]
 
     def close(self) -> None:
         """Stop collecting (call after every instance of this book is freed)."""
@@ -345,6 +355,9 @@ class FmuInstance:
         if fmi_logger is not None:
             f = {n: _logged(self.slave, n, fn) for n, fn in f.items()}
         self._f = f
+        #: every raw FMI function of this instance (fmpy's table; logged if asked), for callers
+        #: that need the status itself, e.g. tests of the call sequence: ``fmi[name](c, ...)``
+        self.fmi = MappingProxyType(f)
         self.c = self.slave.component
         self.raw = RawCalls(f["fmi2GetReal"], f["fmi2SetReal"], f["fmi2DoStep"])
         self.feedthrough = fmu.feedthrough()

@@ -402,17 +402,12 @@ class Cosimulation:
         # which ports read outputs and which set inputs in each half of the exchange
         # (orchestration/schedule.py): Gauss-Seidel sets a feedthrough port's inputs just
         # before reading its outputs, in causal order; Jacobi reads everything first
-        if self.mode == "jacobi":
-            self._early_in = []
-            self._late_in = [p for p in ports if p.n_in]
-        else:
-            self._early_in = [p for p in ports if p.n_in and p.feedthrough]
-            self._late_in = [p for p in ports if p.n_in and not p.feedthrough]
-        self._reads = [p for p in ports if p.n_out]
-        early = {id(p) for p in self._early_in}
-        # one list in causal order: (port, set its inputs first?, read its outputs?)
-        self._first = [(p, id(p) in early, p.n_out > 0) for p in ports
-                       if id(p) in early or p.n_out]
+        jacobi = self.mode == "jacobi"
+        early = [bool(p.n_in and p.feedthrough and not jacobi) for p in ports]
+        # (port, set its inputs first?, read its outputs?) in causal order, then the rest
+        self._first = [(p, e, p.n_out > 0) for p, e in zip(ports, early, strict=True)
+                       if e or p.n_out]
+        self._late_in = [p for p, e in zip(ports, early, strict=True) if p.n_in and not e]
 
     @property
     def time(self) -> float:
@@ -706,6 +701,7 @@ class Cosimulation:
                 inst, comp = port.inst, self.system.components[port.name]
                 inst.reset(t0)
                 book.lines.pop(port.name, None)  # so set_start sees this run's messages only
+                book.entries.pop(port.name, None)
                 inst.setup(t0, {**comp.parameters, **over.get(port.name, {})})
             for port in ports:
                 port.inst.call("enterInitializationMode", t0)

@@ -26,7 +26,7 @@ import fmpy
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-from orchestration.fmu import drop_sink, log_callbacks
+from orchestration.fmu import drop_sink, log_callbacks, to_fmi
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
@@ -113,14 +113,18 @@ class Instance:
         return self.fmu
 
     def set(self, values: Mapping[str, float]) -> None:
-        """Set Real and Integer variables by name (one fmi2SetReal / fmi2SetInteger each)."""
-        reals = [(self.vr[n], float(v)) for n, v in values.items() if self.var[n].type == "Real"]
-        ints = [(self.vr[n], int(v)) for n, v in values.items() if self.var[n].type == "Integer"]
+        """Set variables by name, converted by their type as the master does
+        (``orchestration.fmu.to_fmi``): one fmi2SetReal / fmi2SetInteger / fmi2SetBoolean per
+        type present."""
+        by_type: dict[str, tuple[list, list]] = {}
+        for n, v in values.items():
+            refs, vals = by_type.setdefault(self.var[n].type, ([], []))
+            refs.append(self.vr[n])
+            vals.append(to_fmi(self.var[n], v))
         fmu = self._use()
-        if reals:
-            fmu.setReal([r for r, _ in reals], [v for _, v in reals])
-        if ints:
-            fmu.setInteger([r for r, _ in ints], [v for _, v in ints])
+        setters = {"Real": fmu.setReal, "Integer": fmu.setInteger, "Boolean": fmu.setBoolean}
+        for kind, (refs, vals) in by_type.items():
+            setters[kind](refs, vals)
 
     def set_inputs(self, u: Sequence[float]) -> None:
         if self.inputs:

@@ -211,10 +211,10 @@ class DiscardOnce:
 
 
 def _inject(co, t_fail, times=1):
-    i = next(i for i, e in enumerate(co._step_plan) if e[0].name == "QuadrotorPlant")
-    inst, c, do_step = co._step_plan[i]
-    fake = DiscardOnce(do_step, t_fail, times)
-    co._step_plan[i] = (inst, c, fake)
+    """Put a DiscardOnce in front of the plant port's raw fmi2DoStep (the master's loop calls
+    ``port.do_step``)."""
+    port = next(p for p in co._run.ports if p.name == "QuadrotorPlant")
+    port.do_step = fake = DiscardOnce(port.do_step, t_fail, times)
     return fake
 
 

@@ -101,17 +101,15 @@ _CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(fmpy.free)
 
 
 class Plant:
-    """One native plant instance over fmpy's raw FMI functions; calls return the status."""
+    """One native plant instance: the project's FmuInstance, called through its raw FMI
+    functions (``inst.fmi``) so that every call returns its status."""
 
     def __init__(self, fmu: Path, name: str = "plant"):
-        self.md = read_model_description(str(fmu))
+        self.inst = FmuInstance(name, FmuFile(fmu), _BOOK)
+        self.md = self.inst.file.md
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.name = name
-        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=_unzipped(fmu),
-                               modelIdentifier=MODEL_IDENTIFIER, instanceName=name)
-        self.f = self.slave._functions
-        self.slave.instantiate(callbacks=_CALLBACKS, loggingOn=True)
-        self.c = self.slave.component
+        self.f, self.c = self.inst.fmi, self.inst.c
         self.ins = [self.vr[n] for n in QUADROTOR_PLANT.input_names]
         self.outs = [self.vr[n] for n in QUADROTOR_PLANT.output_names]
 
@@ -183,10 +181,10 @@ class Plant:
                                                   ctypes.byref(state)), state
 
     def messages(self, status=None) -> list[str]:
-        return [m for i, s, _, m in LOG if i == self.name and (status is None or s == status)]
+        return _BOOK.messages(self.name, status)
 
     def free(self) -> None:
-        self.f["fmi2FreeInstance"](self.c)  # the library stays loaded (fmpy would unload it)
+        self.inst.free()  # fmi2Terminate (refused or not) and fmi2FreeInstance; library stays
 
 
 _UNZIPPED: dict[Path, str] = {}
@@ -879,20 +877,19 @@ def _in_fmpy(fmu, n, outs):
     inst = FmuInstance("in_fmpy", FmuFile(fmu), _BOOK)
     vrs = (ctypes.c_uint * len(outs))(*[v.valueReference for v in outs])
     buf = (ctypes.c_double * len(outs))()
-    inst.slave.setupExperiment(startTime=0.0)
-    inst.slave.enterInitializationMode()
-    inst.slave.exitInitializationMode()
+    inst.initialize(0.0)
     rows = []
     for k in range(n + 1):
         if k:
-            inst.slave.doStep((k - 1) * H, H)
+            inst.do_step((k - 1) * H, H)
         inst.get_real(vrs, buf, k * H)
         rows.append([k * H, *buf])
     inst.free()
     return rows
 
 
-_BOOK = LogBook()  # lives as long as the process (fmpy's logger proxy keeps the last one)
+# lives as long as the process (fmpy's logger proxy keeps the last one); Plant reads it back
+_BOOK = LogBook(keep=100_000)
 
 
 def test_c_host_needs_libpython_for_pythonfmu(host, fmu_dir, tmp_path):
@@ -928,3 +925,50 @@ def test_bench_step_costs_run(native_fmu, fmu_dir):
 
     costs = step_costs({"py": fmu_dir / "QuadrotorPlant.fmu", "c": native_fmu}, 1, 50)
     assert all(min(c.values()) > 0 for c in costs.values()) and len(costs["c"]) == 3
+
+
+# -- the project's FMU driver on the native plant: statuses and values in one place ----------------
+def test_fmu_instance_tells_discard_error_and_fatal_apart(native_fmu):
+    from orchestration.fmu import FmuDiscard, FmuFatal
+
+    inst = FmuInstance("driver_status", FmuFile(native_fmu), _BOOK)
+    try:
+        inst.initialize(0.0, {"m": 0.5})
+        inst.set_values({"U1": 4.9})
+        inst.do_step(0.0, H)
+        before = inst.get_values(QUADROTOR_PLANT.output_names)
+        inst.set_values({"U2": 50.0})  # flips it within one long step: the plant discards it
+        with pytest.raises(FmuDiscard) as discard:
+            inst.do_step(H, 0.05)
+        assert discard.value.status == DISCARD and not inst.fatal
+        assert "answered Discard to fmi2DoStep(0.001, 0.05) at t=0.001 s" in str(discard.value)
+        assert "left |phi| < pi/2" in str(discard.value)  # the FMU's own log line
+        assert inst.get_values(QUADROTOR_PLANT.output_names) == before  # usable, state kept
+        with pytest.raises(FmuError) as error:  # a fixed parameter after initialization
+            inst.set_values({"m": 0.6}, t=H)
+        assert error.value.status == ERROR and not isinstance(error.value, FmuDiscard)
+        assert "answered Error to setting m=0.6 at t=0.001 s" in str(error.value)
+        assert "parameter m is fixed" in str(error.value)
+        with pytest.raises(FmuFatal) as fatal:  # no FMU call answers Fatal here: the class map
+            inst.check(4, "fmi2DoStep", 0.002)
+        assert fatal.value.status == 4 and inst.fatal  # free() must now leave it alone
+        assert inst.check(1, "fmi2GetReal", 0.0) == 1  # a Warning passes
+    finally:
+        inst.fatal = False  # the native plant survives a Fatal we only pretended
+        inst.free()
+
+
+def test_fmu_instance_converts_values_by_their_type(native_fmu):
+    inst = FmuInstance("driver_values", FmuFile(native_fmu), _BOOK)
+    try:
+        inst.setup(0.0, {"d2_mode": 1.0, "m": 1})  # Integer from a float, Real from an int
+        inst.call("enterInitializationMode", 0.0)  # values can be read from here on
+        assert inst.get_values(["d2_mode", "m"]) == [1, 1.0]
+        assert type(inst.get_values(["d2_mode"])[0]) is int
+        with pytest.raises(FmuError, match=r"driver_values\.d2_mode is an Integer; 0.5 is not"):
+            inst.set_values({"d2_mode": 0.5})
+        with pytest.raises(FmuError, match="driver_values has no variable 'mass'"):
+            inst.set_values({"mass": 1.0})
+        assert inst.get_values(["d2_mode"]) == [1]  # the refused values changed nothing
+    finally:
+        inst.free()
