@@ -519,18 +519,10 @@ def cmd_campaign_report(args) -> int:
     return 0
 
 
-def parser() -> argparse.ArgumentParser:
+def _simulate_parser(sub) -> None:
+    """``quadtrack simulate``: the options of ``fmpy simulate`` and the master's own."""
     from .master import MAX_RETRIES
-    from .scenarios import VARIATIONS
     from .schedule import MODES
-
-    ap = argparse.ArgumentParser(prog="quadtrack", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = ap.add_subparsers(dest="command", required=True)
-
-    p = sub.add_parser("build", help="build the FMUs into fmus/build/")
-    p.add_argument("--dest", default=str(FMU_DIR), help="output folder (default fmus/build)")
-    p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("simulate", help="simulate an SSP system (or one FMU) with our master",
                        description="Options follow `fmpy simulate` (README.md lists them).")
@@ -566,6 +558,38 @@ def parser() -> argparse.ArgumentParser:
                    f"(default {MAX_RETRIES}; 0: stop at the first Discard)")
     p.set_defaults(func=cmd_simulate)
 
+
+def _campaign_parsers(sub) -> None:
+    """``quadtrack campaign`` and ``quadtrack campaign-report``."""
+    p = sub.add_parser("campaign", help="a Monte-Carlo campaign of a TOML spec on Dask workers")
+    p.add_argument("spec", type=Path, help="campaign spec (.toml, see docs/campaigns.md)")
+    p.add_argument("--out", type=Path, required=True,
+                   help="results folder; running again on it resumes")
+    p.add_argument("--workers", type=int, default=None,
+                   help="worker processes of the local cluster (default: cores; 0: serial)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--save-traces", action="store_true",
+                   help="also store every run's record (DIR/traces/)")
+    p.set_defaults(func=cmd_campaign)
+
+    p = sub.add_parser("campaign-report", help="write DIR/report.md again from DIR's runs")
+    p.add_argument("dir", type=Path, help="a campaign's --out folder")
+    p.set_defaults(func=cmd_campaign_report)
+
+
+def parser() -> argparse.ArgumentParser:
+    from .scenarios import VARIATIONS
+
+    ap = argparse.ArgumentParser(prog="quadtrack", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("build", help="build the FMUs into fmus/build/")
+    p.add_argument("--dest", default=str(FMU_DIR), help="output folder (default fmus/build)")
+    p.set_defaults(func=cmd_build)
+    _simulate_parser(sub)
+
     p = sub.add_parser("reproduce", help="every paper scenario: tables, figures, report")
     p.add_argument("--out", default="out", help="output folder (default out/)")
     p.add_argument("--stop-time", type=_positive, default=20.0)
@@ -593,21 +617,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--print-every", type=_positive, default=0.25)
     p.set_defaults(func=cmd_demo)
 
-    p = sub.add_parser("campaign", help="a Monte-Carlo campaign of a TOML spec on Dask workers")
-    p.add_argument("spec", type=Path, help="campaign spec (.toml, see docs/campaigns.md)")
-    p.add_argument("--out", type=Path, required=True,
-                   help="results folder; running again on it resumes")
-    p.add_argument("--workers", type=int, default=None,
-                   help="worker processes of the local cluster (default: cores; 0: serial)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
-    p.add_argument("--save-traces", action="store_true",
-                   help="also store every run's record (DIR/traces/)")
-    p.set_defaults(func=cmd_campaign)
-
-    p = sub.add_parser("campaign-report", help="write DIR/report.md again from DIR's runs")
-    p.add_argument("dir", type=Path, help="a campaign's --out folder")
-    p.set_defaults(func=cmd_campaign_report)
+    _campaign_parsers(sub)
     return ap
 
 

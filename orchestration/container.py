@@ -34,6 +34,7 @@ from fmpy.model_description import (
     Unknown,
 )
 
+from .fmu import to_fmi
 from .master import System
 from .paths import BUILD_DIR
 from .systems import system_file
@@ -46,7 +47,7 @@ def _values(system: System, comp, v: ModelVariable):
     given = system.components[comp.name].parameters.get(v.name)
     if given is None:
         return v.start
-    return str(int(given)) if v.type == "Integer" else repr(float(given))
+    return repr(to_fmi(v, given))
 
 
 def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .fmu import FmuError, FmuFile, FmuInstance, LogBook
+from .fmu import FmuError, FmuFile, FmuInstance, LogBook, to_fmi
 from .results import Results
 from .schedule import causal_order, check_mode
 from .ssp import ComponentDesc, SystemDesc, SystemFileError, read_ssd
@@ -178,8 +178,10 @@ class System:
                 v = f.variables.get(p)
                 if v is None or v.causality not in ("parameter", "input"):
                     raise SystemFileError(f"{desc.path}: {c.name} has no parameter {p!r}")
-                if v.type == "Integer" and float(value) != int(float(value)):
-                    raise SystemFileError(f"{desc.path}: {c.name}.{p} is an Integer, got {value!r}")
+                try:
+                    to_fmi(v, value, f"{c.name}.")  # the type's check, before any FMU runs
+                except FmuError as exc:
+                    raise SystemFileError(f"{desc.path}: {exc}") from None
             self.components[c.name] = comp
         seen = {}
         for se, sc, ee, ec in desc.connections:
