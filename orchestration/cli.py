@@ -24,8 +24,10 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-FMU_DIR = ROOT / "fmus" / "build"
+from .linearize.cli import add_arguments as linearize_arguments
+from .paths import BUILD_DIR, ROOT
+
+FMU_DIR = BUILD_DIR
 
 
 def _positive(text: str) -> float:
@@ -413,10 +415,9 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_linearize(args) -> int:
-    from .linearize import main as linearize_main
+    from .linearize.cli import run
 
-    argv = ["--out", str(args.out)] if args.out else []
-    return linearize_main(argv)
+    return run(args)
 
 
 def cmd_variables(args) -> int:
@@ -428,7 +429,7 @@ def cmd_variables(args) -> int:
 
 def cmd_demo(args) -> int:
     from .inprocess import SimulationError, run
-    from .metrics import attitude_error_inf, distance
+    from .metrics import RHO_D, attitude_error_inf, distance
     from .scenarios import scenario
 
     sc = scenario(args.case, args.variation, "pcstsm", args.stop_time)
@@ -437,7 +438,7 @@ def cmd_demo(args) -> int:
     except SimulationError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
-    err = distance(res) - 2.0
+    err = distance(res) - RHO_D
     att = attitude_error_inf(res)
     print(f"{sc.name}: in-process, fixed step {args.step:g} s, {args.stop_time:g} s")
     print(f"{'t [s]':>8} {'rho - rho_d [m]':>16} {'|e_att| [rad]':>14}")
@@ -521,18 +522,10 @@ def cmd_campaign_report(args) -> int:
     return 0
 
 
-def parser() -> argparse.ArgumentParser:
+def _simulate_parser(sub) -> None:
+    """``quadtrack simulate``: the options of ``fmpy simulate`` and the master's own."""
     from .master import MAX_RETRIES
-    from .scenarios import VARIATIONS
     from .schedule import MODES
-
-    ap = argparse.ArgumentParser(prog="quadtrack", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = ap.add_subparsers(dest="command", required=True)
-
-    p = sub.add_parser("build", help="build the FMUs into fmus/build/")
-    p.add_argument("--dest", default=str(FMU_DIR), help="output folder (default fmus/build)")
-    p.set_defaults(func=cmd_build)
 
     p = sub.add_parser("simulate", help="simulate an SSP system (or one FMU) with our master",
                        description="Options follow `fmpy simulate` (README.md lists them).")
@@ -568,33 +561,9 @@ def parser() -> argparse.ArgumentParser:
                    f"(default {MAX_RETRIES}; 0: stop at the first Discard)")
     p.set_defaults(func=cmd_simulate)
 
-    p = sub.add_parser("reproduce", help="every paper scenario: tables, figures, report")
-    p.add_argument("--out", default="out", help="output folder (default out/)")
-    p.add_argument("--stop-time", type=_positive, default=20.0)
-    p.add_argument("--step", type=_positive, default=1e-3)
-    p.add_argument("--output-interval", type=_positive, default=1e-2)
-    p.add_argument("--route", choices=("master", "inprocess"), default="master",
-                   help="master: our master over the FMUs (default); inprocess: the models")
-    p.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
-    p.add_argument("--no-linearize", dest="linearize", action="store_false",
-                   help="leave the linearization section out of the report")
-    p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser("linearize", help="python-control checks of the loops")
-    p.add_argument("--out", default=None, help="output folder (default out/linearize)")
-    p.set_defaults(func=cmd_linearize)
-
-    p = sub.add_parser("variables", help="print the variables of every FMU")
-    p.set_defaults(func=cmd_variables)
-
-    p = sub.add_parser("demo", help="the ground scenario in-process; errors over time")
-    p.add_argument("--case", choices=("ground", "aerial"), default="ground")
-    p.add_argument("--variation", choices=tuple(VARIATIONS), default="disturbed")
-    p.add_argument("--stop-time", type=_positive, default=10.0)
-    p.add_argument("--step", type=_positive, default=1e-3)
-    p.add_argument("--print-every", type=_positive, default=0.25)
-    p.set_defaults(func=cmd_demo)
-
+def _campaign_parsers(sub) -> None:
+    """``quadtrack campaign`` and ``quadtrack campaign-report``."""
     p = sub.add_parser("campaign", help="a Monte-Carlo campaign of a TOML spec on Dask workers")
     p.add_argument("spec", type=Path, help="campaign spec (.toml, see docs/campaigns.md)")
     p.add_argument("--out", type=Path, required=True,
@@ -610,6 +579,48 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("campaign-report", help="write DIR/report.md again from DIR's runs")
     p.add_argument("dir", type=Path, help="a campaign's --out folder")
     p.set_defaults(func=cmd_campaign_report)
+
+
+def parser() -> argparse.ArgumentParser:
+    from .scenarios import VARIATIONS
+
+    ap = argparse.ArgumentParser(prog="quadtrack", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("build", help="build the FMUs into fmus/build/")
+    p.add_argument("--dest", default=str(FMU_DIR), help="output folder (default fmus/build)")
+    p.set_defaults(func=cmd_build)
+    _simulate_parser(sub)
+
+    p = sub.add_parser("reproduce", help="every paper scenario: tables, figures, report")
+    p.add_argument("--out", default="out", help="output folder (default out/)")
+    p.add_argument("--stop-time", type=_positive, default=20.0)
+    p.add_argument("--step", type=_positive, default=1e-3)
+    p.add_argument("--output-interval", type=_positive, default=1e-2)
+    p.add_argument("--route", choices=("master", "inprocess"), default="master",
+                   help="master: our master over the FMUs (default); inprocess: the models")
+    p.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
+    p.add_argument("--no-linearize", dest="linearize", action="store_false",
+                   help="leave the linearization section out of the report")
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("linearize", help="python-control checks of the loops")
+    linearize_arguments(p)  # linearize's own options, --quick and --no-fmu included
+    p.set_defaults(func=cmd_linearize)
+
+    p = sub.add_parser("variables", help="print the variables of every FMU")
+    p.set_defaults(func=cmd_variables)
+
+    p = sub.add_parser("demo", help="the ground scenario in-process; errors over time")
+    p.add_argument("--case", choices=("ground", "aerial"), default="ground")
+    p.add_argument("--variation", choices=tuple(VARIATIONS), default="disturbed")
+    p.add_argument("--stop-time", type=_positive, default=10.0)
+    p.add_argument("--step", type=_positive, default=1e-3)
+    p.add_argument("--print-every", type=_positive, default=0.25)
+    p.set_defaults(func=cmd_demo)
+
+    _campaign_parsers(sub)
     return ap
 
 

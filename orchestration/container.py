@@ -34,19 +34,20 @@ from fmpy.model_description import (
     Unknown,
 )
 
+from .fmu import to_fmi
 from .master import System
+from .paths import BUILD_DIR
 from .systems import system_file
 
 NAME = "QuadrotorTracking"
-ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_OUT = ROOT / "fmus" / "build" / f"{NAME}.fmu"
+DEFAULT_OUT = BUILD_DIR / f"{NAME}.fmu"
 
 
 def _values(system: System, comp, v: ModelVariable):
     given = system.components[comp.name].parameters.get(v.name)
     if given is None:
         return v.start
-    return str(int(given)) if v.type == "Integer" else repr(float(given))
+    return repr(to_fmi(v, given))
 
 
 def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
