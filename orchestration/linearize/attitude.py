@@ -11,9 +11,9 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
+from contract.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, STATE
 from controllers.stsm import STSM, STSM_ATTITUDE_CONTROLLER
 from plant.quadrotor import QUADROTOR_PLANT, Quadrotor
-from contract.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, STATE
 
 from .systems import (
     AXES,

@@ -12,8 +12,8 @@ import control as ct
 import numpy as np
 from scipy.linalg import expm
 
-from plant.quadrotor import Quadrotor, rk4_step
 from contract.signals import STATE
+from plant.quadrotor import Quadrotor, rk4_step
 
 from .systems import PLANT, PLANT_INPUTS, PSI_HOVER, _plant_params, plant_system
 

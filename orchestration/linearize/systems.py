@@ -9,10 +9,10 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
+from contract.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, STATE, THRUST_TORQUES
 from controllers.apfpc import APFPC, APFPC_POSITION_CONTROLLER, position_law, thrust_and_attitude
 from controllers.stsm import STSM, STSM_ATTITUDE_CONTROLLER
 from plant.quadrotor import QUADROTOR_PLANT, derivatives, rk4_step
-from contract.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, STATE, THRUST_TORQUES
 
 AXES = ("phi", "theta", "psi")
 AXIS_LABEL = {"phi": "roll φ", "theta": "pitch θ", "psi": "yaw ψ"}
