@@ -1,14 +1,16 @@
-"""Build the native QuadrotorPlant FMU: ``python -m fmus.native.build [-d DIR]``.
+"""Build the native twins of every block: ``python -m fmus.native.build [-d DIR] [NAME...]``.
 
-Writes ``DIR/QuadrotorPlantC.fmu`` (default ``fmus/build/``): ``fmus/native/quadrotor_plant.c``
-compiled with gcc against the FMI 2.0 headers fmpy ships (``fmpy/c-code``), as
-``binaries/<platform>/QuadrotorPlantC.so``, with the sources under ``sources/``.
+Writes ``DIR/<Block>C.fmu`` (default ``fmus/build/``) for each entry of :data:`TWINS`: the
+shared FMI glue ``fmi2_glue.c`` and the block's model file (e.g. ``plant.c``) compiled with gcc
+against the FMI 2.0 headers fmpy ships (``fmpy/c-code``), as
+``binaries/<platform>/<Block>C.so``, with the sources under ``sources/`` (and a
+``buildDescription.xml``), so that ``fmpy compile`` rebuilds it. The plant's FMU is both
+Co-Simulation and Model Exchange.
 
-Nothing of the contract is written twice. From ``plant.quadrotor.QUADROTOR_PLANT`` this module
-generates
+Nothing of the contract is written twice. From each block's ``Block`` this module generates
 
-* ``quadrotor_plant_vars.h``: value references, names, kinds, defaults, ranges (and their
-  wording, ``Parameter.bounds_text()``) and the GUID, which the C code reads;
+* ``model_vars.h``: value references, names, kinds, tunability, defaults, ranges (and their
+  wording, ``Parameter.bounds_text()``), relations and the GUID, which the C code reads;
 * ``modelDescription.xml``: a skeleton in the shape pythonfmu writes, passed through the same
   ``fmus.build.rewrite_model_description`` as the Python FMUs, so names, causalities, units,
   start values, min/max, descriptions and ModelStructure are those of ``QuadrotorPlant.fmu``.
@@ -32,16 +34,60 @@ import tempfile
 import uuid
 import xml.etree.ElementTree as ET
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
+from fmus.blocks import BY_NAME, block_of
 from plant.quadrotor import HALF_PI, QUADROTOR_PLANT
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
 BUILD_DIR = ROOT / "fmus" / "build"
-SOURCE = HERE / "quadrotor_plant.c"
-HEADER = "quadrotor_plant_vars.h"
-MODEL_IDENTIFIER = "QuadrotorPlantC"
+GLUE = HERE / "fmi2_glue.c"
+INTERFACE = HERE / "qt_model.h"
+HEADER = "model_vars.h"
+
+
+@dataclass(frozen=True)
+class Twin:
+    """A native twin: the Block it implements (``fmus.blocks`` name), its model file, the C
+    prefix of the model functions, the size of the model's internal state and whether it
+    also offers Model Exchange."""
+
+    block_name: str
+    source: str
+    prefix: str
+    nx: int
+    me: bool = False
+
+    @property
+    def model_identifier(self) -> str:
+        return f"{self.block_name}C"
+
+    @property
+    def block(self):
+        return block_of(BY_NAME[self.block_name])
+
+    @property
+    def kind(self) -> str:
+        return BY_NAME[self.block_name].kind
+
+    @property
+    def sources(self) -> list[Path]:
+        return [GLUE, HERE / self.source, INTERFACE, HERE / "lagrange.h"]
+
+
+TWINS = (
+    Twin("QuadrotorPlant", "plant.c", "plant", 12, me=True),
+    Twin("TargetTrajectory", "target.c", "target", 0),
+    Twin("PaperDisturbance", "disturbance.c", "disturbance", 0),
+    Twin("APFPCPositionController", "apfpc.c", "apfpc", 6),
+    Twin("STSMAttitudeController", "stsm.c", "stsm", 16),
+    Twin("SMC2Controller", "smc2.c", "smc2", 4),
+)
+TWIN_BY_NAME = {t.block_name: t for t in TWINS}
+PLANT = TWINS[0]
+MODEL_IDENTIFIER = PLANT.model_identifier  # the plant's (tests, pcstsm-native.ssd)
 BLOCK = QUADROTOR_PLANT
 SYSTEMS = ROOT / "orchestration" / "systems"
 SSD_SOURCE = 'source="../../fmus/build/{}.fmu"'
@@ -54,24 +100,31 @@ CFLAGS = ["-std=c99", "-O2", "-fPIC", "-ffp-contract=off", "-fno-fast-math",
 LDFLAGS = ["-shared", "-Wl,-z,defs", "-lm"]
 
 PLACEHOLDER = "@GUID@"
-KINDS = ("QT_PARAM_REAL", "QT_PARAM_INTEGER", "QT_INPUT", "QT_OUTPUT")
+KINDS = ("QT_PARAM_REAL", "QT_PARAM_INTEGER", "QT_CALCULATED", "QT_INPUT", "QT_OUTPUT",
+         "QT_DERIVATIVE")
+C_KIND = {"plant": "QT_PLANT", "source": "QT_SOURCE", "controller": "QT_CONTROLLER"}
 
 
-def variables(block=BLOCK) -> list[tuple[int, str, str, float, object]]:
-    """``(value reference, name, kind, start, Parameter or Signal)`` in Block order."""
+def variables(block=BLOCK, me: bool = False) -> list[tuple[int, str, str, float, object]]:
+    """``(value reference, name, kind, start, Parameter or Signal)`` in runtime.py's order:
+    parameters, calculated parameters, inputs, outputs (the value references of the Python
+    FMU), then with ``me`` the derivatives ``der(<state>)`` of the Model Exchange interface."""
     rows = []
     for p in block.parameters:
         kind = "QT_PARAM_INTEGER" if p.kind == "Integer" else "QT_PARAM_REAL"
         rows.append((len(rows), p.name, kind, float(p.default), p))
-    if block.calculated:
-        raise ValueError(f"{block.name}: calculated parameters are not supported here")
-    for s in block.inputs:
-        rows.append((len(rows), s.name, "QT_INPUT", float(s.start), s))
-    for s in block.outputs:
-        rows.append((len(rows), s.name, "QT_OUTPUT", 0.0, s))
+    for sig, _ in block.calculated:
+        rows.append((len(rows), sig.name, "QT_CALCULATED", 0.0, sig))
+    for sig in block.inputs:
+        rows.append((len(rows), sig.name, "QT_INPUT", float(sig.start), sig))
+    for sig in block.outputs:
+        rows.append((len(rows), sig.name, "QT_OUTPUT", 0.0, sig))
     for _, name, _, _, _ in rows:
         if not (name.isascii() and name.isidentifier()):
             raise ValueError(f"{block.name}: variable name {name!r} is not a C identifier")
+    if me:
+        for sig in block.outputs:
+            rows.append((len(rows), f"der({sig.name})", "QT_DERIVATIVE", 0.0, sig))
     return rows
 
 
@@ -87,25 +140,31 @@ def _c_string(text: str) -> str:
     return f'"{text}"'
 
 
-def _array(ctype: str, name: str, items) -> str:
-    items = list(items)
-    return f"static const {ctype} {name}[QT_NVR] = {{\n    " + ",\n    ".join(items) + "\n};"
+def _array(ctype: str, name: str, items, size: str = "QT_NVR") -> str:
+    items = list(items) or ["0"]  # ISO C has no empty arrays
+    return f"static const {ctype} {name}[{size}] = {{\n    " + ",\n    ".join(items) + "\n};"
 
 
-def header_text(guid: str = PLACEHOLDER, block=BLOCK) -> str:
-    """The C header the FMU source includes, generated from the Block."""
-    rows = variables(block)
+def header_text(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> str:
+    """The C header the glue and the model file include, generated from the Block."""
+    block = twin.block
+    rows = variables(block, twin.me)
+    by_name = {r[1]: r[0] for r in rows}
+
+    def first(kind):
+        vrs = [r[0] for r in rows if r[2] == kind]
+        if vrs != list(range(vrs[0], vrs[0] + len(vrs))) if vrs else False:
+            raise ValueError(f"{block.name}: {kind} value references are not consecutive")
+        return (vrs[0] if vrs else 0), len(vrs)
+
+    in_first, n_in = first("QT_INPUT")
+    out_first, n_out = first("QT_OUTPUT")
+    der_first, _ = first("QT_DERIVATIVE")
     params = [r for r in rows if r[2].startswith("QT_PARAM")]
-    ins = [r for r in rows if r[2] == "QT_INPUT"]
-    outs = [r for r in rows if r[2] == "QT_OUTPUT"]
-    if [r[0] for r in ins] != list(range(ins[0][0], ins[0][0] + len(ins))) or \
-            [r[0] for r in outs] != list(range(outs[0][0], outs[0][0] + len(outs))):
-        raise ValueError("inputs and outputs must have consecutive value references")
     maxchoices = max([len(p[4].choices or ()) for p in params] + [1])
 
     def param(r, attr, default="0"):
-        p = r[4] if r[2].startswith("QT_PARAM") else None
-        return attr(p) if p is not None else default
+        return attr(r[4]) if r[2].startswith("QT_PARAM") else default
 
     def bound_arrays(end):
         """QT_HAS_<END>, QT_<END>, QT_<END>_OPEN for ``end`` in (min, max)."""
@@ -125,31 +184,40 @@ def header_text(guid: str = PLACEHOLDER, block=BLOCK) -> str:
     def choices(r):
         return list(r[4].choices or ()) if r[2] == "QT_PARAM_INTEGER" else []
 
+    rel = block.relations
+    for x in rel:
+        if x.op not in ("<", "<="):
+            raise ValueError(f"{block.name}: relation {x} is not < or <=")
     lines = [
-        f"/* generated by fmus/native/build.py from the {block.name} Block"
-        " (plant/quadrotor.py): do not edit */",
-        "#ifndef QUADROTOR_PLANT_VARS_H",
-        "#define QUADROTOR_PLANT_VARS_H",
+        f"/* generated by fmus/native/build.py from the {block.name} Block: do not edit */",
+        "#ifndef MODEL_VARS_H",
+        "#define MODEL_VARS_H",
         "",
-        f"#define QT_MODEL_IDENTIFIER {_c_string(MODEL_IDENTIFIER)}",
+        f"#define QT_MODEL_IDENTIFIER {_c_string(twin.model_identifier)}",
         f"#define QT_BLOCK_NAME {_c_string(block.name)}",
         f"#define QT_GUID {_c_string(guid)}",
+        f"#define QT_PREFIX {twin.prefix}",
+        f"#define QT_BLOCK_KIND {C_KIND[twin.kind]}",
+        f"#define QT_NX {twin.nx}",
+        *(["#define QT_HAS_ME 1", f"#define QT_DERIVATIVE_FIRST {der_first}"] if twin.me else []),
         f"#define QT_HALF_PI {_c_double(HALF_PI)}",
         f"#define QT_NVR {len(rows)}",
-        f"#define QT_INPUT_FIRST {ins[0][0]}",
-        f"#define QT_NINPUTS {len(ins)}",
-        f"#define QT_OUTPUT_FIRST {outs[0][0]}",
-        f"#define QT_NOUTPUTS {len(outs)}",
+        f"#define QT_INPUT_FIRST {in_first}",
+        f"#define QT_NINPUTS {n_in}",
+        f"#define QT_OUTPUT_FIRST {out_first}",
+        f"#define QT_NOUTPUTS {n_out}",
         f"#define QT_MAXCHOICES {maxchoices}",
+        f"#define QT_NRELATIONS {len(rel)}",
         "",
         "enum { " + ", ".join(KINDS) + " };",
         "",
     ]
-    lines += [f"#define VR_{name} {vr}" for vr, name, _, _, _ in rows]
+    lines += [f"#define VR_{name} {vr}" for vr, name, _, _, _ in rows if name.isidentifier()]
     lines += [
         "",
         _array("char *const", "QT_NAME", (_c_string(r[1]) for r in rows)),
         _array("int", "QT_KIND", (r[2] for r in rows)),
+        _array("int", "QT_TUNABLE", (param(r, lambda p: str(int(p.tunable))) for r in rows)),
         _array("double", "QT_START", (_c_double(r[3]) for r in rows)),
         *(a for end in ("min", "max") for a in bound_arrays(end)),
         _array("char *const", "QT_BOUNDS", (param(r, lambda p: _c_string(p.bounds_text()),
@@ -160,6 +228,10 @@ def header_text(guid: str = PLACEHOLDER, block=BLOCK) -> str:
         + ",\n    ".join("{" + ", ".join(str(int(k)) for k in (choices(r) or [0])) + "}"
                          for r in rows)
         + "\n};",
+        _array("int", "QT_REL_LEFT", (str(by_name[x.left]) for x in rel), "QT_NRELATIONS + 1"),
+        _array("int", "QT_REL_RIGHT", (str(by_name[x.right]) for x in rel), "QT_NRELATIONS + 1"),
+        _array("int", "QT_REL_STRICT", (str(int(x.op == "<")) for x in rel),
+               "QT_NRELATIONS + 1"),
         "",
         "#endif",
         "",
@@ -167,61 +239,111 @@ def header_text(guid: str = PLACEHOLDER, block=BLOCK) -> str:
     return "\n".join(lines)
 
 
-def _skeleton(guid: str, block=BLOCK) -> bytes:
+def _skeleton(twin: Twin, guid: str) -> bytes:
     """modelDescription.xml as pythonfmu would write it for this Block (before the rewrite)."""
+    block = twin.block
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "2.0", "modelName": block.name, "guid": guid,
-        "description": f"{block.description} (native C, model identifier {MODEL_IDENTIFIER})",
+        "description": f"{block.description} (native C, model identifier "
+                       f"{twin.model_identifier})",
         "generationTool": "quadtrack fmus/native/build.py (gcc)",
         "variableNamingConvention": "structured", "author": "quadtrack", "license": "MIT",
     })
-    cs = ET.SubElement(root, "CoSimulation", {
-        "modelIdentifier": MODEL_IDENTIFIER, "needsExecutionTool": "false",
-        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
-        "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUstate": "true",
-        "canSerializeFMUstate": "true", "canNotUseMemoryManagementFunctions": "true",
-        "providesDirectionalDerivative": "false",
-    })
-    src = ET.SubElement(cs, "SourceFiles")
-    ET.SubElement(src, "File", name=SOURCE.name)
+    common = {"modelIdentifier": twin.model_identifier, "needsExecutionTool": "false",
+              "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUstate": "true",
+              "canSerializeFMUstate": "true", "canNotUseMemoryManagementFunctions": "true",
+              "providesDirectionalDerivative": "false"}
+    interfaces = []
+    if twin.me:
+        interfaces.append(ET.SubElement(root, "ModelExchange", {
+            **common, "completedIntegratorStepNotNeeded": "false"}))
+    interfaces.append(ET.SubElement(root, "CoSimulation", {
+        **common, "canHandleVariableCommunicationStepSize": "true",
+        "canInterpolateInputs": "false"}))
+    for element in interfaces:
+        src = ET.SubElement(element, "SourceFiles")
+        for f in twin.sources:
+            if f.suffix == ".c":
+                ET.SubElement(src, "File", name=f.name)
     cats = ET.SubElement(root, "LogCategories")
     for status in ("Warning", "Discard", "Error", "Fatal"):
         ET.SubElement(cats, "Category", name=f"logStatus{status}",
                       description=f"Log messages with fmi2{status} status.")
     ET.SubElement(cats, "Category", name="logAll", description="Log all messages.")
     mv = ET.SubElement(root, "ModelVariables")
-    for vr, name, kind, start, _ in variables(block):
+    index = {}
+    for vr, name, kind, start, _ in variables(twin.block, twin.me):
         attrs = {"name": name, "valueReference": str(vr)}
         if kind.startswith("QT_PARAM"):
             attrs.update(causality="parameter", variability="fixed")
+        elif kind == "QT_CALCULATED":
+            attrs.update(causality="calculatedParameter", variability="fixed",
+                         initial="calculated")
         elif kind == "QT_INPUT":
             attrs.update(causality="input", variability="continuous")
-        else:
+        elif kind == "QT_OUTPUT":
             attrs.update(causality="output", variability="continuous", initial="calculated")
+        else:
+            attrs.update(causality="local", variability="continuous", initial="calculated")
+        index[name] = len(index) + 1
         sv = ET.SubElement(mv, "ScalarVariable", attrs)
         if kind == "QT_PARAM_INTEGER":
             ET.SubElement(sv, "Integer", start=str(int(start)))
-        elif kind == "QT_OUTPUT":
+        elif kind in ("QT_OUTPUT", "QT_CALCULATED"):
             ET.SubElement(sv, "Real")
+        elif kind == "QT_DERIVATIVE":
+            ET.SubElement(sv, "Real", derivative=str(index[name[4:-1]]))
         else:  # pythonfmu's format; the rewrite replaces the parameters' with exact decimals
             ET.SubElement(sv, "Real", start=f"{start:.16g}")
     ET.SubElement(root, "ModelStructure")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def model_description(guid: str = PLACEHOLDER, block=BLOCK) -> bytes:
-    """The FMU's modelDescription.xml: the skeleton through fmus.build's rewrite."""
+def model_description(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> bytes:
+    """The FMU's modelDescription.xml: the skeleton through fmus.build's rewrite (plus, for
+    Model Exchange, the derivatives in ModelStructure)."""
     from fmus.build import rewrite_model_description
 
-    return rewrite_model_description(_skeleton(guid, block), block)
+    text = rewrite_model_description(_skeleton(twin, guid), twin.block)
+    if not twin.me:
+        return text
+    root = ET.fromstring(text)
+    ms = root.find("ModelStructure")
+    index = {sv.get("name"): i for i, sv in
+             enumerate(root.find("ModelVariables").findall("ScalarVariable"), start=1)}
+    ders = ET.Element("Derivatives")
+    for s in twin.block.outputs:  # each derivative depends on the states and all inputs
+        deps = [index[n] for n in (*twin.block.output_names, *twin.block.input_names)]
+        ET.SubElement(ders, "Unknown", index=str(index[f"der({s.name})"]),
+                      dependencies=" ".join(map(str, sorted(deps))))
+    ms.insert(1, ders)
+    init = ms.find("InitialUnknowns")
+    for s in twin.block.outputs:
+        ET.SubElement(init, "Unknown", index=str(index[f"der({s.name})"]))
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def guid_of(block=BLOCK) -> str:
-    """A GUID that changes exactly when the C source, the header or the XML change."""
-    h = hashlib.sha256(SOURCE.read_bytes())
-    h.update(header_text(PLACEHOLDER, block).encode())
-    h.update(model_description(PLACEHOLDER, block))
+def guid_of(twin: Twin = PLANT) -> str:
+    """A GUID that changes exactly when the C sources, the header or the XML change."""
+    h = hashlib.sha256()
+    for f in twin.sources:
+        h.update(f.read_bytes())
+    h.update(header_text(twin, PLACEHOLDER).encode())
+    h.update(model_description(twin, PLACEHOLDER))
     return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=5)) + "}"
+
+
+def build_description(twin: Twin) -> str:
+    """sources/buildDescription.xml (FMI 3.0 style, read by fmpy's compile): the two C files
+    with the flags that keep the results bit for bit."""
+    files = "\n".join(f'    <SourceFile name="{f.name}"/>' for f in twin.sources
+                      if f.suffix == ".c")
+    return (f'<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
+            f'  <BuildConfiguration modelIdentifier="{twin.model_identifier}">\n'
+            f'   <SourceFileSet language="C99" compilerOptions="-ffp-contract=off">\n'
+            f'{files}\n    <PreprocessorDefinition name="QT_TWIN" value="1"/>\n'
+            f'   </SourceFileSet>\n  </BuildConfiguration>\n</fmiBuildDescription>\n')
 
 
 def fmi_headers() -> Path:
@@ -241,40 +363,59 @@ def platform() -> str:
     return fmpy.platform
 
 
-def compile_library(src_dir: Path, out: Path, cc: str = "gcc") -> None:
-    """Compile ``src_dir/quadrotor_plant.c`` (next to the generated header) into ``out``."""
+def compile_library(src_dir: Path, out: Path, twin: Twin = PLANT, cc: str = "gcc") -> None:
+    """Compile the glue and the model file in ``src_dir`` (next to the generated header) into
+    ``out``."""
     cmd = [cc, *CFLAGS, f"-I{src_dir}", f"-I{fmi_headers()}", "-o", str(out),
-           str(src_dir / SOURCE.name), *LDFLAGS]
+           *(str(src_dir / f.name) for f in twin.sources if f.suffix == ".c"), *LDFLAGS]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
-        raise RuntimeError(f"compiling the native plant failed:\n$ {' '.join(cmd)}\n"
+        raise RuntimeError(f"compiling {twin.model_identifier} failed:\n$ {' '.join(cmd)}\n"
                            f"{proc.stdout}{proc.stderr}")
     if proc.stderr.strip():  # warnings: show them, they are bugs to fix
         print(proc.stderr, file=sys.stderr)
 
 
-def build(dest: Path = BUILD_DIR, cc: str = "gcc") -> Path:
-    """Write ``dest/QuadrotorPlantC.fmu``; returns its path."""
+def write_sources(twin: Twin, directory: Path, guid: str | None = None) -> list[Path]:
+    """The twin's C sources and generated header in ``directory``; returns their paths."""
+    directory.mkdir(parents=True, exist_ok=True)
+    out = []
+    for f in twin.sources:
+        shutil.copy2(f, directory / f.name)
+        out.append(directory / f.name)
+    (directory / HEADER).write_text(header_text(twin, guid or guid_of(twin)))
+    out.append(directory / HEADER)
+    return out
+
+
+def build(dest: Path = BUILD_DIR, cc: str = "gcc", twin: Twin = PLANT) -> Path:
+    """Write ``dest/<Block>C.fmu``; returns its path."""
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
-    guid = guid_of()
-    header = header_text(guid)
-    md = model_description(guid)
-    lib_name = f"{MODEL_IDENTIFIER}.so"
-    fmu = dest / f"{MODEL_IDENTIFIER}.fmu"
+    guid = guid_of(twin)
+    md = model_description(twin, guid)
+    ident = twin.model_identifier
+    lib_name = f"{ident}.so"
+    fmu = dest / f"{ident}.fmu"
     with tempfile.TemporaryDirectory(prefix="quadtrack_native_") as t:
         tmp = Path(t)
-        shutil.copy2(SOURCE, tmp / SOURCE.name)
-        (tmp / HEADER).write_text(header)
-        compile_library(tmp, tmp / lib_name, cc)
+        files = write_sources(twin, tmp, guid)
+        compile_library(tmp, tmp / lib_name, twin, cc)
         part = fmu.with_suffix(".fmu.part")
         with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("modelDescription.xml", md)
             z.write(tmp / lib_name, f"binaries/{platform()}/{lib_name}")
-            z.write(tmp / SOURCE.name, f"sources/{SOURCE.name}")
-            z.write(tmp / HEADER, f"sources/{HEADER}")
+            for f in files:
+                z.write(f, f"sources/{f.name}")
+            z.writestr("sources/buildDescription.xml", build_description(twin))
         part.replace(fmu)
     return fmu
+
+
+def build_all(dest: Path = BUILD_DIR, cc: str = "gcc", names=None) -> list[Path]:
+    """Every twin (or those of the Blocks ``names``); returns the FMU paths."""
+    twins = [TWIN_BY_NAME[n] for n in names] if names else list(TWINS)
+    return [build(dest, cc, t) for t in twins]
 
 
 def native_ssd_text() -> str:
@@ -289,13 +430,17 @@ def native_ssd_text() -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m fmus.native.build",
                                  description=__doc__.split("\n")[0])
+    ap.add_argument("names", nargs="*", help=f"Blocks (default all: {', '.join(TWIN_BY_NAME)})")
     ap.add_argument("-d", "--dest", type=Path, default=BUILD_DIR, help="output folder")
     ap.add_argument("--cc", default="gcc", help="C compiler (default gcc)")
     ap.add_argument("--write-ssd", action="store_true",
                     help="also rewrite orchestration/systems/pcstsm-native.ssd")
     args = ap.parse_args(argv)
-    path = build(args.dest, args.cc)
-    print(f"built {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
+    unknown = [n for n in args.names if n not in TWIN_BY_NAME]
+    if unknown:
+        ap.error(f"unknown block(s) {', '.join(unknown)}; known: {', '.join(TWIN_BY_NAME)}")
+    for path in build_all(args.dest, args.cc, args.names):
+        print(f"built {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
     if args.write_ssd:
         ssd = SYSTEMS / "pcstsm-native.ssd"
         ssd.write_text(native_ssd_text())

@@ -1,0 +1,108 @@
+/* APFPCPositionController's law: controllers/apfpc.py (position_law, thrust_and_attitude,
+ * advance), in the Python operation order. Internal state x: d̂1 (3, N), then e_v of the last
+ * outputs (3, m/s). */
+#include <math.h>
+#include <stdio.h>
+
+#include "model_vars.h"
+#include "qt_model.h"
+
+/* apf_b(): the repulsion magnitude b (m/s), a calculated parameter. */
+int QT_FN(prepare)(QtCtx *c)
+{
+    double *r = c->r;
+    const double e = exp((r[VR_rho_d] - r[VR_rho_min]) / r[VR_c]);
+    if (isinf(e)) { /* Python's math.exp raises OverflowError */
+        snprintf(c->why, c->nwhy, "OverflowError: math range error");
+        return QT_FAIL;
+    }
+    r[VR_b] = r[VR_k] * e;
+    return QT_OK;
+}
+
+void QT_FN(reset)(QtCtx *c)
+{
+    int j;
+    for (j = 0; j < 6; j++) c->x[j] = 0.0;
+}
+
+/* apf_gradient(): J'(ρ), m/s. */
+static double gradient(double rho, double a, double k, double b, double c, double rho_min,
+                       double rho_max)
+{
+    const double rs = rho < rho_min ? rho_min : (rho > rho_max ? rho_max : rho);
+    return a * (k - b * exp(-(rs - rho_min) / c));
+}
+
+/* apf_curvature(): J''(ρ) inside (ρmin, ρmax), 0 outside, 1/s. */
+static double curvature(double rho, double a, double b, double c, double rho_min,
+                        double rho_max)
+{
+    if (rho <= rho_min || rho >= rho_max) return 0.0;
+    return a * b / c * exp(-(rho - rho_min) / c);
+}
+
+int QT_FN(outputs)(QtCtx *c, double t, double *y)
+{
+    const double *r = c->r, *u = c->r + QT_INPUT_FIRST;
+    const double m = r[VR_m], g = r[VR_g], a = r[VR_a], k = r[VR_k], b = r[VR_b], cc = r[VR_c];
+    const double rho_min = r[VR_rho_min], rho_max = r[VR_rho_max];
+    const double gain = r[VR_alpha] + r[VR_beta], psi_d = r[VR_psi_ref];
+    const double px = u[0] - u[6], py = u[1] - u[7], pz = u[2] - u[8];
+    const double wx = u[3] - u[9], wy = u[4] - u[10], wz = u[5] - u[11];
+    const double tax = u[12], tay = u[13], taz = u[14];
+    double *d_hat = c->x, *ev = c->x + 3;
+    (void)t;
+    /* position_law() */
+    const double rho = sqrt(px * px + py * py + pz * pz);
+    if (!(rho > 1e-9)) {
+        char v[40];
+        qt_repr(rho, v, sizeof v);
+        snprintf(c->why, c->nwhy, "rho=%s: the quadrotor is at the target, n is undefined", v);
+        return QT_DIVERGED;
+    }
+    const double nx = px / rho, ny = py / rho, nz = pz / rho;
+    const double j1 = gradient(rho, a, k, b, cc, rho_min, rho_max);
+    const double j2 = curvature(rho, a, b, cc, rho_min, rho_max);
+    const double tt = j1 / rho;
+    const double nv = (j2 - tt) * (nx * wx + ny * wy + nz * wz);
+    const double hx = nv * nx + tt * wx, hy = nv * ny + tt * wy, hz = nv * nz + tt * wz;
+    const double ex = wx + j1 * nx, ey = wy + j1 * ny, ez = wz + j1 * nz;
+    const double Ux = tax - hx - gain * ex - j1 * nx - d_hat[0] / m;
+    const double Uy = tay - hy - gain * ey - j1 * ny - d_hat[1] / m;
+    const double Uz = taz - hz - gain * ez - j1 * nz - d_hat[2] / m;
+    ev[0] = ex;
+    ev[1] = ey;
+    ev[2] = ez;
+    /* thrust_and_attitude() */
+    const double w = Uz + g;
+    const double U1 = m * sqrt(Ux * Ux + Uy * Uy + w * w);
+    const double cp = cos(psi_d), sp = sin(psi_d);
+    const double arg = U1 > 0.0 ? m * (Ux * sp - Uy * cp) / U1 : 0.0;
+    y[0] = U1;
+    y[1] = asin(arg > 1.0 ? 1.0 : (arg < -1.0 ? -1.0 : arg));
+    y[2] = atan2(Ux * cp + Uy * sp, w);
+    y[3] = psi_d;
+    y[4] = rho;
+    return QT_OK;
+}
+
+/* advance(): d̂1 += λ1·e_v·dt with the e_v of the last outputs. */
+int QT_FN(advance)(QtCtx *c, double t, double h)
+{
+    const double g = c->r[VR_lam1] * h;
+    double *d = c->x, *e = c->x + 3;
+    (void)t;
+    d[0] = d[0] + g * e[0];
+    d[1] = d[1] + g * e[1];
+    d[2] = d[2] + g * e[2];
+    return QT_OK;
+}
+
+const char *QT_FN(check)(const QtCtx *c)
+{
+    (void)c;
+    return NULL;
+}
+
+QT_DEFINE_INFO;

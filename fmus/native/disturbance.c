@@ -1,0 +1,50 @@
+/* PaperDisturbance's law: plant/disturbance.py, d1(t) and d2(t) times scale, in the Python
+ * operation order. No state. */
+#include <math.h>
+#include <stdio.h>
+
+#include "model_vars.h"
+#include "qt_model.h"
+
+int QT_FN(prepare)(QtCtx *c)
+{
+    (void)c;
+    return QT_OK;
+}
+
+void QT_FN(reset)(QtCtx *c) { (void)c; }
+
+int QT_FN(outputs)(QtCtx *c, double t, double *y)
+{
+    const double w = 0.1 * 3.141592653589793; /* _W = 0.1 * math.pi */
+    const double scale = c->r[VR_scale];
+    const double arg = w * t;
+    if (isinf(arg)) { /* Python's math.sin raises here */
+        snprintf(c->why, c->nwhy, "math domain error");
+        return QT_FAIL;
+    }
+    const double s = sin(arg), co = cos(arg);
+    y[0] = scale * 0.1 * s;
+    y[1] = scale * 0.1 * co;
+    y[2] = scale * 0.1 * co;
+    y[3] = scale * (0.3 * s + 0.1);
+    y[4] = scale * (0.4 * co + 0.1);
+    y[5] = scale * (0.5 * s + 0.2);
+    return QT_OK;
+}
+
+int QT_FN(advance)(QtCtx *c, double t, double h)
+{
+    (void)c;
+    (void)t;
+    (void)h;
+    return QT_OK;
+}
+
+const char *QT_FN(check)(const QtCtx *c)
+{
+    (void)c;
+    return NULL;
+}
+
+QT_DEFINE_INFO;

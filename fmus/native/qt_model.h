@@ -1,0 +1,89 @@
+/* The interface between the shared FMI 2.0 glue (fmi2_glue.c) and one block's model file.
+ *
+ * A model file holds only the physics or the law of its block. It sees the block's values by
+ * value reference (r: parameters, calculated parameters, inputs and outputs; Integer parameters
+ * are stored as doubles, as in fmus/runtime.py) and its own internal state x, and implements
+ * five functions named <prefix>_<what> (QT_FN). The glue does everything FMI: call sequence,
+ * checks of parameters and inputs, logging, FMU state.
+ *
+ * The generated header model_vars.h (fmus/native/build.py, from the block's Block) defines
+ * the value references (VR_<name>), QT_PREFIX and the tables the glue reads.
+ */
+#ifndef QT_MODEL_H
+#define QT_MODEL_H
+
+#include <math.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Python's repr() of a float (shortest round-trip digits, "nan", "inf", "1.0"), so that the
+ * messages read as the Python blocks' do. */
+static inline void qt_repr(double v, char *buf, size_t n)
+{
+    int p;
+    if (isnan(v)) { snprintf(buf, n, "nan"); return; }
+    if (isinf(v)) { snprintf(buf, n, v > 0 ? "inf" : "-inf"); return; }
+    for (p = 15; p <= 17; p++) {
+        snprintf(buf, n, "%.*g", p, v);
+        if (strtod(buf, NULL) == v) break;
+    }
+    if (!strpbrk(buf, ".e")) strncat(buf, ".0", n - strlen(buf) - 1);
+}
+
+#define QT_MAXNX 32 /* internal state size limit of any model */
+
+/* Results of a model function. QT_DIVERGED: the state would leave the model's domain (the
+ * Python models' DivergenceError; a step is then discarded). QT_FAIL: any other failure (the
+ * Python ValueError/ArithmeticError). The reason is written to why. */
+enum { QT_OK = 0, QT_DIVERGED = 1, QT_FAIL = 2 };
+
+typedef struct {
+    double *r;    /* values by value reference */
+    double *x;    /* the model's internal state, QT_MAXNX doubles */
+    char *why;    /* the reason of a failure, nwhy bytes */
+    size_t nwhy;
+} QtCtx;
+
+/* Which static information a model exposes to a program that links it without the glue
+ * (fmus/native/floor.c): the generated tables. */
+typedef struct {
+    const char *block;
+    int kind; /* QT_PLANT, QT_SOURCE, QT_CONTROLLER */
+    int nvr, input_first, ninputs, output_first, noutputs;
+    const char *const *name;
+    const double *start;
+} QtInfo;
+
+enum { QT_PLANT, QT_SOURCE, QT_CONTROLLER };
+
+#define QT_CAT2(a, b) a##_##b
+#define QT_CAT(a, b) QT_CAT2(a, b)
+#define QT_FN(what) QT_CAT(QT_PREFIX, what)
+
+/* Calculated parameters from the parameters (APF&PC's b); QT_FAIL if they give no model. */
+int QT_FN(prepare)(QtCtx *c);
+/* The internal state from the parameters (what the Python model's reset() does). */
+void QT_FN(reset)(QtCtx *c);
+/* The outputs at time t into y (QT_NOUTPUTS). A controller reads its inputs (checked finite by
+ * the glue) and may update its state as the Python outputs() does. */
+int QT_FN(outputs)(QtCtx *c, double t, double *y);
+/* Advance over [t, t+h] with the inputs held: the plant's RK4 step (state unchanged on
+ * QT_DIVERGED), a controller's advance(h); nothing for a source. */
+int QT_FN(advance)(QtCtx *c, double t, double h);
+/* NULL if x is a state the model could be in, else why not (for deserialized states). */
+const char *QT_FN(check)(const QtCtx *c);
+extern const QtInfo QT_FN(info);
+#ifdef QT_HAS_ME
+/* Model Exchange (the plant): the time derivative dx of the continuous state x (QT_NX). */
+void QT_FN(derivatives)(QtCtx *c, const double *x, double *dx);
+#endif
+
+/* A model file ends with QT_DEFINE_INFO; the tables come from model_vars.h. */
+#define QT_DEFINE_INFO                                                                       \
+    const QtInfo QT_FN(info) = {QT_BLOCK_NAME,   QT_BLOCK_KIND, QT_NVR,      QT_INPUT_FIRST, \
+                                QT_NINPUTS,      QT_OUTPUT_FIRST, QT_NOUTPUTS, QT_NAME,      \
+                                QT_START}
+
+#endif

@@ -1,0 +1,240 @@
+"""The native C twins of every block (fmus/native/, issue 13) against their Python FMUs.
+
+* equality: each twin's outputs on the reference inputs (fmus/reference.py) equal the Python
+  FMU's bit for bit, and so do the all-native systems in closed loop;
+* errors and call sequence: one matrix of call sequences run on the Python FMU and on its
+  twin; every call's status and every log line must be the same;
+* tunable parameters between steps, FMU state, sources rebuild, Model Exchange.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+from pathlib import Path
+
+import pytest
+
+from fmus.native.build import TWINS
+from fmus.reference import input_signal
+from orchestration.fmu import FmuFile, FmuInstance, LogBook
+
+ROOT = Path(__file__).resolve().parent.parent
+OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
+H = 1e-3
+NAMES = [t.block_name for t in TWINS]
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+
+
+@pytest.fixture(scope="module")
+def twin_dir(tmp_path_factory, build_in_subprocess) -> Path:
+    """Every twin, freshly built in a subprocess."""
+    out = tmp_path_factory.mktemp("twins")
+    proc = build_in_subprocess("fmus.native.build", out)
+    assert "warning" not in proc.stderr, proc.stderr  # gcc -Wall -Wextra -pedantic: clean
+    return out
+
+
+class Driver:
+    """One instance over the raw FMI functions; every call returns its status and the log
+    lines it produced."""
+
+    def __init__(self, path: Path, instance: str = "blk"):
+        self.file = FmuFile(path)
+        self.book = LogBook()
+        self.inst = FmuInstance(instance, self.file, self.book)
+        self.name = instance
+        self.f = self.inst.slave._functions
+        self.c = self.inst.c
+        md = self.file.md
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.type = {v.name: v.type for v in md.modelVariables}
+        self.ins = [v.name for v in md.modelVariables if v.causality == "input"]
+        self.outs = [v.name for v in md.modelVariables if v.causality == "output"]
+        self.seen = 0
+
+    def _new_lines(self) -> list[str]:
+        lines = self.book.of(self.name)
+        new, self.seen = lines[self.seen:], len(lines)
+        return new
+
+    def call(self, fn: str, *args) -> tuple[int, list[str]]:
+        return int(self.f[fn](self.c, *args)), self._new_lines()
+
+    def set(self, **values):
+        vrs = [self.vr[n] if isinstance(n, str) else n for n in values]
+        ints = [self.type.get(n) == "Integer" for n in values]
+        if all(ints) and ints:
+            return self.call("fmi2SetInteger", (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
+                             (ctypes.c_int * len(vrs))(*map(int, values.values())))
+        return self.call("fmi2SetReal", (ctypes.c_uint * len(vrs))(*vrs), len(vrs),
+                         (ctypes.c_double * len(vrs))(*values.values()))
+
+    def set_inputs(self, u):
+        return self.set(**dict(zip(self.ins, u, strict=True))) if self.ins else (OK, [])
+
+    def get(self, names=None):
+        names = self.outs if names is None else names
+        vrs = [self.vr[n] for n in names]
+        buf = (ctypes.c_double * len(vrs))()
+        status, lines = self.call("fmi2GetReal", (ctypes.c_uint * len(vrs))(*vrs), len(vrs), buf)
+        return status, lines, list(buf)
+
+    def setup(self, t0=0.0):
+        return self.call("fmi2SetupExperiment", 0, 0.0, t0, 0, 0.0)
+
+    def enter(self):
+        return self.call("fmi2EnterInitializationMode")
+
+    def exit(self):
+        return self.call("fmi2ExitInitializationMode")
+
+    def init(self):
+        assert self.setup() == (OK, [])
+        assert self.enter() == (OK, [])
+        assert self.exit() == (OK, [])
+
+    def step(self, t, h=H):
+        return self.call("fmi2DoStep", t, h, 1)
+
+    def free(self):
+        self.inst.free()
+
+
+def _pair(name, fmu_dir, twin_dir, instance="blk"):
+    return (Driver(fmu_dir / f"{name}.fmu", instance),
+            Driver(twin_dir / f"{name}C.fmu", instance))
+
+
+def _reference_run(d: Driver, name: str, n: int) -> list[list[float]]:
+    """fmpy's Co-Simulation sampling (fmus/reference.py): inputs at t_k, doStep(t_k, h),
+    outputs at t_k + h."""
+    d.init()
+    status, lines, y = d.get()
+    assert (status, lines) == (OK, [])
+    rows = [y]
+    for k in range(n):
+        t = k * H
+        assert d.set_inputs(input_signal(name, t)) == (OK, [])
+        assert d.step(t) == (OK, [])
+        status, lines, y = d.get()
+        assert (status, lines) == (OK, [])
+        rows.append(y)
+    return rows
+
+
+# -- equality -------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", NAMES)
+def test_twin_equals_the_python_fmu_bit_for_bit(name, fmu_dir, twin_dir):
+    py, nat = _pair(name, fmu_dir, twin_dir)
+    assert nat.outs == py.outs and nat.ins == py.ins
+    a, b = _reference_run(py, name, 2000), _reference_run(nat, name, 2000)
+    py.free()
+    nat.free()
+    assert len(a) == len(b) == 2001
+    assert max(abs(v) for row in a for v in row) > 0.05  # not a run of zeros
+    assert a[1:] != a[:-1]  # the outputs move
+    bad = [(k, i) for k, (ra, rb) in enumerate(zip(a, b, strict=True))
+           for i, (x, y) in enumerate(zip(ra, rb, strict=True)) if x != y]
+    assert not bad, (bad[:5], [(a[k][i], b[k][i]) for k, i in bad[:5]])
+
+
+# -- errors and the call sequence: the same statuses and log lines as the Python FMU ------------
+def _first(d: Driver, tunable: bool):
+    """A parameter of the block that is (not) tunable, or None."""
+    for v in d.file.md.modelVariables:
+        if v.causality == "parameter" and (v.variability == "tunable") == tunable:
+            return v
+    return None
+
+
+def _scenarios(name):
+    """name -> function(driver) returning the list of (status, log lines, [outputs]) of each
+    call. Every function starts from a just instantiated instance."""
+    def seq(*steps):
+        def run(d):
+            return [s(d) for s in steps]
+        return run
+
+    def init(d):
+        return d.setup() + d.enter() + d.exit()
+
+    def step(k):
+        def run(d):
+            if d.ins:
+                d.set_inputs(input_signal(name, k * H))
+            return d.step(k * H)
+        return run
+
+    def get(d):
+        return d.get()
+
+    def bad_input(d):
+        return d.set(**{d.ins[0]: math.nan}) if d.ins else (OK, [])
+
+    def fixed(d):
+        v = _first(d, tunable=False)
+        return d.set(**{v.name: float(v.start)}) if v else (OK, [])
+
+    def tunable(scale):
+        def run(d):
+            v = _first(d, tunable=True)
+            if v is None:
+                return (OK, [])
+            return d.set(**{v.name: float(v.start) * scale + (0.5 if scale != 1 else 0.0)})
+        return run
+
+    def out_of_range(d):
+        for v in d.file.md.modelVariables:
+            if v.causality == "parameter" and v.min is not None:
+                return d.set(**{v.name: float(v.min) - 1.0})
+        return d.set(**{d.file.md.modelVariables[0].name: math.inf})
+
+    def set_output(d):
+        return d.set(**{d.outs[0]: 1.0})
+
+    def unknown_vr(d):
+        return d.call("fmi2SetReal", (ctypes.c_uint * 1)(999), 1, (ctypes.c_double * 1)(1.0))
+
+    return {
+        "step before initialization": seq(step(0), get, step(0)),
+        "exit before enter": seq(lambda d: d.exit(), step(0)),
+        "enter twice": seq(lambda d: d.setup(), lambda d: d.enter(), lambda d: d.enter()),
+        "setup in initialization": seq(lambda d: d.setup(), lambda d: d.enter(),
+                                       lambda d: d.setup()),
+        "terminate in initialization": seq(lambda d: d.setup(), lambda d: d.enter(),
+                                           lambda d: d.call("fmi2Terminate")),
+        "get when instantiated": seq(get),
+        "fixed parameter after initialization": seq(init, step(0), fixed, step(1), get),
+        "tunable parameter between steps": seq(init, step(0), step(1), tunable(2.0), get,
+                                               step(2), get, step(3), get),
+        "non-finite input": seq(init, step(0), bad_input, get, lambda d: d.step(H),
+                                 lambda d: d.step(H)),
+        "step size 0": seq(init, lambda d: d.step(0.0, 0.0), step(0)),
+        "parameter out of range": seq(lambda d: d.setup(), out_of_range, lambda d: d.enter(),
+                                      lambda d: d.exit()),
+        "set an output": seq(set_output, init),
+        "unknown value reference": seq(unknown_vr, init),
+        "terminate and reset": seq(init, step(0), lambda d: d.call("fmi2Terminate"),
+                                   step(1), lambda d: d.call("fmi2Reset"), init, step(0), get),
+    }
+
+
+SCENARIOS = list(_scenarios("x"))
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+@pytest.mark.parametrize("name", NAMES)
+def test_errors_and_call_sequence_match_the_python_fmu(name, scenario, fmu_dir, twin_dir):
+    py, nat = _pair(name, fmu_dir, twin_dir, instance="inst")
+    run = _scenarios(name)[scenario]
+    a, b = run(py), run(nat)
+    py.free()
+    nat.free()
+    assert b == a
+    source = not py.ins  # a source has no inputs and no fixed parameters
+    if scenario not in ("tunable parameter between steps", "terminate and reset") and not (
+            source and scenario in ("non-finite input", "fixed parameter after initialization")):
+        assert any(s == ERROR for s, *_ in a)  # the scenario does provoke an error
