@@ -237,10 +237,11 @@ def test_fmpy_validate_is_clean(native_fmu):
 def test_fmu_contents_are_built_not_committed(native_fmu):
     names = zipfile.ZipFile(native_fmu).namelist()
     assert f"binaries/{fmpy.platform}/{MODEL_IDENTIFIER}.so" in names
-    assert "modelDescription.xml" in names and "sources/quadrotor_plant.c" in names
+    assert "modelDescription.xml" in names and "sources/plant.c" in names
+    assert "sources/fmi2_glue.c" in names and "sources/model_vars.h" in names
     tracked = subprocess.run(["git", "ls-files", "fmus/native"], cwd=ROOT, capture_output=True,
                              text=True).stdout.split()
-    assert not [f for f in tracked if f.endswith((".so", ".fmu", ".o", ".h"))], tracked
+    assert not [f for f in tracked if f.endswith((".so", ".fmu", ".o", "model_vars.h"))], tracked
 
 
 def test_model_description_equals_the_python_plants(native_fmu, fmu_dir):
