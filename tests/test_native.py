@@ -209,9 +209,21 @@ def plant(native_fmu, request):
 
 
 def refused(p: Plant, call: str, state: str, remedy: str) -> str:
-    """The one log line of a call refused in an FMI state (the Python FMUs' wording too)."""
-    return (f"QuadrotorPlant '{p.name}': {call} is not allowed in state {state} "
-            f"(call {remedy} first)")
+    """The one log line of a call refused in an FMI state (the Python FMUs' wording): the
+    hint names ``remedy`` or, for a call that only initialization allows, says it is over."""
+    if remedy == "over":
+        hint = ("only allowed before fmi2EnterInitializationMode; fmi2Reset starts over"
+                if call == "fmi2SetupExperiment" or call == ENTER else
+                "initialization is over; fmi2Reset starts over")
+    else:
+        hint = f"call {remedy} first"
+    return f"QuadrotorPlant '{p.name}': {call} is not allowed in state {state} ({hint})"
+
+
+def in_error(p: Plant, first: str) -> str:
+    """The line of a doStep refused in Error: it names the error the instance is stuck on."""
+    return (f"QuadrotorPlant '{p.name}': fmi2DoStep is not allowed in state Error (no step "
+            f"after the error \"{first}\"; fmi2Reset clears it)")
 
 
 def fixed(p: Plant, name: str) -> str:
@@ -253,13 +265,17 @@ def test_model_description_equals_the_python_plants(native_fmu, fmu_dir):
     assert not nat.coSimulation.needsExecutionTool
     fields = ("name", "causality", "variability", "initial", "type", "unit", "start", "min",
               "max", "description", "declaredType")
-    assert len(nat.modelVariables) == len(py.modelVariables)
-    for a, b in zip(py.modelVariables, nat.modelVariables, strict=True):
+    n = len(py.modelVariables)  # then the Model Exchange derivatives der(x) ... der(psi_dot)
+    extra = nat.modelVariables[n:]
+    assert [v.name for v in extra] == [f"der({s})" for s in QUADROTOR_PLANT.output_names]
+    assert [v.derivative.name for v in extra] == list(QUADROTOR_PLANT.output_names)
+    assert nat.modelExchange.modelIdentifier == MODEL_IDENTIFIER
+    for a, b in zip(py.modelVariables, nat.modelVariables[:n], strict=True):
         assert {f: getattr(a, f) for f in fields} == {f: getattr(b, f) for f in fields}, a.name
     assert [u.name for u in nat.unitDefinitions] == [u.name for u in py.unitDefinitions]
     for attr in ("outputs", "initialUnknowns"):
         assert [(u.variable.name, [d.name for d in u.dependencies or []])
-                for u in getattr(nat, attr)] == \
+                for u in getattr(nat, attr) if not u.variable.name.startswith("der(")] == \
                [(u.variable.name, [d.name for d in u.dependencies or []])
                 for u in getattr(py, attr)]
 
@@ -350,13 +366,15 @@ def test_non_finite_input_is_an_error_with_a_log(plant, value, text):
     plant.init()
     assert plant.step(0.0) == OK
     before = plant.get("U2")
-    assert plant.set(U1=4.9, U2=value) == ERROR
-    assert plant.get("U2") == before  # refused as a whole: nothing applied
+    state = plant.outputs()
+    assert plant.set(U1=4.9, U2=value) == OK  # as the Python plant: checked when used
+    assert plant.get("U2") != before
+    assert plant.step(H) == ERROR
     (msg,) = plant.messages(ERROR)
-    assert msg == (f"{MODEL_IDENTIFIER} '{plant.name}' at t=0.001 s: input U2={text} is not "
-                   "finite; the value was not applied")
+    assert msg == f"QuadrotorPlant '{plant.name}' at t=0.001 s: input U2={text} is not finite"
+    assert plant.outputs() == state  # the step was not taken
     assert plant.step(H) == ERROR  # no step until reset
-    assert plant.messages(ERROR)[-1] == refused(plant, "fmi2DoStep", "Error", "fmi2Reset")
+    assert plant.messages(ERROR)[-1] == in_error(plant, msg)
     assert plant.reset() == OK
     plant.init()
     assert plant.step(0.0) == OK
@@ -373,7 +391,7 @@ def test_parameter_out_of_range_is_an_error_naming_it(plant, name, value):
     assert plant.set(**{name: value}) == ERROR
     assert plant.get(name) == default
     (msg,) = plant.messages(ERROR)
-    assert msg == f"{MODEL_IDENTIFIER} '{plant.name}' at t=0 s: {py.value}; the value was not " \
+    assert msg == f"QuadrotorPlant '{plant.name}' at t=0 s: {py.value}; the value was not " \
         "applied"
     assert plant.f["fmi2ExitInitializationMode"](plant.c) == ERROR  # refuses to run
     assert plant.messages(ERROR)[-1] == refused(plant, "fmi2ExitInitializationMode", "Error",
@@ -386,8 +404,10 @@ def test_integer_parameter_checked(plant):
     assert plant.set_int(d2_mode=2) == ERROR
     assert str(py.value) in plant.messages(ERROR)[0]
     assert plant.reset() == OK
-    assert plant.set(d2_mode=1.0) == ERROR  # an Integer through fmi2SetReal
-    assert plant.messages(ERROR)[-1].endswith("d2_mode is an Integer: set it with fmi2SetInteger")
+    assert plant.set(d2_mode=1.0) == OK  # an integral value through fmi2SetReal, as in Python
+    assert plant.set(d2_mode=1.5) == ERROR
+    assert plant.messages(ERROR)[-1].endswith("parameter d2_mode=1.5 must be an integer; the "
+                                              "value was not applied")
 
 
 def test_misuse_is_an_error(plant):
@@ -401,13 +421,14 @@ def test_misuse_is_an_error(plant):
     plant.init()
     vrs = (ctypes.c_uint * 1)(999)
     assert plant.f["fmi2GetReal"](plant.c, vrs, 1, (ctypes.c_double * 1)()) == ERROR
-    assert plant.messages(ERROR)[-1].endswith("unknown value reference 999")
+    assert plant.messages(ERROR)[-1].endswith("fmi2GetReal: value reference 999 does not exist")
     assert plant.step(0.0) == ERROR  # in Error like any refused call
 
 
 # -- the FMI 2.0 call sequence ---------------------------------------------------------------------
 STATES = ("Instantiated", "InitializationMode", "StepComplete", "Terminated", "Error")
 ENTER, EXIT, RESET = "fmi2EnterInitializationMode", "fmi2ExitInitializationMode", "fmi2Reset"
+OVER = "over"  # refused after initialization: "... fmi2Reset starts over"
 FIXED = "fixed"
 T0 = 0.40625  # a start time no value of the FMU has: it marks its place in a serialized state
 
@@ -426,9 +447,9 @@ def _get_x(p):
 #: as a fixed parameter.
 MATRIX = {
     "setupExperiment": ("fmi2SetupExperiment", _setup,
-                        ("Instantiated", RESET, RESET, RESET, RESET)),
-    "enter": (ENTER, lambda p: p.f[ENTER](p.c), ("InitializationMode", RESET, RESET, RESET, RESET)),
-    "exit": (EXIT, lambda p: p.f[EXIT](p.c), (ENTER, "StepComplete", RESET, RESET, RESET)),
+                        ("Instantiated", OVER, OVER, RESET, RESET)),
+    "enter": (ENTER, lambda p: p.f[ENTER](p.c), ("InitializationMode", OVER, OVER, RESET, RESET)),
+    "exit": (EXIT, lambda p: p.f[EXIT](p.c), (ENTER, "StepComplete", OVER, RESET, RESET)),
     "doStep": ("fmi2DoStep", lambda p: p.step(T0 + H),
                (EXIT, EXIT, "StepComplete", RESET, RESET)),
     "terminate": ("fmi2Terminate", lambda p: p.f["fmi2Terminate"](p.c),
@@ -470,12 +491,14 @@ def _bring(p: Plant, state: str) -> None:
     if state == "Terminated":
         assert p.f["fmi2Terminate"](p.c) == OK
     elif state == "Error":
-        assert p.set(U2=math.nan) == ERROR  # a model failure
+        assert p.set(U2=math.nan) == OK and p.step(T0 + H) == ERROR  # a model failure
 
 
 def _masked(blob: bytes, layout) -> bytes:
+    """The blob without the FMI state and the first error's text: the five flags after the
+    state, then the text (``State`` in fmus/native/fmi2_glue.c)."""
     at = layout["phase"]
-    return blob[:at] + blob[at + 4:]
+    return blob[:at] + blob[at + 4:at + 24]
 
 
 @pytest.mark.parametrize("call", list(MATRIX))
@@ -498,12 +521,18 @@ def test_call_sequence(plant, native_fmu, state, call):
             assert after == before  # reading, or setting up the same experiment again
         return
     assert status == ERROR
-    assert new == [fixed(plant, "m" if "Real" in function else "d2_mode") if expected == FIXED
-                   else refused(plant, function, state, expected)]
+    if expected == FIXED:
+        line = fixed(plant, "m" if "Real" in function else "d2_mode")
+    elif function == "fmi2DoStep" and state == "Error":
+        line = in_error(plant, plant.messages(ERROR)[errors - 1])  # the error of _bring
+    else:
+        line = refused(plant, function, state, expected)
+    assert new == [line]
     assert _masked(after, layout) == _masked(before, layout)  # nothing but the state changed
     assert _phase(plant, layout) == "Error"
     assert plant.step(T0 + H) == ERROR  # in Error: no step
-    assert plant.messages(ERROR)[errors + 1:] == [refused(plant, "fmi2DoStep", "Error", RESET)]
+    first = plant.messages(ERROR)[errors - 1] if state == "Error" else new[0]
+    assert plant.messages(ERROR)[errors + 1:] == [in_error(plant, first)]
     assert _masked(plant.serialize(), layout) == _masked(before, layout)
     assert plant.reset() == OK
     fresh = Plant(native_fmu, "fresh")
@@ -543,8 +572,7 @@ def test_issue_9_fixed_parameter_after_500_steps(native_fmu):
     assert p.get("x", "z", "vz") == xz
     assert p.outputs() == ref
     assert p.step(500 * H) == ERROR
-    assert p.messages(ERROR)[-1] == ("QuadrotorPlant 'plant': fmi2DoStep is not allowed in "
-                                     "state Error (call fmi2Reset first)")
+    assert p.messages(ERROR)[-1] == in_error(p, p.messages(ERROR)[-2])
     assert p.get("x", "z", "vz") == xz
     assert p.reset() == OK
     p.init(m=0.6)  # now it may be set
@@ -561,6 +589,14 @@ def _value_at(blob: bytes, value: float) -> int:
     return at
 
 
+def _values_at(blob: bytes, value: float) -> list[int]:
+    """Every offset of the double ``value`` in ``blob``."""
+    b, out, at = struct.pack("<d", value), [], -1
+    while (at := blob.find(b, at + 1)) >= 0:
+        out.append(at)
+    return out
+
+
 def _put(blob: bytes, at: int, fmt: str, value) -> bytes:
     b = bytearray(blob)
     struct.pack_into(fmt, b, at, value)
@@ -571,10 +607,11 @@ def _garbage(blob: bytes, p: Plant, layout) -> dict[str, tuple[bytes, str]]:
     """Corrupted copies of ``blob`` (a state of ``p`` after a few steps, see the test) and
     what the FMU must say about each."""
     out = p.outputs()
-    z, phi = _value_at(blob, out[2]), _value_at(blob, out[6])
+    # the state is held twice: as the outputs (by value reference) and as the model's state
+    (z_out, z), (_, phi) = _values_at(blob, out[2]), _values_at(blob, out[6])
     m, u2 = _value_at(blob, 0.6171875), _value_at(blob, 0.0123456789)
     t = _value_at(blob, T0 + 2 * H + H)  # as doStep(T0 + 2 H, H) computes it
-    version = 8  # after the 8-byte tag: version, size of the state
+    version = 8  # after the 8-byte tag: version, size of the state, the GUID (40 bytes)
     return {
         "empty": (b"", "not a serialized QuadrotorPlantC state (0 bytes)"),
         "truncated": (blob[:-1], f"not a serialized QuadrotorPlantC state ({len(blob) - 1} "
@@ -582,12 +619,13 @@ def _garbage(blob: bytes, p: Plant, layout) -> dict[str, tuple[bytes, str]]:
         "too long": (blob + b"\0", f"({len(blob) + 1} bytes)"),
         "tag": (b"X" + blob[1:], f"not a serialized QuadrotorPlantC state ({len(blob)} bytes)"),
         "old version": (_put(blob, version, "<I", 1), "serialized state version 1/"),
-        "size field": (_put(blob, version + 4, "<I", len(blob)), "serialized state version 2/"),
-        "all ones": (blob[:16] + b"\xff" * (len(blob) - 16), "magic number is wrong"),
-        "NaN output": (_put(blob, z, "<d", math.nan), "state z=nan is not finite"),
+        "size field": (_put(blob, version + 4, "<I", len(blob)), "serialized state version 3/"),
+        "GUID": (_put(blob, version + 9, "<B", 0x21), "of another FMU (GUID differs)"),
+        "all ones": (blob[:56] + b"\xff" * (len(blob) - 56), "magic number is wrong"),
+        "NaN output": (_put(blob, z_out, "<d", math.nan), "output z is not finite"),
+        "NaN state": (_put(blob, z, "<d", math.nan), "state z=nan is not finite"),
         "phi out of domain": (_put(blob, phi, "<d", 2.0), "state phi=2 rad left |phi| < pi/2"),
         "negative m": (_put(blob, m, "<d", -1.0), "parameter m=-1.0 is not > 0"),
-        "inf input": (_put(blob, u2, "<d", math.inf), "input U2 is not finite"),
         "NaN time": (_put(blob, t, "<d", math.nan), "the time is not finite"),
         "unknown FMI state": (_put(blob, layout["phase"], "<i", 7),
                               "state code 7 is not an FMI state"),
@@ -612,7 +650,7 @@ def test_corrupt_serialized_states_are_refused_and_change_nothing(plant, native_
         new = plant.messages(ERROR)[errors:]
         assert status == ERROR, kind
         assert len(new) == 1 and text in new[0], (kind, new)
-        assert new[0].startswith(f"QuadrotorPlantC '{plant.name}' at t=0.40925 s: "), new
+        assert new[0].startswith(f"QuadrotorPlant '{plant.name}': "), new
         assert state.value == saved.value
         assert plant.serialize(saved) == good, kind  # the target state is as it was
         assert plant.serialize() == good, kind  # and so is the instance
@@ -638,21 +676,21 @@ def test_corrupt_serialized_states_are_refused_and_change_nothing(plant, native_
 
 
 def test_a_serialized_state_is_checked_value_by_value(plant, native_fmu):
-    """d2_mode out of its choices, a value in the unused Real slot of an Integer."""
+    """d2_mode (an Integer, stored as a double like runtime.py's values) out of its choices
+    or not integral."""
     layout = _layout(plant)
     assert plant.f[ENTER](plant.c) == OK and plant.set(m=0.6171875) == OK
-    zero = plant.serialize()
-    assert plant.set_int(d2_mode=1) == OK
     one = plant.serialize()
-    (at,) = [i for i in range(len(one)) if one[i] != zero[i]]  # the d2_mode slot
-    assert plant.deserialize(_put(one, at, "<i", 5))[0] == ERROR
+    vr = plant.vr  # the values are stored by value reference, so d2_mode's slot is at
+    slot = _value_at(one, 0.6171875) + 8 * (vr["d2_mode"] - vr["m"])
+    assert one[slot:slot + 8] == struct.pack("<d", 0.0)
+    assert plant.deserialize(_put(one, slot, "<d", 5.0))[0] == ERROR
     assert plant.messages(ERROR)[-1].endswith(
-        "corrupt serialized state: parameter d2_mode=5 is not one of 0, 1; it was not read")
-    vr = plant.vr  # the Reals are stored by value reference, so d2_mode's Real slot is at
-    real_slot = _value_at(one, 0.6171875) + 8 * (vr["d2_mode"] - vr["m"])
-    assert one[real_slot:real_slot + 8] == bytes(8)
-    assert plant.deserialize(_put(one, real_slot, "<d", 1.0))[0] == ERROR
-    assert plant.messages(ERROR)[-1].endswith("unused slot of d2_mode is not 0; it was not read")
+        "corrupt serialized state: parameter d2_mode=5.0 is not one of 0, 1; it was not read")
+    assert plant.deserialize(_put(one, slot, "<d", 0.5))[0] == ERROR
+    assert plant.messages(ERROR)[-1].endswith("parameter d2_mode=0.5 is not an integer; it was "
+                                              "not read")
+    assert plant.deserialize(_put(one, slot, "<d", 1.0))[0] == OK
     assert _phase(plant, layout) == "InitializationMode"  # usable, unchanged
 
 
@@ -665,7 +703,7 @@ def test_fmpy_simulate_with_a_bad_start_value_fails_cleanly(native_fmu, tmp_path
                           cwd=tmp_path, timeout=120)
     assert proc.returncode == 1, (proc.returncode, proc.stderr)  # < 0 would be a signal
     out = proc.stdout + proc.stderr
-    assert (f"{MODEL_IDENTIFIER} '{MODEL_IDENTIFIER}' at t=0 s: parameter m=-1.0 must be > 0; "
+    assert (f"QuadrotorPlant '{MODEL_IDENTIFIER}' at t=0 s: parameter m=-1.0 must be > 0; "
             "the value was not applied") in out
     assert "fmi2SetReal failed with status 3 (error)" in out
     assert not list(tmp_path.iterdir())  # no result file
@@ -676,7 +714,7 @@ def test_our_master_reports_its_errors_with_percent_intact(native_fmu):
     inst = FmuInstance("plant%d", FmuFile(native_fmu), _BOOK)
     with pytest.raises(FmuError, match=r"parameter m=-1.0 must be > 0; the value was not"):
         inst.set_start({"m": -1.0})
-    assert any("QuadrotorPlantC 'plant%d' at t=0 s" in line for line in _BOOK.of("plant%d"))
+    assert any("QuadrotorPlant 'plant%d' at t=0 s" in line for line in _BOOK.of("plant%d"))
     inst.free()
 
 
@@ -701,7 +739,7 @@ def test_leaving_the_domain_discards_the_step_and_keeps_the_state(plant):
     assert plant.step(H, 0.05) == DISCARD
     assert plant.outputs() == before  # bit for bit
     (msg,) = plant.messages(DISCARD)
-    assert msg == (f"{MODEL_IDENTIFIER} '{plant.name}' step t=0.001 s, h=0.05 s discarded: "
+    assert msg == (f"QuadrotorPlant '{plant.name}' step t=0.001 s, h=0.05 s discarded: "
                    f"{py.value}")
     assert "left |phi| < pi/2" in msg
     assert plant.set_inputs(u_ok) == OK and plant.step(H) == OK  # a retry is allowed
@@ -758,7 +796,8 @@ def test_fmu_state_round_trip_bit_for_bit(plant, native_fmu):
 def test_fmu_state_restores_after_an_error_and_is_reusable(plant):
     plant.init()
     state = plant.get_state()
-    assert plant.set(U1=math.nan) == ERROR and plant.step(0.0) == ERROR
+    assert plant.set(U1=math.nan) == OK and plant.step(0.0) == ERROR
+    assert plant.step(0.0) == ERROR  # in Error
     assert plant.set_state(state) == OK  # FMI 2.0: an error can be undone from a saved state
     assert plant.step(0.0) == OK
     again = plant.get_state(state)  # hand the old state back for reuse

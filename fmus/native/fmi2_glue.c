@@ -41,7 +41,7 @@ static const char *const PHASE_NAME[NPHASES] = {"Instantiated", "InitializationM
 #define A_GET (IN(INIT) | RUNNING | IN(TERMINATED) | IN(ERROR))
 #define A_SET (IN(INSTANTIATED) | IN(INIT) | RUNNING)
 #define A_TERMINATE (RUNNING | IN(ERROR))
-#define A_STATE (IN(INSTANTIATED) | IN(INIT) | RUNNING | IN(ERROR)) /* all but Terminated */
+#define A_STATE (IN(INSTANTIATED) | IN(INIT) | RUNNING | IN(TERMINATED) | IN(ERROR))
 #define A_ME (IN(EVENT) | IN(CONT))
 #define TEXT 600
 
@@ -756,18 +756,18 @@ static const char *state_problem(Instance *c, State *s, char *buf, size_t n)
             return buf;
         }
     }
+    if (s->built && relation_problem(s->r, buf, n)) return buf;
+    m = ctx(c, s);
+    why = QT_FN(check)(&m); /* the model's own words first */
+    if (why) {
+        snprintf(buf, n, "%s", why);
+        return buf;
+    }
     for (vr = 0; vr < QT_MAXNX; vr++) {
         if (!isfinite(s->x[vr]) || (vr >= QT_NX && s->x[vr] != 0.0)) {
             snprintf(buf, n, "internal state value %d is not finite or not in use", vr);
             return buf;
         }
-    }
-    if (s->built && relation_problem(s->r, buf, n)) return buf;
-    m = ctx(c, s);
-    why = QT_FN(check)(&m);
-    if (why) {
-        snprintf(buf, n, "%s", why);
-        return buf;
     }
     return NULL;
 }
