@@ -609,7 +609,7 @@ def _garbage(blob: bytes, p: Plant, layout) -> dict[str, tuple[bytes, str]]:
     out = p.outputs()
     # the state is held twice: as the outputs (by value reference) and as the model's state
     (z_out, z), (_, phi) = _values_at(blob, out[2]), _values_at(blob, out[6])
-    m, u2 = _value_at(blob, 0.6171875), _value_at(blob, 0.0123456789)
+    m = _value_at(blob, 0.6171875)
     t = _value_at(blob, T0 + 2 * H + H)  # as doStep(T0 + 2 H, H) computes it
     version = 8  # after the 8-byte tag: version, size of the state, the GUID (40 bytes)
     return {
