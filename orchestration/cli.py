@@ -62,9 +62,11 @@ def fmus_stale() -> bool:
     from fmus.blocks import FMUS
 
     sources = [p for d in ("plant", "controllers", "fmus", "fmus/native", "fmus/shim")
-               for p in (ROOT / d).iterdir() if p.suffix in (".py", ".c")]
+               for p in (ROOT / d).iterdir() if p.suffix in (".py", ".c", ".h")]
     newest = max(p.stat().st_mtime for p in sources)
-    names = [f.name for f in FMUS] + (["QuadrotorPlantC"] if shutil.which("gcc") else [])
+    names = [f.name for f in FMUS]
+    if shutil.which("gcc"):  # the native twins (fmus/native/) and their assembled FMU
+        names += [f"{f.name}C" for f in FMUS] + ["QuadrotorTrackingNative"]
     for name in names:
         p = FMU_DIR / f"{name}.fmu"
         if not p.exists() or p.stat().st_mtime < newest:
@@ -73,8 +75,8 @@ def fmus_stale() -> bool:
 
 
 def build(dest: Path = FMU_DIR, quiet: bool = False) -> int:
-    """Block FMUs (in a subprocess: see fmus/build.py), the native C plant (where a C compiler
-    is found), then the container FMU."""
+    """Block FMUs (in a subprocess: see fmus/build.py), the native C twins of every block and
+    their assembled FMU (where gcc is found), then the container FMU."""
     proc = subprocess.run([sys.executable, "-m", "fmus.build", "-d", str(dest)], cwd=ROOT,
                           capture_output=quiet, text=True)
     if proc.returncode != 0:
@@ -87,10 +89,14 @@ def build(dest: Path = FMU_DIR, quiet: bool = False) -> int:
         if native.returncode != 0:
             print(native.stdout, native.stderr, file=sys.stderr)
             return native.returncode
+        from .native import build_native_container
+
+        path = build_native_container(dest)
         if not quiet:
             print(native.stdout.strip())
+            print(f"built {path}")
     elif not quiet:
-        print("no gcc: skipped the native plant (QuadrotorPlantC.fmu)")
+        print("no gcc: skipped the native twins (<Block>C.fmu) and QuadrotorTrackingNative.fmu")
     from .container import build_container
     from .master import System
     from .systems import system_file

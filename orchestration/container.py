@@ -50,8 +50,10 @@ def _values(system: System, comp, v: ModelVariable):
 
 
 def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
-                    stop_time: float = 20.0) -> Path:
-    """Write the container FMU of ``system`` to ``out``; returns its path."""
+                    stop_time: float = 20.0, name: str = NAME,
+                    description: str | None = None) -> Path:
+    """Write the container FMU of ``system`` to ``out`` (model name ``name``); returns its
+    path."""
     components = {}
     for name in system.order:
         c = system.components[name]
@@ -86,9 +88,10 @@ def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
             vd = attrs.evolve(system.components[ee].fmu.variables[ec], type="Float64")
             connections.append(CConnection(components[se], [vs], components[ee], [vd]))
     md = ModelDescription(
-        fmiVersion="2.0", modelName=NAME, instantiationToken=f"{{{uuid.uuid4()}}}",
-        description="PC&STSM quadrotor target tracking: target, disturbance, plant, APF&PC and "
-                    "STSM FMUs in one container (Gauss-Seidel, fixed step)",
+        fmiVersion="2.0", modelName=name, instantiationToken=f"{{{uuid.uuid4()}}}",
+        description=description or "PC&STSM quadrotor target tracking: target, disturbance, "
+                                   "plant, APF&PC and STSM FMUs in one container (Gauss-Seidel, "
+                                   "fixed step)",
         generationTool="quadtrack (fmpy container FMU)",
         variableNamingConvention="structured",
         coSimulation=CoSimulation(modelIdentifier="container_fmu",
@@ -110,7 +113,7 @@ def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
     with tempfile.TemporaryDirectory(prefix="quadtrack_container_") as t:
         unzip = Path(t) / "unzip"  # create_container_fmu deletes and recreates this folder
         unzip.mkdir()
-        tmp_fmu = Path(t) / f"{NAME}.fmu"
+        tmp_fmu = Path(t) / f"{name}.fmu"
         create_container_fmu(config, unzip, tmp_fmu)
         shutil.move(str(tmp_fmu), out)
     return out

@@ -72,6 +72,10 @@ def files() -> dict[str, str]:
         for case, suffix in (("ground", ""), ("aerial", "-aerial")):
             out[f"{system}{suffix}.ssd"] = ssd_text(f"{system}{suffix}", comps, wiring(blocks),
                                                     bound_ssv=f"{case}.ssv")
+    from .native import native_all_text  # every block native: only the sources differ
+
+    for system, blocks in SYSTEM_BLOCKS.items():
+        out[f"{system}-native-all.ssd"] = native_all_text(out[f"{system}.ssd"], blocks)
     return out
 
 
