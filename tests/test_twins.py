@@ -12,8 +12,12 @@ from __future__ import annotations
 import ctypes
 import math
 import shutil
+import subprocess
+import sys
+import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fmus.native.build import TWINS
@@ -238,3 +242,136 @@ def test_errors_and_call_sequence_match_the_python_fmu(name, scenario, fmu_dir, 
     if scenario not in ("tunable parameter between steps", "terminate and reset") and not (
             source and scenario in ("non-finite input", "fixed parameter after initialization")):
         assert any(s == ERROR for s, *_ in a)  # the scenario does provoke an error
+
+
+# -- closed loop: the all-native systems ----------------------------------------------------------
+@pytest.fixture(scope="module")
+def all_dir(twin_dir, fmu_dir, tmp_path_factory) -> Path:
+    """The twins next to the session's Python FMUs (symlinks: the master extracts and loads
+    each pythonfmu library once per file and process)."""
+    d = tmp_path_factory.mktemp("all")
+    for f in (*fmu_dir.glob("*.fmu"), *twin_dir.glob("*.fmu")):
+        (d / f.name).symlink_to(f)
+    return d
+
+
+def test_native_all_system_files_differ_only_in_sources():
+    import xml.etree.ElementTree as ET
+
+    from orchestration.native import native_system_file
+    from orchestration.systems import system_file
+
+    for controller, n in (("pcstsm", 5), ("smc2", 4)):
+        a = list(ET.parse(system_file(controller, "ground")).getroot().iter())
+        b = list(ET.parse(native_system_file(controller)).getroot().iter())
+        assert [(x.tag, x.text) for x in a] == [(y.tag, y.text) for y in b]
+        diffs = [(x.get("name"), k, x.get(k), y.get(k)) for x, y in zip(a, b, strict=True)
+                 for k in set(x.attrib) | set(y.attrib) if x.get(k) != y.get(k)]
+        assert len(diffs) == n
+        assert all(k == "source" and new == old.replace(".fmu", "C.fmu")
+                   for _, k, old, new in diffs), diffs
+
+
+@pytest.mark.parametrize("controller", ["pcstsm", "smc2"])
+def test_all_native_closed_loop_equals_all_python_bit_for_bit(controller, fmu_dir, all_dir):
+    """Ground scenario with the paper's disturbances, 5 s at 1 ms, Gauss-Seidel."""
+    from orchestration.master import System, simulate
+    from orchestration.native import native_system_file
+    from orchestration.systems import system_file, variation_files
+
+    sets = variation_files("disturbed")
+    py = simulate(System.load(system_file(controller, "ground"), sets, fmu_dir=fmu_dir), 5.0,
+                  step=H, mode="gauss-seidel")
+    nat_system = System.load(native_system_file(controller), sets, fmu_dir=all_dir)
+    assert {c.fmu.md.coSimulation.modelIdentifier for c in nat_system.components.values()} == \
+        {f"{n}C" for n in nat_system.components}
+    nat = simulate(nat_system, 5.0, step=H, mode="gauss-seidel")
+    assert nat.names == py.names and nat.data.shape == py.data.shape == (5001, len(py.names))
+    assert abs(py["d1_x"]).max() > 0.05  # the disturbances are on
+    if controller == "pcstsm":
+        assert abs(py["rho"][-1] - 2.0) < 0.3  # and the quadrotor tracks
+    diff = abs(nat.data - py.data).max()
+    assert diff == 0.0, diff  # same libm, same operation order, no FMA contraction
+
+
+# -- the assembled native FMU ---------------------------------------------------------------------
+T = 3.0
+
+
+@pytest.fixture(scope="module")
+def native_container(twin_dir) -> Path:
+    from orchestration.native import build_native_container
+
+    return build_native_container(twin_dir)
+
+
+@pytest.fixture(scope="module")
+def native_gauss_seidel(all_dir):
+    from orchestration.master import System, simulate
+    from orchestration.native import native_system_file
+    from orchestration.systems import variation_files
+
+    system = System.load(native_system_file("pcstsm"), variation_files("disturbed"),
+                         fmu_dir=all_dir)
+    return simulate(system, T, step=H, mode="gauss-seidel")
+
+
+def _max_diff(a, b) -> float:
+    common = [n for n in a.names[1:] if n in b]
+    assert len(common) >= 30, common
+    n = len(b)
+    assert len(a) == n and max(abs(a.time - b.time)) < 1e-12
+    return max(float(max(abs(a[c] - b[c]))) for c in common)
+
+
+def test_native_container_has_no_python(native_container):
+    names = zipfile.ZipFile(native_container).namelist()
+    binaries = [n for n in names if n.endswith((".so", ".dll", ".dylib"))]
+    assert binaries and not [n for n in names if n.endswith((".py", ".pyc"))], names
+    assert not [n for n in binaries if "pythonfmu" in n]
+    for n in binaries:  # no library links libpython
+        data = zipfile.ZipFile(native_container).read(n)
+        assert b"libpython" not in data and b"Py_Initialize" not in data, n
+
+
+def test_native_container_under_fmpy_simulate(native_container, native_gauss_seidel, tmp_path):
+    """``fmpy simulate QuadrotorTrackingNative.fmu`` in a subprocess (the FMU needs no
+    libpython, no LD_PRELOAD): our master's Gauss-Seidel run of pcstsm-native-all.ssd."""
+    from orchestration.results import Results
+
+    fmpy_cli = Path(sys.executable).parent / "fmpy"
+    out = tmp_path / "out.csv"
+    proc = subprocess.run([str(fmpy_cli), "simulate", str(native_container), "--stop-time",
+                           str(T), "--output-interval", str(H), "--start-values",
+                           "PaperDisturbance.scale", "1", "--output-file", str(out)],
+                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    data = np.genfromtxt(out, delimiter=",", names=True)
+    res = Results(list(data.dtype.names), np.array(data.tolist()))
+    assert _max_diff(native_gauss_seidel, res) < 1e-9
+
+
+def test_native_container_in_libcosim(native_container, native_gauss_seidel):
+    from orchestration import thirdparty as tp
+
+    lc = tp.run_isolated("run_libcosim_fmu", fmu=native_container, stop_time=T, step=H,
+                         start_values={"PaperDisturbance.scale": 1.0})
+    assert lc.time[0] == 0.0 and lc.time[-1] == pytest.approx(T)
+    assert _max_diff(native_gauss_seidel, lc) < 1e-9
+
+
+def test_all_native_system_in_libcosim(all_dir, twin_dir):
+    """libcosim's fixed-step algorithm (Jacobi) on the all-native system, against our master's
+    Jacobi scheme on the all-Python one."""
+    from orchestration import thirdparty as tp
+    from orchestration.master import System, simulate
+    from orchestration.native import native_system_file
+    from orchestration.systems import system_file, variation_files
+
+    sets = variation_files("disturbed")
+    nat = System.load(native_system_file("pcstsm"), sets, fmu_dir=all_dir)
+    lc = tp.run_isolated("run_libcosim", nat, stop_time=T, step=H, via="api")
+    py = simulate(System.load(system_file("pcstsm", "ground"), sets, fmu_dir=all_dir), T,
+                  step=H, mode="jacobi")
+    assert lc.names == py.names
+    assert _max_diff(py, lc) < 1e-9
