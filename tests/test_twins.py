@@ -129,6 +129,37 @@ def _reference_run(d: Driver, name: str, n: int) -> list[list[float]]:
     return rows
 
 
+# -- contract -------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", NAMES)
+def test_contract_equals_the_python_fmus(name, fmu_dir, twin_dir):
+    """Same variables (names, value references, causality, variability fixed/tunable, units,
+    ranges, starts, descriptions) and model structure; fmpy validate clean."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    nat_path = twin_dir / f"{name}C.fmu"
+    assert validate_fmu(str(nat_path)) == []
+    py, nat = (read_model_description(str(p)) for p in (fmu_dir / f"{name}.fmu", nat_path))
+    assert nat.modelName == py.modelName == name
+    assert nat.coSimulation.modelIdentifier == f"{name}C"
+    assert not nat.coSimulation.needsExecutionTool
+    fields = ("name", "valueReference", "causality", "variability", "initial", "type", "unit",
+              "start", "min", "max", "description")
+    n = len(py.modelVariables)
+    assert [v.name for v in nat.modelVariables[n:]] == \
+        ([f"der({v.name})" for v in py.modelVariables if v.causality == "output"]
+         if nat.modelExchange else [])
+    for a, b in zip(py.modelVariables, nat.modelVariables[:n], strict=True):
+        assert {f: getattr(a, f) for f in fields} == {f: getattr(b, f) for f in fields}, a.name
+    assert {v.variability for v in py.modelVariables if v.causality == "parameter"} >= \
+        ({"tunable"} if name != "QuadrotorPlant" else {"fixed"})
+    for attr in ("outputs", "initialUnknowns"):
+        assert [(u.variable.name, [d.name for d in u.dependencies or []])
+                for u in getattr(nat, attr) if not u.variable.name.startswith("der(")] == \
+               [(u.variable.name, [d.name for d in u.dependencies or []])
+                for u in getattr(py, attr)]
+
+
 # -- equality -------------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", NAMES)
 def test_twin_equals_the_python_fmu_bit_for_bit(name, fmu_dir, twin_dir):
@@ -226,22 +257,81 @@ def _scenarios(name):
     }
 
 
-SCENARIOS = list(_scenarios("x"))
+def _specific(name):
+    """Scenarios of one block: its relations, calculated parameters, domain and state."""
+    def seq(*steps):
+        def run(d):
+            return [s(d) for s in steps]
+        return run
+
+    def init(d):
+        return d.setup() + d.enter() + d.exit()
+
+    def step_with(u, k=0, h=H):
+        def run(d):
+            return d.set_inputs(u) + d.step(k * H, h)
+        return run
+
+    def fmu_state(d):
+        """get state, 20 steps, set state, the same 20 steps: the same outputs twice."""
+        state = ctypes.c_void_p()
+        rows = [d.call("fmi2GetFMUstate", ctypes.byref(state))]
+        for _ in range(2):
+            for k in range(20):
+                if d.ins:
+                    d.set_inputs(input_signal(name, k * H))
+                rows.append(d.step(k * H))
+            rows.append(d.get())
+            rows.append(d.call("fmi2SetFMUstate", state))
+        assert rows[21] == rows[-2]
+        rows.append(d.call("fmi2FreeFMUstate", ctypes.byref(state)))
+        return rows
+
+    zero = [0.0] * 21
+    out = {"FMU state round trip": seq(init, fmu_state)}
+    if name == "APFPCPositionController":
+        out.update({
+            "relation broken in initialization": seq(
+                lambda d: d.setup(), lambda d: d.set(rho_min=2.5), lambda d: d.enter(),
+                lambda d: d.get(["b"]), lambda d: d.exit()),
+            "relation broken between steps": seq(init, step_with([1.0] + zero[:14]),
+                                                 lambda d: d.set(rho_d=0.5), lambda d: d.get()),
+            "b overflows": seq(lambda d: d.setup(), lambda d: d.set(c=1e-3, rho_d=4.9),
+                               lambda d: d.enter(), lambda d: d.exit()),
+            "retune recomputes b": seq(init, lambda d: d.get(["b"]), lambda d: d.set(k=3.0),
+                                       lambda d: d.get(["b"])),
+            "at the target: discard": seq(init, step_with([0.0] * 15), lambda d: d.get()),
+        })
+    if name == "SMC2Controller":
+        out["at the target: discard"] = seq(init, step_with(zero), lambda d: d.get())
+        out["no thrust direction: discard"] = seq(
+            init, step_with([1.0, 0, 0, 0, 0, 0, 1.5707963, 0] + zero[:13]))
+    if name == "QuadrotorPlant":
+        out["leaves the domain: discard"] = seq(
+            init, step_with([4.9, 50.0] + [0.0] * 8, h=0.05), lambda d: d.get(),
+            step_with([4.9] + [0.0] * 9))
+    return out
 
 
-@pytest.mark.parametrize("scenario", SCENARIOS)
-@pytest.mark.parametrize("name", NAMES)
+SCENARIOS = [(n, s) for n in NAMES for s in (*_scenarios(n), *_specific(n))]
+
+
+@pytest.mark.parametrize("name, scenario", SCENARIOS)
 def test_errors_and_call_sequence_match_the_python_fmu(name, scenario, fmu_dir, twin_dir):
     py, nat = _pair(name, fmu_dir, twin_dir, instance="inst")
-    run = _scenarios(name)[scenario]
+    run = {**_scenarios(name), **_specific(name)}[scenario]
     a, b = run(py), run(nat)
     py.free()
     nat.free()
     assert b == a
     source = not py.ins  # a source has no inputs and no fixed parameters
-    if scenario not in ("tunable parameter between steps", "terminate and reset") and not (
+    statuses = [x for r in a for x in r if isinstance(x, int)]
+    if "discard" in scenario:
+        assert DISCARD in statuses
+    elif scenario not in ("tunable parameter between steps", "terminate and reset",
+                          "retune recomputes b", "FMU state round trip") and not (
             source and scenario in ("non-finite input", "fixed parameter after initialization")):
-        assert any(s == ERROR for s, *_ in a)  # the scenario does provoke an error
+        assert ERROR in statuses  # the scenario does provoke an error
 
 
 # -- closed loop: the all-native systems ----------------------------------------------------------
@@ -375,3 +465,54 @@ def test_all_native_system_in_libcosim(all_dir, twin_dir):
                   step=H, mode="jacobi")
     assert lc.names == py.names
     assert _max_diff(py, lc) < 1e-9
+
+
+# -- sources: `fmpy compile` rebuilds every twin ---------------------------------------------------
+@pytest.mark.skipif(shutil.which("cmake") is None, reason="fmpy compile needs cmake")
+@pytest.mark.parametrize("name", NAMES)
+def test_fmpy_compile_rebuilds_from_the_sources_alone(name, twin_dir, fmu_dir, tmp_path):
+    """Strip the binary, ``fmpy compile`` (cmake, all warnings as errors), and the rebuilt twin
+    still equals the Python FMU bit for bit."""
+    built = twin_dir / f"{name}C.fmu"
+    bare = tmp_path / built.name
+    with zipfile.ZipFile(built) as zin, zipfile.ZipFile(bare, "w") as zout:
+        for item in zin.infolist():
+            if not item.filename.startswith("binaries/"):
+                zout.writestr(item, zin.read(item.filename))
+    fmpy_cli = Path(sys.executable).parent / "fmpy"
+    proc = subprocess.run([str(fmpy_cli), "compile", str(bare), "--all-warnings",
+                           "--warning-as-error"], capture_output=True, text=True, timeout=300,
+                          cwd=tmp_path)
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
+    names = zipfile.ZipFile(bare).namelist()
+    assert f"binaries/linux64/{name}C.so" in names
+    py, nat = Driver(fmu_dir / f"{name}.fmu"), Driver(bare)
+    a, b = _reference_run(py, name, 500), _reference_run(nat, name, 500)
+    py.free()
+    nat.free()
+    assert a == b
+
+
+# -- the plant as Model Exchange -------------------------------------------------------------------
+def test_plant_model_exchange_matches_co_simulation(twin_dir, tmp_path):
+    """One FMU with both interfaces: fmpy's ME simulation (its own solver) against the CS
+    result (RK4 at 1 ms), held inputs, 2 s."""
+    import fmpy
+
+    fmu = str(twin_dir / "QuadrotorPlantC.fmu")
+    md = fmpy.read_model_description(fmu)
+    assert md.modelExchange is not None and md.coSimulation is not None
+    assert len(md.derivatives) == 12
+    start = {"U1": 5.0, "U2": 1e-3, "U3": -2e-3, "U4": 1e-3, "d1_x": 0.05, "d2_phi": 0.1}
+    args = dict(stop_time=2.0, output_interval=0.01, start_values=start,
+                output=["x", "z", "phi", "theta", "psi_dot"])
+    me = fmpy.simulate_fmu(fmu, fmi_type="ModelExchange", solver="CVode",
+                           relative_tolerance=1e-10, **args)
+    cs = fmpy.simulate_fmu(fmu, fmi_type="CoSimulation", step_size=1e-3, **args)
+    assert len(me) == len(cs) == 201 and np.allclose(me["time"], cs["time"], atol=1e-12)
+    assert abs(cs["z"][-1] - cs["z"][0]) > 0.5  # it moves (tilted by 0.2 rad, it sinks)
+    for n in args["output"]:
+        assert np.max(np.abs(me[n] - cs[n])) < 1e-7, n
+    loose = fmpy.simulate_fmu(fmu, fmi_type="ModelExchange", solver="CVode",
+                              relative_tolerance=1e-4, **args)
+    assert np.max(np.abs(loose["z"] - cs["z"])) > 1e-7  # the solver, not a copy of CS results

@@ -8,9 +8,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "lagrange.h"
 #include "model_vars.h"
 #include "qt_model.h"
+#include "lagrange.h" /* after qt_model.h: its floating-point pragma */
 
 #define NX 12 /* states = outputs */
 

@@ -12,6 +12,17 @@
 #ifndef QT_MODEL_H
 #define QT_MODEL_H
 
+/* No fused multiply-add: every product and sum rounds as in Python (fmus/native/build.py also
+ * passes -ffp-contract=off; this keeps it for builds from sources/ with other flags, e.g.
+ * `fmpy compile`, whose cmake uses -std=gnu99, where gcc contracts on targets with FMA). */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#elif defined(__GNUC__)
+#pragma GCC optimize("fp-contract=off")
+#elif defined(_MSC_VER)
+#pragma fp_contract(off)
+#endif
+
 #include <math.h>
 #include <stddef.h>
 #include <stdio.h>

@@ -4,9 +4,9 @@
 #include <math.h>
 #include <stdio.h>
 
-#include "lagrange.h"
 #include "model_vars.h"
 #include "qt_model.h"
+#include "lagrange.h" /* after qt_model.h: its floating-point pragma */
 
 enum { STARTED = 0, REF = 1, REF_DOT = 4, V = 7, RAW = 10, S = 13 };
 
