@@ -107,7 +107,8 @@ def _measure(which: str, fmu_dir: Path) -> dict:
 def ensure_native(build_dir: Path = BUILD_DIR) -> Path:
     """``QuadrotorPlantC.fmu``, rebuilt (in a subprocess) if missing or older than its sources."""
     fmu = build_dir / "QuadrotorPlantC.fmu"
-    sources = [HERE / "quadrotor_plant.c", HERE / "build.py", ROOT / "plant" / "quadrotor.py",
+    sources = [HERE / "fmi2_glue.c", HERE / "plant.c", HERE / "qt_model.h", HERE / "lagrange.h",
+               HERE / "build.py", ROOT / "plant" / "quadrotor.py",
                ROOT / "plant" / "variables.py", ROOT / "plant" / "signals.py"]
     if not fmu.exists() or fmu.stat().st_mtime < max(p.stat().st_mtime for p in sources):
         subprocess.run([sys.executable, "-m", "fmus.native.build", "-d", str(build_dir)],

@@ -418,6 +418,30 @@ def build_all(dest: Path = BUILD_DIR, cc: str = "gcc", names=None) -> list[Path]
     return [build(dest, cc, t) for t in twins]
 
 
+def build_floor(out: Path, cc: str = "gcc") -> Path:
+    """The benchmark's floor (fmus/native/floor.c): one C program linking every twin's model
+    file directly, compiled with the FMUs' flags. Returns ``out``."""
+    out = Path(out)
+    with tempfile.TemporaryDirectory(prefix="quadtrack_floor_") as t:
+        objects = []
+        for twin in TWINS:
+            d = Path(t) / twin.prefix
+            write_sources(twin, d, PLACEHOLDER)
+            obj = d / f"{twin.prefix}.o"
+            cmd = [cc, *CFLAGS, f"-I{d}", "-c", "-o", str(obj), str(d / twin.source)]
+            proc = subprocess.run(cmd, capture_output=True, text=True)
+            if proc.returncode != 0 or proc.stderr.strip():
+                raise RuntimeError(f"compiling {twin.source} for the floor failed:\n"
+                                   f"$ {' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
+            objects.append(str(obj))
+        cmd = [cc, *CFLAGS, f"-I{HERE}", "-o", str(out), str(HERE / "floor.c"), *objects, "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0 or proc.stderr.strip():
+            raise RuntimeError(f"compiling the floor failed:\n$ {' '.join(cmd)}\n"
+                               f"{proc.stdout}{proc.stderr}")
+    return out
+
+
 def native_ssd_text() -> str:
     """``pcstsm.ssd`` with the QuadrotorPlant component's source pointing at the native FMU."""
     text = (SYSTEMS / "pcstsm.ssd").read_text()
