@@ -29,6 +29,7 @@ test: venv lint
 bench: fmus
 	$(BIN)/python -m orchestration.bench
 	$(BIN)/python -m fmus.native.bench
+	$(BIN)/python -m orchestration.bench_twins
 	$(BIN)/python -m orchestration.campaigns.bench
 
 clean:

@@ -516,3 +516,27 @@ def test_plant_model_exchange_matches_co_simulation(twin_dir, tmp_path):
     loose = fmpy.simulate_fmu(fmu, fmi_type="ModelExchange", solver="CVode",
                               relative_tolerance=1e-4, **args)
     assert np.max(np.abs(loose["z"] - cs["z"])) > 1e-7  # the solver, not a copy of CS results
+
+
+# -- the benchmark's floor -------------------------------------------------------------------------
+def test_floor_loop_computes_what_the_native_system_computes(all_dir, tmp_path):
+    """fmus/native/floor.c (the model files linked without FMI) in the master's Gauss-Seidel
+    scheme: every output after 2 s equals our master's all-native run bit for bit."""
+    import json
+
+    from fmus.native.build import build_floor
+    from orchestration.bench_twins import _floor_args
+    from orchestration.master import System, simulate
+    from orchestration.native import native_system_file
+    from orchestration.systems import variation_files
+
+    floor = build_floor(tmp_path / "floor")
+    proc = subprocess.run([str(floor), "2.0", "0.001", "target", "disturbance", "plant",
+                           "apfpc", "stsm", "--", *_floor_args(all_dir)], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    last = json.loads(proc.stdout)["last"]
+    res = simulate(System.load(native_system_file("pcstsm"), variation_files("disturbed"),
+                               fmu_dir=all_dir), 2.0, step=H)
+    assert len(last) == 35  # every output of the five blocks
+    assert {n: float(res[n][-1]) for n in last} == last

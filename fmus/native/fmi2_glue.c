@@ -161,9 +161,10 @@ static int allowed(Instance *c, const char *call, unsigned mask)
     return 0;
 }
 
+/* Refuse `call` unless the current state is in `mask`: one bit test on the hot path. */
 #define REQUIRE(call, mask)                                                                  \
     do {                                                                                     \
-        if (!allowed(c, call, mask)) return fmi2Error;                                       \
+        if (!((mask) & IN(c->s.phase)) && !allowed(c, call, mask)) return fmi2Error;         \
     } while (0)
 
 /* -- the model ---------------------------------------------------------------------------------- */
@@ -554,6 +555,12 @@ static fmi2Status set_values(Instance *c, const char *call, const fmi2ValueRefer
     int params = 0;
     REQUIRE(call, A_SET);
     if (nvr > 0 && (!vr || !values)) return refuse(c, "%s: NULL array", call);
+    for (k = 0; k < nvr && vr[k] < QT_NVR && QT_KIND[vr[k]] == QT_INPUT; k++) {}
+    if (k == nvr) { /* the master's case: inputs only */
+        for (k = 0; k < nvr; k++) c->s.r[vr[k]] = values[k];
+        c->s.cache_valid = 0;
+        return fmi2OK;
+    }
     for (k = 0; k < nvr; k++) {
         const fmi2ValueReference r = vr[k];
         const double v = values[k];
