@@ -183,6 +183,8 @@ int main(int argc, char **argv)
         }
     }
     clock_gettime(CLOCK_MONOTONIC, &t1);
+    for (i = 0; i < nb; i++) /* the controllers' outputs at the end, as the master records them */
+        if (b[i].m->info->kind == QT_CONTROLLER) outputs(&b[i], (double)n * h);
     printf("{\"wall\": %.9f, \"steps\": %ld, \"last\": {",
            (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec), n);
     for (i = 0; i < nb; i++) {
