@@ -540,3 +540,20 @@ def test_floor_loop_computes_what_the_native_system_computes(all_dir, tmp_path):
                                fmu_dir=all_dir), 2.0, step=H)
     assert len(last) == 35  # every output of the five blocks
     assert {n: float(res[n][-1]) for n in last} == last
+
+
+# -- the build ------------------------------------------------------------------------------------
+def test_quadtrack_build_skips_the_twins_without_gcc(tmp_path, monkeypatch, capsys):
+    """Where gcc is missing, `quadtrack build` says so in one line and builds the Python set."""
+    from orchestration import cli
+
+    real_which = shutil.which
+    monkeypatch.setattr(cli.shutil, "which",
+                        lambda name, *a, **k: None if name == "gcc" else real_which(name, *a, **k))
+    assert cli.build(tmp_path) == 0
+    out = capsys.readouterr().out
+    assert "no gcc: skipped the native twins (<Block>C.fmu) and QuadrotorTrackingNative.fmu" \
+        in out
+    built = {p.name for p in tmp_path.glob("*.fmu")}
+    assert "QuadrotorTracking.fmu" in built and "QuadrotorPlant.fmu" in built
+    assert not [n for n in built if n.endswith("C.fmu") or "Native" in n], built
