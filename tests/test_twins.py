@@ -557,3 +557,51 @@ def test_quadtrack_build_skips_the_twins_without_gcc(tmp_path, monkeypatch, caps
     built = {p.name for p in tmp_path.glob("*.fmu")}
     assert "QuadrotorTracking.fmu" in built and "QuadrotorPlant.fmu" in built
     assert not [n for n in built if n.endswith("C.fmu") or "Native" in n], built
+
+
+def test_plant_model_exchange_refuses_non_finite_inputs_and_states(twin_dir):
+    """No silent NaN through the ME interface either: a NaN input makes fmi2GetDerivatives
+    (and a read of der(x)) an fmi2Error naming it; a NaN state is refused when set."""
+    from fmpy import read_model_description
+    from fmpy.fmi2 import FMU2Model
+
+    path = twin_dir / "QuadrotorPlantC.fmu"
+    d = Driver(path)  # for its extraction and logbook
+    md = read_model_description(str(path))
+    me2 = FMU2Model(guid=md.guid, unzipDirectory=str(d.file.unzipdir), instanceName="me2",
+                    modelIdentifier=md.modelExchange.modelIdentifier)
+    me2.instantiate(callbacks=d.book.callbacks, loggingOn=True)
+    f, c = me2._functions, me2.component
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    assert f["fmi2SetupExperiment"](c, 0, 0.0, 0.0, 0, 0.0) == OK
+    assert f["fmi2EnterInitializationMode"](c) == OK
+    assert f["fmi2ExitInitializationMode"](c) == OK  # EventMode
+    do_step = me2.dll.fmi2DoStep  # (fmpy's FMU2Model does not bind it)
+    do_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+    do_step.restype = ctypes.c_int
+    assert do_step(c, 0.0, H, 1) == ERROR  # a Model Exchange instance does not step
+    assert d.book.of("me2")[-1] == ("[Error] QuadrotorPlant 'me2': fmi2DoStep is not allowed in "
+                                    "state EventMode (initialization is over; fmi2Reset starts "
+                                    "over)")
+    assert f["fmi2Reset"](c) == OK
+    assert f["fmi2SetupExperiment"](c, 0, 0.0, 0.0, 0, 0.0) == OK
+    assert f["fmi2EnterInitializationMode"](c) == OK
+    assert f["fmi2ExitInitializationMode"](c) == OK
+    assert f["fmi2EnterContinuousTimeMode"](c) == OK
+    n = 12
+    dx = (ctypes.c_double * n)()
+    assert f["fmi2GetDerivatives"](c, dx, n) == OK
+    assert dx[2] == 0.0 and dx[5] == -9.8  # at rest, U1 = 0: free fall
+    assert f["fmi2SetReal"](c, (ctypes.c_uint * 1)(vr["U2"]), 1,
+                            (ctypes.c_double * 1)(math.nan)) == OK
+    assert f["fmi2GetDerivatives"](c, dx, n) == ERROR
+    assert d.book.of("me2")[-1] == ("[Error] QuadrotorPlant 'me2' at t=0 s: input U2=nan is "
+                                    "not finite")
+    assert f["fmi2Reset"](c) == OK
+    assert f["fmi2SetupExperiment"](c, 0, 0.0, 0.0, 0, 0.0) == OK
+    assert f["fmi2EnterInitializationMode"](c) == OK
+    assert f["fmi2ExitInitializationMode"](c) == OK
+    x = (ctypes.c_double * n)(*([0.0] * 11 + [math.inf]))
+    assert f["fmi2SetContinuousStates"](c, x, n) == ERROR
+    assert d.book.of("me2")[-1].endswith("state psi_dot=inf is not finite")
+    d.free()

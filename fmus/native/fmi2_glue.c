@@ -483,6 +483,7 @@ static fmi2Status get_values(Instance *c, const char *call, const fmi2ValueRefer
     for (k = 0; k < nvr; k++) {
         if (vr[k] >= QT_DERIVATIVE_FIRST) { /* der(x): computed when read */
             QtCtx m = ctx(c, &c->s);
+            if (!inputs_finite(c)) return fail(c, "%s", c->why);
             QT_FN(derivatives)(&m, c->s.x, c->s.r + QT_DERIVATIVE_FIRST);
             break;
         }
