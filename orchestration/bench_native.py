@@ -106,8 +106,9 @@ def _measure(which: str, fmu_dir: Path) -> dict:
 def ensure_native(build_dir: Path = BUILD_DIR) -> Path:
     """``QuadrotorPlantC.fmu``, rebuilt (in a subprocess) if missing or older than its sources."""
     fmu = build_dir / "QuadrotorPlantC.fmu"
-    sources = [NATIVE / "quadrotor_plant.c", NATIVE / "build.py", ROOT / "plant" / "quadrotor.py",
-               ROOT / "plant" / "variables.py", ROOT / "plant" / "signals.py"]
+    sources = [NATIVE / "fmi2_glue.c", NATIVE / "plant.c", NATIVE / "qt_model.h",
+               NATIVE / "lagrange.h", NATIVE / "build.py", ROOT / "plant" / "quadrotor.py",
+               ROOT / "contract" / "variables.py", ROOT / "contract" / "signals.py"]
     if not fmu.exists() or fmu.stat().st_mtime < max(p.stat().st_mtime for p in sources):
         subprocess.run([sys.executable, "-m", "fmus.native.build", "-d", str(build_dir)],
                        cwd=ROOT, check=True, capture_output=True)

@@ -83,10 +83,15 @@ def files() -> dict[str, str]:
                                                     bound_ssv=f"{case}.ssv")
     from fmus.native.build import MODEL_IDENTIFIER  # the native plant's FMU file name
 
+    from .native import native_all_text  # every block native: only the sources differ
+
     blocks = [e.block for e in registry.system("pcstsm")]
     out["pcstsm-native.ssd"] = ssd_text(
         "pcstsm", components(blocks, {"QuadrotorPlant": MODEL_IDENTIFIER}), wiring(blocks),
         bound_ssv="ground.ssv")
+    for system, entries in registry.systems().items():
+        blocks = [e.block for e in entries]
+        out[f"{system}-native-all.ssd"] = native_all_text(out[f"{system}.ssd"], blocks)
     return out
 
 
