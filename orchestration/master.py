@@ -300,15 +300,17 @@ class Port:
     def read(self, t: float) -> None:
         """Its outputs into the output vector."""
         if self.n_out:
-            self.inst.check(self.get_real(self.c, self.out_vrs, self.n_out, self.out_ptr),
-                            "fmi2GetReal", t)
+            status = self.get_real(self.c, self.out_vrs, self.n_out, self.out_ptr)
+            if status > 1:  # checked inline: this runs every step
+                self.inst.check(status, "fmi2GetReal", t)
 
     def write(self, Yn: np.ndarray, t: float) -> None:
         """Its connected inputs from the output vector ``Yn``."""
         if self.n_in:
             self.in_view[:] = Yn[self.sources]
-            self.inst.check(self.set_real(self.c, self.in_vrs, self.n_in, self.in_buf),
-                            "fmi2SetReal", t)
+            status = self.set_real(self.c, self.in_vrs, self.n_in, self.in_buf)
+            if status > 1:
+                self.inst.check(status, "fmi2SetReal", t)
 
 
 class _Run:
@@ -382,7 +384,9 @@ class Cosimulation:
         self._run = _Run(system, echo_level, fmi_logger)
         all_cols = [c for c, _, _ in self._run.columns]
         recorded = all_cols if outputs is None else list(outputs)
-        self._record = np.array([all_cols.index(c) for c in recorded], dtype=np.intp)
+        # None: every output, copied as a whole (no gather per recorded step)
+        self._record = (None if outputs is None else
+                        np.array([all_cols.index(c) for c in recorded], dtype=np.intp))
         self.columns = ["time", *recorded]
         self._drive = None
         ports = self._run.ports
@@ -458,7 +462,7 @@ class Cosimulation:
                 self._outputs_at(t)
                 if i % every == 0 or i == n_steps:
                     rows[r, 0] = t
-                    rows[r, 1:] = Yn[rec]
+                    rows[r, 1:] = Yn if rec is None else Yn[rec]
                     r += 1
                     if progress is not None and i % report == 0:
                         progress(i / n_steps)
@@ -467,7 +471,7 @@ class Cosimulation:
                 if stop is not None and stop.signum:  # between steps, never inside an FMU call
                     if i % every:  # the row at t, where the run stops, was not recorded yet
                         rows[r, 0] = t
-                        rows[r, 1:] = Yn[rec]
+                        rows[r, 1:] = Yn if rec is None else Yn[rec]
                         r += 1
                     raise Interrupted(stop.signum, t, self._partial(rows[:r]))
                 self._inputs_at(t)
