@@ -27,6 +27,10 @@ FMUS = (
     FmuSpec("STSMAttitudeController", "controllers.stsm", "STSM_ATTITUDE_CONTROLLER", "STSM",
             "controller"),
     FmuSpec("SMC2Controller", "controllers.smc2", "SMC2_CONTROLLER", "SMC2", "controller"),
+    # sensing (issue 12): feedthrough blocks with state, driven like the controllers
+    FmuSpec("TargetSensor", "plant.sensor", "TARGET_SENSOR", "TargetSensor", "controller"),
+    FmuSpec("TargetEstimator", "controllers.estimator", "TARGET_ESTIMATOR", "TargetEstimator",
+            "controller"),
 )
 BY_NAME = {f.name: f for f in FMUS}
 

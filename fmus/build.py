@@ -168,6 +168,10 @@ def rewrite_model_description(xml_text: bytes, block) -> bytes:
             # exact decimal of the default (pythonfmu writes %.16g: 9.8 -> 9.800000000000001)
             typ = sv.find("Integer") if p.kind == "Integer" else sv.find("Real")
             typ.set("start", str(int(p.default)) if p.kind == "Integer" else repr(float(p.default)))
+            if p.kind == "Integer" and p.choices is None:  # a counted integer (a seed): its range
+                for key, bound in (("min", p.min), ("max", p.max)):
+                    if bound is not None:
+                        typ.set(key, str(int(bound)))
         typ = sv.find("Real")
         if typ is None:
             continue

@@ -51,7 +51,25 @@ def input_signal(name: str, t: float) -> list[float]:
         return _state(t)[6:] + [0.05 * math.sin(t), -0.05 * math.cos(t), math.pi / 3]
     if name == "SMC2Controller":
         return _state(t) + _target(t)
+    if name == "TargetSensor":
+        return _target(t)[:3]
+    if name == "TargetEstimator":
+        return _measurement(t)
     return []
+
+
+def _measurement(t: float) -> list[float]:
+    """A sensor's message at ``t`` (s): the ground target sampled at 50 Hz, available 10 ms
+    later, with a deterministic wobble for noise and every 7th sample lost."""
+    period, latency = 0.02, 0.01
+    k = math.floor((t - latency) / period + 1e-9)
+    if k < 0:
+        return [0.0, 0.0, 0.0, 0.0, t]
+    taken = k * period
+    valid = 0.0 if k % 7 == 3 else 1.0
+    src = taken if valid else taken - period  # a lost sample holds the last valid position
+    pos = [q + 0.01 * math.sin(37.0 * src + i) for i, q in enumerate(_target(src)[:3])]
+    return [*pos, valid, t - taken]
 
 
 def reference_run(spec: FmuSpec, stop: float = STOP, step: float = STEP):

@@ -10,14 +10,17 @@ from __future__ import annotations
 import numpy as np
 
 from controllers import APFPC, SMC2, STSM
+from controllers.estimator import TargetEstimator
 from plant import Disturbance, Quadrotor, Target
+from plant.sensor import TargetSensor
 from plant.variables import DivergenceError, InputError
 
 from .results import Results
 from .scenarios import Scenario
 from .schedule import causal_order, check_mode
 
-MODEL_CLASSES = {cls.block.name: cls for cls in (Quadrotor, Target, Disturbance, APFPC, STSM, SMC2)}
+MODEL_CLASSES = {cls.block.name: cls for cls in (Quadrotor, Target, Disturbance, APFPC, STSM, SMC2,
+                                                 TargetSensor, TargetEstimator)}
 SYSTEM_BLOCKS = {
     "pcstsm": ("TargetTrajectory", "PaperDisturbance", "QuadrotorPlant",
                "APFPCPositionController", "STSMAttitudeController"),

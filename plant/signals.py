@@ -43,6 +43,20 @@ _ROWS = (
     ("d2_phi", "rad/s2", "d2 φ, rotational disturbance (angular accel.; torque if d2_mode=1)"),
     ("d2_theta", "rad/s2", "d2 θ, rotational disturbance (angular accel.; torque if d2_mode=1)"),
     ("d2_psi", "rad/s2", "d2 ψ, rotational disturbance (angular accel.; torque if d2_mode=1)"),
+    ("meas_x", "m", "measured target x (held between samples)"),
+    ("meas_y", "m", "measured target y (held between samples)"),
+    ("meas_z", "m", "measured target z (held between samples)"),
+    ("meas_valid", "1", "1: the held measurement is valid; 0: none yet, or a dropout"),
+    ("meas_age", "s", "time since the held measurement (or dropout) was sampled"),
+    ("est_var_x", "m2", "estimated variance of target_x"),
+    ("est_var_y", "m2", "estimated variance of target_y"),
+    ("est_var_z", "m2", "estimated variance of target_z"),
+    ("est_var_vx", "m2/s2", "estimated variance of target_vx"),
+    ("est_var_vy", "m2/s2", "estimated variance of target_vy"),
+    ("est_var_vz", "m2/s2", "estimated variance of target_vz"),
+    ("est_var_ax", "m2/s4", "estimated variance of target_ax"),
+    ("est_var_ay", "m2/s4", "estimated variance of target_ay"),
+    ("est_var_az", "m2/s4", "estimated variance of target_az"),
 )
 
 SIGNALS: dict[str, Signal] = {n: Signal(n, u, d) for n, u, d in _ROWS}
@@ -53,6 +67,9 @@ ATTITUDE_STATE = STATE[6:]
 TARGET = tuple(f"target_{q}" for q in ("x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az"))
 THRUST_TORQUES = ("U1", "U2", "U3", "U4")
 ATTITUDE_REFERENCE = ("phi_d", "theta_d", "psi_d")
+MEASUREMENT = ("meas_x", "meas_y", "meas_z", "meas_valid", "meas_age")
+ESTIMATE_VARIANCE = tuple(f"est_var_{q}" for q in ("x", "y", "z", "vx", "vy", "vz", "ax", "ay",
+                                                   "az"))
 DISTURBANCE = ("d1_x", "d1_y", "d1_z", "d2_phi", "d2_theta", "d2_psi")
 
 

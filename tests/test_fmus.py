@@ -240,7 +240,8 @@ def test_source_outputs_at_t0_are_the_function_at_t0(fmus, name, model, params):
 def test_controller_outputs_at_t0_follow_inputs_set_in_initialization(fmus, name):
     spec = BY_NAME[name]
     cls = getattr(sys.modules[spec.module], spec.model)
-    params = {"rho_d": 1.7} if name != "STSMAttitudeController" else {"lam": 8.0}
+    params = {"STSMAttitudeController": {"lam": 8.0}, "TargetSensor": {"sigma_m": 0.2, "seed": 5},
+              "TargetEstimator": {"sigma_meas": 0.2}}.get(name, {"rho_d": 1.7})
     u = input_signal(name, 0.37)
     with new(fmus, name, "c0") as inst:
         inst.initialize(params=params, inputs=u, start=0.37)
