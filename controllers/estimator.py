@@ -1,4 +1,4 @@
-"""Target estimator (docs/model.md §8): a constant-acceleration Kalman filter per axis.
+"""Target estimator (docs/model.md §11): a constant-acceleration Kalman filter per axis.
 
 Per axis the state is X = (p, v, a) with white jerk of spectral density q (m²/s⁵):
 
@@ -27,16 +27,20 @@ from plant.variables import Block, Parameter, check_inputs
 AGE_EPS = 1e-7
 
 PARAMETERS = (
-    Parameter("jerk_psd", 10.0, "m2/s5", "q, spectral density of the white jerk (process "
+    Parameter("jerk_psd", 0.1, "m2/s5", "q, spectral density of the white jerk (process "
               "noise)", min=0.0, tag="S", tunable=True),
     Parameter("sigma_meas", 0.01, "m", "σ, standard deviation of the measurement noise",
               min=0.0, min_open=True, tag="S", tunable=True),
     Parameter("sigma0_pos", 10.0, "m", "initial standard deviation of the position", min=0.0,
               min_open=True, tag="S"),
-    Parameter("sigma0_vel", 10.0, "m/s", "initial standard deviation of the velocity", min=0.0,
+    Parameter("sigma0_vel", 1.0, "m/s", "initial standard deviation of the velocity", min=0.0,
               min_open=True, tag="S"),
-    Parameter("sigma0_acc", 10.0, "m/s2", "initial standard deviation of the acceleration",
+    Parameter("sigma0_acc", 0.5, "m/s2", "initial standard deviation of the acceleration",
               min=0.0, min_open=True, tag="S"),
+    *(Parameter(f"v0_{q}", 0.0, "m/s", f"prior mean of the target's {q} velocity", tag="S")
+      for q in "xyz"),
+    *(Parameter(f"a0_{q}", 0.0, "m/s2", f"prior mean of the target's {q} acceleration", tag="S")
+      for q in "xyz"),
     Parameter("predict_to_now", 1, "1", "latency compensation", kind="Integer", tag="S",
               choices={0: "a measurement counts as taken on arrival",
                        1: "placed at now − meas_age, predicted to now"}),
@@ -109,10 +113,11 @@ class TargetEstimator:
         self._compensate = bool(p["predict_to_now"])
         self._P0 = (p["sigma0_pos"] ** 2, 0.0, 0.0, p["sigma0_vel"] ** 2, 0.0,
                     p["sigma0_acc"] ** 2)
+        self._x0 = [(0.0, p[f"v0_{q}"], p[f"a0_{q}"]) for q in "xyz"]
         self.reset()
 
     def reset(self) -> None:
-        self.x = [(0.0, 0.0, 0.0)] * 3
+        self.x = list(self._x0)  # the prior; the first measurement sets the position
         self.P = [self._P0] * 3
         self.lag = 0.0          # now − the filter's instant (s)
         self.prev_valid = 0.0   # meas_valid of the last message seen

@@ -396,6 +396,14 @@ def cmd_reproduce(args) -> int:
             extra.append(report_section(out / "linearize"))
         except Exception as exc:  # noqa: BLE001 - the report is still written without it
             failed.append(f"linearization section: {type(exc).__name__}: {exc}")
+    if args.sensed:
+        try:
+            from .sensing import report_section as sensed_section
+
+            extra.append(sensed_section(out, route=args.route, stop_time=args.stop_time,
+                                        step=args.step))
+        except Exception as exc:  # noqa: BLE001 - the report is still written without it
+            failed.append(f"sensed section: {type(exc).__name__}: {exc}")
     write_tables(results, out / "tables")
     report = write_report(results, out, extra_sections=extra)
     from .tables import build_tables
@@ -575,6 +583,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
     p.add_argument("--no-linearize", dest="linearize", action="store_false",
                    help="leave the linearization section out of the report")
+    p.add_argument("--no-sensed", dest="sensed", action="store_false",
+                   help="leave the sensed-target section (sensor grades) out of the report")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("linearize", help="python-control checks of the loops")

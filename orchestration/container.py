@@ -60,6 +60,9 @@ def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
                                name="time", description="simulation time")]
     mappings = {}
     outputs = []
+    # an output two components have (a sensed system's target_*) is named Component.variable,
+    # as in the master's record
+    column = {(c, v): col for col, c, v in system.output_columns()}
     for name in system.order:
         comp = system.components[name]
         for v in comp.fmu.md.modelVariables:
@@ -69,7 +72,8 @@ def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
                                    description=v.description, initial="exact")
             elif v.causality == "output":
                 cv = ModelVariable(type="Real", variability="continuous", causality="output",
-                                   name=v.name, description=v.description, initial="calculated")
+                                   name=column[(name, v.name)], description=v.description,
+                                   initial="calculated")
                 outputs.append(cv)
             else:
                 continue

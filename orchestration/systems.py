@@ -72,6 +72,9 @@ def files() -> dict[str, str]:
         for case, suffix in (("ground", ""), ("aerial", "-aerial")):
             out[f"{system}{suffix}.ssd"] = ssd_text(f"{system}{suffix}", comps, wiring(blocks),
                                                     bound_ssv=f"{case}.ssv")
+    from .sensing import files as sensed_files  # the sensed systems and sensor grades
+
+    out.update(sensed_files(FMU_SOURCE))
     return out
 
 

@@ -1,4 +1,4 @@
-"""A target position sensor (docs/model.md §7): sampled, noisy, delayed, with dropouts.
+"""A target position sensor (docs/model.md §10): sampled, noisy, delayed, with dropouts.
 
 At the sample instants k / rate_hz (taken on the communication grid: the first instant the
 block sees at or after each), the sensor measures the true target position,

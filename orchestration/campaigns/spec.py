@@ -65,9 +65,12 @@ class Factor:
     nominal: tuple[float, ...]
     low: float = -math.inf
     high: float = math.inf
+    integer: bool = False  # an Integer parameter (a seed): uniform over the integers a … b
 
     def values(self, u: float) -> dict[str, float]:
         """The targets' values (their units) for a unit-interval draw ``u`` in (0, 1)."""
+        if self.integer:
+            return {self.targets[0]: min(self.a + math.floor(u * (self.b - self.a + 1)), self.b)}
         if self.law == "uniform":
             return {self.targets[0]: self.a + u * (self.b - self.a)}
         if self.law == "normal":
@@ -145,7 +148,8 @@ def _systems(entries, base: Path) -> tuple[SystemRef, ...]:
         where = f"[[system]] #{i + 1}"
         if not isinstance(e, dict):
             raise SpecError(f"{where}: expected a table")
-        extra = set(e) - {"name", "label", "controller", "case", "ssd", "parameters", "fmu_dir"}
+        extra = set(e) - {"name", "label", "controller", "case", "ssd", "parameters", "fmu_dir",
+                          "sensor"}
         if extra:
             raise SpecError(f"{where}: unknown key(s) {', '.join(sorted(extra))}")
         if "ssd" in e:
@@ -162,6 +166,15 @@ def _systems(entries, base: Path) -> tuple[SystemRef, ...]:
             ssd = system_file(controller, case)
             ssv = tuple(str((SYSTEMS_DIR / p).resolve()) for p in e.get("parameters", []))
             name = e.get("name", controller)
+            if "sensor" in e:  # the sensed system with a sensor grade (orchestration/sensing.py)
+                from .. import sensing
+
+                if e["sensor"] not in sensing.GRADES:
+                    raise SpecError(f"{where}: unknown sensor grade {e['sensor']!r} (choose "
+                                    f"{' | '.join(sensing.GRADES)})")
+                ssd = sensing.system_file(controller, case)
+                ssv = (str(sensing.grade_file(e["sensor"])), *ssv)
+                name = e.get("name", f"{controller}-{e['sensor']}")
         if not ssd.is_file():
             raise SpecError(f"{where}: unknown system: {ssd} does not exist")
         fmu_dir = e.get("fmu_dir")
@@ -189,14 +202,21 @@ def _variable(loaded: dict, target: str, where: str):
         if v is None or v.causality != "parameter":
             raise SpecError(f"{where}: bad parameter name: {comp} of system {name} has no "
                             f"parameter {param!r}")
-        if v.type != "Real":
-            raise SpecError(f"{where}: {target} is {v.type}; only Real parameters are sampled")
+        if v.type not in ("Real", "Integer"):
+            raise SpecError(f"{where}: {target} is {v.type}; only Real and Integer parameters "
+                            "are sampled")
         if first is None:
             nominal = float(c.parameters.get(param, v.start))
             lo = float(v.min) if v.min is not None else -math.inf
             hi = float(v.max) if v.max is not None else math.inf
             first = (nominal, lo, hi)
     return first
+
+
+def _is_integer(loaded: dict, target: str) -> bool:
+    comp, _, param = target.partition(".")
+    system = next(iter(loaded.values()))
+    return system.components[comp].fmu.variables[param].type == "Integer"
 
 
 def _in_range(where: str, target: str, low: float, high: float, lo: float, hi: float) -> None:
@@ -217,6 +237,8 @@ def _factor(name: str, entry, targets: list[str], loaded: dict, where: str) -> F
     law = laws[0]
     info = [_variable(loaded, t, where) for t in targets]
     if law in ("relative", "scale"):
+        if any(_is_integer(loaded, t) for t in targets):
+            raise SpecError(f"{where}: an Integer parameter is sampled with uniform = [a, b]")
         if law == "relative":
             r = _number(f"{where}.relative", entry["relative"], positive=True)
             if r >= 1:
@@ -232,10 +254,15 @@ def _factor(name: str, entry, targets: list[str], loaded: dict, where: str) -> F
     if len(targets) != 1:
         raise SpecError(f"{where}: a tie of several parameters takes relative or scale")
     nom, lo, hi = info[0]
+    integer = _is_integer(loaded, targets[0])
     if law == "uniform":
         a, b = _pair(f"{where}.uniform", entry["uniform"])
         _in_range(where, targets[0], a, b, lo, hi)
-        return Factor(name, law, a, b, tuple(targets), (nom,))
+        if integer and (a != int(a) or b != int(b)):
+            raise SpecError(f"{where}: {targets[0]} is an Integer; give integer bounds")
+        return Factor(name, law, a, b, tuple(targets), (nom,), integer=integer)
+    if integer:
+        raise SpecError(f"{where}: {targets[0]} is an Integer; sample it with uniform = [a, b]")
     n = entry["normal"]
     if not isinstance(n, dict) or set(n) != {"mean", "std"}:
         raise SpecError(f"{where}.normal: expected {{mean = ..., std = ...}}, got {n!r}")
