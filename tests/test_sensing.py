@@ -331,3 +331,24 @@ def test_target_free_sensor_estimator_chain_in_process():
     assert np.allclose(res["TargetTrajectory.target_x"], tx)
     assert np.max(np.abs(res["TargetEstimator.target_x"][t > 0.2] - tx[t > 0.2])) < 0.03
     assert not np.array_equal(res["TargetEstimator.target_x"], tx)
+
+
+def test_campaign_spec_varies_the_grade_and_the_seed():
+    import tomllib
+    from pathlib import Path
+
+    from orchestration.campaigns.spec import SpecError, parse_spec
+    from orchestration.systems import SYSTEMS_DIR
+
+    path = Path(sensing.__file__).parent / "campaigns" / "sensed.toml"
+    raw = tomllib.loads(path.read_text())
+    spec = parse_spec(raw, path)
+    assert [s.ssv for s in spec.systems] == [(str(SYSTEMS_DIR / "sensor-typical.ssv"),),
+                                             (str(SYSTEMS_DIR / "sensor-poor.ssv"),)]
+    assert all(s.ssd.endswith("pcstsm-sensed.ssd") for s in spec.systems)
+    seed = next(f for f in spec.factors if f.name == "TargetSensor.seed")
+    draws = [seed.values(u)["TargetSensor.seed"] for u in (1e-9, 0.5, 1 - 1e-12)]
+    assert draws == [1, 50001, 100000] and all(d == int(d) for d in draws)
+    raw["system"][0]["sensor"] = "superb"
+    with pytest.raises(SpecError, match="unknown sensor grade 'superb'"):
+        parse_spec(raw, path)

@@ -202,9 +202,10 @@ def _variable(loaded: dict, target: str, where: str):
         if v is None or v.causality != "parameter":
             raise SpecError(f"{where}: bad parameter name: {comp} of system {name} has no "
                             f"parameter {param!r}")
-        if v.type not in ("Real", "Integer"):
-            raise SpecError(f"{where}: {target} is {v.type}; only Real and Integer parameters "
-                            "are sampled")
+        counted = v.type == "Integer" and v.min is not None and v.max is not None
+        if v.type != "Real" and not counted:  # an Integer switch (d2_mode) has no range
+            raise SpecError(f"{where}: {target} is {v.type}; only Real parameters and Integers "
+                            "with a range (a seed) are sampled")
         if first is None:
             nominal = float(c.parameters.get(param, v.start))
             lo = float(v.min) if v.min is not None else -math.inf
