@@ -9,9 +9,12 @@ and a measurement z = p + r, r ~ N(0, σ²), updates it (Joseph form, which keep
 and positive). The filter's state is kept at the instant of the last measurement; the outputs
 are its prediction to now, so between measurements (and through a dropout, ``meas_valid`` = 0)
 the estimate is a prediction without an update. A new measurement is recognised by
-``meas_valid`` rising or ``meas_age`` falling. With ``predict_to_now`` = 1 it is placed at the
-instant it was taken (now − ``meas_age``), which compensates the sensor's latency; with 0 it
-counts as taken when it arrives.
+``meas_valid`` rising or its sample instant (now − ``meas_age``) moving on. With
+``predict_to_now`` = 1 it is placed at that instant, which compensates the sensor's latency;
+with 0 it counts as taken when it arrives. The filter starts at the first instant it is
+advanced from (before that, :meth:`TargetEstimator.outputs` answers as if it started then).
+It follows :mod:`contract.protocol`: ``outputs(t, u)`` is the update it would make, and
+``advance(t, u, h)`` makes it.
 
 Inputs (5): ``meas_x meas_y meas_z meas_valid meas_age``. Outputs (18): the contract's
 ``target_x … target_az`` (so the controllers cannot tell it from the true target) and the
@@ -20,10 +23,11 @@ variances ``est_var_x … est_var_az`` (diagonal of P predicted to now).
 
 from __future__ import annotations
 
-from plant.signals import ESTIMATE_VARIANCE, MEASUREMENT, TARGET, take
-from plant.variables import Block, Parameter, check_inputs
+from contract.signals import ESTIMATE_VARIANCE, MEASUREMENT, TARGET, take
+from contract.variables import Block, Parameter, check_inputs
 
-#: Tolerance (s) on "the age fell": a held sample's age grows by exactly the step.
+#: Tolerance (s) on "the sample instant moved on": a held sample's age grows with the clock, so
+#: its instant is the same to rounding.
 AGE_EPS = 1e-7
 
 PARAMETERS = (
@@ -100,9 +104,9 @@ def update(x, P, z: float, r2: float):
 
 
 class TargetEstimator:
-    """The estimator block. State: per axis X and P at the filter's instant, the time from that
-    instant to now (``lag``), the validity and age of the last message seen, and the inputs of
-    the last :meth:`outputs` call (which :meth:`advance` commits)."""
+    """The estimator block (:class:`contract.Model`). State: whether it has started, the
+    filter's instant (s), per axis X and P there, and the validity and sample instant of the
+    last message seen."""
 
     block = TARGET_ESTIMATOR
 
@@ -117,72 +121,67 @@ class TargetEstimator:
         self.reset()
 
     def reset(self) -> None:
+        self.started = False
+        self.t_filter = 0.0     # the instant x and P refer to (s)
         self.x = list(self._x0)  # the prior; the first measurement sets the position
         self.P = [self._P0] * 3
-        self.lag = 0.0          # now − the filter's instant (s)
         self.prev_valid = 0.0   # meas_valid of the last message seen
-        self.prev_age = 0.0     # its meas_age, advanced with the clock (s)
-        self._u = None
+        self.prev_taken = 0.0   # its sample instant, now − meas_age (s)
 
-    def _evaluate(self, u):
-        """(x, P, lag) after processing the message ``u`` if it is new; changes nothing."""
+    def _evaluate(self, t: float, u):
+        """(t_filter, x, P) at time ``t`` (s) after processing the message ``u`` if it is new;
+        changes nothing."""
         mx, my, mz, valid, age = u
-        x, P, lag = self.x, self.P, self.lag
-        if valid >= 0.5 and (self.prev_valid < 0.5 or age < self.prev_age - AGE_EPS):
+        t_f = self.t_filter if self.started else t
+        x, P = self.x, self.P
+        if valid >= 0.5 and (self.prev_valid < 0.5 or t - age > self.prev_taken + AGE_EPS):
             a = max(age, 0.0) if self._compensate else 0.0
-            d = max(lag - a, 0.0)  # from the last measurement's instant to this one's
+            d = max(t - a - t_f, 0.0)  # from the last measurement's instant to this one's
             new_x, new_P = [], []
             for xi, Pi, z in zip(x, P, (mx, my, mz), strict=True):
                 xi, Pi = predict(xi, Pi, d, self._q)
                 xi, Pi = update(xi, Pi, z, self._r2)
                 new_x.append(xi)
                 new_P.append(Pi)
-            x, P, lag = new_x, new_P, a
-        return x, P, lag
+            x, P, t_f = new_x, new_P, t - a
+        return t_f, x, P
 
-    def outputs(self, u) -> list[float]:
+    def outputs(self, t: float, u) -> list[float]:
         """``target_x … target_az`` (m, m/s, m/s²) and ``est_var_x … est_var_az`` (m², m²/s²,
-        m²/s⁴) now, for the message ``u`` = (meas_x, meas_y, meas_z, meas_valid, meas_age)."""
+        m²/s⁴) at time ``t`` (s), for the message ``u`` = (meas_x, meas_y, meas_z, meas_valid,
+        meas_age)."""
         check_inputs(self.block.input_names, u)
-        self._u = tuple(float(v) for v in u)
-        x, P, lag = self._evaluate(self._u)
+        t_f, x, P = self._evaluate(t, u)
         est, var = [], []
         for xi, Pi in zip(x, P, strict=True):
-            xi, Pi = predict(xi, Pi, lag, self._q)
+            xi, Pi = predict(xi, Pi, max(t - t_f, 0.0), self._q)
             est.append(xi)
             var.append(Pi)
         return [*(e[0] for e in est), *(e[1] for e in est), *(e[2] for e in est),
                 *(v[0] for v in var), *(v[3] for v in var), *(v[5] for v in var)]
 
-    def covariance(self, axis: int) -> tuple[float, ...]:
-        """P of ``axis`` (0, 1, 2) predicted to now, as (P00, P01, P02, P11, P12, P22), for the
-        state committed by the last :meth:`advance`."""
-        return predict(self.x[axis], self.P[axis], self.lag, self._q)[1]
+    def covariance(self, axis: int, t: float) -> tuple[float, ...]:
+        """P of ``axis`` (0, 1, 2) of the committed state predicted to ``t`` (s), as (P00, P01,
+        P02, P11, P12, P22)."""
+        return predict(self.x[axis], self.P[axis], max(t - self.t_filter, 0.0), self._q)[1]
 
-    def advance(self, dt: float) -> None:
-        """Commit the message of the last :meth:`outputs` call; move the clock by ``dt`` (s)."""
-        if self._u is not None:
-            self.x, self.P, self.lag = self._evaluate(self._u)
-            self.prev_valid, self.prev_age = self._u[3], self._u[4]
-        self._u = None
-        self.lag += dt
-        self.prev_age += dt
-
-    def step(self, u, dt: float) -> list[float]:
-        y = self.outputs(u)
-        self.advance(dt)
-        return y
+    def advance(self, t: float, u, h: float) -> None:
+        """Process the message ``u`` held at ``t`` (s) if it is new; the filter then predicts
+        (in :meth:`outputs`) over the rest of [t, t + h]."""
+        check_inputs(self.block.input_names, u)
+        self.t_filter, self.x, self.P = self._evaluate(t, u)
+        self.started = True
+        self.prev_valid, self.prev_taken = float(u[3]), t - float(u[4])
 
     def get_state(self) -> list[float]:
-        u = self._u or (0.0,) * 5
-        return [*(v for xi in self.x for v in xi), *(v for Pi in self.P for v in Pi), self.lag,
-                self.prev_valid, self.prev_age, float(self._u is not None), *u]
+        return [float(self.started), self.t_filter, *(v for xi in self.x for v in xi),
+                *(v for Pi in self.P for v in Pi), self.prev_valid, self.prev_taken]
 
     def set_state(self, state) -> None:
         s = [float(v) for v in state]
-        if len(s) != 36:
-            raise ValueError(f"a TargetEstimator state has 36 values, not {len(s)}")
-        self.x = [tuple(s[3 * i: 3 * i + 3]) for i in range(3)]
-        self.P = [tuple(s[9 + 6 * i: 15 + 6 * i]) for i in range(3)]
-        self.lag, self.prev_valid, self.prev_age = s[27], s[28], s[29]
-        self._u = tuple(s[31:36]) if s[30] else None
+        if len(s) != 31:
+            raise ValueError(f"a TargetEstimator state has 31 values, not {len(s)}")
+        self.started, self.t_filter = bool(s[0]), s[1]
+        self.x = [tuple(s[2 + 3 * i: 5 + 3 * i]) for i in range(3)]
+        self.P = [tuple(s[11 + 6 * i: 17 + 6 * i]) for i in range(3)]
+        self.prev_valid, self.prev_taken = s[29], s[30]

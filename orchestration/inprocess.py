@@ -2,30 +2,22 @@
 
 It runs the same schedules as the co-simulation master (orchestration/schedule.py: Gauss-Seidel
 by default, Jacobi on request), so the two give the same trajectories. Inputs are wired by name:
-each input takes the output of the same name (docs/interfaces.md).
+each input takes the output of the same name (docs/interfaces.md), or, where two blocks have
+that output, the one the system's links choose (fmus/blocks.py); such outputs are recorded as
+``Block.output``, as the master records them.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from controllers import APFPC, SMC2, STSM
-from controllers.estimator import TargetEstimator
-from plant import Disturbance, Quadrotor, Target
-from plant.sensor import TargetSensor
-from plant.variables import DivergenceError, InputError
+from contract.variables import DivergenceError, InputError
+from fmus import blocks as registry
 
 from .results import Results
 from .scenarios import Scenario
 from .schedule import causal_order, check_mode
 
-MODEL_CLASSES = {cls.block.name: cls for cls in (Quadrotor, Target, Disturbance, APFPC, STSM, SMC2,
-                                                 TargetSensor, TargetEstimator)}
-SYSTEM_BLOCKS = {
-    "pcstsm": ("TargetTrajectory", "PaperDisturbance", "QuadrotorPlant",
-               "APFPCPositionController", "STSMAttitudeController"),
-    "smc2": ("TargetTrajectory", "PaperDisturbance", "QuadrotorPlant", "SMC2Controller"),
-}
 
 class SimulationError(RuntimeError):
     """A block failed during a run. ``results`` holds everything recorded before it."""
@@ -34,33 +26,21 @@ class SimulationError(RuntimeError):
         super().__init__(message)
         self.results = results
 
-class _Adapter:
-    """Gives every model the same three calls: ``out(t, u)``, ``advance(dt, u)``."""
+def build_models(scenario: Scenario, system: str | None = None) -> list:
+    """The model objects of the registered ``system`` (default: ``scenario``'s controller),
+    with ``scenario``'s parameter values."""
+    return [e.model_class(**scenario.params.get(e.name, {}))
+            for e in registry.system(system or scenario.controller)]
 
-    __slots__ = ("name", "model", "block", "out", "advance")
-
-    def __init__(self, name, model):
-        self.name, self.model, self.block = name, model, model.block
-        if isinstance(model, Quadrotor):
-            self.out = lambda t, u: model.outputs()
-            self.advance = model.step
-        elif isinstance(model, (Target, Disturbance)):
-            self.out = lambda t, u: model.outputs(t)
-            self.advance = lambda u, dt: None
-        else:
-            self.out = lambda t, u: model.outputs(u)
-            self.advance = lambda u, dt: model.advance(dt)
-
-def build_models(scenario: Scenario) -> list:
-    """The model objects of ``scenario``'s system, with its parameter values."""
-    return [MODEL_CLASSES[name](**scenario.params.get(name, {}))
-            for name in SYSTEM_BLOCKS[scenario.controller]]
 
 def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = None,
-        stop_time: float | None = None, models=None, mode: str = "gauss-seidel") -> Results:
+        stop_time: float | None = None, models=None, mode: str = "gauss-seidel",
+        system: str | None = None) -> Results:
     """Simulate ``scenario`` from t = 0 to ``stop_time`` (s) at the fixed step ``step`` (s),
     with the co-simulation ``mode`` of orchestration/schedule.py.
 
+    ``models`` default to the blocks of the registered ``system`` (default: the scenario's
+    controller), whose links also settle which of two outputs of the same name an input reads.
     Records every output of every block each ``output_interval`` (s, a multiple of ``step``;
     default: every step). Raises :class:`SimulationError` (with the partial results) if a
     block rejects an input or its state diverges.
@@ -69,22 +49,29 @@ def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = 
     n_steps = int(round(stop / step))
     every = 1 if output_interval is None else max(1, int(round(output_interval / step)))
     jacobi = check_mode(mode) == "jacobi"
-    adapters = [_Adapter(m.block.name, m) for m in (models or build_models(scenario))]
-    by_name = {a.name: a for a in adapters}
-    producer = {n: a.name for a in adapters for n in a.block.output_names}
-    edges = [(producer[n], a.name) for a in adapters for n in a.block.input_names if n in producer]
+    system = system or scenario.controller
+    # every model follows contract.protocol.Model: outputs(t, u) pure, advance(t, u, h)
+    blocks = [m for m in (models or build_models(scenario, system))]
+    by_name = {m.block.name: m for m in blocks}
+    links = [(p, r) for p, r in registry.links(system) if p in by_name and r in by_name]
+    connections = registry.connections([m.block for m in blocks], links, system=system)
+    source = {(r, n): p for p, n, r, _ in connections}
+    edges = [(p, r) for p, _, r, _ in connections]
     order = [by_name[n] for n in causal_order(
-        [a.name for a in adapters], {a.name: a.block.direct_feedthrough for a in adapters}, edges)]
+        list(by_name), {n: m.block.direct_feedthrough for n, m in by_name.items()}, edges)]
+    count = {}
+    for m in blocks:
+        for n in m.block.output_names:
+            count[n] = count.get(n, 0) + 1
     names = ["time"]
-    slots = {}  # output name -> (adapter index, position)
+    slots = {}  # (block, output name) -> (adapter index, position)
     for i, a in enumerate(order):
         for j, n in enumerate(a.block.output_names):
-            if n in slots:
-                raise ValueError(f"output {n} is produced by two blocks")
-            slots[n] = (i, j)
-            names.append(n)
+            slots[(a.block.name, n)] = (i, j)
+            names.append(n if count[n] == 1 else f"{a.block.name}.{n}")
     # inputs wired by name; an unconnected input keeps its start value
-    wiring = [[slots.get(s.name) for s in a.block.inputs] for a in order]
+    wiring = [[slots.get((source.get((a.block.name, s.name)), s.name)) for s in a.block.inputs]
+              for a in order]
     starts = [[s.start for s in a.block.inputs] for a in order]
     feed = [a.block.direct_feedthrough for a in order]
     outs = [None] * len(order)
@@ -100,17 +87,20 @@ def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = 
         return u
 
     k = 0
-    blocks = range(len(order))
+    indices = range(len(order))
     try:
         if jacobi:  # initial outputs in causal order at t0, then every block reads old outputs
-            for i in blocks:
-                outs[i] = order[i].out(0.0, gather(i) if feed[i] else ins[i])
-            for i in blocks:
+            for i in indices:
+                outs[i] = order[i].outputs(0.0, gather(i) if feed[i] else ins[i])
+            for i in indices:
                 gather(i)
         for k in range(n_steps + 1):
             t = k * step
+            # read at the time an FMU is at after doStep((k − 1)·step, step), as the master
+            # reads it: (k − 1)·step + step, not always k·step to the last bit
+            t_out = t if k == 0 else (k - 1) * step + step
             for i, a in enumerate(order):
-                outs[i] = a.out(t, ins[i] if jacobi or not feed[i] else gather(i))
+                outs[i] = a.outputs(t_out, ins[i] if jacobi or not feed[i] else gather(i))
             if k % every == 0:
                 row = [t]
                 for o in outs:
@@ -119,16 +109,14 @@ def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = 
                 r += 1
             if k == n_steps:
                 break
-            if jacobi:
-                for i in blocks:
+            if jacobi:  # every block steps with its new inputs
+                for i in indices:
                     gather(i)
                 for i, a in enumerate(order):
-                    if feed[i]:
-                        a.out(t, ins[i])  # a feedthrough block steps with its new inputs
-                    a.advance(ins[i], step)
+                    a.advance(t, ins[i], step)
             else:
                 for i, a in enumerate(order):
-                    a.advance(ins[i] if feed[i] else gather(i), step)
+                    a.advance(t, ins[i] if feed[i] else gather(i), step)
     except (DivergenceError, InputError, ZeroDivisionError, ValueError, OverflowError) as exc:
         partial = Results(names, rows[:r], meta={"scenario": scenario.name})
         raise SimulationError(f"{scenario.name}: stopped at t={k * step:.6g} s: {exc}",

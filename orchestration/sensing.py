@@ -2,6 +2,7 @@
 estimator instead of exactly.
 
 * ``pcstsm-sensed.ssd``, ``smc2-sensed.ssd`` (ground case) and ``…-sensed-aerial.ssd``: the
+  systems ``pcstsm-sensed`` and ``smc2-sensed`` of the block registry (fmus/blocks.py): the
   target feeds the TargetSensor, the sensor the TargetEstimator, and the estimator's
   ``target_x … target_az`` feed the controller; the true target is still recorded (as
   ``TargetTrajectory.target_x``…), so the metrics use the true distance.
@@ -14,17 +15,13 @@ estimator instead of exactly.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from pathlib import Path
 
 import numpy as np
 
-from controllers import APFPC_POSITION_CONTROLLER, SMC2_CONTROLLER, STSM_ATTITUDE_CONTROLLER
-from controllers.estimator import TARGET_ESTIMATOR, TargetEstimator
-from plant import PAPER_DISTURBANCE, QUADROTOR_PLANT, TARGET_TRAJECTORY, Target
-from plant.sensor import TARGET_SENSOR, TargetSensor
-from plant.signals import TARGET
+from contract.signals import TARGET
+from fmus import blocks as registry
 
 from . import metrics
 from .results import Results
@@ -42,53 +39,34 @@ GRADES: dict[str, tuple[dict[str, float], dict[str, float]]] = {
              {"sigma_meas": 0.1, "jerk_psd": 0.3}),
 }
 
-SENSED_BLOCKS = {
-    "pcstsm": (TARGET_TRAJECTORY, TARGET_SENSOR, TARGET_ESTIMATOR, PAPER_DISTURBANCE,
-               QUADROTOR_PLANT, APFPC_POSITION_CONTROLLER, STSM_ATTITUDE_CONTROLLER),
-    "smc2": (TARGET_TRAJECTORY, TARGET_SENSOR, TARGET_ESTIMATOR, PAPER_DISTURBANCE,
-             QUADROTOR_PLANT, SMC2_CONTROLLER),
-}
+#: The controllers with a sensed system; its blocks and links are in fmus/blocks.py.
+CONTROLLERS = ("pcstsm", "smc2")
+SENSOR, ESTIMATOR, TRUE_SOURCE = "TargetSensor", "TargetEstimator", "TargetTrajectory"
 #: The true target's columns in a sensed system's record (two blocks output target_*).
-TRUE_TARGET = tuple(f"{TARGET_TRAJECTORY.name}.{n}" for n in TARGET)
+TRUE_TARGET = tuple(f"{TRUE_SOURCE}.{n}" for n in TARGET)
 
 
-def sensed_wiring(blocks) -> list[tuple[str, str, str, str]]:
-    """Connections of a sensed system: the sensor reads the true target, every other input
-    takes the output of the same name, the estimator's target_* before the true target's."""
-    producer = {}
-    for b in sorted(blocks, key=lambda b: b is TARGET_TRAJECTORY):  # the estimator first
-        for n in b.output_names:
-            producer.setdefault(n, b.name)
-    out = []
-    for b in blocks:
-        for n in b.input_names:
-            src = TARGET_TRAJECTORY.name if b is TARGET_SENSOR else producer.get(n)
-            if src is not None:
-                out.append((src, n, b.name, n))
-    return out
+def sensed_system(controller: str) -> str:
+    """The registered sensed system of ``controller`` (pcstsm | smc2)."""
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}; choose from "
+                         f"{', '.join(CONTROLLERS)}")
+    return f"{controller}-sensed"
 
 
 def sensed_name(controller: str, case: str) -> str:
-    return f"{controller}-sensed{'' if case == 'ground' else '-aerial'}"
+    return f"{sensed_system(controller)}{'' if case == 'ground' else '-aerial'}"
 
 
-def files(fmu_source: str) -> dict[str, str]:
-    """File name -> text of the sensed .ssd files and the grade .ssv files."""
-    from .ssp import ssd_text, ssv_text
-    from .systems import _connectors, _flat
+def grade_files() -> dict[str, str]:
+    """File name -> text of the grade .ssv files (the sensed .ssd files come from the
+    registry with the other systems, orchestration/systems.py)."""
+    from .ssp import ssv_text
+    from .systems import _flat
 
-    out = {}
-    for grade, (sensor, estimator) in GRADES.items():
-        out[f"sensor-{grade}.ssv"] = ssv_text(
-            f"sensor-{grade}", _flat({TARGET_SENSOR.name: sensor,
-                                      TARGET_ESTIMATOR.name: estimator}))
-    for controller, blocks in SENSED_BLOCKS.items():
-        comps = [(b.name, fmu_source.format(b.name), _connectors(b), {}) for b in blocks]
-        for case in ("ground", "aerial"):
-            name = sensed_name(controller, case)
-            out[f"{name}.ssd"] = ssd_text(name, comps, sensed_wiring(blocks),
-                                          bound_ssv=f"{case}.ssv")
-    return out
+    return {f"sensor-{grade}.ssv": ssv_text(f"sensor-{grade}",
+                                             _flat({SENSOR: sensor, ESTIMATOR: estimator}))
+            for grade, (sensor, estimator) in GRADES.items()}
 
 
 def system_file(controller: str, case: str = "ground") -> Path:
@@ -106,56 +84,29 @@ def grade_file(grade: str) -> Path:
     return SYSTEMS_DIR / f"sensor-{grade}.ssv"
 
 
-# -- in process: the true target and the sensor's inputs under other names --------------------
-_TRUE = {n: f"true_{n}" for n in TARGET}
-
-
-def _renamed(signals):
-    return tuple(dataclasses.replace(s, name=_TRUE.get(s.name, s.name)) for s in signals)
-
-
-class _TrueTarget(Target):
-    block = dataclasses.replace(TARGET_TRAJECTORY, outputs=_renamed(TARGET_TRAJECTORY.outputs))
-
-
-class _SensorOfTrueTarget(TargetSensor):
-    block = dataclasses.replace(TARGET_SENSOR, inputs=_renamed(TARGET_SENSOR.inputs))
-
-
 def run_sensed(controller: str, grade: str, *, case: str = "ground", seed: int = 1,
                stop_time: float = 20.0, step: float = 1e-3, output_interval: float = 1e-2,
                route: str = "master", fmu_dir=None) -> Results:
     """One sensed run with the true target as ``TargetTrajectory.target_*`` and the estimate
     as ``TargetEstimator.target_*``. ``route``: ``master`` (our master over the FMUs) or
-    ``inprocess`` (the models)."""
+    ``inprocess`` (the models, wired as the registry's sensed system)."""
     grade_file(grade)  # ValueError for an unknown grade
+    name = sensed_system(controller)
     sensor, estimator = GRADES[grade]
     if route == "master":
         from .master import System, simulate
 
         system = System.load(system_file(controller, case), [grade_file(grade)],
-                             start_values={"TargetSensor.seed": seed}, fmu_dir=fmu_dir)
+                             start_values={f"{SENSOR}.seed": seed}, fmu_dir=fmu_dir)
         res = simulate(system, stop_time, step=step, output_interval=output_interval)
     elif route == "inprocess":
-        from .inprocess import MODEL_CLASSES, run
+        from .inprocess import run
         from .scenarios import scenario
 
         sc = scenario(case, "nominal", controller, stop_time)
-        models = []
-        for b in SENSED_BLOCKS[controller]:
-            params = sc.params.get(b.name, {})
-            if b is TARGET_TRAJECTORY:
-                models.append(_TrueTarget(**params))
-            elif b is TARGET_SENSOR:
-                models.append(_SensorOfTrueTarget(**sensor, seed=seed))
-            elif b is TARGET_ESTIMATOR:
-                models.append(TargetEstimator(**estimator))
-            else:
-                models.append(MODEL_CLASSES[b.name](**params))
-        raw = run(sc, step=step, output_interval=output_interval, models=models)
-        rename = {f"true_{n}": f"{TARGET_TRAJECTORY.name}.{n}" for n in TARGET}
-        rename.update({n: f"{TARGET_ESTIMATOR.name}.{n}" for n in TARGET})
-        res = Results([rename.get(n, n) for n in raw.names], raw.data, meta=raw.meta)
+        params = {**sc.params, SENSOR: {**sensor, "seed": seed}, ESTIMATOR: dict(estimator)}
+        models = [e.model_class(**params.get(e.name, {})) for e in registry.system(name)]
+        res = run(sc, step=step, output_interval=output_interval, models=models, system=name)
     else:
         raise ValueError(f"unknown route {route!r} (master | inprocess)")
     res.meta.update({"grade": grade, "seed": seed, "controller": controller, "case": case})
@@ -253,7 +204,7 @@ def report_section(outdir: Path, *, route: str = "master", stop_time: float = 20
     """(title, markdown) of the sensed-runs section: every grade with both controllers on the
     ground case (seed 1), its table and its figure (written under ``outdir``)."""
     results, failed = {}, []
-    for c in SENSED_BLOCKS:
+    for c in CONTROLLERS:
         for g in GRADES:
             try:
                 results[(c, g)] = run_sensed(c, g, stop_time=stop_time, step=step, route=route,

@@ -5,6 +5,8 @@ contracts and the scenario table so that they cannot drift from them.
   ground case bound; ``pcstsm-aerial.ssd``, ``smc2-aerial.ssd``: the same with the aerial case.
 * ``ground.ssv``, ``aerial.ssv``: the case (initial state, target path).
 * ``disturbed.ssv``, ``heavy.ssv``, ``light.ssv``: the variations, applied on top.
+* ``pcstsm-sensed.ssd``, ``smc2-sensed.ssd`` (and ``-aerial``): the sensed systems of
+  fmus/blocks.py; ``sensor-<grade>.ssv``: their sensor grades (orchestration/sensing.py).
 
 ``python -m orchestration.systems`` rewrites them; tests/test_systems.py checks they are current.
 """
@@ -14,28 +16,19 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from controllers import APFPC_POSITION_CONTROLLER, SMC2_CONTROLLER, STSM_ATTITUDE_CONTROLLER
-from plant import PAPER_DISTURBANCE, QUADROTOR_PLANT, TARGET_TRAJECTORY
+from fmus import blocks as registry
 
 from .scenarios import VARIATIONS, scenario
 from .ssp import ssd_text, ssv_text
 
 SYSTEMS_DIR = Path(__file__).resolve().parent / "systems"
 FMU_SOURCE = "../../fmus/build/{}.fmu"  # relative to SYSTEMS_DIR
-SYSTEM_BLOCKS = {
-    "pcstsm": (TARGET_TRAJECTORY, PAPER_DISTURBANCE, QUADROTOR_PLANT, APFPC_POSITION_CONTROLLER,
-               STSM_ATTITUDE_CONTROLLER),
-    "smc2": (TARGET_TRAJECTORY, PAPER_DISTURBANCE, QUADROTOR_PLANT, SMC2_CONTROLLER),
-}
 
 
 def wiring(blocks) -> list[tuple[str, str, str, str]]:
-    """Connections by name: each input from the one block that outputs the same name."""
-    producer = {}
-    for b in blocks:
-        for n in b.output_names:
-            producer.setdefault(n, b.name)
-    return [(producer[n], n, b.name, n) for b in blocks for n in b.input_names if n in producer]
+    """Connections by name: each input from the one block that outputs the same name
+    (:func:`fmus.blocks.connections` without links)."""
+    return registry.connections(blocks)
 
 
 def _connectors(block):
@@ -67,14 +60,16 @@ def files() -> dict[str, str]:
         changed["QuadrotorPlant"] = {k: v for k, v in changed.get("QuadrotorPlant", {}).items()
                                      if k in ("m", "Ixx", "Iyy", "Izz")}
         out[f"{var}.ssv"] = ssv_text(var, _flat({k: v for k, v in changed.items() if v}))
-    for system, blocks in SYSTEM_BLOCKS.items():
+    for system, entries in registry.systems().items():  # the block lists: fmus/blocks.py
+        blocks = [e.block for e in entries]
         comps = [(b.name, FMU_SOURCE.format(b.name), _connectors(b), {}) for b in blocks]
         for case, suffix in (("ground", ""), ("aerial", "-aerial")):
-            out[f"{system}{suffix}.ssd"] = ssd_text(f"{system}{suffix}", comps, wiring(blocks),
+            out[f"{system}{suffix}.ssd"] = ssd_text(f"{system}{suffix}", comps,
+                                                    registry.wiring(system),
                                                     bound_ssv=f"{case}.ssv")
-    from .sensing import files as sensed_files  # the sensed systems and sensor grades
+    from .sensing import grade_files  # the sensor grades of the sensed systems
 
-    out.update(sensed_files(FMU_SOURCE))
+    out.update(grade_files())
     return out
 
 

@@ -1,7 +1,7 @@
 """A target position sensor (docs/model.md §10): sampled, noisy, delayed, with dropouts.
 
-At the sample instants k / rate_hz (taken on the communication grid: the first instant the
-block sees at or after each), the sensor measures the true target position,
+At the sample instants k / rate_hz (taken on the communication grid: the first instant t the
+block is advanced from at or after each), the sensor measures the true target position,
 
     z_k = p_d(t_k) + σ·n_k,   n_k ~ N(0, I₃),   lost with probability ``dropout``,
 
@@ -10,7 +10,9 @@ hold the last one; ``meas_valid`` is 0 before the first and after a lost sample 
 positions keep the last valid values); ``meas_age`` = t − t_k of the held sample, so an
 estimator knows when it was taken. The noise comes from a seeded SplitMix64 generator in pure
 Python whose 64-bit state is part of :meth:`TargetSensor.get_state`: same seed, same noise, in
-process and through the FMU (get/set/serialize state and reset included).
+process and through the FMU (get/set/serialize state and reset included). The block follows
+:mod:`contract.protocol`: ``outputs(t, u)`` shows what a sample due at ``t`` would give without
+drawing it; ``advance(t, u, h)`` draws it.
 
 Inputs (3): ``target_x target_y target_z``. Outputs (5): ``meas_x meas_y meas_z meas_valid
 meas_age``.
@@ -20,14 +22,18 @@ from __future__ import annotations
 
 import math
 
-from .signals import MEASUREMENT, take
-from .variables import Block, Parameter, ParameterError, check_inputs
+from contract.signals import MEASUREMENT, take
+from contract.variables import Block, Parameter, ParameterError, check_inputs
 
 #: Time tolerance (s) of "a sample instant has been reached": far below any step, far above the
 #: rounding of a time accumulated over 10⁹ steps.
 TIME_EPS = 1e-9
 #: Largest number of samples in flight (latency_s · rate_hz); bounds the state's size.
 MAX_IN_FLIGHT = 10_000
+
+#: Values of the state before the queue: next_k, the generator (2), the held sample (5), the
+#: queue's length; then 5 per slot of the queue.
+STATE_HEAD = 9
 
 _MASK64 = (1 << 64) - 1
 _TWO32 = float(1 << 32)
@@ -90,9 +96,8 @@ def draw_sample(state: int, position, sigma: float, dropout: float):
 
 
 class TargetSensor:
-    """The sensor block. State: its clock, the next sample index, the generator, the held
-    measurement, the samples in flight (a queue of at most latency·rate + 2) and the inputs of
-    the last :meth:`outputs` call (which :meth:`advance` commits)."""
+    """The sensor block (:class:`contract.Model`). State: the next sample index, the generator,
+    the held measurement and the samples in flight (a queue of at most latency·rate + 2)."""
 
     block = TARGET_SENSOR
 
@@ -110,19 +115,17 @@ class TargetSensor:
         self.reset()
 
     def reset(self) -> None:
-        self.t = 0.0                      # time since the start (s)
         self.next_k = 0                   # index of the next sample instant
         self.rng = int(self.params["seed"])
         # held sample: (sample time s, x, y, z, valid); none yet: invalid, "taken" at 0
         self.held = (0.0, 0.0, 0.0, 0.0, 0.0)
         self.queue: list[tuple[float, float, float, float, float]] = []
-        self._u = None
 
-    # -- the pure part: what the state becomes at self.t with inputs u ------------------------
-    def _evaluate(self, u):
-        """(rng, next_k, queue, held) at time self.t after the sample due now (if any) and the
-        releases; changes nothing."""
-        t, rng, next_k, queue = self.t, self.rng, self.next_k, self.queue
+    # -- the pure part: what the state becomes at t with inputs u ---------------------------
+    def _evaluate(self, t: float, u):
+        """(rng, next_k, queue, held) at time ``t`` (s) after the sample due then (if any) and
+        the releases; changes nothing."""
+        rng, next_k, queue = self.rng, self.next_k, self.queue
         if t >= next_k / self._rate - TIME_EPS:
             rng, valid, z = draw_sample(rng, u, self._sigma, self._dropout)
             queue = [*queue, (t, *z, 1.0 if valid else 0.0)]
@@ -136,46 +139,37 @@ class TargetSensor:
                 keep.append(e)
         return rng, next_k, keep, held
 
-    def outputs(self, u) -> list[float]:
-        """``meas_x meas_y meas_z meas_valid meas_age`` at the block's time for the true target
-        position ``u`` (m). Calling it again at the same time gives the same values."""
+    def outputs(self, t: float, u) -> list[float]:
+        """``meas_x meas_y meas_z meas_valid meas_age`` at time ``t`` (s) for the true target
+        position ``u`` (m). Pure: the sample due at ``t`` is drawn by :meth:`advance`."""
         check_inputs(self.block.input_names, u)
-        self._u = (float(u[0]), float(u[1]), float(u[2]))
-        _, _, _, held = self._evaluate(self._u)
-        return [held[1], held[2], held[3], held[4], self.t - held[0]]
+        _, _, _, held = self._evaluate(t, u)
+        return [held[1], held[2], held[3], held[4], t - held[0]]
 
-    def advance(self, dt: float) -> None:
-        """Commit the sample of the last :meth:`outputs` call and move the clock by ``dt`` (s)."""
-        if self._u is not None:
-            self.rng, self.next_k, self.queue, self.held = self._evaluate(self._u)
-            if len(self.queue) > self.capacity:  # cannot happen: one sample per step at most
-                raise ValueError(f"{len(self.queue)} samples in flight > {self.capacity}")
-        self._u = None
-        self.t += dt
-
-    def step(self, u, dt: float) -> list[float]:
-        y = self.outputs(u)
-        self.advance(dt)
-        return y
+    def advance(self, t: float, u, h: float) -> None:
+        """Take the sample due at ``t`` (s) of the position ``u`` (m), if any, and release what
+        has arrived; nothing changes over the rest of [t, t + h]."""
+        check_inputs(self.block.input_names, u)
+        rng, next_k, queue, held = self._evaluate(t, u)
+        if len(queue) > self.capacity:  # cannot happen: one sample per step at most
+            raise ValueError(f"{len(queue)} samples in flight > {self.capacity}")
+        self.rng, self.next_k, self.queue, self.held = rng, next_k, queue, held
 
     # -- state: fixed length for a given latency·rate --------------------------------------------
     def get_state(self) -> list[float]:
         pad = [0.0] * (5 * (self.capacity - len(self.queue)))
-        u = self._u or (0.0, 0.0, 0.0)
-        return [self.t, float(self.next_k), float(self.rng >> 32), float(self.rng & 0xFFFFFFFF),
-                *self.held, float(self._u is not None), *u, float(len(self.queue)),
-                *(v for e in self.queue for v in e), *pad]
+        return [float(self.next_k), float(self.rng >> 32), float(self.rng & 0xFFFFFFFF),
+                *self.held, float(len(self.queue)), *(v for e in self.queue for v in e), *pad]
 
     def set_state(self, state) -> None:
         s = [float(v) for v in state]
-        if len(s) != 14 + 5 * self.capacity:
-            raise ValueError(f"a TargetSensor state has {14 + 5 * self.capacity} values, "
-                             f"not {len(s)}")
-        n = int(s[13])
+        if len(s) != STATE_HEAD + 5 * self.capacity:
+            raise ValueError(f"a TargetSensor state has {STATE_HEAD + 5 * self.capacity} "
+                             f"values, not {len(s)}")
+        n = int(s[STATE_HEAD - 1])
         if not 0 <= n <= self.capacity:
             raise ValueError(f"{n} samples in flight is not in [0, {self.capacity}]")
-        self.t, self.next_k = s[0], int(s[1])
-        self.rng = (int(s[2]) << 32) | int(s[3])
-        self.held = tuple(s[4:9])
-        self._u = tuple(s[10:13]) if s[9] else None
-        self.queue = [tuple(s[14 + 5 * i: 19 + 5 * i]) for i in range(n)]
+        self.next_k = int(s[0])
+        self.rng = (int(s[1]) << 32) | int(s[2])
+        self.held = tuple(s[3:8])
+        self.queue = [tuple(s[STATE_HEAD + 5 * i: STATE_HEAD + 5 + 5 * i]) for i in range(n)]

@@ -19,20 +19,9 @@ import pytest
 
 from orchestration import metrics
 from orchestration.results import Results
-from orchestration.systems import SYSTEMS_DIR
 
 ROOT = Path(__file__).resolve().parent.parent
 OLD = "previous results\n"
-
-
-@pytest.fixture(scope="module")
-def systems(tmp_path_factory, fmu_dir) -> Path:
-    """The committed system files, pointing at the session's FMUs."""
-    d = tmp_path_factory.mktemp("systems")
-    for f in SYSTEMS_DIR.iterdir():
-        if f.suffix in (".ssd", ".ssv"):
-            (d / f.name).write_text(f.read_text().replace("../../fmus/build/", f"{fmu_dir}/"))
-    return d
 
 
 @pytest.fixture
@@ -139,7 +128,9 @@ SYSTEM_FILES = {
                           "no parameter 'mass'"),
     "start value that is not a number": (lambda t: t, ["--start-values", "QuadrotorPlant.m",
                                                        "heavy"], "is not a number"),
-    "NaN start value for a connected input": (
+    "non-finite start value": (lambda t: t, ["--start-values", "PaperDisturbance.scale",
+                                             "nan"], "scale='nan' is not finite"),
+    "start value for a connected input": (
         lambda t: t, ["--start-values", "QuadrotorPlant.U1", "1"],
         "QuadrotorPlant.U1 is an input connected to APFPCPositionController.U1"),
 }
@@ -341,10 +332,43 @@ def test_two_runs_on_one_output_file_never_mix(systems, out):
     assert [p.name for p in out.parent.iterdir()] == ["r.csv"]
 
 
+def _stderr_on_a_terminal(cmd) -> tuple[int, str]:
+    """Run ``cmd`` with stderr on a pseudo-terminal; its exit status and what it wrote there."""
+    import pty
+
+    main_fd, term = pty.openpty()
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=term)
+    os.close(term)
+    chunks = []
+    while True:
+        try:
+            data = os.read(main_fd, 4096)
+        except OSError:  # the terminal closed with the process
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(main_fd)
+    return proc.wait(timeout=600), b"".join(chunks).decode(errors="replace")
+
+
 def test_progress_bar_only_on_a_terminal(systems, out):
     p = simulate(systems / "pcstsm.ssd", "--stop-time", 0.2, "--output-file", out)
     assert p.returncode == 0
     assert "\r" not in p.stderr and "#" not in p.stderr  # stderr is a pipe here
+    status, text = _stderr_on_a_terminal(command(systems / "pcstsm.ssd", "--stop-time", 0.2,
+                                                 "--output-file", out))
+    assert status == 0 and "\r[" in text and "100%" in text, text
+
+
+def test_reproduce_prints_no_progress_bar_into_a_pipe(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "orchestration.cli", "reproduce", "--route",
+                        "inprocess", "--stop-time", "0.05", "--no-linearize", "--out",
+                        str(tmp_path / "out")], cwd=ROOT, capture_output=True, text=True,
+                       timeout=600)
+    checked(p, p.stderr)
+    assert p.returncode == 0, p.stderr
+    assert "\r" not in p.stdout + p.stderr and "16 runs in" in p.stdout
 
 
 def test_library_that_dlopen_refuses(systems, tmp_path, out):

@@ -12,22 +12,30 @@ import pytest
 from fmu_helpers import ERROR, Instance, status_of
 from scipy.stats import chi2
 
+import contract
+from contract.variables import ParameterError
 from controllers.estimator import TargetEstimator, predict, update
 from orchestration import sensing
 from orchestration.inprocess import run
 from orchestration.master import System, simulate
 from orchestration.results import Results
 from orchestration.scenarios import scenario
-from plant.sensor import TargetSensor, gaussian
+from plant.sensor import STATE_HEAD, TargetSensor, gaussian
 from plant.target import Target
-from plant.variables import ParameterError
 
 STEP = 1e-3
 
 
 # -- the sensor model ---------------------------------------------------------------------------
+def _tick(model, t, u):
+    """The outputs at ``t`` (s) for ``u``, then the step [t, t + STEP] with ``u`` held."""
+    y = model.outputs(t, u)
+    model.advance(t, u, STEP)
+    return y
+
+
 def _run_sensor(sensor, n, path=lambda t: (t, 2.0 * t, -t)):
-    return [sensor.step(path(k * STEP), STEP) for k in range(n)]
+    return [_tick(sensor, k * STEP, path(k * STEP)) for k in range(n)]
 
 
 def test_sensor_samples_at_its_rate_holds_and_delays():
@@ -86,12 +94,13 @@ def test_sensor_state_round_trip_and_parameter_errors():
     params = {"rate_hz": 30.0, "sigma_m": 0.05, "latency_s": 0.1, "dropout": 0.2, "seed": 9}
 
     def go(sensor, k0, n):
-        return [sensor.step((k * STEP, 2.0 * k * STEP, 0.0), STEP) for k in range(k0, k0 + n)]
+        return [_tick(sensor, k * STEP, (k * STEP, 2.0 * k * STEP, 0.0))
+                for k in range(k0, k0 + n)]
 
     s = TargetSensor(**params)
     go(s, 0, 123)
     saved = s.get_state()
-    assert len(saved) == 14 + 5 * s.capacity and saved[13] > 0  # samples in flight
+    assert len(saved) == STATE_HEAD + 5 * s.capacity and saved[STATE_HEAD - 1] > 0  # in flight
     ahead = go(s, 123, 300)
     r = TargetSensor(**params)
     r.set_state(saved)
@@ -135,7 +144,7 @@ def test_estimator_recovers_a_constant_acceleration_target_and_predicts_through_
     for k in range(1500):
         t = k * STEP
         truth = [0.5 + 1.0 * t + 0.5 * 0.4 * t * t, -2.0 * t, 0.3 * t * t]
-        y = e.step(s.step(truth, STEP), STEP)
+        y = _tick(e, t, _tick(s, t, truth))
     t = 1499 * STEP
     assert y[0:3] == pytest.approx([0.5 + t + 0.2 * t * t, -2.0 * t, 0.3 * t * t], abs=1e-3)
     assert y[3:6] == pytest.approx([1.0 + 0.4 * t, -2.0, 0.6 * t], abs=1e-2)
@@ -160,17 +169,16 @@ def _nees_runs(n_runs, *, latency=0.0, dropout=0.0, compensate=1, steps=1500):
         for k in range(steps):
             t = k * STEP
             truth = [v0[i] * t + 0.5 * a0[i] * t * t for i in range(3)]
-            y = e.outputs(s.step(truth, STEP))
-            e.advance(STEP)
+            y = _tick(e, t, _tick(s, t, truth))
             if k % 10 == 9 and t > 0.2:
                 err = np.array([y[0] - truth[0], y[1] - truth[1], y[2] - truth[2],
                                 y[3] - (v0[0] + a0[0] * t), y[4] - (v0[1] + a0[1] * t),
                                 y[5] - (v0[2] + a0[2] * t), y[6] - a0[0], y[7] - a0[1],
                                 y[8] - a0[2]])
-                # the covariance the outputs were computed with (state before advance + dt)
+                # the covariance the outputs were computed with: the update advance made, at t
                 nees = 0.0
                 for ax in range(3):
-                    c = predict(e.x[ax], e.P[ax], e.lag - STEP, 0.0)[1]
+                    c = e.covariance(ax, t)
                     P = np.array([[c[0], c[1], c[2]], [c[1], c[3], c[4]], [c[2], c[4], c[5]]])
                     ea = err[[ax, 3 + ax, 6 + ax]]
                     nees += float(ea @ np.linalg.solve(P, ea))
@@ -286,8 +294,7 @@ def test_sensor_fmu_is_deterministic_and_restores_its_generator(fmu_dir, tmp_pat
         model, expected = TargetSensor(**params), []
         for k in range(300):  # the FMU's outputs after doStep(t_k): at t_k + h, inputs of t_k
             u = [k * STEP, math.sin(k * STEP), 0.0]
-            model.step(u, STEP)
-            expected.append(model.outputs(u))
+            expected.append(contract.step(model, k * STEP, u, STEP))
         assert expected == first + ahead
         a.reset()
         a.initialize(params=params, inputs=[0.0, 0.0, 0.0])
