@@ -444,7 +444,10 @@ BAD_START = {"QuadrotorPlant": ("m", "-1", "parameter m=-1.0 must be > 0"),
              "PaperDisturbance": ("scale", "-0.1", "parameter scale=-0.1 must be >= 0"),
              "APFPCPositionController": ("lam1", "-0.5", "parameter lam1=-0.5 must be >= 0"),
              "STSMAttitudeController": ("filter_wn", "0", "parameter filter_wn=0.0 must be > 0"),
-             "SMC2Controller": ("variant", "2", "parameter variant=2 must be one of 0, 1")}
+             "SMC2Controller": ("variant", "2", "parameter variant=2 must be one of 0, 1"),
+             "TargetSensor": ("latency_s", "-0.01",
+                              "parameter latency_s=-0.01 must be >= 0 and <= 10"),
+             "TargetEstimator": ("sigma_meas", "0", "parameter sigma_meas=0.0 must be > 0")}
 
 
 @pytest.mark.parametrize("name", NAMES)
