@@ -7,8 +7,10 @@ plug-in or a test, one :func:`register` call from its own module. Entries name t
 module path; registering imports it (the name comes from its Block). It lives in fmus/, the
 first layer above the models, because it imports them (contract/ sits below them).
 
-Systems are named lists of registered blocks (``pcstsm``, ``smc2``); their wiring follows from
-the signal names.
+Systems are named lists of registered blocks (``pcstsm``, ``smc2``, ``pcstsm-sensed``,
+``smc2-sensed``); their wiring follows from the signal names (:func:`connections`). Where two
+blocks of a system output the same name (a sensed system's true target and its estimate), the
+system says which one each reader takes (its ``links``).
 """
 
 from __future__ import annotations
@@ -60,6 +62,7 @@ class Entry:
 
 _BLOCKS: dict[str, Entry] = {}
 _SYSTEMS: dict[str, tuple[str, ...]] = {}
+_LINKS: dict[str, tuple[tuple[str, str], ...]] = {}
 
 
 def register(entry: Entry) -> Entry:
@@ -79,14 +82,57 @@ def unregister(name: str) -> None:
     del _BLOCKS[name]
 
 
-def register_system(name: str, blocks: tuple[str, ...]) -> None:
-    """Add the system ``name``: registered blocks, wired by signal name."""
+def register_system(name: str, blocks: tuple[str, ...],
+                    links: tuple[tuple[str, str], ...] = ()) -> None:
+    """Add the system ``name``: registered blocks, wired by signal name. ``links``: (producer,
+    reader) pairs saying which producer a reader takes a signal from when several blocks of the
+    system output it; ValueError if a reader is left with such a choice."""
     unknown = [b for b in blocks if b not in _BLOCKS]
+    unknown += [b for pair in links for b in pair if b not in blocks and b not in unknown]
     if unknown:
         raise ValueError(f"system {name}: no registered block {', '.join(unknown)}")
     if name in _SYSTEMS:
         raise ValueError(f"a system named {name} is registered already")
+    connections([_BLOCKS[b].block for b in blocks], links, system=name)  # ambiguity: refused
     _SYSTEMS[name] = tuple(blocks)
+    _LINKS[name] = tuple(links)
+
+
+def connections(blocks, links=(), system: str = "the system") -> list[tuple[str, str, str, str]]:
+    """(producer, signal, reader, signal) of every input of ``blocks`` (``Block``s) that some
+    block outputs: the one block with an output of that name, or, where several have one, the
+    producer ``links`` pairs with the reader. In block order, then input order."""
+    producers: dict[str, list[str]] = {}
+    for b in blocks:
+        for n in b.output_names:
+            producers.setdefault(n, []).append(b.name)
+    chosen = {reader: producer for producer, reader in links}
+    out = []
+    for b in blocks:
+        for n in b.input_names:
+            candidates = producers.get(n, [])
+            if len(candidates) > 1:
+                src = chosen.get(b.name)
+                if src not in candidates:
+                    raise ValueError(f"{system}: input {b.name}.{n} is an output of "
+                                     f"{' and '.join(candidates)}; link one of them to "
+                                     f"{b.name}")
+            elif candidates:
+                src = candidates[0]
+            else:
+                continue
+            out.append((src, n, b.name, n))
+    return out
+
+
+def links(name: str) -> tuple[tuple[str, str], ...]:
+    """The (producer, reader) links of the registered system ``name`` (none if unknown)."""
+    return _LINKS.get(name, ())
+
+
+def wiring(name: str) -> list[tuple[str, str, str, str]]:
+    """The connections of the registered system ``name``, see :func:`connections`."""
+    return connections([e.block for e in system(name)], links(name), system=name)
 
 
 def entries() -> tuple[Entry, ...]:
@@ -127,9 +173,21 @@ def packages(e: Entry) -> tuple[str, ...]:
 # -- the built-in blocks and systems ----------------------------------------------------------
 for _module, _model in (("plant.quadrotor", "Quadrotor"), ("plant.target", "Target"),
                         ("plant.disturbance", "Disturbance"), ("controllers.apfpc", "APFPC"),
-                        ("controllers.stsm", "STSM"), ("controllers.smc2", "SMC2")):
+                        ("controllers.stsm", "STSM"), ("controllers.smc2", "SMC2"),
+                        ("plant.sensor", "TargetSensor"),
+                        ("controllers.estimator", "TargetEstimator")):
     register(Entry(_module, _model))
 register_system("pcstsm", ("TargetTrajectory", "PaperDisturbance", "QuadrotorPlant",
                            "APFPCPositionController", "STSMAttitudeController"))
 register_system("smc2", ("TargetTrajectory", "PaperDisturbance", "QuadrotorPlant",
                          "SMC2Controller"))
+# the sensed systems (issue 12): the sensor reads the true target, the controller the estimate
+register_system("pcstsm-sensed",
+                ("TargetTrajectory", "TargetSensor", "TargetEstimator", "PaperDisturbance",
+                 "QuadrotorPlant", "APFPCPositionController", "STSMAttitudeController"),
+                links=(("TargetTrajectory", "TargetSensor"),
+                       ("TargetEstimator", "APFPCPositionController")))
+register_system("smc2-sensed",
+                ("TargetTrajectory", "TargetSensor", "TargetEstimator", "PaperDisturbance",
+                 "QuadrotorPlant", "SMC2Controller"),
+                links=(("TargetTrajectory", "TargetSensor"), ("TargetEstimator", "SMC2Controller")))

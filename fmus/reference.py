@@ -17,6 +17,7 @@ from pathlib import Path
 from contract.signals import (
     ATTITUDE_REFERENCE,
     DISTURBANCE,
+    MEASUREMENT,
     STATE,
     TARGET,
     THRUST_TORQUES,
@@ -48,7 +49,7 @@ def _target(t: float) -> list[float]:
 def reference_signals(t: float) -> dict[str, float]:
     """Every contract signal's reference value at time ``t`` (s), by name: the state near the
     ground target, the target itself, hover thrust with small torques, slowly moving attitude
-    references and the paper's disturbance."""
+    references, the paper's disturbance and a sensor's messages about the target."""
     from plant.disturbance import paper_disturbance
 
     values = dict(zip(STATE, _state(t), strict=True))
@@ -59,7 +60,22 @@ def reference_signals(t: float) -> dict[str, float]:
     values.update(zip(ATTITUDE_REFERENCE, (0.05 * math.sin(t), -0.05 * math.cos(t), math.pi / 3),
                       strict=True))
     values.update(zip(DISTURBANCE, paper_disturbance(t), strict=True))
+    values.update(zip(MEASUREMENT, _measurement(t), strict=True))
     return values
+
+
+def _measurement(t: float) -> list[float]:
+    """A sensor's message at ``t`` (s): the ground target sampled at 50 Hz, available 10 ms
+    later, with a deterministic wobble for noise and every 7th sample lost."""
+    period, latency = 0.02, 0.01
+    k = math.floor((t - latency) / period + 1e-9)
+    if k < 0:
+        return [0.0, 0.0, 0.0, 0.0, t]
+    taken = k * period
+    valid = 0.0 if k % 7 == 3 else 1.0
+    src = taken if valid else taken - period  # a lost sample holds the last valid position
+    pos = [q + 0.01 * math.sin(37.0 * src + i) for i, q in enumerate(_target(src)[:3])]
+    return [*pos, valid, t - taken]
 
 
 def block_inputs(block, t: float) -> list[float]:

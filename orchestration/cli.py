@@ -68,7 +68,9 @@ def fmus_stale() -> bool:
     newest = max(p.stat().st_mtime for p in sources)
     names = [f.name for f in entries()]
     if shutil.which("gcc"):  # the native twins (fmus/native/) and their assembled FMU
-        names += [f"{f.name}C" for f in entries()] + ["QuadrotorTrackingNative"]
+        from fmus.native.build import TWINS
+
+        names += [t.model_identifier for t in TWINS] + ["QuadrotorTrackingNative"]
     for name in names:
         p = FMU_DIR / f"{name}.fmu"
         if not p.exists() or p.stat().st_mtime < newest:
@@ -407,6 +409,14 @@ def cmd_reproduce(args) -> int:
             extra.append(report_section(out / "linearize"))
         except Exception as exc:  # noqa: BLE001 - the report is still written without it
             failed.append(f"linearization section: {type(exc).__name__}: {exc}")
+    if args.sensed:
+        try:
+            from .sensing import report_section as sensed_section
+
+            extra.append(sensed_section(out, route=args.route, stop_time=args.stop_time,
+                                        step=args.step))
+        except Exception as exc:  # noqa: BLE001 - the report is still written without it
+            failed.append(f"sensed section: {type(exc).__name__}: {exc}")
     write_tables(results, out / "tables")
     report = write_report(results, out, extra_sections=extra)
     from .tables import build_tables

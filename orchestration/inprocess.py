@@ -2,7 +2,9 @@
 
 It runs the same schedules as the co-simulation master (orchestration/schedule.py: Gauss-Seidel
 by default, Jacobi on request), so the two give the same trajectories. Inputs are wired by name:
-each input takes the output of the same name (docs/interfaces.md).
+each input takes the output of the same name (docs/interfaces.md), or, where two blocks have
+that output, the one the system's links choose (fmus/blocks.py); such outputs are recorded as
+``Block.output``, as the master records them.
 """
 
 from __future__ import annotations
@@ -24,16 +26,21 @@ class SimulationError(RuntimeError):
         super().__init__(message)
         self.results = results
 
-def build_models(scenario: Scenario) -> list:
-    """The model objects of ``scenario``'s system, with its parameter values."""
+def build_models(scenario: Scenario, system: str | None = None) -> list:
+    """The model objects of the registered ``system`` (default: ``scenario``'s controller),
+    with ``scenario``'s parameter values."""
     return [e.model_class(**scenario.params.get(e.name, {}))
-            for e in registry.system(scenario.controller)]
+            for e in registry.system(system or scenario.controller)]
+
 
 def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = None,
-        stop_time: float | None = None, models=None, mode: str = "gauss-seidel") -> Results:
+        stop_time: float | None = None, models=None, mode: str = "gauss-seidel",
+        system: str | None = None) -> Results:
     """Simulate ``scenario`` from t = 0 to ``stop_time`` (s) at the fixed step ``step`` (s),
     with the co-simulation ``mode`` of orchestration/schedule.py.
 
+    ``models`` default to the blocks of the registered ``system`` (default: the scenario's
+    controller), whose links also settle which of two outputs of the same name an input reads.
     Records every output of every block each ``output_interval`` (s, a multiple of ``step``;
     default: every step). Raises :class:`SimulationError` (with the partial results) if a
     block rejects an input or its state diverges.
@@ -42,24 +49,29 @@ def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = 
     n_steps = int(round(stop / step))
     every = 1 if output_interval is None else max(1, int(round(output_interval / step)))
     jacobi = check_mode(mode) == "jacobi"
+    system = system or scenario.controller
     # every model follows contract.protocol.Model: outputs(t, u) pure, advance(t, u, h)
-    blocks = [m for m in (models or build_models(scenario))]
+    blocks = [m for m in (models or build_models(scenario, system))]
     by_name = {m.block.name: m for m in blocks}
-    producer = {n: m.block.name for m in blocks for n in m.block.output_names}
-    edges = [(producer[n], m.block.name) for m in blocks for n in m.block.input_names
-             if n in producer]
+    links = [(p, r) for p, r in registry.links(system) if p in by_name and r in by_name]
+    connections = registry.connections([m.block for m in blocks], links, system=system)
+    source = {(r, n): p for p, n, r, _ in connections}
+    edges = [(p, r) for p, _, r, _ in connections]
     order = [by_name[n] for n in causal_order(
         list(by_name), {n: m.block.direct_feedthrough for n, m in by_name.items()}, edges)]
+    count = {}
+    for m in blocks:
+        for n in m.block.output_names:
+            count[n] = count.get(n, 0) + 1
     names = ["time"]
-    slots = {}  # output name -> (adapter index, position)
+    slots = {}  # (block, output name) -> (adapter index, position)
     for i, a in enumerate(order):
         for j, n in enumerate(a.block.output_names):
-            if n in slots:
-                raise ValueError(f"output {n} is produced by two blocks")
-            slots[n] = (i, j)
-            names.append(n)
+            slots[(a.block.name, n)] = (i, j)
+            names.append(n if count[n] == 1 else f"{a.block.name}.{n}")
     # inputs wired by name; an unconnected input keeps its start value
-    wiring = [[slots.get(s.name) for s in a.block.inputs] for a in order]
+    wiring = [[slots.get((source.get((a.block.name, s.name)), s.name)) for s in a.block.inputs]
+              for a in order]
     starts = [[s.start for s in a.block.inputs] for a in order]
     feed = [a.block.direct_feedthrough for a in order]
     outs = [None] * len(order)
@@ -84,8 +96,11 @@ def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = 
                 gather(i)
         for k in range(n_steps + 1):
             t = k * step
+            # read at the time an FMU is at after doStep((k − 1)·step, step), as the master
+            # reads it: (k − 1)·step + step, not always k·step to the last bit
+            t_out = t if k == 0 else (k - 1) * step + step
             for i, a in enumerate(order):
-                outs[i] = a.outputs(t, ins[i] if jacobi or not feed[i] else gather(i))
+                outs[i] = a.outputs(t_out, ins[i] if jacobi or not feed[i] else gather(i))
             if k % every == 0:
                 row = [t]
                 for o in outs:

@@ -7,6 +7,8 @@ contracts and the scenario table so that they cannot drift from them.
   (fmus/native/), nothing else changed.
 * ``ground.ssv``, ``aerial.ssv``: the case (initial state, target path).
 * ``disturbed.ssv``, ``heavy.ssv``, ``light.ssv``: the variations, applied on top.
+* ``pcstsm-sensed.ssd``, ``smc2-sensed.ssd`` (and ``-aerial``): the sensed systems of
+  fmus/blocks.py; ``sensor-<grade>.ssv``: their sensor grades (orchestration/sensing.py).
 
 Every system file of the repository is written by :func:`components` and
 :func:`orchestration.ssp.ssd_text` (the third-party systems too:
@@ -29,12 +31,9 @@ FMU_SOURCE = "../../fmus/build/{}.fmu"  # relative to SYSTEMS_DIR
 
 
 def wiring(blocks) -> list[tuple[str, str, str, str]]:
-    """Connections by name: each input from the one block that outputs the same name."""
-    producer = {}
-    for b in blocks:
-        for n in b.output_names:
-            producer.setdefault(n, b.name)
-    return [(producer[n], n, b.name, n) for b in blocks for n in b.input_names if n in producer]
+    """Connections by name: each input from the one block that outputs the same name
+    (:func:`fmus.blocks.connections` without links)."""
+    return registry.connections(blocks)
 
 
 def _connectors(block):
@@ -79,19 +78,23 @@ def files() -> dict[str, str]:
         blocks = [e.block for e in entries]
         comps = components(blocks)
         for case, suffix in (("ground", ""), ("aerial", "-aerial")):
-            out[f"{system}{suffix}.ssd"] = ssd_text(f"{system}{suffix}", comps, wiring(blocks),
+            out[f"{system}{suffix}.ssd"] = ssd_text(f"{system}{suffix}", comps,
+                                                    registry.wiring(system),
                                                     bound_ssv=f"{case}.ssv")
     from fmus.native.build import MODEL_IDENTIFIER  # the native plant's FMU file name
 
     from .native import native_all_text  # every block native: only the sources differ
+    from .sensing import grade_files  # the sensor grades of the sensed systems
 
     blocks = [e.block for e in registry.system("pcstsm")]
     out["pcstsm-native.ssd"] = ssd_text(
-        "pcstsm", components(blocks, {"QuadrotorPlant": MODEL_IDENTIFIER}), wiring(blocks),
+        "pcstsm", components(blocks, {"QuadrotorPlant": MODEL_IDENTIFIER}),
+        registry.wiring("pcstsm"),
         bound_ssv="ground.ssv")
-    for system, entries in registry.systems().items():
-        blocks = [e.block for e in entries]
+    for system in ("pcstsm", "smc2"):  # the paper's systems, every block native
+        blocks = [e.block for e in registry.system(system)]
         out[f"{system}-native-all.ssd"] = native_all_text(out[f"{system}.ssd"], blocks)
+    out.update(grade_files())
     return out
 
 

@@ -44,9 +44,10 @@ def lowpass():
 def test_builtin_registry_and_its_errors():
     assert blocks.registered() == ("QuadrotorPlant", "TargetTrajectory", "PaperDisturbance",
                                    "APFPCPositionController", "STSMAttitudeController",
-                                   "SMC2Controller")
+                                   "SMC2Controller", "TargetSensor", "TargetEstimator")
     assert [e.block.kind for e in blocks.entries()] == ["plant", "source", "source",
-                                                         "controller", "controller", "controller"]
+                                                         "controller", "controller", "controller",
+                                                         "controller", "controller"]
     assert [e.name for e in blocks.system("smc2")] == ["TargetTrajectory", "PaperDisturbance",
                                                        "QuadrotorPlant", "SMC2Controller"]
     with pytest.raises(ValueError, match="QuadrotorPlant is registered already"):
