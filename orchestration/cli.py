@@ -619,6 +619,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
     p.add_argument("--no-linearize", dest="linearize", action="store_false",
                    help="leave the linearization section out of the report")
+    p.add_argument("--no-sensed", dest="sensed", action="store_false",
+                   help="leave the sensed-target section (sensor grades) out of the report")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("linearize", help="python-control checks of the loops")
