@@ -27,10 +27,10 @@ test: venv lint
 	$(BIN)/python -m pytest
 
 bench: fmus
-	$(BIN)/python -m orchestration.bench
-	$(BIN)/python -m orchestration.bench_native
-	$(BIN)/python -m orchestration.bench_twins
-	$(BIN)/python -m orchestration.campaigns.bench
+	$(BIN)/python -m quadtrack.orchestration.bench
+	$(BIN)/python -m quadtrack.orchestration.bench_native
+	$(BIN)/python -m quadtrack.orchestration.bench_twins
+	$(BIN)/python -m quadtrack.orchestration.campaigns.bench
 
 clean:
 	rm -rf fmus/build out .pytest_cache

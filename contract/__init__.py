@@ -3,7 +3,7 @@ errors a model raises, and the block protocol every model class follows.
 
 ``contract/`` imports nothing of the project and no FMI library; ``plant/``, ``controllers/``,
 ``fmus/`` and ``orchestration/`` import it, never the other way round. The block registry, which
-imports the models, is :mod:`fmus.blocks`.
+imports the models, is :mod:`quadtrack.fmus.blocks`.
 """
 
 from .protocol import Model, step

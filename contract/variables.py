@@ -128,8 +128,8 @@ class Block:
     """The contract of one swappable block (docs/interfaces.md): what an FMU of it exposes.
 
     ``inputs`` and ``outputs`` are in the order the model's ``outputs``/``advance`` methods
-    (:mod:`contract.protocol`) take and return them. ``calculated`` are derived parameters (FMI
-    causality calculatedParameter), given as ``(Signal, function(params) -> value)``.
+    (:mod:`quadtrack.contract.protocol`) take and return them. ``calculated`` are derived parameters
+    (FMI causality calculatedParameter), given as ``(Signal, function(params) -> value)``.
     """
 
     name: str

@@ -1,8 +1,8 @@
 """Controllers of quadtrack, FMI-free: APF&PC (position), STSM (attitude), 2-SMC (baseline).
 
 Each is a small class that owns its state and follows the block protocol of
-:mod:`contract.protocol`: pure ``outputs(t, u)`` (the feedthrough at the current sample) and
-``advance(t, u, h)`` (integrate the internal state over the step with ``u`` held).
+:mod:`quadtrack.contract.protocol`: pure ``outputs(t, u)`` (the feedthrough at the current sample)
+and ``advance(t, u, h)`` (integrate the internal state over the step with ``u`` held).
 Equations: docs/model.md.
 """
 

@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import math
 
-from contract.signals import POSITION_STATE, TARGET, take
-from contract.variables import (
+from ..contract.signals import POSITION_STATE, TARGET, take
+from ..contract.variables import (
     Block,
     DivergenceError,
     Parameter,
@@ -25,8 +25,7 @@ from contract.variables import (
     Signal,
     check_inputs,
 )
-from plant.quadrotor import G
-
+from ..plant.quadrotor import G
 from .common import NOMINAL_MASS, PSI_REF, RHO_D
 
 PARAMETERS = (

@@ -3,7 +3,8 @@
 the sign function of the sliding-mode laws.
 
 The nominal plant parameters (g, Ixx, Iyy, Izz) and the nominal model (``lagrange_terms``) are
-the plant's own, imported from :mod:`plant.quadrotor`: a controller's model is the plant's.
+the plant's own, imported from :mod:`quadtrack.plant.quadrotor`: a controller's model is the
+plant's.
 """
 
 from __future__ import annotations
@@ -11,8 +12,8 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from contract.variables import Parameter
-from plant.quadrotor import M
+from ..contract.variables import Parameter
+from ..plant.quadrotor import M
 
 NOMINAL_MASS = dataclasses.replace(M, description="m0, nominal mass the controller assumes")
 RHO_D = Parameter("rho_d", 2.0, "m", "ρd, desired stand-off distance", min=0.0, min_open=True,

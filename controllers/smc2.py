@@ -18,10 +18,9 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from contract.signals import STATE, TARGET, THRUST_TORQUES, take
-from contract.variables import Block, DivergenceError, Parameter, check_inputs
-from plant.quadrotor import IXX, IYY, IZZ, G
-
+from ..contract.signals import STATE, TARGET, THRUST_TORQUES, take
+from ..contract.variables import Block, DivergenceError, Parameter, check_inputs
+from ..plant.quadrotor import IXX, IYY, IZZ, G
 from .common import NOMINAL_MASS, PSI_REF, RHO_D, sgn
 
 

@@ -15,10 +15,9 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from contract.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, take
-from contract.variables import Block, Parameter, check_inputs
-from plant.quadrotor import IXX, IYY, IZZ, lagrange_terms
-
+from ..contract.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, take
+from ..contract.variables import Block, Parameter, check_inputs
+from ..plant.quadrotor import IXX, IYY, IZZ, lagrange_terms
 from .common import sgn
 
 

@@ -1,10 +1,10 @@
 """The block registry: the one list of blocks the build, the reference results, the
 in-process runner, the system generator and the docs read.
 
-Adding a block means writing its model file (a :class:`contract.protocol.Model` class whose
-``block`` is its :class:`~contract.variables.Block`) and one :class:`Entry` here, or, for a
-plug-in or a test, one :func:`register` call from its own module. Entries name their model by
-module path; registering imports it (the name comes from its Block). It lives in fmus/, the
+Adding a block means writing its model file (a :class:`quadtrack.contract.protocol.Model` class
+whose ``block`` is its :class:`~quadtrack.contract.variables.Block`) and one :class:`Entry` here,
+or, for a plug-in or a test, one :func:`register` call from its own module. Entries name their model
+by module path; registering imports it (the name comes from its Block). It lives in fmus/, the
 first layer above the models, because it imports them (contract/ sits below them).
 
 Systems are named lists of registered blocks (``pcstsm``, ``smc2``); their wiring follows from
@@ -16,7 +16,9 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass, field
 
-#: packages every FMU carries (the vocabulary and the built-in models)
+#: the one top-level package of the project; built-in blocks live in its subpackages
+TOP = "quadtrack"
+#: the subpackages of quadtrack every FMU carries (the vocabulary and the built-in models)
 CORE_PACKAGES = ("contract", "plant", "controllers")
 
 
@@ -45,7 +47,7 @@ class Entry:
 
     @property
     def block(self):
-        """The block's contract, :class:`contract.variables.Block`."""
+        """The block's contract, :class:`quadtrack.contract.variables.Block`."""
         return self.model_class.block
 
     @property
@@ -54,8 +56,10 @@ class Entry:
 
     @property
     def package(self) -> str:
-        """The top-level package the model code lives in (copied into its FMU)."""
-        return self.module.split(".")[0]
+        """The package the model code lives in, as its FMU carries it: the quadtrack subpackage
+        of a built-in block (``plant``), the top-level package of a plug-in (``qtlowpass``)."""
+        parts = self.module.split(".")
+        return parts[1] if parts[0] == TOP and len(parts) > 2 else parts[0]
 
 
 _BLOCKS: dict[str, Entry] = {}
@@ -64,6 +68,10 @@ _SYSTEMS: dict[str, tuple[str, ...]] = {}
 
 def register(entry: Entry) -> Entry:
     """Add ``entry``; ValueError if a block of that name is registered already."""
+    top = entry.module.split(".")[0]
+    if top != TOP and top in CORE_PACKAGES:  # its FMU would carry quadtrack's package instead
+        raise ValueError(f"{entry.module}: a plug-in's package may not be named {top}, like "
+                         f"{TOP}.{top}")
     name = entry.name
     if name in _BLOCKS:
         raise ValueError(f"a block named {name} is registered already "
@@ -120,15 +128,20 @@ def system(name: str) -> tuple[Entry, ...]:
 
 
 def packages(e: Entry) -> tuple[str, ...]:
-    """The top-level packages an FMU of ``e`` carries: the core ones and the block's own."""
+    """The packages an FMU of ``e`` carries: the core ones and the block's own."""
     return CORE_PACKAGES if e.package in CORE_PACKAGES else (*CORE_PACKAGES, e.package)
+
+
+def source_package(package: str) -> str:
+    """The importable name in the host of a package :func:`packages` lists."""
+    return f"{TOP}.{package}" if package in CORE_PACKAGES else package
 
 
 # -- the built-in blocks and systems ----------------------------------------------------------
 for _module, _model in (("plant.quadrotor", "Quadrotor"), ("plant.target", "Target"),
                         ("plant.disturbance", "Disturbance"), ("controllers.apfpc", "APFPC"),
                         ("controllers.stsm", "STSM"), ("controllers.smc2", "SMC2")):
-    register(Entry(_module, _model))
+    register(Entry(f"{TOP}.{_module}", _model))
 register_system("pcstsm", ("TargetTrajectory", "PaperDisturbance", "QuadrotorPlant",
                            "APFPCPositionController", "STSMAttitudeController"))
 register_system("smc2", ("TargetTrajectory", "PaperDisturbance", "QuadrotorPlant",

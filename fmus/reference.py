@@ -14,7 +14,7 @@ import csv
 import math
 from pathlib import Path
 
-from contract.signals import (
+from quadtrack.contract.signals import (
     ATTITUDE_REFERENCE,
     DISTURBANCE,
     STATE,
@@ -49,7 +49,7 @@ def reference_signals(t: float) -> dict[str, float]:
     """Every contract signal's reference value at time ``t`` (s), by name: the state near the
     ground target, the target itself, hover thrust with small torques, slowly moving attitude
     references and the paper's disturbance."""
-    from plant.disturbance import paper_disturbance
+    from quadtrack.plant.disturbance import paper_disturbance
 
     values = dict(zip(STATE, _state(t), strict=True))
     values.update(zip(TARGET, _target(t), strict=True))

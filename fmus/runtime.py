@@ -38,7 +38,7 @@ import math
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
-from contract.variables import DivergenceError, InputError, ParameterError
+from ..contract.variables import DivergenceError, InputError, ParameterError
 
 _STATE_VERSION = 2
 
@@ -68,9 +68,9 @@ def refusal_hint(phase: int, allowed: tuple[int, ...]) -> str:
 
 
 class BlockSlave(Fmi2Slave):
-    """Generic slave. Subclasses set ``block`` (contract.variables.Block) and ``model_class``
-    (a :class:`contract.protocol.Model`); how the slave treats the block follows from
-    ``block.direct_feedthrough`` alone."""
+    """Generic slave. Subclasses set ``block`` (quadtrack.contract.variables.Block) and
+    ``model_class`` (a :class:`quadtrack.contract.protocol.Model`); how the slave treats the block
+    follows from ``block.direct_feedthrough`` alone."""
 
     block = None
     model_class = None

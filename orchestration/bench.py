@@ -49,15 +49,16 @@ def _one(route: str) -> dict:
 
 
 def _measure(route: str) -> dict:
-    out = subprocess.run([sys.executable, "-m", "orchestration.bench", "--one", route], cwd=ROOT,
+    out = subprocess.run([sys.executable, "-m", "quadtrack.orchestration.bench", "--one", route],
+                         cwd=ROOT,
                          capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def fmu_step_costs(repeats: int = 5, steps: int = 2000) -> dict[str, float]:
     """µs per (set inputs, doStep, get outputs) of each block FMU, median of ``repeats``."""
-    from fmus.blocks import entries
-    from fmus.reference import input_signal
+    from quadtrack.fmus.blocks import entries
+    from quadtrack.fmus.reference import input_signal
 
     from .fmu import FmuFile, FmuInstance, LogBook
 
@@ -87,7 +88,7 @@ def fmu_step_costs(repeats: int = 5, steps: int = 2000) -> dict[str, float]:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m orchestration.bench")
+    ap = argparse.ArgumentParser(prog="python -m quadtrack.orchestration.bench")
     ap.add_argument("--one", help=argparse.SUPPRESS)
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args(argv)
@@ -98,7 +99,8 @@ def main(argv=None) -> int:
 
     ensure_fmus()
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "fmus.build", "-d", "/tmp/quadtrack_bench_build"],
+    subprocess.run([sys.executable, "-m", "quadtrack.fmus.build", "-d",
+                    "/tmp/quadtrack_bench_build"],
                    cwd=ROOT, check=True, capture_output=True)
     build_s = time.perf_counter() - t0
     routes = ("inprocess", "master", "container")

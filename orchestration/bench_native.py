@@ -1,4 +1,4 @@
-"""Native vs Python plant: ``python -m orchestration.bench_native [--repeats N]``.
+"""Native vs Python plant: ``python -m quadtrack.orchestration.bench_native [--repeats N]``.
 
 Prints, from ``fmus/build/`` (built first if missing or stale):
 
@@ -68,7 +68,7 @@ def _time_plant(f, book, signal, steps):
 def step_costs(fmus: dict[str, Path], repeats: int = 5, steps: int = 2000) -> dict:
     """``{label: {"empty": µs, "doStep": µs, "step": µs}}`` per plant FMU, medians of
     ``repeats`` (see :func:`_time_plant`)."""
-    from fmus.reference import input_signal
+    from quadtrack.fmus.reference import input_signal
 
     from .fmu import FmuFile, LogBook
 
@@ -97,7 +97,8 @@ def _one(which: str, fmu_dir: Path | None) -> dict:
 
 
 def _measure(which: str, fmu_dir: Path) -> dict:
-    out = subprocess.run([sys.executable, "-m", "orchestration.bench_native", "--one", which,
+    out = subprocess.run([sys.executable, "-m", "quadtrack.orchestration.bench_native", "--one",
+                          which,
                           "--fmu-dir", str(fmu_dir)], cwd=ROOT, capture_output=True, text=True,
                          check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -110,13 +111,13 @@ def ensure_native(build_dir: Path = BUILD_DIR) -> Path:
                NATIVE / "lagrange.h", NATIVE / "build.py", ROOT / "plant" / "quadrotor.py",
                ROOT / "contract" / "variables.py", ROOT / "contract" / "signals.py"]
     if not fmu.exists() or fmu.stat().st_mtime < max(p.stat().st_mtime for p in sources):
-        subprocess.run([sys.executable, "-m", "fmus.native.build", "-d", str(build_dir)],
+        subprocess.run([sys.executable, "-m", "quadtrack.fmus.native.build", "-d", str(build_dir)],
                        cwd=ROOT, check=True, capture_output=True)
     return fmu
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m orchestration.bench_native")
+    ap = argparse.ArgumentParser(prog="python -m quadtrack.orchestration.bench_native")
     ap.add_argument("--one", choices=sorted(SYSTEMS), help=argparse.SUPPRESS)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--fmu-dir", type=Path, default=None,
@@ -132,7 +133,7 @@ def main(argv=None) -> int:
 
         ensure_fmus()
     elif not (fmu_dir / "QuadrotorPlant.fmu").exists():
-        subprocess.run([sys.executable, "-m", "fmus.build", "-d", str(fmu_dir)], cwd=ROOT,
+        subprocess.run([sys.executable, "-m", "quadtrack.fmus.build", "-d", str(fmu_dir)], cwd=ROOT,
                        check=True, capture_output=True)
     native = ensure_native(fmu_dir)
     costs = step_costs({"QuadrotorPlant (pythonfmu)": fmu_dir / "QuadrotorPlant.fmu",

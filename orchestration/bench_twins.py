@@ -16,7 +16,7 @@ loading and instantiation (and, for the ``fmpy simulate`` command, the interpret
 Medians of ``--repeats``. Figures, not assertions: timings on a shared machine are noisy, so
 compare the ratios within one run.
 
-``python -m orchestration.bench_twins [--repeats N] [--fmu-dir DIR]``
+``python -m quadtrack.orchestration.bench_twins [--repeats N] [--fmu-dir DIR]``
 """
 
 from __future__ import annotations
@@ -143,7 +143,8 @@ def _measure(route: str, fmu_dir: Path, floor: Path | None) -> dict:
                             "--output-file", str(Path(t) / "out.csv")], check=True, env=env,
                            capture_output=True, cwd=t)
             command = time.perf_counter() - t0
-    out = subprocess.run([sys.executable, "-m", "orchestration.bench_twins", "--one", route,
+    out = subprocess.run([sys.executable, "-m", "quadtrack.orchestration.bench_twins", "--one",
+                          route,
                           "--fmu-dir", str(fmu_dir)], cwd=ROOT, capture_output=True, text=True,
                          check=True, env=env)
     r = json.loads(out.stdout.strip().splitlines()[-1])
@@ -168,7 +169,7 @@ def table(results: dict[str, list[dict]]) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m orchestration.bench_twins",
+    ap = argparse.ArgumentParser(prog="python -m quadtrack.orchestration.bench_twins",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("--one", help=argparse.SUPPRESS)
     ap.add_argument("--fmu-dir", type=Path, default=FMU_DIR)
@@ -178,7 +179,7 @@ def main(argv=None) -> int:
     if args.one:
         print(json.dumps(_one(args.one, args.fmu_dir)))
         return 0
-    from fmus.native.build import build_floor
+    from quadtrack.fmus.native.build import build_floor
 
     with tempfile.TemporaryDirectory(prefix="quadtrack_floor_") as t:
         floor = build_floor(Path(t) / "floor")

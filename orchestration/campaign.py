@@ -4,7 +4,7 @@
 
 A job names the route (``master``: our master over the FMUs of an SSP system; ``inprocess``:
 the model classes called directly), the scenario and the step settings; its result is a
-:class:`~orchestration.results.Results` or the error text.
+:class:`~quadtrack.orchestration.results.Results` or the error text.
 """
 
 from __future__ import annotations

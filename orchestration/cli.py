@@ -61,7 +61,7 @@ def _bar(fraction: float, width: int = 30) -> str:
 
 def fmus_stale() -> bool:
     """True if an FMU is missing or older than the code it packs."""
-    from fmus.blocks import entries
+    from quadtrack.fmus.blocks import entries
 
     sources = [p for d in ("contract", "plant", "controllers", "fmus", "fmus/native", "fmus/shim")
                for p in (ROOT / d).iterdir() if p.suffix in (".py", ".c", ".h")]
@@ -79,14 +79,15 @@ def fmus_stale() -> bool:
 def build(dest: Path = FMU_DIR, quiet: bool = False) -> int:
     """Block FMUs (in a subprocess: see fmus/build.py), the native C twins of every block and
     their assembled FMU (where gcc is found), then the container FMU."""
-    proc = subprocess.run([sys.executable, "-m", "fmus.build", "-d", str(dest)], cwd=ROOT,
+    proc = subprocess.run([sys.executable, "-m", "quadtrack.fmus.build", "-d", str(dest)], cwd=ROOT,
                           capture_output=quiet, text=True)
     if proc.returncode != 0:
         if quiet:
             print(proc.stdout, proc.stderr, file=sys.stderr)
         return proc.returncode
     if shutil.which("gcc"):
-        native = subprocess.run([sys.executable, "-m", "fmus.native.build", "-d", str(dest)],
+        native = subprocess.run([sys.executable, "-m", "quadtrack.fmus.native.build", "-d",
+                                 str(dest)],
                                 cwd=ROOT, capture_output=True, text=True)
         if native.returncode != 0:
             print(native.stdout, native.stderr, file=sys.stderr)
@@ -244,7 +245,8 @@ def validation_problems(system) -> list[str]:
 
 
 def run_options(args, system) -> dict:
-    """The master's options (orchestration.master.Cosimulation) from the simulate flags."""
+    """The master's options (quadtrack.orchestration.master.Cosimulation) from the simulate
+    flags."""
     from .inputs import InputFile, InputFileError
     from .ssp import SystemFileError
 

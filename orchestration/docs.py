@@ -1,6 +1,7 @@
 """Markdown tables of every FMU's variables, generated from the block definitions (the single
-source of defaults, units, ranges and descriptions). ``python -m orchestration.docs`` rewrites
-the README section between the VARIABLES markers; tests/test_docs.py checks it is current."""
+source of defaults, units, ranges and descriptions). ``python -m quadtrack.orchestration.docs``
+rewrites the README section between the VARIABLES markers; tests/test_docs.py checks it is
+current."""
 
 from __future__ import annotations
 
@@ -8,11 +9,12 @@ import sys
 from pathlib import Path
 
 README = Path(__file__).resolve().parent.parent / "README.md"
-BEGIN, END = "<!-- BEGIN VARIABLES (python -m orchestration.docs) -->", "<!-- END VARIABLES -->"
+BEGIN = "<!-- BEGIN VARIABLES (python -m quadtrack.orchestration.docs) -->"
+END = "<!-- END VARIABLES -->"
 
 
 def _blocks():
-    from fmus.blocks import entries
+    from quadtrack.fmus.blocks import entries
 
     return [e.block for e in entries()]
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from contract.variables import DivergenceError, InputError
-from fmus import blocks as registry
+from quadtrack.contract.variables import DivergenceError, InputError
+from quadtrack.fmus import blocks as registry
 
 from .results import Results
 from .scenarios import Scenario
@@ -42,7 +42,7 @@ def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = 
     n_steps = int(round(stop / step))
     every = 1 if output_interval is None else max(1, int(round(output_interval / step)))
     jacobi = check_mode(mode) == "jacobi"
-    # every model follows contract.protocol.Model: outputs(t, u) pure, advance(t, u, h)
+    # every model follows quadtrack.contract.protocol.Model: outputs(t, u) pure, advance(t, u, h)
     blocks = [m for m in (models or build_models(scenario))]
     by_name = {m.block.name: m for m in blocks}
     producer = {n: m.block.name for m in blocks for n in m.block.output_names}

@@ -114,8 +114,8 @@ class InputFile:
 
     @classmethod
     def read(cls, path, system) -> InputFile:
-        """Read ``path`` for ``system`` (orchestration.master.System). InputFileError names
-        each column that is not an unconnected Real input of exactly one component."""
+        """Read ``path`` for ``system`` (quadtrack.orchestration.master.System). InputFileError
+        names each column that is not an unconnected Real input of exactly one component."""
         names, data = read_table(path)
         targets, discrete, problems = [], [], []
         for name in names[1:]:

@@ -1,4 +1,4 @@
-"""Tracking metrics computed from recorded :class:`~orchestration.results.Results` alone.
+"""Tracking metrics computed from recorded :class:`~quadtrack.orchestration.results.Results` alone.
 
 Every function reads columns by their contract names (``time``, ``x y z``, ``target_x …``,
 ``phi theta psi``, ``phi_d theta_d psi_d``), so it works the same on the in-process runner's
@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from controllers.apfpc import APFPC_POSITION_CONTROLLER
+from quadtrack.controllers.apfpc import APFPC_POSITION_CONTROLLER
 
 from .results import Results
 

@@ -2,10 +2,11 @@
 
 * ``pcstsm-native-all.ssd``, ``smc2-native-all.ssd``: ``pcstsm.ssd`` and ``smc2.ssd`` with every
   component's ``source`` pointing at its C twin (``<Block>C.fmu``, fmus/native/), nothing else
-  changed; written by ``python -m orchestration.systems`` with the other system files.
+  changed; written by ``python -m quadtrack.orchestration.systems`` with the other system files.
 * ``QuadrotorTrackingNative.fmu``: fmpy's container FMU (a C library) around the native PC&STSM
   blocks, so the whole loop runs without Python in any FMI 2.0 importer:
-  ``python -m orchestration.native [-d DIR]`` (``quadtrack build`` does it where gcc is found).
+  ``python -m quadtrack.orchestration.native [-d DIR]`` (``quadtrack build`` does it where gcc is
+  found).
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from fmus.native.build import TWIN_BY_NAME
+from quadtrack.fmus.native.build import TWIN_BY_NAME
 
 ROOT = Path(__file__).resolve().parent.parent
 NAME = "QuadrotorTrackingNative"
@@ -52,7 +53,7 @@ def build_native_container(fmu_dir: Path, out: Path | None = None) -> Path:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m orchestration.native",
+    ap = argparse.ArgumentParser(prog="python -m quadtrack.orchestration.native",
                                  description="build QuadrotorTrackingNative.fmu")
     ap.add_argument("-d", "--dest", type=Path, default=ROOT / "fmus" / "build",
                     help="folder with the native twins; the FMU is written there")

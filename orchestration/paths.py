@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fmus.build import BUILD_DIR
+from quadtrack.fmus.build import BUILD_DIR
 
 ROOT = Path(__file__).resolve().parent.parent
 SYSTEMS_DIR = ROOT / "orchestration" / "systems"

@@ -1,8 +1,8 @@
 """``report.md``: the regenerated tables and figures next to the paper's claims.
 
 :func:`write_report` computes every number it states from the given results (a mapping scenario
-name -> :class:`~orchestration.results.Results`); the paper's claims are summarised in our own
-words from its Section 4. Claims whose runs are missing are reported as "not run".
+name -> :class:`~quadtrack.orchestration.results.Results`); the paper's claims are summarised in our
+own words from its Section 4. Claims whose runs are missing are reported as "not run".
 """
 
 from __future__ import annotations
@@ -337,10 +337,11 @@ def write_report(results_by_name: Mapping[str, Results], outdir,
                  rho_d: float = metrics.RHO_D) -> Path:
     """Write ``outdir/report.md`` and return its path.
 
-    Also writes the tables to ``outdir/tables/`` (:func:`~orchestration.tables.write_tables`)
-    and, unless ``figures`` (paths of figures already written) is given, the figures to
-    ``outdir/figures/`` (:func:`~orchestration.plots.write_figures`). ``extra_sections``:
-    (title, markdown) pairs appended as ``##`` sections, in order.
+    Also writes the tables to ``outdir/tables/``
+    (:func:`~quadtrack.orchestration.tables.write_tables`) and, unless ``figures`` (paths of figures
+    already written) is given, the figures to ``outdir/figures/``
+    (:func:`~quadtrack.orchestration.plots.write_figures`). ``extra_sections``: (title, markdown)
+    pairs appended as ``##`` sections, in order.
     """
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from plant.quadrotor import QUADROTOR_PLANT
-from plant.target import AERIAL, GROUND
+from quadtrack.plant.quadrotor import QUADROTOR_PLANT
+from quadtrack.plant.target import AERIAL, GROUND
 
 CONTROLLERS = ("pcstsm", "smc2")
 

@@ -9,9 +9,9 @@ contracts and the scenario table so that they cannot drift from them.
 * ``disturbed.ssv``, ``heavy.ssv``, ``light.ssv``: the variations, applied on top.
 
 Every system file of the repository is written by :func:`components` and
-:func:`orchestration.ssp.ssd_text` (the third-party systems too:
-orchestration/thirdparty/systemfiles.py). ``python -m orchestration.systems`` rewrites them;
-tests/test_master.py checks they are current.
+:func:`quadtrack.orchestration.ssp.ssd_text` (the third-party systems too:
+orchestration/thirdparty/systemfiles.py). ``python -m quadtrack.orchestration.systems`` rewrites
+them; tests/test_master.py checks they are current.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from fmus import blocks as registry
+from quadtrack.fmus import blocks as registry
 
 from .scenarios import VARIATIONS, scenario
 from .ssp import ssd_text, ssv_text
@@ -81,7 +81,7 @@ def files() -> dict[str, str]:
         for case, suffix in (("ground", ""), ("aerial", "-aerial")):
             out[f"{system}{suffix}.ssd"] = ssd_text(f"{system}{suffix}", comps, wiring(blocks),
                                                     bound_ssv=f"{case}.ssv")
-    from fmus.native.build import MODEL_IDENTIFIER  # the native plant's FMU file name
+    from quadtrack.fmus.native.build import MODEL_IDENTIFIER  # the native plant's FMU file name
 
     from .native import native_all_text  # every block native: only the sources differ
 

@@ -2,12 +2,12 @@
 
 The paper's text says Tables 1 and 2 compare the convergence time and overshoot of the position
 and of the attitude for the ground target, and Tables 3 and 4 do the same for the aerial target,
-PC&STSM against 2-SMC. We rebuild them with the metrics of :mod:`orchestration.metrics`, one
-row per (variation, controller) that was run, including the ±30 % runs.
+PC&STSM against 2-SMC. We rebuild them with the metrics of :mod:`quadtrack.orchestration.metrics`,
+one row per (variation, controller) that was run, including the ±30 % runs.
 
-Input: a mapping scenario name -> :class:`~orchestration.results.Results`, with names as
-:attr:`orchestration.scenarios.Scenario.name` gives them (``ground-nominal-pcstsm`` …). Names
-that do not parse are ignored; missing scenarios are simply left out of the tables.
+Input: a mapping scenario name -> :class:`~quadtrack.orchestration.results.Results`, with names as
+:attr:`quadtrack.orchestration.scenarios.Scenario.name` gives them (``ground-nominal-pcstsm`` …).
+Names that do not parse are ignored; missing scenarios are simply left out of the tables.
 """
 
 from __future__ import annotations

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 
-from contract.signals import DISTURBANCE, take
-from contract.variables import Block, Parameter
+from ..contract.signals import DISTURBANCE, take
+from ..contract.variables import Block, Parameter
 
 SCALE = Parameter("scale", 1.0, "", "multiplies d1 and d2: 1 = the paper's disturbance, 0 = none",
                   min=0.0, tag="X", tunable=True)

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import math
 
-from contract.signals import DISTURBANCE, STATE, THRUST_TORQUES, take
-from contract.variables import Block, DivergenceError, Parameter, check_inputs
+from ..contract.signals import DISTURBANCE, STATE, THRUST_TORQUES, take
+from ..contract.variables import Block, DivergenceError, Parameter, check_inputs
 
 HALF_PI = 0.5 * math.pi
 

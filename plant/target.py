@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import math
 
-from contract.signals import TARGET, take
-from contract.variables import Block, Parameter
+from ..contract.signals import TARGET, take
+from ..contract.variables import Block, Parameter
 
 _AXIS_DEFAULTS = {"x": (0.0, 1.0, 0.0, 0.0, 0.0), "y": (0.0, 0.0, 1.0, 1.0, 0.0),
                   "z": (0.0, 0.0, 0.0, 0.0, 0.0)}

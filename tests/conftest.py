@@ -23,7 +23,7 @@ def _build(module: str, dest: Path) -> subprocess.CompletedProcess:
 
 @pytest.fixture(scope="session")
 def build_in_subprocess():
-    """The FMU build runner: ``build_in_subprocess("fmus.native.build", dest)``."""
+    """The FMU build runner: ``build_in_subprocess("quadtrack.fmus.native.build", dest)``."""
     return _build
 
 
@@ -31,16 +31,16 @@ def build_in_subprocess():
 def fmu_dir(tmp_path_factory) -> Path:
     """A folder with every block FMU and its reference files, freshly built for this session."""
     out = tmp_path_factory.mktemp("fmus")
-    _build("fmus.build", out)
+    _build("quadtrack.fmus.build", out)
     return out
 
 
 @pytest.fixture(scope="session")
 def container_fmu(fmu_dir) -> Path:
     """QuadrotorTracking.fmu assembled from the session's block FMUs."""
-    from orchestration.container import build_container
-    from orchestration.master import System
-    from orchestration.systems import system_file
+    from quadtrack.orchestration.container import build_container
+    from quadtrack.orchestration.master import System
+    from quadtrack.orchestration.systems import system_file
 
     system = System.load(system_file("pcstsm", "ground"), fmu_dir=fmu_dir)
     return build_container(system, fmu_dir / "QuadrotorTracking.fmu")
@@ -49,7 +49,7 @@ def container_fmu(fmu_dir) -> Path:
 @pytest.fixture(scope="session")
 def systems(fmu_dir, tmp_path_factory) -> Path:
     """orchestration/systems/ copied, every component's source pointing into ``fmu_dir``."""
-    from orchestration.systems import SYSTEMS_DIR
+    from quadtrack.orchestration.systems import SYSTEMS_DIR
 
     d = tmp_path_factory.mktemp("systems")
     for f in SYSTEMS_DIR.iterdir():

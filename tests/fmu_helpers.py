@@ -13,7 +13,7 @@ calling process, so only load FMUs that were built in another process (``fmu_dir
 Logging: fmpy's native logger proxy (``fmpy.logging.addLoggerProxy``, which formats the
 variadic message) keeps ONE Python logger per process, the one of the last call; a logger that
 is garbage-collected while an FMU still logs crashes the process. So every instance here logs
-through the project's one process-wide logger (``orchestration.fmu.log_callbacks``), which
+through the project's one process-wide logger (``quadtrack.orchestration.fmu.log_callbacks``), which
 routes each message by the ``componentEnvironment`` of its instance.
 """
 
@@ -26,7 +26,7 @@ import fmpy
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-from orchestration.fmu import drop_sink, log_callbacks, to_fmi
+from quadtrack.orchestration.fmu import drop_sink, log_callbacks, to_fmi
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
@@ -114,8 +114,8 @@ class Instance:
 
     def set(self, values: Mapping[str, float]) -> None:
         """Set variables by name, converted by their type as the master does
-        (``orchestration.fmu.to_fmi``): one fmi2SetReal / fmi2SetInteger / fmi2SetBoolean per
-        type present."""
+        (``quadtrack.orchestration.fmu.to_fmi``): one fmi2SetReal / fmi2SetInteger / fmi2SetBoolean
+        per type present."""
         by_type: dict[str, tuple[list, list]] = {}
         for n, v in values.items():
             refs, vals = by_type.setdefault(self.var[n].type, ([], []))

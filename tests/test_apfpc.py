@@ -9,9 +9,9 @@ import pytest
 from model_helpers import central_difference, jacobian_fd
 from scipy.integrate import solve_ivp
 
-from contract import DivergenceError, InputError, step
-from controllers import APFPC
-from controllers.apfpc import (
+from quadtrack.contract import DivergenceError, InputError, step
+from quadtrack.controllers import APFPC
+from quadtrack.controllers.apfpc import (
     APFPC_POSITION_CONTROLLER,
     apf_b,
     apf_curvature,
@@ -23,8 +23,8 @@ from controllers.apfpc import (
     thrust_and_attitude,
     velocity_field,
 )
-from plant import Target
-from plant.quadrotor import rotation_matrix
+from quadtrack.plant import Target
+from quadtrack.plant.quadrotor import rotation_matrix
 
 P = APFPC_POSITION_CONTROLLER.defaults()
 B = apf_b(P["k"], P["c"], P["rho_d"], P["rho_min"])

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestration import metrics
-from orchestration.results import Results
+from quadtrack.orchestration import metrics
+from quadtrack.orchestration.results import Results
 
 ROOT = Path(__file__).resolve().parent.parent
 OLD = "previous results\n"
@@ -34,7 +34,7 @@ def out(tmp_path) -> Path:
 
 
 def command(*args) -> list[str]:
-    return [sys.executable, "-m", "orchestration.cli", "simulate", *map(str, args)]
+    return [sys.executable, "-m", "quadtrack.orchestration.cli", "simulate", *map(str, args)]
 
 
 def env_with(tmpdir: Path | None = None) -> dict:
@@ -296,7 +296,7 @@ def fsync(fd):
         raise OSError(errno.ENOSPC, "No space left on device")
     return real(fd)
 os.fsync = fsync
-from orchestration.cli import main
+from quadtrack.orchestration.cli import main
 sys.exit(main(["simulate", *sys.argv[2:]]))
 """
 
@@ -362,7 +362,7 @@ def test_progress_bar_only_on_a_terminal(systems, out):
 
 
 def test_reproduce_prints_no_progress_bar_into_a_pipe(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "orchestration.cli", "reproduce", "--route",
+    p = subprocess.run([sys.executable, "-m", "quadtrack.orchestration.cli", "reproduce", "--route",
                         "inprocess", "--stop-time", "0.05", "--no-linearize", "--out",
                         str(tmp_path / "out")], cwd=ROOT, capture_output=True, text=True,
                        timeout=600)
@@ -387,7 +387,7 @@ def test_library_that_dlopen_refuses(systems, tmp_path, out):
 
 SIGNAL_IN_WRITE = """
 import os, signal, sys
-from orchestration import results
+from quadtrack.orchestration import results
 real = results.Results._write_rows
 def write_rows(self, f):
     f.write("time,half a row")
@@ -395,7 +395,7 @@ def write_rows(self, f):
     os.kill(os.getpid(), int(sys.argv[1]))
     real(self, f)
 results.Results._write_rows = write_rows
-from orchestration.cli import main
+from quadtrack.orchestration.cli import main
 sys.exit(main(["simulate", *sys.argv[2:]]))
 """
 

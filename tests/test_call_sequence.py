@@ -17,10 +17,10 @@ import fmpy
 import pytest
 from fmu_helpers import ERROR, OK, Instance, status_of
 
-from controllers.apfpc import APFPC
-from controllers.stsm import STSM
-from fmus.blocks import entries, entry
-from fmus.reference import START, STEP, input_signal, reference_run
+from quadtrack.controllers.apfpc import APFPC
+from quadtrack.controllers.stsm import STSM
+from quadtrack.fmus.blocks import entries, entry
+from quadtrack.fmus.reference import START, STEP, input_signal, reference_run
 
 NAMES = [s.name for s in entries()]
 I, N, S, T, E = "Instantiated", "InitializationMode", "StepComplete", "Terminated", "Error"
@@ -463,7 +463,7 @@ def test_fmpy_simulate_with_a_bad_start_value_fails_with_the_message(fmu_dir, tm
 
 
 def test_variable_tables_and_model_description_say_fixed_or_tunable(fmus):
-    from orchestration.docs import variables_markdown
+    from quadtrack.orchestration.docs import variables_markdown
 
     md = variables_markdown()
     for spec in entries():

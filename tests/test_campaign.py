@@ -16,13 +16,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestration.campaigns import store
-from orchestration.campaigns.engine import CampaignError, run_campaign, tasks
-from orchestration.campaigns.report import wilson, write_report
-from orchestration.campaigns.sampling import samples, unit_design
-from orchestration.campaigns.spec import SpecError, load_spec
-from orchestration.campaigns.worker import METRICS, drop_all, figures, run_task
-from orchestration.master import System, simulate
+from quadtrack.orchestration.campaigns import store
+from quadtrack.orchestration.campaigns.engine import CampaignError, run_campaign, tasks
+from quadtrack.orchestration.campaigns.report import wilson, write_report
+from quadtrack.orchestration.campaigns.sampling import samples, unit_design
+from quadtrack.orchestration.campaigns.spec import SpecError, load_spec
+from quadtrack.orchestration.campaigns.worker import METRICS, drop_all, figures, run_task
+from quadtrack.orchestration.master import System, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent

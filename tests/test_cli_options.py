@@ -1,8 +1,8 @@
 """``quadtrack simulate`` with fmpy's options (issue 14).
 
 Option parsing and every error found before a run are tested in-process through
-``orchestration.cli.main`` (no FMU is instantiated there: the system files are read, the FMUs'
-modelDescriptions parsed); runs that step FMUs go through a subprocess. The FMUs come from the
+``quadtrack.orchestration.cli.main`` (no FMU is instantiated there: the system files are read, the
+FMUs' modelDescriptions parsed); runs that step FMUs go through a subprocess. The FMUs come from the
 session's ``fmu_dir``; the system files are copies pointing at it.
 """
 
@@ -20,15 +20,15 @@ import numpy as np
 import pytest
 from fmpy.simulation import Input
 
-from orchestration import cli
-from orchestration.fmu import LogBook
-from orchestration.inputs import InputFile, InputFileError, interpolate
-from orchestration.master import System
-from orchestration.plots import signal_figure, signal_panels
-from orchestration.results import Results
-from orchestration.ssp import SystemFileError, ssd_text
-from orchestration.systems import SYSTEMS_DIR
-from plant import TARGET_TRAJECTORY
+from quadtrack.orchestration import cli
+from quadtrack.orchestration.fmu import LogBook
+from quadtrack.orchestration.inputs import InputFile, InputFileError, interpolate
+from quadtrack.orchestration.master import System
+from quadtrack.orchestration.plots import signal_figure, signal_panels
+from quadtrack.orchestration.results import Results
+from quadtrack.orchestration.ssp import SystemFileError, ssd_text
+from quadtrack.orchestration.systems import SYSTEMS_DIR
+from quadtrack.plant import TARGET_TRAJECTORY
 
 INPUTS = ["U1", "U2", "U3", "U4", "d1_x", "d1_y", "d1_z", "d2_phi", "d2_theta", "d2_psi"]
 STATES = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "phi_dot", "theta_dot",
@@ -41,14 +41,15 @@ def native_fmu(tmp_path_factory, build_in_subprocess) -> Path:
     if shutil.which("gcc") is None:
         pytest.skip("no gcc: the native plant cannot be built")
     out = tmp_path_factory.mktemp("native")
-    build_in_subprocess("fmus.native.build", out)
+    build_in_subprocess("quadtrack.fmus.native.build", out)
     return out / "QuadrotorPlantC.fmu"
 
 
 def run(*args, cwd) -> subprocess.CompletedProcess:
     """``quadtrack simulate ...`` in a subprocess (FMUs are loaded there, not in pytest)."""
     env = dict(os.environ, MPLBACKEND="Agg")
-    return subprocess.run([sys.executable, "-m", "orchestration.cli", "simulate", *map(str, args),
+    return subprocess.run([sys.executable, "-m", "quadtrack.orchestration.cli", "simulate",
+                           *map(str, args),
                            "--quiet"], cwd=cwd, capture_output=True, text=True, timeout=600,
                           env=env)
 
@@ -361,7 +362,7 @@ def test_show_signals_builds_a_pyplot_figure_without_a_display():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from orchestration.plots import show_signals
+    from quadtrack.orchestration.plots import show_signals
 
     t = np.linspace(0.0, 2.0, 5)
     res = Results(["time", "z", "U1"], np.column_stack([t, 1.5 - t, 4.9 + 0 * t]))
@@ -393,8 +394,8 @@ def test_quadtrack_linearize_takes_linearize_s_own_options(tmp_path, capsys):
                                     "--step", "2e-3"])
     assert (args.quick, args.no_fmu, args.outdir, args.step) == (True, True, tmp_path, 2e-3)
     assert args.fine_step == 1e-4
-    # the same options and defaults as ``python -m orchestration.linearize``
-    from orchestration.linearize.cli import add_arguments
+    # the same options and defaults as ``python -m quadtrack.orchestration.linearize``
+    from quadtrack.orchestration.linearize.cli import add_arguments
     own = vars(add_arguments(argparse.ArgumentParser()).parse_args([]))
     ours = vars(cli.parser().parse_args(["linearize"]))
     assert {k: ours[k] for k in own} == own

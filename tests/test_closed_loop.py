@@ -1,4 +1,5 @@
-"""Closed loop in process (orchestration.inprocess.run): the paper's scenarios, 20 s at 1 ms.
+"""Closed loop in process (quadtrack.orchestration.inprocess.run): the paper's scenarios, 20 s at 1
+ms.
 
 Settling time = last exit from the band |ρ − ρd| < 2 cm (5 cm for the 2-SMC baseline).
 Measured with this suite's models (1 ms RK4 plant): ground nominal 1.66 s, disturbed 1.66 s,
@@ -15,9 +16,9 @@ import numpy as np
 import pytest
 from model_helpers import settling_time
 
-from orchestration.inprocess import SimulationError, run
-from orchestration.metrics import distance
-from orchestration.scenarios import scenario
+from quadtrack.orchestration.inprocess import SimulationError, run
+from quadtrack.orchestration.metrics import distance
+from quadtrack.orchestration.scenarios import scenario
 
 RHO_D = 2.0
 STOP, STEP = 20.0, 1e-3

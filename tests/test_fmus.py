@@ -2,9 +2,9 @@
 instance cycles, bad input and a property-based abuse test.
 
 Every FMU here is built by the session fixture ``fmu_dir`` in a subprocess and extracted once
-per module. All FMUs of this module run in this process, next to the host's own ``plant``
-package (imported below on purpose), so the isolation of the packaged model code is exercised
-by every test.
+per module. All FMUs of this module run in this process, next to the host's own
+``quadtrack.plant`` package (imported below on purpose), so the isolation of the packaged
+model code is exercised by every test.
 """
 
 from __future__ import annotations
@@ -35,15 +35,15 @@ from fmu_helpers import (
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import plant
-from contract import step
-from controllers.apfpc import apf_b
-from fmus.blocks import entries, entry
-from fmus.build import tree_digest
-from fmus.reference import START, STEP, STOP, input_signal, reference_run
-from plant.disturbance import Disturbance
-from plant.quadrotor import Quadrotor
-from plant.target import AERIAL, Target
+import quadtrack.plant
+from quadtrack.contract import step
+from quadtrack.controllers.apfpc import apf_b
+from quadtrack.fmus.blocks import entries, entry
+from quadtrack.fmus.build import tree_digest
+from quadtrack.fmus.reference import START, STEP, STOP, input_signal, reference_run
+from quadtrack.plant.disturbance import Disturbance
+from quadtrack.plant.quadrotor import Quadrotor
+from quadtrack.plant.target import AERIAL, Target
 
 ROOT = Path(__file__).resolve().parent.parent
 TESTS = Path(__file__).resolve().parent
@@ -86,7 +86,7 @@ def finite(values) -> bool:
 
 
 def grid(k: int) -> tuple[float, float]:
-    """(t_k, h_k) of fmpy's Co-Simulation sampling, which fmus.reference follows."""
+    """(t_k, h_k) of fmpy's Co-Simulation sampling, which quadtrack.fmus.reference follows."""
     t = START + k * STEP
     return t, (START + (k + 1) * STEP) - t
 
@@ -383,9 +383,9 @@ def test_two_instances_with_different_parameters_keep_their_own_state(fmus):
 
 
 def test_the_host_plant_package_is_neither_used_nor_replaced(fmus, references):
-    host = sys.modules["plant"]
-    assert host is plant and Path(plant.__file__).is_relative_to(ROOT)
-    host_fmus = sys.modules.get("fmus")
+    host = sys.modules["quadtrack.plant"]
+    assert host is quadtrack.plant and Path(host.__file__).is_relative_to(ROOT)
+    host_fmus = sys.modules.get("quadtrack.fmus")
     path_before = [p for p in sys.path if p not in _resource_dirs(fmus)]
     for name in NAMES:
         inst = new(fmus, name, "host")
@@ -394,8 +394,8 @@ def test_the_host_plant_package_is_neither_used_nor_replaced(fmus, references):
         finally:
             inst.free()
         assert got == [list(y) for y in references[name][2][:21]], name
-        assert sys.modules["plant"] is host, name
-        assert sys.modules.get("fmus") is host_fmus, name
+        assert sys.modules["quadtrack.plant"] is host, name
+        assert sys.modules.get("quadtrack.fmus") is host_fmus, name
         assert Path(_slave_module(fmus, name)._models.__file__).parts.count("qtcode") == 1
     # pythonfmu adds each FMU's resources folder (once, the slave drops duplicates); the
     # private model code folder is never left on the path
@@ -404,11 +404,60 @@ def test_the_host_plant_package_is_neither_used_nor_replaced(fmus, references):
     assert not [p for p in sys.path if "qtcode" in p]
 
 
+_NO_HOST_QUADTRACK = textwrap.dedent("""
+    import json, sys
+    import fmpy
+    from fmpy.fmi2 import FMU2Slave
+    md = fmpy.read_model_description(sys.argv[1])
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = [v.name for v in md.modelVariables if v.causality == "output"]
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(sys.argv[1], sys.argv[2]),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bare")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.setReal([vr["U1"], vr["U2"]], [5.2, 1e-3])
+    for k in range(10):
+        fmu.doStep(k * 1e-3, 1e-3)
+    y = fmu.getReal([vr[n] for n in outs])
+    fmu.terminate()
+    fmu.freeInstance()
+    print(json.dumps({"y": y, "outs": outs, "modules": sorted(sys.modules)}))
+""")
+
+
+def test_fmu_runs_in_a_host_without_quadtrack(fmu_dir, tmp_path):
+    """A bare fmpy host that never imports quadtrack: the FMU runs its own copy (under its
+    private name), imports nothing named quadtrack, and computes what the model computes."""
+    proc = subprocess.run([sys.executable, "-c", _NO_HOST_QUADTRACK,
+                           str(fmu_dir / "QuadrotorPlant.fmu"), str(tmp_path / "x")],
+                          capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    mods = result["modules"]
+    assert not [m for m in mods if m.split(".")[0] == "quadtrack"], mods
+    private = [m for m in mods if m.startswith("qt_quadrotorplant_")]
+    assert {m.split(".", 1)[1] for m in private if "." in m} >= {
+        "contract", "contract.variables", "plant", "plant.quadrotor", "fmus.runtime"}
+    model = Quadrotor()
+    u = [0.0] * len(model.block.inputs)
+    u[[s.name for s in model.block.inputs].index("U1")] = 5.2
+    u[[s.name for s in model.block.inputs].index("U2")] = 1e-3
+    for k in range(10):
+        y = step(model, k * 1e-3, u, 1e-3)
+    assert result["outs"] == list(model.block.output_names)
+    assert result["y"] == y  # bit for bit
+    out = dict(zip(result["outs"], y, strict=True))
+    # U1 = 5.2 N > m·g = 4.9 N lifts it from z0 = 1.5 m; the roll torque rolls it
+    assert out["vz"] > 0.0 and out["z"] > 1.5 and out["phi_dot"] > 0.0 and out["phi"] > 0.0
+
+
 _MODIFIED_CHECK = textwrap.dedent("""
     import json, sys
     sys.path.insert(0, sys.argv[1])
     import fmpy
-    import plant  # a host that has its own model package imported
+    import quadtrack.plant  # a host that has its own model package imported
     from fmu_helpers import Instance, InstantiationError
     unzipdir = fmpy.extract(sys.argv[2], sys.argv[3])
     try:

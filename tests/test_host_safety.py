@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestration.fmu import FmuError, FmuFile
-from orchestration.master import (
+from quadtrack.orchestration.fmu import FmuError, FmuFile
+from quadtrack.orchestration.master import (
     CHECKPOINT_EVERY,
     Cosimulation,
     Interrupted,
@@ -26,8 +26,8 @@ from orchestration.master import (
     stop_on_signals,
     time_grid,
 )
-from orchestration.results import Results, partial_path, write_atomic
-from orchestration.systems import system_file, variation_files
+from quadtrack.orchestration.results import Results, partial_path, write_atomic
+from quadtrack.orchestration.systems import system_file, variation_files
 
 
 def load(fmu_dir, variation="disturbed", **start):
@@ -149,7 +149,7 @@ def test_damaged_archive_is_one_line_error_on_load(tmp_path, fmu_dir, kind, matc
 
 def test_library_that_dlopen_refuses_is_an_fmu_error(tmp_path, fmu_dir):
     """An intact ELF header over a body dlopen cannot map: caught at instantiation."""
-    from orchestration.fmu import FmuInstance, LogBook
+    from quadtrack.orchestration.fmu import FmuInstance, LogBook
 
     src = fmu_dir / "TargetTrajectory.fmu"
     lib = "binaries/linux64/TargetTrajectory.so"
@@ -250,7 +250,7 @@ def test_discard_is_retried_by_replay_and_substeps(fmu_dir, mode, caplog):
 def test_replay_from_the_checkpoint_is_bit_for_bit(fmu_dir, mode, monkeypatch):
     """The same Discard at t = 0.25 s retried from a checkpoint 50 steps back (replayed) and
     from one taken right at that step (nothing replayed) gives the same run, bit for bit."""
-    import orchestration.master as master
+    import quadtrack.orchestration.master as master
 
     def run(every):
         monkeypatch.setattr(master, "CHECKPOINT_EVERY", every)
@@ -309,7 +309,7 @@ def test_error_logged_in_initialization_records_nothing(fmu_dir):
 
 
 def test_start_value_for_a_connected_input_is_refused(fmu_dir):
-    from orchestration.ssp import SystemFileError
+    from quadtrack.orchestration.ssp import SystemFileError
 
     with pytest.raises(SystemFileError, match="QuadrotorPlant.U1 is an input connected to "
                        "APFPCPositionController.U1"):

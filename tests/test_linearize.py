@@ -12,10 +12,10 @@ import control as ct
 import numpy as np
 import pytest
 
-from controllers import STSM
-from controllers.apfpc import APFPC_POSITION_CONTROLLER
-from controllers.stsm import STSM_ATTITUDE_CONTROLLER
-from orchestration import linearize as lz
+from quadtrack.controllers import STSM
+from quadtrack.controllers.apfpc import APFPC_POSITION_CONTROLLER
+from quadtrack.controllers.stsm import STSM_ATTITUDE_CONTROLLER
+from quadtrack.orchestration import linearize as lz
 
 GAINS = STSM_ATTITUDE_CONTROLLER.defaults()
 LAM, K4, WN = GAINS["lam"], GAINS["k4"], GAINS["filter_wn"]

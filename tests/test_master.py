@@ -15,13 +15,13 @@ import fmpy.validation
 import numpy as np
 import pytest
 
-from orchestration import metrics
-from orchestration.inprocess import run
-from orchestration.master import MasterError, System, simulate
-from orchestration.results import Results
-from orchestration.scenarios import scenario
-from orchestration.ssp import SystemFileError, read_ssd
-from orchestration.systems import SYSTEMS_DIR, files, system_file, variation_files
+from quadtrack.orchestration import metrics
+from quadtrack.orchestration.inprocess import run
+from quadtrack.orchestration.master import MasterError, System, simulate
+from quadtrack.orchestration.results import Results
+from quadtrack.orchestration.scenarios import scenario
+from quadtrack.orchestration.ssp import SystemFileError, read_ssd
+from quadtrack.orchestration.systems import SYSTEMS_DIR, files, system_file, variation_files
 
 
 def load(controller="pcstsm", case="ground", variation="nominal", fmu_dir=None, **start):
@@ -200,7 +200,8 @@ def test_failure_mid_run_names_fmu_time_and_log_and_keeps_results(fmu_dir):
 
 def test_committed_system_files_are_current():
     for name, text in files().items():
-        assert (SYSTEMS_DIR / name).read_text() == text, f"{name}: python -m orchestration.systems"
+        assert (SYSTEMS_DIR / name).read_text() == text, (
+            f"{name}: python -m quadtrack.orchestration.systems")
 
 
 def test_system_wiring_is_complete():
@@ -213,7 +214,7 @@ def test_system_wiring_is_complete():
 
 
 def test_cli_simulate_writes_csv(tmp_path, fmu_dir):
-    from orchestration.cli import main
+    from quadtrack.orchestration.cli import main
 
     ssd = _copy_system(tmp_path)
     ssd.write_text(ssd.read_text().replace("../../fmus/build/", str(fmu_dir) + "/"))
@@ -226,7 +227,7 @@ def test_cli_simulate_writes_csv(tmp_path, fmu_dir):
 
 
 def test_snapshot_and_restore_repeat_a_stretch_bit_for_bit(fmu_dir):
-    from orchestration.master import Cosimulation
+    from quadtrack.orchestration.master import Cosimulation
 
     with Cosimulation(load(variation="disturbed", fmu_dir=fmu_dir), 1e-3) as co:
         co.run(0.5)

@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from orchestration import metrics
-from orchestration.results import Results
-from orchestration.tables import build_tables, parse_name, to_markdown, write_tables
+from quadtrack.orchestration import metrics
+from quadtrack.orchestration.results import Results
+from quadtrack.orchestration.tables import build_tables, parse_name, to_markdown, write_tables
 
 RHO_D = 2.0
 COLUMNS = ("time", "target_x", "target_y", "target_z", "x", "y", "z",
@@ -186,16 +186,16 @@ def test_tables_show_not_settled_and_rows(tmp_path):
 
 @pytest.fixture(scope="module")
 def ground_runs():
-    from orchestration.inprocess import run
-    from orchestration.scenarios import scenario
+    from quadtrack.orchestration.inprocess import run
+    from quadtrack.orchestration.scenarios import scenario
 
     return {sc.name: run(sc) for sc in (scenario("ground", "nominal", c, stop_time=6.0)
                                          for c in ("pcstsm", "smc2"))}
 
 
 def test_ground_nominal_end_to_end(ground_runs, tmp_path):
-    from orchestration.plots import write_figures
-    from orchestration.report import write_report
+    from quadtrack.orchestration.plots import write_figures
+    from quadtrack.orchestration.report import write_report
 
     pc, smc = ground_runs["ground-nominal-pcstsm"], ground_runs["ground-nominal-smc2"]
     t_pc = metrics.distance_convergence_time(pc, 2.0, 0.02)

@@ -7,7 +7,7 @@
 * tests/native_host/host.c, a small C importer, runs TargetTrajectory.fmu (pythonfmu) and the
   native plant outside any Python process with the environment docs/native.md prescribes.
 
-The native FMU is built once per module with ``python -m fmus.native.build -d <tmp>`` in a
+The native FMU is built once per module with ``python -m quadtrack.fmus.native.build -d <tmp>`` in a
 subprocess; the Python FMUs come from the session's ``fmu_dir``.
 """
 
@@ -40,14 +40,14 @@ from fmpy.fmi2 import (
 )
 from fmpy.validation import validate_fmu
 
-from contract import DivergenceError, ParameterError, step
-from fmus.native.build import MODEL_IDENTIFIER
-from fmus.reference import input_signal
-from orchestration.fmu import FmuError, FmuFile, FmuInstance, LogBook
-from orchestration.master import System, simulate
-from orchestration.systems import SYSTEMS_DIR, files, system_file, variation_files
-from plant.quadrotor import QUADROTOR_PLANT, Quadrotor, check_state, rk4_step
-from plant.target import Target
+from quadtrack.contract import DivergenceError, ParameterError, step
+from quadtrack.fmus.native.build import MODEL_IDENTIFIER
+from quadtrack.fmus.reference import input_signal
+from quadtrack.orchestration.fmu import FmuError, FmuFile, FmuInstance, LogBook
+from quadtrack.orchestration.master import System, simulate
+from quadtrack.orchestration.systems import SYSTEMS_DIR, files, system_file, variation_files
+from quadtrack.plant.quadrotor import QUADROTOR_PLANT, Quadrotor, check_state, rk4_step
+from quadtrack.plant.target import Target
 
 ROOT = Path(__file__).resolve().parent.parent
 HOST_C = Path(__file__).resolve().parent / "native_host" / "host.c"
@@ -63,7 +63,7 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 def native_dir(tmp_path_factory, build_in_subprocess) -> Path:
     """A folder with QuadrotorPlantC.fmu, freshly built in a subprocess."""
     out = tmp_path_factory.mktemp("native")
-    proc = build_in_subprocess("fmus.native.build", out)
+    proc = build_in_subprocess("quadtrack.fmus.native.build", out)
     assert "warning" not in proc.stderr, proc.stderr  # gcc -Wall -Wextra -pedantic: clean
     return out
 
@@ -280,7 +280,8 @@ def test_model_description_equals_the_python_plants(native_fmu, fmu_dir):
 
 def test_native_system_file_differs_only_in_the_plant_source():
     native = SYSTEMS_DIR / "pcstsm-native.ssd"
-    assert native.read_text() == files()["pcstsm-native.ssd"], "python -m orchestration.systems"
+    assert native.read_text() == files()["pcstsm-native.ssd"], (
+        "python -m quadtrack.orchestration.systems")
     a = ET.parse(system_file("pcstsm", "ground")).getroot()
     b = ET.parse(native).getroot()
     ea, eb = list(a.iter()), list(b.iter())
@@ -708,7 +709,8 @@ def test_fmpy_simulate_with_a_bad_start_value_fails_cleanly(native_fmu, tmp_path
 
 
 def test_our_master_reports_its_errors_with_percent_intact(native_fmu):
-    """Through orchestration.fmu (fmpy's formatting logger proxy): '%' in a message survives."""
+    """Through quadtrack.orchestration.fmu (fmpy's formatting logger proxy): '%' in a message
+    survives."""
     inst = FmuInstance("plant%d", FmuFile(native_fmu), _BOOK)
     with pytest.raises(FmuError, match=r"parameter m=-1.0 must be > 0; the value was not"):
         inst.set_start({"m": -1.0})
@@ -913,7 +915,8 @@ def test_c_host_runs_a_pythonfmu_fmu(host, fmu_dir, tmp_path):
 
 def _in_fmpy(fmu, n, outs):
     """time + outputs after init and each doStep, the FMU loaded in this process by fmpy (via
-    orchestration.fmu: one extraction per file and process, the library never unloaded)."""
+    quadtrack.orchestration.fmu: one extraction per file and process, the library never
+    unloaded)."""
     inst = FmuInstance("in_fmpy", FmuFile(fmu), _BOOK)
     vrs = (ctypes.c_uint * len(outs))(*[v.valueReference for v in outs])
     buf = (ctypes.c_double * len(outs))()
@@ -961,7 +964,7 @@ def test_c_host_runs_the_native_plant_without_python(host, native_fmu):
 
 
 def test_bench_step_costs_run(native_fmu, fmu_dir):
-    from orchestration.bench_native import step_costs
+    from quadtrack.orchestration.bench_native import step_costs
 
     costs = step_costs({"py": fmu_dir / "QuadrotorPlant.fmu", "c": native_fmu}, 1, 50)
     assert all(min(c.values()) > 0 for c in costs.values()) and len(costs["c"]) == 3
@@ -969,7 +972,7 @@ def test_bench_step_costs_run(native_fmu, fmu_dir):
 
 # -- the project's FMU driver on the native plant: statuses and values in one place ----------------
 def test_fmu_instance_tells_discard_error_and_fatal_apart(native_fmu):
-    from orchestration.fmu import FmuDiscard, FmuFatal
+    from quadtrack.orchestration.fmu import FmuDiscard, FmuFatal
 
     inst = FmuInstance("driver_status", FmuFile(native_fmu), _BOOK)
     try:

@@ -7,9 +7,9 @@ import re
 
 import pytest
 
-from contract import ParameterError
-from controllers import APFPC, SMC2, STSM
-from plant import Disturbance, Quadrotor, Target
+from quadtrack.contract import ParameterError
+from quadtrack.controllers import APFPC, SMC2, STSM
+from quadtrack.plant import Disturbance, Quadrotor, Target
 
 CLASSES = (Quadrotor, APFPC, STSM, SMC2, Target, Disturbance)
 

@@ -46,8 +46,8 @@ def _fmpy_entry() -> list[str]:
 HOST = textwrap.dedent("""
     # load every block FMU of the PC&STSM system, run it, free it and exit normally
     import sys
-    from orchestration.master import System, simulate
-    from orchestration.systems import system_file
+    from quadtrack.orchestration.master import System, simulate
+    from quadtrack.orchestration.systems import system_file
     system = System.load(system_file("pcstsm", "ground"), fmu_dir=sys.argv[1])
     res = simulate(system, 0.3)
     assert len(res) == 301
@@ -99,7 +99,7 @@ def test_assembled_fmu_unknown_start_value_name_is_an_error(container_fmu, tmp_p
     fmpy_run = _run([*_fmpy_entry(), "simulate", container_fmu, "--validate", "--stop-time",
                      "0.1", "--start-values", "QuadrotorPlant.mass", "1", "--output-file", out],
                     tmp_path)
-    ours = _run([sys.executable, "-m", "orchestration.cli", "simulate", container_fmu,
+    ours = _run([sys.executable, "-m", "quadtrack.orchestration.cli", "simulate", container_fmu,
                  "--stop-time", "0.1", "--start-values", "QuadrotorPlant.mass", "1",
                  "--output-file", out], tmp_path)
     _assert_own_exit([fmpy_run], 1)

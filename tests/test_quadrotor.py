@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from model_helpers import jacobian_fd
 
-from contract import DivergenceError, InputError, step
-from plant import Quadrotor
-from plant.quadrotor import (
+from quadtrack.contract import DivergenceError, InputError, step
+from quadtrack.plant import Quadrotor
+from quadtrack.plant.quadrotor import (
     coriolis_matrix,
     derivatives,
     inertia_matrix,

@@ -13,14 +13,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmus import blocks
-from fmus.reference import block_inputs, reference_run
-from orchestration.docs import variables_markdown
-from orchestration.inprocess import run
-from orchestration.master import System, simulate
-from orchestration.scenarios import Scenario
-from orchestration.ssp import ssd_text
-from orchestration.systems import wiring
+from quadtrack.fmus import blocks
+from quadtrack.fmus.reference import block_inputs, reference_run
+from quadtrack.orchestration.docs import variables_markdown
+from quadtrack.orchestration.inprocess import run
+from quadtrack.orchestration.master import System, simulate
+from quadtrack.orchestration.scenarios import Scenario
+from quadtrack.orchestration.ssp import ssd_text
+from quadtrack.orchestration.systems import wiring
 
 ROOT = Path(__file__).resolve().parent.parent
 PLUGINS = Path(__file__).resolve().parent / "plugins"
@@ -50,7 +50,7 @@ def test_builtin_registry_and_its_errors():
     assert [e.name for e in blocks.system("smc2")] == ["TargetTrajectory", "PaperDisturbance",
                                                        "QuadrotorPlant", "SMC2Controller"]
     with pytest.raises(ValueError, match="QuadrotorPlant is registered already"):
-        blocks.register(blocks.Entry("plant.quadrotor", "Quadrotor"))
+        blocks.register(blocks.Entry("quadtrack.plant.quadrotor", "Quadrotor"))
     with pytest.raises(KeyError, match="no registered block 'Nope'; known: QuadrotorPlant"):
         blocks.entry("Nope")
     with pytest.raises(TypeError, match="has no 'block'"):
@@ -72,9 +72,10 @@ def test_registered_block_reaches_reference_docs_and_packaging(lowpass):
 
 
 def test_plugin_block_through_fmu_and_master_equals_in_process(lowpass, tmp_path):
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(PLUGINS), str(ROOT)])}
-    proc = subprocess.run([sys.executable, "-m", "fmus.build", "--plugin", "qtlowpass.plugin",
-                           "-d", str(tmp_path), "TargetTrajectory", "LowPassFilter"],
+    env = {**os.environ, "PYTHONPATH": str(PLUGINS)}  # quadtrack itself: the installed package
+    proc = subprocess.run([sys.executable, "-m", "quadtrack.fmus.build", "--plugin",
+                           "qtlowpass.plugin", "-d", str(tmp_path), "TargetTrajectory",
+                           "LowPassFilter"],
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "LowPassFilter.fmu").exists()
@@ -102,3 +103,13 @@ def test_plugin_block_through_fmu_and_master_equals_in_process(lowpass, tmp_path
         assert np.max(np.abs(res[n] - ref[n])) < 1e-12, n
     y = res["target_x_filtered"]
     assert y[0] == -1.0 and y[-1] == pytest.approx(2.0 - 0.2, abs=5e-3)  # the ramp's lag tau
+    # the FMU ran its own copy of the plug-in, whose vocabulary is the copy's too (its absolute
+    # `from quadtrack.contract import ...` reaches neither the host's quadtrack nor its qtlowpass)
+    (copy,) = [m for k, m in sys.modules.items()
+               if k.startswith("qt_lowpassfilter_") and k.endswith(".qtlowpass.lowpass")]
+    private = copy.__name__.split(".")[0]
+    assert "qtcode" in Path(copy.__file__).parts and not Path(copy.__file__).is_relative_to(ROOT)
+    assert copy.LowPass is not lowpass.model_class
+    assert copy.Block is sys.modules[f"{private}.contract.variables"].Block
+    assert copy.Block is not lowpass.block.__class__
+    assert copy.LOW_PASS.inputs[0] is not lowpass.block.inputs[0]

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from contract import DivergenceError, InputError, step
-from controllers import SMC2
-from controllers.smc2 import _C1, _C2, _C3, _C4, stand_off_direction
-from plant.quadrotor import derivatives
+from quadtrack.contract import DivergenceError, InputError, step
+from quadtrack.controllers import SMC2
+from quadtrack.controllers.smc2 import _C1, _C2, _C3, _C4, stand_off_direction
+from quadtrack.plant.quadrotor import derivatives
 
 P = SMC2.block.defaults()
 M, G, IXX, IYY, IZZ = P["m"], P["g"], P["Ixx"], P["Iyy"], P["Izz"]

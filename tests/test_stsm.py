@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from contract import InputError, step
-from controllers import STSM
-from controllers.common import sgn
-from controllers.stsm import filter_coefficients, reaching_term
-from plant import Quadrotor
-from plant.disturbance import paper_disturbance
-from plant.quadrotor import derivatives
+from quadtrack.contract import InputError, step
+from quadtrack.controllers import STSM
+from quadtrack.controllers.common import sgn
+from quadtrack.controllers.stsm import filter_coefficients, reaching_term
+from quadtrack.plant import Quadrotor
+from quadtrack.plant.disturbance import paper_disturbance
+from quadtrack.plant.quadrotor import derivatives
 
 REF = [0.1, -0.1, math.pi / 3]
 DT = 1e-3

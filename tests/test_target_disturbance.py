@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from model_helpers import central_difference
 
-from controllers.stsm import STSM
-from plant import AERIAL, GROUND, Disturbance, Target
-from plant.disturbance import paper_disturbance
+from quadtrack.controllers.stsm import STSM
+from quadtrack.plant import AERIAL, GROUND, Disturbance, Target
+from quadtrack.plant.disturbance import paper_disturbance
 
 TIMES = [0.0, 0.3, 1.0, 2.5, 7.0, 13.7, 20.0]
 

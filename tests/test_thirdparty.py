@@ -5,9 +5,9 @@ h = 1 ms and is compared with our master (orchestration/master.py) in the scheme
 implements, column by column: libcosim and fmu-manipulation-toolbox's container are Jacobi,
 fmpy's container QuadrotorTracking.fmu is Gauss-Seidel (tolerance 1e-9, measured ≤ 1e-12).
 Routes that load our pythonfmu FMUs in a foreign importer run in a subprocess
-(orchestration.thirdparty.run_isolated). The vendor PID and Modelica blocks come from the
-separate third-party environment (`python -m orchestration.thirdparty env`); their tests skip,
-saying why, where it cannot be had. docs/thirdparty.md gives the measured numbers.
+(quadtrack.orchestration.thirdparty.run_isolated). The vendor PID and Modelica blocks come from the
+separate third-party environment (`python -m quadtrack.orchestration.thirdparty env`); their tests
+skip, saying why, where it cannot be had. docs/thirdparty.md gives the measured numbers.
 """
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ import shutil
 import numpy as np
 import pytest
 
-from orchestration import metrics
-from orchestration import thirdparty as tp
-from orchestration.master import System, simulate
-from orchestration.results import Results
-from orchestration.systems import SYSTEMS_DIR, system_file, variation_files
+from quadtrack.orchestration import metrics
+from quadtrack.orchestration import thirdparty as tp
+from quadtrack.orchestration.master import System, simulate
+from quadtrack.orchestration.results import Results
+from quadtrack.orchestration.systems import SYSTEMS_DIR, system_file, variation_files
 
 T = 3.0
 H = 1e-3
@@ -191,7 +191,7 @@ def vendor_dir(fmu_dir, tmp_path_factory):
 def test_vendor_system_files_are_current():
     for name, text in tp.vendor_system_files().items():
         assert (SYSTEMS_DIR / name).read_text() == text, \
-            f"{name}: python -m orchestration.thirdparty systems"
+            f"{name}: python -m quadtrack.orchestration.thirdparty systems"
 
 
 def test_fmutool_check_is_clean_on_the_vendor_fmus(vendor_dir):

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fmus.native.build import TWINS
-from fmus.reference import input_signal
-from orchestration.fmu import FmuFile, FmuInstance, LogBook
+from quadtrack.fmus.native.build import TWINS
+from quadtrack.fmus.reference import input_signal
+from quadtrack.orchestration.fmu import FmuFile, FmuInstance, LogBook
 
 ROOT = Path(__file__).resolve().parent.parent
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
@@ -36,7 +36,7 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 def twin_dir(tmp_path_factory, build_in_subprocess) -> Path:
     """Every twin, freshly built in a subprocess."""
     out = tmp_path_factory.mktemp("twins")
-    proc = build_in_subprocess("fmus.native.build", out)
+    proc = build_in_subprocess("quadtrack.fmus.native.build", out)
     assert "warning" not in proc.stderr, proc.stderr  # gcc -Wall -Wextra -pedantic: clean
     return out
 
@@ -348,8 +348,8 @@ def all_dir(twin_dir, fmu_dir, tmp_path_factory) -> Path:
 def test_native_all_system_files_differ_only_in_sources():
     import xml.etree.ElementTree as ET
 
-    from orchestration.native import native_system_file
-    from orchestration.systems import system_file
+    from quadtrack.orchestration.native import native_system_file
+    from quadtrack.orchestration.systems import system_file
 
     for controller, n in (("pcstsm", 5), ("smc2", 4)):
         a = list(ET.parse(system_file(controller, "ground")).getroot().iter())
@@ -365,9 +365,9 @@ def test_native_all_system_files_differ_only_in_sources():
 @pytest.mark.parametrize("controller", ["pcstsm", "smc2"])
 def test_all_native_closed_loop_equals_all_python_bit_for_bit(controller, fmu_dir, all_dir):
     """Ground scenario with the paper's disturbances, 5 s at 1 ms, Gauss-Seidel."""
-    from orchestration.master import System, simulate
-    from orchestration.native import native_system_file
-    from orchestration.systems import system_file, variation_files
+    from quadtrack.orchestration.master import System, simulate
+    from quadtrack.orchestration.native import native_system_file
+    from quadtrack.orchestration.systems import system_file, variation_files
 
     sets = variation_files("disturbed")
     py = simulate(System.load(system_file(controller, "ground"), sets, fmu_dir=fmu_dir), 5.0,
@@ -390,16 +390,16 @@ T = 3.0
 
 @pytest.fixture(scope="module")
 def native_container(twin_dir) -> Path:
-    from orchestration.native import build_native_container
+    from quadtrack.orchestration.native import build_native_container
 
     return build_native_container(twin_dir)
 
 
 @pytest.fixture(scope="module")
 def native_gauss_seidel(all_dir):
-    from orchestration.master import System, simulate
-    from orchestration.native import native_system_file
-    from orchestration.systems import variation_files
+    from quadtrack.orchestration.master import System, simulate
+    from quadtrack.orchestration.native import native_system_file
+    from quadtrack.orchestration.systems import variation_files
 
     system = System.load(native_system_file("pcstsm"), variation_files("disturbed"),
                          fmu_dir=all_dir)
@@ -427,7 +427,7 @@ def test_native_container_has_no_python(native_container):
 def test_native_container_under_fmpy_simulate(native_container, native_gauss_seidel, tmp_path):
     """``fmpy simulate QuadrotorTrackingNative.fmu`` in a subprocess (the FMU needs no
     libpython, no LD_PRELOAD): our master's Gauss-Seidel run of pcstsm-native-all.ssd."""
-    from orchestration.results import Results
+    from quadtrack.orchestration.results import Results
 
     fmpy_cli = Path(sys.executable).parent / "fmpy"
     out = tmp_path / "out.csv"
@@ -442,7 +442,7 @@ def test_native_container_under_fmpy_simulate(native_container, native_gauss_sei
 
 
 def test_native_container_in_libcosim(native_container, native_gauss_seidel):
-    from orchestration import thirdparty as tp
+    from quadtrack.orchestration import thirdparty as tp
 
     lc = tp.run_isolated("run_libcosim_fmu", fmu=native_container, stop_time=T, step=H,
                          start_values={"PaperDisturbance.scale": 1.0})
@@ -453,10 +453,10 @@ def test_native_container_in_libcosim(native_container, native_gauss_seidel):
 def test_all_native_system_in_libcosim(all_dir, twin_dir):
     """libcosim's fixed-step algorithm (Jacobi) on the all-native system, against our master's
     Jacobi scheme on the all-Python one."""
-    from orchestration import thirdparty as tp
-    from orchestration.master import System, simulate
-    from orchestration.native import native_system_file
-    from orchestration.systems import system_file, variation_files
+    from quadtrack.orchestration import thirdparty as tp
+    from quadtrack.orchestration.master import System, simulate
+    from quadtrack.orchestration.native import native_system_file
+    from quadtrack.orchestration.systems import system_file, variation_files
 
     sets = variation_files("disturbed")
     nat = System.load(native_system_file("pcstsm"), sets, fmu_dir=all_dir)
@@ -524,11 +524,11 @@ def test_floor_loop_computes_what_the_native_system_computes(all_dir, tmp_path):
     scheme: every output after 2 s equals our master's all-native run bit for bit."""
     import json
 
-    from fmus.native.build import build_floor
-    from orchestration.bench_twins import _floor_args
-    from orchestration.master import System, simulate
-    from orchestration.native import native_system_file
-    from orchestration.systems import variation_files
+    from quadtrack.fmus.native.build import build_floor
+    from quadtrack.orchestration.bench_twins import _floor_args
+    from quadtrack.orchestration.master import System, simulate
+    from quadtrack.orchestration.native import native_system_file
+    from quadtrack.orchestration.systems import variation_files
 
     floor = build_floor(tmp_path / "floor")
     proc = subprocess.run([str(floor), "2.0", "0.001", "target", "disturbance", "plant",
@@ -545,7 +545,7 @@ def test_floor_loop_computes_what_the_native_system_computes(all_dir, tmp_path):
 # -- the build ------------------------------------------------------------------------------------
 def test_quadtrack_build_skips_the_twins_without_gcc(tmp_path, monkeypatch, capsys):
     """Where gcc is missing, `quadtrack build` says so in one line and builds the Python set."""
-    from orchestration import cli
+    from quadtrack.orchestration import cli
 
     real_which = shutil.which
     monkeypatch.setattr(cli.shutil, "which",

@@ -1,6 +1,6 @@
 """Native (C) implementations of quadtrack blocks, built with gcc against fmpy's FMI 2.0 headers.
 
-``python -m fmus.native.build`` writes ``fmus/build/QuadrotorPlantC.fmu``: the QuadrotorPlant
-block of docs/interfaces.md as a C FMU; ``python -m orchestration.bench_native`` compares it
-with the Python plant FMU. See docs/native.md.
+``python -m quadtrack.fmus.native.build`` writes ``fmus/build/QuadrotorPlantC.fmu``: the
+QuadrotorPlant block of docs/interfaces.md as a C FMU; ``python -m
+quadtrack.orchestration.bench_native`` compares it with the Python plant FMU. See docs/native.md.
 """

@@ -1,4 +1,6 @@
-"""Build the native twins of every block: ``python -m fmus.native.build [-d DIR] [NAME...]``.
+"""Build the native twins of every block.
+
+``python -m quadtrack.fmus.native.build [-d DIR] [NAME...]``.
 
 Writes ``DIR/<Block>C.fmu`` (default ``fmus/build/``) for each entry of :data:`TWINS`: the
 shared FMI glue ``fmi2_glue.c`` and the block's model file (e.g. ``plant.c``) compiled with gcc
@@ -12,14 +14,14 @@ Nothing of the contract is written twice. From each block's ``Block`` this modul
 * ``model_vars.h``: value references, names, kinds, tunability, defaults, ranges (and their
   wording, ``Parameter.bounds_text()``), relations and the GUID, which the C code reads;
 * ``modelDescription.xml``: a skeleton in the shape pythonfmu writes, passed through the same
-  ``fmus.build.rewrite_model_description`` as the Python FMUs, so names, causalities, units,
-  start values, min/max, descriptions and ModelStructure are those of ``QuadrotorPlant.fmu``.
+  ``quadtrack.fmus.build.rewrite_model_description`` as the Python FMUs, so names, causalities,
+  units, start values, min/max, descriptions and ModelStructure are those of ``QuadrotorPlant.fmu``.
 
 The value references are the variables' positions in the Block (parameters, inputs, outputs).
 The build is deterministic: the GUID is a hash of the C source, the header and the XML.
 
 The system file that uses it, ``orchestration/systems/pcstsm-native.ssd``, is generated with
-the others by ``python -m orchestration.systems`` (fmus/ knows no systems).
+the others by ``python -m quadtrack.orchestration.systems`` (fmus/ knows no systems).
 """
 
 from __future__ import annotations
@@ -37,9 +39,9 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from fmus.blocks import entry
-from fmus.build import BUILD_DIR
-from plant.quadrotor import HALF_PI, QUADROTOR_PLANT
+from quadtrack.fmus.blocks import entry
+from quadtrack.fmus.build import BUILD_DIR
+from quadtrack.plant.quadrotor import HALF_PI, QUADROTOR_PLANT
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
@@ -50,8 +52,8 @@ HEADER = "model_vars.h"
 
 @dataclass(frozen=True)
 class Twin:
-    """A native twin: the Block it implements (``fmus.blocks`` name), its model file, the C
-    prefix of the model functions, the size of the model's internal state and whether it
+    """A native twin: the Block it implements (``quadtrack.fmus.blocks`` name), its model file, the
+    C prefix of the model functions, the size of the model's internal state and whether it
     also offers Model Exchange."""
 
     block_name: str
@@ -298,9 +300,9 @@ def _skeleton(twin: Twin, guid: str) -> bytes:
 
 
 def model_description(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> bytes:
-    """The FMU's modelDescription.xml: the skeleton through fmus.build's rewrite (plus, for
-    Model Exchange, the derivatives in ModelStructure)."""
-    from fmus.build import rewrite_model_description
+    """The FMU's modelDescription.xml: the skeleton through quadtrack.fmus.build's rewrite (plus,
+    for Model Exchange, the derivatives in ModelStructure)."""
+    from quadtrack.fmus.build import rewrite_model_description
 
     text = rewrite_model_description(_skeleton(twin, guid), twin.block)
     if not twin.me:
@@ -441,7 +443,7 @@ def build_floor(out: Path, cc: str = "gcc") -> Path:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m fmus.native.build",
+    ap = argparse.ArgumentParser(prog="python -m quadtrack.fmus.native.build",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("names", nargs="*", help=f"Blocks (default all: {', '.join(TWIN_BY_NAME)})")
     ap.add_argument("-d", "--dest", type=Path, default=BUILD_DIR, help="output folder")

@@ -143,7 +143,8 @@ def main(argv=None) -> int:
         load["engine_1"] = os.getloadavg()[0]
         two = engine(spec, 2, folder)
         load["engine_2"] = os.getloadavg()[0]
-    mem = subprocess.run([sys.executable, "-m", "orchestration.campaigns.bench", "--memory-only",
+    mem = subprocess.run([sys.executable, "-m", "quadtrack.orchestration.campaigns.bench",
+                          "--memory-only",
                           "--memory-runs", str(args.memory_runs)], cwd=ROOT, check=True,
                          capture_output=True, text=True)
     mem = json.loads(mem.stdout.strip().splitlines()[-1])

@@ -1,8 +1,8 @@
 """One campaign run, as executed in a worker process.
 
-Each process keeps one :class:`~orchestration.master.Cosimulation` per (system, step, mode):
-the FMUs are loaded and instantiated once, and every run starts with
-:meth:`~orchestration.master.Cosimulation.reinitialize` (fmi2Reset, the sample's values,
+Each process keeps one :class:`~quadtrack.orchestration.master.Cosimulation` per (system, step,
+mode): the FMUs are loaded and instantiated once, and every run starts with
+:meth:`~quadtrack.orchestration.master.Cosimulation.reinitialize` (fmi2Reset, the sample's values,
 initialization). A run that fails is returned as a failed row with its reason, never raised,
 and that process's Cosimulation is closed and built again for the next run (an instance may be
 left failed or half initialized).

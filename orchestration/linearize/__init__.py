@@ -2,18 +2,19 @@
 
 What is linearized (docs/linearization.md has the reasoning and the measured tables):
 
-* **Attitude loop.** The plant's rotational dynamics (:func:`plant.quadrotor.derivatives`) and
-  the *linear part* of the STSM controller: the command filter, λ and k4, with the switching
-  terms removed (k1 = k2 = k3 = 0, so the super-twisting integral v stays 0 and is not a
-  state). Both are ``control.nlsys`` systems whose update and output functions call the model
+* **Attitude loop.** The plant's rotational dynamics
+  (:func:`quadtrack.plant.quadrotor.derivatives`) and the *linear part* of the STSM
+  controller: the command filter, λ and k4, with the switching terms removed (k1 = k2 = k3 =
+  0, so the super-twisting integral v stays 0 and is not a state). Both are ``control.nlsys``
+  systems whose update and output functions call the model
   code itself; ``control.linearize`` does the rest. The controller's state equation is the
-  derivative at dt = 0 of its own step :meth:`controllers.stsm.STSM.advance`, taken exactly by a
-  complex step, so no equation of the controller is written here a second time.
+  derivative at dt = 0 of its own step :meth:`quadtrack.controllers.stsm.STSM.advance`, taken
+  exactly by a complex step, so no equation of the controller is written here a second time.
 * **Loop broken at the torque input**, one channel at a time (the other two closed):
   L_i(s) = −(controller · plant) from the torque U_{i+1} injected at the plant back to the
   controller's U_{i+1}, so that 1 + L_i = 0 is the closed-loop characteristic equation.
 * **Position loop** with the attitude loop ideal (Θ = Θd instantly): APF&PC
-  (:class:`controllers.apfpc.APFPC`) + the translational part of ``derivatives`` with the
+  (:class:`quadtrack.controllers.apfpc.APFPC`) + the translational part of ``derivatives`` with the
   commanded attitude, linearized about ρ = ρd. Passivity of its drive system (eq. 19, u → e_v)
   is certified with the paper's storage function ½|e_v|²; ``control.ispassive`` (needs cvxopt)
   is run as well when cvxopt is installed.
@@ -26,8 +27,8 @@ What is linearized (docs/linearization.md has the reasoning and the measured tab
 
 The package, one concern per module: ``systems`` (constants, the nonlinear systems built from
 the model functions, operating points), ``attitude`` (inner loop, step runs through the
-master's :class:`~orchestration.master.Cosimulation`), ``position`` (outer loop), ``jacobian``
-(the plant FMU's one-step Jacobian through FMI), ``analysis`` (everything together),
+master's :class:`~quadtrack.orchestration.master.Cosimulation`), ``position`` (outer loop),
+``jacobian`` (the plant FMU's one-step Jacobian through FMI), ``analysis`` (everything together),
 ``render`` (tables, figures, Markdown) and ``cli`` (``quadtrack linearize``, the report hook).
 
 Units: SI; angles in rad, rates in rad/s, torques in N·m, frequencies in rad/s, times in s.

@@ -1,4 +1,5 @@
-"""``python -m orchestration.linearize``: see :func:`orchestration.linearize.cli.main`."""
+"""``python -m quadtrack.orchestration.linearize``: see
+:func:`quadtrack.orchestration.linearize.cli.main`."""
 
 import sys
 

@@ -1,6 +1,6 @@
 """The attitude (inner) loop: linearization, margins at the torque input, and the nonlinear
 step runs through the plant and STSM FMUs (a two-component System in the master's
-:class:`~orchestration.master.Cosimulation`) or the Python models, with step metrics."""
+:class:`~quadtrack.orchestration.master.Cosimulation`) or the Python models, with step metrics."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from contract.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, STATE
-from controllers.stsm import STSM, STSM_ATTITUDE_CONTROLLER
-from plant.quadrotor import QUADROTOR_PLANT, Quadrotor
+from quadtrack.contract.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, STATE
+from quadtrack.controllers.stsm import STSM, STSM_ATTITUDE_CONTROLLER
+from quadtrack.plant.quadrotor import QUADROTOR_PLANT, Quadrotor
 
 from .systems import (
     AXES,
@@ -199,7 +199,7 @@ def predicted_error_poles(scale: float, lam: float | None = None, k4: float | No
 
 
 def two_component_system(fmu_dir, plant_params: dict, stsm_params: dict):
-    """The plant and STSM FMUs of ``fmu_dir`` as a :class:`~orchestration.master.System`
+    """The plant and STSM FMUs of ``fmu_dir`` as a :class:`~quadtrack.orchestration.master.System`
     (components ``plant`` and ``stsm``) wired by name (orchestration/systems.py): the STSM
     reads the attitude state, the plant the torques; U1, the disturbances and the attitude
     reference are unconnected inputs with the start values in the parameter dicts."""
@@ -218,9 +218,10 @@ def two_component_system(fmu_dir, plant_params: dict, stsm_params: dict):
 
 
 class _ModelLoop:
-    """The plant and STSM Python models stepped with :class:`~orchestration.master.Cosimulation`'s
-    outside interface (``exchange``, ``values``, ``column_index``, ``advance``) in the same
-    Gauss-Seidel order, so :func:`attitude_step_run` has one loop for both backends."""
+    """The plant and STSM Python models stepped with
+    :class:`~quadtrack.orchestration.master.Cosimulation`'s outside interface (``exchange``,
+    ``values``, ``column_index``, ``advance``) in the same Gauss-Seidel order, so
+    :func:`attitude_step_run` has one loop for both backends."""
 
     def __init__(self, plant_params, stsm_params, u1: float, ref, h: float):
         self.plant, self.ctrl, self.h = Quadrotor(**plant_params), STSM(**stsm_params), h
@@ -279,8 +280,8 @@ def attitude_step_run(axis: int = 0, amplitude: float = STEP_AMPLITUDE, *, filte
     """A 0.05 rad attitude reference step on ``axis`` (0 φ, 1 θ, 2 ψ) from hover, closed loop.
 
     The STSM and the plant are stepped together at the fixed step ``h`` (s) in the same
-    Gauss-Seidel order as :mod:`orchestration.inprocess` and the co-simulation master: at t_k
-    the plant's outputs feed the controller, the controller's torques (direct feedthrough) feed
+    Gauss-Seidel order as :mod:`quadtrack.orchestration.inprocess` and the co-simulation master: at
+    t_k the plant's outputs feed the controller, the controller's torques (direct feedthrough) feed
     the plant, then both advance over [t_k, t_k + h]. U1 = m·g holds the altitude;
     disturbances are 0. ``fmu_dir``: a directory with ``QuadrotorPlant.fmu`` and
     ``STSMAttitudeController.fmu`` (driven through FMI) or None for the Python models.

@@ -33,7 +33,8 @@ def report_section(outdir, fmu_dir=DEFAULT_FMU_DIR, link_prefix: str | None = No
 
 
 def add_arguments(ap: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The options of ``quadtrack linearize`` (and ``python -m orchestration.linearize``)."""
+    """The options of ``quadtrack linearize`` (and ``python -m
+    quadtrack.orchestration.linearize``)."""
     ap.add_argument("-o", "--out", "--outdir", dest="outdir", type=Path, default=DEFAULT_OUTDIR,
                     help=f"output directory (default {DEFAULT_OUTDIR.relative_to(ROOT)})")
     ap.add_argument("--fmu-dir", type=Path, default=DEFAULT_FMU_DIR,

@@ -1,5 +1,5 @@
 """The plant's discrete-time Jacobian of one communication step through FMI only (a
-one-component System in :class:`~orchestration.master.Cosimulation`, snapshot/restore),
+one-component System in :class:`~quadtrack.orchestration.master.Cosimulation`, snapshot/restore),
 compared with the analytic and model Jacobians."""
 
 from __future__ import annotations
@@ -12,15 +12,15 @@ import control as ct
 import numpy as np
 from scipy.linalg import expm
 
-from contract.signals import STATE
-from plant.quadrotor import Quadrotor, rk4_step
+from quadtrack.contract.signals import STATE
+from quadtrack.plant.quadrotor import Quadrotor, rk4_step
 
 from .systems import PLANT, PLANT_INPUTS, PSI_HOVER, _plant_params, plant_system
 
 
 # -- the plant FMU's discrete-time Jacobian ---------------------------------------------------
 class _PythonPlant:
-    """The Python plant behind the part of :class:`~orchestration.master.Cosimulation`'s
+    """The Python plant behind the part of :class:`~quadtrack.orchestration.master.Cosimulation`'s
     interface :func:`blackbox_jacobian` uses (what a one-FMU system gives)."""
 
     def __init__(self, params, h: float):
@@ -79,7 +79,7 @@ def blackbox_jacobian(instance, start: dict, pre_inputs: Sequence[Sequence[float
                       du: float = 1e-4) -> Jacobian:
     """Discrete-time Jacobian of one step of a plant seen only through its FMI-like interface.
 
-    ``instance``: a :class:`~orchestration.master.Cosimulation` of a one-component system,
+    ``instance``: a :class:`~quadtrack.orchestration.master.Cosimulation` of a one-component system,
     the plant named ``plant`` (or the Python stand-in) with the plant's 10 inputs and its 12
     outputs (= the full state), stepped at ``h``; it supports snapshot/restore and
     ``reinitialize(params)``. ``start``: its start parameters; ``pre_inputs``: one input vector
@@ -188,8 +188,8 @@ def _start_directions(probe: _Probe, start: dict, u0, dx: float):
 
 
 def model_jacobian(params: dict, x, u, h: float, dx: float = 1e-6) -> tuple[np.ndarray, ...]:
-    """(A, B) of :func:`plant.quadrotor.rk4_step` at state ``x`` (12) and input ``u`` (10) for
-    one step ``h`` (s), by central differences of the model function itself."""
+    """(A, B) of :func:`quadtrack.plant.quadrotor.rk4_step` at state ``x`` (12) and input ``u`` (10)
+    for one step ``h`` (s), by central differences of the model function itself."""
     p = _plant_params(params)
     args = (p["m"], p["g"], p["Ixx"], p["Iyy"], p["Izz"], p["d2_mode"] == 1)
     x, u = np.asarray(x, dtype=float), np.asarray(u, dtype=float)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import control as ct
 import numpy as np
 
-from controllers.apfpc import APFPC_POSITION_CONTROLLER
+from quadtrack.controllers.apfpc import APFPC_POSITION_CONTROLLER
 
 from .systems import drive_system, position_loop
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from controllers.stsm import STSM_ATTITUDE_CONTROLLER
+from quadtrack.controllers.stsm import STSM_ATTITUDE_CONTROLLER
 
 from .analysis import Linearization
 from .attitude import predicted_error_poles

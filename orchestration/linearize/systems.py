@@ -9,10 +9,15 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
-from contract.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, STATE, THRUST_TORQUES
-from controllers.apfpc import APFPC, APFPC_POSITION_CONTROLLER, position_law, thrust_and_attitude
-from controllers.stsm import STSM, STSM_ATTITUDE_CONTROLLER
-from plant.quadrotor import QUADROTOR_PLANT, derivatives, rk4_step
+from quadtrack.contract.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, STATE, THRUST_TORQUES
+from quadtrack.controllers.apfpc import (
+    APFPC,
+    APFPC_POSITION_CONTROLLER,
+    position_law,
+    thrust_and_attitude,
+)
+from quadtrack.controllers.stsm import STSM, STSM_ATTITUDE_CONTROLLER
+from quadtrack.plant.quadrotor import QUADROTOR_PLANT, derivatives, rk4_step
 
 AXES = ("phi", "theta", "psi")
 AXIS_LABEL = {"phi": "roll φ", "theta": "pitch θ", "psi": "yaw ψ"}
@@ -65,8 +70,8 @@ def attitude_plant(params=None, scale: float = 1.0, name: str = "plant") -> ct.N
 
     States and outputs (6): ``phi theta psi`` (rad), ``phi_dot theta_dot psi_dot`` (rad/s).
     Inputs (3): ``U2 U3 U4`` (N·m). The right side is rows 6..11 of
-    :func:`plant.quadrotor.derivatives` (hover thrust, no disturbance; the rotation does not
-    depend on the translation). ``params``: QuadrotorPlant overrides; ``scale`` multiplies the
+    :func:`quadtrack.plant.quadrotor.derivatives` (hover thrust, no disturbance; the rotation does
+    not depend on the translation). ``params``: QuadrotorPlant overrides; ``scale`` multiplies the
     plant's m and inertias (the ±30 % runs).
     """
     p = _plant_params(params, scale)
@@ -154,7 +159,7 @@ def sampled_attitude_loop(h: float, plant_params=None, stsm_params=None, scale: 
 
 def plant_system(params=None, scale: float = 1.0, name: str = "plant") -> ct.NonlinearIOSystem:
     """The whole plant (12 states, the 10 contract inputs, outputs = state) as an ``nlsys``
-    whose right side is :func:`plant.quadrotor.derivatives`."""
+    whose right side is :func:`quadtrack.plant.quadrotor.derivatives`."""
     p = _plant_params(params, scale)
     args = (p["m"], p["g"], p["Ixx"], p["Iyy"], p["Izz"], p["d2_mode"] == 1)
 

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import math
 
-from contract import Block, Parameter, Signal, check_inputs
-from contract.signals import take
+from quadtrack.contract import Block, Parameter, Signal, check_inputs
+from quadtrack.contract.signals import take
 
 TAU = Parameter("tau", 0.5, "s", "τ, time constant of the filter", min=0.0, min_open=True,
                 tunable=True)

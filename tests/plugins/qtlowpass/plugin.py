@@ -1,6 +1,6 @@
 """Registers the low-pass block with the host's registry (fmus/blocks.py) when imported."""
 
-from fmus.blocks import Entry, register, registered
+from quadtrack.fmus.blocks import Entry, register, registered
 
 from .lowpass import LOW_PASS
 

@@ -1,0 +1,126 @@
+"""Packaging (issue 10): the project installs one top-level package, ``quadtrack``, whose
+subpackages are the repository's top-level folders (pyproject.toml maps them).
+
+The regular install is exercised for real: a wheel built from a copy of the sources, installed
+into a fresh venv (which borrows this venv's dependencies through a ``.pth`` file, so that no
+index is needed for them), then ``quadtrack build`` and ``quadtrack simulate`` run from outside
+the repository, with the same numbers as this (editable) install.
+"""
+
+from __future__ import annotations
+
+import csv
+import shutil
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import quadtrack
+from quadtrack.orchestration.master import System, simulate
+
+ROOT = Path(__file__).resolve().parent.parent
+SUBPACKAGES = ("contract", "plant", "controllers", "fmus", "orchestration")
+
+
+def test_editable_install_maps_the_folders_into_one_package():
+    assert Path(quadtrack.__file__).parent == ROOT / "quadtrack"
+    for name in SUBPACKAGES:
+        module = __import__(f"quadtrack.{name}", fromlist=["_"])
+        assert Path(module.__file__) == ROOT / name / "__init__.py", name
+    # the generic names are not importable as top-level packages of this install
+    probe = subprocess.run([sys.executable, "-c", "import importlib.util as u, sys; print("
+                            "[n for n in sys.argv[1:] if u.find_spec(n)])", *SUBPACKAGES],
+                           capture_output=True, text=True, cwd="/", timeout=60)
+    assert probe.returncode == 0, probe.stderr
+    assert probe.stdout.strip() == "[]"
+
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory) -> Path:
+    """The project's wheel, built (with pip's build isolation) from a copy of the sources, so
+    that the build leaves nothing in the repository."""
+    tmp = tmp_path_factory.mktemp("wheel")
+    src = tmp / "src"
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(
+        ".git", ".venv", "build", "out", "__pycache__", "*.egg-info", ".*_cache", ".hypothesis"))
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
+                           "-w", str(tmp / "dist"), str(src)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    (path,) = (tmp / "dist").glob("quadtrack-*.whl")
+    return path
+
+
+def test_wheel_holds_one_top_level_package_with_its_data(wheel):
+    names = zipfile.ZipFile(wheel).namelist()
+    tops = {n.split("/")[0] for n in names}
+    assert tops == {"quadtrack", wheel.name.split("-py3")[0] + ".dist-info"}, tops
+    for f in ("quadtrack/__init__.py", "quadtrack/contract/variables.py",
+              "quadtrack/plant/quadrotor.py", "quadtrack/fmus/runtime.py",
+              "quadtrack/fmus/shim/pythonfmu_shim.c", "quadtrack/fmus/native/plant.c",
+              "quadtrack/fmus/native/qt_model.h", "quadtrack/orchestration/systems/pcstsm.ssd",
+              "quadtrack/orchestration/systems/heavy.ssv",
+              "quadtrack/orchestration/campaigns/robustness.toml",
+              "quadtrack/orchestration/linearize/cli.py"):
+        assert f in names, f
+    assert not [n for n in names if n.startswith("quadtrack/fmus/build/") or "/tests/" in n]
+    entry_points = zipfile.ZipFile(wheel).read(
+        next(n for n in names if n.endswith("entry_points.txt"))).decode()
+    assert "quadtrack = quadtrack.orchestration.cli:main" in entry_points
+
+
+def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    with path.open() as f:
+        rows = list(csv.reader(f))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def test_regular_install_builds_and_simulates_outside_the_repository(wheel, tmp_path, fmu_dir):
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True,
+                   timeout=120)
+    py = venv / "bin" / "python"
+    purelib = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()"
+                              "['purelib'])"], capture_output=True, text=True,
+                             check=True).stdout.strip()
+    # the dependencies from this venv; a path in a .pth runs none of that folder's .pth files,
+    # so this venv's editable quadtrack stays out
+    (Path(purelib) / "quadtrack_test_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    proc = subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "--quiet",
+                           "--no-deps", "--no-index", str(wheel)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    installed = Path(purelib) / "quadtrack"
+    run_dir = tmp_path / "elsewhere"
+    run_dir.mkdir()
+    where = subprocess.run([str(py), "-c", "import quadtrack.plant.quadrotor as q; "
+                            "print(q.__file__)"],
+                           capture_output=True, text=True, cwd=run_dir, timeout=120)
+    assert where.stdout.strip() == str(installed / "plant" / "quadrotor.py"), where.stderr
+
+    build = subprocess.run([str(venv / "bin" / "quadtrack"), "build"], capture_output=True,
+                           text=True, cwd=run_dir, timeout=900)
+    assert build.returncode == 0, build.stdout + build.stderr
+    built = installed / "fmus" / "build"
+    for name in ("QuadrotorPlant", "STSMAttitudeController", "QuadrotorTracking"):
+        assert (built / f"{name}.fmu").is_file(), name
+
+    ssd = installed / "orchestration" / "systems" / "pcstsm.ssd"
+    sim = subprocess.run([str(venv / "bin" / "quadtrack"), "simulate", str(ssd), "--stop-time",
+                          "0.3", "--output-file", "r.csv", "--quiet"],
+                         capture_output=True, text=True, cwd=run_dir, timeout=600)
+    assert sim.returncode == 0, sim.stdout + sim.stderr
+    names, data = _read_csv(run_dir / "r.csv")
+    assert data.shape == (301, len(names)) and names[0] == "time"
+    # the same system through this (editable) install's master and FMUs: the same numbers
+    ref = simulate(System.load(ROOT / "orchestration" / "systems" / "pcstsm.ssd",
+                               fmu_dir=fmu_dir), 0.3, 1e-3)
+    assert np.array_equal(data[:, 0], ref.time)
+    for i, n in enumerate(names[1:], start=1):
+        assert np.array_equal(data[:, i], ref[n]), n
+    assert data[-1, names.index("z")] != data[0, names.index("z")]  # it flew
