@@ -158,8 +158,8 @@ def storage_function(pr, ev, d_tilde, m, lam1, a, k, b, c, rho_d, rho_min, rho_m
 
 
 class APFPC:
-    """The APF&PC block (:class:`contract.Model`). State: d̂1 (N). ``outputs(t, u)`` is the
-    feedthrough for the inputs ``u``; ``advance(t, u, h)`` integrates d̂1 over the step
+    """The APF&PC block (:class:`~quadtrack.contract.Model`). State: d̂1 (N). ``outputs(t, u)`` is
+    the feedthrough for the inputs ``u``; ``advance(t, u, h)`` integrates d̂1 over the step
     (explicit Euler with the e_v of the held ``u``)."""
 
     block = APFPC_POSITION_CONTROLLER

@@ -64,8 +64,8 @@ _C1, _C2, _C3, _C4 = 10.0, 5.0, 1.0, 5.0
 
 
 class SMC2:
-    """The 2-SMC block (:class:`contract.Model`). State: the stand-off direction n0, fixed by
-    the first :meth:`advance`."""
+    """The 2-SMC block (:class:`~quadtrack.contract.Model`). State: the stand-off direction n0,
+    fixed by the first :meth:`advance`."""
 
     block = SMC2_CONTROLLER
 

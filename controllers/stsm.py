@@ -78,7 +78,7 @@ def reaching_term(s: float, v: float, k1: float, k3: float, k4: float) -> float:
 
 
 class STSM:
-    """The STSM block (:class:`contract.Model`). State: command-filter (Θd, Θ̇d) and the
+    """The STSM block (:class:`~quadtrack.contract.Model`). State: command-filter (Θd, Θ̇d) and the
     super-twisting integral v, all 3-vectors.
 
     The filter starts at the first reference it is advanced with (Θd(0) = raw Θd(0),

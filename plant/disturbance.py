@@ -34,7 +34,8 @@ def paper_disturbance(t: float, scale: float = 1.0) -> list[float]:
 
 
 class Disturbance:
-    """The disturbance block (:class:`contract.Model`): a pure function of time; no state."""
+    """The disturbance block (:class:`~quadtrack.contract.Model`): a pure function of time; no
+    state."""
 
     block = PAPER_DISTURBANCE
 

@@ -234,8 +234,8 @@ def check_state(s) -> None:
 
 # -- the block ---------------------------------------------------------------------------------
 class Quadrotor:
-    """The plant block (:class:`contract.Model`): owns the 12-state, advances it by RK4 with
-    held inputs.
+    """The plant block (:class:`~quadtrack.contract.Model`): owns the 12-state, advances it by RK4
+    with held inputs.
 
     ``Quadrotor(m=0.65)`` overrides defaults; invalid values raise ParameterError.
     """

@@ -53,7 +53,7 @@ def axis(t: float, offset: float, rate: float, amp: float, freq: float, phase: f
 
 
 class Target:
-    """The target block (:class:`contract.Model`): a pure function of time; no state."""
+    """The target block (:class:`~quadtrack.contract.Model`): a pure function of time; no state."""
 
     block = TARGET_TRAJECTORY
 

@@ -9,6 +9,7 @@ the repository, with the same numbers as this (editable) install.
 
 from __future__ import annotations
 
+import ast
 import csv
 import shutil
 import subprocess
@@ -38,6 +39,36 @@ def test_editable_install_maps_the_folders_into_one_package():
                            capture_output=True, text=True, cwd="/", timeout=60)
     assert probe.returncode == 0, probe.stderr
     assert probe.stdout.strip() == "[]"
+
+
+def _project_imports(path: Path) -> list[tuple[int, str]]:
+    """(level, module) of each import of the project in ``path``: level 0 is absolute."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom):
+            found.append((node.level, node.module or ""))
+        elif isinstance(node, ast.Import):
+            found += [(0, a.name) for a in node.names]
+    return [(lvl, m) for lvl, m in found
+            if lvl > 0 or m.split(".")[0] in ("quadtrack", *SUBPACKAGES)]
+
+
+def test_model_code_imports_itself_relatively():
+    """What an FMU packs (contract/, plant/, controllers/, fmus/runtime.py) names no package
+    absolutely, so its copy runs under the FMU's private name as it is; and it keeps the
+    layering (the vocabulary imports nothing of the project, the models no FMI layer)."""
+    files = [f for d in ("contract", "plant", "controllers") for f in (ROOT / d).glob("*.py")]
+    files.append(ROOT / "fmus" / "runtime.py")
+    below = {"contract": (), "plant": ("contract",), "controllers": ("contract", "plant"),
+             "fmus": ("contract",)}
+    seen = 0
+    for f in files:
+        for level, module in _project_imports(f):
+            assert level in (1, 2), (f, level, module)  # never absolute, never above quadtrack
+            if level == 2:  # from ..x import: another subpackage of quadtrack
+                assert module.split(".")[0] in below[f.parent.name], (f, module)
+            seen += 1
+    assert seen > 10  # the scan saw the imports
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,6 @@ run proves little on its own: the note of the issue says how this was measured u
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import textwrap
@@ -24,8 +23,7 @@ RUNS = 4
 
 
 def _run(cmd, cwd, timeout=180) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.run([str(c) for c in cmd], cwd=cwd, env=env, capture_output=True,
+    return subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True,
                           text=True, timeout=timeout)
 
 

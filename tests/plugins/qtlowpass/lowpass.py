@@ -24,7 +24,7 @@ LOW_PASS = Block(
 
 
 class LowPass:
-    """The low-pass block (contract.Model): state y (m); no direct feedthrough."""
+    """The low-pass block (quadtrack.contract.Model): state y (m); no direct feedthrough."""
 
     block = LOW_PASS
 
