@@ -53,6 +53,10 @@ def test_builtin_registry_and_its_errors():
         blocks.register(blocks.Entry("quadtrack.plant.quadrotor", "Quadrotor"))
     with pytest.raises(KeyError, match="no registered block 'Nope'; known: QuadrotorPlant"):
         blocks.entry("Nope")
+    # a plug-in package named like one of quadtrack's would have its FMU carry quadtrack's
+    with pytest.raises(ValueError, match="plant.lowpass: a plug-in's package may not be named "
+                                         "plant, like quadtrack.plant"):
+        blocks.register(blocks.Entry("plant.lowpass", "LowPass"))
     with pytest.raises(TypeError, match="has no 'block'"):
         blocks.register(blocks.Entry("math", "sqrt"))
     with pytest.raises(ValueError, match="part of a registered system"):
