@@ -23,8 +23,8 @@ variances ``est_var_x … est_var_az`` (diagonal of P predicted to now).
 
 from __future__ import annotations
 
-from contract.signals import ESTIMATE_VARIANCE, MEASUREMENT, TARGET, take
-from contract.variables import Block, Parameter, check_inputs
+from ..contract.signals import ESTIMATE_VARIANCE, MEASUREMENT, TARGET, take
+from ..contract.variables import Block, Parameter, check_inputs
 
 #: Tolerance (s) on "the sample instant moved on": a held sample's age grows with the clock, so
 #: its instant is the same to rounding.

@@ -18,10 +18,9 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from contract.signals import STATE, TARGET, THRUST_TORQUES, take
-from contract.variables import Block, DivergenceError, Parameter, check_inputs
-from plant.quadrotor import IXX, IYY, IZZ, G
-
+from ..contract.signals import STATE, TARGET, THRUST_TORQUES, take
+from ..contract.variables import Block, DivergenceError, Parameter, check_inputs
+from ..plant.quadrotor import IXX, IYY, IZZ, G
 from .common import NOMINAL_MASS, PSI_REF, RHO_D, sgn
 
 
@@ -65,8 +64,8 @@ _C1, _C2, _C3, _C4 = 10.0, 5.0, 1.0, 5.0
 
 
 class SMC2:
-    """The 2-SMC block (:class:`contract.Model`). State: the stand-off direction n0, fixed by
-    the first :meth:`advance`."""
+    """The 2-SMC block (:class:`~quadtrack.contract.Model`). State: the stand-off direction n0,
+    fixed by the first :meth:`advance`."""
 
     block = SMC2_CONTROLLER
 

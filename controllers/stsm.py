@@ -15,10 +15,9 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from contract.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, take
-from contract.variables import Block, Parameter, check_inputs
-from plant.quadrotor import IXX, IYY, IZZ, lagrange_terms
-
+from ..contract.signals import ATTITUDE_REFERENCE, ATTITUDE_STATE, take
+from ..contract.variables import Block, Parameter, check_inputs
+from ..plant.quadrotor import IXX, IYY, IZZ, lagrange_terms
 from .common import sgn
 
 
@@ -79,7 +78,7 @@ def reaching_term(s: float, v: float, k1: float, k3: float, k4: float) -> float:
 
 
 class STSM:
-    """The STSM block (:class:`contract.Model`). State: command-filter (Θd, Θ̇d) and the
+    """The STSM block (:class:`~quadtrack.contract.Model`). State: command-filter (Θd, Θ̇d) and the
     super-twisting integral v, all 3-vectors.
 
     The filter starts at the first reference it is advanced with (Θd(0) = raw Θd(0),

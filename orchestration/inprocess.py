@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from contract.variables import DivergenceError, InputError
-from fmus import blocks as registry
+from quadtrack.contract.variables import DivergenceError, InputError
+from quadtrack.fmus import blocks as registry
 
 from .results import Results
 from .scenarios import Scenario
@@ -50,7 +50,7 @@ def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = 
     every = 1 if output_interval is None else max(1, int(round(output_interval / step)))
     jacobi = check_mode(mode) == "jacobi"
     system = system or scenario.controller
-    # every model follows contract.protocol.Model: outputs(t, u) pure, advance(t, u, h)
+    # every model follows quadtrack.contract.protocol.Model: outputs(t, u) pure, advance(t, u, h)
     blocks = [m for m in (models or build_models(scenario, system))]
     by_name = {m.block.name: m for m in blocks}
     links = [(p, r) for p, r in registry.links(system) if p in by_name and r in by_name]

@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from contract.signals import TARGET
-from fmus import blocks as registry
+from quadtrack.contract.signals import TARGET
+from quadtrack.fmus import blocks as registry
 
 from . import metrics
 from .results import Results

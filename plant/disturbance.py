@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 
-from contract.signals import DISTURBANCE, take
-from contract.variables import Block, Parameter
+from ..contract.signals import DISTURBANCE, take
+from ..contract.variables import Block, Parameter
 
 SCALE = Parameter("scale", 1.0, "", "multiplies d1 and d2: 1 = the paper's disturbance, 0 = none",
                   min=0.0, tag="X", tunable=True)
@@ -34,7 +34,8 @@ def paper_disturbance(t: float, scale: float = 1.0) -> list[float]:
 
 
 class Disturbance:
-    """The disturbance block (:class:`contract.Model`): a pure function of time; no state."""
+    """The disturbance block (:class:`~quadtrack.contract.Model`): a pure function of time; no
+    state."""
 
     block = PAPER_DISTURBANCE
 

@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import math
 
-from contract.signals import DISTURBANCE, STATE, THRUST_TORQUES, take
-from contract.variables import Block, DivergenceError, Parameter, check_inputs
+from ..contract.signals import DISTURBANCE, STATE, THRUST_TORQUES, take
+from ..contract.variables import Block, DivergenceError, Parameter, check_inputs
 
 HALF_PI = 0.5 * math.pi
 
@@ -234,8 +234,8 @@ def check_state(s) -> None:
 
 # -- the block ---------------------------------------------------------------------------------
 class Quadrotor:
-    """The plant block (:class:`contract.Model`): owns the 12-state, advances it by RK4 with
-    held inputs.
+    """The plant block (:class:`~quadtrack.contract.Model`): owns the 12-state, advances it by RK4
+    with held inputs.
 
     ``Quadrotor(m=0.65)`` overrides defaults; invalid values raise ParameterError.
     """

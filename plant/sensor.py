@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import math
 
-from contract.signals import MEASUREMENT, take
-from contract.variables import Block, Parameter, ParameterError, check_inputs
+from ..contract.signals import MEASUREMENT, take
+from ..contract.variables import Block, Parameter, ParameterError, check_inputs
 
 #: Time tolerance (s) of "a sample instant has been reached": far below any step, far above the
 #: rounding of a time accumulated over 10⁹ steps.

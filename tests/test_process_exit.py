@@ -10,7 +10,6 @@ run proves little on its own: the note of the issue says how this was measured u
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import textwrap
@@ -24,8 +23,7 @@ RUNS = 4
 
 
 def _run(cmd, cwd, timeout=180) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    return subprocess.run([str(c) for c in cmd], cwd=cwd, env=env, capture_output=True,
+    return subprocess.run([str(c) for c in cmd], cwd=cwd, capture_output=True,
                           text=True, timeout=timeout)
 
 
@@ -46,8 +44,8 @@ def _fmpy_entry() -> list[str]:
 HOST = textwrap.dedent("""
     # load every block FMU of the PC&STSM system, run it, free it and exit normally
     import sys
-    from orchestration.master import System, simulate
-    from orchestration.systems import system_file
+    from quadtrack.orchestration.master import System, simulate
+    from quadtrack.orchestration.systems import system_file
     system = System.load(system_file("pcstsm", "ground"), fmu_dir=sys.argv[1])
     res = simulate(system, 0.3)
     assert len(res) == 301
@@ -99,7 +97,7 @@ def test_assembled_fmu_unknown_start_value_name_is_an_error(container_fmu, tmp_p
     fmpy_run = _run([*_fmpy_entry(), "simulate", container_fmu, "--validate", "--stop-time",
                      "0.1", "--start-values", "QuadrotorPlant.mass", "1", "--output-file", out],
                     tmp_path)
-    ours = _run([sys.executable, "-m", "orchestration.cli", "simulate", container_fmu,
+    ours = _run([sys.executable, "-m", "quadtrack.orchestration.cli", "simulate", container_fmu,
                  "--stop-time", "0.1", "--start-values", "QuadrotorPlant.mass", "1",
                  "--output-file", out], tmp_path)
     _assert_own_exit([fmpy_run], 1)

@@ -12,16 +12,16 @@ import pytest
 from fmu_helpers import ERROR, Instance, status_of
 from scipy.stats import chi2
 
-import contract
-from contract.variables import ParameterError
-from controllers.estimator import TargetEstimator, predict, update
-from orchestration import sensing
-from orchestration.inprocess import run
-from orchestration.master import System, simulate
-from orchestration.results import Results
-from orchestration.scenarios import scenario
-from plant.sensor import STATE_HEAD, TargetSensor, gaussian
-from plant.target import Target
+from quadtrack import contract
+from quadtrack.contract.variables import ParameterError
+from quadtrack.controllers.estimator import TargetEstimator, predict, update
+from quadtrack.orchestration import sensing
+from quadtrack.orchestration.inprocess import run
+from quadtrack.orchestration.master import System, simulate
+from quadtrack.orchestration.results import Results
+from quadtrack.orchestration.scenarios import scenario
+from quadtrack.plant.sensor import STATE_HEAD, TargetSensor, gaussian
+from quadtrack.plant.target import Target
 
 STEP = 1e-3
 
@@ -245,7 +245,7 @@ def test_sensed_master_equals_the_in_process_models(fmu_dir):
 
 
 def test_sensed_system_as_one_fmu_through_fmpy_simulate(fmu_dir, tmp_path):
-    from orchestration.container import build_container
+    from quadtrack.orchestration.container import build_container
 
     system = System.load(sensing.system_file("pcstsm"), [sensing.grade_file("typical")],
                          fmu_dir=fmu_dir)
@@ -317,7 +317,7 @@ def test_sensor_fmu_refuses_bad_parameters_and_inputs_with_a_log_line(fmu_dir, t
 
 
 def test_grades_and_systems_are_current():
-    from orchestration.systems import SYSTEMS_DIR, files
+    from quadtrack.orchestration.systems import SYSTEMS_DIR, files
 
     for name, text in files().items():
         if "sensed" in name or name.startswith("sensor-"):
@@ -344,8 +344,8 @@ def test_campaign_spec_varies_the_grade_and_the_seed():
     import tomllib
     from pathlib import Path
 
-    from orchestration.campaigns.spec import SpecError, parse_spec
-    from orchestration.systems import SYSTEMS_DIR
+    from quadtrack.orchestration.campaigns.spec import SpecError, parse_spec
+    from quadtrack.orchestration.systems import SYSTEMS_DIR
 
     path = Path(sensing.__file__).parent / "campaigns" / "sensed.toml"
     raw = tomllib.loads(path.read_text())

@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import math
 
-from contract import Block, Parameter, Signal, check_inputs
-from contract.signals import take
+from quadtrack.contract import Block, Parameter, Signal, check_inputs
+from quadtrack.contract.signals import take
 
 TAU = Parameter("tau", 0.5, "s", "τ, time constant of the filter", min=0.0, min_open=True,
                 tunable=True)
@@ -24,7 +24,7 @@ LOW_PASS = Block(
 
 
 class LowPass:
-    """The low-pass block (contract.Model): state y (m); no direct feedthrough."""
+    """The low-pass block (quadtrack.contract.Model): state y (m); no direct feedthrough."""
 
     block = LOW_PASS
 
