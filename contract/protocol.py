@@ -45,3 +45,18 @@ def step(model: Model, t: float, u: Sequence[float], h: float) -> list[float]:
     feedthrough block: with the same ``u``)."""
     model.advance(t, u, h)
     return model.outputs(t + h, u)
+
+
+class Stateless:
+    """The state half of the protocol for a block whose outputs are a function of time alone
+    (a source): nothing to advance, an empty state."""
+
+    def advance(self, t: float, u: Sequence[float], h: float) -> None:
+        """Nothing to integrate: the outputs are a function of time."""
+
+    def get_state(self) -> list[float]:
+        return []
+
+    def set_state(self, state: Sequence[float]) -> None:
+        if len(state):
+            raise ValueError(f"{self.block.name} has no state; got {len(state)} values")

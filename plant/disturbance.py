@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+from ..contract.protocol import Stateless
 from ..contract.signals import DISTURBANCE, take
 from ..contract.variables import Block, Parameter
 
@@ -33,7 +34,7 @@ def paper_disturbance(t: float, scale: float = 1.0) -> list[float]:
             scale * (0.3 * s + 0.1), scale * (0.4 * c + 0.1), scale * (0.5 * s + 0.2)]
 
 
-class Disturbance:
+class Disturbance(Stateless):
     """The disturbance block (:class:`~quadtrack.contract.Model`): a pure function of time; no
     state."""
 
@@ -46,13 +47,3 @@ class Disturbance:
     def outputs(self, t: float, u=()) -> list[float]:
         """``d1_x d1_y d1_z d2_phi d2_theta d2_psi`` at time ``t`` (s); no inputs."""
         return paper_disturbance(t, self.scale)
-
-    def advance(self, t: float, u, h: float) -> None:
-        """Nothing to integrate: the outputs are a function of time."""
-
-    def get_state(self) -> list[float]:
-        return []
-
-    def set_state(self, state) -> None:
-        if len(state):
-            raise ValueError(f"{self.block.name} has no state; got {len(state)} values")

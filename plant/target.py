@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+from ..contract.protocol import Stateless
 from ..contract.signals import TARGET, take
 from ..contract.variables import Block, Parameter
 
@@ -52,7 +53,7 @@ def axis(t: float, offset: float, rate: float, amp: float, freq: float, phase: f
     return offset + rate * t + amp * sn, rate + amp * freq * cs, -amp * freq * freq * sn
 
 
-class Target:
+class Target(Stateless):
     """The target block (:class:`~quadtrack.contract.Model`): a pure function of time; no state."""
 
     block = TARGET_TRAJECTORY
@@ -69,13 +70,3 @@ class Target:
         """``target_x y z vx vy vz ax ay az`` at time ``t`` (s); no inputs."""
         (x, vx, ax), (y, vy, ay), (z, vz, az) = (axis(t, *a) for a in self._axes)
         return [x, y, z, vx, vy, vz, ax, ay, az]
-
-    def advance(self, t: float, u, h: float) -> None:
-        """Nothing to integrate: the outputs are a function of time."""
-
-    def get_state(self) -> list[float]:
-        return []
-
-    def set_state(self, state) -> None:
-        if len(state):
-            raise ValueError(f"{self.block.name} has no state; got {len(state)} values")
