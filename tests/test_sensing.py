@@ -340,7 +340,7 @@ def test_target_free_sensor_estimator_chain_in_process():
     assert not np.array_equal(res["TargetEstimator.target_x"], tx)
 
 
-def test_campaign_spec_varies_the_grade_and_the_seed():
+def test_campaign_spec_varies_the_grade_and_the_seed(fmu_dir):
     import tomllib
     from pathlib import Path
 
@@ -349,6 +349,8 @@ def test_campaign_spec_varies_the_grade_and_the_seed():
 
     path = Path(sensing.__file__).parent / "campaigns" / "sensed.toml"
     raw = tomllib.loads(path.read_text())
+    for system in raw["system"]:  # the session's FMUs: a clean clone has no fmus/build/
+        system["fmu_dir"] = str(fmu_dir)
     spec = parse_spec(raw, path)
     assert [s.ssv for s in spec.systems] == [(str(SYSTEMS_DIR / "sensor-typical.ssv"),),
                                              (str(SYSTEMS_DIR / "sensor-poor.ssv"),)]
