@@ -225,7 +225,15 @@ def test_other_spec_in_the_same_folder_is_refused(serial, fmu_dir, tmp_path):
         run_campaign(other, ref, workers=0)
 
 
-def test_resume_after_the_client_is_killed(fmu_dir, tmp_path):
+def _own_tmpdir(tmp_path, monkeypatch) -> None:
+    """A process killed with SIGKILL cannot remove its extracted FMUs: let them land in this
+    test's folder, not in the machine's temp dir."""
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setenv("TMPDIR", str(tmp_path / "tmp"))
+
+
+def test_resume_after_the_client_is_killed(fmu_dir, tmp_path, monkeypatch):
+    _own_tmpdir(tmp_path, monkeypatch)
     spec_path = write_spec(tmp_path / "spec.toml", fmu_dir, samples=12, stop=1.0)
     out = tmp_path / "out"
     cmd = [str(BIN / "quadtrack"), "campaign", str(spec_path), "--out", str(out),
@@ -252,8 +260,10 @@ def test_resume_after_the_client_is_killed(fmu_dir, tmp_path):
     assert_same(columns(tmp_path / "ref"), got)
 
 
-def test_worker_killed_mid_campaign_loses_nothing(fmu_dir, tmp_path):
+def test_worker_killed_mid_campaign_loses_nothing(fmu_dir, tmp_path, monkeypatch):
     from distributed import Client, LocalCluster
+
+    _own_tmpdir(tmp_path, monkeypatch)  # the workers inherit it
 
     spec = load_spec(write_spec(tmp_path / "spec.toml", fmu_dir, samples=8, stop=1.0))
     killed = []
