@@ -176,18 +176,30 @@ class APFPC:
 
     def reset(self) -> None:
         self.d_hat = [0.0, 0.0, 0.0]
+        self._memo = None  # see _law_at
+
+    def _law_at(self, u):
+        """``position_law`` of ``u`` and the current d̂1. A host reads the outputs and then
+        advances with the same inputs, so the last result is kept (a cache of a pure
+        function, keyed by everything it reads: not state)."""
+        key = (*u, *self.d_hat)
+        memo = self._memo
+        if memo is not None and memo[0] == key:
+            return memo[1]
+        check_inputs(self.block.input_names, u)
+        law = position_law(u, self.d_hat, *self._law)
+        self._memo = (key, law)
+        return law
 
     def outputs(self, t: float, u) -> list[float]:
         """``U1 phi_d theta_d psi_d rho`` for the 15 inputs ``u`` (``t`` is not used)."""
-        check_inputs(self.block.input_names, u)
-        Ux, Uy, Uz, _, _, _, rho = position_law(u, self.d_hat, *self._law)
+        Ux, Uy, Uz, _, _, _, rho = self._law_at(u)
         U1, phi_d, theta_d = thrust_and_attitude(Ux, Uy, Uz, self._m, self._g, self._psi)
         return [U1, phi_d, theta_d, self._psi, rho]
 
     def advance(self, t: float, u, h: float) -> None:
         """d̂1 += λ1·e_v·h, e_v from the held inputs ``u`` and d̂1 at t."""
-        check_inputs(self.block.input_names, u)
-        _, _, _, ex, ey, ez, _ = position_law(u, self.d_hat, *self._law)
+        _, _, _, ex, ey, ez, _ = self._law_at(u)
         g = self._lam1 * h
         d = self.d_hat
         self.d_hat = [d[0] + g * ex, d[1] + g * ey, d[2] + g * ez]
