@@ -6,13 +6,7 @@
 #include "model_vars.h"
 #include "qt_model.h"
 
-int QT_FN(prepare)(QtCtx *c)
-{
-    (void)c;
-    return QT_OK;
-}
-
-void QT_FN(reset)(QtCtx *c) { (void)c; }
+QT_DEFINE_STATELESS
 
 int QT_FN(outputs)(QtCtx *c, double t, double *y)
 {
@@ -31,20 +25,6 @@ int QT_FN(outputs)(QtCtx *c, double t, double *y)
     y[4] = scale * (0.4 * co + 0.1);
     y[5] = scale * (0.5 * s + 0.2);
     return QT_OK;
-}
-
-int QT_FN(advance)(QtCtx *c, double t, double h)
-{
-    (void)c;
-    (void)t;
-    (void)h;
-    return QT_OK;
-}
-
-const char *QT_FN(check)(const QtCtx *c)
-{
-    (void)c;
-    return NULL;
 }
 
 QT_DEFINE_INFO;

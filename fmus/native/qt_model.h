@@ -91,6 +91,15 @@ extern const QtInfo QT_FN(info);
 void QT_FN(derivatives)(QtCtx *c, const double *x, double *dx);
 #endif
 
+/* A block whose outputs are a function of time alone (a source) has nothing to prepare,
+ * reset, advance or check: its model file says QT_DEFINE_STATELESS once (the C side of
+ * contract.protocol.Stateless) and defines only its outputs. */
+#define QT_DEFINE_STATELESS                                                                  \
+    int QT_FN(prepare)(QtCtx *c) { (void)c; return QT_OK; }                                   \
+    void QT_FN(reset)(QtCtx *c) { (void)c; }                                                   \
+    int QT_FN(advance)(QtCtx *c, double t, double h) { (void)c; (void)t; (void)h; return QT_OK; } \
+    const char *QT_FN(check)(const QtCtx *c) { (void)c; return NULL; }
+
 /* A model file ends with QT_DEFINE_INFO; the tables come from model_vars.h. */
 #define QT_DEFINE_INFO                                                                       \
     const QtInfo QT_FN(info) = {QT_BLOCK_NAME,   QT_BLOCK_KIND, QT_NVR,      QT_INPUT_FIRST, \

@@ -6,13 +6,7 @@
 #include "model_vars.h"
 #include "qt_model.h"
 
-int QT_FN(prepare)(QtCtx *c)
-{
-    (void)c;
-    return QT_OK;
-}
-
-void QT_FN(reset)(QtCtx *c) { (void)c; }
+QT_DEFINE_STATELESS
 
 /* axis(): (q, q', q'') of one axis at t; p = offset, rate, amp, freq, phase (by VR). */
 static int axis(const double *p, double t, double *q, double *dq, double *ddq, char *why,
@@ -39,20 +33,6 @@ int QT_FN(outputs)(QtCtx *c, double t, double *y)
         || axis(r + VR_z_offset, t, y + 2, y + 5, y + 8, c->why, c->nwhy))
         return QT_FAIL;
     return QT_OK;
-}
-
-int QT_FN(advance)(QtCtx *c, double t, double h)
-{
-    (void)c;
-    (void)t;
-    (void)h;
-    return QT_OK;
-}
-
-const char *QT_FN(check)(const QtCtx *c)
-{
-    (void)c;
-    return NULL;
 }
 
 QT_DEFINE_INFO;
