@@ -56,3 +56,12 @@ def systems(fmu_dir, tmp_path_factory) -> Path:
         if f.suffix in (".ssd", ".ssv"):
             (d / f.name).write_text(f.read_text().replace("../../fmus/build/", f"{fmu_dir}/"))
     return d
+
+
+@pytest.fixture(scope="session")
+def twins_dir(tmp_path_factory) -> Path:
+    """Every native twin (fmus/native/), built once for this session in a subprocess."""
+    out = tmp_path_factory.mktemp("twins")
+    proc = _build("quadtrack.fmus.native.build", out)
+    assert "warning" not in proc.stderr, proc.stderr  # gcc -Wall -Wextra -pedantic: clean
+    return out

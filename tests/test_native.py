@@ -60,12 +60,9 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
 # -- fixtures -------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def native_dir(tmp_path_factory, build_in_subprocess) -> Path:
-    """A folder with QuadrotorPlantC.fmu, freshly built in a subprocess."""
-    out = tmp_path_factory.mktemp("native")
-    proc = build_in_subprocess("quadtrack.fmus.native.build", out)
-    assert "warning" not in proc.stderr, proc.stderr  # gcc -Wall -Wextra -pedantic: clean
-    return out
+def native_dir(twins_dir) -> Path:
+    """A folder with QuadrotorPlantC.fmu (and the other twins)."""
+    return twins_dir
 
 
 @pytest.fixture(scope="module")

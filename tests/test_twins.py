@@ -33,12 +33,8 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
 
 @pytest.fixture(scope="module")
-def twin_dir(tmp_path_factory, build_in_subprocess) -> Path:
-    """Every twin, freshly built in a subprocess."""
-    out = tmp_path_factory.mktemp("twins")
-    proc = build_in_subprocess("quadtrack.fmus.native.build", out)
-    assert "warning" not in proc.stderr, proc.stderr  # gcc -Wall -Wextra -pedantic: clean
-    return out
+def twin_dir(twins_dir) -> Path:
+    return twins_dir
 
 
 class Driver:
