@@ -473,10 +473,11 @@ class FmuInstance:
 
     def set_start(self, values: dict) -> None:
         """Set parameter/start values by name (:meth:`set_values`, t = 0 in messages), and
-        turn a refusal our slaves can only log into FmuError."""
+        turn a refusal that was only logged (an FMU without the FMI front) into FmuError."""
         for name, value in values.items():
             self.set_values({name: value})
-            # our slaves log a refused parameter and return OK (pythonfmu cannot return Error)
+            # built without the FMI front (no C compiler, fmus/shim/), pythonfmu answers OK to
+            # a parameter our slave refused: its log line is then the only sign
             for line in self.logbook.of(self.name)[-3:]:
                 if line.startswith("[Error]") and f"parameter {name}=" in line:
                     raise FmuError(f"{self.name}: {line}")
