@@ -255,10 +255,13 @@ class FmuFile:
 
 
 
-def _logged(slave: FMU2Slave, name: str, fn):
-    """``fn`` (a raw FMI function of ``slave``) that reports each call to slave's call logger."""
+def _logged(slave: FMU2Slave, name: str, fn, call_fn=None):
+    """``fn`` (a raw FMI function of ``slave``; ``call_fn``, another pointer to it, is what is
+    called if given) that reports each call to slave's call logger."""
+    call_fn = call_fn or fn
+
     def call(*args):
-        res = fn(*args)
+        res = call_fn(*args)
         shown = args
         if len(args) == 4 and isinstance(args[3], ctypes.POINTER(ctypes.c_double)):
             # the master passes a bare pointer into its buffer: show all nvr values
@@ -314,6 +317,23 @@ def to_fmi(var, value, owner: str = ""):
                    "set")
 
 
+def keeps_gil(md) -> bool:
+    """True for FMUs whose raw calls are made without releasing the GIL: pythonfmu FMUs (they
+    take it back at once for their Python code: releasing and retaking it cost about 2.7k
+    instructions per call, measured with callgrind) and our native twins (they call no
+    thread). Others, fmpy's container for one (it can step its components in threads that
+    need the GIL), get the GIL released as ctypes does by default."""
+    tool = (md.generationTool or "").lower()
+    return tool.startswith(("pythonfmu", "quadtrack fmus/native"))
+
+
+def _holding_gil(fn):
+    """The foreign function ``fn`` as a ctypes PYFUNCTYPE function: same pointer, argument
+    and result types, but called with the GIL held."""
+    address = ctypes.cast(fn, ctypes.c_void_p).value
+    return ctypes.PYFUNCTYPE(fn.restype, *fn.argtypes)(address)
+
+
 class RawCalls(NamedTuple):
     """The instance's raw FMI functions (fmpy's ``_functions``, logged when asked): the
     master's loop calls them with preallocated buffers and checks the status itself."""
@@ -321,6 +341,9 @@ class RawCalls(NamedTuple):
     get_real: object
     set_real: object
     do_step: object
+
+
+RAW_NAMES = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")  # the fields of RawCalls, in order
 
 
 class FmuInstance:
@@ -352,14 +375,18 @@ class FmuInstance:
             raise FmuError(f"{name}: failed to instantiate {fmu.path.name}: {exc}\n  {log}") \
                 from exc
         f = self.slave._functions
+        loop = {n: f[n] for n in RAW_NAMES}
+        if keeps_gil(md):
+            loop = {n: _holding_gil(fn) for n, fn in loop.items()}
         if fmi_logger is not None:
+            loop = {n: _logged(self.slave, n, f[n], loop[n]) for n in RAW_NAMES}
             f = {n: _logged(self.slave, n, fn) for n, fn in f.items()}
         self._f = f
         #: every raw FMI function of this instance (fmpy's table; logged if asked), for callers
         #: that need the status itself, e.g. tests of the call sequence: ``fmi[name](c, ...)``
         self.fmi = MappingProxyType(f)
         self.c = self.slave.component
-        self.raw = RawCalls(f["fmi2GetReal"], f["fmi2SetReal"], f["fmi2DoStep"])
+        self.raw = RawCalls(*(loop[n] for n in RAW_NAMES))
         self.feedthrough = fmu.feedthrough()
         self.can_save = bool(md.coSimulation.canGetAndSetFMUstate)
         self.alive = True

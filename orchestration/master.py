@@ -24,6 +24,7 @@ import threading
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -272,18 +273,47 @@ class System:
                 for n in self.order for c in (self.components[n],) for o in c.outputs]
 
 
+class Call(NamedTuple):
+    """One FMI call of the exchange, flattened from a :class:`Port` for the inner loop:
+    ``fn(c, vrs, n, buf)`` (a raw fmi2GetReal or fmi2SetReal). A set first gathers its values
+    from the output vector at ``src`` into ``view``, the numpy view of ``buf``; a read has
+    ``src`` None and ``buf`` pointing into the output vector itself."""
+
+    fn: object
+    c: object
+    vrs: object
+    n: int
+    buf: object
+    src: np.ndarray | None
+    view: np.ndarray | None
+    inst: FmuInstance
+    what: str
+
+
+def _call_all(calls, Yn: np.ndarray, t: float) -> None:
+    """Make ``calls`` (:class:`Call`) in order at t; FmuError etc. on a status worse than
+    Warning (:meth:`FmuInstance.check`). The only place the exchange's statuses are tested."""
+    for fn, c, vrs, n, buf, src, view, inst, what in calls:
+        if src is not None:
+            view[:] = Yn[src]
+        status = fn(c, vrs, n, buf)
+        if status > 1:
+            inst.check(status, what, t)
+
+
 class Port:
-    """One component's place in the loop: its instance, raw FMI functions and buffers.
+    """One component's place in the loop: its instance and buffers.
 
     ``out_vrs``/``n_out``/``out_ptr``: its outputs, read with one fmi2GetReal straight into
     their columns of the system's output vector; ``in_vrs``/``n_in``/``in_buf``/``in_view``:
     its connected inputs, gathered from the output vector at ``sources`` and set with one
-    fmi2SetReal. Plain slots: the loop reads them tens of thousands of times a second.
+    fmi2SetReal. After :meth:`attach`, ``get`` and ``set`` are those two calls as
+    :class:`Call` records (None when it has no output / no connected input) and ``step`` its
+    ``(fmi2DoStep, component, instance)``.
     """
 
-    __slots__ = ("name", "inst", "c", "get_real", "set_real", "do_step", "feedthrough",
-                 "out_vrs", "n_out", "out_ptr", "in_vrs", "n_in", "in_buf", "in_view",
-                 "sources")
+    __slots__ = ("name", "inst", "feedthrough", "out_vrs", "n_out", "out_ptr", "in_vrs",
+                 "n_in", "in_buf", "in_view", "sources", "get", "set", "step")
 
     def __init__(self, name, out_vrs, out_ptr, in_vrs, sources):
         self.name, self.inst = name, None
@@ -291,26 +321,19 @@ class Port:
         self.in_vrs, self.n_in, self.sources = in_vrs, len(in_vrs), sources
         self.in_buf = (ctypes.c_double * self.n_in)()
         self.in_view = np.frombuffer(self.in_buf, dtype=np.float64) if self.n_in else None
+        self.get = self.set = self.step = None
 
     def attach(self, inst: FmuInstance) -> None:
         """Take the instance's component pointer and raw calls (it owns them)."""
-        self.inst, self.c, self.feedthrough = inst, inst.c, inst.feedthrough
-        self.get_real, self.set_real, self.do_step = inst.raw
-
-    def read(self, t: float) -> None:
-        """Its outputs into the output vector."""
+        self.inst, self.feedthrough = inst, inst.feedthrough
+        get_real, set_real, do_step = inst.raw
         if self.n_out:
-            status = self.get_real(self.c, self.out_vrs, self.n_out, self.out_ptr)
-            if status > 1:  # checked inline: this runs every step
-                self.inst.check(status, "fmi2GetReal", t)
-
-    def write(self, Yn: np.ndarray, t: float) -> None:
-        """Its connected inputs from the output vector ``Yn``."""
+            self.get = Call(get_real, inst.c, self.out_vrs, self.n_out, self.out_ptr, None,
+                            None, inst, "fmi2GetReal")
         if self.n_in:
-            self.in_view[:] = Yn[self.sources]
-            status = self.set_real(self.c, self.in_vrs, self.n_in, self.in_buf)
-            if status > 1:
-                self.inst.check(status, "fmi2SetReal", t)
+            self.set = Call(set_real, inst.c, self.in_vrs, self.n_in, self.in_buf,
+                            self.sources, self.in_view, inst, "fmi2SetReal")
+        self.step = (do_step, inst.c, inst)
 
 
 class _Run:
@@ -405,15 +428,16 @@ class Cosimulation:
         except (FmuError, OSError) as exc:
             self._run.free()
             raise MasterError(f"{system.name}: initialization failed: {exc}") from exc
-        # which ports read outputs and which set inputs in each half of the exchange
-        # (orchestration/schedule.py): Gauss-Seidel sets a feedthrough port's inputs just
-        # before reading its outputs, in causal order; Jacobi reads everything first
+        # the exchange as two flat lists of FMI calls (orchestration/schedule.py): Gauss-Seidel
+        # sets a feedthrough port's inputs just before reading its outputs, in causal order;
+        # Jacobi reads everything first. The inputs not set early are set after the record.
         jacobi = self.mode == "jacobi"
-        early = [bool(p.n_in and p.feedthrough and not jacobi) for p in ports]
-        # (port, set its inputs first?, read its outputs?) in causal order, then the rest
-        self._first = [(p, e, p.n_out > 0) for p, e in zip(ports, early, strict=True)
-                       if e or p.n_out]
-        self._late_in = [p for p, e in zip(ports, early, strict=True) if p.n_in and not e]
+        early = [bool(p.set and p.feedthrough and not jacobi) for p in ports]
+        self._read_calls = [c for p, e in zip(ports, early, strict=True)
+                            for c in ((p.set, p.get) if e else (p.get,)) if c is not None]
+        self._set_calls = [p.set for p, e in zip(ports, early, strict=True)
+                           if p.set and not e]
+        self._steps = [p.step for p in ports]
 
     @property
     def time(self) -> float:
@@ -448,18 +472,21 @@ class Cosimulation:
         rows = np.empty((n_rows, len(self.columns)))
         r = 0
         Yn, rec, drive = self._run.Yn, self._record, self._drive
+        read_calls, set_calls = self._read_calls, self._set_calls
         report = max(1, n_steps // 100)
         retry = self._retry_plan(max_retries)
+        next_ck = 0 if retry is not None else -1  # the step of the next checkpoint
         t = self.time
         try:
             for i in range(n_steps + 1):
                 k = k0 + i
                 t = t0 + k * step if i < n_steps else stop_time
-                if retry is not None and i % retry == 0 and i < n_steps:
+                if i == next_ck and i < n_steps:
                     self._checkpoint(k)
+                    next_ck += retry
                 if drive is not None:
                     drive(t)  # input-file hook: unconnected inputs at t, before any output
-                self._outputs_at(t)
+                _call_all(read_calls, Yn, t)  # the outputs at t (:meth:`_outputs_at`)
                 if i % every == 0 or i == n_steps:
                     rows[r, 0] = t
                     rows[r, 1:] = Yn if rec is None else Yn[rec]
@@ -474,7 +501,7 @@ class Cosimulation:
                         rows[r, 1:] = Yn if rec is None else Yn[rec]
                         r += 1
                     raise Interrupted(stop.signum, t, self._partial(rows[:r]))
-                self._inputs_at(t)
+                _call_all(set_calls, Yn, t)  # the other inputs (:meth:`_inputs_at`)
                 bad = self._advance(t, step)
                 if bad is not None:
                     inst, status = bad
@@ -501,18 +528,11 @@ class Cosimulation:
     def _outputs_at(self, t: float) -> None:
         """Every output at t, in causal order; in Gauss-Seidel a feedthrough FMU first takes
         its inputs from the outputs already read at t."""
-        Yn = self._run.Yn
-        for port, set_first, read in self._first:
-            if set_first:
-                port.write(Yn, t)
-            if read:
-                port.read(t)
+        _call_all(self._read_calls, self._run.Yn, t)
 
     def _inputs_at(self, t: float) -> None:
         """The inputs not yet set at t (all of them in Jacobi), from the outputs at t."""
-        Yn = self._run.Yn
-        for port in self._late_in:
-            port.write(Yn, t)
+        _call_all(self._set_calls, self._run.Yn, t)
 
     def _exchange(self, t: float) -> None:
         """The outputs at t and every input set from them: the same FMU calls in the same
@@ -523,10 +543,10 @@ class Cosimulation:
     def _advance(self, t: float, h: float):
         """fmi2DoStep(t, h) of every FMU; the instance that did not answer OK/Warning and its
         status, or None."""
-        for port in self._run.ports:
-            status = port.do_step(port.c, t, h, 1)
+        for do_step, c, inst in self._steps:
+            status = do_step(c, t, h, 1)
             if status > 1:
-                return port.inst, status
+                return inst, status
         return None
 
     # -- stepping from outside: linearization and other analyses ---------------------------
@@ -743,11 +763,8 @@ def simulate(system: System, stop_time: float, step: float = 1e-3,
 def _propagate(ports, Yn, t, everything=False):
     """Causal-order pass at t: feedthrough components take their inputs, then report outputs.
     With ``everything`` (initialization) the other components' inputs are set too."""
-    for port in ports:
-        if everything or port.feedthrough:
-            port.write(Yn, t)
-        port.read(t)
+    calls = [c for p in ports
+             for c in ((p.set, p.get) if everything or p.feedthrough else (p.get,))]
     if everything:
-        for port in ports:
-            if not port.feedthrough:
-                port.write(Yn, t)
+        calls += [p.set for p in ports if not p.feedthrough]
+    _call_all([c for c in calls if c is not None], Yn, t)

@@ -211,10 +211,11 @@ class DiscardOnce:
 
 
 def _inject(co, t_fail, times=1):
-    """Put a DiscardOnce in front of the plant port's raw fmi2DoStep (the master's loop calls
-    ``port.do_step``)."""
-    port = next(p for p in co._run.ports if p.name == "QuadrotorPlant")
-    port.do_step = fake = DiscardOnce(port.do_step, t_fail, times)
+    """Put a DiscardOnce in front of the plant's raw fmi2DoStep (the master's loop calls the
+    ``(fmi2DoStep, component, instance)`` entries of ``co._steps``)."""
+    i = next(i for i, (_, _, inst) in enumerate(co._steps) if inst.name == "QuadrotorPlant")
+    do_step, c, inst = co._steps[i]
+    co._steps[i] = (fake := DiscardOnce(do_step, t_fail, times)), c, inst
     return fake
 
 
