@@ -182,13 +182,14 @@ class APFPC:
         """``position_law`` of ``u`` and the current d̂1. A host reads the outputs and then
         advances with the same inputs, so the last result is kept (a cache of a pure
         function, keyed by everything it reads: not state)."""
-        key = (*u, *self.d_hat)
-        memo = self._memo
-        if memo is not None and memo[0] == key:
-            return memo[1]
+        if type(u) is not list:  # e.g. a tuple or an array: as a list, to compare in C
+            u = list(u)
+        memo, d_hat = self._memo, self.d_hat
+        if memo is not None and memo[0] == u and memo[1] == d_hat:
+            return memo[2]
         check_inputs(self.block.input_names, u)
-        law = position_law(u, self.d_hat, *self._law)
-        self._memo = (key, law)
+        law = position_law(u, d_hat, *self._law)
+        self._memo = (list(u), list(d_hat), law)
         return law
 
     def outputs(self, t: float, u) -> list[float]:

@@ -150,9 +150,13 @@ class STSM:
             self._coef = filter_coefficients(self._wn, self._zeta, h)
             self._coef_dt = h
         p11, p12, p21, p22, g1, g2 = self._coef
-        k2dt = self._g[2] * h
-        sa, sb, sc = self.sliding_variable(u)
+        lam, _, k2, _, _ = self._g
+        k2dt = k2 * h
         (f1, f2, f3), (d1, d2, d3), (r1, r2, r3) = self.ref, self.ref_dot, u[6:9]
+        # s as in sliding_variable (inlined: this runs every step)
+        sa = lam * (u[0] - f1) + (u[3] - d1)
+        sb = lam * (u[1] - f2) + (u[4] - d2)
+        sc = lam * (u[2] - f3) + (u[5] - d3)
         v1, v2, v3 = self.v
         self.ref = [p11 * f1 + p12 * d1 + g1 * r1, p11 * f2 + p12 * d2 + g1 * r2,
                     p11 * f3 + p12 * d3 + g1 * r3]

@@ -20,6 +20,7 @@ import hashlib
 import importlib
 import importlib.util
 import inspect
+import py_compile
 import shutil
 import subprocess
 import sys
@@ -294,9 +295,33 @@ def compile_shim(out: Path, cc: str | None = None) -> Path | None:
     return out
 
 
+CODE_PREFIX = "resources/qtcode/"
+
+
+def bytecode(member: str, source: bytes) -> tuple[str, bytes]:
+    """The archive name and bytes of the hash-checked bytecode (PEP 552) of the packaged
+    module ``member`` (a ``resources/qtcode/...py`` name) with text ``source``.
+
+    Importing the model code costs each FMU about a dozen compilations in every process
+    (about 60 ms for the five FMUs of a system), because every host extracts the archive
+    afresh. A *checked-hash* .pyc is used only while the source it was made from is unchanged,
+    whatever the files' times after extraction, and only by this interpreter version (its
+    cache tag is in the name): any other host compiles the source as before."""
+    folder, _, file = member.rpartition("/")
+    stem = file[:-3]
+    with tempfile.TemporaryDirectory(prefix="quadtrack_pyc_") as t:
+        src, pyc = Path(t) / file, Path(t) / "out.pyc"
+        src.write_bytes(source)
+        py_compile.compile(str(src), cfile=str(pyc), dfile=member, doraise=True,
+                           invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
+        data = pyc.read_bytes()
+    return f"{folder}/__pycache__/{stem}.{sys.implementation.cache_tag}.pyc", data
+
+
 def _rewrite_fmu(path: Path, name: str, block, shim: Path | None) -> None:
     """Rewrite modelDescription.xml; with ``shim``, the linux64 binary becomes the front and
-    pythonfmu's library moves next to it as ``<modelIdentifier>_pythonfmu.so``."""
+    pythonfmu's library moves next to it as ``<modelIdentifier>_pythonfmu.so``. Every module
+    of the packaged model code gets its :func:`bytecode` next to it."""
     tmp = path.with_suffix(".tmp")
     binary = f"binaries/linux64/{name}.so"  # pythonfmu: modelIdentifier = the class name
     with zipfile.ZipFile(path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
@@ -307,6 +332,8 @@ def _rewrite_fmu(path: Path, name: str, block, shim: Path | None) -> None:
             elif item.filename == binary and shim is not None:
                 zout.writestr(binary[:-3] + REAL_SUFFIX, data)
                 data = shim.read_bytes()
+            elif item.filename.startswith(CODE_PREFIX) and item.filename.endswith(".py"):
+                zout.writestr(*bytecode(item.filename, data))
             zout.writestr(item, data)
     tmp.replace(path)
 

@@ -323,6 +323,9 @@ def keeps_gil(md) -> bool:
     instructions per call, measured with callgrind) and our native twins (they call no
     thread). Others, fmpy's container for one (it can step its components in threads that
     need the GIL), get the GIL released as ctypes does by default."""
+    import os
+    if os.environ.get("QT_NOGIL"):
+        return False
     tool = (md.generationTool or "").lower()
     return tool.startswith(("pythonfmu", "quadtrack fmus/native"))
 

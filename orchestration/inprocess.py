@@ -9,6 +9,8 @@ that output, the one the system's links choose (fmus/blocks.py); such outputs ar
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from quadtrack.contract.variables import DivergenceError, InputError
@@ -33,6 +35,48 @@ def build_models(scenario: Scenario, system: str | None = None) -> list:
             for e in registry.system(system or scenario.controller)]
 
 
+class Wiring(NamedTuple):
+    """The blocks of a run in causal order and where each input comes from.
+
+    ``order``: the models; ``names``: the recorded column names ("time" first);
+    ``sources[i][j]``: (block index, output position) feeding input j of block i, or None for
+    an unconnected input, which keeps its start value ``starts[i][j]``; ``feedthrough[i]``:
+    block i's outputs depend on its inputs."""
+
+    order: list
+    names: list[str]
+    sources: list[list]
+    starts: list[list[float]]
+    feedthrough: list[bool]
+
+
+def wire(blocks, system: str) -> Wiring:
+    """The :class:`Wiring` of ``blocks`` (model objects) as the registered ``system``'s
+    connections and links join them (fmus/blocks.py), in the causal order of
+    orchestration/schedule.py."""
+    by_name = {m.block.name: m for m in blocks}
+    links = [(p, r) for p, r in registry.links(system) if p in by_name and r in by_name]
+    connections = registry.connections([m.block for m in blocks], links, system=system)
+    source = {(r, n): p for p, n, r, _ in connections}
+    edges = [(p, r) for p, _, r, _ in connections]
+    order = [by_name[n] for n in causal_order(
+        list(by_name), {n: m.block.direct_feedthrough for n, m in by_name.items()}, edges)]
+    count: dict[str, int] = {}
+    for m in blocks:
+        for n in m.block.output_names:
+            count[n] = count.get(n, 0) + 1
+    names = ["time"]
+    slots = {}  # (block, output name) -> (block index, position)
+    for i, a in enumerate(order):
+        for j, n in enumerate(a.block.output_names):
+            slots[(a.block.name, n)] = (i, j)
+            names.append(n if count[n] == 1 else f"{a.block.name}.{n}")
+    sources = [[slots.get((source.get((a.block.name, s.name)), s.name)) for s in a.block.inputs]
+               for a in order]
+    return Wiring(order, names, sources, [[s.start for s in a.block.inputs] for a in order],
+                  [a.block.direct_feedthrough for a in order])
+
+
 def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = None,
         stop_time: float | None = None, models=None, mode: str = "gauss-seidel",
         system: str | None = None) -> Results:
@@ -51,29 +95,8 @@ def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = 
     jacobi = check_mode(mode) == "jacobi"
     system = system or scenario.controller
     # every model follows quadtrack.contract.protocol.Model: outputs(t, u) pure, advance(t, u, h)
-    blocks = [m for m in (models or build_models(scenario, system))]
-    by_name = {m.block.name: m for m in blocks}
-    links = [(p, r) for p, r in registry.links(system) if p in by_name and r in by_name]
-    connections = registry.connections([m.block for m in blocks], links, system=system)
-    source = {(r, n): p for p, n, r, _ in connections}
-    edges = [(p, r) for p, _, r, _ in connections]
-    order = [by_name[n] for n in causal_order(
-        list(by_name), {n: m.block.direct_feedthrough for n, m in by_name.items()}, edges)]
-    count = {}
-    for m in blocks:
-        for n in m.block.output_names:
-            count[n] = count.get(n, 0) + 1
-    names = ["time"]
-    slots = {}  # (block, output name) -> (adapter index, position)
-    for i, a in enumerate(order):
-        for j, n in enumerate(a.block.output_names):
-            slots[(a.block.name, n)] = (i, j)
-            names.append(n if count[n] == 1 else f"{a.block.name}.{n}")
-    # inputs wired by name; an unconnected input keeps its start value
-    wiring = [[slots.get((source.get((a.block.name, s.name)), s.name)) for s in a.block.inputs]
-              for a in order]
-    starts = [[s.start for s in a.block.inputs] for a in order]
-    feed = [a.block.direct_feedthrough for a in order]
+    order, names, wiring, starts, feed = wire(list(models or build_models(scenario, system)),
+                                              system)
     outs = [None] * len(order)
     ins = [list(s) for s in starts]
     rows = np.empty((n_steps // every + 1, len(names)))
@@ -125,4 +148,4 @@ def run(scenario: Scenario, step: float = 1e-3, output_interval: float | None = 
     return Results(names, rows[:r], meta=meta)
 
 
-__all__ = ["SimulationError", "build_models", "run"]
+__all__ = ["SimulationError", "Wiring", "build_models", "run", "wire"]

@@ -145,6 +145,53 @@ def _array(ctype: str, name: str, items, size: str = "QT_NVR") -> str:
     return f"static const {ctype} {name}[{size}] = {{\n    " + ",\n    ".join(items) + "\n};"
 
 
+def _param(r, attr, default="0"):
+    """``attr(parameter)`` of row ``r`` if it is a parameter, else ``default`` (C text)."""
+    return attr(r[4]) if r[2].startswith("QT_PARAM") else default
+
+
+def _bound_arrays(rows, end: str) -> tuple[str, str, str]:
+    """QT_HAS_<END>, QT_<END>, QT_<END>_OPEN for ``end`` in (min, max)."""
+    def value(p):
+        return getattr(p, end)
+
+    tag = end.upper()
+    return (
+        _array("int", f"QT_HAS_{tag}", (_param(r, lambda p: str(int(value(p) is not None)))
+                                       for r in rows)),
+        _array("double", f"QT_{tag}", (_param(r, lambda p: _c_double(
+            value(p) if value(p) is not None else 0.0), "0.0") for r in rows)),
+        _array("int", f"QT_{tag}_OPEN", (_param(r, lambda p: str(int(getattr(p, end + "_open"))))
+                                        for r in rows)),
+    )
+
+
+def _variable_tables(rows, rel, by_name) -> list[str]:
+    """The per-variable C arrays (name, kind, start, bounds, choices) and the relations."""
+    def choices(r):
+        return list(r[4].choices or ()) if r[2] == "QT_PARAM_INTEGER" else []
+
+    return [
+        _array("char *const", "QT_NAME", (_c_string(r[1]) for r in rows)),
+        _array("int", "QT_KIND", (r[2] for r in rows)),
+        _array("int", "QT_TUNABLE", (_param(r, lambda p: str(int(p.tunable))) for r in rows)),
+        _array("double", "QT_START", (_c_double(r[3]) for r in rows)),
+        *(a for end in ("min", "max") for a in _bound_arrays(rows, end)),
+        _array("char *const", "QT_BOUNDS", (_param(r, lambda p: _c_string(p.bounds_text()),
+                                                   '""') for r in rows)),
+        _array("int", "QT_NCHOICES", (_param(r, lambda p: str(len(p.choices or ())))
+                                      for r in rows)),
+        "static const int QT_CHOICES[QT_NVR][QT_MAXCHOICES] = {\n    "
+        + ",\n    ".join("{" + ", ".join(str(int(k)) for k in (choices(r) or [0])) + "}"
+                          for r in rows)
+        + "\n};",
+        _array("int", "QT_REL_LEFT", (str(by_name[x.left]) for x in rel), "QT_NRELATIONS + 1"),
+        _array("int", "QT_REL_RIGHT", (str(by_name[x.right]) for x in rel), "QT_NRELATIONS + 1"),
+        _array("int", "QT_REL_STRICT", (str(int(x.op == "<")) for x in rel),
+               "QT_NRELATIONS + 1"),
+    ]
+
+
 def header_text(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> str:
     """The C header the glue and the model file include, generated from the Block."""
     block = twin.block
@@ -162,28 +209,6 @@ def header_text(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> str:
     der_first, _ = first("QT_DERIVATIVE")
     params = [r for r in rows if r[2].startswith("QT_PARAM")]
     maxchoices = max([len(p[4].choices or ()) for p in params] + [1])
-
-    def param(r, attr, default="0"):
-        return attr(r[4]) if r[2].startswith("QT_PARAM") else default
-
-    def bound_arrays(end):
-        """QT_HAS_<END>, QT_<END>, QT_<END>_OPEN for ``end`` in (min, max)."""
-        def value(p):
-            return getattr(p, end)
-
-        tag = end.upper()
-        return (
-            _array("int", f"QT_HAS_{tag}", (param(r, lambda p: str(int(value(p) is not None)))
-                                           for r in rows)),
-            _array("double", f"QT_{tag}", (param(r, lambda p: _c_double(
-                value(p) if value(p) is not None else 0.0), "0.0") for r in rows)),
-            _array("int", f"QT_{tag}_OPEN", (param(r, lambda p: str(int(getattr(p, end + "_open"))))
-                                            for r in rows)),
-        )
-
-    def choices(r):
-        return list(r[4].choices or ()) if r[2] == "QT_PARAM_INTEGER" else []
-
     rel = block.relations
     for x in rel:
         if x.op not in ("<", "<="):
@@ -213,29 +238,7 @@ def header_text(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> str:
         "",
     ]
     lines += [f"#define VR_{name} {vr}" for vr, name, _, _, _ in rows if name.isidentifier()]
-    lines += [
-        "",
-        _array("char *const", "QT_NAME", (_c_string(r[1]) for r in rows)),
-        _array("int", "QT_KIND", (r[2] for r in rows)),
-        _array("int", "QT_TUNABLE", (param(r, lambda p: str(int(p.tunable))) for r in rows)),
-        _array("double", "QT_START", (_c_double(r[3]) for r in rows)),
-        *(a for end in ("min", "max") for a in bound_arrays(end)),
-        _array("char *const", "QT_BOUNDS", (param(r, lambda p: _c_string(p.bounds_text()),
-                                                  '""') for r in rows)),
-        _array("int", "QT_NCHOICES", (param(r, lambda p: str(len(p.choices or ())))
-                                      for r in rows)),
-        "static const int QT_CHOICES[QT_NVR][QT_MAXCHOICES] = {\n    "
-        + ",\n    ".join("{" + ", ".join(str(int(k)) for k in (choices(r) or [0])) + "}"
-                         for r in rows)
-        + "\n};",
-        _array("int", "QT_REL_LEFT", (str(by_name[x.left]) for x in rel), "QT_NRELATIONS + 1"),
-        _array("int", "QT_REL_RIGHT", (str(by_name[x.right]) for x in rel), "QT_NRELATIONS + 1"),
-        _array("int", "QT_REL_STRICT", (str(int(x.op == "<")) for x in rel),
-               "QT_NRELATIONS + 1"),
-        "",
-        "#endif",
-        "",
-    ]
+    lines += ["", *_variable_tables(rows, rel, by_name), "", "#endif", ""]
     return "\n".join(lines)
 
 
