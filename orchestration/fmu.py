@@ -1,14 +1,16 @@
 """Loading FMI 2.0 Co-Simulation FMUs with fmpy, with their log messages captured.
 
-:class:`FmuInstance` wraps fmpy's ``FMU2Slave`` for the master: it keeps the FMU's log lines,
-exposes the raw ``fmi2GetReal``/``fmi2SetReal``/``fmi2DoStep`` functions (fmpy 0.3.32's
-``_functions`` table: its convenience methods build ctypes arrays on every call), and checks
-statuses itself.
+:class:`FmuFile` is an FMU on disk (an ``.fmu`` archive or a folder it was extracted into),
+checked once, with the one loaded library its instances share. :class:`FmuInstance` wraps
+fmpy's ``FMU2Slave`` for every part of the project: it keeps the FMU's log lines, exposes the
+raw ``fmi2GetReal``/``fmi2SetReal``/``fmi2DoStep`` functions (fmpy 0.3.32's ``_functions``
+table: its convenience methods build ctypes arrays on every call), and checks statuses itself.
 """
 
 from __future__ import annotations
 
 import atexit
+import copy
 import ctypes
 import itertools
 import shutil
@@ -127,19 +129,34 @@ class LogBook:
         return [text for s, _, text in self.entries.get(name, ())
                 if status is None or s == status]
 
+    def clear(self, name: str) -> None:
+        """Forget what instance ``name`` logged: its lines, entries and worst status (after a
+        fmi2Reset, say, so that later checks see only what came after)."""
+        for book in (self.lines, self.entries, self.worst):
+            book.pop(name, None)
+
     def close(self) -> None:
         """Stop collecting (call after every instance of this book is freed)."""
         drop_sink(self.key)
 
 
+def _plain(path: Path) -> bool:
+    # pythonfmu decodes only %20 in resource URIs: '+', '#' or non-ASCII crash the host
+    text = str(path)
+    return text.isascii() and not any(c in text for c in "+# %")
+
+
 def _ascii_dir(prefix: str) -> Path:
     d = Path(tempfile.mkdtemp(prefix=prefix))
-    text = str(d)
-    # pythonfmu decodes only %20 in resource URIs: '+', '#' or non-ASCII crash the host
-    if not text.isascii() or any(c in text for c in "+# %"):
+    if not _plain(d):
         shutil.rmtree(d, ignore_errors=True)
-        raise FmuError(f"temporary folder {text!r} is not plain ASCII; set TMPDIR to one that is")
+        raise FmuError(f"temporary folder {str(d)!r} is not plain ASCII; set TMPDIR to one that "
+                       "is")
     return d
+
+
+def _is_pythonfmu(md) -> bool:
+    return (md.generationTool or "").lower().startswith("pythonfmu")
 
 
 PLATFORM = "linux64"
@@ -164,43 +181,92 @@ def _elf_problem(head: bytes, size: int) -> str | None:
     return None
 
 
+class _Zip:
+    """The files of an FMU archive, as :func:`check_archive` reads them."""
+
+    where = "archive"
+
+    def __init__(self, z: zipfile.ZipFile):
+        self.z, self.names = z, set(z.namelist())
+
+    def has(self, name: str) -> bool:
+        return name in self.names
+
+    def head(self, name: str) -> tuple[bytes, int]:
+        info = self.z.getinfo(name)
+        with self.z.open(info) as f:
+            return f.read(64), info.file_size
+
+    def read(self, name: str) -> bytes:
+        return self.z.read(name)
+
+
+class _Folder:
+    """The files of an extracted FMU, read in place."""
+
+    where = "folder"
+
+    def __init__(self, root: Path):
+        self.root = root
+
+    def has(self, name: str) -> bool:
+        return (self.root / name).is_file()
+
+    def head(self, name: str) -> tuple[bytes, int]:
+        with open(self.root / name, "rb") as f:
+            return f.read(64), (self.root / name).stat().st_size
+
+    def read(self, name: str) -> bytes:
+        return (self.root / name).read_bytes()
+
+
 def check_archive(path: Path, md) -> None:
-    """FmuError (one line) unless ``path`` holds what loading it will need: the binary
-    ``binaries/linux64/<modelIdentifier>.so`` as an x86-64 shared library, and for a pythonfmu
-    FMU ``resources/slavemodule.txt`` and the slave script it names (without it pythonfmu
-    0.7.0 crashes the host process: measured, a segfault)."""
-    ident = md.coSimulation.modelIdentifier
+    """FmuError (one line) unless ``path`` (an archive, or the folder it was extracted into)
+    holds what loading it will need: the binary ``binaries/linux64/<modelIdentifier>.so`` as
+    an x86-64 shared library, and for a pythonfmu FMU ``resources/slavemodule.txt`` and the
+    slave script it names (without it pythonfmu 0.7.0 crashes the host process: measured, a
+    segfault)."""
+    kind = "folder" if path.is_dir() else "archive"
     try:
-        with zipfile.ZipFile(path) as z:
-            names = set(z.namelist())
-            lib = f"binaries/{PLATFORM}/{ident}.so"
-            if lib not in names:
-                raise FmuError(f"{path}: no {lib} in the archive (the FMU was not built for "
-                               f"{PLATFORM}; rebuild it here)")
-            info = z.getinfo(lib)
-            with z.open(info) as f:
-                head = f.read(64)
-            problem = _elf_problem(head, info.file_size)
-            if problem:
-                raise FmuError(f"{path}: {lib} is {problem}; rebuild the FMU")
-            if (md.generationTool or "").lower().startswith("pythonfmu"):
-                if "resources/slavemodule.txt" not in names:
-                    raise FmuError(f"{path}: pythonfmu FMU without resources/slavemodule.txt")
-                module = z.read("resources/slavemodule.txt").decode(errors="replace").strip()
-                if f"resources/{module}.py" not in names:
-                    raise FmuError(f"{path}: pythonfmu FMU without its slave script "
-                                   f"resources/{module}.py (named in slavemodule.txt)")
+        if kind == "folder":
+            _check_files(path, md, _Folder(path))
+        else:
+            with zipfile.ZipFile(path) as z:
+                _check_files(path, md, _Zip(z))
     except (zipfile.BadZipFile, OSError, KeyError) as exc:
-        raise FmuError(f"{path}: not a readable FMU archive ({exc})") from exc
+        raise FmuError(f"{path}: not a readable FMU {kind} ({exc})") from exc
+
+
+def _check_files(path: Path, md, files) -> None:
+    lib = f"binaries/{PLATFORM}/{md.coSimulation.modelIdentifier}.so"
+    if not files.has(lib):
+        raise FmuError(f"{path}: no {lib} in the {files.where} (the FMU was not built for "
+                       f"{PLATFORM}; rebuild it here)")
+    problem = _elf_problem(*files.head(lib))
+    if problem:
+        raise FmuError(f"{path}: {lib} is {problem}; rebuild the FMU")
+    if _is_pythonfmu(md):
+        if not files.has("resources/slavemodule.txt"):
+            raise FmuError(f"{path}: pythonfmu FMU without resources/slavemodule.txt")
+        module = files.read("resources/slavemodule.txt").decode(errors="replace").strip()
+        if not files.has(f"resources/{module}.py"):
+            raise FmuError(f"{path}: pythonfmu FMU without its slave script "
+                           f"resources/{module}.py (named in slavemodule.txt)")
 
 
 class FmuFile:
-    """An FMU on disk, read and extracted once (several instances may share it)."""
+    """An FMU on disk, read once (several instances may share it): an ``.fmu`` archive,
+    extracted once per process, or a folder it was extracted into (a rebuilt variant, say),
+    used in place. Its instances share one loaded library (:meth:`load`)."""
 
     def __init__(self, path):
         self.path = Path(path)
-        if not self.path.is_file():
+        folder = self.path.is_dir()
+        if not folder and not self.path.is_file():
             raise FmuError(f"FMU file {self.path} does not exist (run `make fmus`?)")
+        if folder and not (self.path / "modelDescription.xml").is_file():
+            raise FmuError(f"{self.path}: a folder without modelDescription.xml (not an "
+                           "extracted FMU)")
         try:
             self.md = read_model_description(str(self.path), validate=False)
         except Exception as exc:  # fmpy raises several kinds for a broken zip / XML
@@ -209,8 +275,24 @@ class FmuFile:
             raise FmuError(f"{self.path}: not a Co-Simulation FMU")
         check_archive(self.path, self.md)
         self.variables = {v.name: v for v in self.md.modelVariables}
-        self._dir = None
+        by: dict[str, list[str]] = {}
+        for v in self.md.modelVariables:
+            by.setdefault(v.causality, []).append(v.name)
+        #: the names of the inputs, outputs and parameters, in modelDescription order
+        self.inputs, self.outputs, self.parameters = (
+            tuple(by.get(c, ())) for c in ("input", "output", "parameter"))
+        self._dir = self._folder() if folder else None
         self._feedthrough: bool | None = None
+        self._library: FMU2Slave | None = None
+        #: instances of this file not freed (those left after fmi2Fatal included)
+        self.live = 0
+
+    def _folder(self) -> Path:
+        d = self.path.resolve()  # the resources URI must be absolute
+        if _is_pythonfmu(self.md) and not _plain(d):
+            raise FmuError(f"{self.path}: pythonfmu FMUs load only from plain ASCII folders "
+                           "without '+', '#', '%' or spaces; extract it into one")
+        return d
 
     @property
     def unzipdir(self) -> Path:
@@ -224,6 +306,36 @@ class FmuFile:
                 _EXTRACTED[key] = d
             self._dir = d
         return self._dir
+
+    def load(self) -> FMU2Slave:
+        """fmpy's FMU2Slave over this FMU's shared library, loaded (dlopen) at the first call
+        and kept until :meth:`unload`: every instance runs on a copy of it (its own component,
+        name and call logger over the same library and function table). FmuError (one line)
+        if the library cannot be loaded."""
+        if self._library is None:
+            md = self.md
+            ident = md.coSimulation.modelIdentifier
+            try:
+                self._library = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzipdir),
+                                          modelIdentifier=ident)
+            except Exception as exc:  # noqa: BLE001 - fmpy wraps dlopen's OSError in Exception
+                raise FmuError(f"{self.path}: binaries/{PLATFORM}/{ident}.so cannot be "
+                               f"loaded: {exc}") from exc
+        return self._library
+
+    def unload(self) -> bool:
+        """Drop the loaded library, so that the next instance loads it anew; FmuError while
+        an instance of it is alive (or was left after fmi2Fatal). It is dlclosed (True)
+        unless it is a pythonfmu FMU's (False): the process keeps those loaded (see
+        ``_EXTRACTED``; our front is linked with ``-z nodelete`` anyway)."""
+        if self.live:
+            raise FmuError(f"{self.path}: {self.live} instance(s) still use its library; "
+                           "free them first")
+        library, self._library = self._library, None
+        if library is None or _is_pythonfmu(self.md):
+            return False
+        library.freeLibrary()
+        return True
 
     def io_arrays(self):
         """``(ivr, ovr, ibuf, obuf)``: ctypes value-reference arrays and value buffers of all
@@ -353,25 +465,33 @@ class FmuInstance:
     Every FMI status goes through :meth:`check` (OK and Warning pass; Discard, Error and Fatal
     raise :class:`FmuDiscard`, :class:`FmuError`, :class:`FmuFatal` with the FMU's log), and
     every value by name through :func:`to_fmi`. ``raw`` holds the function pointers of the
-    master's inner loop; ``feedthrough`` comes from the modelDescription.
+    master's inner loop; ``feedthrough`` comes from the modelDescription. Instances of one
+    :class:`FmuFile` share its loaded library; :meth:`status_of` gives a call's FMI status
+    instead of its exception.
     """
 
-    def __init__(self, name: str, fmu: FmuFile, logbook: LogBook, fmi_logger=None):
-        """``fmi_logger(message)``: called with every FMI call made on this instance, its
-        arguments and status (fmpy's format), raw calls of the master's loop included."""
+    def __init__(self, name: str, fmu: FmuFile | str | Path, logbook: LogBook | None = None,
+                 fmi_logger=None, *, logging_on: bool = True):
+        """``fmu``: an :class:`FmuFile`, or the path of an ``.fmu`` archive or of a folder it
+        was extracted into; ``logbook``: where the FMU's log messages go (default: a book of
+        this instance's own, closed by :meth:`free`); ``fmi_logger(message)``: called with
+        every FMI call made on this instance, its arguments and status (fmpy's format), raw
+        calls of the master's loop included; ``logging_on``: fmi2Instantiate's loggingOn (off:
+        the FMU logs only what it must; ours, messages at Discard or worse)."""
+        fmu = fmu if isinstance(fmu, FmuFile) else FmuFile(fmu)
+        library = fmu.load()
+        self._own_book = logbook is None
+        logbook = LogBook() if logbook is None else logbook
         self.name, self.file, self.logbook = name, fmu, logbook
         md = fmu.md
+        self.slave = copy.copy(library)  # the shared library and functions, our own component
+        self.slave.instanceName, self.slave.fmiCallLogger = name, fmi_logger
         try:
-            self.slave = FMU2Slave(guid=md.guid, unzipDirectory=str(fmu.unzipdir),
-                                   modelIdentifier=md.coSimulation.modelIdentifier,
-                                   instanceName=name, fmiCallLogger=fmi_logger)
-        except Exception as exc:  # noqa: BLE001 - fmpy wraps dlopen's OSError in Exception
-            raise FmuError(f"{fmu.path}: binaries/{PLATFORM}/{md.coSimulation.modelIdentifier}"
-                           f".so cannot be loaded: {exc}") from exc
-        try:
-            self.slave.instantiate(loggingOn=True, callbacks=logbook.callbacks)
+            self.slave.instantiate(loggingOn=logging_on, callbacks=logbook.callbacks)
         except Exception as exc:
             log = "\n  ".join(logbook.of(name)) or "(no log lines)"
+            if self._own_book:
+                logbook.close()
             raise FmuError(f"{name}: failed to instantiate {fmu.path.name}: {exc}\n  {log}") \
                 from exc
         f = self.slave._functions
@@ -391,6 +511,8 @@ class FmuInstance:
         self.can_save = bool(md.coSimulation.canGetAndSetFMUstate)
         self.alive = True
         self.fatal = False
+        self._worst = 0  # the worst status checked since status_of began
+        fmu.live += 1
 
     # -- statuses: the one place ----------------------------------------------------------------
     def fail(self, what: str, status: int, t: float, note: str = ""):
@@ -403,9 +525,26 @@ class FmuInstance:
 
     def check(self, status: int, what: str, t: float) -> int:
         """``status`` if it is OK or Warning, else raise (see :meth:`fail`)."""
+        if status > self._worst:
+            self._worst = status
         if status > 1:
             self.fail(what, status, t)
         return status
+
+    def status_of(self, call, *args, **kwargs) -> int:
+        """The FMI status of ``call(*args, **kwargs)`` instead of its exception: the worst
+        status checked during the call (OK or Warning) if it returned, its FmuError's
+        (Discard, Error, Fatal) if it raised. ``call`` is a method of this instance, or a
+        function that calls them; an FmuError without a status (an unknown name, a value of
+        the wrong type: no FMI call was made) is raised as it is."""
+        self._worst = 0
+        try:
+            call(*args, **kwargs)
+        except FmuError as exc:
+            if exc.status is None:
+                raise
+            return exc.status
+        return self._worst
 
     def last_log_is_error(self) -> bool:
         """True if the FMU's last log line has status Error or Fatal: its Discard then reports
@@ -425,9 +564,12 @@ class FmuInstance:
     def call(self, what: str, t: float, *args):
         """Call fmpy's ``self.slave.<what>(*args)``, turning a failed status into FmuError."""
         try:
-            return getattr(self.slave, what)(*args)
+            result = getattr(self.slave, what)(*args)
         except FMICallException as exc:
             self.fail(what, exc.status, t)
+        if type(result) is int:  # a status fmpy let pass (OK, Warning): for status_of
+            self.check(result, what, t)
+        return result
 
     # -- the FMI life cycle -----------------------------------------------------------------------
     def setup(self, start_time: float = 0.0, values: dict | None = None) -> None:
@@ -435,13 +577,31 @@ class FmuInstance:
         self.call("setupExperiment", start_time, None, start_time)
         self.set_start(values or {})
 
-    def initialize(self, start_time: float = 0.0, values: dict | None = None) -> None:
-        """:meth:`setup`, then enter and exit initialization mode."""
+    def initialize(self, start_time: float = 0.0, values: dict | None = None, *,
+                   inputs=None) -> None:
+        """:meth:`setup` at ``start_time`` (s) with ``values`` (parameters and start values by
+        name), enter initialization mode, set ``inputs`` (a value per input, in
+        :attr:`inputs` order, their units) if given, exit initialization mode."""
         self.setup(start_time, values)
-        self.call("enterInitializationMode", start_time)
-        self.call("exitInitializationMode", start_time)
+        self.enter_initialization_mode(start_time)
+        if inputs is not None:
+            self.set_inputs(inputs, start_time)
+        self.exit_initialization_mode(start_time)
+
+    def enter_initialization_mode(self, t: float = 0.0) -> None:
+        """fmi2EnterInitializationMode (``t``, s: the time its messages name)."""
+        self.call("enterInitializationMode", t)
+
+    def exit_initialization_mode(self, t: float = 0.0) -> None:
+        """fmi2ExitInitializationMode (``t``, s: the time its messages name)."""
+        self.call("exitInitializationMode", t)
+
+    def terminate(self, t: float = 0.0) -> None:
+        """fmi2Terminate (``t``, s: the time its messages name)."""
+        self.call("terminate", t)
 
     def reset(self, t: float = 0.0) -> None:
+        """fmi2Reset: the instance as just instantiated (``t``, s: for messages)."""
         self.call("reset", t)
 
     def do_step(self, t: float, h: float) -> None:
@@ -461,6 +621,23 @@ class FmuInstance:
         if not self.fatal:
             self.call("freeFMUstate", 0.0, state)
 
+    def serialize(self, state, t: float = 0.0) -> bytes:
+        """FMU state ``state`` (:meth:`get_state`) as bytes (fmi2SerializeFMUstate)."""
+        self._can_serialize()
+        return self.call("serializeFMUstate", t, state)
+
+    def deserialize(self, blob: bytes, t: float = 0.0):
+        """A new FMU state from the bytes of :meth:`serialize` (fmi2DeSerializeFMUstate), for
+        :meth:`set_state` of this or another instance of the FMU; free it with
+        :meth:`free_state`."""
+        self._can_serialize()
+        return self.call("deSerializeFMUstate", t, blob)
+
+    def _can_serialize(self) -> None:
+        if not self.file.md.coSimulation.canSerializeFMUstate:
+            raise FmuError(f"{self.name} cannot serialize its state "
+                           "(canSerializeFMUstate=false)")
+
     # -- values ---------------------------------------------------------------------------------
     def variable(self, name: str):
         v = self.file.variables.get(name)
@@ -473,30 +650,81 @@ class FmuInstance:
         vrs = [self.variable(n).valueReference for n in names]
         return (ctypes.c_uint * len(vrs))(*vrs)
 
-    def set_values(self, values: dict, t: float = 0.0) -> None:
-        """Set variables by name, each converted by its type (:func:`to_fmi`)."""
-        for name, value in values.items():
+    def _by_type(self, names: list[str]) -> dict[str, list[tuple[int, object]]]:
+        """``{FMI type: [(position in names, variable), ...]}``, FmuError for an unknown name."""
+        groups: dict[str, list[tuple[int, object]]] = {}
+        for i, name in enumerate(names):
             v = self.variable(name)
-            ctype, setter, _ = _TYPES.get(v.type, (None, None, None))
-            x = to_fmi(v, value, f"{self.name}.")
-            status = self._f[setter](self.c, (ctypes.c_uint * 1)(v.valueReference), 1,
-                                     (ctype * 1)(x))
-            self.check(status, f"setting {name}={value!r}", t)
+            groups.setdefault(v.type, []).append((i, v))
+        return groups
+
+    def set_values(self, values: dict, t: float = 0.0) -> None:
+        """Set variables by name (values in their units), each converted by its type
+        (:func:`to_fmi`, all before any call): one fmi2SetReal, fmi2SetInteger or
+        fmi2SetBoolean per type, so that the values of one type arrive together (our FMUs
+        apply a call whole or not at all). ``t`` (s): the time messages name."""
+        names, given = list(values), list(values.values())
+        calls = []
+        for kind, members in self._by_type(names).items():
+            xs = [to_fmi(v, given[i], f"{self.name}.") for i, v in members]
+            ctype, setter, _ = _TYPES[kind]
+            calls.append((setter, members, (ctype * len(xs))(*xs)))
+        for setter, members, buf in calls:
+            vrs = (ctypes.c_uint * len(members))(*[v.valueReference for _, v in members])
+            what = "setting " + ", ".join(f"{names[i]}={given[i]!r}" for i, _ in members)
+            self.check(self._f[setter](self.c, vrs, len(members), buf), what, t)
 
     def get_values(self, names, t: float = 0.0) -> list:
-        """The values of ``names`` (float, int or bool by their FMI type)."""
-        out = []
-        for name in names:
-            v = self.variable(name)
-            if v.type not in _TYPES:
-                raise FmuError(f"{self.name}.{name} has type {v.type}; only Real, Integer and "
-                               "Boolean are read")
-            ctype, _, getter = _TYPES[v.type]
-            buf = (ctype * 1)()
-            self.check(self._f[getter](self.c, (ctypes.c_uint * 1)(v.valueReference), 1, buf),
-                       f"reading {name}", t)
-            out.append(bool(buf[0]) if v.type == "Boolean" else buf[0])
+        """The values of ``names`` (float, int or bool by their FMI type; in their units):
+        one fmi2GetReal, fmi2GetInteger or fmi2GetBoolean per type. ``t`` (s): for messages."""
+        names = list(names)
+        groups = self._by_type(names)
+        for kind, members in groups.items():
+            if kind not in _TYPES:
+                raise FmuError(f"{self.name}.{names[members[0][0]]} has type {kind}; only Real,"
+                               " Integer and Boolean are read")
+        out: list = [None] * len(names)
+        for kind, members in groups.items():
+            ctype, _, getter = _TYPES[kind]
+            vrs = (ctypes.c_uint * len(members))(*[v.valueReference for _, v in members])
+            buf = (ctype * len(members))()
+            what = "reading " + ", ".join(names[i] for i, _ in members)
+            self.check(self._f[getter](self.c, vrs, len(members), buf), what, t)
+            for (i, _), x in zip(members, buf, strict=True):
+                out[i] = bool(x) if kind == "Boolean" else x
         return out
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """The input names, in modelDescription order (the order of :meth:`set_inputs`)."""
+        return self.file.inputs
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """The output names, in modelDescription order (the order of :meth:`get_outputs`)."""
+        return self.file.outputs
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        return self.file.parameters
+
+    def set_inputs(self, u, t: float = 0.0) -> None:
+        """Set every input by position: ``u`` holds one value per :attr:`inputs` name, in
+        their units (:meth:`set_values`; ``t``, s, for messages)."""
+        u = list(u)
+        if len(u) != len(self.inputs):
+            raise FmuError(f"{self.name} has {len(self.inputs)} inputs; {len(u)} values given")
+        if u:
+            self.set_values(dict(zip(self.inputs, u, strict=True)), t)
+
+    def get_outputs(self, t: float = 0.0) -> list:
+        """The values of every output, in :attr:`outputs` order (``t``, s, for messages)."""
+        return self.get_values(self.outputs, t)
+
+    def messages(self, status: int | None = None) -> list[str]:
+        """The texts this instance logged (of one FMI ``status`` only, if given), oldest first;
+        the last ``logbook.keep`` of them."""
+        return self.logbook.messages(self.name, status)
 
     def set_start(self, values: dict) -> None:
         """Set parameter/start values by name (:meth:`set_values`, t = 0 in messages), and
@@ -515,19 +743,31 @@ class FmuInstance:
     def set_real(self, vrs, buf, t: float) -> None:
         self.check(self.raw.set_real(self.c, vrs, len(vrs), buf), "fmi2SetReal", t)
 
-    def free(self) -> None:
+    def free(self, *, unload: bool = False) -> None:
+        """fmi2Terminate (a refusal ignored) and fmi2FreeInstance; an instance that answered
+        fmi2Fatal is left as it is (see below). The library stays loaded for the next
+        instance of the FmuFile; ``unload``: unload it (:meth:`FmuFile.unload`) if no other
+        instance of the file is alive and none was left after fmi2Fatal."""
         if self.alive:
             self.alive = False
-            if self.fatal:
-                # pythonfmu 0.7.0 has already dropped its Python objects after a Fatal status;
-                # fmi2FreeInstance would release them again and corrupt memory: leak instead
-                return
-            try:
-                self.slave.terminate()
-            except Exception:  # noqa: BLE001 - a failed FMU may refuse; we free it anyway
-                pass
-            # fmi2FreeInstance only: fmpy's freeInstance() would also unload the library
-            self.slave.fmi2FreeInstance(self.c)
+            self._free()
+            if self._own_book:
+                self.logbook.close()
+        if unload and not self.file.live:
+            self.file.unload()
+
+    def _free(self) -> None:
+        if self.fatal:
+            # pythonfmu 0.7.0 has already dropped its Python objects after a Fatal status;
+            # fmi2FreeInstance would release them again and corrupt memory: leak instead
+            return
+        try:
+            self.slave.terminate()
+        except Exception:  # noqa: BLE001 - a failed FMU may refuse; we free it anyway
+            pass
+        # fmi2FreeInstance only: fmpy's freeInstance() would also unload the library
+        self.slave.fmi2FreeInstance(self.c)
+        self.file.live -= 1
 
     def __enter__(self) -> FmuInstance:
         return self
