@@ -11,16 +11,15 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
-import fmpy
 import pytest
-from fmu_helpers import ERROR, OK, Instance, status_of
+from fmu_helpers import ERROR, OK, status_of, unzipped
 
 from quadtrack.controllers.apfpc import APFPC
 from quadtrack.controllers.stsm import STSM
 from quadtrack.fmus.blocks import entries, entry
 from quadtrack.fmus.reference import START, STEP, input_signal, reference_run
+from quadtrack.orchestration.fmu import FmuFile, FmuInstance
 
 NAMES = [s.name for s in entries()]
 I, N, S, T, E = "Instantiated", "InitializationMode", "StepComplete", "Terminated", "Error"
@@ -77,17 +76,10 @@ CASES = [(n, s, c) for n in NAMES for s in STATES for c in ALLOWED if _applicabl
 
 # -- fixtures and helpers ------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def fmus(fmu_dir, tmp_path_factory):
-    """name -> (unzip dir, model description, an instance that keeps the library loaded)."""
+def fmus(fmu_dir, tmp_path_factory) -> dict[str, FmuFile]:
+    """name -> the FmuFile of its unzip folder: the library loaded once, for every instance."""
     root = tmp_path_factory.mktemp("seq")
-    out = {}
-    for name in NAMES:
-        unzipdir = Path(fmpy.extract(str(fmu_dir / f"{name}.fmu"), str(root / name)))
-        md = fmpy.read_model_description(str(unzipdir))
-        out[name] = (unzipdir, md, Instance(unzipdir, md, "keep"))
-    yield out
-    for _, _, keep in out.values():
-        keep.free()
+    return {name: unzipped(fmu_dir / f"{name}.fmu", root / name) for name in NAMES}
 
 
 @pytest.fixture(scope="module")
@@ -109,13 +101,12 @@ def donor_blobs(fmus):
             out[name] = d.serialize(state)
             d.free_state(state)
         finally:
-            d.free(library=False)
+            d.free()
     return out
 
 
-def new(fmus, name, inst="seq") -> Instance:
-    unzipdir, md, keep = fmus[name]
-    return Instance(unzipdir, md, inst, fmu=keep.fmu)
+def new(fmus, name, inst="seq") -> FmuInstance:
+    return FmuInstance(inst, fmus[name])
 
 
 def refused(status: int) -> bool:
@@ -123,33 +114,33 @@ def refused(status: int) -> bool:
     return status >= ERROR
 
 
-def to_step_complete(inst: Instance, name: str) -> None:
-    inst.initialize(inputs=input_signal(name, START), start=START)
+def to_step_complete(inst: FmuInstance, name: str) -> None:
+    inst.initialize(START, inputs=input_signal(name, START))
     inst.set_inputs(input_signal(name, START))
-    inst.step(START, STEP)
+    inst.do_step(START, STEP)
 
 
-def bring_to(inst: Instance, name: str, state: str) -> None:
+def bring_to(inst: FmuInstance, name: str, state: str) -> None:
     """Drive a fresh instance into ``state`` through allowed calls only (Error: one refusal)."""
     if state == I:
         return
     if state == N:
-        inst.fmu.setupExperiment(startTime=START)
-        inst.fmu.enterInitializationMode()
+        inst.setup(START)
+        inst.enter_initialization_mode(START)
         return
     to_step_complete(inst, name)
     if state == T:
-        inst.fmu.terminate()
+        inst.terminate()
     elif state == E:
-        status_of(inst.fmu.enterInitializationMode)  # refused: into Error
+        status_of(inst.enter_initialization_mode)  # refused: into Error
     assert len(inst.messages(ERROR)) == (state == E)
 
 
-def snapshot(inst: Instance, state: str):
+def snapshot(inst: FmuInstance, state: str):
     """What a refused call must not change: every variable (Terminated: no FMU state there), or
     the whole serialized FMU state except the call-sequence state and the error text."""
     if state == T:
-        return inst.get(_reals(inst))
+        return inst.get_values(_reals(inst))
     st = inst.get_state()
     data = json.loads(inst.serialize(st).rstrip(b"\0"))
     inst.free_state(st)
@@ -158,42 +149,46 @@ def snapshot(inst: Instance, state: str):
     return data
 
 
-def _reals(inst: Instance) -> list[str]:
-    return [v.name for v in inst.md.modelVariables if v.type == "Real"]
+def _reals(inst: FmuInstance) -> list[str]:
+    return [v.name for v in inst.file.md.modelVariables if v.type == "Real"]
 
 
-def phase_of(inst: Instance) -> str:
+def phase_of(inst: FmuInstance) -> str:
     st = inst.get_state()
     data = json.loads(inst.serialize(st).rstrip(b"\0"))
     inst.free_state(st)
     return STATES[data["phase"]]
 
 
-def make_call(inst: Instance, name: str, call: str, donor: bytes) -> int:
+LIFE_CYCLE = {"enterInitializationMode": "enter_initialization_mode",
+              "exitInitializationMode": "exit_initialization_mode", "terminate": "terminate",
+              "reset": "reset"}  # the FmuInstance method of each call
+
+
+def make_call(inst: FmuInstance, name: str, call: str, donor: bytes) -> int:
     """Run one call; its FMI status."""
-    fmu = inst.fmu
     block = entry(name).block
     if call == "setupExperiment":
-        return status_of(fmu.setupExperiment, startTime=START)
-    if call in ("enterInitializationMode", "exitInitializationMode", "terminate", "reset"):
-        return status_of(getattr(fmu, call))
+        return status_of(inst.setup, START)
+    if call in LIFE_CYCLE:
+        return status_of(getattr(inst, LIFE_CYCLE[call]))
     if call == "doStep":
-        return status_of(inst.step, START + STEP, STEP)
+        return status_of(inst.do_step, START + STEP, STEP)
     if call == "set_fixed":
-        return status_of(inst.set, dict([FIXED[name]]))
+        return status_of(inst.set_values, dict([FIXED[name]]))
     if call == "set_tunable":
-        return status_of(inst.set, dict([TUNABLE[name]]))
+        return status_of(inst.set_values, dict([TUNABLE[name]]))
     if call == "set_input":
         return status_of(inst.set_inputs, input_signal(name, 0.5))
     if call == "set_output":
-        return status_of(inst.set, {block.output_names[0]: 1.0})
+        return status_of(inst.set_values, {block.output_names[0]: 1.0})
     if call == "get":
-        return status_of(inst.get, block.output_names)
+        return status_of(inst.get_values, block.output_names)
     if call == "getFMUstate":
         got = []
-        status = status_of(lambda: got.append(fmu.getFMUstate()))
+        status = inst.status_of(lambda: got.append(inst.get_state()))
         if got:
-            fmu.freeFMUstate(got[0])
+            inst.free_state(got[0])
         return status
     blob = donor if call == "setFMUstate" else GARBAGE
     st = inst.deserialize(blob)  # a class-level decode: never fails
@@ -224,14 +219,14 @@ def expected_refusal(name: str, inst: str, call: str, state: str) -> str:
     return head + f"{fmi} is not allowed in state {state} ({hint})"
 
 
-def assert_working(inst: Instance, name: str, references) -> None:
+def assert_working(inst: FmuInstance, name: str, references) -> None:
     """After fmi2Reset: an initialization and three steps give the in-process model's outputs."""
-    inst.initialize(inputs=input_signal(name, START), start=START)
+    inst.initialize(START, inputs=input_signal(name, START))
     got = [inst.get_outputs()]
     for k in range(3):
         t = START + k * STEP
         inst.set_inputs(input_signal(name, t))
-        inst.step(t, (START + (k + 1) * STEP) - t)
+        inst.do_step(t, (START + (k + 1) * STEP) - t)
         got.append(inst.get_outputs())
     assert got == references[name]
     assert not inst.messages(ERROR)
@@ -253,8 +248,8 @@ def test_call_in_state(fmus, references, donor_blobs, name, state, call):
             if after != T:
                 assert phase_of(inst) == after
             else:  # Terminated: values can be read, nothing steps
-                assert status_of(inst.get, _reals(inst)) == OK
-                assert refused(status_of(inst.step, START + STEP, STEP))
+                assert status_of(inst.get_values, _reals(inst)) == OK
+                assert refused(status_of(inst.do_step, START + STEP, STEP))
             return
         want = expected_refusal(name, "seq", call, state)
         assert len(new_errors) == 1, new_errors
@@ -264,17 +259,17 @@ def test_call_in_state(fmus, references, donor_blobs, name, state, call):
         # in Error now: no step (every time) until fmi2Reset
         for _ in range(2):
             n = len(inst.messages(ERROR))
-            assert refused(status_of(inst.step, START + STEP, STEP))
+            assert refused(status_of(inst.do_step, START + STEP, STEP))
             msg = inst.messages(ERROR)[n:]
             assert len(msg) == 1 and msg[0].startswith(
                 f"{name} 'seq': fmi2DoStep is not allowed in state Error (no step after the "
                 "error \""), msg
             assert "fmi2Reset clears it" in msg[0]
         assert status_of(inst.reset) == OK
-        inst.logs.clear()
+        inst.logbook.clear(inst.name)
         assert_working(inst, name, references)
     finally:
-        inst.free(library=False)
+        inst.free()
 
 
 def test_the_matrix_covers_every_state_and_call():
@@ -293,21 +288,21 @@ def test_fixed_mass_change_mid_run_is_refused_and_keeps_the_state(fmus, referenc
         u = [6.0] + [0.0] * 9  # thrust above the weight (4.9 N): it climbs
         for k in range(500):
             inst.set_inputs(u)
-            inst.step(k * STEP, STEP)
-        before = inst.get(["x", "z", "vz"])
+            inst.do_step(k * STEP, STEP)
+        before = inst.get_values(["x", "z", "vz"])
         assert before[1] > 1.6 and before[2] > 0.5  # moved away from z0 = 1.5, vz = 0
-        assert refused(status_of(inst.set, {"m": 0.5}))
+        assert refused(status_of(inst.set_values, {"m": 0.5}))
         assert inst.messages(ERROR) == ["QuadrotorPlant 'plant': parameter m is fixed; it can "
                                         "only be set before fmi2ExitInitializationMode"]
-        assert inst.get(["x", "z", "vz"]) == before
-        assert inst.get(["m"]) == [0.5]  # the default was never replaced (0.5 is it)
-        assert refused(status_of(inst.step, 500 * STEP, STEP))
-        assert inst.get(["x", "z", "vz"]) == before
+        assert inst.get_values(["x", "z", "vz"]) == before
+        assert inst.get_values(["m"]) == [0.5]  # the default was never replaced (0.5 is it)
+        assert refused(status_of(inst.do_step, 500 * STEP, STEP))
+        assert inst.get_values(["x", "z", "vz"]) == before
         assert status_of(inst.reset) == OK
-        inst.logs.clear()
+        inst.logbook.clear(inst.name)
         assert_working(inst, "QuadrotorPlant", references)
     finally:
-        inst.free(library=False)
+        inst.free()
 
 
 def _stsm_run(changed_at: int | None, gains: dict[str, float], steps: int):
@@ -332,19 +327,19 @@ def test_tunable_stsm_gains_change_mid_run_keeping_the_state(fmus):
     gains = {"k1": 0.9, "k2": 2.0, "filter_wn": 30.0}
     inst = new(fmus, name, "stsm")
     try:
-        inst.initialize(inputs=input_signal(name, START), start=START)
+        inst.initialize(START, inputs=input_signal(name, START))
         got = []
         for k in range(steps):
             t = START + k * STEP
             if k == k_change:
-                assert status_of(inst.set, gains) == OK
-                assert inst.get(list(gains)) == list(gains.values())
+                assert status_of(inst.set_values, gains) == OK
+                assert inst.get_values(list(gains)) == list(gains.values())
             inst.set_inputs(input_signal(name, t))
             got.append(inst.get_outputs())
-            inst.step(t, (START + (k + 1) * STEP) - t)
+            inst.do_step(t, (START + (k + 1) * STEP) - t)
         assert not inst.messages(ERROR)
     finally:
-        inst.free(library=False)
+        inst.free()
     want = _stsm_run(k_change, gains, steps)
     assert got == want
     unchanged = _stsm_run(None, {}, steps)
@@ -363,17 +358,17 @@ def test_tunable_change_that_breaks_a_relation_is_refused_and_changes_nothing(fm
         to_step_complete(inst, name)
         for k in range(1, 50):
             inst.set_inputs(input_signal(name, k * STEP))
-            inst.step(k * STEP, STEP)
+            inst.do_step(k * STEP, STEP)
         names = ["rho_d", "k", "b"]
-        before, y_before = inst.get(names), inst.get_outputs()
-        assert refused(status_of(inst.set, {"k": 11.0, "rho_d": 0.5}))  # rho_min = 0.9589
+        before, y_before = inst.get_values(names), inst.get_outputs()
+        assert refused(status_of(inst.set_values, {"k": 11.0, "rho_d": 0.5}))  # rho_min = 0.9589
         errors = inst.messages(ERROR)
         assert errors == [f"{name} 'apf' at t={50 * STEP:.9g} s: parameter rho_min=0.9589 must "
                           f"be < rho_d=0.5 ({name}); the value was not applied"]
-        assert inst.get(names) == before and inst.get_outputs() == y_before
-        assert refused(status_of(inst.step, 50 * STEP, STEP))
+        assert inst.get_values(names) == before and inst.get_outputs() == y_before
+        assert refused(status_of(inst.do_step, 50 * STEP, STEP))
     finally:
-        inst.free(library=False)
+        inst.free()
 
 
 def test_tunable_apfpc_change_updates_the_calculated_b_and_keeps_d_hat(fmus):
@@ -381,24 +376,24 @@ def test_tunable_apfpc_change_updates_the_calculated_b_and_keeps_d_hat(fmus):
     inst = new(fmus, name, "apf2")
     model = APFPC()
     try:
-        inst.initialize(inputs=input_signal(name, START), start=START)
+        inst.initialize(START, inputs=input_signal(name, START))
         for k in range(200):
             t = k * STEP
             if k == 100:
-                assert status_of(inst.set, {"k": 12.0, "rho_d": 2.5}) == OK
+                assert status_of(inst.set_values, {"k": 12.0, "rho_d": 2.5}) == OK
                 state = model.get_state()
                 model = APFPC(k=12.0, rho_d=2.5)
                 model.set_state(state)
             u = input_signal(name, t)
             inst.set_inputs(u)
             assert inst.get_outputs() == model.outputs(t, u)
-            inst.step(t, STEP)
+            inst.do_step(t, STEP)
             model.advance(t, u, STEP)
-        assert inst.get(["b"]) == [model.b] and model.b != APFPC().b
+        assert inst.get_values(["b"]) == [model.b] and model.b != APFPC().b
         assert any(abs(d) > 1e-6 for d in model.d_hat)
         assert not inst.messages(ERROR)
     finally:
-        inst.free(library=False)
+        inst.free()
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -425,17 +420,17 @@ def test_wrong_shaped_states_are_refused_and_a_valid_one_restores(fmus, donor_bl
             ), errors
             assert errors[0].endswith("; nothing was changed")
             assert inst.get_outputs() == y
-            assert refused(status_of(inst.step, START + STEP, STEP))
+            assert refused(status_of(inst.do_step, START + STEP, STEP))
             assert status_of(inst.reset) == OK
             n_errors = len(inst.messages(ERROR))
             st = inst.deserialize(donor_blobs[name])
             assert status_of(inst.set_state, st) == OK  # a valid state brings StepComplete
             inst.free_state(st)
             inst.set_inputs(input_signal(name, START + STEP))
-            assert status_of(inst.step, START + STEP, STEP) == OK
+            assert status_of(inst.do_step, START + STEP, STEP) == OK
             assert len(inst.messages(ERROR)) == n_errors
         finally:
-            inst.free(library=False)
+            inst.free()
 
 
 # -- fmpy simulate with a bad start value --------------------------------------------------------
@@ -471,7 +466,7 @@ def test_variable_tables_and_model_description_say_fixed_or_tunable(fmus):
     md = variables_markdown()
     for spec in entries():
         block = spec.block
-        var = {v.name: v for v in fmus[spec.name][1].modelVariables}
+        var = {v.name: v for v in fmus[spec.name].md.modelVariables}
         for p in block.parameters:
             kind = "tunable" if p.tunable else "fixed"
             assert f"| `{p.name}` | {kind} parameter ({p.kind}) |" in md, p.name

@@ -23,15 +23,7 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 from fmpy.validation import validate_fmu
-from fmu_helpers import (
-    DISCARD,
-    ERROR,
-    FATAL,
-    OK,
-    FMICallException,
-    Instance,
-    status_of,
-)
+from fmu_helpers import DISCARD, ERROR, FATAL, OK, status_of, unzipped
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -41,12 +33,12 @@ from quadtrack.controllers.apfpc import apf_b
 from quadtrack.fmus.blocks import entries, entry
 from quadtrack.fmus.build import tree_digest
 from quadtrack.fmus.reference import START, STEP, STOP, input_signal, reference_run
+from quadtrack.orchestration.fmu import FmuError, FmuFile, FmuInstance
 from quadtrack.plant.disturbance import Disturbance
 from quadtrack.plant.quadrotor import Quadrotor
 from quadtrack.plant.target import AERIAL, Target
 
 ROOT = Path(__file__).resolve().parent.parent
-TESTS = Path(__file__).resolve().parent
 NAMES = [s.name for s in entries()]
 WITH_INPUTS = [n for n in NAMES if entry(n).block.inputs]
 CONTROLLERS = [s.name for s in entries() if s.block.kind == "controller"]
@@ -55,15 +47,12 @@ N_REF = int(round((STOP - START) / STEP))
 
 # -- fixtures ------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def fmus(fmu_dir, tmp_path_factory):
-    """name -> (unzip dir, model description), each FMU extracted once."""
+def fmus(fmu_dir, tmp_path_factory) -> dict[str, FmuFile]:
+    """name -> the FmuFile of its unzip folder, each FMU extracted once (here) and its
+    library loaded once for all the instances of this module."""
     root = tmp_path_factory.mktemp("unzipped")
     assert str(root).isascii() and not any(c in str(root) for c in "+#% ")  # pythonfmu URIs
-    out = {}
-    for name in NAMES:
-        unzipdir = fmpy.extract(str(fmu_dir / f"{name}.fmu"), str(root / name))
-        out[name] = (Path(unzipdir), fmpy.read_model_description(str(unzipdir)))
-    return out
+    return {name: unzipped(fmu_dir / f"{name}.fmu", root / name) for name in NAMES}
 
 
 @pytest.fixture(scope="module")
@@ -72,9 +61,8 @@ def references():
     return {name: reference_run(entry(name)) for name in NAMES}
 
 
-def new(fmus, name, inst="i", **kw) -> Instance:
-    unzipdir, md = fmus[name]
-    return Instance(unzipdir, md, inst, **kw)
+def new(fmus, name, inst="i", **kw) -> FmuInstance:
+    return FmuInstance(inst, fmus[name], **kw)
 
 
 def u0(name, t=START):
@@ -91,15 +79,15 @@ def grid(k: int) -> tuple[float, float]:
     return t, (START + (k + 1) * STEP) - t
 
 
-def run_reference_inputs(inst: Instance, name: str, steps: int):
+def run_reference_inputs(inst: FmuInstance, name: str, steps: int):
     """Initialize with the reference inputs at START, then ``steps`` steps on fmpy's grid;
     the outputs at every communication point."""
-    inst.initialize(inputs=u0(name), start=START)
+    inst.initialize(START, inputs=u0(name))
     out = [inst.get_outputs()]
     for k in range(steps):
         t, h = grid(k)
         inst.set_inputs(input_signal(name, t))
-        inst.step(t, h)
+        inst.do_step(t, h)
         out.append(inst.get_outputs())
     return out
 
@@ -126,7 +114,7 @@ def _unit(unit: str) -> str | None:
 @pytest.mark.parametrize("name", NAMES)
 def test_model_description_is_the_block_contract(fmus, name):
     block = entry(name).block
-    md = fmus[name][1]
+    md = fmus[name].md
     var = {v.name: v for v in md.modelVariables}
     expected = {*block.input_names, *block.output_names, *block.parameter_names,
                 *(s.name for s, _ in block.calculated)}
@@ -212,10 +200,10 @@ def test_low_level_outputs_equal_the_in_process_model_bit_for_bit(fmus, referenc
 def test_plant_outputs_at_t0_are_its_initial_state(fmus):
     x0 = {"x0": 1.25, "y0": -2.0, "z0": 3.5, "phi0": 0.1, "theta0": -0.3, "psi0": 2.5}
     with new(fmus, "QuadrotorPlant", "p0") as inst:
-        inst.initialize(params=x0, start=0.4)
+        inst.initialize(0.4, x0)
         y = inst.get_outputs()
         inst.set_inputs(u0("QuadrotorPlant", 0.4))
-        inst.step(0.4, STEP)
+        inst.do_step(0.4, STEP)
         y1 = inst.get_outputs()
     assert y == [1.25, -2.0, 3.5, 0.0, 0.0, 0.0, 0.1, -0.3, 2.5, 0.0, 0.0, 0.0]
     assert y1 == step(Quadrotor(**x0), 0.4, u0("QuadrotorPlant", 0.4), STEP)
@@ -229,9 +217,9 @@ def test_plant_outputs_at_t0_are_its_initial_state(fmus):
 def test_source_outputs_at_t0_are_the_function_at_t0(fmus, name, model, params):
     t0 = 0.7
     with new(fmus, name, "src") as inst:
-        inst.initialize(params=params, start=t0)
+        inst.initialize(t0, params)
         y = inst.get_outputs()
-        inst.step(t0, 0.25)
+        inst.do_step(t0, 0.25)
         y1 = inst.get_outputs()
     assert y == model(**params).outputs(t0, [])
     assert y1 == model(**params).outputs(t0 + 0.25, [])
@@ -245,12 +233,12 @@ def test_controller_outputs_at_t0_follow_inputs_set_in_initialization(fmus, name
               "TargetEstimator": {"sigma_meas": 0.2}}.get(name, {"rho_d": 1.7})
     u = input_signal(name, 0.37)
     with new(fmus, name, "c0") as inst:
-        inst.initialize(params=params, inputs=u, start=0.37)
+        inst.initialize(0.37, params, inputs=u)
         y = inst.get_outputs()
         again = inst.get_outputs()  # reading is provisional: it changes no state
-        inst.step(0.37, STEP)
+        inst.do_step(0.37, STEP)
         y1 = inst.get_outputs()
-        calc = inst.get([s.name for s, _ in spec.block.calculated])
+        calc = inst.get_values([s.name for s, _ in spec.block.calculated])
         assert not inst.messages(ERROR)
     model = cls(**params)
     assert y == again == model.outputs(0.37, u)
@@ -264,12 +252,12 @@ def test_controller_outputs_at_t0_follow_inputs_set_in_initialization(fmus, name
 # -- isolation -----------------------------------------------------------------------------------
 def _slave_module(fmus, name: str):
     """The slave module pythonfmu imported for FMU ``name`` (its name carries the code hash)."""
-    unzipdir = fmus[name][0]
+    unzipdir = fmus[name].unzipdir
     return sys.modules[(unzipdir / "resources" / "slavemodule.txt").read_text().strip()]
 
 
 def _resource_dirs(fmus) -> set[str]:
-    return {str(unzipdir / "resources") for unzipdir, _ in fmus.values()}
+    return {str(f.unzipdir / "resources") for f in fmus.values()}
 
 
 def test_different_fmus_coexist_interleaved(fmus, references):
@@ -285,7 +273,7 @@ def test_different_fmus_coexist_interleaved(fmus, references):
             t, h = grid(k)
             for inst, n in zip(insts, names, strict=True):
                 inst.set_inputs(input_signal(n, t))
-                inst.step(t, h)
+                inst.do_step(t, h)
                 got[n].append(inst.get_outputs())
     finally:
         for inst in insts:
@@ -336,9 +324,8 @@ def test_two_builds_of_one_fmu_from_different_code_coexist(fmus, fmu_dir, tmp_pa
     module = _rebuilt_with_edit(fmu_dir / "QuadrotorPlant.fmu", variant,
                                 "resources/qtcode/plant/quadrotor.py",
                                 b'Parameter("g", 9.8,', b'Parameter("g", 9.81,')
-    unzipdir = Path(fmpy.extract(str(variant), str(tmp_path / "variant")))
     a = new(fmus, "QuadrotorPlant", "original")
-    b = Instance(unzipdir, fmus["QuadrotorPlant"][1], "variant")
+    b = FmuInstance("variant", unzipped(variant, tmp_path / "variant"))
     ma, mb = Quadrotor(), Quadrotor(g=9.81)
     try:
         a.initialize()
@@ -348,10 +335,10 @@ def test_two_builds_of_one_fmu_from_different_code_coexist(fmus, fmu_dir, tmp_pa
             u = input_signal("QuadrotorPlant", t)
             for inst in (a, b):
                 inst.set_inputs(u)
-                inst.step(t, h)
+                inst.do_step(t, h)
             assert a.get_outputs() == step(ma, t, u, h)
             assert b.get_outputs() == step(mb, t, u, h)
-        assert a.get(["g"]) == [9.8] and b.get(["g"]) == [9.81]
+        assert a.get_values(["g"]) == [9.8] and b.get_values(["g"]) == [9.81]
     finally:
         a.free()
         b.free()
@@ -365,18 +352,18 @@ def test_two_instances_with_different_parameters_keep_their_own_state(fmus):
     a, b = new(fmus, "QuadrotorPlant", "pa"), new(fmus, "QuadrotorPlant", "pb")
     ma, mb = Quadrotor(**pa), Quadrotor(**pb)
     try:
-        a.initialize(params=pa)
-        b.initialize(params=pb)
+        a.initialize(values=pa)
+        b.initialize(values=pb)
         for k in range(200):
             t = k * STEP
             u = input_signal("QuadrotorPlant", t)
             a.set_inputs(u)
             b.set_inputs(u)
-            a.step(t, STEP)
-            b.step(t, STEP)
+            a.do_step(t, STEP)
+            b.do_step(t, STEP)
             assert a.get_outputs() == step(ma, t, u, STEP)
             assert b.get_outputs() == step(mb, t, u, STEP)
-        assert a.get(["m", "z0"]) == [0.5, 1.5] and b.get(["m", "z0"]) == [0.8, 2.0]
+        assert a.get_values(["m", "z0"]) == [0.5, 1.5] and b.get_values(["m", "z0"]) == [0.8, 2.0]
         assert a.get_outputs() != b.get_outputs()
     finally:
         a.free()
@@ -456,16 +443,17 @@ def test_fmu_runs_in_a_host_without_quadtrack(fmu_dir, tmp_path):
 
 _MODIFIED_CHECK = textwrap.dedent("""
     import json, sys
-    sys.path.insert(0, sys.argv[1])
     import fmpy
     import quadtrack.plant  # a host that has its own model package imported
-    from fmu_helpers import Instance, InstantiationError
-    unzipdir = fmpy.extract(sys.argv[2], sys.argv[3])
+    from quadtrack.orchestration.fmu import FmuError, FmuFile, FmuInstance, LogBook
+    unzipdir = fmpy.extract(sys.argv[1], sys.argv[2])
+    book = LogBook()
     try:
-        Instance(unzipdir, None, "modified").free()
+        FmuInstance("modified", FmuFile(unzipdir), book).free()
         result = {"raised": False, "logs": []}
-    except InstantiationError as exc:
-        result = {"raised": True, "logs": [[r.status, r.message] for r in exc.logs]}
+    except FmuError as exc:
+        assert "failed to instantiate" in str(exc), exc  # not a load or archive problem
+        result = {"raised": True, "logs": [[s, m] for s, _, m in book.entries["modified"]]}
     print(json.dumps(result))
 """)
 
@@ -483,7 +471,7 @@ def test_fmu_with_modified_model_code_refuses_to_instantiate(fmu_dir, tmp_path):
             if item.filename == edited:
                 data += b"\n# an innocent-looking edit\n"
             zout.writestr(item, data)
-    proc = subprocess.run([sys.executable, "-c", _MODIFIED_CHECK, str(TESTS), str(dst),
+    proc = subprocess.run([sys.executable, "-c", _MODIFIED_CHECK, str(dst),
                            str(tmp_path / "unzipped")], capture_output=True, text=True,
                           timeout=120, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
@@ -492,7 +480,7 @@ def test_fmu_with_modified_model_code_refuses_to_instantiate(fmu_dir, tmp_path):
     text = " ".join(m for _, m in result["logs"])
     assert "packaged model code" in text and "does not match the build" in text, text
     # and the unmodified copy instantiates fine in a fresh process
-    proc = subprocess.run([sys.executable, "-c", _MODIFIED_CHECK, str(TESTS), str(src),
+    proc = subprocess.run([sys.executable, "-c", _MODIFIED_CHECK, str(src),
                            str(tmp_path / "original")], capture_output=True, text=True,
                           timeout=120, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
@@ -517,17 +505,17 @@ def test_get_set_and_serialized_state_reproduce_a_step_bit_for_bit(fmus, referen
         run_reference_inputs(inst, name, k)
         state = inst.get_state()
         inst.set_inputs(u)
-        inst.step(t, h)
+        inst.do_step(t, h)
         first = inst.get_outputs()
-        inst.step(*grid(k + 1))
+        inst.do_step(*grid(k + 1))
         first2 = inst.get_outputs()
         assert first == list(references[name][2][k + 1])
 
         inst.set_state(state)
         inst.set_inputs(u)
-        inst.step(t, h)
+        inst.do_step(t, h)
         assert inst.get_outputs() == first
-        inst.step(*grid(k + 1))
+        inst.do_step(*grid(k + 1))
         assert inst.get_outputs() == first2
 
         blob = inst.serialize(state)
@@ -535,10 +523,10 @@ def test_get_set_and_serialized_state_reproduce_a_step_bit_for_bit(fmus, referen
         restored = inst.deserialize(blob)
         for j in range(5):  # wander off first
             inst.set_inputs(input_signal(name, 1.5 + j * STEP))
-            inst.step(*grid(k + 2 + j))
+            inst.do_step(*grid(k + 2 + j))
         inst.set_state(restored)
         inst.set_inputs(u)
-        inst.step(t, h)
+        inst.do_step(t, h)
         assert inst.get_outputs() == first
 
         # a serialized state also moves to another (fresh) instance of the FMU
@@ -546,7 +534,7 @@ def test_get_set_and_serialized_state_reproduce_a_step_bit_for_bit(fmus, referen
         moved = other.deserialize(blob)
         other.set_state(moved)
         other.set_inputs(u)
-        other.step(t, h)
+        other.do_step(t, h)
         assert other.get_outputs() == first
         for s, owner in ((state, inst), (restored, inst), (moved, other)):
             owner.free_state(s)
@@ -564,22 +552,22 @@ def test_reset_returns_to_the_initial_state(fmus, name):
     changed = {p.name: (p.default + 1) if p.kind == "Real" else p.default}
     inst, fresh = new(fmus, name, "reset"), new(fmus, name, "fresh")
     try:
-        inst.initialize(params=changed, inputs=u0(name, 0.3), start=0.3)
+        inst.initialize(0.3, changed, inputs=u0(name, 0.3))
         for j in range(30):
             inst.set_inputs(input_signal(name, 0.3 + j * STEP))
-            inst.step(0.3 + j * STEP, STEP)
+            inst.do_step(0.3 + j * STEP, STEP)
         if block.inputs:  # make it a failed instance too
             bad = input_signal(name, 0.4)
             bad[0] = math.nan
             inst.set_inputs(bad)
-            assert status_of(inst.step, 0.33, STEP) == ERROR
-            assert status_of(inst.step, 0.33, STEP) == ERROR
+            assert status_of(inst.do_step, 0.33, STEP) == ERROR
+            assert status_of(inst.do_step, 0.33, STEP) == ERROR
         assert status_of(inst.reset) == OK
-        inst.fmu.enterInitializationMode()  # values can be read from initialization on
+        inst.enter_initialization_mode()  # values can be read from initialization on
         reals = [q for q in block.parameters if q.kind == "Real"]
         ints = [q for q in block.parameters if q.kind == "Integer"]
-        assert inst.get(q.name for q in reals) == [q.default for q in reals]
-        assert inst.get_int(q.name for q in ints) == [q.default for q in ints]
+        assert inst.get_values(q.name for q in reals) == [q.default for q in reals]
+        assert inst.get_values(q.name for q in ints) == [q.default for q in ints]
         inst.reset()
         got = run_reference_inputs(inst, name, 50)
         want = run_reference_inputs(fresh, name, 50)
@@ -600,28 +588,29 @@ def _rss_mb() -> float:
 
 def test_1000_instantiate_free_cycles_per_fmu_do_not_grow_memory(fmus, capsys):
     """fmi2Instantiate/fmi2FreeInstance with the library loaded once (how a master reuses an
-    FMU); the warm-up cycles also load and unload the library each time."""
+    FMU); the warm-up cycles also load the library anew each time (``free(unload=True)``: a
+    pythonfmu library is dropped by the FmuFile but stays in the process, see fmu.py)."""
     report, total = [], 0.0
     t_all = time.perf_counter()
     for name in NAMES:
         u = u0(name)
 
-        def cycle(shared, name=name, u=u):
-            inst = new(fmus, name, "cyc", fmu=shared)
+        def cycle(unload, name=name, u=u):
+            inst = new(fmus, name, "cyc")
             inst.initialize(inputs=u)
-            inst.step(0.0, STEP)
+            inst.do_step(0.0, STEP)
             assert finite(inst.get_outputs())
-            inst.free(library=shared is None)
+            inst.free(unload=unload)
 
         for _ in range(50):
-            cycle(None)
-        keep = new(fmus, name, "keep")
+            cycle(True)
+        keep = new(fmus, name, "keep")  # keeps the library of fmus[name] loaded
         try:
-            cycle(keep.fmu)
+            cycle(False)
             before = _rss_mb()
             t0 = time.perf_counter()
             for _ in range(1000):
-                cycle(keep.fmu)
+                cycle(False)
             growth = _rss_mb() - before
             dt = time.perf_counter() - t0
         finally:
@@ -647,12 +636,12 @@ def test_non_finite_inputs_are_discarded_with_an_error_naming_them(fmus, name):
             inst.initialize(inputs=u0(name))
             for j in range(3):
                 inst.set_inputs(input_signal(name, j * STEP))
-                inst.step(j * STEP, STEP)
+                inst.do_step(j * STEP, STEP)
             before = inst.get_outputs()
             u = input_signal(name, 3 * STEP)
             u[i] = bad
             inst.set_inputs(u)
-            assert status_of(inst.step, 3 * STEP, STEP) == ERROR
+            assert status_of(inst.do_step, 3 * STEP, STEP) == ERROR
             errors = inst.messages(ERROR)
             assert len(errors) == 1, errors
             assert f"input {names[i]}={bad!r} is not finite" in errors[0], errors
@@ -662,7 +651,7 @@ def test_non_finite_inputs_are_discarded_with_an_error_naming_them(fmus, name):
             assert status_of(inst.set_inputs, input_signal(name, 3 * STEP)) == ERROR
             assert inst.messages(ERROR)[-1] == (f"{name} 'bad{i}': fmi2SetReal is not allowed in "
                                                 "state Error (call fmi2Reset first)")
-            assert status_of(inst.step, 3 * STEP, STEP) == ERROR
+            assert status_of(inst.do_step, 3 * STEP, STEP) == ERROR
             assert "fmi2Reset clears it" in inst.messages(ERROR)[-1]
             assert inst.get_outputs() == before and finite(before)
 
@@ -688,18 +677,19 @@ def test_invalid_parameters_are_logged_and_the_instance_refuses_to_step(
         fmus, name, param, value, text, applied):
     p = {q.name: q for q in entry(name).block.parameters}[param]
     with new(fmus, name, "param") as inst:
-        inst.fmu.setupExperiment(startTime=0.0)
-        inst.fmu.enterInitializationMode()
+        inst.setup(0.0)
+        inst.enter_initialization_mode()
         # a value invalid alone is refused by the setter (fmi2Error through the FMI front,
         # fmus/shim/); one that breaks a relation when the model is built
-        assert status_of(inst.set, {param: value}) == (OK if applied else ERROR)
+        assert status_of(inst.set_values, {param: value}) == (OK if applied else ERROR)
         if applied:  # valid alone: refused when the model is built, here by this read
-            assert status_of(inst.get, [param]) == ERROR
+            assert status_of(inst.get_values, [param]) == ERROR
         else:
-            read = inst.get_int([param])[0] if p.kind == "Integer" else inst.get([param])[0]
+            read = inst.get_values([param])[0]  # an int for an Integer
+            assert type(read) is (int if p.kind == "Integer" else float)
             assert read == p.default
         # in Error since that refusal: initialization cannot end, inputs are refused
-        assert status_of(inst.fmu.exitInitializationMode) == ERROR
+        assert status_of(inst.exit_initialization_mode) == ERROR
         assert inst.messages(ERROR)[-1] == (f"{name} 'param': fmi2ExitInitializationMode is not "
                                             "allowed in state Error (call fmi2Reset first)")
         if entry(name).block.inputs:
@@ -708,31 +698,31 @@ def test_invalid_parameters_are_logged_and_the_instance_refuses_to_step(
         assert errors and text in errors[0], errors
         assert f"{name} 'param' at t=0 s" in errors[0]
         assert applied or "the value was not applied" in errors[0]
-        assert status_of(inst.step, 0.0, STEP) == ERROR
+        assert status_of(inst.do_step, 0.0, STEP) == ERROR
         assert "no step after the error" in inst.messages(ERROR)[-1]
         assert errors[0] in inst.messages(ERROR)[-1]  # it names the first error
         assert finite(inst.get_outputs())
-        assert status_of(inst.step, 0.0, STEP) == ERROR  # still
+        assert status_of(inst.do_step, 0.0, STEP) == ERROR  # still
 
 
 def test_diverging_plant_step_is_discarded_keeping_the_state_and_a_smaller_step_works(fmus):
     level = {"phi0": 0.0, "theta0": 0.0}  # level: the pitch torque drives θ alone
     u = [4.9, 0.0, 1000.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # U3 = 1 kN·m: θ̈ ≈ 2.5e5 rad/s²
     with new(fmus, "QuadrotorPlant", "div") as inst:
-        inst.initialize(params=level)
+        inst.initialize(values=level)
         inst.set_inputs(input_signal("QuadrotorPlant", 0.0))
-        inst.step(0.0, STEP)
+        inst.do_step(0.0, STEP)
         before = inst.get_outputs()
         inst.set_inputs(u)
-        assert status_of(inst.step, STEP, 1e-2) == DISCARD
+        assert status_of(inst.do_step, STEP, 1e-2) == DISCARD
         assert inst.get_outputs() == before
         discards = inst.messages(DISCARD)
-        assert len(discards) == 1 and not inst.messages(ERROR), inst.logs
+        assert len(discards) == 1 and not inst.messages(ERROR), inst.messages()
         assert "state theta=" in discards[0] and "left |theta| < pi/2" in discards[0], discards
         assert f"'div' step t={STEP:.9g} s, h=0.01 s discarded" in discards[0], discards
-        assert status_of(inst.step, STEP, 1e-4) == OK  # the master retries smaller
+        assert status_of(inst.do_step, STEP, 1e-4) == OK  # the master retries smaller
         after = inst.get_outputs()
-        assert status_of(inst.step, STEP + 1e-4, 1e-4) == OK  # and goes on
+        assert status_of(inst.do_step, STEP + 1e-4, 1e-4) == OK  # and goes on
         model = Quadrotor(**level)
         model.advance(0.0, input_signal("QuadrotorPlant", 0.0), STEP)
         assert after == step(model, STEP, u, 1e-4) and finite(after)
@@ -767,9 +757,10 @@ def scenario(draw, name):
     return params, steps, draw(st.booleans())
 
 
-def _check(status_or_call, *args):
-    """Run an FMI call; return its status, failing on fmi2Fatal or anything but FMI errors."""
-    status = status_of(status_or_call, *args)
+def _check(inst: FmuInstance, call, *args):
+    """Run ``call`` (FMI calls of ``inst``); its status, failing on fmi2Fatal or anything but
+    FMI errors."""
+    status = inst.status_of(call, *args)
     assert status in (OK, 1, DISCARD, ERROR), status
     return status
 
@@ -783,39 +774,38 @@ def test_random_abuse_never_kills_the_instance_or_the_process(fmus, name):
     @given(case=scenario(name))
     def run(case):
         params, steps, use_state = case
-        inst = new(fmus, name, "hyp", fmu=keep.fmu)
+        inst = new(fmus, name, "hyp")  # on the library that keep holds loaded
         try:
-            fmu = inst.fmu
-            _check(fmu.setupExperiment, None, 0.0)
-            _check(fmu.enterInitializationMode)
-            _check(inst.set, params)
-            _check(fmu.exitInitializationMode)
+            _check(inst, inst.setup, 0.0)
+            _check(inst, inst.enter_initialization_mode)
+            _check(inst, inst.set_values, params)
+            _check(inst, inst.exit_initialization_mode)
             y = []
-            _check(lambda: y.append(inst.get_outputs()))
+            _check(inst, lambda: y.append(inst.get_outputs()))
             t, state = 0.0, None
             for k, (u, h) in enumerate(steps):
                 if use_state and k == 1:
                     state = inst.get_state()
-                _check(inst.set_inputs, u)
-                status = _check(inst.step, t, h)
+                _check(inst, inst.set_inputs, u)
+                status = _check(inst, inst.do_step, t, h)
                 y.clear()
                 # Error where the outputs cannot be computed; a read with OK is never NaN/inf
-                if _check(lambda: y.append(inst.get_outputs())) == OK:
+                if _check(inst, lambda: y.append(inst.get_outputs())) == OK:
                     assert finite(y[0]), (u, h, y[0])
                 if status == OK:
                     t += h
             if state is not None:
-                _check(inst.set_state, state)
-                _check(inst.free_state, state)
+                _check(inst, inst.set_state, state)
+                _check(inst, inst.free_state, state)
             # whatever happened, fmi2Reset gives a working instance back
-            assert _check(inst.reset) == OK
+            assert _check(inst, inst.reset) == OK
             inst.initialize(inputs=u0(name))
             inst.set_inputs(u0(name))
-            assert status_of(inst.step, 0.0, STEP) == OK
+            assert status_of(inst.do_step, 0.0, STEP) == OK
             assert finite(inst.get_outputs())
-            assert not [r for r in inst.logs if r.status == FATAL]
+            assert not inst.messages(FATAL)
         finally:
-            inst.free(library=False)
+            inst.free()
 
     try:
         run()
@@ -823,13 +813,13 @@ def test_random_abuse_never_kills_the_instance_or_the_process(fmus, name):
         keep.free()
 
 
-def test_fmi_call_exception_is_what_status_of_reads(fmus):
-    """The helper's contract that the tests above rely on."""
+def test_fmu_error_status_is_what_status_of_reads(fmus):
+    """The driver's contract that the tests above rely on."""
     with new(fmus, "QuadrotorPlant", "helper") as inst:
         inst.initialize()
         inst.set_inputs([math.nan] + [0.0] * 9)
-        with pytest.raises(FMICallException) as exc:
-            inst.step(0.0, STEP)
+        with pytest.raises(FmuError) as exc:
+            inst.do_step(0.0, STEP)
         assert exc.value.status == ERROR
-        assert status_of(inst.step, 0.0, STEP) == ERROR
+        assert status_of(inst.do_step, 0.0, STEP) == ERROR
         assert status_of(inst.get_outputs) == OK

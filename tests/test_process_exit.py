@@ -13,11 +13,9 @@ from __future__ import annotations
 import subprocess
 import sys
 import textwrap
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
 FMPY = [sys.executable, "-m", "fmpy.cli"]  # the `fmpy` command of the venv
 RUNS = 4
 
@@ -112,16 +110,16 @@ CORRUPT_STATE = textwrap.dedent("""
     import sys
     from pathlib import Path
     import fmpy
-    sys.path.insert(0, sys.argv[2])
-    from fmu_helpers import ERROR, Instance, status_of
+    from quadtrack.orchestration.fmu import FmuFile, FmuInstance
+    ERROR = 3
     for fmu in sorted(Path(sys.argv[1]).glob("*.fmu")):
         if fmu.stem.endswith("C") or fmu.stem == "QuadrotorTracking":
             continue
         unzip = fmpy.extract(str(fmu))
-        inst = Instance(unzip, name="garbage")
+        inst = FmuInstance("garbage", FmuFile(unzip))
         inst.initialize()
         state = inst.deserialize(b"{not json")
-        assert status_of(inst.set_state, state) == ERROR, fmu
+        assert inst.status_of(inst.set_state, state) == ERROR, fmu
         inst.free_state(state)
         inst.reset()
         inst.initialize()
@@ -133,5 +131,5 @@ def test_corrupted_serialized_state_then_reset_exits_cleanly(fmu_dir, tmp_path):
     """Once fmi2Fatal, and a segfault at exit in 9 of 10 runs after the reset."""
     script = tmp_path / "state.py"
     script.write_text(CORRUPT_STATE)
-    _assert_own_exit([_run([sys.executable, script, fmu_dir, ROOT / "tests"], tmp_path)
+    _assert_own_exit([_run([sys.executable, script, fmu_dir], tmp_path)
                       for _ in range(RUNS)], 0)

@@ -9,13 +9,14 @@ import math
 import fmpy
 import numpy as np
 import pytest
-from fmu_helpers import ERROR, Instance, status_of
+from fmu_helpers import ERROR, status_of, unzipped
 from scipy.stats import chi2
 
 from quadtrack import contract
 from quadtrack.contract.variables import ParameterError
 from quadtrack.controllers.estimator import TargetEstimator, predict, update
 from quadtrack.orchestration import sensing
+from quadtrack.orchestration.fmu import FmuInstance
 from quadtrack.orchestration.inprocess import run
 from quadtrack.orchestration.master import System, simulate
 from quadtrack.orchestration.results import Results
@@ -262,9 +263,8 @@ def test_sensed_system_as_one_fmu_through_fmpy_simulate(fmu_dir, tmp_path):
 
 
 # -- the sensor through its FMU ----------------------------------------------------------------
-def _sensor(fmu_dir, tmp_path, name):
-    unzip = fmpy.extract(str(fmu_dir / "TargetSensor.fmu"), str(tmp_path / name))
-    return Instance(unzip, fmpy.read_model_description(unzip), name)
+def _sensor(fmu_dir, tmp_path, name) -> FmuInstance:
+    return FmuInstance(name, unzipped(fmu_dir / "TargetSensor.fmu", tmp_path / name))
 
 
 def _steps(inst, k0, n):
@@ -272,7 +272,7 @@ def _steps(inst, k0, n):
     for k in range(k0, k0 + n):
         t = k * STEP
         inst.set_inputs([t, math.sin(t), 0.0])
-        inst.step(t, STEP)
+        inst.do_step(t, STEP)
         out.append(inst.get_outputs())
     return out
 
@@ -281,7 +281,7 @@ def test_sensor_fmu_is_deterministic_and_restores_its_generator(fmu_dir, tmp_pat
     params = {"rate_hz": 200.0, "sigma_m": 0.1, "latency_s": 0.02, "dropout": 0.2, "seed": 77}
     with _sensor(fmu_dir, tmp_path, "s1") as a, _sensor(fmu_dir, tmp_path, "s2") as b:
         for inst in (a, b):
-            inst.initialize(params=params, inputs=[0.0, 0.0, 0.0])
+            inst.initialize(values=params, inputs=[0.0, 0.0, 0.0])
         first = _steps(a, 0, 100)
         assert _steps(b, 0, 100) == first  # same seed, same noise
         state = a.get_state()
@@ -297,22 +297,22 @@ def test_sensor_fmu_is_deterministic_and_restores_its_generator(fmu_dir, tmp_pat
             expected.append(contract.step(model, k * STEP, u, STEP))
         assert expected == first + ahead
         a.reset()
-        a.initialize(params=params, inputs=[0.0, 0.0, 0.0])
+        a.initialize(values=params, inputs=[0.0, 0.0, 0.0])
         assert _steps(a, 0, 100) == first  # reset restarts the generator from the seed
         assert not a.messages(ERROR) and not b.messages(ERROR)
 
 
 def test_sensor_fmu_refuses_bad_parameters_and_inputs_with_a_log_line(fmu_dir, tmp_path):
     with _sensor(fmu_dir, tmp_path, "bad") as inst:
-        inst.fmu.setupExperiment(startTime=0.0)
-        inst.fmu.enterInitializationMode()
-        assert status_of(inst.set, {"dropout": 1.5}) == ERROR
+        inst.setup(0.0)
+        inst.enter_initialization_mode()
+        assert status_of(inst.set_values, {"dropout": 1.5}) == ERROR
         assert "parameter dropout=1.5 must be >= 0 and < 1" in inst.messages(ERROR)[-1]
     with _sensor(fmu_dir, tmp_path, "nan") as inst:
         inst.initialize(inputs=[0.0, 0.0, 0.0])
         _steps(inst, 0, 3)
         inst.set_inputs([math.nan, 0.0, 0.0])
-        assert status_of(inst.step, 3 * STEP, STEP) == ERROR
+        assert status_of(inst.do_step, 3 * STEP, STEP) == ERROR
         assert "input target_x=nan is not finite" in inst.messages(ERROR)[-1]
 
 
