@@ -323,6 +323,11 @@ class FmuFile:
                                f"loaded: {exc}") from exc
         return self._library
 
+    @property
+    def loaded(self) -> bool:
+        """True while this file holds its library loaded (:meth:`load` until :meth:`unload`)."""
+        return self._library is not None
+
     def unload(self) -> bool:
         """Drop the loaded library, so that the next instance loads it anew; FmuError while
         an instance of it is alive (or was left after fmi2Fatal). It is dlclosed (True)
