@@ -31,7 +31,6 @@ import fmpy
 import pytest
 from fmpy import read_model_description
 from fmpy.fmi2 import (
-    FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
     fmi2CallbackFreeMemoryTYPE,
     fmi2CallbackFunctions,
@@ -716,11 +715,15 @@ def test_our_master_reports_its_errors_with_percent_intact(native_fmu):
 
 
 def test_wrong_guid_refuses_to_instantiate(native_fmu):
+    """fmi2Instantiate with a GUID that is not the FMU's (FmuInstance always passes the
+    modelDescription's, so the raw call of its table): NULL, and a log line naming both."""
     md = read_model_description(str(native_fmu))
-    slave = FMU2Slave(guid="{not-the-guid}", unzipDirectory=_unzipped(native_fmu),
-                      modelIdentifier=MODEL_IDENTIFIER, instanceName="wrong_guid")
-    with pytest.raises(Exception, match="Failed to instantiate"):
-        slave.instantiate(callbacks=_CALLBACKS, loggingOn=True)
+    other = Plant(native_fmu, "right_guid")
+    uri = (other.inst.file.unzipdir / "resources").as_uri().encode()
+    c = other.f["fmi2Instantiate"](b"wrong_guid", 1, b"{not-the-guid}", uri,
+                                   ctypes.byref(_CALLBACKS), 0, 1)
+    other.free()
+    assert c is None  # NULL: fmpy's instantiate() says "Failed to instantiate model"
     assert any(i == "wrong_guid" and md.guid in m for i, _, _, m in LOG)
 
 
@@ -823,7 +826,8 @@ def test_reset_returns_to_just_instantiated(plant, native_fmu):
 
 def test_many_instances(native_fmu):
     """200 instantiate/initialize/step/state/free cycles on one library, then 20 library
-    load/unload cycles (a native FMU may be unloaded; pythonfmu FMUs may not, see fmu.py)."""
+    load/unload cycles through FmuFile (a native FMU is dlclosed; pythonfmu FMUs are not, see
+    fmu.py)."""
     md = read_model_description(str(native_fmu))
     first = Plant(native_fmu, "cycles")
     f = first.f
@@ -840,16 +844,13 @@ def test_many_instances(native_fmu):
         assert f["fmi2FreeFMUstate"](c, ctypes.byref(s)) == OK
         f["fmi2FreeInstance"](c)
     first.free()
+    f = FmuFile(native_fmu)
     for _ in range(20):
-        slave = FMU2Slave(guid=md.guid, unzipDirectory=_unzipped(native_fmu),
-                          modelIdentifier=MODEL_IDENTIFIER, instanceName="reload")
-        slave.instantiate(callbacks=_CALLBACKS)
-        slave.setupExperiment(startTime=0.0)
-        slave.enterInitializationMode()
-        slave.exitInitializationMode()
-        slave.doStep(0.0, H)
-        slave.terminate()
-        slave.freeInstance()  # also unloads the library
+        inst = FmuInstance("reload", f, _BOOK)  # loads the library again
+        inst.initialize()
+        inst.do_step(0.0, H)
+        inst.free()  # fmi2Terminate, fmi2FreeInstance
+        assert f.unload()  # dlclosed
 
 
 # -- a non-Python host -----------------------------------------------------------------------------

@@ -46,7 +46,7 @@ class Driver:
         self.book = LogBook()
         self.inst = FmuInstance(instance, self.file, self.book)
         self.name = instance
-        self.f = self.inst.slave._functions
+        self.f = self.inst.fmi
         self.c = self.inst.c
         md = self.file.md
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
