@@ -255,6 +255,9 @@ class BlockSlave(Fmi2Slave):
         elif phase < TERMINATED and (self.outputs_stale or
                                      (not self.cache_valid and self.feedthrough)):
             self._refresh_outputs()
+        if vrs == self._out_vr:  # a host's batched outputs (the master's): one slice
+            a, b = self._out_slice
+            return self._real[a:b]
         real = self._real
         return [real[vr] for vr in vrs]
 
@@ -316,7 +319,7 @@ class BlockSlave(Fmi2Slave):
     def _refresh_outputs(self, quiet=False):
         """Compute the outputs at self.time from the current inputs (``outputs(t, u)`` is
         pure: the model's state does not change)."""
-        model = self._ensure_model()
+        model = self.model or self._ensure_model()
         if model is None:
             return
         self.outputs_stale = False

@@ -82,25 +82,19 @@ def _one(route: str, fmu_dir: Path) -> dict:
         t1 = time.perf_counter()
         res = fmpy.simulate_fmu(fmu, stop_time=STOP, start_values={"PaperDisturbance.scale": 1.0})
     elif route == "container-steps-native":
-        from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave
+        from .fmu import FmuInstance
 
-        fmu = extract(str(fmu_dir / "QuadrotorTrackingNative.fmu"))
-        md = read_model_description(fmu)
-        slave = FMU2Slave(guid=md.guid, unzipDirectory=fmu, instanceName="bench",
-                          modelIdentifier=md.coSimulation.modelIdentifier)
-        vr = {v.name: v.valueReference for v in md.modelVariables}
-        slave.instantiate()
-        slave.setupExperiment(startTime=0.0)
-        slave.setReal([vr["PaperDisturbance.scale"]], [1.0])
-        slave.enterInitializationMode()
-        slave.exitInitializationMode()
+        # logging off: the container then passes on only its components' problems, and
+        # fmpy simulate's default instantiates it that way too
+        inst = FmuInstance("bench", fmu_dir / "QuadrotorTrackingNative.fmu", logging_on=False)
+        inst.initialize(0.0, {"PaperDisturbance.scale": 1.0})
         h, n = 0.04, int(round(STOP / 0.04))  # fmpy simulate's default output interval here
         t1 = time.perf_counter()
         for k in range(n):
-            slave.doStep(k * h, h)
+            inst.do_step(k * h, h)
         t2 = time.perf_counter()
-        rho = slave.getReal([vr["rho"]])[0]
+        rho = inst.get_values(["rho"])[0]
+        inst.free()
         return {"run": t2 - t1, "total": t2 - t0, "rho": rho}
     elif route.startswith("libcosim"):
         from .thirdparty import run_libcosim
