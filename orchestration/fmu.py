@@ -435,16 +435,14 @@ def to_fmi(var, value, owner: str = ""):
 
 
 def keeps_gil(md) -> bool:
-    """True for FMUs whose raw calls are made without releasing the GIL: pythonfmu FMUs (they
-    take it back at once for their Python code: releasing and retaking it cost about 2.7k
-    instructions per call, measured with callgrind) and our native twins (they call no
-    thread). Others, fmpy's container for one (it can step its components in threads that
-    need the GIL), get the GIL released as ctypes does by default."""
-    import os
-    if os.environ.get("QT_NOGIL"):
-        return False
-    tool = (md.generationTool or "").lower()
-    return tool.startswith(("pythonfmu", "quadtrack fmus/native"))
+    """True for FMUs whose raw calls are made without releasing the GIL: pythonfmu FMUs, which
+    take it back at once for their Python code (releasing and retaking it cost about 2.7k
+    instructions per call, measured with callgrind). Every other FMU gets the GIL released
+    as ctypes does by default: a native FMU may then run beside the host's other threads,
+    and fmpy's container may step its components in threads that need the GIL. (For our
+    native twins holding it made no difference that could be measured: 20 s of the all-native
+    system took 0.24-0.28 s either way.)"""
+    return _is_pythonfmu(md)
 
 
 def _holding_gil(fn):

@@ -290,3 +290,34 @@ def test_an_instance_without_a_logbook_has_its_own_and_closes_it(fmu_dir):
         assert y == Target().outputs(0.5)
     finally:
         shared.close()
+
+
+def test_the_loop_calls_hold_the_gil_for_pythonfmu_fmus_only(fmu_dir, twins_dir):
+    """The raw calls of the master's loop (``FmuInstance.raw``) keep the GIL for pythonfmu
+    FMUs (``fmu.keeps_gil``) and release it for the others; statuses still come through them
+    as return values: a refused step answers fmi2Error, a diverging one fmi2Discard, and the
+    instance logs why."""
+    import ctypes
+
+    pythonapi = ctypes._FUNCFLAG_PYTHONAPI
+    py = FmuInstance("py", fmu_dir / f"{PLANT}.fmu")
+    native = FmuInstance("c", twins_dir / f"{PLANT}C.fmu")
+    try:
+        assert all(type(f)._flags_ & pythonapi for f in py.raw)
+        assert not any(type(f)._flags_ & pythonapi for f in native.raw)
+        for inst in (py, native):
+            inst.initialize(0.0)
+            assert inst.raw.do_step(inst.c, 0.0, H, 1) == OK
+            assert inst.get_outputs()[2] < 1.5  # no thrust: z fell from z0 = 1.5 m
+        assert py.raw.do_step(py.c, H, -1.0, 1) == ERROR
+        assert any("communication step size -1.0" in m for m in py.messages(ERROR))
+        py.reset()
+        py.initialize(0.0, {"phi0": 1.5})
+        u = (ctypes.c_double * 10)(*([0.0] * 4 + [0.0] * 3 + [1e4, 0.0, 0.0]))
+        ivr = py.refs(py.inputs)
+        assert py.raw.set_real(py.c, ivr, 10, u) == OK
+        assert py.raw.do_step(py.c, 0.0, 0.01, 1) == DISCARD  # φ leaves |φ| < π/2
+        assert any("discarded" in m for m in py.messages(DISCARD))
+    finally:
+        py.free()
+        native.free()
