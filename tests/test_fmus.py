@@ -101,6 +101,57 @@ def read_opt(path: Path) -> dict[str, float]:
     return opts
 
 
+# -- the packaged model code -----------------------------------------------------------------------
+@pytest.mark.parametrize("name", NAMES)
+def test_every_packaged_module_has_checked_hash_bytecode_of_its_source(fmu_dir, name):
+    """fmus/build.py ``bytecode``: beside each .py of resources/qtcode, a PEP 552 pyc for this
+    interpreter, flagged hash-based and checked, whose source hash is that of the module's
+    text and whose code is what compiling that text gives."""
+    import importlib.util
+    import marshal
+
+    with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as z:
+        names = set(z.namelist())
+        sources = [n for n in names if n.startswith("resources/qtcode/") and n.endswith(".py")]
+        assert len(sources) >= 10
+        for src in sources:
+            folder, _, file = src.rpartition("/")
+            pyc = f"{folder}/__pycache__/{file[:-3]}.{sys.implementation.cache_tag}.pyc"
+            assert pyc in names, src
+            data, text = z.read(pyc), z.read(src)
+            assert data[:4] == importlib.util.MAGIC_NUMBER, pyc
+            assert int.from_bytes(data[4:8], "little") == 0b11, pyc  # hash-based, checked
+            assert data[8:16] == importlib.util.source_hash(text), pyc
+            assert marshal.loads(data[16:]).co_code == compile(text, src, "exec").co_code, pyc
+
+
+_COMPILED = textwrap.dedent("""
+    import importlib.machinery, json, sys
+    compiled = []
+    original = importlib.machinery.SourceFileLoader.source_to_code
+    def counting(self, data, path, *args, **kwargs):
+        compiled.append(str(path))
+        return original(self, data, path, *args, **kwargs)
+    importlib.machinery.SourceFileLoader.source_to_code = counting
+    from quadtrack.orchestration.fmu import FmuInstance
+    inst = FmuInstance("p", sys.argv[1])
+    inst.initialize(0.0)
+    inst.free()
+    print(json.dumps(compiled))
+""")
+
+
+def test_loading_an_fmu_compiles_none_of_its_model_code(fmu_dir):
+    """With the packaged bytecode, a fresh process that loads the plant FMU compiles none of
+    the model code's modules (only pythonfmu's slave script, which pythonfmu executes from
+    its text)."""
+    out = subprocess.run([sys.executable, "-c", _COMPILED, str(fmu_dir / "QuadrotorPlant.fmu")],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    compiled = json.loads(out.stdout.strip().splitlines()[-1])
+    assert not [p for p in compiled if "qtcode" in p], compiled
+
+
 # -- modelDescription ----------------------------------------------------------------------------
 @pytest.mark.parametrize("name", NAMES)
 def test_validate_reports_no_problems(fmu_dir, name):
