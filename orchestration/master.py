@@ -290,6 +290,15 @@ class Call(NamedTuple):
     what: str
 
 
+class Step(NamedTuple):
+    """A component's fmi2DoStep for the inner loop: ``fn(c, t, h, 1)``; ``inst`` answers for
+    a failed status."""
+
+    fn: object
+    c: object
+    inst: FmuInstance
+
+
 def _call_all(calls, Yn: np.ndarray, t: float) -> None:
     """Make ``calls`` (:class:`Call`) in order at t; FmuError etc. on a status worse than
     Warning (:meth:`FmuInstance.check`). The only place the exchange's statuses are tested."""
@@ -309,7 +318,7 @@ class Port:
     its connected inputs, gathered from the output vector at ``sources`` and set with one
     fmi2SetReal. After :meth:`attach`, ``get`` and ``set`` are those two calls as
     :class:`Call` records (None when it has no output / no connected input) and ``step`` its
-    ``(fmi2DoStep, component, instance)``.
+    :class:`Step`.
     """
 
     __slots__ = ("name", "inst", "feedthrough", "out_vrs", "n_out", "out_ptr", "in_vrs",
@@ -324,7 +333,8 @@ class Port:
         self.get = self.set = self.step = None
 
     def attach(self, inst: FmuInstance) -> None:
-        """Take the instance's component pointer and raw calls (it owns them)."""
+        """Make its :class:`Call` and :class:`Step` records from the instance's component
+        pointer and raw calls (the instance owns them)."""
         self.inst, self.feedthrough = inst, inst.feedthrough
         get_real, set_real, do_step = inst.raw
         if self.n_out:
@@ -333,7 +343,7 @@ class Port:
         if self.n_in:
             self.set = Call(set_real, inst.c, self.in_vrs, self.n_in, self.in_buf,
                             self.sources, self.in_view, inst, "fmi2SetReal")
-        self.step = (do_step, inst.c, inst)
+        self.step = Step(do_step, inst.c, inst)
 
 
 class _Run:

@@ -212,10 +212,10 @@ class DiscardOnce:
 
 def _inject(co, t_fail, times=1):
     """Put a DiscardOnce in front of the plant's raw fmi2DoStep (the master's loop calls the
-    ``(fmi2DoStep, component, instance)`` entries of ``co._steps``)."""
-    i = next(i for i, (_, _, inst) in enumerate(co._steps) if inst.name == "QuadrotorPlant")
-    do_step, c, inst = co._steps[i]
-    co._steps[i] = (fake := DiscardOnce(do_step, t_fail, times)), c, inst
+    ``Step`` records of ``co._steps``)."""
+    i = next(i for i, s in enumerate(co._steps) if s.inst.name == "QuadrotorPlant")
+    fake = DiscardOnce(co._steps[i].fn, t_fail, times)
+    co._steps[i] = co._steps[i]._replace(fn=fake)
     return fake
 
 
