@@ -120,7 +120,9 @@ def main(argv=None) -> int:
               f"{med[r] / med['inprocess']:>8.2f}{mem[r]:>15.0f}")
     print(f"targets: (b)/(a) <= 2 -> {med['master'] / med['inprocess']:.2f}; "
           f"RTF >= 20 -> {STOP / med['master']:.1f}; peak < 300 MB -> {mem['master']:.0f} MB")
-    print(f"\nFMU build (6 block FMUs, one process): {build_s:.2f} s")
+    from quadtrack.fmus.blocks import entries
+
+    print(f"\nFMU build ({len(entries())} block FMUs, one process): {build_s:.2f} s")
     print("one co-simulation step per FMU through fmpy (set inputs, doStep, get outputs), "
           "median of 5:")
     for name, us in fmu_step_costs(args.repeats).items():
