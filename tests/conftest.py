@@ -5,11 +5,26 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="session", autouse=True)
+def session_tmpdir(tmp_path_factory):
+    """Every temporary folder of the session, this process's and its subprocesses', inside
+    pytest's own temporary folder (which pytest rotates). fmpy 0.3.32's ``simulate_fmu``
+    leaves the folder it extracted an FMU into when the simulation fails, which many tests
+    make it do on purpose: those folders then go with the session's."""
+    d = tmp_path_factory.mktemp("tmp")
+    patch = pytest.MonkeyPatch()
+    patch.setenv("TMPDIR", str(d))
+    patch.setattr(tempfile, "tempdir", str(d))
+    yield d
+    patch.undo()
 
 
 def _build(module: str, dest: Path) -> subprocess.CompletedProcess:

@@ -109,14 +109,12 @@ CORRUPT_STATE = textwrap.dedent("""
     # a garbage serialized state into every block FMU, then reset, step, free and exit
     import sys
     from pathlib import Path
-    import fmpy
-    from quadtrack.orchestration.fmu import FmuFile, FmuInstance
+    from quadtrack.orchestration.fmu import FmuInstance
     ERROR = 3
     for fmu in sorted(Path(sys.argv[1]).glob("*.fmu")):
         if fmu.stem.endswith("C") or fmu.stem == "QuadrotorTracking":
             continue
-        unzip = fmpy.extract(str(fmu))
-        inst = FmuInstance("garbage", FmuFile(unzip))
+        inst = FmuInstance("garbage", fmu)
         inst.initialize()
         state = inst.deserialize(b"{not json")
         assert inst.status_of(inst.set_state, state) == ERROR, fmu
