@@ -56,9 +56,10 @@ def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
     """Write the container FMU of ``system`` to ``out`` (model name ``name``); returns its
     path."""
     components = {}
-    for name in system.order:
-        c = system.components[name]
-        components[name] = CComponent(name=name, filename=c.fmu.path, modelDescription=c.fmu.md)
+    for cname in system.order:  # (not `name`: that is the container's model name)
+        c = system.components[cname]
+        components[cname] = CComponent(name=cname, filename=c.fmu.path,
+                                       modelDescription=c.fmu.md)
     variables = [ModelVariable(type="Real", variability="continuous", causality="independent",
                                name="time", description="simulation time")]
     mappings = {}
@@ -66,16 +67,16 @@ def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
     # an output two components have (a sensed system's target_*) is named Component.variable,
     # as in the master's record
     column = {(c, v): col for col, c, v in system.output_columns()}
-    for name in system.order:
-        comp = system.components[name]
+    for cname in system.order:
+        comp = system.components[cname]
         for v in comp.fmu.md.modelVariables:
             if v.causality == "parameter":
                 cv = ModelVariable(type=v.type, variability="fixed", causality="parameter",
-                                   name=f"{name}.{v.name}", start=_values(system, comp, v),
+                                   name=f"{cname}.{v.name}", start=_values(system, comp, v),
                                    description=v.description, initial="exact")
             elif v.causality == "output":
                 cv = ModelVariable(type="Real", variability="continuous", causality="output",
-                                   name=column[(name, v.name)], description=v.description,
+                                   name=column[(cname, v.name)], description=v.description,
                                    initial="calculated")
                 outputs.append(cv)
             else:
@@ -83,7 +84,7 @@ def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
             if v.type == "Real" and v.unit:
                 cv.unit = v.unit
             variables.append(cv)
-            mappings[cv] = [(components[name], v)]
+            mappings[cv] = [(components[cname], v)]
     connections = []
     for src in system.order:  # causal order of the sources: Gauss-Seidel (module docstring)
         for se, sc, ee, ec in system.desc.connections:

@@ -353,6 +353,10 @@ class _Run:
         self.system = system
         self.logbook = LogBook(echo_level=echo_level)
         self.fmi_logger = fmi_logger
+        # fmi2Instantiate's loggingOn is *debug* logging (FMI 2.0, 2.1.5): errors are logged
+        # without it. On only when every message is wanted: fmpy's container, for one, then
+        # logs each internal FMI call (20 s of the native container: 21x slower, measured)
+        self.logging_on = echo_level == 0
         self.inst: dict[str, FmuInstance] = {}
         cols = system.output_columns()
         self.columns = cols
@@ -375,7 +379,8 @@ class _Run:
     def instantiate(self, start_time: float):
         for port in self.ports:
             comp = self.system.components[port.name]
-            inst = FmuInstance(port.name, comp.fmu, self.logbook, fmi_logger=self.fmi_logger)
+            inst = FmuInstance(port.name, comp.fmu, self.logbook, fmi_logger=self.fmi_logger,
+                               logging_on=self.logging_on)
             self.inst[port.name] = inst
             port.attach(inst)
             inst.setup(start_time, comp.parameters)
@@ -400,7 +405,9 @@ class Cosimulation:
     :meth:`System.columns_for`; default all); ``inputs``, an object whose
     ``setter(instances)`` returns ``apply(t)`` that sets the unconnected inputs it drives at t
     (orchestration/inputs.py), called in initialization and at the start of every step;
-    ``echo_level``, FMU log messages of this status or worse go to stderr as they come;
+    ``echo_level``, FMU log messages of this status or worse go to stderr as they come (0:
+    every message, and the FMUs are instantiated with debug logging on, loggingOn; otherwise
+    off, and an FMU logs its warnings and errors only);
     ``fmi_logger(message)``, called with every FMI call the master makes.
     """
 

@@ -62,6 +62,10 @@ def test_container_fmu_equals_gauss_seidel_master(fmu_dir, container_fmu):
 
 def test_container_scenario_parameters_are_settable(container_fmu):
     md = fmpy.read_model_description(str(container_fmu))
+    # named after the system, not after one of its components (a shadowed name once made it
+    # "STSMAttitudeController", and our master's messages with it)
+    assert md.modelName == "QuadrotorTracking"
+    assert list(System.single_fmu(container_fmu).components) == ["QuadrotorTracking"]
     names = {v.name: v for v in md.modelVariables}
     for p in ("QuadrotorPlant.m", "QuadrotorPlant.z0", "TargetTrajectory.z_rate",
               "PaperDisturbance.scale", "APFPCPositionController.rho_d"):
@@ -240,3 +244,25 @@ def test_snapshot_and_restore_repeat_a_stretch_bit_for_bit(fmu_dir):
     assert first.time[0] == pytest.approx(0.5) and first.time[-1] == pytest.approx(1.0)
     whole = simulate(load(variation="disturbed", fmu_dir=fmu_dir), 1.0, 1e-3)
     assert np.array_equal(whole.data[500:], first.data)  # resuming equals one run
+
+
+def test_fmus_get_debug_logging_only_when_every_message_is_wanted(container_fmu, capsys):
+    """loggingOn is FMI's debug logging: off by default (fmpy's container then logs none of
+    its internal calls), on with ``echo_level=0`` (``--debug-logging``); an error inside the
+    container is reported either way, with its component's message."""
+    from quadtrack.orchestration.master import Cosimulation
+
+    alone = System.single_fmu(container_fmu)
+    with Cosimulation(alone, 1e-3) as co:
+        co.run(0.002)
+        quiet = co._run.logbook.of("QuadrotorTracking")
+    with Cosimulation(alone, 1e-3, echo_level=0) as co:
+        co.run(0.002)
+        loud = co._run.logbook.of("QuadrotorTracking")
+    assert quiet == []
+    # the container's calls of its five components (the logbook keeps the last 200 lines)
+    assert len(loud) > 100 and sum("fmi2DoStep" in line for line in loud) >= 5
+    assert "fmi2DoStep" in capsys.readouterr().err
+    bad = System.single_fmu(container_fmu, {"QuadrotorPlant.m": -1.0})
+    with pytest.raises(MasterError, match=r"parameter m=-1.0 must be > 0"):
+        simulate(bad, 0.01)
