@@ -20,7 +20,7 @@ import hashlib
 import importlib
 import importlib.util
 import inspect
-import py_compile
+import marshal
 import shutil
 import subprocess
 import sys
@@ -308,14 +308,11 @@ def bytecode(member: str, source: bytes) -> tuple[str, bytes]:
     whatever the files' times after extraction, and only by this interpreter version (its
     cache tag is in the name): any other host compiles the source as before."""
     folder, _, file = member.rpartition("/")
-    stem = file[:-3]
-    with tempfile.TemporaryDirectory(prefix="quadtrack_pyc_") as t:
-        src, pyc = Path(t) / file, Path(t) / "out.pyc"
-        src.write_bytes(source)
-        py_compile.compile(str(src), cfile=str(pyc), dfile=member, doraise=True,
-                           invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH)
-        data = pyc.read_bytes()
-    return f"{folder}/__pycache__/{stem}.{sys.implementation.cache_tag}.pyc", data
+    code = compile(source, member, "exec", dont_inherit=True)  # as py_compile does
+    flags = (0b11).to_bytes(4, "little")  # PEP 552: hash-based, checked
+    data = (importlib.util.MAGIC_NUMBER + flags + importlib.util.source_hash(source)
+            + marshal.dumps(code))
+    return f"{folder}/__pycache__/{file[:-3]}.{sys.implementation.cache_tag}.pyc", data
 
 
 def _rewrite_fmu(path: Path, name: str, block, shim: Path | None) -> None:
