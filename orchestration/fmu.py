@@ -13,6 +13,8 @@ import atexit
 import copy
 import ctypes
 import itertools
+import multiprocessing.util
+import os
 import shutil
 import struct
 import sys
@@ -45,10 +47,21 @@ STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pendi
 _EXTRACTED: dict[tuple, Path] = {}
 
 
-@atexit.register
-def _remove_extracted() -> None:
-    for d in _EXTRACTED.values():
-        shutil.rmtree(d, ignore_errors=True)
+def _remove(folder: Path, owner: int) -> None:
+    """Delete an extraction ``folder`` if this process made it (``owner``: its pid): a forked
+    child inherits its parent's folders and may use them, but they are not its to delete."""
+    if os.getpid() == owner:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _remember(key: tuple, folder: Path) -> None:
+    """Keep ``folder`` for ``key`` and delete it when this process ends: at exit (atexit), and
+    in a multiprocessing child (a process pool's worker, which ends with ``os._exit`` and so
+    runs no atexit handler) by multiprocessing's own finalizers, which it runs first."""
+    _EXTRACTED[key] = folder
+    owner = os.getpid()
+    atexit.register(_remove, folder, owner)
+    multiprocessing.util.Finalize(None, _remove, args=(folder, owner), exitpriority=0)
 
 
 class FmuError(RuntimeError):
@@ -303,7 +316,7 @@ class FmuFile:
             if d is None or not d.is_dir():
                 d = _ascii_dir("quadtrack_fmu_")
                 extract(str(self.path), str(d))
-                _EXTRACTED[key] = d
+                _remember(key, d)
             self._dir = d
         return self._dir
 

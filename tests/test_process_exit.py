@@ -10,6 +10,8 @@ run proves little on its own: the note of the issue says how this was measured u
 
 from __future__ import annotations
 
+import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -131,3 +133,43 @@ def test_corrupted_serialized_state_then_reset_exits_cleanly(fmu_dir, tmp_path):
     script.write_text(CORRUPT_STATE)
     _assert_own_exit([_run([sys.executable, script, fmu_dir], tmp_path)
                       for _ in range(RUNS)], 0)
+
+
+POOL = textwrap.dedent("""
+    # FMUs loaded in the parent and in the workers of a fork process pool (how `quadtrack
+    # reproduce` runs its scenarios); prints each process's extraction folder
+    import json, multiprocessing, os, sys
+    from concurrent.futures import ProcessPoolExecutor
+    from quadtrack.orchestration.fmu import FmuInstance
+
+    def one(fmu):
+        inst = FmuInstance("p", fmu)
+        inst.initialize(0.0)
+        inst.do_step(0.0, 1e-3)
+        inst.free()
+        return os.getpid(), str(inst.file.unzipdir)
+
+    parent = one(sys.argv[1])
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("fork")) as pool:
+        workers = list(pool.map(one, [sys.argv[2]] * 4))
+    assert os.path.isdir(parent[1])  # the parent's folder outlives its children
+    print(json.dumps([parent, *workers]))
+""")
+
+
+def test_process_pool_workers_remove_their_extraction_folders(fmu_dir, tmp_path):
+    """A pool worker ends with os._exit (no atexit handler): the folders it extracted FMUs
+    into go all the same, and never the parent's, which a forked worker inherits."""
+    script = tmp_path / "pool.py"
+    script.write_text(POOL)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    proc = subprocess.run([sys.executable, str(script), str(fmu_dir / "TargetTrajectory.fmu"),
+                           str(fmu_dir / "QuadrotorPlant.fmu")], capture_output=True, text=True,
+                          timeout=180, env={**os.environ, "TMPDIR": str(tmp)})
+    assert proc.returncode == 0, proc.stderr
+    runs = json.loads(proc.stdout.strip().splitlines()[-1])
+    workers = {pid for pid, _ in runs[1:]}
+    assert runs[0][0] not in workers and 1 <= len(workers) <= 2
+    assert all(folder.startswith(str(tmp)) for _, folder in runs)
+    assert list(tmp.iterdir()) == []  # every process removed what it extracted
