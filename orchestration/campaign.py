@@ -58,11 +58,33 @@ def run_job(job: Job) -> Outcome:
     return Outcome(job, res)
 
 
+class WorkerExitError(RuntimeError):
+    """Every job finished, but a worker process of the pool did not end with exit status 0
+    (a crash at exit is a failure too); ``outcomes`` holds the jobs' outcomes."""
+
+    def __init__(self, message: str, outcomes: list[Outcome]):
+        super().__init__(message)
+        self.outcomes = outcomes
+
+
+def _exit_problems(processes) -> list[str]:
+    """What is wrong with how the pool's worker ``processes`` ended (after shutdown)."""
+    out = []
+    for p in processes:
+        code = p.exitcode
+        if code:
+            how = f"signal {-code}" if code < 0 else f"exit status {code}"
+            out.append(f"worker process {p.pid} ended with {how}")
+    return out
+
+
 def run_all(jobs, executor: Executor | None = None, workers: int | None = None,
             progress=None) -> list[Outcome]:
     """Run ``jobs`` on ``executor`` (default: a process pool of ``workers`` = cores).
 
-    ``progress(done, total, outcome)`` is called as jobs finish.
+    ``progress(done, total, outcome)`` is called as jobs finish. With its own pool, it then
+    checks how every worker process ended: WorkerExitError (with the outcomes) if one did not
+    exit with status 0.
     """
     jobs = list(jobs)
     own = executor is None
@@ -76,14 +98,21 @@ def run_all(jobs, executor: Executor | None = None, workers: int | None = None,
                     progress(i + 1, len(jobs), out[-1])
             return out
         executor = ProcessPoolExecutor(max_workers=n)
+    processes = []
     try:
         futures = [executor.submit(run_job, j) for j in jobs]
+        # the pool's worker processes (ProcessPoolExecutor's own table, the only place that
+        # names them), kept for their exit status once the pool is shut down
+        processes = list((getattr(executor, "_processes", None) or {}).values()) if own else []
         out = []
         for i, f in enumerate(futures):
             out.append(f.result())
             if progress:
                 progress(i + 1, len(jobs), out[-1])
-        return out
     finally:
         if own:
             executor.shutdown()
+    problems = _exit_problems(processes)
+    if problems:
+        raise WorkerExitError("; ".join(problems), out)
+    return out

@@ -373,7 +373,7 @@ def _save_partial(res, out: Path, path: Path) -> None:
 
 
 def cmd_reproduce(args) -> int:
-    from .campaign import Job, run_all
+    from .campaign import Job, WorkerExitError, run_all
     from .report import write_report
     from .scenarios import all_scenarios
     from .tables import to_markdown, write_tables
@@ -391,12 +391,16 @@ def cmd_reproduce(args) -> int:
               file=sys.stderr, flush=True)
 
     show = sys.stderr.isatty()  # no carriage returns into logs and pipes
-    outcomes = run_all(jobs, workers=args.workers, progress=progress if show else None)
+    failed = []
+    try:
+        outcomes = run_all(jobs, workers=args.workers, progress=progress if show else None)
+    except WorkerExitError as exc:  # every run is there; the failure is reported at the end
+        outcomes = exc.outcomes
+        failed.append(f"process pool: {exc}")
     if show:
         print(file=sys.stderr)
     print(f"{len(jobs)} runs in {time.perf_counter() - t0:.1f} s ({args.route})")
     results = {}
-    failed = []
     for o in outcomes:
         if o.error is not None:
             failed.append(f"{o.job.scenario.name}: {o.error}")

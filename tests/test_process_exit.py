@@ -173,3 +173,32 @@ def test_process_pool_workers_remove_their_extraction_folders(fmu_dir, tmp_path)
     assert runs[0][0] not in workers and 1 <= len(workers) <= 2
     assert all(folder.startswith(str(tmp)) for _, folder in runs)
     assert list(tmp.iterdir()) == []  # every process removed what it extracted
+
+
+def _killed_at_exit(job):
+    """A job whose worker process dies of SIGKILL when it exits (multiprocessing's
+    finalizers run just before a pool worker's os._exit)."""
+    import multiprocessing.util
+    import signal
+
+    from quadtrack.orchestration.campaign import Outcome
+
+    multiprocessing.util.Finalize(None, os.kill, args=(os.getpid(), signal.SIGKILL),
+                                  exitpriority=0)
+    return Outcome(job, None)
+
+
+def test_a_pool_worker_that_dies_at_exit_fails_the_run(monkeypatch):
+    """`quadtrack reproduce` runs its scenarios in a process pool: every job may finish and a
+    worker still die at exit, which must not pass unseen (run_all: WorkerExitError, and the
+    CLI reports it and exits 1)."""
+    from quadtrack.orchestration import campaign
+    from quadtrack.orchestration.scenarios import scenario
+
+    jobs = [campaign.Job(scenario("ground", "nominal", stop_time=0.01), route="inprocess")] * 3
+    good = campaign.run_all(jobs, workers=2)
+    assert [o.error for o in good] == [None] * 3 and all(len(o.results) for o in good)
+    monkeypatch.setattr(campaign, "run_job", _killed_at_exit)  # forked workers see it
+    with pytest.raises(campaign.WorkerExitError, match=r"ended with signal 9") as info:
+        campaign.run_all(jobs, workers=2)
+    assert len(info.value.outcomes) == 3
