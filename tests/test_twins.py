@@ -181,17 +181,21 @@ def _first(d: Driver, tunable: bool):
     return None
 
 
+def _seq(*steps):
+    """A scenario made of ``steps`` (functions of the driver), run in order."""
+    def run(d):
+        return [s(d) for s in steps]
+    return run
+
+
+def _init(d):
+    """Set-up, enter and exit initialization: their (status, log lines) each."""
+    return d.setup() + d.enter() + d.exit()
+
+
 def _scenarios(name):
     """name -> function(driver) returning the list of (status, log lines, [outputs]) of each
     call. Every function starts from a just instantiated instance."""
-    def seq(*steps):
-        def run(d):
-            return [s(d) for s in steps]
-        return run
-
-    def init(d):
-        return d.setup() + d.enter() + d.exit()
-
     def step(k):
         def run(d):
             if d.ins:
@@ -230,39 +234,31 @@ def _scenarios(name):
         return d.call("fmi2SetReal", (ctypes.c_uint * 1)(999), 1, (ctypes.c_double * 1)(1.0))
 
     return {
-        "step before initialization": seq(step(0), get, step(0)),
-        "exit before enter": seq(lambda d: d.exit(), step(0)),
-        "enter twice": seq(lambda d: d.setup(), lambda d: d.enter(), lambda d: d.enter()),
-        "setup in initialization": seq(lambda d: d.setup(), lambda d: d.enter(),
+        "step before initialization": _seq(step(0), get, step(0)),
+        "exit before enter": _seq(lambda d: d.exit(), step(0)),
+        "enter twice": _seq(lambda d: d.setup(), lambda d: d.enter(), lambda d: d.enter()),
+        "setup in initialization": _seq(lambda d: d.setup(), lambda d: d.enter(),
                                        lambda d: d.setup()),
-        "terminate in initialization": seq(lambda d: d.setup(), lambda d: d.enter(),
+        "terminate in initialization": _seq(lambda d: d.setup(), lambda d: d.enter(),
                                            lambda d: d.call("fmi2Terminate")),
-        "get when instantiated": seq(get),
-        "fixed parameter after initialization": seq(init, step(0), fixed, step(1), get),
-        "tunable parameter between steps": seq(init, step(0), step(1), tunable(2.0), get,
+        "get when instantiated": _seq(get),
+        "fixed parameter after initialization": _seq(_init, step(0), fixed, step(1), get),
+        "tunable parameter between steps": _seq(_init, step(0), step(1), tunable(2.0), get,
                                                step(2), get, step(3), get),
-        "non-finite input": seq(init, step(0), bad_input, get, lambda d: d.step(H),
+        "non-finite input": _seq(_init, step(0), bad_input, get, lambda d: d.step(H),
                                  lambda d: d.step(H)),
-        "step size 0": seq(init, lambda d: d.step(0.0, 0.0), step(0)),
-        "parameter out of range": seq(lambda d: d.setup(), out_of_range, lambda d: d.enter(),
+        "step size 0": _seq(_init, lambda d: d.step(0.0, 0.0), step(0)),
+        "parameter out of range": _seq(lambda d: d.setup(), out_of_range, lambda d: d.enter(),
                                       lambda d: d.exit()),
-        "set an output": seq(set_output, init),
-        "unknown value reference": seq(unknown_vr, init),
-        "terminate and reset": seq(init, step(0), lambda d: d.call("fmi2Terminate"),
-                                   step(1), lambda d: d.call("fmi2Reset"), init, step(0), get),
+        "set an output": _seq(set_output, _init),
+        "unknown value reference": _seq(unknown_vr, _init),
+        "terminate and reset": _seq(_init, step(0), lambda d: d.call("fmi2Terminate"),
+                                   step(1), lambda d: d.call("fmi2Reset"), _init, step(0), get),
     }
 
 
 def _specific(name):
     """Scenarios of one block: its relations, calculated parameters, domain and state."""
-    def seq(*steps):
-        def run(d):
-            return [s(d) for s in steps]
-        return run
-
-    def init(d):
-        return d.setup() + d.enter() + d.exit()
-
     def step_with(u, k=0, h=H):
         def run(d):
             return d.set_inputs(u) + d.step(k * H, h)
@@ -284,27 +280,27 @@ def _specific(name):
         return rows
 
     zero = [0.0] * 21
-    out = {"FMU state round trip": seq(init, fmu_state)}
+    out = {"FMU state round trip": _seq(_init, fmu_state)}
     if name == "APFPCPositionController":
         out.update({
-            "relation broken in initialization": seq(
+            "relation broken in initialization": _seq(
                 lambda d: d.setup(), lambda d: d.set(rho_min=2.5), lambda d: d.enter(),
                 lambda d: d.get(["b"]), lambda d: d.exit()),
-            "relation broken between steps": seq(init, step_with([1.0] + zero[:14]),
+            "relation broken between steps": _seq(_init, step_with([1.0] + zero[:14]),
                                                  lambda d: d.set(rho_d=0.5), lambda d: d.get()),
-            "b overflows": seq(lambda d: d.setup(), lambda d: d.set(c=1e-3, rho_d=4.9),
+            "b overflows": _seq(lambda d: d.setup(), lambda d: d.set(c=1e-3, rho_d=4.9),
                                lambda d: d.enter(), lambda d: d.exit()),
-            "retune recomputes b": seq(init, lambda d: d.get(["b"]), lambda d: d.set(k=3.0),
+            "retune recomputes b": _seq(_init, lambda d: d.get(["b"]), lambda d: d.set(k=3.0),
                                        lambda d: d.get(["b"])),
-            "at the target: discard": seq(init, step_with([0.0] * 15), lambda d: d.get()),
+            "at the target: discard": _seq(_init, step_with([0.0] * 15), lambda d: d.get()),
         })
     if name == "SMC2Controller":
-        out["at the target: discard"] = seq(init, step_with(zero), lambda d: d.get())
-        out["no thrust direction: discard"] = seq(
-            init, step_with([1.0, 0, 0, 0, 0, 0, 1.5707963, 0] + zero[:13]))
+        out["at the target: discard"] = _seq(_init, step_with(zero), lambda d: d.get())
+        out["no thrust direction: discard"] = _seq(
+            _init, step_with([1.0, 0, 0, 0, 0, 0, 1.5707963, 0] + zero[:13]))
     if name == "QuadrotorPlant":
-        out["leaves the domain: discard"] = seq(
-            init, step_with([4.9, 50.0] + [0.0] * 8, h=0.05), lambda d: d.get(),
+        out["leaves the domain: discard"] = _seq(
+            _init, step_with([4.9, 50.0] + [0.0] * 8, h=0.05), lambda d: d.get(),
             step_with([4.9] + [0.0] * 9))
     return out
 
