@@ -9,7 +9,6 @@ table: its convenience methods build ctypes arrays on every call), and checks st
 
 from __future__ import annotations
 
-import atexit
 import copy
 import ctypes
 import itertools
@@ -55,13 +54,12 @@ def _remove(folder: Path, owner: int) -> None:
 
 
 def _remember(key: tuple, folder: Path) -> None:
-    """Keep ``folder`` for ``key`` and delete it when this process ends: at exit (atexit), and
-    in a multiprocessing child (a process pool's worker, which ends with ``os._exit`` and so
-    runs no atexit handler) by multiprocessing's own finalizers, which it runs first."""
+    """Keep ``folder`` for ``key`` and delete it when this process ends, by a multiprocessing
+    finalizer: multiprocessing runs those at a normal exit (from its own atexit handler) and
+    in its children too (a process pool's worker ends with ``os._exit`` and so runs no atexit
+    handler); a forked child starts with none of its parent's."""
     _EXTRACTED[key] = folder
-    owner = os.getpid()
-    atexit.register(_remove, folder, owner)
-    multiprocessing.util.Finalize(None, _remove, args=(folder, owner), exitpriority=0)
+    multiprocessing.util.Finalize(None, _remove, args=(folder, os.getpid()), exitpriority=0)
 
 
 class FmuError(RuntimeError):
