@@ -28,9 +28,6 @@ test: venv lint
 
 bench: fmus
 	$(BIN)/python -m quadtrack.orchestration.bench
-	$(BIN)/python -m quadtrack.orchestration.bench_native
-	$(BIN)/python -m quadtrack.orchestration.bench_twins
-	$(BIN)/python -m quadtrack.orchestration.campaigns.bench
 
 clean:
 	rm -rf fmus/build out .pytest_cache

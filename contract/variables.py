@@ -15,13 +15,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 
-
-class ParameterError(ValueError):
-    """A parameter value is outside its documented range, or not finite."""
+from .errors import RunError, UsageError
 
 
-class InputError(ValueError):
-    """An input value is not finite (NaN or infinite)."""
+class ParameterError(UsageError):
+    """A parameter value is outside its documented range, or not finite (a ValueError too)."""
+
+
+class InputError(RunError, ValueError):
+    """An input value is not finite (NaN or infinite): the run cannot go on."""
 
 
 def check_inputs(names: tuple[str, ...], values) -> None:
@@ -34,7 +36,7 @@ def check_inputs(names: tuple[str, ...], values) -> None:
             raise InputError(f"input {name}={v!r} is not finite")
 
 
-class DivergenceError(ArithmeticError):
+class DivergenceError(RunError, ArithmeticError):
     """A model state left the region where the model is defined (non-finite, |theta| >= pi/2...)."""
 
 

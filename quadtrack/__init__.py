@@ -1,7 +1,60 @@
 """quadtrack: FMI 2.0 co-simulation components for quadrotor moving-target tracking.
 
-The one top-level package the project installs. Its subpackages keep their folders at the top of
-the repository (pyproject.toml maps them): :mod:`quadtrack.contract` (the shared vocabulary),
-:mod:`quadtrack.plant` and :mod:`quadtrack.controllers` (the models), :mod:`quadtrack.fmus`
-(the FMUs and their build) and :mod:`quadtrack.orchestration` (the master, systems and CLI).
+The public Python API (docstrings give units; SI throughout)::
+
+    import quadtrack
+    quadtrack.systems()                       # the shipped systems' short names
+    res = quadtrack.simulate("pcstsm", stop_time=2.0)
+    res.to_pandas().tail()                    # or res.to_structured(), res["rho"] ...
+
+* :func:`simulate` (``system``, ``stop_time``, ``step``, ``output_interval``, ``parameters``,
+  ``start_values``, ``input``, ``mode``) returns :class:`Results`;
+* :func:`systems` lists the shipped systems, :func:`parameter_sets` the shipped parameter sets;
+* :class:`System`, a checked system (``System.load(path, parameter_sets, start_values)``);
+* :class:`Results`, named columns over time (``to_pandas``, ``to_structured``, ``write_csv``);
+* the errors: :class:`QuadtrackError`, the root, with :class:`UsageError` (the input is wrong,
+  nothing ran) and :class:`RunError` (a run failed; ``.results`` holds the rows so far).
+
+The package's layers keep their folders at the top of the repository (pyproject.toml maps them):
+:mod:`quadtrack.contract` (the shared vocabulary and the error root), :mod:`quadtrack.plant` and
+:mod:`quadtrack.controllers` (the models), :mod:`quadtrack.fmus` (the FMUs and their build),
+:mod:`quadtrack.orchestration` (systems, masters, analysis, the CLI) and
+:mod:`quadtrack.paths` (every folder). The API is loaded on first use, so that importing a
+model does not import the FMI stack.
 """
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("quadtrack")
+except PackageNotFoundError:  # run from a source tree that was never installed
+    __version__ = "0+unknown"
+
+#: public name -> the module that defines it
+_API = {
+    "simulate": "quadtrack.api", "systems": "quadtrack.api",
+    "parameter_sets": "quadtrack.api",
+    "System": "quadtrack.orchestration.cosim", "Results": "quadtrack.orchestration.cosim",
+    "QuadtrackError": "quadtrack.contract.errors", "UsageError": "quadtrack.contract.errors",
+    "RunError": "quadtrack.contract.errors",
+}
+
+__all__ = ["QuadtrackError", "Results", "RunError", "System", "UsageError", "__version__",
+           "parameter_sets", "simulate", "systems"]
+
+
+def __getattr__(name: str):
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'quadtrack' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -53,9 +53,9 @@ def fmu_dir(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def container_fmu(fmu_dir) -> Path:
     """QuadrotorTracking.fmu assembled from the session's block FMUs."""
-    from quadtrack.orchestration.container import build_container
-    from quadtrack.orchestration.master import System
-    from quadtrack.orchestration.systems import system_file
+    from quadtrack.orchestration.build.container import build_container
+    from quadtrack.orchestration.catalog import system_file
+    from quadtrack.orchestration.cosim import System
 
     system = System.load(system_file("pcstsm", "ground"), fmu_dir=fmu_dir)
     return build_container(system, fmu_dir / "QuadrotorTracking.fmu")
@@ -64,7 +64,7 @@ def container_fmu(fmu_dir) -> Path:
 @pytest.fixture(scope="session")
 def systems(fmu_dir, tmp_path_factory) -> Path:
     """orchestration/systems/ copied, every component's source pointing into ``fmu_dir``."""
-    from quadtrack.orchestration.systems import SYSTEMS_DIR
+    from quadtrack.paths import SYSTEMS_DIR
 
     d = tmp_path_factory.mktemp("systems")
     for f in SYSTEMS_DIR.iterdir():

@@ -1,5 +1,5 @@
 """Test conveniences for driving the quadtrack FMUs, built on the project's one FMU driver
-(``quadtrack.orchestration.fmu.FmuInstance``).
+(``quadtrack.orchestration.fmi.FmuInstance``).
 
 Not a fixture module: tests import it. Loading an FMU runs its packaged Python code inside the
 calling process, so only load FMUs that were built in another process (``fmu_dir`` fixture).
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import fmpy
 
-from quadtrack.orchestration.fmu import FmuFile, FmuInstance
+from quadtrack.orchestration.fmi import FmuFile, FmuInstance
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 

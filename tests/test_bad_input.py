@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadtrack.orchestration import metrics
-from quadtrack.orchestration.results import Results
+from quadtrack.orchestration.analysis import metrics
+from quadtrack.orchestration.cosim import Results
 
 ROOT = Path(__file__).resolve().parent.parent
 OLD = "previous results\n"
@@ -387,7 +387,7 @@ def test_library_that_dlopen_refuses(systems, tmp_path, out):
 
 SIGNAL_IN_WRITE = """
 import os, signal, sys
-from quadtrack.orchestration import results
+from quadtrack.orchestration import cosim as results
 real = results.Results._write_rows
 def write_rows(self, f):
     f.write("time,half a row")

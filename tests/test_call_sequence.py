@@ -19,7 +19,7 @@ from quadtrack.controllers.apfpc import APFPC
 from quadtrack.controllers.stsm import STSM
 from quadtrack.fmus.blocks import entries, entry
 from quadtrack.fmus.reference import START, STEP, input_signal, reference_run
-from quadtrack.orchestration.fmu import FmuFile, FmuInstance
+from quadtrack.orchestration.fmi import FmuFile, FmuInstance
 
 NAMES = [s.name for s in entries()]
 I, N, S, T, E = "Instantiated", "InitializationMode", "StepComplete", "Terminated", "Error"
@@ -461,7 +461,7 @@ def test_fmpy_simulate_with_a_bad_start_value_fails_with_the_message(fmu_dir, tm
 
 
 def test_variable_tables_and_model_description_say_fixed_or_tunable(fmus):
-    from quadtrack.orchestration.docs import variables_markdown
+    from quadtrack.orchestration.analysis.variables import variables_markdown
 
     md = variables_markdown()
     for spec in entries():

@@ -16,13 +16,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quadtrack.orchestration.analysis.metrics import figures
 from quadtrack.orchestration.campaigns import store
 from quadtrack.orchestration.campaigns.engine import CampaignError, run_campaign, tasks
-from quadtrack.orchestration.campaigns.report import wilson, write_report
+from quadtrack.orchestration.campaigns.report import wilson, write_campaign_report
 from quadtrack.orchestration.campaigns.sampling import samples, unit_design
 from quadtrack.orchestration.campaigns.spec import SpecError, load_spec
-from quadtrack.orchestration.campaigns.worker import METRICS, drop_all, figures, run_task
-from quadtrack.orchestration.master import System, simulate
+from quadtrack.orchestration.campaigns.worker import METRICS, drop_all, run_task
+from quadtrack.orchestration.cosim import System, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
@@ -186,7 +187,7 @@ def test_store_deduplicates_and_report_counts(tmp_path, monkeypatch):
     keys = list(zip(t["sample"].to_pylist(), t["system"].to_pylist(), strict=True))
     assert keys == sorted(keys) and len(keys) == 8
     assert t["settle_time_s"].to_pylist()[0] == 1.0  # the first write of (0, A) kept
-    text = write_report(tmp_path).read_text()
+    text = write_campaign_report(tmp_path).read_text()
     # A: settles < 2 s in samples 0, 1 (2 of 4); B: in 2, 3 (2 of 4)
     lo, hi = wilson(2, 4)
     assert f"| A | 4 | 3 (75.0%) | 3 | 50.0% [{lo:.1%}, {hi:.1%}] |" in text

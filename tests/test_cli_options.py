@@ -21,13 +21,13 @@ import pytest
 from fmpy.simulation import Input
 
 from quadtrack.orchestration import cli
-from quadtrack.orchestration.fmu import LogBook
-from quadtrack.orchestration.inputs import InputFile, InputFileError, interpolate
-from quadtrack.orchestration.master import System
-from quadtrack.orchestration.plots import signal_figure, signal_panels
-from quadtrack.orchestration.results import Results
-from quadtrack.orchestration.ssp import SystemFileError, ssd_text
-from quadtrack.orchestration.systems import SYSTEMS_DIR
+from quadtrack.orchestration.analysis.plots import signal_figure, signal_panels
+from quadtrack.orchestration.commands import simulate as simulate_cmd
+from quadtrack.orchestration.cosim import Results, System
+from quadtrack.orchestration.cosim.inputs import InputFile, InputFileError, interpolate
+from quadtrack.orchestration.cosim.ssp import SystemFileError, ssd_text
+from quadtrack.orchestration.fmi import LogBook
+from quadtrack.paths import SYSTEMS_DIR
 from quadtrack.plant import TARGET_TRAJECTORY
 
 INPUTS = ["U1", "U2", "U3", "U4", "d1_x", "d1_y", "d1_z", "d2_phi", "d2_theta", "d2_psi"]
@@ -73,7 +73,8 @@ def test_start_values_take_several_pairs_after_one_flag_and_the_flag_repeats():
     args = cli.parser().parse_args(["simulate", "s.ssd", "--start-values", "P.m", "0.6",
                                     "P.g", "-9.7", "--start-values", "P.z0", "2e0"])
     assert args.start_values == [["P.m", "0.6", "P.g", "-9.7"], ["P.z0", "2e0"]]
-    assert cli.start_value_pairs(args.start_values) == {"P.m": 0.6, "P.g": -9.7, "P.z0": 2.0}
+    assert simulate_cmd.start_value_pairs(args.start_values) == {"P.m": 0.6, "P.g": -9.7,
+                                                                 "P.z0": 2.0}
 
 
 @pytest.mark.parametrize("words, message", [
@@ -275,8 +276,8 @@ def test_validate_lists_fmpy_problems_and_stops(fmu_dir, tmp_path, capsys):
 
 
 def test_our_fmus_pass_fmpy_validation(systems):
-    assert cli.validation_problems(System.load(systems / "pcstsm.ssd")) == []
-    assert cli.validation_problems(System.load(systems / "smc2.ssd")) == []
+    assert simulate_cmd.validation_problems(System.load(systems / "pcstsm.ssd")) == []
+    assert simulate_cmd.validation_problems(System.load(systems / "smc2.ssd")) == []
 
 
 # -- logging -------------------------------------------------------------------------------------
@@ -301,7 +302,7 @@ def test_logging_flags_choose_the_echo_level_and_the_fmi_logger(fmu_dir):
     for flags, level, fmi in (([], 2, False), (["--debug-logging"], 0, False),
                               (["--fmi-logging"], 2, True)):
         args = cli.parser().parse_args(["simulate", "m.fmu", *flags])
-        opts = cli.run_options(args, alone)
+        opts = simulate_cmd.run_options(args, alone)
         assert opts["echo_level"] == level and ("fmi_logger" in opts) == fmi
 
 
@@ -362,7 +363,7 @@ def test_show_signals_builds_a_pyplot_figure_without_a_display():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from quadtrack.orchestration.plots import show_signals
+    from quadtrack.orchestration.analysis.plots import show_signals
 
     t = np.linspace(0.0, 2.0, 5)
     res = Results(["time", "z", "U1"], np.column_stack([t, 1.5 - t, 4.9 + 0 * t]))
@@ -403,3 +404,22 @@ def test_quadtrack_linearize_takes_linearize_s_own_options(tmp_path, capsys):
     assert cli.main(["linearize", "--no-fmu", "--step", "-1", "--out", str(tmp_path)]) == 2
     assert "steps must be positive" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())
+
+
+def test_one_error_boundary_for_every_subcommand(tmp_path):
+    """A user's mistake in any subcommand is one ``error:`` line and exit 2, no traceback;
+    ``--traceback`` shows it."""
+    cases = [["simulate", "no-such-system"],
+             ["simulate", "pcstsm", "--parameters", "no-such-set"],
+             ["campaign", str(tmp_path / "missing.toml"), "--out", str(tmp_path / "c")],
+             ["campaign-report", str(tmp_path / "nothing-here")]]
+    for argv in cases:
+        proc = subprocess.run([sys.executable, "-m", "quadtrack.orchestration.cli", *argv],
+                              capture_output=True, text=True, timeout=300, cwd=tmp_path)
+        assert proc.returncode == 2, (argv, proc.stderr)
+        assert proc.stderr.startswith("error: ") and "Traceback" not in proc.stderr, \
+            (argv, proc.stderr)
+    proc = subprocess.run([sys.executable, "-m", "quadtrack.orchestration.cli", "--traceback",
+                           "simulate", "no-such-system"], capture_output=True, text=True,
+                          timeout=300, cwd=tmp_path)
+    assert proc.returncode == 1 and "Traceback" in proc.stderr and "UsageError" in proc.stderr

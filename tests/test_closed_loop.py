@@ -1,5 +1,5 @@
-"""Closed loop in process (quadtrack.orchestration.inprocess.run): the paper's scenarios, 20 s at 1
-ms.
+"""Closed loop in process (the in-process route, quadtrack.orchestration.cosim.inprocess):
+the paper's scenarios, 20 s at 1 ms.
 
 Settling time = last exit from the band |ρ − ρd| < 2 cm (5 cm for the 2-SMC baseline).
 Measured with this suite's models (1 ms RK4 plant): ground nominal 1.66 s, disturbed 1.66 s,
@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from model_helpers import settling_time
 
-from quadtrack.orchestration.inprocess import SimulationError, run
-from quadtrack.orchestration.metrics import distance
-from quadtrack.orchestration.scenarios import scenario
+from quadtrack.orchestration.analysis.metrics import distance
+from quadtrack.orchestration.catalog import run_scenario, scenario
+from quadtrack.orchestration.cosim import SimulationError
 
 RHO_D = 2.0
 STOP, STEP = 20.0, 1e-3
@@ -40,7 +40,8 @@ def runs():
     def get(case, variation="nominal", controller="pcstsm"):
         key = (case, variation, controller)
         if key not in cache:
-            cache[key] = run(scenario(case, variation, controller, stop_time=STOP), step=STEP)
+            sc = scenario(case, variation, controller, stop_time=STOP)
+            cache[key] = run_scenario(sc, "inprocess", step=STEP)
         return cache[key]
 
     return get
@@ -126,7 +127,7 @@ def test_smc2_literal_variant_diverges_at_psi_d_pi_over_3():
                       "SMC2Controller", {"variant": 0})
     assert sc.params["SMC2Controller"] == {"variant": 0}
     with pytest.raises(SimulationError, match="phi") as info:
-        run(sc, step=STEP)
+        run_scenario(sc, "inprocess", step=STEP)
     res = info.value.results
     assert res is not None and 3.0 < res.time[-1] < 10.0
     assert abs(res["phi"][-1]) > 1.5
@@ -140,7 +141,7 @@ def test_smc2_literal_variant_is_stable_at_psi_d_pi_over_4():
     (2.25 s measured): the failure is the heading coupling, not the law as such."""
     sc = _with_params(scenario("ground", "nominal", "smc2", stop_time=STOP),
                       "SMC2Controller", {"variant": 0, "psi_ref": math.pi / 4})
-    res = run(sc, step=STEP)
+    res = run_scenario(sc, "inprocess", step=STEP)
     assert len(res) == N_SAMPLES
     assert _settle(res, 0.05) < 4.0
     assert np.abs(res["phi"]).max() < 0.5

@@ -1,11 +1,16 @@
 """The generated documentation is current with the block definitions."""
 
-from quadtrack.orchestration.docs import README, readme_with_variables, variables_markdown
+from quadtrack.orchestration.analysis.variables import (
+    README,
+    readme_with_variables,
+    variables_markdown,
+)
 
 
 def test_readme_variable_tables_are_current():
     text = README.read_text()
-    assert readme_with_variables(text) == text, "run: python -m quadtrack.orchestration.docs"
+    assert readme_with_variables(text) == text, \
+        "run: python -m quadtrack.orchestration.analysis.variables"
 
 
 def test_every_contract_variable_is_documented():

@@ -1,4 +1,4 @@
-"""The one FMU driver, orchestration/fmu.py (issue 10): what FmuFile and FmuInstance offer the
+"""The one FMU driver, orchestration/fmi/ (issue 10): what FmuFile and FmuInstance offer the
 tests and any other host besides the master's loop: FMUs opened from an unzip folder, one loaded
 library shared by the instances of a file (and unloaded on request), logging off, FMI statuses
 instead of exceptions, and the conveniences by name and by position.
@@ -19,14 +19,15 @@ import pytest
 from quadtrack.contract import step
 from quadtrack.controllers.apfpc import APFPC
 from quadtrack.fmus.reference import input_signal
-from quadtrack.orchestration import fmu as fmu_module
-from quadtrack.orchestration.fmu import (
+from quadtrack.orchestration.fmi import (
     FmuDiscard,
     FmuError,
     FmuFatal,
     FmuFile,
     FmuInstance,
     LogBook,
+    archive,
+    logbook,
 )
 from quadtrack.plant.quadrotor import QUADROTOR_PLANT, Quadrotor
 from quadtrack.plant.target import Target
@@ -60,9 +61,9 @@ def _model_run(model, steps: int, t0: float = 0.0) -> list[list[float]]:
 # -- an FMU from its unzip folder ------------------------------------------------------------------
 def test_an_unzip_folder_is_used_in_place(fmu_dir, tmp_path):
     folder = _extract(fmu_dir / f"{PLANT}.fmu", tmp_path / "plant")
-    extracted = dict(fmu_module._EXTRACTED)
+    extracted = dict(archive._EXTRACTED)
     f = FmuFile(folder)
-    assert f.unzipdir == folder.resolve() and fmu_module._EXTRACTED == extracted  # no copy
+    assert f.unzipdir == folder.resolve() and archive._EXTRACTED == extracted  # no copy
     assert f.md.modelName == PLANT and f.inputs == QUADROTOR_PLANT.input_names
     assert f.outputs == QUADROTOR_PLANT.output_names
     assert set(f.parameters) == set(QUADROTOR_PLANT.parameter_names)
@@ -273,11 +274,11 @@ def test_initialize_with_inputs_and_serialized_state_into_another_instance(fmu_d
 def test_an_instance_without_a_logbook_has_its_own_and_closes_it(fmu_dir):
     inst = FmuInstance("own", fmu_dir / "TargetTrajectory.fmu")
     key = inst.logbook.key
-    assert key in fmu_module._SINKS
+    assert key in logbook._SINKS
     inst.initialize()
     assert inst.status_of(inst.exit_initialization_mode) == ERROR
     inst.free()
-    assert key not in fmu_module._SINKS  # closed with the instance
+    assert key not in logbook._SINKS  # closed with the instance
     assert len(inst.messages(ERROR)) == 1  # still readable
     assert "fmi2ExitInitializationMode is not allowed in state StepComplete" in \
         inst.messages(ERROR)[0]
@@ -286,7 +287,7 @@ def test_an_instance_without_a_logbook_has_its_own_and_closes_it(fmu_dir):
         with FmuInstance("in_shared", fmu_dir / "TargetTrajectory.fmu", shared) as inst:
             inst.initialize(0.5)
             y = inst.get_outputs()
-        assert shared.key in fmu_module._SINKS  # a book passed in is the caller's to close
+        assert shared.key in logbook._SINKS  # a book passed in is the caller's to close
         assert y == Target().outputs(0.5)
     finally:
         shared.close()

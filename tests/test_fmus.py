@@ -33,7 +33,7 @@ from quadtrack.controllers.apfpc import apf_b
 from quadtrack.fmus.blocks import entries, entry
 from quadtrack.fmus.build import tree_digest
 from quadtrack.fmus.reference import START, STEP, STOP, input_signal, reference_run
-from quadtrack.orchestration.fmu import FmuError, FmuFile, FmuInstance
+from quadtrack.orchestration.fmi import FmuError, FmuFile, FmuInstance
 from quadtrack.plant.disturbance import Disturbance
 from quadtrack.plant.quadrotor import Quadrotor
 from quadtrack.plant.target import AERIAL, Target
@@ -133,7 +133,7 @@ _COMPILED = textwrap.dedent("""
         compiled.append(str(path))
         return original(self, data, path, *args, **kwargs)
     importlib.machinery.SourceFileLoader.source_to_code = counting
-    from quadtrack.orchestration.fmu import FmuInstance
+    from quadtrack.orchestration.fmi import FmuInstance
     inst = FmuInstance("p", sys.argv[1])
     inst.initialize(0.0)
     inst.free()
@@ -496,7 +496,7 @@ _MODIFIED_CHECK = textwrap.dedent("""
     import json, sys
     import fmpy
     import quadtrack.plant  # a host that has its own model package imported
-    from quadtrack.orchestration.fmu import FmuError, FmuFile, FmuInstance, LogBook
+    from quadtrack.orchestration.fmi import FmuError, FmuFile, FmuInstance, LogBook
     unzipdir = fmpy.extract(sys.argv[1], sys.argv[2])
     book = LogBook()
     try:

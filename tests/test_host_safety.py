@@ -13,21 +13,24 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadtrack.orchestration.fmu import FmuError, FmuFile
-from quadtrack.orchestration.master import (
-    CHECKPOINT_EVERY,
+from quadtrack.orchestration.catalog import system_file, variation_files
+from quadtrack.orchestration.cosim import (
     Cosimulation,
+    GridError,
     Interrupted,
     MasterError,
+    Results,
     StopRequest,
     System,
     check_record_size,
+    partial_path,
     simulate,
     stop_on_signals,
     time_grid,
+    write_atomic,
 )
-from quadtrack.orchestration.results import Results, partial_path, write_atomic
-from quadtrack.orchestration.systems import system_file, variation_files
+from quadtrack.orchestration.cosim.master import CHECKPOINT_EVERY
+from quadtrack.orchestration.fmi import FmuError, FmuFile
 
 
 def load(fmu_dir, variation="disturbed", **start):
@@ -53,13 +56,13 @@ def test_time_grid_counts_steps_and_rows_with_both_ends():
     (1.0, 0.0, "positive number"),
 ])
 def test_time_grid_refuses_what_would_not_end_at_the_stop_time(stop, step, match):
-    with pytest.raises(MasterError, match=match):
+    with pytest.raises(GridError, match=match):
         time_grid(0.0, stop, step)
 
 
 def test_record_size_is_refused_before_allocating():
     assert check_record_size(1001, 36) == 1001 * 36 * 8
-    with pytest.raises(MasterError, match=r"1000000000001 rows x 36 columns.*--output-interval"):
+    with pytest.raises(GridError, match=r"1000000000001 rows x 36 columns.*--output-interval"):
         check_record_size(10**12 + 1, 36)
 
 
@@ -149,7 +152,7 @@ def test_damaged_archive_is_one_line_error_on_load(tmp_path, fmu_dir, kind, matc
 
 def test_library_that_dlopen_refuses_is_an_fmu_error(tmp_path, fmu_dir):
     """An intact ELF header over a body dlopen cannot map: caught at instantiation."""
-    from quadtrack.orchestration.fmu import FmuInstance, LogBook
+    from quadtrack.orchestration.fmi import FmuInstance, LogBook
 
     src = fmu_dir / "TargetTrajectory.fmu"
     lib = "binaries/linux64/TargetTrajectory.so"
@@ -251,7 +254,7 @@ def test_discard_is_retried_by_replay_and_substeps(fmu_dir, mode, caplog):
 def test_replay_from_the_checkpoint_is_bit_for_bit(fmu_dir, mode, monkeypatch):
     """The same Discard at t = 0.25 s retried from a checkpoint 50 steps back (replayed) and
     from one taken right at that step (nothing replayed) gives the same run, bit for bit."""
-    import quadtrack.orchestration.master as master
+    from quadtrack.orchestration.cosim import master
 
     def run(every):
         monkeypatch.setattr(master, "CHECKPOINT_EVERY", every)
@@ -310,7 +313,7 @@ def test_error_logged_in_initialization_records_nothing(fmu_dir):
 
 
 def test_start_value_for_a_connected_input_is_refused(fmu_dir):
-    from quadtrack.orchestration.ssp import SystemFileError
+    from quadtrack.orchestration.cosim.ssp import SystemFileError
 
     with pytest.raises(SystemFileError, match="QuadrotorPlant.U1 is an input connected to "
                        "APFPCPositionController.U1"):

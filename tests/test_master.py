@@ -15,13 +15,17 @@ import fmpy.validation
 import numpy as np
 import pytest
 
-from quadtrack.orchestration import metrics
-from quadtrack.orchestration.inprocess import run
-from quadtrack.orchestration.master import MasterError, System, simulate
-from quadtrack.orchestration.results import Results
-from quadtrack.orchestration.scenarios import scenario
-from quadtrack.orchestration.ssp import SystemFileError, read_ssd
-from quadtrack.orchestration.systems import SYSTEMS_DIR, files, system_file, variation_files
+from quadtrack.orchestration.analysis import metrics
+from quadtrack.orchestration.catalog import (
+    files,
+    run_scenario,
+    scenario,
+    system_file,
+    variation_files,
+)
+from quadtrack.orchestration.cosim import MasterError, Results, System, simulate
+from quadtrack.orchestration.cosim.ssp import SystemFileError, read_ssd
+from quadtrack.paths import SYSTEMS_DIR
 
 
 def load(controller="pcstsm", case="ground", variation="nominal", fmu_dir=None, **start):
@@ -39,7 +43,7 @@ def max_diff(a: Results, b: Results) -> float:
 @pytest.mark.parametrize("mode", ["gauss-seidel", "jacobi"])
 def test_master_equals_inprocess_in_the_same_scheme(fmu_dir, mode):
     res = simulate(load(variation="disturbed", fmu_dir=fmu_dir), 5.0, 1e-3, mode=mode)
-    ref = run(scenario("ground", "disturbed"), 1e-3, stop_time=5.0, mode=mode)
+    ref = run_scenario(scenario("ground", "disturbed"), "inprocess", 1e-3, stop_time=5.0, mode=mode)
     assert max_diff(res, ref) < 1e-9
 
 
@@ -205,7 +209,7 @@ def test_failure_mid_run_names_fmu_time_and_log_and_keeps_results(fmu_dir):
 def test_committed_system_files_are_current():
     for name, text in files().items():
         assert (SYSTEMS_DIR / name).read_text() == text, (
-            f"{name}: python -m quadtrack.orchestration.systems")
+            f"{name}: python -m quadtrack.orchestration.catalog")
 
 
 def test_system_wiring_is_complete():
@@ -231,7 +235,7 @@ def test_cli_simulate_writes_csv(tmp_path, fmu_dir):
 
 
 def test_snapshot_and_restore_repeat_a_stretch_bit_for_bit(fmu_dir):
-    from quadtrack.orchestration.master import Cosimulation
+    from quadtrack.orchestration.cosim import Cosimulation
 
     with Cosimulation(load(variation="disturbed", fmu_dir=fmu_dir), 1e-3) as co:
         co.run(0.5)
@@ -250,7 +254,7 @@ def test_fmus_get_debug_logging_only_when_every_message_is_wanted(container_fmu,
     """loggingOn is FMI's debug logging: off by default (fmpy's container then logs none of
     its internal calls), on with ``echo_level=0`` (``--debug-logging``); an error inside the
     container is reported either way, with its component's message."""
-    from quadtrack.orchestration.master import Cosimulation
+    from quadtrack.orchestration.cosim import Cosimulation
 
     alone = System.single_fmu(container_fmu)
     with Cosimulation(alone, 1e-3) as co:

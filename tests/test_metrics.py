@@ -8,9 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from quadtrack.orchestration import metrics
-from quadtrack.orchestration.results import Results
-from quadtrack.orchestration.tables import build_tables, parse_name, to_markdown, write_tables
+from quadtrack.orchestration.analysis import metrics
+from quadtrack.orchestration.analysis.tables import (
+    build_tables,
+    parse_name,
+    to_markdown,
+    write_tables,
+)
+from quadtrack.orchestration.cosim import Results
 
 RHO_D = 2.0
 COLUMNS = ("time", "target_x", "target_y", "target_z", "x", "y", "z",
@@ -186,16 +191,15 @@ def test_tables_show_not_settled_and_rows(tmp_path):
 
 @pytest.fixture(scope="module")
 def ground_runs():
-    from quadtrack.orchestration.inprocess import run
-    from quadtrack.orchestration.scenarios import scenario
+    from quadtrack.orchestration.catalog import run_scenario, scenario
 
-    return {sc.name: run(sc) for sc in (scenario("ground", "nominal", c, stop_time=6.0)
-                                         for c in ("pcstsm", "smc2"))}
+    runs = (scenario("ground", "nominal", c, stop_time=6.0) for c in ("pcstsm", "smc2"))
+    return {sc.name: run_scenario(sc, "inprocess") for sc in runs}
 
 
 def test_ground_nominal_end_to_end(ground_runs, tmp_path):
-    from quadtrack.orchestration.plots import write_figures
-    from quadtrack.orchestration.report import write_report
+    from quadtrack.orchestration.analysis.plots import write_figures
+    from quadtrack.orchestration.analysis.report import write_report
 
     pc, smc = ground_runs["ground-nominal-pcstsm"], ground_runs["ground-nominal-smc2"]
     t_pc = metrics.distance_convergence_time(pc, 2.0, 0.02)

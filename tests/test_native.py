@@ -42,9 +42,10 @@ from fmpy.validation import validate_fmu
 from quadtrack.contract import DivergenceError, ParameterError, step
 from quadtrack.fmus.native.build import MODEL_IDENTIFIER
 from quadtrack.fmus.reference import input_signal
-from quadtrack.orchestration.fmu import FmuError, FmuFile, FmuInstance, LogBook
-from quadtrack.orchestration.master import System, simulate
-from quadtrack.orchestration.systems import SYSTEMS_DIR, files, system_file, variation_files
+from quadtrack.orchestration.catalog import files, system_file, variation_files
+from quadtrack.orchestration.cosim import System, simulate
+from quadtrack.orchestration.fmi import FmuError, FmuFile, FmuInstance, LogBook
+from quadtrack.paths import SYSTEMS_DIR
 from quadtrack.plant.quadrotor import QUADROTOR_PLANT, Quadrotor, check_state, rk4_step
 from quadtrack.plant.target import Target
 
@@ -277,7 +278,7 @@ def test_model_description_equals_the_python_plants(native_fmu, fmu_dir):
 def test_native_system_file_differs_only_in_the_plant_source():
     native = SYSTEMS_DIR / "pcstsm-native.ssd"
     assert native.read_text() == files()["pcstsm-native.ssd"], (
-        "python -m quadtrack.orchestration.systems")
+        "python -m quadtrack.orchestration.catalog")
     a = ET.parse(system_file("pcstsm", "ground")).getroot()
     b = ET.parse(native).getroot()
     ea, eb = list(a.iter()), list(b.iter())
@@ -705,7 +706,7 @@ def test_fmpy_simulate_with_a_bad_start_value_fails_cleanly(native_fmu, tmp_path
 
 
 def test_our_master_reports_its_errors_with_percent_intact(native_fmu):
-    """Through quadtrack.orchestration.fmu (fmpy's formatting logger proxy): '%' in a message
+    """Through quadtrack.orchestration.fmi (fmpy's formatting logger proxy): '%' in a message
     survives."""
     inst = FmuInstance("plant%d", FmuFile(native_fmu), _BOOK)
     with pytest.raises(FmuError, match=r"parameter m=-1.0 must be > 0; the value was not"):
@@ -913,7 +914,7 @@ def test_c_host_runs_a_pythonfmu_fmu(host, fmu_dir, tmp_path):
 
 def _in_fmpy(fmu, n, outs):
     """time + outputs after init and each doStep, the FMU loaded in this process by fmpy (via
-    quadtrack.orchestration.fmu: one extraction per file and process, the library never
+    quadtrack.orchestration.fmi: one extraction per file and process, the library never
     unloaded)."""
     inst = FmuInstance("in_fmpy", FmuFile(fmu), _BOOK)
     vrs = (ctypes.c_uint * len(outs))(*[v.valueReference for v in outs])
@@ -962,7 +963,7 @@ def test_c_host_runs_the_native_plant_without_python(host, native_fmu):
 
 
 def test_bench_step_costs_run(native_fmu, fmu_dir):
-    from quadtrack.orchestration.bench_native import step_costs
+    from quadtrack.orchestration.bench.native import step_costs
 
     costs = step_costs({"py": fmu_dir / "QuadrotorPlant.fmu", "c": native_fmu}, 1, 50)
     assert all(min(c.values()) > 0 for c in costs.values()) and len(costs["c"]) == 3
@@ -970,7 +971,7 @@ def test_bench_step_costs_run(native_fmu, fmu_dir):
 
 # -- the project's FMU driver on the native plant: statuses and values in one place ----------------
 def test_fmu_instance_tells_discard_error_and_fatal_apart(native_fmu):
-    from quadtrack.orchestration.fmu import FmuDiscard, FmuFatal
+    from quadtrack.orchestration.fmi import FmuDiscard, FmuFatal
 
     inst = FmuInstance("driver_status", FmuFile(native_fmu), _BOOK)
     try:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import ast
 import csv
+import os
 import shutil
 import subprocess
 import sys
@@ -22,7 +23,7 @@ import numpy as np
 import pytest
 
 import quadtrack
-from quadtrack.orchestration.master import System, simulate
+from quadtrack.orchestration.cosim import System, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 SUBPACKAGES = ("contract", "plant", "controllers", "fmus", "orchestration")
@@ -77,8 +78,16 @@ def wheel(tmp_path_factory) -> Path:
     that the build leaves nothing in the repository."""
     tmp = tmp_path_factory.mktemp("wheel")
     src = tmp / "src"
-    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(
-        ".git", ".venv", "build", "out", "__pycache__", "*.egg-info", ".*_cache", ".hypothesis"))
+    generic = shutil.ignore_patterns(".git", ".venv", "out", "__pycache__", "*.egg-info",
+                                     ".*_cache", ".hypothesis")
+
+    def ignore(folder, names):  # built files only: fmus/build/ and setuptools' build/
+        skip = set(generic(folder, names))
+        if Path(folder) in (ROOT, ROOT / "fmus"):
+            skip |= {"build"} & set(names)
+        return skip
+
+    shutil.copytree(ROOT, src, ignore=ignore)
     proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps",
                            "-w", str(tmp / "dist"), str(src)],
                           capture_output=True, text=True, timeout=600)
@@ -134,18 +143,26 @@ def test_regular_install_builds_and_simulates_outside_the_repository(wheel, tmp_
                            capture_output=True, text=True, cwd=run_dir, timeout=120)
     assert where.stdout.strip() == str(installed / "plant" / "quadrotor.py"), where.stderr
 
+    def files():  # what the install holds (bytecode caches aside)
+        return {p for p in installed.rglob("*") if "__pycache__" not in p.parts}
+
+    before = files()
+    # a wheel install writes nothing into site-packages: the FMUs go to the per-user cache
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache")}
+    env.pop("QUADTRACK_HOME", None)
     build = subprocess.run([str(venv / "bin" / "quadtrack"), "build"], capture_output=True,
-                           text=True, cwd=run_dir, timeout=900)
+                           text=True, cwd=run_dir, timeout=900, env=env)
     assert build.returncode == 0, build.stdout + build.stderr
-    built = installed / "fmus" / "build"
+    built = tmp_path / "cache" / "quadtrack" / "fmus"
     for name in ("QuadrotorPlant", "STSMAttitudeController", "QuadrotorTracking"):
         assert (built / f"{name}.fmu").is_file(), name
 
-    ssd = installed / "orchestration" / "systems" / "pcstsm.ssd"
-    sim = subprocess.run([str(venv / "bin" / "quadtrack"), "simulate", str(ssd), "--stop-time",
+    # a shipped system by its short name, from any folder
+    sim = subprocess.run([str(venv / "bin" / "quadtrack"), "simulate", "pcstsm", "--stop-time",
                           "0.3", "--output-file", "r.csv", "--quiet"],
-                         capture_output=True, text=True, cwd=run_dir, timeout=600)
+                         capture_output=True, text=True, cwd=run_dir, timeout=600, env=env)
     assert sim.returncode == 0, sim.stdout + sim.stderr
+    assert files() == before, sorted(map(str, files() ^ before))
     names, data = _read_csv(run_dir / "r.csv")
     assert data.shape == (301, len(names)) and names[0] == "time"
     # the same system through this (editable) install's master and FMUs: the same numbers

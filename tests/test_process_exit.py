@@ -44,8 +44,8 @@ def _fmpy_entry() -> list[str]:
 HOST = textwrap.dedent("""
     # load every block FMU of the PC&STSM system, run it, free it and exit normally
     import sys
-    from quadtrack.orchestration.master import System, simulate
-    from quadtrack.orchestration.systems import system_file
+    from quadtrack.orchestration.cosim import System, simulate
+    from quadtrack.orchestration.catalog import system_file
     system = System.load(system_file("pcstsm", "ground"), fmu_dir=sys.argv[1])
     res = simulate(system, 0.3)
     assert len(res) == 301
@@ -111,7 +111,7 @@ CORRUPT_STATE = textwrap.dedent("""
     # a garbage serialized state into every block FMU, then reset, step, free and exit
     import sys
     from pathlib import Path
-    from quadtrack.orchestration.fmu import FmuInstance
+    from quadtrack.orchestration.fmi import FmuInstance
     ERROR = 3
     for fmu in sorted(Path(sys.argv[1]).glob("*.fmu")):
         if fmu.stem.endswith("C") or fmu.stem == "QuadrotorTracking":
@@ -140,7 +140,7 @@ POOL = textwrap.dedent("""
     # reproduce` runs its scenarios); prints each process's extraction folder
     import json, multiprocessing, os, sys
     from concurrent.futures import ProcessPoolExecutor
-    from quadtrack.orchestration.fmu import FmuInstance
+    from quadtrack.orchestration.fmi import FmuInstance
 
     def one(fmu):
         inst = FmuInstance("p", fmu)
@@ -181,7 +181,7 @@ def _killed_at_exit(job):
     import multiprocessing.util
     import signal
 
-    from quadtrack.orchestration.campaign import Outcome
+    from quadtrack.orchestration.analysis.reproduce import JobOutcome as Outcome
 
     multiprocessing.util.Finalize(None, os.kill, args=(os.getpid(), signal.SIGKILL),
                                   exitpriority=0)
@@ -192,8 +192,8 @@ def test_a_pool_worker_that_dies_at_exit_fails_the_run(monkeypatch):
     """`quadtrack reproduce` runs its scenarios in a process pool: every job may finish and a
     worker still die at exit, which must not pass unseen (run_all: WorkerExitError, and the
     CLI reports it and exits 1)."""
-    from quadtrack.orchestration import campaign
-    from quadtrack.orchestration.scenarios import scenario
+    from quadtrack.orchestration.analysis import reproduce as campaign
+    from quadtrack.orchestration.catalog import scenario
 
     jobs = [campaign.Job(scenario("ground", "nominal", stop_time=0.01), route="inprocess")] * 3
     good = campaign.run_all(jobs, workers=2)

@@ -15,12 +15,10 @@ import pytest
 
 from quadtrack.fmus import blocks
 from quadtrack.fmus.reference import block_inputs, reference_run
-from quadtrack.orchestration.docs import variables_markdown
-from quadtrack.orchestration.inprocess import run
-from quadtrack.orchestration.master import System, simulate
-from quadtrack.orchestration.scenarios import Scenario
-from quadtrack.orchestration.ssp import ssd_text
-from quadtrack.orchestration.systems import wiring
+from quadtrack.orchestration.analysis.variables import variables_markdown
+from quadtrack.orchestration.catalog import Scenario, connections_by_name, run_scenario
+from quadtrack.orchestration.cosim import System, simulate
+from quadtrack.orchestration.cosim.ssp import ssd_text
 
 ROOT = Path(__file__).resolve().parent.parent
 PLUGINS = Path(__file__).resolve().parent / "plugins"
@@ -91,7 +89,7 @@ def test_plugin_block_through_fmu_and_master_equals_in_process(lowpass, tmp_path
               {**{n: ("input", "Real") for n in b.input_names},
                **{n: ("output", "Real") for n in b.output_names},
                **{p.name: ("parameter", p.kind) for p in b.parameters}}, {}) for b in pair]
-    links = wiring(pair)
+    links = connections_by_name(pair)
     assert links == [("TargetTrajectory", "target_x", "LowPassFilter", "target_x")]
     ssd = tmp_path / "lowpass.ssd"
     ssd.write_text(ssd_text("lowpass", comps, links))
@@ -100,7 +98,7 @@ def test_plugin_block_through_fmu_and_master_equals_in_process(lowpass, tmp_path
                                                   "LowPassFilter.y0": -1.0}), 2.0, 1e-3)
     models = [blocks.entry("TargetTrajectory").model_class(), lowpass.model_class(**params[
         "LowPassFilter"])]
-    ref = run(Scenario("ramp", "nominal", "lowpass", 2.0, params), 1e-3,
+    ref = run_scenario(Scenario("ramp", "nominal", "lowpass", 2.0, params), "inprocess", 1e-3,
               models=models)
     assert np.array_equal(res.time, ref.time)
     # the same numbers both ways (to rounding of the time grid, as tests/test_master.py)

@@ -15,12 +15,12 @@ from scipy.stats import chi2
 from quadtrack import contract
 from quadtrack.contract.variables import ParameterError
 from quadtrack.controllers.estimator import TargetEstimator, predict, update
-from quadtrack.orchestration import sensing
-from quadtrack.orchestration.fmu import FmuInstance
-from quadtrack.orchestration.inprocess import run
-from quadtrack.orchestration.master import System, simulate
-from quadtrack.orchestration.results import Results
-from quadtrack.orchestration.scenarios import scenario
+from quadtrack.orchestration import catalog
+from quadtrack.orchestration.analysis import sensing
+from quadtrack.orchestration.catalog import run_scenario, scenario
+from quadtrack.orchestration.cosim import Results, System, simulate
+from quadtrack.orchestration.fmi import FmuInstance
+from quadtrack.paths import SPECS_DIR
 from quadtrack.plant.sensor import STATE_HEAD, TargetSensor, gaussian
 from quadtrack.plant.target import Target
 
@@ -219,10 +219,11 @@ def test_ideal_grade_matches_perfect_information_within_1_mm_after_1_s(fmu_dir, 
     # APF&PC's bearing around the target is neutral, so that one step leaves ~3 cm: the report.)
     prior = {"TargetEstimator.v0_x": 1.0, "TargetEstimator.v0_y": 1.0,
              "TargetEstimator.sigma0_vel": 1e-3, "TargetEstimator.sigma0_acc": 1e-3}
-    system = System.load(sensing.system_file(controller), [sensing.grade_file("ideal")],
+    system = System.load(catalog.sensed_file(controller), [catalog.grade_file("ideal")],
                          start_values=prior, fmu_dir=fmu_dir)
     sensed = _with_true_target(simulate(system, 3.0, STEP, output_interval=STEP))
-    perfect = run(scenario("ground", "nominal", controller, 3.0), output_interval=STEP)
+    perfect = run_scenario(scenario("ground", "nominal", controller, 3.0), "inprocess",
+                           output_interval=STEP)
     assert np.allclose(sensed.time, perfect.time)
     late = perfect.time >= 1.0
     d = np.sqrt(sum((sensed[q] - perfect[q]) ** 2 for q in "xyz"))
@@ -246,9 +247,9 @@ def test_sensed_master_equals_the_in_process_models(fmu_dir):
 
 
 def test_sensed_system_as_one_fmu_through_fmpy_simulate(fmu_dir, tmp_path):
-    from quadtrack.orchestration.container import build_container
+    from quadtrack.orchestration.build.container import build_container
 
-    system = System.load(sensing.system_file("pcstsm"), [sensing.grade_file("typical")],
+    system = System.load(catalog.sensed_file("pcstsm"), [catalog.grade_file("typical")],
                          fmu_dir=fmu_dir)
     fmu = build_container(system, tmp_path / "Sensed.fmu", stop_time=2.0)
     assert fmpy.validation.validate_fmu(str(fmu)) == []
@@ -317,12 +318,13 @@ def test_sensor_fmu_refuses_bad_parameters_and_inputs_with_a_log_line(fmu_dir, t
 
 
 def test_grades_and_systems_are_current():
-    from quadtrack.orchestration.systems import SYSTEMS_DIR, files
+    from quadtrack.orchestration.catalog import files
+    from quadtrack.paths import SYSTEMS_DIR
 
     for name, text in files().items():
         if "sensed" in name or name.startswith("sensor-"):
             assert (SYSTEMS_DIR / name).read_text() == text, name
-    g = sensing.GRADES
+    g = catalog.GRADES
     assert [g[k][0]["rate_hz"] for k in g] == [1000.0, 100.0, 30.0, 10.0]
     assert [g[k][0]["sigma_m"] for k in g] == [0.0, 0.01, 0.05, 0.1]
     assert [g[k][0]["latency_s"] for k in g] == [0.0, 0.0, 0.05, 0.1]
@@ -342,12 +344,11 @@ def test_target_free_sensor_estimator_chain_in_process():
 
 def test_campaign_spec_varies_the_grade_and_the_seed(fmu_dir):
     import tomllib
-    from pathlib import Path
 
     from quadtrack.orchestration.campaigns.spec import SpecError, parse_spec
-    from quadtrack.orchestration.systems import SYSTEMS_DIR
+    from quadtrack.paths import SYSTEMS_DIR
 
-    path = Path(sensing.__file__).parent / "campaigns" / "sensed.toml"
+    path = SPECS_DIR / "sensed.toml"
     raw = tomllib.loads(path.read_text())
     for system in raw["system"]:  # the session's FMUs: a clean clone has no fmus/build/
         system["fmu_dir"] = str(fmu_dir)

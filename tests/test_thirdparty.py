@@ -1,7 +1,7 @@
 """Third-party FMI software runs our FMUs, and third-party FMUs run in our systems (issue 5).
 
 Every route runs the PC&STSM ground case with the paper's disturbance over T = 3 s at
-h = 1 ms and is compared with our master (orchestration/master.py) in the scheme the tool
+h = 1 ms and is compared with our master (orchestration/cosim/master.py) in the scheme the tool
 implements, column by column: libcosim and fmu-manipulation-toolbox's container are Jacobi,
 fmpy's container QuadrotorTracking.fmu is Gauss-Seidel (tolerance 1e-9, measured ≤ 1e-12).
 Routes that load our pythonfmu FMUs in a foreign importer run in a subprocess
@@ -17,11 +17,12 @@ import shutil
 import numpy as np
 import pytest
 
-from quadtrack.orchestration import metrics
 from quadtrack.orchestration import thirdparty as tp
-from quadtrack.orchestration.master import System, simulate
-from quadtrack.orchestration.results import Results
-from quadtrack.orchestration.systems import SYSTEMS_DIR, system_file, variation_files
+from quadtrack.orchestration.analysis import metrics
+from quadtrack.orchestration.catalog import system_file, variation_files
+from quadtrack.orchestration.catalog.systems import GUST, PID_AXES
+from quadtrack.orchestration.cosim import Results, System, simulate
+from quadtrack.paths import SYSTEMS_DIR
 
 T = 3.0
 H = 1e-3
@@ -188,12 +189,6 @@ def vendor_dir(fmu_dir, tmp_path_factory):
     return d
 
 
-def test_vendor_system_files_are_current():
-    for name, text in tp.vendor_system_files().items():
-        assert (SYSTEMS_DIR / name).read_text() == text, \
-            f"{name}: python -m quadtrack.orchestration.thirdparty systems"
-
-
 def test_fmutool_check_is_clean_on_the_vendor_fmus(vendor_dir):
     for f in ("PIDRoll", "PIDPitch", "PIDYaw", "ramp", "add"):
         report = tp.fmutool_check(vendor_dir / f"{f}.fmu")
@@ -229,7 +224,7 @@ def test_vendor_pid_computes_its_stated_law(pid_run):
     """y1 = kp·(r − y) − kd·ẏ + ki·x with x(k+1) = x(k) + h·(r − y)(k): the recorded torques
     follow from the recorded references and measurements (Gauss-Seidel: inputs at t_k)."""
     _, r = pid_run
-    for pid, (ref, meas, rate, torque) in tp.PID_AXES.items():
+    for pid, (ref, meas, rate, torque) in PID_AXES.items():
         g = tp.VENDOR_PID[pid]
         e = r[ref] - r[meas]
         x = np.concatenate([[0.0], np.cumsum(H * e[:-1])])
@@ -243,7 +238,7 @@ def test_modelica_gust_in_the_loop(vendor_dir):
     gust = System.load(SYSTEMS_DIR / "pcstsm-gust.ssd", fmu_dir=vendor_dir)
     assert "OpenModelica" in gust.components["GustRamp"].fmu.md.generationTool
     r = simulate(gust, 4.0, H)
-    g = tp.GUST
+    g = GUST
     assert np.max(np.abs(r["out"] - tp.ramp(r.time, g["ramp.height"], g["ramp.duration"],
                                              g["ramp.offset"], g["ramp.startTime"]))) < 1e-12
     calm = simulate(System.load(system_file("pcstsm", "ground"), fmu_dir=vendor_dir), 4.0, H)

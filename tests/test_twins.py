@@ -22,7 +22,7 @@ import pytest
 
 from quadtrack.fmus.native.build import TWINS
 from quadtrack.fmus.reference import input_signal
-from quadtrack.orchestration.fmu import FmuFile, FmuInstance, LogBook
+from quadtrack.orchestration.fmi import FmuFile, FmuInstance, LogBook
 
 ROOT = Path(__file__).resolve().parent.parent
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
@@ -340,8 +340,7 @@ def all_dir(twin_dir, fmu_dir, tmp_path_factory) -> Path:
 def test_native_all_system_files_differ_only_in_sources():
     import xml.etree.ElementTree as ET
 
-    from quadtrack.orchestration.native import native_system_file
-    from quadtrack.orchestration.systems import system_file
+    from quadtrack.orchestration.catalog import native_system_file, system_file
 
     for controller, n in (("pcstsm", 5), ("smc2", 4)):
         a = list(ET.parse(system_file(controller, "ground")).getroot().iter())
@@ -357,9 +356,8 @@ def test_native_all_system_files_differ_only_in_sources():
 @pytest.mark.parametrize("controller", ["pcstsm", "smc2"])
 def test_all_native_closed_loop_equals_all_python_bit_for_bit(controller, fmu_dir, all_dir):
     """Ground scenario with the paper's disturbances, 5 s at 1 ms, Gauss-Seidel."""
-    from quadtrack.orchestration.master import System, simulate
-    from quadtrack.orchestration.native import native_system_file
-    from quadtrack.orchestration.systems import system_file, variation_files
+    from quadtrack.orchestration.catalog import native_system_file, system_file, variation_files
+    from quadtrack.orchestration.cosim import System, simulate
 
     sets = variation_files("disturbed")
     py = simulate(System.load(system_file(controller, "ground"), sets, fmu_dir=fmu_dir), 5.0,
@@ -382,16 +380,15 @@ T = 3.0
 
 @pytest.fixture(scope="module")
 def native_container(twin_dir) -> Path:
-    from quadtrack.orchestration.native import build_native_container
+    from quadtrack.orchestration.build.native import build_native_container
 
     return build_native_container(twin_dir)
 
 
 @pytest.fixture(scope="module")
 def native_gauss_seidel(all_dir):
-    from quadtrack.orchestration.master import System, simulate
-    from quadtrack.orchestration.native import native_system_file
-    from quadtrack.orchestration.systems import variation_files
+    from quadtrack.orchestration.catalog import native_system_file, variation_files
+    from quadtrack.orchestration.cosim import System, simulate
 
     system = System.load(native_system_file("pcstsm"), variation_files("disturbed"),
                          fmu_dir=all_dir)
@@ -419,7 +416,7 @@ def test_native_container_has_no_python(native_container):
 def test_native_container_under_fmpy_simulate(native_container, native_gauss_seidel, tmp_path):
     """``fmpy simulate QuadrotorTrackingNative.fmu`` in a subprocess (the FMU needs no
     libpython, no LD_PRELOAD): our master's Gauss-Seidel run of pcstsm-native-all.ssd."""
-    from quadtrack.orchestration.results import Results
+    from quadtrack.orchestration.cosim import Results
 
     fmpy_cli = Path(sys.executable).parent / "fmpy"
     out = tmp_path / "out.csv"
@@ -446,9 +443,8 @@ def test_all_native_system_in_libcosim(all_dir, twin_dir):
     """libcosim's fixed-step algorithm (Jacobi) on the all-native system, against our master's
     Jacobi scheme on the all-Python one."""
     from quadtrack.orchestration import thirdparty as tp
-    from quadtrack.orchestration.master import System, simulate
-    from quadtrack.orchestration.native import native_system_file
-    from quadtrack.orchestration.systems import system_file, variation_files
+    from quadtrack.orchestration.catalog import native_system_file, system_file, variation_files
+    from quadtrack.orchestration.cosim import System, simulate
 
     sets = variation_files("disturbed")
     nat = System.load(native_system_file("pcstsm"), sets, fmu_dir=all_dir)
@@ -517,10 +513,9 @@ def test_floor_loop_computes_what_the_native_system_computes(all_dir, tmp_path):
     import json
 
     from quadtrack.fmus.native.build import build_floor
-    from quadtrack.orchestration.bench_twins import _floor_args
-    from quadtrack.orchestration.master import System, simulate
-    from quadtrack.orchestration.native import native_system_file
-    from quadtrack.orchestration.systems import variation_files
+    from quadtrack.orchestration.bench.twins import _floor_args
+    from quadtrack.orchestration.catalog import native_system_file, variation_files
+    from quadtrack.orchestration.cosim import System, simulate
 
     floor = build_floor(tmp_path / "floor")
     proc = subprocess.run([str(floor), "2.0", "0.001", "target", "disturbance", "plant",
@@ -537,12 +532,12 @@ def test_floor_loop_computes_what_the_native_system_computes(all_dir, tmp_path):
 # -- the build ------------------------------------------------------------------------------------
 def test_quadtrack_build_skips_the_twins_without_gcc(tmp_path, monkeypatch, capsys):
     """Where gcc is missing, `quadtrack build` says so in one line and builds the Python set."""
-    from quadtrack.orchestration import cli
+    from quadtrack.orchestration.build import pipeline
 
     real_which = shutil.which
-    monkeypatch.setattr(cli.shutil, "which",
+    monkeypatch.setattr(pipeline.shutil, "which",
                         lambda name, *a, **k: None if name == "gcc" else real_which(name, *a, **k))
-    assert cli.build(tmp_path) == 0
+    assert [p.name for p in pipeline.build(tmp_path)] == ["QuadrotorTracking.fmu"]
     out = capsys.readouterr().out
     assert "no gcc: skipped the native twins (<Block>C.fmu) and QuadrotorTrackingNative.fmu" \
         in out

@@ -2,5 +2,5 @@
 
 ``python -m quadtrack.fmus.native.build`` writes ``fmus/build/QuadrotorPlantC.fmu``: the
 QuadrotorPlant block of docs/interfaces.md as a C FMU; ``python -m
-quadtrack.orchestration.bench_native`` compares it with the Python plant FMU. See docs/native.md.
+quadtrack.orchestration.bench.native`` compares it with the Python plant FMU. See docs/native.md.
 """

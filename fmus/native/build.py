@@ -14,14 +14,15 @@ Nothing of the contract is written twice. From each block's ``Block`` this modul
 * ``model_vars.h``: value references, names, kinds, tunability, defaults, ranges (and their
   wording, ``Parameter.bounds_text()``), relations and the GUID, which the C code reads;
 * ``modelDescription.xml``: a skeleton in the shape pythonfmu writes, passed through the same
-  ``quadtrack.fmus.build.rewrite_model_description`` as the Python FMUs, so names, causalities,
-  units, start values, min/max, descriptions and ModelStructure are those of ``QuadrotorPlant.fmu``.
+  ``quadtrack.fmus.model_description.rewrite_model_description`` as the Python FMUs, so names,
+  causalities, units, start values, min/max, descriptions and ModelStructure are those of
+  ``QuadrotorPlant.fmu``.
 
 The value references are the variables' positions in the Block (parameters, inputs, outputs).
 The build is deterministic: the GUID is a hash of the C source, the header and the XML.
 
 The system file that uses it, ``orchestration/systems/pcstsm-native.ssd``, is generated with
-the others by ``python -m quadtrack.orchestration.systems`` (fmus/ knows no systems).
+the others by ``python -m quadtrack.orchestration.catalog`` (fmus/ knows no systems).
 """
 
 from __future__ import annotations
@@ -40,11 +41,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from quadtrack.fmus.blocks import entry
-from quadtrack.fmus.build import BUILD_DIR
+from quadtrack.fmus.model_description import rewrite_model_description
+from quadtrack.paths import BUILD_DIR, ROOT
 from quadtrack.plant.quadrotor import HALF_PI, QUADROTOR_PLANT
 
 HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent.parent
 GLUE = HERE / "fmi2_glue.c"
 INTERFACE = HERE / "qt_model.h"
 HEADER = "model_vars.h"
@@ -305,7 +306,6 @@ def _skeleton(twin: Twin, guid: str) -> bytes:
 def model_description(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> bytes:
     """The FMU's modelDescription.xml: the skeleton through quadtrack.fmus.build's rewrite (plus,
     for Model Exchange, the derivatives in ModelStructure)."""
-    from quadtrack.fmus.build import rewrite_model_description
 
     text = rewrite_model_description(_skeleton(twin, guid), twin.block)
     if not twin.me:

@@ -21,18 +21,20 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quadtrack.contract.errors import RunError
+
 from . import store
 from .sampling import samples
 from .spec import CampaignSpec, SpecError
 from .worker import METRICS, Task, run_task
 
 
-class CampaignError(RuntimeError):
+class CampaignError(RunError):
     """The campaign cannot go on (a different campaign in DIR, the scheduler lost...)."""
 
 
 @dataclass
-class Outcome:
+class CampaignOutcome:
     """What one invocation did. ``total`` counts every (sample, system) of the spec."""
 
     total: int
@@ -109,7 +111,7 @@ def _check_meta(spec: CampaignSpec, out: Path) -> None:
 
 def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
                  scheduler: str | None = None, client=None, save_traces: bool = False,
-                 progress=None, on_rows=None) -> Outcome:
+                 progress=None, on_rows=None) -> CampaignOutcome:
     """Run every pending run of ``spec`` into the folder ``out``.
 
     ``workers``: processes of the LocalCluster (default: cores; 0 runs serially in this
@@ -124,7 +126,7 @@ def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
     rec.compact()  # the parts of an interrupted invocation, merged
     total = spec.samples * len(spec.systems)
     todo = tasks(spec, rec.runs.keys, save_traces)
-    res = Outcome(total=total, skipped=total - len(todo))
+    res = CampaignOutcome(total=total, skipped=total - len(todo))
     t0 = time.perf_counter()
 
     def stored(rows):
@@ -206,4 +208,4 @@ def _run_dask(todo: list[Task], stored, workers, scheduler, client) -> None:
                 cluster.close(timeout=20)
 
 
-__all__ = ["CampaignError", "Outcome", "SpecError", "run_campaign", "tasks"]
+__all__ = ["CampaignError", "CampaignOutcome", "SpecError", "run_campaign", "tasks"]

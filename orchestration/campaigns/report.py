@@ -239,7 +239,7 @@ def paired_section(c, pair, labels, goal) -> str:
     return _table(["paired on identical samples", "value"], rows)
 
 
-def write_report(directory) -> Path:
+def write_campaign_report(directory) -> Path:
     """Write DIR/report.md and its figures (DIR/figures/); returns the report's path."""
     import matplotlib
 

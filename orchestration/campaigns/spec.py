@@ -18,16 +18,18 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .. import metrics
-from ..systems import SYSTEMS_DIR, system_file
+from quadtrack.contract.errors import QuadtrackError, UsageError
+from quadtrack.paths import BUILD_DIR, SYSTEMS_DIR
+
+from ..analysis import metrics
+from ..catalog import CASES, CONTROLLERS, GRADES, grade_file, is_shipped, sensed_file, system_file
+from ..cosim import MODES, System
 
 METHODS = ("sobol", "lhs", "random")
 LAWS = ("uniform", "normal", "relative", "scale")
-CASES = ("ground", "aerial")
-CONTROLLERS = ("pcstsm", "smc2")
 
 
-class SpecError(ValueError):
+class SpecError(UsageError):
     """A campaign spec is malformed or names something that does not exist."""
 
 
@@ -41,9 +43,7 @@ class SystemRef:
     fmu_dir: str | None = None
     label: str = ""
 
-    def load(self):
-        from ..master import System
-
+    def load(self) -> System:
         return System.load(self.ssd, list(self.ssv), fmu_dir=self.fmu_dir)
 
     @property
@@ -166,19 +166,18 @@ def _systems(entries, base: Path) -> tuple[SystemRef, ...]:
             ssd = system_file(controller, case)
             ssv = tuple(str((SYSTEMS_DIR / p).resolve()) for p in e.get("parameters", []))
             name = e.get("name", controller)
-            if "sensor" in e:  # the sensed system with a sensor grade (orchestration/sensing.py)
-                from .. import sensing
-
-                if e["sensor"] not in sensing.GRADES:
+            if "sensor" in e:  # the sensed system with a sensor grade (catalog.sensors)
+                if e["sensor"] not in GRADES:
                     raise SpecError(f"{where}: unknown sensor grade {e['sensor']!r} (choose "
-                                    f"{' | '.join(sensing.GRADES)})")
-                ssd = sensing.system_file(controller, case)
-                ssv = (str(sensing.grade_file(e["sensor"])), *ssv)
+                                    f"{' | '.join(GRADES)})")
+                ssd = sensed_file(controller, case)
+                ssv = (str(grade_file(e["sensor"])), *ssv)
                 name = e.get("name", f"{controller}-{e['sensor']}")
         if not ssd.is_file():
             raise SpecError(f"{where}: unknown system: {ssd} does not exist")
         fmu_dir = e.get("fmu_dir")
-        fmu_dir = str((base / fmu_dir).resolve()) if fmu_dir else None
+        fmu_dir = (str((base / fmu_dir).resolve()) if fmu_dir else
+                   str(BUILD_DIR) if is_shipped(ssd) else None)
         out.append(SystemRef(name, str(ssd), ssv, fmu_dir, e.get("label", name)))
     names = [s.name for s in out]
     if len(set(names)) != len(names):
@@ -286,7 +285,7 @@ def parse_spec(raw: dict, path: Path) -> CampaignSpec:
     systems = _systems(raw.get("system"), base)
     try:
         loaded = {s.name: s.load() for s in systems}
-    except Exception as exc:  # noqa: BLE001 - SystemFileError, FmuError: both mean "cannot run"
+    except QuadtrackError as exc:  # SystemFileError, FmuError: both mean "cannot run"
         raise SpecError(f"{path}: a system cannot be loaded: {exc}") from exc
     factors, seen = [], set()
     for target, entry in (raw.get("parameters") or {}).items():
@@ -327,8 +326,6 @@ def parse_spec(raw: dict, path: Path) -> CampaignSpec:
             raise SpecError(f"paired: no system named {p!r} ({', '.join(loaded)})")
     if paired and len(paired) != 2:
         raise SpecError(f"paired: expected two system names, got {list(paired)}")
-    from ..schedule import MODES
-
     mode = raw.get("mode", "gauss-seidel")
     if mode not in MODES:
         raise SpecError(f"mode: {mode!r} is not one of {', '.join(MODES)}")

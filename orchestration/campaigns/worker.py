@@ -1,8 +1,8 @@
 """One campaign run, as executed in a worker process.
 
-Each process keeps one :class:`~quadtrack.orchestration.master.Cosimulation` per (system, step,
+Each process keeps one :class:`~quadtrack.orchestration.cosim.Cosimulation` per (system, step,
 mode): the FMUs are loaded and instantiated once, and every run starts with
-:meth:`~quadtrack.orchestration.master.Cosimulation.reinitialize` (fmi2Reset, the sample's values,
+:meth:`~quadtrack.orchestration.cosim.Cosimulation.reinitialize` (fmi2Reset, the sample's values,
 initialization). A run that fails is returned as a failed row with its reason, never raised,
 and that process's Cosimulation is closed and built again for the next run (an instance may be
 left failed or half initialized).
@@ -14,14 +14,14 @@ import math
 import time
 from dataclasses import dataclass
 
-import numpy as np
+from quadtrack.contract.errors import QuadtrackError, RunError
 
-from .. import metrics
+from ..analysis import metrics
+from ..cosim import Cosimulation
 from .spec import SystemRef
 
-#: Metric columns of runs.parquet, in order (units in the names).
-METRICS = ("settle_time_s", "overshoot_m", "rms_error_m", "max_error_m",
-           "max_attitude_error_rad")
+#: Metric columns of runs.parquet, in order (units in the names): the run figures.
+METRICS = metrics.FIGURES
 #: Interval (s) of the decimated ρ(t) kept for every run (the report's envelopes).
 RHO_INTERVAL = 0.05
 _ERROR_CHARS = 1500
@@ -46,8 +46,6 @@ class Task:
 
 
 def _cosimulation(task: Task):
-    from ..master import Cosimulation
-
     key = (task.system.key, task.step, task.mode)
     co = _COSIMS.get(key)
     if co is None:
@@ -61,25 +59,6 @@ def drop_all() -> None:
     while _COSIMS:
         _, co = _COSIMS.popitem()
         co.close()
-
-
-def figures(res, rho_d: float, band: float) -> dict[str, float]:
-    """The metric columns of one run (see :data:`METRICS`); NaN where a figure does not exist
-    (``settle_time_s`` when ρ never stays within ``band`` m of ``rho_d``, and the errors after
-    settling then)."""
-    t = res.time
-    err = metrics.distance_error(res, rho_d)
-    ts = metrics.settling_time(t, err, band)
-    out = {"settle_time_s": ts if math.isfinite(ts) else math.nan,
-           "overshoot_m": metrics.overshoot(err),
-           "max_attitude_error_rad": float(np.max(metrics.attitude_error_inf(res)))}
-    if math.isfinite(ts):
-        after = t >= ts
-        out["rms_error_m"] = metrics.rms(t[after], err[after], window=None)
-        out["max_error_m"] = float(np.max(np.abs(err[after])))
-    else:
-        out["rms_error_m"] = out["max_error_m"] = math.nan
-    return {k: float(out[k]) for k in METRICS}
 
 
 def _decimated_rho(res) -> tuple[float, list[float]]:
@@ -101,16 +80,16 @@ def run_task(task: Task) -> dict:
         try:
             co.reinitialize(dict(task.values))
             res = co.run(task.stop_time, task.output_interval)
-            row.update(figures(res, task.rho_d, task.band))
+            row.update(metrics.figures(res, task.rho_d, task.band))
         except BaseException:
             _COSIMS.pop(key, None)
             co.close()
             raise
-    except Exception as exc:  # noqa: BLE001 - every failure is data: recorded with its reason
+    except (QuadtrackError, OSError) as exc:  # every failure is data: kept with its reason
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}"[:_ERROR_CHARS]
         row.update(dict.fromkeys(METRICS, math.nan))
-        res = getattr(exc, "results", None)
+        res = exc.results if isinstance(exc, RunError) else None
     row["wall_s"] = time.perf_counter() - t0
     if res is not None and len(res) > 1 and all(f"target_{q}" in res for q in "xyz"):
         row["_rho_dt"], row["_rho"] = _decimated_rho(res)

@@ -27,7 +27,7 @@ What is linearized (docs/linearization.md has the reasoning and the measured tab
 
 The package, one concern per module: ``systems`` (constants, the nonlinear systems built from
 the model functions, operating points), ``attitude`` (inner loop, step runs through the
-master's :class:`~quadtrack.orchestration.master.Cosimulation`), ``position`` (outer loop),
+master's :class:`~quadtrack.orchestration.cosim.Cosimulation`), ``position`` (outer loop),
 ``jacobian`` (the plant FMU's one-step Jacobian through FMI), ``analysis`` (everything together),
 ``render`` (tables, figures, Markdown) and ``cli`` (``quadtrack linearize``, the report hook).
 
@@ -40,103 +40,18 @@ from __future__ import annotations
 
 import importlib
 
-# name -> submodule: the package imports python-control and the models only when a name is
-# first used (``quadtrack``'s parser takes cli.add_arguments without that cost)
-_WHERE = {
-    "ATTITUDE_REFERENCE": "systems",
-    "ATTITUDE_STATE": "systems",
-    "AXES": "systems",
-    "AXIS_LABEL": "systems",
-    "AttitudeAnalysis": "attitude",
-    "AttitudePoint": "systems",
-    "AxisResult": "attitude",
-    "DEFAULT_FMU_DIR": "paths",
-    "DEFAULT_OUTDIR": "paths",
-    "FIGURES": "render",
-    "FILTER_STATES": "systems",
-    "INERTIA_SCALES": "systems",
-    "Jacobian": "jacobian",
-    "JacobianCase": "jacobian",
-    "Linearization": "analysis",
-    "OMEGA": "attitude",
-    "PLANT_INPUTS": "systems",
-    "PSI_HOVER": "systems",
-    "PositionAnalysis": "position",
-    "RATES": "systems",
-    "ReachingCase": "analysis",
-    "START_NAMES": "jacobian",
-    "START_STATE": "jacobian",
-    "STATE": "systems",
-    "STEP_AMPLITUDE": "systems",
-    "SWITCHING": "systems",
-    "StepCase": "analysis",
-    "StepMetrics": "attitude",
-    "StepRun": "attitude",
-    "THRUST_TORQUES": "systems",
-    "TITLE": "render",
-    "TORQUES": "systems",
-    "VARIATION_STYLE": "render",
-    "add_arguments": "cli",
-    "analytic_discrete": "jacobian",
-    "analytic_rk4": "jacobian",
-    "analyze": "analysis",
-    "analyze_attitude": "attitude",
-    "analyze_position": "position",
-    "attitude_loop": "systems",
-    "attitude_plant": "systems",
-    "attitude_step_run": "attitude",
-    "attitude_tables": "render",
-    "blackbox_jacobian": "jacobian",
-    "broken_loop": "attitude",
-    "drive_system": "systems",
-    "fmu_jacobian_cases": "jacobian",
-    "ground_point": "systems",
-    "hover_point": "systems",
-    "inertia_table": "render",
-    "jacobian_cases": "jacobian",
-    "jacobian_table": "render",
-    "linear_step": "attitude",
-    "linearize_attitude": "attitude",
-    "linearize_sampled": "attitude",
-    "loop_margins": "attitude",
-    "main": "cli",
-    "markdown": "render",
-    "model_jacobian": "jacobian",
-    "plant_system": "systems",
-    "plot_bode": "render",
-    "plot_position_poles": "render",
-    "plot_pzmap": "render",
-    "plot_reaching": "render",
-    "plot_steps": "render",
-    "position_loop": "systems",
-    "position_table": "render",
-    "predicted_error_poles": "attitude",
-    "python_jacobian_cases": "jacobian",
-    "reaching_table": "render",
-    "relative_error": "jacobian",
-    "report_section": "cli",
-    "run": "cli",
-    "sampled_attitude_loop": "systems",
-    "sampled_table": "render",
-    "settle_time": "attitude",
-    "step_metrics": "attitude",
-    "step_table": "render",
-    "stsm_linear_part": "systems",
-    "two_component_system": "attitude",
-    "write_figures": "render",
-}
-
-__all__ = sorted(_WHERE)
+#: the submodules, searched in this order for a name first used: the package imports
+#: python-control, the models and the tools only then (``quadtrack``'s parser imports it)
+_MODULES = ('paths', 'systems', 'attitude', 'position', 'jacobian', 'analysis', 'render', 'cli')
 
 
 def __getattr__(name: str):
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
-    globals()[name] = value
-    return value
+    for module in () if name.startswith("_") else _MODULES:
+        value = getattr(importlib.import_module(f"{__name__}.{module}"), name, _MISSING)
+        if value is not _MISSING:
+            globals()[name] = value
+            return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def __dir__():
-    return __all__
+_MISSING = object()

@@ -1,6 +1,6 @@
 """The attitude (inner) loop: linearization, margins at the torque input, and the nonlinear
 step runs through the plant and STSM FMUs (a two-component System in the master's
-:class:`~quadtrack.orchestration.master.Cosimulation`) or the Python models, with step metrics."""
+:class:`~quadtrack.orchestration.cosim.Cosimulation`) or the Python models, with step metrics."""
 
 from __future__ import annotations
 
@@ -199,18 +199,18 @@ def predicted_error_poles(scale: float, lam: float | None = None, k4: float | No
 
 
 def two_component_system(fmu_dir, plant_params: dict, stsm_params: dict):
-    """The plant and STSM FMUs of ``fmu_dir`` as a :class:`~quadtrack.orchestration.master.System`
-    (components ``plant`` and ``stsm``) wired by name (orchestration/systems.py): the STSM
+    """The plant and STSM FMUs of ``fmu_dir`` as a :class:`~quadtrack.orchestration.cosim.System`
+    (components ``plant`` and ``stsm``) wired by name (orchestration/catalog/systems.py): the STSM
     reads the attitude state, the plant the torques; U1, the disturbances and the attitude
     reference are unconnected inputs with the start values in the parameter dicts."""
-    from ..master import System
-    from ..ssp import ComponentDesc, SystemDesc
-    from ..systems import wiring
+    from quadtrack.orchestration.catalog import connections_by_name
+    from quadtrack.orchestration.cosim import System
+    from quadtrack.orchestration.cosim.ssp import ComponentDesc, SystemDesc
 
     fmu_dir = Path(fmu_dir)
     names = {QUADROTOR_PLANT.name: PLANT, STSM_ATTITUDE_CONTROLLER.name: CTRL}
     conns = [(names[a], o, names[b], i)
-             for a, o, b, i in wiring([QUADROTOR_PLANT, STSM_ATTITUDE_CONTROLLER])]
+             for a, o, b, i in connections_by_name([QUADROTOR_PLANT, STSM_ATTITUDE_CONTROLLER])]
     comps = [ComponentDesc(PLANT, fmu_dir / f"{QUADROTOR_PLANT.name}.fmu", dict(plant_params)),
              ComponentDesc(CTRL, fmu_dir / f"{STSM_ATTITUDE_CONTROLLER.name}.fmu",
                            dict(stsm_params))]
@@ -219,7 +219,7 @@ def two_component_system(fmu_dir, plant_params: dict, stsm_params: dict):
 
 class _ModelLoop:
     """The plant and STSM Python models stepped with
-    :class:`~quadtrack.orchestration.master.Cosimulation`'s outside interface (``exchange``,
+    :class:`~quadtrack.orchestration.cosim.Cosimulation`'s outside interface (``exchange``,
     ``values``, ``column_index``, ``advance``) in the same Gauss-Seidel order, so
     :func:`attitude_step_run` has one loop for both backends."""
 
@@ -280,9 +280,9 @@ def attitude_step_run(axis: int = 0, amplitude: float = STEP_AMPLITUDE, *, filte
     """A 0.05 rad attitude reference step on ``axis`` (0 φ, 1 θ, 2 ψ) from hover, closed loop.
 
     The STSM and the plant are stepped together at the fixed step ``h`` (s) in the same
-    Gauss-Seidel order as :mod:`quadtrack.orchestration.inprocess` and the co-simulation master: at
-    t_k the plant's outputs feed the controller, the controller's torques (direct feedthrough) feed
-    the plant, then both advance over [t_k, t_k + h]. U1 = m·g holds the altitude;
+    Gauss-Seidel order as :mod:`quadtrack.orchestration.cosim.inprocess` and the co-simulation
+    master: at t_k the plant's outputs feed the controller, the controller's torques (direct
+    feedthrough) feed the plant, then both advance over [t_k, t_k + h]. U1 = m·g holds the altitude;
     disturbances are 0. ``fmu_dir``: a directory with ``QuadrotorPlant.fmu`` and
     ``STSMAttitudeController.fmu`` (driven through FMI) or None for the Python models.
 
@@ -304,7 +304,7 @@ def attitude_step_run(axis: int = 0, amplitude: float = STEP_AMPLITUDE, *, filte
     if fmu_dir is None:
         loop, backend = _ModelLoop(pp, sp, u1, first_ref, h), "python"
     else:
-        from ..master import Cosimulation
+        from quadtrack.orchestration.cosim import Cosimulation
 
         plant_start = {k: pp[k] for k in QUADROTOR_PLANT.parameter_names}
         plant_start[PLANT_INPUTS[0]] = u1

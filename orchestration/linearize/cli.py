@@ -9,7 +9,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..paths import ROOT
+from quadtrack.paths import ROOT
+
 from .paths import DEFAULT_FMU_DIR, DEFAULT_OUTDIR
 
 
@@ -32,11 +33,16 @@ def report_section(outdir, fmu_dir=DEFAULT_FMU_DIR, link_prefix: str | None = No
     return TITLE, markdown(rep, prefix)
 
 
+def _shown(path: Path) -> Path:
+    """``path`` relative to the checkout when it is inside it (help texts)."""
+    return path.relative_to(ROOT) if path.is_relative_to(ROOT) else path
+
+
 def add_arguments(ap: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """The options of ``quadtrack linearize`` (and ``python -m
     quadtrack.orchestration.linearize``)."""
     ap.add_argument("-o", "--out", "--outdir", dest="outdir", type=Path, default=DEFAULT_OUTDIR,
-                    help=f"output directory (default {DEFAULT_OUTDIR.relative_to(ROOT)})")
+                    help=f"output directory (default {_shown(DEFAULT_OUTDIR)})")
     ap.add_argument("--fmu-dir", type=Path, default=DEFAULT_FMU_DIR,
                     help="directory with QuadrotorPlant.fmu and STSMAttitudeController.fmu")
     ap.add_argument("--no-fmu", action="store_true", help="use the Python models only")

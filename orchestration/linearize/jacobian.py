@@ -1,5 +1,5 @@
 """The plant's discrete-time Jacobian of one communication step through FMI only (a
-one-component System in :class:`~quadtrack.orchestration.master.Cosimulation`, snapshot/restore),
+one-component System in :class:`~quadtrack.orchestration.cosim.Cosimulation`, snapshot/restore),
 compared with the analytic and model Jacobians."""
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from .systems import PLANT, PLANT_INPUTS, PSI_HOVER, _plant_params, plant_system
 
 # -- the plant FMU's discrete-time Jacobian ---------------------------------------------------
 class _PythonPlant:
-    """The Python plant behind the part of :class:`~quadtrack.orchestration.master.Cosimulation`'s
+    """The Python plant behind the part of :class:`~quadtrack.orchestration.cosim.Cosimulation`'s
     interface :func:`blackbox_jacobian` uses (what a one-FMU system gives)."""
 
     def __init__(self, params, h: float):
@@ -79,7 +79,7 @@ def blackbox_jacobian(instance, start: dict, pre_inputs: Sequence[Sequence[float
                       du: float = 1e-4) -> Jacobian:
     """Discrete-time Jacobian of one step of a plant seen only through its FMI-like interface.
 
-    ``instance``: a :class:`~quadtrack.orchestration.master.Cosimulation` of a one-component system,
+    ``instance``: a :class:`~quadtrack.orchestration.cosim.Cosimulation` of a one-component system,
     the plant named ``plant`` (or the Python stand-in) with the plant's 10 inputs and its 12
     outputs (= the full state), stepped at ``h``; it supports snapshot/restore and
     ``reinitialize(params)``. ``start``: its start parameters; ``pre_inputs``: one input vector
@@ -312,8 +312,8 @@ def jacobian_cases(instance_factory, h: float = 1e-3, source: str = "fmu") -> li
 def fmu_jacobian_cases(fmu_path, h: float = 1e-3) -> list[JacobianCase]:
     """:func:`jacobian_cases` through a plant FMU (ours or any with the plant's contract that
     supports fmi2Get/SetFMUstate)."""
-    from ..master import Cosimulation, System
-    from ..ssp import ComponentDesc, SystemDesc
+    from quadtrack.orchestration.cosim import Cosimulation, System
+    from quadtrack.orchestration.cosim.ssp import ComponentDesc, SystemDesc
 
     def factory(start):
         desc = SystemDesc("jacobian", None, [ComponentDesc(PLANT, Path(fmu_path), dict(start))],

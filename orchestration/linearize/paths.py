@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..paths import BUILD_DIR, OUT_DIR
+from quadtrack.paths import BUILD_DIR, OUT_DIR
 
 DEFAULT_OUTDIR = OUT_DIR / "linearize"
 DEFAULT_FMU_DIR = BUILD_DIR

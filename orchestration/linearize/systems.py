@@ -273,12 +273,12 @@ def ground_point(t: float = 10.0, step: float = 1e-3) -> AttitudePoint:
     Not an equilibrium (the car's path curves, so the references move); a frozen-time point on
     the tracked trajectory.
     """
-    from ..inprocess import build_models, run
-    from ..scenarios import scenario
+    from quadtrack.orchestration.catalog import run_scenario, scenario
+    from quadtrack.orchestration.cosim.inprocess import build_models
 
     sc = scenario("ground", "nominal", "pcstsm", t)
-    models = build_models(sc)
-    res = run(sc, step=step, stop_time=t, models=models)
+    models = build_models(sc.controller, sc.params)
+    res = run_scenario(sc, "inprocess", step=step, stop_time=t, models=models)
     by = {m.block.name: m for m in models}
     q, c = by["QuadrotorPlant"], by["STSMAttitudeController"]
     st = c.get_state()

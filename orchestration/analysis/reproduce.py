@@ -1,0 +1,174 @@
+"""``quadtrack reproduce``: every paper scenario, run in parallel, then the tables, figures and
+report.
+
+Each run is an independent, picklable :class:`Job`, so any ``concurrent.futures.Executor`` can
+map them (a process pool here). A job names the route (``master``: our master over the FMUs of
+an SSP system; ``inprocess``: the model classes called directly), the scenario and the step
+settings; its outcome holds the :class:`~quadtrack.orchestration.cosim.Results` or the error
+text. :func:`reproduce` runs them all and writes the report.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import Executor, ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+from quadtrack.contract.errors import QuadtrackError, RunError
+
+from ..catalog import Scenario, all_scenarios, run_scenario
+from ..cosim import Results
+
+
+@dataclass(frozen=True)
+class Job:
+    scenario: Scenario
+    route: str = "master"
+    step: float = 1e-3
+    output_interval: float | None = 1e-2
+    mode: str = "gauss-seidel"
+    fmu_dir: str | None = None  # master route: FMUs from here instead of fmus/build
+
+
+@dataclass
+class JobOutcome:
+    job: Job
+    results: Results | None
+    error: str | None = None
+
+
+def run_job(job: Job) -> JobOutcome:
+    """Run one job; errors are returned, not raised, so a campaign always completes."""
+    sc = job.scenario
+    try:
+        res = run_scenario(sc, job.route, job.step, job.output_interval, job.mode,
+                           fmu_dir=job.fmu_dir)
+    except (QuadtrackError, OSError) as exc:  # reported per job, with the partial results
+        results = exc.results if isinstance(exc, RunError) else None
+        return JobOutcome(job, results, f"{type(exc).__name__}: {exc}")
+    res.meta["scenario"] = sc.name
+    return JobOutcome(job, res)
+
+
+class WorkerExitError(RunError):
+    """Every job finished, but a worker process of the pool did not end with exit status 0
+    (a crash at exit is a failure too); ``outcomes`` holds the jobs' outcomes."""
+
+    def __init__(self, message: str, outcomes: list[JobOutcome]):
+        super().__init__(message)
+        self.outcomes = outcomes
+
+
+def _exit_problems(processes) -> list[str]:
+    """What is wrong with how the pool's worker ``processes`` ended (after shutdown)."""
+    out = []
+    for p in processes:
+        code = p.exitcode
+        if code:
+            how = f"signal {-code}" if code < 0 else f"exit status {code}"
+            out.append(f"worker process {p.pid} ended with {how}")
+    return out
+
+
+def run_all(jobs, executor: Executor | None = None, workers: int | None = None,
+            progress=None) -> list[JobOutcome]:
+    """Run ``jobs`` on ``executor`` (default: a process pool of ``workers`` = cores).
+
+    ``progress(done, total, outcome)`` is called as jobs finish. With its own pool, it then
+    checks how every worker process ended: WorkerExitError (with the outcomes) if one did not
+    exit with status 0.
+    """
+    jobs = list(jobs)
+    own = executor is None
+    if own:
+        n = workers or min(len(jobs), os.cpu_count() or 1)
+        if n <= 1:
+            out = []
+            for i, j in enumerate(jobs):
+                out.append(run_job(j))
+                if progress:
+                    progress(i + 1, len(jobs), out[-1])
+            return out
+        executor = ProcessPoolExecutor(max_workers=n)
+    processes = []
+    try:
+        futures = [executor.submit(run_job, j) for j in jobs]
+        # the pool's worker processes (ProcessPoolExecutor's own table, the only place that
+        # names them), kept for their exit status once the pool is shut down
+        processes = list((getattr(executor, "_processes", None) or {}).values()) if own else []
+        out = []
+        for i, f in enumerate(futures):
+            out.append(f.result())
+            if progress:
+                progress(i + 1, len(jobs), out[-1])
+    finally:
+        if own:
+            executor.shutdown()
+    problems = _exit_problems(processes)
+    if problems:
+        raise WorkerExitError("; ".join(problems), out)
+    return out
+
+
+@dataclass
+class Reproduction:
+    """What :func:`reproduce` did: the report's path, the tables (Markdown), every failure
+    (one line each), the number of runs and their wall time (s)."""
+
+    report: Path
+    tables: list[str]
+    failed: list[str]
+    runs: int
+    wall_s: float
+
+
+def reproduce(out, *, route: str = "master", stop_time: float = 20.0, step: float = 1e-3,
+              output_interval: float | None = 1e-2, workers: int | None = None,
+              linearize: bool = True, sensed: bool = True, progress=None) -> Reproduction:
+    """Run every paper scenario (:func:`~quadtrack.orchestration.catalog.all_scenarios`) on
+    ``route`` in ``workers`` processes, then write ``out/results/*.csv``, ``out/tables/``,
+    ``out/figures/`` and ``out/report.md`` (with the linearization and sensed-runs sections
+    unless turned off). A failed run or section is reported in ``failed``; the report is
+    written all the same. ``progress(done, total, outcome)`` as :func:`run_all`."""
+    from .report import write_report
+    from .tables import build_tables, to_markdown, write_tables
+
+    out = Path(out)
+    jobs = [Job(sc, route=route, step=step, output_interval=output_interval)
+            for sc in all_scenarios(stop_time)]
+    t0 = time.perf_counter()
+    failed = []
+    try:
+        outcomes = run_all(jobs, workers=workers, progress=progress)
+    except WorkerExitError as exc:  # every run is there; the failure is reported at the end
+        outcomes = exc.outcomes
+        failed.append(f"process pool: {exc}")
+    wall = time.perf_counter() - t0
+    results = {}
+    for o in outcomes:
+        if o.error is not None:
+            failed.append(f"{o.job.scenario.name}: {o.error}")
+        if o.results is not None and len(o.results):
+            results[o.job.scenario.name] = o.results
+            o.results.write_csv(out / "results" / f"{o.job.scenario.name}.csv")
+    extra = []
+    if linearize:
+        try:
+            from ..linearize import report_section
+
+            extra.append(report_section(out / "linearize"))
+        except QuadtrackError as exc:  # the report is still written without it
+            failed.append(f"linearization section: {type(exc).__name__}: {exc}")
+    if sensed:
+        try:
+            from .sensing import report_section as sensed_section
+
+            extra.append(sensed_section(out, route=route, stop_time=stop_time, step=step))
+        except QuadtrackError as exc:  # the report is still written without it
+            failed.append(f"sensed section: {type(exc).__name__}: {exc}")
+    write_tables(results, out / "tables")
+    report = write_report(results, out, extra_sections=extra)
+    return Reproduction(report, [to_markdown(t) for t in build_tables(results)], failed,
+                        len(jobs), wall)

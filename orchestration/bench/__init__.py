@@ -1,0 +1,13 @@
+"""The benchmarks (``make bench``): figures printed, never asserted.
+
+One entry, ``python -m quadtrack.orchestration.bench [NAME ...]``, runs them in this order (all
+by default); ``python -m quadtrack.orchestration.bench.NAME --help`` shows one's own options:
+
+* :mod:`.routes`: the PC&STSM ground scenario on the in-process route, through our master and
+  through the assembled FMU, and the cost of one step of each block FMU;
+* :mod:`.native`: the native plant against the Python plant;
+* :mod:`.twins`: every route over the native twins, down to the models linked directly;
+* :mod:`.campaigns`: campaign throughput on Dask workers.
+"""
+
+BENCHMARKS = ("routes", "native", "twins", "campaigns")

@@ -1,0 +1,125 @@
+"""The assembled PC&STSM system as one FMU, ``QuadrotorTracking.fmu`` in the FMU folder: fmpy's
+container FMU around the block FMUs, built from the same SSP system file the master reads.
+
+The container's doStep copies each connection (get from the source FMU, set into the
+destination) in the order of its configuration, then steps every component. With our
+feedthrough controllers that computes their outputs from the inputs just set, so listing the
+connections in causal order of their sources makes the container run exactly our Gauss-Seidel
+schedule (:mod:`quadtrack.orchestration.cosim.schedule`); tests/test_master.py holds the two
+to 1e-9.
+
+Parameters of the container are the blocks' parameters, named ``Component.parameter``
+(``QuadrotorPlant.m``), with the system's values as start values; outputs are every block
+output under its contract name.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import uuid
+from pathlib import Path
+
+import attrs
+from fmpy.container_fmu.cli import create_container_fmu
+from fmpy.container_fmu.config import Component as CComponent
+from fmpy.container_fmu.config import Configuration
+from fmpy.container_fmu.config import Connection as CConnection
+from fmpy.model_description import (
+    CoSimulation,
+    DefaultExperiment,
+    ModelDescription,
+    ModelVariable,
+    Unit,
+    Unknown,
+)
+
+from quadtrack.paths import BUILD_DIR
+
+from ..cosim import System
+from ..fmi import to_fmi
+
+NAME = "QuadrotorTracking"
+DEFAULT_OUT = BUILD_DIR / f"{NAME}.fmu"
+
+
+def _values(system: System, comp, v: ModelVariable):
+    given = system.components[comp.name].parameters.get(v.name)
+    if given is None:
+        return v.start
+    return repr(to_fmi(v, given))
+
+
+def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
+                    stop_time: float = 20.0, name: str = NAME,
+                    description: str | None = None) -> Path:
+    """Write the container FMU of ``system`` to ``out`` (model name ``name``); returns its
+    path."""
+    components = {}
+    for cname in system.order:  # (not `name`: that is the container's model name)
+        c = system.components[cname]
+        components[cname] = CComponent(name=cname, filename=c.fmu.path,
+                                       modelDescription=c.fmu.md)
+    variables = [ModelVariable(type="Real", variability="continuous", causality="independent",
+                               name="time", description="simulation time")]
+    mappings = {}
+    outputs = []
+    # an output two components have (a sensed system's target_*) is named Component.variable,
+    # as in the master's record
+    column = {(c, v): col for col, c, v in system.output_columns()}
+    for cname in system.order:
+        comp = system.components[cname]
+        for v in comp.fmu.md.modelVariables:
+            if v.causality == "parameter":
+                cv = ModelVariable(type=v.type, variability="fixed", causality="parameter",
+                                   name=f"{cname}.{v.name}", start=_values(system, comp, v),
+                                   description=v.description, initial="exact")
+            elif v.causality == "output":
+                cv = ModelVariable(type="Real", variability="continuous", causality="output",
+                                   name=column[(cname, v.name)], description=v.description,
+                                   initial="calculated")
+                outputs.append(cv)
+            else:
+                continue
+            if v.type == "Real" and v.unit:
+                cv.unit = v.unit
+            variables.append(cv)
+            mappings[cv] = [(components[cname], v)]
+    connections = []
+    for src in system.order:  # causal order of the sources: Gauss-Seidel (module docstring)
+        for se, sc, ee, ec in system.desc.connections:
+            if se != src:
+                continue
+            vs = attrs.evolve(system.components[se].fmu.variables[sc], type="Float64")
+            vd = attrs.evolve(system.components[ee].fmu.variables[ec], type="Float64")
+            connections.append(CConnection(components[se], [vs], components[ee], [vd]))
+    md = ModelDescription(
+        fmiVersion="2.0", modelName=name, instantiationToken=f"{{{uuid.uuid4()}}}",
+        description=description or "PC&STSM quadrotor target tracking: target, disturbance, "
+                                   "plant, APF&PC and STSM FMUs in one container (Gauss-Seidel, "
+                                   "fixed step)",
+        generationTool="quadtrack (fmpy container FMU)",
+        variableNamingConvention="structured",
+        coSimulation=CoSimulation(modelIdentifier="container_fmu",
+                                  canHandleVariableCommunicationStepSize=True,
+                                  fixedInternalStepSize=step),
+        defaultExperiment=DefaultExperiment(startTime="0", stopTime=repr(stop_time),
+                                            stepSize=repr(step)),
+        modelVariables=variables,
+        unitDefinitions=[Unit(name=u) for u in sorted({v.unit for v in variables if v.unit})],
+    )
+    index = {id(v): i + 1 for i, v in enumerate(variables)}
+    md.outputs = [Unknown(index=index[id(v)], variable=v) for v in outputs]
+    md.initialUnknowns = [Unknown(index=index[id(v)], variable=v) for v in outputs]
+    config = Configuration(parallelDoStep=False, modelDescription=md,
+                           components=list(components.values()), connections=connections,
+                           variableMappings=mappings)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="quadtrack_container_") as t:
+        unzip = Path(t) / "unzip"  # create_container_fmu deletes and recreates this folder
+        unzip.mkdir()
+        tmp_fmu = Path(t) / f"{name}.fmu"
+        create_container_fmu(config, unzip, tmp_fmu)
+        shutil.move(str(tmp_fmu), out)
+    return out

@@ -1,0 +1,87 @@
+"""``quadtrack build``: every FMU the project makes, and whether they are current.
+
+The block FMUs are built in a subprocess (fmus/build.py says why), the native C twins and their
+assembled FMU where gcc is found, then the assembled Python FMU ``QuadrotorTracking.fmu``.
+:func:`ensure_fmus` rebuilds when an FMU is missing or older than the code it packs.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from quadtrack.contract.errors import RunError
+from quadtrack.fmus.blocks import entries
+from quadtrack.paths import BUILD_DIR, ROOT, SOURCE_DIRS
+
+from ..catalog import system_file
+from ..cosim import System
+from .container import NAME as CONTAINER
+from .container import build_container
+from .native import NAME as NATIVE_CONTAINER
+from .native import build_native_container
+
+
+class BuildError(RunError):
+    """An FMU could not be built (the compiler or the FMU build failed)."""
+
+
+def expected_fmus() -> list[str]:
+    """The names (without ``.fmu``) of every FMU :func:`build` makes on this machine."""
+    names = [f.name for f in entries()]
+    if shutil.which("gcc"):  # the native twins (fmus/native/) and their assembled FMU
+        from quadtrack.fmus.native.build import TWINS
+
+        names += [t.model_identifier for t in TWINS] + [NATIVE_CONTAINER]
+    return names + [CONTAINER]
+
+
+def fmus_stale(dest: Path = BUILD_DIR) -> bool:
+    """True if an FMU is missing from ``dest`` or older than the code it packs."""
+    sources = [p for d in SOURCE_DIRS for p in d.iterdir() if p.suffix in (".py", ".c", ".h")]
+    newest = max(p.stat().st_mtime for p in sources)
+    for name in expected_fmus():
+        p = dest / f"{name}.fmu"
+        if not p.exists() or p.stat().st_mtime < newest:
+            return True
+    return False
+
+
+def build(dest: Path = BUILD_DIR, quiet: bool = False) -> list[Path]:
+    """Build every FMU into ``dest``: the block FMUs, the native C twins and their assembled
+    FMU (where gcc is found), then the assembled FMU. Returns the assembled FMUs' paths;
+    BuildError with the build's output if a step fails."""
+    dest = Path(dest)
+    built = []
+    proc = subprocess.run([sys.executable, "-m", "quadtrack.fmus.build", "-d", str(dest)],
+                          cwd=ROOT, capture_output=quiet, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"the block FMU build failed (exit {proc.returncode})"
+                         + (f":\n{proc.stdout}{proc.stderr}" if quiet else ""))
+    if shutil.which("gcc"):
+        native = subprocess.run([sys.executable, "-m", "quadtrack.fmus.native.build", "-d",
+                                 str(dest)], cwd=ROOT, capture_output=True, text=True)
+        if native.returncode != 0:
+            raise BuildError(f"the native twins' build failed (exit {native.returncode}):\n"
+                             f"{native.stdout}{native.stderr}")
+        if not quiet:
+            print(native.stdout.strip())
+        built.append(build_native_container(dest))
+    elif not quiet:
+        print("no gcc: skipped the native twins (<Block>C.fmu) and "
+              f"{NATIVE_CONTAINER}.fmu")
+    system = System.load(system_file("pcstsm", "ground"), fmu_dir=dest)
+    built.append(build_container(system, dest / f"{CONTAINER}.fmu"))
+    if not quiet:
+        for path in built:
+            print(f"built {path}")
+    return built
+
+
+def ensure_fmus(dest: Path = BUILD_DIR) -> None:
+    """Build the FMUs into ``dest`` if one is missing or stale (a line on stdout says so)."""
+    if fmus_stale(dest):
+        print(f"building the FMUs ({dest}) ...", flush=True)
+        build(dest, quiet=True)

@@ -1,0 +1,45 @@
+"""Running a named scenario on either route: the paper's scenarios through the one run entry
+point of :mod:`quadtrack.orchestration.cosim.run`."""
+
+from __future__ import annotations
+
+from quadtrack.paths import BUILD_DIR
+
+from ..cosim.inprocess import build_models
+from ..cosim.results import Results
+from ..cosim.run import Models, check_route, run
+from ..cosim.system import System
+from .scenarios import Scenario
+from .systems import system_file, variation_files
+
+
+def scenario_system(sc: Scenario, fmu_dir=None) -> System:
+    """The checked system of scenario ``sc``: its controller's and case's .ssd with its
+    variation's .ssv files, the FMUs from ``fmu_dir`` (default BUILD_DIR)."""
+    return System.load(system_file(sc.controller, sc.case), variation_files(sc.variation),
+                       fmu_dir=fmu_dir or BUILD_DIR)
+
+
+def run_scenario(sc: Scenario, route: str = "master", step: float = 1e-3,
+                 output_interval: float | None = None, mode: str = "gauss-seidel", *,
+                 fmu_dir=None, models=None, system: str | None = None,
+                 stop_time: float | None = None) -> Results:
+    """Run scenario ``sc`` to its stop time (or ``stop_time``, s) on ``route``: ``master`` (our
+    master over the FMUs of :func:`scenario_system`) or ``inprocess`` (the model objects
+    ``models``, default the registered ``system``'s blocks, default the scenario's
+    controller's, with the scenario's values). ``step``, ``output_interval`` (s) and ``mode``
+    as :func:`~quadtrack.orchestration.cosim.run.run`. Raises SimulationError."""
+    check_route(route)
+    stop = sc.stop_time if stop_time is None else stop_time
+    if route == "master":
+        target = scenario_system(sc, fmu_dir)
+    else:
+        system = system or sc.controller
+        target = Models(list(models) if models is not None else build_models(system, sc.params),
+                        system, name=sc.name)
+    res = run(target, stop, step, output_interval, mode)
+    res.meta["scenario"] = sc.name
+    return res
+
+
+__all__ = ["run_scenario", "scenario_system"]

@@ -1,0 +1,303 @@
+"""The shipped system files (orchestration/systems/), their short names, and the one generator
+that writes them from the block contracts and the scenario table, so that they cannot drift.
+
+Systems (short name = file name without ``.ssd``; :func:`shipped` lists them with one line each):
+
+* ``pcstsm``, ``smc2``: the two systems of docs/interfaces.md, wired by name, the ground case
+  bound; ``pcstsm-aerial``, ``smc2-aerial``: the same with the aerial case;
+* ``pcstsm-native``: ``pcstsm`` with the plant's source its native C twin (fmus/native/);
+  ``pcstsm-native-all``, ``smc2-native-all``: every block's source its native C twin;
+* ``pcstsm-sensed``, ``smc2-sensed`` (and ``-aerial``): the sensed systems of fmus/blocks.py
+  (:mod:`.sensors`);
+* ``pcstsm-pid``: STSM replaced by three vendor PID FMUs; ``pcstsm-gust``: a Modelica ramp as
+  the x force (both need the third-party FMUs, docs/thirdparty.md).
+
+Parameter sets: ``ground.ssv``, ``aerial.ssv`` (the case: initial state, target path);
+``disturbed.ssv``, ``heavy.ssv``, ``light.ssv`` (the variations, applied on top);
+``sensor-<grade>.ssv`` (the sensor grades of the sensed systems).
+
+Every file is written by :func:`files` through :func:`~quadtrack.orchestration.cosim.ssp.ssd_text`
+and ``ssv_text``; ``python -m quadtrack.orchestration.catalog`` rewrites them and
+tests/test_master.py checks they are current.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from quadtrack.contract.errors import UsageError
+from quadtrack.controllers import APFPC_POSITION_CONTROLLER, STSM_ATTITUDE_CONTROLLER
+from quadtrack.fmus import blocks as registry
+from quadtrack.fmus.native.build import MODEL_IDENTIFIER, TWIN_BY_NAME
+from quadtrack.paths import BUILD_DIR, SYSTEMS_DIR
+from quadtrack.plant import PAPER_DISTURBANCE, QUADROTOR_PLANT, TARGET_TRAJECTORY
+
+from ..cosim.ssp import ssd_text, ssv_text
+from ..cosim.system import System
+from .scenarios import CASES, CONTROLLERS, VARIATIONS, scenario
+from .sensors import ESTIMATOR, GRADES, SENSOR, sensed_name
+
+#: a component's FMU, relative to SYSTEMS_DIR (a wheel install reads the FMUs from BUILD_DIR)
+FMU_SOURCE = "../../fmus/build/{}.fmu"
+
+#: one line per controller and per variant of a shipped system, for :func:`shipped`
+_CONTROLLER_LINE = {"pcstsm": "PC&STSM (APF&PC position, STSM attitude)",
+                    "smc2": "2-SMC (the second-order sliding mode baseline)"}
+_VARIANT_LINE = {
+    "": "",
+    "native": ", the plant as its native C twin",
+    "native-all": ", every block a native C twin (no Python in the loop)",
+    "sensed": ", the target seen through a sensor and an estimator",
+    "pid": ", STSM replaced by three vendor PID FMUs (third-party FMUs)",
+    "gust": ", a Modelica ramp gust as the x force (third-party FMUs)",
+}
+
+
+def case_suffix(case: str) -> str:
+    """The file-name suffix of ``case``: none for ground, ``-aerial`` for aerial."""
+    return "" if case == "ground" else "-aerial"
+
+
+def connections_by_name(blocks) -> list[tuple[str, str, str, str]]:
+    """Connections by name: each input from the one block that outputs the same name
+    (:func:`fmus.blocks.connections` without links)."""
+    return registry.connections(blocks)
+
+
+def _connectors(block):
+    c = {n: ("input", "Real") for n in block.input_names}
+    c.update({n: ("output", "Real") for n in block.output_names})
+    c.update({p.name: ("parameter", p.kind) for p in block.parameters})
+    return c
+
+
+def components(blocks, sources: dict[str, str] | None = None) -> list[tuple]:
+    """The ``ssd_text`` component entries of ``blocks``: each named after its block, its FMU
+    ``FMU_SOURCE`` of the block's name (or of ``sources[block name]``, another FMU with the
+    same contract), its connectors from the block, no inline values."""
+    sources = sources or {}
+    return [(b.name, FMU_SOURCE.format(sources.get(b.name, b.name)), _connectors(b), {})
+            for b in blocks]
+
+
+def flat(params: dict[str, dict[str, float]]) -> dict[str, float]:
+    """``{component: {name: value}}`` as ``{"component.name": value}``."""
+    return {f"{comp}.{k}": v for comp, vals in params.items() for k, v in vals.items()}
+
+
+def _parameter_sets() -> dict[str, str]:
+    """The cases and the variations (mass/inertia scaling and disturbance do not depend on the
+    case; the target and the initial state do)."""
+    out = {f"{case}.ssv": ssv_text(case, flat(scenario(case, "nominal").params))
+           for case in CASES}
+    base = scenario("ground", "nominal").params
+    for var in VARIATIONS:
+        if var == "nominal":
+            continue
+        changed = {comp: {k: v for k, v in vals.items() if base.get(comp, {}).get(k) != v}
+                   for comp, vals in scenario("ground", var).params.items()}
+        changed.pop("TargetTrajectory", None)
+        changed["QuadrotorPlant"] = {k: v for k, v in changed.get("QuadrotorPlant", {}).items()
+                                     if k in ("m", "Ixx", "Iyy", "Izz")}
+        out[f"{var}.ssv"] = ssv_text(var, flat({k: v for k, v in changed.items() if v}))
+    out.update({f"sensor-{grade}.ssv": ssv_text(f"sensor-{grade}",
+                                                 flat({SENSOR: sensor, ESTIMATOR: estimator}))
+                for grade, (sensor, estimator) in GRADES.items()})
+    return out
+
+
+def native_all_text(text: str, blocks) -> str:
+    """The system file ``text`` with the source of every component of ``blocks`` its native
+    twin's (fmus/native/), nothing else changed."""
+    for b in blocks:
+        old = f'source="{FMU_SOURCE.format(b.name)}"'
+        new = f'source="{FMU_SOURCE.format(TWIN_BY_NAME[b.name].model_identifier)}"'
+        if text.count(old) != 1:
+            raise ValueError(f"{b.name}: {text.count(old)} occurrences of {old}, expected 1")
+        text = text.replace(old, new)
+    return text
+
+
+#: Vendor PID connections: (our output, PID input) per axis, and the torque it drives.
+PID_AXES = {"PIDRoll": ("phi_d", "phi", "phi_dot", "U2"),
+            "PIDPitch": ("theta_d", "theta", "theta_dot", "U3"),
+            "PIDYaw": ("psi_d", "psi", "psi_dot", "U4")}
+
+
+_PID_CONNECTORS = {**{f"u{i}": ("input", "Real") for i in (1, 2, 3)}, "y1": ("output", "Real"),
+                   "x1_start": ("parameter", "Real"),
+                   **{f"u{i}_start": ("parameter", "Real") for i in (1, 2, 3)}}
+
+
+#: The gust of pcstsm-gust.ssd: a Modelica ramp of the x force d1_x (0.3 N over 1 s from 1 s).
+GUST = {"ramp.height": 0.3, "ramp.duration": 1.0, "ramp.startTime": 1.0, "ramp.offset": 0.0}
+
+
+_RAMP_CONNECTORS = {"out": ("output", "Real"),
+                    **{k: ("parameter", "Real") for k in GUST}}
+
+
+def _vendor_files() -> dict[str, str]:
+    """File name -> text of ``pcstsm-pid.ssd`` (STSM replaced by the qfmu PIDs, wired by SSP
+    connections from our names to theirs) and ``pcstsm-gust.ssd`` (PC&STSM with the Modelica
+    ramp as the force d1_x in place of the paper's); both bind the ground case.
+    They need the third-party FMUs (docs/thirdparty.md) to run."""
+    ours = (TARGET_TRAJECTORY, PAPER_DISTURBANCE, QUADROTOR_PLANT, APFPC_POSITION_CONTROLLER)
+    comps = components(ours)
+    conns = connections_by_name(ours)
+    for pid, (ref, meas, rate, torque) in PID_AXES.items():
+        comps.append((pid, FMU_SOURCE.format(pid), _PID_CONNECTORS, {"x1_start": 0.0}))
+        conns += [("APFPCPositionController", ref, pid, "u1"), ("QuadrotorPlant", meas, pid, "u2"),
+                  ("QuadrotorPlant", rate, pid, "u3"), (pid, "y1", "QuadrotorPlant", torque)]
+    out = {"pcstsm-pid.ssd": ssd_text("pcstsm-pid", comps, conns, bound_ssv="ground.ssv")}
+    blocks = (*ours, STSM_ATTITUDE_CONTROLLER)
+    comps = components(blocks)
+    comps.append(("GustRamp", FMU_SOURCE.format("ramp"), _RAMP_CONNECTORS, dict(GUST)))
+    conns = [c for c in connections_by_name(blocks) if c[2:] != ("QuadrotorPlant", "d1_x")]
+    conns.append(("GustRamp", "out", "QuadrotorPlant", "d1_x"))
+    out["pcstsm-gust.ssd"] = ssd_text("pcstsm-gust", comps, conns, bound_ssv="ground.ssv")
+    return out
+
+
+def _system_files() -> dict[str, str]:
+    """Every shipped ``.ssd``: the registered systems (fmus/blocks.py) in both cases, their
+    native variants, and the systems with third-party blocks."""
+    out = {}
+    for system, entries in registry.systems().items():
+        comps = components([e.block for e in entries])
+        for case in CASES:
+            name = f"{system}{case_suffix(case)}"
+            out[f"{name}.ssd"] = ssd_text(name, comps, registry.wiring(system),
+                                          bound_ssv=f"{case}.ssv")
+    blocks = [e.block for e in registry.system("pcstsm")]
+    out["pcstsm-native.ssd"] = ssd_text(
+        "pcstsm", components(blocks, {"QuadrotorPlant": MODEL_IDENTIFIER}),
+        registry.wiring("pcstsm"), bound_ssv="ground.ssv")
+    for system in CONTROLLERS:  # the paper's systems, every block native
+        blocks = [e.block for e in registry.system(system)]
+        out[f"{system}-native-all.ssd"] = native_all_text(out[f"{system}.ssd"], blocks)
+    out.update(_vendor_files())
+    return out
+
+
+def files() -> dict[str, str]:
+    """File name -> text of every shipped system file (.ssd and .ssv)."""
+    return {**_parameter_sets(), **_system_files()}
+
+
+def write(directory: Path = SYSTEMS_DIR) -> list[Path]:
+    """Write every shipped system file into ``directory``; their paths."""
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, text in files().items():
+        p = directory / name
+        p.write_text(text)
+        paths.append(p)
+    return paths
+
+
+def _describe(short: str) -> str:
+    controller, _, rest = short.partition("-")
+    case = "aerial target" if rest.endswith("aerial") else "ground target"
+    variant = rest.removesuffix("aerial").rstrip("-")
+    return f"{_CONTROLLER_LINE[controller]}{_VARIANT_LINE[variant]}; {case}"
+
+
+def shipped() -> dict[str, str]:
+    """Short name -> one line, of every shipped system, sorted by name."""
+    names = sorted(n.removesuffix(".ssd") for n in _system_files())
+    return {n: _describe(n) for n in names}
+
+
+def parameter_sets() -> tuple[str, ...]:
+    """The short names of the shipped parameter sets (``heavy``, ``sensor-poor``, ...)."""
+    return tuple(sorted(n.removesuffix(".ssv") for n in _parameter_sets()))
+
+
+def _named(name, suffix: str, known, what: str) -> Path:
+    """The path of ``name``: a shipped file's short name (or its file name), else a path."""
+    text = str(name)
+    stem = text.removesuffix(suffix)
+    if stem in known and not Path(text).parent.parts:
+        return SYSTEMS_DIR / f"{stem}{suffix}"
+    path = Path(name)
+    if not path.exists():
+        raise UsageError(f"{text!r} is neither a shipped {what} nor an existing file; the "
+                         f"shipped ones: {', '.join(known)}")
+    return path
+
+
+def system_path(system) -> Path:
+    """The file of ``system``: a shipped system's short name (``"pcstsm"``, ...) or the path of
+    an ``.ssd`` or ``.fmu``. UsageError for a name that is neither."""
+    return _named(system, ".ssd", shipped(), "system")
+
+
+def parameter_path(name) -> Path:
+    """The file of a parameter set: a shipped set's short name (``"heavy"``) or a path."""
+    return _named(name, ".ssv", parameter_sets(), "parameter set")
+
+
+def is_shipped(path) -> bool:
+    """True if ``path`` is a shipped system file (its FMUs come from BUILD_DIR)."""
+    try:
+        return Path(path).resolve().parent == SYSTEMS_DIR.resolve()
+    except OSError:
+        return False
+
+
+def load(system, parameters=(), start_values=None) -> System:
+    """The checked :class:`~quadtrack.orchestration.cosim.system.System` of ``system`` (a short
+    name, a path to an ``.ssd`` or ``.fmu``, or a System, returned as it is), with the
+    parameter sets ``parameters`` (short names or ``.ssv`` paths, applied in order) and
+    ``start_values`` (``{"Component.name": value}``) applied. A shipped system takes its FMUs
+    from BUILD_DIR. UsageError (SystemFileError) for any problem."""
+    if isinstance(system, System):
+        if parameters or start_values:
+            raise UsageError("parameters and start values are applied when a system is "
+                             "loaded; give its name or path instead of a System")
+        return system
+    path = system_path(system)
+    if path.suffix.lower() == ".fmu":
+        if parameters:
+            raise UsageError("parameter sets (.ssv) apply to a system file (.ssd), not an FMU")
+        return System.single_fmu(path, start_values)
+    sets = [parameter_path(p) for p in parameters]
+    fmu_dir = BUILD_DIR if is_shipped(path) else None
+    return System.load(path, sets, start_values, fmu_dir=fmu_dir)
+
+
+def system_file(controller: str, case: str = "ground") -> Path:
+    """The .ssd of ``controller`` (pcstsm | smc2) and ``case`` (ground | aerial)."""
+    if controller not in CONTROLLERS:
+        raise UsageError(f"unknown controller {controller!r}; choose from "
+                         f"{', '.join(CONTROLLERS)}")
+    if case not in CASES:
+        raise UsageError(f"unknown case {case!r}; choose from {', '.join(CASES)}")
+    return SYSTEMS_DIR / f"{controller}{case_suffix(case)}.ssd"
+
+
+def native_system_file(controller: str) -> Path:
+    """The all-native .ssd of ``controller`` (pcstsm | smc2), ground case."""
+    system_file(controller)  # UsageError for an unknown controller
+    return SYSTEMS_DIR / f"{controller}-native-all.ssd"
+
+
+def sensed_file(controller: str, case: str = "ground") -> Path:
+    """The sensed .ssd of ``controller`` (pcstsm | smc2) and ``case`` (ground | aerial)."""
+    return SYSTEMS_DIR / f"{sensed_name(controller, case)}.ssd"
+
+
+def variation_files(variation: str) -> list[Path]:
+    """The .ssv files to apply for ``variation`` (none for nominal)."""
+    if variation not in VARIATIONS:
+        raise UsageError(f"unknown variation {variation!r}; choose from {', '.join(VARIATIONS)}")
+    return [] if variation == "nominal" else [SYSTEMS_DIR / f"{variation}.ssv"]
+
+
+def grade_file(grade: str) -> Path:
+    """The .ssv of the sensor grade ``grade`` (:data:`~.sensors.GRADES`)."""
+    if grade not in GRADES:
+        raise UsageError(f"unknown sensor grade {grade!r}; choose from {', '.join(GRADES)}")
+    return SYSTEMS_DIR / f"sensor-{grade}.ssv"
+

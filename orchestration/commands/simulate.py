@@ -1,0 +1,240 @@
+"""``quadtrack simulate``: one system (or one FMU) through our master, into a CSV file."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from quadtrack.contract.errors import UsageError
+
+from ..build import ensure_fmus
+from ..catalog import is_shipped, load, parameter_path, system_path
+from ..cosim import (
+    InputFile,
+    Interrupted,
+    MasterError,
+    check_record_size,
+    partial_path,
+    simulate,
+    stop_on_signals,
+    time_grid,
+)
+from . import EXIT_FAILED
+
+INPUT_SUFFIXES = (".ssd", ".ssv", ".fmu")
+EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + the signal, as a shell has it
+
+
+def bar(fraction: float, width: int = 30) -> str:
+    """A text progress bar of ``fraction`` (0 ... 1)."""
+    n = int(round(fraction * width))
+    return "[" + "#" * n + "." * (width - n) + f"] {fraction:4.0%}"
+
+
+def output_problem(path: Path, inputs=()) -> str | None:
+    """Why results cannot be written to ``path``, found before the run, or None: it is a
+    folder, an input of the run (one of ``inputs``, or any .ssd/.ssv/.fmu), or its folder
+    does not exist or refuses a new file (tried for real: permissions, a read-only file
+    system such as /sys, root's rights)."""
+    if path.is_dir():
+        return f"--output-file {path} is a folder"
+    if path.suffix.lower() in INPUT_SUFFIXES:
+        return f"--output-file {path} would overwrite an input ({path.suffix} file)"
+    for i in inputs:
+        try:
+            if path.exists() and Path(i).exists() and path.samefile(i):
+                return f"--output-file {path} is the input {i}"
+        except OSError:
+            pass
+    folder = path.parent
+    if not folder.is_dir():
+        what = "is not a folder" if folder.exists() else "does not exist"
+        return f"--output-file {path}: {folder} {what}"
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        return f"--output-file {path}: cannot create a file in {folder} ({exc.strerror})"
+    return None
+
+
+def write_results(res, path: Path) -> tuple[Path | None, str | None]:
+    """Write ``res`` to ``path`` (atomically); if that fails, to a new file in the temp dir.
+    Returns (where it went, the error of the first attempt or None)."""
+    try:
+        return res.write_csv(path), None
+    except OSError as exc:
+        error = f"cannot write {path}: {exc.strerror or exc}"
+    try:
+        fd, rescue = tempfile.mkstemp(prefix=f"quadtrack-{path.stem}-", suffix=path.suffix)
+        os.close(fd)
+        return res.write_csv(rescue), error
+    except OSError as exc:
+        return None, f"{error}; nor in {tempfile.gettempdir()}: {exc.strerror or exc}"
+
+
+def start_value_pairs(items) -> dict[str, float]:
+    """``--start-values`` as given (lists of strings, one list per flag) -> {name: value}.
+    Each flag takes NAME VALUE pairs (fmpy's form); the flag may be repeated."""
+    out = {}
+    for group in items or []:
+        if len(group) % 2:
+            raise UsageError(f"--start-values takes NAME VALUE pairs; got {len(group)} words "
+                             f"({' '.join(group)})")
+        for name, value in zip(group[::2], group[1::2], strict=True):
+            try:
+                v = float(value)
+            except ValueError:
+                raise UsageError(f"start value {name}={value!r} is not a number") from None
+            if not math.isfinite(v):
+                raise UsageError(f"start value {name}={value!r} is not finite")
+            out[name] = v
+    return out
+
+
+def validation_problems(system) -> list[str]:
+    """fmpy's validation of every FMU file of ``system``: ``"file: problem"`` lines."""
+    from fmpy.validation import validate_fmu
+
+    problems = []
+    for path in dict.fromkeys(c.fmu.path for c in system.components.values()):
+        try:
+            found = validate_fmu(str(path))
+        except Exception as exc:  # noqa: BLE001 - fmpy raises several kinds for a broken FMU
+            found = [f"{type(exc).__name__}: {exc}"]
+        problems += [f"{path.name}: {str(p).strip()}" for p in found]
+    return problems
+
+
+def run_options(args, system) -> dict:
+    """The master's options (:class:`~quadtrack.orchestration.cosim.Cosimulation`) from the
+    simulate flags; UsageError for unknown output names or a bad input file."""
+    opts = {"echo_level": 0 if args.debug_logging else 2}
+    if args.fmi_logging:
+        opts["fmi_logger"] = lambda message: print(f"[FMI] {message}", file=sys.stderr)
+    if args.output_variables:
+        opts["outputs"] = system.columns_for(args.output_variables)
+    if args.input_file:
+        opts["inputs"] = InputFile.read(args.input_file, system)
+    return opts
+
+
+def _checked(args):
+    """The system and the master's options, everything checked before any FMU runs; what can
+    be checked without the FMUs is checked before they are built."""
+    path = system_path(args.system)
+    sets = [parameter_path(p) for p in args.parameters or []]
+    start = start_value_pairs(args.start_values)
+    if not args.stop_time > args.start_time:
+        raise UsageError(f"--stop-time {args.stop_time:g} must be after --start-time "
+                         f"{args.start_time:g}")
+    _, _, rows = time_grid(args.start_time, args.stop_time, args.step, args.output_interval)
+    problem = output_problem(args.output_file, [path, *sets, *(
+        [args.input_file] if args.input_file else [])])
+    if problem:
+        raise UsageError(problem)
+    if is_shipped(path):
+        ensure_fmus()
+    system = load(path, sets, start)
+    problem = output_problem(args.output_file, {c.source for c in system.desc.components})
+    if problem:
+        raise UsageError(problem)
+    check_record_size(rows, 1 + len(args.output_variables or system.output_columns()))
+    if args.validate:
+        problems = validation_problems(system)
+        if problems:
+            raise UsageError(f"{len(problems)} problem(s) found by fmpy's validation:\n  "
+                             + "\n  ".join(problems))
+    return system, run_options(args, system)
+
+
+def _terminate(signum, frame):
+    """SIGTERM outside the run: unwind (temporary files are removed on the way, the FMU
+    folders at exit)."""
+    raise SystemExit(EXIT_SIGNAL[signal.SIGTERM])
+
+
+def cmd_simulate(args) -> int:
+    old = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        return _simulate(args)
+    except KeyboardInterrupt:  # outside the run (loading, writing): nothing half-written
+        print("\ninterrupted", file=sys.stderr)
+        return EXIT_SIGNAL[signal.SIGINT]
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _simulate(args) -> int:
+    out = args.output_file
+    system, options = _checked(args)
+
+    def progress(f):
+        print("\r" + bar(f), end="", file=sys.stderr, flush=True)
+
+    show = not args.quiet and sys.stderr.isatty()  # no carriage returns into logs and pipes
+    t0 = time.perf_counter()
+    try:
+        with stop_on_signals() as stop:
+            res = simulate(system, args.stop_time, step=args.step,
+                           output_interval=args.output_interval, mode=args.mode,
+                           start_time=args.start_time, progress=progress if show else None,
+                           max_retries=args.max_retries, stop=stop, **options)
+    except Interrupted as exc:
+        print(f"\ninterrupted at t = {exc.time:.9g} s" if show
+              else f"interrupted at t = {exc.time:.9g} s", file=sys.stderr)
+        _save_partial(exc.results, out, partial_path(out))
+        return EXIT_SIGNAL.get(exc.signum, EXIT_FAILED)
+    except MasterError as exc:
+        print(f"\nerror: {exc}" if show else f"error: {exc}", file=sys.stderr)
+        _save_partial(exc.results, out, partial_path(out))
+        return EXIT_FAILED
+    wall = time.perf_counter() - t0
+    if show:
+        print(file=sys.stderr)
+    where, error = write_results(res, out)
+    if error:
+        print(f"error: {error}", file=sys.stderr)
+        if where is not None:
+            print(f"the results are saved in {where}", file=sys.stderr)
+        return EXIT_FAILED
+    _summary(args, system, res, where, wall)
+    return 0
+
+
+def _summary(args, system, res, where: Path, wall: float) -> None:
+    span = args.stop_time - args.start_time
+    print(f"{system.name}: {span:g} s in {wall:.2f} s wall "
+          f"(real-time factor {span / max(wall, 1e-9):.1f}), {args.mode}, step {args.step:g} s")
+    print(f"wrote {where} ({len(res)} rows, {len(res.names)} columns)")
+    if all(n in res for q in "xyz" for n in (q, f"target_{q}")):  # --output-variables may drop
+        from ..analysis import metrics
+
+        print(f"distance convergence time (2 cm): "
+              f"{metrics.distance_convergence_time(res):.3f} s, "
+              f"|rho - rho_d| at t = {res.time[-1]:g} s: "
+              f"{abs(metrics.distance_error(res)[-1]):.4f} m")
+    if args.show_plot:
+        from ..analysis.plots import show_signals
+
+        show_signals(res, title=f"{system.name} ({Path(str(args.system)).name})")
+
+
+def _save_partial(res, out: Path, path: Path) -> None:
+    """The rows of a run that stopped early go to ``path`` (``<stem>.partial.csv``), never
+    over ``out``; nothing is written when nothing real was recorded."""
+    if res is None or not len(res):
+        print(f"no results were recorded; {out} is unchanged", file=sys.stderr)
+        return
+    where, error = write_results(res, path)
+    if error:
+        print(f"error: {error}", file=sys.stderr)
+    if where is not None:
+        print(f"partial results up to t = {res.time[-1]:.9g} s: {where} ({out} is unchanged)",
+              file=sys.stderr)

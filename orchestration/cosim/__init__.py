@@ -1,0 +1,34 @@
+"""Co-simulation: systems, the one time grid, the master, the in-process runner, and results.
+
+* :mod:`.ssp`: reading ``.ssd``/``.ssv`` files, and the one writer of system files;
+* :mod:`.system`: :class:`System`, a system checked before it runs;
+* :mod:`.schedule`: the Gauss-Seidel and Jacobi schemes and the causal order;
+* :mod:`.grid`: the one time grid of both routes;
+* :mod:`.master`: :class:`Cosimulation`, the one stepping loop over FMUs, and :func:`simulate`;
+* :mod:`.inprocess`: the same schedule on the model objects, without FMI;
+* :mod:`.run`: :func:`run`, the one entry point both routes go through;
+* :mod:`.inputs`: input files (CSV) that drive unconnected inputs;
+* :mod:`.stop`: stopping a run between two steps (signals);
+* :mod:`.results`: :class:`Results`, and writing them safely;
+* :mod:`.errors`: the run errors.
+"""
+
+from .errors import GridError, Interrupted, MasterError, SimulationError
+from .grid import MAX_RECORD_BYTES, check_record_size, grid_time, is_recorded, time_grid
+from .inputs import InputFile, InputFileError
+from .master import MAX_RETRIES, Cosimulation, simulate
+from .results import Results, partial_path, write_atomic
+from .run import ROUTES, Models, check_route, run
+from .schedule import MODES, causal_order, check_mode
+from .ssp import ComponentDesc, SystemDesc, SystemFileError, read_ssd, read_ssv
+from .stop import StopRequest, stop_on_signals
+from .system import Component, System
+
+__all__ = [
+    "MAX_RECORD_BYTES", "MAX_RETRIES", "MODES", "ROUTES", "Component", "ComponentDesc",
+    "Cosimulation", "GridError", "InputFile", "InputFileError", "Interrupted", "MasterError",
+    "Models", "Results", "SimulationError", "StopRequest", "System", "SystemDesc",
+    "SystemFileError", "causal_order", "check_mode", "check_record_size", "check_route",
+    "grid_time", "is_recorded", "partial_path", "read_ssd", "read_ssv", "run",
+    "simulate", "stop_on_signals", "time_grid", "write_atomic",
+]

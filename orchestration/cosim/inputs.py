@@ -1,0 +1,209 @@
+"""Input files for ``quadtrack simulate --input-file``, with fmpy's conventions.
+
+A CSV whose first column is time (s, non-decreasing; two equal times make a step change) and
+whose other columns are named after the inputs they drive: the variable name where one
+component has it, or ``Component.variable``. Only inputs that no connection feeds can be
+driven. Values at time t follow fmpy's ``Input`` class as it is applied before each
+co-simulation step (``after_event=True``):
+
+* before the first sample: the first value; after the last: the last value;
+* a continuous Real input: linear between the samples around t, the sample itself at a
+  sample time (exactly: ``0 * v0 + 1 * v1``), the value after the step at a repeated time;
+* a discrete Real input (``variability="discrete"``): the last sample at or before t.
+
+A time within 1e-9 (relative) of a sample time counts as that sample time, so a file recorded
+at every communication point is held exactly over each step.
+"""
+
+from __future__ import annotations
+
+import csv
+import ctypes
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from quadtrack.contract.errors import UsageError
+
+
+class InputFileError(UsageError):
+    """An input file is malformed or names a variable it cannot drive."""
+
+
+def _is_close(a: float, b: float) -> bool:
+    return abs(a - b) <= 1e-9 * max(1.0, abs(a), abs(b))
+
+
+def read_table(path) -> tuple[list[str], np.ndarray]:
+    """Column names and the (samples, columns) values of a CSV input file, time first."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputFileError(f"input file {path} does not exist")
+    with path.open(newline="") as f:
+        rows = [r for r in csv.reader(f) if r and any(c.strip() for c in r)]
+    if len(rows) < 2:
+        raise InputFileError(f"{path}: needs a header line and at least one row of values")
+    names = [n.strip().strip('"') for n in rows[0]]
+    data = np.empty((len(rows) - 1, len(names)))
+    for i, row in enumerate(rows[1:]):
+        if len(row) != len(names):
+            raise InputFileError(f"{path}, line {i + 2}: {len(row)} values for "
+                                 f"{len(names)} columns")
+        for j, text in enumerate(row):
+            try:
+                data[i, j] = float(text)
+            except ValueError:
+                raise InputFileError(f"{path}, line {i + 2}, column {names[j]}: {text!r} is "
+                                     "not a number") from None
+    check_table(names, data, str(path))
+    return names, data
+
+
+def check_table(names, data: np.ndarray, where: str) -> None:
+    """InputFileError, naming ``where``, unless ``names`` (time first) and the (samples,
+    columns) ``data`` make an input table: a time column and at least one other, distinct
+    names, finite values, times that never decrease."""
+    if len(names) < 2:
+        raise InputFileError(f"{where}: needs a time column and at least one input column")
+    if len(set(names)) != len(names):
+        raise InputFileError(f"{where}: a column name appears twice")
+    if data.ndim != 2 or data.shape[1] != len(names) or data.shape[0] < 1:
+        raise InputFileError(f"{where}: expected at least one row of {len(names)} values")
+    bad = np.argwhere(~np.isfinite(data))
+    if bad.size:
+        i, j = bad[0]
+        raise InputFileError(f"{where}, row {i + 1}, column {names[j]}: {data[i, j]!r} is "
+                             "not finite")
+    if np.any(np.diff(data[:, 0]) < 0):
+        raise InputFileError(f"{where}: the time column ({names[0]}) decreases")
+
+
+def interpolate(time: float, t: np.ndarray, table: np.ndarray, discrete: np.ndarray) \
+        -> np.ndarray:
+    """Input values at ``time`` (s) from samples ``table`` (samples, columns) at times ``t``;
+    ``discrete`` marks the columns held rather than interpolated (module docstring)."""
+    n = len(t)
+    if n == 1:
+        return table[0].copy()
+    i0 = int(np.searchsorted(t, time))
+    # snap to a sample time within the tolerance (either neighbour)
+    for j in (i0 - 1, i0):
+        if 0 <= j < n and _is_close(time, t[j]):
+            time = t[j]
+            i0 = int(np.searchsorted(t, time))
+            break
+    if i0 == 0:
+        return table[0].copy()
+    if i0 == n:
+        return table[-1].copy()
+    # discrete: the last sample at or before time (after the event at a repeated time)
+    i = i0 - 1
+    while i + 1 < n and t[i + 1] <= time:
+        i += 1
+    held = table[i]
+    if time == t[i0] and i0 < n - 1 and t[i0] == t[i0 + 1]:
+        while i0 < n - 1 and t[i0] == t[i0 + 1]:
+            i0 += 1
+        lin = table[i0]  # a step change: the value after it
+    else:
+        t0, t1 = t[i0 - 1], t[i0]
+        w0 = (t1 - time) / (t1 - t0)
+        lin = w0 * table[i0 - 1] + (1.0 - w0) * table[i0]
+    return np.where(discrete, held, lin)
+
+
+@dataclass
+class InputFile:
+    """A validated input file for one system: ``targets[j]`` is the (component, variable) that
+    column j + 1 drives."""
+
+    path: Path
+    targets: list[tuple[str, str]]
+    time: np.ndarray
+    table: np.ndarray      # (samples, len(targets))
+    discrete: np.ndarray   # bool per target
+
+    @classmethod
+    def read(cls, path, system) -> InputFile:
+        """Read ``path`` for ``system`` (:class:`~quadtrack.orchestration.cosim.System`); see
+        :meth:`from_table`."""
+        names, data = read_table(path)
+        return cls.from_table(names, data, system, path)
+
+    @classmethod
+    def from_table(cls, names, data, system, where="input") -> InputFile:
+        """The input of ``names`` (``time`` first, s) and the (samples, columns) ``data`` for
+        ``system``. InputFileError names each column that is not an unconnected Real input of
+        exactly one component (``where``: the source, in messages)."""
+        data = np.asarray(data, dtype=float)
+        check_table(list(names), data, str(where))
+        targets, discrete, problems = [], [], []
+        for name in names[1:]:
+            found = _resolve(name, system)
+            if isinstance(found, str):
+                problems.append(f"column {name!r}: {found}")
+                continue
+            comp, var = found
+            if (comp, var) in targets:
+                problems.append(f"column {name!r}: {comp}.{var} is driven by two columns")
+                continue
+            targets.append(found)
+            v = system.components[comp].fmu.variables[var]
+            discrete.append(v.variability == "discrete")
+        if problems:
+            raise InputFileError(f"{where}: " + "; ".join(problems))
+        return cls(Path(str(where)), targets, data[:, 0].copy(), data[:, 1:].copy(),
+                   np.array(discrete, dtype=bool))
+
+    def values(self, t: float) -> np.ndarray:
+        """The value of every target at ``t`` (s)."""
+        return interpolate(t, self.time, self.table, self.discrete)
+
+    def setter(self, instances):
+        """``apply(t)`` that sets the targets of the instantiated FMUs (``{name:
+        FmuInstance}``) to their values at t, one fmi2SetReal per component (FmuError on a
+        status worse than Warning)."""
+        groups = []
+        for comp in dict.fromkeys(c for c, _ in self.targets):
+            cols = [j for j, (c, _) in enumerate(self.targets) if c == comp]
+            inst = instances[comp]
+            vrs = inst.refs([self.targets[j][1] for j in cols])
+            buf = (ctypes.c_double * len(cols))()
+            groups.append((inst, vrs, buf, np.frombuffer(buf, dtype=np.float64),
+                           np.array(cols, dtype=np.intp)))
+
+        def apply(t: float) -> None:
+            v = self.values(t)
+            for inst, vrs, buf, view, cols in groups:
+                view[:] = v[cols]
+                inst.set_real(vrs, buf, t)
+        return apply
+
+
+def _resolve(name: str, system):
+    """(component, variable) for a column name, or a message saying why it cannot be driven."""
+    comps = system.components
+    comp, sep, var = name.partition(".")
+    if sep and comp in comps and var in comps[comp].fmu.variables:
+        hits = [(comp, var)]
+    else:
+        hits = [(c.name, name) for c in comps.values() if name in c.fmu.variables]
+        # a bare name means an input: another component's output of that name is its source
+        as_input = [(c, v) for c, v in hits if comps[c].fmu.variables[v].causality == "input"]
+        hits = as_input or hits[:1]
+    if not hits:
+        return "no component has a variable of that name"
+    if len(hits) > 1:
+        return ("several components have it (" + ", ".join(f"{c}.{v}" for c, v in hits) +
+                "): write Component.variable")
+    comp, var = hits[0]
+    v = comps[comp].fmu.variables[var]
+    if v.causality != "input":
+        return f"{comp}.{var} is not an input (causality {v.causality})"
+    if v.type != "Real":
+        return f"{comp}.{var} is a {v.type} input; only Real inputs are driven from a file"
+    source = next((f"{s}.{o}" for i, s, o in comps[comp].inputs if i == var), None)
+    if source is not None:
+        return f"{comp}.{var} is connected (from {source}); only unconnected inputs are driven"
+    return comp, var

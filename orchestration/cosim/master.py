@@ -1,0 +1,561 @@
+"""Our co-simulation master over FMI 2.0 Co-Simulation FMUs (fmpy's low-level API).
+
+:func:`simulate` runs a :class:`~.system.System` at a fixed communication step in the
+Gauss-Seidel or Jacobi scheme of :mod:`.schedule`, on the one time grid of :mod:`.grid`. Values
+move with one batched fmi2GetReal/fmi2SetReal per FMU and step through preallocated buffers. A
+step answered with fmi2Discard is retried from a checkpoint with halved steps
+(:meth:`Cosimulation._retry`); any other status worse than Warning, or an error logged during
+initialization, stops the run with a :class:`~.errors.MasterError` that names the FMU, the time
+and the FMU's own log, and carries the results recorded up to then. A signal set up with
+:func:`~.stop.stop_on_signals` stops it between two steps (:class:`~.errors.Interrupted`).
+Bad input and what the user sees: docs/fmus.md.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from quadtrack.orchestration.fmi import FmuError, FmuInstance, LogBook
+
+from .errors import GridError, Interrupted, MasterError
+from .grid import check_record_size, time_grid
+from .results import Results
+from .schedule import check_mode
+from .stop import StopRequest
+from .system import System
+
+_log = logging.getLogger("quadtrack.master")
+
+MAX_RETRIES = 4
+"""Default number of retries of a step answered with fmi2Discard (h/2, h/4, h/8, h/16)."""
+
+CHECKPOINT_EVERY = 100
+"""Steps between two checkpoints of the whole system while a Discard can be retried: the cost
+of one checkpoint (every FMU's fmi2GetFMUstate) spread over this many steps, against at most
+this many steps replayed per retry."""
+
+
+class Call(NamedTuple):
+    """One FMI call of the exchange, flattened from a :class:`Port` for the inner loop:
+    ``fn(c, vrs, n, buf)`` (a raw fmi2GetReal or fmi2SetReal). A set first gathers its values
+    from the output vector at ``src`` into ``view``, the numpy view of ``buf``; a read has
+    ``src`` None and ``buf`` pointing into the output vector itself."""
+
+    fn: object
+    c: object
+    vrs: object
+    n: int
+    buf: object
+    src: np.ndarray | None
+    view: np.ndarray | None
+    inst: FmuInstance
+    what: str
+
+
+class Step(NamedTuple):
+    """A component's fmi2DoStep for the inner loop: ``fn(c, t, h, 1)``; ``inst`` answers for
+    a failed status."""
+
+    fn: object
+    c: object
+    inst: FmuInstance
+
+
+def _call_all(calls, Yn: np.ndarray, t: float) -> None:
+    """Make ``calls`` (:class:`Call`) in order at t; FmuError etc. on a status worse than
+    Warning (:meth:`FmuInstance.check`). The only place the exchange's statuses are tested."""
+    for fn, c, vrs, n, buf, src, view, inst, what in calls:
+        if src is not None:
+            view[:] = Yn[src]
+        status = fn(c, vrs, n, buf)
+        if status > 1:
+            inst.check(status, what, t)
+
+
+class Port:
+    """One component's place in the loop: its instance and buffers.
+
+    ``out_vrs``/``n_out``/``out_ptr``: its outputs, read with one fmi2GetReal straight into
+    their columns of the system's output vector; ``in_vrs``/``n_in``/``in_buf``/``in_view``:
+    its connected inputs, gathered from the output vector at ``sources`` and set with one
+    fmi2SetReal. After :meth:`attach`, ``get`` and ``set`` are those two calls as
+    :class:`Call` records (None when it has no output / no connected input) and ``step`` its
+    :class:`Step`.
+    """
+
+    __slots__ = ("name", "inst", "feedthrough", "out_vrs", "n_out", "out_ptr", "in_vrs",
+                 "n_in", "in_buf", "in_view", "sources", "get", "set", "step")
+
+    def __init__(self, name, out_vrs, out_ptr, in_vrs, sources):
+        self.name, self.inst = name, None
+        self.out_vrs, self.n_out, self.out_ptr = out_vrs, len(out_vrs), out_ptr
+        self.in_vrs, self.n_in, self.sources = in_vrs, len(in_vrs), sources
+        self.in_buf = (ctypes.c_double * self.n_in)()
+        self.in_view = np.frombuffer(self.in_buf, dtype=np.float64) if self.n_in else None
+        self.get = self.set = self.step = None
+
+    def attach(self, inst: FmuInstance) -> None:
+        """Make its :class:`Call` and :class:`Step` records from the instance's component
+        pointer and raw calls (the instance owns them)."""
+        self.inst, self.feedthrough = inst, inst.feedthrough
+        get_real, set_real, do_step = inst.raw
+        if self.n_out:
+            self.get = Call(get_real, inst.c, self.out_vrs, self.n_out, self.out_ptr, None,
+                            None, inst, "fmi2GetReal")
+        if self.n_in:
+            self.set = Call(set_real, inst.c, self.in_vrs, self.n_in, self.in_buf,
+                            self.sources, self.in_view, inst, "fmi2SetReal")
+        self.step = Step(do_step, inst.c, inst)
+
+
+class _Run:
+    """Instantiated FMUs with their ports (buffers); one per Cosimulation."""
+
+    def __init__(self, system: System, echo_level: int | None = None, fmi_logger=None):
+        self.system = system
+        self.logbook = LogBook(echo_level=echo_level)
+        self.fmi_logger = fmi_logger
+        # fmi2Instantiate's loggingOn is *debug* logging (FMI 2.0, 2.1.5): errors are logged
+        # without it. On only when every message is wanted: fmpy's container, for one, then
+        # logs each internal FMI call (20 s of the native container: 21x slower, measured)
+        self.logging_on = echo_level == 0
+        self.inst: dict[str, FmuInstance] = {}
+        cols = system.output_columns()
+        self.columns = cols
+        out_index = {(c, v): i for i, (_, c, v) in enumerate(cols)}
+        self.Y = (ctypes.c_double * len(cols))()
+        self.Yn = np.frombuffer(self.Y, dtype=np.float64)
+        self.ports: list[Port] = []  # in causal order
+        for name in system.order:
+            comp = system.components[name]
+            first = out_index[(name, comp.outputs[0])] if comp.outputs else 0
+            var = comp.fmu.variables
+            out_vrs = (ctypes.c_uint * len(comp.outputs))(
+                *[var[o].valueReference for o in comp.outputs])
+            out_ptr = ctypes.cast(ctypes.byref(self.Y, first * 8), ctypes.POINTER(ctypes.c_double))
+            in_vrs = (ctypes.c_uint * len(comp.inputs))(
+                *[var[i].valueReference for i, _, _ in comp.inputs])
+            src = np.array([out_index[(s, o)] for _, s, o in comp.inputs], dtype=np.intp)
+            self.ports.append(Port(name, out_vrs, out_ptr, in_vrs, src))
+
+    def instantiate(self):
+        """fmi2Instantiate every component, in causal order."""
+        for port in self.ports:
+            comp = self.system.components[port.name]
+            inst = FmuInstance(port.name, comp.fmu, self.logbook, fmi_logger=self.fmi_logger,
+                               logging_on=self.logging_on)
+            self.inst[port.name] = inst
+            port.attach(inst)
+
+    def free(self):
+        for inst in self.inst.values():
+            inst.free()
+        self.logbook.close()
+
+
+class Cosimulation:
+    """An instantiated, initialized system that steps at a fixed communication step.
+
+    ``with Cosimulation(system, step, mode) as co: co.run(stop_time)``. Between steps the
+    whole system state can be saved with :meth:`snapshot` and brought back with
+    :meth:`restore` (every FMU's fmi2GetFMUstate/SetFMUstate): the base of rollback and of
+    linearization through FMI (orchestration/linearize/), which steps it from outside with
+    :meth:`exchange` (unconnected inputs by name, then the exchange of :meth:`run`),
+    :meth:`values` and :meth:`advance`. Raises MasterError on any FMU failure.
+
+    Options (all default off): ``outputs``, the column names to record (see
+    :meth:`System.columns_for`; default all); ``inputs``, an object whose
+    ``setter(instances)`` returns ``apply(t)`` that sets the unconnected inputs it drives at t
+    (orchestration/cosim/inputs.py), called in initialization and at the start of every step;
+    ``echo_level``, FMU log messages of this status or worse go to stderr as they come (0:
+    every message, and the FMUs are instantiated with debug logging on, loggingOn; otherwise
+    off, and an FMU logs its warnings and errors only);
+    ``fmi_logger(message)``, called with every FMI call the master makes.
+    """
+
+    def __init__(self, system: System, step: float = 1e-3, mode: str = "gauss-seidel",
+                 start_time: float = 0.0, *, outputs=None, inputs=None,
+                 echo_level: int | None = None, fmi_logger=None):
+        if not (step > 0 and math.isfinite(step)):
+            raise GridError(f"step must be a positive number of seconds, got {step!r}")
+        self.system, self.step, self.mode = system, step, check_mode(mode)
+        self.start_time = start_time
+        self.k = 0
+        self._ck = None        # the checkpoint of a run that may retry a Discard
+        self._no_retry = None  # why a Discard cannot be retried, if it cannot
+        self._run = _Run(system, echo_level, fmi_logger)
+        all_cols = [c for c, _, _ in self._run.columns]
+        recorded = all_cols if outputs is None else list(outputs)
+        # None: every output, copied as a whole (no gather per recorded step)
+        self._record = (None if outputs is None else
+                        np.array([all_cols.index(c) for c in recorded], dtype=np.intp))
+        self.columns = ["time", *recorded]
+        self._drive = None
+        ports = self._run.ports
+        try:
+            self._run.instantiate()
+            if inputs is not None:
+                self._drive = inputs.setter(self._run.inst)
+            self._initialize()
+        except (FmuError, OSError) as exc:
+            self._run.free()
+            raise MasterError(f"{system.name}: initialization failed: {exc}") from exc
+        # the exchange as two flat lists of FMI calls (cosim/schedule.py): Gauss-Seidel
+        # sets a feedthrough port's inputs just before reading its outputs, in causal order;
+        # Jacobi reads everything first. The inputs not set early are set after the record.
+        jacobi = self.mode == "jacobi"
+        early = [bool(p.set and p.feedthrough and not jacobi) for p in ports]
+        self._read_calls = [c for p, e in zip(ports, early, strict=True)
+                            for c in ((p.set, p.get) if e else (p.get,)) if c is not None]
+        self._set_calls = [p.set for p, e in zip(ports, early, strict=True)
+                           if p.set and not e]
+        self._steps = [p.step for p in ports]
+
+    @property
+    def time(self) -> float:
+        return self.start_time + self.k * self.step
+
+    def __enter__(self) -> Cosimulation:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._run.free()
+
+    def run(self, stop_time: float, output_interval: float | None = None,
+            progress=None, *, max_retries: int = MAX_RETRIES,
+            stop: StopRequest | None = None) -> Results:
+        """Step from the current time to ``stop_time`` (s), recording every output each
+        ``output_interval`` (s, rounded to a multiple of the step; default every step), both
+        ends included; the last row is at ``stop_time`` exactly (see :func:`time_grid`).
+        ``progress(fraction)`` is called about 100 times.
+
+        Each communication point t_k: drive the input-file inputs, read the outputs
+        (:meth:`_outputs_at`), record them, set the remaining inputs (:meth:`_inputs_at`),
+        then fmi2DoStep every FMU over [t_k, t_k + h] (:meth:`_advance`). A step answered
+        with fmi2Discard is retried in 2, 4, ... substeps up to ``max_retries`` times (see
+        :meth:`_retry`). ``stop``: when a signal handler sets it, the run stops between two
+        steps with :class:`Interrupted`. Raises MasterError."""
+        step, t0, k0 = self.step, self.start_time, self.k
+        n_steps, every, n_rows = time_grid(self.time, stop_time, step, output_interval)
+        check_record_size(n_rows, len(self.columns))
+        rows = np.empty((n_rows, len(self.columns)))
+        r = 0
+        Yn, rec, drive = self._run.Yn, self._record, self._drive
+        read_calls, set_calls = self._read_calls, self._set_calls
+        report = max(1, n_steps // 100)
+        retry = self._retry_plan(max_retries)
+        next_ck = 0 if retry is not None else -1  # the step of the next checkpoint
+        t = self.time
+        try:
+            for i in range(n_steps + 1):
+                k = k0 + i
+                t = t0 + k * step if i < n_steps else stop_time
+                if i == next_ck and i < n_steps:
+                    self._checkpoint(k)
+                    next_ck += retry
+                if drive is not None:
+                    drive(t)  # input-file hook: unconnected inputs at t, before any output
+                _call_all(read_calls, Yn, t)  # the outputs at t (:meth:`_outputs_at`)
+                if i % every == 0 or i == n_steps:
+                    rows[r, 0] = t
+                    rows[r, 1:] = Yn if rec is None else Yn[rec]
+                    r += 1
+                    if progress is not None and i % report == 0:
+                        progress(i / n_steps)
+                if i == n_steps:
+                    break
+                if stop is not None and stop.signum:  # between steps, never inside an FMU call
+                    if i % every:  # the row at t, where the run stops, was not recorded yet
+                        rows[r, 0] = t
+                        rows[r, 1:] = Yn if rec is None else Yn[rec]
+                        r += 1
+                    raise Interrupted(stop.signum, t, self._partial(rows[:r]))
+                _call_all(set_calls, Yn, t)  # the other inputs (:meth:`_inputs_at`)
+                bad = self._advance(t, step)
+                if bad is not None:
+                    inst, status = bad
+                    if status == 2 and max_retries > 0:
+                        self._retry(inst, k, t, step, max_retries)
+                    else:
+                        inst.fail(f"fmi2DoStep({t:.9g}, {step:g})", status, t)
+                self.k = k + 1
+        except (FmuError, OSError) as exc:
+            raise MasterError(f"{self.system.name}: stopped at t={t:.9g} s: {exc}",
+                              self._partial(rows[:r])) from exc
+        finally:
+            self._drop_checkpoint()
+        if progress is not None:
+            progress(1.0)
+        return Results(self.columns, rows[:r],
+                       meta={"system": self.system.name, "step": step, "mode": self.mode,
+                             "runner": "master"})
+
+    def _partial(self, rows: np.ndarray) -> Results:
+        return Results(self.columns, rows, meta={"system": self.system.name, "partial": True})
+
+    # -- one communication point: the schedule of orchestration/cosim/schedule.py ----------------
+    def _outputs_at(self, t: float) -> None:
+        """Every output at t, in causal order; in Gauss-Seidel a feedthrough FMU first takes
+        its inputs from the outputs already read at t."""
+        _call_all(self._read_calls, self._run.Yn, t)
+
+    def _inputs_at(self, t: float) -> None:
+        """The inputs not yet set at t (all of them in Jacobi), from the outputs at t."""
+        _call_all(self._set_calls, self._run.Yn, t)
+
+    def _exchange(self, t: float) -> None:
+        """The outputs at t and every input set from them: the same FMU calls in the same
+        order as one pass of the loop in :meth:`run` (so a replay repeats it bit for bit)."""
+        self._outputs_at(t)
+        self._inputs_at(t)
+
+    def _advance(self, t: float, h: float):
+        """fmi2DoStep(t, h) of every FMU; the instance that did not answer OK/Warning and its
+        status, or None."""
+        for do_step, c, inst in self._steps:
+            status = do_step(c, t, h, 1)
+            if status > 1:
+                return inst, status
+        return None
+
+    # -- stepping from outside: linearization and other analyses ---------------------------
+    def exchange(self, inputs: dict | None = None) -> None:
+        """At the current time: set ``inputs`` (``{"Component.variable": value}``, unconnected
+        inputs), then the exchange of :meth:`run` (read every output, set every connected
+        input). Read the outputs with :meth:`values`. Raises MasterError."""
+        t = self.time
+        try:
+            if inputs:
+                self.set_inputs(inputs)
+            self._exchange(t)
+        except (FmuError, OSError) as exc:
+            raise MasterError(f"{self.system.name}: exchange at t={t:.9g} s failed: {exc}") \
+                from exc
+
+    def advance(self) -> None:
+        """fmi2DoStep of every FMU over one communication step from the current time, after
+        an :meth:`exchange` (a Discard is not retried here). Raises MasterError."""
+        t = self.time
+        try:
+            bad = self._advance(t, self.step)
+            if bad is not None:
+                bad[0].fail(f"fmi2DoStep({t:.9g}, {self.step:g})", bad[1], t)
+        except (FmuError, OSError) as exc:
+            raise MasterError(f"{self.system.name}: step at t={t:.9g} s failed: {exc}") from exc
+        self.k += 1
+
+    def set_inputs(self, values: dict) -> None:
+        """Set variables by ``Component.variable`` name (FmuError if one is refused)."""
+        for key, value in values.items():
+            comp, _, var = key.partition(".")
+            inst = self._run.inst.get(comp)
+            if inst is None:
+                raise MasterError(f"{self.system.name}: {key!r} names no component")
+            inst.set_values({var: value}, self.time)
+
+    def column_index(self, names) -> np.ndarray:
+        """Where the outputs ``names`` (see :meth:`System.columns_for`) are in :meth:`values`."""
+        index = {c: i for i, (c, _, _) in enumerate(self._run.columns)}
+        return np.array([index[n] for n in self.system.columns_for(names)], dtype=np.intp)
+
+    def values(self) -> np.ndarray:
+        """Every output as of the last exchange (read-only view: copy what you keep), in the
+        order of :meth:`System.output_columns`."""
+        view = self._run.Yn.view()
+        view.flags.writeable = False
+        return view
+
+    def outputs(self, names=None) -> np.ndarray:
+        """The outputs at the current time (``names``, default all), read afresh from the
+        FMUs (no input is set). Raises MasterError."""
+        try:
+            self._outputs_at(self.time)
+        except (FmuError, OSError) as exc:
+            raise MasterError(f"{self.system.name}: reading outputs failed: {exc}") from exc
+        y = self._run.Yn
+        return y.copy() if names is None else y[self.column_index(names)]
+
+    # -- Discard: roll back and substep ------------------------------------------------------
+    def _retry_plan(self, max_retries: int) -> int | None:
+        """Steps between two checkpoints, or None when no retry is possible (max_retries 0, or
+        an FMU that cannot save its state: then a Discard ends the run, saying why)."""
+        self._no_retry = None
+        if max_retries <= 0:
+            return None
+        for name, inst in self._run.inst.items():
+            if not inst.can_save:
+                self._no_retry = f"{name} cannot save its state (canGetAndSetFMUstate=false)"
+                return None
+        return CHECKPOINT_EVERY
+
+    def _checkpoint(self, k: int) -> None:
+        """Save the whole system at the top of step k (before its exchange): every FMU's
+        state and the inputs each was last given, and free the previous checkpoint."""
+        self._drop_checkpoint()
+        states = [(p.inst, p.inst.get_state(), None if p.in_view is None else p.in_view.copy())
+                  for p in self._run.ports]
+        self._ck = (k, states)
+
+    def _drop_checkpoint(self) -> None:
+        ck, self._ck = self._ck, None
+        if ck is not None:
+            for inst, st, _ in ck[1]:
+                inst.free_state(st)
+
+    def _retry(self, inst: FmuInstance, k: int, t: float, h: float, max_retries: int) -> None:
+        """Step k, [t, t + h], was answered with fmi2Discard by ``inst``. Go back to the last
+        checkpoint, replay the steps up to t (deterministic: the same calls with the same
+        values), then cover [t, t + h] in 2, 4, ... 2**max_retries substeps, each with the full
+        exchange. Returns when a level succeeds; raises FmuError with the last reason when
+        none does. Only the communication points of the grid are recorded."""
+        what = f"fmi2DoStep({t:.9g}, {h:g})"
+        if self._no_retry is not None or self._ck is None:
+            inst.fail(what, 2, t, note=f"no retry: {self._no_retry or 'no checkpoint'}")
+        if inst.last_log_is_error():
+            inst.fail(what, 2, t, note="no retry: the FMU reported an error, not a step "
+                      "too large")
+        k_ck, states = self._ck
+        failed = inst
+        for level in range(1, max_retries + 1):
+            n_sub = 2 ** level
+            h_sub = h / n_sub
+            _log.warning("%s answered Discard to %s; retry %d/%d: %d substeps of %g s",
+                         failed.name, what, level, max_retries, n_sub, h_sub)
+            # back to the top of step k_ck: states, then the inputs each FMU had been given
+            for port, (ck_inst, st, inputs) in zip(self._run.ports, states, strict=True):
+                ck_inst.set_state(st, t)
+                if inputs is not None:
+                    port.in_view[:] = inputs
+                    ck_inst.set_real(port.in_vrs, port.in_buf, t)
+            for j in range(k_ck, k):
+                tj = self.start_time + j * self.step
+                self._exchange(tj)
+                bad = self._advance(tj, self.step)
+                if bad is not None:
+                    bad[0].fail(f"fmi2DoStep({tj:.9g}, {self.step:g}) while replaying to "
+                                f"t={t:.9g} s (not deterministic?)", bad[1], tj)
+            bad = None
+            for m in range(n_sub):
+                ts = t + m * h_sub
+                self._exchange(ts)
+                bad = self._advance(ts, h_sub)
+                if bad is not None:
+                    break
+            if bad is None:
+                _log.warning("retry %d/%d succeeded: [%.9g, %.9g] s in %d substeps", level,
+                             max_retries, t, t + h, n_sub)
+                return
+            failed, status = bad
+            if status != 2 or failed.last_log_is_error():
+                failed.fail(f"fmi2DoStep({ts:.9g}, {h_sub:g}) (retry {level})", status, ts)
+        failed.fail(what, 2, t, note=f"still Discard after {max_retries} retries, the last "
+                    f"with {2 ** max_retries} substeps of {h / 2 ** max_retries:g} s")
+
+    def snapshot(self):
+        """The whole system state at the current communication point (opaque)."""
+        states = []
+        try:
+            for inst in self._run.inst.values():
+                states.append((inst, inst.get_state(self.time)))
+        except FmuError as exc:
+            for inst, st in states:
+                inst.free_state(st)
+            raise MasterError(str(exc)) from exc
+        return self.k, states
+
+    def restore(self, snap) -> None:
+        """Go back to a :meth:`snapshot` of this run (it can be restored more than once)."""
+        k, states = snap
+        for inst, st in states:
+            inst.set_state(st, self.start_time + k * self.step)
+        self.k = k
+
+    def release(self, snap) -> None:
+        """Free the FMU states of a snapshot no longer needed."""
+        for inst, st in snap[1]:
+            inst.free_state(st)
+
+    def _initialize(self, values: dict[str, dict] | None = None) -> None:
+        """The one initialization sequence, of the first run and of :meth:`reinitialize`:
+        fmi2SetupExperiment and every component's values (the system's, ``values[component]``
+        on top), fmi2EnterInitializationMode, the input file's inputs at the start time, one
+        causal pass of the exchange, fmi2ExitInitializationMode, and an error logged during
+        it (even with status OK) raised. FmuError/OSError on a failure."""
+        ports, t0 = self._run.ports, self.start_time
+        values = values or {}
+        for port in ports:
+            comp = self.system.components[port.name]
+            port.inst.setup(t0, {**comp.parameters, **values.get(port.name, {})})
+        for port in ports:
+            port.inst.enter_initialization_mode(t0)
+        if self._drive is not None:
+            self._drive(t0)
+        _propagate(ports, self._run.Yn, t0, everything=True)
+        for port in ports:
+            port.inst.exit_initialization_mode(t0)
+        for port in ports:
+            port.inst.check_log("initialization", t0)
+
+    def reinitialize(self, parameters: dict | None = None) -> None:
+        """Start again from ``start_time`` with new parameter values, reusing the instances.
+
+        Every instance gets fmi2Reset (no new fmi2Instantiate) and its log is cleared, then the
+        initialization of the first run (:meth:`_initialize`) with the system's own values and
+        ``parameters`` (``{"Component.parameter": value}``) on top. Raises MasterError; after
+        one, close this object and build a new one (an instance may be half initialized).
+        """
+        over: dict[str, dict] = {}
+        for key, value in (parameters or {}).items():
+            comp, sep, name = key.partition(".")
+            if not sep or comp not in self.system.components:
+                raise MasterError(f"{self.system.name}: parameter {key!r} names no component "
+                                  f"({', '.join(self.system.components)})")
+            over.setdefault(comp, {})[name] = value
+        t0 = self.start_time
+        try:
+            for port in self._run.ports:
+                port.inst.reset(t0)
+                self._run.logbook.clear(port.name)  # later checks see this run's messages only
+            self._initialize(over)
+        except (FmuError, OSError) as exc:
+            raise MasterError(f"{self.system.name}: reinitialization failed: {exc}") from exc
+        self.k = 0
+
+
+def simulate(system: System, stop_time: float, step: float = 1e-3,
+             output_interval: float | None = None, mode: str = "gauss-seidel",
+             start_time: float = 0.0, progress=None, *, max_retries: int = MAX_RETRIES,
+             stop: StopRequest | None = None, **options) -> Results:
+    """Run ``system`` from ``start_time`` to ``stop_time`` (s) at the fixed communication step
+    ``step`` (s) in ``mode`` (``gauss-seidel`` | ``jacobi``), recording every output each
+    ``output_interval`` (s, rounded to a multiple of ``step``; default every step); both ends
+    are recorded and the step must divide the run (:func:`time_grid`).
+
+    ``progress(fraction)`` is called about 100 times. ``max_retries``, ``stop``: see
+    :meth:`Cosimulation.run`; ``options`` go to :class:`Cosimulation` (outputs, inputs,
+    echo_level, fmi_logger). Raises MasterError (:class:`Interrupted` on a stop request);
+    the grid and the record size are checked before any FMU is instantiated.
+    """
+    _, _, rows = time_grid(start_time, stop_time, step, output_interval)
+    columns = options.get("outputs") or system.output_columns()
+    check_record_size(rows, 1 + len(columns))
+    with Cosimulation(system, step, mode, start_time, **options) as co:
+        return co.run(stop_time, output_interval, progress, max_retries=max_retries, stop=stop)
+
+
+def _propagate(ports, Yn, t, everything=False):
+    """Causal-order pass at t: feedthrough components take their inputs, then report outputs.
+    With ``everything`` (initialization) the other components' inputs are set too."""
+    calls = [c for p in ports
+             for c in ((p.set, p.get) if everything or p.feedthrough else (p.get,))]
+    if everything:
+        calls += [p.set for p in ports if not p.feedthrough]
+    _call_all([c for c in calls if c is not None], Yn, t)

@@ -1,0 +1,135 @@
+"""Simulation results: named columns over time, written as CSV with time first.
+
+Files are written safely (:func:`write_atomic`): into a temporary file next to the target,
+flushed to disk, then renamed over the target, so a reader only ever sees the old file or the
+complete new one, and two writers never mix (the last rename wins). Results of a run that did
+not reach its stop time go to ``<stem>.partial.csv`` (:func:`partial_path`), never over a
+complete result.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+class Results:
+    """Recorded signals. ``names[0]`` is ``time``; ``data`` is (samples, len(names)).
+
+    ``results["rho"]`` gives one column as a 1-D array.
+    """
+
+    def __init__(self, names, data, *, meta=None):
+        self.names = tuple(names)
+        self.data = np.asarray(data, dtype=float)
+        self.meta = dict(meta or {})
+        self._index = {n: i for i, n in enumerate(self.names)}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.data[:, self._index[name]]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._index
+
+    def __len__(self) -> int:
+        return self.data.shape[0]
+
+    @property
+    def time(self) -> np.ndarray:
+        """The recorded times (s), shape (samples,)."""
+        return self.data[:, 0]
+
+    def to_pandas(self):
+        """A pandas DataFrame with one column per name (``time`` first, in s; the other
+        signals in their units, docs/interfaces.md); :attr:`meta` as its ``attrs``."""
+        import pandas as pd
+
+        frame = pd.DataFrame(self.data, columns=list(self.names))
+        frame.attrs.update(self.meta)
+        return frame
+
+    def to_structured(self) -> np.ndarray:
+        """A numpy structured array of float64 fields named as the columns (``time`` first),
+        shape (samples,): the form fmpy's ``simulate_fmu`` returns."""
+        out = np.empty(len(self), dtype=[(n, np.float64) for n in self.names])
+        for i, n in enumerate(self.names):
+            out[n] = self.data[:, i]
+        return out
+
+    def _write_rows(self, f) -> None:
+        """The CSV text into the open text file ``f``: a header of names, then one row per
+        sample (shortest exact repr), in blocks so that no second copy of a large record
+        is built in memory."""
+        w = csv.writer(f)
+        w.writerow(self.names)
+        for i in range(0, len(self.data), 4096):
+            w.writerows(self.data[i:i + 4096].tolist())
+
+    def write_csv(self, path) -> Path:
+        """Write to ``path`` atomically (see :func:`write_atomic`); OSError if that fails, in
+        which case an existing file at ``path`` is unchanged."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return write_atomic(path, self._write_rows)
+
+    @classmethod
+    def read_csv(cls, path) -> Results:
+        """Read a file written by :meth:`write_csv`; ``meta["partial"]`` tells whether it is
+        the result of a run that stopped early (its name ends in ``.partial.csv``)."""
+        with Path(path).open() as f:
+            names = next(csv.reader(f))
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        return cls([n.strip().strip('"') for n in names], data,
+                   meta={"partial": str(path).endswith(PARTIAL_SUFFIX)})
+
+
+PARTIAL_SUFFIX = ".partial.csv"
+
+
+def partial_path(path) -> Path:
+    """Where the results of a run that stopped early go: ``out/r.csv`` -> ``out/r.partial.csv``
+    (next to the complete result, which is never overwritten by a partial one)."""
+    path = Path(path)
+    return path.with_name(path.stem + PARTIAL_SUFFIX if path.suffix == ".csv"
+                          else path.name + PARTIAL_SUFFIX)
+
+
+def write_atomic(path: Path, write) -> Path:
+    """Write to ``path`` what ``write(f)`` writes into an open text file ``f``: a temporary
+    file in the same folder, fsync, rename over ``path``, fsync the folder. On any failure
+    (disk full, signal, ...) the temporary file is removed and the exception propagates;
+    ``path`` then still holds its previous content."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a result file is ordinary
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    try:  # make the rename itself durable; not every file system lets a folder be fsynced
+        dfd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
+    except OSError:
+        pass
+    return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask

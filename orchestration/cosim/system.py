@@ -1,0 +1,141 @@
+"""A system checked before it runs: :class:`System`, its components and wiring.
+
+A :class:`System` is loaded from an SSP file (:mod:`.ssp`) and checked before anything runs:
+every FMU file exists and is Co-Simulation, every connection joins an existing output to an
+existing input of the same type, no input has two sources, every parameter exists and takes
+its value. Raises :class:`~quadtrack.orchestration.cosim.ssp.SystemFileError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from quadtrack.orchestration.fmi import FmuError, FmuFile, to_fmi
+
+from .schedule import causal_order
+from .ssp import ComponentDesc, SystemDesc, SystemFileError, read_ssd
+
+
+@dataclass
+class Component:
+    name: str
+    fmu: FmuFile
+    parameters: dict = field(default_factory=dict)
+    feedthrough: bool = False
+    inputs: list = field(default_factory=list)   # [(input name, source component, source output)]
+    outputs: list = field(default_factory=list)  # every output name, in modelDescription order
+
+
+class System:
+    """A validated system: components, wiring and parameter values. Raises SystemFileError."""
+
+    def __init__(self, desc: SystemDesc):
+        self.desc = desc
+        self.name = desc.name
+        self.components: dict[str, Component] = {}
+        files: dict[Path, FmuFile] = {}
+        for c in desc.components:
+            try:
+                f = files.get(c.source) or FmuFile(c.source)
+            except FmuError as exc:
+                raise SystemFileError(f"{desc.path}: component {c.name}: {exc}") from exc
+            files[c.source] = f
+            comp = Component(c.name, f, dict(c.parameters), f.feedthrough())
+            comp.outputs = [v.name for v in f.md.modelVariables if v.causality == "output"]
+            for p, value in c.parameters.items():
+                v = f.variables.get(p)
+                if v is None or v.causality not in ("parameter", "input"):
+                    raise SystemFileError(f"{desc.path}: {c.name} has no parameter {p!r}")
+                try:
+                    to_fmi(v, value, f"{c.name}.")  # the type's check, before any FMU runs
+                except FmuError as exc:
+                    raise SystemFileError(f"{desc.path}: {exc}") from None
+            self.components[c.name] = comp
+        seen = {}
+        for se, sc, ee, ec in desc.connections:
+            src, dst = self.components[se], self.components[ee]
+            vs, vd = src.fmu.variables.get(sc), dst.fmu.variables.get(ec)
+            text = f"connection {se}.{sc} -> {ee}.{ec}"
+            if vs is None:
+                raise SystemFileError(f"{desc.path}: {text}: {se} has no variable {sc!r}")
+            if vd is None:
+                raise SystemFileError(f"{desc.path}: {text}: {ee} has no variable {ec!r}")
+            if vs.type != vd.type or vs.type != "Real":
+                raise SystemFileError(f"{desc.path}: {text}: type mismatch {vs.type} -> {vd.type}"
+                                      " (only Real signals are connected)")
+            if vs.causality != "output":
+                raise SystemFileError(f"{desc.path}: {text}: {se}.{sc} has causality "
+                                      f"{vs.causality}, not output")
+            if vd.causality != "input":
+                raise SystemFileError(f"{desc.path}: {text}: {ee}.{ec} has causality "
+                                      f"{vd.causality}, not input")
+            if (ee, ec) in seen:
+                raise SystemFileError(f"{desc.path}: input {ee}.{ec} is connected twice "
+                                      f"({seen[(ee, ec)]} and {se}.{sc})")
+            seen[(ee, ec)] = f"{se}.{sc}"
+            dst.inputs.append((ec, se, sc))
+        for (ee, ec), source in seen.items():
+            if ec in self.components[ee].parameters:  # the connection would overwrite it
+                raise SystemFileError(f"{desc.path}: {ee}.{ec} is an input connected to "
+                                      f"{source}; a start value for it would be ignored")
+        names = list(self.components)
+        edges = [(se, ee) for se, _, ee, _ in desc.connections]
+        try:
+            self.order = causal_order(names, {n: self.components[n].feedthrough for n in names},
+                                      edges)
+        except ValueError as exc:
+            raise SystemFileError(f"{desc.path}: {exc}") from exc
+
+    @classmethod
+    def load(cls, path, parameter_sets=(), start_values=None, fmu_dir=None) -> System:
+        """Read ``path`` (.ssd), apply ``parameter_sets`` (.ssv files) and ``start_values``
+        (``{"Component.parameter": value}``), and validate. ``fmu_dir``: see read_ssd."""
+        desc = read_ssd(path, parameter_sets, fmu_dir)
+        desc.apply(start_values or {})
+        return cls(desc)
+
+    @classmethod
+    def single_fmu(cls, path, start_values=None) -> System:
+        """One FMU as a one-component system (no connections: its inputs keep their start
+        values unless an input file drives them). The component is named after the model
+        (modelName if it is an identifier, else the modelIdentifier). ``start_values`` names
+        may be plain variable names or ``Component.variable``."""
+        path = Path(path).resolve()
+        try:
+            md = FmuFile(path).md
+        except FmuError as exc:
+            raise SystemFileError(str(exc)) from exc
+        name = md.modelName if md.modelName.isidentifier() else md.coSimulation.modelIdentifier
+        known = {v.name for v in md.modelVariables}
+        params = {}
+        for key, value in (start_values or {}).items():
+            # a variable's own name wins: third-party FMUs use dotted names (``a.b``)
+            var = key if key in known else key.removeprefix(name + ".")
+            if var not in known:
+                raise SystemFileError(f"{path.name}: {name} has no variable {key!r}")
+            params[var] = value
+        return cls(SystemDesc(name, path, [ComponentDesc(name, path, params)], []))
+
+    def columns_for(self, names) -> list[str]:
+        """The recorded column names for ``names`` (contract names, or ``Component.variable``
+        for any output), in the given order without repeats. SystemFileError lists unknown
+        names."""
+        cols = self.output_columns()
+        lookup = {col: col for col, _, _ in cols}
+        lookup.update({f"{c}.{v}": col for col, c, v in cols})
+        unknown = [n for n in names if n not in lookup]
+        if unknown:
+            raise SystemFileError(f"{self.name} records no output {', '.join(map(repr, unknown))}"
+                                  f"; its outputs: {', '.join(col for col, _, _ in cols)}")
+        return list(dict.fromkeys(lookup[n] for n in names))
+
+    def output_columns(self) -> list[tuple[str, str, str]]:
+        """(column name, component, variable) of every recorded output: the contract name, or
+        ``Component.variable`` where two components have an output of the same name."""
+        counts = {}
+        for c in self.components.values():
+            for o in c.outputs:
+                counts[o] = counts.get(o, 0) + 1
+        return [(o if counts[o] == 1 else f"{c.name}.{o}", c.name, o)
+                for n in self.order for c in (self.components[n],) for o in c.outputs]

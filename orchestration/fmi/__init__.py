@@ -1,0 +1,21 @@
+"""The FMI layer: FMU files, the one instance driver, the log book and the FMI errors.
+
+* :mod:`.archive`: :class:`FmuFile`, an FMU on disk checked once (binary, ELF header, slave
+  script), extracted once per process, one loaded library for all its instances;
+* :mod:`.instance`: :class:`FmuInstance`, the one driver (master, linearization, benchmarks,
+  third-party runners, tests), :func:`to_fmi`;
+* :mod:`.logbook`: :class:`LogBook`, the FMUs' log messages by instance;
+* :mod:`.errors`: :class:`FmuError`, :class:`FmuDiscard`, :class:`FmuFatal`;
+* :mod:`.fmpy_private`: the only module that touches fmpy's private API.
+"""
+
+from .archive import PLATFORM, FmuFile, check_archive, is_pythonfmu
+from .errors import STATUS, FmuDiscard, FmuError, FmuFatal, status_error
+from .instance import RAW_NAMES, FmuInstance, RawCalls, keeps_gil, to_fmi
+from .logbook import LogBook, drop_sink, log_callbacks
+
+__all__ = [
+    "PLATFORM", "RAW_NAMES", "STATUS", "FmuDiscard", "FmuError", "FmuFatal", "FmuFile",
+    "FmuInstance", "LogBook", "RawCalls", "check_archive", "drop_sink", "is_pythonfmu",
+    "keeps_gil", "log_callbacks", "status_error", "to_fmi",
+]

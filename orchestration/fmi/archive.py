@@ -1,0 +1,272 @@
+"""An FMU on disk: :class:`FmuFile` reads and checks an ``.fmu`` archive (or the folder it was
+extracted into) once, extracts it once per process and holds the one loaded library its
+instances share."""
+
+from __future__ import annotations
+
+import ctypes
+import multiprocessing.util
+import os
+import shutil
+import struct
+import tempfile
+import zipfile
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from .errors import FmuError
+
+# One extraction per FMU file and process, and its shared library never unloaded: pythonfmu
+# 0.7.0 binaries keep interpreter state in library statics, and loading a fresh copy of the
+# library after an earlier one was unloaded corrupted the interpreter after a few cycles
+# (measured: the 4th load/unload cycle failed in pythonfmu's constructor, later ones crashed).
+_EXTRACTED: dict[tuple, Path] = {}
+
+
+def _remove(folder: Path, owner: int) -> None:
+    """Delete an extraction ``folder`` if this process made it (``owner``: its pid): a forked
+    child inherits its parent's folders and may use them, but they are not its to delete."""
+    if os.getpid() == owner:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _remember(key: tuple, folder: Path) -> None:
+    """Keep ``folder`` for ``key`` and delete it when this process ends, by a multiprocessing
+    finalizer: multiprocessing runs those at a normal exit (from its own atexit handler) and
+    in its children too (a process pool's worker ends with ``os._exit`` and so runs no atexit
+    handler); a forked child starts with none of its parent's."""
+    _EXTRACTED[key] = folder
+    multiprocessing.util.Finalize(None, _remove, args=(folder, os.getpid()), exitpriority=0)
+
+
+def _plain(path: Path) -> bool:
+    # pythonfmu decodes only %20 in resource URIs: '+', '#' or non-ASCII crash the host
+    text = str(path)
+    return text.isascii() and not any(c in text for c in "+# %")
+
+
+def _ascii_dir(prefix: str) -> Path:
+    d = Path(tempfile.mkdtemp(prefix=prefix))
+    if not _plain(d):
+        shutil.rmtree(d, ignore_errors=True)
+        raise FmuError(f"temporary folder {str(d)!r} is not plain ASCII; set TMPDIR to one that "
+                       "is")
+    return d
+
+
+def is_pythonfmu(md) -> bool:
+    return (md.generationTool or "").lower().startswith("pythonfmu")
+
+
+PLATFORM = "linux64"
+
+
+def _elf_problem(head: bytes, size: int) -> str | None:
+    """Why the first bytes ``head`` of a ``size``-byte file are not an x86-64 ELF shared
+    library whose section table lies inside the file, or None (a truncated copy has its
+    section headers past its end)."""
+    if len(head) < 64 or head[:4] != b"\x7fELF":
+        return "not an ELF file"
+    if head[4] != 2 or head[5] != 1:
+        return "not a 64-bit little-endian ELF file"
+    e_type, e_machine = struct.unpack_from("<HH", head, 16)
+    if e_type != 3 or e_machine != 62:
+        return f"not an x86-64 shared library (ELF type {e_type}, machine {e_machine})"
+    e_shoff, = struct.unpack_from("<Q", head, 40)
+    e_shentsize, e_shnum = struct.unpack_from("<HH", head, 58)
+    end = e_shoff + e_shentsize * e_shnum
+    if end > size:
+        return f"truncated ({size} bytes, its section table ends at byte {end})"
+    return None
+
+
+class _Zip:
+    """The files of an FMU archive, as :func:`check_archive` reads them."""
+
+    where = "archive"
+
+    def __init__(self, z: zipfile.ZipFile):
+        self.z, self.names = z, set(z.namelist())
+
+    def has(self, name: str) -> bool:
+        return name in self.names
+
+    def head(self, name: str) -> tuple[bytes, int]:
+        info = self.z.getinfo(name)
+        with self.z.open(info) as f:
+            return f.read(64), info.file_size
+
+    def read(self, name: str) -> bytes:
+        return self.z.read(name)
+
+
+class _Folder:
+    """The files of an extracted FMU, read in place."""
+
+    where = "folder"
+
+    def __init__(self, root: Path):
+        self.root = root
+
+    def has(self, name: str) -> bool:
+        return (self.root / name).is_file()
+
+    def head(self, name: str) -> tuple[bytes, int]:
+        with open(self.root / name, "rb") as f:
+            return f.read(64), (self.root / name).stat().st_size
+
+    def read(self, name: str) -> bytes:
+        return (self.root / name).read_bytes()
+
+
+def check_archive(path: Path, md) -> None:
+    """FmuError (one line) unless ``path`` (an archive, or the folder it was extracted into)
+    holds what loading it will need: the binary ``binaries/linux64/<modelIdentifier>.so`` as
+    an x86-64 shared library, and for a pythonfmu FMU ``resources/slavemodule.txt`` and the
+    slave script it names (without it pythonfmu 0.7.0 crashes the host process: measured, a
+    segfault)."""
+    kind = "folder" if path.is_dir() else "archive"
+    try:
+        if kind == "folder":
+            _check_files(path, md, _Folder(path))
+        else:
+            with zipfile.ZipFile(path) as z:
+                _check_files(path, md, _Zip(z))
+    except (zipfile.BadZipFile, OSError, KeyError) as exc:
+        raise FmuError(f"{path}: not a readable FMU {kind} ({exc})") from exc
+
+
+def _check_files(path: Path, md, files) -> None:
+    lib = f"binaries/{PLATFORM}/{md.coSimulation.modelIdentifier}.so"
+    if not files.has(lib):
+        raise FmuError(f"{path}: no {lib} in the {files.where} (the FMU was not built for "
+                       f"{PLATFORM}; rebuild it here)")
+    problem = _elf_problem(*files.head(lib))
+    if problem:
+        raise FmuError(f"{path}: {lib} is {problem}; rebuild the FMU")
+    if is_pythonfmu(md):
+        if not files.has("resources/slavemodule.txt"):
+            raise FmuError(f"{path}: pythonfmu FMU without resources/slavemodule.txt")
+        module = files.read("resources/slavemodule.txt").decode(errors="replace").strip()
+        if not files.has(f"resources/{module}.py"):
+            raise FmuError(f"{path}: pythonfmu FMU without its slave script "
+                           f"resources/{module}.py (named in slavemodule.txt)")
+
+
+class FmuFile:
+    """An FMU on disk, read once (several instances may share it): an ``.fmu`` archive,
+    extracted once per process, or a folder it was extracted into (a rebuilt variant, say),
+    used in place. Its instances share one loaded library (:meth:`load`)."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        folder = self.path.is_dir()
+        if not folder and not self.path.is_file():
+            raise FmuError(f"FMU file {self.path} does not exist (run `make fmus`?)")
+        if folder and not (self.path / "modelDescription.xml").is_file():
+            raise FmuError(f"{self.path}: a folder without modelDescription.xml (not an "
+                           "extracted FMU)")
+        try:
+            self.md = read_model_description(str(self.path), validate=False)
+        except Exception as exc:  # fmpy raises several kinds for a broken zip / XML
+            raise FmuError(f"{self.path}: not a readable FMU ({exc})") from exc
+        if self.md.coSimulation is None:
+            raise FmuError(f"{self.path}: not a Co-Simulation FMU")
+        check_archive(self.path, self.md)
+        self.variables = {v.name: v for v in self.md.modelVariables}
+        by: dict[str, list[str]] = {}
+        for v in self.md.modelVariables:
+            by.setdefault(v.causality, []).append(v.name)
+        #: the names of the inputs, outputs and parameters, in modelDescription order
+        self.inputs, self.outputs, self.parameters = (
+            tuple(by.get(c, ())) for c in ("input", "output", "parameter"))
+        self._dir = self._folder() if folder else None
+        self._feedthrough: bool | None = None
+        self._library: FMU2Slave | None = None
+        #: instances of this file not freed (those left after fmi2Fatal included)
+        self.live = 0
+
+    def _folder(self) -> Path:
+        d = self.path.resolve()  # the resources URI must be absolute
+        if is_pythonfmu(self.md) and not _plain(d):
+            raise FmuError(f"{self.path}: pythonfmu FMUs load only from plain ASCII folders "
+                           "without '+', '#', '%' or spaces; extract it into one")
+        return d
+
+    @property
+    def unzipdir(self) -> Path:
+        if self._dir is None:
+            st = self.path.stat()
+            key = (str(self.path.resolve()), st.st_mtime_ns, st.st_size)
+            d = _EXTRACTED.get(key)
+            if d is None or not d.is_dir():
+                d = _ascii_dir("quadtrack_fmu_")
+                extract(str(self.path), str(d))
+                _remember(key, d)
+            self._dir = d
+        return self._dir
+
+    def load(self) -> FMU2Slave:
+        """fmpy's FMU2Slave over this FMU's shared library, loaded (dlopen) at the first call
+        and kept until :meth:`unload`: every instance runs on a copy of it (its own component,
+        name and call logger over the same library and function table). FmuError (one line)
+        if the library cannot be loaded."""
+        if self._library is None:
+            md = self.md
+            ident = md.coSimulation.modelIdentifier
+            try:
+                self._library = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzipdir),
+                                          modelIdentifier=ident)
+            except Exception as exc:  # noqa: BLE001 - fmpy wraps dlopen's OSError in Exception
+                raise FmuError(f"{self.path}: binaries/{PLATFORM}/{ident}.so cannot be "
+                               f"loaded: {exc}") from exc
+        return self._library
+
+    @property
+    def loaded(self) -> bool:
+        """True while this file holds its library loaded (:meth:`load` until :meth:`unload`)."""
+        return self._library is not None
+
+    def unload(self) -> bool:
+        """Drop the loaded library, so that the next instance loads it anew; FmuError while
+        an instance of it is alive (or was left after fmi2Fatal). It is dlclosed (True)
+        unless it is a pythonfmu FMU's (False): the process keeps those loaded (see
+        ``_EXTRACTED``; our front is linked with ``-z nodelete`` anyway)."""
+        if self.live:
+            raise FmuError(f"{self.path}: {self.live} instance(s) still use its library; "
+                           "free them first")
+        library, self._library = self._library, None
+        if library is None or is_pythonfmu(self.md):
+            return False
+        library.freeLibrary()
+        return True
+
+    def io_arrays(self):
+        """``(ivr, ovr, ibuf, obuf)``: ctypes value-reference arrays and value buffers of all
+        inputs and all outputs, in modelDescription order (for the raw fmi2Get/SetReal)."""
+        ins = [v for v in self.md.modelVariables if v.causality == "input"]
+        outs = [v for v in self.md.modelVariables if v.causality == "output"]
+        ivr = (ctypes.c_uint * len(ins))(*[v.valueReference for v in ins])
+        ovr = (ctypes.c_uint * len(outs))(*[v.valueReference for v in outs])
+        return ivr, ovr, (ctypes.c_double * len(ins))(), (ctypes.c_double * len(outs))()
+
+    def feedthrough(self) -> bool:
+        """True if any output depends on an input (ModelStructure/Outputs dependencies)."""
+        if self._feedthrough is None:
+            self._feedthrough = self._any_dependency()
+        return self._feedthrough
+
+    def _any_dependency(self) -> bool:
+        inputs = {i + 1 for i, v in enumerate(self.md.modelVariables) if v.causality == "input"}
+        for out in self.md.outputs:
+            deps = out.dependencies
+            if deps is None:
+                if inputs:
+                    return True  # no dependency information: assume the worst
+                continue
+            index = {id(v): i + 1 for i, v in enumerate(self.md.modelVariables)}
+            if any(index[id(d)] in inputs for d in deps):
+                return True
+        return False
