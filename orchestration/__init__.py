@@ -2,7 +2,7 @@
 
 * :mod:`.fmi`: FMU files, the one instance driver, the log book, the FMI errors;
 * :mod:`.cosim`: systems, the one time grid, the master, the in-process runner, input files,
-  results, and :func:`~.cosim.run`, the one entry point of both routes;
+  results, and :func:`~.cosim.routes.run`, the one entry point of both routes;
 * :mod:`.catalog`: the named data (cases, variations, controllers, sensor grades), the shipped
   system files and their short names, and the one generator that writes them;
 * :mod:`.analysis`: run figures, tables, plots, the paper report, ``quadtrack reproduce``;

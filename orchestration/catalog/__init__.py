@@ -7,39 +7,28 @@
 * :mod:`.runs`: :func:`run_scenario`, a scenario on either route.
 """
 
-from .runs import run_scenario, scenario_system
-from .scenarios import (
-    CASES,
-    CONTROLLERS,
-    INITIAL,
-    TARGETS,
-    VARIATIONS,
-    Scenario,
-    all_scenarios,
-    scenario,
-)
-from .sensors import ESTIMATOR, GRADES, SENSOR, TRUE_SOURCE, TRUE_TARGET, sensed_name, sensed_system
-from .systems import (
-    FMU_SOURCE,
-    case_suffix,
-    components,
-    connections_by_name,
-    files,
-    flat,
-    grade_file,
-    is_shipped,
-    load,
-    native_all_text,
-    native_system_file,
-    parameter_path,
-    parameter_sets,
-    sensed_file,
-    shipped,
-    system_file,
-    system_path,
-    variation_files,
-    write,
-)
+import importlib
+
+#: the submodules, searched in this order for a name first used, so that importing the package
+#: costs nothing and the in-process route never loads the FMI layer (fmpy)
+_MODULES = ("scenarios", "sensors", "systems", "runs")
+_MISSING = object()
+
+
+def __getattr__(name: str):
+    for module in () if name.startswith("_") else _MODULES:
+        home = f"{__name__}.{module}"
+        value = getattr(importlib.import_module(home), name, _MISSING)
+        # a name a module only imports has its home elsewhere: keep searching
+        if value is not _MISSING and getattr(value, "__module__", home) in (home, None):
+            globals()[name] = value
+            return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
+
 
 __all__ = [
     "CASES", "CONTROLLERS", "ESTIMATOR", "FMU_SOURCE", "GRADES", "INITIAL", "SENSOR", "TARGETS",

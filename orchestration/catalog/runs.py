@@ -1,5 +1,5 @@
 """Running a named scenario on either route: the paper's scenarios through the one run entry
-point of :mod:`quadtrack.orchestration.cosim.run`."""
+point of :mod:`quadtrack.orchestration.cosim.routes`."""
 
 from __future__ import annotations
 
@@ -7,15 +7,16 @@ from quadtrack.paths import BUILD_DIR
 
 from ..cosim.inprocess import build_models
 from ..cosim.results import Results
-from ..cosim.run import Models, check_route, run
-from ..cosim.system import System
+from ..cosim.routes import Models, check_route, run
 from .scenarios import Scenario
 from .systems import system_file, variation_files
 
 
-def scenario_system(sc: Scenario, fmu_dir=None) -> System:
+def scenario_system(sc: Scenario, fmu_dir=None):
     """The checked system of scenario ``sc``: its controller's and case's .ssd with its
     variation's .ssv files, the FMUs from ``fmu_dir`` (default BUILD_DIR)."""
+    from ..cosim.system import System  # the FMI layer only for the master route
+
     return System.load(system_file(sc.controller, sc.case), variation_files(sc.variation),
                        fmu_dir=fmu_dir or BUILD_DIR)
 
@@ -28,7 +29,7 @@ def run_scenario(sc: Scenario, route: str = "master", step: float = 1e-3,
     master over the FMUs of :func:`scenario_system`) or ``inprocess`` (the model objects
     ``models``, default the registered ``system``'s blocks, default the scenario's
     controller's, with the scenario's values). ``step``, ``output_interval`` (s) and ``mode``
-    as :func:`~quadtrack.orchestration.cosim.run.run`. Raises SimulationError."""
+    as :func:`~quadtrack.orchestration.cosim.routes.run`. Raises SimulationError."""
     check_route(route)
     stop = sc.stop_time if stop_time is None else stop_time
     if route == "master":

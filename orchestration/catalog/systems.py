@@ -28,12 +28,10 @@ from pathlib import Path
 from quadtrack.contract.errors import UsageError
 from quadtrack.controllers import APFPC_POSITION_CONTROLLER, STSM_ATTITUDE_CONTROLLER
 from quadtrack.fmus import blocks as registry
-from quadtrack.fmus.native.build import MODEL_IDENTIFIER, TWIN_BY_NAME
 from quadtrack.paths import BUILD_DIR, SYSTEMS_DIR
 from quadtrack.plant import PAPER_DISTURBANCE, QUADROTOR_PLANT, TARGET_TRAJECTORY
 
 from ..cosim.ssp import ssd_text, ssv_text
-from ..cosim.system import System
 from .scenarios import CASES, CONTROLLERS, VARIATIONS, scenario
 from .sensors import ESTIMATOR, GRADES, SENSOR, sensed_name
 
@@ -109,6 +107,8 @@ def _parameter_sets() -> dict[str, str]:
 def native_all_text(text: str, blocks) -> str:
     """The system file ``text`` with the source of every component of ``blocks`` its native
     twin's (fmus/native/), nothing else changed."""
+    from quadtrack.fmus.native.build import TWIN_BY_NAME  # the twins' build, when writing only
+
     for b in blocks:
         old = f'source="{FMU_SOURCE.format(b.name)}"'
         new = f'source="{FMU_SOURCE.format(TWIN_BY_NAME[b.name].model_identifier)}"'
@@ -162,6 +162,8 @@ def _vendor_files() -> dict[str, str]:
 def _system_files() -> dict[str, str]:
     """Every shipped ``.ssd``: the registered systems (fmus/blocks.py) in both cases, their
     native variants, and the systems with third-party blocks."""
+    from quadtrack.fmus.native.build import MODEL_IDENTIFIER  # the native plant's file name
+
     out = {}
     for system, entries in registry.systems().items():
         comps = components([e.block for e in entries])
@@ -246,12 +248,14 @@ def is_shipped(path) -> bool:
         return False
 
 
-def load(system, parameters=(), start_values=None) -> System:
+def load(system, parameters=(), start_values=None):
     """The checked :class:`~quadtrack.orchestration.cosim.system.System` of ``system`` (a short
     name, a path to an ``.ssd`` or ``.fmu``, or a System, returned as it is), with the
     parameter sets ``parameters`` (short names or ``.ssv`` paths, applied in order) and
     ``start_values`` (``{"Component.name": value}``) applied. A shipped system takes its FMUs
     from BUILD_DIR. UsageError (SystemFileError) for any problem."""
+    from ..cosim.system import System  # the FMI layer: not for the in-process route
+
     if isinstance(system, System):
         if parameters or start_values:
             raise UsageError("parameters and start values are applied when a system is "

@@ -6,23 +6,36 @@
 * :mod:`.grid`: the one time grid of both routes;
 * :mod:`.master`: :class:`Cosimulation`, the one stepping loop over FMUs, and :func:`simulate`;
 * :mod:`.inprocess`: the same schedule on the model objects, without FMI;
-* :mod:`.run`: :func:`run`, the one entry point both routes go through;
+* :mod:`.routes`: :func:`run`, the one entry point both routes go through;
 * :mod:`.inputs`: input files (CSV) that drive unconnected inputs;
 * :mod:`.stop`: stopping a run between two steps (signals);
 * :mod:`.results`: :class:`Results`, and writing them safely;
 * :mod:`.errors`: the run errors.
 """
 
-from .errors import GridError, Interrupted, MasterError, SimulationError
-from .grid import MAX_RECORD_BYTES, check_record_size, grid_time, is_recorded, time_grid
-from .inputs import InputFile, InputFileError
-from .master import MAX_RETRIES, Cosimulation, simulate
-from .results import Results, partial_path, write_atomic
-from .run import ROUTES, Models, check_route, run
-from .schedule import MODES, causal_order, check_mode
-from .ssp import ComponentDesc, SystemDesc, SystemFileError, read_ssd, read_ssv
-from .stop import StopRequest, stop_on_signals
-from .system import Component, System
+import importlib
+
+#: the submodules, searched in this order for a name first used, so that importing the package
+#: costs nothing and the in-process route never loads the FMI layer (fmpy)
+_MODULES = ("errors", "grid", "schedule", "results", "inputs", "stop", "ssp", "inprocess", "routes",
+            "system", "master")
+_MISSING = object()
+
+
+def __getattr__(name: str):
+    for module in () if name.startswith("_") else _MODULES:
+        home = f"{__name__}.{module}"
+        value = getattr(importlib.import_module(home), name, _MISSING)
+        # a name a module only imports has its home elsewhere: keep searching
+        if value is not _MISSING and getattr(value, "__module__", home) in (home, None):
+            globals()[name] = value
+            return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
+
 
 __all__ = [
     "MAX_RECORD_BYTES", "MAX_RETRIES", "MODES", "ROUTES", "Component", "ComponentDesc",

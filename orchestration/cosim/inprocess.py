@@ -72,7 +72,7 @@ def wire(blocks, system: str) -> Wiring:
                   [a.block.direct_feedthrough for a in order])
 
 
-def run(models, system: str, stop_time: float, step: float = 1e-3,
+def simulate_models(models, system: str, stop_time: float, step: float = 1e-3,
         output_interval: float | None = None, mode: str = "gauss-seidel",
         name: str | None = None) -> Results:
     """Simulate the model objects ``models`` (see :func:`build_models`), wired as the
@@ -142,4 +142,4 @@ def run(models, system: str, stop_time: float, step: float = 1e-3,
     return Results(names, rows[:r], meta=meta)
 
 
-__all__ = ["SimulationError", "Wiring", "build_models", "run", "wire"]
+__all__ = ["Wiring", "build_models", "simulate_models", "wire"]

@@ -42,13 +42,15 @@ import importlib
 
 #: the submodules, searched in this order for a name first used: the package imports
 #: python-control, the models and the tools only then (``quadtrack``'s parser imports it)
-_MODULES = ('paths', 'systems', 'attitude', 'position', 'jacobian', 'analysis', 'render', 'cli')
+_MODULES = ("paths", "systems", "attitude", "position", "jacobian", "analysis", "render", "cli")
 
 
 def __getattr__(name: str):
     for module in () if name.startswith("_") else _MODULES:
-        value = getattr(importlib.import_module(f"{__name__}.{module}"), name, _MISSING)
-        if value is not _MISSING:
+        home = f"{__name__}.{module}"
+        value = getattr(importlib.import_module(home), name, _MISSING)
+        # a name a module only imports has its home elsewhere: keep searching
+        if value is not _MISSING and getattr(value, "__module__", home) in (home, None):
             globals()[name] = value
             return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -10,9 +10,8 @@ from dataclasses import dataclass, field
 
 from quadtrack.contract.errors import UsageError
 
-from . import inprocess, master
+from . import inprocess
 from .results import Results
-from .system import System
 
 ROUTES = ("master", "inprocess")
 """The two routes: ``master``, our master over the FMUs of an SSP system; ``inprocess``, the
@@ -37,7 +36,7 @@ def check_route(route: str) -> str:
     return route
 
 
-def run(target: System | Models, stop_time: float, step: float = 1e-3,
+def run(target, stop_time: float, step: float = 1e-3,
         output_interval: float | None = None, mode: str = "gauss-seidel",
         start_time: float = 0.0, **options) -> Results:
     """Run ``target`` from ``start_time`` to ``stop_time`` (s) at the fixed communication step
@@ -50,15 +49,18 @@ def run(target: System | Models, stop_time: float, step: float = 1e-3,
     record size are checked first by each route with the functions of :mod:`.grid`
 (GridError, a UsageError). Raises
     SimulationError (MasterError for the master) with the results so far."""
-    if isinstance(target, System):
+    if not isinstance(target, Models):  # a System: the master (and fmpy) only for this route
+        from . import master
+
         return master.simulate(target, stop_time, step, output_interval, mode, start_time,
                                **options)
     if start_time != 0.0:
         raise UsageError("the in-process route starts at t = 0")
     if options:
         raise UsageError(f"the in-process route takes no {', '.join(sorted(options))}")
-    return inprocess.run(target.models, target.system, stop_time, step, output_interval, mode,
-                         name=target.name or target.system)
+    return inprocess.simulate_models(target.models, target.system, stop_time, step,
+                                     output_interval, mode,
+                                     name=target.name or target.system)
 
 
 __all__ = ["ROUTES", "Models", "check_route", "run"]
