@@ -47,6 +47,7 @@ from quadtrack.plant.quadrotor import HALF_PI, QUADROTOR_PLANT
 
 HERE = Path(__file__).resolve().parent
 GLUE = HERE / "fmi2_glue.c"
+CORE = HERE / "qt_glue.h"
 INTERFACE = HERE / "qt_model.h"
 HEADER = "model_vars.h"
 
@@ -77,7 +78,7 @@ class Twin:
 
     @property
     def sources(self) -> list[Path]:
-        return [GLUE, HERE / self.source, INTERFACE, HERE / "lagrange.h"]
+        return [GLUE, HERE / self.source, CORE, INTERFACE, HERE / "lagrange.h"]
 
 
 TWINS = (

@@ -43,16 +43,20 @@ static inline void qt_repr(double v, char *buf, size_t n)
     if (!strpbrk(buf, ".e")) strncat(buf, ".0", n - strlen(buf) - 1);
 }
 
-#define QT_MAXNX 32 /* internal state size limit of any model */
+/* The internal state x holds QT_MAXNX doubles, or QT_NX if a model needs more (QT_NX comes
+ * from fmus/native/build.py's table TWINS). */
+#define QT_MAXNX 32
 
 /* Results of a model function. QT_DIVERGED: the state would leave the model's domain (the
  * Python models' DivergenceError; a step is then discarded). QT_FAIL: any other failure (the
- * Python ValueError/ArithmeticError). The reason is written to why. */
-enum { QT_OK = 0, QT_DIVERGED = 1, QT_FAIL = 2 };
+ * Python ValueError/ArithmeticError). QT_PARAMETER (prepare): the parameter values break a
+ * rule of the model's own (its ParameterError). QT_NOTE (a controller's advance): the step was
+ * made, with a warning (the Python advance() returned a note). The reason is written to why. */
+enum { QT_OK = 0, QT_DIVERGED = 1, QT_FAIL = 2, QT_PARAMETER = 3, QT_NOTE = 4 };
 
 typedef struct {
     double *r;    /* values by value reference */
-    double *x;    /* the model's internal state, QT_MAXNX doubles */
+    double *x;    /* the model's internal state (QT_MAXNX doubles, or QT_NX if more) */
     char *why;    /* the reason of a failure, nwhy bytes */
     size_t nwhy;
 } QtCtx;
@@ -73,7 +77,8 @@ enum { QT_PLANT, QT_SOURCE, QT_CONTROLLER };
 #define QT_CAT(a, b) QT_CAT2(a, b)
 #define QT_FN(what) QT_CAT(QT_PREFIX, what)
 
-/* Calculated parameters from the parameters (APF&PC's b); QT_FAIL if they give no model. */
+/* Calculated parameters from the parameters (APF&PC's b); QT_FAIL if they give no model,
+ * QT_PARAMETER if they break a rule of the model's own. */
 int QT_FN(prepare)(QtCtx *c);
 /* The internal state from the parameters (what the Python model's reset() does). */
 void QT_FN(reset)(QtCtx *c);
@@ -81,7 +86,8 @@ void QT_FN(reset)(QtCtx *c);
  * the glue) and may update its state as the Python outputs() does. */
 int QT_FN(outputs)(QtCtx *c, double t, double *y);
 /* Advance over [t, t+h] with the inputs held: the plant's RK4 step (state unchanged on
- * QT_DIVERGED), a controller's advance(h); nothing for a source. */
+ * QT_DIVERGED), a controller's advance(h) (QT_NOTE: made, with a warning); nothing for a
+ * source. */
 int QT_FN(advance)(QtCtx *c, double t, double h);
 /* NULL if x is a state the model could be in, else why not (for deserialized states). */
 const char *QT_FN(check)(const QtCtx *c);
