@@ -298,6 +298,27 @@ def _specific(name):
         out["at the target: discard"] = _seq(_init, step_with(zero), lambda d: d.get())
         out["no thrust direction: discard"] = _seq(
             _init, step_with([1.0, 0, 0, 0, 0, 0, 1.5707963, 0] + zero[:13]))
+    if name == "TargetSensor":
+        def sensed(d):
+            """latency (samples in flight), dropouts, a seed and a retune of the noise."""
+            rows = [d.set(rate_hz=50.0, latency_s=0.05, dropout=0.3), d.set(seed=7), _init(d)]
+            for k in range(300):
+                d.set_inputs(input_signal(name, k * H))
+                rows += [d.step(k * H), d.get()]
+                if k == 150:
+                    rows.append(d.set(sigma_m=0.2))
+            valid = [r[2][3] for r in rows[3::2] if len(r) == 3]
+            assert 0.0 in valid[100:] and 1.0 in valid[100:]  # samples arrive and get lost
+            return rows
+
+        out["latency, dropouts and a retune"] = _seq(sensed, fmu_state)
+        out["too many samples in flight"] = _seq(
+            lambda d: d.set(rate_hz=2000.0, latency_s=10.0), _init,
+            step_with(input_signal(name, 0.0)))
+    if name == "TargetEstimator":
+        out["no latency compensation"] = _seq(
+            lambda d: d.set(predict_to_now=0), _init,
+            *(step_with(input_signal(name, k * H), k) for k in range(200)), lambda d: d.get())
     if name == "QuadrotorPlant":
         out["leaves the domain: discard"] = _seq(
             _init, step_with([4.9, 50.0] + [0.0] * 8, h=0.05), lambda d: d.get(),
@@ -321,7 +342,8 @@ def test_errors_and_call_sequence_match_the_python_fmu(name, scenario, fmu_dir, 
     if "discard" in scenario:
         assert DISCARD in statuses
     elif scenario not in ("tunable parameter between steps", "terminate and reset",
-                          "retune recomputes b", "FMU state round trip") and not (
+                          "retune recomputes b", "FMU state round trip",
+                          "latency, dropouts and a retune", "no latency compensation") and not (
             source and scenario in ("non-finite input", "fixed parameter after initialization")):
         assert ERROR in statuses  # the scenario does provoke an error
 
@@ -372,6 +394,36 @@ def test_all_native_closed_loop_equals_all_python_bit_for_bit(controller, fmu_di
         assert abs(py["rho"][-1] - 2.0) < 0.3  # and the quadrotor tracks
     diff = abs(nat.data - py.data).max()
     assert diff == 0.0, diff  # same libm, same operation order, no FMA contraction
+
+
+@pytest.mark.parametrize("controller", ["pcstsm", "smc2"])
+def test_all_native_sensed_loop_equals_all_python_bit_for_bit(controller, all_dir, tmp_path):
+    """The sensed system (sensor noise, latency and dropouts of the 'poor' grade, the Kalman
+    estimate feeding the controller), every block native against every block Python, 3 s at
+    1 ms: the twins draw the same noise and filter it the same way."""
+    from quadtrack.fmus.blocks import system as registered
+    from quadtrack.orchestration.master import System, simulate
+    from quadtrack.orchestration.native import native_all_text
+    from quadtrack.orchestration.sensing import grade_file, sensed_system, system_file
+
+    py_file = system_file(controller)
+    nat_file = tmp_path / "sensed-native-all.ssd"
+    nat_file.write_text(native_all_text(py_file.read_text(),
+                                        registered(sensed_system(controller))))
+    shutil.copy(py_file.parent / "ground.ssv", tmp_path / "ground.ssv")
+    sets, seed = [grade_file("poor")], {"TargetSensor.seed": 11}
+    py = simulate(System.load(py_file, sets, seed, fmu_dir=all_dir), 3.0, step=H)
+    nat_system = System.load(nat_file, sets, seed, fmu_dir=all_dir)
+    assert {c.fmu.md.coSimulation.modelIdentifier for c in nat_system.components.values()} == \
+        {f"{n}C" for n in nat_system.components}
+    nat = simulate(nat_system, 3.0, step=H)
+    assert nat.names == py.names and nat.data.shape == py.data.shape == (3001, len(py.names))
+    valid = py["meas_valid"]
+    assert 0.0 in valid[500:] and 1.0 in valid[500:]  # samples arrive, and some are lost
+    noise = py["meas_x"] - py["TargetTrajectory.target_x"]
+    assert 0.02 < float(np.std(noise[500:])) < 1.0  # the noise is on (sigma 0.1 m)
+    diff = abs(nat.data - py.data).max()
+    assert diff == 0.0, diff
 
 
 # -- the assembled native FMU ---------------------------------------------------------------------

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import importlib
 import math
 import shutil
 import subprocess
@@ -44,6 +45,7 @@ from quadtrack.fmus.blocks import entry
 from quadtrack.fmus.model_description import rewrite_model_description
 from quadtrack.paths import BUILD_DIR, ROOT
 from quadtrack.plant.quadrotor import HALF_PI, QUADROTOR_PLANT
+from quadtrack.plant.sensor import MAX_IN_FLIGHT, STATE_HEAD
 
 HERE = Path(__file__).resolve().parent
 GLUE = HERE / "fmi2_glue.c"
@@ -55,14 +57,16 @@ HEADER = "model_vars.h"
 @dataclass(frozen=True)
 class Twin:
     """A native twin: the Block it implements (``quadtrack.fmus.blocks`` name), its model file, the
-    C prefix of the model functions, the size of the model's internal state and whether it
-    also offers Model Exchange."""
+    C prefix of the model functions, the size of the model's internal state, whether it also
+    offers Model Exchange, and the constants of its Python model module the C code reads
+    (``QT_C_<NAME>`` in model_vars.h: written once, in Python)."""
 
     block_name: str
     source: str
     prefix: str
     nx: int
     me: bool = False
+    constants: tuple[str, ...] = ()
 
     @property
     def model_identifier(self) -> str:
@@ -76,6 +80,11 @@ class Twin:
     def kind(self) -> str:
         return self.block.kind
 
+    def constant_values(self) -> dict[str, float]:
+        """``constants`` from the block's model module."""
+        module = importlib.import_module(entry(self.block_name).module)
+        return {name: getattr(module, name) for name in self.constants}
+
     @property
     def sources(self) -> list[Path]:
         return [GLUE, HERE / self.source, CORE, INTERFACE, HERE / "lagrange.h"]
@@ -88,6 +97,10 @@ TWINS = (
     Twin("APFPCPositionController", "apfpc.c", "apfpc", 6),
     Twin("STSMAttitudeController", "stsm.c", "stsm", 16),
     Twin("SMC2Controller", "smc2.c", "smc2", 4),
+    # the state of TargetSensor.get_state(): its head and the largest queue it allows
+    Twin("TargetSensor", "sensor.c", "sensor", STATE_HEAD + 5 * (MAX_IN_FLIGHT + 2),
+         constants=("TIME_EPS", "MAX_IN_FLIGHT", "STATE_HEAD")),
+    Twin("TargetEstimator", "estimator.c", "estimator", 31, constants=("AGE_EPS",)),
 )
 TWIN_BY_NAME = {t.block_name: t for t in TWINS}
 PLANT = TWINS[0]
@@ -134,6 +147,11 @@ def _c_double(x: float) -> str:
     if not math.isfinite(x):
         raise ValueError(f"{x!r} is not a finite C constant")
     return repr(float(x))  # shortest round-trip decimal: the compiler reads back the same double
+
+
+def _c_constant(x) -> str:
+    """A Python int or float constant as C text."""
+    return str(x) if isinstance(x, int) else _c_double(x)
 
 
 def _c_string(text: str) -> str:
@@ -228,6 +246,7 @@ def header_text(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> str:
         f"#define QT_NX {twin.nx}",
         *(["#define QT_HAS_ME 1", f"#define QT_DERIVATIVE_FIRST {der_first}"] if twin.me else []),
         f"#define QT_HALF_PI {_c_double(HALF_PI)}",
+        *(f"#define QT_C_{name} {_c_constant(v)}" for name, v in twin.constant_values().items()),
         f"#define QT_NVR {len(rows)}",
         f"#define QT_INPUT_FIRST {in_first}",
         f"#define QT_NINPUTS {n_in}",
