@@ -9,6 +9,8 @@ A model owns its state and is driven at communication points t_k with inputs u h
   without direct feedthrough ignores ``u``; a block without state may ignore ``t``.
 * ``advance(t, u, h)`` — the state over [t, t + h] (s) with ``u`` held: a plant's RK4, a
   controller's integrators, a source's nothing. Raises (and keeps the old state) on failure.
+  It returns None, or a warning (a text) about a step it made: a controller that cannot start
+  at these inputs yet (APF&PC and 2-SMC at ρ = 0) says so, and an FMU logs it at Warning.
 * ``get_state()`` / ``set_state(state)`` — every number :meth:`advance` reads besides the
   parameters, as a flat list of floats (``[]`` for a stateless block).
 
@@ -33,7 +35,7 @@ class Model(Protocol):
 
     def outputs(self, t: float, u: Sequence[float]) -> list[float]: ...
 
-    def advance(self, t: float, u: Sequence[float], h: float) -> None: ...
+    def advance(self, t: float, u: Sequence[float], h: float) -> str | None: ...
 
     def get_state(self) -> list[float]: ...
 

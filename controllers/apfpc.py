@@ -9,12 +9,21 @@ translational disturbance:
 
 then thrust U1 and roll/pitch references from U_P (eqs. 32-34).
 
+Start-up: the law is undefined at ρ = 0 (the quadrotor "on" the target: n has no direction),
+which is where a master that passes zeros to every input at initialization puts it (fmpy's SSP
+master does). Until the first step whose inputs give a defined, finite law, the controller has
+not started: its outputs are hover, U1 = m·g, φd = θd = 0, ψd = ψref (and ρ as computed,
+saturated to the largest double), d̂1 is not adapted, and each such step returns a warning
+(its reason and :data:`STARTUP_NOTE`) instead of failing. Once started, ρ = 0 is a domain
+error again (DivergenceError: the FMU answers Discard), as before.
+
 Inputs (15): ``x y z vx vy vz target_x … target_az``. Outputs (5): ``U1 phi_d theta_d psi_d rho``.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 
 from ..contract.signals import POSITION_STATE, TARGET, take
 from ..contract.variables import (
@@ -26,7 +35,7 @@ from ..contract.variables import (
     check_inputs,
 )
 from ..plant.quadrotor import G
-from .common import NOMINAL_MASS, PSI_REF, RHO_D
+from .common import NOMINAL_MASS, NOT_FINITE, PSI_REF, RHO_D
 
 PARAMETERS = (
     NOMINAL_MASS,
@@ -157,10 +166,16 @@ def storage_function(pr, ev, d_tilde, m, lam1, a, k, b, c, rho_d, rho_min, rho_m
     return v1 + 0.5 * sum(q * q for q in ev) + sum(q * q for q in d_tilde) / (2.0 * m * lam1)
 
 
+#: The warning of a step before the start follows its reason (the native twin's too).
+STARTUP_NOTE = "; the controller has not started: hover (U1 = m*g, phi_d = theta_d = 0), " \
+               "d_hat not adapted"
+
+
 class APFPC:
-    """The APF&PC block (:class:`~quadtrack.contract.Model`). State: d̂1 (N). ``outputs(t, u)`` is
-    the feedthrough for the inputs ``u``; ``advance(t, u, h)`` integrates d̂1 over the step
-    (explicit Euler with the e_v of the held ``u``)."""
+    """The APF&PC block (:class:`~quadtrack.contract.Model`). State: d̂1 (N) and whether it has
+    started. ``outputs(t, u)`` is the feedthrough for the inputs ``u``; ``advance(t, u, h)``
+    integrates d̂1 over the step (explicit Euler with the e_v of the held ``u``). Before the
+    start, see the module docstring."""
 
     block = APFPC_POSITION_CONTROLLER
 
@@ -175,6 +190,7 @@ class APFPC:
         self.reset()
 
     def reset(self) -> None:
+        self.started = False
         self.d_hat = [0.0, 0.0, 0.0]
         self._memo = None  # see _law_at
 
@@ -192,24 +208,53 @@ class APFPC:
         self._memo = (list(u), list(d_hat), law)
         return law
 
-    def outputs(self, t: float, u) -> list[float]:
-        """``U1 phi_d theta_d psi_d rho`` for the 15 inputs ``u`` (``t`` is not used)."""
+    def _law_outputs(self, u) -> list[float]:
         Ux, Uy, Uz, _, _, _, rho = self._law_at(u)
         U1, phi_d, theta_d = thrust_and_attitude(Ux, Uy, Uz, self._m, self._g, self._psi)
         return [U1, phi_d, theta_d, self._psi, rho]
 
-    def advance(self, t: float, u, h: float) -> None:
-        """d̂1 += λ1·e_v·h, e_v from the held inputs ``u`` and d̂1 at t."""
+    def _startup(self, u) -> tuple[list[float], str | None]:
+        """(outputs, None) where the law is defined and finite at ``u``, else (hover, the
+        warning): the controller before its start."""
+        try:
+            y = self._law_outputs(u)
+            if all(math.isfinite(v) for v in y):
+                return y, None
+            why = NOT_FINITE
+        except DivergenceError as exc:
+            why = str(exc)
+        x, y_, z = u[0] - u[6], u[1] - u[7], u[2] - u[8]
+        rho = math.sqrt(x * x + y_ * y_ + z * z)
+        hover = [self._m * self._g, 0.0, 0.0, self._psi,
+                 rho if math.isfinite(rho) else sys.float_info.max]
+        return hover, why + STARTUP_NOTE
+
+    def outputs(self, t: float, u) -> list[float]:
+        """``U1 phi_d theta_d psi_d rho`` for the 15 inputs ``u`` (``t`` is not used)."""
+        if self.started:
+            return self._law_outputs(u)
+        return self._startup(u)[0]
+
+    def advance(self, t: float, u, h: float) -> str | None:
+        """d̂1 += λ1·e_v·h, e_v from the held inputs ``u`` and d̂1 at t. Before the start, a
+        step whose law is undefined changes nothing and returns the warning."""
+        if not self.started:
+            _, note = self._startup(u)
+            if note is not None:
+                return note
+            self.started = True
         _, _, _, ex, ey, ez, _ = self._law_at(u)
         g = self._lam1 * h
         d = self.d_hat
         self.d_hat = [d[0] + g * ex, d[1] + g * ey, d[2] + g * ez]
+        return None
 
     def get_state(self) -> list[float]:
-        return list(self.d_hat)
+        return [*self.d_hat, float(self.started)]
 
     def set_state(self, state) -> None:
         s = [float(v) for v in state]
-        if len(s) != 3:
-            raise ValueError(f"{self.block.name} state has 3 values (d̂1), not {len(s)}")
-        self.d_hat = s
+        if len(s) != 4:
+            raise ValueError(f"{self.block.name} state has 4 values (d̂1, started), not "
+                             f"{len(s)}")
+        self.d_hat, self.started = s[:3], bool(s[3])

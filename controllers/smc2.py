@@ -9,6 +9,14 @@ coefficients); it ignores the x↔φ / y↔θ coupling through sin ψ and diverg
 ``variant=1`` (default) rotates the horizontal errors into the heading frame, drops cψ from the
 coefficients and adds attitude feed-forward for the reference acceleration.
 
+Start-up: n0 is undefined at ρ = 0 (the quadrotor "on" the target), which is where a master
+that passes zeros to every input at initialization puts it (fmpy's SSP master does), and the
+law is undefined where the thrust cannot act vertically or its gain vanishes. Until the first
+step whose inputs give a defined, finite law, the controller has not started: its outputs are
+hover, U1 = m·g, U2 = U3 = U4 = 0, φd = θd = 0, ψd = ψref, n0 is not fixed, and each such step
+returns a warning (its reason and :data:`STARTUP_NOTE`) instead of failing. Once started, those
+points are domain errors again (DivergenceError: the FMU answers Discard), as before.
+
 Inputs (21): the 12 states and ``target_x … target_az``. Outputs (7): ``U1 U2 U3 U4`` and the
 diagnostic attitude references ``phi_d theta_d psi_d``.
 """
@@ -21,7 +29,7 @@ import math
 from ..contract.signals import STATE, TARGET, THRUST_TORQUES, take
 from ..contract.variables import Block, DivergenceError, Parameter, check_inputs
 from ..plant.quadrotor import IXX, IYY, IZZ, G
-from .common import NOMINAL_MASS, PSI_REF, RHO_D, sgn
+from .common import NOMINAL_MASS, NOT_FINITE, PSI_REF, RHO_D, sgn
 
 
 def _gain(name, default, unit, text):
@@ -63,9 +71,14 @@ SMC2_CONTROLLER = Block(
 _C1, _C2, _C3, _C4 = 10.0, 5.0, 1.0, 5.0
 
 
+#: The warning of a step before the start follows its reason (the native twin's too).
+STARTUP_NOTE = "; the controller has not started: hover (U1 = m*g, U2 = U3 = U4 = 0), " \
+               "n0 not fixed"
+
+
 class SMC2:
     """The 2-SMC block (:class:`~quadtrack.contract.Model`). State: the stand-off direction n0,
-    fixed by the first :meth:`advance`."""
+    fixed by the first :meth:`advance` whose inputs give a defined law (module docstring)."""
 
     block = SMC2_CONTROLLER
 
@@ -80,13 +93,33 @@ class SMC2:
 
     def outputs(self, t: float, u) -> list[float]:
         """``U1 U2 U3 U4 phi_d theta_d psi_d`` for the 21 inputs ``u`` (``t`` is not used).
-        Before the first :meth:`advance` the stand-off direction is the one ``u`` gives."""
+        Before the start the stand-off direction is the one ``u`` gives."""
         check_inputs(self.block.input_names, u)
+        if self.started:
+            return self._law(u, self.n0)
+        return self._startup(u)[0]
+
+    def _startup(self, u) -> tuple[list[float], str | None]:
+        """(outputs, None) where the law is defined and finite at ``u`` with the n0 it gives,
+        else (hover, the warning): the controller before its start."""
+        try:
+            y = self._law(u, stand_off_direction(u))
+            if all(math.isfinite(v) for v in y):
+                return y, None
+            why = NOT_FINITE
+        except DivergenceError as exc:
+            why = str(exc)
+        p = self.params
+        return ([p["m"] * p["g"], 0.0, 0.0, 0.0, 0.0, 0.0, p["psi_ref"]],
+                why + STARTUP_NOTE)
+
+    def _law(self, u, n0) -> list[float]:
+        """The outputs for the inputs ``u`` and the stand-off direction ``n0``; DivergenceError
+        where the law is undefined."""
         p = self.params
         m, g, Ixx, Iyy, Izz = p["m"], p["g"], p["Ixx"], p["Iyy"], p["Izz"]
         (x, y, z, vx, vy, vz, phi, theta, psi, dp, dt_, dy,
          tx, ty, tz, tvx, tvy, tvz, tax, tay, taz) = u
-        n0 = self.n0 if self.started else stand_off_direction(u)
         rd = p["rho_d"]
         ex, ey, ez = x - tx - rd * n0[0], y - ty - rd * n0[1], z - tz - rd * n0[2]
         dex, dey, dez = vx - tvx, vy - tvy, vz - tvz
@@ -137,12 +170,17 @@ class SMC2:
                             - _C4 * dp) - (Iyy - Izz) * dt_ * dy
         return [U1, U2, U3, U4, phi_ff, theta_ff, p["psi_ref"]]
 
-    def advance(self, t: float, u, h: float) -> None:
-        """Nothing integrates inside 2-SMC; the first step fixes n0 from the inputs ``u``."""
+    def advance(self, t: float, u, h: float) -> str | None:
+        """Nothing integrates inside 2-SMC; the first step fixes n0 from the inputs ``u``. Before
+        the start, a step whose law is undefined changes nothing and returns the warning."""
         if not self.started:
             check_inputs(self.block.input_names, u)
+            _, note = self._startup(u)
+            if note is not None:
+                return note
             self.n0 = stand_off_direction(u)
             self.started = True
+        return None
 
     def get_state(self) -> list[float]:
         return [float(self.started), *self.n0]

@@ -17,7 +17,8 @@ FMI semantics (the same for every block, see docs/fmus.md):
 * Outputs are valid at every communication point, including t0 after initialization. For a
   feedthrough block (a controller) they are computed lazily from the current inputs when read
   (the model's ``outputs(t, u)`` is pure, contract/protocol.py, so reading never changes it).
-* ``doStep(t, h)`` is the model's ``advance(t, u, h)``: [t, t+h] with the inputs held.
+* ``doStep(t, h)`` is the model's ``advance(t, u, h)``: [t, t+h] with the inputs held. A note
+  it returns (a controller that cannot start yet, e.g. at ρ = 0) is logged at fmi2Warning.
 * A NaN/inf input or a model error is logged with status fmi2Error (block, instance, time,
   variable and value) and the instance goes to Error. A state that leaves the model's domain
   answers fmi2Discard and keeps the state as it was before the step, so a master may retry with
@@ -376,7 +377,7 @@ class BlockSlave(Fmi2Slave):
                 # the outputs this step holds: computed (and checked) now if nobody read them
                 if not self._store(model.outputs(current_time, u)):
                     return False
-            model.advance(current_time, u, step_size)
+            note = model.advance(current_time, u, step_size)
             if not self.feedthrough:  # state (and time) only: known right after the step
                 y = model.outputs(current_time + step_size, u)  # e.g. sin(inf): ValueError
         except DivergenceError as exc:
@@ -387,6 +388,9 @@ class BlockSlave(Fmi2Slave):
             self.time = current_time
             self._fail(str(exc))
             return False
+        if note:  # completed, with a warning (a controller that has not started yet)
+            self.log(f"{self.block.name} '{self.instance_name}' at t={current_time:.9g} s: "
+                     f"{note}", Fmi2Status.warning)
         self.stepped = True
         self.time = current_time + step_size
         self.cache_valid = False

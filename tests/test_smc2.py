@@ -64,8 +64,16 @@ def test_stand_off_direction_fixed_at_first_sample():
 
 
 def test_rejects_rho_zero_and_nonfinite_inputs():
+    c = SMC2()
+    on_target = [1, 2, 3] + [0] * 9 + [1, 2, 3] + [0] * 6
+    # before the start: hover, and the step says why it did not start (docs/model.md §5)
+    assert c.outputs(0.0, on_target) == [M * G, 0.0, 0.0, 0.0, 0.0, 0.0, math.pi / 3]
+    assert c.advance(0.0, on_target, 1e-3).startswith("rho=0 at the first sample")
+    assert not c.started
+    c.advance(1e-3, _inputs([0, 0, 1.5] + [0] * 9, [0.0] * 9), 1e-3)
+    assert c.started and c.n0 == [0.0, 0.0, 1.0]
     with pytest.raises(DivergenceError, match="rho"):
-        SMC2().outputs(0.0, [1, 2, 3] + [0] * 9 + [1, 2, 3] + [0] * 6)
+        stand_off_direction(on_target)
     with pytest.raises(InputError, match="target_az"):
         SMC2().outputs(0.0, [0, 0, 1.5] + [0] * 9 + [0] * 8 + [math.nan])
 

@@ -292,12 +292,23 @@ def _specific(name):
                                lambda d: d.enter(), lambda d: d.exit()),
             "retune recomputes b": _seq(_init, lambda d: d.get(["b"]), lambda d: d.set(k=3.0),
                                        lambda d: d.get(["b"])),
-            "at the target: discard": _seq(_init, step_with([0.0] * 15), lambda d: d.get()),
+            # a master that passes zeros at initialization (fmpy's SSP master) starts here
+            "at the target before the start: warning": _seq(
+                _init, lambda d: d.get(), step_with([0.0] * 15), lambda d: d.get(),
+                step_with([0.0] * 15, 1), step_with([1.0] + zero[:14], 2), lambda d: d.get()),
+            "at the target after the start: discard": _seq(
+                _init, step_with([1.0] + zero[:14]), step_with([0.0] * 15, 1),
+                lambda d: d.get()),
         })
     if name == "SMC2Controller":
-        out["at the target: discard"] = _seq(_init, step_with(zero), lambda d: d.get())
-        out["no thrust direction: discard"] = _seq(
-            _init, step_with([1.0, 0, 0, 0, 0, 0, 1.5707963, 0] + zero[:13]))
+        valid, tilted = input_signal(name, 0.0), [1.0, 0, 0, 0, 0, 0, 1.5707963, 0] + zero[:13]
+        out["at the target before the start: warning"] = _seq(
+            _init, lambda d: d.get(), step_with(zero), lambda d: d.get(), step_with(valid, 1),
+            lambda d: d.get())
+        out["no thrust direction before the start: warning"] = _seq(
+            _init, step_with(tilted), step_with(valid, 1), lambda d: d.get())
+        out["no thrust direction after the start: discard"] = _seq(
+            _init, step_with(valid), step_with(tilted, 1))
     if name == "TargetSensor":
         def sensed(d):
             """latency (samples in flight), dropouts, a seed and a retune of the noise."""
@@ -341,6 +352,8 @@ def test_errors_and_call_sequence_match_the_python_fmu(name, scenario, fmu_dir, 
     statuses = [x for r in a for x in r if isinstance(x, int)]
     if "discard" in scenario:
         assert DISCARD in statuses
+    elif "warning" in scenario:  # the step is made, with a warning; nothing fails
+        assert WARNING in statuses and max(statuses) == WARNING
     elif scenario not in ("tunable parameter between steps", "terminate and reset",
                           "retune recomputes b", "FMU state round trip",
                           "latency, dropouts and a retune", "no latency compensation") and not (

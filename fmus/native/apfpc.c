@@ -1,8 +1,11 @@
 /* APFPCPositionController's law: controllers/apfpc.py (position_law, thrust_and_attitude,
- * advance), in the Python operation order. Internal state x: d̂1 (3, N), then e_v of the last
- * outputs (3, m/s). */
+ * _startup, advance), in the Python operation order. Internal state x: d̂1 (3, N), e_v of the
+ * last outputs (3, m/s), started. Before the start, where the law is undefined (ρ = 0) or not
+ * finite: hover, and the step's warning QT_C_STARTUP_NOTE (the Python module's words). */
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "model_vars.h"
 #include "qt_model.h"
@@ -20,10 +23,12 @@ int QT_FN(prepare)(QtCtx *c)
     return QT_OK;
 }
 
+enum { D_HAT = 0, EV = 3, STARTED = 6 };
+
 void QT_FN(reset)(QtCtx *c)
 {
     int j;
-    for (j = 0; j < 6; j++) c->x[j] = 0.0;
+    for (j = 0; j < 7; j++) c->x[j] = 0.0;
 }
 
 /* apf_gradient(): J'(ρ), m/s. */
@@ -42,7 +47,8 @@ static double curvature(double rho, double a, double b, double c, double rho_min
     return a * b / c * exp(-(rho - rho_min) / c);
 }
 
-int QT_FN(outputs)(QtCtx *c, double t, double *y)
+/* position_law() and thrust_and_attitude() (_law_outputs): y, and e_v into the state. */
+static int law(QtCtx *c, double *y)
 {
     const double *r = c->r, *u = c->r + QT_INPUT_FIRST;
     const double m = r[VR_m], g = r[VR_g], a = r[VR_a], k = r[VR_k], b = r[VR_b], cc = r[VR_c];
@@ -51,8 +57,7 @@ int QT_FN(outputs)(QtCtx *c, double t, double *y)
     const double px = u[0] - u[6], py = u[1] - u[7], pz = u[2] - u[8];
     const double wx = u[3] - u[9], wy = u[4] - u[10], wz = u[5] - u[11];
     const double tax = u[12], tay = u[13], taz = u[14];
-    double *d_hat = c->x, *ev = c->x + 3;
-    (void)t;
+    double *d_hat = c->x + D_HAT, *ev = c->x + EV;
     /* position_law() */
     const double rho = sqrt(px * px + py * py + pz * pz);
     if (!(rho > 1e-9)) {
@@ -87,12 +92,53 @@ int QT_FN(outputs)(QtCtx *c, double t, double *y)
     return QT_OK;
 }
 
-/* advance(): d̂1 += λ1·e_v·dt with the e_v of the last outputs. */
+static int all_finite(const double *y, int n)
+{
+    int k;
+    for (k = 0; k < n; k++)
+        if (!isfinite(y[k])) return 0;
+    return 1;
+}
+
+/* _startup(): QT_OK with the law's outputs where they are defined and finite, else QT_NOTE
+ * with hover in y and the warning in why. */
+static int startup(QtCtx *c, double *y)
+{
+    const double *r = c->r, *u = c->r + QT_INPUT_FIRST;
+    const int rc = law(c, y);
+    if (rc == QT_OK && all_finite(y, QT_NOUTPUTS)) return QT_OK;
+    if (rc == QT_OK) snprintf(c->why, c->nwhy, "%s", QT_C_NOT_FINITE);
+    strncat(c->why, QT_C_STARTUP_NOTE, c->nwhy - strlen(c->why) - 1);
+    const double x = u[0] - u[6], y_ = u[1] - u[7], z = u[2] - u[8];
+    const double rho = sqrt(x * x + y_ * y_ + z * z);
+    y[0] = r[VR_m] * r[VR_g];
+    y[1] = 0.0;
+    y[2] = 0.0;
+    y[3] = r[VR_psi_ref];
+    y[4] = isfinite(rho) ? rho : DBL_MAX;
+    return QT_NOTE;
+}
+
+int QT_FN(outputs)(QtCtx *c, double t, double *y)
+{
+    (void)t;
+    if (c->x[STARTED] != 0.0) return law(c, y);
+    startup(c, y); /* the fallback is silent here: the step reports it */
+    return QT_OK;
+}
+
+/* advance(): d̂1 += λ1·e_v·dt with the e_v of the last outputs; before the start, a step
+ * whose law is undefined changes nothing and reports why (QT_NOTE). */
 int QT_FN(advance)(QtCtx *c, double t, double h)
 {
     const double g = c->r[VR_lam1] * h;
-    double *d = c->x, *e = c->x + 3;
+    double *d = c->x + D_HAT, *e = c->x + EV;
     (void)t;
+    if (c->x[STARTED] == 0.0) {
+        double y[QT_NOUTPUTS];
+        if (startup(c, y) == QT_NOTE) return QT_NOTE;
+        c->x[STARTED] = 1.0;
+    }
     d[0] = d[0] + g * e[0];
     d[1] = d[1] + g * e[1];
     d[2] = d[2] + g * e[2];
@@ -101,8 +147,7 @@ int QT_FN(advance)(QtCtx *c, double t, double h)
 
 const char *QT_FN(check)(const QtCtx *c)
 {
-    (void)c;
-    return NULL;
+    return (c->x[STARTED] == 0.0 || c->x[STARTED] == 1.0) ? NULL : "started is neither 0 nor 1";
 }
 
 QT_DEFINE_INFO;

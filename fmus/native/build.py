@@ -59,7 +59,7 @@ class Twin:
     """A native twin: the Block it implements (``quadtrack.fmus.blocks`` name), its model file, the
     C prefix of the model functions, the size of the model's internal state, whether it also
     offers Model Exchange, and the constants of its Python model module the C code reads
-    (``QT_C_<NAME>`` in model_vars.h: written once, in Python)."""
+    (``QT_C_<NAME>`` in model_vars.h: numbers and texts written once, in Python)."""
 
     block_name: str
     source: str
@@ -94,9 +94,10 @@ TWINS = (
     Twin("QuadrotorPlant", "plant.c", "plant", 12, me=True),
     Twin("TargetTrajectory", "target.c", "target", 0),
     Twin("PaperDisturbance", "disturbance.c", "disturbance", 0),
-    Twin("APFPCPositionController", "apfpc.c", "apfpc", 6),
+    Twin("APFPCPositionController", "apfpc.c", "apfpc", 7,
+         constants=("STARTUP_NOTE", "NOT_FINITE")),
     Twin("STSMAttitudeController", "stsm.c", "stsm", 16),
-    Twin("SMC2Controller", "smc2.c", "smc2", 4),
+    Twin("SMC2Controller", "smc2.c", "smc2", 4, constants=("STARTUP_NOTE", "NOT_FINITE")),
     # the state of TargetSensor.get_state(): its head and the largest queue it allows
     Twin("TargetSensor", "sensor.c", "sensor", STATE_HEAD + 5 * (MAX_IN_FLIGHT + 2),
          constants=("TIME_EPS", "MAX_IN_FLIGHT", "STATE_HEAD")),
@@ -150,7 +151,9 @@ def _c_double(x: float) -> str:
 
 
 def _c_constant(x) -> str:
-    """A Python int or float constant as C text."""
+    """A Python int, float or str constant as C text."""
+    if isinstance(x, str):
+        return _c_string(x)
     return str(x) if isinstance(x, int) else _c_double(x)
 
 

@@ -1,7 +1,10 @@
-/* SMC2Controller's law: controllers/smc2.py (outputs), in the Python operation order.
- * Internal state x: started, the stand-off direction n0 (3). */
+/* SMC2Controller's law: controllers/smc2.py (_law, _startup, advance), in the Python
+ * operation order. Internal state x: started, the stand-off direction n0 (3). Before the
+ * start, where the law is undefined (ρ = 0, no thrust direction) or not finite: hover, and
+ * the step's warning QT_C_STARTUP_NOTE (the Python module's words). */
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "model_vars.h"
 #include "qt_model.h"
@@ -26,28 +29,15 @@ void QT_FN(reset)(QtCtx *c)
     for (j = 0; j < 4; j++) c->x[j] = 0.0;
 }
 
-int QT_FN(outputs)(QtCtx *c, double t, double *out)
+/* _law(): the outputs for the stand-off direction n0; QT_DIVERGED where undefined. */
+static int law(QtCtx *c, const double *n0, double *out)
 {
     const double *r = c->r, *u = c->r + QT_INPUT_FIRST;
-    double *n0 = c->x + 1;
     const double m = r[VR_m], g = r[VR_g], Ixx = r[VR_Ixx], Iyy = r[VR_Iyy], Izz = r[VR_Izz];
     const double x = u[0], y = u[1], z = u[2], vx = u[3], vy = u[4], vz = u[5];
     const double phi = u[6], theta = u[7], psi = u[8], dp = u[9], dt_ = u[10], dy = u[11];
     const double tx = u[12], ty = u[13], tz = u[14], tvx = u[15], tvy = u[16], tvz = u[17];
     const double tax = u[18], tay = u[19], taz = u[20];
-    (void)t;
-    if (c->x[0] == 0.0) {
-        const double rr = sqrt(pow(x - tx, 2.0) + pow(y - ty, 2.0) + pow(z - tz, 2.0));
-        if (!(rr > 1e-9)) {
-            snprintf(c->why, c->nwhy,
-                     "rho=0 at the first sample: the stand-off direction is undefined");
-            return QT_DIVERGED;
-        }
-        n0[0] = (x - tx) / rr;
-        n0[1] = (y - ty) / rr;
-        n0[2] = (z - tz) / rr;
-        c->x[0] = 1.0;
-    }
     const double rd = r[VR_rho_d];
     double ex = x - tx - rd * n0[0], ey = y - ty - rd * n0[1];
     const double ez = z - tz - rd * n0[2];
@@ -116,12 +106,64 @@ int QT_FN(outputs)(QtCtx *c, double t, double *out)
     return QT_OK;
 }
 
+/* stand_off_direction(): n0 = P_r/|P_r|; QT_DIVERGED at ρ = 0. */
+static int stand_off_direction(QtCtx *c, double *n0)
+{
+    const double *u = c->r + QT_INPUT_FIRST;
+    const double x = u[0], y = u[1], z = u[2], tx = u[12], ty = u[13], tz = u[14];
+    const double rr = sqrt(pow(x - tx, 2.0) + pow(y - ty, 2.0) + pow(z - tz, 2.0));
+    if (!(rr > 1e-9)) {
+        snprintf(c->why, c->nwhy, "rho=0 at the first sample: the stand-off direction is undefined");
+        return QT_DIVERGED;
+    }
+    n0[0] = (x - tx) / rr;
+    n0[1] = (y - ty) / rr;
+    n0[2] = (z - tz) / rr;
+    return QT_OK;
+}
+
+/* _startup(): QT_OK with the law's outputs (and n0 into n0) where they are defined and
+ * finite, else QT_NOTE with hover in out and the warning in why. */
+static int startup(QtCtx *c, double *n0, double *out)
+{
+    const double *r = c->r;
+    int rc = stand_off_direction(c, n0), k;
+    if (rc == QT_OK) rc = law(c, n0, out);
+    if (rc == QT_OK) {
+        for (k = 0; k < QT_NOUTPUTS && isfinite(out[k]); k++) {}
+        if (k == QT_NOUTPUTS) return QT_OK;
+        snprintf(c->why, c->nwhy, "%s", QT_C_NOT_FINITE);
+    }
+    strncat(c->why, QT_C_STARTUP_NOTE, c->nwhy - strlen(c->why) - 1);
+    out[0] = r[VR_m] * r[VR_g];
+    for (k = 1; k < 6; k++) out[k] = 0.0;
+    out[6] = r[VR_psi_ref];
+    return QT_NOTE;
+}
+
+int QT_FN(outputs)(QtCtx *c, double t, double *out)
+{
+    double n0[3];
+    (void)t;
+    if (c->x[0] != 0.0) return law(c, c->x + 1, out);
+    startup(c, n0, out); /* the fallback is silent here: the step reports it */
+    return QT_OK;
+}
+
+/* advance(): nothing integrates inside 2-SMC; the first step whose law is defined fixes n0
+ * (before that, QT_NOTE: nothing changes). */
 int QT_FN(advance)(QtCtx *c, double t, double h)
 {
-    (void)c;
+    double n0[3], out[QT_NOUTPUTS];
     (void)t;
     (void)h;
-    return QT_OK; /* nothing integrates inside 2-SMC */
+    if (c->x[0] != 0.0) return QT_OK;
+    if (startup(c, n0, out) == QT_NOTE) return QT_NOTE;
+    c->x[1] = n0[0];
+    c->x[2] = n0[1];
+    c->x[3] = n0[2];
+    c->x[0] = 1.0;
+    return QT_OK;
 }
 
 const char *QT_FN(check)(const QtCtx *c)

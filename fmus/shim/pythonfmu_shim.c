@@ -143,8 +143,9 @@ static void front_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2
     (void)instance;
     if (s == NULL) return;
     if (status > s->worst) s->worst = status;
-    /* the reasons of a failed call always reach the importer; the rest on request */
-    if (s->logging_on || status >= fmi2Discard)
+    /* warnings and the reasons of a failed call always reach the importer (as the native
+     * twins' do); the rest on request */
+    if (s->logging_on || status >= fmi2Warning)
         host_log(s, status, category, message != NULL ? message : "");
 }
 
