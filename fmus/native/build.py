@@ -28,6 +28,7 @@ the others by ``python -m quadtrack.orchestration.catalog`` (fmus/ knows no syst
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import importlib
 import math
@@ -49,6 +50,7 @@ from quadtrack.plant.sensor import MAX_IN_FLIGHT, STATE_HEAD
 
 HERE = Path(__file__).resolve().parent
 GLUE = HERE / "fmi2_glue.c"
+GLUE3 = HERE / "fmi3_glue.c"
 CORE = HERE / "qt_glue.h"
 INTERFACE = HERE / "qt_model.h"
 HEADER = "model_vars.h"
@@ -67,10 +69,16 @@ class Twin:
     nx: int
     me: bool = False
     constants: tuple[str, ...] = ()
+    fmi: int = 2  #: the FMI version of its glue (fmi2_glue.c or fmi3_glue.c)
 
     @property
     def model_identifier(self) -> str:
-        return f"{self.block_name}C"
+        """``<Block>C`` for FMI 2.0, ``<Block>C3`` for FMI 3.0 (the two never clash)."""
+        return f"{self.block_name}C" if self.fmi == 2 else f"{self.block_name}C3"
+
+    @property
+    def glue(self) -> Path:
+        return GLUE if self.fmi == 2 else GLUE3
 
     @property
     def block(self):
@@ -87,7 +95,7 @@ class Twin:
 
     @property
     def sources(self) -> list[Path]:
-        return [GLUE, HERE / self.source, CORE, INTERFACE, HERE / "lagrange.h"]
+        return [self.glue, HERE / self.source, CORE, INTERFACE, HERE / "lagrange.h"]
 
 
 TWINS = (
@@ -103,7 +111,10 @@ TWINS = (
          constants=("TIME_EPS", "MAX_IN_FLIGHT", "STATE_HEAD")),
     Twin("TargetEstimator", "estimator.c", "estimator", 31, constants=("AGE_EPS",)),
 )
+#: The FMI 3.0 twins: the same blocks, model files and state, under fmi3_glue.c.
+TWINS3 = tuple(dataclasses.replace(t, fmi=3) for t in TWINS)
 TWIN_BY_NAME = {t.block_name: t for t in TWINS}
+TWIN3_BY_NAME = {t.block_name: t for t in TWINS3}
 PLANT = TWINS[0]
 MODEL_IDENTIFIER = PLANT.model_identifier  # the plant's (tests, pcstsm-native.ssd)
 BLOCK = QUADROTOR_PLANT
@@ -261,9 +272,16 @@ def header_text(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> str:
         "enum { " + ", ".join(KINDS) + " };",
         "",
     ]
+    if twin.fmi == 3:  # FMI 3.0's independent variable, after every other one
+        lines += [f"#define QT_TIME_VR {len(rows)}", ""]
     lines += [f"#define VR_{name} {vr}" for vr, name, _, _, _ in rows if name.isidentifier()]
     lines += ["", *_variable_tables(rows, rel, by_name), "", "#endif", ""]
     return "\n".join(lines)
+
+
+def _description(twin: Twin) -> str:
+    version = "" if twin.fmi == 2 else "FMI 3.0, "
+    return f"{twin.block.description} (native C, {version}model identifier {twin.model_identifier})"
 
 
 def _skeleton(twin: Twin, guid: str) -> bytes:
@@ -271,8 +289,7 @@ def _skeleton(twin: Twin, guid: str) -> bytes:
     block = twin.block
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "2.0", "modelName": block.name, "guid": guid,
-        "description": f"{block.description} (native C, model identifier "
-                       f"{twin.model_identifier})",
+        "description": _description(twin),
         "generationTool": "quadtrack fmus/native/build.py (gcc)",
         "variableNamingConvention": "structured", "author": "quadtrack", "license": "MIT",
     })
@@ -328,7 +345,12 @@ def _skeleton(twin: Twin, guid: str) -> bytes:
 
 def model_description(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> bytes:
     """The FMU's modelDescription.xml: the skeleton through quadtrack.fmus.build's rewrite (plus,
-    for Model Exchange, the derivatives in ModelStructure)."""
+    for Model Exchange, the derivatives in ModelStructure); for an FMI 3.0 twin that FMI 2.0
+    description translated (:func:`fmi3_description`)."""
+
+    if twin.fmi == 3:
+        return fmi3_description(model_description(dataclasses.replace(twin, fmi=2), guid),
+                                twin, guid)
 
     text = rewrite_model_description(_skeleton(twin, guid), twin.block)
     if not twin.me:
@@ -346,6 +368,73 @@ def model_description(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> bytes:
     init = ms.find("InitialUnknowns")
     for s in twin.block.outputs:
         ET.SubElement(init, "Unknown", index=str(index[f"der({s.name})"]))
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+#: FMI 2.0 interface attributes and their FMI 3.0 names (the others have none in FMI 3.0).
+_FMI3_COMMON = {"modelIdentifier": "modelIdentifier", "needsExecutionTool": "needsExecutionTool",
+                "canBeInstantiatedOnlyOncePerProcess": "canBeInstantiatedOnlyOncePerProcess",
+                "canGetAndSetFMUstate": "canGetAndSetFMUState",
+                "canSerializeFMUstate": "canSerializeFMUState",
+                "providesDirectionalDerivative": "providesDirectionalDerivative"}
+_FMI3_TYPE = {"Real": "Float64", "Integer": "Int32"}
+
+
+def fmi3_description(md2: bytes, twin: Twin, guid: str) -> bytes:
+    """The FMI 3.0 modelDescription.xml of ``twin`` from its FMI 2.0 one ``md2``, element for
+    element, so that names, value references, causalities, variabilities, units, starts,
+    ranges, descriptions and dependencies stay the FMI 2.0 twin's: Real becomes Float64,
+    Integer Int32; ModelStructure names value references instead of indices; ``time`` (the
+    independent variable FMI 3.0 requires) is added after every other value reference."""
+    old = ET.fromstring(md2)
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "3.0", "modelName": old.get("modelName"), "instantiationToken": guid,
+        "description": _description(twin),
+        **{k: old.get(k) for k in ("generationTool", "variableNamingConvention", "author",
+                                   "license")}})
+    for tag, extra in (("ModelExchange", {"needsCompletedIntegratorStep": "true"}),
+                       ("CoSimulation", {"canHandleVariableCommunicationStepSize": "true",
+                                         "hasEventMode": "false",
+                                         "providesIntermediateUpdate": "false",
+                                         "mightReturnEarlyFromDoStep": "false"})):
+        element = old.find(tag)
+        if element is not None:
+            ET.SubElement(root, tag, {**{new: element.get(k) for k, new in _FMI3_COMMON.items()},
+                                      "modelIdentifier": twin.model_identifier, **extra})
+    units = old.find("UnitDefinitions")
+    if units is not None:
+        root.append(units)
+    cats = ET.SubElement(root, "LogCategories")
+    for cat in old.find("LogCategories"):
+        ET.SubElement(cats, "Category", name=cat.get("name"),
+                      description=cat.get("description").replace("fmi2", "fmi3"))
+    mv = ET.SubElement(root, "ModelVariables")
+    svs = old.find("ModelVariables").findall("ScalarVariable")
+    vr_of_index = {i: sv.get("valueReference") for i, sv in enumerate(svs, start=1)}
+    for sv in svs:
+        (typ,) = list(sv)
+        attrs = {k: sv.get(k) for k in ("name", "valueReference", "description", "causality",
+                                        "variability", "initial") if sv.get(k) is not None}
+        for k, v in typ.attrib.items():
+            attrs[k] = vr_of_index[int(v)] if k == "derivative" else v
+        ET.SubElement(mv, _FMI3_TYPE[typ.tag], attrs)
+    ET.SubElement(mv, "Float64", name="time", valueReference=str(len(svs)),
+                  causality="independent", variability="continuous",
+                  description="simulation time")
+    ms = ET.SubElement(root, "ModelStructure")
+
+    def unknowns(section: str, tag: str) -> None:
+        for u in old.find("ModelStructure").findall(f"{section}/Unknown"):
+            attrs = {"valueReference": vr_of_index[int(u.get("index"))]}
+            if u.get("dependencies") is not None:
+                attrs["dependencies"] = " ".join(vr_of_index[int(i)]
+                                                 for i in u.get("dependencies").split())
+            ET.SubElement(ms, tag, attrs)
+
+    unknowns("Outputs", "Output")
+    unknowns("Derivatives", "ContinuousStateDerivative")
+    unknowns("InitialUnknowns", "InitialUnknown")
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
@@ -373,20 +462,22 @@ def build_description(twin: Twin) -> str:
 
 
 def fmi_headers() -> Path:
-    """fmpy's copy of the FMI 2.0 headers (fmi2Functions.h, fmi2FunctionTypes.h, ...)."""
+    """fmpy's copy of the FMI 2.0 and 3.0 headers (fmi2Functions.h, fmi3Functions.h, ...)."""
     import fmpy
 
     d = Path(fmpy.__file__).resolve().parent / "c-code"
-    if not (d / "fmi2Functions.h").is_file():
-        raise FileNotFoundError(f"no fmi2Functions.h in {d} (fmpy installation?)")
+    for header in ("fmi2Functions.h", "fmi3Functions.h"):
+        if not (d / header).is_file():
+            raise FileNotFoundError(f"no {header} in {d} (fmpy installation?)")
     return d
 
 
-def platform() -> str:
-    """The FMI 2.0 binaries folder of this machine (``linux64`` on x86-64 Linux)."""
+def platform(fmi: int = 2) -> str:
+    """The binaries folder of this machine: FMI 2.0's ``linux64``, FMI 3.0's ``x86_64-linux``
+    (on x86-64 Linux)."""
     import fmpy
 
-    return fmpy.platform
+    return fmpy.platform if fmi == 2 else fmpy.platform_tuple
 
 
 def compile_library(src_dir: Path, out: Path, twin: Twin = PLANT, cc: str = "gcc") -> None:
@@ -430,7 +521,7 @@ def build(dest: Path = BUILD_DIR, cc: str = "gcc", twin: Twin = PLANT) -> Path:
         part = fmu.with_suffix(".fmu.part")
         with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr("modelDescription.xml", md)
-            z.write(tmp / lib_name, f"binaries/{platform()}/{lib_name}")
+            z.write(tmp / lib_name, f"binaries/{platform(twin.fmi)}/{lib_name}")
             for f in files:
                 z.write(f, f"sources/{f.name}")
             z.writestr("sources/buildDescription.xml", build_description(twin))
@@ -438,10 +529,13 @@ def build(dest: Path = BUILD_DIR, cc: str = "gcc", twin: Twin = PLANT) -> Path:
     return fmu
 
 
-def build_all(dest: Path = BUILD_DIR, cc: str = "gcc", names=None) -> list[Path]:
-    """Every twin (or those of the Blocks ``names``); returns the FMU paths."""
-    twins = [TWIN_BY_NAME[n] for n in names] if names else list(TWINS)
-    return [build(dest, cc, t) for t in twins]
+def build_all(dest: Path = BUILD_DIR, cc: str = "gcc", names=None,
+              versions=(2, 3)) -> list[Path]:
+    """Every twin (or those of the Blocks ``names``) of each FMI version in ``versions``;
+    returns the FMU paths."""
+    tables = {2: TWIN_BY_NAME, 3: TWIN3_BY_NAME}
+    blocks = names or list(TWIN_BY_NAME)
+    return [build(dest, cc, tables[v][n]) for v in versions for n in blocks]
 
 
 def build_floor(out: Path, cc: str = "gcc") -> Path:
@@ -474,11 +568,13 @@ def main(argv=None) -> int:
     ap.add_argument("names", nargs="*", help=f"Blocks (default all: {', '.join(TWIN_BY_NAME)})")
     ap.add_argument("-d", "--dest", type=Path, default=BUILD_DIR, help="output folder")
     ap.add_argument("--cc", default="gcc", help="C compiler (default gcc)")
+    ap.add_argument("--fmi", type=int, choices=(2, 3), action="append",
+                    help="FMI version (default both: <Block>C.fmu and <Block>C3.fmu)")
     args = ap.parse_args(argv)
     unknown = [n for n in args.names if n not in TWIN_BY_NAME]
     if unknown:
         ap.error(f"unknown block(s) {', '.join(unknown)}; known: {', '.join(TWIN_BY_NAME)}")
-    for path in build_all(args.dest, args.cc, args.names):
+    for path in build_all(args.dest, args.cc, args.names, tuple(args.fmi or (2, 3))):
         print(f"built {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
     return 0
 

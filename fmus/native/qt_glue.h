@@ -20,7 +20,8 @@
  * A front defines, before including this file: QT_FMI (the prefix of its function names in
  * messages, "fmi2"), QT_STEP_PHASE (the name of the stepping state, "StepComplete"),
  * QT_FRONT_FIELDS (its members of Instance: the importer's callbacks) and, after it,
- * front_log() (one message to the importer's logger). Statuses are the FMI numbers, which
+ * front_log() (one message to the importer's logger); QT_LOG_PRINTF 0 if that logger does not
+ * take the message as a printf format (FMI 3.0). Statuses are the FMI numbers, which
  * FMI 2.0 and 3.0 share (OK 0, Warning 1, Discard 2, Error 3, Fatal 4).
  */
 #ifndef QT_GLUE_H
@@ -34,6 +35,10 @@
 
 #include "model_vars.h"
 #include "qt_model.h"
+
+#ifndef QT_LOG_PRINTF
+#define QT_LOG_PRINTF 1
+#endif
 
 enum { QS_OK = 0, QS_WARNING = 1, QS_DISCARD = 2, QS_ERROR = 3, QS_FATAL = 4 };
 
@@ -97,9 +102,9 @@ static void emit(Instance *c, int status, const char *text)
     char safe[2 * TEXT];
     size_t i, j = 0;
     if (status == QS_OK && !c->logging_on) return;
-    /* the message is a printf format for an FMI 2.0 importer: escape '%' */
+    /* FMI 2.0's logger takes the message as a printf format: escape '%' (FMI 3.0's does not) */
     for (i = 0; text[i] && j + 2 < sizeof safe; i++) {
-        if (text[i] == '%') safe[j++] = '%';
+        if (QT_LOG_PRINTF && text[i] == '%') safe[j++] = '%';
         safe[j++] = text[i];
     }
     safe[j] = '\0';
