@@ -121,17 +121,16 @@ def _ssp(fmu_dir: Path, out: Path, native: bool) -> Path:
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="the native set needs gcc")
-def test_fmpy_ssp_master_starts_both_fmu_sets(fmu_dir, twins_dir, tmp_path, capfd):
+def test_fmpy_ssp_master_starts_both_fmu_sets(fmu_dir, twins_dir, tmp_path):
     from fmpy.ssp.simulation import simulate_ssp
 
     stop = STOP["pcstsm"]
     ref = zero_start("pcstsm", stop)
     for native in (False, True):
         ssp = _ssp(twins_dir if native else fmu_dir, tmp_path / f"pcstsm-{native}.ssp", native)
+        # fmpy raises at a status worse than Warning: the APF&PC's first step (rho = 0) is
+        # made, with its warning (the FMUs' log lines: tests/test_twins.py)
         res = simulate_ssp(str(ssp), stop_time=stop, step_size=H)
-        logged = capfd.readouterr().out
-        assert "APFPCPositionController' at t=0 s: rho=0.0: the quadrotor is at the target" \
-            in logged and "[WARNING]" in logged  # a warning, not a Discard
         assert len(res) == len(ref["QuadrotorPlant.x"])  # every step, from t = 0
         for name in ("APFPCPositionController.rho", "QuadrotorPlant.z",
                      "STSMAttitudeController.U2"):
