@@ -103,8 +103,7 @@ def test_zero_start_in_process_converges(system):
 def _ssp(fmu_dir: Path, out: Path, native: bool) -> Path:
     """pcstsm.ssd zipped as an SSP package with its FMUs under resources/ (the twins'
     ``<Block>C.fmu`` with ``native``)."""
-    from quadtrack.orchestration.native import native_all_text
-    from quadtrack.orchestration.systems import system_file
+    from quadtrack.orchestration.catalog import native_all_text, system_file
 
     ssd = system_file("pcstsm", "ground")
     text = ssd.read_text()

@@ -413,17 +413,27 @@ def test_all_native_closed_loop_equals_all_python_bit_for_bit(controller, fmu_di
 def test_all_native_sensed_loop_equals_all_python_bit_for_bit(controller, all_dir, tmp_path):
     """The sensed system (sensor noise, latency and dropouts of the 'poor' grade, the Kalman
     estimate feeding the controller), every block native against every block Python, 3 s at
-    1 ms: the twins draw the same noise and filter it the same way."""
+    1 ms: the twins draw the same noise and filter it the same way. PC&STSM through the
+    shipped ``pcstsm-sensed-native-all.ssd``."""
     from quadtrack.fmus.blocks import system as registered
-    from quadtrack.orchestration.master import System, simulate
-    from quadtrack.orchestration.native import native_all_text
-    from quadtrack.orchestration.sensing import grade_file, sensed_system, system_file
+    from quadtrack.orchestration.catalog import (
+        grade_file,
+        native_all_text,
+        sensed_file,
+        sensed_system,
+        system_path,
+    )
+    from quadtrack.orchestration.cosim import System, simulate
 
-    py_file = system_file(controller)
-    nat_file = tmp_path / "sensed-native-all.ssd"
-    nat_file.write_text(native_all_text(py_file.read_text(),
-                                        registered(sensed_system(controller))))
-    shutil.copy(py_file.parent / "ground.ssv", tmp_path / "ground.ssv")
+    py_file = sensed_file(controller)
+    text = native_all_text(py_file.read_text(), registered(sensed_system(controller)))
+    if controller == "pcstsm":
+        nat_file = system_path("pcstsm-sensed-native-all")
+        assert nat_file.read_text() == text  # the shipped file: the sensed one, all twins
+    else:
+        nat_file = tmp_path / "sensed-native-all.ssd"
+        nat_file.write_text(text)
+        shutil.copy(py_file.parent / "ground.ssv", tmp_path / "ground.ssv")
     sets, seed = [grade_file("poor")], {"TargetSensor.seed": 11}
     py = simulate(System.load(py_file, sets, seed, fmu_dir=all_dir), 3.0, step=H)
     nat_system = System.load(nat_file, sets, seed, fmu_dir=all_dir)
@@ -476,6 +486,26 @@ def test_native_container_has_no_python(native_container):
     for n in binaries:  # no library links libpython
         data = zipfile.ZipFile(native_container).read(n)
         assert b"libpython" not in data and b"Py_Initialize" not in data, n
+
+
+def test_assembled_fmus_list_only_the_platforms_their_components_run_on(native_container,
+                                                                       container_fmu):
+    """`fmpy info` of an assembled FMU: the container library of the components' common
+    platforms only (fmpy's container ships linux64, win64 and darwin64)."""
+    import fmpy
+
+    from quadtrack.orchestration.build.container import common_platforms
+
+    assert fmpy.supported_platforms(str(native_container)) == ["linux64"]  # the twins: linux64
+    parts = [n.split("/") for n in zipfile.ZipFile(container_fmu).namelist()]
+    components = {p[3] for p in parts if len(p) > 4 and p[0] == "resources" and
+                  p[2] == "binaries"}
+    assert components == {"linux64", "win64"}  # what the Python FMUs inside carry
+    python = fmpy.supported_platforms(str(container_fmu))
+    assert python == ["linux64", "win64"] and "darwin64" not in python  # pythonfmu: both
+    names = zipfile.ZipFile(container_fmu).namelist()
+    assert not [n for n in names if n.startswith("binaries/darwin64")]
+    assert common_platforms([]) == []
 
 
 def test_native_container_under_fmpy_simulate(native_container, native_gauss_seidel, tmp_path):
@@ -604,11 +634,11 @@ def test_quadtrack_build_skips_the_twins_without_gcc(tmp_path, monkeypatch, caps
                         lambda name, *a, **k: None if name == "gcc" else real_which(name, *a, **k))
     assert [p.name for p in pipeline.build(tmp_path)] == ["QuadrotorTracking.fmu"]
     out = capsys.readouterr().out
-    assert "no gcc: skipped the native twins (<Block>C.fmu) and QuadrotorTrackingNative.fmu" \
-        in out
+    assert ("no gcc: skipped the native twins (<Block>C.fmu, <Block>C3.fmu) and "
+            "QuadrotorTrackingNative.fmu") in out
     built = {p.name for p in tmp_path.glob("*.fmu")}
     assert "QuadrotorTracking.fmu" in built and "QuadrotorPlant.fmu" in built
-    assert not [n for n in built if n.endswith("C.fmu") or "Native" in n], built
+    assert not [n for n in built if n.endswith(("C.fmu", "C3.fmu")) or "Native" in n], built
 
 
 def test_plant_model_exchange_refuses_non_finite_inputs_and_states(twin_dir):

@@ -28,7 +28,7 @@ from test_twins import NAMES, Driver, _reference_run, _scenarios, _specific
 
 from quadtrack.fmus.blocks import entry
 from quadtrack.fmus.reference import input_signal
-from quadtrack.orchestration.fmu import LogBook
+from quadtrack.orchestration.fmi import LogBook
 
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
 H = 1e-3

@@ -11,6 +11,10 @@ to 1e-9.
 Parameters of the container are the blocks' parameters, named ``Component.parameter``
 (``QuadrotorPlant.m``), with the system's values as start values; outputs are every block
 output under its contract name.
+
+Platforms: fmpy ships its container library for linux64, win64 and darwin64, but the FMU runs
+only where every component has a binary too, so the assembled FMU keeps the container library
+of those platforms alone (:func:`common_platforms`): ``fmpy info`` lists what it can run on.
 """
 
 from __future__ import annotations
@@ -18,9 +22,11 @@ from __future__ import annotations
 import shutil
 import tempfile
 import uuid
+import zipfile
 from pathlib import Path
 
 import attrs
+import fmpy
 from fmpy.container_fmu.cli import create_container_fmu
 from fmpy.container_fmu.config import Component as CComponent
 from fmpy.container_fmu.config import Configuration
@@ -34,6 +40,7 @@ from fmpy.model_description import (
     Unknown,
 )
 
+from quadtrack.contract.errors import RunError
 from quadtrack.paths import BUILD_DIR
 
 from ..cosim import System
@@ -41,6 +48,31 @@ from ..fmi import to_fmi
 
 NAME = "QuadrotorTracking"
 DEFAULT_OUT = BUILD_DIR / f"{NAME}.fmu"
+
+
+class NoCommonPlatform(RunError):
+    """The components of a system have no binary platform in common: no container can run."""
+
+
+def common_platforms(paths) -> list[str]:
+    """The binary platforms (``linux64``, ``win64``, ...) every FMU of ``paths`` (archives or
+    folders) has a binary for, sorted; sources (``c-code``) do not count."""
+    sets = [set(fmpy.supported_platforms(str(p))) - {"c-code"} for p in paths]
+    return sorted(set.intersection(*sets)) if sets else []
+
+
+def keep_platforms(fmu: Path, platforms) -> None:
+    """Rewrite the archive ``fmu`` without its own ``binaries/<platform>/`` of any platform not
+    in ``platforms`` (the components' binaries under ``resources/`` are theirs)."""
+    keep = set(platforms)
+    part = fmu.with_name(fmu.name + ".part")
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            parts = item.filename.split("/")
+            if parts[0] == "binaries" and len(parts) > 1 and parts[1] and parts[1] not in keep:
+                continue
+            zout.writestr(item, zin.read(item.filename))
+    part.replace(fmu)
 
 
 def _values(system: System, comp, v: ModelVariable):
@@ -53,8 +85,8 @@ def _values(system: System, comp, v: ModelVariable):
 def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
                     stop_time: float = 20.0, name: str = NAME,
                     description: str | None = None) -> Path:
-    """Write the container FMU of ``system`` to ``out`` (model name ``name``); returns its
-    path."""
+    """Write the container FMU of ``system`` to ``out`` (model name ``name``), with the
+    container library of the components' common platforms only; returns its path."""
     components = {}
     for cname in system.order:  # (not `name`: that is the container's model name)
         c = system.components[cname]
@@ -121,5 +153,10 @@ def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
         unzip.mkdir()
         tmp_fmu = Path(t) / f"{name}.fmu"
         create_container_fmu(config, unzip, tmp_fmu)
+        platforms = common_platforms(c.filename for c in components.values())
+        if not platforms:
+            raise NoCommonPlatform(f"{name}: the components have no binary platform in "
+                                   f"common; no container FMU can run them")
+        keep_platforms(tmp_fmu, platforms)
         shutil.move(str(tmp_fmu), out)
     return out

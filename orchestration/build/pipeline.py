@@ -32,9 +32,9 @@ def expected_fmus() -> list[str]:
     """The names (without ``.fmu``) of every FMU :func:`build` makes on this machine."""
     names = [f.name for f in entries()]
     if shutil.which("gcc"):  # the native twins (fmus/native/) and their assembled FMU
-        from quadtrack.fmus.native.build import TWINS
+        from quadtrack.fmus.native.build import TWINS, TWINS3
 
-        names += [t.model_identifier for t in TWINS] + [NATIVE_CONTAINER]
+        names += [t.model_identifier for t in (*TWINS, *TWINS3)] + [NATIVE_CONTAINER]
     return names + [CONTAINER]
 
 
@@ -70,7 +70,7 @@ def build(dest: Path = BUILD_DIR, quiet: bool = False) -> list[Path]:
             print(native.stdout.strip())
         built.append(build_native_container(dest))
     elif not quiet:
-        print("no gcc: skipped the native twins (<Block>C.fmu) and "
+        print("no gcc: skipped the native twins (<Block>C.fmu, <Block>C3.fmu) and "
               f"{NATIVE_CONTAINER}.fmu")
     system = System.load(system_file("pcstsm", "ground"), fmu_dir=dest)
     built.append(build_container(system, dest / f"{CONTAINER}.fmu"))

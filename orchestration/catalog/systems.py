@@ -8,7 +8,8 @@ Systems (short name = file name without ``.ssd``; :func:`shipped` lists them wit
 * ``pcstsm-native``: ``pcstsm`` with the plant's source its native C twin (fmus/native/);
   ``pcstsm-native-all``, ``smc2-native-all``: every block's source its native C twin;
 * ``pcstsm-sensed``, ``smc2-sensed`` (and ``-aerial``): the sensed systems of fmus/blocks.py
-  (:mod:`.sensors`);
+  (:mod:`.sensors`); ``pcstsm-sensed-native-all``: ``pcstsm-sensed`` with every block's source
+  its native C twin (the sensor and the estimator included: no Python in the loop);
 * ``pcstsm-pid``: STSM replaced by three vendor PID FMUs; ``pcstsm-gust``: a Modelica ramp as
   the x force (both need the third-party FMUs, docs/thirdparty.md).
 
@@ -35,7 +36,7 @@ from quadtrack.plant import PAPER_DISTURBANCE, QUADROTOR_PLANT, TARGET_TRAJECTOR
 from ..cosim.ssp import ssd_text, ssv_text
 from ..cosim.system import System
 from .scenarios import CASES, CONTROLLERS, VARIATIONS, scenario
-from .sensors import ESTIMATOR, GRADES, SENSOR, sensed_name
+from .sensors import ESTIMATOR, GRADES, SENSOR, sensed_name, sensed_system
 
 #: a component's FMU, relative to SYSTEMS_DIR (a wheel install reads the FMUs from BUILD_DIR)
 FMU_SOURCE = "../../fmus/build/{}.fmu"
@@ -48,6 +49,8 @@ _VARIANT_LINE = {
     "native": ", the plant as its native C twin",
     "native-all": ", every block a native C twin (no Python in the loop)",
     "sensed": ", the target seen through a sensor and an estimator",
+    "sensed-native-all": ", the target seen through a sensor and an estimator, every block a "
+                         "native C twin (no Python in the loop)",
     "pid": ", STSM replaced by three vendor PID FMUs (third-party FMUs)",
     "gust": ", a Modelica ramp gust as the x force (third-party FMUs)",
 }
@@ -176,6 +179,9 @@ def _system_files() -> dict[str, str]:
     for system in CONTROLLERS:  # the paper's systems, every block native
         blocks = [e.block for e in registry.system(system)]
         out[f"{system}-native-all.ssd"] = native_all_text(out[f"{system}.ssd"], blocks)
+    sensed = sensed_name("pcstsm", "ground")  # and the sensed one, the sensor's twin included
+    blocks = [e.block for e in registry.system(sensed_system("pcstsm"))]
+    out[f"{sensed}-native-all.ssd"] = native_all_text(out[f"{sensed}.ssd"], blocks)
     out.update(_vendor_files())
     return out
 

@@ -189,7 +189,7 @@ def position_loop(apfpc_params=None, plant_params=None, name: str = "position_lo
 
     def load(x):
         x = [float(v) for v in x]
-        model.set_state(x[6:9])
+        model.set_state([*x[6:9], 1.0])  # d̂1, and started: the running loop
         return x, model.outputs(0.0, [*x[:6], *target])
 
     def rhs(t, x, u, params):
