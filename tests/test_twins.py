@@ -292,12 +292,44 @@ def _specific(name):
                                lambda d: d.enter(), lambda d: d.exit()),
             "retune recomputes b": _seq(_init, lambda d: d.get(["b"]), lambda d: d.set(k=3.0),
                                        lambda d: d.get(["b"])),
-            "at the target: discard": _seq(_init, step_with([0.0] * 15), lambda d: d.get()),
+            # a master that passes zeros at initialization (fmpy's SSP master) starts here
+            "at the target before the start: warning": _seq(
+                _init, lambda d: d.get(), step_with([0.0] * 15), lambda d: d.get(),
+                step_with([0.0] * 15, 1), step_with([1.0] + zero[:14], 2), lambda d: d.get()),
+            "at the target after the start: discard": _seq(
+                _init, step_with([1.0] + zero[:14]), step_with([0.0] * 15, 1),
+                lambda d: d.get()),
         })
     if name == "SMC2Controller":
-        out["at the target: discard"] = _seq(_init, step_with(zero), lambda d: d.get())
-        out["no thrust direction: discard"] = _seq(
-            _init, step_with([1.0, 0, 0, 0, 0, 0, 1.5707963, 0] + zero[:13]))
+        valid, tilted = input_signal(name, 0.0), [1.0, 0, 0, 0, 0, 0, 1.5707963, 0] + zero[:13]
+        out["at the target before the start: warning"] = _seq(
+            _init, lambda d: d.get(), step_with(zero), lambda d: d.get(), step_with(valid, 1),
+            lambda d: d.get())
+        out["no thrust direction before the start: warning"] = _seq(
+            _init, step_with(tilted), step_with(valid, 1), lambda d: d.get())
+        out["no thrust direction after the start: discard"] = _seq(
+            _init, step_with(valid), step_with(tilted, 1))
+    if name == "TargetSensor":
+        def sensed(d):
+            """latency (samples in flight), dropouts, a seed and a retune of the noise."""
+            rows = [d.set(rate_hz=50.0, latency_s=0.05, dropout=0.3), d.set(seed=7), _init(d)]
+            for k in range(300):
+                d.set_inputs(input_signal(name, k * H))
+                rows += [d.step(k * H), d.get()]
+                if k == 150:
+                    rows.append(d.set(sigma_m=0.2))
+            valid = [r[2][3] for r in rows[3::2] if len(r) == 3]
+            assert 0.0 in valid[100:] and 1.0 in valid[100:]  # samples arrive and get lost
+            return rows
+
+        out["latency, dropouts and a retune"] = _seq(sensed, fmu_state)
+        out["too many samples in flight"] = _seq(
+            lambda d: d.set(rate_hz=2000.0, latency_s=10.0), _init,
+            step_with(input_signal(name, 0.0)))
+    if name == "TargetEstimator":
+        out["no latency compensation"] = _seq(
+            lambda d: d.set(predict_to_now=0), _init,
+            *(step_with(input_signal(name, k * H), k) for k in range(200)), lambda d: d.get())
     if name == "QuadrotorPlant":
         out["leaves the domain: discard"] = _seq(
             _init, step_with([4.9, 50.0] + [0.0] * 8, h=0.05), lambda d: d.get(),
@@ -320,8 +352,11 @@ def test_errors_and_call_sequence_match_the_python_fmu(name, scenario, fmu_dir, 
     statuses = [x for r in a for x in r if isinstance(x, int)]
     if "discard" in scenario:
         assert DISCARD in statuses
+    elif "warning" in scenario:  # the step is made, with a warning; nothing fails
+        assert WARNING in statuses and max(statuses) == WARNING
     elif scenario not in ("tunable parameter between steps", "terminate and reset",
-                          "retune recomputes b", "FMU state round trip") and not (
+                          "retune recomputes b", "FMU state round trip",
+                          "latency, dropouts and a retune", "no latency compensation") and not (
             source and scenario in ("non-finite input", "fixed parameter after initialization")):
         assert ERROR in statuses  # the scenario does provoke an error
 
@@ -374,6 +409,46 @@ def test_all_native_closed_loop_equals_all_python_bit_for_bit(controller, fmu_di
     assert diff == 0.0, diff  # same libm, same operation order, no FMA contraction
 
 
+@pytest.mark.parametrize("controller", ["pcstsm", "smc2"])
+def test_all_native_sensed_loop_equals_all_python_bit_for_bit(controller, all_dir, tmp_path):
+    """The sensed system (sensor noise, latency and dropouts of the 'poor' grade, the Kalman
+    estimate feeding the controller), every block native against every block Python, 3 s at
+    1 ms: the twins draw the same noise and filter it the same way. PC&STSM through the
+    shipped ``pcstsm-sensed-native-all.ssd``."""
+    from quadtrack.fmus.blocks import system as registered
+    from quadtrack.orchestration.catalog import (
+        grade_file,
+        native_all_text,
+        sensed_file,
+        sensed_system,
+        system_path,
+    )
+    from quadtrack.orchestration.cosim import System, simulate
+
+    py_file = sensed_file(controller)
+    text = native_all_text(py_file.read_text(), registered(sensed_system(controller)))
+    if controller == "pcstsm":
+        nat_file = system_path("pcstsm-sensed-native-all")
+        assert nat_file.read_text() == text  # the shipped file: the sensed one, all twins
+    else:
+        nat_file = tmp_path / "sensed-native-all.ssd"
+        nat_file.write_text(text)
+        shutil.copy(py_file.parent / "ground.ssv", tmp_path / "ground.ssv")
+    sets, seed = [grade_file("poor")], {"TargetSensor.seed": 11}
+    py = simulate(System.load(py_file, sets, seed, fmu_dir=all_dir), 3.0, step=H)
+    nat_system = System.load(nat_file, sets, seed, fmu_dir=all_dir)
+    assert {c.fmu.md.coSimulation.modelIdentifier for c in nat_system.components.values()} == \
+        {f"{n}C" for n in nat_system.components}
+    nat = simulate(nat_system, 3.0, step=H)
+    assert nat.names == py.names and nat.data.shape == py.data.shape == (3001, len(py.names))
+    valid = py["meas_valid"]
+    assert 0.0 in valid[500:] and 1.0 in valid[500:]  # samples arrive, and some are lost
+    noise = py["meas_x"] - py["TargetTrajectory.target_x"]
+    assert 0.02 < float(np.std(noise[500:])) < 1.0  # the noise is on (sigma 0.1 m)
+    diff = abs(nat.data - py.data).max()
+    assert diff == 0.0, diff
+
+
 # -- the assembled native FMU ---------------------------------------------------------------------
 T = 3.0
 
@@ -411,6 +486,26 @@ def test_native_container_has_no_python(native_container):
     for n in binaries:  # no library links libpython
         data = zipfile.ZipFile(native_container).read(n)
         assert b"libpython" not in data and b"Py_Initialize" not in data, n
+
+
+def test_assembled_fmus_list_only_the_platforms_their_components_run_on(native_container,
+                                                                       container_fmu):
+    """`fmpy info` of an assembled FMU: the container library of the components' common
+    platforms only (fmpy's container ships linux64, win64 and darwin64)."""
+    import fmpy
+
+    from quadtrack.orchestration.build.container import common_platforms
+
+    assert fmpy.supported_platforms(str(native_container)) == ["linux64"]  # the twins: linux64
+    parts = [n.split("/") for n in zipfile.ZipFile(container_fmu).namelist()]
+    components = {p[3] for p in parts if len(p) > 4 and p[0] == "resources" and
+                  p[2] == "binaries"}
+    assert components == {"linux64", "win64"}  # what the Python FMUs inside carry
+    python = fmpy.supported_platforms(str(container_fmu))
+    assert python == ["linux64", "win64"] and "darwin64" not in python  # pythonfmu: both
+    names = zipfile.ZipFile(container_fmu).namelist()
+    assert not [n for n in names if n.startswith("binaries/darwin64")]
+    assert common_platforms([]) == []
 
 
 def test_native_container_under_fmpy_simulate(native_container, native_gauss_seidel, tmp_path):
@@ -539,11 +634,11 @@ def test_quadtrack_build_skips_the_twins_without_gcc(tmp_path, monkeypatch, caps
                         lambda name, *a, **k: None if name == "gcc" else real_which(name, *a, **k))
     assert [p.name for p in pipeline.build(tmp_path)] == ["QuadrotorTracking.fmu"]
     out = capsys.readouterr().out
-    assert "no gcc: skipped the native twins (<Block>C.fmu) and QuadrotorTrackingNative.fmu" \
-        in out
+    assert ("no gcc: skipped the native twins (<Block>C.fmu, <Block>C3.fmu) and "
+            "QuadrotorTrackingNative.fmu") in out
     built = {p.name for p in tmp_path.glob("*.fmu")}
     assert "QuadrotorTracking.fmu" in built and "QuadrotorPlant.fmu" in built
-    assert not [n for n in built if n.endswith("C.fmu") or "Native" in n], built
+    assert not [n for n in built if n.endswith(("C.fmu", "C3.fmu")) or "Native" in n], built
 
 
 def test_plant_model_exchange_refuses_non_finite_inputs_and_states(twin_dir):
