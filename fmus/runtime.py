@@ -1,7 +1,12 @@
-"""The one pythonfmu slave class behind every quadtrack FMU: it only moves values between FMI
-variables and a model object of ``plant/`` or ``controllers/``.
+"""The one slave class behind every quadtrack Python FMU, of either FMI version: it only moves
+values between FMI variables and a model object of ``plant/`` or ``controllers/``.
 
-FMI semantics (the same for every block, see docs/fmus.md):
+This module knows no FMI library: ``fmi2.py`` puts it in front of pythonfmu's ``Fmi2Slave``
+(FMI 2.0), ``fmi3.py`` in front of pythonfmu3's ``Fmi3Slave`` (FMI 3.0); each supplies the
+version's names (:class:`Fmi`), status codes and variable objects, and maps its getters and
+setters onto the ones here. The semantics are the same for both (docs/fmus.md); below in FMI 2.0
+names (FMI 3.0: fmi3GetFloat64 for fmi2GetReal, StepMode for StepComplete, the start time with
+fmi3EnterInitializationMode instead of fmi2SetupExperiment, ...):
 
 * The FMI 2.0 Co-Simulation call sequence is enforced: Instantiated -> (fmi2SetupExperiment)
   -> InitializationMode (fmi2EnterInitializationMode) -> StepComplete
@@ -23,10 +28,11 @@ FMI semantics (the same for every block, see docs/fmus.md):
   variable and value) and the instance goes to Error. A state that leaves the model's domain
   answers fmi2Discard and keeps the state as it was before the step, so a master may retry with
   a smaller step.
-* Nothing here raises into pythonfmu: pythonfmu 0.7.0 turns any Python exception into
-  fmi2Fatal and frees the Python object, after which the instance is unusable. A ``doStep``
-  that returns False is the one non-OK status it can return (fmi2Discard); every other refusal
-  is the fmi2Error log line, which the quadtrack shim (fmus/shim/) turns into the call's status.
+* Nothing here raises into pythonfmu: pythonfmu 0.7.0 (and pythonfmu3) turn any Python
+  exception into fmi2Fatal and free the Python object, after which the instance is unusable. A
+  ``doStep`` that returns False is the one non-OK status it can return (fmi2Discard); every
+  other refusal is the fmi2Error log line, which the quadtrack front (fmus/shim/) turns into
+  the call's status.
 * get/set FMU state covers the model's whole internal state and the call-sequence state;
   a serialized state that does not decode is refused by fmi2SetFMUstate, never by a raise.
 """
@@ -35,9 +41,7 @@ from __future__ import annotations
 
 import json
 import math
-
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
-from pythonfmu.enums import Fmi2Initial, Fmi2Status
+from dataclasses import dataclass
 
 from ..contract.variables import DivergenceError, InputError, ParameterError
 
@@ -51,30 +55,68 @@ _GET = (INITIALIZATION, STEP_COMPLETE, TERMINATED, ERROR)
 _SET_INPUT = (INSTANTIATED, INITIALIZATION, STEP_COMPLETE)
 _SET_FIXED = (INSTANTIATED, INITIALIZATION)
 _ANY_BUT_TERMINATED = (INSTANTIATED, INITIALIZATION, STEP_COMPLETE, ERROR)
-_PARAM, _CALCULATED, _INPUT, _OUTPUT = range(4)
-_ROLE_NAMES = ("a parameter", "a calculated parameter", "an input", "an output")
+_PARAM, _CALCULATED, _INPUT, _OUTPUT, _INDEPENDENT = range(5)
+_ROLE_NAMES = ("a parameter", "a calculated parameter", "an input", "an output",
+               "the independent variable")
+ROLES = ("parameter", "calculated", "input", "output", "independent")
 
 
-def refusal_hint(phase: int, allowed: tuple[int, ...]) -> str:
+@dataclass(frozen=True)
+class Fmi:
+    """What one FMI version calls the functions and states the slave names in its log lines
+    (the only thing about a version the generic slave knows)."""
+
+    prefix: str  #: "fmi2"
+    get_real: str  #: the call that gets floating-point values, "fmi2GetReal"
+    set_real: str
+    get_integer: str
+    set_integer: str
+    get_state: str  #: "fmi2GetFMUstate"
+    set_state: str
+    states: tuple[str, ...]  #: the names of INSTANTIATED ... ERROR
+
+    def call(self, name: str) -> str:
+        """The full name of the call ``name`` (``DoStep`` -> ``fmi2DoStep``)."""
+        return self.prefix + name
+
+
+FMI2 = Fmi("fmi2", "fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2SetInteger",
+           "fmi2GetFMUstate", "fmi2SetFMUstate", STATE_NAMES)
+# FMI 3.0 names the state after a step Step Mode (there is no fmi3SetupExperiment: the start
+# time comes with fmi3EnterInitializationMode)
+FMI3 = Fmi("fmi3", "fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetInt32", "fmi3SetInt32",
+           "fmi3GetFMUState", "fmi3SetFMUState",
+           ("Instantiated", "InitializationMode", "StepMode", "Terminated", "Error"))
+
+
+def refusal_hint(phase: int, allowed: tuple[int, ...], fmi: Fmi = FMI2) -> str:
     """What an importer has to do first so that a call allowed in ``allowed`` may be made."""
+    reset, enter, exit_ = (fmi.call(c) for c in ("Reset", "EnterInitializationMode",
+                                                  "ExitInitializationMode"))
     if phase in (TERMINATED, ERROR):
-        return "call fmi2Reset first"
+        return f"call {reset} first"
     if INITIALIZATION in allowed and phase == INSTANTIATED:
-        return "call fmi2EnterInitializationMode first"
+        return f"call {enter} first"
     if STEP_COMPLETE in allowed and phase < STEP_COMPLETE:
-        return "call fmi2ExitInitializationMode first"
+        return f"call {exit_} first"
     if allowed == (INSTANTIATED,):
-        return "only allowed before fmi2EnterInitializationMode; fmi2Reset starts over"
-    return "initialization is over; fmi2Reset starts over"
+        return f"only allowed before {enter}; {reset} starts over"
+    return f"initialization is over; {reset} starts over"
 
 
-class BlockSlave(Fmi2Slave):
-    """Generic slave. Subclasses set ``block`` (quadtrack.contract.variables.Block) and
-    ``model_class`` (a :class:`quadtrack.contract.protocol.Model`); how the slave treats the block
-    follows from ``block.direct_feedthrough`` alone."""
+class BlockSlave:
+    """Generic slave, of no FMI version: a mixin in front of the FMI library's slave class
+    (``fmi2.Fmi2BlockSlave``: pythonfmu's ``Fmi2Slave``; ``fmi3.Fmi3BlockSlave``: pythonfmu3's
+    ``Fmi3Slave``), which supplies ``fmi`` (the version's names), ``Status`` (its status enum),
+    ``variable`` (its variable objects) and the setters and getters by its names. Subclasses
+    set ``block`` (quadtrack.contract.variables.Block) and ``model_class`` (a
+    :class:`quadtrack.contract.protocol.Model`); how the slave treats the block follows from
+    ``block.direct_feedthrough`` alone."""
 
     block = None
     model_class = None
+    fmi = FMI2
+    Status = None  #: the FMI library's status enum (``ok`` ... ``fatal``)
     description = None
     author = "quadtrack"
     license = "MIT"
@@ -98,6 +140,7 @@ class BlockSlave(Fmi2Slave):
             self._in_vr.append(self._add(s.name, s.start, "input", None, False))
         for s in b.outputs:
             self._out_vr.append(self._add(s.name, 0.0, "output", None, False))
+        self._add_extra()
         self._out_slice = (self._out_vr[0], self._out_vr[-1] + 1) if self._out_vr else (0, 0)
         self._in_slice = (self._in_vr[0], self._in_vr[-1] + 1) if self._in_vr else (0, 0)
         self.feedthrough = b.direct_feedthrough
@@ -113,41 +156,41 @@ class BlockSlave(Fmi2Slave):
 
     # -- registration ------------------------------------------------------------------------
     def _add(self, name, start, role, param, integer):
-        # Values live in self._real (get_real/set_real are overridden), so the pythonfmu
-        # variables carry no getter/setter of their own.
+        # Values live in self._real (the getters and setters are overridden), so the FMI
+        # library's variables carry no getter/setter of their own.
         vr = len(self._real)
         self._real.append(float(start))
         self._vr[name] = vr
-        self._role.append(("parameter", "calculated", "input", "output").index(role))
-        tunable = Fmi2Variability.tunable
+        self._role.append(ROLES.index(role))
         if role == "parameter":
             self._param_by_vr[vr] = param
             if integer:
                 self._int_vr.add(vr)
-            var = (Integer if integer else Real)(
-                name, causality=Fmi2Causality.parameter,
-                variability=tunable if param.tunable else Fmi2Variability.fixed,
-                description=param.description)
+            variability = "tunable" if param.tunable else "fixed"
         elif role == "calculated":
             # derived from tunable parameters it follows them (APF&PC's b from k, c, rho_d)
             any_tunable = any(p.tunable for p in self.block.parameters)
-            var = Real(name, causality=Fmi2Causality.calculatedParameter,
-                       variability=tunable if any_tunable else Fmi2Variability.fixed,
-                       initial=Fmi2Initial.calculated)
-        elif role == "input":
-            var = Real(name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous)
+            variability = "tunable" if any_tunable else "fixed"
         else:
-            var = Real(name, causality=Fmi2Causality.output,
-                       variability=Fmi2Variability.continuous, initial=Fmi2Initial.exact)
+            variability = "continuous"
+        var = self.variable(name, role, variability, integer,
+                            param.description if param is not None else None)
         self.register_variable(var, nested=False)
         if var.value_reference != vr:
             raise RuntimeError(f"{name}: value reference {var.value_reference} != {vr}")
         return vr
 
+    def _add_extra(self):
+        """Variables a version adds after the block's own (FMI 3.0: ``time``)."""
+
+    def variable(self, name, role, variability, integer, description):
+        """The FMI library's variable object for ``name`` (role and variability as words)."""
+        raise NotImplementedError
+
     # -- logging and the call sequence ------------------------------------------------------
     def _error(self, text: str) -> None:
-        """Log ``text`` at fmi2Error and put the instance in Error (first error kept)."""
-        self.log(text, Fmi2Status.error)
+        """Log ``text`` at Error and put the instance in Error (first error kept)."""
+        self.log(text, self.Status.error)
         self._phase = ERROR
         if self.failed is None:
             self.failed = text
@@ -165,8 +208,8 @@ class BlockSlave(Fmi2Slave):
         phase = self._phase
         if phase in allowed:
             return True
-        self._refuse(f"{call} is not allowed in state {STATE_NAMES[phase]} "
-                     f"({refusal_hint(phase, allowed)})")
+        self._refuse(f"{call} is not allowed in state {self.fmi.states[phase]} "
+                     f"({refusal_hint(phase, allowed, self.fmi)})")
         return False
 
     # -- setters (FMI -> model) --------------------------------------------------------------
@@ -176,14 +219,15 @@ class BlockSlave(Fmi2Slave):
             self._real[a:b] = values
             self.cache_valid = False
             return
-        self._set(vrs, values, "fmi2SetReal")
+        self._set(vrs, values, self.fmi.set_real)
 
     def set_integer(self, vrs, values):
         for vr in vrs:
             if vr not in self._int_vr:
-                self._refuse(f"fmi2SetInteger: value reference {vr} is not an Integer parameter")
+                self._refuse(f"{self.fmi.set_integer}: value reference {vr} is not an Integer "
+                             "parameter")
                 return
-        self._set(vrs, values, "fmi2SetInteger")
+        self._set(vrs, values, self.fmi.set_integer)
 
     def _set(self, vrs, values, call) -> None:
         """Check every write of one set call against the state, the variable and its range;
@@ -205,7 +249,7 @@ class BlockSlave(Fmi2Slave):
             p = self._param_by_vr[vr]
             if phase == STEP_COMPLETE and not p.tunable:
                 self._refuse(f"parameter {p.name} is fixed; it can only be set before "
-                             f"fmi2ExitInitializationMode")
+                             f"{self.fmi.call('ExitInitializationMode')}")
                 return
             try:
                 params[vr] = p.check(v)
@@ -250,22 +294,38 @@ class BlockSlave(Fmi2Slave):
 
     # -- getters (model -> FMI) --------------------------------------------------------------
     def get_real(self, vrs):
+        batched = vrs == self._out_vr  # a host's batched outputs (the master's): one slice
+        if not batched and self._unknown(vrs, self.fmi.get_real):
+            return [0.0] * len(vrs)
         phase = self._phase
         if phase == INSTANTIATED:
-            self._allowed("fmi2GetReal", _GET)
+            self._allowed(self.fmi.get_real, _GET)
         elif phase < TERMINATED and (self.outputs_stale or
                                      (not self.cache_valid and self.feedthrough)):
             self._refresh_outputs()
-        if vrs == self._out_vr:  # a host's batched outputs (the master's): one slice
+        if batched:
             a, b = self._out_slice
             return self._real[a:b]
         real = self._real
         return [real[vr] for vr in vrs]
 
     def get_integer(self, vrs):
+        if self._unknown(vrs, self.fmi.get_integer):
+            return [0] * len(vrs)
         if self._phase == INSTANTIATED:
-            self._allowed("fmi2GetInteger", _GET)
+            self._allowed(self.fmi.get_integer, _GET)
         return [int(self._real[vr]) for vr in vrs]
+
+    def _unknown(self, vrs, call) -> bool:
+        """True (refused, logged) if a value reference of ``vrs`` does not exist: an index
+        error here would be the library's fmi2Fatal (the native twins answer the same)."""
+        n = len(self._real)
+        for vr in vrs:
+            if not 0 <= vr < n:
+                # pythonfmu3 passes value references as C ints: show the unsigned one asked for
+                self._refuse(f"{call}: value reference {vr & 0xFFFFFFFF} does not exist")
+                return True
+        return False
 
     # -- model plumbing ----------------------------------------------------------------------
     def _params(self, real=None):
@@ -340,16 +400,16 @@ class BlockSlave(Fmi2Slave):
 
     # -- FMI calls ---------------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        if self._allowed("fmi2SetupExperiment", (INSTANTIATED,)):
+        if self._allowed(self.fmi.call("SetupExperiment"), (INSTANTIATED,)):
             self.start_time = self.time = float(start_time or 0.0)
 
     def enter_initialization_mode(self):
         # no model check here: relations may still be repaired during initialization
-        if self._allowed("fmi2EnterInitializationMode", (INSTANTIATED,)):
+        if self._allowed(self.fmi.call("EnterInitializationMode"), (INSTANTIATED,)):
             self._phase = INITIALIZATION
 
     def exit_initialization_mode(self):
-        if not self._allowed("fmi2ExitInitializationMode", (INITIALIZATION,)):
+        if not self._allowed(self.fmi.call("ExitInitializationMode"), (INITIALIZATION,)):
             return
         if self._ensure_model() is None:
             return  # logged; in Error
@@ -358,7 +418,7 @@ class BlockSlave(Fmi2Slave):
             self._phase = STEP_COMPLETE
 
     def terminate(self):
-        if self._allowed("fmi2Terminate", (STEP_COMPLETE, ERROR)):
+        if self._allowed(self.fmi.call("Terminate"), (STEP_COMPLETE, ERROR)):
             self._phase = TERMINATED
 
     def do_step(self, current_time, step_size):
@@ -382,7 +442,7 @@ class BlockSlave(Fmi2Slave):
                 y = model.outputs(current_time + step_size, u)  # e.g. sin(inf): ValueError
         except DivergenceError as exc:
             self.log(f"{self.block.name} '{self.instance_name}' step t={current_time:.9g} s, "
-                     f"h={step_size:.3g} s discarded: {exc}", Fmi2Status.discard)
+                     f"h={step_size:.3g} s discarded: {exc}", self.Status.discard)
             return False
         except (InputError, ZeroDivisionError, OverflowError, ValueError) as exc:
             self.time = current_time
@@ -402,18 +462,20 @@ class BlockSlave(Fmi2Slave):
         phase = self._phase
         if phase == ERROR:
             # one line, and it names the error the instance is stuck on
-            self.log(f"{self.block.name} '{self.instance_name}': fmi2DoStep is not allowed in "
-                     f"state Error (no step after the error \"{self.failed}\"; fmi2Reset clears "
-                     f"it)", Fmi2Status.error)
+            step, reset = self.fmi.call("DoStep"), self.fmi.call("Reset")
+            self.log(f"{self.block.name} '{self.instance_name}': {step} is not allowed in "
+                     f"state Error (no step after the error \"{self.failed}\"; {reset} clears "
+                     f"it)", self.Status.error)
         else:
-            self._allowed("fmi2DoStep", (STEP_COMPLETE,))
+            self._allowed(self.fmi.call("DoStep"), (STEP_COMPLETE,))
 
-    # fmi2Reset: pythonfmu 0.7.0 constructs a new instance of this class, which is exactly
-    # "back to the state right after instantiation" (Instantiated); nothing to do here.
+    # fmi2Reset (fmi3Reset): pythonfmu 0.7.0 (pythonfmu3 0.3.4) constructs a new instance of this
+    # class, which is exactly "back to the state right after instantiation" (Instantiated);
+    # nothing to do here.
 
     # -- FMU state ---------------------------------------------------------------------------
     def _get_fmu_state(self):
-        self._allowed("fmi2GetFMUstate", _ANY_BUT_TERMINATED)  # the state is returned anyway
+        self._allowed(self.fmi.get_state, _ANY_BUT_TERMINATED)  # the state is returned anyway
         model = self.model
         return {"version": _STATE_VERSION, "real": list(self._real), "time": self.time,
                 "start_time": self.start_time, "stepped": self.stepped,
@@ -435,7 +497,7 @@ class BlockSlave(Fmi2Slave):
         return decoded
 
     def _set_fmu_state(self, state):
-        if not self._allowed("fmi2SetFMUstate", _ANY_BUT_TERMINATED):
+        if not self._allowed(self.fmi.set_state, _ANY_BUT_TERMINATED):
             return
         why = self._invalid_state(state)
         if why is None:
@@ -446,8 +508,8 @@ class BlockSlave(Fmi2Slave):
             if restored is None and why is None:
                 why = "its parameter values give no model"
         if why is not None:
-            self._refuse(f"fmi2SetFMUstate: not a valid {self.block.name} FMU state of version "
-                         f"{_STATE_VERSION} ({why}); nothing was changed")
+            self._refuse(f"{self.fmi.set_state}: not a valid {self.block.name} FMU state of "
+                         f"version {_STATE_VERSION} ({why}); nothing was changed")
             return
         self.__dict__.update(restored)
 
