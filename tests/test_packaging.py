@@ -55,11 +55,12 @@ def _project_imports(path: Path) -> list[tuple[int, str]]:
 
 
 def test_model_code_imports_itself_relatively():
-    """What an FMU packs (contract/, plant/, controllers/, fmus/runtime.py) names no package
-    absolutely, so its copy runs under the FMU's private name as it is; and it keeps the
-    layering (the vocabulary imports nothing of the project, the models no FMI layer)."""
+    """What an FMU packs (contract/, plant/, controllers/, fmus/runtime.py and the FMI
+    version's fmus/fmi2.py or fmus/fmi3.py) names no package absolutely, so its copy runs under
+    the FMU's private name as it is; and it keeps the layering (the vocabulary imports nothing
+    of the project, the models no FMI layer)."""
     files = [f for d in ("contract", "plant", "controllers") for f in (ROOT / d).glob("*.py")]
-    files.append(ROOT / "fmus" / "runtime.py")
+    files += [ROOT / "fmus" / f for f in ("runtime.py", "fmi2.py", "fmi3.py")]
     below = {"contract": (), "plant": ("contract",), "controllers": ("contract", "plant"),
              "fmus": ("contract",)}
     seen = 0
@@ -102,7 +103,8 @@ def test_wheel_holds_one_top_level_package_with_its_data(wheel):
     assert tops == {"quadtrack", wheel.name.split("-py3")[0] + ".dist-info"}, tops
     for f in ("quadtrack/__init__.py", "quadtrack/contract/variables.py",
               "quadtrack/plant/quadrotor.py", "quadtrack/fmus/runtime.py",
-              "quadtrack/fmus/shim/pythonfmu_shim.c", "quadtrack/fmus/native/plant.c",
+              "quadtrack/fmus/shim/pythonfmu_shim.c",
+              "quadtrack/fmus/shim/pythonfmu3_shim.c", "quadtrack/fmus/fmi3.py", "quadtrack/fmus/native/plant.c",
               "quadtrack/fmus/native/qt_model.h", "quadtrack/orchestration/systems/pcstsm.ssd",
               "quadtrack/orchestration/systems/heavy.ssv",
               "quadtrack/orchestration/campaigns/robustness.toml",
