@@ -6,8 +6,9 @@ pythonfmu3 drops the start time of ``fmi3EnterInitializationMode`` (its slave's
 ``enter_initialization_mode`` takes no arguments), and FMI 3.0 has no ``fmi3SetupExperiment``.
 The quadtrack front (fmus/shim/pythonfmu3_shim.c) therefore sets it, right before it forwards
 ``fmi3EnterInitializationMode``, as one ``fmi3SetFloat64`` of :data:`START_TIME_VR`, a value
-reference no FMU declares, which the slave takes as the start time in Instantiated only (where
-the front's call comes; anywhere else it is refused as unknown, like any other).
+reference no FMU declares, which the slave takes as the start time in Instantiated and ignores
+elsewhere (the fmi3EnterInitializationMode that follows is then refused, with its own message).
+The front refuses that value reference from the importer.
 """
 
 from __future__ import annotations
@@ -62,8 +63,9 @@ class Fmi3BlockSlave(BlockSlave, Fmi3Slave):
         return values
 
     def set_float64(self, vrs, values):
-        if len(vrs) == 1 and vrs[0] == START_TIME_VR and self._phase == INSTANTIATED:
-            self.start_time = self.time = float(values[0])  # the front, see the docstring
+        if len(vrs) == 1 and vrs[0] == START_TIME_VR:  # the front's call, see the docstring
+            if self._phase == INSTANTIATED:
+                self.start_time = self.time = float(values[0])
             return
         self.set_real(vrs, values)
 
