@@ -1,9 +1,11 @@
-"""The FMI 2.0 Co-Simulation call sequence of every Python FMU (issue 9): which call is allowed
-in which state, what a refused call does (status, the one log line, nothing changed, no step
-until fmi2Reset), tunable parameters between steps, and corrupted serialized states.
+"""The FMI 2.0 Co-Simulation call sequence of every Python FMU (issue 9), and the same for its
+FMI 3.0 FMU (issue 23): which call is allowed in which state, what a refused call does
+(status, the one log line, nothing changed, no step until fmi2Reset), tunable parameters
+between steps, and corrupted serialized states.
 
 The expected messages are written out here on purpose (not imported from fmus/runtime.py):
-they are the contract the native plant shares.
+they are the contract the native plant shares. They are written in FMI 2.0 names; an FMI 3.0
+FMU says the same in its names (:func:`spoken`), and has no fmi3SetupExperiment.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from quadtrack.fmus.reference import START, STEP, input_signal, reference_run
 from quadtrack.orchestration.fmi import FmuFile, FmuInstance
 
 NAMES = [s.name for s in entries()]
+VERSIONS = (2, 3)
 I, N, S, T, E = "Instantiated", "InitializationMode", "StepComplete", "Terminated", "Error"
 STATES = (I, N, S, T, E)
 
@@ -71,15 +74,49 @@ def _applicable(name: str, call: str) -> bool:
             "set_input": bool(block.inputs)}.get(call, True)
 
 
-CASES = [(n, s, c) for n in NAMES for s in STATES for c in ALLOWED if _applicable(n, c)]
+CASES = [(v, n, s, c) for v in VERSIONS for n in NAMES for s in STATES for c in ALLOWED
+         if _applicable(n, c) and not (v == 3 and c == "setupExperiment")]
+
+# FMI 3.0's names where they are not FMI 2.0's with fmi3 for fmi2
+FMI3_NAMES = {"fmi2SetReal": "fmi3SetFloat64", "fmi2GetReal": "fmi3GetFloat64",
+              "fmi2SetInteger": "fmi3SetInt32", "fmi2GetInteger": "fmi3GetInt32",
+              "fmi2GetFMUstate": "fmi3GetFMUState", "fmi2SetFMUstate": "fmi3SetFMUState",
+              "StepComplete": "StepMode"}
+
+
+def spoken(text: str, fmi: int) -> str:
+    """``text`` (FMI 2.0 names) as an FMU of FMI version ``fmi`` says it."""
+    if fmi == 2:
+        return text
+    for old, new in FMI3_NAMES.items():
+        text = text.replace(old, new)
+    return text.replace("fmi2", "fmi3")
+
+
+def fmu_name(name: str, fmi: int) -> str:
+    return f"{name}.fmu" if fmi == 2 else f"{name}{fmi}.fmu"
 
 
 # -- fixtures and helpers ------------------------------------------------------------------------
 @pytest.fixture(scope="module")
-def fmus(fmu_dir, tmp_path_factory) -> dict[str, FmuFile]:
-    """name -> the FmuFile of its unzip folder: the library loaded once, for every instance."""
+def both(fmu_dir, tmp_path_factory) -> dict[tuple[str, int], FmuFile]:
+    """(name, FMI version) -> the FmuFile of its unzip folder: the library loaded once, for
+    every instance."""
     root = tmp_path_factory.mktemp("seq")
-    return {name: unzipped(fmu_dir / f"{name}.fmu", root / name) for name in NAMES}
+    return {(name, v): unzipped(fmu_dir / fmu_name(name, v), root / f"{name}{v}")
+            for name in NAMES for v in VERSIONS}
+
+
+@pytest.fixture(scope="module", params=VERSIONS, ids=lambda v: f"fmi{v}")
+def fmi(request) -> int:
+    """The FMI version of the FMUs a test drives (every scenario test runs for both)."""
+    return request.param
+
+
+@pytest.fixture(scope="module")
+def fmus(both, fmi) -> dict[str, FmuFile]:
+    """name -> the FmuFile of the FMU of version ``fmi``."""
+    return {name: both[(name, fmi)] for name in NAMES}
 
 
 @pytest.fixture(scope="module")
@@ -90,15 +127,17 @@ def references():
 
 
 @pytest.fixture(scope="module")
-def donor_blobs(fmus):
-    """name -> a serialized FMU state (StepComplete, after one step) of another instance."""
+def donor_blobs(both):
+    """(name, version) -> a serialized FMU state (StepComplete, after one step) of another
+    instance."""
     out = {}
-    for name in NAMES:
-        d = new(fmus, name, "donor")
+    for key, f in both.items():
+        name = key[0]
+        d = FmuInstance("donor", f)
         try:
             to_step_complete(d, name)
             state = d.get_state()
-            out[name] = d.serialize(state)
+            out[key] = d.serialize(state)
             d.free_state(state)
         finally:
             d.free()
@@ -150,7 +189,7 @@ def snapshot(inst: FmuInstance, state: str):
 
 
 def _reals(inst: FmuInstance) -> list[str]:
-    return [v.name for v in inst.file.md.modelVariables if v.type == "Real"]
+    return [v.name for v in inst.file.md.modelVariables if v.type in ("Real", "Float64")]
 
 
 def phase_of(inst: FmuInstance) -> str:
@@ -198,7 +237,12 @@ def make_call(inst: FmuInstance, name: str, call: str, donor: bytes) -> int:
         inst.free_state(st)
 
 
-def expected_refusal(name: str, inst: str, call: str, state: str) -> str:
+def expected_refusal(name: str, inst: str, call: str, state: str, fmi: int = 2) -> str:
+    """The refusal's log line, in the names of FMI version ``fmi``."""
+    return spoken(_refusal(name, inst, call, state), fmi)
+
+
+def _refusal(name: str, inst: str, call: str, state: str) -> str:
     head = f"{name} '{inst}': "
     if call == "set_fixed" and state == S:
         p = FIXED[name][0]
@@ -233,14 +277,14 @@ def assert_working(inst: FmuInstance, name: str, references) -> None:
 
 
 # -- the matrix ----------------------------------------------------------------------------------
-@pytest.mark.parametrize(("name", "state", "call"), CASES)
-def test_call_in_state(fmus, references, donor_blobs, name, state, call):
-    inst = new(fmus, name, "seq")
+@pytest.mark.parametrize(("fmi", "name", "state", "call"), CASES)
+def test_call_in_state(both, references, donor_blobs, fmi, name, state, call):
+    inst = FmuInstance("seq", both[(name, fmi)])
     try:
         bring_to(inst, name, state)
         errors_before = len(inst.messages(ERROR))
         before = snapshot(inst, state)
-        status = make_call(inst, name, call, donor_blobs[name])
+        status = make_call(inst, name, call, donor_blobs[(name, fmi)])
         new_errors = inst.messages(ERROR)[errors_before:]
         if state in ALLOWED[call]:
             assert status == OK and not new_errors, (status, new_errors)
@@ -251,7 +295,7 @@ def test_call_in_state(fmus, references, donor_blobs, name, state, call):
                 assert status_of(inst.get_values, _reals(inst)) == OK
                 assert refused(status_of(inst.do_step, START + STEP, STEP))
             return
-        want = expected_refusal(name, "seq", call, state)
+        want = expected_refusal(name, "seq", call, state, fmi)
         assert len(new_errors) == 1, new_errors
         assert new_errors[0].startswith(want), (new_errors[0], want)
         assert refused(status), status
@@ -261,10 +305,10 @@ def test_call_in_state(fmus, references, donor_blobs, name, state, call):
             n = len(inst.messages(ERROR))
             assert refused(status_of(inst.do_step, START + STEP, STEP))
             msg = inst.messages(ERROR)[n:]
-            assert len(msg) == 1 and msg[0].startswith(
+            assert len(msg) == 1 and msg[0].startswith(spoken(
                 f"{name} 'seq': fmi2DoStep is not allowed in state Error (no step after the "
-                "error \""), msg
-            assert "fmi2Reset clears it" in msg[0]
+                "error \"", fmi)), msg
+            assert spoken("fmi2Reset clears it", fmi) in msg[0]
         assert status_of(inst.reset) == OK
         inst.logbook.clear(inst.name)
         assert_working(inst, name, references)
@@ -273,14 +317,15 @@ def test_call_in_state(fmus, references, donor_blobs, name, state, call):
 
 
 def test_the_matrix_covers_every_state_and_call():
-    assert {s for _, s, _ in CASES} == set(STATES)
-    assert {c for _, _, c in CASES} == set(ALLOWED)
-    refusals = sum(1 for n, s, c in CASES if s not in ALLOWED[c])
+    assert {s for _, _, s, _ in CASES} == set(STATES)
+    assert {c for _, _, _, c in CASES} == set(ALLOWED)
+    assert {c for v, _, _, c in CASES if v == 3} == set(ALLOWED) - {"setupExperiment"}
+    refusals = sum(1 for _, n, s, c in CASES if s not in ALLOWED[c])
     assert refusals > len(CASES) // 2  # most combinations are refused
 
 
 # -- the issue's scenarios -----------------------------------------------------------------------
-def test_fixed_mass_change_mid_run_is_refused_and_keeps_the_state(fmus, references):
+def test_fixed_mass_change_mid_run_is_refused_and_keeps_the_state(fmus, fmi, references):
     """Issue 9: 500 steps at U1 = 6, then setReal m = 0.5 answered OK and reset x, z, vz."""
     inst = new(fmus, "QuadrotorPlant", "plant")
     try:
@@ -292,8 +337,9 @@ def test_fixed_mass_change_mid_run_is_refused_and_keeps_the_state(fmus, referenc
         before = inst.get_values(["x", "z", "vz"])
         assert before[1] > 1.6 and before[2] > 0.5  # moved away from z0 = 1.5, vz = 0
         assert refused(status_of(inst.set_values, {"m": 0.5}))
-        assert inst.messages(ERROR) == ["QuadrotorPlant 'plant': parameter m is fixed; it can "
-                                        "only be set before fmi2ExitInitializationMode"]
+        assert inst.messages(ERROR) == [spoken("QuadrotorPlant 'plant': parameter m is fixed; "
+                                               "it can only be set before "
+                                               "fmi2ExitInitializationMode", fmi)]
         assert inst.get_values(["x", "z", "vz"]) == before
         assert inst.get_values(["m"]) == [0.5]  # the default was never replaced (0.5 is it)
         assert refused(status_of(inst.do_step, 500 * STEP, STEP))
@@ -397,8 +443,9 @@ def test_tunable_apfpc_change_updates_the_calculated_b_and_keeps_d_hat(fmus):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_wrong_shaped_states_are_refused_and_a_valid_one_restores(fmus, donor_blobs, name):
-    good = json.loads(donor_blobs[name].rstrip(b"\0"))
+def test_wrong_shaped_states_are_refused_and_a_valid_one_restores(fmus, fmi, donor_blobs,
+                                                                   name):
+    good = json.loads(donor_blobs[(name, fmi)].rstrip(b"\0"))
     bad = [b"[1, 2, 3]", b"\"text\"", b"{" * 100000,
            json.dumps({**good, "version": 1}).encode(),
            json.dumps({**good, "real": good["real"][:-1]}).encode(),
@@ -415,15 +462,15 @@ def test_wrong_shaped_states_are_refused_and_a_valid_one_restores(fmus, donor_bl
             assert refused(status_of(inst.set_state, st))
             inst.free_state(st)
             errors = inst.messages(ERROR)
-            assert len(errors) == 1 and errors[0].startswith(
-                f"{name} 'shape': fmi2SetFMUstate: not a valid {name} FMU state of version 2 ("
-            ), errors
+            assert len(errors) == 1 and errors[0].startswith(spoken(
+                f"{name} 'shape': fmi2SetFMUstate: not a valid {name} FMU state of version 2 (",
+                fmi)), errors
             assert errors[0].endswith("; nothing was changed")
             assert inst.get_outputs() == y
             assert refused(status_of(inst.do_step, START + STEP, STEP))
             assert status_of(inst.reset) == OK
             n_errors = len(inst.messages(ERROR))
-            st = inst.deserialize(donor_blobs[name])
+            st = inst.deserialize(donor_blobs[(name, fmi)])
             assert status_of(inst.set_state, st) == OK  # a valid state brings StepComplete
             inst.free_state(st)
             inst.set_inputs(input_signal(name, START + STEP))
@@ -445,19 +492,22 @@ BAD_START = {"QuadrotorPlant": ("m", "-1", "parameter m=-1.0 must be > 0"),
              "TargetEstimator": ("sigma_meas", "0", "parameter sigma_meas=0.0 must be > 0")}
 
 
+@pytest.mark.parametrize("version", VERSIONS)
 @pytest.mark.parametrize("name", NAMES)
-def test_fmpy_simulate_with_a_bad_start_value_fails_with_the_message(fmu_dir, tmp_path, name):
+def test_fmpy_simulate_with_a_bad_start_value_fails_with_the_message(fmu_dir, tmp_path, name,
+                                                                     version):
     param, value, text = BAD_START[name]
     # --debug-logging: pythonfmu forwards the FMU's log lines only when logging is on
-    cmd = [sys.executable, "-m", "fmpy.cli", "simulate", str(fmu_dir / f"{name}.fmu"),
+    cmd = [sys.executable, "-m", "fmpy.cli", "simulate", str(fmu_dir / fmu_name(name, version)),
            "--stop-time", "1", "--start-values", param, value, "--debug-logging",
            "--output-file", str(tmp_path / "out.csv")]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=tmp_path)
     out = proc.stdout + proc.stderr
     assert proc.returncode > 0, (proc.returncode, out)  # an error exit, not a signal
     assert f"[ERROR] {name} '{name}' at t=0 s: {text}; the value was not applied" in out, out
-    assert "fmi2SetReal failed with status 3" in out or "fmi2SetInteger failed with status 3" \
-        in out, out
+    failed = [spoken(f"{call} failed with status 3", version)
+              for call in ("fmi2SetReal", "fmi2SetInteger")]
+    assert any(f in out for f in failed), out
 
 
 def test_variable_tables_and_model_description_say_fixed_or_tunable(fmus):
