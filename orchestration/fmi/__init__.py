@@ -6,16 +6,19 @@
   third-party runners, tests), :func:`to_fmi`;
 * :mod:`.logbook`: :class:`LogBook`, the FMUs' log messages by instance;
 * :mod:`.errors`: :class:`FmuError`, :class:`FmuDiscard`, :class:`FmuFatal`;
+* :mod:`.versions`: what FMI 2.0 and FMI 3.0 do differently (:class:`Fmi2`, :class:`Fmi3`);
 * :mod:`.fmpy_private`: the only module that touches fmpy's private API.
 """
 
 from .archive import PLATFORM, FmuFile, check_archive, is_pythonfmu
 from .errors import STATUS, FmuDiscard, FmuError, FmuFatal, status_error
-from .instance import RAW_NAMES, FmuInstance, RawCalls, keeps_gil, to_fmi
+from .instance import FmuInstance, RawCalls, keeps_gil, to_fmi
 from .logbook import LogBook, drop_sink, log_callbacks
+from .versions import RAW_NAMES, VERSIONS, Fmi2, Fmi3, api_of
 
 __all__ = [
-    "PLATFORM", "RAW_NAMES", "STATUS", "FmuDiscard", "FmuError", "FmuFatal", "FmuFile",
+    "PLATFORM", "RAW_NAMES", "STATUS", "VERSIONS", "Fmi2", "Fmi3", "FmuDiscard", "FmuError",
+    "FmuFatal", "FmuFile", "api_of",
     "FmuInstance", "LogBook", "RawCalls", "check_archive", "drop_sink", "is_pythonfmu",
     "keeps_gil", "log_callbacks", "status_error", "to_fmi",
 ]

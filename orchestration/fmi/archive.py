@@ -15,8 +15,10 @@ from pathlib import Path
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
 
 from .errors import FmuError
+from .versions import api_of
 
 # One extraction per FMU file and process, and its shared library never unloaded: pythonfmu
 # 0.7.0 binaries keep interpreter state in library statics, and loading a fresh copy of the
@@ -60,7 +62,7 @@ def is_pythonfmu(md) -> bool:
     return (md.generationTool or "").lower().startswith("pythonfmu")
 
 
-PLATFORM = "linux64"
+PLATFORM = "linux64"  # FMI 2.0's platform folder; FMI 3.0's: versions.Fmi3.platform
 
 
 def _elf_problem(head: bytes, size: int) -> str | None:
@@ -123,7 +125,8 @@ class _Folder:
 
 def check_archive(path: Path, md) -> None:
     """FmuError (one line) unless ``path`` (an archive, or the folder it was extracted into)
-    holds what loading it will need: the binary ``binaries/linux64/<modelIdentifier>.so`` as
+    holds what loading it will need: the binary ``binaries/linux64/<modelIdentifier>.so``
+    (FMI 3.0: ``binaries/x86_64-linux/``) as
     an x86-64 shared library, and for a pythonfmu FMU ``resources/slavemodule.txt`` and the
     slave script it names (without it pythonfmu 0.7.0 crashes the host process: measured, a
     segfault)."""
@@ -139,10 +142,11 @@ def check_archive(path: Path, md) -> None:
 
 
 def _check_files(path: Path, md, files) -> None:
-    lib = f"binaries/{PLATFORM}/{md.coSimulation.modelIdentifier}.so"
+    platform = api_of(md).platform
+    lib = f"binaries/{platform}/{md.coSimulation.modelIdentifier}.so"
     if not files.has(lib):
         raise FmuError(f"{path}: no {lib} in the {files.where} (the FMU was not built for "
-                       f"{PLATFORM}; rebuild it here)")
+                       f"{platform}; rebuild it here)")
     problem = _elf_problem(*files.head(lib))
     if problem:
         raise FmuError(f"{path}: {lib} is {problem}; rebuild the FMU")
@@ -174,6 +178,11 @@ class FmuFile:
             raise FmuError(f"{self.path}: not a readable FMU ({exc})") from exc
         if self.md.coSimulation is None:
             raise FmuError(f"{self.path}: not a Co-Simulation FMU")
+        try:
+            #: what its FMI version does differently (:class:`~.versions.Fmi2`, ``Fmi3``)
+            self.api = api_of(self.md)
+        except FmuError as exc:
+            raise FmuError(f"{self.path}: {exc}") from None
         check_archive(self.path, self.md)
         self.variables = {v.name: v for v in self.md.modelVariables}
         by: dict[str, list[str]] = {}
@@ -184,7 +193,7 @@ class FmuFile:
             tuple(by.get(c, ())) for c in ("input", "output", "parameter"))
         self._dir = self._folder() if folder else None
         self._feedthrough: bool | None = None
-        self._library: FMU2Slave | None = None
+        self._library: FMU2Slave | FMU3Slave | None = None
         #: instances of this file not freed (those left after fmi2Fatal included)
         self.live = 0
 
@@ -208,8 +217,9 @@ class FmuFile:
             self._dir = d
         return self._dir
 
-    def load(self) -> FMU2Slave:
-        """fmpy's FMU2Slave over this FMU's shared library, loaded (dlopen) at the first call
+    def load(self) -> FMU2Slave | FMU3Slave:
+        """fmpy's FMU2Slave (FMI 3.0: FMU3Slave) over this FMU's shared library, loaded (dlopen)
+        at the first call
         and kept until :meth:`unload`: every instance runs on a copy of it (its own component,
         name and call logger over the same library and function table). FmuError (one line)
         if the library cannot be loaded."""
@@ -217,10 +227,10 @@ class FmuFile:
             md = self.md
             ident = md.coSimulation.modelIdentifier
             try:
-                self._library = FMU2Slave(guid=md.guid, unzipDirectory=str(self.unzipdir),
-                                          modelIdentifier=ident)
+                self._library = self.api.slave(guid=md.guid, unzipDirectory=str(self.unzipdir),
+                                               modelIdentifier=ident)
             except Exception as exc:  # noqa: BLE001 - fmpy wraps dlopen's OSError in Exception
-                raise FmuError(f"{self.path}: binaries/{PLATFORM}/{ident}.so cannot be "
+                raise FmuError(f"{self.path}: binaries/{self.api.platform}/{ident}.so cannot be "
                                f"loaded: {exc}") from exc
         return self._library
 

@@ -1,7 +1,7 @@
 """fmpy's private API, in one place: what the driver needs that fmpy has no public name for.
 
-* ``FMU2Slave._functions``: the raw ctypes function table (fmpy's public methods build ctypes
-  arrays on every call, too slow for the master's loop);
+* ``FMU2Slave._functions`` (``FMU3Slave._functions``): the raw ctypes function table (fmpy's
+  public methods build ctypes arrays on every call, too slow for the master's loop);
 * ``FMU2Slave._log_fmi_args``: fmpy's formatting of one FMI call for a call logger (the same
   lines as ``fmpy simulate --fmi-logging``);
 * ``copy.copy`` of an ``FMU2Slave``: an instance over an already loaded library (its
@@ -42,7 +42,7 @@ def logged(slave: FMU2Slave, name: str, fn, call_fn=None):
     def call(*args):
         res = call_fn(*args)
         shown = args
-        if len(args) == 4 and isinstance(args[3], ctypes.POINTER(ctypes.c_double)):
+        if len(args) in (4, 5) and isinstance(args[3], ctypes.POINTER(ctypes.c_double)):
             # the master passes a bare pointer into its buffer: show all nvr values
             values = (ctypes.c_double * args[2]).from_address(ctypes.addressof(args[3].contents))
             shown = (*args[:3], values)

@@ -1,9 +1,12 @@
-"""The one FMU driver: :class:`FmuInstance`, an instance of an FMI 2.0 Co-Simulation FMU over
-fmpy's ``FMU2Slave``, with its log messages captured and its statuses checked in one place.
+"""The one FMU driver: :class:`FmuInstance`, an instance of an FMI 2.0 or FMI 3.0
+Co-Simulation FMU over fmpy's ``FMU2Slave`` or ``FMU3Slave``, with its log messages captured
+and its statuses checked in one place.
 
 It exposes the raw ``fmi2GetReal``/``fmi2SetReal``/``fmi2DoStep`` functions for the master's
-loop (fmpy's function table, reached through :mod:`.fmpy_private`) and converts every value
-set by name through :func:`to_fmi`.
+loop (fmpy's function table, reached through :mod:`.fmpy_private`; FMI 3.0's
+``fmi3GetFloat64``/``fmi3SetFloat64``/``fmi3DoStep`` under those names and argument lists) and
+converts every value set by name through :func:`to_fmi`. What differs between the versions is
+in :mod:`.versions` (the instance's :attr:`~FmuInstance.api`), nowhere here.
 """
 
 from __future__ import annotations
@@ -18,31 +21,26 @@ from fmpy.fmi1 import FMICallException
 from . import fmpy_private
 from .archive import FmuFile, is_pythonfmu
 from .errors import FmuError, status_error
-from .logbook import LogBook
-
-# FMI types and their ctypes scalars, fmpy setters and Python conversions: written once
-_TYPES = {
-    "Real": (ctypes.c_double, "fmi2SetReal", "fmi2GetReal"),
-    "Integer": (ctypes.c_int, "fmi2SetInteger", "fmi2GetInteger"),
-    "Boolean": (ctypes.c_int, "fmi2SetBoolean", "fmi2GetBoolean"),
-}
+from .logbook import LogBook, drop_sink
+from .versions import KINDS, RAW_NAMES
 
 
 def to_fmi(var, value, owner: str = ""):
     """``value`` as the Python number FMI type ``var.type`` takes (float, int, 0/1); FmuError
-    for a non-integral Integer, a Boolean other than 0/1, or a String/Enumeration."""
-    kind = var.type
+    for a non-integral Integer (Int32), a Boolean other than 0/1, or another type."""
+    kind = KINDS.get(var.type)
     if kind == "Real":
         return float(value)
     if kind in ("Integer", "Boolean"):
         x = float(value)
         if x != int(x) or (kind == "Boolean" and int(x) not in (0, 1)):
             raise FmuError(f"{owner}{var.name} is "
-                           f"{'an Integer' if kind == 'Integer' else 'a Boolean'};"
+                           f"{'an ' + var.type if kind == 'Integer' else 'a Boolean'};"
                            f" {value!r} is not")
         return int(x)
-    raise FmuError(f"{owner}{var.name} has type {kind}; only Real, Integer and Boolean are "
-                   "set")
+    kinds = "Real, Integer and Boolean" if var.type in ("String", "Enumeration") else \
+        "Float64, Int32 and Boolean"
+    raise FmuError(f"{owner}{var.name} has type {var.type}; only {kinds} are set")
 
 
 def keeps_gil(md) -> bool:
@@ -72,7 +70,6 @@ class RawCalls(NamedTuple):
     do_step: object
 
 
-RAW_NAMES = ("fmi2GetReal", "fmi2SetReal", "fmi2DoStep")  # the fields of RawCalls, in order
 
 
 class FmuInstance:
@@ -97,6 +94,10 @@ class FmuInstance:
         the FMU logs only what it must; ours, messages at Discard or worse)."""
         fmu = fmu if isinstance(fmu, FmuFile) else FmuFile(fmu)
         library = fmu.load()
+        #: what the FMU's version does differently (:class:`~.versions.Fmi2`, ``Fmi3``)
+        self.api = api = fmu.api
+        self.sink = None  # FMI 3.0: the key of this instance's log messages
+        self.start_time = 0.0  # FMI 3.0: from setup(), for fmi3EnterInitializationMode
         self._own_book = logbook is None
         logbook = LogBook() if logbook is None else logbook
         self.name, self.file, self.logbook = name, fmu, logbook
@@ -104,20 +105,23 @@ class FmuInstance:
         # the shared library and functions, our own component
         self.slave = fmpy_private.instance_slave(library, name, fmi_logger)
         try:
-            self.slave.instantiate(loggingOn=logging_on, callbacks=logbook.callbacks)
+            api.instantiate(self, logging_on)
         except Exception as exc:
             log = "\n  ".join(logbook.of(name)) or "(no log lines)"
+            if self.sink is not None:
+                drop_sink(self.sink)
             if self._own_book:
                 logbook.close()
             raise FmuError(f"{name}: failed to instantiate {fmu.path.name}: {exc}\n  {log}") \
                 from exc
         f = fmpy_private.functions(self.slave)
-        loop = {n: f[n] for n in RAW_NAMES}
+        loop = {n: f[n] for n in api.raw_names}
         if keeps_gil(md):
             loop = {n: _holding_gil(fn) for n, fn in loop.items()}
         if fmi_logger is not None:
-            loop = {n: fmpy_private.logged(self.slave, n, f[n], loop[n]) for n in RAW_NAMES}
+            loop = {n: fmpy_private.logged(self.slave, n, f[n], loop[n]) for n in api.raw_names}
             f = {n: fmpy_private.logged(self.slave, n, fn) for n, fn in f.items()}
+        loop = api.raw(loop)  # by RAW_NAMES, in FMI 2.0's argument lists
         self._f = f
         #: every raw FMI function of this instance (fmpy's table; logged if asked), for callers
         #: that need the status itself, e.g. tests of the call sequence: ``fmi[name](c, ...)``
@@ -126,6 +130,8 @@ class FmuInstance:
         self.raw = RawCalls(*(loop[n] for n in RAW_NAMES))
         self.feedthrough = fmu.feedthrough()
         self.can_save = bool(md.coSimulation.canGetAndSetFMUstate)
+        #: the version's names of the master's get, set and step calls (for messages)
+        self.raw_names = api.raw_names
         self.alive = True
         self.fatal = False
         self._worst = 0  # the worst status checked since status_of began
@@ -190,8 +196,9 @@ class FmuInstance:
 
     # -- the FMI life cycle -----------------------------------------------------------------------
     def setup(self, start_time: float = 0.0, values: dict | None = None) -> None:
-        """fmi2SetupExperiment at ``start_time`` (s) and the start ``values`` by name."""
-        self.call("setupExperiment", start_time, None, start_time)
+        """fmi2SetupExperiment at ``start_time`` (s) (FMI 3.0 has no such call: the time is
+        kept for fmi3EnterInitializationMode) and the start ``values`` by name."""
+        self.api.setup(self, start_time)
         self.set_start(values or {})
 
     def initialize(self, start_time: float = 0.0, values: dict | None = None, *,
@@ -206,8 +213,9 @@ class FmuInstance:
         self.exit_initialization_mode(start_time)
 
     def enter_initialization_mode(self, t: float = 0.0) -> None:
-        """fmi2EnterInitializationMode (``t``, s: the time its messages name)."""
-        self.call("enterInitializationMode", t)
+        """fmi2EnterInitializationMode (``t``, s: the time its messages name); FMI 3.0:
+        fmi3EnterInitializationMode with the start time of :meth:`setup`."""
+        self.api.enter(self, t)
 
     def exit_initialization_mode(self, t: float = 0.0) -> None:
         """fmi2ExitInitializationMode (``t``, s: the time its messages name)."""
@@ -223,32 +231,33 @@ class FmuInstance:
 
     def do_step(self, t: float, h: float) -> None:
         """fmi2DoStep over [t, t + h] (s); FmuDiscard if the FMU refuses the step."""
-        self.check(self.raw.do_step(self.c, t, h, 1), f"fmi2DoStep({t:.9g}, {h:g})", t)
+        self.check(self.raw.do_step(self.c, t, h, 1), f"{self.raw_names[2]}({t:.9g}, {h:g})",
+                   t)
 
     # -- FMU state ----------------------------------------------------------------------------
     def get_state(self, t: float = 0.0):
         if not self.can_save:
             raise FmuError(f"{self.name} cannot save its state (canGetAndSetFMUstate=false)")
-        return self.call("getFMUstate", t)
+        return self.call(self.api.state_calls[0], t)
 
     def set_state(self, state, t: float = 0.0) -> None:
-        self.call("setFMUstate", t, state)
+        self.call(self.api.state_calls[1], t, state)
 
     def free_state(self, state) -> None:
         if not self.fatal:
-            self.call("freeFMUstate", 0.0, state)
+            self.call(self.api.state_calls[2], 0.0, state)
 
     def serialize(self, state, t: float = 0.0) -> bytes:
         """FMU state ``state`` (:meth:`get_state`) as bytes (fmi2SerializeFMUstate)."""
         self._can_serialize()
-        return self.call("serializeFMUstate", t, state)
+        return self.call(self.api.state_calls[3], t, state)
 
     def deserialize(self, blob: bytes, t: float = 0.0):
         """A new FMU state from the bytes of :meth:`serialize` (fmi2DeSerializeFMUstate), for
         :meth:`set_state` of this or another instance of the FMU; free it with
         :meth:`free_state`."""
         self._can_serialize()
-        return self.call("deSerializeFMUstate", t, blob)
+        return self.call(self.api.state_calls[4], t, blob)
 
     def _can_serialize(self) -> None:
         if not self.file.md.coSimulation.canSerializeFMUstate:
@@ -272,7 +281,7 @@ class FmuInstance:
         groups: dict[str, list[tuple[int, object]]] = {}
         for i, name in enumerate(names):
             v = self.variable(name)
-            groups.setdefault(v.type, []).append((i, v))
+            groups.setdefault(KINDS.get(v.type, v.type), []).append((i, v))
         return groups
 
     def set_values(self, values: dict, t: float = 0.0) -> None:
@@ -284,12 +293,13 @@ class FmuInstance:
         calls = []
         for kind, members in self._by_type(names).items():
             xs = [to_fmi(v, given[i], f"{self.name}.") for i, v in members]
-            ctype, setter, _ = _TYPES[kind]
+            ctype, setter, _ = self.api.types[kind]
             calls.append((setter, members, (ctype * len(xs))(*xs)))
         for setter, members, buf in calls:
             vrs = (ctypes.c_uint * len(members))(*[v.valueReference for _, v in members])
             what = "setting " + ", ".join(f"{names[i]}={given[i]!r}" for i, _ in members)
-            self.check(self._f[setter](self.c, vrs, len(members), buf), what, t)
+            self.check(self._f[setter](self.c, vrs, len(members), buf, *self._count(members)),
+                       what, t)
 
     def get_values(self, names, t: float = 0.0) -> list:
         """The values of ``names`` (float, int or bool by their FMI type; in their units):
@@ -297,19 +307,24 @@ class FmuInstance:
         names = list(names)
         groups = self._by_type(names)
         for kind, members in groups.items():
-            if kind not in _TYPES:
-                raise FmuError(f"{self.name}.{names[members[0][0]]} has type {kind}; only Real,"
-                               " Integer and Boolean are read")
+            if kind not in self.api.types:
+                raise FmuError(f"{self.name}.{names[members[0][0]]} has type {kind}; only Real "
+                               "(Float64), Integer (Int32) and Boolean are read")
         out: list = [None] * len(names)
         for kind, members in groups.items():
-            ctype, _, getter = _TYPES[kind]
+            ctype, _, getter = self.api.types[kind]
             vrs = (ctypes.c_uint * len(members))(*[v.valueReference for _, v in members])
             buf = (ctype * len(members))()
             what = "reading " + ", ".join(names[i] for i, _ in members)
-            self.check(self._f[getter](self.c, vrs, len(members), buf), what, t)
+            self.check(self._f[getter](self.c, vrs, len(members), buf, *self._count(members)),
+                       what, t)
             for (i, _), x in zip(members, buf, strict=True):
                 out[i] = bool(x) if kind == "Boolean" else x
         return out
+
+    def _count(self, members) -> tuple:
+        """FMI 3.0's trailing nValues of a get or set call (one value per scalar variable)."""
+        return (len(members),) if self.api.counts_values else ()
 
     @property
     def inputs(self) -> tuple[str, ...]:
@@ -357,10 +372,10 @@ class FmuInstance:
                 raise FmuError(f"{self.name}: [Error] {refused[-1]}")
 
     def get_real(self, vrs, buf, t: float) -> None:
-        self.check(self.raw.get_real(self.c, vrs, len(vrs), buf), "fmi2GetReal", t)
+        self.check(self.raw.get_real(self.c, vrs, len(vrs), buf), self.raw_names[0], t)
 
     def set_real(self, vrs, buf, t: float) -> None:
-        self.check(self.raw.set_real(self.c, vrs, len(vrs), buf), "fmi2SetReal", t)
+        self.check(self.raw.set_real(self.c, vrs, len(vrs), buf), self.raw_names[1], t)
 
     def free(self, *, unload: bool = False) -> None:
         """fmi2Terminate (a refusal ignored) and fmi2FreeInstance; an instance that answered
@@ -384,8 +399,7 @@ class FmuInstance:
             self.slave.terminate()
         except Exception:  # noqa: BLE001 - a failed FMU may refuse; we free it anyway
             pass
-        # fmi2FreeInstance only: fmpy's freeInstance() would also unload the library
-        self.slave.fmi2FreeInstance(self.c)
+        self.api.free_instance(self)
         self.file.live -= 1
 
     def __enter__(self) -> FmuInstance:

@@ -1,5 +1,5 @@
-"""FMU log messages, collected by instance: the one fmi2 logger callback of the process and the
-:class:`LogBook` it routes messages to."""
+"""FMU log messages, collected by instance: the one fmi2 logger callback of the process (and the
+one fmi3 logger callback), and the :class:`LogBook` they route messages to."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
     free,
 )
+from fmpy.fmi3 import fmi3LogMessageCallback
 from fmpy.logging import addLoggerProxy
 
 from .errors import STATUS
@@ -37,6 +38,17 @@ def _dispatch(env, instance_name, status, category, message):
 
 
 _LOGGER = fmi2CallbackLoggerTYPE(_dispatch)
+
+
+def _dispatch3(env, status, category, message):
+    # FMI 3.0 passes no instance name: every instance has a key of its own (instance_sink)
+    sink = _SINKS.get(env or 0)
+    if sink is not None:
+        sink(None, status, category, message)
+
+
+#: the fmi3 logger callback of every FMI 3.0 instance (one for the process, like _LOGGER)
+LOGGER3 = fmi3LogMessageCallback(_dispatch3)
 
 
 _ALLOCATE = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -61,6 +73,19 @@ def log_callbacks(sink) -> tuple[fmi2CallbackFunctions, int]:
 
 def drop_sink(key: int) -> None:
     _SINKS.pop(key, None)
+
+
+def instance_sink(book: LogBook, name: str) -> int:
+    """A key (an FMI 3.0 instanceEnvironment, for :data:`LOGGER3`) whose messages go to
+    ``book`` as instance ``name``'s; drop it with :func:`drop_sink`."""
+    key = next(_KEYS)
+    encoded = name.encode()
+
+    def sink(_instance, status, category, message):
+        book.add(encoded, status, category, message)
+
+    _SINKS[key] = sink
+    return key
 
 
 class LogBook:
