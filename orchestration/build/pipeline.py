@@ -1,7 +1,8 @@
 """``quadtrack build``: every FMU the project makes, and whether they are current.
 
-The block FMUs are built in a subprocess (fmus/build.py says why), the native C twins and their
-assembled FMU where gcc is found, then the assembled Python FMU ``QuadrotorTracking.fmu``.
+The block FMUs (FMI 2.0 and 3.0) are built in a subprocess (fmus/build.py says why), the native
+C twins and their assembled FMU where gcc is found, then the assembled Python FMU
+``QuadrotorTracking.fmu``.
 :func:`ensure_fmus` rebuilds when an FMU is missing or older than the code it packs.
 """
 
@@ -14,6 +15,7 @@ from pathlib import Path
 
 from quadtrack.contract.errors import RunError
 from quadtrack.fmus.blocks import entries
+from quadtrack.fmus.build import FMI_VERSIONS, fmu_filename
 from quadtrack.paths import BUILD_DIR, ROOT, SOURCE_DIRS
 
 from ..catalog import system_file
@@ -30,7 +32,8 @@ class BuildError(RunError):
 
 def expected_fmus() -> list[str]:
     """The names (without ``.fmu``) of every FMU :func:`build` makes on this machine."""
-    names = [f.name for f in entries()]
+    # the block FMUs of every FMI version (<Block>.fmu, <Block>3.fmu)
+    names = [fmu_filename(f.name, v).removesuffix(".fmu") for f in entries() for v in FMI_VERSIONS]
     if shutil.which("gcc"):  # the native twins (fmus/native/) and their assembled FMU
         from quadtrack.fmus.native.build import TWINS, TWINS3
 

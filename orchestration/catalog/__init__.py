@@ -33,7 +33,8 @@ def __dir__():
 __all__ = [
     "CASES", "CONTROLLERS", "ESTIMATOR", "FMU_SOURCE", "GRADES", "INITIAL", "SENSOR", "TARGETS",
     "TRUE_SOURCE", "TRUE_TARGET", "VARIATIONS", "Scenario", "all_scenarios", "case_suffix",
-    "components", "files", "flat", "grade_file", "is_shipped", "load", "native_all_text",
+    "components", "files", "flat", "fmi3_text", "grade_file", "is_shipped", "load",
+    "native_all_text",
     "native_system_file", "parameter_path", "parameter_sets", "run_scenario", "scenario",
     "scenario_system", "sensed_file", "sensed_name", "sensed_system", "shipped", "system_file",
     "system_path", "variation_files", "connections_by_name", "write",

@@ -7,6 +7,8 @@ Systems (short name = file name without ``.ssd``; :func:`shipped` lists them wit
   bound; ``pcstsm-aerial``, ``smc2-aerial``: the same with the aerial case;
 * ``pcstsm-native``: ``pcstsm`` with the plant's source its native C twin (fmus/native/);
   ``pcstsm-native-all``, ``smc2-native-all``: every block's source its native C twin;
+* ``pcstsm-fmi3``: ``pcstsm`` with every block's source its FMI 3.0 Python FMU
+  (``<Block>3.fmu``, docs/fmus.md);
 * ``pcstsm-sensed``, ``smc2-sensed`` (and ``-aerial``): the sensed systems of fmus/blocks.py
   (:mod:`.sensors`); ``pcstsm-sensed-native-all``: ``pcstsm-sensed`` with every block's source
   its native C twin (the sensor and the estimator included: no Python in the loop);
@@ -46,6 +48,7 @@ _VARIANT_LINE = {
     "": "",
     "native": ", the plant as its native C twin",
     "native-all": ", every block a native C twin (no Python in the loop)",
+    "fmi3": ", every block its FMI 3.0 Python FMU",
     "sensed": ", the target seen through a sensor and an estimator",
     "sensed-native-all": ", the target seen through a sensor and an estimator, every block a "
                          "native C twin (no Python in the loop)",
@@ -107,18 +110,33 @@ def _parameter_sets() -> dict[str, str]:
     return out
 
 
+def _swapped(text: str, blocks, stem) -> str:
+    """The system file ``text`` with the source of every component of ``blocks`` the FMU named
+    ``stem(block)`` (without ``.fmu``) instead of the block's own, nothing else changed."""
+    for b in blocks:
+        old = f'source="{FMU_SOURCE.format(b.name)}"'
+        new = f'source="{FMU_SOURCE.format(stem(b))}"'
+        if text.count(old) != 1:
+            raise ValueError(f"{b.name}: {text.count(old)} occurrences of {old}, expected 1")
+        text = text.replace(old, new)
+    return text
+
+
 def native_all_text(text: str, blocks) -> str:
     """The system file ``text`` with the source of every component of ``blocks`` its native
     twin's (fmus/native/), nothing else changed."""
     from quadtrack.fmus.native.build import TWIN_BY_NAME  # the twins' build, when writing only
 
-    for b in blocks:
-        old = f'source="{FMU_SOURCE.format(b.name)}"'
-        new = f'source="{FMU_SOURCE.format(TWIN_BY_NAME[b.name].model_identifier)}"'
-        if text.count(old) != 1:
-            raise ValueError(f"{b.name}: {text.count(old)} occurrences of {old}, expected 1")
-        text = text.replace(old, new)
-    return text
+    return _swapped(text, blocks, lambda b: TWIN_BY_NAME[b.name].model_identifier)
+
+
+def fmi3_text(text: str, blocks) -> str:
+    """The system file ``text`` with the source of every component of ``blocks`` its FMI 3.0
+    Python FMU (``<Block>3.fmu``), nothing else changed: the same variables, so the same
+    connectors, connections and parameter sets."""
+    from quadtrack.fmus.build import fmu_filename  # the FMU build's names, when writing only
+
+    return _swapped(text, blocks, lambda b: fmu_filename(b.name, 3).removesuffix(".fmu"))
 
 
 #: Vendor PID connections: (our output, PID input) per axis, and the torque it drives.
@@ -184,6 +202,8 @@ def _system_files() -> dict[str, str]:
     sensed = sensed_name("pcstsm", "ground")  # and the sensed one, the sensor's twin included
     blocks = [e.block for e in registry.system(sensed_system("pcstsm"))]
     out[f"{sensed}-native-all.ssd"] = native_all_text(out[f"{sensed}.ssd"], blocks)
+    out["pcstsm-fmi3.ssd"] = fmi3_text(out["pcstsm.ssd"], [e.block for e in
+                                                            registry.system("pcstsm")])
     out.update(_vendor_files())
     return out
 

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from quadtrack.contract.errors import UsageError
+from quadtrack.orchestration.fmi import KINDS
 
 
 class InputFileError(UsageError):
@@ -201,8 +202,9 @@ def _resolve(name: str, system):
     v = comps[comp].fmu.variables[var]
     if v.causality != "input":
         return f"{comp}.{var} is not an input (causality {v.causality})"
-    if v.type != "Real":
-        return f"{comp}.{var} is a {v.type} input; only Real inputs are driven from a file"
+    if KINDS.get(v.type) != "Real":
+        return (f"{comp}.{var} is a {v.type} input; only Real (Float64) inputs are driven from "
+                "a file")
     source = next((f"{s}.{o}" for i, s, o in comps[comp].inputs if i == var), None)
     if source is not None:
         return f"{comp}.{var} is connected (from {source}); only unconnected inputs are driven"

@@ -1,4 +1,7 @@
-"""Our co-simulation master over FMI 2.0 Co-Simulation FMUs (fmpy's low-level API).
+"""Our co-simulation master over FMI 2.0 and FMI 3.0 Co-Simulation FMUs, in any mix (fmpy's
+low-level API, through the one driver :class:`~quadtrack.orchestration.fmi.FmuInstance`, which
+gives an FMI 3.0 FMU's fmi3GetFloat64/fmi3SetFloat64/fmi3DoStep the argument lists of FMI 2.0's
+calls named below).
 
 :func:`simulate` runs a :class:`~.system.System` at a fixed communication step in the
 Gauss-Seidel or Jacobi scheme of :mod:`.schedule`, on the one time grid of :mod:`.grid`. Values
@@ -106,10 +109,10 @@ class Port:
         get_real, set_real, do_step = inst.raw
         if self.n_out:
             self.get = Call(get_real, inst.c, self.out_vrs, self.n_out, self.out_ptr, None,
-                            None, inst, "fmi2GetReal")
+                            None, inst, inst.raw_names[0])
         if self.n_in:
             self.set = Call(set_real, inst.c, self.in_vrs, self.n_in, self.in_buf,
-                            self.sources, self.in_view, inst, "fmi2SetReal")
+                            self.sources, self.in_view, inst, inst.raw_names[1])
         self.step = Step(do_step, inst.c, inst)
 
 
@@ -285,7 +288,7 @@ class Cosimulation:
                     if status == 2 and max_retries > 0:
                         self._retry(inst, k, t, step, max_retries)
                     else:
-                        inst.fail(f"fmi2DoStep({t:.9g}, {step:g})", status, t)
+                        inst.fail(f"{inst.raw_names[2]}({t:.9g}, {step:g})", status, t)
                 self.k = k + 1
         except (FmuError, OSError) as exc:
             raise MasterError(f"{self.system.name}: stopped at t={t:.9g} s: {exc}",
@@ -347,7 +350,7 @@ class Cosimulation:
         try:
             bad = self._advance(t, self.step)
             if bad is not None:
-                bad[0].fail(f"fmi2DoStep({t:.9g}, {self.step:g})", bad[1], t)
+                bad[0].fail(f"{bad[0].raw_names[2]}({t:.9g}, {self.step:g})", bad[1], t)
         except (FmuError, OSError) as exc:
             raise MasterError(f"{self.system.name}: step at t={t:.9g} s failed: {exc}") from exc
         self.k += 1
@@ -416,7 +419,7 @@ class Cosimulation:
         values), then cover [t, t + h] in 2, 4, ... 2**max_retries substeps, each with the full
         exchange. Returns when a level succeeds; raises FmuError with the last reason when
         none does. Only the communication points of the grid are recorded."""
-        what = f"fmi2DoStep({t:.9g}, {h:g})"
+        what = f"{inst.raw_names[2]}({t:.9g}, {h:g})"
         if self._no_retry is not None or self._ck is None:
             inst.fail(what, 2, t, note=f"no retry: {self._no_retry or 'no checkpoint'}")
         if inst.last_log_is_error():
@@ -440,7 +443,8 @@ class Cosimulation:
                 self._exchange(tj)
                 bad = self._advance(tj, self.step)
                 if bad is not None:
-                    bad[0].fail(f"fmi2DoStep({tj:.9g}, {self.step:g}) while replaying to "
+                    bad[0].fail(f"{bad[0].raw_names[2]}({tj:.9g}, {self.step:g}) while "
+                                f"replaying to "
                                 f"t={t:.9g} s (not deterministic?)", bad[1], tj)
             bad = None
             for m in range(n_sub):
@@ -455,7 +459,8 @@ class Cosimulation:
                 return
             failed, status = bad
             if status != 2 or failed.last_log_is_error():
-                failed.fail(f"fmi2DoStep({ts:.9g}, {h_sub:g}) (retry {level})", status, ts)
+                failed.fail(f"{failed.raw_names[2]}({ts:.9g}, {h_sub:g}) (retry {level})",
+                            status, ts)
         failed.fail(what, 2, t, note=f"still Discard after {max_retries} retries, the last "
                     f"with {2 ** max_retries} substeps of {h / 2 ** max_retries:g} s")
 

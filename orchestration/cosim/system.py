@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quadtrack.orchestration.fmi import FmuError, FmuFile, to_fmi
+from quadtrack.orchestration.fmi import KINDS, FmuError, FmuFile, to_fmi
 
 from .schedule import causal_order
 from .ssp import ComponentDesc, SystemDesc, SystemFileError, read_ssd
@@ -61,9 +61,10 @@ class System:
                 raise SystemFileError(f"{desc.path}: {text}: {se} has no variable {sc!r}")
             if vd is None:
                 raise SystemFileError(f"{desc.path}: {text}: {ee} has no variable {ec!r}")
-            if vs.type != vd.type or vs.type != "Real":
+            if KINDS.get(vs.type) != "Real" or KINDS.get(vd.type) != "Real":
+                # FMI 2.0's Real and FMI 3.0's Float64 are one kind: mixed systems connect them
                 raise SystemFileError(f"{desc.path}: {text}: type mismatch {vs.type} -> {vd.type}"
-                                      " (only Real signals are connected)")
+                                      " (only Real (Float64) signals are connected)")
             if vs.causality != "output":
                 raise SystemFileError(f"{desc.path}: {text}: {se}.{sc} has causality "
                                       f"{vs.causality}, not output")

@@ -14,11 +14,11 @@ from .archive import PLATFORM, FmuFile, check_archive, is_pythonfmu
 from .errors import STATUS, FmuDiscard, FmuError, FmuFatal, status_error
 from .instance import FmuInstance, RawCalls, keeps_gil, to_fmi
 from .logbook import LogBook, drop_sink, log_callbacks
-from .versions import RAW_NAMES, VERSIONS, Fmi2, Fmi3, api_of
+from .versions import KINDS, RAW_NAMES, VERSIONS, Fmi2, Fmi3, api_of
 
 __all__ = [
-    "PLATFORM", "RAW_NAMES", "STATUS", "VERSIONS", "Fmi2", "Fmi3", "FmuDiscard", "FmuError",
-    "FmuFatal", "FmuFile", "api_of",
-    "FmuInstance", "LogBook", "RawCalls", "check_archive", "drop_sink", "is_pythonfmu",
-    "keeps_gil", "log_callbacks", "status_error", "to_fmi",
+    "KINDS", "PLATFORM", "RAW_NAMES", "STATUS", "VERSIONS", "Fmi2", "Fmi3", "FmuDiscard",
+    "FmuError", "FmuFatal", "FmuFile", "FmuInstance", "LogBook", "RawCalls", "api_of",
+    "check_archive", "drop_sink", "is_pythonfmu", "keeps_gil", "log_callbacks", "status_error",
+    "to_fmi",
 ]
