@@ -367,3 +367,25 @@ def test_the_shipped_fmi3_system_is_pcstsm_with_fmi3_sources():
     for e in system("pcstsm"):
         want = want.replace(f"/{e.name}.fmu\"", f"/{e.name}3.fmu\"")
     assert texts["pcstsm-fmi3.ssd"] == want
+
+
+def test_the_fmi3_container_equals_our_master_bit_for_bit(systems, tmp_path):
+    """fmpy's container builds an FMI 3.0 FMU around the FMI 3.0 block FMUs
+    (QuadrotorTracking3.fmu): fmpy simulates it, and our master runs it as one FMU, with our
+    master's numbers over pcstsm.ssd."""
+    from quadtrack.orchestration.build import build_container
+    from quadtrack.orchestration.catalog import load
+
+    path = build_container(System.load(systems / "pcstsm-fmi3.ssd"),
+                           tmp_path / "QuadrotorTracking3.fmu", name="QuadrotorTracking3")
+    assert validate_fmu(str(path)) == []
+    f = FmuInstance("probe", path)
+    assert f.api is Fmi3 and f.file.md.modelName == "QuadrotorTracking3"
+    f.free()
+    ours = simulate(System.load(systems / "pcstsm.ssd"), 1.0)
+    res = fmpy.simulate_fmu(str(path), stop_time=1.0, output_interval=STEP)
+    as_one = simulate(load(path), 1.0)
+    assert len(res) == len(ours) == len(as_one) == 1001
+    for n in ours.names:
+        np.testing.assert_array_equal(res[n], ours[n], err_msg=n)
+        np.testing.assert_array_equal(as_one[n], ours[n], err_msg=n)

@@ -1,5 +1,7 @@
 """The assembled PC&STSM system as one FMU, ``QuadrotorTracking.fmu`` in the FMU folder: fmpy's
-container FMU around the block FMUs, built from the same SSP system file the master reads.
+container FMU around the block FMUs, built from the same SSP system file the master reads; and
+``QuadrotorTracking3.fmu``, an FMI 3.0 container around the FMI 3.0 block FMUs
+(``pcstsm-fmi3.ssd``), the same numbers bit for bit.
 
 The container's doStep copies each connection (get from the source FMU, set into the
 destination) in the order of its configuration, then steps every component. With our
@@ -48,6 +50,8 @@ from ..fmi import to_fmi
 
 NAME = "QuadrotorTracking"
 DEFAULT_OUT = BUILD_DIR / f"{NAME}.fmu"
+#: the FMI 3.0 container, of pcstsm-fmi3.ssd (every component an FMI 3.0 FMU)
+NAME3 = "QuadrotorTracking3"
 
 
 class NoCommonPlatform(RunError):
@@ -86,14 +90,19 @@ def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
                     stop_time: float = 20.0, name: str = NAME,
                     description: str | None = None) -> Path:
     """Write the container FMU of ``system`` to ``out`` (model name ``name``), with the
-    container library of the components' common platforms only; returns its path."""
+    container library of the components' common platforms only; returns its path. An FMI 3.0
+    container when every component is an FMI 3.0 FMU (fmpy's container runs either version's
+    components), else FMI 2.0."""
+    fmi3 = all(c.fmu.api.version == "3.0" for c in system.components.values())
+    real, integer = ("Float64", "Int32") if fmi3 else ("Real", "Integer")
     components = {}
     for cname in system.order:  # (not `name`: that is the container's model name)
         c = system.components[cname]
         components[cname] = CComponent(name=cname, filename=c.fmu.path,
                                        modelDescription=c.fmu.md)
-    variables = [ModelVariable(type="Real", variability="continuous", causality="independent",
-                               name="time", description="simulation time")]
+    variables = [ModelVariable(type=real, variability="continuous", causality="independent",
+                               name="time", description="simulation time",
+                               unit="s" if fmi3 else None)]
     mappings = {}
     outputs = []
     # an output two components have (a sensed system's target_*) is named Component.variable,
@@ -103,17 +112,19 @@ def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
         comp = system.components[cname]
         for v in comp.fmu.md.modelVariables:
             if v.causality == "parameter":
-                cv = ModelVariable(type=v.type, variability="fixed", causality="parameter",
+                cv = ModelVariable(type={"Real": real, "Float64": real, "Integer": integer,
+                                         "Int32": integer}.get(v.type, v.type),
+                                   variability="fixed", causality="parameter",
                                    name=f"{cname}.{v.name}", start=_values(system, comp, v),
                                    description=v.description, initial="exact")
             elif v.causality == "output":
-                cv = ModelVariable(type="Real", variability="continuous", causality="output",
+                cv = ModelVariable(type=real, variability="continuous", causality="output",
                                    name=column[(cname, v.name)], description=v.description,
                                    initial="calculated")
                 outputs.append(cv)
             else:
                 continue
-            if v.type == "Real" and v.unit:
+            if v.type in ("Real", "Float64") and v.unit:
                 cv.unit = v.unit
             variables.append(cv)
             mappings[cv] = [(components[cname], v)]
@@ -126,7 +137,8 @@ def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
             vd = attrs.evolve(system.components[ee].fmu.variables[ec], type="Float64")
             connections.append(CConnection(components[se], [vs], components[ee], [vd]))
     md = ModelDescription(
-        fmiVersion="2.0", modelName=name, instantiationToken=f"{{{uuid.uuid4()}}}",
+        fmiVersion="3.0" if fmi3 else "2.0", modelName=name,
+        instantiationToken=f"{{{uuid.uuid4()}}}",
         description=description or "PC&STSM quadrotor target tracking: target, disturbance, "
                                    "plant, APF&PC and STSM FMUs in one container (Gauss-Seidel, "
                                    "fixed step)",

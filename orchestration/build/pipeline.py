@@ -1,8 +1,8 @@
 """``quadtrack build``: every FMU the project makes, and whether they are current.
 
 The block FMUs (FMI 2.0 and 3.0) are built in a subprocess (fmus/build.py says why), the native
-C twins and their assembled FMU where gcc is found, then the assembled Python FMU
-``QuadrotorTracking.fmu``.
+C twins and their assembled FMU where gcc is found, then the assembled Python FMUs
+``QuadrotorTracking.fmu`` (FMI 2.0) and ``QuadrotorTracking3.fmu`` (FMI 3.0).
 :func:`ensure_fmus` rebuilds when an FMU is missing or older than the code it packs.
 """
 
@@ -18,9 +18,10 @@ from quadtrack.fmus.blocks import entries
 from quadtrack.fmus.build import FMI_VERSIONS, fmu_filename
 from quadtrack.paths import BUILD_DIR, ROOT, SOURCE_DIRS
 
-from ..catalog import system_file
+from ..catalog import system_file, system_path
 from ..cosim import System
 from .container import NAME as CONTAINER
+from .container import NAME3 as CONTAINER3
 from .container import build_container
 from .native import NAME as NATIVE_CONTAINER
 from .native import build_native_container
@@ -38,7 +39,7 @@ def expected_fmus() -> list[str]:
         from quadtrack.fmus.native.build import TWINS, TWINS3
 
         names += [t.model_identifier for t in (*TWINS, *TWINS3)] + [NATIVE_CONTAINER]
-    return names + [CONTAINER]
+    return names + [CONTAINER, CONTAINER3]
 
 
 def fmus_stale(dest: Path = BUILD_DIR) -> bool:
@@ -77,6 +78,8 @@ def build(dest: Path = BUILD_DIR, quiet: bool = False) -> list[Path]:
               f"{NATIVE_CONTAINER}.fmu")
     system = System.load(system_file("pcstsm", "ground"), fmu_dir=dest)
     built.append(build_container(system, dest / f"{CONTAINER}.fmu"))
+    system3 = System.load(system_path("pcstsm-fmi3"), fmu_dir=dest)
+    built.append(build_container(system3, dest / f"{CONTAINER3}.fmu", name=CONTAINER3))
     if not quiet:
         for path in built:
             print(f"built {path}")
