@@ -1,8 +1,9 @@
 """``quadtrack``: the command line of the project (conventions follow fmpy's CLI).
 
     quadtrack build                  build every FMU (block FMUs, native twins, assembled FMUs)
-    quadtrack simulate SYSTEM        run a system (short name or .ssd) with our master, write a CSV
+    quadtrack simulate SYSTEM        run a system (short name, .ssd or .ssp) with our master
     quadtrack simulate MODEL.fmu     run one FMU on its own (same master, same options)
+    quadtrack export-ssp SYSTEM X.ssp  the system, its FMUs and parameter sets as one SSP package
     quadtrack systems                the shipped systems (short names) and parameter sets
     quadtrack reproduce              every paper scenario; tables, figures and report into out/
     quadtrack linearize              python-control checks of the inner and outer loops
@@ -66,7 +67,8 @@ def _simulate_parser(sub) -> None:
                        description="Options follow `fmpy simulate` (README.md lists them).")
     p.add_argument("system",
                    help="a shipped system's short name (quadtrack systems lists them), a system "
-                        "structure file (.ssd), or one FMU (.fmu) run on its own")
+                        "structure file (.ssd), an SSP package (.ssp), or one FMU (.fmu) run "
+                        "on its own")
     p.add_argument("--parameters", nargs="*", metavar="SSV",
                    help="parameter sets applied in order (systems only): shipped short names "
                         "(heavy, sensor-poor, ...) or .ssv files")
@@ -97,6 +99,26 @@ def _simulate_parser(sub) -> None:
                    help="retry a step an FMU discards with h/2, h/4, ... up to N times "
                    f"(default {MAX_RETRIES}; 0: stop at the first Discard)")
     p.set_defaults(func="simulate:cmd_simulate")
+
+
+def _export_parser(sub) -> None:
+    """``quadtrack export-ssp``: a system and everything it needs as one ``.ssp`` file."""
+    p = sub.add_parser("export-ssp", help="write a system as a self-contained SSP package",
+                       description="The system's FMUs, its parameter values (as component "
+                                   "parameter sets) and a DefaultExperiment in one SSP 1.0 "
+                                   "package; `quadtrack simulate OUT.ssp` runs it.")
+    p.add_argument("system", help="a shipped system's short name, an .ssd, an .ssp or an .fmu")
+    p.add_argument("out", type=Path, help="the package to write (.ssp)")
+    p.add_argument("--parameters", nargs="*", metavar="SSV",
+                   help="parameter sets applied in order before the export (short names or "
+                        ".ssv files)")
+    p.add_argument("--start-values", nargs="+", action="append", metavar="NAME VALUE",
+                   help="Component.name VALUE pairs applied on top; repeatable")
+    p.add_argument("--start-time", type=_finite, default=0.0,
+                   help="the DefaultExperiment's start time, s (default 0)")
+    p.add_argument("--stop-time", type=_positive, default=20.0,
+                   help="the DefaultExperiment's stop time, s (default 20)")
+    p.set_defaults(func="export:cmd_export_ssp")
 
 
 def _campaign_parsers(sub) -> None:
@@ -132,6 +154,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--dest", default=str(BUILD_DIR), help=f"output folder (default {BUILD_DIR})")
     p.set_defaults(func="tools:cmd_build")
     _simulate_parser(sub)
+    _export_parser(sub)
 
     p = sub.add_parser("reproduce", help="every paper scenario: tables, figures, report")
     p.add_argument("--out", default="out", help="output folder (default out/)")

@@ -26,7 +26,7 @@ from ..cosim import (
 )
 from . import EXIT_FAILED
 
-INPUT_SUFFIXES = (".ssd", ".ssv", ".fmu")
+INPUT_SUFFIXES = (".ssd", ".ssv", ".ssp", ".fmu")
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + the signal, as a shell has it
 
 

@@ -1,6 +1,8 @@
 """Co-simulation: systems, the one time grid, the master, the in-process runner, and results.
 
-* :mod:`.ssp`: reading ``.ssd``/``.ssv`` files, and the one writer of system files;
+* :mod:`.ssp`: reading ``.ssd``/``.ssv`` files and ``.ssp`` packages, and the one writer of
+  system files;
+* :mod:`.package`: writing a system as a self-contained ``.ssp`` package, and its schema check;
 * :mod:`.system`: :class:`System`, a system checked before it runs;
 * :mod:`.schedule`: the Gauss-Seidel and Jacobi schemes and the causal order;
 * :mod:`.grid`: the one time grid of both routes;
@@ -18,7 +20,7 @@ import importlib
 #: the submodules, searched in this order for a name first used, so that importing the package
 #: costs nothing and the in-process route never loads the FMI layer (fmpy)
 _MODULES = ("errors", "grid", "schedule", "results", "inputs", "stop", "ssp", "inprocess", "routes",
-            "system", "master")
+            "system", "master", "package")
 _MISSING = object()
 
 
@@ -40,8 +42,9 @@ def __dir__():
 __all__ = [
     "MAX_RECORD_BYTES", "MAX_RETRIES", "MODES", "ROUTES", "Component", "ComponentDesc",
     "Cosimulation", "GridError", "InputFile", "InputFileError", "Interrupted", "MasterError",
-    "Models", "Results", "SimulationError", "StopRequest", "System", "SystemDesc",
-    "SystemFileError", "causal_order", "check_mode", "check_record_size", "check_route",
-    "grid_time", "is_recorded", "partial_path", "read_ssd", "read_ssv", "run",
-    "simulate", "stop_on_signals", "time_grid", "write_atomic",
+    "Models", "PackageError", "Results", "SimulationError", "StopRequest", "System",
+    "SystemDesc", "SystemFileError", "causal_order", "check_mode", "check_record_size",
+    "check_route", "export_ssp", "grid_time", "is_recorded", "package_ssd", "partial_path",
+    "read_ssd", "read_ssv", "run", "schema_problems", "simulate", "stop_on_signals",
+    "time_grid", "write_atomic",
 ]

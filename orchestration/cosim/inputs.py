@@ -25,7 +25,6 @@ from pathlib import Path
 import numpy as np
 
 from quadtrack.contract.errors import UsageError
-from quadtrack.orchestration.fmi import KINDS
 
 
 class InputFileError(UsageError):
@@ -202,6 +201,8 @@ def _resolve(name: str, system):
     v = comps[comp].fmu.variables[var]
     if v.causality != "input":
         return f"{comp}.{var} is not an input (causality {v.causality})"
+    from quadtrack.orchestration.fmi import KINDS  # a System's FMUs: the FMI layer is loaded
+
     if KINDS.get(v.type) != "Real":
         return (f"{comp}.{var} is a {v.type} input; only Real (Float64) inputs are driven from "
                 "a file")

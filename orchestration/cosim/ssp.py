@@ -1,5 +1,6 @@
-"""SSP 1.0 system structure files: read ``.ssd`` (components, connections, parameter bindings)
-and ``.ssv`` (parameter sets), and write the ones the repository keeps.
+"""SSP 1.0 system structure files: read ``.ssd`` (components, connections, parameter bindings),
+``.ssv`` (parameter sets) and ``.ssp`` packages (a zip of ``SystemStructure.ssd`` and its
+resources, :mod:`.package` writes them), and write the ones the repository keeps.
 
 A system file names each component's FMU (``source``, relative to the .ssd), its parameter
 values (inline ``ssv:ParameterValues`` or a bound ``.ssv`` file) and its connections. The
@@ -12,6 +13,7 @@ whose ports follow the contract means editing its component's ``source`` only.""
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -64,6 +66,29 @@ class SystemDesc:
 
 def _q(prefix: str, tag: str) -> str:
     return f"{{{NS[prefix]}}}{tag}"
+
+
+#: the system structure file of an SSP package, at the root of its zip
+PACKAGE_SSD = "SystemStructure.ssd"
+
+
+def package_ssd(path) -> Path:
+    """The ``SystemStructure.ssd`` of the SSP package ``path`` (a ``.ssp`` zip), extracted
+    once per process into a folder removed at exit; its ``source`` paths are relative to it.
+    SystemFileError if ``path`` is not a zip or has no ``SystemStructure.ssd``."""
+    from quadtrack.orchestration.fmi import FmuError, extracted  # FMI layer: packages only
+
+    path = Path(path)
+    if not path.is_file():
+        raise SystemFileError(f"{path} does not exist")
+    try:
+        with zipfile.ZipFile(path) as z:
+            if PACKAGE_SSD not in z.namelist():
+                raise SystemFileError(f"{path}: an SSP package without {PACKAGE_SSD} at its "
+                                      "root")
+        return extracted(path, "quadtrack_ssp_") / PACKAGE_SSD
+    except (zipfile.BadZipFile, OSError, FmuError) as exc:
+        raise SystemFileError(f"{path}: not a readable SSP package ({exc})") from exc
 
 
 def _parse(path: Path) -> ET.Element:
@@ -122,7 +147,8 @@ def _bindings(node: ET.Element, base: Path, where: str) -> dict[str, float]:
 
 
 def read_ssd(path, parameter_sets=(), fmu_dir=None) -> SystemDesc:
-    """Parse a system file, then apply the ``.ssv`` files in ``parameter_sets`` in order.
+    """Parse a system file (``.ssd``, or the ``SystemStructure.ssd`` of an ``.ssp`` package),
+    then apply the ``.ssv`` files in ``parameter_sets`` in order.
 
     ``fmu_dir``: take every component's FMU from this folder (by file name) instead of the
     path the file gives (e.g. FMUs built elsewhere).
@@ -132,6 +158,8 @@ def read_ssd(path, parameter_sets=(), fmu_dir=None) -> SystemDesc:
     FMU files and their variables exist is checked by the master when it loads them.)
     """
     path = Path(path)
+    if path.suffix.lower() == ".ssp":
+        path = package_ssd(path)
     root = _parse(path)
     if root.tag != _q("ssd", "SystemStructureDescription"):
         raise SystemFileError(
@@ -192,9 +220,12 @@ def ssv_text(name: str, values: dict[str, float]) -> str:
     return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
 
 
-def ssd_text(name: str, components, connections, bound_ssv: str | None = None) -> str:
+def ssd_text(name: str, components, connections, bound_ssv: str | None = None,
+             default_experiment: tuple[float, float] | None = None) -> str:
     """An .ssd for ``components`` [(name, source, {connector: (kind, type)}, params)] and
-    ``connections`` [(se, sc, ee, ec)], optionally binding a system-level .ssv file."""
+    ``connections`` [(se, sc, ee, ec)], optionally binding a system-level .ssv file.
+    ``params``: ``{name: value}`` bound inline, or the path of an ``.ssv`` file (relative to
+    the .ssd) bound to the component. ``default_experiment``: (start, stop) time in s."""
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=name)
     system = ET.SubElement(root, _q("ssd", "System"), name=name)
     if bound_ssv:
@@ -208,7 +239,10 @@ def ssd_text(name: str, components, connections, bound_ssv: str | None = None) -
         for conn, (kind, typ) in connectors.items():
             k = ET.SubElement(cs, _q("ssd", "Connector"), name=conn, kind=kind)
             ET.SubElement(k, _q("ssc", typ))
-        if params:
+        if isinstance(params, str):  # a parameter set file of this component's
+            pb = ET.SubElement(c, _q("ssd", "ParameterBindings"))
+            ET.SubElement(pb, _q("ssd", "ParameterBinding"), source=params)
+        elif params:
             pb = ET.SubElement(c, _q("ssd", "ParameterBindings"))
             b = ET.SubElement(pb, _q("ssd", "ParameterBinding"))
             pv = ET.SubElement(b, _q("ssd", "ParameterValues"))
@@ -217,5 +251,9 @@ def ssd_text(name: str, components, connections, bound_ssv: str | None = None) -
     for se, sc, ee, ec in connections:
         ET.SubElement(conns, _q("ssd", "Connection"), startElement=se, startConnector=sc,
                       endElement=ee, endConnector=ec)
+    if default_experiment is not None:
+        start, stop = default_experiment
+        ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(float(start)),
+                      stopTime=repr(float(stop)))
     ET.indent(root)
     return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"

@@ -10,7 +10,7 @@
 * :mod:`.fmpy_private`: the only module that touches fmpy's private API.
 """
 
-from .archive import PLATFORM, FmuFile, check_archive, is_pythonfmu
+from .archive import PLATFORM, FmuFile, check_archive, extracted, is_pythonfmu
 from .errors import STATUS, FmuDiscard, FmuError, FmuFatal, status_error
 from .instance import FmuInstance, RawCalls, keeps_gil, to_fmi
 from .logbook import LogBook, drop_sink, log_callbacks
@@ -19,6 +19,6 @@ from .versions import KINDS, RAW_NAMES, VERSIONS, Fmi2, Fmi3, api_of
 __all__ = [
     "KINDS", "PLATFORM", "RAW_NAMES", "STATUS", "VERSIONS", "Fmi2", "Fmi3", "FmuDiscard",
     "FmuError", "FmuFatal", "FmuFile", "FmuInstance", "LogBook", "RawCalls", "api_of",
-    "check_archive", "drop_sink", "is_pythonfmu", "keeps_gil", "log_callbacks", "status_error",
-    "to_fmi",
+    "check_archive", "drop_sink", "extracted", "is_pythonfmu", "keeps_gil", "log_callbacks",
+    "status_error", "to_fmi",
 ]

@@ -58,6 +58,21 @@ def _ascii_dir(prefix: str) -> Path:
     return d
 
 
+def extracted(path: Path, prefix: str = "quadtrack_fmu_") -> Path:
+    """The folder this process extracted the zip archive ``path`` (an FMU, an SSP package) into:
+    extracted at the first call for this version of the file (its path, time and size), kept,
+    and removed when the process ends (:func:`_remember`). A plain ASCII temporary folder
+    named ``prefix...``."""
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    d = _EXTRACTED.get(key)
+    if d is None or not d.is_dir():
+        d = _ascii_dir(prefix)
+        extract(str(path), str(d))
+        _remember(key, d)
+    return d
+
+
 def is_pythonfmu(md) -> bool:
     return (md.generationTool or "").lower().startswith("pythonfmu")
 
@@ -207,14 +222,7 @@ class FmuFile:
     @property
     def unzipdir(self) -> Path:
         if self._dir is None:
-            st = self.path.stat()
-            key = (str(self.path.resolve()), st.st_mtime_ns, st.st_size)
-            d = _EXTRACTED.get(key)
-            if d is None or not d.is_dir():
-                d = _ascii_dir("quadtrack_fmu_")
-                extract(str(self.path), str(d))
-                _remember(key, d)
-            self._dir = d
+            self._dir = extracted(self.path)
         return self._dir
 
     def load(self) -> FMU2Slave | FMU3Slave:

@@ -1,0 +1,38 @@
+"""``quadtrack export-ssp SYSTEM OUT.ssp``: a system as a self-contained SSP package."""
+
+from __future__ import annotations
+
+from quadtrack.contract.errors import UsageError
+
+from ..build import ensure_fmus
+from ..catalog import is_shipped, load, parameter_path, system_path
+from ..cosim import export_ssp
+from .simulate import start_value_pairs
+
+
+def cmd_export_ssp(args) -> int:
+    """Load the system as ``quadtrack simulate`` does (short name, .ssd, .ssp or .fmu; the
+    parameter sets and start values applied), then write it with its FMUs and parameter sets
+    into ``args.out`` (:func:`~quadtrack.orchestration.cosim.package.export_ssp`)."""
+    path = system_path(args.system)
+    sets = [parameter_path(p) for p in args.parameters or []]
+    start = start_value_pairs(args.start_values)
+    out = args.out
+    if out.suffix.lower() != ".ssp":
+        raise UsageError(f"{out}: the package must be a .ssp file")
+    if out.is_dir():
+        raise UsageError(f"{out} is a folder")
+    if not out.parent.is_dir():
+        raise UsageError(f"{out}: {out.parent} does not exist")
+    if out.exists() and out.samefile(path):
+        raise UsageError(f"{out} is the package it would be written from")
+    if is_shipped(path):
+        ensure_fmus()
+    system = load(path, sets, start)
+    out = export_ssp(system, out, start_time=args.start_time, stop_time=args.stop_time)
+    n_fmus = len({c.fmu.path for c in system.components.values()})
+    n_values = sum(len(c.parameters) for c in system.components.values())
+    print(f"wrote {out}: {system.name}, {len(system.components)} components, {n_fmus} FMUs, "
+          f"{n_values} parameter values, default experiment {args.start_time:g} to "
+          f"{args.stop_time:g} s")
+    return 0
