@@ -32,7 +32,8 @@ def cmd_export_ssp(args) -> int:
     out = export_ssp(system, out, start_time=args.start_time, stop_time=args.stop_time)
     n_fmus = len({c.fmu.path for c in system.components.values()})
     n_values = sum(len(c.parameters) for c in system.components.values())
-    print(f"wrote {out}: {system.name}, {len(system.components)} components, {n_fmus} FMUs, "
-          f"{n_values} parameter values, default experiment {args.start_time:g} to "
-          f"{args.stop_time:g} s")
+    n_comps = len(system.components)
+    print(f"wrote {out}: {system.name}, {n_comps} component{'s' * (n_comps != 1)}, {n_fmus} "
+          f"FMU{'s' * (n_fmus != 1)}, {n_values} parameter value{'s' * (n_values != 1)}, "
+          f"default experiment {args.start_time:g} to {args.stop_time:g} s")
     return 0

@@ -247,8 +247,8 @@ def ssd_text(name: str, components, connections, bound_ssv: str | None = None,
             b = ET.SubElement(pb, _q("ssd", "ParameterBinding"))
             pv = ET.SubElement(b, _q("ssd", "ParameterValues"))
             _param_set(pv, f"{cname}-parameters", params)
-    conns = ET.SubElement(system, _q("ssd", "Connections"))
-    for se, sc, ee, ec in connections:
+    conns = ET.SubElement(system, _q("ssd", "Connections")) if connections else None
+    for se, sc, ee, ec in connections:  # (an empty Connections element is not SSP 1.0)
         ET.SubElement(conns, _q("ssd", "Connection"), startElement=se, startConnector=sc,
                       endElement=ee, endConnector=ec)
     if default_experiment is not None:
