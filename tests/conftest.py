@@ -62,6 +62,17 @@ def container_fmu(fmu_dir) -> Path:
 
 
 @pytest.fixture(scope="session")
+def container3_fmu(fmu_dir) -> Path:
+    """QuadrotorTracking3.fmu, the FMI 3.0 container of the session's FMI 3.0 block FMUs."""
+    from quadtrack.orchestration.build.container import NAME3, build_container
+    from quadtrack.orchestration.catalog import system_path
+    from quadtrack.orchestration.cosim import System
+
+    system = System.load(system_path("pcstsm-fmi3"), fmu_dir=fmu_dir)
+    return build_container(system, fmu_dir / f"{NAME3}.fmu", name=NAME3)
+
+
+@pytest.fixture(scope="session")
 def systems(fmu_dir, tmp_path_factory) -> Path:
     """orchestration/systems/ copied, every component's source pointing into ``fmu_dir``."""
     from quadtrack.paths import SYSTEMS_DIR

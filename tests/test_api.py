@@ -16,7 +16,7 @@ from quadtrack.orchestration.cosim import System, simulate
 
 
 @pytest.fixture(scope="session")
-def home(fmu_dir, twins_dir, container_fmu, tmp_path_factory):
+def home(fmu_dir, twins_dir, container_fmu, container3_fmu, tmp_path_factory):
     """A QUADTRACK_HOME whose FMU folder holds every FMU of the session's builds (links), as
     `quadtrack build` would have left it: nothing is rebuilt."""
     from quadtrack.orchestration.build import build_native_container, expected_fmus
@@ -28,7 +28,7 @@ def home(fmu_dir, twins_dir, container_fmu, tmp_path_factory):
         for f in folder.iterdir():
             if not (d / "fmus" / f.name).exists():
                 (d / "fmus" / f.name).symlink_to(f)
-    assert native.exists() and container_fmu.exists()
+    assert native.exists() and container_fmu.exists() and container3_fmu.exists()
     missing = [n for n in expected_fmus() if not (d / "fmus" / f"{n}.fmu").exists()]
     assert not missing, missing
     return d

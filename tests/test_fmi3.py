@@ -369,15 +369,13 @@ def test_the_shipped_fmi3_system_is_pcstsm_with_fmi3_sources():
     assert texts["pcstsm-fmi3.ssd"] == want
 
 
-def test_the_fmi3_container_equals_our_master_bit_for_bit(systems, tmp_path):
+def test_the_fmi3_container_equals_our_master_bit_for_bit(systems, container3_fmu):
     """fmpy's container builds an FMI 3.0 FMU around the FMI 3.0 block FMUs
-    (QuadrotorTracking3.fmu): fmpy simulates it, and our master runs it as one FMU, with our
-    master's numbers over pcstsm.ssd."""
-    from quadtrack.orchestration.build import build_container
+    (QuadrotorTracking3.fmu, as `quadtrack build` does): fmpy simulates it, and our master runs
+    it as one FMU, with our master's numbers over pcstsm.ssd."""
     from quadtrack.orchestration.catalog import load
 
-    path = build_container(System.load(systems / "pcstsm-fmi3.ssd"),
-                           tmp_path / "QuadrotorTracking3.fmu", name="QuadrotorTracking3")
+    path = container3_fmu
     assert validate_fmu(str(path)) == []
     f = FmuInstance("probe", path)
     assert f.api is Fmi3 and f.file.md.modelName == "QuadrotorTracking3"
