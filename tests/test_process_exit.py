@@ -108,13 +108,14 @@ def test_assembled_fmu_unknown_start_value_name_is_an_error(container_fmu, tmp_p
 
 
 CORRUPT_STATE = textwrap.dedent("""
-    # a garbage serialized state into every block FMU, then reset, step, free and exit
+    # a garbage serialized state into every block FMU (FMI 2.0 and 3.0), then reset, step,
+    # free and exit
     import sys
     from pathlib import Path
     from quadtrack.orchestration.fmi import FmuInstance
     ERROR = 3
     for fmu in sorted(Path(sys.argv[1]).glob("*.fmu")):
-        if fmu.stem.endswith("C") or fmu.stem == "QuadrotorTracking":
+        if fmu.stem.endswith("C") or fmu.stem.startswith("QuadrotorTracking"):  # containers
             continue
         inst = FmuInstance("garbage", fmu)
         inst.initialize()

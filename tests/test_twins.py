@@ -632,12 +632,13 @@ def test_quadtrack_build_skips_the_twins_without_gcc(tmp_path, monkeypatch, caps
     real_which = shutil.which
     monkeypatch.setattr(pipeline.shutil, "which",
                         lambda name, *a, **k: None if name == "gcc" else real_which(name, *a, **k))
-    assert [p.name for p in pipeline.build(tmp_path)] == ["QuadrotorTracking.fmu"]
+    assert [p.name for p in pipeline.build(tmp_path)] == ["QuadrotorTracking.fmu",
+                                                          "QuadrotorTracking3.fmu"]
     out = capsys.readouterr().out
     assert ("no gcc: skipped the native twins (<Block>C.fmu, <Block>C3.fmu) and "
             "QuadrotorTrackingNative.fmu") in out
     built = {p.name for p in tmp_path.glob("*.fmu")}
-    assert "QuadrotorTracking.fmu" in built and "QuadrotorPlant.fmu" in built
+    assert {"QuadrotorTracking.fmu", "QuadrotorPlant.fmu", "QuadrotorPlant3.fmu"} <= built
     assert not [n for n in built if n.endswith(("C.fmu", "C3.fmu")) or "Native" in n], built
 
 
