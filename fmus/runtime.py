@@ -450,7 +450,7 @@ class BlockSlave:
             return False
         if note:  # completed, with a warning (a controller that has not started yet)
             self.log(f"{self.block.name} '{self.instance_name}' at t={current_time:.9g} s: "
-                     f"{note}", Fmi2Status.warning)
+                     f"{note}", self.Status.warning)
         self.stepped = True
         self.time = current_time + step_size
         self.cache_valid = False
