@@ -230,9 +230,9 @@ print(json.dumps({n: [float(x) for x in r[n]] for n in r.dtype.names}))
 def test_fmpy_simulate_ssp_runs_the_package(package, tmp_path):
     """fmpy's SSP master (a Jacobi loop that starts every input at 0 and records after each
     step) runs the package: the heavy quadrotor reaches the stand-off distance as ours does.
-    Until the controllers give defined outputs for the zeros of initialization (issue 23,
-    the start-up fix of the twins' branch) fmpy stops at t = 0 with the APF&PC's Discard at
-    rho = 0: the test says so (xfail) for that reason alone and fails for any other."""
+    It needs controllers that give defined outputs for the zeros of initialization (issue 23's
+    start-up fix): without them fmpy stops at t = 0 with the APF&PC's Discard at rho = 0,
+    which the test reports as that known cause (xfail), any other failure as a failure."""
     import json
 
     system, path = package
@@ -246,7 +246,7 @@ def test_fmpy_simulate_ssp_runs_the_package(package, tmp_path):
         if "fmi2DoStep failed with status 2" in out["error"] and \
                 "rho=0.0: the quadrotor is at the target" in proc.stdout + proc.stderr:
             pytest.xfail("fmpy's simulate_ssp passes zeros in initialization and the APF&PC "
-                         "answers Discard at rho = 0 (the start-up fix is on the twins' branch)")
+                         "answers Discard at rho = 0 (no start-up fix)")
         pytest.fail(out["error"])
     ours = simulate(system, 3.0, H, mode="jacobi")
     d = np.sqrt(sum((np.array(out[f"QuadrotorPlant.{q}"]) - np.array(out[f"TargetTrajectory."
