@@ -1,7 +1,8 @@
 """``quadtrack build``: every FMU the project makes, and whether they are current.
 
-The block FMUs are built in a subprocess (fmus/build.py says why), the native C twins and their
-assembled FMU where gcc is found, then the assembled Python FMU ``QuadrotorTracking.fmu``.
+The block FMUs (FMI 2.0 and 3.0) are built in a subprocess (fmus/build.py says why), the native
+C twins and their assembled FMU where gcc is found, then the assembled Python FMUs
+``QuadrotorTracking.fmu`` (FMI 2.0) and ``QuadrotorTracking3.fmu`` (FMI 3.0).
 :func:`ensure_fmus` rebuilds when an FMU is missing or older than the code it packs.
 """
 
@@ -14,11 +15,13 @@ from pathlib import Path
 
 from quadtrack.contract.errors import RunError
 from quadtrack.fmus.blocks import entries
+from quadtrack.fmus.build import FMI_VERSIONS, fmu_filename
 from quadtrack.paths import BUILD_DIR, ROOT, SOURCE_DIRS
 
-from ..catalog import system_file
+from ..catalog import system_file, system_path
 from ..cosim import System
 from .container import NAME as CONTAINER
+from .container import NAME3 as CONTAINER3
 from .container import build_container
 from .native import NAME as NATIVE_CONTAINER
 from .native import build_native_container
@@ -30,12 +33,13 @@ class BuildError(RunError):
 
 def expected_fmus() -> list[str]:
     """The names (without ``.fmu``) of every FMU :func:`build` makes on this machine."""
-    names = [f.name for f in entries()]
+    # the block FMUs of every FMI version (<Block>.fmu, <Block>3.fmu)
+    names = [fmu_filename(f.name, v).removesuffix(".fmu") for f in entries() for v in FMI_VERSIONS]
     if shutil.which("gcc"):  # the native twins (fmus/native/) and their assembled FMU
         from quadtrack.fmus.native.build import TWINS, TWINS3
 
         names += [t.model_identifier for t in (*TWINS, *TWINS3)] + [NATIVE_CONTAINER]
-    return names + [CONTAINER]
+    return names + [CONTAINER, CONTAINER3]
 
 
 def fmus_stale(dest: Path = BUILD_DIR) -> bool:
@@ -74,6 +78,8 @@ def build(dest: Path = BUILD_DIR, quiet: bool = False) -> list[Path]:
               f"{NATIVE_CONTAINER}.fmu")
     system = System.load(system_file("pcstsm", "ground"), fmu_dir=dest)
     built.append(build_container(system, dest / f"{CONTAINER}.fmu"))
+    system3 = System.load(system_path("pcstsm-fmi3"), fmu_dir=dest)
+    built.append(build_container(system3, dest / f"{CONTAINER3}.fmu", name=CONTAINER3))
     if not quiet:
         for path in built:
             print(f"built {path}")

@@ -201,8 +201,11 @@ def _resolve(name: str, system):
     v = comps[comp].fmu.variables[var]
     if v.causality != "input":
         return f"{comp}.{var} is not an input (causality {v.causality})"
-    if v.type != "Real":
-        return f"{comp}.{var} is a {v.type} input; only Real inputs are driven from a file"
+    from quadtrack.orchestration.fmi import KINDS  # a System's FMUs: the FMI layer is loaded
+
+    if KINDS.get(v.type) != "Real":
+        return (f"{comp}.{var} is a {v.type} input; only Real (Float64) inputs are driven from "
+                "a file")
     source = next((f"{s}.{o}" for i, s, o in comps[comp].inputs if i == var), None)
     if source is not None:
         return f"{comp}.{var} is connected (from {source}); only unconnected inputs are driven"
