@@ -1,0 +1,254 @@
+"""Requirements in Signal Temporal Logic, checked on every run (docs/campaigns.md).
+
+A requirement is a named STL formula (rtamt's syntax) over the signals of one run: every
+recorded output with a plain name (``x``, ``U1``, ``target_x``, ``phi_d`` ...), the derived
+signals of :data:`DERIVED` that the metrics use (``rho``, the distance to the target, exists for
+every system, 2-SMC included), and the constants of :func:`constants`. Its quantitative
+robustness is a number in the unit of the compared signal: positive when the run satisfies the
+formula (by that margin), negative when it violates it.
+
+Time semantics: discrete time at the campaign's output interval (rtamt's offline discrete-time
+monitor). The signals are the recorded samples, time bounds are in seconds and must be
+multiples of the output interval, and the robustness is the formula's value at t = 0. A time
+window that reaches past the end of the record is cut at the last sample (``always`` then asks
+only of the recorded samples, ``eventually`` can only be met by them); :func:`parse` refuses a
+bounded formula that looks past the stop time, so this happens only to unbounded ``always`` /
+``eventually`` (which mean "to the end of the run") and to runs that failed early, whose
+robustness is not evaluated (NaN).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import re
+from contextlib import contextmanager
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+
+from quadtrack.controllers.apfpc import APFPC_POSITION_CONTROLLER
+
+from .. import metrics
+
+#: Derived signals (name: unit, meaning). They win over a recorded output of the same name
+#: (the APF&PC controller records a ``rho`` of its own: the same distance, bit for bit).
+DERIVED = {
+    "rho": "m: the distance to the target ‖P − P_d‖ (metrics.distance)",
+    "rho_error": "m: ρ − ρd, with the spec's rho_d",
+    "att_error": "rad: ‖Θ − Θd‖∞, the largest attitude error of the three axes",
+    "e_phi": "rad: φ − φd, wrapped to (−π, π]",
+    "e_theta": "rad: θ − θd, wrapped",
+    "e_psi": "rad: ψ − ψd, wrapped",
+}
+#: The names of :func:`constants` (no signal takes them).
+CONSTANTS = ("rho_d", "band", "rho_min", "rho_max")
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_KEYS = {"name", "stl", "description"}
+
+
+class RequirementError(ValueError):
+    """A [[requirement]] entry is malformed or names a signal the runs do not have."""
+
+
+@dataclass(frozen=True)
+class Requirement:
+    """One named STL formula; ``column`` is its robustness column in runs.parquet."""
+
+    name: str
+    stl: str
+    description: str = ""
+
+    @property
+    def column(self) -> str:
+        return f"req.{self.name}"
+
+
+def constants(rho_d: float, band: float) -> dict[str, float]:
+    """Named numbers a formula may use: the spec's ``rho_d`` and ``band`` (m), and the APF&PC
+    controller's ``rho_min`` and ``rho_max`` (m, its parameter defaults)."""
+    apf = APFPC_POSITION_CONTROLLER.defaults()
+    values = (rho_d, band, apf["rho_min"], apf["rho_max"])
+    return {k: float(v) for k, v in zip(CONSTANTS, values, strict=True)}
+
+
+def derived(res, name: str, rho_d: float) -> np.ndarray:
+    """One :data:`DERIVED` signal of a run's Results."""
+    if name in ("rho", "rho_error"):
+        rho = metrics.distance(res)
+        return rho if name == "rho" else rho - rho_d
+    e = metrics.attitude_error(res)
+    if name == "att_error":
+        return np.max(np.abs(e), axis=1)
+    return e[:, ("e_phi", "e_theta", "e_psi").index(name)]
+
+
+def signal_names(recorded) -> set[str]:
+    """The signals a formula may use, given the recorded column names of a system: the plain
+    names (a ``Component.variable`` column is no STL identifier), not ``time``, and the
+    derived ones."""
+    plain = {n for n in recorded if _NAME.match(n)} - {"time", *CONSTANTS}
+    return plain | set(DERIVED)
+
+
+def used(stl: str, names) -> list[str]:
+    """The names of ``names`` that the formula mentions, sorted."""
+    return sorted(set(_TOKEN.findall(stl)) & set(names))
+
+
+@contextmanager
+def _quiet_rtamt():
+    """rtamt logs a warning on the root logger for an undeclared name, then fails: we report
+    the failure ourselves."""
+    def drop(record):
+        return "not explicitely declared" not in record.getMessage()
+
+    root = logging.getLogger()
+    root.addFilter(drop)
+    try:
+        yield
+    finally:
+        root.removeFilter(drop)
+
+
+def _monitor(stl: str, variables: tuple[str, ...], consts: tuple[tuple[str, float], ...],
+             period: float):
+    import rtamt
+
+    spec = rtamt.StlDiscreteTimeSpecification()
+    for v in variables:
+        spec.declare_var(v, "float")
+    for k, value in consts:
+        spec.declare_const(k, "float", value)
+    spec.spec = stl
+    with _quiet_rtamt():
+        spec.parse()
+    # an exact period: the bounds' multiples are checked in rational arithmetic
+    spec.set_sampling_period(Fraction(repr(period)), "s", 0.1)
+    return spec
+
+
+_MONITORS: dict[tuple, object] = {}
+
+
+def _cached_monitor(stl, variables, consts, period):
+    key = (stl, variables, consts, period)
+    m = _MONITORS.get(key)
+    if m is None:
+        m = _MONITORS[key] = _monitor(stl, variables, consts, period)
+    return m
+
+
+def horizon(stl: str, variables, consts) -> float | None:
+    """How far ahead (s) the formula looks from t = 0; None if it is unbounded (an ``always``
+    or ``eventually`` without bounds, which reaches the end of the record)."""
+    from rtamt.exception.exception import RTAMTException
+    from rtamt.pastifier.stl.horizon import StlHorizon
+
+    spec = _monitor(stl, tuple(variables), tuple(consts.items()), 1.0)
+    try:
+        return float(max(StlHorizon().visit(node) for node in spec.ast.specs))
+    except RTAMTException:
+        return None
+
+
+def robustness(req: Requirement, time, signals: dict[str, np.ndarray], consts: dict[str, float],
+               period: float) -> float:
+    """The robustness of ``req`` at t = 0 on sampled ``signals`` (name: array over ``time``,
+    s), in discrete time with the sampling ``period`` (s)."""
+    variables = tuple(used(req.stl, signals))
+    mon = _cached_monitor(req.stl, variables, tuple(sorted(consts.items())), period)
+    data = {"time": np.asarray(time, dtype=float).tolist()}
+    for v in variables:
+        data[v] = np.asarray(signals[v], dtype=float).tolist()
+    return float(mon.evaluate(data)[0][1])
+
+
+def evaluate(reqs, res, rho_d: float, band: float, period: float) -> dict[str, float]:
+    """``{req.column: robustness}`` of every requirement on one run's Results (only the
+    signals the formulas use are computed)."""
+    if not reqs:
+        return {}
+    names = signal_names(res.names)
+    needed = {n for r in reqs for n in used(r.stl, names)}
+    sig = {n: derived(res, n, rho_d) if n in DERIVED else res[n] for n in needed}
+    consts = constants(rho_d, band)
+    return {r.column: robustness(r, res.time, sig, consts, period) for r in reqs}
+
+
+def parse(entries, recorded: dict[str, list[str]], *, stop_time: float, period: float,
+          rho_d: float, band: float) -> tuple[Requirement, ...]:
+    """Check the spec's ``[[requirement]]`` tables against the recorded columns of every system
+    (``{system: names}``) and the run settings; raises RequirementError naming the entry.
+
+    Each formula is parsed by rtamt and evaluated once on a constant record of the run's
+    length, so a syntax error, an unknown signal or a bound that is not a multiple of the
+    output interval is found before anything runs.
+    """
+    if entries is None:
+        return ()
+    if not isinstance(entries, list):
+        raise RequirementError("requirement: expected [[requirement]] tables")
+    consts = constants(rho_d, band)
+    out: list[Requirement] = []
+    for i, e in enumerate(entries):
+        where = f"[[requirement]] #{i + 1}"
+        if not isinstance(e, dict):
+            raise RequirementError(f"{where}: expected a table")
+        extra = set(e) - _KEYS
+        if extra:
+            raise RequirementError(f"{where}: unknown key(s) {', '.join(sorted(extra))}")
+        name, stl = e.get("name"), e.get("stl")
+        if not isinstance(name, str) or not _NAME.match(name):
+            raise RequirementError(f"{where}: name = {name!r} must be an identifier "
+                                   "(letters, digits, _)")
+        where = f"requirement {name!r}"
+        if any(r.name == name for r in out):
+            raise RequirementError(f"{where} is defined twice")
+        if not isinstance(stl, str) or not stl.strip():
+            raise RequirementError(f"{where}: stl = \"...\" (an STL formula) is missing")
+        description = e.get("description", "")
+        if not isinstance(description, str):
+            raise RequirementError(f"{where}: description must be a string")
+        req = Requirement(name, stl.strip(), description)
+        for system, names in recorded.items():
+            _check(req, signal_names(names), consts, system, stop_time, period, where)
+        out.append(req)
+    return tuple(out)
+
+
+def _check(req, names, consts, system, stop_time, period, where) -> None:
+    from rtamt.exception.exception import RTAMTException
+
+    variables = used(req.stl, names)
+    try:
+        h = horizon(req.stl, variables, consts)
+    except KeyError as exc:  # rtamt's message for a name it was not told about
+        raise RequirementError(f"{where}: unknown signal {exc.args[0]!r} in system {system} "
+                               f"(signals: {', '.join(sorted(names))}; constants: "
+                               f"{', '.join(consts)})") from None
+    except RTAMTException as exc:
+        raise RequirementError(f"{where}: {_message(exc)}") from None
+    if h is not None and h > stop_time + 1e-9:
+        raise RequirementError(f"{where} looks {h:g} s ahead, past the runs' stop_time "
+                               f"{stop_time:g} s (its windows would be cut at the end of the "
+                               "record): lengthen stop_time or shorten the bounds")
+    n = int(round(stop_time / period)) + 1
+    t = np.arange(n) * period
+    try:
+        value = robustness(req, t, dict.fromkeys(variables, np.ones(n)), consts, period)
+    except RTAMTException as exc:
+        raise RequirementError(f"{where}: {_message(exc)} (output_interval {period:g} s)") \
+            from None
+    except (ValueError, ZeroDivisionError, IndexError) as exc:
+        raise RequirementError(f"{where}: cannot be evaluated ({exc}); check its bounds "
+                               "(low <= high)") from None
+    if math.isnan(value):
+        raise RequirementError(f"{where}: evaluates to NaN on a constant record")
+
+
+def _message(exc) -> str:
+    """rtamt's message without its prefix and the parser's placeholder tokens."""
+    return str(exc).replace("RTAMT Exception:", "").replace("<INVALID>, ", "").strip()

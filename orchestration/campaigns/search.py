@@ -1,0 +1,109 @@
+"""The falsifier's search (docs/campaigns.md): scipy's differential evolution over the unit
+cube of a spec's factors, minimizing a requirement's robustness within a budget of
+evaluations, one batch (a population) at a time.
+
+Pure: the robustness comes from a callable that evaluates a whole batch of points (on Dask
+workers, in falsify.py; a cheap function in the tests). The search is deterministic given its
+seed and the values it is given, which is how a falsification resumes: the same search runs
+again and takes the values it already has from the store instead of simulating them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .sampling import _EPS
+
+#: Generations a small budget is shared into, at least.
+_GENERATIONS = 10
+#: Crossover probability: high, since the factors act together (mass with disturbance).
+RECOMBINATION = 0.9
+
+
+def population_size(dims: int, budget: int) -> int:
+    """Members of the population, the size of a batch: 2·D (a small population runs more
+    generations on a simulation budget; on planted violations in 4 and 6 dimensions it found
+    them in fewer evaluations than scipy's default 15·D), fewer for a budget below 10
+    generations, and at least 5 (the least differential evolution works with)."""
+    return max(5, min(2 * dims, budget // _GENERATIONS))
+
+
+@dataclass
+class SearchResult:
+    """What the search saw. ``values[k]`` is the robustness of the k-th evaluation, ``points[k]``
+    its unit-cube point; ``best`` indexes the lowest."""
+
+    points: list[np.ndarray] = field(default_factory=list)
+    values: list[float] = field(default_factory=list)
+
+    @property
+    def best(self) -> int:
+        return int(np.argmin(self.values))
+
+    @property
+    def first_violation(self) -> int | None:
+        """Index of the first evaluation with negative robustness, or None."""
+        neg = np.flatnonzero(np.asarray(self.values) < 0)
+        return int(neg[0]) if neg.size else None
+
+
+class _Done(Exception):
+    """The budget is spent (raised out of scipy's loop)."""
+
+
+def differential_evolution(evaluate, dims: int, budget: int, seed: int) -> SearchResult:
+    """Minimize ``evaluate`` over the unit cube with at most ``budget`` evaluations.
+
+    ``evaluate(points)`` takes an (n, dims) array of points in (0, 1) and returns their n
+    values (robustness; −inf for a run that failed). The initial population is a Latin
+    hypercube of :func:`population_size` points; each generation is one batch. The last
+    batch is cut to what is left of the budget. No local polishing (it would spend the budget
+    on finite differences of a simulation).
+    """
+    from scipy.optimize import differential_evolution as de
+    from scipy.stats import qmc
+
+    if budget < 1:
+        raise ValueError(f"budget must be at least 1, got {budget}")
+    out = SearchResult()
+    size = population_size(dims, budget)
+    init = np.clip(qmc.LatinHypercube(dims, seed=seed).random(size), _EPS, 1.0 - _EPS)
+
+    def batch(x):  # x: (dims, n), scipy's vectorized layout
+        left = budget - len(out.values)
+        if left <= 0:
+            raise _Done
+        u = np.clip(np.asarray(x, dtype=float).T, _EPS, 1.0 - _EPS)[:left]
+        values = np.asarray(evaluate(u), dtype=float)
+        values = np.where(np.isnan(values), -np.inf, values)  # no value: treated as failed
+        out.points.extend(u)
+        out.values.extend(values.tolist())
+        full = np.full(x.shape[1], np.inf)  # points past the budget were not evaluated
+        full[:len(values)] = values
+        if len(out.values) >= budget:
+            raise _Done
+        return full
+
+    try:
+        de(batch, [(0.0, 1.0)] * dims, init=init, maxiter=budget, tol=0.0, atol=0.0,
+           polish=False, updating="deferred", vectorized=True, rng=seed,
+           recombination=RECOMBINATION)
+    except _Done:
+        pass
+    return out
+
+
+def random_search(evaluate, dims: int, budget: int, seed: int, batch: int) -> SearchResult:
+    """The baseline: ``budget`` independent uniform points (the spec's ``random`` design with
+    this seed), evaluated ``batch`` at a time."""
+    from .sampling import unit_design
+
+    u = unit_design("random", dims, budget, seed)
+    out = SearchResult()
+    for i in range(0, budget, batch):
+        values = np.asarray(evaluate(u[i:i + batch]), dtype=float)
+        out.points.extend(u[i:i + batch])
+        out.values.extend(np.where(np.isnan(values), -np.inf, values).tolist())
+    return out

@@ -1,0 +1,89 @@
+"""Sobol' sensitivity indices of a campaign's outputs (docs/campaigns.md), with SALib.
+
+``method = "saltelli"`` in ``[sampling]`` draws Saltelli's design: N base points of a scrambled
+Sobol' sequence in 2D dimensions give, for each base point i, the D + 2 rows A_i, AB_i^(1) …
+AB_i^(D), B_i (AB^(j) is A with its column j taken from B), N·(D + 2) samples in all. The
+rows are points of the unit cube, mapped through each factor's law like any other design, so
+the indices are those of the factors' distributions (uniform, truncated normal, scale).
+
+From the outputs of one system on that design, SALib's estimators give each factor's
+first-order index S1 (the share of the output's variance due to the factor alone) and total
+index ST (its share with all its interactions), each with the half-width of a 95 % bootstrap
+confidence interval. An output that is missing in some run (a metric that does not exist, a
+failed run) or constant has no indices (NaN, with the reason).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+#: Bootstrap resamples of the confidence intervals.
+RESAMPLES = 200
+CONF_LEVEL = 0.95
+COLUMNS = ("system", "output", "factor", "S1", "S1_conf", "ST", "ST_conf")
+
+
+def rows_per_base(dims: int) -> int:
+    """Samples of Saltelli's design per base point (first and total indices only)."""
+    return dims + 2
+
+
+def saltelli_design(dims: int, n: int, seed: int) -> np.ndarray:
+    """(n·(dims + 2), dims) points in [0, 1]: Saltelli's design of ``n`` base points (a power
+    of 2) of the scrambled Sobol' sequence seeded with ``seed``. The block of base point i is
+    the same whatever ``n`` is."""
+    from SALib.sample import sobol
+
+    problem = {"num_vars": dims, "names": [f"u{j}" for j in range(dims)],
+               "bounds": [[0.0, 1.0]] * dims}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # the balance note of a prefix
+        return np.asarray(sobol.sample(problem, n, calc_second_order=False, scramble=True,
+                                       seed=seed))
+
+
+def indices(y, names, seed: int) -> dict[str, np.ndarray] | str:
+    """S1, S1_conf, ST, ST_conf (arrays over ``names``) of the outputs ``y`` of a whole
+    Saltelli design in its row order; or the reason why there are none."""
+    from SALib.analyze import sobol
+
+    y = np.asarray(y, dtype=float)
+    d = len(names)
+    if y.size == 0 or y.size % rows_per_base(d):
+        return f"{y.size} values, not a whole design of {rows_per_base(d)} per base point"
+    missing = int((~np.isfinite(y)).sum())
+    if missing:
+        return f"no value in {missing} of {y.size} runs"
+    if np.ptp(y) == 0:
+        return "constant: no variance to share"
+    problem = {"num_vars": d, "names": list(names), "bounds": [[0.0, 1.0]] * d}
+    # SALib draws its bootstrap from an unseeded generator when seed is 0
+    s = sobol.analyze(problem, y, calc_second_order=False, num_resamples=RESAMPLES,
+                      conf_level=CONF_LEVEL, seed=seed + 1)
+    return {k: np.asarray(s[k], dtype=float) for k in ("S1", "S1_conf", "ST", "ST_conf")}
+
+
+def table(outputs: dict[tuple[str, str], np.ndarray], names, seed: int):
+    """Rows of sensitivity.parquet (dicts with :data:`COLUMNS`) for ``{(system, output): y}``,
+    and ``{(system, output): reason}`` for the outputs without indices."""
+    rows, skipped = [], {}
+    for (system, output), y in outputs.items():
+        s = indices(y, names, seed)
+        if isinstance(s, str):
+            skipped[(system, output)] = s
+            continue
+        for j, factor in enumerate(names):
+            rows.append({"system": system, "output": output, "factor": factor,
+                         **{k: float(s[k][j]) for k in ("S1", "S1_conf", "ST", "ST_conf")}})
+    return rows, skipped
+
+
+def largest_total(rows, system: str, output: str, k: int = 2) -> list[tuple[str, float, float]]:
+    """The ``k`` factors of largest ST for one (system, output): (factor, ST, ST_conf)."""
+    sel = [r for r in rows if r["system"] == system and r["output"] == output
+           and math.isfinite(r["ST"])]
+    sel.sort(key=lambda r: -r["ST"])
+    return [(r["factor"], r["ST"], r["ST_conf"]) for r in sel[:k]]
