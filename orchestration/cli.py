@@ -10,6 +10,7 @@
     quadtrack demo                   the ground scenario in-process, errors printed over time
     quadtrack campaign SPEC.toml     a Monte-Carlo campaign on Dask workers, into --out DIR
     quadtrack campaign-report DIR    DIR/report.md again from the stored runs
+    quadtrack falsify SPEC.toml      the worst case of a requirement in the spec's box
 
 This module parses the arguments and dispatches to the subcommand's body
 (:mod:`quadtrack.orchestration.commands`), inside the one error boundary of :func:`main`: a
@@ -116,6 +117,24 @@ def _campaign_parsers(sub) -> None:
     p = sub.add_parser("campaign-report", help="write DIR/report.md again from DIR's runs")
     p.add_argument("dir", type=Path, help="a campaign's --out folder")
     p.set_defaults(func="campaign:cmd_campaign_report")
+
+    p = sub.add_parser("falsify", help="search a spec's box for the worst case of a requirement")
+    p.add_argument("spec", type=Path, help="campaign spec (.toml) with [[requirement]] tables")
+    p.add_argument("--requirement", required=True, metavar="NAME",
+                   help="the requirement (its name in the spec) whose robustness is minimized")
+    p.add_argument("--budget", type=int, required=True, metavar="N",
+                   help="simulations for the search (and as many random samples after it)")
+    p.add_argument("--out", type=Path, required=True,
+                   help="results folder; running again on it resumes")
+    p.add_argument("--system", default=None, metavar="NAME",
+                   help="the spec's system to falsify (needed when it has several)")
+    p.add_argument("--seed", type=int, default=None, help="default: the spec's sampling seed")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None,
+                       help="worker processes of the local cluster (default: cores; 0: serial)")
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.set_defaults(func="campaign:cmd_falsify")
 
 
 def parser() -> argparse.ArgumentParser:

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from quadtrack.orchestration.analysis.metrics import figures
-from quadtrack.orchestration.campaigns import store
+from quadtrack.orchestration.campaigns import requirements, store
 from quadtrack.orchestration.campaigns.engine import CampaignError, run_campaign, tasks
 from quadtrack.orchestration.campaigns.report import wilson, write_campaign_report
 from quadtrack.orchestration.campaigns.sampling import samples, unit_design
@@ -40,15 +40,24 @@ max = 1.5
 parameters = ["QuadrotorPlant.m", "QuadrotorPlant.Ixx", "QuadrotorPlant.Iyy", "QuadrotorPlant.Izz"]
 relative = 0.3
 """
+# checked on every run of these tests: the engines must agree on them bit for bit too
+REQUIREMENTS = """
+[[requirement]]
+name = "keeps_distance"
+stl = "always (rho >= rho_min)"
+[[requirement]]
+name = "levels"
+stl = "eventually[0,0.3] (att_error <= 0.5)"
+"""
 
 
 def write_spec(path: Path, fmu_dir: Path, samples=4, stop=0.5, params=PARAMS,
-               systems=("pcstsm", "smc2"), method="sobol") -> Path:
+               systems=("pcstsm", "smc2"), method="sobol", requirements=REQUIREMENTS) -> Path:
     text = [f'name = "t"\nstop_time = {stop}\nstep = 0.001\noutput_interval = 0.01\n'
             f'[sampling]\nsamples = {samples}\nseed = 11\nmethod = "{method}"\n']
     for s in systems:
         text.append(f'[[system]]\ncontroller = "{s}"\nfmu_dir = "{fmu_dir}"\n')
-    path.write_text("".join(text) + params)
+    path.write_text("".join(text) + params + requirements)
     return path
 
 
@@ -153,6 +162,9 @@ def test_reused_worker_equals_fresh_run_and_survives_a_bad_sample(serial, fmu_di
     for m in METRICS:
         assert np.array_equal(first[m], fresh[m], equal_nan=True), m
         assert np.array_equal(again[m], fresh[m], equal_nan=True), m
+    for r in spec.requirements:  # robustness: finite for a run, NaN for a failed one
+        assert first[r.column] == again[r.column] and math.isfinite(first[r.column])
+        assert math.isnan(failed[r.column])
     # 0.5 s cannot hold the band for the 1 s settling needs; ψ starts 0.5 rad off
     assert math.isnan(first["settle_time_s"]) and first["max_attitude_error_rad"] > 0.4
 
@@ -213,6 +225,9 @@ def test_local_cluster_two_workers_equals_serial_bit_for_bit(serial, tmp_path):
     tr = store.read_trace(tmp_path / "out", "smc2", 3)
     assert tr["time"][-1] == pytest.approx(0.5) and len(tr["time"]) == 51
     rho = np.sqrt(sum((tr[q] - tr[f"target_{q}"]) ** 2 for q in "xyz"))
+    # the requirement of the spec, by hand on the stored record: min(ρ) − ρmin
+    rho_min = requirements.constants(spec.rho_d, spec.band)["rho_min"]
+    assert a["req.keeps_distance"][7] == float(np.min(rho - rho_min))
     stored = store.read_rho(tmp_path / "out")
     assert stored["rho_m"].to_pylist()[7] == rho[::5].tolist()
     again = run_campaign(spec, tmp_path / "out", workers=0)  # all stored: nothing runs

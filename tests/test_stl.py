@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from quadtrack.orchestration import metrics
+from quadtrack.orchestration.analysis import metrics
 from quadtrack.orchestration.campaigns import requirements as rq
 from quadtrack.orchestration.campaigns import search, sensitivity
-from quadtrack.orchestration.results import Results
+from quadtrack.orchestration.cosim import Results
 
 DT = 0.01
 STOP = 8.0

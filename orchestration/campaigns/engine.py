@@ -45,16 +45,18 @@ class CampaignOutcome:
     failures: list[str] = field(default_factory=list)
 
 
+def task(spec: CampaignSpec, system: str, sample: int, values: dict[str, float],
+         trace: bool = False) -> Task:
+    """The Task of one parameter set on one system of the spec."""
+    return Task(spec.system(system), sample, tuple(values.items()), spec.stop_time, spec.step,
+                spec.output_interval, spec.mode, spec.rho_d, spec.band, trace,
+                spec.requirements)
+
+
 def tasks(spec: CampaignSpec, done=frozenset(), trace: bool = False) -> list[Task]:
     """Every run of the spec not in ``done`` ({(sample, system)}), by sample then system."""
-    out = []
-    for i, values in enumerate(samples(spec)):
-        for s in spec.systems:
-            if (i, s.name) in done:
-                continue
-            out.append(Task(s, i, tuple(values.items()), spec.stop_time, spec.step,
-                            spec.output_interval, spec.mode, spec.rho_d, spec.band, trace))
-    return out
+    return [task(spec, s.name, i, values, trace) for i, values in enumerate(samples(spec))
+            for s in spec.systems if (i, s.name) not in done]
 
 
 def _failed_row(task: Task, exc: BaseException) -> dict:
@@ -62,6 +64,7 @@ def _failed_row(task: Task, exc: BaseException) -> dict:
            "error": f"{type(exc).__name__}: {exc}"[:1500], "wall_s": float("nan")}
     row.update(dict(task.values))
     row.update(dict.fromkeys(METRICS, float("nan")))
+    row.update(dict.fromkeys((r.column for r in task.requirements), float("nan")))
     return row
 
 
@@ -70,7 +73,8 @@ class _Recorder:
 
     def __init__(self, spec: CampaignSpec, out: Path):
         self.out = out
-        self.runs = store.PartStore(out / store.RUNS, store.runs_schema(spec.columns))
+        self.runs = store.PartStore(out / store.RUNS, store.runs_schema(
+            spec.columns, [r.column for r in spec.requirements]))
         self.rho = store.PartStore(out / store.RHO, store.RHO_SCHEMA)
 
     def record(self, rows: list[dict]) -> list[dict]:
@@ -106,7 +110,11 @@ def _check_meta(spec: CampaignSpec, out: Path) -> None:
                            "labels": {s.name: s.label for s in spec.systems},
                            "paired": list(spec.paired), "settle_goal_s": spec.settle_goal,
                            "band_m": spec.band, "rho_d_m": spec.rho_d,
-                           "samples": spec.samples, "stop_time_s": spec.stop_time})
+                           "samples": spec.samples, "points": spec.points,
+                           "method": spec.method, "seed": spec.seed,
+                           "factors": [f.name for f in spec.factors],
+                           "requirements": [vars(r) for r in spec.requirements],
+                           "stop_time_s": spec.stop_time})
 
 
 def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
@@ -124,7 +132,7 @@ def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
     _check_meta(spec, out)
     rec = _Recorder(spec, out)
     rec.compact()  # the parts of an interrupted invocation, merged
-    total = spec.samples * len(spec.systems)
+    total = spec.points * len(spec.systems)
     todo = tasks(spec, rec.runs.keys, save_traces)
     res = CampaignOutcome(total=total, skipped=total - len(todo))
     t0 = time.perf_counter()
@@ -145,67 +153,97 @@ def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
     if progress is not None:
         progress(res.skipped, 0, total)
     if todo:
-        if workers == 0 and client is None and scheduler is None:
-            for task in todo:
-                stored([run_task(task)])
-        else:
-            _run_dask(todo, stored, workers, scheduler, client)
+        with Runner(workers, scheduler, client) as runner:
+            runner.stream(todo, stored)
     rec.compact()
     res.wall_s = time.perf_counter() - t0
     return res
 
 
-def _run_dask(todo: list[Task], stored, workers, scheduler, client) -> None:
-    from distributed import Client, LocalCluster, as_completed
+class Runner:
+    """Where runs execute, opened once for any number of batches (a campaign streams one long
+    batch, the falsifier one batch per generation): this process (``workers=0``), a
+    LocalCluster of ``workers`` single-threaded processes (default: one per core), a running
+    scheduler at ``scheduler``, or ``client`` as it is (not closed at the end)."""
 
-    cluster = None
-    own = client is None
-    if own:
-        if scheduler:
+    def __init__(self, workers: int | None = None, scheduler: str | None = None, client=None):
+        self.workers, self.scheduler, self.client = workers, scheduler, client
+        self.serial = workers == 0 and client is None and scheduler is None
+        self._own = client is None and not self.serial
+        self._cluster = None
+
+    def __enter__(self) -> Runner:
+        if not self._own:
+            return self
+        from distributed import Client, LocalCluster
+
+        if self.scheduler:
             try:
-                client = Client(scheduler, timeout="20s")
+                self.client = Client(self.scheduler, timeout="20s")
             except OSError as exc:
-                raise CampaignError(f"cannot reach the Dask scheduler {scheduler}: {exc}") \
-                    from exc
+                raise CampaignError(f"cannot reach the Dask scheduler {self.scheduler}: "
+                                    f"{exc}") from exc
         else:
-            n = workers or os.cpu_count() or 1
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=logging.ERROR)
-            client = Client(cluster)
-    try:
+            n = self.workers or os.cpu_count() or 1
+            self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                         dashboard_address=":0", silence_logs=logging.ERROR)
+            self.client = Client(self._cluster)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._own and self.client is not None:
+            self.client.close(timeout=20)
+            if self._cluster is not None:
+                self._cluster.close(timeout=20)
+            self.client = self._cluster = None
+
+    def __call__(self, todo: list[Task]) -> list[dict]:
+        """Run ``todo`` and return their rows in the same order."""
+        got: dict[tuple[int, str], dict] = {}
+        self.stream(todo, lambda rows: got.update(
+            ((r["sample"], r["system"]), r) for r in rows))
+        return [got[(t.sample, t.system.name)] for t in todo]
+
+    def stream(self, todo: list[Task], stored) -> None:
+        """Run ``todo``, calling ``stored(rows)`` with each batch of finished runs. On Dask at
+        most 4 runs per worker thread are submitted at a time; a run whose future failed
+        (KilledWorker: it took workers down with it) is a failed row."""
+        if self.serial:
+            for t in todo:
+                stored([run_task(t)])
+            return
+        from distributed import as_completed
+
+        client = self.client
         threads = sum(client.nthreads().values()) or 1
         token = uuid.uuid4().hex[:8]
         pending = iter(todo)
         owner = {}
 
-        def submit(task):
-            f = client.submit(run_task, task, pure=False,
-                              key=f"quadtrack-{task.system.name}-{task.sample}-{token}")
-            owner[f.key] = task
+        def submit(t):
+            f = client.submit(run_task, t, pure=False,
+                              key=f"quadtrack-{t.system.name}-{t.sample}-{token}")
+            owner[f.key] = t
             return f
 
         ac = as_completed([submit(t) for t in itertools.islice(pending, 4 * threads)])
         for batch in ac.batches():
             rows = []
             for f in batch:
-                task = owner.pop(f.key)
+                t = owner.pop(f.key)
                 if f.status == "finished":
                     rows.append(f.result())
                 elif f.status == "cancelled":
-                    raise CampaignError(f"the run of sample {task.sample} on "
-                                        f"{task.system.name} was cancelled (scheduler lost?)")
-                else:  # e.g. KilledWorker: this run took workers down with it
-                    rows.append(_failed_row(task, f.exception()))
+                    raise CampaignError(f"the run of sample {t.sample} on {t.system.name} "
+                                        "was cancelled (scheduler lost?)")
+                else:
+                    rows.append(_failed_row(t, f.exception()))
                 f.release()
                 nxt = next(pending, None)
                 if nxt is not None:
                     ac.add(submit(nxt))
             stored(rows)
-    finally:
-        if own:
-            client.close(timeout=20)
-            if cluster is not None:
-                cluster.close(timeout=20)
 
 
-__all__ = ["CampaignError", "CampaignOutcome", "SpecError", "run_campaign", "tasks"]
+__all__ = ["CampaignError", "CampaignOutcome", "Runner", "SpecError", "run_campaign", "task",
+           "tasks"]

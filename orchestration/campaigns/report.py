@@ -1,9 +1,11 @@
 """DIR/report.md of a campaign, computed from DIR/runs.parquet (plus DIR/rho.parquet or the
 traces for the ρ(t) envelopes, and DIR/campaign.json for labels, when they are there).
 
-Sections: success and settling per system, settle-time histogram and CDF, settle time against
-each varied parameter, percentile envelopes of ρ(t), the worst samples with their parameters,
-and the paired comparison of two systems on identical samples.
+Sections: success and settling per system, each requirement's satisfaction rate and
+robustness distribution, the Sobol' indices (a ``saltelli`` design; also written to
+DIR/sensitivity.parquet), settle-time histogram and CDF, settle time against each varied
+parameter, percentile envelopes of ρ(t), the worst samples with their parameters, and the
+paired comparison of two systems on identical samples.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import store
+from . import sensitivity, store
 from .worker import METRICS
 
 _FIXED = {"sample", "system", "status", "error", "wall_s", *METRICS}
@@ -239,6 +241,128 @@ def paired_section(c, pair, labels, goal) -> str:
     return _table(["paired on identical samples", "value"], rows)
 
 
+def requirements_section(c, systems, labels, reqs) -> str:
+    """Per requirement and system: satisfied runs (robustness > 0; failed runs count as not
+    satisfied) with a 95 % Wilson interval, the median and lowest robustness."""
+    rows = []
+    for r in reqs:
+        col = c.get(f"req.{r['name']}")
+        if col is None:
+            continue
+        for s in systems:
+            sel = c["system"] == s
+            n = int(sel.sum())
+            rob = col[sel]
+            ok = np.isfinite(rob)
+            k = int((rob[ok] > 0).sum())
+            lo, hi = wilson(k, n) if n else (math.nan, math.nan)
+            if ok.any():
+                low = int(np.argmin(rob[ok]))
+                worst = f"{rob[ok][low]:.4g} (sample {int(c['sample'][sel][ok][low])})"
+            else:
+                worst = "–"
+            rows.append([f"`{r['name']}`", labels.get(s, s), str(n),
+                         f"{k / max(n, 1):.1%} [{lo:.1%}, {hi:.1%}]",
+                         _fmt(float(np.median(rob[ok])) if ok.any() else math.nan),
+                         worst, str(n - int(ok.sum()))])
+    formulas = "\n".join(f"* `{r['name']}`: `{r['stl']}`" + (f" ({r['description']})"
+                                                              if r.get("description") else "")
+                         for r in reqs)
+    return formulas + "\n\n" + _table(
+        ["requirement", "system", "runs", "satisfied [95 % CI]", "median robustness",
+         "lowest robustness", "not evaluated (failed)"], rows)
+
+
+def _plot_robustness(c, systems, labels, reqs, path: Path) -> bool:
+    import matplotlib.pyplot as plt
+
+    reqs = [r for r in reqs if f"req.{r['name']}" in c]
+    if not reqs:
+        return False
+    fig, axes = plt.subplots(1, len(reqs), figsize=(4.6 * len(reqs), 3.4), squeeze=False)
+    for ax, r in zip(axes.flat, reqs, strict=True):
+        col = c[f"req.{r['name']}"]
+        finite = col[np.isfinite(col)]
+        if not finite.size:
+            continue
+        bins = np.linspace(float(finite.min()), float(finite.max()) + 1e-12, 41)
+        for s in systems:
+            v = col[(c["system"] == s) & np.isfinite(col)]
+            ax.hist(v, bins=bins, alpha=0.55, label=labels.get(s, s))
+        ax.axvline(0.0, color="k", lw=0.8, ls="--")
+        ax.set_title(r["name"], fontsize=10)
+        ax.set_xlabel("robustness (> 0: satisfied)")
+    axes.flat[0].set_ylabel("runs")
+    axes.flat[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return True
+
+
+def sensitivity_section(directory: Path, c, meta, systems, labels, figs: Path) -> list[str]:
+    """The Sobol' indices of every output (requirements first, then the metrics) per system:
+    DIR/sensitivity.parquet, a bar chart, and the two largest total indices of each."""
+    factors = meta["factors"]
+    outputs = [f"req.{r['name']}" for r in meta.get("requirements", [])] + list(METRICS)
+    outputs = [o for o in outputs if o in c]
+    got, skipped = sensitivity.campaign_outputs(c, systems, outputs, int(meta["points"]))
+    rows, why = sensitivity.table(got, factors, int(meta.get("seed", 0)))
+    skipped.update(why)
+    sensitivity.write(directory, rows)
+    parts = [f"Saltelli's design: {meta['samples']} base points × ({len(factors)} + 2) = "
+             f"{meta['points']} samples per system. S1: first-order index (the factor alone), "
+             "ST: total index (with its interactions), ± the half-width of a 95 % bootstrap "
+             "interval (SALib). All of them: `sensitivity.parquet`."]
+    table = []
+    for o in outputs:
+        for s in systems:
+            top = sensitivity.largest_total(rows, s, o)
+            if top:
+                cells = [f"{f} ({st:.2f} ± {conf:.2f})" for f, st, conf in top]
+            else:
+                cells = [f"– ({skipped.get((s, o), 'no indices')})", ""]
+            table.append([f"`{o}`", labels.get(s, s), *cells, *([""] * (2 - len(cells)))])
+    parts.append(_table(["output", "system", "largest ST", "second ST"], table))
+    if _plot_indices(rows, outputs, systems, labels, factors, figs / "sensitivity.png"):
+        parts.append("![Sobol' indices](figures/sensitivity.png)")
+    return parts
+
+
+def _plot_indices(rows, outputs, systems, labels, factors, path: Path) -> bool:
+    import matplotlib.pyplot as plt
+
+    shown = [o for o in outputs if any(r["output"] == o for r in rows)]
+    if not shown:
+        return False
+    fig, axes = plt.subplots(len(shown), len(systems), squeeze=False, sharey=True,
+                             figsize=(0.9 * len(factors) * len(systems) + 2.5,
+                                      2.3 * len(shown) + 0.6))
+    x = np.arange(len(factors))
+    for i, o in enumerate(shown):
+        for j, s in enumerate(systems):
+            ax = axes[i, j]
+            got = {r["factor"]: r for r in rows if r["system"] == s and r["output"] == o}
+            if got:
+                for k, (key, dx) in enumerate((("S1", -0.2), ("ST", 0.2))):
+                    v = [got[f][key] for f in factors]
+                    e = [got[f][f"{key}_conf"] for f in factors]
+                    ax.bar(x + dx, v, 0.4, yerr=e, capsize=2, color=f"C{k}", label=key)
+            ax.set_ylim(-0.1, 1.1)
+            ax.set_xlim(-0.6, len(factors) - 0.4)
+            ax.set_xticks(x, factors if i == len(shown) - 1 else [""] * len(factors),
+                          rotation=30, ha="right", fontsize=7)
+            if i == 0:
+                ax.set_title(labels.get(s, s), fontsize=10)
+            if j == 0:
+                ax.set_ylabel(o.removeprefix("req."), fontsize=8)
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return True
+
+
 def write_campaign_report(directory) -> Path:
     """Write DIR/report.md and its figures (DIR/figures/); returns the report's path."""
     import matplotlib
@@ -250,7 +374,7 @@ def write_campaign_report(directory) -> Path:
     c = _columns(table)
     systems = meta.get("systems") or sorted(set(c["system"]))
     labels = meta.get("labels", {})
-    params = [n for n in table.column_names if n not in _FIXED]
+    params = [n for n in table.column_names if n not in _FIXED and not n.startswith("req.")]
     shown = meta.get("factor_columns") or params
     goal = float(meta.get("settle_goal_s", 2.0))
     rho_d = float(meta.get("rho_d_m", 2.0))
@@ -262,6 +386,19 @@ def write_campaign_report(directory) -> Path:
              f"settling: |ρ − {rho_d:g} m| ≤ {meta.get('band_m', 0.02):g} m held to the end "
              "(and for at least 1 s).",
              "## Success and settling", success_section(c, systems, labels, goal)]
+    reqs = meta.get("requirements") or []
+    if reqs:
+        parts += ["## Requirements", "Robustness > 0: the run satisfies the formula by that "
+                  "margin (discrete time at the output interval, docs/campaigns.md). "
+                  + ("With Saltelli's design the rows of a base point are not independent "
+                     "draws: the intervals are approximate. "
+                     if meta.get("method") == "saltelli" else ""),
+                  requirements_section(c, systems, labels, reqs)]
+        if _plot_robustness(c, systems, labels, reqs, figs / "robustness.png"):
+            parts.append("![robustness](figures/robustness.png)")
+    if meta.get("method") == "saltelli":
+        parts += ["## Sensitivity (Sobol' indices)",
+                  *sensitivity_section(directory, c, meta, systems, labels, figs)]
     _plot_settle(c, systems, labels, goal, figs / "settle_time.png")
     parts += ["## Settle time: histogram and CDF",
               "Unsettled and failed runs count in the CDF's denominator.",

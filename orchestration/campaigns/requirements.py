@@ -28,9 +28,10 @@ from fractions import Fraction
 
 import numpy as np
 
+from quadtrack.contract.errors import UsageError
 from quadtrack.controllers.apfpc import APFPC_POSITION_CONTROLLER
 
-from .. import metrics
+from ..analysis import metrics
 
 #: Derived signals (name: unit, meaning). They win over a recorded output of the same name
 #: (the APF&PC controller records a ``rho`` of its own: the same distance, bit for bit).
@@ -49,7 +50,7 @@ _TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _KEYS = {"name", "stl", "description"}
 
 
-class RequirementError(ValueError):
+class RequirementError(UsageError):
     """A [[requirement]] entry is malformed or names a signal the runs do not have."""
 
 

@@ -1,9 +1,10 @@
 """The campaign's samples: unit-cube designs (scipy.stats.qmc) mapped through each factor's law.
 
 Sample i depends only on the seed, the method, the number of factors and i (for ``lhs``, also
-on the number of samples: a Latin hypercube stratifies the whole design). The points are drawn
-here, once, by the client; workers receive plain parameter values, so the results cannot depend
-on how many workers there are.
+on the number of samples: a Latin hypercube stratifies the whole design). ``saltelli`` is
+Saltelli's design of ``samples`` base points (sensitivity.py): samples·(D + 2) points. The
+points are drawn here, once, by the client; workers receive plain parameter values, so the
+results cannot depend on how many workers there are.
 """
 
 from __future__ import annotations
@@ -13,15 +14,19 @@ import warnings
 import numpy as np
 from scipy.stats import qmc
 
-from .spec import CampaignSpec
+from .sensitivity import saltelli_design
+from .spec import CampaignSpec, Factor
 
 # keep draws off the cube's faces: a normal law's inverse CDF is infinite there
 _EPS = 1e-12
 
 
 def unit_design(method: str, dims: int, n: int, seed: int) -> np.ndarray:
-    """(n, dims) points in (0, 1): ``sobol`` (scrambled), ``lhs`` or ``random``."""
-    if method == "sobol":
+    """(n, dims) points in (0, 1): ``sobol`` (scrambled), ``lhs`` or ``random``; for
+    ``saltelli``, the n·(dims + 2) points of Saltelli's design of n base points."""
+    if method == "saltelli":
+        u = saltelli_design(dims, n, seed)
+    elif method == "sobol":
         with warnings.catch_warnings():
             # scipy warns that balance needs n = 2^k; any prefix of the sequence is still valid
             warnings.simplefilter("ignore", UserWarning)
@@ -36,13 +41,15 @@ def unit_design(method: str, dims: int, n: int, seed: int) -> np.ndarray:
     return np.clip(u, _EPS, 1.0 - _EPS)
 
 
+def point_values(factors: tuple[Factor, ...], u) -> dict[str, float]:
+    """The parameter values of one point ``u`` of the unit cube (one coordinate per factor)."""
+    values: dict[str, float] = {}
+    for f, ui in zip(factors, u, strict=True):
+        values.update(f.values(float(ui)))
+    return values
+
+
 def samples(spec: CampaignSpec) -> list[dict[str, float]]:
     """Parameter values of every sample, ``{"Component.parameter": value}``, in sample order."""
     u = unit_design(spec.method, len(spec.factors), spec.samples, spec.seed)
-    out = []
-    for row in u:
-        values: dict[str, float] = {}
-        for f, ui in zip(spec.factors, row, strict=True):
-            values.update(f.values(float(ui)))
-        out.append(values)
-    return out
+    return [point_values(spec.factors, row) for row in u]

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -87,3 +88,33 @@ def largest_total(rows, system: str, output: str, k: int = 2) -> list[tuple[str,
            and math.isfinite(r["ST"])]
     sel.sort(key=lambda r: -r["ST"])
     return [(r["factor"], r["ST"], r["ST_conf"]) for r in sel[:k]]
+
+
+def campaign_outputs(columns: dict[str, np.ndarray], systems, outputs, points: int):
+    """``{(system, output): y}`` in design order from a campaign's columns (runs.parquet as
+    arrays), and ``{(system, output): reason}`` where the design is not whole."""
+    got, skipped = {}, {}
+    for s in systems:
+        sel = columns["system"] == s
+        order = np.argsort(columns["sample"][sel], kind="stable")
+        idx = columns["sample"][sel][order].astype(int)
+        for o in outputs:
+            if not np.array_equal(idx, np.arange(points)):
+                skipped[(s, o)] = f"incomplete: {idx.size} of {points} runs stored"
+            else:
+                got[(s, o)] = columns[o][sel][order]
+    return got, skipped
+
+
+def write(directory, rows) -> Path:
+    """DIR/sensitivity.parquet: one row per (system, output, factor), :data:`COLUMNS`."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    schema = pa.schema([("system", pa.string()), ("output", pa.string()),
+                        ("factor", pa.string())] + [(k, pa.float64()) for k in COLUMNS[3:]])
+    path = Path(directory) / "sensitivity.parquet"
+    tmp = path.with_name(f".{path.name}.tmp")
+    pq.write_table(pa.Table.from_pylist(rows, schema=schema), tmp)
+    tmp.replace(path)
+    return path

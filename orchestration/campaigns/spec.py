@@ -4,6 +4,7 @@ A spec names one or more systems (an .ssd with .ssv sets, or a controller and a 
 settings, the sampling design and one *factor* per sampled dimension. A factor is either one
 ``Component.parameter`` with a law, or a tie: one sampled scale applied to several parameters'
 nominal values (m, Ixx, Iyy, Izz scaled together). Every system runs on the same samples.
+The requirements are STL formulas whose robustness is kept for every run (requirements.py).
 :func:`load_spec` checks everything against the systems' FMUs before anything runs and raises
 :class:`SpecError` with a message that names the offending entry. The format is documented
 in docs/campaigns.md.
@@ -24,8 +25,11 @@ from quadtrack.paths import BUILD_DIR, SYSTEMS_DIR
 from ..analysis import metrics
 from ..catalog import CASES, CONTROLLERS, GRADES, grade_file, is_shipped, sensed_file, system_file
 from ..cosim import MODES, System
+from .requirements import Requirement, RequirementError
+from .requirements import parse as parse_requirements
+from .sensitivity import rows_per_base
 
-METHODS = ("sobol", "lhs", "random")
+METHODS = ("sobol", "lhs", "random", "saltelli")
 LAWS = ("uniform", "normal", "relative", "scale")
 
 
@@ -100,7 +104,16 @@ class CampaignSpec:
     band: float = metrics.RHO_BAND
     settle_goal: float = 2.0
     paired: tuple[str, ...] = ()
+    requirements: tuple[Requirement, ...] = ()
     raw: dict = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def points(self) -> int:
+        """Parameter sets each system runs: ``samples``, or for ``saltelli`` the
+        samples·(D + 2) rows of Saltelli's design of ``samples`` base points."""
+        if self.method == "saltelli":
+            return self.samples * rows_per_base(len(self.factors))
+        return self.samples
 
     @property
     def columns(self) -> list[str]:
@@ -117,7 +130,7 @@ class CampaignSpec:
 
 
 _TOP = {"name", "stop_time", "step", "output_interval", "mode", "rho_d", "band", "settle_goal",
-        "sampling", "system", "parameters", "tied", "paired"}
+        "sampling", "system", "parameters", "tied", "paired", "requirement"}
 
 
 def _number(where: str, value, *, positive=False, integer=False) -> float:
@@ -314,6 +327,11 @@ def parse_spec(raw: dict, path: Path) -> CampaignSpec:
     method = s.get("method", "sobol")
     if method not in METHODS:
         raise SpecError(f"sampling.method: {method!r} is not one of {', '.join(METHODS)}")
+    if method == "saltelli" and samples & (samples - 1):
+        lower = 1 << (samples.bit_length() - 1)
+        raise SpecError(f"sampling.samples = {samples}: Saltelli's design takes a power of 2 "
+                        f"base points (the Sobol' sequence's balance), e.g. {lower} or "
+                        f"{2 * lower}")
     stop = float(_number("stop_time", raw.get("stop_time"), positive=True))
     step = float(_number("step", raw.get("step", 1e-3), positive=True))
     every = float(_number("output_interval", raw.get("output_interval", 0.01), positive=True))
@@ -329,14 +347,21 @@ def parse_spec(raw: dict, path: Path) -> CampaignSpec:
     mode = raw.get("mode", "gauss-seidel")
     if mode not in MODES:
         raise SpecError(f"mode: {mode!r} is not one of {', '.join(MODES)}")
+    rho_d = float(_number("rho_d", raw.get("rho_d", metrics.RHO_D), positive=True))
+    band = float(_number("band", raw.get("band", metrics.RHO_BAND), positive=True))
+    recorded = {n: ["time", *(col for col, _, _ in s.output_columns())]
+                for n, s in loaded.items()}
+    try:
+        reqs = parse_requirements(raw.get("requirement"), recorded, stop_time=stop,
+                                  period=every, rho_d=rho_d, band=band)
+    except RequirementError as exc:
+        raise SpecError(f"{path}: {exc}") from None
     return CampaignSpec(
         name=str(raw.get("name", path.stem)), path=str(path), systems=systems,
         factors=tuple(factors), samples=samples, seed=seed, method=method, stop_time=stop,
-        step=step, output_interval=every, mode=mode,
-        rho_d=float(_number("rho_d", raw.get("rho_d", metrics.RHO_D), positive=True)),
-        band=float(_number("band", raw.get("band", metrics.RHO_BAND), positive=True)),
+        step=step, output_interval=every, mode=mode, rho_d=rho_d, band=band,
         settle_goal=float(_number("settle_goal", raw.get("settle_goal", 2.0), positive=True)),
-        paired=paired, raw={**raw, "system": [vars(x) for x in systems]})
+        paired=paired, requirements=reqs, raw={**raw, "system": [vars(x) for x in systems]})
 
 
 def load_spec(path) -> CampaignSpec:

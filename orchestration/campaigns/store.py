@@ -29,12 +29,14 @@ RHO = "rho.parquet"
 META = "campaign.json"
 
 
-def runs_schema(parameters: list[str]) -> pa.Schema:
+def runs_schema(parameters: list[str], requirements=(), extra=()) -> pa.Schema:
+    """Columns of runs.parquet: keys, the sampled ``parameters``, the metrics, a robustness
+    column per requirement (``req.NAME``), the ``extra`` float columns, the wall time."""
     fields = [("sample", pa.int64()), ("system", pa.string()), ("status", pa.string()),
               ("error", pa.string())]
     fields += [(p, pa.float64()) for p in parameters]
-    fields += [(m, pa.float64()) for m in METRICS] + [("wall_s", pa.float64())]
-    return pa.schema(fields)
+    fields += [(m, pa.float64()) for m in (*METRICS, *requirements, *extra)]
+    return pa.schema([*fields, ("wall_s", pa.float64())])
 
 
 RHO_SCHEMA = pa.schema([("sample", pa.int64()), ("system", pa.string()),
@@ -146,11 +148,16 @@ def read_rho(directory) -> pa.Table | None:
     return read_dataset(Path(directory) / RHO, RHO_SCHEMA)
 
 
-def write_meta(directory: Path, meta: dict) -> None:
-    path = Path(directory) / META
-    tmp = path.with_name(f".{META}.tmp")
-    tmp.write_text(json.dumps(meta, indent=2, sort_keys=True, default=str))
+def write_json(path: Path, data: dict) -> None:
+    """``data`` as JSON at ``path``, atomically (a temporary name, then a rename)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True, default=str))
     os.replace(tmp, path)
+
+
+def write_meta(directory: Path, meta: dict) -> None:
+    write_json(Path(directory) / META, meta)
 
 
 def read_meta(directory: Path) -> dict | None:

@@ -3,9 +3,10 @@
 Each process keeps one :class:`~quadtrack.orchestration.cosim.Cosimulation` per (system, step,
 mode): the FMUs are loaded and instantiated once, and every run starts with
 :meth:`~quadtrack.orchestration.cosim.Cosimulation.reinitialize` (fmi2Reset, the sample's values,
-initialization). A run that fails is returned as a failed row with its reason, never raised,
-and that process's Cosimulation is closed and built again for the next run (an instance may be
-left failed or half initialized).
+initialization); the figures and every requirement's robustness (requirements.py) are
+computed from its record there. A run that fails is returned as a failed row with its reason,
+never raised, and that process's Cosimulation is closed and built again for the next run (an
+instance may be left failed or half initialized).
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ from quadtrack.contract.errors import QuadtrackError, RunError
 
 from ..analysis import metrics
 from ..cosim import Cosimulation
+from . import requirements
+from .requirements import Requirement
 from .spec import SystemRef
 
 #: Metric columns of runs.parquet, in order (units in the names): the run figures.
@@ -43,6 +46,7 @@ class Task:
     rho_d: float
     band: float
     trace: bool = False
+    requirements: tuple[Requirement, ...] = ()
 
 
 def _cosimulation(task: Task):
@@ -69,7 +73,8 @@ def _decimated_rho(res) -> tuple[float, list[float]]:
 
 
 def run_task(task: Task) -> dict:
-    """Run one sample on one system; a row of runs.parquet plus ``_rho`` (decimated ρ, m),
+    """Run one sample on one system; a row of runs.parquet (with a ``req.NAME`` robustness
+    per requirement, NaN when the run failed) plus ``_rho`` (decimated ρ, m),
     ``_rho_dt`` (s) and, if asked, ``_trace`` (column names, data array)."""
     t0 = time.perf_counter()
     row = {"sample": task.sample, "system": task.system.name, "status": "ok", "error": None}
@@ -81,6 +86,8 @@ def run_task(task: Task) -> dict:
             co.reinitialize(dict(task.values))
             res = co.run(task.stop_time, task.output_interval)
             row.update(metrics.figures(res, task.rho_d, task.band))
+            row.update(requirements.evaluate(task.requirements, res, task.rho_d, task.band,
+                                             task.output_interval))
         except BaseException:
             _COSIMS.pop(key, None)
             co.close()
@@ -89,6 +96,7 @@ def run_task(task: Task) -> dict:
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}"[:_ERROR_CHARS]
         row.update(dict.fromkeys(METRICS, math.nan))
+        row.update(dict.fromkeys((r.column for r in task.requirements), math.nan))
         res = exc.results if isinstance(exc, RunError) else None
     row["wall_s"] = time.perf_counter() - t0
     if res is not None and len(res) > 1 and all(f"target_{q}" in res for q in "xyz"):

@@ -71,3 +71,47 @@ def cmd_campaign_report(args) -> int:
     except FileNotFoundError as exc:
         raise UsageError(str(exc)) from exc
     return 0
+
+
+def cmd_falsify(args) -> int:
+    """``quadtrack falsify``: the worst case of one requirement in a spec's box."""
+    from ..campaigns.falsify import EVALUATIONS, WORST, falsify
+    from ..campaigns.falsify_report import write_report
+
+    if args.workers is not None and args.workers < 0:
+        raise UsageError(f"--workers {args.workers}: expected 0 (serial) or more")
+    if args.budget < 1:
+        raise UsageError(f"--budget {args.budget}: expected at least 1 evaluation")
+    if _uses_project_fmus(args.spec):
+        ensure_fmus()
+    spec = load_spec(args.spec)
+    shown = [0]
+
+    def progress(done, total):
+        if sys.stderr.isatty() and done > shown[0]:  # a terminal only, never into logs
+            shown[0] = done
+            print(f"\r{done}/{total} evaluations", end="", file=sys.stderr, flush=True)
+
+    try:
+        out = falsify(spec, args.requirement, args.out, budget=args.budget,
+                      system=args.system, seed=args.seed, workers=args.workers,
+                      scheduler=args.scheduler, progress=progress)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: the evaluations so far are in {args.out}; the same command "
+              "resumes", file=sys.stderr)
+        return 130
+    if shown[0]:
+        print(file=sys.stderr)
+    report = write_report(args.out)
+    de, rnd = out.search, out.random
+    best = de.values[de.best]
+    print(f"{spec.name}: {out.requirement} on {out.system}, budget {out.budget}: "
+          + (f"violated (first at evaluation {de.first_violation + 1})" if out.found
+             else "no violation found")
+          + f"; lowest robustness {best:.6g} (random sampling: {min(rnd.values):.6g}); "
+          f"{out.simulated} runs simulated in {out.wall_s:.1f} s, the rest already stored")
+    print(f"worst replayed: robustness {out.replayed:.6g}"
+          + ("" if out.replayed == best else f" (DIFFERENT from {best:.6g})"))
+    folder = Path(args.out)
+    print(f"evaluations: {folder / EVALUATIONS}\nworst: {folder / WORST}\nreport: {report}")
+    return 0
