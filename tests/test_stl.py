@@ -99,6 +99,7 @@ def test_parse_accepts_signals_derived_and_constants():
     ({"name": "a", "stl": "always[0,0.005] (rho > 1)"}, "multiple of the sampling period"),
     ({"name": "a", "stl": "always[0,9] (rho > 1)"}, "looks 9 s ahead, past the runs' stop_time"),
     ({"name": "a", "stl": "always[2,1] (rho > 1)"}, "cannot be evaluated"),
+    ({"name": "a", "stl": "always[0ms,500ms] (rho > 1)"}, "written without a unit"),
     ({"name": "a b", "stl": "rho > 1"}, "must be an identifier"),
     ({"name": "a"}, "stl = \"...\" (an STL formula) is missing"),
     ({"name": "a", "stl": "rho > 1", "horizon": 2}, "unknown key(s) horizon"),

@@ -48,6 +48,8 @@ CONSTANTS = ("rho_d", "band", "rho_min", "rho_max")
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 _TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _KEYS = {"name", "stl", "description"}
+# a time bound with a unit (rtamt accepts `[0ms, 500ms]`): ours are seconds, plain numbers
+_UNIT = re.compile(r"[\d.]\s*(s|ms|us|ns)\s*[,\]]")
 
 
 class RequirementError(UsageError):
@@ -213,6 +215,9 @@ def parse(entries, recorded: dict[str, list[str]], *, stop_time: float, period: 
         description = e.get("description", "")
         if not isinstance(description, str):
             raise RequirementError(f"{where}: description must be a string")
+        if _UNIT.search(stl):
+            raise RequirementError(f"{where}: time bounds are in seconds, written without a "
+                                   "unit (always[0,0.5], not always[0ms,500ms])")
         req = Requirement(name, stl.strip(), description)
         for system, names in recorded.items():
             _check(req, signal_names(names), consts, system, stop_time, period, where)

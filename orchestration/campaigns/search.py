@@ -49,10 +49,6 @@ class SearchResult:
         return int(neg[0]) if neg.size else None
 
 
-class _Done(Exception):
-    """The budget is spent (raised out of scipy's loop)."""
-
-
 def differential_evolution(evaluate, dims: int, budget: int, seed: int) -> SearchResult:
     """Minimize ``evaluate`` over the unit cube with at most ``budget`` evaluations.
 
@@ -72,26 +68,24 @@ def differential_evolution(evaluate, dims: int, budget: int, seed: int) -> Searc
     init = np.clip(qmc.LatinHypercube(dims, seed=seed).random(size), _EPS, 1.0 - _EPS)
 
     def batch(x):  # x: (dims, n), scipy's vectorized layout
+        full = np.full(x.shape[1], np.inf)  # points past the budget are not evaluated
         left = budget - len(out.values)
         if left <= 0:
-            raise _Done
+            return full
         u = np.clip(np.asarray(x, dtype=float).T, _EPS, 1.0 - _EPS)[:left]
         values = np.asarray(evaluate(u), dtype=float)
         values = np.where(np.isnan(values), -np.inf, values)  # no value: treated as failed
         out.points.extend(u)
         out.values.extend(values.tolist())
-        full = np.full(x.shape[1], np.inf)  # points past the budget were not evaluated
         full[:len(values)] = values
-        if len(out.values) >= budget:
-            raise _Done
         return full
 
-    try:
-        de(batch, [(0.0, 1.0)] * dims, init=init, maxiter=budget, tol=0.0, atol=0.0,
-           polish=False, updating="deferred", vectorized=True, rng=seed,
-           recombination=RECOMBINATION)
-    except _Done:
-        pass
+    def spent(intermediate_result) -> bool:  # after each generation: True stops scipy
+        return len(out.values) >= budget
+
+    de(batch, [(0.0, 1.0)] * dims, init=init, maxiter=budget, tol=0.0, atol=0.0,
+       polish=False, updating="deferred", vectorized=True, rng=seed,
+       recombination=RECOMBINATION, callback=spent)
     return out
 
 

@@ -1,5 +1,6 @@
-"""``quadtrack campaign`` (a Monte-Carlo campaign on Dask workers) and ``quadtrack
-campaign-report`` (its report again from the stored runs)."""
+"""``quadtrack campaign`` (a Monte-Carlo campaign on Dask workers), ``quadtrack
+campaign-report`` (its report again from the stored runs) and ``quadtrack falsify`` (the worst
+case of a requirement in a spec's box, on the same engine)."""
 
 from __future__ import annotations
 
