@@ -56,33 +56,55 @@ def _plot_progress(de: np.ndarray, rnd: np.ndarray | None, path: Path) -> None:
     plt.close(fig)
 
 
+def _thresholds(name: str, stl: str, consts: dict[str, float]) -> dict[str, float]:
+    """The named constants of the formula as lines on the panel of signal ``name``."""
+    rho_d, band = consts["rho_d"], consts["band"]
+    if name == "rho":
+        out = {k: consts[k] for k in ("rho_min", "rho_max") if k in stl}
+        if "band" in stl:
+            out.update({"rho_d + band": rho_d + band, "rho_d - band": rho_d - band})
+        return out
+    if name == "rho_error" and "band" in stl:
+        return {"+band": band, "-band": -band}
+    return {}
+
+
 def _plot_worst(trace: dict[str, np.ndarray], meta: dict, path: Path) -> bool:
-    """One panel per signal the requirement uses, over the worst run."""
+    """One row per signal the requirement uses, over the worst run: the whole record, and
+    beside it the record from 1 s on around the formula's thresholds."""
     import matplotlib.pyplot as plt
 
     from ..analysis import metrics
     from ..cosim import Results
-    from .requirements import CONSTANTS, DERIVED, constants, derived, signal_names, used
+    from .requirements import DERIVED, constants, derived, signal_names, used
 
     names = list(trace)
     res = Results(names, np.column_stack([trace[n] for n in names]))
     rho_d = float(meta["spec"].get("rho_d", metrics.RHO_D))
-    band = float(meta["spec"].get("band", metrics.RHO_BAND))
+    consts = constants(rho_d, float(meta["spec"].get("band", metrics.RHO_BAND)))
     shown = used(meta["stl"], signal_names(names)) or ["rho"]
-    fig, axes = plt.subplots(len(shown), 1, figsize=(7.5, 2.4 * len(shown)), squeeze=False,
-                             sharex=True)
-    consts = constants(rho_d, band)
-    for ax, n in zip(axes[:, 0], shown, strict=True):
-        ax.plot(res.time, derived(res, n, rho_d) if n in DERIVED else res[n], lw=1.2)
-        ax.set_ylabel(n)
-        for k in CONSTANTS:  # the thresholds the formula names
-            if k in meta["stl"] and n.startswith("rho") and k != "band":
-                value = consts[k] - (rho_d if n == "rho_error" else 0.0)
+    fig, axes = plt.subplots(len(shown), 2, figsize=(10, 2.5 * len(shown)), squeeze=False)
+    t = res.time
+    late = t >= min(1.0, float(t[-1]) / 2)
+    for row, n in zip(axes, shown, strict=True):
+        y = derived(res, n, rho_d) if n in DERIVED else res[n]
+        lines = _thresholds(n, meta["stl"], consts)
+        for ax, sel in ((row[0], slice(None)), (row[1], late)):
+            ax.plot(t[sel], y[sel], lw=1.2)
+            for label, value in lines.items():
                 ax.axhline(value, color="k", lw=0.8, ls="--")
-                ax.annotate(k, (res.time[-1], value), fontsize=7, ha="right", va="bottom")
-        ax.grid(alpha=0.3)
-    axes[-1, 0].set_xlabel("t [s]")
+                ax.annotate(label, (t[sel][-1], value), fontsize=7, ha="right", va="bottom")
+            ax.grid(alpha=0.3)
+        row[0].set_ylabel(n)
+        if lines:
+            lo = min(float(y[late].min()), *lines.values())
+            hi = max(float(y[late].max()), *lines.values())
+            pad = 0.15 * (hi - lo or 1.0)
+            row[1].set_ylim(lo - pad, hi + pad)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
     axes[0, 0].set_title(f"worst sample: {meta['stl']}", fontsize=9)
+    axes[0, 1].set_title("from 1 s on, around the thresholds", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
