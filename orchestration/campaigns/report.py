@@ -313,7 +313,9 @@ def sensitivity_section(directory: Path, c, meta, systems, labels, figs: Path) -
     parts = [f"Saltelli's design: {meta['samples']} base points × ({len(factors)} + 2) = "
              f"{meta['points']} samples per system. S1: first-order index (the factor alone), "
              "ST: total index (with its interactions), ± the half-width of a 95 % bootstrap "
-             "interval (SALib). All of them: `sensitivity.parquet`."]
+             "interval (SALib). All of them: `sensitivity.parquet`. An interval as wide as "
+             "the index itself (or an index far outside [0, 1]) says the design is too small "
+             "for that output: a nearly constant or heavy-tailed one needs more base points."]
     table = []
     for o in outputs:
         for s in systems:
