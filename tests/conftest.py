@@ -27,6 +27,21 @@ def session_tmpdir(tmp_path_factory):
     patch.undo()
 
 
+@pytest.fixture(scope="session", autouse=True)
+def stepping_kernel(tmp_path_factory, session_tmpdir):
+    """The master's stepping kernel (orchestration/cosim/kernel.c), built for this session
+    where gcc is found, and used by every master of the session, its subprocesses' too
+    (``QUADTRACK_KERNEL`` names it); without gcc, none (``QUADTRACK_KERNEL=0``), whatever
+    fmus/build/ holds: the suite then runs the Python loop. The path, or None."""
+    from quadtrack.orchestration.cosim import kernel
+
+    path = kernel.build(tmp_path_factory.mktemp("kernel") / kernel.LIBRARY_NAME)
+    patch = pytest.MonkeyPatch()
+    patch.setenv(kernel.ENV, str(path) if path is not None else "0")
+    yield path
+    patch.undo()
+
+
 def _build(module: str, dest: Path) -> subprocess.CompletedProcess:
     """``python -m <module> -d <dest>`` in a subprocess; RuntimeError with its output on failure."""
     proc = subprocess.run([sys.executable, "-m", module, "-d", str(dest)], cwd=ROOT,
