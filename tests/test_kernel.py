@@ -13,7 +13,15 @@ import numpy as np
 import pytest
 
 from quadtrack.orchestration.cosim import kernel as K
-from quadtrack.orchestration.master import Cosimulation, System, time_grid
+from quadtrack.orchestration.master import (
+    Cosimulation,
+    Interrupted,
+    MasterError,
+    StopRequest,
+    System,
+    simulate,
+    time_grid,
+)
 from quadtrack.orchestration.native import native_system_file
 from quadtrack.orchestration.systems import SYSTEMS_DIR, system_file, variation_files
 
@@ -118,3 +126,212 @@ def test_kernel_records_equal_the_python_loop_paused_anywhere(kernel, all_dir, w
         rows = kernel_run(kernel, co, stop, pauses)
     assert abs(loop[:, 1:]).max() > 0.1  # a real flight
     assert np.array_equal(rows, loop)
+
+
+# -- the master: the kernel and the Python loop side by side -----------------------------------
+def both(monkeypatch, go):
+    """``go()`` (a run that returns Results) through the kernel and through the Python loop
+    (QUADTRACK_KERNEL=0), each checked to have run where it should; both results."""
+    res = go()
+    assert res.meta["stepper"] == "kernel"
+    with monkeypatch.context() as m:
+        m.setenv(K.ENV, "0")
+        loop = go()
+    assert loop.meta["stepper"] == "python"
+    return res, loop
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("which", SETS)
+def test_master_records_through_the_kernel_equal_the_python_loop(kernel, all_dir, which,
+                                                                  mode, monkeypatch):
+    """Every output each step, and a few outputs each 7 ms with a last row off the grid
+    (0.6 s is not a multiple of 7 ms), progress reported: the same records bit for bit."""
+    def go(**kw):
+        return lambda: simulate(load(which, all_dir), 0.6, H, mode=mode, **kw)
+
+    res, loop = both(monkeypatch, go())
+    assert np.array_equal(res.data, loop.data) and res.names == loop.names
+    names = ["rho", "x", "U1", "phi"]
+    runs = {}
+    for route in ("kernel", "python"):
+        fractions = []
+        with monkeypatch.context() as m:
+            if route == "python":
+                m.setenv(K.ENV, "0")
+            part = go(output_interval=7e-3, outputs=names, progress=fractions.append)()
+        assert part.meta["stepper"] == route and part.names == ("time", *names)
+        runs[route] = (fractions, part.data)
+    (fk, dk), (fp, dp) = runs["kernel"], runs["python"]
+    assert np.array_equal(dk, dp) and fk == fp and len(fk) == 17 and fk[-1] == 1.0
+    assert dk.shape == (87, 5)  # 0, 7, ..., 595 ms and 600 ms
+    cols = [res.names.index(n) for n in ("time", *names)]
+    assert np.array_equal(dk[:-1], res.data[:-1:7, cols])
+    assert np.array_equal(dk[-1], res.data[-1, cols])
+
+
+@pytest.mark.parametrize("which", SETS)
+def test_a_run_resumed_through_the_kernel_repeats_one_long_run(kernel, all_dir, which,
+                                                                monkeypatch):
+    def go():
+        with Cosimulation(load(which, all_dir), H) as co:
+            first = co.run(0.25)
+            second = co.run(0.6)
+        assert first.meta["stepper"] == second.meta["stepper"]
+        second.data = np.vstack([first.data, second.data[1:]])
+        return second
+
+    res, loop = both(monkeypatch, go)
+    whole = simulate(load(which, all_dir), 0.6, H)
+    assert np.array_equal(res.data, loop.data) and np.array_equal(res.data, whole.data)
+
+
+# -- statuses: a C stand-in for the plant's fmi2DoStep --------------------------------------------
+@pytest.fixture(scope="module")
+def stand_in(tmp_path_factory):
+    """tests/native_host/discard_once.c, compiled: ``arm(co, t_fail, times, t_warn)`` puts it
+    in front of the plant's fmi2DoStep in ``co``'s Step records."""
+    from pathlib import Path
+
+    from quadtrack.fmus.native.build import fmi_headers
+
+    if shutil.which("gcc") is None:
+        pytest.skip("the stand-in needs gcc")
+    src = Path(__file__).with_name("native_host") / "discard_once.c"
+    lib_path = tmp_path_factory.mktemp("stand_in") / "stand_in.so"
+    subprocess.run(["gcc", *K.CFLAGS, "-fvisibility=default", f"-I{fmi_headers()}", "-o",
+                    str(lib_path), str(src), "-shared", "-lm"], check=True)
+    lib = ctypes.CDLL(str(lib_path))
+    lib.stand_in_arm.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_int,
+                                 ctypes.c_double]
+    lib.stand_in_calls.restype = ctypes.c_long
+
+    def arm(co, t_fail=-1.0, times=0, t_warn=-1.0):
+        i = next(i for i, s in enumerate(co._steps) if s.inst.name == "QuadrotorPlant")
+        real = co._steps[i].fn
+        lib.stand_in_arm(ctypes.cast(real, ctypes.c_void_p), t_fail, times, t_warn)
+        # the same kind of ctypes function as the real one (GIL held or released), over C
+        fake = type(real)(ctypes.cast(lib.stand_in_do_step, ctypes.c_void_p).value)
+        fake.argtypes, fake.restype = real.argtypes, real.restype
+        co._steps[i] = co._steps[i]._replace(fn=fake)
+
+    arm.calls = lib.stand_in_calls
+    return arm
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("which", SETS)
+def test_across_a_discard_retry_and_a_warning(kernel, all_dir, stand_in, which, mode,
+                                              monkeypatch, caplog):
+    """The plant refuses the step from 0.25 s twice (h and h/2: retried from the checkpoint
+    at 0.2 s, replayed, then in 4 substeps) and warns after the step from 0.4 s: the same
+    records and the same FMI calls through the kernel and the Python loop."""
+    calls = {}
+
+    def go():
+        with Cosimulation(load(which, all_dir), H, mode) as co:
+            stand_in(co, t_fail=0.25, times=2, t_warn=0.4)
+            res = co.run(0.6, max_retries=3)
+        calls[res.meta["stepper"]] = stand_in.calls()
+        return res
+
+    import logging
+
+    with caplog.at_level(logging.WARNING, "quadtrack.master"):
+        res, loop = both(monkeypatch, go)
+    assert caplog.text.count("retry 2/3 succeeded") == 2
+    assert np.array_equal(res.data, loop.data)
+    # 599 steps made at once, the refused one, the replays of 0.2 ... 0.249 s before each
+    # level and its substeps (the first at h/2 refused)
+    assert calls["kernel"] == calls["python"] == 599 + 1 + (50 + 1) + (50 + 4)
+    plain = simulate(load(which, all_dir), 0.6, H, mode=mode)
+    assert np.array_equal(res.data[:251], plain.data[:251])
+    assert np.abs(res.data[252:, 1:] - plain.data[252:, 1:]).max() > 0  # four substeps
+
+
+@pytest.mark.parametrize("which", SETS)
+def test_a_discard_that_no_retry_cures_fails_the_same_way(kernel, all_dir, which,
+                                                          monkeypatch):
+    """A real divergence (disturbances 400 times the paper's): the plant's own Discard,
+    retried twice, then the same error, time and partial results on both routes."""
+    errors = []
+
+    def go():
+        with pytest.raises(MasterError) as info:
+            simulate(load(which, all_dir, **{"PaperDisturbance.scale": 400.0}), 2.0, H,
+                     max_retries=2)
+        errors.append(str(info.value))
+        return info.value.results
+
+    res, loop = both(monkeypatch, go)
+    assert errors[0] == errors[1] and "still Discard after 2 retries" in errors[0]
+    assert np.array_equal(res.data, loop.data) and 50 < len(res) < 2000
+
+
+# -- stopping ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("which", SETS)
+def test_a_stop_request_ends_both_routes_at_the_same_step(kernel, all_dir, which, monkeypatch):
+    """Set by the progress report at 0.35 s (rows each 70 ms), and by another thread while
+    the kernel runs (it reads the flag's C memory at every step)."""
+    import signal
+
+    def go():
+        stop = StopRequest()
+
+        def progress(fraction):
+            if fraction >= 0.3:
+                stop.signum = signal.SIGINT
+
+        with pytest.raises(Interrupted) as info:
+            simulate(load(which, all_dir), 1.0, H, output_interval=0.07, progress=progress,
+                     stop=stop)
+        res = info.value.results
+        assert info.value.time == pytest.approx(0.35, abs=1e-12) == res.time[-1]
+        return res
+
+    res, loop = both(monkeypatch, go)
+    assert np.array_equal(res.data, loop.data) and len(res) == 6
+
+
+def test_another_thread_stops_a_native_run_inside_the_kernel(kernel, all_dir):
+    import threading
+    import time
+
+    stop = StopRequest()
+    timer = threading.Timer(0.05, lambda: setattr(stop, "signum", 15))
+    with Cosimulation(load("native", all_dir), H) as co:
+        timer.start()
+        t0 = time.perf_counter()
+        with pytest.raises(Interrupted) as info:
+            co.run(1e5, output_interval=1.0, max_retries=0, stop=stop)
+        waited = time.perf_counter() - t0
+    assert info.value.signum == 15 and 0.0 < info.value.time < 1e5
+    assert waited < 30  # 10^8 steps would take minutes: it stopped when asked
+
+
+# -- what runs where ------------------------------------------------------------------------------
+def test_the_kernel_releases_the_gil_and_a_call_logger_keeps_the_python_loop(kernel, all_dir):
+    assert not type(kernel.run)._flags_ & ctypes._FUNCFLAG_PYTHONAPI  # CDLL: GIL released
+    lines = []
+    logged = simulate(load("mixed", all_dir), 0.01, H, fmi_logger=lines.append)
+    assert logged.meta["stepper"] == "python" and any("fmi2DoStep" in x for x in lines)
+    debug = simulate(load("mixed", all_dir), 0.01, H, echo_level=0)
+    assert debug.meta["stepper"] == "kernel"
+    assert np.array_equal(debug.data, logged.data)
+
+
+@pytest.mark.parametrize("which", ["python", "native"])
+def test_an_input_file_drives_the_plant_through_the_kernel_as_through_the_loop(
+        kernel, all_dir, which, tmp_path, monkeypatch):
+    """The plant alone, its thrust and a torque from a file (a step change at 0.1 s, linear
+    between samples): driven from Python at the top of every step on both routes."""
+    from quadtrack.orchestration.inputs import InputFile
+
+    name = "QuadrotorPlant" if which == "python" else "QuadrotorPlantC"
+    system = System.single_fmu(all_dir / f"{name}.fmu")
+    csv = tmp_path / "u.csv"
+    csv.write_text("time,U1,U2\n0,4.9,0\n0.1,4.9,0\n0.1,5.2,0.001\n0.3,4.8,-0.001\n")
+    res, loop = both(monkeypatch, lambda: simulate(system, 0.3, H, inputs=InputFile.read(
+        csv, system)))
+    assert np.array_equal(res.data, loop.data)
+    assert np.ptp(res["z"]) > 1e-3
