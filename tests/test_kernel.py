@@ -12,8 +12,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from quadtrack.orchestration.cosim import kernel as K
-from quadtrack.orchestration.master import (
+from quadtrack.orchestration.catalog import native_system_file, system_file, variation_files
+from quadtrack.orchestration.cosim import (
     Cosimulation,
     Interrupted,
     MasterError,
@@ -22,8 +22,8 @@ from quadtrack.orchestration.master import (
     simulate,
     time_grid,
 )
-from quadtrack.orchestration.native import native_system_file
-from quadtrack.orchestration.systems import SYSTEMS_DIR, system_file, variation_files
+from quadtrack.orchestration.cosim import kernel as K
+from quadtrack.paths import SYSTEMS_DIR
 
 H = 1e-3
 MODES = ("gauss-seidel", "jacobi")
@@ -107,7 +107,7 @@ def test_tables_take_compiled_functions_only(kernel, all_dir):
         for fake in (lambda *a: step.fn(*a), thunk):
             steps = [step._replace(fn=fake), *co._steps[1:]]
             assert K.Tables.from_records(co._read_calls, co._set_calls, steps) is None
-        assert K.c_function(step.fn) == ctypes.cast(step.inst.slave._functions["fmi2DoStep"],
+        assert K.c_function(step.fn) == ctypes.cast(step.inst.fmi["fmi2DoStep"],
                                                      ctypes.c_void_p).value
 
 
@@ -325,7 +325,7 @@ def test_an_input_file_drives_the_plant_through_the_kernel_as_through_the_loop(
         kernel, all_dir, which, tmp_path, monkeypatch):
     """The plant alone, its thrust and a torque from a file (a step change at 0.1 s, linear
     between samples): driven from Python at the top of every step on both routes."""
-    from quadtrack.orchestration.inputs import InputFile
+    from quadtrack.orchestration.cosim import InputFile
 
     name = "QuadrotorPlant" if which == "python" else "QuadrotorPlantC"
     system = System.single_fmu(all_dir / f"{name}.fmu")

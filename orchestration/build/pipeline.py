@@ -1,8 +1,9 @@
 """``quadtrack build``: every FMU the project makes, and whether they are current.
 
-The block FMUs are built in a subprocess (fmus/build.py says why), the native C twins and their
-assembled FMU where gcc is found, then the assembled Python FMU ``QuadrotorTracking.fmu``.
-:func:`ensure_fmus` rebuilds when an FMU is missing or older than the code it packs.
+The block FMUs are built in a subprocess (fmus/build.py says why), the native C twins, their
+assembled FMU and the master's stepping kernel (cosim/kernel.c) where gcc is found, then the
+assembled Python FMU ``QuadrotorTracking.fmu``. :func:`ensure_fmus` rebuilds when an FMU or
+the kernel is missing or older than the code it is made from.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from quadtrack.fmus.blocks import entries
 from quadtrack.paths import BUILD_DIR, ROOT, SOURCE_DIRS
 
 from ..catalog import system_file
-from ..cosim import System
+from ..cosim import System, kernel
 from .container import NAME as CONTAINER
 from .container import build_container
 from .native import NAME as NATIVE_CONTAINER
@@ -49,10 +50,19 @@ def fmus_stale(dest: Path = BUILD_DIR) -> bool:
     return False
 
 
+def kernel_stale(dest: Path = BUILD_DIR) -> bool:
+    """True where gcc is found and the master would load the stepping kernel from ``dest``
+    (QUADTRACK_KERNEL neither 0 nor another path) but it is missing or older than kernel.c."""
+    lib = Path(dest) / kernel.LIBRARY_NAME
+    if not shutil.which("gcc") or kernel.requested() != str(lib):
+        return False
+    return not lib.exists() or lib.stat().st_mtime < kernel.SOURCE.stat().st_mtime
+
+
 def build(dest: Path = BUILD_DIR, quiet: bool = False) -> list[Path]:
-    """Build every FMU into ``dest``: the block FMUs, the native C twins and their assembled
-    FMU (where gcc is found), then the assembled FMU. Returns the assembled FMUs' paths;
-    BuildError with the build's output if a step fails."""
+    """Build every FMU into ``dest``: the block FMUs, the native C twins, their assembled FMU
+    and the stepping kernel (where gcc is found), then the assembled FMU. Returns the paths of
+    the assembled FMUs and the kernel; BuildError with the build's output if a step fails."""
     dest = Path(dest)
     built = []
     proc = subprocess.run([sys.executable, "-m", "quadtrack.fmus.build", "-d", str(dest)],
@@ -69,9 +79,13 @@ def build(dest: Path = BUILD_DIR, quiet: bool = False) -> list[Path]:
         if not quiet:
             print(native.stdout.strip())
         built.append(build_native_container(dest))
+        try:
+            built.append(kernel.build(dest / kernel.LIBRARY_NAME))
+        except kernel.KernelError as exc:
+            raise BuildError(str(exc)) from exc
     elif not quiet:
-        print("no gcc: skipped the native twins (<Block>C.fmu) and "
-              f"{NATIVE_CONTAINER}.fmu")
+        print(f"no gcc: skipped the native twins (<Block>C.fmu) and {NATIVE_CONTAINER}.fmu; "
+              "the master's stepping kernel is not built either (it runs its Python loop)")
     system = System.load(system_file("pcstsm", "ground"), fmu_dir=dest)
     built.append(build_container(system, dest / f"{CONTAINER}.fmu"))
     if not quiet:
@@ -81,7 +95,14 @@ def build(dest: Path = BUILD_DIR, quiet: bool = False) -> list[Path]:
 
 
 def ensure_fmus(dest: Path = BUILD_DIR) -> None:
-    """Build the FMUs into ``dest`` if one is missing or stale (a line on stdout says so)."""
+    """Build the FMUs into ``dest`` if one is missing or stale, else the stepping kernel alone
+    if it is (a line on stdout says so)."""
     if fmus_stale(dest):
         print(f"building the FMUs ({dest}) ...", flush=True)
         build(dest, quiet=True)
+    elif kernel_stale(dest):
+        print(f"building the stepping kernel ({dest}) ...", flush=True)
+        try:
+            kernel.build(dest / kernel.LIBRARY_NAME)
+        except kernel.KernelError as exc:
+            raise BuildError(str(exc)) from exc

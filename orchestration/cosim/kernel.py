@@ -33,6 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
+from quadtrack.contract.errors import RunError
+from quadtrack.paths import BUILD_DIR
+
 SOURCE = Path(__file__).with_name("kernel.c")
 LIBRARY_NAME = "quadtrack_kernel.so"
 ABI = 1  # kernel.c's QT_KERNEL_ABI: the layout of the structs below
@@ -48,7 +51,7 @@ CFLAGS = ["-std=c99", "-O2", "-fPIC", "-ffp-contract=off", "-fno-fast-math",
           "-fvisibility=hidden", "-Wall", "-Wextra", "-pedantic"]
 
 
-class KernelError(RuntimeError):
+class KernelError(RunError):
     """The kernel could not be built, or a library that claims to be it is not."""
 
 
@@ -59,8 +62,6 @@ def source_digest() -> str:
 
 def default_path() -> Path:
     """The library in the FMU build folder (where ``quadtrack build`` puts it)."""
-    from quadtrack.fmus.build import BUILD_DIR
-
     return BUILD_DIR / LIBRARY_NAME
 
 

@@ -13,15 +13,18 @@ Bad input and what the user sees: docs/fmus.md.
 
 from __future__ import annotations
 
+import bisect
 import ctypes
 import logging
 import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
 from quadtrack.orchestration.fmi import FmuError, FmuInstance, LogBook
 
+from . import kernel
 from .errors import GridError, Interrupted, MasterError
 from .grid import check_record_size, time_grid
 from .results import Results
@@ -158,6 +161,54 @@ class _Run:
         self.logbook.close()
 
 
+KERNEL_STRETCH = 1000
+"""The most steps the stepping kernel makes without coming back to Python: a signal's Python
+handler (:func:`stop_on_signals`) runs only there when every FMU is native, so a stop request
+is seen within this many steps (about 1 ms of native stepping)."""
+
+
+@dataclass
+class _Plan:
+    """What one :meth:`Cosimulation.run` does besides stepping: ``n_steps`` steps to
+    ``stop_time`` (s), a row each ``every`` steps, ``progress`` each ``report`` steps (at a
+    recorded row), the ``stop`` request, ``max_retries`` of a Discard and the steps between
+    two checkpoints (``retry``; None: no retry)."""
+
+    stop_time: float
+    n_steps: int
+    every: int
+    report: int
+    progress: object
+    stop: StopRequest | None
+    max_retries: int
+    retry: int | None
+
+
+class _At:
+    """Where a run is, for its error: the record ``rows``, ``r`` of them written, at t (s)."""
+
+    __slots__ = ("rows", "r", "t")
+
+    def __init__(self, rows: np.ndarray, t: float):
+        self.rows, self.r, self.t = rows, 0, t
+
+
+def _next_pause(here: int, i: int, next_ck: int, drive: bool, marks: list[int]) -> int:
+    """The kernel position (step * PHASES + phase) after ``here`` (in step ``i``) where the
+    master has something to do: the top of step ``next_ck`` (a checkpoint; -1: none), the top
+    of the next step with an input file (``drive``), the next progress mark of ``marks``
+    (sorted), or at most :data:`KERNEL_STRETCH` steps on."""
+    until = (i + KERNEL_STRETCH) * kernel.PHASES
+    if next_ck >= 0:
+        until = min(until, next_ck * kernel.PHASES)
+    if drive:
+        until = min(until, (i + 1) * kernel.PHASES)
+    m = bisect.bisect_right(marks, here)
+    if m < len(marks):
+        until = min(until, marks[m])
+    return until
+
+
 class Cosimulation:
     """An instantiated, initialized system that steps at a fixed communication step.
 
@@ -188,6 +239,7 @@ class Cosimulation:
         self.k = 0
         self._ck = None        # the checkpoint of a run that may retry a Discard
         self._no_retry = None  # why a Discard cannot be retried, if it cannot
+        self._stepper = "python"  # what steps the current run: kernel | python
         self._run = _Run(system, echo_level, fmi_logger)
         all_cols = [c for c, _, _ in self._run.columns]
         recorded = all_cols if outputs is None else list(outputs)
@@ -242,22 +294,51 @@ class Cosimulation:
         then fmi2DoStep every FMU over [t_k, t_k + h] (:meth:`_advance`). A step answered
         with fmi2Discard is retried in 2, 4, ... substeps up to ``max_retries`` times (see
         :meth:`_retry`). ``stop``: when a signal handler sets it, the run stops between two
-        steps with :class:`Interrupted`. Raises MasterError."""
-        step, t0, k0 = self.step, self.start_time, self.k
-        n_steps, every, n_rows = time_grid(self.time, stop_time, step, output_interval)
+        steps with :class:`Interrupted`. Raises MasterError.
+
+        The steps are made by the compiled stepping kernel (cosim/kernel.c,
+        :meth:`_loop_kernel`) where it is built and every call of the exchange is an FMU's
+        own C function, else by the Python loop (:meth:`_loop`): the same FMI calls with the
+        same values in the same order, so the same records bit for bit. ``meta["stepper"]``
+        of the results says which (``kernel`` | ``python``)."""
+        n_steps, every, n_rows = time_grid(self.time, stop_time, self.step, output_interval)
         check_record_size(n_rows, len(self.columns))
-        rows = np.empty((n_rows, len(self.columns)))
-        r = 0
+        plan = _Plan(stop_time, n_steps, every, max(1, n_steps // 100), progress, stop,
+                     max_retries, self._retry_plan(max_retries))
+        at = _At(np.empty((n_rows, len(self.columns))), self.time)
+        stepper = self._kernel_run(at.rows, plan)
+        self._stepper = "python" if stepper is None else "kernel"
+        try:
+            if stepper is None:
+                self._loop(at, plan)
+            else:
+                self._loop_kernel(stepper, at, plan)
+        except (FmuError, OSError) as exc:
+            raise MasterError(f"{self.system.name}: stopped at t={at.t:.9g} s: {exc}",
+                              self._partial(at.rows[:at.r])) from exc
+        finally:
+            self._drop_checkpoint()
+        if progress is not None:
+            progress(1.0)
+        return Results(self.columns, at.rows[:at.r],
+                       meta={"system": self.system.name, "step": self.step, "mode": self.mode,
+                             "runner": "master", "stepper": self._stepper})
+
+    def _loop(self, at: _At, plan: _Plan) -> None:
+        """The Python loop of :meth:`run`: every step's calls made from Python."""
+        step, t0, k0 = self.step, self.start_time, self.k
+        n_steps, every, report = plan.n_steps, plan.every, plan.report
+        progress, stop, max_retries, retry = plan.progress, plan.stop, plan.max_retries, \
+            plan.retry
+        rows, r = at.rows, 0
         Yn, rec, drive = self._run.Yn, self._record, self._drive
         read_calls, set_calls = self._read_calls, self._set_calls
-        report = max(1, n_steps // 100)
-        retry = self._retry_plan(max_retries)
         next_ck = 0 if retry is not None else -1  # the step of the next checkpoint
-        t = self.time
+        t = at.t
         try:
             for i in range(n_steps + 1):
                 k = k0 + i
-                t = t0 + k * step if i < n_steps else stop_time
+                t = t0 + k * step if i < n_steps else plan.stop_time
                 if i == next_ck and i < n_steps:
                     self._checkpoint(k)
                     next_ck += retry
@@ -287,19 +368,85 @@ class Cosimulation:
                     else:
                         inst.fail(f"fmi2DoStep({t:.9g}, {step:g})", status, t)
                 self.k = k + 1
-        except (FmuError, OSError) as exc:
-            raise MasterError(f"{self.system.name}: stopped at t={t:.9g} s: {exc}",
-                              self._partial(rows[:r])) from exc
         finally:
-            self._drop_checkpoint()
-        if progress is not None:
-            progress(1.0)
-        return Results(self.columns, rows[:r],
-                       meta={"system": self.system.name, "step": step, "mode": self.mode,
-                             "runner": "master"})
+            at.r, at.t = r, t
+
+    # -- the compiled kernel -----------------------------------------------------------------
+    def _kernel_run(self, rows: np.ndarray, plan: _Plan):
+        """The kernel's run of this exchange into ``rows`` (:class:`kernel.KernelRun`), or
+        None for the Python loop: the kernel is not built, or turned off (QUADTRACK_KERNEL=0),
+        or a call of the exchange is Python (an FMI call logger, a test's stand-in)."""
+        kern = kernel.load()
+        if kern is None:
+            return None
+        tables = kernel.Tables.from_records(self._read_calls, self._set_calls, self._steps)
+        if tables is None:
+            return None
+        return kernel.KernelRun(kern, tables, self._run.Y, rows, t0=self.start_time,
+                                h=self.step, stop_time=plan.stop_time, k0=self.k,
+                                n=plan.n_steps, every=plan.every, rec=self._record,
+                                stop=None if plan.stop is None else plan.stop.flag)
+
+    def _loop_kernel(self, kr, at: _At, plan: _Plan) -> None:
+        """:meth:`run` through the kernel ``kr``: it makes the steps' calls and records in C,
+        and comes back here at the points of a step where :meth:`_loop` does something
+        else: at the top of a step for a checkpoint or an input file, after the record for
+        progress, at a status other than OK (a Warning passes; a Discard is retried; anything
+        else raises), at a stop request, and at least every :data:`KERNEL_STRETCH` steps."""
+        t0, k0, h, n = self.start_time, self.k, self.step, plan.n_steps
+        drive, Yn, rec, retry = self._drive, self._run.Yn, self._record, plan.retry
+        next_ck = 0 if retry is not None else -1
+        marks = [] if plan.progress is None else [
+            i * kernel.PHASES + kernel.CHECK for i in range(0, n + 1, plan.report)
+            if i % plan.every == 0 or i == n]
+        while True:
+            i, phase, j = kr.i, kr.phase, kr.j
+            self.k = k = k0 + i
+            at.t = t = t0 + k * h if i < n else plan.stop_time
+            if phase == kernel.READ and j == 0:  # the top of step i, as in _loop
+                if i == next_ck and i < n:
+                    self._checkpoint(k)
+                    next_ck += retry
+                if drive is not None:
+                    drive(t)
+            event = kr.go(_next_pause(i * kernel.PHASES + phase, i, next_ck if next_ck < n
+                                      else -1, drive is not None, marks))
+            at.r = kr.r
+            i, phase, j = kr.i, kr.phase, kr.j
+            self.k = k = k0 + i
+            at.t = t = t0 + k * h if i < n else plan.stop_time
+            if event == kernel.DONE:
+                return
+            if event == kernel.PAUSE:
+                if phase == kernel.CHECK:  # a progress mark: after the row at t
+                    plan.progress(i / n)
+                continue
+            if event == kernel.STOP:
+                if i % plan.every:  # the row at t, where the run stops, was not recorded yet
+                    kr.add_row(t, Yn if rec is None else Yn[rec])
+                    at.r = kr.r
+                raise Interrupted(plan.stop.signum, t, self._partial(at.rows[:at.r]))
+            status = kr.status  # kernel.STATUS: the call at the cursor did not answer OK
+            if phase == kernel.STEP:
+                inst = self._steps[j].inst
+                if status == 1:  # Warning: the step was made; the next FMU's
+                    kr.seek(i, phase, j + 1)
+                    continue
+                if status == 2 and plan.max_retries > 0:
+                    self._retry(inst, k, t, h, plan.max_retries)
+                else:
+                    inst.fail(f"fmi2DoStep({t:.9g}, {h:g})", status, t)
+                self.k = k + 1
+                kr.seek(i + 1)
+                continue
+            call = (self._read_calls if phase == kernel.READ else self._set_calls)[j]
+            if status > 1:
+                call.inst.check(status, call.what, t)  # raises
+            kr.seek(i, phase, j + 1)  # a Warning passes, as in _call_all
 
     def _partial(self, rows: np.ndarray) -> Results:
-        return Results(self.columns, rows, meta={"system": self.system.name, "partial": True})
+        return Results(self.columns, rows, meta={"system": self.system.name, "partial": True,
+                                                 "stepper": self._stepper})
 
     # -- one communication point: the schedule of orchestration/cosim/schedule.py ----------------
     def _outputs_at(self, t: float) -> None:

@@ -2,19 +2,30 @@
 
 from __future__ import annotations
 
+import ctypes
 import signal
 import threading
 from contextlib import contextmanager
 
 
 class StopRequest:
-    """A flag set by a signal handler (:func:`stop_on_signals`) and read by the master
-    between steps: ``signum`` is 0 until a stop is requested."""
+    """A flag set by a signal handler (:func:`stop_on_signals`), or by another thread, and
+    read by the master between steps: ``signum`` is 0 until a stop is requested. It is held
+    in C memory (``flag``, a ctypes int) that the stepping kernel (cosim/kernel.c) reads at
+    every step."""
 
-    __slots__ = ("signum",)
+    __slots__ = ("flag",)
 
     def __init__(self):
-        self.signum = 0
+        self.flag = ctypes.c_int(0)
+
+    @property
+    def signum(self) -> int:
+        return self.flag.value
+
+    @signum.setter
+    def signum(self, value: int) -> None:
+        self.flag.value = value
 
 
 @contextmanager

@@ -226,17 +226,25 @@ class FmuInstance:
         self.check(self.raw.do_step(self.c, t, h, 1), f"fmi2DoStep({t:.9g}, {h:g})", t)
 
     # -- FMU state ----------------------------------------------------------------------------
+    # the state calls go to the raw functions (logged when asked), not through fmpy's
+    # methods: the master's checkpoints make them every CHECKPOINT_EVERY steps, and fmpy's
+    # wrappers cost more than the calls (a checkpoint of the five twins: 32 us, now 20 us)
     def get_state(self, t: float = 0.0):
+        """A new FMU state (fmi2GetFMUstate, ``t``: s, for messages); free it with
+        :meth:`free_state`."""
         if not self.can_save:
             raise FmuError(f"{self.name} cannot save its state (canGetAndSetFMUstate=false)")
-        return self.call("getFMUstate", t)
+        state = ctypes.c_void_p()  # fmi2FMUstate
+        self.check(self._f["fmi2GetFMUstate"](self.c, ctypes.byref(state)), "getFMUstate", t)
+        return state
 
     def set_state(self, state, t: float = 0.0) -> None:
-        self.call("setFMUstate", t, state)
+        self.check(self._f["fmi2SetFMUstate"](self.c, state), "setFMUstate", t)
 
     def free_state(self, state) -> None:
         if not self.fatal:
-            self.call("freeFMUstate", 0.0, state)
+            self.check(self._f["fmi2FreeFMUstate"](self.c, ctypes.byref(state)),
+                       "freeFMUstate", 0.0)
 
     def serialize(self, state, t: float = 0.0) -> bytes:
         """FMU state ``state`` (:meth:`get_state`) as bytes (fmi2SerializeFMUstate)."""
