@@ -103,6 +103,7 @@ def test_wheel_holds_one_top_level_package_with_its_data(wheel):
     for f in ("quadtrack/__init__.py", "quadtrack/contract/variables.py",
               "quadtrack/plant/quadrotor.py", "quadtrack/fmus/runtime.py",
               "quadtrack/fmus/shim/pythonfmu_shim.c", "quadtrack/fmus/native/plant.c",
+              "quadtrack/orchestration/cosim/kernel.c",
               "quadtrack/fmus/native/qt_model.h", "quadtrack/orchestration/systems/pcstsm.ssd",
               "quadtrack/orchestration/systems/heavy.ssv",
               "quadtrack/orchestration/campaigns/robustness.toml",
@@ -156,6 +157,8 @@ def test_regular_install_builds_and_simulates_outside_the_repository(wheel, tmp_
     built = tmp_path / "cache" / "quadtrack" / "fmus"
     for name in ("QuadrotorPlant", "STSMAttitudeController", "QuadrotorTracking"):
         assert (built / f"{name}.fmu").is_file(), name
+    # and the master's stepping kernel, from the installed kernel.c (where gcc is found)
+    assert (built / "quadtrack_kernel.so").is_file() == bool(shutil.which("gcc"))
 
     # a shipped system by its short name, from any folder
     sim = subprocess.run([str(venv / "bin" / "quadtrack"), "simulate", "pcstsm", "--stop-time",
