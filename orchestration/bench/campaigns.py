@@ -7,6 +7,11 @@
   in steady state (first to last stored batch).
 * Worker memory: one process runs 1000 runs of 0.5 s through the worker's reused
   Cosimulation; its RSS after 100 and after 1000 runs.
+* A paired study (issue 20): robustness.toml's systems and factors (PC&STSM and 2-SMC, 8 s
+  runs) with the Python FMUs and with the native twins (``*-native-all.ssd``), each stepped
+  by the master's kernel and by its Python loop, through the worker's reused Cosimulation in
+  one process: seconds per run and runs/s per worker, and what a 100 000-sample paired study
+  costs on this machine.
 
 Figures, not assertions: the machine is shared, so compare the numbers of one run.
 """
@@ -45,7 +50,7 @@ uniform = [-0.4, 0.4]
 
 
 def _spec(folder: Path, n: int, stop: float):
-    from .spec import load_spec
+    from quadtrack.orchestration.campaigns.spec import load_spec
 
     path = folder / f"bench-{n}-{stop:g}.toml"
     path.write_text(SPEC.format(n=n, stop=stop))
@@ -59,10 +64,9 @@ def _rss_mb() -> float:
 
 def plain(spec) -> float:
     """Wall time (s) of every run of ``spec`` as System.load + simulate + metrics."""
+    from quadtrack.orchestration.analysis.metrics import figures
+    from quadtrack.orchestration.campaigns.engine import tasks
     from quadtrack.orchestration.cosim import System, simulate
-
-    from .engine import tasks
-    from .worker import figures
 
     t0 = time.perf_counter()
     for task in tasks(spec):
@@ -75,8 +79,8 @@ def plain(spec) -> float:
 def reused(spec) -> float:
     """Wall time (s) of every run of ``spec`` through the worker's reused Cosimulation, in
     this process, without Dask or parquet: the engine's own cost is the difference."""
-    from .engine import tasks
-    from .worker import drop_all, run_task
+    from quadtrack.orchestration.campaigns.engine import tasks
+    from quadtrack.orchestration.campaigns.worker import drop_all, run_task
 
     t0 = time.perf_counter()
     for task in tasks(spec):
@@ -86,7 +90,7 @@ def reused(spec) -> float:
 
 
 def engine(spec, workers: int, folder: Path) -> dict:
-    from .engine import run_campaign
+    from quadtrack.orchestration.campaigns.engine import run_campaign
 
     stamps = []
     t0 = time.perf_counter()
@@ -102,8 +106,8 @@ def engine(spec, workers: int, folder: Path) -> dict:
 
 def memory(n: int = 1000, stop: float = 0.5) -> dict:
     """RSS (MiB) of this process after 100 and after ``n`` reused runs."""
-    from .engine import tasks
-    from .worker import run_task
+    from quadtrack.orchestration.campaigns.engine import tasks
+    from quadtrack.orchestration.campaigns.worker import run_task
 
     with tempfile.TemporaryDirectory() as d:
         todo = tasks(_spec(Path(d), n, stop))
@@ -119,16 +123,99 @@ def memory(n: int = 1000, stop: float = 0.5) -> dict:
             "wall_s": time.perf_counter() - t0}
 
 
+PAIRED_SAMPLES = 100_000  # the study whose cost is printed
+
+
+def _paired_spec(folder: Path, n: int, native: bool):
+    """robustness.toml with ``n`` samples, its two systems as shipped or all native (the
+    same factors: they are read from the shipped spec, not written again here)."""
+    from quadtrack.orchestration.campaigns.spec import load_spec
+    from quadtrack.orchestration.catalog import native_system_file
+    from quadtrack.paths import SPECS_DIR
+
+    text = (SPECS_DIR / "robustness.toml").read_text()
+    assert text.count("samples = 1000\n") == 1, "robustness.toml changed: update the bench"
+    text = text.replace("samples = 1000\n", f"samples = {n}\n")
+    if native:
+        for c in ("pcstsm", "smc2"):
+            old = f'controller = "{c}"\ncase = "ground"\n'
+            assert text.count(old) == 1, "robustness.toml changed: update the bench"
+            text = text.replace(old, f'ssd = "{native_system_file(c)}"\n')
+    path = folder / f"paired-{'native' if native else 'python'}.toml"
+    path.write_text(text)
+    return load_spec(path)
+
+
+def paired(n: int = 12) -> list[dict]:
+    """Seconds per run of each system of the paired study (:func:`_paired_spec`), per FMU
+    set and stepper (kernel, Python loop), ``n`` samples each, in this process (one worker),
+    the first sample of each untimed (its instantiation)."""
+    from quadtrack.orchestration.campaigns.engine import tasks
+    from quadtrack.orchestration.campaigns.worker import drop_all, run_task
+    from quadtrack.orchestration.cosim import kernel
+
+    out = []
+    with tempfile.TemporaryDirectory() as d:
+        for native in (False, True):
+            spec = _paired_spec(Path(d), n + 1, native)
+            for stepper in ("kernel", "python"):
+                saved = os.environ.get(kernel.ENV)
+                if stepper == "python":
+                    os.environ[kernel.ENV] = "0"
+                try:
+                    walls: dict[str, list[float]] = {}
+                    for task in tasks(spec):
+                        t0 = time.perf_counter()
+                        row = run_task(task)
+                        if row["status"] != "ok":
+                            raise SystemExit(f"paired run failed: {row['error']}")
+                        if task.sample > 0:
+                            walls.setdefault(task.system.name, []).append(
+                                time.perf_counter() - t0)
+                    drop_all()
+                finally:
+                    if saved is None:
+                        os.environ.pop(kernel.ENV, None)
+                    else:
+                        os.environ[kernel.ENV] = saved
+                per_run = {name: sum(w) / len(w) for name, w in walls.items()}
+                out.append({"fmus": "native" if native else "Python", "stepper": stepper,
+                            "s_per_run": per_run, "load": os.getloadavg()[0]})
+    return out
+
+
+def paired_lines(rows: list[dict], workers: int = 2) -> list[str]:
+    """The paired study's table, and the cost of :data:`PAIRED_SAMPLES` samples."""
+    lines = [f"paired study: robustness.toml's systems and factors, 8 s runs, one worker "
+             f"(s/run, mean); the cost of {PAIRED_SAMPLES:,} samples x 2 systems:",
+             f"  {'FMUs':<8}{'stepper':<9}{'PC&STSM':>9}{'2-SMC':>9}{'runs/s':>9}"
+             f"{'core-h':>9}{f'h on {workers} cores':>14}{'load':>7}"]
+    for r in rows:
+        a, b = r["s_per_run"]["pcstsm"], r["s_per_run"]["smc2"]
+        core_h = PAIRED_SAMPLES * (a + b) / 3600
+        lines.append(f"  {r['fmus']:<8}{r['stepper']:<9}{a:>9.4f}{b:>9.4f}"
+                     f"{2 / (a + b):>9.1f}{core_h:>9.2f}{core_h / workers:>14.2f}"
+                     f"{r['load']:>7.1f}")
+    return lines
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--stop", type=float, default=3.0)
     ap.add_argument("--memory-runs", type=int, default=1000)
     ap.add_argument("--memory-only", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--paired-only", action="store_true",
+                    help="only the paired study (Python and native FMUs, kernel and loop)")
+    ap.add_argument("--paired-samples", type=int, default=12)
     ap.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = ap.parse_args(argv)
     if args.memory_only:
         print(json.dumps(memory(args.memory_runs)))
+        return 0
+    pair = paired(args.paired_samples)
+    if args.paired_only:
+        print("\n".join(paired_lines(pair)))
         return 0
     with tempfile.TemporaryDirectory() as d:
         folder = Path(d)
@@ -175,6 +262,8 @@ def main(argv=None) -> int:
     n = mem["runs"]
     print(f"  worker RSS after 100 runs: {mem['rss_100_mb']:.1f} MiB, after {n}: "
           f"{mem[f'rss_{n}_mb']:.1f} MiB ({n} runs of 0.5 s in {mem['wall_s']:.0f} s)")
+    print("\n".join(paired_lines(pair)))
+    fig["paired"] = pair
     if args.json:
         args.json.write_text(json.dumps(fig, indent=2))
     return 0
