@@ -208,10 +208,15 @@ def _simulate(args) -> int:
     return 0
 
 
+_STEPPERS = {"kernel": "stepped by the compiled kernel",
+             "python": "stepped by the Python loop"}  # Results.meta["stepper"] of the master
+
+
 def _summary(args, system, res, where: Path, wall: float) -> None:
     span = args.stop_time - args.start_time
     print(f"{system.name}: {span:g} s in {wall:.2f} s wall "
-          f"(real-time factor {span / max(wall, 1e-9):.1f}), {args.mode}, step {args.step:g} s")
+          f"(real-time factor {span / max(wall, 1e-9):.1f}), {args.mode}, step {args.step:g} s"
+          f", {_STEPPERS.get(res.meta.get('stepper'), 'stepped')}")
     print(f"wrote {where} ({len(res)} rows, {len(res.names)} columns)")
     if all(n in res for q in "xyz" for n in (q, f"target_{q}")):  # --output-variables may drop
         from ..analysis import metrics
