@@ -236,6 +236,8 @@ class FmuInstance:
 
     # -- FMU state ----------------------------------------------------------------------------
     def get_state(self, t: float = 0.0):
+        """A new FMU state (fmi2GetFMUstate, ``t``: s, for messages); free it with
+        :meth:`free_state`."""
         if not self.can_save:
             raise FmuError(f"{self.name} cannot save its state (canGetAndSetFMUstate=false)")
         return self.call(self.api.state_calls[0], t)
