@@ -20,21 +20,20 @@ with ``--traceback``.
 
 from __future__ import annotations
 
-import argparse
-import importlib
-import math
+# Only the standard library's sys and quadtrack.process at module level: the console script
+# imports this module before it calls entry(), which installs the signal handlers first
+# thing; everything heavier is imported inside the error boundary of main().
 import sys
-from pathlib import Path
 
-from quadtrack.contract.errors import QuadtrackError, RunError, UsageError
-from quadtrack.paths import BUILD_DIR
+from quadtrack import process
 
-from .linearize.cli import add_arguments as linearize_arguments
-
-EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 1, 2, 130
+EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED, EXIT_BROKEN_PIPE = 1, 2, 130, 141
 
 
 def _positive(text: str) -> float:
+    import argparse
+    import math
+
     v = float(text)
     if not (v > 0 and math.isfinite(v)):
         raise argparse.ArgumentTypeError(f"{text!r} is not a positive number")
@@ -42,6 +41,9 @@ def _positive(text: str) -> float:
 
 
 def _finite(text: str) -> float:
+    import argparse
+    import math
+
     v = float(text)
     if not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
@@ -49,6 +51,8 @@ def _finite(text: str) -> float:
 
 
 def _count(text: str) -> int:
+    import argparse
+
     try:
         v = int(text)
     except ValueError:
@@ -58,8 +62,37 @@ def _count(text: str) -> int:
     return v
 
 
+def _parser_class():
+    """argparse's parser, taking negative numbers in scientific notation (``-1e-3``) as values:
+    argparse 3.11 knows only ``-1`` and ``-0.5`` as numbers, and takes ``-1e-3`` for an
+    option (``--start-values NAME -1e-3`` was refused). None of our options looks like a
+    number, so every word that parses as one is a value."""
+    import argparse
+    import re
+
+    class Parser(argparse.ArgumentParser):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self._negative_number_matcher = re.compile(
+                r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+    return Parser
+
+
+def _limit_option(p) -> None:
+    """``--limit NAME=VALUE``, repeatable: raise (or lower) a documented limit of the run."""
+    from quadtrack.orchestration.cosim import LIMITS
+
+    p.add_argument("--limit", action="append", default=[], metavar="NAME=VALUE",
+                   help="raise a documented limit (docs/fmus.md): "
+                        + ", ".join(f"{n} (default {lim.default:g})"
+                                    for n, lim in LIMITS.items()))
+
+
 def _simulate_parser(sub) -> None:
     """``quadtrack simulate``: the options of ``fmpy simulate`` and the master's own."""
+    from pathlib import Path
+
     from quadtrack.orchestration.cosim import MAX_RETRIES, MODES
 
     p = sub.add_parser("simulate", help="simulate an SSP system (or one FMU) with our master",
@@ -81,9 +114,11 @@ def _simulate_parser(sub) -> None:
                    help="record only these outputs (plus time): contract names or "
                         "Component.variable")
     p.add_argument("--input-file", type=Path, metavar="CSV",
-                   help="drive unconnected inputs from a CSV (time first, fmpy's rules)")
+                   help="drive unconnected inputs from a CSV (a time column, fmpy's rules)")
     p.add_argument("--mode", choices=MODES, default="gauss-seidel")
-    p.add_argument("--output-file", type=Path, default=Path("result.csv"))
+    p.add_argument("--output-file", type=Path, default=Path("result.csv"),
+                   help="the CSV (default result.csv); a device, FIFO or socket is written "
+                        "through in place")
     p.add_argument("--validate", action="store_true",
                    help="validate every FMU with fmpy first; stop on any problem")
     p.add_argument("--show-plot", action="store_true", help="plot the recorded signals")
@@ -96,21 +131,29 @@ def _simulate_parser(sub) -> None:
     p.add_argument("--max-retries", type=_count, default=MAX_RETRIES, metavar="N",
                    help="retry a step an FMU discards with h/2, h/4, ... up to N times "
                    f"(default {MAX_RETRIES}; 0: stop at the first Discard)")
+    _limit_option(p)
     p.set_defaults(func="simulate:cmd_simulate")
 
 
 def _campaign_parsers(sub) -> None:
     """``quadtrack campaign`` and ``quadtrack campaign-report``."""
+    from pathlib import Path
+
     p = sub.add_parser("campaign", help="a Monte-Carlo campaign of a TOML spec on Dask workers")
     p.add_argument("spec", type=Path, help="campaign spec (.toml, see docs/campaigns.md)")
     p.add_argument("--out", type=Path, required=True,
-                   help="results folder; running again on it resumes")
+                   help="results folder: a new or empty one, or a campaign of the same spec "
+                        "(running again on it resumes)")
     p.add_argument("--workers", type=int, default=None,
-                   help="worker processes of the local cluster (default: cores; 0: serial)")
+                   help="worker processes of the local cluster (default: cores; 0: serial; "
+                        "capped at the cores)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--connect-timeout", type=_positive, default=30.0, metavar="S",
+                   help="give up on --scheduler after S seconds without an answer (default 30)")
     p.add_argument("--save-traces", action="store_true",
                    help="also store every run's record (DIR/traces/)")
+    _limit_option(p)
     p.set_defaults(func="campaign:cmd_campaign")
 
     p = sub.add_parser("campaign-report", help="write DIR/report.md again from DIR's runs")
@@ -118,12 +161,18 @@ def _campaign_parsers(sub) -> None:
     p.set_defaults(func="campaign:cmd_campaign_report")
 
 
-def parser() -> argparse.ArgumentParser:
+def parser():
+    """The ``quadtrack`` argument parser (every subcommand)."""
+    import argparse
+
     from quadtrack.orchestration.catalog import CASES, VARIATIONS
     from quadtrack.orchestration.cosim import ROUTES
+    from quadtrack.paths import BUILD_DIR
 
-    ap = argparse.ArgumentParser(prog="quadtrack", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    from .linearize.cli import add_arguments as linearize_arguments
+
+    ap = _parser_class()(prog="quadtrack", description=__doc__,
+                         formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--traceback", action="store_true",
                     help="on an error, show the Python traceback too")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -140,15 +189,18 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--output-interval", type=_positive, default=1e-2)
     p.add_argument("--route", choices=ROUTES, default="master",
                    help="master: our master over the FMUs (default); inprocess: the models")
-    p.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="parallel runs (default: cores; capped at the cores)")
     p.add_argument("--no-linearize", dest="linearize", action="store_false",
                    help="leave the linearization section out of the report")
     p.add_argument("--no-sensed", dest="sensed", action="store_false",
                    help="leave the sensed-target section (sensor grades) out of the report")
+    _limit_option(p)
     p.set_defaults(func="reproduce:cmd_reproduce")
 
     p = sub.add_parser("linearize", help="python-control checks of the loops")
     linearize_arguments(p)  # linearize's own options, --quick and --no-fmu included
+    _limit_option(p)
     p.set_defaults(func="tools:cmd_linearize")
 
     p = sub.add_parser("systems", help="list the shipped systems and parameter sets")
@@ -163,6 +215,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--stop-time", type=_positive, default=10.0)
     p.add_argument("--step", type=_positive, default=1e-3)
     p.add_argument("--print-every", type=_positive, default=0.25)
+    _limit_option(p)
     p.set_defaults(func="reproduce:cmd_demo")
 
     _campaign_parsers(sub)
@@ -172,32 +225,128 @@ def parser() -> argparse.ArgumentParser:
 def _command(name: str):
     """The subcommand body ``"module:function"`` of :mod:`quadtrack.orchestration.commands`
     (imported only when that subcommand runs, so ``--help`` stays quick)."""
+    import importlib
+
     module, _, function = name.partition(":")
     return getattr(importlib.import_module(f"quadtrack.orchestration.commands.{module}"),
                    function)
 
 
-def main(argv=None) -> int:
-    """Run ``quadtrack`` with ``argv`` (default: the command line); the exit status."""
-    args = parser().parse_args(argv)
+def _quiet_streams() -> None:
+    """stdout and stderr to /dev/null (the reader of a pipe went away: ``quadtrack ... |
+    head``), so that nothing, the interpreter's flush at exit included, writes to it again."""
+    import os
+
+    null = os.open(os.devnull, os.O_WRONLY)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            os.dup2(null, stream.fileno())
+        except (OSError, ValueError):
+            pass
+    os.close(null)
+
+
+def _say(text: str) -> None:
+    """``text`` to stderr, if stderr is still there."""
     try:
+        print(text, file=sys.stderr)
+    except (BrokenPipeError, OSError, ValueError):
+        pass
+
+
+def _warnings_to_stderr() -> None:
+    """The package's log messages (quadtrack.*: the master's retries, ...) on stderr as
+    ``warning: ...`` lines, once per process; stderr is looked up at every message (a test's
+    captured stderr gets them too)."""
+    import logging
+
+    class WarningLines(logging.Handler):
+        def emit(self, record) -> None:
+            _say(f"warning: {record.getMessage()}")
+
+    log = logging.getLogger("quadtrack")
+    if not any(type(h).__name__ == "WarningLines" for h in log.handlers):
+        log.addHandler(WarningLines(logging.WARNING))
+
+
+def _run(argv) -> int:
+    """Parse ``argv`` and run the subcommand inside the one error boundary; the exit status
+    before any signal is accounted for."""
+    traceback = "--traceback" in (sys.argv[1:] if argv is None else argv)
+    try:
+        from quadtrack.contract.errors import QuadtrackError, RunError, UsageError
+
+        args = parser().parse_args(argv)
+        _warnings_to_stderr()
         return _command(args.func)(args)
-    except QuadtrackError as exc:
-        if args.traceback:
+    except SystemExit as exc:  # argparse (--help, a bad option) and sys.exit in a command
+        if exc.code is None or isinstance(exc.code, int):
+            return exc.code or 0
+        _say(str(exc.code))
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        if traceback:
             raise
-        print(f"error: {exc}", file=sys.stderr)
+        _say(f"interrupted ({process.signal_name(process.received() or 2)})")
+        return process.exit_status(process.received() or 2)
+    except BrokenPipeError:  # the reader of stdout went away: the shell's status for SIGPIPE
+        _quiet_streams()
+        return EXIT_BROKEN_PIPE
+    except QuadtrackError as exc:
+        if traceback:
+            raise
+        _say(f"error: {exc}")
         if isinstance(exc, UsageError):
             return EXIT_USAGE
         if isinstance(exc, RunError) and exc.results is not None and len(exc.results):
-            print(f"({len(exc.results)} rows were recorded up to t = "
-                  f"{exc.results.time[-1]:.9g} s)", file=sys.stderr)
+            _say(f"({len(exc.results)} rows were recorded up to t = "
+                 f"{exc.results.time[-1]:.9g} s)")
         return EXIT_FAILED
-    except KeyboardInterrupt:
-        if args.traceback:
+    except OSError as exc:  # the operating system refused something no check foresaw
+        if traceback:
             raise
-        print("\ninterrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        where = f": {exc.filename}" if exc.filename else ""
+        _say(f"error: {exc.strerror or exc}{where}")
+        return EXIT_FAILED
+
+
+def main(argv=None) -> int:
+    """Run ``quadtrack`` with ``argv`` (default: the command line); the exit status: 0, 1 (a
+    run failed), 2 (the input was wrong), 128 + the signal when one stopped it (130, 143,
+    129), 141 when the reader of stdout went away.
+
+    The signal handlers of :mod:`quadtrack.process` are on for the whole call: put on here
+    if :func:`entry` has not done it, and then taken off at the end (a caller in a longer-lived
+    process, such as a test, keeps its own handlers)."""
+    own = process.install()
+    try:
+        status = _run(argv)
+        signum = process.received()
+        if signum:  # stopped by a signal, whatever the command made of it
+            if process.pending():  # no one acted on it (it came as the command ended)
+                _say(f"interrupted ({process.signal_name(signum)})")
+            status = process.exit_status(signum)
+        return status
+    finally:
+        if own:
+            process.uninstall()
+
+
+def entry(argv=None) -> None:
+    """The ``quadtrack`` command (the console script and ``python -m``): the signal handlers
+    on first thing, :func:`main`, then only recorded signals until the process has ended, so
+    that the exit handlers removing the FMUs' extraction folders run to their end; the
+    process then ends with main's status, or 128 + a signal that came at any time
+    (:func:`quadtrack.process.guard_exit`)."""
+    process.install()
+    process.guard_exit()
+    status = EXIT_FAILED
+    try:
+        status = main(argv)
+    finally:
+        process.exiting(status)
+    sys.exit(status)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

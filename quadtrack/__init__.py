@@ -25,13 +25,6 @@ model does not import the FMI stack.
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("quadtrack")
-except PackageNotFoundError:  # run from a source tree that was never installed
-    __version__ = "0+unknown"
-
 #: public name -> the module that defines it
 _API = {
     "simulate": "quadtrack.api", "systems": "quadtrack.api",
@@ -45,7 +38,22 @@ __all__ = ["QuadtrackError", "Results", "RunError", "System", "UsageError", "__v
            "parameter_sets", "simulate", "systems"]
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("quadtrack")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "0+unknown"
+
+
 def __getattr__(name: str):
+    # everything is looked up on first use: importing the package (the first thing the
+    # ``quadtrack`` command does, before it installs its signal handlers) costs no metadata
+    # scan and no FMI stack
+    if name == "__version__":
+        value = globals()["__version__"] = _version()
+        return value
     module = _API.get(name)
     if module is None:
         raise AttributeError(f"module 'quadtrack' has no attribute {name!r}")

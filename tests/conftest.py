@@ -3,6 +3,7 @@ builds an FMU must not load it: pythonfmu imports the slave script while buildin
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import tempfile
@@ -11,6 +12,19 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
+
+
+def _foreground_signals() -> None:
+    """A test run started in the background (a non-interactive shell's ``&`` ignores SIGINT,
+    ``nohup`` SIGHUP) hands its subprocesses the ignored signals, and quadtrack, like Python,
+    leaves an ignored signal ignored: the tests that send them would see nothing. The tests
+    get the dispositions of a run in the foreground."""
+    for s, h in ((signal.SIGINT, signal.default_int_handler), (signal.SIGHUP, signal.SIG_DFL)):
+        if signal.getsignal(s) is signal.SIG_IGN:
+            signal.signal(s, h)
+
+
+_foreground_signals()
 
 
 @pytest.fixture(scope="session", autouse=True)

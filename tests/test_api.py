@@ -106,7 +106,7 @@ def test_a_bad_grid_or_input_is_a_usage_error(fmu_dir):
     plant = fmu_dir / "QuadrotorPlant.fmu"
     with pytest.raises(quadtrack.UsageError, match="does not divide"):
         quadtrack.simulate(plant, stop_time=1.0, step=0.3)
-    with pytest.raises(quadtrack.UsageError, match="first column must be 'time'"):
+    with pytest.raises(quadtrack.UsageError, match="needs a 'time' column"):
         quadtrack.simulate(plant, stop_time=1.0, input=np.zeros(3, dtype=[("U1", float)]))
     with pytest.raises(quadtrack.UsageError, match="not finite"):
         quadtrack.simulate(plant, stop_time=1.0, input=np.array(

@@ -62,12 +62,12 @@ def unchanged(out: Path) -> None:
     assert sorted(p.name for p in out.parent.iterdir()) == ["r.csv"]  # no partial, no temp
 
 
-def _fmu_copy(systems: Path, tmp_path: Path, damage) -> Path:
-    """A copy of pcstsm.ssd whose TargetTrajectory FMU is a damaged copy made by ``damage``
-    (zip in, zip out)."""
+def _fmu_copy(systems: Path, tmp_path: Path, damage, block: str = "TargetTrajectory") -> Path:
+    """A copy of pcstsm.ssd whose ``block`` FMU is a damaged copy made by ``damage`` (zip in,
+    zip out)."""
     ssd = systems / "pcstsm.ssd"
-    src = Path(re.search(r'source="([^"]*TargetTrajectory.fmu)"', ssd.read_text()).group(1))
-    bad = tmp_path / "fmus" / "TargetTrajectory.fmu"
+    src = Path(re.search(rf'source="([^"]*{block}.fmu)"', ssd.read_text()).group(1))
+    bad = tmp_path / "fmus" / f"{block}.fmu"
     bad.parent.mkdir()
     damage(src, bad)
     copy = tmp_path / "pcstsm.ssd"
@@ -182,8 +182,16 @@ GRIDS = {
     "stop time shorter than one step": (["--stop-time", 0.0004], "is longer than the run"),
     "step that does not divide the run": (["--stop-time", 1, "--step", 0.3],
                                           "does not divide the run of 1 s"),
-    "huge stop time": (["--stop-time", 1e9], "record less often"),
-    "tiny step": (["--step", 1e-9], "record less often"),
+    "huge stop time": (["--stop-time", 1e9], "1e+12 steps, more than the limit of 1e+07 "
+                                             "steps (communication steps of one run; --limit "
+                                             "steps=N raises it)"),
+    "tiny step": (["--step", 1e-9], "2e+10 steps, more than the limit"),
+    "tiny step, rare records": (["--stop-time", 1, "--step", 1e-9, "--output-interval", 1],
+                                "1e+09 steps, more than the limit"),
+    "record too large": (["--stop-time", 5000], "record less often (--output-interval), run a "
+                                                "shorter time, or --limit record-mib=N"),
+    "too many retries": (["--max-retries", 1000], "--max-retries 1000: 1000 halvings, more "
+                                                  "than the limit of 16 halvings"),
     "non-positive step": (["--step", 0], "is not a positive number"),
 }
 
@@ -207,22 +215,58 @@ def test_output_interval_longer_than_the_run_records_both_ends(systems, out):
     assert err != pytest.approx(abs(metrics.distance_error(r)[0]), abs=1e-3)  # not t = 0's
 
 
-RUN_FAILURES = {
-    "parameter out of range": (["QuadrotorPlant.m", "-1"], "parameter m=-1.0 must be > 0"),
-    "parameters that contradict each other": (["APFPCPositionController.rho_min", "3"],
-                                              "rho_min=3.0 must be < rho_d=2.0"),
+VALUES = {
+    "parameter out of range": (["QuadrotorPlant.m", "-1"],
+                               "error: --start-values: QuadrotorPlant.m=-1.0: must be > 0"),
+    "an open bound": (["QuadrotorPlant.m", "0"],
+                      "error: --start-values: QuadrotorPlant.m=0.0: must be > 0"),
+    "parameters that contradict each other": (
+        ["APFPCPositionController.rho_min", "3"],
+        "error: APFPCPositionController: rho_min=3.0 must be < rho_d=2.0 (rho_min from "
+        "--start-values)"),
     "negative disturbance scale": (["PaperDisturbance.scale", "-1"],
-                                   "scale=-1.0 must be >= 0"),
+                                   "error: --start-values: PaperDisturbance.scale=-1.0: "
+                                   "must be >= 0"),
+    "a negative number in scientific notation": (["PaperDisturbance.scale", "-1e-3"],
+                                                 "PaperDisturbance.scale=-0.001: must be >= 0"),
 }
 
 
-@pytest.mark.parametrize("case", list(RUN_FAILURES))
-def test_fmu_refuses_a_value_nothing_is_recorded(systems, out, case):
-    values, message = RUN_FAILURES[case]
+@pytest.mark.parametrize("case", list(VALUES))
+def test_values_out_of_range_are_refused_before_anything_loads(systems, tmp_path, out, case):
+    """The validation layer: the block's own range (open bounds too) and relations, before
+    any FMU is loaded (nothing is extracted into the temp dir), naming the source."""
+    values, message = VALUES[case]
+    tmpdir = tmp_path / "tmp"
     p = simulate(systems / "pcstsm.ssd", "--stop-time", 0.5, "--start-values", *values,
+                 "--output-file", out, env=env_with(tmpdir))
+    assert p.returncode == 2
+    first = p.stderr.splitlines()[0]
+    assert first.startswith("error: ") and message in first, p.stderr
+    assert list(tmpdir.iterdir()) == []
+    unchanged(out)
+
+
+def _no_min(name: str):
+    """A damage for _fmu_copy: the modelDescription gives ``name`` no min (an FMU of other
+    code, whose range the host leaves to the FMU)."""
+    def damage(src, dst):
+        md = zipfile.ZipFile(src).read("modelDescription.xml").decode()
+        at = md.index(f'name="{name}"')
+        end = md.index("</ScalarVariable>", at)
+        md = md[:at] + md[at:end].replace(' min="0.0"', "") + md[end:]
+        _rezip(replace={"modelDescription.xml": md.encode()})(src, dst)
+    return damage
+
+
+def test_fmu_refuses_a_value_nothing_is_recorded(systems, tmp_path, out):
+    """A value the host cannot judge (the FMU's modelDescription has no range for it) is
+    refused by the FMU itself in initialization: its log line, no row made up at t = 0."""
+    ssd = _fmu_copy(systems, tmp_path, _no_min("scale"), block="PaperDisturbance")
+    p = simulate(ssd, "--stop-time", 0.5, "--start-values", "PaperDisturbance.scale", "-1",
                  "--output-file", out)
     assert p.returncode == 1
-    assert message in p.stderr and "initialization failed" in p.stderr
+    assert "scale=-1.0 must be >= 0" in p.stderr and "initialization failed" in p.stderr
     assert "no results were recorded" in p.stderr
     unchanged(out)  # no made-up row at t = 0
 
@@ -390,24 +434,31 @@ import os, signal, sys
 from quadtrack.orchestration import cosim as results
 real = results.Results._write_rows
 def write_rows(self, f):
-    f.write("time,half a row")
     f.flush()
-    os.kill(os.getpid(), int(sys.argv[1]))
+    for s in map(int, sys.argv[1].split(",")):
+        os.kill(os.getpid(), s)
     real(self, f)
 results.Results._write_rows = write_rows
-from quadtrack.orchestration.cli import main
-sys.exit(main(["simulate", *sys.argv[2:]]))
+from quadtrack.orchestration.cli import entry
+entry(["simulate", *sys.argv[2:]])
 """
 
 
-@pytest.mark.parametrize("signum,status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_signal_while_writing_keeps_the_old_file(systems, tmp_path, out, signum, status):
+@pytest.mark.parametrize("signums,status", [("2", 130), ("15", 143), ("1,15,2", 129)])
+def test_signal_while_writing_the_results_finishes_the_file(systems, tmp_path, out, signums,
+                                                             status):
+    """Signals as the complete results are being written: the write is not cut (the results
+    are whole and writing them is what is left); the file then holds every row, no temporary
+    file is left, and the status is the signal's."""
     tmpdir = tmp_path / "tmp"
-    p = subprocess.run([sys.executable, "-c", SIGNAL_IN_WRITE, str(int(signum)),
+    p = subprocess.run([sys.executable, "-c", SIGNAL_IN_WRITE, signums,
                         str(systems / "pcstsm.ssd"), "--stop-time", "0.2", "--output-file",
                         str(out)], cwd=ROOT, capture_output=True, text=True, timeout=600,
                        env=env_with(tmpdir))
     checked(p, p.stderr)
     assert p.returncode == status, p.stderr
-    unchanged(out)  # neither the half-written file nor its temporary is left
+    r = Results.read_csv(out)
+    assert len(r) == 201 and r.time[-1] == 0.2 and not r.meta["partial"]
+    assert f"wrote {out} (201 rows" in p.stdout and "interrupted (SIG" in p.stderr
+    assert sorted(x.name for x in out.parent.iterdir()) == ["r.csv"]
     assert list(tmpdir.iterdir()) == []

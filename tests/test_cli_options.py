@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -217,7 +218,9 @@ def test_input_file_columns_are_checked(systems, fmu_dir, tmp_path, capsys):
         ("time,thrust\n0,4.9\n", alone, "column 'thrust': no component has a variable"),
         ("time,z\n0,1\n", alone, "QuadrotorPlant.z is not an input (causality output)"),
         ("time,U1\n0,4.9\n1,x\n", alone, "line 3, column U1: 'x' is not a number"),
-        ("time,U1\n1,4.9\n0,5\n", alone, "the time column (time) decreases"),
+        ("time,U1\n1,4.9\n0,5\n", alone, "the time column decreases"),
+        ("U1,U2\n4.9,0\n4.9,0\n", alone, "the first column must be 'time' (s), as in "
+                                          "fmpy's input files; found 'U1', 'U2'"),
         ("time,U1,QuadrotorPlant.U1\n0,1,1\n", alone, "driven by two columns"),
         ("time,U1\n", alone, "at least one row"),
     ]
@@ -225,6 +228,20 @@ def test_input_file_columns_are_checked(systems, fmu_dir, tmp_path, capsys):
         with pytest.raises(InputFileError) as exc:
             InputFile.read(_write(tmp_path / "bad.csv", text), system)
         assert message in str(exc.value)
+    # fmpy finds the time column by its name, wherever it is
+    moved = InputFile.read(_write(tmp_path / "moved.csv", "U1,time\n4.9,0\n5.0,1\n"), alone)
+    assert moved.time.tolist() == [0.0, 1.0] and moved.table[:, 0].tolist() == [4.9, 5.0]
+    # the encoding: UTF-8 with or without a byte-order mark; anything else is named
+    (tmp_path / "bom.csv").write_bytes("time,U1\n0,4.9\n".encode("utf-8-sig"))
+    assert InputFile.read(tmp_path / "bom.csv", alone).targets == [("QuadrotorPlant", "U1")]
+    for data, message in [("time,U1\n0,4.9\n".encode("utf-16"), "is UTF-16 text"),
+                          (b"time,U1\n0,\x004.9\n", "not a text file (it holds NUL bytes)"),
+                          (bytes(range(128, 256)), "is not UTF-8 text (byte 0")]:
+        (tmp_path / "enc.csv").write_bytes(data)
+        with pytest.raises(InputFileError, match=re.escape(message)):
+            InputFile.read(tmp_path / "enc.csv", alone)
+    with pytest.raises(InputFileError, match="is a folder"):
+        InputFile.read(tmp_path, alone)
     # and through the CLI: exit 2 before the run
     bad = _write(tmp_path / "bad.csv", "time,U1,x_rate\n0,4.9,1\n")
     err = main_error(capsys, systems / "pcstsm.ssd", "--input-file", bad)
@@ -324,11 +341,35 @@ def test_fmi_logging_prints_every_call_of_the_run(fmu_dir, tmp_path):
     assert all(ln.endswith("-> OK") and "nvr=12" in ln for ln in gets)
 
 
+def _without_bound(src: Path, dst: Path, name: str) -> Path:
+    """A copy of the FMU ``src`` whose modelDescription gives ``name`` no min: an FMU whose
+    ranges are not this checkout's block's, so the host leaves the range to the FMU."""
+    import zipfile
+
+    with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dst, "w") as zo:
+        for info in zi.infolist():
+            data = zi.read(info.filename)
+            if info.filename == "modelDescription.xml":
+                text = data.decode()
+                at = text.index(f'name="{name}"')
+                end = text.index("</ScalarVariable>", at)
+                data = (text[:at] + text[at:end].replace(' min="0.0"', "") + text[end:]).encode()
+            zo.writestr(info, data)
+    return dst
+
+
 def test_fmu_errors_are_shown_as_they_come_without_flags(fmu_dir, tmp_path):
-    """A refused parameter (m = -1): the plant logs it at Error; without --debug-logging that
-    line still reaches stderr as it comes, and the run stops (exit 1)."""
+    """m = -1: the validation layer refuses it before anything loads (exit 2, the plant's own
+    range); on a plant whose modelDescription gives m no range (an FMU of other code: the
+    host leaves the range to it), the FMU refuses it: it logs at Error, without
+    --debug-logging that line still reaches stderr as it comes, and the run stops (exit 1)."""
     proc = run(fmu_dir / "QuadrotorPlant.fmu", "--stop-time", "0.01", "--start-values", "m",
                "-1", "--output-file", tmp_path / "r.csv", cwd=tmp_path)
+    assert proc.returncode == 2
+    assert proc.stderr == "error: --start-values: QuadrotorPlant.m=-1.0: must be > 0\n"
+    other = _without_bound(fmu_dir / "QuadrotorPlant.fmu", tmp_path / "QuadrotorPlant.fmu", "m")
+    proc = run(other, "--stop-time", "0.01", "--start-values", "m", "-1", "--output-file",
+               tmp_path / "r.csv", cwd=tmp_path)
     assert proc.returncode == 1
     echoed = [ln for ln in proc.stderr.splitlines() if ln.startswith("QuadrotorPlant: [Error]")]
     assert echoed and "m=-1" in echoed[0], proc.stderr

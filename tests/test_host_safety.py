@@ -190,10 +190,24 @@ def test_stop_request_ends_the_run_between_steps_with_the_rows_so_far(fmu_dir):
 
 
 def test_stop_on_signals_turns_sigint_into_a_flag_and_restores_the_handler():
+    """Inside the block a signal only sets the request; a run that stops on it has acted on
+    it. One that no run acted on is not lost: after the block, it goes to the caller's own
+    handler (here Python's KeyboardInterrupt)."""
+    from quadtrack import process
+
     before = signal.getsignal(signal.SIGINT)
     with stop_on_signals() as stop:
         os.kill(os.getpid(), signal.SIGINT)  # no KeyboardInterrupt
         assert stop.signum == signal.SIGINT
+        stop.acted()
+        os.kill(os.getpid(), signal.SIGTERM)  # after the stop: recorded, nothing else
+        assert stop.signum == 0 and process.received() == signal.SIGINT
+    assert signal.getsignal(signal.SIGINT) is before
+    assert process.received() == 0  # forgotten with the handlers
+    with pytest.raises(KeyboardInterrupt):
+        with stop_on_signals() as stop:
+            os.kill(os.getpid(), signal.SIGINT)
+            assert stop.signum == signal.SIGINT
     assert signal.getsignal(signal.SIGINT) is before
 
 
@@ -306,8 +320,18 @@ def test_a_real_divergence_is_retried_then_reported_with_the_fmu_reason(fmu_dir,
 
 
 def test_error_logged_in_initialization_records_nothing(fmu_dir):
+    """The validation layer refuses a broken relation before any FMU loads, naming the value's
+    source; a value it never saw (set on the checked system afterwards, as a third-party
+    block's own rule would be) is refused by the FMU in initialization: nothing recorded."""
+    from quadtrack.contract.variables import ParameterError
+
+    with pytest.raises(ParameterError, match=r"APFPCPositionController: rho_min=3.0 must be "
+                       r"< rho_d=2.0 \(rho_min from start values\)"):
+        load(fmu_dir, **{"APFPCPositionController.rho_min": 3.0})
+    system = load(fmu_dir)
+    system.components["APFPCPositionController"].parameters["rho_min"] = 3.0
     with pytest.raises(MasterError, match="rho_min=3.0 must be < rho_d=2.0") as info:
-        simulate(load(fmu_dir, **{"APFPCPositionController.rho_min": 3.0}), 0.1, 1e-3)
+        simulate(system, 0.1, 1e-3)
     assert "initialization failed" in str(info.value)
     assert info.value.results is None
 

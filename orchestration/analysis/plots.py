@@ -31,7 +31,7 @@ from quadtrack.orchestration.analysis.tables import (
     VARIATION_ORDER,
     parse_name,
 )
-from quadtrack.orchestration.cosim import Results
+from quadtrack.orchestration.cosim import Results, save_figure
 
 FIGURE_NUMBERS = {"ground": (5, 6), "aerial": (7, 8)}
 CONTROLLER_COLOR = {"pcstsm": "tab:blue", "smc2": "tab:red"}
@@ -58,8 +58,7 @@ def _new(nrows: int = 1, height: float = 2.2, width: float = 8.0) -> Figure:
 
 def _save(fig: Figure, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    return path
+    return save_figure(fig, path, dpi=120)
 
 
 def paths_3d(curves, title: str) -> Figure:

@@ -22,7 +22,7 @@ from quadtrack.orchestration.analysis.tables import (
     to_markdown,
     write_tables,
 )
-from quadtrack.orchestration.cosim import Results
+from quadtrack.orchestration.cosim import Results, write_text
 
 #: Relative deviation from a paper number that we still call agreement.
 TOLERANCE = 0.25
@@ -397,9 +397,7 @@ def write_report(results_by_name: Mapping[str, Results], outdir,
     ]
     for title, body in extra_sections:
         parts += ["", f"## {title}", "", body.rstrip()]
-    path = outdir / "report.md"
-    path.write_text("\n".join(parts).rstrip() + "\n", encoding="utf-8")
-    return path
+    return write_text(outdir / "report.md", "\n".join(parts).rstrip() + "\n")
 
 
 __all__ = ["claim_rows", "write_report"]

@@ -11,15 +11,17 @@ text. :func:`reproduce` runs them all and writes the report.
 from __future__ import annotations
 
 import os
+import signal
 import time
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from quadtrack import process
 from quadtrack.contract.errors import QuadtrackError, RunError
 
 from ..catalog import Scenario, all_scenarios, run_scenario
-from ..cosim import Results
+from ..cosim import Interrupted, Results
 
 
 @dataclass(frozen=True)
@@ -40,11 +42,15 @@ class JobOutcome:
 
 
 def run_job(job: Job) -> JobOutcome:
-    """Run one job; errors are returned, not raised, so a campaign always completes."""
+    """Run one job; errors are returned, not raised, so a campaign always completes. A stop
+    (:class:`~quadtrack.orchestration.cosim.Interrupted`: a signal) is not a failure of the
+    job and is raised."""
     sc = job.scenario
     try:
         res = run_scenario(sc, job.route, job.step, job.output_interval, job.mode,
                            fmu_dir=job.fmu_dir)
+    except Interrupted:
+        raise
     except (QuadtrackError, OSError) as exc:  # reported per job, with the partial results
         results = exc.results if isinstance(exc, RunError) else None
         return JobOutcome(job, results, f"{type(exc).__name__}: {exc}")
@@ -74,11 +80,18 @@ def _exit_problems(processes) -> list[str]:
 
 def run_all(jobs, executor: Executor | None = None, workers: int | None = None,
             progress=None) -> list[JobOutcome]:
-    """Run ``jobs`` on ``executor`` (default: a process pool of ``workers`` = cores).
+    """Run ``jobs`` on ``executor`` (default: a process pool of ``workers`` = cores, or this
+    process for one worker).
 
     ``progress(done, total, outcome)`` is called as jobs finish. With its own pool, it then
     checks how every worker process ended: WorkerExitError (with the outcomes) if one did not
     exit with status 0.
+
+    Signals (:mod:`quadtrack.process`): a pool's workers only record them (their run stops
+    between two steps with Interrupted); the parent stops on one (KeyboardInterrupt, or a
+    worker's Interrupted), cancels the jobs not started, passes its signal on to the
+    workers, waits for them to end (each with exit status 0, its extraction folders
+    removed) and raises.
     """
     jobs = list(jobs)
     own = executor is None
@@ -91,10 +104,12 @@ def run_all(jobs, executor: Executor | None = None, workers: int | None = None,
                 if progress:
                     progress(i + 1, len(jobs), out[-1])
             return out
-        executor = ProcessPoolExecutor(max_workers=n)
+        executor = ProcessPoolExecutor(max_workers=n, initializer=process.worker)
     processes = []
+    stopping = False
     try:
-        futures = [executor.submit(run_job, j) for j in jobs]
+        with process.blocked():  # the workers are forked here: they unblock in worker()
+            futures = [executor.submit(run_job, j) for j in jobs]
         # the pool's worker processes (ProcessPoolExecutor's own table, the only place that
         # names them), kept for their exit status once the pool is shut down
         processes = list((getattr(executor, "_processes", None) or {}).values()) if own else []
@@ -103,13 +118,30 @@ def run_all(jobs, executor: Executor | None = None, workers: int | None = None,
             out.append(f.result())
             if progress:
                 progress(i + 1, len(jobs), out[-1])
+    except BaseException:
+        stopping = True
+        raise
     finally:
         if own:
-            executor.shutdown()
+            if stopping:
+                _stop_workers(processes)
+            executor.shutdown(wait=True, cancel_futures=stopping)
     problems = _exit_problems(processes)
     if problems:
         raise WorkerExitError("; ".join(problems), out)
     return out
+
+
+def _stop_workers(processes) -> None:
+    """Pass the parent's signal (SIGTERM if it stops for another reason) on to the pool's
+    workers, so that their runs stop between two steps instead of running to the end."""
+    signum = process.received() or signal.SIGTERM
+    for p in processes:
+        try:
+            if p.is_alive():
+                os.kill(p.pid, signum)
+        except (OSError, ValueError):
+            pass
 
 
 @dataclass

@@ -29,7 +29,7 @@ from ..catalog import (
     sensed_file,
     sensed_system,
 )
-from ..cosim import Results, System, check_route, run
+from ..cosim import Results, System, check_route, run, save_figure
 from . import metrics
 
 
@@ -129,7 +129,7 @@ def write_figure(results: dict[tuple[str, str], Results], path: Path) -> Path:
     axes[0][0].set_ylabel("|ρ − ρd| (m), true target")
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)
     return path
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from quadtrack.orchestration.analysis import metrics
 from quadtrack.orchestration.catalog.scenarios import CASES, CONTROLLERS, VARIATIONS
-from quadtrack.orchestration.cosim import Results
+from quadtrack.orchestration.cosim import Results, write_atomic, write_text
 
 #: the orders of the tables: the catalog's (each name is defined once, there)
 VARIATION_ORDER = tuple(VARIATIONS)
@@ -237,12 +237,13 @@ def write_csv(table: Table, path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     keys = ["scenario"] + [c.key for c in table.columns]
-    with path.open("w", newline="") as f:
+
+    def rows(f):
         w = csv.writer(f)
         w.writerow(keys)
         for r in table.rows:
             w.writerow([r[k] if isinstance(r[k], str) else f"{float(r[k]):.6g}" for k in keys])
-    return path
+    return write_atomic(path, rows)
 
 
 def write_tables(results_by_name: Mapping[str, Results], outdir, **kwargs) -> list[Path]:
@@ -257,13 +258,10 @@ def write_tables(results_by_name: Mapping[str, Results], outdir, **kwargs) -> li
     for t in build_tables(results_by_name, **kwargs):
         md = to_markdown(t)
         md_all.append(md)
-        p = outdir / f"{t.stem}.md"
-        p.write_text(md, encoding="utf-8")
+        p = write_text(outdir / f"{t.stem}.md", md)
         paths.append(p)
         paths.append(write_csv(t, outdir / f"{t.stem}.csv"))
-    p = outdir / "tables.md"
-    p.write_text("\n".join(md_all), encoding="utf-8")
-    paths.append(p)
+    paths.append(write_text(outdir / "tables.md", "\n".join(md_all)))
     return paths
 
 

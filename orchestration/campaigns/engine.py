@@ -9,6 +9,15 @@ systems are sent as absolute paths, nothing is uploaded). At most a few runs per
 are submitted at a time, so a study of any size keeps the scheduler's memory small. A worker
 that dies has its runs rescheduled by Dask; a run that kills workers repeatedly is recorded as
 failed (KilledWorker). Runs already in DIR are skipped, so running again resumes.
+
+The folder DIR must be missing, empty, or a campaign of the same spec (its campaign.json);
+anything else is refused before any run, so a campaign never writes into a folder of the
+user's. A part file that does not read is set aside (DIR/set-aside/) and its runs are done
+again (store.py). A scheduler address is tried for ``connect_timeout`` seconds (an address
+that accepts connections and never answers hung dask's Client for ever). Signals
+(:mod:`quadtrack.process`): a run stopped by one is not a failed run and is never stored;
+the local cluster's workers only record signals (their run stops between two steps), and
+the client closes them.
 """
 
 from __future__ import annotations
@@ -21,12 +30,14 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quadtrack.contract.errors import RunError
+from quadtrack.contract.errors import RunError, UsageError
 
+from ..cosim import Interrupted
 from . import store
 from .sampling import samples
 from .spec import CampaignSpec, SpecError
-from .worker import METRICS, Task, run_task
+from .store import CampaignFolderError
+from .worker import METRICS, Task, drop_all, run_task
 
 
 class CampaignError(RunError):
@@ -92,13 +103,33 @@ class _Recorder:
         self.rho.compact()
 
 
-def _check_meta(spec: CampaignSpec, out: Path) -> None:
+def check_folder(spec: CampaignSpec, out: Path) -> None:
+    """``out`` must be missing, an empty folder, or a campaign of ``spec`` (the same
+    fingerprint); CampaignFolderError (a UsageError) otherwise, before anything is written."""
+    out = Path(out)
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise CampaignFolderError(f"--out {out} is not a folder")
     meta = store.read_meta(out)
+    if meta is None:
+        found = sorted(p.name for p in out.iterdir())
+        if found:
+            shown = ", ".join(found[:3]) + (", ..." if len(found) > 3 else "")
+            raise CampaignFolderError(f"--out {out} is not a campaign folder (it holds "
+                                      f"{shown}, and no {store.META}); give a new or empty "
+                                      "folder, or the folder of a campaign of this spec")
+        return
     fp = spec.fingerprint()
-    if meta is not None and meta.get("fingerprint") != fp:
-        raise CampaignError(f"{out} holds campaign {meta.get('name')!r} of another spec "
-                            f"(fingerprint {meta.get('fingerprint')} != {fp}); "
-                            "use another --out to start a new campaign")
+    if meta.get("fingerprint") != fp:
+        raise CampaignFolderError(f"{out} holds campaign {meta.get('name')!r} of another spec "
+                                  f"(fingerprint {meta.get('fingerprint')} != {fp}); "
+                                  "use another --out to start a new campaign")
+
+
+def _check_meta(spec: CampaignSpec, out: Path) -> None:
+    check_folder(spec, out)
+    fp = spec.fingerprint()
     store.write_meta(out, {"name": spec.name, "fingerprint": fp, "spec": spec.raw,
                            "parameters": spec.columns,
                            "factor_columns": [f.targets[0] for f in spec.factors],
@@ -111,15 +142,19 @@ def _check_meta(spec: CampaignSpec, out: Path) -> None:
 
 def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
                  scheduler: str | None = None, client=None, save_traces: bool = False,
-                 progress=None, on_rows=None) -> CampaignOutcome:
+                 progress=None, on_rows=None, connect_timeout: float = 30.0) -> CampaignOutcome:
     """Run every pending run of ``spec`` into the folder ``out``.
 
     ``workers``: processes of the LocalCluster (default: cores; 0 runs serially in this
-    process); ``scheduler``: address of a running Dask scheduler; ``client``: a Dask client to
-    use as it is. ``progress(done, failed, total)`` is called after each batch;
-    ``on_rows(rows)`` gets every batch stored (tests). Raises CampaignError.
+    process); ``scheduler``: address of a running Dask scheduler, given up on after
+    ``connect_timeout`` s without an answer; ``client``: a Dask client to use as it is.
+    ``progress(done, failed, total)`` is called after each batch; ``on_rows(rows)`` gets
+    every batch stored (tests). Raises CampaignError, CampaignFolderError (the folder),
+    UsageError (the scheduler address), and Interrupted when a signal stopped it (every run
+    stored so far is kept; the same call resumes).
     """
     out = Path(out)
+    check_folder(spec, out)
     out.mkdir(parents=True, exist_ok=True)
     _check_meta(spec, out)
     rec = _Recorder(spec, out)
@@ -146,31 +181,70 @@ def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
         progress(res.skipped, 0, total)
     if todo:
         if workers == 0 and client is None and scheduler is None:
-            for task in todo:
-                stored([run_task(task)])
+            try:
+                for task in todo:
+                    stored([run_task(task, watch=True)])
+            finally:
+                drop_all()  # this process's FMU instances, freed
         else:
-            _run_dask(todo, stored, workers, scheduler, client)
+            _run_dask(todo, stored, workers, scheduler, client, connect_timeout)
     rec.compact()
     res.wall_s = time.perf_counter() - t0
     return res
 
 
-def _run_dask(todo: list[Task], stored, workers, scheduler, client) -> None:
+def _probe_scheduler(address: str, timeout: float) -> None:
+    """Connect to the scheduler at ``address`` and ask its identity, all within ``timeout``
+    s: UsageError for an address that is not one, CampaignError for no answer. (dask's Client
+    waits for ever on a server that accepts the connection and never answers.)"""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def probe():
+        comm = await connect(address, timeout=timeout)
+        try:
+            await asyncio.wait_for(comm.write({"op": "identity", "reply": True}), timeout)
+            return await asyncio.wait_for(comm.read(), timeout)
+        finally:
+            comm.abort()
+
+    try:
+        answer = asyncio.run(asyncio.wait_for(probe(), timeout))
+    except (ValueError, TypeError) as exc:
+        raise UsageError(f"--scheduler {address!r} is not a scheduler address "
+                         f"(tcp://HOST:PORT): {exc}") from None
+    except (TimeoutError, OSError, EOFError) as exc:
+        raise CampaignError(f"the Dask scheduler {address} did not answer within {timeout:g} "
+                            f"s ({type(exc).__name__}: {exc}); --connect-timeout S waits "
+                            "longer") from None
+    except Exception as exc:  # noqa: BLE001 - dask's comms raise their own kinds (CommClosed)
+        raise CampaignError(f"the Dask scheduler {address} did not answer as one "
+                            f"({type(exc).__name__}: {exc})") from None
+    if not isinstance(answer, dict) or answer.get("type") != "Scheduler":
+        raise CampaignError(f"{address} answered, but not as a Dask scheduler ({answer!r:.100})")
+
+
+def _run_dask(todo: list[Task], stored, workers, scheduler, client,
+              connect_timeout: float = 30.0) -> None:
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None
     own = client is None
     if own:
         if scheduler:
+            _probe_scheduler(scheduler, connect_timeout)
             try:
-                client = Client(scheduler, timeout="20s")
-            except OSError as exc:
+                client = Client(scheduler, timeout=f"{connect_timeout}s")
+            except (OSError, ValueError) as exc:
                 raise CampaignError(f"cannot reach the Dask scheduler {scheduler}: {exc}") \
                     from exc
         else:
             n = workers or os.cpu_count() or 1
+            # the workers' signals: recorded only (worker.dask_setup); the client stops them
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=logging.ERROR)
+                                   dashboard_address=":0", silence_logs=logging.ERROR,
+                                   preload=["quadtrack.orchestration.campaigns.worker"])
             client = Client(cluster)
     try:
         threads = sum(client.nthreads().values()) or 1
@@ -191,6 +265,11 @@ def _run_dask(todo: list[Task], stored, workers, scheduler, client) -> None:
                 task = owner.pop(f.key)
                 if f.status == "finished":
                     rows.append(f.result())
+                elif f.status == "error" and isinstance(f.exception(), Interrupted):
+                    raise CampaignError(f"the run of sample {task.sample} on "
+                                        f"{task.system.name} was stopped by a signal in its "
+                                        "worker; the runs stored so far are kept, and the "
+                                        "same command resumes")
                 elif f.status == "cancelled":
                     raise CampaignError(f"the run of sample {task.sample} on "
                                         f"{task.system.name} was cancelled (scheduler lost?)")
@@ -208,4 +287,5 @@ def _run_dask(todo: list[Task], stored, workers, scheduler, client) -> None:
                 cluster.close(timeout=20)
 
 
-__all__ = ["CampaignError", "CampaignOutcome", "SpecError", "run_campaign", "tasks"]
+__all__ = ["CampaignError", "CampaignFolderError", "CampaignOutcome", "SpecError",
+           "check_folder", "run_campaign", "tasks"]

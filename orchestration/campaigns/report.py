@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cosim import save_figure, write_text
 from . import store
 from .worker import METRICS
 
@@ -92,7 +93,7 @@ def _plot_settle(c, systems, labels, goal, path: Path):
     ax2.set_ylim(0, 1)
     ax1.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -120,7 +121,7 @@ def _plot_vs_params(c, systems, labels, params, ceiling: float, path: Path):
         ax.axis("off")
     axes.flat[0].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -170,7 +171,7 @@ def _plot_envelopes(directory, c, systems, labels, rho_d, path: Path) -> bool:
     axes.flat[0].set_ylabel("ρ(t) [m]")
     axes.flat[0].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return True
 
@@ -293,8 +294,4 @@ def write_campaign_report(directory) -> Path:
         parts += ["## Failure reasons", _table(["reason (first line)", "runs"],
                                                 [[k.replace("|", "/"), str(v)] for k, v in
                                                  sorted(kinds.items(), key=lambda kv: -kv[1])])]
-    path = directory / "report.md"
-    tmp = directory / ".report.md.tmp"
-    tmp.write_text("\n\n".join(parts) + "\n")
-    tmp.replace(path)
-    return path
+    return write_text(directory / "report.md", "\n\n".join(parts) + "\n")

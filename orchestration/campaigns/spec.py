@@ -23,7 +23,8 @@ from quadtrack.paths import BUILD_DIR, SYSTEMS_DIR
 
 from ..analysis import metrics
 from ..catalog import CASES, CONTROLLERS, GRADES, grade_file, is_shipped, sensed_file, system_file
-from ..cosim import MODES, System
+from ..cosim import MODES, Limits, System, check_run
+from ..cosim.validate import block_of, check_value
 
 METHODS = ("sobol", "lhs", "random")
 LAWS = ("uniform", "normal", "relative", "scale")
@@ -187,7 +188,8 @@ def _systems(entries, base: Path) -> tuple[SystemRef, ...]:
 
 def _variable(loaded: dict, target: str, where: str):
     """The FMU variable of ``target`` in every system (must exist in all), and its value in the
-    first system (the system files' value, else the FMU's start value)."""
+    first system (the system files' value, else the FMU's start value), with its valid range
+    (the FMU's min/max; :func:`_in_range` applies the validation layer's full rule)."""
     comp, sep, param = target.partition(".")
     if not sep or not param:
         raise SpecError(f"{where}: {target!r} is not 'Component.parameter'")
@@ -219,10 +221,22 @@ def _is_integer(loaded: dict, target: str) -> bool:
     return system.components[comp].fmu.variables[param].type == "Integer"
 
 
-def _in_range(where: str, target: str, low: float, high: float, lo: float, hi: float) -> None:
+def _in_range(where: str, target: str, low: float, high: float, lo: float, hi: float,
+              loaded: dict | None = None) -> None:
+    """Both ends of a sampled range through the validation layer (cosim/validate.py: the
+    block's own Parameter where it is one of ours, open bounds included), in every system."""
     if low < lo or high > hi:
         raise SpecError(f"{where}: bad range: {target} would take values in [{low:g}, {high:g}], "
                         f"outside its valid range [{lo:g}, {hi:g}]")
+    comp, _, param = target.partition(".")
+    for system in (loaded or {}).values():
+        fmu = system.components[comp].fmu
+        for end in (low, high):
+            try:
+                check_value(fmu, param, end, f"{target}", block_of(fmu))
+            except QuadtrackError as exc:
+                raise SpecError(f"{where}: bad range: {target} would take values in "
+                                f"[{low:g}, {high:g}]: {exc}") from None
 
 
 def _factor(name: str, entry, targets: list[str], loaded: dict, where: str) -> Factor:
@@ -249,7 +263,7 @@ def _factor(name: str, entry, targets: list[str], loaded: dict, where: str) -> F
             a, b = _pair(f"{where}.scale", entry["scale"])
         for t, (nom, lo, hi) in zip(targets, info, strict=True):
             ends = sorted((nom * a, nom * b))
-            _in_range(where, t, ends[0], ends[1], lo, hi)
+            _in_range(where, t, ends[0], ends[1], lo, hi, loaded)
         return Factor(name, "scale", a, b, tuple(targets), tuple(i[0] for i in info))
     if len(targets) != 1:
         raise SpecError(f"{where}: a tie of several parameters takes relative or scale")
@@ -257,7 +271,7 @@ def _factor(name: str, entry, targets: list[str], loaded: dict, where: str) -> F
     integer = _is_integer(loaded, targets[0])
     if law == "uniform":
         a, b = _pair(f"{where}.uniform", entry["uniform"])
-        _in_range(where, targets[0], a, b, lo, hi)
+        _in_range(where, targets[0], a, b, lo, hi, loaded)
         if integer and (a != int(a) or b != int(b)):
             raise SpecError(f"{where}: {targets[0]} is an Integer; give integer bounds")
         return Factor(name, law, a, b, tuple(targets), (nom,), integer=integer)
@@ -276,17 +290,22 @@ def _factor(name: str, entry, targets: list[str], loaded: dict, where: str) -> F
     return Factor(name, law, float(mean), float(std), tuple(targets), (nom,), low, high)
 
 
-def parse_spec(raw: dict, path: Path) -> CampaignSpec:
-    """Validate a parsed TOML document (see the module docstring); raises SpecError."""
+def parse_spec(raw: dict, path: Path, limits: Limits | None = None) -> CampaignSpec:
+    """Validate a parsed TOML document (see the module docstring) against ``limits`` (the
+    sample count, each run's steps and record: :mod:`~quadtrack.orchestration.cosim.validate`,
+    before any system is loaded); raises SpecError."""
+    limits = limits or Limits()
     extra = set(raw) - _TOP
     if extra:
         raise SpecError(f"{path}: unknown key(s) {', '.join(sorted(extra))}")
     base = path.parent
+    _check_size(raw, path, limits)
     systems = _systems(raw.get("system"), base)
     try:
         loaded = {s.name: s.load() for s in systems}
     except QuadtrackError as exc:  # SystemFileError, FmuError: both mean "cannot run"
         raise SpecError(f"{path}: a system cannot be loaded: {exc}") from exc
+    _check_size(raw, path, limits, 1 + max(len(s.output_columns()) for s in loaded.values()))
     factors, seen = [], set()
     for target, entry in (raw.get("parameters") or {}).items():
         factors.append(_factor(target, entry, [target], loaded, f"[parameters.\"{target}\"]"))
@@ -339,13 +358,43 @@ def parse_spec(raw: dict, path: Path) -> CampaignSpec:
         paired=paired, raw={**raw, "system": [vars(x) for x in systems]})
 
 
-def load_spec(path) -> CampaignSpec:
-    """Read and validate a spec file; raises SpecError (also for unreadable TOML)."""
-    path = Path(path).resolve()
+def _check_size(raw: dict, path: Path, limits: Limits, columns: int = 1) -> None:
+    """The sample count and every run's grid, steps and record, refused before any system
+    loads (a spec of 1e11 samples, or stop_time = 1e9, was accepted, then failed at run
+    time)."""
+    s = raw.get("sampling") if isinstance(raw.get("sampling"), dict) else {}
+    n = s.get("samples")
+    if isinstance(n, int | float) and not isinstance(n, bool):
+        limits.check("samples", n, f"{path}: sampling.samples")
     try:
-        raw = tomllib.loads(path.read_text())
+        stop = float(_number("stop_time", raw.get("stop_time"), positive=True))
+        step = float(_number("step", raw.get("step", 1e-3), positive=True))
+        every = float(_number("output_interval", raw.get("output_interval", 0.01),
+                              positive=True))
+    except SpecError:
+        return  # parse_spec names the bad setting
+    try:  # the record needs the systems' columns: checked again once they are loaded
+        check_run(str(path), 0.0, stop, step, every, columns, 0, limits,
+                  interval_hint="output_interval")
+    except UsageError as exc:
+        raise SpecError(str(exc)) from None
+
+
+def load_spec(path, limits: Limits | None = None) -> CampaignSpec:
+    """Read and validate a spec file; raises SpecError (also for a file that is missing, a
+    folder, not UTF-8 text or not valid TOML)."""
+    path = Path(path).resolve()
+    if path.is_dir():
+        raise SpecError(f"{path} is a folder, not a campaign spec (.toml)")
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise SpecError(f"{path} does not exist") from None
+    except UnicodeDecodeError as exc:
+        raise SpecError(f"{path} is not UTF-8 text ({exc.reason} at byte {exc.start}); a "
+                        "campaign spec is a TOML file in UTF-8") from None
+    except OSError as exc:
+        raise SpecError(f"{path} cannot be read: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{path}: not valid TOML: {exc}") from exc
-    return parse_spec(raw, path)
+    return parse_spec(raw, path, limits)

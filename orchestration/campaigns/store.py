@@ -12,6 +12,7 @@ asked. :meth:`PartStore.compact` merges the parts into one.
 from __future__ import annotations
 
 import json
+import logging
 import os
 import uuid
 from pathlib import Path
@@ -20,7 +21,17 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from quadtrack.contract.errors import UsageError
+
+from ..cosim import write_atomic, write_text
 from .worker import METRICS
+
+_log = logging.getLogger("quadtrack.campaign")
+
+
+class CampaignFolderError(UsageError):
+    """A campaign folder cannot be used as it is: not a campaign, or one of its files does
+    not read (the message says which, and how to recover)."""
 
 RUNS = "runs.parquet"
 #: Parts appended before they are merged (keeps a long study's folder to a few files).
@@ -42,23 +53,48 @@ RHO_SCHEMA = pa.schema([("sample", pa.int64()), ("system", pa.string()),
 
 
 def _write_atomic(table: pa.Table, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
+    write_atomic(path, lambda f: pq.write_table(table, f), binary=True)
 
 
 def _parts(folder: Path) -> list[Path]:
     return sorted(folder.glob("part-*.parquet"))
 
 
-def read_dataset(folder: Path, schema: pa.Schema | None = None) -> pa.Table | None:
-    """Every part of ``folder`` with duplicate (sample, system) rows dropped, sorted by
-    (sample, system); None if there is no part."""
-    parts = _parts(folder)
-    if not parts:
+SET_ASIDE = "set-aside"
+"""Where a resumed campaign moves a part file that does not read (DIR/set-aside/)."""
+
+
+def _read_part(path: Path, schema: pa.Schema | None, set_aside: bool) -> pa.Table | None:
+    """One part file; a part that does not read (cut short, empty, of another schema) is
+    moved to DIR/set-aside/ with a warning when ``set_aside`` (its runs are not stored any
+    more, so a resume does them again; None), else CampaignFolderError naming it."""
+    try:
+        return pq.read_table(path, schema=schema)
+    except (pa.ArrowException, OSError, ValueError) as exc:
+        reason = str(exc).splitlines()[0][:200]
+        campaign = path.parent.parent
+        if not set_aside:
+            raise CampaignFolderError(
+                f"{path} is not a readable part of the campaign ({reason}); running the "
+                f"campaign again on {campaign} (the same command) sets it aside in "
+                f"{campaign / SET_ASIDE} and does its runs again") from None
+        dest = campaign / SET_ASIDE / path.parent.name / path.name
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(path, dest)
+        _log.warning("%s is not a readable part of the campaign (%s): set aside as %s; "
+                     "its runs are done again", path, reason, dest)
         return None
-    table = pa.concat_tables([pq.read_table(p, schema=schema) for p in parts],
-                             promote_options="default")
+
+
+def read_dataset(folder: Path, schema: pa.Schema | None = None, *,
+                 set_aside: bool = False) -> pa.Table | None:
+    """Every part of ``folder`` with duplicate (sample, system) rows dropped, sorted by
+    (sample, system); None if there is no part. A part that does not read: see
+    :func:`_read_part`."""
+    tables = [t for p in _parts(folder) if (t := _read_part(p, schema, set_aside)) is not None]
+    if not tables:
+        return None
+    table = pa.concat_tables(tables, promote_options="default")
     keys = list(zip(table["sample"].to_pylist(), table["system"].to_pylist(), strict=True))
     first, seen = [], set()
     for i, k in enumerate(keys):
@@ -75,7 +111,7 @@ class PartStore:
     def __init__(self, folder: Path, schema: pa.Schema):
         self.folder, self.schema = Path(folder), schema
         self.folder.mkdir(parents=True, exist_ok=True)
-        table = read_dataset(self.folder, schema)
+        table = read_dataset(self.folder, schema, set_aside=True)  # a resume repairs
         self.keys: set[tuple[int, str]] = set()
         if table is not None:
             self.keys = set(zip(table["sample"].to_pylist(), table["system"].to_pylist(),
@@ -147,12 +183,21 @@ def read_rho(directory) -> pa.Table | None:
 
 
 def write_meta(directory: Path, meta: dict) -> None:
-    path = Path(directory) / META
-    tmp = path.with_name(f".{META}.tmp")
-    tmp.write_text(json.dumps(meta, indent=2, sort_keys=True, default=str))
-    os.replace(tmp, path)
+    write_text(Path(directory) / META, json.dumps(meta, indent=2, sort_keys=True, default=str))
 
 
 def read_meta(directory: Path) -> dict | None:
+    """DIR/campaign.json, or None if there is none; CampaignFolderError if it does not read
+    (it names the spec the folder's runs belong to: nothing else can tell)."""
     path = Path(directory) / META
-    return json.loads(path.read_text()) if path.is_file() else None
+    if not path.is_file():
+        return None
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CampaignFolderError(f"{path} does not read ({exc}); it names the spec of the "
+                                  f"runs in {directory}: restore it, or give another --out")\
+            from None
+    if not isinstance(meta, dict):
+        raise CampaignFolderError(f"{path} is not a campaign's description")
+    return meta

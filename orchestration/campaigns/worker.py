@@ -5,7 +5,13 @@ mode): the FMUs are loaded and instantiated once, and every run starts with
 :meth:`~quadtrack.orchestration.cosim.Cosimulation.reinitialize` (fmi2Reset, the sample's values,
 initialization). A run that fails is returned as a failed row with its reason, never raised,
 and that process's Cosimulation is closed and built again for the next run (an instance may be
-left failed or half initialized).
+left failed or half initialized). A run stopped by a signal (Interrupted) is not a failed
+run: it is raised, never stored, so a resume does it again.
+
+Used as a Dask preload (``LocalCluster(preload=[this module])``), :func:`dask_setup` makes
+the worker process only record SIGINT, SIGTERM and SIGHUP (:mod:`quadtrack.process`): a
+terminal's Ctrl-C reaches every process of its group, and dask's own handler would end the
+worker's event loop under a run still inside its FMUs; the client closes the workers.
 """
 
 from __future__ import annotations
@@ -14,10 +20,11 @@ import math
 import time
 from dataclasses import dataclass
 
+from quadtrack import process
 from quadtrack.contract.errors import QuadtrackError, RunError
 
 from ..analysis import metrics
-from ..cosim import Cosimulation
+from ..cosim import Cosimulation, Interrupted, StopRequest
 from .spec import SystemRef
 
 #: Metric columns of runs.parquet, in order (units in the names): the run figures.
@@ -68,9 +75,25 @@ def _decimated_rho(res) -> tuple[float, list[float]]:
     return dt * every, metrics.distance(res)[::every].tolist()
 
 
-def run_task(task: Task) -> dict:
+def dask_setup(worker) -> None:
+    """Dask's preload hook, in the worker process's main thread: signals recorded only."""
+    process.worker()
+
+
+class _Never(StopRequest):
+    """A stop request no signal sets (a Dask worker thread: the client stops the workers)."""
+
+    __slots__ = ()
+
+    @property
+    def signum(self) -> int:
+        return 0
+
+
+def run_task(task: Task, watch: bool = True) -> dict:
     """Run one sample on one system; a row of runs.parquet plus ``_rho`` (decimated ρ, m),
-    ``_rho_dt`` (s) and, if asked, ``_trace`` (column names, data array)."""
+    ``_rho_dt`` (s) and, if asked, ``_trace`` (column names, data array). ``watch``: the run
+    stops on the process's signals (Interrupted, raised)."""
     t0 = time.perf_counter()
     row = {"sample": task.sample, "system": task.system.name, "status": "ok", "error": None}
     row.update(dict(task.values))
@@ -79,12 +102,15 @@ def run_task(task: Task) -> dict:
         key, co = _cosimulation(task)
         try:
             co.reinitialize(dict(task.values))
-            res = co.run(task.stop_time, task.output_interval)
+            res = co.run(task.stop_time, task.output_interval,
+                         stop=StopRequest() if watch else _Never())
             row.update(metrics.figures(res, task.rho_d, task.band))
         except BaseException:
             _COSIMS.pop(key, None)
             co.close()
             raise
+    except Interrupted:
+        raise  # a signal is not a failure of the run: not stored, done again on resume
     except (QuadtrackError, OSError) as exc:  # every failure is data: kept with its reason
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}"[:_ERROR_CHARS]

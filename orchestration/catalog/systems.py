@@ -246,12 +246,14 @@ def is_shipped(path) -> bool:
         return False
 
 
-def load(system, parameters=(), start_values=None) -> System:
+def load(system, parameters=(), start_values=None, start_source: str = "start values") \
+        -> System:
     """The checked :class:`~quadtrack.orchestration.cosim.system.System` of ``system`` (a short
     name, a path to an ``.ssd`` or ``.fmu``, or a System, returned as it is), with the
     parameter sets ``parameters`` (short names or ``.ssv`` paths, applied in order) and
-    ``start_values`` (``{"Component.name": value}``) applied. A shipped system takes its FMUs
-    from BUILD_DIR. UsageError (SystemFileError) for any problem."""
+    ``start_values`` (``{"Component.name": value}``, from ``start_source``: named in errors)
+    applied. A shipped system takes its FMUs from BUILD_DIR. UsageError (SystemFileError,
+    ParameterError) for any problem."""
     if isinstance(system, System):
         if parameters or start_values:
             raise UsageError("parameters and start values are applied when a system is "
@@ -261,10 +263,10 @@ def load(system, parameters=(), start_values=None) -> System:
     if path.suffix.lower() == ".fmu":
         if parameters:
             raise UsageError("parameter sets (.ssv) apply to a system file (.ssd), not an FMU")
-        return System.single_fmu(path, start_values)
+        return System.single_fmu(path, start_values, start_source)
     sets = [parameter_path(p) for p in parameters]
     fmu_dir = BUILD_DIR if is_shipped(path) else None
-    return System.load(path, sets, start_values, fmu_dir=fmu_dir)
+    return System.load(path, sets, start_values, fmu_dir=fmu_dir, start_source=start_source)
 
 
 def system_file(controller: str, case: str = "ground") -> Path:

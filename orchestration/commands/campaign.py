@@ -7,30 +7,43 @@ import sys
 import tomllib
 from pathlib import Path
 
+from quadtrack import process
 from quadtrack.contract.errors import UsageError
 
 from ..build import ensure_fmus
-from ..campaigns.engine import run_campaign
+from ..campaigns.engine import check_folder, run_campaign
 from ..campaigns.report import write_campaign_report
 from ..campaigns.spec import load_spec
+from ..cosim import Interrupted, Limits, folder_problem
 
 
 def _uses_project_fmus(spec: Path) -> bool:
     """True if a system of the spec takes its FMUs from the FMU folder (no fmu_dir of its
     own)."""
     try:
-        systems = tomllib.loads(spec.read_text()).get("system", [])
+        systems = tomllib.loads(spec.read_text(encoding="utf-8")).get("system", [])
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return False  # load_spec reports it
-    return any(isinstance(s, dict) and not s.get("fmu_dir") for s in systems)
+    return isinstance(systems, list) and any(isinstance(s, dict) and not s.get("fmu_dir")
+                                             for s in systems)
+
+
+def _warn(text: str) -> None:
+    print(f"warning: {text}", file=sys.stderr)
 
 
 def cmd_campaign(args) -> int:
-    if args.workers is not None and args.workers < 0:
-        raise UsageError(f"--workers {args.workers}: expected 0 (serial) or more")
+    """The spec, the limits, the folder and the workers checked before any run; a signal
+    ends it with every finished run stored (the same command resumes)."""
+    limits = Limits.parse(args.limit)
+    workers = limits.workers(args.workers, "--workers", _warn)
+    problem = folder_problem(args.out, "--out")
+    if problem:
+        raise UsageError(problem)
     if _uses_project_fmus(args.spec):
         ensure_fmus()
-    spec = load_spec(args.spec)
+    spec = load_spec(args.spec, limits)
+    check_folder(spec, args.out)
     bar = None
 
     def progress(done, failed, total):
@@ -47,12 +60,15 @@ def cmd_campaign(args) -> int:
         bar.set_postfix(failed=failed, refresh=False)
 
     try:
-        out = run_campaign(spec, args.out, workers=args.workers, scheduler=args.scheduler,
-                           save_traces=args.save_traces, progress=progress)
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: the finished runs are in {args.out}; the same command resumes",
-              file=sys.stderr)
-        return 130
+        out = run_campaign(spec, args.out, workers=workers, scheduler=args.scheduler,
+                           save_traces=args.save_traces, progress=progress,
+                           connect_timeout=args.connect_timeout)
+    except (KeyboardInterrupt, Interrupted):
+        process.acted()
+        signum = process.received() or 2
+        print(f"\ninterrupted ({process.signal_name(signum)}): the finished runs are in "
+              f"{args.out}; the same command resumes", file=sys.stderr)
+        return process.exit_status(signum)
     finally:
         if bar is not None:
             bar.close()
@@ -66,8 +82,16 @@ def cmd_campaign(args) -> int:
 
 
 def cmd_campaign_report(args) -> int:
+    """DIR/report.md again: DIR must hold a campaign's runs, every part readable, and take
+    new files; all checked before anything is written."""
+    from ..campaigns import store
+
     try:
-        print(f"report: {write_campaign_report(args.dir)}")
+        store.read_runs(args.dir)
     except FileNotFoundError as exc:
         raise UsageError(str(exc)) from exc
+    problem = folder_problem(args.dir, "campaign-report")
+    if problem:
+        raise UsageError(problem)
+    print(f"report: {write_campaign_report(args.dir)}")
     return 0

@@ -5,15 +5,38 @@ from __future__ import annotations
 
 import sys
 
+from quadtrack.contract.errors import UsageError
+from quadtrack.fmus import blocks as registry
+
 from ..analysis.metrics import RHO_D, attitude_error_inf, distance
 from ..analysis.reproduce import reproduce
 from ..build import ensure_fmus
 from ..catalog import run_scenario, scenario
+from ..cosim import Limits, check_run, folder_problem
 from . import EXIT_FAILED
 from .simulate import bar
 
 
+def _columns(controller: str) -> int:
+    """The recorded columns of a run of ``controller``'s system: time and every output."""
+    return 1 + sum(len(e.block.outputs) for e in registry.system(controller))
+
+
+def _warn(text: str) -> None:
+    print(f"warning: {text}", file=sys.stderr)
+
+
 def cmd_reproduce(args) -> int:
+    """Every paper scenario; the settings, the limits and the output folder are checked
+    before any run."""
+    limits = Limits.parse(args.limit)
+    for controller in ("pcstsm", "smc2"):
+        check_run("--stop-time/--step", 0.0, args.stop_time, args.step, args.output_interval,
+                  _columns(controller), 0, limits)
+    workers = limits.workers(args.workers, "--workers", _warn)
+    problem = folder_problem(args.out, "--out")
+    if problem:
+        raise UsageError(problem)
     if args.route == "master":
         ensure_fmus()
 
@@ -24,7 +47,7 @@ def cmd_reproduce(args) -> int:
 
     show = sys.stderr.isatty()  # no carriage returns into logs and pipes
     done = reproduce(args.out, route=args.route, stop_time=args.stop_time, step=args.step,
-                     output_interval=args.output_interval, workers=args.workers,
+                     output_interval=args.output_interval, workers=workers,
                      linearize=args.linearize, sensed=args.sensed,
                      progress=progress if show else None)
     if show:
@@ -40,6 +63,9 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_demo(args) -> int:
+    limits = Limits.parse(args.limit)
+    check_run("--stop-time/--step", 0.0, args.stop_time, args.step, None, _columns("pcstsm"),
+              0, limits, interval_hint="")
     sc = scenario(args.case, args.variation, "pcstsm", args.stop_time)
     res = run_scenario(sc, "inprocess", args.step)
     err = distance(res) - RHO_D

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import math
 import os
-import signal
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from quadtrack import process
 from quadtrack.contract.errors import UsageError
 
 from ..build import ensure_fmus
@@ -17,17 +16,16 @@ from ..catalog import is_shipped, load, parameter_path, system_path
 from ..cosim import (
     InputFile,
     Interrupted,
+    Limits,
     MasterError,
-    check_record_size,
+    check_run,
+    file_problem,
     partial_path,
     simulate,
     stop_on_signals,
-    time_grid,
 )
+from ..cosim.validate import number
 from . import EXIT_FAILED
-
-INPUT_SUFFIXES = (".ssd", ".ssv", ".fmu")
-EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + the signal, as a shell has it
 
 
 def bar(fraction: float, width: int = 30) -> str:
@@ -37,31 +35,9 @@ def bar(fraction: float, width: int = 30) -> str:
 
 
 def output_problem(path: Path, inputs=()) -> str | None:
-    """Why results cannot be written to ``path``, found before the run, or None: it is a
-    folder, an input of the run (one of ``inputs``, or any .ssd/.ssv/.fmu), or its folder
-    does not exist or refuses a new file (tried for real: permissions, a read-only file
-    system such as /sys, root's rights)."""
-    if path.is_dir():
-        return f"--output-file {path} is a folder"
-    if path.suffix.lower() in INPUT_SUFFIXES:
-        return f"--output-file {path} would overwrite an input ({path.suffix} file)"
-    for i in inputs:
-        try:
-            if path.exists() and Path(i).exists() and path.samefile(i):
-                return f"--output-file {path} is the input {i}"
-        except OSError:
-            pass
-    folder = path.parent
-    if not folder.is_dir():
-        what = "is not a folder" if folder.exists() else "does not exist"
-        return f"--output-file {path}: {folder} {what}"
-    try:
-        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=folder)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        return f"--output-file {path}: cannot create a file in {folder} ({exc.strerror})"
-    return None
+    """Why results cannot be written to ``--output-file`` ``path``, found before the run, or
+    None (:func:`~quadtrack.orchestration.cosim.file_problem`)."""
+    return file_problem(path, "--output-file", inputs)
 
 
 def write_results(res, path: Path) -> tuple[Path | None, str | None]:
@@ -72,29 +48,31 @@ def write_results(res, path: Path) -> tuple[Path | None, str | None]:
     except OSError as exc:
         error = f"cannot write {path}: {exc.strerror or exc}"
     try:
-        fd, rescue = tempfile.mkstemp(prefix=f"quadtrack-{path.stem}-", suffix=path.suffix)
-        os.close(fd)
-        return res.write_csv(rescue), error
+        return res.write_csv(_rescue_file(path)), error
     except OSError as exc:
         return None, f"{error}; nor in {tempfile.gettempdir()}: {exc.strerror or exc}"
 
 
+@process.held
+def _rescue_file(path: Path) -> Path:
+    """A new file in the temp dir for results that could not go to ``path`` (held: a signal
+    cannot fall between its creation and its use)."""
+    fd, rescue = tempfile.mkstemp(prefix=f"quadtrack-{path.stem}-", suffix=".csv")
+    os.close(fd)
+    return Path(rescue)
+
+
 def start_value_pairs(items) -> dict[str, float]:
     """``--start-values`` as given (lists of strings, one list per flag) -> {name: value}.
-    Each flag takes NAME VALUE pairs (fmpy's form); the flag may be repeated."""
+    Each flag takes NAME VALUE pairs (fmpy's form); the flag may be repeated. A value must be
+    a finite number (the validation layer's rule; its range is checked with the system)."""
     out = {}
     for group in items or []:
         if len(group) % 2:
             raise UsageError(f"--start-values takes NAME VALUE pairs; got {len(group)} words "
                              f"({' '.join(group)})")
         for name, value in zip(group[::2], group[1::2], strict=True):
-            try:
-                v = float(value)
-            except ValueError:
-                raise UsageError(f"start value {name}={value!r} is not a number") from None
-            if not math.isfinite(v):
-                raise UsageError(f"start value {name}={value!r} is not finite")
-            out[name] = v
+            out[name] = number(value.strip(), f"start value {name}")
     return out
 
 
@@ -112,7 +90,7 @@ def validation_problems(system) -> list[str]:
     return problems
 
 
-def run_options(args, system) -> dict:
+def run_options(args, system, limits=None) -> dict:
     """The master's options (:class:`~quadtrack.orchestration.cosim.Cosimulation`) from the
     simulate flags; UsageError for unknown output names or a bad input file."""
     opts = {"echo_level": 0 if args.debug_logging else 2}
@@ -121,11 +99,11 @@ def run_options(args, system) -> dict:
     if args.output_variables:
         opts["outputs"] = system.columns_for(args.output_variables)
     if args.input_file:
-        opts["inputs"] = InputFile.read(args.input_file, system)
+        opts["inputs"] = InputFile.read(args.input_file, system, limits)
     return opts
 
 
-def _checked(args):
+def _checked(args, limits: Limits):
     """The system and the master's options, everything checked before any FMU runs; what can
     be checked without the FMUs is checked before they are built."""
     path = system_path(args.system)
@@ -134,46 +112,54 @@ def _checked(args):
     if not args.stop_time > args.start_time:
         raise UsageError(f"--stop-time {args.stop_time:g} must be after --start-time "
                          f"{args.start_time:g}")
-    _, _, rows = time_grid(args.start_time, args.stop_time, args.step, args.output_interval)
+    columns = 1 + len(args.output_variables or ()) or 1
+    check_run("--stop-time/--step", args.start_time, args.stop_time, args.step,
+              args.output_interval, columns, args.max_retries, limits)
     problem = output_problem(args.output_file, [path, *sets, *(
         [args.input_file] if args.input_file else [])])
     if problem:
         raise UsageError(problem)
     if is_shipped(path):
         ensure_fmus()
-    system = load(path, sets, start)
+    system = load(path, sets, start, start_source="--start-values")
     problem = output_problem(args.output_file, {c.source for c in system.desc.components})
     if problem:
         raise UsageError(problem)
-    check_record_size(rows, 1 + len(args.output_variables or system.output_columns()))
+    check_run("--stop-time/--step", args.start_time, args.stop_time, args.step,
+              args.output_interval, 1 + len(args.output_variables or system.output_columns()),
+              args.max_retries, limits)
     if args.validate:
         problems = validation_problems(system)
         if problems:
             raise UsageError(f"{len(problems)} problem(s) found by fmpy's validation:\n  "
                              + "\n  ".join(problems))
-    return system, run_options(args, system)
-
-
-def _terminate(signum, frame):
-    """SIGTERM outside the run: unwind (temporary files are removed on the way, the FMU
-    folders at exit)."""
-    raise SystemExit(EXIT_SIGNAL[signal.SIGTERM])
+    options = run_options(args, system, limits)
+    driven = options["inputs"].targets if "inputs" in options else ()
+    warning = system.unbound_warning(driven)
+    if warning:
+        print(f"warning: {warning}", file=sys.stderr)
+    return system, options
 
 
 def cmd_simulate(args) -> int:
-    old = signal.signal(signal.SIGTERM, _terminate)
-    try:
-        return _simulate(args)
-    except KeyboardInterrupt:  # outside the run (loading, writing): nothing half-written
-        print("\ninterrupted", file=sys.stderr)
-        return EXIT_SIGNAL[signal.SIGINT]
-    finally:
-        signal.signal(signal.SIGTERM, old)
+    """Load and check (a signal then unwinds: nothing is half-made), then run and write as
+    one held section (:mod:`quadtrack.process`): a signal stops the run between two steps,
+    and the rows recorded so far are written, never lost."""
+    limits = Limits.parse(args.limit)
+    system, options = _checked(args, limits)
+    with process.hold():
+        done = _run_and_write(args, system, options, limits)
+    if isinstance(done, int):
+        return done
+    res, where, wall, late = done  # the summary (and a plot window) outside the held part
+    _summary(args, system, res, where, wall)
+    return process.exit_status(late) if late else 0
 
 
-def _simulate(args) -> int:
+def _run_and_write(args, system, options, limits):
+    """The exit status of a run that did not end with a written file, else (results, where
+    they went, wall time, a signal that came after the last step or 0)."""
     out = args.output_file
-    system, options = _checked(args)
 
     def progress(f):
         print("\r" + bar(f), end="", file=sys.stderr, flush=True)
@@ -185,12 +171,12 @@ def _simulate(args) -> int:
             res = simulate(system, args.stop_time, step=args.step,
                            output_interval=args.output_interval, mode=args.mode,
                            start_time=args.start_time, progress=progress if show else None,
-                           max_retries=args.max_retries, stop=stop, **options)
+                           max_retries=args.max_retries, stop=stop, limits=limits, **options)
     except Interrupted as exc:
         print(f"\ninterrupted at t = {exc.time:.9g} s" if show
               else f"interrupted at t = {exc.time:.9g} s", file=sys.stderr)
         _save_partial(exc.results, out, partial_path(out))
-        return EXIT_SIGNAL.get(exc.signum, EXIT_FAILED)
+        return process.exit_status(exc.signum)
     except MasterError as exc:
         print(f"\nerror: {exc}" if show else f"error: {exc}", file=sys.stderr)
         _save_partial(exc.results, out, partial_path(out))
@@ -198,14 +184,18 @@ def _simulate(args) -> int:
     wall = time.perf_counter() - t0
     if show:
         print(file=sys.stderr)
+    late = process.pending()
+    if late:  # after the last step: the run is whole, and so is the file written below
+        process.acted()
+        print(f"interrupted ({process.signal_name(late)}) after the last step: the results "
+              "are complete", file=sys.stderr)
     where, error = write_results(res, out)
     if error:
         print(f"error: {error}", file=sys.stderr)
         if where is not None:
             print(f"the results are saved in {where}", file=sys.stderr)
         return EXIT_FAILED
-    _summary(args, system, res, where, wall)
-    return 0
+    return res, where, wall, late
 
 
 def _summary(args, system, res, where: Path, wall: float) -> None:
@@ -228,7 +218,8 @@ def _summary(args, system, res, where: Path, wall: float) -> None:
 
 def _save_partial(res, out: Path, path: Path) -> None:
     """The rows of a run that stopped early go to ``path`` (``<stem>.partial.csv``), never
-    over ``out``; nothing is written when nothing real was recorded."""
+    over ``out`` (unless ``out`` is a stream, which takes them itself); nothing is written
+    when nothing real was recorded."""
     if res is None or not len(res):
         print(f"no results were recorded; {out} is unchanged", file=sys.stderr)
         return
@@ -236,5 +227,6 @@ def _save_partial(res, out: Path, path: Path) -> None:
     if error:
         print(f"error: {error}", file=sys.stderr)
     if where is not None:
-        print(f"partial results up to t = {res.time[-1]:.9g} s: {where} ({out} is unchanged)",
+        kept = "" if Path(where) == Path(out) else f" ({out} is unchanged)"
+        print(f"partial results up to t = {res.time[-1]:.9g} s: {where}{kept}",
               file=sys.stderr)

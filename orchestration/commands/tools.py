@@ -9,6 +9,13 @@ from ..catalog import parameter_sets, shipped
 
 
 def cmd_build(args) -> int:
+    from quadtrack.contract.errors import UsageError
+
+    from ..cosim import folder_problem
+
+    problem = folder_problem(args.dest, "--dest")
+    if problem:
+        raise UsageError(problem)
     build(Path(args.dest))
     return 0
 
@@ -31,6 +38,13 @@ def cmd_variables(args) -> int:
 
 
 def cmd_linearize(args) -> int:
+    """``quadtrack linearize``: the project's FMUs built first when they are the ones used
+    (the default --fmu-dir), as ``simulate`` does; another folder must hold them."""
+    from quadtrack.paths import BUILD_DIR
+
+    from ..build import ensure_fmus
     from ..linearize.cli import run
 
+    if not args.no_fmu and Path(args.fmu_dir).resolve() == BUILD_DIR.resolve():
+        ensure_fmus()
     return run(args)

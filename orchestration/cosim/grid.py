@@ -54,14 +54,16 @@ def time_grid(start: float, stop: float, step: float,
     return n, every, n // every + 1 + (1 if n % every else 0)
 
 
-def check_record_size(rows: int, columns: int, limit: int = MAX_RECORD_BYTES) -> int:
-    """The record's size in bytes (rows x columns x 8); GridError above ``limit``."""
+def check_record_size(rows: int, columns: int, limit: int = MAX_RECORD_BYTES,
+                      hint: str = "record less often (a longer output interval, "
+                                  "--output-interval) or run a shorter time") -> int:
+    """The record's size in bytes (rows x columns x 8); GridError above ``limit``, saying
+    what to do (``hint``)."""
     size = rows * columns * 8
     if size > limit:
         raise GridError(f"the results would take {size / 1e9:.3g} GB ({rows} rows x "
                         f"{columns} columns x 8 bytes), more than the {limit / 2**30:g} GiB "
-                        f"the master allocates; record less often (a longer output "
-                        f"interval, --output-interval) or run a shorter time")
+                        f"the master allocates; {hint}")
     return size
 
 

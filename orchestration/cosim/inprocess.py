@@ -17,10 +17,11 @@ import numpy as np
 from quadtrack.contract.variables import DivergenceError, InputError
 from quadtrack.fmus import blocks as registry
 
-from .errors import SimulationError
+from .errors import Interrupted, SimulationError
 from .grid import check_record_size, grid_time, is_recorded, time_grid
 from .results import Results
 from .schedule import causal_order, check_mode
+from .stop import StopRequest
 
 
 def build_models(system: str, params: dict[str, dict[str, float]] | None = None) -> list:
@@ -83,7 +84,9 @@ def run(models, system: str, stop_time: float, step: float = 1e-3,
     ``output_interval`` (s, rounded to a multiple of ``step``; default every step) and the
     last point. ``name``: the run's name in messages and ``meta`` (default ``system``).
     Raises :class:`SimulationError` (with the partial results) if a block rejects an input
-    or its state diverges.
+    or its state diverges, and :class:`~.errors.Interrupted` between two steps when the
+    process received a stop signal (:mod:`quadtrack.process`; a pool worker, whose signals
+    do not raise).
     """
     name = name or system
     n_steps, every, n_rows = time_grid(0.0, stop_time, step, output_interval)
@@ -91,6 +94,7 @@ def run(models, system: str, stop_time: float, step: float = 1e-3,
     # every model follows quadtrack.contract.protocol.Model: outputs(t, u) pure, advance(t, u, h)
     order, names, wiring, starts, feed = wire(list(models), system)
     check_record_size(n_rows, len(names))
+    stop = StopRequest()
     outs = [None] * len(order)
     ins = [list(s) for s in starts]
     rows = np.empty((n_rows, len(names)))
@@ -126,6 +130,10 @@ def run(models, system: str, stop_time: float, step: float = 1e-3,
                 r += 1
             if k == n_steps:
                 break
+            if stop.signum:
+                stop.acted()
+                raise Interrupted(stop.signum, t, Results(names, rows[:r], meta={
+                    "scenario": name, "partial": True}))
             if jacobi:  # every block steps with its new inputs
                 for i in indices:
                     gather(i)

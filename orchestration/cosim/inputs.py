@@ -1,7 +1,8 @@
 """Input files for ``quadtrack simulate --input-file``, with fmpy's conventions.
 
-A CSV whose first column is time (s, non-decreasing; two equal times make a step change) and
-whose other columns are named after the inputs they drive: the variable name where one
+A CSV (UTF-8) with a column ``time`` (s, non-decreasing; two equal times make a step change;
+fmpy finds it by that name, and so do we: a file without one is refused) and other columns
+named after the inputs they drive: the variable name where one
 component has it, or ``Component.variable``. Only inputs that no connection feeds can be
 driven. Values at time t follow fmpy's ``Input`` class as it is applied before each
 co-simulation step (``after_event=True``):
@@ -19,12 +20,16 @@ from __future__ import annotations
 
 import csv
 import ctypes
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from quadtrack.contract.errors import UsageError
+
+from . import validate
+from .validate import DEFAULT_LIMITS
 
 
 class InputFileError(UsageError):
@@ -35,13 +40,30 @@ def _is_close(a: float, b: float) -> bool:
     return abs(a - b) <= 1e-9 * max(1.0, abs(a), abs(b))
 
 
-def read_table(path) -> tuple[list[str], np.ndarray]:
-    """Column names and the (samples, columns) values of a CSV input file, time first."""
+def read_table(path, limits=None) -> tuple[list[str], np.ndarray]:
+    """Column names and the (samples, columns) values of a CSV input file, ``time`` first
+    (UTF-8 text, with or without a byte-order mark). InputFileError for a file that is
+    missing, a folder, larger than the ``record-mib`` limit, not UTF-8 text, not CSV, or
+    not an input table (:func:`~.validate.check_table`)."""
     path = Path(path)
-    if not path.is_file():
+    if path.is_dir():
+        raise InputFileError(f"input file {path} is a folder")
+    if not path.exists():
         raise InputFileError(f"input file {path} does not exist")
-    with path.open(newline="") as f:
-        rows = [r for r in csv.reader(f) if r and any(c.strip() for c in r)]
+    limits = limits or DEFAULT_LIMITS
+    try:
+        size = path.stat().st_size
+        limits.check("record-mib", size / 2**20, f"input file {path}")
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise InputFileError(f"input file {path} cannot be read: {exc.strerror or exc}") \
+            from None
+    text = _decoded(raw, path)
+    try:
+        rows = [r for r in csv.reader(io.StringIO(text, newline=""))
+                if r and any(c.strip() for c in r)]
+    except csv.Error as exc:
+        raise InputFileError(f"{path}: not a CSV file ({exc})") from None
     if len(rows) < 2:
         raise InputFileError(f"{path}: needs a header line and at least one row of values")
     names = [n.strip().strip('"') for n in rows[0]]
@@ -56,27 +78,43 @@ def read_table(path) -> tuple[list[str], np.ndarray]:
             except ValueError:
                 raise InputFileError(f"{path}, line {i + 2}, column {names[j]}: {text!r} is "
                                      "not a number") from None
+    names, data = time_first(names, data)
     check_table(names, data, str(path))
     return names, data
 
 
+def _decoded(raw: bytes, path: Path) -> str:
+    """The text of an input file: UTF-8 (a byte-order mark, as spreadsheets write, is
+    dropped); InputFileError for anything else, saying what it looks like."""
+    if raw[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        raise InputFileError(f"{path} is UTF-16 text; save it as UTF-8 (a CSV file)")
+    if b"\x00" in raw:
+        raise InputFileError(f"{path} is not a text file (it holds NUL bytes); an input "
+                             "file is a CSV in UTF-8")
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputFileError(f"{path} is not UTF-8 text (byte {exc.start}: "
+                             f"{raw[exc.start:exc.start + 1]!r}); an input file is a CSV in "
+                             "UTF-8") from None
+
+
+def time_first(names, data: np.ndarray) -> tuple[list[str], np.ndarray]:
+    """``names`` and ``data`` with the ``time`` column moved first (fmpy finds it by name);
+    as they are when there is none (:func:`check_table` then says so)."""
+    names = list(names)
+    if "time" in names and names[0] != "time":
+        j = names.index("time")
+        order = [j, *[i for i in range(len(names)) if i != j]]
+        names = [names[i] for i in order]
+        data = np.asarray(data)[:, order]
+    return names, data
+
+
 def check_table(names, data: np.ndarray, where: str) -> None:
-    """InputFileError, naming ``where``, unless ``names`` (time first) and the (samples,
-    columns) ``data`` make an input table: a time column and at least one other, distinct
-    names, finite values, times that never decrease."""
-    if len(names) < 2:
-        raise InputFileError(f"{where}: needs a time column and at least one input column")
-    if len(set(names)) != len(names):
-        raise InputFileError(f"{where}: a column name appears twice")
-    if data.ndim != 2 or data.shape[1] != len(names) or data.shape[0] < 1:
-        raise InputFileError(f"{where}: expected at least one row of {len(names)} values")
-    bad = np.argwhere(~np.isfinite(data))
-    if bad.size:
-        i, j = bad[0]
-        raise InputFileError(f"{where}, row {i + 1}, column {names[j]}: {data[i, j]!r} is "
-                             "not finite")
-    if np.any(np.diff(data[:, 0]) < 0):
-        raise InputFileError(f"{where}: the time column ({names[0]}) decreases")
+    """InputFileError naming ``where`` unless ``names`` and ``data`` make an input table: the
+    validation layer's rule (:func:`~.validate.check_table`)."""
+    validate.check_table(names, data, where, InputFileError)
 
 
 def interpolate(time: float, t: np.ndarray, table: np.ndarray, discrete: np.ndarray) \
@@ -125,10 +163,10 @@ class InputFile:
     discrete: np.ndarray   # bool per target
 
     @classmethod
-    def read(cls, path, system) -> InputFile:
+    def read(cls, path, system, limits=None) -> InputFile:
         """Read ``path`` for ``system`` (:class:`~quadtrack.orchestration.cosim.System`); see
         :meth:`from_table`."""
-        names, data = read_table(path)
+        names, data = read_table(path, limits)
         return cls.from_table(names, data, system, path)
 
     @classmethod
@@ -136,8 +174,8 @@ class InputFile:
         """The input of ``names`` (``time`` first, s) and the (samples, columns) ``data`` for
         ``system``. InputFileError names each column that is not an unconnected Real input of
         exactly one component (``where``: the source, in messages)."""
-        data = np.asarray(data, dtype=float)
-        check_table(list(names), data, str(where))
+        names, data = time_first(names, np.asarray(data, dtype=float))
+        check_table(names, data, str(where))
         targets, discrete, problems = [], [], []
         for name in names[1:]:
             found = _resolve(name, system)

@@ -20,6 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from quadtrack.contract.errors import RunError
 from quadtrack.orchestration.fmi import FmuError, FmuInstance, LogBook
 
 from .errors import GridError, Interrupted, MasterError
@@ -28,6 +29,7 @@ from .results import Results
 from .schedule import check_mode
 from .stop import StopRequest
 from .system import System
+from .validate import DEFAULT_LIMITS, Limits, check_run
 
 _log = logging.getLogger("quadtrack.master")
 
@@ -38,6 +40,10 @@ CHECKPOINT_EVERY = 100
 """Steps between two checkpoints of the whole system while a Discard can be retried: the cost
 of one checkpoint (every FMU's fmi2GetFMUstate) spread over this many steps, against at most
 this many steps replayed per retry."""
+
+
+class _Stopped(RunError):
+    """A stop request seen inside a Discard retry (caught by :meth:`Cosimulation.run`)."""
 
 
 class Call(NamedTuple):
@@ -231,7 +237,7 @@ class Cosimulation:
 
     def run(self, stop_time: float, output_interval: float | None = None,
             progress=None, *, max_retries: int = MAX_RETRIES,
-            stop: StopRequest | None = None) -> Results:
+            stop: StopRequest | None = None, limits: Limits | None = None) -> Results:
         """Step from the current time to ``stop_time`` (s), recording every output each
         ``output_interval`` (s, rounded to a multiple of the step; default every step), both
         ends included; the last row is at ``stop_time`` exactly (see :func:`time_grid`).
@@ -241,11 +247,15 @@ class Cosimulation:
         (:meth:`_outputs_at`), record them, set the remaining inputs (:meth:`_inputs_at`),
         then fmi2DoStep every FMU over [t_k, t_k + h] (:meth:`_advance`). A step answered
         with fmi2Discard is retried in 2, 4, ... substeps up to ``max_retries`` times (see
-        :meth:`_retry`). ``stop``: when a signal handler sets it, the run stops between two
-        steps with :class:`Interrupted`. Raises MasterError."""
+        :meth:`_retry`). ``stop`` (default: the process's signals, :mod:`quadtrack.process`):
+        when it is set, the run stops between two steps, or between two substeps of a retry,
+        with :class:`Interrupted`, holding every row up to the time it stopped at. ``limits``:
+        the record's size limit (:mod:`.validate`). Raises MasterError."""
         step, t0, k0 = self.step, self.start_time, self.k
+        stop = stop if stop is not None else StopRequest()
         n_steps, every, n_rows = time_grid(self.time, stop_time, step, output_interval)
-        check_record_size(n_rows, len(self.columns))
+        check_record_size(n_rows, len(self.columns),
+                          int((limits or DEFAULT_LIMITS)["record-mib"] * 2**20))
         rows = np.empty((n_rows, len(self.columns)))
         r = 0
         Yn, rec, drive = self._run.Yn, self._record, self._drive
@@ -272,18 +282,29 @@ class Cosimulation:
                         progress(i / n_steps)
                 if i == n_steps:
                     break
-                if stop is not None and stop.signum:  # between steps, never inside an FMU call
+                if stop.signum:  # between steps, never inside an FMU call
                     if i % every:  # the row at t, where the run stops, was not recorded yet
                         rows[r, 0] = t
                         rows[r, 1:] = Yn if rec is None else Yn[rec]
                         r += 1
+                    stop.acted()
                     raise Interrupted(stop.signum, t, self._partial(rows[:r]))
                 _call_all(set_calls, Yn, t)  # the other inputs (:meth:`_inputs_at`)
                 bad = self._advance(t, step)
                 if bad is not None:
                     inst, status = bad
                     if status == 2 and max_retries > 0:
-                        self._retry(inst, k, t, step, max_retries)
+                        y_t = Yn.copy()  # the outputs at t, for a stop inside the retry
+                        try:
+                            self._retry(inst, k, t, step, max_retries, stop)
+                        except _Stopped:
+                            if i % every:
+                                rows[r, 0] = t
+                                rows[r, 1:] = y_t if rec is None else y_t[rec]
+                                r += 1
+                            stop.acted()
+                            raise Interrupted(stop.signum, t, self._partial(rows[:r])) \
+                                from None
                     else:
                         inst.fail(f"fmi2DoStep({t:.9g}, {step:g})", status, t)
                 self.k = k + 1
@@ -342,8 +363,13 @@ class Cosimulation:
 
     def advance(self) -> None:
         """fmi2DoStep of every FMU over one communication step from the current time, after
-        an :meth:`exchange` (a Discard is not retried here). Raises MasterError."""
+        an :meth:`exchange` (a Discard is not retried here). Raises MasterError, and
+        :class:`Interrupted` (with no results) when the process received a stop signal."""
         t = self.time
+        stop = StopRequest()
+        if stop.signum:
+            stop.acted()
+            raise Interrupted(stop.signum, t, None)
         try:
             bad = self._advance(t, self.step)
             if bad is not None:
@@ -410,12 +436,16 @@ class Cosimulation:
             for inst, st, _ in ck[1]:
                 inst.free_state(st)
 
-    def _retry(self, inst: FmuInstance, k: int, t: float, h: float, max_retries: int) -> None:
+    def _retry(self, inst: FmuInstance, k: int, t: float, h: float, max_retries: int,
+               stop: StopRequest | None = None) -> None:
         """Step k, [t, t + h], was answered with fmi2Discard by ``inst``. Go back to the last
         checkpoint, replay the steps up to t (deterministic: the same calls with the same
         values), then cover [t, t + h] in 2, 4, ... 2**max_retries substeps, each with the full
         exchange. Returns when a level succeeds; raises FmuError with the last reason when
-        none does. Only the communication points of the grid are recorded."""
+        none does, and _Stopped when ``stop`` is set between two steps or substeps (a retry
+        of many substeps takes long). Only the communication points of the grid are
+        recorded."""
+        stop = stop if stop is not None else StopRequest()
         what = f"fmi2DoStep({t:.9g}, {h:g})"
         if self._no_retry is not None or self._ck is None:
             inst.fail(what, 2, t, note=f"no retry: {self._no_retry or 'no checkpoint'}")
@@ -436,6 +466,8 @@ class Cosimulation:
                     port.in_view[:] = inputs
                     ck_inst.set_real(port.in_vrs, port.in_buf, t)
             for j in range(k_ck, k):
+                if stop.signum:
+                    raise _Stopped
                 tj = self.start_time + j * self.step
                 self._exchange(tj)
                 bad = self._advance(tj, self.step)
@@ -444,6 +476,8 @@ class Cosimulation:
                                 f"t={t:.9g} s (not deterministic?)", bad[1], tj)
             bad = None
             for m in range(n_sub):
+                if stop.signum:
+                    raise _Stopped
                 ts = t + m * h_sub
                 self._exchange(ts)
                 bad = self._advance(ts, h_sub)
@@ -533,7 +567,8 @@ class Cosimulation:
 def simulate(system: System, stop_time: float, step: float = 1e-3,
              output_interval: float | None = None, mode: str = "gauss-seidel",
              start_time: float = 0.0, progress=None, *, max_retries: int = MAX_RETRIES,
-             stop: StopRequest | None = None, **options) -> Results:
+             stop: StopRequest | None = None, limits: Limits | None = None,
+             **options) -> Results:
     """Run ``system`` from ``start_time`` to ``stop_time`` (s) at the fixed communication step
     ``step`` (s) in ``mode`` (``gauss-seidel`` | ``jacobi``), recording every output each
     ``output_interval`` (s, rounded to a multiple of ``step``; default every step); both ends
@@ -542,13 +577,16 @@ def simulate(system: System, stop_time: float, step: float = 1e-3,
     ``progress(fraction)`` is called about 100 times. ``max_retries``, ``stop``: see
     :meth:`Cosimulation.run`; ``options`` go to :class:`Cosimulation` (outputs, inputs,
     echo_level, fmi_logger). Raises MasterError (:class:`Interrupted` on a stop request);
-    the grid and the record size are checked before any FMU is instantiated.
+    the grid, the step count, the record size and the retry depth are checked before any
+    FMU is instantiated, against ``limits`` (:func:`~.validate.check_run`; default: the
+    documented limits).
     """
-    _, _, rows = time_grid(start_time, stop_time, step, output_interval)
     columns = options.get("outputs") or system.output_columns()
-    check_record_size(rows, 1 + len(columns))
+    check_run(f"{system.name}", start_time, stop_time, step, output_interval,
+              1 + len(columns), max_retries, limits, interval_hint="output_interval")
     with Cosimulation(system, step, mode, start_time, **options) as co:
-        return co.run(stop_time, output_interval, progress, max_retries=max_retries, stop=stop)
+        return co.run(stop_time, output_interval, progress, max_retries=max_retries, stop=stop,
+                      limits=limits)
 
 
 def _propagate(ports, Yn, t, everything=False):

@@ -1,20 +1,20 @@
 """Simulation results: named columns over time, written as CSV with time first.
 
-Files are written safely (:func:`write_atomic`): into a temporary file next to the target,
-flushed to disk, then renamed over the target, so a reader only ever sees the old file or the
-complete new one, and two writers never mix (the last rename wins). Results of a run that did
-not reach its stop time go to ``<stem>.partial.csv`` (:func:`partial_path`), never over a
-complete result.
+Files are written safely (:func:`~.output.write_atomic`): into a temporary file next to the
+target, flushed to disk, then renamed over the target, so a reader only ever sees the old file
+or the complete new one, and two writers never mix (the last rename wins); a device, FIFO or
+socket is written through in place, never replaced. Results of a run that did not reach its
+stop time go to ``<stem>.partial.csv`` (:func:`partial_path`), never over a complete result.
 """
 
 from __future__ import annotations
 
 import csv
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from .output import is_stream, write_atomic
 
 
 class Results:
@@ -73,7 +73,8 @@ class Results:
         """Write to ``path`` atomically (see :func:`write_atomic`); OSError if that fails, in
         which case an existing file at ``path`` is unchanged."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        if not is_stream(path):
+            path.parent.mkdir(parents=True, exist_ok=True)
         return write_atomic(path, self._write_rows)
 
     @classmethod
@@ -92,44 +93,12 @@ PARTIAL_SUFFIX = ".partial.csv"
 
 def partial_path(path) -> Path:
     """Where the results of a run that stopped early go: ``out/r.csv`` -> ``out/r.partial.csv``
-    (next to the complete result, which is never overwritten by a partial one)."""
+    (next to the complete result, which is never overwritten by a partial one). A stream
+    (``/dev/null``, a FIFO, a socket: :func:`~.output.is_stream`) takes its partial results
+    itself: there is no file beside it to put them in (``/dev/null.partial.csv`` would be a
+    new file in /dev)."""
     path = Path(path)
+    if is_stream(path):
+        return path
     return path.with_name(path.stem + PARTIAL_SUFFIX if path.suffix == ".csv"
                           else path.name + PARTIAL_SUFFIX)
-
-
-def write_atomic(path: Path, write) -> Path:
-    """Write to ``path`` what ``write(f)`` writes into an open text file ``f``: a temporary
-    file in the same folder, fsync, rename over ``path``, fsync the folder. On any failure
-    (disk full, signal, ...) the temporary file is removed and the exception propagates;
-    ``path`` then still holds its previous content."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", newline="") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a result file is ordinary
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    try:  # make the rename itself durable; not every file system lets a folder be fsynced
-        dfd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
-    except OSError:
-        pass
-    return path
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask

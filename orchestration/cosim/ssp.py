@@ -32,9 +32,19 @@ class SystemFileError(UsageError):
 
 @dataclass
 class ComponentDesc:
+    """One component: its FMU (``source``), its values and, for each value, where it came
+    from (``sources``: the .ssd, a .ssv file, ``--start-values`` ...; named in errors), and
+    the connectors its ``.ssd`` declares (``{name: (kind, type)}``, checked against the FMU)."""
+
     name: str
     source: Path
     parameters: dict[str, float] = field(default_factory=dict)
+    sources: dict[str, str] = field(default_factory=dict)
+    connectors: dict[str, tuple[str, str]] = field(default_factory=dict)
+
+    def set(self, name: str, value, source: str) -> None:
+        self.parameters[name] = value
+        self.sources[name] = source
 
 
 @dataclass
@@ -53,13 +63,15 @@ class SystemDesc:
                 return c
         raise SystemFileError(f"system {self.name} has no component {name!r}")
 
-    def apply(self, values: dict[str, float]) -> None:
-        """Apply ``{"Component.parameter": value}`` on top of the bound values."""
+    def apply(self, values: dict[str, float], source: str = "start values") -> None:
+        """Apply ``{"Component.parameter": value}`` on top of the bound values; ``source``
+        names where they came from (in the errors of the validation layer)."""
         for key, value in values.items():
             comp, sep, param = key.partition(".")
             if not sep or not param:
-                raise SystemFileError(f"parameter {key!r}: expected 'Component.parameter'")
-            self.component(comp).parameters[param] = value
+                raise SystemFileError(f"{source}: parameter {key!r}: expected "
+                                      "'Component.parameter'")
+            self.component(comp).set(param, value, source)
 
 
 def _q(prefix: str, tag: str) -> str:
@@ -104,20 +116,38 @@ def read_ssv(path) -> dict[str, float]:
     return _values(root, str(path))
 
 
-def _bindings(node: ET.Element, base: Path, where: str) -> dict[str, float]:
-    out = {}
+def _bindings(node: ET.Element, base: Path, where: str, path: Path) -> list[tuple[dict, str]]:
+    """The parameter bindings of ``node``: ``[(values, source)]`` in file order, ``source``
+    the bound .ssv file or ``path`` (the .ssd) for inline values."""
+    out = []
     pb = node.find("ssd:ParameterBindings", NS)
     for b in (pb if pb is not None else []):
         src = b.get("source")
         prefix = b.get("prefix", "")
         if src:
-            values = read_ssv(base / src)
+            values, origin = read_ssv(base / src), str(base / src)
         else:
             ps = b.find("ssd:ParameterValues/ssv:ParameterSet", NS)
             if ps is None:
                 raise SystemFileError(f"{where}: a ParameterBinding with neither source nor values")
-            values = _values(ps, where)
-        out.update({prefix + k: v for k, v in values.items()})
+            values, origin = _values(ps, where), str(path)
+        out.append(({prefix + k: v for k, v in values.items()}, origin))
+    return out
+
+
+CONNECTOR_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration", "Binary")
+
+
+def _connectors(node: ET.Element, where: str) -> dict[str, tuple[str, str]]:
+    """The connectors a component declares: ``{name: (kind, type)}``."""
+    out = {}
+    for k in node.findall("ssd:Connectors/ssd:Connector", NS):
+        name, kind = k.get("name"), k.get("kind")
+        if not name or not kind:
+            raise SystemFileError(f"{where}: a Connector needs a name and a kind")
+        types = [c.tag.rpartition("}")[2] for c in k if c.tag.rpartition("}")[2]
+                 in CONNECTOR_TYPES]
+        out[name] = (kind, types[0] if types else "")
     return out
 
 
@@ -147,8 +177,12 @@ def read_ssd(path, parameter_sets=(), fmu_dir=None) -> SystemDesc:
         if any(x.name == name for x in comps):
             raise SystemFileError(f"{path}: component name {name!r} used twice")
         source = Path(fmu_dir) / Path(src).name if fmu_dir else (path.parent / src).resolve()
-        comps.append(ComponentDesc(name, source,
-                                   _bindings(c, path.parent, f"{path} component {name}")))
+        where = f"{path} component {name}"
+        comp = ComponentDesc(name, source, connectors=_connectors(c, where))
+        for values, origin in _bindings(c, path.parent, where, path):
+            for k, v in values.items():
+                comp.set(k, v, origin)
+        comps.append(comp)
     if not comps:
         raise SystemFileError(f"{path}: the system has no components")
     conns = []
@@ -166,9 +200,10 @@ def read_ssd(path, parameter_sets=(), fmu_dir=None) -> SystemDesc:
             if el not in names:
                 raise SystemFileError(f"{path}: connection {se}.{sc} -> {ee}.{ec} names an "
                                       f"unknown component {el!r}")
-    desc.apply(_bindings(system, path.parent, f"{path} system"))
+    for values, origin in _bindings(system, path.parent, f"{path} system", path):
+        desc.apply(values, origin)
     for ps in parameter_sets:
-        desc.apply(read_ssv(ps))
+        desc.apply(read_ssv(ps), str(ps))
     return desc
 
 

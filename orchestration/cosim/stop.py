@@ -1,40 +1,60 @@
-"""Stopping a run between two steps: a flag that signal handlers set and the master reads."""
+"""Stopping a run between two steps: the request the master reads, set by a signal (through
+:mod:`quadtrack.process`) or by its owner."""
 
 from __future__ import annotations
 
 import signal
-import threading
 from contextlib import contextmanager
+
+from quadtrack import process
 
 
 class StopRequest:
-    """A flag set by a signal handler (:func:`stop_on_signals`) and read by the master
-    between steps: ``signum`` is 0 until a stop is requested."""
+    """What the master reads between two steps (and between the substeps of a Discard
+    retry): ``signum`` is the signal that asked the run to stop, 0 while none did. It is the
+    process's pending signal (:func:`quadtrack.process.pending`: the CLI's handlers, or those
+    of :func:`stop_on_signals`) unless the owner set one itself (``stop.signum = ...``)."""
 
-    __slots__ = ("signum",)
+    __slots__ = ("_own",)
 
     def __init__(self):
-        self.signum = 0
+        self._own = 0
+
+    @property
+    def signum(self) -> int:
+        return self._own or process.pending()
+
+    @signum.setter
+    def signum(self, value: int) -> None:
+        self._own = value
+
+    def acted(self) -> None:
+        """The run stopped on this request: if a signal made it, later signals are only
+        recorded (the partial results and the cleanup are not cut short)."""
+        if not self._own:
+            process.acted()
 
 
 @contextmanager
-def stop_on_signals(signums=(signal.SIGINT, signal.SIGTERM)):
-    """Within the block, the signals ``signums`` only set the :class:`StopRequest` it yields
-    (the master stops between two steps with :class:`Interrupted`); the previous handlers
-    are restored afterwards. Why: a pythonfmu slave runs its Python code in this process, so
-    the KeyboardInterrupt of the default handler would be raised inside the slave and turned
-    into fmi2Fatal. Outside the main thread no handler can be installed: a plain flag."""
-    stop = StopRequest()
-    if threading.current_thread() is not threading.main_thread():
-        yield stop
-        return
+def stop_on_signals():
+    """Within the block, SIGINT, SIGTERM and SIGHUP only set the :class:`StopRequest` it
+    yields (the master stops between two steps with
+    :class:`~.errors.Interrupted`), and the block is a held section of
+    :mod:`quadtrack.process`: a signal never raises inside it. Why: a pythonfmu slave runs its
+    Python code in this process, so a KeyboardInterrupt raised by a handler would be raised
+    inside the slave and turned into fmi2Fatal.
 
-    def handler(signum, frame):
-        stop.signum = stop.signum or signum
-
-    old = {s: signal.signal(s, handler) for s in signums}
+    Under the ``quadtrack`` command the process's handlers are on from its start; for any
+    other caller (a script using the API) they are put on for the block and taken off
+    after it, and the signals recorded in it are forgotten. Outside the main thread no
+    handler can be installed: a plain request its owner may set."""
+    own = process.install()
     try:
-        yield stop
+        with process.hold():
+            yield StopRequest()
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+        if own:
+            missed = process.pending()  # came after the last step: not lost, delivered to
+            process.uninstall()         # the caller's own handler (KeyboardInterrupt ...)
+            if missed:
+                signal.raise_signal(missed)

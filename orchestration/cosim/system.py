@@ -1,9 +1,14 @@
 """A system checked before it runs: :class:`System`, its components and wiring.
 
 A :class:`System` is loaded from an SSP file (:mod:`.ssp`) and checked before anything runs:
-every FMU file exists and is Co-Simulation, every connection joins an existing output to an
-existing input of the same type, no input has two sources, every parameter exists and takes
-its value. Raises :class:`~quadtrack.orchestration.cosim.ssp.SystemFileError`.
+every FMU file exists and is Co-Simulation, every connector the file declares is a variable of
+its FMU with that type and causality, every connection joins an existing output to an
+existing input of the same type, no input has two sources, every parameter exists and its
+value passes the validation layer (:mod:`.validate`: finite, of its type, in its range, the
+block's relations). Raises :class:`~quadtrack.orchestration.cosim.ssp.SystemFileError` (a
+:class:`~quadtrack.contract.variables.ParameterError` for a value), naming the file or the
+source of the value. An input with neither a connection nor a start value is legal (it keeps
+its FMU start value) but is listed by :meth:`System.unbound_inputs` (the CLI and the API warn).
 """
 
 from __future__ import annotations
@@ -11,10 +16,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quadtrack.orchestration.fmi import FmuError, FmuFile, to_fmi
+from quadtrack.orchestration.fmi import FmuError, FmuFile
 
 from .schedule import causal_order
 from .ssp import ComponentDesc, SystemDesc, SystemFileError, read_ssd
+from .validate import check_values
 
 
 @dataclass
@@ -43,14 +49,12 @@ class System:
             files[c.source] = f
             comp = Component(c.name, f, dict(c.parameters), f.feedthrough())
             comp.outputs = [v.name for v in f.md.modelVariables if v.causality == "output"]
-            for p, value in c.parameters.items():
+            for p in c.parameters:
                 v = f.variables.get(p)
                 if v is None or v.causality not in ("parameter", "input"):
-                    raise SystemFileError(f"{desc.path}: {c.name} has no parameter {p!r}")
-                try:
-                    to_fmi(v, value, f"{c.name}.")  # the type's check, before any FMU runs
-                except FmuError as exc:
-                    raise SystemFileError(f"{desc.path}: {exc}") from None
+                    raise SystemFileError(f"{c.sources.get(p, desc.path)}: {c.name} has no "
+                                          f"parameter {p!r}")
+            _check_connectors(desc.path, c, f)
             self.components[c.name] = comp
         seen = {}
         for se, sc, ee, ec in desc.connections:
@@ -79,6 +83,10 @@ class System:
             if ec in self.components[ee].parameters:  # the connection would overwrite it
                 raise SystemFileError(f"{desc.path}: {ee}.{ec} is an input connected to "
                                       f"{source}; a start value for it would be ignored")
+        for c in desc.components:  # the validation layer: finite, of its type, in range
+            comp = self.components[c.name]
+            check_values(c, comp.fmu, c.sources)
+            comp.parameters = dict(c.parameters)
         names = list(self.components)
         edges = [(se, ee) for se, _, ee, _ in desc.connections]
         try:
@@ -88,15 +96,47 @@ class System:
             raise SystemFileError(f"{desc.path}: {exc}") from exc
 
     @classmethod
-    def load(cls, path, parameter_sets=(), start_values=None, fmu_dir=None) -> System:
+    def load(cls, path, parameter_sets=(), start_values=None, fmu_dir=None,
+             start_source: str = "start values") -> System:
         """Read ``path`` (.ssd), apply ``parameter_sets`` (.ssv files) and ``start_values``
-        (``{"Component.parameter": value}``), and validate. ``fmu_dir``: see read_ssd."""
+        (``{"Component.parameter": value}``, from ``start_source``: named in errors), and
+        validate. ``fmu_dir``: see read_ssd."""
         desc = read_ssd(path, parameter_sets, fmu_dir)
-        desc.apply(start_values or {})
+        desc.apply(start_values or {}, start_source)
         return cls(desc)
 
+    def unbound_inputs(self, driven=()) -> list[str]:
+        """``Component.input`` of every input that has neither a connection, nor a start
+        value, nor a place in ``driven`` (``(component, input)`` pairs an input file drives):
+        it keeps its FMU's start value, which is rarely meant in a system (a connection
+        deleted by mistake)."""
+        driven = set(driven)
+        out = []
+        for name, comp in self.components.items():
+            connected = {i for i, _, _ in comp.inputs}
+            for v in comp.fmu.md.modelVariables:
+                if (v.causality == "input" and v.name not in connected
+                        and v.name not in comp.parameters and (name, v.name) not in driven):
+                    out.append(f"{name}.{v.name}")
+        return out
+
+    def unbound_warning(self, driven=()) -> str | None:
+        """One line naming the :meth:`unbound_inputs` of a system file, or None (also for one
+        FMU run on its own, whose inputs keep their start values unless an input file drives
+        them, as in fmpy)."""
+        path = self.desc.path
+        if path is None or path.suffix.lower() != ".ssd":
+            return None
+        names = self.unbound_inputs(driven)
+        if not names:
+            return None
+        where = self.desc.path.name if self.desc.path is not None else self.name
+        return (f"{where}: {'input' if len(names) == 1 else 'inputs'} {', '.join(names)} "
+                f"{'has' if len(names) == 1 else 'have'} neither a connection nor a start "
+                "value; the FMU's start value is used")
+
     @classmethod
-    def single_fmu(cls, path, start_values=None) -> System:
+    def single_fmu(cls, path, start_values=None, start_source: str = "start values") -> System:
         """One FMU as a one-component system (no connections: its inputs keep their start
         values unless an input file drives them). The component is named after the model
         (modelName if it is an identifier, else the modelIdentifier). ``start_values`` names
@@ -115,7 +155,8 @@ class System:
             if var not in known:
                 raise SystemFileError(f"{path.name}: {name} has no variable {key!r}")
             params[var] = value
-        return cls(SystemDesc(name, path, [ComponentDesc(name, path, params)], []))
+        comp = ComponentDesc(name, path, params, dict.fromkeys(params, start_source))
+        return cls(SystemDesc(name, path, [comp], []))
 
     def columns_for(self, names) -> list[str]:
         """The recorded column names for ``names`` (contract names, or ``Component.variable``
@@ -139,3 +180,24 @@ class System:
                 counts[o] = counts.get(o, 0) + 1
         return [(o if counts[o] == 1 else f"{c.name}.{o}", c.name, o)
                 for n in self.order for c in (self.components[n],) for o in c.outputs]
+
+
+_KINDS = {"input": ("input",), "output": ("output",), "parameter": ("parameter",),
+          "calculatedParameter": ("calculatedParameter",), "inout": ("input", "output")}
+
+
+def _check_connectors(path, comp: ComponentDesc, fmu: FmuFile) -> None:
+    """Every connector the .ssd declares for ``comp`` must be a variable of its FMU with the
+    declared type and a causality that fits the declared kind (a Real declared Integer was
+    accepted, and connected as the FMU's type). SystemFileError naming the file."""
+    for name, (kind, typ) in comp.connectors.items():
+        v = fmu.variables.get(name)
+        where = f"{path}: component {comp.name}, connector {name}"
+        if v is None:
+            raise SystemFileError(f"{where}: {fmu.path.name} has no variable of that name")
+        if typ and typ != v.type:
+            raise SystemFileError(f"{where} is declared {typ}, but the FMU's {name} is "
+                                  f"{v.type}")
+        if kind in _KINDS and v.causality not in _KINDS[kind]:
+            raise SystemFileError(f"{where} is declared kind={kind}, but the FMU's {name} "
+                                  f"has causality {v.causality}")

@@ -16,6 +16,8 @@ from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from quadtrack import process
+
 from .errors import FmuError
 
 # One extraction per FMU file and process, and its shared library never unloaded: pythonfmu
@@ -39,6 +41,22 @@ def _remember(key: tuple, folder: Path) -> None:
     handler); a forked child starts with none of its parent's."""
     _EXTRACTED[key] = folder
     multiprocessing.util.Finalize(None, _remove, args=(folder, os.getpid()), exitpriority=0)
+
+
+@process.held
+def _extracted(path: Path, key: tuple) -> Path:
+    """``path`` extracted into a new folder, which is removed when this process ends (or at
+    once if the extraction fails: a full disk, a damaged archive). A held section of
+    :mod:`quadtrack.process`: a signal cannot fall between the folder's creation and its
+    registration for removal."""
+    d = _ascii_dir("quadtrack_fmu_")
+    try:
+        extract(str(path), str(d))
+    except BaseException:
+        shutil.rmtree(d, ignore_errors=True)
+        raise
+    _remember(key, d)
+    return d
 
 
 def _plain(path: Path) -> bool:
@@ -202,9 +220,7 @@ class FmuFile:
             key = (str(self.path.resolve()), st.st_mtime_ns, st.st_size)
             d = _EXTRACTED.get(key)
             if d is None or not d.is_dir():
-                d = _ascii_dir("quadtrack_fmu_")
-                extract(str(self.path), str(d))
-                _remember(key, d)
+                d = _extracted(self.path, key)
             self._dir = d
         return self._dir
 

@@ -15,6 +15,8 @@ from typing import NamedTuple
 
 from fmpy.fmi1 import FMICallException
 
+from quadtrack import process
+
 from . import fmpy_private
 from .archive import FmuFile, is_pythonfmu
 from .errors import FmuError, status_error
@@ -94,7 +96,19 @@ class FmuInstance:
         this instance's own, closed by :meth:`free`); ``fmi_logger(message)``: called with
         every FMI call made on this instance, its arguments and status (fmpy's format), raw
         calls of the master's loop included; ``logging_on``: fmi2Instantiate's loggingOn (off:
-        the FMU logs only what it must; ours, messages at Discard or worse)."""
+        the FMU logs only what it must; ours, messages at Discard or worse).
+
+        From here to :meth:`free` the process is in a held section (:mod:`quadtrack.process`):
+        a signal is recorded, never raised, because a KeyboardInterrupt raised while a
+        pythonfmu slave's Python code runs in this process would be fmi2Fatal."""
+        process.hold_acquire()
+        try:
+            self._start(name, fmu, logbook, fmi_logger, logging_on)
+        except BaseException:
+            process.hold_release()
+            raise
+
+    def _start(self, name, fmu, logbook, fmi_logger, logging_on) -> None:
         fmu = fmu if isinstance(fmu, FmuFile) else FmuFile(fmu)
         library = fmu.load()
         self._own_book = logbook is None
@@ -369,9 +383,12 @@ class FmuInstance:
         instance of the file is alive and none was left after fmi2Fatal."""
         if self.alive:
             self.alive = False
-            self._free()
-            if self._own_book:
-                self.logbook.close()
+            try:
+                self._free()
+                if self._own_book:
+                    self.logbook.close()
+            finally:
+                process.hold_release()
         if unload and not self.file.live:
             self.file.unload()
 

@@ -88,11 +88,19 @@ class Linearization:
     h_fine: float
 
 
+REQUIRED_FMUS = ("QuadrotorPlant.fmu", "STSMAttitudeController.fmu")
+"""The FMUs the step runs and the Jacobian use, when a folder has them."""
+
+
 def _fmus_present(fmu_dir) -> bool:
     if fmu_dir is None:
         return False
-    d = Path(fmu_dir)
-    return (d / "QuadrotorPlant.fmu").is_file() and (d / "STSMAttitudeController.fmu").is_file()
+    return all((Path(fmu_dir) / n).is_file() for n in REQUIRED_FMUS)
+
+
+STEP_RUNS = {"filtered": 2.0, "initial": 3.0}
+"""The duration (s) of each kind of step run: from a filtered reference, from an initial
+attitude error."""
 
 
 def analyze(fmu_dir=DEFAULT_FMU_DIR, h: float = 1e-3, h_fine: float = 1e-4,
@@ -120,7 +128,7 @@ def analyze(fmu_dir=DEFAULT_FMU_DIR, h: float = 1e-3, h_fine: float = 1e-4,
     sampled = {v: linearize_sampled(h, hover, s) for v, s in INERTIA_SCALES.items()}
     steps = []
     for v, s in INERTIA_SCALES.items():
-        for kind, duration in (("filtered", 2.0), ("initial", 3.0)):
+        for kind, duration in ((k, STEP_RUNS[k]) for k in ("filtered", "initial")):
             filt = kind == "filtered"
             for step, prediction, which in ((h, "sampled", axes), (h_fine, "continuous",
                                                                    fine_axes)):
@@ -134,7 +142,7 @@ def analyze(fmu_dir=DEFAULT_FMU_DIR, h: float = 1e-3, h_fine: float = 1e-4,
                                           step_metrics(t, y, STEP_AMPLITUDE),
                                           step_metrics(t, y_lin, STEP_AMPLITUDE)))
     reaching = []
-    for kind, duration in (("initial", 3.0), ("filtered", 2.0)):
+    for kind, duration in ((k, STEP_RUNS[k]) for k in ("initial", "filtered")):
         filt = kind == "filtered"
         for ax in axes:
             r0 = attitude_step_run(ax, filtered=filt, duration=duration, h=h, fmu_dir=run_dir)

@@ -9,6 +9,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from quadtrack.contract.errors import QuadtrackError
 from quadtrack.paths import ROOT
 
 from .paths import DEFAULT_FMU_DIR, DEFAULT_OUTDIR
@@ -55,27 +56,51 @@ def add_arguments(ap: argparse.ArgumentParser) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    """Print the tables, write the PNGs and ``linearize.md`` for parsed ``args``."""
-    from .analysis import analyze
+    """Print the tables, write the PNGs and ``linearize.md`` for parsed ``args``. The steps,
+    the limits (``--limit``, steps of the longest step run), the output folder and the FMU
+    folder (unless ``--no-fmu``: its FMUs must be there; no silent fallback to the Python
+    models) are checked before anything runs."""
+    from quadtrack.contract.errors import UsageError
+
+    from ..cosim import Limits, check_run, folder_problem, write_text
+    from .analysis import REQUIRED_FMUS, STEP_RUNS, analyze
     from .render import FIGURES
 
     if not (args.step > 0 and args.fine_step > 0):
         print("error: steps must be positive", file=sys.stderr)
         return 2
+    limits = Limits.parse(getattr(args, "limit", ()))
+    for h in (args.step, args.fine_step):  # the longest step run
+        check_run(f"--step {h:g}", 0.0, max(STEP_RUNS.values()), h, None, 40, 0, limits,
+                  interval_hint="")
+    problem = folder_problem(args.outdir, "--out")
+    if problem:
+        raise UsageError(problem)
     fmu_dir = None if args.no_fmu else args.fmu_dir
+    if fmu_dir is not None:
+        missing = [n for n in REQUIRED_FMUS if not (Path(fmu_dir) / n).is_file()]
+        if missing:
+            where = ("does not exist" if not Path(fmu_dir).exists() else
+                     f"has no {', '.join(missing)}")
+            raise UsageError(f"--fmu-dir {fmu_dir} {where} (build them with `quadtrack build`, "
+                             "or --no-fmu for the Python models)")
     axes, fine = ((1,), ()) if args.quick else ((0, 1, 2), (1,))
     try:
-        rep = analyze(fmu_dir, h=args.step, h_fine=args.fine_step, axes=axes, fine_axes=fine)
-    except Exception as exc:  # report any failure of the analysis plainly
+        rep = analyze(fmu_dir, h=args.step, h_fine=args.fine_step, axes=axes, fine_axes=fine,
+                      require_fmus=fmu_dir is not None)
+    except QuadtrackError:
+        raise  # the CLI's error boundary says it
+    except Exception as exc:  # noqa: BLE001 - python-control and the solvers raise their own
         print(f"error: {exc}", file=sys.stderr)
         return 1
     title, md = report_section(args.outdir, fmu_dir, link_prefix="", rep=rep)
-    path = Path(args.outdir) / "linearize.md"
-    path.write_text(f"## {title}\n\n{md}")
+    path = write_text(Path(args.outdir) / "linearize.md", f"## {title}\n\n{md}")
     print(f"## {title}\n")
     print("\n\n".join(p for p in md.split("\n\n") if not p.startswith("![")))
     print(f"\nwrote {path} and {len(FIGURES)} PNGs to {args.outdir}")
     return 0
+
+
 
 
 def main(argv=None) -> int:

@@ -10,6 +10,7 @@ import control as ct
 import numpy as np
 
 from quadtrack.controllers.stsm import STSM_ATTITUDE_CONTROLLER
+from quadtrack.orchestration.cosim import save_figure
 
 from .analysis import Linearization
 from .attitude import predicted_error_poles
@@ -166,8 +167,7 @@ def _save(fig, path: Path) -> Path:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=110)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 VARIATION_STYLE = {"nominal": ("tab:blue", "-"), "heavy": ("tab:orange", "--"),

@@ -1,0 +1,273 @@
+"""The process and its signals: SIGINT, SIGTERM and SIGHUP caught from the entry point to the
+process's end, and the exit status they give (128 + the signal: 130, 143, 129).
+
+:func:`install` (the first thing the ``quadtrack`` entry point does) puts one handler on the
+three signals, and it is never taken off. The handler records the first signal, then:
+
+* outside every *held* section, it raises KeyboardInterrupt, once per process, so that a
+  long import, a build or a report stops at once and unwinds (``finally`` blocks run);
+* inside a held section (:func:`hold`, :func:`held`), it only records. A section is held
+  while this process has FMU instances (a raise inside a pythonfmu slave's Python code would
+  be fmi2Fatal), while a temporary file or folder is between its creation and its
+  registration for removal, and while results are being written. The code in a held section
+  looks at :func:`pending` where stopping is safe (the master between two steps) and ends by
+  itself, with its partial results.
+
+After the first raise, or once a stop has been acted on (:func:`acted`), further signals are
+only recorded, so cleanup, the partial file and the removal of temporary folders at exit
+are never cut short, however many signals follow. :func:`exiting` makes every signal
+record-only until the process ends (the exit handlers that remove extraction folders), and
+:func:`worker` does the same in a worker process, whose parent decides when to stop.
+
+A signal that was ignored when the process started (``nohup`` ignores SIGHUP, a
+non-interactive shell's ``&`` ignores SIGINT) stays ignored, as Python itself does for
+SIGINT. Only the main thread can install handlers; elsewhere :func:`install` does nothing.
+The interval between the interpreter's start and :func:`install` (the interpreter's own
+startup, before any line of quadtrack runs) cannot be covered from inside the process.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from contextlib import contextmanager
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+"""The signals a quadtrack process stops on."""
+
+
+def exit_status(signum: int) -> int:
+    """The exit status of a process stopped by ``signum``, as a shell reports a process killed
+    by it: 128 + the signal (SIGINT 130, SIGTERM 143, SIGHUP 129)."""
+    return 128 + int(signum)
+
+
+def signal_name(signum: int) -> str:
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+
+
+class _State:
+    """The process's signal state (one per process; a forked child starts from a copy, which
+    :func:`worker` resets)."""
+
+    first = 0          # the first signal received, 0 before any
+    count = 0          # how many were received
+    held = 0           # depth of held sections in the main thread
+    acted = False      # the stop was acted on (raised, or reported by the code that saw it)
+    raising = True     # False: record only (a worker, or the process is exiting)
+    previous = None    # {signum: handler} before install(), for uninstall()
+    status = None      # the exit status decided (exiting()), for the last exit handler
+    guarded = False    # guard_exit() has registered its exit handler
+    early_mp = False   # multiprocessing was imported before guard_exit()
+
+
+_state = _State()
+
+
+def _handler(signum, frame) -> None:
+    st = _state
+    st.count += 1
+    if not st.first:
+        st.first = signum
+    if st.raising and not st.held and not st.acted:
+        st.acted = True
+        raise KeyboardInterrupt(signal_name(st.first))
+
+
+def _main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+def installed() -> bool:
+    """True while this process's handler is on its signals."""
+    return _state.previous is not None
+
+
+def install(*, raising: bool = True) -> bool:
+    """Put the handler on SIGINT, SIGTERM and SIGHUP (those not ignored at start); True if
+    this call installed it, False if it was installed already or this is not the main
+    thread. ``raising``: see the module docstring (False: record only)."""
+    if installed() or not _main_thread():
+        return False
+    previous = {}
+    for s in SIGNALS:
+        old = signal.getsignal(s)
+        if old is signal.SIG_IGN:  # nohup, a background job: the parent's choice stands
+            continue
+        previous[s] = old
+        signal.signal(s, _handler)
+    reset(held=False)  # FMU instances made before the handlers are still held sections
+    _state.previous = previous
+    _state.raising = raising
+    return True
+
+
+def uninstall() -> None:
+    """Put back the handlers :func:`install` replaced and forget every signal (for callers of
+    ``main()`` inside a longer-lived process, such as the tests)."""
+    previous, _state.previous = _state.previous, None
+    for s, h in (previous or {}).items():
+        signal.signal(s, h)
+    reset(held=False)
+
+
+def reset(*, held: bool = True) -> None:
+    """Forget every recorded signal (and, with ``held``, every held section: a forked
+    worker's are its parent's)."""
+    _state.first = _state.count = 0
+    _state.acted = False
+    if held:
+        _state.held = 0
+
+
+def received() -> int:
+    """The first signal this process received (0: none)."""
+    return _state.first
+
+
+def pending() -> int:
+    """The first signal if no one has acted on it yet, else 0: what a held section polls."""
+    return 0 if _state.acted else _state.first
+
+
+def acted() -> None:
+    """The stop has been acted on (the run stopped and says so): later signals are only
+    recorded, so the partial results and the cleanup are not cut short. Nothing when no
+    signal was received (a stop its owner requested)."""
+    if _state.first:
+        _state.acted = True
+
+
+def check() -> None:
+    """At a point where unwinding is safe: KeyboardInterrupt if a signal is pending."""
+    if pending():
+        _state.acted = True
+        raise KeyboardInterrupt(signal_name(_state.first))
+
+
+def hold_acquire() -> None:
+    """Enter a held section (main thread only; other threads never run the handler)."""
+    if _main_thread():
+        _state.held += 1
+
+
+def hold_release() -> None:
+    """Leave a held section entered with :func:`hold_acquire`. A signal recorded meanwhile is
+    left for :func:`pending` (never raised here: the caller may hold results to save)."""
+    if _main_thread() and _state.held > 0:
+        _state.held -= 1
+
+
+@contextmanager
+def hold():
+    """Within the block, signals are only recorded (see the module docstring)."""
+    hold_acquire()
+    try:
+        yield
+    finally:
+        hold_release()
+
+
+def held(function):
+    """``function`` run as a held section (a decorator)."""
+    def run(*args, **kwargs):
+        hold_acquire()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            hold_release()
+    run.__name__, run.__qualname__, run.__doc__ = (function.__name__, function.__qualname__,
+                                                   function.__doc__)
+    run.__wrapped__ = function
+    return run
+
+
+def exiting(status: int | None = None) -> None:
+    """From now on until the process ends, signals are only recorded: the exit handlers
+    (removing the extraction folders) run to their end. ``status``: the exit status decided
+    (for :func:`guard_exit`)."""
+    _state.raising = False
+    _state.acted = True
+    _state.status = status
+
+
+def guard_exit() -> None:
+    """Register the last exit handler of the process. Call it first thing, before anything
+    registers its own: exit handlers run last-registered first, so this one runs after all
+    of them (multiprocessing's, which remove the extraction folders, included). It ends the
+    process there with ``os._exit``: with the status :func:`exiting` was given, or 128 + the
+    signal if one came at any time. What it skips is the interpreter's teardown (freeing
+    modules, libraries' static destructors), which has nothing to save and during which a
+    signal could not be caught any more (Python's finalization puts back the default
+    actions: measured, the last 0.1 to 0.3 s of every run). Where multiprocessing was
+    imported before this call, its exit handler would run after this one, so the process
+    then only ignores the signals from this point and ends normally."""
+    import atexit
+    import sys
+
+    if not _state.guarded:
+        _state.guarded = True
+        _state.early_mp = "multiprocessing.util" in sys.modules
+        atexit.register(_last_exit_handler)
+
+
+def _last_exit_handler() -> None:
+    import os
+    import sys
+
+    for s in (_state.previous or {}):
+        try:
+            signal.signal(s, signal.SIG_IGN)
+        except (OSError, ValueError):
+            pass
+    if _state.status is None or _state.early_mp:
+        return
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    try:  # C streams (an FMU's own printf) are flushed by exit(), not by os._exit
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
+    os._exit(exit_status(_state.first) if _state.first else _state.status)
+
+
+def worker() -> None:
+    """In a worker process (a pool's initializer): forget what the parent had recorded,
+    record signals only (the run in progress stops between two steps, the parent decides
+    the rest), and unblock the signals the parent blocked while it started the worker."""
+    if installed():
+        _state.raising = False
+    else:
+        install(raising=False)
+    reset()
+    if _main_thread():
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
+
+
+@contextmanager
+def blocked():
+    """Within the block, the main thread's SIGINT, SIGTERM and SIGHUP are blocked (delivered
+    when it ends): a child forked meanwhile starts with them blocked and unblocks them in
+    :func:`worker`, once it has its handler."""
+    if not _main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+__all__ = ["SIGNALS", "acted", "blocked", "check", "exit_status", "exiting", "guard_exit",
+           "held", "hold",
+           "hold_acquire", "hold_release", "install", "installed", "pending", "received",
+           "reset", "signal_name", "uninstall", "worker"]
