@@ -43,14 +43,17 @@ def _version() -> str:
 
     try:
         return version("quadtrack")
-    except PackageNotFoundError:  # a source tree that was never installed
+    except PackageNotFoundError:  # run from a source tree that was never installed
         return "0+unknown"
 
 
 def __getattr__(name: str):
-    if name == "__version__":  # read on first use: importlib.metadata is slow to import
-        globals()[name] = _version()
-        return globals()[name]
+    # everything is looked up on first use: importing the package (the first thing the
+    # ``quadtrack`` command does, before it installs its signal handlers) costs no metadata
+    # scan and no FMI stack
+    if name == "__version__":
+        value = globals()["__version__"] = _version()
+        return value
     module = _API.get(name)
     if module is None:
         raise AttributeError(f"module 'quadtrack' has no attribute {name!r}")

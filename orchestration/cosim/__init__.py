@@ -11,7 +11,10 @@
 * :mod:`.routes`: :func:`run`, the one entry point both routes go through;
 * :mod:`.inputs`: input files (CSV) that drive unconnected inputs;
 * :mod:`.stop`: stopping a run between two steps (signals);
-* :mod:`.results`: :class:`Results`, and writing them safely;
+* :mod:`.results`: :class:`Results` and the partial file's name;
+* :mod:`.output`: output targets, checked before a run and written safely (atomically, or
+  in place for a device, FIFO or socket);
+* :mod:`.validate`: the one validation layer (values, input tables, limits of every run);
 * :mod:`.errors`: the run errors.
 """
 
@@ -19,8 +22,8 @@ import importlib
 
 #: the submodules, searched in this order for a name first used, so that importing the package
 #: costs nothing and the in-process route never loads the FMI layer (fmpy)
-_MODULES = ("errors", "grid", "schedule", "results", "inputs", "stop", "ssp", "inprocess", "routes",
-            "system", "master", "package")
+_MODULES = ("errors", "grid", "schedule", "output", "results", "inputs", "stop", "ssp", "validate",
+            "inprocess", "routes", "system", "master", "package")
 _MISSING = object()
 
 
@@ -40,6 +43,8 @@ def __dir__():
 
 
 __all__ = [
+    "LIMITS", "Limit", "LimitError", "Limits", "check_run", "file_problem", "folder_problem",
+    "is_stream", "save_figure", "write_text",
     "MAX_RECORD_BYTES", "MAX_RETRIES", "MODES", "ROUTES", "Component", "ComponentDesc",
     "Cosimulation", "GridError", "InputFile", "InputFileError", "Interrupted", "MasterError",
     "Models", "PackageError", "Results", "SimulationError", "StopRequest", "System",

@@ -17,6 +17,8 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
+from quadtrack import process
+
 from .errors import FmuError
 from .versions import api_of
 
@@ -43,6 +45,22 @@ def _remember(key: tuple, folder: Path) -> None:
     multiprocessing.util.Finalize(None, _remove, args=(folder, os.getpid()), exitpriority=0)
 
 
+@process.held
+def _extracted(path: Path, key: tuple, prefix: str = "quadtrack_fmu_") -> Path:
+    """``path`` extracted into a new folder, which is removed when this process ends (or at
+    once if the extraction fails: a full disk, a damaged archive). A held section of
+    :mod:`quadtrack.process`: a signal cannot fall between the folder's creation and its
+    registration for removal."""
+    d = _ascii_dir(prefix)
+    try:
+        extract(str(path), str(d))
+    except BaseException:
+        shutil.rmtree(d, ignore_errors=True)
+        raise
+    _remember(key, d)
+    return d
+
+
 def _plain(path: Path) -> bool:
     # pythonfmu decodes only %20 in resource URIs: '+', '#' or non-ASCII crash the host
     text = str(path)
@@ -67,9 +85,7 @@ def extracted(path: Path, prefix: str = "quadtrack_fmu_") -> Path:
     key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
     d = _EXTRACTED.get(key)
     if d is None or not d.is_dir():
-        d = _ascii_dir(prefix)
-        extract(str(path), str(d))
-        _remember(key, d)
+        d = _extracted(path, key, prefix)
     return d
 
 
