@@ -126,9 +126,34 @@ class System:
         lookup.update({f"{c}.{v}": col for col, c, v in cols})
         unknown = [n for n in names if n not in lookup]
         if unknown:
-            raise SystemFileError(f"{self.name} records no output {', '.join(map(repr, unknown))}"
-                                  f"; its outputs: {', '.join(col for col, _, _ in cols)}")
+            raise SystemFileError(self._unknown_outputs(unknown, cols))
         return list(dict.fromkeys(lookup[n] for n in names))
+
+    def _unknown_outputs(self, unknown, cols) -> str:
+        """Why ``unknown`` names no recorded column: a name that several components output
+        lists its ``Component.variable`` candidates; any other is listed with the outputs."""
+        owners: dict[str, list[str]] = {}
+        for _, c, v in cols:
+            owners.setdefault(v, []).append(f"{c}.{v}")
+        ambiguous = [n for n in unknown if len(owners.get(n, ())) > 1]
+        lines = [f"{n!r} is ambiguous in {self.name}: {len(owners[n])} components output it; "
+                 f"write one of {', '.join(owners[n])}" for n in ambiguous]
+        rest = [n for n in unknown if n not in ambiguous]
+        if rest:
+            lines.append(f"{self.name} records no output {', '.join(map(repr, rest))}; its "
+                         f"outputs: {', '.join(col for col, _, _ in cols)}")
+        return "\n".join(lines)
+
+    def units(self) -> dict[str, str]:
+        """Column name -> unit of every recorded output, as its FMU's modelDescription declares
+        it (``"m/s2"``, ``"N.m"``; ``""`` where it declares none)."""
+        return {col: self.components[c].fmu.variables[v].unit or ""
+                for col, c, v in self.output_columns()}
+
+    def qualified_names(self) -> dict[str, str]:
+        """Column name -> ``Component.variable`` of every recorded output (``x`` ->
+        ``QuadrotorPlant.x``): names that do not change from one system to another."""
+        return {col: f"{c}.{v}" for col, c, v in self.output_columns()}
 
     def output_columns(self) -> list[tuple[str, str, str]]:
         """(column name, component, variable) of every recorded output: the contract name, or
