@@ -24,6 +24,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from quadtrack.contract.errors import UsageError
 from quadtrack.orchestration.analysis import metrics
 from quadtrack.orchestration.analysis.tables import (
     CONTROLLER_LABEL,
@@ -31,6 +32,7 @@ from quadtrack.orchestration.analysis.tables import (
     VARIATION_ORDER,
     parse_name,
 )
+from quadtrack.orchestration.analysis.units import axis_label
 from quadtrack.orchestration.cosim import Results
 
 FIGURE_NUMBERS = {"ground": (5, 6), "aerial": (7, 8)}
@@ -170,21 +172,37 @@ def write_figures(results_by_name: Mapping[str, Results], outdir, *, rho_d: floa
     return written
 
 
-# -- any recorded run (quadtrack simulate --show-plot) ------------------------------------------
+# -- any recorded run (quadtrack simulate --plot-file / --show-plot) ----------------------------
+#: the panels of the first figure, in this order: (title, the variables it shows)
 SIGNAL_GROUPS = (
-    ("position (m)", ("x", "y", "z", "target_x", "target_y", "target_z")),
-    ("attitude (rad)", ("phi", "theta", "psi", "phi_d", "theta_d", "psi_d")),
-    ("distance ρ (m)", ("rho",)),
-    ("input U1 (N)", ("U1",)),
-    ("inputs U2–U4 (N·m)", ("U2", "U3", "U4")),
+    ("position", ("x", "y", "z", "target_x", "target_y", "target_z")),
+    ("attitude", ("phi", "theta", "psi", "phi_d", "theta_d", "psi_d")),
+    ("distance ρ", ("rho",)),
+    ("thrust U1", ("U1",)),
+    ("torques U2–U4", ("U2", "U3", "U4")),
 )
+#: readable titles of the other panels, by family (:func:`family`); others keep the family
+FAMILY_TITLE = {"v": "velocity", "*_dot": "angle rate", "target_v": "target velocity",
+                "target_a": "target accel.", "d1": "force d1", "d2": "disturbance d2",
+                "meas": "measured target", "est_var": "var. position",
+                "est_var_v": "var. velocity", "est_var_a": "var. accel."}
+#: at most this many panels in one figure
+MAX_PANELS = 6
+PLOT_SUFFIXES = (".png", ".svg", ".pdf")
 _AXIS_SUFFIX = re.compile(r"^(.+?)_?(x|y|z|phi|theta|psi)$")
 _AXIS_PREFIX = re.compile(r"^(phi|theta|psi)_(.+)$")
+_AXIS_OF = re.compile(r"(x|y|z|phi|theta|psi)(?:_d|_dot)?$")
+
+
+def variable(name: str) -> str:
+    """The variable of a column: ``QuadrotorPlant.x`` -> ``x`` (``--qualified-names``)."""
+    return name.rsplit(".", 1)[-1]
 
 
 def family(name: str) -> str:
     """The panel of a signal outside :data:`SIGNAL_GROUPS`: its name without the axis
     (``vx`` -> ``v``, ``d1_phi`` -> ``d1``, ``theta_dot`` -> ``*_dot``), else the name."""
+    name = variable(name)
     m = _AXIS_PREFIX.match(name)
     if m:
         return f"*_{m.group(2)}"
@@ -192,39 +210,60 @@ def family(name: str) -> str:
     return m.group(1) if m else name
 
 
-def signal_panels(names) -> list[tuple[str, list[str]]]:
-    """(panel title, signal names) for the recorded ``names`` (time excluded): position,
-    attitude, distance and the inputs first, then one panel per family of the others."""
+def signal_panels(names, units=None) -> list[tuple[str, list[str]]]:
+    """(axis label, column names) of the panels for the recorded ``names`` (time excluded):
+    position, attitude, distance and the inputs first, then one panel per family of the
+    others; each label carries the unit of its signals (``units``: column -> unit, from the
+    modelDescriptions; a panel is split where its signals' units differ)."""
+    units = units or {}
     names = [n for n in names if n != "time"]
-    panels, used = [], set()
+    groups, used = [], set()
     for title, members in SIGNAL_GROUPS:
-        present = [n for n in members if n in names]
+        present = [n for n in names if variable(n) in members]
+        present.sort(key=lambda n: members.index(variable(n)))
         if present:
-            panels.append((title, present))
+            groups.append((title, present))
             used.update(present)
     others: dict[str, list[str]] = {}
     for n in names:
         if n not in used:
             others.setdefault(family(n), []).append(n)
-    panels += [(key if len(ns) > 1 else ns[0], ns) for key, ns in others.items()]
+    groups += [(FAMILY_TITLE.get(key, key) if len(ns) > 1 else variable(ns[0]), ns)
+               for key, ns in others.items()]
+    panels = []
+    for title, members in groups:
+        by_unit: dict[str, list[str]] = {}
+        for n in members:
+            by_unit.setdefault(units.get(n, ""), []).append(n)
+        split = len(by_unit) > 1  # a lone signal of a split panel is named after itself
+        panels += [(axis_label(variable(ns[0]) if split and len(ns) == 1 else title, unit), ns)
+                   for unit, ns in by_unit.items()]
     return panels
 
 
-def signal_figure(res: Results, title: str = "", fig: Figure | None = None) -> Figure:
-    """Every recorded signal of ``res`` over time, one panel per :func:`signal_panels` group
-    (like fmpy's plot_result, grouped); a target or reference is dashed."""
-    panels = signal_panels(res.names)
-    if fig is None:
-        fig = _new(len(panels), height=1.8)
-    axs = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0])
+def _new_signal_figure(n: int) -> Figure:
+    fig = Figure(figsize=(10.0, 1.2 + 1.9 * n), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _draw_panels(fig: Figure, res: Results, panels, title: str) -> Figure:
+    axs = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
     for ax, (label, members) in zip(axs, panels, strict=True):
+        colors: dict[str, str] = {}
         for n in members:
-            dashed = n.startswith("target_") or n.endswith("_d")
-            ax.plot(res.time, res[n], linewidth=1.0, label=n, linestyle="--" if dashed else "-")
-        ax.set_ylabel(label, fontsize="small")
+            v = variable(n)
+            dashed = v.startswith("target_") or v.endswith("_d")
+            m = _AXIS_OF.search(v.removeprefix("target_"))
+            key = m.group(1) if m else v  # x and target_x, phi and phi_d share a colour
+            color = colors.setdefault(key, f"C{len(colors) % 10}")
+            ax.plot(res.time, res[n], linewidth=1.1, label=n, color=color,
+                    linestyle="--" if dashed else "-")
+        ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         if len(members) > 1:
-            ax.legend(loc="best", fontsize="x-small", ncol=min(len(members), 6))
+            # outside the axes, on the right: it never hides a curve
+            ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize="small")
     axs[-1].set_xlabel("time (s)")
     if len(res):
         axs[-1].set_xlim(res.time[0], res.time[-1])
@@ -233,18 +272,112 @@ def signal_figure(res: Results, title: str = "", fig: Figure | None = None) -> F
     return fig
 
 
-def show_signals(res: Results, title: str = "") -> Figure:
-    """:func:`signal_figure` in a pyplot window (blocks until it is closed; with a
-    non-interactive backend such as Agg it returns at once)."""
+_CORE = {v for _, members in SIGNAL_GROUPS for v in members}
+
+
+def signal_pages(res: Results, title: str = "", units=None,
+                 max_panels: int = MAX_PANELS) -> list[tuple[str, list]]:
+    """(title, panels) of each figure of :func:`signal_figures`: the tracking panels
+    (position, attitude, distance, thrust, torques) first, the others after them in figures
+    of at most ``max_panels`` panels; one figure when everything fits."""
+    units = units if units is not None else res.meta.get("units", {})
+    panels = signal_panels(res.names, units)
+    if not panels:
+        raise UsageError("nothing to plot: the results hold no signal besides time")
+    core = [p for p in panels if all(variable(n) in _CORE for n in p[1])]
+    rest = [p for p in panels if p not in core]
+    if len(panels) <= max_panels:
+        chunks = [panels]
+    else:
+        chunks = [core[i:i + max_panels] for i in range(0, len(core), max_panels)]
+        chunks += [rest[i:i + max_panels] for i in range(0, len(rest), max_panels)]
+    if len(chunks) == 1:
+        return [(title, chunks[0])]
+    return [(f"{title} ({k}/{len(chunks)})".strip(), c) for k, c in enumerate(chunks, 1)]
+
+
+def signal_figures(res: Results, title: str = "", units=None,
+                   max_panels: int = MAX_PANELS) -> list[Figure]:
+    """Every recorded signal of ``res`` over time, in figures of at most ``max_panels``
+    panels (:func:`signal_pages`); a target or reference is dashed, in its signal's colour.
+    ``units`` (column -> modelDescription unit) default to ``res.meta["units"]``, which
+    :func:`quadtrack.simulate` and ``quadtrack simulate`` set."""
+    return [_draw_panels(_new_signal_figure(len(panels)), res, panels, page)
+            for page, panels in signal_pages(res, title, units, max_panels)]
+
+
+def signal_figure(res: Results, title: str = "", units=None) -> Figure:
+    """The first figure of :func:`signal_figures` (the tracking signals)."""
+    return signal_figures(res, title, units)[0]
+
+
+def plot_paths(path, count: int) -> list[Path]:
+    """The files of ``count`` figures written to ``path``: ``path`` itself, then
+    ``<stem>-2<suffix>``, ... (a PDF holds them all as pages of one file)."""
+    path = Path(path)
+    if path.suffix.lower() == ".pdf":
+        return [path]
+    return [path] + [path.with_name(f"{path.stem}-{k}{path.suffix}") for k in range(2, count + 1)]
+
+
+def check_plot_file(path) -> Path:
+    """``path`` if matplotlib can write a plot there by its suffix (PNG, SVG or PDF) into an
+    existing folder; UsageError otherwise, before anything runs."""
+    path = Path(path)
+    if path.suffix.lower() not in PLOT_SUFFIXES:
+        raise UsageError(f"--plot-file {path}: give a file ending in "
+                         f"{', '.join(PLOT_SUFFIXES)}")
+    if not path.parent.is_dir():
+        raise UsageError(f"--plot-file {path}: the folder {path.parent} does not exist")
+    return path
+
+
+def write_signal_plots(res: Results, path, title: str = "", units=None) -> list[Path]:
+    """Write :func:`signal_figures` to ``path`` (PNG, SVG or PDF by its suffix; more than one
+    figure: see :func:`plot_paths`); the files written."""
+    path = check_plot_file(path)
+    figs = signal_figures(res, title, units)
+    paths = plot_paths(path, len(figs))
+    if path.suffix.lower() == ".pdf":
+        from matplotlib.backends.backend_pdf import PdfPages
+
+        with PdfPages(path) as pdf:
+            for fig in figs:
+                pdf.savefig(fig)
+        return paths
+    for fig, p in zip(figs, paths, strict=True):
+        fig.savefig(p, dpi=110)
+    return paths
+
+
+#: matplotlib backends that draw into files only: no window can open
+FILE_BACKENDS = ("agg", "cairo", "pdf", "pgf", "ps", "svg", "template")
+
+
+def can_show() -> bool:
+    """True if pyplot can open a window: its backend is interactive (not Agg, as matplotlib
+    chooses without a display, nor another file backend)."""
     import matplotlib.pyplot as plt
 
-    n = len(signal_panels(res.names))
-    fig = plt.figure(figsize=(9.0, min(2.0 * n, 40.0)), layout="constrained")
-    signal_figure(res, title, fig)
-    if plt.get_backend().lower() != "agg":
+    return plt.get_backend().lower() not in FILE_BACKENDS
+
+
+def show_signals(res: Results, title: str = "", units=None) -> list:
+    """:func:`signal_figures` in pyplot windows (blocks until they are closed; with a file
+    backend such as Agg nothing is shown: see :func:`can_show`). Returns the pyplot
+    figures."""
+    import matplotlib.pyplot as plt
+
+    figs = []
+    for page, panels in signal_pages(res, title, units):
+        fig = plt.figure(figsize=(10.0, 1.2 + 1.9 * len(panels)), layout="constrained")
+        figs.append(_draw_panels(fig, res, panels, page))
+    if can_show():
         plt.show()
-    return fig
+    return figs
 
 
-__all__ = ["attitude_panels", "family", "paths_3d", "position_panels", "show_signals",
-           "signal_figure", "signal_panels", "write_figures"]
+__all__ = ["MAX_PANELS", "PLOT_SUFFIXES", "attitude_panels", "can_show", "check_plot_file",
+           "family", "paths_3d", "plot_paths", "position_panels", "show_signals",
+           "signal_figure", "signal_figures", "signal_pages", "signal_panels", "variable",
+           "write_figures", "write_signal_plots"]

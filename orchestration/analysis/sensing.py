@@ -108,29 +108,31 @@ def grade_table(rows: dict[tuple[str, str], dict[str, float]],
 
 def write_figure(results: dict[tuple[str, str], Results], path: Path) -> Path:
     """|ρ − ρd| (true distance) against time, one panel per controller, a line per grade."""
-    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .tables import CONTROLLER_LABEL
 
     controllers = list(dict.fromkeys(c for c, _ in results))
-    fig, axes = plt.subplots(1, len(controllers), figsize=(6 * len(controllers), 4),
-                             squeeze=False, sharey=True)
-    for ax, controller in zip(axes[0], controllers, strict=True):
+    fig = Figure(figsize=(6 * len(controllers), 4.2), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(1, len(controllers), squeeze=False, sharey=True)[0]
+    for ax, controller in zip(axes, controllers, strict=True):
         for (c, grade), res in results.items():
             if c == controller:
                 v = true_view(res)
-                ax.semilogy(v.time, np.abs(metrics.distance_error(v)) + 1e-6, label=grade,
-                            lw=0.8)
-        ax.axhline(metrics.RHO_BAND, color="k", ls="--", lw=0.8)
-        ax.set_title(controller)
-        ax.set_xlabel("t (s)")
-        ax.legend()
-    axes[0][0].set_ylabel("|ρ − ρd| (m), true target")
+                ax.semilogy(v.time, np.abs(metrics.distance_error(v)) + 1e-6, lw=0.8,
+                            label=f"{grade} sensor")
+        ax.axhline(metrics.RHO_BAND, color="k", ls="--", lw=0.8,
+                   label=f"{metrics.RHO_BAND * 100:g} cm band")
+        ax.set_title(CONTROLLER_LABEL.get(controller, controller))
+        ax.set_xlabel("time (s)")
+        ax.grid(True, which="major", alpha=0.3)
+        ax.legend(loc="lower left", fontsize="small")
+    axes[0].set_ylabel("|ρ − ρd| to the true target (m)")
+    fig.suptitle("Ground target seen through a sensor and an estimator, by sensor grade")
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)
     return path
 
 

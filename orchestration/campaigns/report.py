@@ -69,42 +69,48 @@ def success_section(c, systems, labels, goal) -> str:
                    "median settle", "90th pct settle"], rows)
 
 
-def _plot_settle(c, systems, labels, goal, path: Path):
+def _plot_settle(c, systems, labels, goal, path: Path, band: float = 0.02):
     import matplotlib.pyplot as plt
 
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4.0), layout="constrained")
     finite = c["settle_time_s"][np.isfinite(c["settle_time_s"])]
     bins = np.linspace(0, float(finite.max()) if finite.size else 1.0, 31)
-    for s in systems:
+    for k, s in enumerate(systems):
         sel = c["system"] == s
         ts = np.where(c["status"][sel] == "ok", c["settle_time_s"][sel], np.nan)
         ok = ts[np.isfinite(ts)]
-        ax1.hist(ok, bins=bins, alpha=0.55, label=labels.get(s, s))
+        ax1.hist(ok, bins=bins, alpha=0.55, color=f"C{k}", label=labels.get(s, s))
         x = np.sort(ok)
         # CDF over every run: unsettled and failed runs never reach the band
-        ax2.step(x, np.arange(1, x.size + 1) / max(ts.size, 1), where="post",
-                 label=labels.get(s, s))
+        ax2.step(np.concatenate(([0.0], x)), np.arange(x.size + 1) / max(ts.size, 1),
+                 where="post", color=f"C{k}", label=labels.get(s, s))
     for ax in (ax1, ax2):
-        ax.axvline(goal, color="k", lw=0.8, ls="--")
-        ax.set_xlabel("settle time (2 cm band) [s]")
+        ax.axvline(goal, color="k", lw=0.8, ls="--", label=f"goal {goal:g} s")
+        ax.set_xlabel(f"settle time, {band * 100:g} cm band (s)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+    ax1.set_title("Histogram of the settled runs")
     ax1.set_ylabel("runs")
+    ax2.set_title("Cumulative distribution (all runs)")
     ax2.set_ylabel("fraction of all runs settled")
+    ax2.set_xlim(left=0)
     ax2.set_ylim(0, 1)
-    ax1.legend()
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def _plot_vs_params(c, systems, labels, params, ceiling: float, path: Path):
-    """Settle time against each parameter; runs that did not settle (or failed) are crosses
-    at ``ceiling`` (the stop time, s)."""
+    """Settle time against each parameter (its unit from the block definitions); runs that
+    did not settle (or failed) are crosses at ``ceiling`` (the stop time, s)."""
     import matplotlib.pyplot as plt
+
+    from ..analysis.units import axis_label, parameter_unit
 
     n = len(params)
     cols = min(3, n)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 0.6 + 3.2 * rows),
+                             squeeze=False, layout="constrained")
     for ax, p in zip(axes.flat, params, strict=False):
         for k, s in enumerate(systems):
             sel = c["system"] == s
@@ -113,13 +119,18 @@ def _plot_vs_params(c, systems, labels, params, ceiling: float, path: Path):
             ax.plot(c[p][sel][~never], ts[~never], ".", ms=3, alpha=0.6, color=f"C{k}",
                     label=labels.get(s, s))
             ax.plot(c[p][sel][never], np.full(int(never.sum()), ceiling), "x", ms=3,
-                    alpha=0.5, color=f"C{k}")
-        ax.set_xlabel(p)
-        ax.set_ylabel("settle time [s]")
+                    alpha=0.5, color=f"C{k}",
+                    label=f"{labels.get(s, s)}: not settled or failed")
+        ax.set_xlabel(axis_label(p, parameter_unit(p)))
+        ax.set_ylabel("settle time (s)")
+        ax.grid(True, alpha=0.3)
     for ax in list(axes.flat)[n:]:
         ax.axis("off")
-    axes.flat[0].legend(fontsize=8)
-    fig.tight_layout()
+    handles, names = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="outside lower center", ncol=min(len(names), 4),
+               fontsize="small")
+    fig.suptitle(f"Settle time against each varied parameter (crosses at {ceiling:g} s: not "
+                 "settled or failed)")
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -157,19 +168,21 @@ def _plot_envelopes(directory, c, systems, labels, rho_d, path: Path) -> bool:
     data = {s: d for s, d in data.items() if d is not None}
     if not data:
         return False
-    fig, axes = plt.subplots(1, len(data), figsize=(5 * len(data), 3.6), squeeze=False,
-                             sharey=True)
-    for ax, (s, (t, m)) in zip(axes.flat, data.items(), strict=True):
+    fig, axes = plt.subplots(1, len(data), figsize=(5 * len(data), 3.8), squeeze=False,
+                             sharey=True, layout="constrained")
+    for k, (ax, (s, (t, m))) in enumerate(zip(axes.flat, data.items(), strict=True)):
         p = np.percentile(m, PERCENTILES, axis=0)
-        ax.fill_between(t, p[0], p[4], alpha=0.25, label="5–95 %")
-        ax.fill_between(t, p[1], p[3], alpha=0.45, label="25–75 %")
-        ax.plot(t, p[2], lw=1.2, label="median")
-        ax.axhline(rho_d, color="k", lw=0.8, ls="--")
+        color = f"C{systems.index(s) if s in systems else k}"
+        ax.fill_between(t, p[0], p[4], color=color, alpha=0.2, lw=0, label="5–95 %")
+        ax.fill_between(t, p[1], p[3], color=color, alpha=0.45, lw=0, label="25–75 %")
+        ax.plot(t, p[2], color=color, lw=1.2, label="median")
+        ax.axhline(rho_d, color="k", lw=0.8, ls="--", label=f"ρd = {rho_d:g} m")
         ax.set_title(f"{labels.get(s, s)} ({m.shape[0]} runs)")
-        ax.set_xlabel("t [s]")
-    axes.flat[0].set_ylabel("ρ(t) [m]")
-    axes.flat[0].legend(fontsize=8)
-    fig.tight_layout()
+        ax.set_xlabel("time (s)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+    axes.flat[0].set_ylabel("ρ (m)")
+    fig.suptitle("Percentile envelopes of the distance ρ(t)")
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return True
@@ -262,7 +275,8 @@ def write_campaign_report(directory) -> Path:
              f"settling: |ρ − {rho_d:g} m| ≤ {meta.get('band_m', 0.02):g} m held to the end "
              "(and for at least 1 s).",
              "## Success and settling", success_section(c, systems, labels, goal)]
-    _plot_settle(c, systems, labels, goal, figs / "settle_time.png")
+    _plot_settle(c, systems, labels, goal, figs / "settle_time.png",
+                 float(meta.get("band_m", 0.02)))
     parts += ["## Settle time: histogram and CDF",
               "Unsettled and failed runs count in the CDF's denominator.",
               "![settle time](figures/settle_time.png)"]

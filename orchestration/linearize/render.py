@@ -218,34 +218,41 @@ def plot_bode(rep: Linearization, path: Path) -> Path:
     return _save(fig, path)
 
 
+#: the operating points and plants of the pole-zero map, one axes each
+PZ_PLANTS = (("hover", "nominal"), ("hover", "heavy"), ("hover", "light"),
+             ("ground", "nominal"))
+#: marker size per attitude axis: roll's largest, so that coinciding poles stay visible
+_PZ_SIZE = (13, 9, 5)
+
+
 def plot_pzmap(rep: Linearization, path: Path) -> Path:
-    """Closed-loop poles per axis (hover: three plants; ground point) and the poles/zeros of
-    the broken loop L_i (nominal, hover)."""
-    fig = _figure(12, 4.2)
-    ax = fig.subplots(1, 3, sharey=True)
-    for i, a in enumerate(AXES):
-        for k, (v, (col, _)) in enumerate(VARIATION_STYLE.items()):
-            p = rep.attitude["hover", v].axes[i].poles
-            ax[i].plot(p.real, p.imag + 0.25 * (k - 1), "x", color=col, ms=8,
-                       label=f"closed loop, hover, {v}")
-        pg = rep.attitude["ground", "nominal"].axes[i].poles
-        ax[i].plot(pg.real, pg.imag - 0.5, "+", color="k", ms=8,
-                   label="closed loop, ground point, nominal")
-        L = rep.attitude["hover", "nominal"].axes[i].loop
-        pl, zl = _minimal_pz(L)
-        ax[i].plot(zl.real, zl.imag, "o", mfc="none", color="tab:red",
-                   label="zeros of L (hover, nominal)")
-        ax[i].plot(pl.real, pl.imag, "s", mfc="none", color="tab:red",
-                   label=f"poles of L ({_group(pl, _pole)})")
-        ax[i].axvline(0.0, color="0.3", lw=0.6)
-        ax[i].axhline(0.0, color="0.3", lw=0.6)
-        ax[i].set_xlim(-45, 3)
-        ax[i].set_ylim(-1.5, 1.5)
-        ax[i].set_title(AXIS_LABEL[a])
-        ax[i].set_xlabel("Re s (1/s)")
-        ax[i].grid(True, alpha=0.3)
-    ax[0].set_ylabel("Im s (1/s)  (markers offset vertically to separate the plants)")
-    ax[0].legend(fontsize=7, loc="upper left")
+    """Pole-zero map of the closed attitude loop per axis, drawn by
+    ``control.pole_zero_plot``: one axes per plant and operating point (hover: the three
+    plants; the ground point, nominal), each with the roll, pitch and yaw blocks' closed-loop
+    poles (×) and the zeros of their loop L (○; T = L/(1 + L) has L's zeros). Markers sit at
+    their true values: where two axes have the same pole, the smaller marker lies inside the
+    larger one."""
+    fig = _figure(12, 7.0)
+    axs = fig.subplots(2, 2, sharex=True, sharey=True).ravel()
+    for ax, (point, v) in zip(axs, PZ_PLANTS, strict=True):
+        an = rep.attitude[point, v]
+        for a, size, color in zip(an.axes, _PZ_SIZE, ("tab:blue", "tab:orange", "tab:green"),
+                                  strict=True):
+            _, zeros = _minimal_pz(a.loop)
+            data = ct.PoleZeroData(a.poles, zeros, sysname=AXIS_LABEL[a.axis])
+            ct.pole_zero_plot(data, ax=ax, color=color, marker_size=size,
+                              label=AXIS_LABEL[a.axis], title="")
+        where = "hover" if point == "hover" else "ground point (t = 10 s)"
+        ax.set_title(f"{where}, {v} plant")
+        ax.set_xlim(-45, 3)
+        ax.set_ylim(-1.5, 1.5)
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8, title="× poles, ○ zeros", title_fontsize=8)
+    for ax in axs[2:]:
+        ax.set_xlabel("Re s (1/s)")
+    for ax in axs[::2]:
+        ax.set_ylabel("Im s (1/s)")
+    fig.suptitle("Closed attitude loop: poles and zeros per axis")
     return _save(fig, path)
 
 
@@ -415,7 +422,7 @@ def _attitude_section(rep: Linearization, link_prefix: str) -> list[str]:
         "",
         img("bode", "Bode plots of the broken attitude loops"),
         "",
-        img("pzmap", "Closed-loop poles and zeros of L per axis"),
+        img("pzmap", "Closed-loop poles and zeros per axis, one map per plant"),
     ]
 
 
