@@ -32,7 +32,7 @@ from quadtrack.fmus.native.build import MODEL_IDENTIFIER, TWIN_BY_NAME
 from quadtrack.paths import BUILD_DIR, SYSTEMS_DIR
 from quadtrack.plant import PAPER_DISTURBANCE, QUADROTOR_PLANT, TARGET_TRAJECTORY
 
-from ..cosim.ssp import ssd_text, ssv_text
+from ..cosim.ssp import relocated_ssd_text, ssd_text, ssv_text
 from ..cosim.system import System
 from .scenarios import CASES, CONTROLLERS, VARIATIONS, scenario
 from .sensors import ESTIMATOR, GRADES, SENSOR, sensed_name
@@ -214,6 +214,33 @@ def parameter_sets() -> tuple[str, ...]:
     return tuple(sorted(n.removesuffix(".ssv") for n in _parameter_sets()))
 
 
+def _variation_line(variation: str) -> str:
+    mass, disturbance = VARIATIONS[variation]
+    parts = [] if mass == 1.0 else [f"the plant's m, Ixx, Iyy, Izz ×{mass:g} (the controllers "
+                                    "keep the nominal values)"]
+    if disturbance:
+        parts.append(f"the paper's disturbances d1, d2 (PaperDisturbance.scale {disturbance:g})")
+    return "; ".join(parts) + "; applied on top of a case"
+
+
+def _grade_line(grade: str) -> str:
+    sensor, _ = GRADES[grade]
+    return (f"sensor grade {grade}: {sensor['rate_hz']:g} Hz, σ {sensor['sigma_m'] * 100:g} cm, "
+            f"latency {sensor['latency_s'] * 1000:g} ms, {sensor['dropout']:.0%} dropout, the "
+            "estimator tuned to it (sensed systems only)")
+
+
+def parameter_set_lines() -> dict[str, str]:
+    """Short name -> one line, of every shipped parameter set, sorted by name."""
+    lines = {case: f"the {case} case: the quadrotor's initial state and the target's path "
+                   f"(bound by every {case} system)" for case in CASES}
+    lines.update({v: _variation_line(v) for v in VARIATIONS if v != "nominal"})
+    lines.update({f"sensor-{g}": _grade_line(g) for g in GRADES})
+    if set(lines) != set(parameter_sets()):
+        raise ValueError(f"parameter set lines {sorted(lines)} != files {parameter_sets()}")
+    return dict(sorted(lines.items()))
+
+
 def _named(name, suffix: str, known, what: str) -> Path:
     """The path of ``name``: a shipped file's short name (or its file name), else a path."""
     text = str(name)
@@ -265,6 +292,35 @@ def load(system, parameters=(), start_values=None) -> System:
     sets = [parameter_path(p) for p in parameters]
     fmu_dir = BUILD_DIR if is_shipped(path) else None
     return System.load(path, sets, start_values, fmu_dir=fmu_dir)
+
+
+def swap(system, component: str, fmu, out) -> Path:
+    """Write ``out`` (an ``.ssd``): the system ``system`` (a shipped system's short name or an
+    ``.ssd`` path) with the component ``component`` running the FMU ``fmu`` instead, every
+    other file referred to by absolute path, so that ``out`` runs from any folder. The
+    component keeps its name (its connections and parameter sets address it by name), so
+    ``fmu`` must have the inputs and outputs the connections name (docs/interfaces.md). The
+    written system is loaded once before this returns: any mismatch raises a
+    SystemFileError naming it. Returns ``out``."""
+    from ..fmi import FmuError, FmuFile
+
+    path = system_path(system)
+    if path.suffix.lower() != ".ssd":
+        raise UsageError(f"{path}: a block is swapped in a system file (.ssd)")
+    try:
+        md = FmuFile(fmu).md
+    except FmuError as exc:
+        raise UsageError(f"{fmu}: {exc}") from exc
+    kinds = ("input", "output", "parameter")
+    connectors = {v.name: (v.causality, v.type) for v in md.modelVariables
+                  if v.causality in kinds and v.type in ("Real", "Integer", "Boolean")}
+    text = relocated_ssd_text(path, {component: fmu}, {component: connectors},
+                              fmu_dir=BUILD_DIR if is_shipped(path) else None)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
+    System.load(out)  # every connection and parameter checked against the new FMU
+    return out
 
 
 def system_file(controller: str, case: str = "ground") -> Path:

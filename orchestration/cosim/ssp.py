@@ -219,3 +219,44 @@ def ssd_text(name: str, components, connections, bound_ssv: str | None = None) -
                       endElement=ee, endConnector=ec)
     ET.indent(root)
     return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
+
+
+def relocated_ssd_text(path, sources=None, connectors=None, fmu_dir=None) -> str:
+    """The text of the system file ``path`` made to work from any folder: every component's
+    ``source`` and every bound ``.ssv`` an absolute path (FMUs from ``fmu_dir`` by file name,
+    as :func:`read_ssd` takes them). ``sources`` (``{component: FMU path}``) points those
+    components at other FMUs and ``connectors`` (``{component: {name: (kind, type)}}``)
+    replaces their Connectors: a block swapped for another FMU (docs/interfaces.md)."""
+    path = Path(path)
+    sources, connectors = dict(sources or {}), dict(connectors or {})
+    root = _parse(path)
+    system = root.find("ssd:System", NS)
+    if system is None:
+        raise SystemFileError(f"{path}: no ssd:System element")
+    for b in system.iter(_q("ssd", "ParameterBinding")):
+        if b.get("source"):
+            b.set("source", str((path.parent / b.get("source")).resolve()))
+    names = []
+    for c in system.findall("ssd:Elements/ssd:Component", NS):
+        name, src = c.get("name"), c.get("source") or ""
+        names.append(name)
+        new = sources.pop(name, None)
+        c.set("source", str(Path(new).resolve()) if new is not None else
+              str(Path(fmu_dir) / Path(src).name) if fmu_dir else
+              str((path.parent / src).resolve()))
+        if name in connectors:
+            old = c.find("ssd:Connectors", NS)
+            index = list(c).index(old) if old is not None else 0
+            if old is not None:
+                c.remove(old)
+            cs = ET.Element(_q("ssd", "Connectors"))
+            for conn, (kind, typ) in connectors.pop(name).items():
+                k = ET.SubElement(cs, _q("ssd", "Connector"), name=conn, kind=kind)
+                ET.SubElement(k, _q("ssc", typ))
+            c.insert(index, cs)
+    unknown = sorted(set(sources) | set(connectors))
+    if unknown:
+        raise SystemFileError(f"{path}: no component {', '.join(map(repr, unknown))}; its "
+                              f"components: {', '.join(names)}")
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
