@@ -111,13 +111,15 @@ def _check_meta(spec: CampaignSpec, out: Path) -> None:
 
 def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
                  scheduler: str | None = None, client=None, save_traces: bool = False,
-                 progress=None, on_rows=None) -> CampaignOutcome:
+                 progress=None, on_rows=None, on_dashboard=None) -> CampaignOutcome:
     """Run every pending run of ``spec`` into the folder ``out``.
 
     ``workers``: processes of the LocalCluster (default: cores; 0 runs serially in this
     process); ``scheduler``: address of a running Dask scheduler; ``client``: a Dask client to
     use as it is. ``progress(done, failed, total)`` is called after each batch;
-    ``on_rows(rows)`` gets every batch stored (tests). Raises CampaignError.
+    ``on_rows(rows)`` gets every batch stored (tests); ``on_dashboard(link)`` gets the Dask
+    dashboard's address once the cluster is up (not without bokeh, which serves it).
+    Raises CampaignError.
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -149,13 +151,23 @@ def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
             for task in todo:
                 stored([run_task(task)])
         else:
-            _run_dask(todo, stored, workers, scheduler, client)
+            _run_dask(todo, stored, workers, scheduler, client, on_dashboard)
     rec.compact()
     res.wall_s = time.perf_counter() - t0
     return res
 
 
-def _run_dask(todo: list[Task], stored, workers, scheduler, client) -> None:
+def dashboard_link(client) -> str | None:
+    """The address of the Dask dashboard of ``client``'s cluster, or None when bokeh, which
+    distributed needs to serve it, is not installed."""
+    try:
+        import bokeh  # noqa: F401
+    except ImportError:
+        return None
+    return client.dashboard_link
+
+
+def _run_dask(todo: list[Task], stored, workers, scheduler, client, on_dashboard=None) -> None:
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None
@@ -173,6 +185,9 @@ def _run_dask(todo: list[Task], stored, workers, scheduler, client) -> None:
                                    dashboard_address=":0", silence_logs=logging.ERROR)
             client = Client(cluster)
     try:
+        link = dashboard_link(client) if on_dashboard is not None else None
+        if link:
+            on_dashboard(link)
         threads = sum(client.nthreads().values()) or 1
         token = uuid.uuid4().hex[:8]
         pending = iter(todo)
@@ -208,4 +223,5 @@ def _run_dask(todo: list[Task], stored, workers, scheduler, client) -> None:
                 cluster.close(timeout=20)
 
 
-__all__ = ["CampaignError", "CampaignOutcome", "SpecError", "run_campaign", "tasks"]
+__all__ = ["CampaignError", "CampaignOutcome", "SpecError", "dashboard_link", "run_campaign",
+           "tasks"]

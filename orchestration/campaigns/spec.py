@@ -339,8 +339,11 @@ def parse_spec(raw: dict, path: Path) -> CampaignSpec:
         paired=paired, raw={**raw, "system": [vars(x) for x in systems]})
 
 
-def load_spec(path) -> CampaignSpec:
-    """Read and validate a spec file; raises SpecError (also for unreadable TOML)."""
+def load_spec(path, *, samples: int | None = None,
+              stop_time: float | None = None) -> CampaignSpec:
+    """Read and validate a spec file; raises SpecError (also for unreadable TOML).
+    ``samples`` and ``stop_time`` (s) replace the spec's own (a quick try); they are part of
+    the spec's fingerprint, so such a campaign needs a folder of its own."""
     path = Path(path).resolve()
     try:
         raw = tomllib.loads(path.read_text())
@@ -348,4 +351,8 @@ def load_spec(path) -> CampaignSpec:
         raise SpecError(f"{path} does not exist") from None
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{path}: not valid TOML: {exc}") from exc
+    if samples is not None:
+        raw["sampling"] = {**(raw.get("sampling") or {}), "samples": samples}
+    if stop_time is not None:
+        raw["stop_time"] = stop_time
     return parse_spec(raw, path)
