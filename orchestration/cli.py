@@ -48,6 +48,16 @@ def _finite(text: str) -> float:
     return v
 
 
+def _whole(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        v = 0
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 1")
+    return v
+
+
 def _count(text: str) -> int:
     try:
         v = int(text)
@@ -58,62 +68,143 @@ def _count(text: str) -> int:
     return v
 
 
+class _Help(argparse.RawDescriptionHelpFormatter):
+    """Every option's help ends with its default, unless the help already names it or there
+    is none to show (a flag, or None: the help says what happens without the option)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        d = action.default
+        shown = not (d is None or d is False or d is argparse.SUPPRESS or d == [])
+        if shown and action.option_strings and "default" not in text:
+            text += " (default: %(default)s)"
+        return text
+
+
+class _Words(argparse.Action):
+    """A list option (``nargs``), remembered as the last one given: a positional argument
+    written after it is taken back from its words (:func:`_positional_after_list`)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if self.const == "append":
+            setattr(namespace, self.dest, [*(getattr(namespace, self.dest) or []), values])
+        else:
+            setattr(namespace, self.dest, values)
+        namespace._last_list = (self.dest, self.const == "append")
+
+
+def _positional_after_list(p: argparse.ArgumentParser, args, dest: str, belongs=None) -> None:
+    """``quadtrack simulate --parameters heavy pcstsm``: the list option took the positional
+    ``dest`` as one of its words; give it back (the last word of the last list option),
+    unless ``belongs(option dest, word)`` says the word is the option's own."""
+    if getattr(args, dest, None) is not None:
+        return
+    last = getattr(args, "_last_list", None)
+    words = getattr(args, last[0]) if last else None
+    group = words[-1] if words and last[1] else words
+    if not group or (belongs is not None and belongs(last[0], group[-1])):
+        p.error(f"the following arguments are required: {dest}")
+    setattr(args, dest, group.pop())
+    if last[1] and not group:
+        words.pop()
+
+
 def _simulate_parser(sub) -> None:
     """``quadtrack simulate``: the options of ``fmpy simulate`` and the master's own."""
     from quadtrack.orchestration.cosim import MAX_RETRIES, MODES
 
     p = sub.add_parser("simulate", help="simulate an SSP system (or one FMU) with our master",
-                       description="Options follow `fmpy simulate` (README.md lists them).")
-    p.add_argument("system",
+                       description="Run a system through our master and write its results as "
+                       "CSV (time first). Options follow `fmpy simulate`; SYSTEM may also be "
+                       "written after the list options.", formatter_class=_Help)
+    p.add_argument("system", nargs="?",
                    help="a shipped system's short name (quadtrack systems lists them), a system "
                         "structure file (.ssd), or one FMU (.fmu) run on its own")
-    p.add_argument("--parameters", nargs="*", metavar="SSV",
+    p.add_argument("--parameters", nargs="+", action=_Words, metavar="SSV",
                    help="parameter sets applied in order (systems only): shipped short names "
-                        "(heavy, sensor-poor, ...) or .ssv files")
-    p.add_argument("--start-time", type=_finite, default=0.0, help="s (default 0)")
-    p.add_argument("--stop-time", type=_positive, default=20.0, help="s (default 20)")
-    p.add_argument("--step", type=_positive, default=1e-3, help="communication step, s")
+                        "(heavy, sensor-poor, ...; quadtrack systems lists them) or .ssv files "
+                        "(default: the sets the system file binds)")
+    p.add_argument("--start-time", type=_finite, default=0.0, help="start time, s")
+    p.add_argument("--stop-time", type=_positive, default=20.0, help="stop time, s")
+    p.add_argument("--step", type=_positive, default=1e-3,
+                   help="fixed communication step, s; it must divide the run")
     p.add_argument("--output-interval", type=_positive, default=None,
-                   help="recording interval, s (default: every step)")
-    p.add_argument("--start-values", nargs="+", action="append", metavar="NAME VALUE",
-                   help="NAME VALUE pairs (Component.name for a system); repeatable")
-    p.add_argument("--output-variables", nargs="+", metavar="NAME",
+                   help="recording interval, s, a multiple of the step (default: every step)")
+    p.add_argument("--start-values", nargs="+", action=_Words, const="append",
+                   metavar="NAME VALUE",
+                   help="parameter or input start values, NAME VALUE pairs (Component.name in "
+                        "a system); repeatable (default: the system files' and the FMUs' "
+                        "values)")
+    p.add_argument("--output-variables", nargs="+", action=_Words, metavar="NAME",
                    help="record only these outputs (plus time): contract names or "
-                        "Component.variable")
+                        "Component.variable (default: every output)")
+    p.add_argument("--qualified-names", action="store_true",
+                   help="name every column Component.variable (QuadrotorPlant.x), the same "
+                        "in every system (default: the contract name, qualified only where "
+                        "two components output the same name)")
     p.add_argument("--input-file", type=Path, metavar="CSV",
-                   help="drive unconnected inputs from a CSV (time first, fmpy's rules)")
-    p.add_argument("--mode", choices=MODES, default="gauss-seidel")
-    p.add_argument("--output-file", type=Path, default=Path("result.csv"))
+                   help="drive unconnected inputs from a CSV, time first, fmpy's rules "
+                        "(default: inputs keep their start values)")
+    p.add_argument("--mode", choices=MODES, default="gauss-seidel",
+                   help="co-simulation scheme: gauss-seidel (each controller reads outputs "
+                        "computed at the same instant) or jacobi (every FMU reads the last "
+                        "step's outputs)")
+    p.add_argument("--output-file", type=Path, default=Path("result.csv"), metavar="CSV",
+                   help="result file, written atomically; a run that stops early writes "
+                        "<stem>.partial.csv instead")
+    p.add_argument("--plot-file", type=Path, default=None, metavar="FILE",
+                   help="also plot the recorded signals into FILE (.png, .svg or .pdf; "
+                        "more than six panels: FILE-2.png, ..., or pages of one PDF)")
     p.add_argument("--validate", action="store_true",
                    help="validate every FMU with fmpy first; stop on any problem")
-    p.add_argument("--show-plot", action="store_true", help="plot the recorded signals")
+    p.add_argument("--show-plot", action="store_true",
+                   help="plot the recorded signals in a window (needs a display)")
     p.add_argument("--debug-logging", action="store_true",
-                   help="print every FMU log message to stderr as it comes (default: only "
-                        "messages worse than Warning)")
+                   help="instantiate the FMUs with debug logging on and print every FMU log "
+                        "message to stderr as it comes (default: only messages worse than "
+                        "Warning)")
     p.add_argument("--fmi-logging", action="store_true",
                    help="print every FMI call the master makes to stderr")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar (it is shown only when stderr is a terminal)")
     p.add_argument("--max-retries", type=_count, default=MAX_RETRIES, metavar="N",
                    help="retry a step an FMU discards with h/2, h/4, ... up to N times "
-                   f"(default {MAX_RETRIES}; 0: stop at the first Discard)")
+                   "(0: stop at the first Discard)")
     p.set_defaults(func="simulate:cmd_simulate")
 
 
 def _campaign_parsers(sub) -> None:
     """``quadtrack campaign`` and ``quadtrack campaign-report``."""
-    p = sub.add_parser("campaign", help="a Monte-Carlo campaign of a TOML spec on Dask workers")
-    p.add_argument("spec", type=Path, help="campaign spec (.toml, see docs/campaigns.md)")
-    p.add_argument("--out", type=Path, required=True,
-                   help="results folder; running again on it resumes")
+    p = sub.add_parser("campaign", help="a Monte-Carlo campaign of a TOML spec on Dask workers",
+                       description="Run every system of a campaign spec on the same sampled "
+                       "parameter sets; store one row per run in OUT/runs.parquet and write "
+                       "OUT/report.md. Running the same command again resumes.",
+                       formatter_class=_Help)
+    p.add_argument("spec",
+                   help="a shipped spec's short name (robustness, aerial, sensed; quadtrack "
+                        "systems lists them) or a spec file (.toml, see docs/campaigns.md)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="results folder; running again on it resumes (default: "
+                        "out/campaigns/NAME, NAME the spec's name with the overrides)")
+    p.add_argument("--samples", type=_whole, default=None, metavar="N",
+                   help="run N samples instead of the spec's count, for a quick try")
+    p.add_argument("--stop-time", type=_positive, default=None, metavar="T",
+                   help="stop every run at T s instead of the spec's stop time")
+    p.add_argument("--dry-run", action="store_true",
+                   help="check the spec against the FMUs and print what would run; run "
+                        "nothing")
     p.add_argument("--workers", type=int, default=None,
-                   help="worker processes of the local cluster (default: cores; 0: serial)")
+                   help="worker processes of the local cluster (default: one per core; 0: "
+                        "serially in this process)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+                   help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: "
+                        "a local cluster)")
     p.add_argument("--save-traces", action="store_true",
                    help="also store every run's record (DIR/traces/)")
     p.set_defaults(func="campaign:cmd_campaign")
 
-    p = sub.add_parser("campaign-report", help="write DIR/report.md again from DIR's runs")
+    p = sub.add_parser("campaign-report", help="write DIR/report.md again from DIR's runs",
+                       formatter_class=_Help)
     p.add_argument("dir", type=Path, help="a campaign's --out folder")
     p.set_defaults(func="campaign:cmd_campaign_report")
 
@@ -122,51 +213,76 @@ def parser() -> argparse.ArgumentParser:
     from quadtrack.orchestration.catalog import CASES, VARIATIONS
     from quadtrack.orchestration.cosim import ROUTES
 
-    ap = argparse.ArgumentParser(prog="quadtrack", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(prog="quadtrack", description=__doc__, formatter_class=_Help)
+    ap.add_argument("--version", action="version", version=f"quadtrack {_version()}")
     ap.add_argument("--traceback", action="store_true",
                     help="on an error, show the Python traceback too")
     sub = ap.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("build", help="build every FMU into the FMU folder")
-    p.add_argument("--dest", default=str(BUILD_DIR), help=f"output folder (default {BUILD_DIR})")
+    p = sub.add_parser("build", help="build every FMU into the FMU folder", formatter_class=_Help)
+    p.add_argument("--dest", default=str(BUILD_DIR), help="output folder")
     p.set_defaults(func="tools:cmd_build")
     _simulate_parser(sub)
 
-    p = sub.add_parser("reproduce", help="every paper scenario: tables, figures, report")
-    p.add_argument("--out", default="out", help="output folder (default out/)")
-    p.add_argument("--stop-time", type=_positive, default=20.0)
-    p.add_argument("--step", type=_positive, default=1e-3)
-    p.add_argument("--output-interval", type=_positive, default=1e-2)
+    p = sub.add_parser("reproduce", help="every paper scenario: tables, figures, report",
+                       formatter_class=_Help)
+    p.add_argument("--out", default="out", help="output folder")
+    p.add_argument("--stop-time", type=_positive, default=20.0, help="stop time of every run, s")
+    p.add_argument("--step", type=_positive, default=1e-3, help="communication step, s")
+    p.add_argument("--output-interval", type=_positive, default=1e-2,
+                   help="recording interval, s (the tables' and figures' resolution)")
     p.add_argument("--route", choices=ROUTES, default="master",
-                   help="master: our master over the FMUs (default); inprocess: the models")
-    p.add_argument("--workers", type=int, default=None, help="parallel runs (default: cores)")
+                   help="master: our master over the FMUs; inprocess: the models")
+    p.add_argument("--workers", type=int, default=None,
+                   help="parallel runs (default: one per core)")
     p.add_argument("--no-linearize", dest="linearize", action="store_false",
                    help="leave the linearization section out of the report")
     p.add_argument("--no-sensed", dest="sensed", action="store_false",
                    help="leave the sensed-target section (sensor grades) out of the report")
     p.set_defaults(func="reproduce:cmd_reproduce")
 
-    p = sub.add_parser("linearize", help="python-control checks of the loops")
+    p = sub.add_parser("linearize", help="python-control checks of the loops",
+                       formatter_class=_Help)
     linearize_arguments(p)  # linearize's own options, --quick and --no-fmu included
     p.set_defaults(func="tools:cmd_linearize")
 
-    p = sub.add_parser("systems", help="list the shipped systems and parameter sets")
+    p = sub.add_parser("systems", help="list the shipped systems, parameter sets and campaign "
+                       "specs", formatter_class=_Help)
     p.set_defaults(func="tools:cmd_systems")
 
-    p = sub.add_parser("variables", help="print the variables of every FMU")
+    p = sub.add_parser("variables", help="print the variables of every FMU",
+                       formatter_class=_Help)
     p.set_defaults(func="tools:cmd_variables")
 
-    p = sub.add_parser("demo", help="the ground scenario in-process; errors over time")
-    p.add_argument("--case", choices=CASES, default="ground")
-    p.add_argument("--variation", choices=tuple(VARIATIONS), default="disturbed")
-    p.add_argument("--stop-time", type=_positive, default=10.0)
-    p.add_argument("--step", type=_positive, default=1e-3)
-    p.add_argument("--print-every", type=_positive, default=0.25)
+    p = sub.add_parser("demo", help="the ground scenario in-process; errors over time",
+                       formatter_class=_Help)
+    p.add_argument("--case", choices=CASES, default="ground", help="the paper's case")
+    p.add_argument("--variation", choices=tuple(VARIATIONS), default="disturbed",
+                   help="nominal, disturbed (the paper's d1, d2), heavy or light (plant m, I "
+                        "×1.3 or ×0.7, with d1, d2)")
+    p.add_argument("--stop-time", type=_positive, default=10.0, help="stop time, s")
+    p.add_argument("--step", type=_positive, default=1e-3, help="communication step, s")
+    p.add_argument("--print-every", type=_positive, default=0.25,
+                   help="print the errors every this many s")
     p.set_defaults(func="reproduce:cmd_demo")
 
     _campaign_parsers(sub)
     return ap
+
+
+def _is_parameter_set(dest: str, word: str) -> bool:
+    """True if ``word`` of the option ``dest`` names a parameter set, not a system."""
+    if dest != "parameters":
+        return False
+    from quadtrack.orchestration.catalog import parameter_sets
+
+    return word in parameter_sets() or word.lower().endswith(".ssv")
+
+
+def _version() -> str:
+    from quadtrack import __version__
+
+    return __version__
 
 
 def _command(name: str):
@@ -179,7 +295,11 @@ def _command(name: str):
 
 def main(argv=None) -> int:
     """Run ``quadtrack`` with ``argv`` (default: the command line); the exit status."""
-    args = parser().parse_args(argv)
+    ap = parser()
+    args = ap.parse_args(argv)
+    if args.command == "simulate":
+        sub = next(a for a in ap._actions if a.dest == "command").choices["simulate"]
+        _positional_after_list(sub, args, "system", _is_parameter_set)
     try:
         return _command(args.func)(args)
     except QuadtrackError as exc:

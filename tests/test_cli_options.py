@@ -20,8 +20,14 @@ import numpy as np
 import pytest
 from fmpy.simulation import Input
 
+from quadtrack.contract.errors import UsageError
 from quadtrack.orchestration import cli
-from quadtrack.orchestration.analysis.plots import signal_figure, signal_panels
+from quadtrack.orchestration.analysis.plots import (
+    signal_figures,
+    signal_panels,
+    write_signal_plots,
+)
+from quadtrack.orchestration.analysis.units import axis_label, parameter_unit, unit_text
 from quadtrack.orchestration.commands import simulate as simulate_cmd
 from quadtrack.orchestration.cosim import Results, System
 from quadtrack.orchestration.cosim.inputs import InputFile, InputFileError, interpolate
@@ -115,7 +121,8 @@ def test_output_variables_resolve_contract_and_component_names(systems, fmu_dir,
     two.write_text(ssd_text("two", [("A", str(src), {}, {}), ("B", str(src), {}, {})], []))
     s2 = System.load(two)
     assert s2.columns_for(["B.z", "A.z"]) == ["B.z", "A.z"]
-    with pytest.raises(SystemFileError, match="records no output 'z'"):
+    with pytest.raises(SystemFileError, match="'z' is ambiguous in two: 2 components output it; "
+                       "write one of A.z, B.z"):
         s2.columns_for(["z"])
 
 
@@ -335,45 +342,99 @@ def test_fmu_errors_are_shown_as_they_come_without_flags(fmu_dir, tmp_path):
 
 
 # -- --show-plot ---------------------------------------------------------------------------------
-def test_signal_figure_groups_the_recorded_signals(tmp_path):
+def test_signal_figures_group_the_signals_with_their_units_six_panels_at_most(tmp_path):
     names = ["time", "x", "y", "z", "target_x", "phi", "phi_d", "rho", "U1", "U2", "U3", "U4",
-             "vx", "vy", "vz", "phi_dot", "theta_dot", "custom"]
+             "vx", "vy", "vz", "phi_dot", "theta_dot", "custom", "d1_x", "d2_phi"]
+    units = {"x": "m", "y": "m", "z": "m", "target_x": "m", "phi": "rad", "phi_d": "rad",
+             "rho": "m", "U1": "N", "U2": "N.m", "U3": "N.m", "U4": "N.m", "vx": "m/s",
+             "vy": "m/s", "vz": "m/s", "phi_dot": "rad/s", "theta_dot": "rad/s",
+             "d1_x": "N", "d2_phi": "rad/s2"}
     t = np.linspace(0.0, 1.0, 11)
-    res = Results(names, np.column_stack([t] + [np.sin(t + k) for k in range(len(names) - 1)]))
-    panels = signal_panels(res.names)
+    res = Results(names, np.column_stack([t] + [np.sin(t + k) for k in range(len(names) - 1)]),
+                  meta={"units": units})
+    panels = signal_panels(res.names, units)
     assert [p for p, _ in panels] == ["position (m)", "attitude (rad)", "distance ρ (m)",
-                                      "input U1 (N)", "inputs U2–U4 (N·m)", "v", "*_dot",
-                                      "custom"]
-    fig = signal_figure(res, "run")
-    axes = fig.get_axes()
+                                      "thrust U1 (N)", "torques U2–U4 (N·m)", "velocity (m/s)",
+                                      "angle rate (rad/s)", "custom", "d1_x (N)",
+                                      "d2_phi (rad/s²)"]
+    figs = signal_figures(res, "run")  # units from res.meta
+    assert [len(f.get_axes()) for f in figs] == [5, 5]  # the tracking panels, then the rest
+    axes = [ax for f in figs for ax in f.get_axes()]
     assert [ax.get_ylabel() for ax in axes] == [p for p, _ in panels]
     assert [[ln.get_label() for ln in ax.get_lines()] for ax in axes] == [m for _, m in panels]
-    target = axes[0].get_lines()[3]
+    x, target = axes[0].get_lines()[0], axes[0].get_lines()[3]
     assert target.get_label() == "target_x" and target.get_linestyle() == "--"
+    assert target.get_color() == x.get_color()  # a target in its signal's colour
     np.testing.assert_array_equal(axes[5].get_lines()[1].get_ydata(), res["vy"])
-    assert axes[0].get_title() == "run" and axes[-1].get_xlabel() == "time (s)"
-    png = tmp_path / "signals.png"
-    fig.savefig(png, dpi=60)
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+    assert [f.get_axes()[0].get_title() for f in figs] == ["run (1/2)", "run (2/2)"]
+    assert all(f.get_axes()[-1].get_xlabel() == "time (s)" for f in figs)
+    # a signal whose unit differs from its family's gets a panel of its own
+    split = signal_panels(["time", "vx", "vy"], {"vx": "m/s", "vy": "km/h"})
+    assert split == [("vx (m/s)", ["vx"]), ("vy (km/h)", ["vy"])]
+    # few signals: one figure; qualified names group by their variable
+    one = Results(["time", "QuadrotorPlant.z", "APFPCPositionController.U1"],
+                  np.column_stack([t, t, t]))
+    assert [p for p, _ in signal_panels(one.names)] == ["position", "thrust U1"]
+    written = write_signal_plots(res, tmp_path / "signals.png", "run")
+    assert written == [tmp_path / "signals.png", tmp_path / "signals-2.png"]
+    assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in written)
+    pdf = write_signal_plots(res, tmp_path / "signals.pdf", "run")
+    assert pdf == [tmp_path / "signals.pdf"]
+    assert pdf[0].read_bytes()[:5] == b"%PDF-" and pdf[0].read_bytes().count(b"/Type /Page\n") \
+        + pdf[0].read_bytes().count(b"/Type /Page ") + pdf[0].read_bytes().count(
+            b"/Type /Page>") >= 2
+    with pytest.raises(UsageError, match="give a file ending in .png, .svg, .pdf"):
+        write_signal_plots(res, tmp_path / "signals.jpg")
 
 
-def test_show_signals_builds_a_pyplot_figure_without_a_display():
+def test_unit_style():
+    assert [unit_text(u) for u in ("m/s2", "N.m", "kg.m2", "N.m.s2", "1/s", "1", "", None,
+                                   "m2/s5")] == ["m/s²", "N·m", "kg·m²", "N·m·s²", "1/s", "",
+                                                 "", "", "m²/s⁵"]
+    assert axis_label("ρ", "m") == "ρ (m)" and axis_label("seed", "1") == "seed"
+    assert parameter_unit("QuadrotorPlant.Ixx") == "kg.m2"
+    assert parameter_unit("PIDRoll.kp") == parameter_unit("QuadrotorPlant.nothing") == ""
+
+
+def test_show_signals_builds_pyplot_figures_and_says_when_there_is_no_display():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from quadtrack.orchestration.analysis.plots import show_signals
+    from quadtrack.orchestration.analysis.plots import can_show, show_signals
 
+    assert not can_show()  # Agg: no window can open
     t = np.linspace(0.0, 2.0, 5)
-    res = Results(["time", "z", "U1"], np.column_stack([t, 1.5 - t, 4.9 + 0 * t]))
-    fig = show_signals(res, "alone")
+    res = Results(["time", "z", "U1"], np.column_stack([t, 1.5 - t, 4.9 + 0 * t]),
+                  meta={"units": {"z": "m", "U1": "N"}})
+    (fig,) = show_signals(res, "alone")
     try:
         assert plt.fignum_exists(fig.number)
-        assert [ax.get_ylabel() for ax in fig.get_axes()] == ["position (m)", "input U1 (N)"]
+        assert [ax.get_ylabel() for ax in fig.get_axes()] == ["position (m)", "thrust U1 (N)"]
         np.testing.assert_array_equal(fig.get_axes()[0].get_lines()[0].get_ydata(), res["z"])
     finally:
         plt.close(fig)
+
+
+def test_plot_file_and_show_plot_without_a_display(systems, tmp_path):
+    proc = run(systems / "pcstsm.ssd", "--stop-time", "0.5", "--plot-file", "run.svg",
+               "--show-plot", "--output-file", tmp_path / "r.csv", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "wrote run.svg" in proc.stdout and "wrote run-2.svg" in proc.stdout
+    svg = (tmp_path / "run.svg").read_text()
+    assert "position (m)" in svg and "torques U2–U4 (N·m)" in svg  # units on the axes
+    assert "--show-plot: no display" in proc.stderr and "--plot-file" in proc.stderr
+
+
+def test_a_bad_plot_file_stops_before_the_run(systems, tmp_path, capsys):
+    out = tmp_path / "r.csv"
+    err = main_error(capsys, systems / "pcstsm.ssd", "--plot-file", tmp_path / "p.jpg",
+                     "--output-file", out)
+    assert "give a file ending in .png, .svg, .pdf" in err and not out.exists()
+    err = main_error(capsys, systems / "pcstsm.ssd", "--plot-file", tmp_path / "no" / "p.png",
+                     "--output-file", out)
+    assert "does not exist" in err and not out.exists()
 
 
 # -- README --------------------------------------------------------------------------------------

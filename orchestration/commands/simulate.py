@@ -30,12 +30,6 @@ INPUT_SUFFIXES = (".ssd", ".ssv", ".fmu")
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + the signal, as a shell has it
 
 
-def bar(fraction: float, width: int = 30) -> str:
-    """A text progress bar of ``fraction`` (0 ... 1)."""
-    n = int(round(fraction * width))
-    return "[" + "#" * n + "." * (width - n) + f"] {fraction:4.0%}"
-
-
 def output_problem(path: Path, inputs=()) -> str | None:
     """Why results cannot be written to ``path``, found before the run, or None: it is a
     folder, an input of the run (one of ``inputs``, or any .ssd/.ssv/.fmu), or its folder
@@ -146,6 +140,10 @@ def _checked(args):
     if problem:
         raise UsageError(problem)
     check_record_size(rows, 1 + len(args.output_variables or system.output_columns()))
+    if args.plot_file:
+        from ..analysis.plots import check_plot_file
+
+        check_plot_file(args.plot_file)
     if args.validate:
         problems = validation_problems(system)
         if problems:
@@ -175,16 +173,14 @@ def _simulate(args) -> int:
     out = args.output_file
     system, options = _checked(args)
 
-    def progress(f):
-        print("\r" + bar(f), end="", file=sys.stderr, flush=True)
-
     show = not args.quiet and sys.stderr.isatty()  # no carriage returns into logs and pipes
+    progress = _progress_bar(args.stop_time - args.start_time) if show else None
     t0 = time.perf_counter()
     try:
         with stop_on_signals() as stop:
             res = simulate(system, args.stop_time, step=args.step,
                            output_interval=args.output_interval, mode=args.mode,
-                           start_time=args.start_time, progress=progress if show else None,
+                           start_time=args.start_time, progress=progress,
                            max_retries=args.max_retries, stop=stop, **options)
     except Interrupted as exc:
         print(f"\ninterrupted at t = {exc.time:.9g} s" if show
@@ -196,34 +192,68 @@ def _simulate(args) -> int:
         _save_partial(exc.results, out, partial_path(out))
         return EXIT_FAILED
     wall = time.perf_counter() - t0
-    if show:
-        print(file=sys.stderr)
+    if progress is not None:
+        progress.close()
+    res.meta["units"] = system.units()
+    shown = res  # the summary and the plots read the contract names
+    if args.qualified_names:
+        res = qualified(res, system)
     where, error = write_results(res, out)
     if error:
         print(f"error: {error}", file=sys.stderr)
         if where is not None:
             print(f"the results are saved in {where}", file=sys.stderr)
         return EXIT_FAILED
-    _summary(args, system, res, where, wall)
+    _summary(args, system, shown, where, wall)
     return 0
 
 
+def qualified(res, system):
+    """``res`` with every column named ``Component.variable`` (``--qualified-names``)."""
+    from ..cosim import Results
+
+    names = system.qualified_names()
+    meta = dict(res.meta)
+    if "units" in meta:
+        meta["units"] = {names.get(n, n): u for n, u in meta["units"].items()}
+    return Results([names.get(n, n) for n in res.names], res.data, meta=meta)
+
+
+def _progress_bar(span: float):
+    """A tqdm bar of simulated time on stderr; called with the fraction done, then closed."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=span, file=sys.stderr, unit="s", dynamic_ncols=True, leave=False,
+               bar_format="{l_bar}{bar}| {n:.3g}/{total:g} s simulated [{elapsed}<{remaining}]")
+
+    def progress(fraction: float) -> None:
+        bar.update(fraction * span - bar.n)
+
+    progress.close = bar.close
+    return progress
+
+
 def _summary(args, system, res, where: Path, wall: float) -> None:
-    span = args.stop_time - args.start_time
-    print(f"{system.name}: {span:g} s in {wall:.2f} s wall "
-          f"(real-time factor {span / max(wall, 1e-9):.1f}), {args.mode}, step {args.step:g} s")
-    print(f"wrote {where} ({len(res)} rows, {len(res.names)} columns)")
-    if all(n in res for q in "xyz" for n in (q, f"target_{q}")):  # --output-variables may drop
-        from ..analysis import metrics
+    from ..analysis.summary import run_lines, tracking_lines
 
-        print(f"distance convergence time (2 cm): "
-              f"{metrics.distance_convergence_time(res):.3f} s, "
-              f"|rho - rho_d| at t = {res.time[-1]:g} s: "
-              f"{abs(metrics.distance_error(res)[-1]):.4f} m")
+    lines = run_lines(system.name, args.stop_time - args.start_time, wall, args.mode,
+                      args.step)
+    lines.append(f"wrote {where} ({len(res)} rows, {len(res.names)} columns)")
+    print("\n".join(lines + tracking_lines(res)))
+    title = f"{system.name} ({Path(str(args.system)).name})"
+    if args.plot_file:
+        from ..analysis.plots import write_signal_plots
+
+        for path in write_signal_plots(res, args.plot_file, title):
+            print(f"wrote {path}")
     if args.show_plot:
-        from ..analysis.plots import show_signals
+        from ..analysis.plots import can_show, show_signals
 
-        show_signals(res, title=f"{system.name} ({Path(str(args.system)).name})")
+        if not can_show():
+            print("--show-plot: no display to open a window on (matplotlib's backend is "
+                  "non-interactive); use --plot-file FILE.png instead", file=sys.stderr)
+            return
+        show_signals(res, title=title)
 
 
 def _save_partial(res, out: Path, path: Path) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..build import build
-from ..catalog import parameter_sets, shipped
+from ..catalog import parameter_set_lines, shipped, spec_lines
 
 
 def cmd_build(args) -> int:
@@ -13,13 +13,20 @@ def cmd_build(args) -> int:
     return 0
 
 
-def cmd_systems(args) -> int:
-    """The shipped systems by short name, one line each, then the parameter sets."""
-    systems = shipped()
-    width = max(map(len, systems))
-    for name, line in systems.items():
+def _print_table(rows: dict[str, str]) -> None:
+    width = max(map(len, rows))
+    for name, line in rows.items():
         print(f"{name:<{width}}  {line}")
-    print(f"\nparameter sets (--parameters NAME): {', '.join(parameter_sets())}")
+
+
+def cmd_systems(args) -> int:
+    """The shipped systems, parameter sets and campaign specs by short name, one line each."""
+    print("systems (quadtrack simulate NAME):")
+    _print_table(shipped())
+    print("\nparameter sets (quadtrack simulate SYSTEM --parameters NAME ...):")
+    _print_table(parameter_set_lines())
+    print("\ncampaign specs (quadtrack campaign NAME):")
+    _print_table(spec_lines())
     return 0
 
 
