@@ -8,8 +8,12 @@ The public Python API (docstrings give units; SI throughout)::
     res.to_pandas().tail()                    # or res.to_structured(), res["rho"] ...
 
 * :func:`simulate` (``system``, ``stop_time``, ``step``, ``output_interval``, ``parameters``,
-  ``start_values``, ``input``, ``mode``) returns :class:`Results`;
+  ``start_values``, ``input``, ``mode``, ...) returns :class:`Results`;
 * :func:`systems` lists the shipped systems, :func:`parameter_sets` the shipped parameter sets;
+* :func:`plot` draws a run's signals (or writes them to a PNG, SVG or PDF file);
+* :func:`swap` writes a system file with one block swapped for another FMU;
+* :func:`campaign` runs a Monte-Carlo campaign (:func:`campaign_specs` lists the shipped
+  specs), :func:`campaign_runs` reads its runs as a pandas DataFrame;
 * :class:`System`, a checked system (``System.load(path, parameter_sets, start_values)``);
 * :class:`Results`, named columns over time (``to_pandas``, ``to_structured``, ``write_csv``);
 * the errors: :class:`QuadtrackError`, the root, with :class:`UsageError` (the input is wrong,
@@ -35,14 +39,16 @@ except PackageNotFoundError:  # run from a source tree that was never installed
 #: public name -> the module that defines it
 _API = {
     "simulate": "quadtrack.api", "systems": "quadtrack.api",
-    "parameter_sets": "quadtrack.api",
+    "parameter_sets": "quadtrack.api", "plot": "quadtrack.api", "campaign": "quadtrack.api",
+    "campaign_runs": "quadtrack.api", "campaign_specs": "quadtrack.api", "swap": "quadtrack.api",
     "System": "quadtrack.orchestration.cosim", "Results": "quadtrack.orchestration.cosim",
     "QuadtrackError": "quadtrack.contract.errors", "UsageError": "quadtrack.contract.errors",
     "RunError": "quadtrack.contract.errors",
 }
 
 __all__ = ["QuadtrackError", "Results", "RunError", "System", "UsageError", "__version__",
-           "parameter_sets", "simulate", "systems"]
+           "campaign", "campaign_runs", "campaign_specs", "parameter_sets", "plot", "simulate",
+           "swap", "systems"]
 
 
 def __getattr__(name: str):

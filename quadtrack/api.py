@@ -9,10 +9,12 @@ Everything here is a thin layer over :mod:`quadtrack.orchestration`; units are S
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from quadtrack.contract.errors import UsageError
-from quadtrack.orchestration.catalog import is_shipped, load, parameter_sets, shipped
+from quadtrack.orchestration.catalog import is_shipped, load, parameter_sets, shipped, swap
 from quadtrack.orchestration.cosim import InputFile, Results, System
 from quadtrack.orchestration.cosim import simulate as _simulate
 
@@ -44,7 +46,8 @@ def _input_table(data):
 def simulate(system, stop_time: float = 20.0, step: float = 1e-3,
              output_interval: float | None = None, parameters=(), start_values=None,
              input=None, mode: str = "gauss-seidel", *, start_time: float = 0.0,
-             output_variables=None, max_retries: int | None = None) -> Results:
+             output_variables=None, max_retries: int | None = None,
+             qualified_names: bool = False) -> Results:
     """Simulate ``system`` with our master and return its :class:`Results`.
 
     ``system``: a shipped system's short name (:func:`systems`), a path to an ``.ssd`` or an
@@ -55,7 +58,9 @@ def simulate(system, stop_time: float = 20.0, step: float = 1e-3,
     ``input``: a pandas DataFrame or numpy structured array with a ``time`` column (s) driving
     unconnected inputs by name, as fmpy's ``input=``; ``mode``: ``"gauss-seidel"`` or
     ``"jacobi"``; ``output_variables``: record only these (contract names or
-    ``Component.variable``). Raises a :class:`~quadtrack.contract.errors.UsageError` for bad
+    ``Component.variable``); ``qualified_names``: name every column ``Component.variable``
+    (``QuadrotorPlant.x``). ``Results.meta["units"]`` holds each column's unit from the
+    modelDescriptions. Raises a :class:`~quadtrack.contract.errors.UsageError` for bad
     input (nothing runs) and a :class:`~quadtrack.contract.errors.RunError` for a failed run
     (with the results so far in ``.results``)."""
     if is_shipped_name(system):
@@ -71,7 +76,69 @@ def simulate(system, stop_time: float = 20.0, step: float = 1e-3,
         options["inputs"] = InputFile.from_table(names, table, sys_)
     if max_retries is not None:
         options["max_retries"] = max_retries
-    return _simulate(sys_, stop_time, step, output_interval, mode, start_time, **options)
+    res = _simulate(sys_, stop_time, step, output_interval, mode, start_time, **options)
+    res.meta["units"] = sys_.units()
+    if qualified_names:
+        names = sys_.qualified_names()
+        units = {names.get(n, n): u for n, u in res.meta["units"].items()}
+        res = Results([names.get(n, n) for n in res.names], res.data,
+                      meta={**res.meta, "units": units})
+    return res
+
+
+def plot(results: Results, file=None, *, title: str = ""):
+    """Plot every recorded signal of ``results`` over time, at most six panels per figure
+    (position, attitude, distance, thrust and torques first), each axis with its unit.
+
+    Without ``file``: the matplotlib Figures (a notebook shows them). With ``file`` (``.png``,
+    ``.svg`` or ``.pdf``): write them there (more than one figure: ``<stem>-2.png``, ..., or
+    the pages of one PDF) and return the paths written."""
+    from quadtrack.orchestration.analysis.plots import signal_figures, write_signal_plots
+
+    if file is None:
+        return signal_figures(results, title)
+    return write_signal_plots(results, file, title)
+
+
+def campaign_specs() -> list[str]:
+    """The short names of the shipped campaign specs (``"robustness"``, ...), for
+    :func:`campaign` and ``quadtrack campaign``."""
+    from quadtrack.orchestration.catalog import shipped_specs
+
+    return list(shipped_specs())
+
+
+def campaign(spec, out=None, *, samples: int | None = None, stop_time: float | None = None,
+             workers: int | None = None, save_traces: bool = False) -> Path:
+    """Run the Monte-Carlo campaign ``spec`` (a shipped spec's short name, or a ``.toml``
+    path; docs/campaigns.md) into the folder ``out`` and write its report; the folder.
+
+    ``samples`` and ``stop_time`` (s) replace the spec's for a quick try; ``out`` defaults to
+    ``out/campaigns/<name>`` (with ``-n<samples>``, ``-t<stop_time>``); ``workers``: local
+    Dask worker processes (default one per core; ``0`` runs serially in this process).
+    Running again on the same folder resumes. :func:`campaign_runs` reads the results."""
+    from quadtrack.orchestration.build import ensure_fmus
+    from quadtrack.orchestration.campaigns.engine import run_campaign
+    from quadtrack.orchestration.campaigns.report import write_campaign_report
+    from quadtrack.orchestration.campaigns.spec import load_spec
+    from quadtrack.orchestration.catalog import default_out, spec_path
+
+    path = spec_path(spec)
+    ensure_fmus()
+    loaded = load_spec(path, samples=samples, stop_time=stop_time)
+    folder = Path(out) if out is not None else default_out(loaded.name, samples, stop_time)
+    run_campaign(loaded, folder, workers=workers, save_traces=save_traces)
+    write_campaign_report(folder)
+    return folder
+
+
+def campaign_runs(folder):
+    """The stored runs of the campaign in ``folder`` as a pandas DataFrame: one row per
+    (sample, system), with ``status``, the sampled parameters and the run figures
+    (``settle_time_s``, ``overshoot_m``, ...; docs/campaigns.md lists the columns)."""
+    from quadtrack.orchestration.campaigns import store
+
+    return store.read_runs(Path(folder)).to_pandas()
 
 
 def is_shipped_name(system) -> bool:
@@ -82,4 +149,5 @@ def is_shipped_name(system) -> bool:
     return name.removesuffix(".ssd") in shipped() or is_shipped(name)
 
 
-__all__ = ["Results", "System", "parameter_sets", "simulate", "systems"]
+__all__ = ["Results", "System", "campaign", "campaign_runs", "campaign_specs", "parameter_sets",
+           "plot", "simulate", "swap", "systems"]
