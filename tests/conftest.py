@@ -80,3 +80,23 @@ def twins_dir(tmp_path_factory) -> Path:
     proc = _build("quadtrack.fmus.native.build", out)
     assert "warning" not in proc.stderr, proc.stderr  # gcc -Wall -Wextra -pedantic: clean
     return out
+
+
+@pytest.fixture(scope="session")
+def home(fmu_dir, twins_dir, container_fmu, tmp_path_factory):
+    """A QUADTRACK_HOME whose FMU folder holds every FMU of the session's builds (links), as
+    `quadtrack build` would have left it: nothing is rebuilt (tests/test_api.py,
+    tests/test_examples.py)."""
+    from quadtrack.orchestration.build import build_native_container, expected_fmus
+
+    native = build_native_container(twins_dir)
+    d = tmp_path_factory.mktemp("home")
+    (d / "fmus").mkdir()
+    for folder in (fmu_dir, twins_dir):
+        for f in folder.iterdir():
+            if not (d / "fmus" / f.name).exists():
+                (d / "fmus" / f.name).symlink_to(f)
+    assert native.exists() and container_fmu.exists()
+    missing = [n for n in expected_fmus() if not (d / "fmus" / f"{n}.fmu").exists()]
+    assert not missing, missing
+    return d

@@ -15,25 +15,6 @@ from quadtrack.orchestration.catalog import system_file
 from quadtrack.orchestration.cosim import System, simulate
 
 
-@pytest.fixture(scope="session")
-def home(fmu_dir, twins_dir, container_fmu, tmp_path_factory):
-    """A QUADTRACK_HOME whose FMU folder holds every FMU of the session's builds (links), as
-    `quadtrack build` would have left it: nothing is rebuilt."""
-    from quadtrack.orchestration.build import build_native_container, expected_fmus
-
-    native = build_native_container(twins_dir)
-    d = tmp_path_factory.mktemp("home")
-    (d / "fmus").mkdir()
-    for folder in (fmu_dir, twins_dir):
-        for f in folder.iterdir():
-            if not (d / "fmus" / f.name).exists():
-                (d / "fmus" / f.name).symlink_to(f)
-    assert native.exists() and container_fmu.exists()
-    missing = [n for n in expected_fmus() if not (d / "fmus" / f"{n}.fmu").exists()]
-    assert not missing, missing
-    return d
-
-
 def test_simulate_a_shipped_system_by_its_short_name_from_any_folder(home, tmp_path):
     code = ("import quadtrack; df = quadtrack.simulate('pcstsm', stop_time=2).to_pandas(); "
             "print(df.shape, df['time'].iloc[-1], list(df.columns[:4]))")
