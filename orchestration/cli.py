@@ -154,7 +154,8 @@ def _simulate_parser(sub) -> None:
                         "<stem>.partial.csv instead")
     p.add_argument("--plot-file", type=Path, default=None, metavar="FILE",
                    help="also plot the recorded signals into FILE (.png, .svg or .pdf; "
-                        "more than six panels: FILE-2.png, ..., or pages of one PDF)")
+                        "more than six panels: FILE-2.png, ..., or pages of one PDF; "
+                        "default: no plot)")
     p.add_argument("--validate", action="store_true",
                    help="validate every FMU with fmpy first; stop on any problem")
     p.add_argument("--show-plot", action="store_true",
@@ -187,9 +188,10 @@ def _campaign_parsers(sub) -> None:
                    help="results folder; running again on it resumes (default: "
                         "out/campaigns/NAME, NAME the spec's name with the overrides)")
     p.add_argument("--samples", type=_whole, default=None, metavar="N",
-                   help="run N samples instead of the spec's count, for a quick try")
+                   help="run N samples, fewer for a quick try (default: the spec's count)")
     p.add_argument("--stop-time", type=_positive, default=None, metavar="T",
-                   help="stop every run at T s instead of the spec's stop time")
+                   help="stop every run at T s, sooner for a quick try (default: the spec's "
+                        "stop time)")
     p.add_argument("--dry-run", action="store_true",
                    help="check the spec against the FMUs and print what would run; run "
                         "nothing")

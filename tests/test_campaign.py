@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+import urllib.request
 from pathlib import Path
 
 import numpy as np
@@ -203,8 +204,16 @@ def test_store_deduplicates_and_report_counts(tmp_path, monkeypatch):
 
 def test_local_cluster_two_workers_equals_serial_bit_for_bit(serial, tmp_path):
     spec, ref = serial
-    out = run_campaign(spec, tmp_path / "out", workers=2, save_traces=True)
+    pages = []  # the Dask dashboard (bokeh is installed): its link, and that it answers
+
+    def dashboard(link):
+        with urllib.request.urlopen(link, timeout=30) as page:
+            pages.append((link, page.status))
+
+    out = run_campaign(spec, tmp_path / "out", workers=2, save_traces=True,
+                       on_dashboard=dashboard)
     assert (out.ok, out.failed) == (8, 0)
+    assert len(pages) == 1 and pages[0][0].startswith("http://") and pages[0][1] == 200
     assert_same(columns(ref), columns(tmp_path / "out"))
     a = columns(ref)
     assert a["sample"] == [0, 0, 1, 1, 2, 2, 3, 3] and a["system"] == ["pcstsm", "smc2"] * 4

@@ -318,8 +318,17 @@ def swap(system, component: str, fmu, out) -> Path:
                               fmu_dir=BUILD_DIR if is_shipped(path) else None)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
-    System.load(out)  # every connection and parameter checked against the new FMU
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(text)
+    try:
+        System.load(tmp)  # every connection and parameter checked against the new FMU
+    except UsageError as exc:
+        tmp.unlink()
+        raise type(exc)(str(exc).replace(str(tmp), str(out))) from None
+    except BaseException:
+        tmp.unlink()
+        raise
+    tmp.replace(out)
     return out
 
 
