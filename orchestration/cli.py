@@ -70,12 +70,12 @@ def _count(text: str) -> int:
 
 class _Help(argparse.RawDescriptionHelpFormatter):
     """Every option's help ends with its default, unless the help already names it or there
-    is none to show (a flag, or None: the help says what happens without the option)."""
+    is none to show (a flag, or None: the help then says what happens without the option)."""
 
     def _get_help_string(self, action):
         text = action.help or ""
         d = action.default
-        shown = not (d is None or d is False or d is argparse.SUPPRESS or d == [])
+        shown = not (d is None or d is argparse.SUPPRESS or d == [] or action.nargs == 0)
         if shown and action.option_strings and "default" not in text:
             text += " (default: %(default)s)"
         return text
@@ -140,8 +140,8 @@ def _simulate_parser(sub) -> None:
                         "Component.variable (default: every output)")
     p.add_argument("--qualified-names", action="store_true",
                    help="name every column Component.variable (QuadrotorPlant.x), the same "
-                        "in every system (default: the contract name, qualified only where "
-                        "two components output the same name)")
+                        "in every system (without it: the contract name, qualified only "
+                        "where two components output the same name)")
     p.add_argument("--input-file", type=Path, metavar="CSV",
                    help="drive unconnected inputs from a CSV, time first, fmpy's rules "
                         "(default: inputs keep their start values)")
@@ -162,7 +162,7 @@ def _simulate_parser(sub) -> None:
                    help="plot the recorded signals in a window (needs a display)")
     p.add_argument("--debug-logging", action="store_true",
                    help="instantiate the FMUs with debug logging on and print every FMU log "
-                        "message to stderr as it comes (default: only messages worse than "
+                        "message to stderr as it comes (without it: only messages worse than "
                         "Warning)")
     p.add_argument("--fmi-logging", action="store_true",
                    help="print every FMI call the master makes to stderr")

@@ -14,7 +14,8 @@ The public Python API (docstrings give units; SI throughout)::
 * :func:`swap` writes a system file with one block swapped for another FMU;
 * :func:`campaign` runs a Monte-Carlo campaign (:func:`campaign_specs` lists the shipped
   specs), :func:`campaign_runs` reads its runs as a pandas DataFrame;
-* :class:`System`, a checked system (``System.load(path, parameter_sets, start_values)``);
+* :class:`System`, a checked system (:func:`load` of a short name or a path, with parameter
+  sets and start values; ``System.load(path, parameter_sets, start_values)``);
 * :class:`Results`, named columns over time (``to_pandas``, ``to_structured``, ``write_csv``);
 * the errors: :class:`QuadtrackError`, the root, with :class:`UsageError` (the input is wrong,
   nothing ran) and :class:`RunError` (a run failed; ``.results`` holds the rows so far).
@@ -41,6 +42,7 @@ _API = {
     "simulate": "quadtrack.api", "systems": "quadtrack.api",
     "parameter_sets": "quadtrack.api", "plot": "quadtrack.api", "campaign": "quadtrack.api",
     "campaign_runs": "quadtrack.api", "campaign_specs": "quadtrack.api", "swap": "quadtrack.api",
+    "load": "quadtrack.api",
     "System": "quadtrack.orchestration.cosim", "Results": "quadtrack.orchestration.cosim",
     "QuadtrackError": "quadtrack.contract.errors", "UsageError": "quadtrack.contract.errors",
     "RunError": "quadtrack.contract.errors",
@@ -48,7 +50,7 @@ _API = {
 
 __all__ = ["QuadtrackError", "Results", "RunError", "System", "UsageError", "__version__",
            "campaign", "campaign_runs", "campaign_specs", "parameter_sets", "plot", "simulate",
-           "swap", "systems"]
+           "load", "swap", "systems"]
 
 
 def __getattr__(name: str):

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from quadtrack.contract.errors import UsageError
-from quadtrack.orchestration.catalog import is_shipped, load, parameter_sets, shipped, swap
+from quadtrack.orchestration.catalog import is_shipped, parameter_sets, shipped, swap
+from quadtrack.orchestration.catalog import load as _load
 from quadtrack.orchestration.cosim import InputFile, Results, System
 from quadtrack.orchestration.cosim import simulate as _simulate
 
@@ -24,6 +25,19 @@ def systems() -> list[str]:
     ``"pcstsm-native-all"``, ...), for :func:`simulate` and ``quadtrack simulate``.
     ``quadtrack systems`` prints them with one line each."""
     return list(shipped())
+
+
+def load(system, parameters=(), start_values=None) -> System:
+    """The checked :class:`System` of ``system`` (a shipped system's short name, or a path to
+    an ``.ssd`` or ``.fmu``) with the parameter sets ``parameters`` (short names or ``.ssv``
+    paths, in order) and ``start_values`` (``{"Component.variable": value}``) applied; a
+    shipped system's FMUs are built first if they are missing or stale. UsageError for any
+    problem, before anything runs."""
+    if is_shipped_name(system):
+        from quadtrack.orchestration.build import ensure_fmus
+
+        ensure_fmus()
+    return _load(system, parameters, start_values)
 
 
 def _input_table(data):
@@ -63,10 +77,6 @@ def simulate(system, stop_time: float = 20.0, step: float = 1e-3,
     modelDescriptions. Raises a :class:`~quadtrack.contract.errors.UsageError` for bad
     input (nothing runs) and a :class:`~quadtrack.contract.errors.RunError` for a failed run
     (with the results so far in ``.results``)."""
-    if is_shipped_name(system):
-        from quadtrack.orchestration.build import ensure_fmus
-
-        ensure_fmus()
     sys_ = load(system, parameters, start_values)
     options = {}
     if output_variables is not None:
@@ -150,4 +160,4 @@ def is_shipped_name(system) -> bool:
 
 
 __all__ = ["Results", "System", "campaign", "campaign_runs", "campaign_specs", "parameter_sets",
-           "plot", "simulate", "swap", "systems"]
+           "load", "plot", "simulate", "swap", "systems"]

@@ -437,12 +437,16 @@ def test_a_bad_plot_file_stops_before_the_run(systems, tmp_path, capsys):
     assert "does not exist" in err and not out.exists()
 
 
-# -- README --------------------------------------------------------------------------------------
-def test_readme_lists_every_simulate_option_with_its_fmpy_counterpart():
+# -- docs/cli.md -----------------------------------------------------------------------------------
+def test_docs_cli_lists_every_simulate_option_with_its_fmpy_counterpart():
+    from quadtrack.orchestration.commands.docs import FMPY_COUNTERPART
+
     sub = next(a for a in cli.parser()._actions if a.dest == "command").choices["simulate"]
     ours = {o for a in sub._actions for o in a.option_strings if o.startswith("--")} - {"--help"}
-    text = (SYSTEMS_DIR.parent.parent / "README.md").read_text()
-    table = text[text.index("### `quadtrack simulate` options"):]
+    assert set(FMPY_COUNTERPART) == ours  # a new option needs its counterpart (or "–")
+    text = (SYSTEMS_DIR.parent.parent / "docs" / "cli.md").read_text()
+    table = text[text.index("### `quadtrack simulate`"):]
+    table = table[:table.index("\n### ")]
     rows = [r for r in table.splitlines() if r.startswith("| `--")]
     listed = {r.split("`")[1].split()[0] for r in rows}
     assert listed == ours

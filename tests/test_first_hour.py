@@ -56,9 +56,11 @@ def test_every_option_has_help_and_shows_its_default(command):
         name = action.option_strings[-1]
         assert action.help and len(action.help) > 10, f"{command} {name}: no help"
         shown = sub._get_formatter()._get_help_string(action)
-        if action.default is None:
-            assert "default" in action.help or action.nargs == 0, f"{command} {name}"
-        elif action.default is not False:
+        if action.nargs == 0:  # a flag: its help says what it does
+            assert "default" not in shown, f"{command} {name}"
+        elif action.default is None:
+            assert "default" in action.help, f"{command} {name}: what happens without it?"
+        else:
             assert "default" in shown, f"{command} {name}: default not shown"
     assert "%(default)" not in text
 

@@ -1,17 +1,9 @@
 """Markdown tables of every FMU's variables, generated from the block definitions (the single
-source of defaults, units, ranges and descriptions).
-``python -m quadtrack.orchestration.analysis.variables`` rewrites the README section between
-the VARIABLES markers; tests/test_docs.py checks it is current."""
+source of defaults, units, ranges and descriptions): docs/variables.md and ``quadtrack
+variables``. ``python -m quadtrack.orchestration.commands.docs`` rewrites docs/variables.md;
+tests/test_docs.py checks it is current."""
 
 from __future__ import annotations
-
-import sys
-
-from quadtrack.paths import ROOT
-
-README = ROOT / "README.md"
-BEGIN = "<!-- BEGIN VARIABLES (python -m quadtrack.orchestration.analysis.variables) -->"
-END = "<!-- END VARIABLES -->"
 
 
 def _blocks():
@@ -44,29 +36,13 @@ def block_markdown(block) -> str:
     return "\n".join(lines)
 
 
-VARIABILITY_NOTE = ("A *fixed* parameter can be set until the end of initialization, a *tunable* "
-                    "one also between communication steps, keeping the block's state "
-                    "([docs/fmus.md](docs/fmus.md)).")
+def variability_note(link_prefix: str = "docs/") -> str:
+    return ("A *fixed* parameter can be set until the end of initialization, a *tunable* one "
+            "also between communication steps, keeping the block's state "
+            f"([fmus.md]({link_prefix}fmus.md)).")
 
 
-def variables_markdown() -> str:
-    return "\n\n".join([VARIABILITY_NOTE, *(block_markdown(b) for b in _blocks())])
-
-
-def readme_with_variables(text: str) -> str:
-    """``text`` with the section between the markers replaced by the generated tables."""
-    if BEGIN not in text or END not in text:
-        raise ValueError("README.md has no VARIABLES markers")
-    head, rest = text.split(BEGIN, 1)
-    _, tail = rest.split(END, 1)
-    return f"{head}{BEGIN}\n\n{variables_markdown()}\n\n{END}{tail}"
-
-
-def main() -> int:
-    README.write_text(readme_with_variables(README.read_text()))
-    print(f"updated {README}")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+def variables_markdown(link_prefix: str = "docs/") -> str:
+    """Every registered block's table; links relative to ``link_prefix`` (the repository's
+    root: ``docs/``; inside docs/: ``""``)."""
+    return "\n\n".join([variability_note(link_prefix), *(block_markdown(b) for b in _blocks())])
