@@ -30,6 +30,12 @@ INPUT_SUFFIXES = (".ssd", ".ssv", ".fmu")
 EXIT_SIGNAL = {signal.SIGINT: 130, signal.SIGTERM: 143}  # 128 + the signal, as a shell has it
 
 
+def bar(fraction: float, width: int = 30) -> str:
+    """A text progress bar of ``fraction`` (0 ... 1)."""
+    n = int(round(fraction * width))
+    return "[" + "#" * n + "." * (width - n) + f"] {fraction:4.0%}"
+
+
 def output_problem(path: Path, inputs=()) -> str | None:
     """Why results cannot be written to ``path``, found before the run, or None: it is a
     folder, an input of the run (one of ``inputs``, or any .ssd/.ssv/.fmu), or its folder
