@@ -99,12 +99,12 @@ def _option_rows(sub: argparse.ArgumentParser, fmpy: bool) -> list[list[str]]:
         if a.dest == "help":
             continue
         if a.option_strings:
-            name = a.option_strings[-1]
+            name = next(o for o in a.option_strings if o.startswith("--"))
             metavar = "" if a.nargs == 0 else " " + (
                 " ".join(a.metavar) if isinstance(a.metavar, tuple) else
                 a.metavar or (f"{{{','.join(map(str, a.choices))}}}" if a.choices else
                               a.dest.upper()))
-            shown = f"`{name}{metavar}`"
+            shown = f"`{', '.join(a.option_strings)}{metavar}`"
         else:
             shown = f"`{a.metavar or a.dest.upper()}`"
             name = None
@@ -127,8 +127,9 @@ def cli_markdown() -> str:
     for name, sub in subs.choices.items():
         fmpy = name == "simulate"
         head = ["argument or option", "what it does"] + (["`fmpy simulate`"] if fmpy else [])
+        rows = _option_rows(sub, fmpy)
         parts += [f"### `quadtrack {name}`", "", f"{helps[name][0].upper()}{helps[name][1:]}.",
-                  "", _table(head, _option_rows(sub, fmpy))]
+                  "", _table(head, rows) if rows else "No arguments or options."]
         parts.append("")
     return "\n".join(parts).rstrip()
 
