@@ -131,6 +131,29 @@ def test_campaign_overrides_and_dry_run(fmu_dir, capsys, monkeypatch, tmp_path):
     assert exc.value.code == 2 and "'0' is not a whole number >= 1" in capsys.readouterr().err
 
 
+def test_a_spec_names_systems_and_parameter_sets_by_short_name(fmu_dir, tmp_path, monkeypatch):
+    from quadtrack.paths import SYSTEMS_DIR
+
+    monkeypatch.setattr("quadtrack.orchestration.campaigns.spec.BUILD_DIR", fmu_dir)
+    path = tmp_path / "short.toml"
+    path.write_text('name = "short"\nstop_time = 0.5\n[sampling]\nsamples = 2\n'
+                    '[[system]]\nsystem = "pcstsm-sensed"\nparameters = ["sensor-poor", '
+                    '"heavy"]\n[parameters."TargetSensor.seed"]\nuniform = [1, 100]\n')
+    (ref,) = load_spec(path).systems
+    assert ref.name == "pcstsm-sensed" and ref.ssd == str(SYSTEMS_DIR / "pcstsm-sensed.ssd")
+    assert ref.ssv == tuple(str(SYSTEMS_DIR / f"{n}.ssv") for n in ("sensor-poor", "heavy"))
+    assert ref.fmu_dir == str(fmu_dir)
+    import tomllib
+
+    from quadtrack.orchestration.catalog import spec_line
+
+    assert spec_line(tomllib.loads(path.read_text())).startswith(
+        "pcstsm-sensed (pcstsm-sensed + sensor-poor + heavy); varies TargetSensor.seed")
+    path.write_text(path.read_text().replace('"pcstsm-sensed"', '"pcstsm-sensd"'))
+    with pytest.raises(UsageError, match="'pcstsm-sensd' is neither a shipped system"):
+        load_spec(path)
+
+
 def test_summary_says_not_settled_and_keeps_the_digits():
     assert [summary.speed_text(f) for f in (0.0061, 0.531, 4.84, 13.2, 1300.0, math.inf)] == \
         ["0.0061", "0.53", "4.8", "13", "1300", "∞"]

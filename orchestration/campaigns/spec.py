@@ -22,7 +22,18 @@ from quadtrack.contract.errors import QuadtrackError, UsageError
 from quadtrack.paths import BUILD_DIR, SYSTEMS_DIR
 
 from ..analysis import metrics
-from ..catalog import CASES, CONTROLLERS, GRADES, grade_file, is_shipped, sensed_file, system_file
+from ..catalog import (
+    CASES,
+    CONTROLLERS,
+    GRADES,
+    grade_file,
+    is_shipped,
+    parameter_path,
+    parameter_sets,
+    sensed_file,
+    system_file,
+    system_path,
+)
 from ..cosim import MODES, System
 
 METHODS = ("sobol", "lhs", "random")
@@ -140,6 +151,13 @@ def _pair(where: str, value) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
+def _parameter_set(name, base: Path) -> Path:
+    """A shipped parameter set's short name, else a path relative to the spec."""
+    if str(name).removesuffix(".ssv") in parameter_sets():
+        return parameter_path(str(name).removesuffix(".ssv")).resolve()
+    return (base / name).resolve()
+
+
 def _systems(entries, base: Path) -> tuple[SystemRef, ...]:
     if not isinstance(entries, list) or not entries:
         raise SpecError("the spec needs at least one [[system]] table")
@@ -148,11 +166,18 @@ def _systems(entries, base: Path) -> tuple[SystemRef, ...]:
         where = f"[[system]] #{i + 1}"
         if not isinstance(e, dict):
             raise SpecError(f"{where}: expected a table")
-        extra = set(e) - {"name", "label", "controller", "case", "ssd", "parameters", "fmu_dir",
-                          "sensor"}
+        extra = set(e) - {"name", "label", "controller", "case", "ssd", "system", "parameters",
+                          "fmu_dir", "sensor"}
         if extra:
             raise SpecError(f"{where}: unknown key(s) {', '.join(sorted(extra))}")
-        if "ssd" in e:
+        if "system" in e:  # a shipped system's short name, parameter sets by short name too
+            try:
+                ssd = system_path(e["system"]).resolve()
+            except UsageError as exc:
+                raise SpecError(f"{where}: {exc}") from None
+            ssv = tuple(str(_parameter_set(p, base)) for p in e.get("parameters", []))
+            name = e.get("name", str(e["system"]))
+        elif "ssd" in e:
             ssd = (base / e["ssd"]).resolve()
             ssv = tuple(str((base / p).resolve()) for p in e.get("parameters", []))
             name = e.get("name", ssd.stem)

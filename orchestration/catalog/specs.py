@@ -64,9 +64,11 @@ def _law(entry: dict) -> str:
 
 
 def _system(entry: dict) -> str:
-    label = entry.get("label") or entry.get("name") or entry.get("controller") or "?"
-    if "ssd" in entry:
-        return f"{label} ({entry['ssd']})"
+    label = (entry.get("label") or entry.get("name") or entry.get("system")
+             or entry.get("controller") or "?")
+    if "ssd" in entry or "system" in entry:
+        sets = "".join(f" + {p}" for p in entry.get("parameters", []))
+        return f"{label} ({entry.get('system') or entry['ssd']}{sets})"
     where = entry.get("case", "ground")
     if "sensor" in entry and entry["sensor"] not in label:
         where += f", {entry['sensor']} sensor"
