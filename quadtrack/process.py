@@ -195,6 +195,7 @@ def held(function):
             hold_release()
     run.__name__, run.__qualname__, run.__doc__ = (function.__name__, function.__qualname__,
                                                    function.__doc__)
+    run.__module__ = function.__module__  # where it is defined (the packages' lazy faces)
     run.__wrapped__ = function
     return run
 

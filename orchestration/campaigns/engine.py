@@ -150,16 +150,18 @@ def _check_meta(spec: CampaignSpec, out: Path) -> None:
 
 def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
                  scheduler: str | None = None, client=None, save_traces: bool = False,
-                 progress=None, on_rows=None, connect_timeout: float = 30.0) -> CampaignOutcome:
+                 progress=None, on_rows=None, connect_timeout: float = 30.0,
+                 on_dashboard=None) -> CampaignOutcome:
     """Run every pending run of ``spec`` into the folder ``out``.
 
     ``workers``: processes of the LocalCluster (default: cores; 0 runs serially in this
     process); ``scheduler``: address of a running Dask scheduler, given up on after
     ``connect_timeout`` s without an answer; ``client``: a Dask client to use as it is.
     ``progress(done, failed, total)`` is called after each batch; ``on_rows(rows)`` gets
-    every batch stored (tests). Raises CampaignError, CampaignFolderError (the folder),
-    UsageError (the scheduler address), and Interrupted when a signal stopped it (every run
-    stored so far is kept; the same call resumes).
+    every batch stored (tests); ``on_dashboard(link)`` gets the Dask dashboard's address once
+    the cluster is up (not without bokeh, which serves it). Raises CampaignError,
+    CampaignFolderError (the folder), UsageError (the scheduler address), and Interrupted
+    when a signal stopped it (every run stored so far is kept; the same call resumes).
     """
     out = Path(out)
     check_folder(spec, out)
@@ -188,11 +190,21 @@ def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
     if progress is not None:
         progress(res.skipped, 0, total)
     if todo:
-        with Runner(workers, scheduler, client, connect_timeout) as runner:
+        with Runner(workers, scheduler, client, connect_timeout, on_dashboard) as runner:
             runner.stream(todo, stored)
     rec.compact()
     res.wall_s = time.perf_counter() - t0
     return res
+
+
+def dashboard_link(client) -> str | None:
+    """The address of the Dask dashboard of ``client``'s cluster, or None when bokeh, which
+    distributed needs to serve it, is not installed."""
+    try:
+        import bokeh  # noqa: F401
+    except ImportError:
+        return None
+    return client.dashboard_link
 
 
 def _probe_scheduler(address: str, timeout: float) -> None:
@@ -234,9 +246,9 @@ class Runner:
     scheduler at ``scheduler``, or ``client`` as it is (not closed at the end)."""
 
     def __init__(self, workers: int | None = None, scheduler: str | None = None, client=None,
-                 connect_timeout: float = 30.0):
+                 connect_timeout: float = 30.0, on_dashboard=None):
         self.workers, self.scheduler, self.client = workers, scheduler, client
-        self.connect_timeout = connect_timeout
+        self.connect_timeout, self.on_dashboard = connect_timeout, on_dashboard
         self.serial = workers == 0 and client is None and scheduler is None
         self._own = client is None and not self.serial
         self._cluster = None
@@ -260,6 +272,9 @@ class Runner:
                                          dashboard_address=":0", silence_logs=logging.ERROR,
                                          preload=["quadtrack.orchestration.campaigns.worker"])
             self.client = Client(self._cluster)
+        link = dashboard_link(self.client) if self.on_dashboard is not None else None
+        if link:
+            self.on_dashboard(link)
         return self
 
     def __exit__(self, *exc) -> None:
@@ -326,4 +341,4 @@ class Runner:
 
 
 __all__ = ["CampaignError", "CampaignFolderError", "CampaignOutcome", "Runner", "SpecError",
-           "check_folder", "run_campaign", "task", "tasks"]
+           "check_folder", "dashboard_link", "run_campaign", "task", "tasks"]

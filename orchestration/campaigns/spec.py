@@ -23,7 +23,18 @@ from quadtrack.contract.errors import QuadtrackError, UsageError
 from quadtrack.paths import BUILD_DIR, SYSTEMS_DIR
 
 from ..analysis import metrics
-from ..catalog import CASES, CONTROLLERS, GRADES, grade_file, is_shipped, sensed_file, system_file
+from ..catalog import (
+    CASES,
+    CONTROLLERS,
+    GRADES,
+    grade_file,
+    is_shipped,
+    parameter_path,
+    parameter_sets,
+    sensed_file,
+    system_file,
+    system_path,
+)
 from ..cosim import MODES, Limits, System, check_run
 from ..cosim.validate import block_of, check_value
 from .requirements import Requirement, RequirementError
@@ -154,6 +165,13 @@ def _pair(where: str, value) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
+def _parameter_set(name, base: Path) -> Path:
+    """A shipped parameter set's short name, else a path relative to the spec."""
+    if str(name).removesuffix(".ssv") in parameter_sets():
+        return parameter_path(str(name).removesuffix(".ssv")).resolve()
+    return (base / name).resolve()
+
+
 def _systems(entries, base: Path) -> tuple[SystemRef, ...]:
     if not isinstance(entries, list) or not entries:
         raise SpecError("the spec needs at least one [[system]] table")
@@ -162,11 +180,18 @@ def _systems(entries, base: Path) -> tuple[SystemRef, ...]:
         where = f"[[system]] #{i + 1}"
         if not isinstance(e, dict):
             raise SpecError(f"{where}: expected a table")
-        extra = set(e) - {"name", "label", "controller", "case", "ssd", "parameters", "fmu_dir",
-                          "sensor"}
+        extra = set(e) - {"name", "label", "controller", "case", "ssd", "system", "parameters",
+                          "fmu_dir", "sensor"}
         if extra:
             raise SpecError(f"{where}: unknown key(s) {', '.join(sorted(extra))}")
-        if "ssd" in e:
+        if "system" in e:  # a shipped system's short name, parameter sets by short name too
+            try:
+                ssd = system_path(e["system"]).resolve()
+            except UsageError as exc:
+                raise SpecError(f"{where}: {exc}") from None
+            ssv = tuple(str(_parameter_set(p, base)) for p in e.get("parameters", []))
+            name = e.get("name", str(e["system"]))
+        elif "ssd" in e:
             ssd = (base / e["ssd"]).resolve()
             ssv = tuple(str((base / p).resolve()) for p in e.get("parameters", []))
             name = e.get("name", ssd.stem)
@@ -405,9 +430,12 @@ def _check_size(raw: dict, path: Path, limits: Limits, columns: int = 1) -> None
         raise SpecError(str(exc)) from None
 
 
-def load_spec(path, limits: Limits | None = None) -> CampaignSpec:
+def load_spec(path, limits: Limits | None = None, *, samples: int | None = None,
+              stop_time: float | None = None) -> CampaignSpec:
     """Read and validate a spec file; raises SpecError (also for a file that is missing, a
-    folder, not UTF-8 text or not valid TOML)."""
+    folder, not UTF-8 text or not valid TOML). ``samples`` and ``stop_time`` (s) replace the
+    spec's own (a quick try); they are part of the spec's fingerprint, so such a campaign
+    needs a folder of its own."""
     path = Path(path).resolve()
     if path.is_dir():
         raise SpecError(f"{path} is a folder, not a campaign spec (.toml)")
@@ -422,4 +450,8 @@ def load_spec(path, limits: Limits | None = None) -> CampaignSpec:
         raise SpecError(f"{path} cannot be read: {exc.strerror or exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"{path}: not valid TOML: {exc}") from exc
+    if samples is not None:
+        raw["sampling"] = {**(raw.get("sampling") or {}), "samples": samples}
+    if stop_time is not None:
+        raw["stop_time"] = stop_time
     return parse_spec(raw, path, limits)

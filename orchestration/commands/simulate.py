@@ -128,6 +128,10 @@ def _checked(args, limits: Limits):
     check_run("--stop-time/--step", args.start_time, args.stop_time, args.step,
               args.output_interval, 1 + len(args.output_variables or system.output_columns()),
               args.max_retries, limits)
+    if args.plot_file:
+        from ..analysis.plots import check_plot_file
+
+        check_plot_file(args.plot_file)
     if args.validate:
         problems = validation_problems(system)
         if problems:
@@ -161,16 +165,14 @@ def _run_and_write(args, system, options, limits):
     they went, wall time, a signal that came after the last step or 0)."""
     out = args.output_file
 
-    def progress(f):
-        print("\r" + bar(f), end="", file=sys.stderr, flush=True)
-
     show = not args.quiet and sys.stderr.isatty()  # no carriage returns into logs and pipes
+    progress = _progress_bar(args.stop_time - args.start_time) if show else None
     t0 = time.perf_counter()
     try:
         with stop_on_signals() as stop:
             res = simulate(system, args.stop_time, step=args.step,
                            output_interval=args.output_interval, mode=args.mode,
-                           start_time=args.start_time, progress=progress if show else None,
+                           start_time=args.start_time, progress=progress,
                            max_retries=args.max_retries, stop=stop, limits=limits, **options)
     except Interrupted as exc:
         print(f"\ninterrupted at t = {exc.time:.9g} s" if show
@@ -182,43 +184,77 @@ def _run_and_write(args, system, options, limits):
         _save_partial(exc.results, out, partial_path(out))
         return EXIT_FAILED
     wall = time.perf_counter() - t0
-    if show:
-        print(file=sys.stderr)
+    if progress is not None:
+        progress.close()
     late = process.pending()
     if late:  # after the last step: the run is whole, and so is the file written below
         process.acted()
         print(f"interrupted ({process.signal_name(late)}) after the last step: the results "
               "are complete", file=sys.stderr)
+    res.meta["units"] = system.units()
+    shown = res  # the summary and the plots read the contract names
+    if args.qualified_names:
+        res = qualified(res, system)
     where, error = write_results(res, out)
     if error:
         print(f"error: {error}", file=sys.stderr)
         if where is not None:
             print(f"the results are saved in {where}", file=sys.stderr)
         return EXIT_FAILED
-    return res, where, wall, late
+    return shown, where, wall, late
 
 
 _STEPPERS = {"kernel": "stepped by the compiled kernel",
              "python": "stepped by the Python loop"}  # Results.meta["stepper"] of the master
 
 
+def qualified(res, system):
+    """``res`` with every column named ``Component.variable`` (``--qualified-names``)."""
+    from ..cosim import Results
+
+    names = system.qualified_names()
+    meta = dict(res.meta)
+    if "units" in meta:
+        meta["units"] = {names.get(n, n): u for n, u in meta["units"].items()}
+    return Results([names.get(n, n) for n in res.names], res.data, meta=meta)
+
+
+def _progress_bar(span: float):
+    """A tqdm bar of simulated time on stderr; called with the fraction done, then closed."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=span, file=sys.stderr, unit="s", dynamic_ncols=True, leave=False,
+               bar_format="{l_bar}{bar}| {n:.3g}/{total:g} s simulated [{elapsed}<{remaining}]")
+
+    def progress(fraction: float) -> None:
+        bar.update(fraction * span - bar.n)
+
+    progress.close = bar.close
+    return progress
+
+
 def _summary(args, system, res, where: Path, wall: float) -> None:
-    span = args.stop_time - args.start_time
-    print(f"{system.name}: {span:g} s in {wall:.2f} s wall "
-          f"(real-time factor {span / max(wall, 1e-9):.1f}), {args.mode}, step {args.step:g} s"
-          f", {_STEPPERS.get(res.meta.get('stepper'), 'stepped')}")
-    print(f"wrote {where} ({len(res)} rows, {len(res.names)} columns)")
-    if all(n in res for q in "xyz" for n in (q, f"target_{q}")):  # --output-variables may drop
-        from ..analysis import metrics
+    from ..analysis.summary import run_lines, tracking_lines
 
-        print(f"distance convergence time (2 cm): "
-              f"{metrics.distance_convergence_time(res):.3f} s, "
-              f"|rho - rho_d| at t = {res.time[-1]:g} s: "
-              f"{abs(metrics.distance_error(res)[-1]):.4f} m")
+    lines = run_lines(system.name, args.stop_time - args.start_time, wall, args.mode,
+                      args.step)
+    lines[0] += f", {_STEPPERS.get(res.meta.get('stepper'), 'stepped')}"
+    lines.append(f"wrote {where} ({len(res)} rows, {len(res.names)} columns)")
+    print("\n".join(lines + tracking_lines(res)))
+    title = f"{system.name} ({Path(str(args.system)).name})"
+    if args.plot_file:
+        from ..analysis.plots import write_signal_plots
+
+        for path in write_signal_plots(res, args.plot_file, title):
+            print(f"wrote {path}")
     if args.show_plot:
-        from ..analysis.plots import show_signals
+        from ..analysis.plots import can_show, show_signals
 
-        show_signals(res, title=f"{system.name} ({Path(str(args.system)).name})")
+        if not can_show():
+            print("--show-plot: no display to open a window on (matplotlib's backend is "
+                  "non-interactive); use --plot-file FILE.png instead", file=sys.stderr)
+            return
+        show_signals(res, title=title)
 
 
 def _save_partial(res, out: Path, path: Path) -> None:
