@@ -377,6 +377,12 @@ def test_the_fmi3_container_equals_our_master_bit_for_bit(systems, container3_fm
 
     path = container3_fmu
     assert validate_fmu(str(path)) == []
+    # the platforms its components have binaries for, in FMI 3.0's folder names
+    assert fmpy.supported_platforms(str(path)) == ["linux64", "win64"]
+    with zipfile.ZipFile(path) as z:
+        own = {n.split("/")[1] for n in z.namelist() if n.startswith("binaries/") and
+               n.count("/") > 1}
+    assert own == {"x86_64-linux", "x86_64-windows"}
     f = FmuInstance("probe", path)
     assert f.api is Fmi3 and f.file.md.modelName == "QuadrotorTracking3"
     f.free()

@@ -65,10 +65,17 @@ def common_platforms(paths) -> list[str]:
     return sorted(set.intersection(*sets)) if sets else []
 
 
+#: the platform folder names of FMI 3.0 and their FMI 2.0 names, as fmpy's
+#: ``supported_platforms`` reports them (for FMI 3.0 FMUs too) and its container writes them
+FMI3_PLATFORMS = {"x86_64-linux": "linux64", "x86_64-windows": "win64",
+                  "x86_64-darwin": "darwin64", "aarch64-darwin": "darwin64"}
+
+
 def keep_platforms(fmu: Path, platforms) -> None:
     """Rewrite the archive ``fmu`` without its own ``binaries/<platform>/`` of any platform not
-    in ``platforms`` (the components' binaries under ``resources/`` are theirs)."""
-    keep = set(platforms)
+    in ``platforms`` (FMI 2.0 names; an FMI 3.0 folder counts by its FMI 2.0 name, see
+    :data:`FMI3_PLATFORMS`; the components' binaries under ``resources/`` are theirs)."""
+    keep = set(platforms) | {f3 for f3, f2 in FMI3_PLATFORMS.items() if f2 in platforms}
     part = fmu.with_name(fmu.name + ".part")
     with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zout:
         for item in zin.infolist():
