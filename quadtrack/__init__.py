@@ -25,13 +25,6 @@ model does not import the FMI stack.
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("quadtrack")
-except PackageNotFoundError:  # run from a source tree that was never installed
-    __version__ = "0+unknown"
-
 #: public name -> the module that defines it
 _API = {
     "simulate": "quadtrack.api", "systems": "quadtrack.api",
@@ -45,7 +38,21 @@ __all__ = ["QuadtrackError", "Results", "RunError", "System", "UsageError", "__v
            "parameter_sets", "simulate", "systems"]
 
 
+def _version() -> str:
+    # on first use: importlib.metadata reads the installed distributions (70 ms), and every
+    # import of a quadtrack module imports this package first
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("quadtrack")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "0+unknown"
+
+
 def __getattr__(name: str):
+    if name == "__version__":
+        value = globals()["__version__"] = _version()
+        return value
     module = _API.get(name)
     if module is None:
         raise AttributeError(f"module 'quadtrack' has no attribute {name!r}")

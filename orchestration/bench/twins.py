@@ -17,10 +17,10 @@ paper's disturbances, 20 s at 1 ms, the Python FMUs against the native twins, in
   directly, no FMI).
 
 Each timed run is a fresh subprocess (``OPENBLAS_NUM_THREADS=1``: numpy's idle BLAS threads
-would otherwise spin on the shared cores); ``total`` adds loading (and, for the commands, the
-interpreter's start). Medians of ``--repeats``, the routes interleaved round by round so that
-a slow phase of the shared machine hits them all. Figures, not assertions: compare the ratios
-within one run.
+would otherwise spin on the shared cores; bytecode caches on, as in a user's shell);
+``total`` adds loading (and, for the commands, the interpreter's start). Medians of
+``--repeats``, the routes interleaved round by round so that a slow phase of the shared
+machine hits them all. Figures, not assertions: compare the ratios within one run.
 
 ``python -m quadtrack.orchestration.bench.twins [--repeats N] [--fmu-dir DIR] [--routes ...]``
 """
@@ -195,6 +195,9 @@ def _command(route: str, fmu_dir: Path, env: dict) -> float:
 
 def _measure(route: str, fmu_dir: Path, floor: Path | None) -> dict:
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+    # as in a user's shell: bytecode caches written and used (fmpy and numpy have theirs from
+    # pip; without this, a process compiles every quadtrack module it imports, 0.2 s)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     if route.endswith("-loop"):
         env[KERNEL_ENV] = "0"
     if route == "floor":

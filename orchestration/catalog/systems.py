@@ -215,27 +215,30 @@ def parameter_sets() -> tuple[str, ...]:
 
 
 def _named(name, suffix: str, known, what: str) -> Path:
-    """The path of ``name``: a shipped file's short name (or its file name), else a path."""
+    """The path of ``name``: a shipped file's short name (or its file name), else a path.
+    ``known()`` gives the short names; it is called only for a name without a folder (it
+    generates every shipped file's text: a tenth of a second that a path does not need)."""
     text = str(name)
     stem = text.removesuffix(suffix)
-    if stem in known and not Path(text).parent.parts:
+    bare = not Path(text).parent.parts
+    if bare and stem in known():
         return SYSTEMS_DIR / f"{stem}{suffix}"
     path = Path(name)
     if not path.exists():
         raise UsageError(f"{text!r} is neither a shipped {what} nor an existing file; the "
-                         f"shipped ones: {', '.join(known)}")
+                         f"shipped ones: {', '.join(known())}")
     return path
 
 
 def system_path(system) -> Path:
     """The file of ``system``: a shipped system's short name (``"pcstsm"``, ...) or the path of
     an ``.ssd`` or ``.fmu``. UsageError for a name that is neither."""
-    return _named(system, ".ssd", shipped(), "system")
+    return _named(system, ".ssd", shipped, "system")
 
 
 def parameter_path(name) -> Path:
     """The file of a parameter set: a shipped set's short name (``"heavy"``) or a path."""
-    return _named(name, ".ssv", parameter_sets(), "parameter set")
+    return _named(name, ".ssv", parameter_sets, "parameter set")
 
 
 def is_shipped(path) -> bool:

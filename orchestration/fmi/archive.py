@@ -155,6 +155,13 @@ def _check_files(path: Path, md, files) -> None:
                            f"resources/{module}.py (named in slavemodule.txt)")
 
 
+def _runtime_member(name: str) -> bool:
+    """True for the archive members an importer runs with: everything but ``sources/`` and
+    ``documentation/`` (extracting the native twins' sources cost 2 ms per FMU, as much as
+    the rest)."""
+    return not name.startswith(("sources/", "documentation/"))
+
+
 class FmuFile:
     """An FMU on disk, read once (several instances may share it): an ``.fmu`` archive,
     extracted once per process, or a folder it was extracted into (a rebuilt variant, say),
@@ -203,7 +210,7 @@ class FmuFile:
             d = _EXTRACTED.get(key)
             if d is None or not d.is_dir():
                 d = _ascii_dir("quadtrack_fmu_")
-                extract(str(self.path), str(d))
+                extract(str(self.path), str(d), include=_runtime_member)
                 _remember(key, d)
             self._dir = d
         return self._dir
