@@ -55,6 +55,17 @@ def _version() -> str:
         return "0+unknown"
 
 
+def _version() -> str:
+    # on first use: importlib.metadata reads the installed distributions (70 ms), and every
+    # import of a quadtrack module imports this package first
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("quadtrack")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "0+unknown"
+
+
 def __getattr__(name: str):
     # everything is looked up on first use: importing the package (the first thing the
     # ``quadtrack`` command does, before it installs its signal handlers) costs no metadata

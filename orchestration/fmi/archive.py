@@ -46,14 +46,14 @@ def _remember(key: tuple, folder: Path) -> None:
 
 
 @process.held
-def _extracted(path: Path, key: tuple, prefix: str = "quadtrack_fmu_") -> Path:
+def _extracted(path: Path, key: tuple, prefix: str = "quadtrack_fmu_", include=None) -> Path:
     """``path`` extracted into a new folder, which is removed when this process ends (or at
     once if the extraction fails: a full disk, a damaged archive). A held section of
     :mod:`quadtrack.process`: a signal cannot fall between the folder's creation and its
     registration for removal."""
     d = _ascii_dir(prefix)
     try:
-        extract(str(path), str(d))
+        extract(str(path), str(d), include=include)
     except BaseException:
         shutil.rmtree(d, ignore_errors=True)
         raise
@@ -76,16 +76,16 @@ def _ascii_dir(prefix: str) -> Path:
     return d
 
 
-def extracted(path: Path, prefix: str = "quadtrack_fmu_") -> Path:
+def extracted(path: Path, prefix: str = "quadtrack_fmu_", include=None) -> Path:
     """The folder this process extracted the zip archive ``path`` (an FMU, an SSP package) into:
     extracted at the first call for this version of the file (its path, time and size), kept,
     and removed when the process ends (:func:`_remember`). A plain ASCII temporary folder
-    named ``prefix...``."""
+    named ``prefix...``; ``include(member name)``: extract only those members (default all)."""
     st = path.stat()
     key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
     d = _EXTRACTED.get(key)
     if d is None or not d.is_dir():
-        d = _extracted(path, key, prefix)
+        d = _extracted(path, key, prefix, include)
     return d
 
 
@@ -190,6 +190,13 @@ def _check_files(path: Path, md, files) -> None:
                            f"resources/{module}.py (named in slavemodule.txt)")
 
 
+def _runtime_member(name: str) -> bool:
+    """True for the archive members an importer runs with: everything but ``sources/`` and
+    ``documentation/`` (extracting the native twins' sources cost 2 ms per FMU, as much as
+    the rest)."""
+    return not name.startswith(("sources/", "documentation/"))
+
+
 class FmuFile:
     """An FMU on disk, read once (several instances may share it): an ``.fmu`` archive,
     extracted once per process, or a folder it was extracted into (a rebuilt variant, say),
@@ -238,7 +245,7 @@ class FmuFile:
     @property
     def unzipdir(self) -> Path:
         if self._dir is None:
-            self._dir = extracted(self.path)
+            self._dir = extracted(self.path, include=_runtime_member)
         return self._dir
 
     def load(self) -> FMU2Slave | FMU3Slave:
