@@ -211,7 +211,7 @@ def test_output_interval_longer_than_the_run_records_both_ends(systems, out):
     r = Results.read_csv(out)
     assert r.time.tolist() == [0.0, 1.0]
     err = abs(metrics.distance_error(r)[-1])
-    assert f"|rho - rho_d| at t = 1 s: {err:.4f} m" in p.stdout
+    assert f"|ρ − ρd| at t = 1 s: {err:.4f} m" in p.stdout
     assert err != pytest.approx(abs(metrics.distance_error(r)[0]), abs=1e-3)  # not t = 0's
 
 
