@@ -402,7 +402,7 @@ def test_progress_bar_only_on_a_terminal(systems, out):
     assert "\r" not in p.stderr and "#" not in p.stderr  # stderr is a pipe here
     status, text = _stderr_on_a_terminal(command(systems / "pcstsm.ssd", "--stop-time", 0.2,
                                                  "--output-file", out))
-    assert status == 0 and "\r[" in text and "100%" in text, text
+    assert status == 0 and "\r" in text and "100%" in text and "s simulated" in text, text
 
 
 def test_reproduce_prints_no_progress_bar_into_a_pipe(tmp_path):

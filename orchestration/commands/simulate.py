@@ -175,11 +175,15 @@ def _run_and_write(args, system, options, limits):
                            start_time=args.start_time, progress=progress,
                            max_retries=args.max_retries, stop=stop, limits=limits, **options)
     except Interrupted as exc:
+        if progress is not None:
+            progress.close()
         print(f"\ninterrupted at t = {exc.time:.9g} s" if show
               else f"interrupted at t = {exc.time:.9g} s", file=sys.stderr)
         _save_partial(exc.results, out, partial_path(out))
         return process.exit_status(exc.signum)
     except MasterError as exc:
+        if progress is not None:
+            progress.close()
         print(f"\nerror: {exc}" if show else f"error: {exc}", file=sys.stderr)
         _save_partial(exc.results, out, partial_path(out))
         return EXIT_FAILED
@@ -223,7 +227,12 @@ def _progress_bar(span: float):
     """A tqdm bar of simulated time on stderr; called with the fraction done, then closed."""
     from tqdm import tqdm
 
-    bar = tqdm(total=span, file=sys.stderr, unit="s", dynamic_ncols=True, leave=False,
+    try:  # a terminal that reports no size (a bare pty) gets 80 × 20, not an empty bar
+        columns = os.get_terminal_size(sys.stderr.fileno()).columns
+    except OSError:
+        columns = 0
+    size = {"dynamic_ncols": True} if columns else {"ncols": 80, "nrows": 20}
+    bar = tqdm(total=span, file=sys.stderr, unit="s", **size,
                bar_format="{l_bar}{bar}| {n:.3g}/{total:g} s simulated [{elapsed}<{remaining}]")
 
     def progress(fraction: float) -> None:
