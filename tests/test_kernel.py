@@ -335,3 +335,60 @@ def test_an_input_file_drives_the_plant_through_the_kernel_as_through_the_loop(
         csv, system)))
     assert np.array_equal(res.data, loop.data)
     assert np.ptp(res["z"]) > 1e-3
+
+
+# -- campaigns --------------------------------------------------------------------------------
+def test_a_campaign_worker_steps_through_the_kernel_with_the_loop_s_figures(kernel, all_dir,
+                                                                           fmu_dir, tmp_path,
+                                                                           monkeypatch):
+    """The worker's reused Cosimulation (campaigns/worker.py) runs on the kernel: two samples
+    of PC&STSM, native and Python, give the same figures and ρ(t) as through the loop."""
+    from quadtrack.orchestration.campaigns import worker
+    from quadtrack.orchestration.campaigns.engine import tasks
+    from quadtrack.orchestration.campaigns.spec import load_spec
+    from quadtrack.orchestration.cosim import master
+
+    spec = tmp_path / "spec.toml"
+    spec.write_text(f"""name = "kernel"
+stop_time = 1.0
+step = 0.001
+output_interval = 0.01
+[sampling]
+samples = 2
+seed = 5
+method = "sobol"
+[[system]]
+name = "native"
+ssd = "{native_system_file('pcstsm')}"
+fmu_dir = "{all_dir}"
+[[system]]
+name = "python"
+ssd = "{system_file('pcstsm', 'ground')}"
+fmu_dir = "{fmu_dir}"
+[parameters."PaperDisturbance.scale"]
+uniform = [0.0, 2.0]
+[parameters."QuadrotorPlant.phi0"]
+uniform = [-0.4, 0.4]
+""")
+    todo = tasks(load_spec(spec))
+    steppers = []
+    real_run = master.Cosimulation.run
+
+    def run(self, *args, **kw):
+        res = real_run(self, *args, **kw)
+        steppers.append(res.meta["stepper"])
+        return res
+
+    monkeypatch.setattr(master.Cosimulation, "run", run)
+    rows = {}
+    for route in ("kernel", "python"):
+        if route == "python":
+            monkeypatch.setenv(K.ENV, "0")
+        rows[route] = [worker.run_task(t) for t in todo]
+        worker.drop_all()
+    assert steppers == ["kernel"] * 4 + ["python"] * 4
+    for a, b in zip(rows["kernel"], rows["python"], strict=True):
+        assert a["status"] == b["status"] == "ok" and a.keys() == b.keys()
+        for k in a.keys() - {"wall_s"}:  # NaN (a figure that does not exist) equals NaN
+            assert a[k] == b[k] or (a[k] != a[k] and b[k] != b[k]), k
+    assert rows["kernel"][0]["_rho"] == rows["kernel"][1]["_rho"]  # native = Python, bit for bit
