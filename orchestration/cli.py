@@ -187,9 +187,10 @@ def _export_parser(sub) -> None:
     p.add_argument("out", type=Path, help="the package to write (.ssp)")
     p.add_argument("--parameters", nargs="*", metavar="SSV",
                    help="parameter sets applied in order before the export (short names or "
-                        ".ssv files)")
+                        ".ssv files; default: none)")
     p.add_argument("--start-values", nargs="+", action="append", metavar="NAME VALUE",
-                   help="Component.name VALUE pairs applied on top; repeatable")
+                   help="Component.name VALUE pairs applied on top; repeatable (default: "
+                        "none)")
     p.add_argument("--start-time", type=_finite, default=0.0,
                    help="the DefaultExperiment's start time, s (default 0)")
     p.add_argument("--stop-time", type=_positive, default=20.0,
@@ -250,13 +251,15 @@ def _campaign_parsers(sub) -> None:
     p.add_argument("--out", type=Path, required=True,
                    help="results folder; running again on it resumes")
     p.add_argument("--system", default=None, metavar="NAME",
-                   help="the spec's system to falsify (needed when it has several)")
+                   help="the spec's system to falsify (needed when it has several; default: its "
+                        "only system)")
     p.add_argument("--seed", type=int, default=None, help="default: the spec's sampling seed")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=None,
                        help="worker processes of the local cluster (default: cores; 0: serial)")
     where.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                       help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786")
+                       help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: a "
+                            "local cluster)")
     p.set_defaults(func="campaign:cmd_falsify")
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 import quadtrack
-from quadtrack.orchestration import cli
+from quadtrack.orchestration import cli, cli_args
 from quadtrack.orchestration.analysis.variables import variables_markdown
 from quadtrack.orchestration.commands import docs
 
@@ -41,13 +41,13 @@ def test_every_contract_variable_is_documented():
 
 def test_readme_lists_are_the_catalog():
     """The README lists every shipped system, parameter set and campaign spec, and the
-    blocks with their twins (the sensor and estimator have none)."""
+    blocks with their twins."""
     text = (ROOT / "README.md").read_text()
     from quadtrack.orchestration.catalog import parameter_sets, shipped, shipped_specs
 
     for name in [*shipped(), *parameter_sets(), *shipped_specs()]:
         assert f"| `{name}` |" in text, name
-    assert "| `TargetSensor` | controller |" in text and "none (Python only) |" in text
+    assert "| `TargetSensor` | controller |" in text and "`TargetSensorC.fmu` |" in text
     assert "| `QuadrotorPlant` | plant |" in text and "`QuadrotorPlantC.fmu` |" in text
 
 
@@ -114,7 +114,7 @@ def test_every_command_shown_parses(path, capsys):
                         f"{capsys.readouterr().err.strip()}")
         if args.command == "simulate":
             sub = next(a for a in ap._actions if a.dest == "command").choices["simulate"]
-            cli._positional_after_list(sub, args, "system", cli._is_parameter_set)
+            cli_args.positional_after_list(sub, args, "system", cli._is_parameter_set)
             assert args.system, argv
 
 

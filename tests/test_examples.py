@@ -91,11 +91,12 @@ def pd_model():
 
 
 def test_campaign_pandas(home, tmp_path):
-    out = run_example("campaign_pandas", home, tmp_path, "--samples", 4, "--stop-time", 3,
+    out = run_example("campaign_pandas", home, tmp_path, "--samples", 2, "--stop-time", 3,
                       "--out", "ex")
     folder = tmp_path / "ex" / "campaign"
     df = quadtrack.campaign_runs(folder)
-    assert len(df) == 8 and set(df["system"]) == {"pcstsm", "smc2"}
+    # robustness is Saltelli's design: 2 base points x (5 factors + 2) rows, for 2 systems
+    assert len(df) == 2 * (5 + 2) * 2 and set(df["system"]) == {"pcstsm", "smc2"}
     assert (df["status"] == "ok").all()
     pc = df[df["system"] == "pcstsm"]
     assert pc["settle_time_s"].notna().all() and (pc["settle_time_s"] < 2.0).all()
@@ -105,4 +106,5 @@ def test_campaign_pandas(home, tmp_path):
     assert ((scale >= 0.7) & (scale <= 1.3)).all()
     assert (folder / "report.md").is_file() and is_png(folder / "figures" / "settle_time.png")
     assert "report: ex/campaign/report.md" in out
-    assert re.search(r"^pcstsm\s+4\s+4\s+4\s", out, re.M)  # the per-system table: all settle
+    n = 2 * (5 + 2)
+    assert re.search(rf"^pcstsm\s+{n}\s+{n}\s+{n}\s", out, re.M)  # the per-system table: all settle

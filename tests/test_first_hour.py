@@ -38,9 +38,7 @@ def subparsers() -> dict[str, argparse.ArgumentParser]:
 
 
 def test_version(capsys):
-    with pytest.raises(SystemExit) as exc:
-        cli.main(["--version"])
-    assert exc.value.code == 0
+    assert cli.main(["--version"]) == 0
     assert capsys.readouterr().out.strip() == f"quadtrack {quadtrack.__version__}"
 
 
@@ -51,8 +49,8 @@ def test_every_option_has_help_and_shows_its_default(command):
     sub = subparsers()[command]
     text = sub.format_help()
     for action in sub._actions:
-        if not action.option_strings or action.dest == "help":
-            continue
+        if not action.option_strings or action.dest == "help" or action.required:
+            continue  # a required option has no default to show
         name = action.option_strings[-1]
         assert action.help and len(action.help) > 10, f"{command} {name}: no help"
         shown = sub._get_formatter()._get_help_string(action)
@@ -89,46 +87,46 @@ def test_the_system_may_follow_a_list_option(monkeypatch, argv, system, paramete
 def test_a_missing_system_is_a_usage_error(capsys):
     for argv in (["simulate"], ["simulate", "--parameters", "heavy"],
                  ["simulate", "--parameters", "orchestration/systems/heavy.ssv"]):
-        with pytest.raises(SystemExit) as exc:
-            cli.main(argv)
-        assert exc.value.code == 2
+        assert cli.main(argv) == 2
         assert "the following arguments are required: system" in capsys.readouterr().err
 
 
 def test_catalog_lists_are_complete():
     assert list(parameter_set_lines()) == list(parameter_sets())
     assert set(shipped()) == {p.stem for p in (SPECS_DIR.parent / "systems").glob("*.ssd")}
-    assert set(spec_lines()) == set(shipped_specs()) == {"robustness", "aerial", "sensed"}
+    assert set(spec_lines()) == set(shipped_specs()) == {"robustness", "aerial", "claim",
+                                                         "sensed"}
     line = spec_lines()["robustness"]
     for part in ("PC&STSM (ground)", "2-SMC (ground)", "PaperDisturbance.scale uniform 0 … 2",
-                 "QuadrotorPlant.Izz together ×(1 ± 0.3)", "1000 sobol samples of 8 s"):
+                 "QuadrotorPlant.Izz together ×(1 ± 0.3)", "128 saltelli samples of 8 s"):
         assert part in line, part
     assert "×1.3" in parameter_set_lines()["heavy"]
     assert "10 Hz, σ 10 cm, latency 100 ms, 10% dropout" in parameter_set_lines()["sensor-poor"]
     assert spec_path("robustness") == SPECS_DIR / "robustness.toml"
-    with pytest.raises(UsageError, match="the shipped ones: aerial, robustness, sensed"):
+    with pytest.raises(UsageError, match="the shipped ones: aerial, claim, robustness, sensed"):
         spec_path("robust")
 
 
 def test_campaign_overrides_and_dry_run(fmu_dir, capsys, monkeypatch, tmp_path):
     monkeypatch.setattr("quadtrack.orchestration.commands.campaign.ensure_fmus", lambda: None)
     monkeypatch.setattr("quadtrack.orchestration.campaigns.spec.BUILD_DIR", fmu_dir)
-    spec = load_spec(spec_path("robustness"), samples=3, stop_time=1.5)
+    spec = load_spec(spec_path("robustness"), samples=4, stop_time=1.5)
     full = load_spec(spec_path("robustness"))
-    assert (spec.samples, spec.stop_time, full.samples, full.stop_time) == (3, 1.5, 1000, 8.0)
+    assert (spec.samples, spec.stop_time, full.samples, full.stop_time) == (4, 1.5, 128, 8.0)
+    assert spec.points == 4 * (5 + 2)  # Saltelli's design: N (D + 2) rows of 5 factors
     assert spec.fingerprint() != full.fingerprint()  # another campaign: another folder
-    assert cli.main(["campaign", "robustness", "--samples", "3", "--stop-time", "1.5",
+    assert cli.main(["campaign", "robustness", "--samples", "4", "--stop-time", "1.5",
                      "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith("robustness-ground: 2 system(s) × 3 sobol samples (seed 20241) = 6 "
-                          "runs of 1.5 s at 0.001 s steps (gauss-seidel)")
+    assert out.startswith(f"{spec.name}: 2 system(s) × 28 parameter sets (4 saltelli samples, "
+                          f"seed {spec.seed}) = 56 runs of 1.5 s at 0.001 s steps "
+                          "(gauss-seidel)"), out
     assert "varies QuadrotorPlant.m, QuadrotorPlant.Ixx, QuadrotorPlant.Iyy, " \
            "QuadrotorPlant.Izz: ×0.7 … ×1.3 of 0.5, 0.004, 0.004, 0.008" in out
-    assert out.rstrip().endswith("campaigns/robustness-ground-n3-t1.5 (dry run: nothing ran)")
+    assert out.rstrip().endswith(f"campaigns/{spec.name}-n4-t1.5 (dry run: nothing ran)")
     assert not list(tmp_path.iterdir())
-    with pytest.raises(SystemExit) as exc:
-        cli.main(["campaign", "robustness", "--samples", "0", "--dry-run"])
-    assert exc.value.code == 2 and "'0' is not a whole number >= 1" in capsys.readouterr().err
+    assert cli.main(["campaign", "robustness", "--samples", "0", "--dry-run"]) == 2
+    assert "'0' is not a whole number >= 1" in capsys.readouterr().err
 
 
 def test_a_spec_names_systems_and_parameter_sets_by_short_name(fmu_dir, tmp_path, monkeypatch):

@@ -15,6 +15,7 @@ import fmpy.validation
 import numpy as np
 import pytest
 
+from quadtrack.contract.errors import UsageError
 from quadtrack.orchestration.analysis import metrics
 from quadtrack.orchestration.catalog import (
     files,
@@ -171,7 +172,7 @@ def test_malformed_system_files(tmp_path, fmu_dir, damage, match):
 def test_unknown_parameter_and_bad_integer(fmu_dir):
     with pytest.raises(SystemFileError, match="no parameter 'mass'"):
         load(fmu_dir=fmu_dir, **{"QuadrotorPlant.mass": 1.0})
-    with pytest.raises(SystemFileError, match="d2_mode is an Integer"):
+    with pytest.raises(UsageError, match="d2_mode is an Integer"):  # the validation layer's
         load(fmu_dir=fmu_dir, **{"QuadrotorPlant.d2_mode": 0.5})
     with pytest.raises(SystemFileError, match="no component 'Nobody'"):
         load(fmu_dir=fmu_dir, **{"Nobody.m": 1.0})
@@ -187,9 +188,11 @@ def test_input_connected_twice(tmp_path, fmu_dir):
         System.load(ssd, fmu_dir=fmu_dir)
 
 
-def test_invalid_parameter_value_is_refused_by_the_fmu(fmu_dir):
-    with pytest.raises(MasterError, match="parameter m=-1.0 must be > 0"):
-        simulate(load(fmu_dir=fmu_dir, **{"QuadrotorPlant.m": -1.0}), 0.1, 1e-3)
+def test_invalid_parameter_value_is_refused_before_any_fmu_runs(fmu_dir):
+    """The Block's range, checked by the validation layer when the system loads (the FMU's own
+    refusal of the same value is tested in tests/test_fmus.py)."""
+    with pytest.raises(UsageError, match=r"QuadrotorPlant.m=-1.0: must be > 0"):
+        load(fmu_dir=fmu_dir, **{"QuadrotorPlant.m": -1.0})
 
 
 def test_failure_mid_run_names_fmu_time_and_log_and_keeps_results(fmu_dir):

@@ -114,7 +114,7 @@ def test_wheel_holds_one_top_level_package_with_its_data(wheel):
     assert not [n for n in names if n.startswith("quadtrack/fmus/build/") or "/tests/" in n]
     entry_points = zipfile.ZipFile(wheel).read(
         next(n for n in names if n.endswith("entry_points.txt"))).decode()
-    assert "quadtrack = quadtrack.orchestration.cli:main" in entry_points
+    assert "quadtrack = quadtrack.orchestration.cli:entry" in entry_points
 
 
 def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:

@@ -36,9 +36,10 @@ def _warn(text: str) -> None:
 
 def dry_run_lines(spec, out: Path) -> list[str]:
     """What ``quadtrack campaign`` would run: systems, factors, runs, and where."""
-    lines = [f"{spec.name}: {len(spec.systems)} system(s) × {spec.samples} {spec.method} "
-             f"samples (seed {spec.seed}) = {spec.samples * len(spec.systems)} runs of "
-             f"{spec.stop_time:g} s at {spec.step:g} s steps ({spec.mode})"]
+    lines = [f"{spec.name}: {len(spec.systems)} system(s) × {spec.points} parameter sets "
+             f"({spec.samples} {spec.method} samples, seed {spec.seed}) = "
+             f"{spec.points * len(spec.systems)} runs of {spec.stop_time:g} s at "
+             f"{spec.step:g} s steps ({spec.mode})"]
     lines += [f"  system {s.name} ({s.label}): {s.ssd}"
               + (f" + {', '.join(Path(p).name for p in s.ssv)}" if s.ssv else "")
               for s in spec.systems]
