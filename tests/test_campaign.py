@@ -19,10 +19,11 @@ import pytest
 
 from quadtrack.orchestration.analysis.metrics import figures
 from quadtrack.orchestration.campaigns import requirements, store
-from quadtrack.orchestration.campaigns.engine import CampaignError, run_campaign, tasks
+from quadtrack.orchestration.campaigns.engine import run_campaign, tasks
 from quadtrack.orchestration.campaigns.report import wilson, write_campaign_report
 from quadtrack.orchestration.campaigns.sampling import samples, unit_design
 from quadtrack.orchestration.campaigns.spec import SpecError, load_spec
+from quadtrack.orchestration.campaigns.store import CampaignFolderError
 from quadtrack.orchestration.campaigns.worker import METRICS, drop_all, run_task
 from quadtrack.orchestration.cosim import System, simulate
 
@@ -246,7 +247,7 @@ def test_local_cluster_two_workers_equals_serial_bit_for_bit(serial, tmp_path):
 def test_other_spec_in_the_same_folder_is_refused(serial, fmu_dir, tmp_path):
     _, ref = serial
     other = load_spec(write_spec(tmp_path / "o.toml", fmu_dir, samples=5))
-    with pytest.raises(CampaignError, match="of another spec"):
+    with pytest.raises(CampaignFolderError, match="of another spec"):  # a UsageError: exit 2
         run_campaign(other, ref, workers=0)
 
 
