@@ -8,23 +8,14 @@
 * :mod:`.runs`: :func:`run_scenario`, a scenario on either route.
 """
 
-import importlib
+from quadtrack import lazy
 
 #: the submodules, searched in this order for a name first used, so that importing the package
 #: costs nothing and the in-process route never loads the FMI layer (fmpy)
 _MODULES = ("scenarios", "sensors", "specs", "systems", "runs")
-_MISSING = object()
 
 
-def __getattr__(name: str):
-    for module in () if name.startswith("_") else _MODULES:
-        home = f"{__name__}.{module}"
-        value = getattr(importlib.import_module(home), name, _MISSING)
-        # a name a module only imports has its home elsewhere: keep searching
-        if value is not _MISSING and getattr(value, "__module__", home) in (home, None):
-            globals()[name] = value
-            return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy.face(__name__, _MODULES, globals())
 
 
 def __dir__():

@@ -38,22 +38,13 @@ State order of the attitude loop: ``phi theta psi phi_dot theta_dot psi_dot`` (p
 
 from __future__ import annotations
 
-import importlib
+from quadtrack import lazy
 
 #: the submodules, searched in this order for a name first used: the package imports
 #: python-control, the models and the tools only then (``quadtrack``'s parser imports it)
 _MODULES = ("paths", "systems", "attitude", "position", "jacobian", "analysis", "render", "cli")
 
 
-def __getattr__(name: str):
-    for module in () if name.startswith("_") else _MODULES:
-        home = f"{__name__}.{module}"
-        value = getattr(importlib.import_module(home), name, _MISSING)
-        # a name a module only imports has its home elsewhere: keep searching
-        if value is not _MISSING and getattr(value, "__module__", home) in (home, None):
-            globals()[name] = value
-            return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy.face(__name__, _MODULES, globals())
 
 
-_MISSING = object()
