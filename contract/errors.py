@@ -35,5 +35,9 @@ class RunError(QuadtrackError, RuntimeError):
         super().__init__(message)
         self.results = results
 
+    def __reduce__(self):
+        # pickled (a process pool's worker, a Dask task): the results travel with it
+        return type(self), (*self.args[:1], self.results)
+
 
 __all__ = ["QuadtrackError", "RunError", "UsageError"]

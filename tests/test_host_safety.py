@@ -7,6 +7,7 @@ import errno
 import logging
 import os
 import signal
+import time
 import zipfile
 from pathlib import Path
 
@@ -280,6 +281,51 @@ def test_replay_from_the_checkpoint_is_bit_for_bit(fmu_dir, mode, monkeypatch):
     direct, calls_b = run(50)
     assert len(calls_a) - len(calls_b) == 50  # 0.2 ... 0.249 stepped twice
     assert np.array_equal(replayed.data, direct.data)
+
+
+class SignalInRetry(DiscardOnce):
+    """DiscardOnce whose every retried substep is refused too; at the ``at``-th call after the
+    first Discard it sends the process ``signum`` (a real signal, as Ctrl-C would)."""
+
+    def __init__(self, do_step, t_fail, signum, at):
+        super().__init__(do_step, t_fail, times=10**6)
+        self.signum, self.at, self.after = signum, at, None
+
+    def __call__(self, c, t, h, flag):
+        if self.after is not None:
+            self.after += 1
+            if self.after == self.at:
+                os.kill(os.getpid(), self.signum)
+        status = super().__call__(c, t, h, flag)
+        if status == 2 and self.after is None:
+            self.after = 0
+        return status
+
+
+@pytest.mark.parametrize("at", [3, 60], ids=["while replaying", "between substeps"])
+def test_a_signal_during_a_discard_retry_stops_the_run_there(fmu_dir, at):
+    """A retry of many substeps takes long (2 + 4 + ... 2^16 of them): a signal in it is seen
+    between two of its steps, not when the retry gives up. The run stops with Interrupted at
+    the time of the discarded step, with every row up to it (the last at that time, from the
+    outputs read there), as a stop between two steps does."""
+    h, t_fail = 1e-3, 0.137
+    plain = simulate(load(fmu_dir), 0.2, h, output_interval=0.01)
+    with stop_on_signals() as stop, Cosimulation(load(fmu_dir), h) as co:
+        i = next(i for i, s in enumerate(co._steps) if s.inst.name == "QuadrotorPlant")
+        fake = SignalInRetry(co._steps[i].fn, t_fail, signal.SIGTERM, at)
+        co._steps[i] = co._steps[i]._replace(fn=fake)
+        t0 = time.perf_counter()
+        with pytest.raises(Interrupted) as info:
+            co.run(0.2, 0.01, max_retries=16, stop=stop)
+        assert time.perf_counter() - t0 < 30  # 2^17 substeps would take minutes
+    exc = info.value
+    assert exc.signum == signal.SIGTERM and exc.time == pytest.approx(t_fail, abs=1e-12)
+    res = exc.results
+    assert res.time[:-1] == pytest.approx(plain.time[:14], abs=1e-12)
+    assert res.time[-1] == pytest.approx(t_fail, abs=1e-12)
+    whole = simulate(load(fmu_dir), t_fail, h, output_interval=0.01)
+    assert np.array_equal(res.data[-1, 1:], whole.data[-1, 1:])  # the row at t_fail is real
+    assert fake.after >= at
 
 
 def test_no_retry_stops_at_the_first_discard(fmu_dir):

@@ -25,11 +25,14 @@ from __future__ import annotations
 import itertools
 import logging
 import os
+import shutil
+import tempfile
 import time
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quadtrack import process
 from quadtrack.contract.errors import RunError, UsageError
 
 from ..cosim import Interrupted
@@ -251,11 +254,12 @@ class Runner:
         self.connect_timeout, self.on_dashboard = connect_timeout, on_dashboard
         self.serial = workers == 0 and client is None and scheduler is None
         self._own = client is None and not self.serial
-        self._cluster = None
+        self._cluster = self._scratch = None
 
     def __enter__(self) -> Runner:
         if not self._own:
             return self
+        import dask
         from distributed import Client, LocalCluster
 
         if self.scheduler:
@@ -267,22 +271,41 @@ class Runner:
                                     f"{exc}") from exc
         else:
             n = self.workers or os.cpu_count() or 1
-            # the workers' signals: recorded only (worker.dask_setup); the client stops them
-            self._cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                         dashboard_address=":0", silence_logs=logging.ERROR,
-                                         preload=["quadtrack.orchestration.campaigns.worker"])
-            self.client = Client(self._cluster)
+            # dask's scratch folders (the scheduler's, the workers') stay behind in
+            # TMPDIR/dask-scratch-space: the cluster gets a folder of ours, removed with it
+            self._scratch = _scratch()
+            try:
+                # the workers' signals: recorded only (worker.dask_setup); the client stops
+                # them. They start with the signals blocked (the cluster's threads, and so
+                # the processes they start, inherit the mask), so that a Ctrl-C cannot hit a
+                # worker still importing, before its handler is on
+                with process.blocked(), dask.config.set({"temporary-directory": self._scratch}):
+                    self._cluster = LocalCluster(
+                        n_workers=n, threads_per_worker=1, processes=True,
+                        dashboard_address=":0", silence_logs=logging.ERROR,
+                        local_directory=self._scratch,
+                        preload=["quadtrack.orchestration.campaigns.worker"])
+                    self.client = Client(self._cluster)
+            except BaseException:
+                self.__exit__()
+                raise
         link = dashboard_link(self.client) if self.on_dashboard is not None else None
         if link:
             self.on_dashboard(link)
         return self
 
     def __exit__(self, *exc) -> None:
-        if self._own and self.client is not None:
-            self.client.close(timeout=20)
-            if self._cluster is not None:
+        try:
+            if self._own and self.client is not None:
+                self.client.close(timeout=20)
+            if self._own and self._cluster is not None:
                 self._cluster.close(timeout=20)
-            self.client = self._cluster = None
+        finally:
+            if self._scratch is not None:
+                shutil.rmtree(self._scratch, ignore_errors=True)
+            self._cluster = self._scratch = None
+            if self._own:
+                self.client = None
 
     def __call__(self, todo: list[Task]) -> list[dict]:
         """Run ``todo`` and return their rows in the same order."""
@@ -338,6 +361,13 @@ class Runner:
                 if nxt is not None:
                     ac.add(submit(nxt))
             stored(rows)
+
+
+@process.held
+def _scratch() -> str:
+    """A new folder for the local cluster's scratch files (held: a signal cannot fall
+    between its creation and its owner)."""
+    return tempfile.mkdtemp(prefix="quadtrack-dask-")
 
 
 __all__ = ["CampaignError", "CampaignFolderError", "CampaignOutcome", "Runner", "SpecError",

@@ -33,5 +33,10 @@ class Interrupted(MasterError):
         super().__init__(f"interrupted ({name}) at t = {time:.9g} s", results)
         self.signum, self.time = signum, time
 
+    def __reduce__(self):
+        # raised in a pool's worker, it reaches the parent pickled: rebuilt from its own
+        # arguments (the default, from the message alone, failed and broke the pool)
+        return type(self), (self.signum, self.time, self.results)
+
 
 __all__ = ["GridError", "Interrupted", "MasterError", "SimulationError"]

@@ -131,8 +131,8 @@ def simulate_models(models, system: str, stop_time: float, step: float = 1e-3,
             if k == n_steps:
                 break
             if stop.signum:
-                stop.acted()
-                raise Interrupted(stop.signum, t, Results(names, rows[:r], meta={
+                signum = stop.acted()
+                raise Interrupted(signum, t, Results(names, rows[:r], meta={
                     "scenario": name, "partial": True}))
             if jacobi:  # every block steps with its new inputs
                 for i in indices:

@@ -371,8 +371,8 @@ class Cosimulation:
                         rows[r, 0] = t
                         rows[r, 1:] = Yn if rec is None else Yn[rec]
                         r += 1
-                    stop.acted()
-                    raise Interrupted(stop.signum, t, self._partial(rows[:r]))
+                    signum = stop.acted()
+                    raise Interrupted(signum, t, self._partial(rows[:r]))
                 _call_all(set_calls, Yn, t)  # the other inputs (:meth:`_inputs_at`)
                 bad = self._advance(t, step)
                 if bad is not None:
@@ -386,8 +386,8 @@ class Cosimulation:
                                 rows[r, 0] = t
                                 rows[r, 1:] = y_t if rec is None else y_t[rec]
                                 r += 1
-                            stop.acted()
-                            raise Interrupted(stop.signum, t, self._partial(rows[:r])) \
+                            signum = stop.acted()
+                            raise Interrupted(signum, t, self._partial(rows[:r])) \
                                 from None
                     else:
                         inst.fail(f"{inst.raw_names[2]}({t:.9g}, {step:g})", status, t)
@@ -528,8 +528,8 @@ class Cosimulation:
         t = self.time
         stop = StopRequest()
         if stop.signum:
-            stop.acted()
-            raise Interrupted(stop.signum, t, None)
+            signum = stop.acted()
+            raise Interrupted(signum, t, None)
         try:
             bad = self._advance(t, self.step)
             if bad is not None:
@@ -745,7 +745,8 @@ def simulate(system: System, stop_time: float, step: float = 1e-3,
     """
     columns = options.get("outputs") or system.output_columns()
     check_run(f"{system.name}", start_time, stop_time, step, output_interval,
-              1 + len(columns), max_retries, limits, interval_hint="output_interval")
+              1 + len(columns), max_retries, limits, interval_hint="output_interval",
+              retries_name="max_retries")
     with Cosimulation(system, step, mode, start_time, **options) as co:
         return co.run(stop_time, output_interval, progress, max_retries=max_retries, stop=stop,
                       limits=limits)

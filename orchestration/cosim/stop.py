@@ -34,11 +34,14 @@ class StopRequest:
         self._own = value
         self.flag.value = value
 
-    def acted(self) -> None:
-        """The run stopped on this request: if a signal made it, later signals are only
-        recorded (the partial results and the cleanup are not cut short)."""
+    def acted(self) -> int:
+        """The run stops on this request: its signal (returned), after which, if a signal made
+        the request, later signals are only recorded (the partial results and the cleanup are
+        not cut short)."""
+        signum = self.signum
         if not self._own:
             process.acted()
+        return signum
 
 
 @contextmanager

@@ -72,7 +72,8 @@ LIMITS: dict[str, Limit] = {limit.name: limit for limit in (
     Limit("samples", 1_000_000, "samples", "the samples of a campaign",
           "the design is drawn at once by the client (8 bytes per sample and factor)"),
     Limit("workers", _cores(), "processes",
-          "worker processes of `campaign` and `reproduce`: more are capped, with a message",
+          "worker processes of `campaign` and `reproduce`, one per core of this machine; "
+          "more are capped with a message",
           "more processes than cores only compete for them, each with its own FMUs"),
 )}
 """Every documented limit by name (docs/fmus.md lists them)."""
@@ -135,8 +136,8 @@ class Limits:
             raise LimitError(f"{source} {requested}: expected 0 (serial) or more")
         cap = int(self.values["workers"])
         if requested > cap:
-            warn(f"{source} {requested}: capped at {cap} ({LIMITS['workers'].bounds}; "
-                 f"{self.raise_hint('workers')} raises the cap)")
+            warn(f"{source} {requested}: capped at {cap} worker processes (the limit "
+                 f"`workers`, one per core; {self.raise_hint('workers')} raises it)")
             return cap
         return requested
 
@@ -146,12 +147,13 @@ DEFAULT_LIMITS = Limits()
 
 def check_run(source: str, start: float, stop: float, step: float,
               output_interval: float | None, columns: int, max_retries: int = 0,
-              limits: Limits | None = None, *, interval_hint: str = "--output-interval") \
-        -> tuple[int, int, int]:
+              limits: Limits | None = None, *, interval_hint: str = "--output-interval",
+              retries_name: str = "--max-retries") -> tuple[int, int, int]:
     """``(n_steps, every, rows)`` of a run (:func:`~.grid.time_grid`), refused (GridError,
     LimitError) if the grid is impossible or the run passes a limit: its step count, its
     record (``rows x columns x 8`` bytes), its retry depth. ``source`` names where the
-    settings came from; ``interval_hint`` the option that records less often (or "")."""
+    settings came from; ``interval_hint`` the option that records less often (or ""),
+    ``retries_name`` the one that sets the retries."""
     limits = limits or DEFAULT_LIMITS
     n, every, rows = time_grid(start, stop, step, output_interval)
     limits.check("steps", n, f"{source}: {stop - start:g} s at a step of {step:g} s")
@@ -159,8 +161,8 @@ def check_run(source: str, start: float, stop: float, step: float,
     check_record_size(rows, columns, int(limits["record-mib"] * 2**20),
                       hint=f"{how}, run a shorter time, or {limits.raise_hint('record-mib')}")
     if max_retries < 0:
-        raise LimitError(f"{source}: the retry count {max_retries} is negative")
-    limits.check("retries", max_retries, f"{source}: --max-retries {max_retries}")
+        raise LimitError(f"{retries_name} {max_retries}: the retry count is negative")
+    limits.check("retries", max_retries, f"{retries_name} {max_retries}")
     return n, every, rows
 
 
