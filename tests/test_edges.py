@@ -87,7 +87,7 @@ def _simulate_with_signals(tmp_path, delay: float, signums, gap: float, stop=2.0
                                       "--output-file", out), cwd=tmp_path, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     t_on = wait_caught(proc)
-    while time.perf_counter() - t_on < delay:
+    while time.perf_counter() - t_on < delay and proc.poll() is None:
         time.sleep(0.001)
     late = proc.poll() is not None
     for s in signums:
