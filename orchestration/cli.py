@@ -397,11 +397,26 @@ def _warnings_to_stderr() -> None:
 
 def _run(argv) -> int:
     """Parse ``argv`` and run the subcommand inside the one error boundary; the exit status
-    before any signal is accounted for."""
+    before any signal is accounted for. The process's handler raises KeyboardInterrupt at
+    most once, from :func:`quadtrack.process.arm` on: here, or inside one of the boundary's
+    own handlers (while it prints an error), hence the second level."""
     traceback = "--traceback" in (sys.argv[1:] if argv is None else argv)
     try:
+        # imported before arming (a signal is only recorded meanwhile): the boundary's except
+        # clauses name these classes, which an interrupted import would leave unbound
         from quadtrack.contract.errors import QuadtrackError, RunError, UsageError
 
+        process.arm()  # from here a signal may raise: inside the boundary
+        return _boundary(argv, traceback, QuadtrackError, RunError, UsageError)
+    except KeyboardInterrupt:
+        if traceback:
+            raise
+        _say(f"interrupted ({process.signal_name(process.received() or 2)})")
+        return process.exit_status(process.received() or 2)
+
+
+def _boundary(argv, traceback: bool, QuadtrackError, RunError, UsageError) -> int:
+    try:
         ap = parser()
         args = ap.parse_args(argv)
         if args.command == "simulate":  # `--parameters heavy pcstsm`: give the system back
@@ -416,11 +431,6 @@ def _run(argv) -> int:
             return exc.code or 0
         _say(str(exc.code))
         return EXIT_FAILED
-    except KeyboardInterrupt:
-        if traceback:
-            raise
-        _say(f"interrupted ({process.signal_name(process.received() or 2)})")
-        return process.exit_status(process.received() or 2)
     except BrokenPipeError:  # the reader of stdout went away: the shell's status for SIGPIPE
         _quiet_streams()
         return EXIT_BROKEN_PIPE
@@ -450,7 +460,7 @@ def main(argv=None) -> int:
     The signal handlers of :mod:`quadtrack.process` are on for the whole call: put on here
     if :func:`entry` has not done it, and then taken off at the end (a caller in a longer-lived
     process, such as a test, keeps its own handlers)."""
-    own = process.install()
+    own = process.install(raising=False)  # armed inside the boundary (_run)
     try:
         status = _run(argv)
         signum = process.received()
@@ -470,7 +480,7 @@ def entry(argv=None) -> None:
     that the exit handlers removing the FMUs' extraction folders run to their end; the
     process then ends with main's status, or 128 + a signal that came at any time
     (:func:`quadtrack.process.guard_exit`)."""
-    process.install()
+    process.install(raising=False)  # record only until main's boundary arms it
     process.guard_exit()
     status = EXIT_FAILED
     try:

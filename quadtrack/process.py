@@ -2,7 +2,9 @@
 process's end, and the exit status they give (128 + the signal: 130, 143, 129).
 
 :func:`install` (the first thing the ``quadtrack`` entry point does) puts one handler on the
-three signals, and it is never taken off. The handler records the first signal, then:
+three signals, and it is never taken off. It only records until :func:`arm` (the first thing
+inside the CLI's error boundary, so that no KeyboardInterrupt can fall outside it; a signal
+recorded before is raised there). The handler records the first signal, then:
 
 * outside every *held* section, it raises KeyboardInterrupt, once per process, so that a
   long import, a build or a report stops at once and unwinds (``finally`` blocks run);
@@ -155,6 +157,14 @@ def acted() -> None:
         _state.acted = True
 
 
+def arm() -> None:
+    """From now on a signal outside a held section raises KeyboardInterrupt (once); one
+    recorded before (while only recording) raises here. The CLI arms inside its error
+    boundary, so that no KeyboardInterrupt can fall outside it."""
+    _state.raising = True
+    check()
+
+
 def check() -> None:
     """At a point where unwinding is safe: KeyboardInterrupt if a signal is pending."""
     if pending():
@@ -233,12 +243,12 @@ def _last_exit_handler() -> None:
     import os
     import sys
 
-    for s in (_state.previous or {}):
-        try:
-            signal.signal(s, signal.SIG_IGN)
-        except (OSError, ValueError):
-            pass
-    if _state.status is None or _state.early_mp:
+    if _state.status is None or _state.early_mp:  # the interpreter's teardown follows: the
+        for s in (_state.previous or {}):         # signals ignored, or Python's finalization
+            try:                                  # would put back their default action
+                signal.signal(s, signal.SIG_IGN)
+            except (OSError, ValueError):
+                pass
         return
     for stream in (sys.stdout, sys.stderr):
         try:
@@ -251,6 +261,7 @@ def _last_exit_handler() -> None:
         ctypes.CDLL(None).fflush(None)
     except (OSError, AttributeError):
         pass
+    # the handler stays on to the last instruction: a signal until here is in the status
     os._exit(exit_status(_state.first) if _state.first else _state.status)
 
 
@@ -282,7 +293,7 @@ def blocked():
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
-__all__ = ["SIGNALS", "acted", "blocked", "check", "exit_status", "exiting", "guard_exit",
+__all__ = ["SIGNALS", "acted", "arm", "blocked", "check", "exit_status", "exiting", "guard_exit",
            "held", "hold",
            "hold_acquire", "hold_release", "install", "installed", "pending", "received",
            "reset", "signal_name", "uninstall", "worker"]

@@ -89,13 +89,31 @@ def _simulate_with_signals(tmp_path, delay: float, signums, gap: float, stop=2.0
     t_on = wait_caught(proc)
     while time.perf_counter() - t_on < delay and proc.poll() is None:
         time.sleep(0.001)
-    late = proc.poll() is not None
-    for s in signums:
-        if proc.poll() is None:
-            proc.send_signal(s)
-        time.sleep(gap)
+    late = True
+    if signums and proc.poll() is None:
+        # stopped, it cannot end between "is it alive" and the first signal: that signal
+        # arrives while it lives (delivered when it goes on)
+        proc.send_signal(signal.SIGSTOP)
+        while (state := _state(proc.pid)) not in ("T", "Z", None):
+            time.sleep(0.0005)
+        late = state != "T"
+        if not late:
+            proc.send_signal(signums[0])
+        proc.send_signal(signal.SIGCONT)
+        for s in signums[1:]:
+            time.sleep(gap)
+            if proc.poll() is None:
+                proc.send_signal(s)
     _, stderr = proc.communicate(timeout=300)
     return proc.returncode, stderr, out, sorted(tmp.iterdir()), late
+
+
+def _state(pid: int) -> str | None:
+    """The process's state letter (R, S, T: stopped, Z: ended), None once it is reaped."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()[0]
+    except OSError:
+        return None
 
 
 def test_signals_at_any_moment_of_a_simulate_run(tmp_path, systems):
@@ -112,7 +130,7 @@ def test_signals_at_any_moment_of_a_simulate_run(tmp_path, systems):
     whole = time.perf_counter() - t0
     rng = random.Random(19)
     trials = [(rng.uniform(0, whole), [rng.choice(SIGNALS) for _ in range(rng.randint(1, 4))],
-               rng.choice([0.0, 0.001, 0.02])) for _ in range(12)]
+               rng.choice([0.0, 0.001, 0.02])) for _ in range(24)]
     trials += [(0.0, [signal.SIGTERM], 0.0), (0.0, [signal.SIGINT] * 3, 0.0)]
     for delay, signums, gap in trials:
         status, stderr, out, left, late = _simulate_with_signals(tmp_path, delay, signums, gap)
@@ -151,14 +169,18 @@ def test_a_signal_outside_the_run_ends_with_its_status(tmp_path, signum):
         assert sorted(tmp.iterdir()) == []
 
 
-def _pool_with_signals(tmp_path, args, delay, signums, group: bool):
-    """``quadtrack ARGS`` in its own session; ``signums`` at ``delay`` s, to its process group
-    (a terminal's Ctrl-C) or to it alone (kill); (status, stderr, its descendants still
-    alive after it ended)."""
+def _pool_with_signals(tmp_path, args, ready, signums, group: bool):
+    """``quadtrack ARGS`` in its own session; ``signums`` once ``ready()`` (polled), to its
+    process group (a terminal's Ctrl-C) or to it alone (kill); (status, stderr, its
+    descendants still alive after it ended, its descendants when signalled)."""
     env, tmp = own_tmp(tmp_path)
     proc = subprocess.Popen(quadtrack(*args), cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
-    time.sleep(delay)
+    t0 = time.time()
+    while not ready():
+        assert proc.poll() is None, proc.communicate()
+        assert time.time() - t0 < 300
+        time.sleep(0.05)
     kids = _descendants(proc.pid)
     for s in signums:
         if group:
@@ -207,9 +229,14 @@ def test_reproduce_stops_with_its_workers(tmp_path, group):
     (130 / 143), the workers end too (none left), and nothing is left in TMPDIR (each worker
     removed its extraction folders)."""
     signum = signal.SIGINT if group else signal.SIGTERM
+    _, tmp = own_tmp(tmp_path)
+
+    def running():  # the workers have extracted their FMUs: their runs are going
+        return len(list(tmp.glob("quadtrack_fmu_*"))) >= 10
+
     status, stderr, alive, kids = _pool_with_signals(
-        tmp_path, ["reproduce", "--stop-time", 5, "--no-linearize", "--no-sensed", "--workers",
-                   2, "--limit", "workers=2", "--out", tmp_path / "rep"], 6.0, [signum] * 2,
+        tmp_path, ["reproduce", "--stop-time", 20, "--no-linearize", "--no-sensed", "--workers",
+                   2, "--limit", "workers=2", "--out", tmp_path / "rep"], running, [signum] * 2,
         group)
     own_end(status, stderr)
     assert status == 128 + signum, stderr
@@ -247,25 +274,27 @@ def test_a_campaign_stopped_by_a_signal_resumes_without_a_failed_run(tmp_path, f
     is not a failure), and the same command then finishes every run, each once."""
     from quadtrack.orchestration.campaigns import store
 
-    spec = _spec(tmp_path, fmu_dir)
+    spec = _spec(tmp_path, fmu_dir, samples=40)
     out = tmp_path / "out"
     args = ["campaign", spec, "--out", out, "--workers", workers, "--limit", "workers=2"]
-    status, stderr, alive, _ = _pool_with_signals(tmp_path, args, 10.0 if workers else 6.0,
-                                                  [signal.SIGTERM], False)
+
+    def storing():  # the first runs are stored: the campaign is under way
+        return any((out / "runs.parquet").glob("part-*.parquet"))
+
+    status, stderr, alive, _ = _pool_with_signals(tmp_path, args, storing, [signal.SIGTERM],
+                                                  False)
     own_end(status, stderr)
     assert status == 143 and alive == [], stderr
     assert "the same command resumes" in stderr
-    try:
-        stored = store.read_runs(out)
-    except FileNotFoundError:  # stopped before the first run was stored
-        stored = None
-    if stored is not None:
-        assert set(stored["status"].to_pylist()) <= {"ok"}
+    stored = store.read_runs(out)
+    assert set(stored["status"].to_pylist()) <= {"ok"}
+    assert stored is not None and 0 < len(stored) < 40
     p = run(tmp_path, *args)
     assert p.returncode == 0, p.stderr
+    assert f"{len(stored)} already stored" in p.stdout
     runs = store.read_runs(out)
-    assert runs["status"].to_pylist() == ["ok"] * 6
-    assert sorted(runs["sample"].to_pylist()) == list(range(6))
+    assert runs["status"].to_pylist() == ["ok"] * 40
+    assert sorted(runs["sample"].to_pylist()) == list(range(40))
 
 
 # -- output targets that are not regular files ------------------------------------------------
@@ -556,7 +585,10 @@ def test_a_corrupt_part_is_named_then_set_aside_and_redone(tmp_path, fmu_dir, da
     assert (out / "set-aside" / store.RUNS / part.name).is_file()
     again = store.read_runs(out)
     assert again["sample"].to_pylist() == good["sample"].to_pylist()
-    assert again["settle_time_s"].to_pylist() == good["settle_time_s"].to_pylist()
+    for name in good.column_names:  # the runs done again are the same runs, bit for bit
+        if name not in ("system", "status", "error", "wall_s"):
+            assert np.array_equal(np.array(again[name].to_pylist(), float),
+                                  np.array(good[name].to_pylist(), float), equal_nan=True), name
     assert run(tmp_path, "campaign-report", out).returncode == 0
 
 

@@ -449,8 +449,8 @@ class Cosimulation:
                 if i % plan.every:  # the row at t, where the run stops, was not recorded yet
                     kr.add_row(t, Yn if rec is None else Yn[rec])
                     at.r = kr.r
-                plan.stop.acted()
-                raise Interrupted(plan.stop.signum, t, self._partial(at.rows[:at.r]))
+                signum = plan.stop.acted()  # read before: once acted on, it reads 0
+                raise Interrupted(signum, t, self._partial(at.rows[:at.r]))
             status = kr.status  # kernel.STATUS: the call at the cursor did not answer OK
             if phase == kernel.STEP:
                 inst = self._steps[j].inst
@@ -465,9 +465,9 @@ class Cosimulation:
                         if i % plan.every:
                             kr.add_row(t, y_t if rec is None else y_t[rec])
                             at.r = kr.r
-                        plan.stop.acted()
-                        raise Interrupted(plan.stop.signum, t,
-                                          self._partial(at.rows[:at.r])) from None
+                        signum = plan.stop.acted()
+                        raise Interrupted(signum, t, self._partial(at.rows[:at.r])) \
+                            from None
                 else:
                     inst.fail(f"{inst.raw_names[2]}({t:.9g}, {h:g})", status, t)
                 self.k = k + 1
