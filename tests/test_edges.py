@@ -651,3 +651,56 @@ def test_a_scheduler_address_is_checked_and_given_up_on(tmp_path, fmu_dir):
         assert time.perf_counter() - t0 < 60
     finally:
         srv.close()
+
+
+# -- edges found by probing (not in the issue) ---------------------------------------------------
+@pytest.mark.parametrize("args, message", [
+    (["--start-time", -1e308, "--stop-time", 1e308], "the run of inf s at a step of 0.001 s has "
+                                                     "more steps than can be counted"),
+    (["--step", 5e-324, "--stop-time", 1], "has more steps than can be counted"),
+    (["--start-time", -1e20, "--stop-time", 1, "--output-interval", 1e19],
+     "1e+23 steps, more than the limit"),
+], ids=["an infinite span", "a denormal step", "a run of 1e20 s"])
+def test_a_grid_past_what_can_be_counted_is_refused(tmp_path, args, message):
+    """An OverflowError traceback before (round() of an infinite step count)."""
+    p = run(tmp_path, "simulate", "pcstsm", *args, "--output-file", tmp_path / "r.csv")
+    assert p.returncode == 2 and p.stderr.startswith("error: ") and message in p.stderr, \
+        p.stderr
+
+
+def test_a_file_name_too_long_is_refused_before_the_run(tmp_path):
+    """The run used to go, then neither the file nor its rescue copy (named after it) could
+    be written: the results were lost."""
+    out = tmp_path / ("a" * 250 + ".csv")
+    p = run(tmp_path, "simulate", "pcstsm", "--stop-time", 0.1, "--output-file", out)
+    assert p.returncode == 2 and p.stdout == ""
+    assert "the file name is 254 bytes long, more than" in p.stderr
+
+
+def test_an_fmu_folder_that_refuses_files_is_named_before_the_build(tmp_path):
+    """QUADTRACK_HOME unwritable: the build's own traceback was the message."""
+    env, tmp = own_tmp(tmp_path)
+    p = subprocess.run(quadtrack("simulate", "pcstsm", "--stop-time", 0.1, "--output-file",
+                                 tmp_path / "r.csv"), cwd=tmp_path, capture_output=True,
+                       text=True, timeout=600, env=dict(env, QUADTRACK_HOME="/sys/x"))
+    own_end(p.returncode, p.stderr)
+    assert p.returncode == 2
+    assert p.stderr == ("error: the FMU folder /sys/x/fmus: cannot create a file in /sys "
+                        "(Permission denied); QUADTRACK_HOME chooses another\n")
+
+
+def test_docs_list_every_limit_with_its_default():
+    """docs/fmus.md's table of limits is the code's LIMITS: every name, every default."""
+    from quadtrack.orchestration.cosim import LIMITS
+
+    text = (ROOT / "docs" / "fmus.md").read_text()
+    table = text[text.index("## Limits"):]
+    table = table[:table.index("\n## ")]
+    rows = {r.split("|")[1].strip().strip("`"): r.split("|")[2].strip()
+            for r in table.splitlines() if r.startswith("| `")}
+    assert set(rows) == set(LIMITS)
+    for name, limit in LIMITS.items():
+        if name == "workers":
+            assert rows[name] == "the cores"
+        else:
+            assert float(rows[name].split()[0]) == limit.default, name

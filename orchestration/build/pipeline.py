@@ -14,13 +14,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-from quadtrack.contract.errors import RunError
+from quadtrack.contract.errors import RunError, UsageError
 from quadtrack.fmus.blocks import entries
 from quadtrack.fmus.build import FMI_VERSIONS, fmu_filename
 from quadtrack.paths import BUILD_DIR, ROOT, SOURCE_DIRS
 
 from ..catalog import system_file, system_path
-from ..cosim import System, kernel
+from ..cosim import System, folder_problem, kernel
 from .container import NAME as CONTAINER
 from .container import NAME3 as CONTAINER3
 from .container import build_container
@@ -66,8 +66,12 @@ def kernel_stale(dest: Path = BUILD_DIR) -> bool:
 def build(dest: Path = BUILD_DIR, quiet: bool = False) -> list[Path]:
     """Build every FMU into ``dest``: the block FMUs, the native C twins, their assembled FMU
     and the stepping kernel (where gcc is found), then the assembled FMU. Returns the paths of
-    the assembled FMUs and the kernel; BuildError with the build's output if a step fails."""
+    the assembled FMUs and the kernel; BuildError with the build's output if a step fails,
+    UsageError (before anything is built) if ``dest`` cannot take files."""
     dest = Path(dest)
+    problem = folder_problem(dest, "the FMU folder")
+    if problem:
+        raise UsageError(f"{problem}; QUADTRACK_HOME chooses another")
     built = []
     proc = subprocess.run([sys.executable, "-m", "quadtrack.fmus.build", "-d", str(dest)],
                           cwd=ROOT, capture_output=quiet, text=True)

@@ -57,7 +57,7 @@ def write_results(res, path: Path) -> tuple[Path | None, str | None]:
 def _rescue_file(path: Path) -> Path:
     """A new file in the temp dir for results that could not go to ``path`` (held: a signal
     cannot fall between its creation and its use)."""
-    fd, rescue = tempfile.mkstemp(prefix=f"quadtrack-{path.stem}-", suffix=".csv")
+    fd, rescue = tempfile.mkstemp(prefix=f"quadtrack-{path.stem[:64]}-", suffix=".csv")
     os.close(fd)
     return Path(rescue)
 

@@ -36,6 +36,9 @@ def time_grid(start: float, stop: float, step: float,
         raise GridError(f"the step must be a positive number of seconds, got {step!r}")
     span = stop - start
     ratio = span / step
+    if not math.isfinite(ratio):  # -1e308 to 1e308, or a step of 5e-324: no count of steps
+        raise GridError(f"the run of {span:g} s at a step of {step:g} s has more steps than "
+                        "can be counted; choose a shorter run or a longer step")
     n = round(ratio)
     if n < 1:
         raise GridError(f"the step {step:g} s is longer than the run ({span:g} s from "

@@ -98,10 +98,21 @@ def file_problem(path, option: str = "--output-file", inputs=()) -> str | None:
     if not folder.is_dir():
         what = "is not a folder" if folder.exists() else "does not exist"
         return f"{option} {path}: {folder} {what}"
+    longest = _name_max(folder) - 14  # the temporary is ".<name>.XXXXXXXX.tmp"
+    if len(os.fsencode(target.name)) > longest:
+        return (f"{option} {path}: the file name is {len(os.fsencode(target.name))} bytes "
+                f"long, more than {folder} takes ({longest} with the temporary file's suffix)")
     why = _probe(folder)
     if why:
         return f"{option} {path}: cannot create a file in {folder} ({why})"
     return None
+
+
+def _name_max(folder: Path) -> int:
+    try:
+        return os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        return 255
 
 
 def folder_problem(path, option: str = "--out") -> str | None:
