@@ -24,14 +24,13 @@ import importlib.util
 import inspect
 import marshal
 import shutil
-import subprocess
 import sys
-import tempfile
 import textwrap
 import time
 import zipfile
 from pathlib import Path
 
+from quadtrack import process
 from quadtrack.paths import BUILD_DIR, ROOT
 
 from . import blocks
@@ -292,7 +291,7 @@ def compile_shim(out: Path, cc: str | None = None, fmi: int = 2) -> Path | None:
     cmd = [cc, "-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra",
            "-pedantic", f"-I{fmi_headers()}", *defines, "-o", str(out), str(SHIM_SOURCES[fmi]),
            "-shared", "-Wl,-z,defs", "-Wl,-z,nodelete", "-ldl"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = process.run_child(cmd, capture_output=True, text=True)
     if proc.returncode != 0 or proc.stderr.strip():
         raise RuntimeError(f"compiling the pythonfmu front failed:\n$ {' '.join(cmd)}\n"
                            f"{proc.stdout}{proc.stderr}")
@@ -349,7 +348,7 @@ def build_one(spec: Entry, outdir: Path, shim: Path | None = None, fmi: int = 2,
     block = spec.block
     outdir.mkdir(parents=True, exist_ok=True)
     dest = outdir / fmu_filename(spec.name, fmi)
-    with tempfile.TemporaryDirectory(prefix="quadtrack_fmu_") as t:
+    with process.temporary_directory(prefix="quadtrack_fmu_") as t:
         tmp = Path(t)
         script, code, _ = stage(spec, tmp, fmi)
         options = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True}
@@ -396,7 +395,7 @@ def main(argv=None) -> int:
         ap.error(f"unknown FMU(s) {', '.join(unknown)}; known: {', '.join(blocks.registered())}")
     specs = [blocks.entry(n) for n in args.names] if args.names else list(blocks.entries())
     t0 = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="quadtrack_shim_") as t:
+    with process.temporary_directory(prefix="quadtrack_shim_") as t:
         shims = {v: compile_shim(Path(t) / f"front{v}.so", fmi=v) for v in versions}
         if None in shims.values():
             print("warning: no C compiler: the Python FMUs are built without their FMI front "
@@ -414,4 +413,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(process.main_guarded(main))

@@ -293,7 +293,65 @@ def blocked():
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
+def run_child(cmd, *, grace: float = 30.0, **kwargs):
+    """:func:`subprocess.run` (``capture_output``, ``text``, ``cwd``, ``env``, ``input``), except
+    when this process stops while the child runs (a signal's KeyboardInterrupt): the child
+    then gets SIGTERM, not SIGKILL, and is waited for (SIGKILL after ``grace`` s), so that it
+    removes its own temporary files (a compiler's, a build's folder) before this process
+    goes on unwinding."""
+    import subprocess
+
+    capture = kwargs.pop("capture_output", False)
+    data = kwargs.pop("input", None)
+    if capture:
+        kwargs.setdefault("stdout", subprocess.PIPE)
+        kwargs.setdefault("stderr", subprocess.PIPE)
+    if data is not None:
+        kwargs.setdefault("stdin", subprocess.PIPE)
+    with subprocess.Popen(cmd, **kwargs) as child:
+        try:
+            out, err = child.communicate(data)
+        except BaseException:
+            with hold():
+                child.terminate()
+                try:
+                    child.communicate(timeout=grace)
+                except subprocess.TimeoutExpired:
+                    child.kill()
+                    child.communicate()
+            raise
+    return subprocess.CompletedProcess(cmd, child.returncode, out, err)
+
+
+def temporary_directory(**kwargs):
+    """:class:`tempfile.TemporaryDirectory` made in a held section: a signal cannot fall
+    between the folder's creation and the registration of its removal."""
+    import tempfile
+
+    with hold():
+        return tempfile.TemporaryDirectory(**kwargs)
+
+
+def main_guarded(main, argv=None) -> int:
+    """``main(argv)`` as a command of its own (a ``python -m`` tool of the build): the
+    handlers on (:func:`install`, :func:`guard_exit`), armed, and a signal ending it with 128
+    + the signal after its ``finally`` blocks and ``with`` statements (its temporary folders)
+    have run."""
+    install(raising=False)
+    guard_exit()
+    status = 1
+    try:
+        try:
+            arm()
+            status = main(argv)
+        except KeyboardInterrupt:
+            status = exit_status(received() or signal.SIGINT)
+    finally:
+        exiting(status)
+    return status
+
+
 __all__ = ["SIGNALS", "acted", "arm", "blocked", "check", "exit_status", "exiting", "guard_exit",
-           "held", "hold",
+           "held", "hold", "main_guarded", "run_child", "temporary_directory",
            "hold_acquire", "hold_release", "install", "installed", "pending", "received",
            "reset", "signal_name", "uninstall", "worker"]

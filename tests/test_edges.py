@@ -704,3 +704,38 @@ def test_docs_list_every_limit_with_its_default():
             assert rows[name] == "the cores"
         else:
             assert float(rows[name].split()[0]) == limit.default, name
+
+
+@pytest.mark.parametrize("args", [
+    ["demo", "--stop-time", 20],
+    ["linearize", "--quick", "--no-fmu", "--out", "OUT"],
+    ["reproduce", "--route", "inprocess", "--no-linearize", "--no-sensed", "--workers", 0,
+     "--out", "OUT"],
+    ["build", "--dest", "OUT"],
+], ids=["demo", "linearize", "reproduce in process", "build"])
+@pytest.mark.parametrize("when", [0.0, 1.5], ids=["at once", "later"])
+def test_every_subcommand_ends_by_its_own_hand_on_a_signal(tmp_path, args, when):
+    """SIGTERM then SIGINT into other subcommands, as soon as their handlers are on or a
+    moment later: 143 by their own hand (or 0 if they were done), no traceback, nothing left
+    in TMPDIR, no process of theirs left behind (build's compiler subprocesses included)."""
+    env, tmp = own_tmp(tmp_path)
+    args = [tmp_path / "out" if a == "OUT" else a for a in args]
+    proc = subprocess.Popen(quadtrack(*args), cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    wait_caught(proc)
+    time.sleep(when)
+    kids = _descendants(proc.pid)
+    proc.send_signal(signal.SIGTERM)
+    time.sleep(0.01)
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        _, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    own_end(proc.returncode, stderr)
+    assert proc.returncode in (143, 0), stderr
+    time.sleep(1.0)
+    assert [k for k in kids if _alive(k)] == []
+    assert sorted(tmp.iterdir()) == []

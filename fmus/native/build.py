@@ -33,15 +33,14 @@ import hashlib
 import importlib
 import math
 import shutil
-import subprocess
 import sys
-import tempfile
 import uuid
 import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from quadtrack import process
 from quadtrack.fmus.blocks import entry
 from quadtrack.fmus.model_description import rewrite_model_description
 from quadtrack.paths import BUILD_DIR, ROOT
@@ -485,7 +484,7 @@ def compile_library(src_dir: Path, out: Path, twin: Twin = PLANT, cc: str = "gcc
     ``out``."""
     cmd = [cc, *CFLAGS, f"-I{src_dir}", f"-I{fmi_headers()}", "-o", str(out),
            *(str(src_dir / f.name) for f in twin.sources if f.suffix == ".c"), *LDFLAGS]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    proc = process.run_child(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"compiling {twin.model_identifier} failed:\n$ {' '.join(cmd)}\n"
                            f"{proc.stdout}{proc.stderr}")
@@ -514,7 +513,7 @@ def build(dest: Path = BUILD_DIR, cc: str = "gcc", twin: Twin = PLANT) -> Path:
     ident = twin.model_identifier
     lib_name = f"{ident}.so"
     fmu = dest / f"{ident}.fmu"
-    with tempfile.TemporaryDirectory(prefix="quadtrack_native_") as t:
+    with process.temporary_directory(prefix="quadtrack_native_") as t:
         tmp = Path(t)
         files = write_sources(twin, tmp, guid)
         compile_library(tmp, tmp / lib_name, twin, cc)
@@ -542,20 +541,20 @@ def build_floor(out: Path, cc: str = "gcc") -> Path:
     """The benchmark's floor (fmus/native/floor.c): one C program linking every twin's model
     file directly, compiled with the FMUs' flags. Returns ``out``."""
     out = Path(out)
-    with tempfile.TemporaryDirectory(prefix="quadtrack_floor_") as t:
+    with process.temporary_directory(prefix="quadtrack_floor_") as t:
         objects = []
         for twin in TWINS:
             d = Path(t) / twin.prefix
             write_sources(twin, d, PLACEHOLDER)
             obj = d / f"{twin.prefix}.o"
             cmd = [cc, *CFLAGS, f"-I{d}", "-c", "-o", str(obj), str(d / twin.source)]
-            proc = subprocess.run(cmd, capture_output=True, text=True)
+            proc = process.run_child(cmd, capture_output=True, text=True)
             if proc.returncode != 0 or proc.stderr.strip():
                 raise RuntimeError(f"compiling {twin.source} for the floor failed:\n"
                                    f"$ {' '.join(cmd)}\n{proc.stdout}{proc.stderr}")
             objects.append(str(obj))
         cmd = [cc, *CFLAGS, f"-I{HERE}", "-o", str(out), str(HERE / "floor.c"), *objects, "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = process.run_child(cmd, capture_output=True, text=True)
         if proc.returncode != 0 or proc.stderr.strip():
             raise RuntimeError(f"compiling the floor failed:\n$ {' '.join(cmd)}\n"
                                f"{proc.stdout}{proc.stderr}")
@@ -580,4 +579,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(process.main_guarded(main))

@@ -10,10 +10,10 @@ missing or older than the code it is made from.
 from __future__ import annotations
 
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
+from quadtrack import process
 from quadtrack.contract.errors import RunError, UsageError
 from quadtrack.fmus.blocks import entries
 from quadtrack.fmus.build import FMI_VERSIONS, fmu_filename
@@ -73,13 +73,13 @@ def build(dest: Path = BUILD_DIR, quiet: bool = False) -> list[Path]:
     if problem:
         raise UsageError(f"{problem}; QUADTRACK_HOME chooses another")
     built = []
-    proc = subprocess.run([sys.executable, "-m", "quadtrack.fmus.build", "-d", str(dest)],
+    proc = process.run_child([sys.executable, "-m", "quadtrack.fmus.build", "-d", str(dest)],
                           cwd=ROOT, capture_output=quiet, text=True)
     if proc.returncode != 0:
         raise BuildError(f"the block FMU build failed (exit {proc.returncode})"
                          + (f":\n{proc.stdout}{proc.stderr}" if quiet else ""))
     if shutil.which("gcc"):
-        native = subprocess.run([sys.executable, "-m", "quadtrack.fmus.native.build", "-d",
+        native = process.run_child([sys.executable, "-m", "quadtrack.fmus.native.build", "-d",
                                  str(dest)], cwd=ROOT, capture_output=True, text=True)
         if native.returncode != 0:
             raise BuildError(f"the native twins' build failed (exit {native.returncode}):\n"

@@ -27,12 +27,12 @@ import ctypes
 import hashlib
 import os
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from quadtrack import process
 from quadtrack.contract.errors import RunError
 from quadtrack.paths import BUILD_DIR
 
@@ -82,7 +82,11 @@ def build(out: Path | None = None, cc: str | None = None) -> Path | None:
     part = out.with_name(out.name + ".part")
     cmd = [cc, *CFLAGS, f"-I{fmi_headers()}", f'-DQT_KERNEL_SOURCE="{source_digest()}"',
            "-o", str(part), str(SOURCE), "-shared", "-Wl,-z,defs"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    try:
+        proc = process.run_child(cmd, capture_output=True, text=True)
+    except BaseException:  # stopped (a signal): no half-written library left behind
+        part.unlink(missing_ok=True)
+        raise
     if proc.returncode != 0 or proc.stderr.strip():
         part.unlink(missing_ok=True)
         raise KernelError(f"compiling the stepping kernel failed:\n$ {' '.join(cmd)}\n"
@@ -340,4 +344,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(process.main_guarded(main))
