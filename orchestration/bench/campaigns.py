@@ -11,7 +11,7 @@
   runs) with the Python FMUs and with the native twins (``*-native-all.ssd``), each stepped
   by the master's kernel and by its Python loop, through the worker's reused Cosimulation in
   one process: seconds per run and runs/s per worker, and what a 100 000-sample paired study
-  costs on this machine.
+  costs on this machine; then the same study through the engine on 2 workers (kernel on).
 
 Figures, not assertions: the machine is shared, so compare the numbers of one run.
 """
@@ -127,15 +127,19 @@ PAIRED_SAMPLES = 100_000  # the study whose cost is printed
 
 
 def _paired_spec(folder: Path, n: int, native: bool):
-    """robustness.toml with ``n`` samples, its two systems as shipped or all native (the
-    same factors: they are read from the shipped spec, not written again here)."""
+    """robustness.toml as ``n`` Sobol' samples (``n`` parameter sets, where its Saltelli
+    design makes several per base point), its two systems as shipped or all native (the same
+    factors and requirements: they are read from the shipped spec, not written again here)."""
+    import re
+
     from quadtrack.orchestration.campaigns.spec import load_spec
     from quadtrack.orchestration.catalog import native_system_file
     from quadtrack.paths import SPECS_DIR
 
     text = (SPECS_DIR / "robustness.toml").read_text()
-    assert text.count("samples = 1000\n") == 1, "robustness.toml changed: update the bench"
-    text = text.replace("samples = 1000\n", f"samples = {n}\n")
+    text, found = re.subn(r"(?m)^samples = \d+.*$", f"samples = {n}", text)
+    text, methods = re.subn(r'(?m)^method = "\w+"', 'method = "sobol"', text)
+    assert found == methods == 1, "robustness.toml changed: update the bench"
     if native:
         for c in ("pcstsm", "smc2"):
             old = f'controller = "{c}"\ncase = "ground"\n'
@@ -149,42 +153,64 @@ def _paired_spec(folder: Path, n: int, native: bool):
 def paired(n: int = 12) -> list[dict]:
     """Seconds per run of each system of the paired study (:func:`_paired_spec`), per FMU
     set and stepper (kernel, Python loop), ``n`` samples each, in this process (one worker),
-    the first sample of each untimed (its instantiation)."""
+    each run made by both steppers one after the other (a slow phase of the machine hits
+    both), the first sample untimed (its instantiation)."""
     from quadtrack.orchestration.campaigns.engine import tasks
     from quadtrack.orchestration.campaigns.worker import drop_all, run_task
     from quadtrack.orchestration.cosim import kernel
 
     out = []
+    saved = os.environ.get(kernel.ENV)
     with tempfile.TemporaryDirectory() as d:
         for native in (False, True):
             spec = _paired_spec(Path(d), n + 1, native)
-            for stepper in ("kernel", "python"):
-                saved = os.environ.get(kernel.ENV)
-                if stepper == "python":
-                    os.environ[kernel.ENV] = "0"
-                try:
-                    walls: dict[str, list[float]] = {}
-                    for task in tasks(spec):
+            walls: dict[tuple[str, str], list[float]] = {}
+            try:
+                for task in tasks(spec):
+                    for stepper in ("kernel", "python"):
+                        if stepper == "python":
+                            os.environ[kernel.ENV] = "0"
+                        elif saved is None:
+                            os.environ.pop(kernel.ENV, None)
+                        else:
+                            os.environ[kernel.ENV] = saved
                         t0 = time.perf_counter()
                         row = run_task(task)
                         if row["status"] != "ok":
                             raise SystemExit(f"paired run failed: {row['error']}")
                         if task.sample > 0:
-                            walls.setdefault(task.system.name, []).append(
+                            walls.setdefault((stepper, task.system.name), []).append(
                                 time.perf_counter() - t0)
-                    drop_all()
-                finally:
-                    if saved is None:
-                        os.environ.pop(kernel.ENV, None)
-                    else:
-                        os.environ[kernel.ENV] = saved
-                per_run = {name: sum(w) / len(w) for name, w in walls.items()}
+                drop_all()
+            finally:
+                if saved is None:
+                    os.environ.pop(kernel.ENV, None)
+                else:
+                    os.environ[kernel.ENV] = saved
+            for stepper in ("kernel", "python"):
+                per_run = {name: sum(w) / len(w) for (st, name), w in walls.items()
+                           if st == stepper}
                 out.append({"fmus": "native" if native else "Python", "stepper": stepper,
                             "s_per_run": per_run, "load": os.getloadavg()[0]})
     return out
 
 
-def paired_lines(rows: list[dict], workers: int = 2) -> list[str]:
+def paired_engine(workers: int = 2, samples: dict | None = None) -> list[dict]:
+    """The paired study through the campaign engine (a LocalCluster of ``workers``, parquet
+    files and all), kernel on: steady runs/s of each FMU set (``samples`` per set)."""
+    samples = samples or {"Python": 20, "native": 300}
+    out = []
+    with tempfile.TemporaryDirectory() as d:
+        for native in (False, True):
+            fmus = "native" if native else "Python"
+            spec = _paired_spec(Path(d), samples[fmus], native)
+            e = engine(spec, workers, Path(d) / fmus)
+            out.append({"fmus": fmus, **e, "load": os.getloadavg()[0]})
+    return out
+
+
+def paired_lines(rows: list[dict], engine_rows: list[dict] = (), workers: int = 2) \
+        -> list[str]:
     """The paired study's table, and the cost of :data:`PAIRED_SAMPLES` samples."""
     lines = [f"paired study: robustness.toml's systems and factors, 8 s runs, one worker "
              f"(s/run, mean); the cost of {PAIRED_SAMPLES:,} samples x 2 systems:",
@@ -196,6 +222,12 @@ def paired_lines(rows: list[dict], workers: int = 2) -> list[str]:
         lines.append(f"  {r['fmus']:<8}{r['stepper']:<9}{a:>9.4f}{b:>9.4f}"
                      f"{2 / (a + b):>9.1f}{core_h:>9.2f}{core_h / workers:>14.2f}"
                      f"{r['load']:>7.1f}")
+    for e in engine_rows:
+        rate = e["steady_runs_per_s"]
+        lines.append(f"  through the engine, {e['workers']} workers, kernel, {e['fmus']} FMUs: "
+                     f"{e['runs']} runs, {rate:.1f} runs/s steady ({rate / e['workers']:.1f} "
+                     f"per worker): {PAIRED_SAMPLES:,} samples in "
+                     f"{2 * PAIRED_SAMPLES / rate / 3600:.2f} h (load {e['load']:.1f})")
     return lines
 
 
@@ -213,9 +245,9 @@ def main(argv=None) -> int:
     if args.memory_only:
         print(json.dumps(memory(args.memory_runs)))
         return 0
-    pair = paired(args.paired_samples)
+    pair, pair_engine = paired(args.paired_samples), paired_engine()
     if args.paired_only:
-        print("\n".join(paired_lines(pair)))
+        print("\n".join(paired_lines(pair, pair_engine)))
         return 0
     with tempfile.TemporaryDirectory() as d:
         folder = Path(d)
@@ -262,8 +294,8 @@ def main(argv=None) -> int:
     n = mem["runs"]
     print(f"  worker RSS after 100 runs: {mem['rss_100_mb']:.1f} MiB, after {n}: "
           f"{mem[f'rss_{n}_mb']:.1f} MiB ({n} runs of 0.5 s in {mem['wall_s']:.0f} s)")
-    print("\n".join(paired_lines(pair)))
-    fig["paired"] = pair
+    print("\n".join(paired_lines(pair, pair_engine)))
+    fig["paired"], fig["paired_engine"] = pair, pair_engine
     if args.json:
         args.json.write_text(json.dumps(fig, indent=2))
     return 0
