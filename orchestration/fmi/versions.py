@@ -45,6 +45,8 @@ class Fmi2:
     #: fmpy's methods for the FMU state: get, set, free, serialize, deserialize
     state_calls = ("getFMUstate", "setFMUstate", "freeFMUstate", "serializeFMUstate",
                    "deSerializeFMUstate")
+    #: the raw functions of get, set and free (the master's checkpoints call them directly)
+    raw_state_names = ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate")
 
     @staticmethod
     def instantiate(inst, logging_on: bool) -> None:
@@ -85,6 +87,7 @@ class Fmi3:
     counts_values = True
     state_calls = ("getFMUState", "setFMUState", "freeFMUState", "serializeFMUState",
                    "deserializeFMUState")
+    raw_state_names = ("fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState")
 
     @staticmethod
     def instantiate(inst, logging_on: bool) -> None:
