@@ -251,7 +251,7 @@ class FmuInstance:
     # -- FMU state ----------------------------------------------------------------------------
     # get, set and free go to the raw functions (logged when asked), not through fmpy's
     # methods: the master's checkpoints make them every CHECKPOINT_EVERY steps, and fmpy's
-    # wrappers cost more than the calls (a checkpoint of the five twins: 32 us, so 20 us)
+    # wrappers cost more than the calls (a checkpoint of the five twins: 32 us, now 14 us)
     def get_state(self, t: float = 0.0):
         """A new FMU state (fmi2GetFMUstate, ``t``: s, for messages); free it with
         :meth:`free_state`."""
