@@ -250,7 +250,9 @@ def _summary(args, system, res, where: Path, wall: float) -> None:
     lines[0] += f", {_STEPPERS.get(res.meta.get('stepper'), 'stepped')}"
     lines.append(f"wrote {where} ({len(res)} rows, {len(res.names)} columns)")
     print("\n".join(lines + tracking_lines(res)))
-    title = f"{system.name} ({Path(str(args.system)).name})"
+    given = Path(str(args.system)).name
+    title = system.name if given in (system.name, f"{system.name}.ssd") else \
+        f"{system.name} ({given})"
     if args.plot_file:
         from ..analysis.plots import write_signal_plots
 
