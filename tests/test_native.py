@@ -400,10 +400,12 @@ def test_integer_parameter_checked(plant):
     assert plant.set_int(d2_mode=2) == ERROR
     assert str(py.value) in plant.messages(ERROR)[0]
     assert plant.reset() == OK
-    assert plant.set(d2_mode=1.0) == OK  # an integral value through fmi2SetReal, as in Python
-    assert plant.set(d2_mode=1.5) == ERROR
-    assert plant.messages(ERROR)[-1].endswith("parameter d2_mode=1.5 must be an integer; the "
-                                              "value was not applied")
+    for value in (1.0, 1.5):  # through fmi2SetReal: the wrong type, whatever the value
+        assert plant.set(d2_mode=value) == ERROR
+        assert plant.messages(ERROR)[-1] == (
+            f"QuadrotorPlant '{plant.name}': fmi2SetReal: value reference "
+            f"{plant.vr['d2_mode']} is the Integer d2_mode, not a Real")
+        assert plant.reset() == OK
 
 
 def test_misuse_is_an_error(plant):

@@ -48,6 +48,8 @@ from quadtrack.plant.quadrotor import HALF_PI, QUADROTOR_PLANT
 HERE = Path(__file__).resolve().parent
 GLUE = HERE / "fmi2_glue.c"
 INTERFACE = HERE / "qt_model.h"
+#: the checks of a careless host's calls, shared with the Python FMUs' front (fmus/shim/)
+GUARD = HERE / "qt_guard.h"
 HEADER = "model_vars.h"
 
 
@@ -77,7 +79,7 @@ class Twin:
 
     @property
     def sources(self) -> list[Path]:
-        return [GLUE, HERE / self.source, INTERFACE, HERE / "lagrange.h"]
+        return [GLUE, HERE / self.source, INTERFACE, HERE / "lagrange.h", GUARD]
 
 
 TWINS = (
@@ -98,7 +100,10 @@ BLOCK = QUADROTOR_PLANT
 #: reason. -fvisibility=hidden: only the FMI functions (FMI2_Export) are exported.
 CFLAGS = ["-std=c99", "-O2", "-fPIC", "-ffp-contract=off", "-fno-fast-math",
           "-fvisibility=hidden", "-Wall", "-Wextra", "-pedantic"]
-LDFLAGS = ["-shared", "-Wl,-z,defs", "-lm"]
+#: -z nodelete: the library stays mapped when a host unloads it, so a call after
+#: fmi2FreeInstance (fmpy's FMU2Slave.freeInstance also unloads the library) finds the code and
+#: its handle registry (qt_guard.h) and is refused instead of jumping into unmapped memory.
+LDFLAGS = ["-shared", "-Wl,-z,defs", "-Wl,-z,nodelete", "-lm"]
 
 PLACEHOLDER = "@GUID@"
 KINDS = ("QT_PARAM_REAL", "QT_PARAM_INTEGER", "QT_CALCULATED", "QT_INPUT", "QT_OUTPUT",
@@ -167,6 +172,13 @@ def _bound_arrays(rows, end: str) -> tuple[str, str, str]:
     )
 
 
+def type_table(rows) -> str:
+    """QT_TYPE: the FMI type of each value reference, 'R' (Real) or 'I' (Integer), which
+    qt_guard.h checks every get and set against (here and in the Python FMUs' front)."""
+    return _array("char", "QT_TYPE", ("'I'" if r[2] == "QT_PARAM_INTEGER" else "'R'"
+                                      for r in rows))
+
+
 def _variable_tables(rows, rel, by_name) -> list[str]:
     """The per-variable C arrays (name, kind, start, bounds, choices) and the relations."""
     def choices(r):
@@ -175,6 +187,7 @@ def _variable_tables(rows, rel, by_name) -> list[str]:
     return [
         _array("char *const", "QT_NAME", (_c_string(r[1]) for r in rows)),
         _array("int", "QT_KIND", (r[2] for r in rows)),
+        type_table(rows),
         _array("int", "QT_TUNABLE", (_param(r, lambda p: str(int(p.tunable))) for r in rows)),
         _array("double", "QT_START", (_c_double(r[3]) for r in rows)),
         *(a for end in ("min", "max") for a in _bound_arrays(rows, end)),

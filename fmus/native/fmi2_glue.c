@@ -13,7 +13,11 @@
  *   - a NaN/inf input or a model failure: fmi2Error with the Python wording, the instance in
  *     Error; a step leaving the model's domain: fmi2Discard, the state kept;
  *   - FMU state get/set/serialize of the whole instance, a serialized state checked (header,
- *     size, every value) and refused with fmi2Error without changing anything.
+ *     size, every value) and refused with fmi2Error without changing anything;
+ *   - a careless host's call (a handle this library did not hand out or that was freed, an
+ *     unknown value reference or one of another type, a NULL array, a step that does not
+ *     start where the last one ended...) refused with the front's words (qt_guard.h), never
+ *     followed: the instances and states are handles of qt_guard.h's registry.
  * What the block is comes from model_vars.h (generated from its Block by
  * fmus/native/build.py); what it computes from the model file (qt_model.h).
  */
@@ -26,6 +30,7 @@
 #include "fmi2Functions.h"
 #include "model_vars.h"
 #include "qt_model.h"
+#include "qt_guard.h"
 
 #if QT_NX > QT_MAXNX
 #error "the model's state is larger than QT_MAXNX"
@@ -62,6 +67,7 @@ typedef struct {
 
 typedef struct {
     State s;
+    fmi2Component handle; /* what the host holds: this instance's slot in qt_guard.h */
     char *name;
     fmi2CallbackFunctions cb;
     int logging_on;
@@ -76,21 +82,28 @@ static const char TAG[8] = {'Q', 'T', 'T', 'W', 'I', 'N', 'S', '3'};
 
 #define repr qt_repr
 
+/* The message is a printf format for the importer: '%' escaped, so that a logger that
+ * formats it and one that prints it as it is (no varargs) both show the text. */
+static const char *escaped(const char *text, char *safe, size_t n)
+{
+    size_t i, j = 0;
+    for (i = 0; text[i] && j + 2 < n; i++) {
+        if (text[i] == '%') safe[j++] = '%';
+        safe[j++] = text[i];
+    }
+    safe[j] = '\0';
+    return safe;
+}
+
 static void emit(Instance *c, fmi2Status status, const char *text)
 {
     static const char *const CATEGORY[] = {"logAll", "logStatusWarning", "logStatusDiscard",
                                            "logStatusError", "logStatusFatal", "logAll"};
     char safe[2 * TEXT];
-    size_t i, j = 0;
     if (!c->cb.logger) return;
     if (status == fmi2OK && !c->logging_on) return;
-    /* the message is a printf format for the importer: escape '%' */
-    for (i = 0; text[i] && j + 2 < sizeof safe; i++) {
-        if (text[i] == '%') safe[j++] = '%';
-        safe[j++] = text[i];
-    }
-    safe[j] = '\0';
-    c->cb.logger(c->cb.componentEnvironment, c->name, status, CATEGORY[status], safe);
+    c->cb.logger(c->cb.componentEnvironment, c->name, status, CATEGORY[status],
+                 escaped(text, safe, sizeof safe));
 }
 
 /* runtime.py _error: log at fmi2Error, go to Error, keep the first error's line. */
@@ -151,6 +164,12 @@ static const char *hint(int phase, unsigned allowed)
     if (allowed == IN(INSTANTIATED))
         return "only allowed before fmi2EnterInitializationMode; fmi2Reset starts over";
     return "initialization is over; fmi2Reset starts over";
+}
+
+/* A careless host's call (qt_guard.h's text): refused like any call, the instance in Error. */
+static fmi2Status misuse(Instance *c, const char *why)
+{
+    return refuse(c, "%s", why);
 }
 
 static int allowed(Instance *c, const char *call, unsigned mask)
@@ -333,7 +352,7 @@ FMI2_Export const char *fmi2GetVersion(void) { return fmi2Version; }
 FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn,
                                            size_t nCategories, const fmi2String categories[])
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     (void)nCategories;
     (void)categories;
     if (!c) return fmi2Error;
@@ -347,45 +366,52 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
                                           fmi2Boolean visible, fmi2Boolean loggingOn)
 {
     Instance *c;
-    const char *problem = NULL;
-    char line[TEXT];
+    const char *problem;
+    char line[TEXT], safe[2 * TEXT];
+#ifdef QT_HAS_ME
+    const int me_too = 1;
+#else
+    const int me_too = 0;
+#endif
     (void)fmuResourceLocation;
     (void)visible;
     if (!functions || !instanceName) return NULL;
-#ifdef QT_HAS_ME
-    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange)
-        problem = "unknown FMU type";
-#else
-    if (fmuType != fmi2CoSimulation) problem = "only Co-Simulation is supported";
-#endif
-    if (!fmuGUID || strcmp(fmuGUID, QT_GUID) != 0) problem = "wrong GUID (expected " QT_GUID ")";
-    if (problem) {
-        if (functions->logger) {
+    problem = qt_instantiate_problem(fmuType, me_too, fmuGUID);
+    c = problem ? NULL : calloc(1, sizeof *c);
+    if (c) {
+        c->name = malloc(strlen(instanceName) + 1);
+        c->handle = c->name ? qt_new_instance(c) : NULL;
+        if (!c->handle) {
+            problem = c->name ? QT_TOO_MANY_INSTANCES : NULL;
+            free(c->name);
+            free(c);
+            c = NULL;
+        }
+    }
+    if (!c) {
+        if (problem && functions->logger) {
             snprintf(line, sizeof line, "%s '%s': %s", QT_MODEL_IDENTIFIER, instanceName,
                      problem);
             functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
-                              "logStatusError", line);
+                              "logStatusError", escaped(line, safe, sizeof safe));
         }
-        return NULL;
-    }
-    c = calloc(1, sizeof *c);
-    if (!c) return NULL;
-    c->name = malloc(strlen(instanceName) + 1);
-    if (!c->name) {
-        free(c);
         return NULL;
     }
     strcpy(c->name, instanceName);
     c->cb = *functions;
     c->logging_on = loggingOn != fmi2False;
     instantiated_state(c, fmuType == fmi2ModelExchange);
-    return c;
+    return c->handle;
 }
 
+/* A second call, or one with a pointer this library never handed out, does nothing. */
 FMI2_Export void fmi2FreeInstance(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
+    void *state;
     if (!c) return;
+    while ((state = qt_pop_state(comp)) != NULL) free(state); /* FMI 2.0: all its memory */
+    qt_end_instance(comp);
     c->s.magic = 0;
     free(c->name);
     free(c);
@@ -395,17 +421,23 @@ FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toler
                                            fmi2Real tolerance, fmi2Real startTime,
                                            fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
-    Instance *c = comp;
-    (void)toleranceDefined;
-    (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
+    Instance *c = qt_instance(comp);
+    char t0[40], t1[40];
     if (!c) return fmi2Error;
     REQUIRE("fmi2SetupExperiment", IN(INSTANTIATED));
-    if (!isfinite(startTime)) {
-        char t[40];
-        repr(startTime, t, sizeof t);
-        return refuse(c, "fmi2SetupExperiment: start time %s is not finite", t);
+    repr(startTime, t0, sizeof t0);
+    repr(stopTime, t1, sizeof t1);
+    /* runtime.py setup_experiment, check for check */
+    if (!isfinite(startTime))
+        return refuse(c, "fmi2SetupExperiment: start time %s is not finite", t0);
+    if (stopTimeDefined && !isfinite(stopTime))
+        return refuse(c, "fmi2SetupExperiment: stop time %s is not finite", t1);
+    if (stopTimeDefined && stopTime < startTime)
+        return refuse(c, "fmi2SetupExperiment: stop time %s is before the start time %s", t1,
+                      t0);
+    if (toleranceDefined && !(tolerance >= 0.0 && isfinite(tolerance))) {
+        repr(tolerance, t1, sizeof t1);
+        return refuse(c, "fmi2SetupExperiment: tolerance %s is not a finite number >= 0", t1);
     }
     c->s.start_time = c->s.time = startTime;
     return fmi2OK;
@@ -413,7 +445,7 @@ FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toler
 
 FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     REQUIRE("fmi2EnterInitializationMode", IN(INSTANTIATED));
     c->s.phase = INIT;
@@ -422,7 +454,7 @@ FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
 
 FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     REQUIRE("fmi2ExitInitializationMode", IN(INIT));
     if (!ensure_model(c)) return fmi2Error;
@@ -434,7 +466,7 @@ FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
 
 FMI2_Export fmi2Status fmi2Terminate(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     REQUIRE("fmi2Terminate", A_TERMINATE);
     c->s.phase = TERMINATED;
@@ -443,7 +475,7 @@ FMI2_Export fmi2Status fmi2Terminate(fmi2Component comp)
 
 FMI2_Export fmi2Status fmi2Reset(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     instantiated_state(c, c->s.me);
     return fmi2OK;
@@ -451,25 +483,24 @@ FMI2_Export fmi2Status fmi2Reset(fmi2Component comp)
 
 /* -- get and set -------------------------------------------------------------------------------- */
 
-static fmi2Status check_vrs(Instance *c, const char *call, const fmi2ValueReference vr[],
-                            size_t nvr)
+/* qt_guard.h's check of a get or set call's value references and arrays: fmi2OK, or the
+ * refusal (the front checks the same before pythonfmu sees the call). */
+static fmi2Status check_values(Instance *c, const char *call, char type,
+                               const fmi2ValueReference vr[], size_t nvr, const void *values)
 {
-    size_t k;
-    if (nvr > 0 && !vr) return refuse(c, "%s: NULL value reference array", call);
-    for (k = 0; k < nvr; k++)
-        if (vr[k] >= QT_NVR)
-            return refuse(c, "%s: value reference %u does not exist", call, vr[k]);
-    return fmi2OK;
+    char buf[300];
+    const char *why = qt_values_problem(call, type, vr, nvr, values, buf, sizeof buf);
+    return why ? misuse(c, why) : fmi2OK;
 }
 
 /* runtime.py get_real/get_integer: refused in Instantiated (values returned anyway);
- * outputs refreshed when stale or, for a controller, when the inputs changed. */
+ * outputs refreshed when stale or, for a controller, when the inputs changed. The value
+ * references were checked (check_values). */
 static fmi2Status get_values(Instance *c, const char *call, const fmi2ValueReference vr[],
                              size_t nvr, double *out_r, fmi2Integer *out_i)
 {
     fmi2Status status = fmi2OK;
     size_t k;
-    if (check_vrs(c, call, vr, nvr) != fmi2OK) return fmi2Error;
     if (c->s.phase == INSTANTIATED) {
         if (!allowed(c, call, A_GET)) status = fmi2Error;
     } else if ((IN(c->s.phase) & (IN(INIT) | RUNNING))
@@ -499,37 +530,35 @@ static fmi2Status get_values(Instance *c, const char *call, const fmi2ValueRefer
 FMI2_Export fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                                    fmi2Real value[])
 {
-    Instance *c = comp;
-    if (!c || (nvr && !value)) return fmi2Error;
+    Instance *c = qt_instance(comp);
+    if (!c) return fmi2Error;
+    if (check_values(c, "fmi2GetReal", 'R', vr, nvr, value) != fmi2OK) return fmi2Error;
     return get_values(c, "fmi2GetReal", vr, nvr, value, NULL);
 }
 
 FMI2_Export fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[],
                                       size_t nvr, fmi2Integer value[])
 {
-    Instance *c = comp;
-    if (!c || (nvr && !value)) return fmi2Error;
+    Instance *c = qt_instance(comp);
+    if (!c) return fmi2Error;
+    if (check_values(c, "fmi2GetInteger", 'I', vr, nvr, value) != fmi2OK) return fmi2Error;
     return get_values(c, "fmi2GetInteger", vr, nvr, NULL, value);
 }
 
 FMI2_Export fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[],
                                       size_t nvr, fmi2Boolean value[])
 {
-    Instance *c = comp;
-    (void)vr;
-    (void)value;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
-    return nvr ? refuse(c, "fmi2GetBoolean: the FMU has no Boolean variables") : fmi2OK;
+    return check_values(c, "fmi2GetBoolean", 'B', vr, nvr, value); /* none: any vr is refused */
 }
 
 FMI2_Export fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[],
                                      size_t nvr, fmi2String value[])
 {
-    Instance *c = comp;
-    (void)vr;
-    (void)value;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
-    return nvr ? refuse(c, "fmi2GetString: the FMU has no String variables") : fmi2OK;
+    return check_values(c, "fmi2GetString", 'S', vr, nvr, value); /* none: any vr is refused */
 }
 
 /* runtime.py _retune: tunable parameters changed between steps; the model keeps its state. */
@@ -546,7 +575,8 @@ static int retune(Instance *c, const double *values, const fmi2ValueReference vr
     return 1;
 }
 
-/* runtime.py _set: check every write of one call; apply all of them or none. */
+/* runtime.py _set: check every write of one call; apply all of them or none. The value
+ * references were checked (check_values). */
 static fmi2Status set_values(Instance *c, const char *call, const fmi2ValueReference vr[],
                              size_t nvr, const double *values, int integer)
 {
@@ -555,8 +585,7 @@ static fmi2Status set_values(Instance *c, const char *call, const fmi2ValueRefer
     size_t k;
     int params = 0;
     REQUIRE(call, A_SET);
-    if (nvr > 0 && (!vr || !values)) return refuse(c, "%s: NULL array", call);
-    for (k = 0; k < nvr && vr[k] < QT_NVR && QT_KIND[vr[k]] == QT_INPUT; k++) {}
+    for (k = 0; k < nvr && QT_KIND[vr[k]] == QT_INPUT; k++) {}
     if (k == nvr) { /* the master's case: inputs only */
         for (k = 0; k < nvr; k++) c->s.r[vr[k]] = values[k];
         c->s.cache_valid = 0;
@@ -566,8 +595,6 @@ static fmi2Status set_values(Instance *c, const char *call, const fmi2ValueRefer
         const fmi2ValueReference r = vr[k];
         const double v = values[k];
         const char *bound;
-        if (r >= QT_NVR)
-            return refuse(c, "%s: value reference %u does not exist; it cannot be set", call, r);
         if (QT_KIND[r] == QT_INPUT) continue;
         if (QT_KIND[r] != QT_PARAM_REAL && QT_KIND[r] != QT_PARAM_INTEGER)
             return refuse(c, "%s: %s is %s; it cannot be set", call, QT_NAME[r],
@@ -604,90 +631,120 @@ static fmi2Status set_values(Instance *c, const char *call, const fmi2ValueRefer
 FMI2_Export fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                                    const fmi2Real value[])
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
+    if (check_values(c, "fmi2SetReal", 'R', vr, nvr, value) != fmi2OK) return fmi2Error;
     return set_values(c, "fmi2SetReal", vr, nvr, value, 0);
 }
 
 FMI2_Export fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[],
                                       size_t nvr, const fmi2Integer value[])
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     double v[QT_NVR];
     size_t k;
     if (!c) return fmi2Error;
-    if (nvr > 0 && (!vr || !value)) return refuse(c, "fmi2SetInteger: NULL array");
-    if (nvr > QT_NVR) return refuse(c, "fmi2SetInteger: %zu values for %d variables", nvr, QT_NVR);
-    for (k = 0; k < nvr; k++) {
-        if (vr[k] >= QT_NVR || QT_KIND[vr[k]] != QT_PARAM_INTEGER)
-            return refuse(c, "fmi2SetInteger: value reference %u is not an Integer parameter",
-                          vr[k]);
-        v[k] = value[k];
-    }
+    if (check_values(c, "fmi2SetInteger", 'I', vr, nvr, value) != fmi2OK) return fmi2Error;
+    for (k = 0; k < nvr; k++) v[k] = value[k]; /* nvr <= QT_NVR: checked */
     return set_values(c, "fmi2SetInteger", vr, nvr, v, 1);
 }
 
 FMI2_Export fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[],
                                       size_t nvr, const fmi2Boolean value[])
 {
-    Instance *c = comp;
-    (void)vr;
-    (void)value;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
-    return nvr ? refuse(c, "fmi2SetBoolean: the FMU has no Boolean variables") : fmi2OK;
+    return check_values(c, "fmi2SetBoolean", 'B', vr, nvr, value); /* none: any vr is refused */
 }
 
 FMI2_Export fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[],
                                      size_t nvr, const fmi2String value[])
 {
-    Instance *c = comp;
-    (void)vr;
-    (void)value;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
-    return nvr ? refuse(c, "fmi2SetString: the FMU has no String variables") : fmi2OK;
+    return check_values(c, "fmi2SetString", 'S', vr, nvr, value); /* none: any vr is refused */
 }
 
 /* -- FMU state ---------------------------------------------------------------------------------- */
 
+/* The registry slot of FMU state handle `st` if it is one of c's live states, else NULL
+ * (refused: a NULL, freed, invented or other instance's state). */
+static QtSlot *own_state(Instance *c, const char *call, fmi2FMUstate st)
+{
+    char buf[TEXT - 100];
+    int why;
+    fmi2Component owner = NULL;
+    const Instance *o;
+    QtSlot *slot = qt_state(c->handle, st, &why, &owner);
+    if (slot) return slot;
+    o = qt_instance(owner);
+    misuse(c, qt_state_problem(call, why, o ? o->name : "?", buf, sizeof buf));
+    return NULL;
+}
+
+/* A pointer argument that must not be NULL: fmi2OK, or the refusal. */
+static fmi2Status need(Instance *c, const char *call, const void *p, const char *what)
+{
+    char buf[200];
+    const char *why = qt_pointer_problem(call, p, what, buf, sizeof buf);
+    return why ? misuse(c, why) : fmi2OK;
+}
+
+/* A new state handle of c holding `s` (a copy), or NULL (refused: memory, registry full). */
+static fmi2FMUstate new_state(Instance *c, const char *call, const State *s)
+{
+    State *copy = malloc(sizeof *copy);
+    fmi2FMUstate h;
+    if (!copy) {
+        refuse(c, "%s: out of memory for an FMU state", call);
+        return NULL;
+    }
+    *copy = *s;
+    h = qt_new_state(c->handle, copy);
+    if (!h) {
+        free(copy);
+        refuse(c, "%s: " QT_TOO_MANY_STATES, call);
+    }
+    return h;
+}
+
 FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate)
 {
-    Instance *c = comp;
-    State *s;
+    Instance *c = qt_instance(comp);
+    QtSlot *reuse = NULL;
     fmi2Status status = fmi2OK;
-    if (!c || !FMUstate) return fmi2Error;
+    if (!c) return fmi2Error;
+    if (need(c, "fmi2GetFMUstate", FMUstate, "the FMUstate pointer") != fmi2OK) return fmi2Error;
+    /* an earlier state of this instance may be handed back for reuse */
+    if (*FMUstate && !(reuse = own_state(c, "fmi2GetFMUstate", *FMUstate))) return fmi2Error;
     if (!allowed(c, "fmi2GetFMUstate", A_STATE)) status = fmi2Error; /* returned anyway */
-    s = *FMUstate; /* an earlier state may be handed back for reuse */
-    if (!s) {
-        s = malloc(sizeof *s);
-        if (!s) return refuse(c, "out of memory for an FMU state");
-    } else if (s->magic != MAGIC) {
-        return refuse(c, "fmi2GetFMUstate was given a state that is not a %s state",
-                      QT_MODEL_IDENTIFIER);
+    if (reuse) {
+        *(State *)reuse->obj = c->s;
+        return status;
     }
-    *s = c->s;
-    *FMUstate = s;
-    return status;
+    *FMUstate = new_state(c, "fmi2GetFMUstate", &c->s);
+    return *FMUstate ? status : fmi2Error;
 }
 
 FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate)
 {
-    Instance *c = comp;
-    const State *s = FMUstate;
+    Instance *c = qt_instance(comp);
+    QtSlot *slot;
     if (!c) return fmi2Error;
+    if (!(slot = own_state(c, "fmi2SetFMUstate", FMUstate))) return fmi2Error;
     REQUIRE("fmi2SetFMUstate", A_STATE);
-    if (!s || s->magic != MAGIC)
-        return refuse(c, "fmi2SetFMUstate was given a state that is not a %s state",
-                      QT_MODEL_IDENTIFIER);
-    c->s = *s;
+    c->s = *(const State *)slot->obj;
     return fmi2OK;
 }
 
 FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate)
 {
-    (void)comp;
-    if (!FMUstate) return fmi2OK;
-    if (*FMUstate) ((State *)*FMUstate)->magic = 0;
-    free(*FMUstate);
+    Instance *c = qt_instance(comp);
+    QtSlot *slot;
+    if (!c) return fmi2Error;
+    if (!FMUstate || !*FMUstate) return fmi2OK; /* FMI 2.0: a null pointer is ignored */
+    if (!(slot = own_state(c, "fmi2FreeFMUstate", *FMUstate))) return fmi2Error;
+    free(qt_end_state(slot));
     *FMUstate = NULL;
     return fmi2OK;
 }
@@ -700,9 +757,11 @@ FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUsta
 FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate FMUstate,
                                                   size_t *size)
 {
-    (void)comp;
-    (void)FMUstate;
-    if (!size) return fmi2Error;
+    Instance *c = qt_instance(comp);
+    if (!c) return fmi2Error;
+    if (!own_state(c, "fmi2SerializedFMUstateSize", FMUstate)) return fmi2Error;
+    if (need(c, "fmi2SerializedFMUstateSize", size, "the size pointer") != fmi2OK)
+        return fmi2Error;
     *size = HEAD + sizeof(State);
     return fmi2OK;
 }
@@ -710,20 +769,22 @@ FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUsta
 FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate FMUstate,
                                              fmi2Byte serializedState[], size_t size)
 {
-    Instance *c = comp;
-    const State *s = FMUstate;
+    Instance *c = qt_instance(comp);
     const unsigned head[2] = {VERSION, (unsigned)sizeof(State)};
     char guid[GUID_BYTES] = {0};
+    QtSlot *slot;
     if (!c) return fmi2Error;
-    if (!s || s->magic != MAGIC) return reject(c, "not a %s state", QT_MODEL_IDENTIFIER);
-    if (!serializedState || size < HEAD + sizeof(State))
-        return reject(c, "serialization buffer of %zu bytes is too small (%zu needed)", size,
-                      HEAD + sizeof(State));
+    if (!(slot = own_state(c, "fmi2SerializeFMUstate", FMUstate))) return fmi2Error;
+    if (need(c, "fmi2SerializeFMUstate", serializedState, "the byte array") != fmi2OK)
+        return fmi2Error;
+    if (size < HEAD + sizeof(State))
+        return refuse(c, "fmi2SerializeFMUstate: the byte array of %zu bytes is too small (%zu "
+                      "needed)", size, HEAD + sizeof(State));
     strncpy(guid, QT_GUID, sizeof guid - 1);
     memcpy(serializedState, TAG, sizeof TAG);
     memcpy(serializedState + sizeof TAG, head, sizeof head);
     memcpy(serializedState + sizeof TAG + sizeof head, guid, sizeof guid);
-    memcpy(serializedState + HEAD, s, sizeof(State));
+    memcpy(serializedState + HEAD, slot->obj, sizeof(State));
     return fmi2OK;
 }
 
@@ -784,14 +845,21 @@ FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp,
                                                const fmi2Byte serializedState[], size_t size,
                                                fmi2FMUstate *FMUstate)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     unsigned head[2];
     char guid[GUID_BYTES] = {0};
-    State tmp, *s;
+    State tmp;
+    QtSlot *reuse = NULL;
     char why[300];
     const char *problem;
+    if (!c) return fmi2Error;
+    if (need(c, "fmi2DeSerializeFMUstate", FMUstate, "the FMUstate pointer") != fmi2OK)
+        return fmi2Error;
+    if (*FMUstate && !(reuse = own_state(c, "fmi2DeSerializeFMUstate", *FMUstate)))
+        return fmi2Error;
+    if (size && need(c, "fmi2DeSerializeFMUstate", serializedState, "the byte array") != fmi2OK)
+        return fmi2Error;
     /* a bad buffer is data, not a wrong call: it is refused and the instance stays usable */
-    if (!c || !FMUstate) return fmi2Error;
     strncpy(guid, QT_GUID, sizeof guid - 1);
     if (!serializedState || size != HEAD + sizeof(State)
         || memcmp(serializedState, TAG, sizeof TAG) != 0)
@@ -805,17 +873,12 @@ FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp,
     memcpy(&tmp, serializedState + HEAD, sizeof tmp);
     problem = state_problem(c, &tmp, why, sizeof why);
     if (problem) return reject(c, "corrupt serialized state: %s; it was not read", problem);
-    s = *FMUstate;
-    if (!s) {
-        s = malloc(sizeof *s);
-        if (!s) return reject(c, "out of memory for an FMU state");
-    } else if (s->magic != MAGIC) {
-        return reject(c, "fmi2DeSerializeFMUstate was given a state that is not a %s state",
-                      QT_MODEL_IDENTIFIER);
+    if (reuse) {
+        *(State *)reuse->obj = tmp;
+        return fmi2OK;
     }
-    *s = tmp;
-    *FMUstate = s;
-    return fmi2OK;
+    *FMUstate = new_state(c, "fmi2DeSerializeFMUstate", &tmp);
+    return *FMUstate ? fmi2OK : fmi2Error;
 }
 
 FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp,
@@ -825,7 +888,7 @@ FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp,
                                                     size_t nKnown, const fmi2Real dvKnown[],
                                                     fmi2Real dvUnknown[])
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     (void)vUnknown_ref;
     (void)nUnknown;
     (void)vKnown_ref;
@@ -843,7 +906,7 @@ FMI2_Export fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp,
                                                    const fmi2Integer order[],
                                                    const fmi2Real value[])
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     (void)vr;
     (void)order;
     (void)value;
@@ -857,7 +920,7 @@ FMI2_Export fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp,
                                                     const fmi2ValueReference vr[], size_t nvr,
                                                     const fmi2Integer order[], fmi2Real value[])
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     (void)vr;
     (void)order;
     (void)value;
@@ -880,7 +943,7 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicat
                                   fmi2Real communicationStepSize,
                                   fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     const double t = currentCommunicationPoint, h = communicationStepSize;
     double y[QT_NOUTPUTS + 1];
     QtCtx m;
@@ -902,6 +965,14 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicat
         char text[40];
         repr(h, text, sizeof text);
         return fail(c, "communication step size %s must be positive and finite", text);
+    }
+    /* runtime.py do_step: a step starts where the last one ended (to rounding) */
+    if (t != c->s.time && !(fabs(t - c->s.time) <= 1e-9 * h + 1e-14 * fabs(c->s.time))) {
+        char a[40], b[40];
+        repr(t, a, sizeof a);
+        repr(c->s.time, b, sizeof b);
+        return refuse(c, "fmi2DoStep: communication point %s s is not the FMU's time %s s (the "
+                      "end of its last step)", a, b);
     }
     if (!ensure_model(c)) return fmi2Error;
     m = ctx(c, &c->s);
@@ -941,7 +1012,7 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicat
 
 FMI2_Export fmi2Status fmi2CancelStep(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return refuse(c, "fmi2CancelStep: doStep is never asynchronous here");
 }
@@ -949,17 +1020,18 @@ FMI2_Export fmi2Status fmi2CancelStep(fmi2Component comp)
 FMI2_Export fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s,
                                      fmi2Status *value)
 {
-    (void)comp;
     (void)s;
     (void)value;
+    if (!qt_instance(comp)) return fmi2Error;
     return fmi2Discard; /* only defined after fmi2Pending, which this FMU never returns */
 }
 
 FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s,
                                          fmi2Real *value)
 {
-    Instance *c = comp;
-    if (!c || !value) return fmi2Error;
+    Instance *c = qt_instance(comp);
+    if (!c) return fmi2Error;
+    if (need(c, "fmi2GetRealStatus", value, "the value pointer") != fmi2OK) return fmi2Error;
     if (s != fmi2LastSuccessfulTime) return fmi2Discard;
     *value = c->s.time;
     return fmi2OK;
@@ -968,17 +1040,18 @@ FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKin
 FMI2_Export fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s,
                                             fmi2Integer *value)
 {
-    (void)comp;
     (void)s;
     (void)value;
+    if (!qt_instance(comp)) return fmi2Error;
     return fmi2Discard;
 }
 
 FMI2_Export fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s,
                                             fmi2Boolean *value)
 {
-    Instance *c = comp;
-    if (!c || !value) return fmi2Error;
+    Instance *c = qt_instance(comp);
+    if (!c) return fmi2Error;
+    if (need(c, "fmi2GetBooleanStatus", value, "the value pointer") != fmi2OK) return fmi2Error;
     if (s != fmi2Terminated) return fmi2Discard;
     *value = fmi2False; /* a block never asks to end the simulation */
     return fmi2OK;
@@ -987,9 +1060,9 @@ FMI2_Export fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2Status
 FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s,
                                            fmi2String *value)
 {
-    (void)comp;
     (void)s;
     (void)value;
+    if (!qt_instance(comp)) return fmi2Error;
     return fmi2Discard;
 }
 
@@ -998,7 +1071,7 @@ FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusK
 
 FMI2_Export fmi2Status fmi2EnterEventMode(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     REQUIRE("fmi2EnterEventMode", A_ME);
     c->s.phase = EVENT;
@@ -1007,7 +1080,7 @@ FMI2_Export fmi2Status fmi2EnterEventMode(fmi2Component comp)
 
 FMI2_Export fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *info)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c || !info) return fmi2Error;
     REQUIRE("fmi2NewDiscreteStates", IN(EVENT));
     info->newDiscreteStatesNeeded = fmi2False; /* no events: a smooth model */
@@ -1021,7 +1094,7 @@ FMI2_Export fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *
 
 FMI2_Export fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     REQUIRE("fmi2EnterContinuousTimeMode", IN(EVENT));
     c->s.phase = CONT;
@@ -1033,7 +1106,7 @@ FMI2_Export fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp,
                                                    fmi2Boolean *enterEventMode,
                                                    fmi2Boolean *terminateSimulation)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     QtCtx m;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!c || !enterEventMode || !terminateSimulation) return fmi2Error;
@@ -1047,7 +1120,7 @@ FMI2_Export fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp,
 
 FMI2_Export fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     REQUIRE("fmi2SetTime", A_ME);
     if (!isfinite(time)) return fail(c, "fmi2SetTime: the time is not finite");
@@ -1057,7 +1130,7 @@ FMI2_Export fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time)
 
 FMI2_Export fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_t nx)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     size_t k;
     if (!c) return fmi2Error;
     REQUIRE("fmi2SetContinuousStates", A_ME);
@@ -1077,7 +1150,7 @@ FMI2_Export fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Rea
 
 FMI2_Export fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t nx)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     QtCtx m;
     if (!c) return fmi2Error;
     REQUIRE("fmi2GetDerivatives", IN(INIT) | A_ME | IN(TERMINATED) | IN(ERROR));
@@ -1093,7 +1166,7 @@ FMI2_Export fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivativ
 FMI2_Export fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real eventIndicators[],
                                               size_t ni)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     (void)eventIndicators;
     if (!c) return fmi2Error;
     return ni ? refuse(c, "fmi2GetEventIndicators: the model has no event indicators") : fmi2OK;
@@ -1101,7 +1174,7 @@ FMI2_Export fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real event
 
 FMI2_Export fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     REQUIRE("fmi2GetContinuousStates", IN(INIT) | A_ME | IN(TERMINATED) | IN(ERROR));
     if (nx != QT_NX || !x) return refuse(c, "fmi2GetContinuousStates: %zu states, not %d", nx,
@@ -1114,7 +1187,7 @@ FMI2_Export fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[],
 FMI2_Export fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real x_nominal[],
                                                          size_t nx)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     size_t k;
     if (!c) return fmi2Error;
     if (nx != QT_NX || !x_nominal) return refuse(c, "fmi2GetNominalsOfContinuousStates: %zu "
