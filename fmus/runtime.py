@@ -28,6 +28,10 @@ FMI semantics (the same for every block, see docs/fmus.md):
   is the fmi2Error log line, which the quadtrack shim (fmus/shim/) turns into the call's status.
 * get/set FMU state covers the model's whole internal state and the call-sequence state;
   a serialized state that does not decode is refused by fmi2SetFMUstate, never by a raise.
+* A careless host's arguments are refused like any call (logged, Error): the C front
+  (fmus/shim/) checks handles, value references, types and arrays before pythonfmu sees them
+  and passes its refusal here (:data:`FRONT_VR`); the slave checks what needs its state, a
+  step's communication point and size and fmi2SetupExperiment's times.
 """
 
 from __future__ import annotations
@@ -51,7 +55,27 @@ _SET_INPUT = (INSTANTIATED, INITIALIZATION, STEP_COMPLETE)
 _SET_FIXED = (INSTANTIATED, INITIALIZATION)
 _ANY_BUT_TERMINATED = (INSTANTIATED, INITIALIZATION, STEP_COMPLETE, ERROR)
 _PARAM, _CALCULATED, _INPUT, _OUTPUT = range(4)
+#: The value reference on which the C front (fmus/shim/pythonfmu_shim.c) hands the slave the
+#: refusals it makes itself, as one fmi2SetString: no variable has it, and the front refuses
+#: every String access of a host. fmus/build.py writes it into the front's header. (Below
+#: 2**31: pythonfmu 0.7.0 passes value references to Python as C ints.)
+FRONT_VR = 0x7FFFFFFF
 _ROLE_NAMES = ("a parameter", "a calculated parameter", "an input", "an output")
+
+
+def experiment_problem(start: float, stop: float | None, tolerance: float | None) -> str | None:
+    """Why fmi2SetupExperiment cannot take these start and stop times (s, stop None if not
+    defined) and tolerance (None if not defined), or None. The twins' glue checks the same, in
+    this order."""
+    if not math.isfinite(start):
+        return f"start time {start!r} is not finite"
+    if stop is not None and not math.isfinite(stop):
+        return f"stop time {stop!r} is not finite"
+    if stop is not None and stop < start:
+        return f"stop time {stop!r} is before the start time {start!r}"
+    if tolerance is not None and not (tolerance >= 0.0 and math.isfinite(tolerance)):
+        return f"tolerance {tolerance!r} is not a finite number >= 0"
+    return None
 
 
 def refusal_hint(phase: int, allowed: tuple[int, ...]) -> str:
@@ -224,6 +248,13 @@ class BlockSlave(Fmi2Slave):
             self._real[vr] = v
         self.cache_valid = False
 
+    def set_string(self, vrs, values):
+        if len(vrs) == 1 and vrs[0] == FRONT_VR:  # a refusal of the front (fmus/shim/)
+            self._refuse(str(values[0]))
+            return
+        # only without the front (an FMU built without a C compiler)
+        self._refuse("fmi2SetString: the FMU has no String variables")
+
     def _name_of(self, vr) -> str:
         """The variable name of value reference ``vr``."""
         return next(name for name, r in self._vr.items() if r == vr)
@@ -339,8 +370,13 @@ class BlockSlave(Fmi2Slave):
 
     # -- FMI calls ---------------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        if self._allowed("fmi2SetupExperiment", (INSTANTIATED,)):
-            self.start_time = self.time = float(start_time or 0.0)
+        if not self._allowed("fmi2SetupExperiment", (INSTANTIATED,)):
+            return
+        why = experiment_problem(start_time, stop_time, tolerance)
+        if why is not None:
+            self._refuse(f"fmi2SetupExperiment: {why}")
+            return
+        self.start_time = self.time = float(start_time)
 
     def enter_initialization_mode(self):
         # no model check here: relations may still be repaired during initialization
@@ -366,6 +402,11 @@ class BlockSlave(Fmi2Slave):
             return False
         if not (step_size > 0.0 and math.isfinite(step_size)):
             self._fail(f"communication step size {step_size!r} must be positive and finite")
+            return False
+        t0 = self.time  # a step starts where the last one ended (to rounding; NaN never does)
+        if current_time != t0 and not abs(current_time - t0) <= 1e-9 * step_size + 1e-14 * abs(t0):
+            self._refuse(f"fmi2DoStep: communication point {current_time!r} s is not the FMU's "
+                         f"time {t0!r} s (the end of its last step)")
             return False
         model = self.model or self._ensure_model()
         if model is None:
