@@ -1,6 +1,9 @@
 """The FMI 2.0 Co-Simulation call sequence of every Python FMU (issue 9): which call is allowed
 in which state, what a refused call does (status, the one log line, nothing changed, no step
-until fmi2Reset), tunable parameters between steps, and corrupted serialized states.
+until fmi2Reset), tunable parameters between steps, and corrupted serialized states; and a
+careless host's misuse of every FMU of both sets, the Python FMUs and their native twins, through
+fmpy's FMU2Slave alone (issue 19): unknown value references and types, NULL arrays, bad steps
+and times, freed, foreign or invented state and instance handles, a wrong GUID.
 
 The expected messages are written out here on purpose (not imported from fmus/runtime.py):
 they are the contract the native plant shares.
@@ -8,18 +11,27 @@ they are the contract the native plant shares.
 
 from __future__ import annotations
 
+import ctypes
 import json
+import math
+import re
+import shutil
 import subprocess
 import sys
 
+import fmpy
 import pytest
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave, fmi2FMUstate
 from fmu_helpers import ERROR, OK, status_of, unzipped
 
 from quadtrack.controllers.apfpc import APFPC
 from quadtrack.controllers.stsm import STSM
 from quadtrack.fmus.blocks import entries, entry
+from quadtrack.fmus.native.build import TWINS
 from quadtrack.fmus.reference import START, STEP, input_signal, reference_run
-from quadtrack.orchestration.fmi import FmuFile, FmuInstance
+from quadtrack.orchestration.fmi import FmuFile, FmuInstance, LogBook
 
 NAMES = [s.name for s in entries()]
 I, N, S, T, E = "Instantiated", "InitializationMode", "StepComplete", "Terminated", "Error"
@@ -472,3 +484,406 @@ def test_variable_tables_and_model_description_say_fixed_or_tunable(fmus):
             assert f"| `{p.name}` | {kind} parameter ({p.kind}) |" in md, p.name
             assert var[p.name].variability == kind, (spec.name, p.name)
     assert "| `k1` | tunable parameter (Real) |" in md and "| `m` | fixed parameter (Real) |" in md
+
+
+# -- a careless host (issue 19): misuse through fmpy's FMU2Slave, both sets ---------------------
+#
+# Every misuse answers fmi2Error with one log line, never fmi2Fatal and never a crash; like any
+# refused call it puts the instance in Error, and the instance stays usable: fmi2Reset, then a
+# run giving the in-process model's outputs bit for bit. A Python FMU and its native twin answer
+# each case with the same status and line. The host is fmpy's FMU2Slave alone (no FmuInstance):
+# its FMI functions as fmpy declares them, our logger.
+
+TWIN_OF = {t.block_name: t.model_identifier for t in TWINS}
+MISUSE_FMUS = [*NAMES, *TWIN_OF.values()]  # model identifiers: the Python set, then the twins
+BLOCK_OF = {**{n: n for n in NAMES}, **{v: k for k, v in TWIN_OF.items()}}
+needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="the front and the twins "
+                               "need gcc")
+
+
+@pytest.fixture(scope="module")
+def bare_fmus(fmu_dir, twins_dir, tmp_path_factory) -> dict[str, tuple[str, object]]:
+    """model identifier -> (its unzip folder, its modelDescription), for FMU2Slave."""
+    root = tmp_path_factory.mktemp("bare")
+    out = {}
+    for ident in MISUSE_FMUS:
+        path = (fmu_dir if ident in NAMES else twins_dir) / f"{ident}.fmu"
+        out[ident] = (fmpy.extract(str(path), str(root / ident)), read_model_description(path))
+    return out
+
+
+def _vrs(*vrs):
+    return (ctypes.c_uint * len(vrs))(*vrs)
+
+
+def _doubles(n=1):
+    return (ctypes.c_double * n)()
+
+
+class Bare:
+    """One instance through fmpy's FMU2Slave alone: every call gives its FMI status (fmpy's
+    exception caught), the log lines come through the project's logger."""
+
+    def __init__(self, fmu, name: str = "bare", guid: str | None = None):
+        folder, md = fmu
+        self.md, self.name, self.block = md, name, md.modelName
+        self.book = LogBook()
+        self.slave = FMU2Slave(guid=guid or md.guid, unzipDirectory=folder,
+                               modelIdentifier=md.coSimulation.modelIdentifier,
+                               instanceName=name)
+        self.var = {v.name: v for v in md.modelVariables}
+        self.ins = [v.valueReference for v in md.modelVariables if v.causality == "input"]
+        self.outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+        self.seen = 0
+        try:
+            self.slave.instantiate(callbacks=self.book.callbacks)
+            self.c = self.slave.component
+        except Exception:  # fmpy: "Failed to instantiate model"
+            self.c = None
+
+    def call(self, fn: str, *args) -> int:
+        """The status of ``fmi2<...>`` of fmpy's table (``fn``) on ``args``."""
+        try:
+            getattr(self.slave, fn)(*args)
+        except FMICallException as exc:
+            return exc.status
+        return OK
+
+    def lines(self) -> list[str]:
+        """The log lines since the last look."""
+        got = self.book.messages(self.name)
+        new, self.seen = got[self.seen:], len(got)
+        return new
+
+    def head(self) -> str:
+        return f"{self.block} '{self.name}': "
+
+    def set_inputs(self, t: float) -> None:
+        if self.ins:
+            u = input_signal(self.block, t)
+            self.slave.setReal(self.ins, u)
+
+    def bring(self, state: str) -> None:
+        """Into ``state`` through allowed calls only (Error: one refused call)."""
+        if state == I:
+            return
+        self.slave.setupExperiment(startTime=START)
+        self.slave.enterInitializationMode()
+        if state == N:
+            return
+        self.set_inputs(START)
+        self.slave.exitInitializationMode()
+        self.set_inputs(START)
+        self.slave.doStep(START, STEP)
+        if state == T:
+            self.slave.terminate()
+        elif state == E:
+            assert self.call("fmi2EnterInitializationMode", self.c) == ERROR
+        self.lines()
+
+    def run(self) -> list[list[float]]:
+        """Initialization and three steps from START: the outputs at each point."""
+        self.slave.setupExperiment(startTime=START)
+        self.slave.enterInitializationMode()
+        self.set_inputs(START)
+        self.slave.exitInitializationMode()
+        got = [self.slave.getReal(self.outs)]
+        for k in range(3):
+            t = START + k * STEP
+            self.set_inputs(t)
+            self.slave.doStep(t, (START + (k + 1) * STEP) - t)
+            got.append(self.slave.getReal(self.outs))
+        return got
+
+    def get_state(self) -> fmi2FMUstate:
+        st = fmi2FMUstate()
+        assert self.call("fmi2GetFMUstate", self.c, ctypes.byref(st)) == OK
+        return st
+
+    def freed_state(self) -> fmi2FMUstate:
+        """The handle of a state taken and freed again (fmi2FreeFMUstate sets the host's to
+        NULL; a careless host kept a copy)."""
+        st = self.get_state()
+        copy = fmi2FMUstate(st.value)
+        assert self.call("fmi2FreeFMUstate", self.c, ctypes.byref(st)) == OK
+        assert st.value is None
+        return copy
+
+    def free(self) -> None:
+        self.slave.freeInstance()  # fmpy also unloads the library (the FMUs stay: nodelete)
+        self.book.close()
+
+
+def _first(b: Bare, type_: str):
+    """The first variable of FMI type ``type_`` (output first for Real), or None."""
+    pool = sorted(b.md.modelVariables, key=lambda v: v.causality != "output")
+    return next((v for v in pool if v.type == type_), None)
+
+
+def _typed(call: str, want: str):
+    """A get or set through ``call`` of a variable of the other type: (the misuse, its line)."""
+    other = "Integer" if want == "Real" else "Real"
+    arrays = {"Real": _doubles, "Integer": lambda n=1: (ctypes.c_int * n)(),
+              "Boolean": lambda n=1: (ctypes.c_int * n)(),
+              "String": lambda n=1: (ctypes.c_char_p * n)(b"x")}
+
+    def run(b: Bare):
+        v = _first(b, other)
+        status = b.call(call, b.c, _vrs(v.valueReference), 1, arrays[want]())
+        article = "an" if want == "Integer" else "a"
+        return status, [b.head() + f"{call}: value reference {v.valueReference} is the {other} "
+                        f"{v.name}, not {article} {want}"]
+    return run
+
+
+def _step(t, h):
+    def run(b: Bare):
+        status = b.call("fmi2DoStep", b.c, t(), h, 1)
+        now = START + STEP
+        if not (h > 0 and math.isfinite(h)):
+            return status, [f"{b.block} '{b.name}' at t={now:.9g} s: communication step size "
+                            f"{h!r} must be positive and finite"]
+        return status, [b.head() + f"fmi2DoStep: communication point {t()!r} s is not the "
+                        f"FMU's time {now!r} s (the end of its last step)"]
+    return run
+
+
+def _setup(text, tol=None, start=START, stop=None):
+    def run(b: Bare):
+        status = b.call("fmi2SetupExperiment", b.c, tol is not None, tol or 0.0, start,
+                        stop is not None, stop or 0.0)
+        return status, [b.head() + f"fmi2SetupExperiment: {text}"]
+    return run
+
+
+NOT_ISSUED = "the FMU state was not issued by this FMU, or it was freed"
+
+
+def _freed(call: str, make):
+    """``call`` on a state that was freed: ``make(b, handle)`` runs it."""
+    def run(b: Bare):
+        return make(b, b.freed_state()), [b.head() + f"{call}: {NOT_ISSUED}"]
+    return run
+
+
+def _foreign(b: Bare):
+    folder = b.slave.unzipDirectory
+    other = Bare((folder, b.md), "other")
+    try:
+        st = other.get_state()
+        status = b.call("fmi2SetFMUstate", b.c, st)
+        assert other.call("fmi2FreeFMUstate", other.c, ctypes.byref(st)) == OK
+        assert other.lines() == []  # nothing reached the owner
+    finally:
+        other.free()
+    return status, [b.head() + "fmi2SetFMUstate: the FMU state belongs to instance 'other', not "
+                    "to this one (move a state between instances by serializing it)"]
+
+
+def _invented(b: Bare):
+    junk = ctypes.create_string_buffer(b"\x57\x54\x54\x51" * 64)  # readable memory, not a state
+    status = b.call("fmi2SetFMUstate", b.c, fmi2FMUstate(ctypes.addressof(junk)))
+    return status, [b.head() + f"fmi2SetFMUstate: {NOT_ISSUED}"]
+
+
+def _live(call: str, args, text):
+    """``call`` on a live state of the instance with ``args(b, state)``; frees the state."""
+    def run(b: Bare):
+        st = b.get_state()
+        status = b.call(call, b.c, st, *args(b, st))
+        got = text(b, st)
+        b.call("fmi2FreeFMUstate", b.c, ctypes.byref(st))
+        return status, [b.head() + f"{call}: {got}"]
+    return run
+
+
+def _state_size(b: Bare, st) -> int:
+    size = ctypes.c_size_t()
+    assert b.call("fmi2SerializedFMUstateSize", b.c, st, ctypes.byref(size)) == OK
+    return size.value
+
+
+GUARDED = (I, N, S, T, E)  # checked before the call sequence: the same in every state
+WITH_STATE = (I, N, S, E)  # the Python FMUs refuse fmi2GetFMUstate in Terminated
+#: case -> (the states it is tried in, the misuse: (status, the expected log lines))
+MISUSE = {
+    "get unknown vr": (GUARDED, lambda b: (
+        b.call("fmi2GetReal", b.c, _vrs(999), 1, _doubles()),
+        [b.head() + "fmi2GetReal: value reference 999 does not exist"])),
+    "get vr 2**32-1": (GUARDED, lambda b: (
+        b.call("fmi2GetReal", b.c, _vrs(2**32 - 1), 1, _doubles()),
+        [b.head() + "fmi2GetReal: value reference 4294967295 does not exist"])),
+    "set unknown vr": (GUARDED, lambda b: (
+        b.call("fmi2SetReal", b.c, _vrs(999), 1, _doubles()),
+        [b.head() + "fmi2SetReal: value reference 999 does not exist"])),
+    "nvr huge": (GUARDED, lambda b: (
+        b.call("fmi2GetReal", b.c, _vrs(b.outs[0]), 2**40, _doubles()),
+        [b.head() + "fmi2GetReal: 1099511627776 value references, more than the FMU has "
+                    "variables"])),
+    "NULL vr array": (GUARDED, lambda b: (
+        b.call("fmi2GetReal", b.c, None, 1, _doubles()),
+        [b.head() + "fmi2GetReal: the value reference array is NULL (nvr = 1)"])),
+    "NULL value array": (GUARDED, lambda b: (
+        b.call("fmi2SetReal", b.c, _vrs(b.outs[0]), 3, None),
+        [b.head() + "fmi2SetReal: the value array is NULL (nvr = 3)"])),
+    "getInteger of a Real": (GUARDED, _typed("fmi2GetInteger", "Integer")),
+    "setInteger on a Real": (GUARDED, _typed("fmi2SetInteger", "Integer")),
+    "getBoolean of a Real": (GUARDED, _typed("fmi2GetBoolean", "Boolean")),
+    "setBoolean on a Real": (GUARDED, _typed("fmi2SetBoolean", "Boolean")),
+    "getString of a Real": (GUARDED, _typed("fmi2GetString", "String")),
+    "setString on a Real": (GUARDED, _typed("fmi2SetString", "String")),
+    "getReal of an Integer": (GUARDED, _typed("fmi2GetReal", "Real")),
+    "setReal on an Integer": (GUARDED, _typed("fmi2SetReal", "Real")),
+    "doStep h = 0": ((S,), _step(lambda: START + STEP, 0.0)),
+    "doStep h < 0": ((S,), _step(lambda: START + STEP, -STEP)),
+    "doStep h = inf": ((S,), _step(lambda: START + STEP, math.inf)),
+    "doStep at NaN": ((S,), _step(lambda: math.nan, STEP)),
+    "doStep from the start again": ((S,), _step(lambda: START, STEP)),
+    "doStep ahead of the last step": ((S,), _step(lambda: START + 10 * STEP, STEP)),
+    "setup start NaN": ((I,), _setup("start time nan is not finite", start=math.nan)),
+    "setup start inf": ((I,), _setup("start time inf is not finite", start=math.inf)),
+    "setup stop NaN": ((I,), _setup("stop time nan is not finite", stop=math.nan)),
+    "setup stop before start": ((I,), _setup("stop time 0.5 is before the start time 1.0",
+                                             start=1.0, stop=0.5)),
+    "setup tolerance NaN": ((I,), _setup("tolerance nan is not a finite number >= 0",
+                                         tol=math.nan)),
+    "setFMUstate of a freed state": (WITH_STATE, _freed(
+        "fmi2SetFMUstate", lambda b, st: b.call("fmi2SetFMUstate", b.c, st))),
+    "freeFMUstate twice": (WITH_STATE, _freed(
+        "fmi2FreeFMUstate", lambda b, st: b.call("fmi2FreeFMUstate", b.c, ctypes.byref(st)))),
+    "getFMUstate into a freed state": (WITH_STATE, _freed(
+        "fmi2GetFMUstate", lambda b, st: b.call("fmi2GetFMUstate", b.c, ctypes.byref(st)))),
+    "serializedFMUstateSize of a freed state": (WITH_STATE, _freed(
+        "fmi2SerializedFMUstateSize", lambda b, st: b.call(
+            "fmi2SerializedFMUstateSize", b.c, st, ctypes.byref(ctypes.c_size_t())))),
+    "serializeFMUstate of a freed state": (WITH_STATE, _freed(
+        "fmi2SerializeFMUstate", lambda b, st: b.call(
+            "fmi2SerializeFMUstate", b.c, st, ctypes.create_string_buffer(1 << 16), 1 << 16))),
+    "setFMUstate of another instance": (WITH_STATE, _foreign),
+    "setFMUstate of an invented pointer": (WITH_STATE, _invented),
+    "setFMUstate of NULL": (WITH_STATE, lambda b: (
+        b.call("fmi2SetFMUstate", b.c, None),
+        [b.head() + "fmi2SetFMUstate: the FMU state is NULL"])),
+    "getFMUstate without a place": (WITH_STATE, lambda b: (
+        b.call("fmi2GetFMUstate", b.c, None),
+        [b.head() + "fmi2GetFMUstate: the FMUstate pointer is NULL"])),
+    "serializedFMUstateSize without a place": (WITH_STATE, _live(
+        "fmi2SerializedFMUstateSize", lambda b, st: (None,),
+        lambda b, st: "the size pointer is NULL")),
+    "serializeFMUstate into 4 bytes": (WITH_STATE, _live(
+        "fmi2SerializeFMUstate", lambda b, st: (ctypes.create_string_buffer(4), 4),
+        lambda b, st: f"the byte array of 4 bytes is too small ({_state_size(b, st)} needed)")),
+}
+
+
+def _has_integer(ident: str) -> bool:
+    return any(p.kind == "Integer" for p in entry(BLOCK_OF[ident]).block.parameters)
+
+
+MISUSE_CASES = [(f, case, s) for f in MISUSE_FMUS for case, (states, _) in MISUSE.items()
+                for s in states
+                if "an Integer" not in case or _has_integer(f)]
+
+
+def _misuse(fmu, case: str, state: str, references):
+    """Run ``case`` in ``state`` on a fresh instance of ``fmu``: its status and log lines, the
+    line of the fmi2DoStep that follows (in Error), and then a reset and a run."""
+    b = Bare(fmu)
+    try:
+        b.bring(state)
+        status, want = MISUSE[case][1](b)
+        lines = b.lines()
+        assert (status, lines) == (ERROR, want), (status, lines, want)
+        # in Error now, like after any refused call: no step, and it names the first error
+        assert b.call("fmi2DoStep", b.c, START + STEP, STEP, 1) == ERROR
+        after = b.lines()
+        first = want[0] if state != E else b.head() + "fmi2EnterInitializationMode is not"
+        assert len(after) == 1 and after[0].startswith(
+            b.head() + "fmi2DoStep is not allowed in state Error (no step after the error \""
+            + first), after
+        # still usable: reset, and a run gives the model's outputs bit for bit
+        assert b.call("fmi2Reset", b.c) == OK
+        assert b.run() == references[b.block]
+        assert b.lines() == []
+        return status, lines
+    finally:
+        b.free()
+
+
+@needs_gcc
+@pytest.mark.parametrize(("fmu", "case", "state"), MISUSE_CASES)
+def test_misuse_is_an_error_never_fatal_and_the_same_in_both_sets(bare_fmus, references, fmu,
+                                                                   case, state):
+    got = _misuse(bare_fmus[fmu], case, state, references)
+    twin = TWIN_OF.get(fmu)
+    if twin is not None:  # the twin: the same status and line, word for word
+        other = _misuse(bare_fmus[twin], case, state, references)
+        if case == "serializeFMUstate into 4 bytes":  # the state's size differs (JSON/binary)
+            got, other = ((s, [re.sub(r"\(\d+ needed\)", "(N needed)", x) for x in lines])
+                          for s, lines in (got, other))
+        assert other == got
+
+
+def test_the_misuse_matrix_covers_every_case_and_state():
+    assert {c for _, c, _ in MISUSE_CASES} == set(MISUSE)
+    assert {s for _, _, s in MISUSE_CASES} == set(STATES)
+    assert {f for f, _, _ in MISUSE_CASES} == set(MISUSE_FMUS)
+    assert {f for f, c, _ in MISUSE_CASES if "an Integer" in c} == {  # those with one
+        "QuadrotorPlant", "QuadrotorPlantC", "SMC2Controller", "SMC2ControllerC", "TargetSensor",
+        "TargetEstimator"}
+
+
+FAKE_HANDLES = ("freed", "freed twice", "never issued", "our own memory", "another FMU's")
+
+
+@needs_gcc
+@pytest.mark.parametrize("fmu", MISUSE_FMUS)
+def test_calls_on_a_freed_or_never_issued_instance_are_refused(bare_fmus, references, fmu):
+    """fmi2FreeInstance twice, and every call on a handle the FMU did not hand out or freed
+    (fmpy's freeInstance unloads the library too): fmi2Error, nothing to log to, no crash;
+    the library still makes working instances."""
+    b = Bare(bare_fmus[fmu])
+    b.bring(S)
+    c = b.c
+    b.slave.freeInstance()
+    b.slave.fmi2FreeInstance(c)  # the second time: nothing
+    junk = ctypes.create_string_buffer(256)
+    stranger = Bare(bare_fmus["TargetTrajectory" if BLOCK_OF[fmu] != "TargetTrajectory"
+                              else "PaperDisturbance"], "stranger")
+    handles = {"freed": c, "never issued": 0x40, "our own memory": ctypes.addressof(junk),
+               "another FMU's": stranger.c}
+    st = fmi2FMUstate()
+    calls = [("fmi2DoStep", START + STEP, STEP, 1), ("fmi2GetReal", _vrs(b.outs[0]), 1, _doubles()),
+             ("fmi2SetReal", _vrs(b.outs[0]), 1, _doubles()), ("fmi2Terminate",), ("fmi2Reset",),
+             ("fmi2SetupExperiment", 0, 0.0, 0.0, 0, 0.0), ("fmi2EnterInitializationMode",),
+             ("fmi2GetFMUstate", ctypes.byref(st)), ("fmi2SetFMUstate", None),
+             ("fmi2SetDebugLogging", 1, 0, None)]
+    for what, h in handles.items():
+        for fn, *args in calls:
+            assert b.call(fn, h, *args) == ERROR, (what, fn)
+        if what != "another FMU's":
+            b.slave.fmi2FreeInstance(h)
+    assert b.book.messages("bare") == [] and stranger.lines() == []  # nobody to log to
+    assert st.value is None
+    stranger.bring(S)  # the other FMU's instance was not touched
+    stranger.free()
+    b.book.close()
+    again = Bare(bare_fmus[fmu], "again")
+    assert again.run() == references[BLOCK_OF[fmu]]
+    again.free()
+    again.slave.freeInstance()  # twice through fmpy: no crash
+    assert again.lines() == []
+
+
+@needs_gcc
+@pytest.mark.parametrize("fmu", MISUSE_FMUS)
+def test_a_wrong_guid_is_refused_with_a_line_and_a_right_one_works(bare_fmus, references, fmu):
+    folder, md = bare_fmus[fmu]
+    b = Bare(bare_fmus[fmu], "guid", guid="{00000000-0000-0000-0000-000000000000}")
+    assert b.c is None
+    assert b.lines() == [f"{md.coSimulation.modelIdentifier} 'guid': wrong GUID (expected "
+                         f"{md.guid})"]
+    b.book.close()
+    good = Bare(bare_fmus[fmu], "guid")
+    assert good.run() == references[BLOCK_OF[fmu]]
+    good.free()
