@@ -214,6 +214,8 @@ RUN_FAILURES = {
     "negative disturbance scale": (["PaperDisturbance.scale", "-1"],
                                    "scale=-1.0 must be >= 0"),
 }
+PCSTSM = ("TargetTrajectory", "PaperDisturbance", "QuadrotorPlant", "APFPCPositionController",
+          "STSMAttitudeController")
 
 
 @pytest.mark.parametrize("case", list(RUN_FAILURES))
@@ -225,6 +227,11 @@ def test_fmu_refuses_a_value_nothing_is_recorded(systems, out, case):
     assert message in p.stderr and "initialization failed" in p.stderr
     assert "no results were recorded" in p.stderr
     unchanged(out)  # no made-up row at t = 0
+    # only the FMU that refused is named: the others were not terminated, so none of them
+    # logs "fmi2Terminate is not allowed in state Instantiated" (issue 19)
+    failing = values[0].split(".")[0]
+    assert [n for n in PCSTSM if n in p.stderr] == [failing], p.stderr
+    assert "fmi2Terminate" not in p.stderr
 
 
 def test_diverging_state_is_retried_then_partial_results_kept(systems, out):

@@ -192,6 +192,34 @@ def test_invalid_parameter_value_is_refused_by_the_fmu(fmu_dir):
         simulate(load(fmu_dir=fmu_dir, **{"QuadrotorPlant.m": -1.0}), 0.1, 1e-3)
 
 
+@pytest.mark.parametrize(("start", "failing"), [
+    ({"QuadrotorPlant.m": -1.0}, "QuadrotorPlant"),  # the 3rd, when its parameters are set
+    ({"APFPCPositionController.rho_min": 3.0}, "APFPCPositionController"),  # the 4th, exchange
+])
+def test_an_initialization_error_names_only_the_fmu_that_failed(fmu_dir, capsys, start,
+                                                                failing):
+    """Issue 19: the master terminates only the instances it initialized, so a failed
+    initialization no longer makes the others log a refused fmi2Terminate."""
+    system = load(fmu_dir=fmu_dir, **start)
+    assert system.order.index(failing) in (2, 3)
+    calls = []
+    with pytest.raises(MasterError) as info:
+        simulate(system, 0.1, 1e-3, echo_level=2, fmi_logger=calls.append)  # the CLI's echo
+    msg, err = str(info.value), capsys.readouterr().err
+    assert f"initialization failed: {failing} answered Error" in msg
+    assert [n for n in system.order if n in msg + err] == [failing], (msg, err)
+    assert "fmi2Terminate" not in err and not any(c.startswith("fmi2Terminate") for c in calls)
+    assert sum(c.startswith("fmi2FreeInstance") for c in calls) == len(system.order)
+
+
+def test_a_run_terminates_every_instance_it_initialized(fmu_dir):
+    calls = []
+    simulate(load(fmu_dir=fmu_dir), 0.01, 1e-3, fmi_logger=calls.append)
+    ends = [c.split("(")[0] for c in calls if c.startswith(("fmi2Terminate", "fmi2FreeInstance"))]
+    assert ends == ["fmi2Terminate", "fmi2FreeInstance"] * 5
+    assert all(c.endswith("-> OK") for c in calls if c.startswith("fmi2Terminate"))
+
+
 def test_failure_mid_run_names_fmu_time_and_log_and_keeps_results(fmu_dir):
     system = load(variation="disturbed", fmu_dir=fmu_dir, **{"PaperDisturbance.scale": 400.0})
     with pytest.raises(MasterError) as info:

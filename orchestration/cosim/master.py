@@ -125,6 +125,11 @@ class _Run:
         # logs each internal FMI call (20 s of the native container: 21x slower, measured)
         self.logging_on = echo_level == 0
         self.inst: dict[str, FmuInstance] = {}
+        # the components out of initialization (StepComplete, or Error after it): fmi2Terminate
+        # is theirs alone; the others are freed as they are (terminating one still in
+        # Instantiated or InitializationMode is refused, and its refusal would blame an FMU
+        # that did nothing wrong)
+        self.initialized: set[str] = set()
         cols = system.output_columns()
         self.columns = cols
         out_index = {(c, v): i for i, (_, c, v) in enumerate(cols)}
@@ -153,8 +158,8 @@ class _Run:
             port.attach(inst)
 
     def free(self):
-        for inst in self.inst.values():
-            inst.free()
+        for name, inst in self.inst.items():
+            inst.free(terminate=name in self.initialized)
         self.logbook.close()
 
 
@@ -501,6 +506,7 @@ class Cosimulation:
         _propagate(ports, self._run.Yn, t0, everything=True)
         for port in ports:
             port.inst.exit_initialization_mode(t0)
+            self._run.initialized.add(port.name)
         for port in ports:
             port.inst.check_log("initialization", t0)
 
@@ -522,6 +528,7 @@ class Cosimulation:
         t0 = self.start_time
         try:
             for port in self._run.ports:
+                self._run.initialized.discard(port.name)  # fmi2Reset: Instantiated again
                 port.inst.reset(t0)
                 self._run.logbook.clear(port.name)  # later checks see this run's messages only
             self._initialize(over)

@@ -362,26 +362,28 @@ class FmuInstance:
     def set_real(self, vrs, buf, t: float) -> None:
         self.check(self.raw.set_real(self.c, vrs, len(vrs), buf), "fmi2SetReal", t)
 
-    def free(self, *, unload: bool = False) -> None:
-        """fmi2Terminate (a refusal ignored) and fmi2FreeInstance; an instance that answered
+    def free(self, *, terminate: bool = True, unload: bool = False) -> None:
+        """fmi2Terminate (a refusal ignored; not with ``terminate=False``, for an instance
+        that was never initialized) and fmi2FreeInstance; an instance that answered
         fmi2Fatal is left as it is (see below). The library stays loaded for the next
         instance of the FmuFile; ``unload``: unload it (:meth:`FmuFile.unload`) if no other
         instance of the file is alive and none was left after fmi2Fatal."""
         if self.alive:
             self.alive = False
-            self._free()
+            self._free(terminate)
             if self._own_book:
                 self.logbook.close()
         if unload and not self.file.live:
             self.file.unload()
 
-    def _free(self) -> None:
+    def _free(self, terminate: bool) -> None:
         if self.fatal:
             # pythonfmu 0.7.0 has already dropped its Python objects after a Fatal status;
             # fmi2FreeInstance would release them again and corrupt memory: leak instead
             return
         try:
-            self.slave.terminate()
+            if terminate:
+                self.slave.terminate()
         except Exception:  # noqa: BLE001 - a failed FMU may refuse; we free it anyway
             pass
         # fmi2FreeInstance only: fmpy's freeInstance() would also unload the library
