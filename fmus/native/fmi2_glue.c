@@ -3,15 +3,16 @@
  *
  * Each function checks its arguments and hands the call to the version-neutral core,
  * qt_glue.h, a port of fmus/runtime.py (the slave behind the Python FMUs): call sequence,
- * get/set, tunable parameters, logging and errors, FMU state, Model Exchange. So a twin answers
- * every call with the status and the log line of its Python FMU (docs/native.md), and its
- * FMI 3.0 twin (fmi3_glue.c) behaves alike under the FMI 3.0 names.
+ * get/set, tunable parameters, logging and errors, FMU state, Model Exchange, and the checks
+ * of a careless host's calls (qt_guard.h: every handle is looked up in its registry, never
+ * followed). So a twin answers every call with the status and the log line of its Python FMU
+ * (docs/native.md), and its FMI 3.0 twin (fmi3_glue.c) behaves alike under the FMI 3.0 names.
  * What the block is comes from model_vars.h (generated from its Block by
  * fmus/native/build.py); what it computes from the model file (qt_model.h).
  */
 #include "fmi2Functions.h"
 
-#define QT_FMI "fmi2"
+#define QT_FMI_VERSION 2
 #define QT_STEP_PHASE "StepComplete"
 #define QT_FRONT_FIELDS fmi2CallbackFunctions cb;
 #include "qt_glue.h"
@@ -32,7 +33,7 @@ FMI2_Export const char *fmi2GetVersion(void) { return fmi2Version; }
 FMI2_Export fmi2Status fmi2SetDebugLogging(fmi2Component comp, fmi2Boolean loggingOn,
                                            size_t nCategories, const fmi2String categories[])
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     (void)nCategories;
     (void)categories;
     if (!c) return fmi2Error;
@@ -45,33 +46,29 @@ FMI2_Export fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
                                           const fmi2CallbackFunctions *functions,
                                           fmi2Boolean visible, fmi2Boolean loggingOn)
 {
-    Instance *c;
-    const char *problem = NULL;
-    char line[TEXT];
+    Instance *c = NULL;
+    const char *problem;
+    char line[TEXT], safe[2 * TEXT];
     (void)fmuResourceLocation;
     (void)visible;
     if (!functions || !instanceName) return NULL;
-#ifdef QT_HAS_ME
-    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange)
-        problem = "unknown FMU type";
-#else
-    if (fmuType != fmi2CoSimulation) problem = "only Co-Simulation is supported";
-#endif
-    if (!fmuGUID || strcmp(fmuGUID, QT_GUID) != 0) problem = "wrong GUID (expected " QT_GUID ")";
-    if (problem) {
-        if (functions->logger) {
+    problem = qt_instantiate_problem(fmuType == fmi2CoSimulation    ? QT_CO_SIMULATION
+                                     : fmuType == fmi2ModelExchange ? QT_MODEL_EXCHANGE
+                                                                    : -1,
+                                     QT_ME_TOO, fmuGUID);
+    if (!problem) c = new_instance(instanceName, loggingOn != fmi2False, &problem);
+    if (!c) {
+        if (problem && functions->logger) {
             snprintf(line, sizeof line, "%s '%s': %s", QT_MODEL_IDENTIFIER, instanceName,
                      problem);
             functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
-                              "logStatusError", line);
+                              "logStatusError", escaped(line, safe, sizeof safe));
         }
         return NULL;
     }
-    c = new_instance(instanceName, loggingOn != fmi2False);
-    if (!c) return NULL;
     c->cb = *functions;
     instantiated_state(c, fmuType == fmi2ModelExchange);
-    return c;
+    return c->handle;
 }
 
 FMI2_Export void fmi2FreeInstance(fmi2Component comp) { free_instance(comp); }
@@ -80,19 +77,16 @@ FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toler
                                            fmi2Real tolerance, fmi2Real startTime,
                                            fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
-    Instance *c = comp;
-    (void)toleranceDefined;
-    (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     if (!allowed(c, "fmi2SetupExperiment", IN(INSTANTIATED))) return fmi2Error;
-    return S(set_start_time(c, "fmi2SetupExperiment", startTime));
+    return S(setup_experiment(c, "fmi2SetupExperiment", toleranceDefined, tolerance, startTime,
+                              stopTimeDefined, stopTime));
 }
 
 FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     if (!allowed(c, "fmi2EnterInitializationMode", IN(INSTANTIATED))) return fmi2Error;
     c->s.phase = INIT;
@@ -101,21 +95,21 @@ FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
 
 FMI2_Export fmi2Status fmi2ExitInitializationMode(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return S(exit_initialization(c));
 }
 
 FMI2_Export fmi2Status fmi2Terminate(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return S(terminate(c));
 }
 
 FMI2_Export fmi2Status fmi2Reset(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     instantiated_state(c, c->s.me);
     return fmi2OK;
@@ -126,51 +120,47 @@ FMI2_Export fmi2Status fmi2Reset(fmi2Component comp)
 FMI2_Export fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                                    fmi2Real value[])
 {
-    Instance *c = comp;
-    if (!c || (nvr && !value)) return fmi2Error;
+    Instance *c = qt_instance(comp);
+    if (!c) return fmi2Error;
     return S(get_values(c, "fmi2GetReal", vr, nvr, value, NULL));
 }
 
 FMI2_Export fmi2Status fmi2GetInteger(fmi2Component comp, const fmi2ValueReference vr[],
                                       size_t nvr, fmi2Integer value[])
 {
-    Instance *c = comp;
-    if (!c || (nvr && !value)) return fmi2Error;
+    Instance *c = qt_instance(comp);
+    if (!c) return fmi2Error;
     return S(get_values(c, "fmi2GetInteger", vr, nvr, NULL, value));
 }
 
 FMI2_Export fmi2Status fmi2GetBoolean(fmi2Component comp, const fmi2ValueReference vr[],
                                       size_t nvr, fmi2Boolean value[])
 {
-    Instance *c = comp;
-    (void)vr;
-    (void)value;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
-    return nvr ? S(refuse(c, "fmi2GetBoolean: the FMU has no Boolean variables")) : fmi2OK;
+    return S(no_values(c, "fmi2GetBoolean", 'B', vr, nvr, value));
 }
 
 FMI2_Export fmi2Status fmi2GetString(fmi2Component comp, const fmi2ValueReference vr[],
                                      size_t nvr, fmi2String value[])
 {
-    Instance *c = comp;
-    (void)vr;
-    (void)value;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
-    return nvr ? S(refuse(c, "fmi2GetString: the FMU has no String variables")) : fmi2OK;
+    return S(no_values(c, "fmi2GetString", 'S', vr, nvr, value));
 }
 
 FMI2_Export fmi2Status fmi2SetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t nvr,
                                    const fmi2Real value[])
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
-    return S(set_values(c, "fmi2SetReal", vr, nvr, value, 0));
+    return S(set_reals(c, "fmi2SetReal", vr, nvr, value));
 }
 
 FMI2_Export fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReference vr[],
                                       size_t nvr, const fmi2Integer value[])
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return S(set_integers(c, "fmi2SetInteger", vr, nvr, value));
 }
@@ -178,69 +168,64 @@ FMI2_Export fmi2Status fmi2SetInteger(fmi2Component comp, const fmi2ValueReferen
 FMI2_Export fmi2Status fmi2SetBoolean(fmi2Component comp, const fmi2ValueReference vr[],
                                       size_t nvr, const fmi2Boolean value[])
 {
-    Instance *c = comp;
-    (void)vr;
-    (void)value;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
-    return nvr ? S(refuse(c, "fmi2SetBoolean: the FMU has no Boolean variables")) : fmi2OK;
+    return S(no_values(c, "fmi2SetBoolean", 'B', vr, nvr, value));
 }
 
 FMI2_Export fmi2Status fmi2SetString(fmi2Component comp, const fmi2ValueReference vr[],
                                      size_t nvr, const fmi2String value[])
 {
-    Instance *c = comp;
-    (void)vr;
-    (void)value;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
-    return nvr ? S(refuse(c, "fmi2SetString: the FMU has no String variables")) : fmi2OK;
+    return S(no_values(c, "fmi2SetString", 'S', vr, nvr, value));
 }
 
 /* -- FMU state ---------------------------------------------------------------------------------- */
 
 FMI2_Export fmi2Status fmi2GetFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return S(get_state(c, "fmi2GetFMUstate", FMUstate));
 }
 
 FMI2_Export fmi2Status fmi2SetFMUstate(fmi2Component comp, fmi2FMUstate FMUstate)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return S(set_state(c, "fmi2SetFMUstate", FMUstate));
 }
 
 FMI2_Export fmi2Status fmi2FreeFMUstate(fmi2Component comp, fmi2FMUstate *FMUstate)
 {
-    (void)comp;
-    free_state(FMUstate);
-    return fmi2OK;
+    Instance *c = qt_instance(comp);
+    if (!c) return fmi2Error;
+    return S(free_state(c, "fmi2FreeFMUstate", FMUstate));
 }
 
 FMI2_Export fmi2Status fmi2SerializedFMUstateSize(fmi2Component comp, fmi2FMUstate FMUstate,
                                                   size_t *size)
 {
-    (void)comp;
-    (void)FMUstate;
-    if (!size) return fmi2Error;
-    *size = serialized_size();
-    return fmi2OK;
+    Instance *c = qt_instance(comp);
+    if (!c) return fmi2Error;
+    return S(serialized_size(c, "fmi2SerializedFMUstateSize", FMUstate, size));
 }
 
 FMI2_Export fmi2Status fmi2SerializeFMUstate(fmi2Component comp, fmi2FMUstate FMUstate,
                                              fmi2Byte serializedState[], size_t size)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
-    return S(serialize_state(c, FMUstate, (unsigned char *)serializedState, size));
+    return S(serialize_state(c, "fmi2SerializeFMUstate", FMUstate,
+                             (unsigned char *)serializedState, size));
 }
 
 FMI2_Export fmi2Status fmi2DeSerializeFMUstate(fmi2Component comp,
                                                const fmi2Byte serializedState[], size_t size,
                                                fmi2FMUstate *FMUstate)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return S(deserialize_state(c, "fmi2DeSerializeFMUstate",
                                (const unsigned char *)serializedState, size, FMUstate));
@@ -253,7 +238,7 @@ FMI2_Export fmi2Status fmi2GetDirectionalDerivative(fmi2Component comp,
                                                     size_t nKnown, const fmi2Real dvKnown[],
                                                     fmi2Real dvUnknown[])
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     (void)vUnknown_ref;
     (void)nUnknown;
     (void)vKnown_ref;
@@ -271,7 +256,7 @@ FMI2_Export fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp,
                                                    const fmi2Integer order[],
                                                    const fmi2Real value[])
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     (void)vr;
     (void)order;
     (void)value;
@@ -285,7 +270,7 @@ FMI2_Export fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp,
                                                     const fmi2ValueReference vr[], size_t nvr,
                                                     const fmi2Integer order[], fmi2Real value[])
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     (void)vr;
     (void)order;
     (void)value;
@@ -298,7 +283,7 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicat
                                   fmi2Real communicationStepSize,
                                   fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!c) return fmi2Error;
     return S(do_step(c, currentCommunicationPoint, communicationStepSize));
@@ -306,7 +291,7 @@ FMI2_Export fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real currentCommunicat
 
 FMI2_Export fmi2Status fmi2CancelStep(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return S(refuse(c, "fmi2CancelStep: doStep is never asynchronous here"));
 }
@@ -314,17 +299,18 @@ FMI2_Export fmi2Status fmi2CancelStep(fmi2Component comp)
 FMI2_Export fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s,
                                      fmi2Status *value)
 {
-    (void)comp;
     (void)s;
     (void)value;
+    if (!qt_instance(comp)) return fmi2Error;
     return fmi2Discard; /* only defined after fmi2Pending, which this FMU never returns */
 }
 
 FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s,
                                          fmi2Real *value)
 {
-    Instance *c = comp;
-    if (!c || !value) return fmi2Error;
+    Instance *c = qt_instance(comp);
+    if (!c) return fmi2Error;
+    if (need(c, "fmi2GetRealStatus", value, "the value pointer") != QS_OK) return fmi2Error;
     if (s != fmi2LastSuccessfulTime) return fmi2Discard;
     *value = c->s.time;
     return fmi2OK;
@@ -333,17 +319,18 @@ FMI2_Export fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKin
 FMI2_Export fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s,
                                             fmi2Integer *value)
 {
-    (void)comp;
     (void)s;
     (void)value;
+    if (!qt_instance(comp)) return fmi2Error;
     return fmi2Discard;
 }
 
 FMI2_Export fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s,
                                             fmi2Boolean *value)
 {
-    Instance *c = comp;
-    if (!c || !value) return fmi2Error;
+    Instance *c = qt_instance(comp);
+    if (!c) return fmi2Error;
+    if (need(c, "fmi2GetBooleanStatus", value, "the value pointer") != QS_OK) return fmi2Error;
     if (s != fmi2Terminated) return fmi2Discard;
     *value = fmi2False; /* a block never asks to end the simulation */
     return fmi2OK;
@@ -352,9 +339,9 @@ FMI2_Export fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2Status
 FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s,
                                            fmi2String *value)
 {
-    (void)comp;
     (void)s;
     (void)value;
+    if (!qt_instance(comp)) return fmi2Error;
     return fmi2Discard;
 }
 
@@ -363,15 +350,17 @@ FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusK
 
 FMI2_Export fmi2Status fmi2EnterEventMode(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return S(enter_event_mode(c));
 }
 
 FMI2_Export fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *info)
 {
-    Instance *c = comp;
-    if (!c || !info) return fmi2Error;
+    Instance *c = qt_instance(comp);
+    if (!c) return fmi2Error;
+    if (need(c, "fmi2NewDiscreteStates", info, "the event info pointer") != QS_OK)
+        return fmi2Error;
     if (!allowed(c, "fmi2NewDiscreteStates", IN(EVENT))) return fmi2Error;
     info->newDiscreteStatesNeeded = fmi2False; /* no events: a smooth model */
     info->terminateSimulation = fmi2False;
@@ -384,7 +373,7 @@ FMI2_Export fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *
 
 FMI2_Export fmi2Status fmi2EnterContinuousTimeMode(fmi2Component comp)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return S(enter_continuous_time_mode(c));
 }
@@ -394,10 +383,14 @@ FMI2_Export fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp,
                                                    fmi2Boolean *enterEventMode,
                                                    fmi2Boolean *terminateSimulation)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     int status;
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (!c || !enterEventMode || !terminateSimulation) return fmi2Error;
+    if (!c) return fmi2Error;
+    if (need(c, "fmi2CompletedIntegratorStep", enterEventMode, "enterEventMode") != QS_OK
+        || need(c, "fmi2CompletedIntegratorStep", terminateSimulation, "terminateSimulation")
+               != QS_OK)
+        return fmi2Error;
     status = completed_integrator_step(c);
     if (status != QS_OK) return S(status);
     *enterEventMode = fmi2False;
@@ -407,21 +400,21 @@ FMI2_Export fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp,
 
 FMI2_Export fmi2Status fmi2SetTime(fmi2Component comp, fmi2Real time)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return S(set_time(c, time));
 }
 
 FMI2_Export fmi2Status fmi2SetContinuousStates(fmi2Component comp, const fmi2Real x[], size_t nx)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return S(set_continuous_states(c, x, nx));
 }
 
 FMI2_Export fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivatives[], size_t nx)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return S(get_derivatives(c, "fmi2GetDerivatives", derivatives, nx));
 }
@@ -429,7 +422,7 @@ FMI2_Export fmi2Status fmi2GetDerivatives(fmi2Component comp, fmi2Real derivativ
 FMI2_Export fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real eventIndicators[],
                                               size_t ni)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     (void)eventIndicators;
     if (!c) return fmi2Error;
     return ni ? S(refuse(c, "fmi2GetEventIndicators: the model has no event indicators"))
@@ -438,7 +431,7 @@ FMI2_Export fmi2Status fmi2GetEventIndicators(fmi2Component comp, fmi2Real event
 
 FMI2_Export fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[], size_t nx)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return S(get_continuous_states(c, x, nx));
 }
@@ -446,7 +439,7 @@ FMI2_Export fmi2Status fmi2GetContinuousStates(fmi2Component comp, fmi2Real x[],
 FMI2_Export fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component comp, fmi2Real x_nominal[],
                                                          size_t nx)
 {
-    Instance *c = comp;
+    Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
     return S(get_nominals(c, x_nominal, nx));
 }
