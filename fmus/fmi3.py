@@ -16,7 +16,7 @@ from __future__ import annotations
 from pythonfmu3 import Float64, Fmi3Causality, Fmi3Slave, Fmi3Status, Fmi3Variability, Int32
 from pythonfmu3.enums import Fmi3Initial
 
-from .runtime import FMI3, INSTANTIATED, BlockSlave
+from .runtime import FMI3, INSTANTIATED, BlockSlave, experiment_problem
 
 #: the value reference of the front's start-time call (the largest that pythonfmu3 passes
 #: on intact: it converts value references to a C int)
@@ -65,6 +65,10 @@ class Fmi3BlockSlave(BlockSlave, Fmi3Slave):
     def set_float64(self, vrs, values):
         if len(vrs) == 1 and vrs[0] == START_TIME_VR:  # the front's call, see the docstring
             if self._phase == INSTANTIATED:
+                why = experiment_problem(values[0], None, None)
+                if why is not None:  # the fmi3EnterInitializationMode that follows is refused
+                    self._refuse(f"fmi3EnterInitializationMode: {why}")
+                    return
                 self.start_time = self.time = float(values[0])
             return
         self.set_real(vrs, values)

@@ -230,6 +230,8 @@ VALUES = {
     "a negative number in scientific notation": (["PaperDisturbance.scale", "-1e-3"],
                                                  "PaperDisturbance.scale=-0.001: must be >= 0"),
 }
+PCSTSM = ("TargetTrajectory", "PaperDisturbance", "QuadrotorPlant", "APFPCPositionController",
+          "STSMAttitudeController")
 
 
 @pytest.mark.parametrize("case", list(VALUES))
@@ -269,6 +271,10 @@ def test_fmu_refuses_a_value_nothing_is_recorded(systems, tmp_path, out):
     assert "scale=-1.0 must be >= 0" in p.stderr and "initialization failed" in p.stderr
     assert "no results were recorded" in p.stderr
     unchanged(out)  # no made-up row at t = 0
+    # only the FMU that refused is named: the others were not terminated, so none of them
+    # logs "fmi2Terminate is not allowed in state Instantiated" (issue 19)
+    assert [n for n in PCSTSM if n in p.stderr] == ["PaperDisturbance"], p.stderr
+    assert "fmi2Terminate" not in p.stderr
 
 
 def test_diverging_state_is_retried_then_partial_results_kept(systems, out):

@@ -15,14 +15,19 @@
  *     Error; a step leaving the model's domain: Discard, the state kept; a step the model
  *     completes with a warning (a controller that cannot start yet): Warning, logged;
  *   - FMU state get/set/serialize of the whole instance, a serialized state checked (header,
- *     size, every value) and refused with Error without changing anything.
+ *     size, every value) and refused with Error without changing anything;
+ *   - a careless host's call (a handle this library did not hand out or that was freed, an
+ *     unknown value reference or one of another type, a NULL array, a step that does not
+ *     start where the last one ended...) refused with the words of the Python FMUs' front
+ *     (qt_guard.h), never followed: instances and FMU states are handles of qt_guard.h's
+ *     registry, and a front looks every handle up (qt_instance) before it calls this core.
  *
- * A front defines, before including this file: QT_FMI (the prefix of its function names in
- * messages, "fmi2"), QT_STEP_PHASE (the name of the stepping state, "StepComplete"),
- * QT_FRONT_FIELDS (its members of Instance: the importer's callbacks) and, after it,
- * front_log() (one message to the importer's logger); QT_LOG_PRINTF 0 if that logger does not
- * take the message as a printf format (FMI 3.0). Statuses are the FMI numbers, which
- * FMI 2.0 and 3.0 share (OK 0, Warning 1, Discard 2, Error 3, Fatal 4).
+ * A front defines, before including this file: QT_FMI_VERSION (2 or 3: the words of its
+ * messages, QT_FMI "fmi2"..., from qt_guard.h), QT_STEP_PHASE (the name of the stepping
+ * state, "StepComplete"), QT_FRONT_FIELDS (its members of Instance: the importer's callbacks)
+ * and, after it, front_log() (one message to the importer's logger); QT_LOG_PRINTF 0 if that
+ * logger does not take the message as a printf format (FMI 3.0). Statuses are the FMI
+ * numbers, which FMI 2.0 and 3.0 share (OK 0, Warning 1, Discard 2, Error 3, Fatal 4).
  */
 #ifndef QT_GLUE_H
 #define QT_GLUE_H
@@ -35,6 +40,7 @@
 
 #include "model_vars.h"
 #include "qt_model.h"
+#include "qt_guard.h"
 
 #ifndef QT_LOG_PRINTF
 #define QT_LOG_PRINTF 1
@@ -57,6 +63,12 @@ static const char *const PHASE_NAME[NPHASES] = {"Instantiated", "InitializationM
 #define A_ME_READ (IN(INIT) | A_ME | IN(TERMINATED) | IN(ERROR))
 #define TEXT 600
 
+#ifdef QT_HAS_ME
+#define QT_ME_TOO 1 /* the FMU offers Model Exchange too (the plant) */
+#else
+#define QT_ME_TOO 0
+#endif
+
 /* The model's internal state: QT_MAXNX doubles, or more for a model that needs more (the
  * sensor's queue of samples in flight). */
 #define QT_XSIZE (QT_NX > QT_MAXNX ? QT_NX : QT_MAXNX)
@@ -78,6 +90,7 @@ typedef struct {
 
 typedef struct {
     State s;
+    void *handle; /* what the host holds: this instance's slot in qt_guard.h's registry */
     char *name;
     int logging_on;
     char why[400];
@@ -95,20 +108,26 @@ static const char TAG[8] = {'Q', 'T', 'T', 'W', 'I', 'N', 'S', '3'};
 
 static void front_log(Instance *c, int status, const char *category, const char *text);
 
+/* FMI 2.0's logger takes the message as a printf format: '%' escaped, so that a logger that
+ * formats it and one that prints it as it is both show the text (FMI 3.0's takes the text). */
+static const char *escaped(const char *text, char *safe, size_t n)
+{
+    size_t i, j = 0;
+    for (i = 0; text[i] && j + 2 < n; i++) {
+        if (QT_LOG_PRINTF && text[i] == '%') safe[j++] = '%';
+        safe[j++] = text[i];
+    }
+    safe[j] = '\0';
+    return safe;
+}
+
 static void emit(Instance *c, int status, const char *text)
 {
     static const char *const CATEGORY[] = {"logAll", "logStatusWarning", "logStatusDiscard",
                                            "logStatusError", "logStatusFatal", "logAll"};
     char safe[2 * TEXT];
-    size_t i, j = 0;
     if (status == QS_OK && !c->logging_on) return;
-    /* FMI 2.0's logger takes the message as a printf format: escape '%' (FMI 3.0's does not) */
-    for (i = 0; text[i] && j + 2 < sizeof safe; i++) {
-        if (QT_LOG_PRINTF && text[i] == '%') safe[j++] = '%';
-        safe[j++] = text[i];
-    }
-    safe[j] = '\0';
-    front_log(c, status, CATEGORY[status], safe);
+    front_log(c, status, CATEGORY[status], escaped(text, safe, sizeof safe));
 }
 
 /* runtime.py _error: log at Error, go to Error, keep the first error's line. */
@@ -179,6 +198,27 @@ static const char *hint(int phase, unsigned allowed)
         return "only allowed before " QT_FMI "EnterInitializationMode; " QT_FMI
                "Reset starts over";
     return "initialization is over; " QT_FMI "Reset starts over";
+}
+
+/* A careless host's call (qt_guard.h's text): refused like any call, the instance in Error. */
+static int misuse(Instance *c, const char *why) { return refuse(c, "%s", why); }
+
+/* A pointer argument that must not be NULL: QS_OK, or the refusal. */
+static int need(Instance *c, const char *call, const void *p, const char *what)
+{
+    char buf[200];
+    const char *why = qt_pointer_problem(call, p, what, buf, sizeof buf);
+    return why ? misuse(c, why) : QS_OK;
+}
+
+/* qt_guard.h's check of a get or set call's value references and array (type 'R', 'I', 'B',
+ * 'S'): QS_OK, or the refusal (the Python FMUs' front checks the same). */
+static int check_values(Instance *c, const char *call, char type, const unsigned vr[],
+                        size_t nvr, const void *values)
+{
+    char buf[300];
+    const char *why = qt_values_problem(call, type, vr, nvr, values, buf, sizeof buf);
+    return why ? misuse(c, why) : QS_OK;
 }
 
 static int allowed(Instance *c, const char *call, unsigned mask)
@@ -361,14 +401,18 @@ static void instantiated_state(Instance *c, int me)
     refresh_outputs(c, 1, 1);
 }
 
-/* A new instance (the GUID/instantiation token already checked), or NULL without memory. */
-static Instance *new_instance(const char *name, int logging_on)
+/* A new instance with its handle (the GUID/instantiation token already checked), or NULL:
+ * without memory, or (*problem, to log) with QT_MAX_INSTANCES alive. */
+static Instance *new_instance(const char *name, int logging_on, const char **problem)
 {
     Instance *c = calloc(1, sizeof *c);
+    *problem = NULL;
     if (!c) return NULL;
     c->name = malloc(strlen(name) + 1);
     c->scratch = malloc(sizeof c->s.x);
-    if (!c->name || !c->scratch) {
+    c->handle = c->name && c->scratch ? qt_new_instance(c) : NULL;
+    if (!c->handle) {
+        if (c->name && c->scratch) *problem = QT_TOO_MANY_INSTANCES;
         free(c->name);
         free(c->scratch);
         free(c);
@@ -379,9 +423,15 @@ static Instance *new_instance(const char *name, int logging_on)
     return c;
 }
 
-static void free_instance(Instance *c)
+/* Free the instance of `handle` and every FMU state it still has (all its memory, as FMI
+ * requires); a second call, or one with a handle this library never issued, does nothing. */
+static void free_instance(void *handle)
 {
+    Instance *c = qt_instance(handle);
+    void *state;
     if (!c) return;
+    while ((state = qt_pop_state(handle)) != NULL) free(state);
+    qt_end_instance(handle);
     c->s.magic = 0;
     free(c->name);
     free(c->scratch);
@@ -390,13 +440,22 @@ static void free_instance(Instance *c)
 
 /* -- the call sequence -------------------------------------------------------------------------- */
 
-/* fmi2SetupExperiment / the start time of fmi3EnterInitializationMode */
-static int set_start_time(Instance *c, const char *call, double start)
+/* fmi2SetupExperiment / the times of fmi3EnterInitializationMode, checked as runtime.py's
+ * setup_experiment checks them; the start time is the instance's time. */
+static int setup_experiment(Instance *c, const char *call, int tolerance_defined,
+                            double tolerance, double start, int stop_defined, double stop)
 {
-    if (!isfinite(start)) {
-        char t[40];
-        repr(start, t, sizeof t);
-        return refuse(c, "%s: start time %s is not finite", call, t);
+    char t0[40], t1[40];
+    repr(start, t0, sizeof t0);
+    repr(stop, t1, sizeof t1);
+    if (!isfinite(start)) return refuse(c, "%s: start time %s is not finite", call, t0);
+    if (stop_defined && !isfinite(stop))
+        return refuse(c, "%s: stop time %s is not finite", call, t1);
+    if (stop_defined && stop < start)
+        return refuse(c, "%s: stop time %s is before the start time %s", call, t1, t0);
+    if (tolerance_defined && !(tolerance >= 0.0 && isfinite(tolerance))) {
+        repr(tolerance, t1, sizeof t1);
+        return refuse(c, "%s: tolerance %s is not a finite number >= 0", call, t1);
     }
     c->s.start_time = c->s.time = start;
     return QS_OK;
@@ -421,20 +480,6 @@ static int terminate(Instance *c)
 
 /* -- get and set -------------------------------------------------------------------------------- */
 
-static int check_vrs(Instance *c, const char *call, const unsigned vr[], size_t nvr)
-{
-    size_t k;
-    if (nvr > 0 && !vr) return refuse(c, "%s: NULL value reference array", call);
-    for (k = 0; k < nvr; k++)
-        if (vr[k] >= QT_NVR
-#ifdef QT_TIME_VR
-            && vr[k] != QT_TIME_VR
-#endif
-        )
-            return refuse(c, "%s: value reference %u does not exist", call, vr[k]);
-    return QS_OK;
-}
-
 static double value_of(Instance *c, unsigned vr)
 {
 #ifdef QT_TIME_VR
@@ -445,13 +490,15 @@ static double value_of(Instance *c, unsigned vr)
 
 /* runtime.py get_real/get_integer: refused in Instantiated (values returned anyway);
  * outputs refreshed when stale or, for a controller, when the inputs changed. Exactly one of
- * out_r, out_i is given. */
+ * out_r (Real/Float64 variables), out_i (Integer/Int32) is given. */
 static int get_values(Instance *c, const char *call, const unsigned vr[], size_t nvr,
                       double *out_r, int *out_i)
 {
     int status = QS_OK;
     size_t k;
-    if (check_vrs(c, call, vr, nvr) != QS_OK) return QS_ERROR;
+    if (check_values(c, call, out_r ? 'R' : 'I', vr, nvr, out_r ? (void *)out_r : (void *)out_i)
+        != QS_OK)
+        return QS_ERROR;
     if (c->s.phase == INSTANTIATED) {
         if (!allowed(c, call, A_GET)) status = QS_ERROR;
     } else if ((IN(c->s.phase) & (IN(INIT) | RUNNING))
@@ -493,7 +540,9 @@ static int retune(Instance *c, const double *values, const unsigned vr[], size_t
     return 1;
 }
 
-/* runtime.py _set: check every write of one call; apply all of them or none. */
+/* runtime.py _set: check every write of one call; apply all of them or none. The value
+ * references and arrays were checked (check_values): each vr names a variable of the call's
+ * type (FMI 3.0: time too, which is refused here). */
 static int set_values(Instance *c, const char *call, const unsigned vr[], size_t nvr,
                       const double *values, int integer)
 {
@@ -502,7 +551,6 @@ static int set_values(Instance *c, const char *call, const unsigned vr[], size_t
     size_t k;
     int params = 0;
     REQUIRE(call, A_SET);
-    if (nvr > 0 && (!vr || !values)) return refuse(c, "%s: NULL array", call);
     for (k = 0; k < nvr && vr[k] < QT_NVR && QT_KIND[vr[k]] == QT_INPUT; k++) {}
     if (k == nvr) { /* the master's case: inputs only */
         for (k = 0; k < nvr; k++) c->s.r[vr[k]] = values[k];
@@ -517,8 +565,6 @@ static int set_values(Instance *c, const char *call, const unsigned vr[], size_t
         if (r == QT_TIME_VR)
             return refuse(c, "%s: time is the independent variable; it cannot be set", call);
 #endif
-        if (r >= QT_NVR)
-            return refuse(c, "%s: value reference %u does not exist; it cannot be set", call, r);
         if (QT_KIND[r] == QT_INPUT) continue;
         if (QT_KIND[r] != QT_PARAM_REAL && QT_KIND[r] != QT_PARAM_INTEGER)
             return refuse(c, "%s: %s is %s; it cannot be set", call, QT_NAME[r],
@@ -552,60 +598,108 @@ static int set_values(Instance *c, const char *call, const unsigned vr[], size_t
     return QS_OK;
 }
 
-/* The Integer parameters of a set call (fmi2SetInteger, fmi3SetInt32) as doubles. */
+/* fmi2SetReal, fmi3SetFloat64 */
+static int set_reals(Instance *c, const char *call, const unsigned vr[], size_t nvr,
+                     const double value[])
+{
+    if (check_values(c, call, 'R', vr, nvr, value) != QS_OK) return QS_ERROR;
+    return set_values(c, call, vr, nvr, value, 0);
+}
+
+/* fmi2SetInteger, fmi3SetInt32: the Integer variables (parameters) as doubles. */
 static int set_integers(Instance *c, const char *call, const unsigned vr[], size_t nvr,
                         const int value[])
 {
-    double v[QT_NVR];
+    double v[QT_NVARIABLES];
     size_t k;
-    if (nvr > 0 && (!vr || !value)) return refuse(c, "%s: NULL array", call);
-    if (nvr > QT_NVR) return refuse(c, "%s: %zu values for %d variables", call, nvr, QT_NVR);
-    for (k = 0; k < nvr; k++) {
-        if (vr[k] >= QT_NVR || QT_KIND[vr[k]] != QT_PARAM_INTEGER)
-            return refuse(c, "%s: value reference %u is not an Integer parameter", call, vr[k]);
-        v[k] = value[k];
-    }
+    if (check_values(c, call, 'I', vr, nvr, value) != QS_OK) return QS_ERROR;
+    for (k = 0; k < nvr; k++) v[k] = value[k]; /* nvr <= QT_NVARIABLES: checked */
     return set_values(c, call, vr, nvr, v, 1);
+}
+
+/* A get or set of a type the FMU has no variables of (Boolean, String): an empty call is
+ * OK, any value reference is refused by check_values. */
+static int no_values(Instance *c, const char *call, char type, const unsigned vr[], size_t nvr,
+                     const void *values)
+{
+    if (check_values(c, call, type, vr, nvr, values) != QS_OK) return QS_ERROR;
+    return nvr ? refuse(c, "%s: the FMU has no %s variables", call, qt_type_word(type)) : QS_OK;
 }
 
 /* -- FMU state ---------------------------------------------------------------------------------- */
 
+/* The registry slot of FMU state handle `st` if it is one of c's live states, else NULL
+ * (refused: a NULL, freed, invented or other instance's state). */
+static QtSlot *own_state(Instance *c, const char *call, const void *st)
+{
+    char buf[TEXT - 100];
+    int why;
+    void *owner = NULL;
+    const Instance *o;
+    QtSlot *slot = qt_state(c->handle, st, &why, &owner);
+    if (slot) return slot;
+    o = qt_instance(owner);
+    misuse(c, qt_state_problem(call, why, o ? o->name : "?", buf, sizeof buf));
+    return NULL;
+}
+
+/* A new state handle of c for `owned` (malloc'd; freed if no handle is left), or NULL
+ * (refused: the registry is full). */
+static void *adopt_state(Instance *c, const char *call, State *owned)
+{
+    void *h = qt_new_state(c->handle, owned);
+    if (!h) {
+        free(owned);
+        refuse(c, "%s: " QT_TOO_MANY_STATES, call);
+    }
+    return h;
+}
+
+/* A new state handle of c holding a copy of `s`, or NULL (refused: memory, registry full). */
+static void *new_state(Instance *c, const char *call, const State *s)
+{
+    State *copy = malloc(sizeof *copy); /* not on the stack: a State may be large */
+    if (!copy) {
+        refuse(c, "%s: out of memory for an FMU state", call);
+        return NULL;
+    }
+    *copy = *s;
+    return adopt_state(c, call, copy);
+}
+
 static int get_state(Instance *c, const char *call, void **FMUstate)
 {
-    State *s;
+    QtSlot *reuse = NULL;
     int status = QS_OK;
-    if (!FMUstate) return QS_ERROR;
+    if (need(c, call, FMUstate, "the " QT_FMUSTATE " pointer") != QS_OK) return QS_ERROR;
+    /* an earlier state of this instance may be handed back for reuse */
+    if (*FMUstate && !(reuse = own_state(c, call, *FMUstate))) return QS_ERROR;
     if (!allowed(c, call, A_STATE)) status = QS_ERROR; /* returned anyway */
-    s = *FMUstate; /* an earlier state may be handed back for reuse */
-    if (!s) {
-        s = malloc(sizeof *s);
-        if (!s) return refuse(c, "out of memory for an FMU state");
-    } else if (s->magic != MAGIC) {
-        return refuse(c, "%s was given a state that is not a %s state", call,
-                      QT_MODEL_IDENTIFIER);
+    if (reuse) {
+        *(State *)reuse->obj = c->s;
+        return status;
     }
-    *s = c->s;
-    *FMUstate = s;
-    return status;
+    *FMUstate = new_state(c, call, &c->s);
+    return *FMUstate ? status : QS_ERROR;
 }
 
 static int set_state(Instance *c, const char *call, const void *FMUstate)
 {
-    const State *s = FMUstate;
+    QtSlot *slot = own_state(c, call, FMUstate);
+    if (!slot) return QS_ERROR;
     REQUIRE(call, A_STATE);
-    if (!s || s->magic != MAGIC)
-        return refuse(c, "%s was given a state that is not a %s state", call,
-                      QT_MODEL_IDENTIFIER);
-    c->s = *s;
+    c->s = *(const State *)slot->obj;
     return QS_OK;
 }
 
-static void free_state(void **FMUstate)
+static int free_state(Instance *c, const char *call, void **FMUstate)
 {
-    if (!FMUstate) return;
-    if (*FMUstate) ((State *)*FMUstate)->magic = 0;
-    free(*FMUstate);
+    QtSlot *slot;
+    if (!FMUstate || !*FMUstate) return QS_OK; /* FMI: a null pointer is ignored */
+    if (!(slot = own_state(c, call, *FMUstate))) return QS_ERROR;
+    free(qt_end_state(slot));
     *FMUstate = NULL;
+    return QS_OK;
 }
 
 /* Serialized layout: 8-byte tag, version, sizeof(State), the GUID (40 bytes), then the State
@@ -613,22 +707,30 @@ static void free_state(void **FMUstate)
 #define GUID_BYTES 40
 #define HEAD (sizeof TAG + 2 * sizeof(unsigned) + GUID_BYTES)
 
-static size_t serialized_size(void) { return HEAD + sizeof(State); }
-
-static int serialize_state(Instance *c, const void *FMUstate, unsigned char *out, size_t size)
+static int serialized_size(Instance *c, const char *call, const void *FMUstate, size_t *size)
 {
-    const State *s = FMUstate;
+    if (!own_state(c, call, FMUstate)) return QS_ERROR;
+    if (need(c, call, size, "the size pointer") != QS_OK) return QS_ERROR;
+    *size = HEAD + sizeof(State);
+    return QS_OK;
+}
+
+static int serialize_state(Instance *c, const char *call, const void *FMUstate,
+                           unsigned char *out, size_t size)
+{
     const unsigned head[2] = {VERSION, (unsigned)sizeof(State)};
     char guid[GUID_BYTES] = {0};
-    if (!s || s->magic != MAGIC) return reject(c, "not a %s state", QT_MODEL_IDENTIFIER);
-    if (!out || size < HEAD + sizeof(State))
-        return reject(c, "serialization buffer of %zu bytes is too small (%zu needed)", size,
+    QtSlot *slot = own_state(c, call, FMUstate);
+    if (!slot) return QS_ERROR;
+    if (need(c, call, out, "the byte array") != QS_OK) return QS_ERROR;
+    if (size < HEAD + sizeof(State))
+        return refuse(c, "%s: the byte array of %zu bytes is too small (%zu needed)", call, size,
                       HEAD + sizeof(State));
     strncpy(guid, QT_GUID, sizeof guid - 1);
     memcpy(out, TAG, sizeof TAG);
     memcpy(out + sizeof TAG, head, sizeof head);
     memcpy(out + sizeof TAG + sizeof head, guid, sizeof guid);
-    memcpy(out + HEAD, s, sizeof(State));
+    memcpy(out + HEAD, slot->obj, sizeof(State));
     return QS_OK;
 }
 
@@ -690,11 +792,14 @@ static int deserialize_state(Instance *c, const char *call, const unsigned char 
 {
     unsigned head[2];
     char guid[GUID_BYTES] = {0};
-    State *tmp, *s;
+    State *tmp;
+    QtSlot *reuse = NULL;
     char why[300];
     const char *problem;
+    if (need(c, call, FMUstate, "the " QT_FMUSTATE " pointer") != QS_OK) return QS_ERROR;
+    if (*FMUstate && !(reuse = own_state(c, call, *FMUstate))) return QS_ERROR;
+    if (size && need(c, call, in, "the byte array") != QS_OK) return QS_ERROR;
     /* a bad buffer is data, not a wrong call: it is refused and the instance stays usable */
-    if (!FMUstate) return QS_ERROR;
     strncpy(guid, QT_GUID, sizeof guid - 1);
     if (!in || size != HEAD + sizeof(State) || memcmp(in, TAG, sizeof TAG) != 0)
         return reject(c, "not a serialized %s state (%zu bytes)", QT_MODEL_IDENTIFIER, size);
@@ -712,19 +817,13 @@ static int deserialize_state(Instance *c, const char *call, const unsigned char 
         free(tmp);
         return reject(c, "corrupt serialized state: %s; it was not read", problem);
     }
-    s = *FMUstate;
-    if (!s) {
-        s = tmp;
-    } else if (s->magic != MAGIC) {
+    if (reuse) {
+        *(State *)reuse->obj = *tmp;
         free(tmp);
-        return reject(c, "%s was given a state that is not a %s state", call,
-                      QT_MODEL_IDENTIFIER);
-    } else {
-        *s = *tmp;
-        free(tmp);
+        return QS_OK;
     }
-    *FMUstate = s;
-    return QS_OK;
+    *FMUstate = adopt_state(c, call, tmp);
+    return *FMUstate ? QS_OK : QS_ERROR;
 }
 
 /* -- stepping ----------------------------------------------------------------------------------- */
@@ -759,6 +858,14 @@ static int do_step(Instance *c, double t, double h)
         char text[40];
         repr(h, text, sizeof text);
         return fail(c, "communication step size %s must be positive and finite", text);
+    }
+    /* runtime.py do_step: a step starts where the last one ended (to rounding) */
+    if (t != c->s.time && !(fabs(t - c->s.time) <= 1e-9 * h + 1e-14 * fabs(c->s.time))) {
+        char a[40], b[40];
+        repr(t, a, sizeof a);
+        repr(c->s.time, b, sizeof b);
+        return refuse(c, QT_FMI "DoStep: communication point %s s is not the FMU's time %s s "
+                      "(the end of its last step)", a, b);
     }
     if (!ensure_model(c)) return QS_ERROR;
     m = ctx(c, &c->s);
