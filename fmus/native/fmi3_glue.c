@@ -13,12 +13,14 @@
  *     "StepMode"; every other call, status and log line is the FMI 2.0 twin's;
  *   - what FMI 3.0 adds and a block does not have (clocks, arrays, Binary, configuration mode,
  *     scheduled execution, intermediate update, early return) is refused with Error and a log
- *     line, never a crash.
+ *     line, never a crash;
+ *   - a careless host's call is refused as the FMI 2.0 twin refuses it (qt_guard.h, through the
+ *     core): every instance and FMU state handle is looked up in the registry, never followed.
  * Every FMI 3.0 function is exported (importers such as fmpy bind them all).
  */
 #include "fmi3Functions.h"
 
-#define QT_FMI "fmi3"
+#define QT_FMI_VERSION 3
 #define QT_STEP_PHASE "StepMode"
 #define QT_LOG_PRINTF 0
 #define QT_FRONT_FIELDS                                                                      \
@@ -45,14 +47,14 @@ static int scalars(Instance *c, const char *call, size_t nvr, size_t nvalues)
  * refusal. */
 #define NONE_OF(call, what, n)                                                               \
     do {                                                                                     \
-        Instance *c = instance;                                                              \
+        Instance *c = qt_instance(instance);                                                 \
         if (!c) return fmi3Error;                                                            \
         return (n) ? S(refuse(c, call ": the FMU has no " what)) : fmi3OK;                   \
     } while (0)
 
 #define NOT_PROVIDED(call, what)                                                             \
     do {                                                                                     \
-        Instance *c = instance;                                                              \
+        Instance *c = qt_instance(instance);                                                 \
         if (!c) return fmi3Error;                                                            \
         return S(refuse(c, call ": " what));                                                 \
     } while (0)
@@ -64,7 +66,7 @@ FMI3_Export const char *fmi3GetVersion(void) { return fmi3Version; }
 FMI3_Export fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn,
                                            size_t nCategories, const fmi3String categories[])
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     (void)nCategories;
     (void)categories;
     if (!c) return fmi3Error;
@@ -73,29 +75,33 @@ FMI3_Export fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean lo
 }
 
 /* The instance, or NULL (logged) for a wrong token or an interface the block lacks. */
-static Instance *instantiate(fmi3String instanceName, fmi3String instantiationToken,
-                             fmi3Boolean loggingOn, fmi3InstanceEnvironment env,
-                             fmi3LogMessageCallback logMessage, const char *problem, int me)
+/* The instance's handle, or NULL (logged) for a wrong token, an interface the block lacks
+ * (`type`: QT_MODEL_EXCHANGE or QT_CO_SIMULATION) or what the FMI 3.0 call asks and the block
+ * cannot give (`refused`). */
+static fmi3Instance instantiate(fmi3String instanceName, fmi3String instantiationToken,
+                                fmi3Boolean loggingOn, fmi3InstanceEnvironment env,
+                                fmi3LogMessageCallback logMessage, int type,
+                                const char *refused)
 {
-    Instance *c;
+    Instance *c = NULL;
     char line[TEXT];
+    const char *problem;
     if (!instanceName) return NULL;
-    if (!instantiationToken || strcmp(instantiationToken, QT_GUID) != 0)
-        problem = "wrong instantiation token (expected " QT_GUID ")";
-    if (problem) {
-        if (logMessage) {
+    problem = qt_token_problem(instantiationToken);
+    if (!problem) problem = refused ? refused : qt_interface_problem(type, QT_ME_TOO);
+    if (!problem) c = new_instance(instanceName, loggingOn != fmi3False, &problem);
+    if (!c) {
+        if (problem && logMessage) {
             snprintf(line, sizeof line, "%s '%s': %s", QT_MODEL_IDENTIFIER, instanceName,
                      problem);
             logMessage(env, fmi3Error, "logStatusError", line);
         }
         return NULL;
     }
-    c = new_instance(instanceName, loggingOn != fmi3False);
-    if (!c) return NULL;
     c->env = env;
     c->log = logMessage;
-    instantiated_state(c, me);
-    return c;
+    instantiated_state(c, type == QT_MODEL_EXCHANGE);
+    return c->handle;
 }
 
 FMI3_Export fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName,
@@ -107,13 +113,8 @@ FMI3_Export fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName,
 {
     (void)resourcePath;
     (void)visible;
-#ifdef QT_HAS_ME
     return instantiate(instanceName, instantiationToken, loggingOn, instanceEnvironment,
-                       logMessage, NULL, 1);
-#else
-    return instantiate(instanceName, instantiationToken, loggingOn, instanceEnvironment,
-                       logMessage, "only Co-Simulation is supported", 0);
-#endif
+                       logMessage, QT_MODEL_EXCHANGE, NULL);
 }
 
 FMI3_Export fmi3Instance fmi3InstantiateCoSimulation(
@@ -133,7 +134,7 @@ FMI3_Export fmi3Instance fmi3InstantiateCoSimulation(
     else if (nRequiredIntermediateVariables)
         problem = "intermediate variables are not provided (providesIntermediateUpdate=false)";
     return instantiate(instanceName, instantiationToken, loggingOn, instanceEnvironment,
-                       logMessage, problem, 0);
+                       logMessage, QT_CO_SIMULATION, problem);
 }
 
 FMI3_Export fmi3Instance fmi3InstantiateScheduledExecution(
@@ -148,7 +149,7 @@ FMI3_Export fmi3Instance fmi3InstantiateScheduledExecution(
     (void)lockPreemption;
     (void)unlockPreemption;
     return instantiate(instanceName, instantiationToken, loggingOn, instanceEnvironment,
-                       logMessage, "scheduled execution is not supported", 0);
+                       logMessage, QT_CO_SIMULATION, "scheduled execution is not supported");
 }
 
 FMI3_Export void fmi3FreeInstance(fmi3Instance instance) { free_instance(instance); }
@@ -161,28 +162,26 @@ FMI3_Export fmi3Status fmi3EnterInitializationMode(fmi3Instance instance,
                                                    fmi3Boolean stopTimeDefined,
                                                    fmi3Float64 stopTime)
 {
-    Instance *c = instance;
-    (void)toleranceDefined;
-    (void)tolerance;
-    (void)stopTimeDefined;
-    (void)stopTime;
+    Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
     if (!allowed(c, "fmi3EnterInitializationMode", IN(INSTANTIATED))) return fmi3Error;
-    if (set_start_time(c, "fmi3EnterInitializationMode", startTime) != QS_OK) return fmi3Error;
+    if (setup_experiment(c, "fmi3EnterInitializationMode", toleranceDefined, tolerance,
+                         startTime, stopTimeDefined, stopTime) != QS_OK)
+        return fmi3Error;
     c->s.phase = INIT;
     return fmi3OK;
 }
 
 FMI3_Export fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
     return S(exit_initialization(c));
 }
 
 FMI3_Export fmi3Status fmi3EnterEventMode(fmi3Instance instance)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
 #ifdef QT_HAS_ME
     if (c->s.me) return S(enter_event_mode(c));
@@ -193,14 +192,14 @@ FMI3_Export fmi3Status fmi3EnterEventMode(fmi3Instance instance)
 
 FMI3_Export fmi3Status fmi3Terminate(fmi3Instance instance)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
     return S(terminate(c));
 }
 
 FMI3_Export fmi3Status fmi3Reset(fmi3Instance instance)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
     instantiated_state(c, c->s.me);
     return fmi3OK;
@@ -213,8 +212,8 @@ FMI3_Export fmi3Status fmi3GetFloat64(fmi3Instance instance,
                                       size_t nValueReferences, fmi3Float64 values[],
                                       size_t nValues)
 {
-    Instance *c = instance;
-    if (!c || (nValueReferences && !values)) return fmi3Error;
+    Instance *c = qt_instance(instance);
+    if (!c) return fmi3Error;
     if (scalars(c, "fmi3GetFloat64", nValueReferences, nValues) != QS_OK) return fmi3Error;
     return S(get_values(c, "fmi3GetFloat64", valueReferences, nValueReferences, values, NULL));
 }
@@ -223,8 +222,8 @@ FMI3_Export fmi3Status fmi3GetInt32(fmi3Instance instance,
                                     const fmi3ValueReference valueReferences[],
                                     size_t nValueReferences, fmi3Int32 values[], size_t nValues)
 {
-    Instance *c = instance;
-    if (!c || (nValueReferences && !values)) return fmi3Error;
+    Instance *c = qt_instance(instance);
+    if (!c) return fmi3Error;
     if (scalars(c, "fmi3GetInt32", nValueReferences, nValues) != QS_OK) return fmi3Error;
     return S(get_values(c, "fmi3GetInt32", valueReferences, nValueReferences, NULL, values));
 }
@@ -234,10 +233,10 @@ FMI3_Export fmi3Status fmi3SetFloat64(fmi3Instance instance,
                                       size_t nValueReferences, const fmi3Float64 values[],
                                       size_t nValues)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
     if (scalars(c, "fmi3SetFloat64", nValueReferences, nValues) != QS_OK) return fmi3Error;
-    return S(set_values(c, "fmi3SetFloat64", valueReferences, nValueReferences, values, 0));
+    return S(set_reals(c, "fmi3SetFloat64", valueReferences, nValueReferences, values));
 }
 
 FMI3_Export fmi3Status fmi3SetInt32(fmi3Instance instance,
@@ -245,13 +244,35 @@ FMI3_Export fmi3Status fmi3SetInt32(fmi3Instance instance,
                                     size_t nValueReferences, const fmi3Int32 values[],
                                     size_t nValues)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
     if (scalars(c, "fmi3SetInt32", nValueReferences, nValues) != QS_OK) return fmi3Error;
     return S(set_integers(c, "fmi3SetInt32", valueReferences, nValueReferences, values));
 }
 
-/* The types the FMU has no variables of. */
+/* Boolean and String: the FMU has none, and a value reference is refused as in FMI 2.0. */
+#define TYPELESS(T, ctype, cnst, letter)                                                     \
+    FMI3_Export fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference vr[],   \
+                                      size_t nvr, ctype values[], size_t nValues)             \
+    {                                                                                        \
+        Instance *c = qt_instance(instance);                                                 \
+        if (!c) return fmi3Error;                                                            \
+        if (scalars(c, "fmi3Get" #T, nvr, nValues) != QS_OK) return fmi3Error;               \
+        return S(no_values(c, "fmi3Get" #T, letter, vr, nvr, values));                       \
+    }                                                                                        \
+    FMI3_Export fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference vr[],   \
+                                      size_t nvr, cnst ctype values[], size_t nValues)        \
+    {                                                                                        \
+        Instance *c = qt_instance(instance);                                                 \
+        if (!c) return fmi3Error;                                                            \
+        if (scalars(c, "fmi3Set" #T, nvr, nValues) != QS_OK) return fmi3Error;               \
+        return S(no_values(c, "fmi3Set" #T, letter, vr, nvr, values));                       \
+    }
+
+TYPELESS(Boolean, fmi3Boolean, const, 'B')
+TYPELESS(String, fmi3String, const, 'S')
+
+/* The other types FMI 3.0 adds: the FMU has no variables of them. */
 #define NO_VARIABLES(T, ctype, cnst)                                                         \
     FMI3_Export fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference vr[],   \
                                       size_t nvr, ctype values[], size_t nValues)             \
@@ -278,8 +299,6 @@ NO_VARIABLES(UInt16, fmi3UInt16, const)
 NO_VARIABLES(UInt32, fmi3UInt32, const)
 NO_VARIABLES(Int64, fmi3Int64, const)
 NO_VARIABLES(UInt64, fmi3UInt64, const)
-NO_VARIABLES(Boolean, fmi3Boolean, const)
-NO_VARIABLES(String, fmi3String, const)
 
 FMI3_Export fmi3Status fmi3GetBinary(fmi3Instance instance,
                                      const fmi3ValueReference valueReferences[],
@@ -507,7 +526,7 @@ FMI3_Export fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance,
                                                 fmi3Boolean *nextEventTimeDefined,
                                                 fmi3Float64 *nextEventTime)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
     if (!allowed(c, "fmi3UpdateDiscreteStates", IN(EVENT))) return fmi3Error;
     if (!discreteStatesNeedUpdate || !terminateSimulation || !nominalsOfContinuousStatesChanged
@@ -526,48 +545,46 @@ FMI3_Export fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance,
 
 FMI3_Export fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
     return S(get_state(c, "fmi3GetFMUState", FMUState));
 }
 
 FMI3_Export fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
     return S(set_state(c, "fmi3SetFMUState", FMUState));
 }
 
 FMI3_Export fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
-    (void)instance;
-    free_state(FMUState);
-    return fmi3OK;
+    Instance *c = qt_instance(instance);
+    if (!c) return fmi3Error;
+    return S(free_state(c, "fmi3FreeFMUState", FMUState));
 }
 
 FMI3_Export fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState,
                                                   size_t *size)
 {
-    (void)instance;
-    (void)FMUState;
-    if (!size) return fmi3Error;
-    *size = serialized_size();
-    return fmi3OK;
+    Instance *c = qt_instance(instance);
+    if (!c) return fmi3Error;
+    return S(serialized_size(c, "fmi3SerializedFMUStateSize", FMUState, size));
 }
 
 FMI3_Export fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
                                              fmi3Byte serializedState[], size_t size)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
-    return S(serialize_state(c, FMUState, serializedState, size));
+    return S(serialize_state(c, "fmi3SerializeFMUState", FMUState, serializedState, size));
 }
 
 FMI3_Export fmi3Status fmi3DeserializeFMUState(fmi3Instance instance,
                                                const fmi3Byte serializedState[], size_t size,
                                                fmi3FMUState *FMUState)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
     return S(deserialize_state(c, "fmi3DeserializeFMUState", serializedState, size, FMUState));
 }
@@ -586,7 +603,7 @@ FMI3_Export fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance,
                                                 size_t nValueReferences, const fmi3Int32 orders[],
                                                 fmi3Float64 values[], size_t nValues)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     (void)valueReferences;
     (void)orders;
     (void)values;
@@ -603,7 +620,7 @@ FMI3_Export fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentComm
                                   fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn,
                                   fmi3Float64 *lastSuccessfulTime)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     int status;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!c) return fmi3Error;
@@ -626,7 +643,7 @@ FMI3_Export fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentComm
 
 FMI3_Export fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
     ME_CALL(enter_continuous_time_mode(c));
 }
@@ -636,9 +653,13 @@ FMI3_Export fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
                                                    fmi3Boolean *enterEventMode,
                                                    fmi3Boolean *terminateSimulation)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (!c || !enterEventMode || !terminateSimulation) return fmi3Error;
+    if (!c) return fmi3Error;
+    if (need(c, "fmi3CompletedIntegratorStep", enterEventMode, "enterEventMode") != QS_OK
+        || need(c, "fmi3CompletedIntegratorStep", terminateSimulation, "terminateSimulation")
+               != QS_OK)
+        return fmi3Error;
     *enterEventMode = fmi3False;
     *terminateSimulation = fmi3False;
     ME_CALL(completed_integrator_step(c));
@@ -646,7 +667,7 @@ FMI3_Export fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
 
 FMI3_Export fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     (void)time;
     if (!c) return fmi3Error;
     ME_CALL(set_time(c, time));
@@ -656,7 +677,7 @@ FMI3_Export fmi3Status fmi3SetContinuousStates(fmi3Instance instance,
                                                const fmi3Float64 continuousStates[],
                                                size_t nContinuousStates)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     (void)continuousStates;
     (void)nContinuousStates;
     if (!c) return fmi3Error;
@@ -667,7 +688,7 @@ FMI3_Export fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance,
                                                          fmi3Float64 derivatives[],
                                                          size_t nContinuousStates)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     (void)derivatives;
     (void)nContinuousStates;
     if (!c) return fmi3Error;
@@ -686,7 +707,7 @@ FMI3_Export fmi3Status fmi3GetContinuousStates(fmi3Instance instance,
                                                fmi3Float64 continuousStates[],
                                                size_t nContinuousStates)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     (void)continuousStates;
     (void)nContinuousStates;
     if (!c) return fmi3Error;
@@ -697,7 +718,7 @@ FMI3_Export fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance,
                                                          fmi3Float64 nominals[],
                                                          size_t nContinuousStates)
 {
-    Instance *c = instance;
+    Instance *c = qt_instance(instance);
     (void)nominals;
     (void)nContinuousStates;
     if (!c) return fmi3Error;
@@ -707,7 +728,10 @@ FMI3_Export fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance,
 FMI3_Export fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance,
                                                       size_t *nEventIndicators)
 {
-    if (!instance || !nEventIndicators) return fmi3Error;
+    Instance *c = qt_instance(instance);
+    if (!c) return fmi3Error;
+    if (need(c, "fmi3GetNumberOfEventIndicators", nEventIndicators, "nEventIndicators") != QS_OK)
+        return fmi3Error;
     *nEventIndicators = 0;
     return fmi3OK;
 }
@@ -715,7 +739,11 @@ FMI3_Export fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance,
 FMI3_Export fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance,
                                                        size_t *nContinuousStates)
 {
-    if (!instance || !nContinuousStates) return fmi3Error;
+    Instance *c = qt_instance(instance);
+    if (!c) return fmi3Error;
+    if (need(c, "fmi3GetNumberOfContinuousStates", nContinuousStates, "nContinuousStates")
+        != QS_OK)
+        return fmi3Error;
 #ifdef QT_HAS_ME
     *nContinuousStates = QT_NX;
 #else
