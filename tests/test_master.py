@@ -202,8 +202,13 @@ def test_invalid_parameter_value_is_refused_before_any_fmu_runs(fmu_dir):
 def test_an_initialization_error_names_only_the_fmu_that_failed(fmu_dir, capsys, start,
                                                                 failing):
     """Issue 19: the master terminates only the instances it initialized, so a failed
-    initialization no longer makes the others log a refused fmi2Terminate."""
-    system = load(fmu_dir=fmu_dir, **start)
+    initialization no longer makes the others log a refused fmi2Terminate. The value is put
+    behind the validation layer's back (which would refuse it before any FMU loads), as for a
+    third-party FMU whose ranges the host cannot judge: the FMU itself refuses it."""
+    system = load(fmu_dir=fmu_dir)
+    for key, value in start.items():
+        component, name = key.split(".")
+        system.components[component].parameters[name] = value
     assert system.order.index(failing) in (2, 3)
     calls = []
     with pytest.raises(MasterError) as info:
