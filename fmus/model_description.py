@@ -14,8 +14,18 @@ def _unit_name(unit: str) -> str:
     return unit if unit not in ("", "1") else ""
 
 
-#: FMI 3.0's independent variable, which every FMI 3.0 FMU must declare (after the block's own)
+#: FMI 3.0's independent variable, which every FMI 3.0 FMU must declare (right after the
+#: block's own variables): its name (fmus/fmi3.py registers it), description and unit, for the
+#: Python FMUs here and for the native twins (fmus/native/build.py)
+TIME_NAME = "time"
 TIME_DESCRIPTION = "simulation time (the independent variable)"
+TIME_UNIT = "s"
+
+
+def describe_time(sv) -> None:
+    """Give the FMI 3.0 element ``sv`` of the independent variable its description and unit."""
+    sv.set("description", TIME_DESCRIPTION)
+    sv.set("unit", TIME_UNIT)
 
 
 def rewrite_model_description(xml_text: bytes, block) -> bytes:
@@ -39,9 +49,8 @@ def rewrite_model_description(xml_text: bytes, block) -> bytes:
         name = sv.get("name")
         index[name] = sv.get("valueReference") if fmi3 else str(i)
         if fmi3 and sv.get("causality") == "independent":
-            sv.set("description", TIME_DESCRIPTION)
-            sv.set("unit", "s")
-            units.add("s")
+            describe_time(sv)
+            units.add(TIME_UNIT)
             continue
         info = params.get(name) or signals.get(name) or calculated.get(name)
         if info is None:

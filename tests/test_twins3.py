@@ -2,9 +2,11 @@
 
 * contract: the FMI 2.0 twin's variables (names, value references, causalities,
   variabilities, units, starts, ranges, descriptions) and dependencies as FMI 3.0 Float64 and
-  Int32, plus ``time``; ``fmpy validate`` clean;
+  Int32, plus ``time``; every variable of the FMI 3.0 Python FMU (``time`` included) with its
+  value reference and attributes; ``fmpy validate`` clean;
 * ``fmpy simulate`` (``simulate_fmu``) of each FMI 3.0 twin gives the FMI 2.0 twin's numbers
-  bit for bit; the plant as Model Exchange against Co-Simulation;
+  and the block's reference results bit for bit; the plant as Model Exchange against
+  Co-Simulation;
 * misuse: the call-sequence matrix of tests/test_twins.py, on the FMI 3.0 twin under the FMI
   3.0 names, answers with the FMI 2.0 twin's statuses and log lines; what FMI 3.0 adds and a
   block lacks is refused with Error, never a crash.
@@ -27,7 +29,7 @@ from fmpy.fmi3 import FMU3Slave
 from test_twins import NAMES, Driver, _reference_run, _scenarios, _specific
 
 from quadtrack.fmus.blocks import entry
-from quadtrack.fmus.reference import input_signal
+from quadtrack.fmus.reference import START, STEP, STOP, input_signal
 from quadtrack.orchestration.fmi import LogBook
 
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
@@ -164,14 +166,20 @@ def test_fmi3_contract_is_the_fmi2_twins(name, twins_dir):
     assert (md3.modelExchange is not None) == (md2.modelExchange is not None) == \
         (name == "QuadrotorPlant")
     assert f"binaries/x86_64-linux/{name}C3.so" in zipfile.ZipFile(path3).namelist()
-    *variables, time = md3.modelVariables
-    assert (time.name, time.causality, time.valueReference) == \
-        ("time", "independent", len(md2.modelVariables))
-    fields = ("name", "valueReference", "causality", "variability", "initial", "unit", "start",
-              "min", "max", "description")
+    # the block's own variables, then time (where the Python FMU has it), then the
+    # plant's derivatives, one value reference further on than in FMI 2.0
+    own = [v for v in md2.modelVariables if v.derivative is None]
+    time = md3.modelVariables[len(own)]
+    assert (time.name, time.causality, time.valueReference, time.unit) == \
+        ("time", "independent", len(own), "s")
+    variables = [v for v in md3.modelVariables if v is not time]
+    assert [v.valueReference for v in md3.modelVariables] == list(range(len(md3.modelVariables)))
+    fields = ("name", "causality", "variability", "initial", "unit", "start", "min", "max",
+              "description")
     types = {"Real": "Float64", "Integer": "Int32"}
     for a, b in zip(md2.modelVariables, variables, strict=True):
         assert {f: getattr(a, f) for f in fields} == {f: getattr(b, f) for f in fields}, a.name
+        assert b.valueReference == a.valueReference + (a.derivative is not None), a.name
         assert types[a.type] == b.type
         assert (a.derivative and a.derivative.name) == (b.derivative and b.derivative.name)
     for attr in ("outputs", "derivatives", "initialUnknowns"):
@@ -179,6 +187,28 @@ def test_fmi3_contract_is_the_fmi2_twins(name, twins_dir):
                 for u in getattr(md3, attr)] == \
                [(u.variable.name, [d.name for d in u.dependencies or []])
                 for u in getattr(md2, attr)], attr
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_fmi3_twin_lists_the_fmi3_python_fmus_variables(name, twins_dir, fmu_dir):
+    """<Block>C3.fmu and <Block>3.fmu: the same variables, ``time`` included, with the same
+    value references and attributes, and the same units; the plant's derivatives aside."""
+    from quadtrack.fmus.build import fmu_filename
+
+    twin, py = (fmpy.read_model_description(str(p)) for p in
+                (twins_dir / f"{name}C3.fmu", fmu_dir / fmu_filename(name, 3)))
+    fields = ("name", "valueReference", "type", "causality", "variability", "initial", "unit",
+              "start", "min", "max", "description")
+
+    def listed(md):
+        return [{f: getattr(v, f) for f in fields} for v in md.modelVariables
+                if v.derivative is None]
+    assert listed(twin) == listed(py)
+    assert [v["name"] for v in listed(py)][-1] == "time"
+    assert [v.name for v in twin.modelVariables if v.derivative is not None] == \
+        ([f"der({n})" for n in entry(name).block.output_names] if name == "QuadrotorPlant"
+         else [])
+    assert [u.name for u in twin.unitDefinitions] == [u.name for u in py.unitDefinitions]
 
 
 # -- fmpy simulate: the FMI 2.0 twin's numbers -----------------------------------------------------
@@ -193,7 +223,11 @@ def _simulate(path: Path, name: str, **kwargs):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_fmpy_simulate_fmi3_equals_fmi2_bit_for_bit(name, twins_dir):
+def test_fmpy_simulate_fmi3_equals_fmi2_bit_for_bit(name, twins_dir, fmu_dir):
+    """Each FMI 3.0 twin under fmpy's simulate_fmu: its FMI 2.0 twin's numbers, and the
+    block's reference results (``<Block>_ref.csv``, written from the Python model)."""
+    from fmpy.util import read_csv
+
     r2 = _simulate(twins_dir / f"{name}C.fmu", name)
     r3 = _simulate(twins_dir / f"{name}C3.fmu", name)
     assert r3.dtype.names == r2.dtype.names and len(r2) == len(r3) == 2001
@@ -201,6 +235,15 @@ def test_fmpy_simulate_fmi3_equals_fmi2_bit_for_bit(name, twins_dir):
     assert max(float(np.max(np.abs(r2[n]))) for n in outputs) > 0.05  # not a run of zeros
     assert all(np.ptp(r2[n]) > 0 for n in outputs[:1])  # the outputs move
     bad = [n for n in r2.dtype.names if not np.array_equal(r2[n], r3[n])]
+    assert not bad, bad
+    # as tests/test_fmi3.py simulates the Python FMU against them: the inputs of <Block>_in.csv
+    ref, inputs = (fmu_dir / f"{name}_{k}.csv" for k in ("ref", "in"))
+    ref = read_csv(ref)
+    res = fmpy.simulate_fmu(str(twins_dir / f"{name}C3.fmu"), start_time=START, stop_time=STOP,
+                            output_interval=STEP, output=list(outputs),
+                            input=read_csv(inputs) if inputs.exists() else None)
+    assert len(ref) == len(res) == 2001 and set(outputs) == set(ref.dtype.names[1:])
+    bad = [n for n in ref.dtype.names if not np.array_equal(ref[n], res[n])]
     assert not bad, bad
 
 

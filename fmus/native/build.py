@@ -18,7 +18,9 @@ Nothing of the contract is written twice. From each block's ``Block`` this modul
   causalities, units, start values, min/max, descriptions and ModelStructure are those of
   ``QuadrotorPlant.fmu``.
 
-The value references are the variables' positions in the Block (parameters, inputs, outputs).
+The value references are the variables' positions in the Block (parameters, calculated
+parameters, inputs, outputs), those of the Python FMU; an FMI 3.0 twin has ``time`` next, as its
+Python FMU, and the plant's Model Exchange derivatives come last.
 The build is deterministic: the GUID is a hash of the C source, the header and the XML.
 
 The system file that uses it, ``orchestration/systems/pcstsm-native.ssd``, is generated with
@@ -42,7 +44,12 @@ from pathlib import Path
 
 from quadtrack import process
 from quadtrack.fmus.blocks import entry
-from quadtrack.fmus.model_description import rewrite_model_description
+from quadtrack.fmus.model_description import (
+    TIME_NAME,
+    TIME_UNIT,
+    describe_time,
+    rewrite_model_description,
+)
 from quadtrack.paths import BUILD_DIR, ROOT
 from quadtrack.plant.quadrotor import HALF_PI, QUADROTOR_PLANT
 from quadtrack.plant.sensor import MAX_IN_FLIGHT, STATE_HEAD
@@ -127,14 +134,16 @@ LDFLAGS = ["-shared", "-Wl,-z,defs", "-lm"]
 
 PLACEHOLDER = "@GUID@"
 KINDS = ("QT_PARAM_REAL", "QT_PARAM_INTEGER", "QT_CALCULATED", "QT_INPUT", "QT_OUTPUT",
-         "QT_DERIVATIVE")
+         "QT_DERIVATIVE", "QT_INDEPENDENT")
 C_KIND = {"plant": "QT_PLANT", "source": "QT_SOURCE", "controller": "QT_CONTROLLER"}
 
 
-def variables(block=BLOCK, me: bool = False) -> list[tuple[int, str, str, float, object]]:
+def variables(block=BLOCK, me: bool = False,
+              fmi: int = 2) -> list[tuple[int, str, str, float, object]]:
     """``(value reference, name, kind, start, Parameter or Signal)`` in runtime.py's order:
-    parameters, calculated parameters, inputs, outputs (the value references of the Python
-    FMU), then with ``me`` the derivatives ``der(<state>)`` of the Model Exchange interface."""
+    parameters, calculated parameters, inputs, outputs, for ``fmi`` 3 the independent variable
+    ``time`` (kind QT_INDEPENDENT, no Parameter or Signal): the value references of the Python
+    FMU; then with ``me`` the derivatives ``der(<state>)`` of the Model Exchange interface."""
     rows = []
     for p in block.parameters:
         kind = "QT_PARAM_INTEGER" if p.kind == "Integer" else "QT_PARAM_REAL"
@@ -148,6 +157,10 @@ def variables(block=BLOCK, me: bool = False) -> list[tuple[int, str, str, float,
     for _, name, _, _, _ in rows:
         if not (name.isascii() and name.isidentifier()):
             raise ValueError(f"{block.name}: variable name {name!r} is not a C identifier")
+        if fmi == 3 and name == TIME_NAME:
+            raise ValueError(f"{block.name}: {name!r} is FMI 3.0's independent variable")
+    if fmi == 3:  # the table has a row for it, so the derivatives' rows are their references
+        rows.append((len(rows), TIME_NAME, "QT_INDEPENDENT", 0.0, None))
     if me:
         for sig in block.outputs:
             rows.append((len(rows), f"der({sig.name})", "QT_DERIVATIVE", 0.0, sig))
@@ -228,7 +241,7 @@ def _variable_tables(rows, rel, by_name) -> list[str]:
 def header_text(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> str:
     """The C header the glue and the model file include, generated from the Block."""
     block = twin.block
-    rows = variables(block, twin.me)
+    rows = variables(block, twin.me, twin.fmi)
     by_name = {r[1]: r[0] for r in rows}
 
     def first(kind):
@@ -271,8 +284,8 @@ def header_text(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> str:
         "enum { " + ", ".join(KINDS) + " };",
         "",
     ]
-    if twin.fmi == 3:  # FMI 3.0's independent variable, after every other one
-        lines += [f"#define QT_TIME_VR {len(rows)}", ""]
+    if twin.fmi == 3:  # FMI 3.0's independent variable, read from the time, never set
+        lines += [f"#define QT_TIME_VR {by_name[TIME_NAME]}", ""]
     lines += [f"#define VR_{name} {vr}" for vr, name, _, _, _ in rows if name.isidentifier()]
     lines += ["", *_variable_tables(rows, rel, by_name), "", "#endif", ""]
     return "\n".join(lines)
@@ -382,10 +395,12 @@ _FMI3_TYPE = {"Real": "Float64", "Integer": "Int32"}
 
 def fmi3_description(md2: bytes, twin: Twin, guid: str) -> bytes:
     """The FMI 3.0 modelDescription.xml of ``twin`` from its FMI 2.0 one ``md2``, element for
-    element, so that names, value references, causalities, variabilities, units, starts,
-    ranges, descriptions and dependencies stay the FMI 2.0 twin's: Real becomes Float64,
-    Integer Int32; ModelStructure names value references instead of indices; ``time`` (the
-    independent variable FMI 3.0 requires) is added after every other value reference."""
+    element, so that names, causalities, variabilities, units, starts, ranges, descriptions
+    and dependencies stay the FMI 2.0 twin's: Real becomes Float64, Integer Int32;
+    ModelStructure names value references instead of indices. ``time`` (the independent
+    variable FMI 3.0 requires) is added as the Python FMU has it (fmus/model_description.py):
+    right after the block's own variables, whose value references stay the FMI 2.0 twin's,
+    so the plant's Model Exchange derivatives come after it (:func:`variables`)."""
     old = ET.fromstring(md2)
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "3.0", "modelName": old.get("modelName"), "instantiationToken": guid,
@@ -401,26 +416,32 @@ def fmi3_description(md2: bytes, twin: Twin, guid: str) -> bytes:
         if element is not None:
             ET.SubElement(root, tag, {**{new: element.get(k) for k, new in _FMI3_COMMON.items()},
                                       "modelIdentifier": twin.model_identifier, **extra})
-    units = old.find("UnitDefinitions")
-    if units is not None:
-        root.append(units)
+    units = ET.SubElement(root, "UnitDefinitions")
+    for name in sorted({u.get("name") for u in old.iterfind("UnitDefinitions/Unit")}
+                       | {TIME_UNIT}):
+        ET.SubElement(units, "Unit", name=name)
     cats = ET.SubElement(root, "LogCategories")
     for cat in old.find("LogCategories"):
         ET.SubElement(cats, "Category", name=cat.get("name"),
                       description=cat.get("description").replace("fmi2", "fmi3"))
     mv = ET.SubElement(root, "ModelVariables")
-    svs = old.find("ModelVariables").findall("ScalarVariable")
-    vr_of_index = {i: sv.get("valueReference") for i, sv in enumerate(svs, start=1)}
-    for sv in svs:
+    svs = {sv.get("name"): sv for sv in old.find("ModelVariables").findall("ScalarVariable")}
+    rows = variables(twin.block, twin.me, fmi=3)
+    vr = {name: str(r) for r, name, _, _, _ in rows}
+    vr_of_index = {i: vr[name] for i, name in enumerate(svs, start=1)}
+    for _, name, kind, _, _ in rows:
+        if kind == "QT_INDEPENDENT":
+            describe_time(ET.SubElement(mv, "Float64", name=name, valueReference=vr[name],
+                                        causality="independent", variability="continuous"))
+            continue
+        sv = svs[name]
         (typ,) = list(sv)
-        attrs = {k: sv.get(k) for k in ("name", "valueReference", "description", "causality",
-                                        "variability", "initial") if sv.get(k) is not None}
+        attrs = {"name": name, "valueReference": vr[name],
+                 **{k: sv.get(k) for k in ("description", "causality", "variability",
+                                           "initial") if sv.get(k) is not None}}
         for k, v in typ.attrib.items():
             attrs[k] = vr_of_index[int(v)] if k == "derivative" else v
         ET.SubElement(mv, _FMI3_TYPE[typ.tag], attrs)
-    ET.SubElement(mv, "Float64", name="time", valueReference=str(len(svs)),
-                  causality="independent", variability="continuous",
-                  description="simulation time")
     ms = ET.SubElement(root, "ModelStructure")
 
     def unknowns(section: str, tag: str) -> None:
