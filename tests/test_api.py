@@ -70,7 +70,8 @@ def test_systems_lists_every_shipped_file():
 
     names = quadtrack.systems()
     assert names == sorted(p.stem for p in SYSTEMS_DIR.glob("*.ssd"))
-    assert {"pcstsm", "smc2-aerial", "pcstsm-native-all", "pcstsm-sensed"} <= set(names)
+    assert {"pcstsm", "smc2-aerial", "pcstsm-native-all", "pcstsm-sensed", "pcstsm-fmi3",
+            "pcstsm-fmi3-native"} <= set(names)
     assert "heavy" in quadtrack.parameter_sets()
 
 

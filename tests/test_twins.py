@@ -373,25 +373,37 @@ def all_dir(twin_dir, fmu_dir, tmp_path_factory) -> Path:
 
 
 def test_native_all_system_files_differ_only_in_sources():
+    """``<controller>-native-all.ssd`` (FMI 2.0 twins) and ``pcstsm-fmi3-native.ssd`` (FMI 3.0
+    twins) are their Python system with every source the twin's, nothing else changed."""
     import xml.etree.ElementTree as ET
 
-    from quadtrack.orchestration.catalog import native_system_file, system_file
+    from quadtrack.orchestration.catalog import native_system_file, system_file, system_path
 
-    for controller, n in (("pcstsm", 5), ("smc2", 4)):
+    for controller, native, n, suffix in (
+            ("pcstsm", native_system_file("pcstsm"), 5, "C.fmu"),
+            ("smc2", native_system_file("smc2"), 4, "C.fmu"),
+            ("pcstsm", system_path("pcstsm-fmi3-native"), 5, "C3.fmu")):
         a = list(ET.parse(system_file(controller, "ground")).getroot().iter())
-        b = list(ET.parse(native_system_file(controller)).getroot().iter())
+        b = list(ET.parse(native).getroot().iter())
         assert [(x.tag, x.text) for x in a] == [(y.tag, y.text) for y in b]
         diffs = [(x.get("name"), k, x.get(k), y.get(k)) for x, y in zip(a, b, strict=True)
                  for k in set(x.attrib) | set(y.attrib) if x.get(k) != y.get(k)]
         assert len(diffs) == n
-        assert all(k == "source" and new == old.replace(".fmu", "C.fmu")
+        assert all(k == "source" and new == old.replace(".fmu", suffix)
                    for _, k, old, new in diffs), diffs
 
 
 @pytest.mark.parametrize("controller", ["pcstsm", "smc2"])
 def test_all_native_closed_loop_equals_all_python_bit_for_bit(controller, fmu_dir, all_dir):
-    """Ground scenario with the paper's disturbances, 5 s at 1 ms, Gauss-Seidel."""
-    from quadtrack.orchestration.catalog import native_system_file, system_file, variation_files
+    """Ground scenario with the paper's disturbances, 5 s at 1 ms, Gauss-Seidel; PC&STSM also
+    with every block FMI 3.0, its twins (``pcstsm-fmi3-native``) and its Python FMUs
+    (``pcstsm-fmi3``): every record the same."""
+    from quadtrack.orchestration.catalog import (
+        native_system_file,
+        system_file,
+        system_path,
+        variation_files,
+    )
     from quadtrack.orchestration.cosim import System, simulate
 
     sets = variation_files("disturbed")
@@ -407,6 +419,16 @@ def test_all_native_closed_loop_equals_all_python_bit_for_bit(controller, fmu_di
         assert abs(py["rho"][-1] - 2.0) < 0.3  # and the quadrotor tracks
     diff = abs(nat.data - py.data).max()
     assert diff == 0.0, diff  # same libm, same operation order, no FMA contraction
+    if controller != "pcstsm":
+        return
+    for name, ident in (("pcstsm-fmi3-native", "{}C3"), ("pcstsm-fmi3", "{}")):
+        system3 = System.load(system_path(name), sets, fmu_dir=all_dir)
+        assert {(c.fmu.md.fmiVersion, c.fmu.md.coSimulation.modelIdentifier)
+                for c in system3.components.values()} == \
+            {("3.0", ident.format(n)) for n in system3.components}
+        res = simulate(system3, 5.0, step=H, mode="gauss-seidel")
+        assert res.names == py.names
+        np.testing.assert_array_equal(res.data, nat.data, err_msg=name)
 
 
 @pytest.mark.parametrize("controller", ["pcstsm", "smc2"])

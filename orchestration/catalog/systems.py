@@ -8,7 +8,8 @@ Systems (short name = file name without ``.ssd``; :func:`shipped` lists them wit
 * ``pcstsm-native``: ``pcstsm`` with the plant's source its native C twin (fmus/native/);
   ``pcstsm-native-all``, ``smc2-native-all``: every block's source its native C twin;
 * ``pcstsm-fmi3``: ``pcstsm`` with every block's source its FMI 3.0 Python FMU
-  (``<Block>3.fmu``, docs/fmus.md);
+  (``<Block>3.fmu``, docs/fmus.md); ``pcstsm-fmi3-native``: every block's source its FMI 3.0
+  native twin (``<Block>C3.fmu``, docs/native.md; no Python in the loop);
 * ``pcstsm-sensed``, ``smc2-sensed`` (and ``-aerial``): the sensed systems of fmus/blocks.py
   (:mod:`.sensors`); ``pcstsm-sensed-native-all``: ``pcstsm-sensed`` with every block's source
   its native C twin (the sensor and the estimator included: no Python in the loop);
@@ -49,6 +50,7 @@ _VARIANT_LINE = {
     "native": ", the plant as its native C twin",
     "native-all": ", every block a native C twin (no Python in the loop)",
     "fmi3": ", every block its FMI 3.0 Python FMU",
+    "fmi3-native": ", every block its FMI 3.0 native C twin (no Python in the loop)",
     "sensed": ", the target seen through a sensor and an estimator",
     "sensed-native-all": ", the target seen through a sensor and an estimator, every block a "
                          "native C twin (no Python in the loop)",
@@ -122,12 +124,14 @@ def _swapped(text: str, blocks, stem) -> str:
     return text
 
 
-def native_all_text(text: str, blocks) -> str:
+def native_all_text(text: str, blocks, fmi: int = 2) -> str:
     """The system file ``text`` with the source of every component of ``blocks`` its native
-    twin's (fmus/native/), nothing else changed."""
-    from quadtrack.fmus.native.build import TWIN_BY_NAME  # the twins' build, when writing only
+    twin's (fmus/native/) of FMI version ``fmi`` (``<Block>C.fmu``, ``<Block>C3.fmu``),
+    nothing else changed."""
+    from quadtrack.fmus.native.build import TWIN3_BY_NAME, TWIN_BY_NAME  # when writing only
 
-    return _swapped(text, blocks, lambda b: TWIN_BY_NAME[b.name].model_identifier)
+    twins = {2: TWIN_BY_NAME, 3: TWIN3_BY_NAME}[fmi]
+    return _swapped(text, blocks, lambda b: twins[b.name].model_identifier)
 
 
 def fmi3_text(text: str, blocks) -> str:
@@ -202,8 +206,9 @@ def _system_files() -> dict[str, str]:
     sensed = sensed_name("pcstsm", "ground")  # and the sensed one, the sensor's twin included
     blocks = [e.block for e in registry.system(sensed_system("pcstsm"))]
     out[f"{sensed}-native-all.ssd"] = native_all_text(out[f"{sensed}.ssd"], blocks)
-    out["pcstsm-fmi3.ssd"] = fmi3_text(out["pcstsm.ssd"], [e.block for e in
-                                                            registry.system("pcstsm")])
+    blocks = [e.block for e in registry.system("pcstsm")]
+    out["pcstsm-fmi3.ssd"] = fmi3_text(out["pcstsm.ssd"], blocks)
+    out["pcstsm-fmi3-native.ssd"] = native_all_text(out["pcstsm.ssd"], blocks, fmi=3)
     out.update(_vendor_files())
     return out
 
