@@ -8,7 +8,8 @@
  *     instantiation), a Model Exchange instance (the plant) in Event Mode;
  *   - Real is Float64 (fmi3Get/SetFloat64), Integer is Int32 (the Integer parameters); every
  *     variable is a scalar, so nValues must equal nValueReferences; the value references are
- *     the FMI 2.0 twin's, and the independent variable `time` comes after them (QT_TIME_VR);
+ *     the FMI 2.0 twin's, the independent variable `time` right after the block's own
+ *     (QT_TIME_VR, as in the Python FMU), then the plant's derivatives;
  *   - the instantiation token is the GUID; messages say "fmi3..." and the stepping state is
  *     "StepMode"; every other call, status and log line is the FMI 2.0 twin's;
  *   - what FMI 3.0 adds and a block does not have (clocks, arrays, Binary, configuration mode,
