@@ -4,11 +4,13 @@ pythonfmu3's variable objects, status enum and the FMI 3.0 names, the independen
 
 pythonfmu3 drops the start time of ``fmi3EnterInitializationMode`` (its slave's
 ``enter_initialization_mode`` takes no arguments), and FMI 3.0 has no ``fmi3SetupExperiment``.
-The quadtrack front (fmus/shim/pythonfmu3_shim.c) therefore sets it, right before it forwards
-``fmi3EnterInitializationMode``, as one ``fmi3SetFloat64`` of :data:`START_TIME_VR`, a value
-reference no FMU declares, which the slave takes as the start time in Instantiated and ignores
-elsewhere (the fmi3EnterInitializationMode that follows is then refused, with its own message).
-The front refuses that value reference from the importer.
+The quadtrack front (fmus/shim/pythonfmu3_shim.c) therefore passes it, with the stop time and
+tolerance of the same call (:data:`EXPERIMENT`), right before it forwards
+``fmi3EnterInitializationMode``, as one ``fmi3SetFloat64`` of :data:`START_TIME_VR` (a value
+reference no FMU declares) per value; the slave checks them as fmi2SetupExperiment's and takes
+the start time in Instantiated, and ignores the call elsewhere (the
+fmi3EnterInitializationMode that follows is then refused, with its own message). The front
+refuses that value reference from the importer, like any value reference the FMU lacks.
 """
 
 from __future__ import annotations
@@ -21,6 +23,9 @@ from .runtime import FMI3, INSTANTIATED, BlockSlave, experiment_problem
 #: the value reference of the front's start-time call (the largest that pythonfmu3 passes
 #: on intact: it converts value references to a C int)
 START_TIME_VR = 0x7FFFFFFF
+#: what the front's start-time call carries, one value each, in this order (a flag is 0 or 1:
+#: whether the value after it is defined)
+EXPERIMENT = ("startTime", "stopTimeDefined", "stopTime", "toleranceDefined", "tolerance")
 
 _CAUSALITY = {"parameter": Fmi3Causality.parameter,
               "calculated": Fmi3Causality.calculatedParameter,
@@ -63,15 +68,27 @@ class Fmi3BlockSlave(BlockSlave, Fmi3Slave):
         return values
 
     def set_float64(self, vrs, values):
-        if len(vrs) == 1 and vrs[0] == START_TIME_VR:  # the front's call, see the docstring
+        if vrs and vrs[0] == START_TIME_VR:  # the front's call, see the docstring
             if self._phase == INSTANTIATED:
-                why = experiment_problem(values[0], None, None)
-                if why is not None:  # the fmi3EnterInitializationMode that follows is refused
-                    self._refuse(f"fmi3EnterInitializationMode: {why}")
-                    return
-                self.start_time = self.time = float(values[0])
+                self._experiment(values)
             return
         self.set_real(vrs, values)
+
+    def _experiment(self, values):
+        """The times of fmi3EnterInitializationMode (:data:`EXPERIMENT`), checked as
+        fmi2SetupExperiment's; a refusal puts the instance in Error, so that the
+        fmi3EnterInitializationMode that follows is not made."""
+        if len(values) != len(EXPERIMENT):  # a front of another build: never silently
+            self._refuse(f"fmi3EnterInitializationMode: the front passed {len(values)} values "
+                         f"for the {len(EXPERIMENT)} of {', '.join(EXPERIMENT)}")
+            return
+        start, stop_defined, stop, tolerance_defined, tolerance = values
+        why = experiment_problem(start, stop if stop_defined else None,
+                                 tolerance if tolerance_defined else None)
+        if why is not None:
+            self._refuse(f"fmi3EnterInitializationMode: {why}")
+            return
+        self.start_time = self.time = float(start)
 
     def get_int32(self, vrs):
         return self.get_integer(vrs)

@@ -63,10 +63,10 @@ _PARAM, _CALCULATED, _INPUT, _OUTPUT, _INDEPENDENT = range(5)
 _ROLE_NAMES = ("a parameter", "a calculated parameter", "an input", "an output",
                "the independent variable")
 ROLES = ("parameter", "calculated", "input", "output", "independent")
-#: The value reference on which the FMI 2.0 front (fmus/shim/pythonfmu_shim.c) hands the slave
-#: the refusals it makes itself, as one fmi2SetString: no variable has it, and the front refuses
-#: every String access of a host. fmus/build.py writes it into the front's header. (Below
-#: 2**31: pythonfmu 0.7.0 passes value references to Python as C ints.)
+#: The value reference on which the FMI fronts (fmus/shim/) hand the slave the refusals they
+#: make themselves, as one fmi2SetString (fmi3SetString): no variable has it, and the fronts
+#: refuse every String access of a host. fmus/build.py writes it into the fronts' header.
+#: (Below 2**31: pythonfmu 0.7.0 and pythonfmu3 pass value references to Python as C ints.)
 FRONT_VR = 0x7FFFFFFF
 
 

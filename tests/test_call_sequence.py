@@ -4,8 +4,8 @@ FMI 3.0 FMU (issue 23): which call is allowed in which state, what a refused cal
 between steps, and corrupted serialized states; and a careless host's misuse of every FMU of
 both sets, the Python FMUs and their native twins, through fmpy's FMU2Slave alone (issue 19):
 unknown value references and types, NULL arrays, bad steps and times, freed, foreign or
-invented state and instance handles, a wrong GUID; and the same misuse of the FMI 3.0 twins
-through fmpy's FMU3Slave, answered alike under the FMI 3.0 names.
+invented state and instance handles, a wrong GUID; and the same misuse of the FMI 3.0 Python
+FMUs and twins through fmpy's FMU3Slave, answered alike under the FMI 3.0 names.
 
 The expected messages are written out here on purpose (not imported from fmus/runtime.py):
 they are the contract the native plant shares. They are written in FMI 2.0 names; an FMI 3.0
@@ -548,9 +548,12 @@ def test_variable_tables_and_model_description_say_fixed_or_tunable(fmus):
 
 TWIN_OF = {t.block_name: t.model_identifier for t in TWINS}
 MISUSE_FMUS = [*NAMES, *TWIN_OF.values()]  # model identifiers: the Python set, then the twins
-#: the FMI 3.0 twins, under FMU3Slave (Bare3)
-MISUSE_FMUS3 = [t.model_identifier for t in TWINS3]
-BLOCK_OF = {**{n: n for n in NAMES}, **{v: k for k, v in TWIN_OF.items()},
+#: the FMI 3.0 Python FMUs (<Block>3.fmu: model identifier -> block), their FMI 3.0 twins
+PYTHON3 = {f"{n}3": n for n in NAMES}
+TWIN3_OF = {f"{t.block_name}3": t.model_identifier for t in TWINS3}
+#: the FMI 3.0 Python FMUs, then the FMI 3.0 twins, under FMU3Slave (Bare3)
+MISUSE_FMUS3 = [*PYTHON3, *(t.model_identifier for t in TWINS3)]
+BLOCK_OF = {**{n: n for n in NAMES}, **{v: k for k, v in TWIN_OF.items()}, **PYTHON3,
             **{t.model_identifier: t.block_name for t in TWINS3}}
 needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="the front and the twins "
                                "need gcc")
@@ -562,7 +565,7 @@ def bare_fmus(fmu_dir, twins_dir, tmp_path_factory) -> dict[str, tuple[str, obje
     root = tmp_path_factory.mktemp("bare")
     out = {}
     for ident in (*MISUSE_FMUS, *MISUSE_FMUS3):
-        path = (fmu_dir if ident in NAMES else twins_dir) / f"{ident}.fmu"
+        path = (fmu_dir if ident in NAMES or ident in PYTHON3 else twins_dir) / f"{ident}.fmu"
         out[ident] = (fmpy.extract(str(path), str(root / ident)), read_model_description(path))
     return out
 
@@ -777,7 +780,7 @@ class Bare3(Bare):
 
 
 def host_of(ident: str) -> type[Bare]:
-    """The host class of an FMU of the matrix: FMU3Slave for the FMI 3.0 twins."""
+    """The host class of an FMU of the matrix: FMU3Slave for the FMI 3.0 FMUs."""
     return Bare3 if ident in MISUSE_FMUS3 else Bare
 
 
@@ -1003,12 +1006,21 @@ def test_misuse_is_an_error_never_fatal_and_the_same_in_both_sets(bare_fmus, ref
 
 @needs_gcc
 @pytest.mark.parametrize(("fmu", "case", "state"), MISUSE_CASES3)
-def test_fmi3_twins_answer_the_misuse_as_the_fmi2_twins_under_fmi3_names(bare_fmus, references,
-                                                                          fmu, case, state):
-    """The same matrix on the FMI 3.0 twins through FMU3Slave: fmi3Error, never a crash, and
-    the line the Python FMU and the FMI 2.0 twin give (the test above), in FMI 3.0's words
-    (fmi3GetFloat64, Float64, fmi3EnterInitializationMode's times, FMUState...)."""
-    _misuse(bare_fmus[fmu], case, state, references, Bare3)
+def test_fmi3_fmus_answer_the_misuse_as_the_fmi2_fmus_under_fmi3_names(bare_fmus, references,
+                                                                        fmu, case, state):
+    """The same matrix on the FMI 3.0 Python FMUs (their front) and the FMI 3.0 twins through
+    FMU3Slave: fmi3Error, never fmi3Fatal, never a crash, and the line the FMI 2.0 FMUs give
+    (the test above), in FMI 3.0's words (fmi3GetFloat64, Float64, fmi3EnterInitializationMode's
+    times, FMUState...); a Python FMU and its twin with the same status and line, word for
+    word."""
+    got = _misuse(bare_fmus[fmu], case, state, references, Bare3)
+    twin = TWIN3_OF.get(fmu)
+    if twin is not None:
+        other = _misuse(bare_fmus[twin], case, state, references, Bare3)
+        if case == "serializeFMUstate into 4 bytes":  # the state's size differs (JSON/binary)
+            got, other = ((s, [re.sub(r"\(\d+ needed\)", "(N needed)", x) for x in lines])
+                          for s, lines in (got, other))
+        assert other == got
 
 
 def test_the_misuse_matrix_covers_every_case_and_state():
@@ -1018,7 +1030,45 @@ def test_the_misuse_matrix_covers_every_case_and_state():
         assert {f for f, _, _ in cases} == set(fmus)
     with_integer = {"QuadrotorPlant", "SMC2Controller", "TargetSensor", "TargetEstimator"}
     assert {f for f, c, _ in MISUSE_CASES + MISUSE_CASES3 if "an Integer" in c} == {
-        f"{n}{suffix}" for n in with_integer for suffix in ("", "C", "C3")}
+        f"{n}{suffix}" for n in with_integer for suffix in ("", "3", "C", "C3")}
+
+
+@needs_gcc
+@pytest.mark.parametrize("fmu", MISUSE_FMUS3)
+def test_fmi3_fmus_refuse_what_fmi3_asks_and_they_cannot_give(bare_fmus, references, fmu):
+    """What only FMI 3.0 can ask: an event mode or intermediate variables at instantiation
+    (NULL and a line), and nValues other than nvr (fmi3Error, a line, Error like any misuse);
+    a Python FMU in the words of its twin. The library still makes working instances."""
+    folder, md = bare_fmus[fmu]
+    ident = md.coSimulation.modelIdentifier
+    for kwargs, why in (({"eventModeUsed": True}, "event mode is not supported "
+                         "(hasEventMode=false)"),
+                        ({"requiredIntermediateVariables": [0]}, "intermediate variables are "
+                         "not provided (providesIntermediateUpdate=false)")):
+        slave = FMU3Slave(guid=md.guid, unzipDirectory=folder, modelIdentifier=ident,
+                          instanceName="ask")
+        seen = []
+        with pytest.raises(Exception, match="Failed to instantiate"):
+            slave.instantiate(**kwargs, logMessage=lambda env, status, cat, msg, seen=seen:
+                              seen.append((status, msg.decode())))
+        assert seen == [(ERROR, f"{ident} 'ask': {why}")], seen
+    b = Bare3(bare_fmus[fmu])
+    try:
+        b.bring(S)
+        vr, buf = _vrs(b.outs[0]), _doubles(2)
+        for call in ("fmi3GetFloat64", "fmi3SetFloat64"):
+            try:
+                getattr(b.slave, call)(b.c, vr, 1, buf, 2)
+                status = OK
+            except FMICallException as exc:
+                status = exc.status
+            assert (status, b.lines()) == (ERROR, [b.head() + f"{call}: 2 values for 1 value "
+                                                   "references (every variable is a scalar)"])
+        assert b.call("fmi2Reset", b.c) == OK
+        assert b.run() == references[BLOCK_OF[fmu]]
+        assert b.lines() == []
+    finally:
+        b.free()
 
 
 FAKE_HANDLES = ("freed", "freed twice", "never issued", "our own memory", "another FMU's")
@@ -1026,7 +1076,7 @@ FAKE_HANDLES = ("freed", "freed twice", "never issued", "our own memory", "anoth
 
 def _stranger(fmu: str) -> str:
     """Another FMU whose live instance lends its handle: another block's Python FMU; for an
-    FMI 3.0 twin, the FMI 2.0 twin of its own block (the same model, another library)."""
+    FMI 3.0 FMU, the FMI 2.0 twin of its own block (the same model, another library)."""
     if fmu in MISUSE_FMUS3:
         return TWIN_OF[BLOCK_OF[fmu]]
     return "TargetTrajectory" if BLOCK_OF[fmu] != "TargetTrajectory" else "PaperDisturbance"

@@ -193,8 +193,10 @@ def test_the_start_time_value_reference_is_refused_from_the_importer(fmus):
         vr = (Fmi3.types["Real"][0] * 1)(3.0)
         ref = (type(inst.refs([]))._type_ * 1)(START_TIME_VR)
         assert inst.fmi["fmi3SetFloat64"](inst.c, ref, 1, vr, 1) == ERROR
-        assert inst.messages(ERROR) == [f"imp: fmi3SetFloat64: value reference {START_TIME_VR} "
-                                        "does not exist; it cannot be set"]
+        # refused as any value reference the FMU lacks (and in Error, as after any refusal)
+        assert inst.messages(ERROR) == ["TargetTrajectory 'imp': fmi3SetFloat64: value "
+                                        f"reference {START_TIME_VR} does not exist"]
+        assert inst.fmi["fmi3Reset"](inst.c) == OK
         inst.initialize(0.25)  # the front's own call still works, and the value is not 3.0
         assert inst.get_values(["time"]) == [0.25]
     finally:
@@ -225,6 +227,7 @@ _UNSUPPORTED = textwrap.dedent("""
     out["SetUInt16"] = f["fmi3SetUInt16"](c, vr, 1, (ctypes.c_uint16 * 1)(), 1)
     out["GetBoolean0"] = f["fmi3GetBoolean"](c, vr, 0, (ctypes.c_bool * 1)(), 0)
     out["GetString"] = f["fmi3GetString"](c, vr, 1, (ctypes.c_char_p * 1)(), 1)
+    out["Reset"] = f["fmi3Reset"](c)  # GetString of a Float64 is a misuse: the instance is in Error
     out["EnterEventMode"] = f["fmi3EnterEventMode"](c)
     out["EnterStepMode"] = f["fmi3EnterStepMode"](c)
     out["GetNumberOfContinuousStates"] = f["fmi3GetNumberOfContinuousStates"](
@@ -251,6 +254,9 @@ def test_functions_pythonfmu3_does_not_implement_answer_error_not_abort(fmu_dir,
                  "GetNumberOfContinuousStates", "EnterConfigurationMode"):
         assert out[call] == ERROR, call
     assert out["GetBoolean0"] == OK  # nothing asked, nothing refused
+    assert out["Reset"] == OK
+    assert "QuadrotorPlant 'u': fmi3GetString: value reference 0 is the Float64 m, not a String" \
+        in out["messages"]
     assert out["outputs"][:3] == [0.0, 0.0, 1.5]
     assert "u: fmi3GetFloat32 is not supported: the FMU has no Float32 variables" \
         in out["messages"]
