@@ -877,6 +877,28 @@ def _state_size(b: Bare, st) -> int:
     return size.value
 
 
+def _past(b: Bare) -> int:
+    """The value reference right after the FMU's last variable (FMI 3.0: after time, or the
+    plant twin's derivatives)."""
+    return 1 + max(v.valueReference for v in b.md.modelVariables)
+
+
+#: the cases whose line names what differs between a Python FMU and its twin: the size of a
+#: serialized state (JSON / binary), the variables after the block's (the plant twin's
+#: derivatives), written N in the comparison
+DIFFERS = {"serializeFMUstate into 4 bytes": (r"\(\d+ needed\)", "(N needed)"),
+           "get the vr after the last": (r"value reference \d+", "value reference N")}
+
+
+def _alike(case: str, answer):
+    """An answer (status, lines) of a case with what :data:`DIFFERS` written N."""
+    status, lines = answer
+    if case not in DIFFERS:
+        return answer
+    pattern, n = DIFFERS[case]
+    return status, [re.sub(pattern, n, x) for x in lines]
+
+
 GUARDED = (I, N, S, T, E)  # checked before the call sequence: the same in every state
 WITH_STATE = (I, N, S, E)  # the Python FMUs refuse fmi2GetFMUstate in Terminated
 #: case -> (the states it is tried in, the misuse: (status, the expected log lines))
@@ -887,6 +909,9 @@ MISUSE = {
     "get vr 2**32-1": (GUARDED, lambda b: (
         b.call("fmi2GetReal", b.c, _vrs(2**32 - 1), 1, _doubles()),
         [b.head() + "fmi2GetReal: value reference 4294967295 does not exist"])),
+    "get the vr after the last": (GUARDED, lambda b: (
+        b.call("fmi2GetReal", b.c, _vrs(_past(b)), 1, _doubles()),
+        [b.head() + f"fmi2GetReal: value reference {_past(b)} does not exist"])),
     "set unknown vr": (GUARDED, lambda b: (
         b.call("fmi2SetReal", b.c, _vrs(999), 1, _doubles()),
         [b.head() + "fmi2SetReal: value reference 999 does not exist"])),
@@ -998,10 +1023,7 @@ def test_misuse_is_an_error_never_fatal_and_the_same_in_both_sets(bare_fmus, ref
     twin = TWIN_OF.get(fmu)
     if twin is not None:  # the twin: the same status and line, word for word
         other = _misuse(bare_fmus[twin], case, state, references)
-        if case == "serializeFMUstate into 4 bytes":  # the state's size differs (JSON/binary)
-            got, other = ((s, [re.sub(r"\(\d+ needed\)", "(N needed)", x) for x in lines])
-                          for s, lines in (got, other))
-        assert other == got
+        assert _alike(case, other) == _alike(case, got)
 
 
 @needs_gcc
@@ -1017,10 +1039,7 @@ def test_fmi3_fmus_answer_the_misuse_as_the_fmi2_fmus_under_fmi3_names(bare_fmus
     twin = TWIN3_OF.get(fmu)
     if twin is not None:
         other = _misuse(bare_fmus[twin], case, state, references, Bare3)
-        if case == "serializeFMUstate into 4 bytes":  # the state's size differs (JSON/binary)
-            got, other = ((s, [re.sub(r"\(\d+ needed\)", "(N needed)", x) for x in lines])
-                          for s, lines in (got, other))
-        assert other == got
+        assert _alike(case, other) == _alike(case, got)
 
 
 def test_the_misuse_matrix_covers_every_case_and_state():

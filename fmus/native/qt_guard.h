@@ -13,7 +13,7 @@
  *   reads one slot.
  * - The value references and arrays of the get and set calls, against the FMU's variables
  *   (QT_NVR, QT_TYPE and QT_NAME of the generated header, which come from the Block; FMI 3.0's
- *   independent variable `time`, QT_TIME_VR, is a Real after them).
+ *   independent variable `time`, QT_TIME_VR, is a Real among them).
  * - The GUID (FMI 3.0: the instantiation token) and the interface asked for at instantiation.
  *
  * A check returns NULL, or the text of the refusal, which the caller logs as
@@ -238,8 +238,10 @@ static inline const char *qt_state_problem(const char *call, int why, const char
 
 /* -- arguments --------------------------------------------------------------------------------- */
 
-/* The variables a get or set may name: the generated ones, and FMI 3.0's `time` after them. */
-#ifdef QT_TIME_VR
+/* The variables a get or set may name: the generated ones, FMI 3.0's `time` among them (a row
+ * of the tables: fmus/native/build.py variables(fmi=3)); a table without it has it after its
+ * rows. Counting it twice would accept the value reference after the last variable. */
+#if defined(QT_TIME_VR) && QT_TIME_VR >= QT_NVR
 #define QT_NVARIABLES (QT_NVR + 1)
 #else
 #define QT_NVARIABLES QT_NVR
