@@ -116,6 +116,10 @@ def systems(fmu_dir, tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def twins_dir(tmp_path_factory) -> Path:
     """Every native twin (fmus/native/), built once for this session in a subprocess."""
+    import shutil
+
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is not on PATH: the native twins are not built")
     out = tmp_path_factory.mktemp("twins")
     proc = _build("quadtrack.fmus.native.build", out)
     assert "warning" not in proc.stderr, proc.stderr  # gcc -Wall -Wextra -pedantic: clean
@@ -123,20 +127,26 @@ def twins_dir(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
-def home(fmu_dir, twins_dir, container_fmu, container3_fmu, tmp_path_factory):
+def home(fmu_dir, container_fmu, container3_fmu, tmp_path_factory, request):
     """A QUADTRACK_HOME whose FMU folder holds every FMU of the session's builds (links), as
     `quadtrack build` would have left it: nothing is rebuilt (tests/test_api.py,
-    tests/test_examples.py)."""
+    tests/test_examples.py). Without gcc, as `quadtrack build` leaves it there: no twins."""
+    import shutil
+
     from quadtrack.orchestration.build import build_native_container, expected_fmus
 
-    native = build_native_container(twins_dir)
+    folders = [fmu_dir]
+    if shutil.which("gcc") is not None:
+        twins_dir = request.getfixturevalue("twins_dir")
+        assert build_native_container(twins_dir).exists()
+        folders.append(twins_dir)
     d = tmp_path_factory.mktemp("home")
     (d / "fmus").mkdir()
-    for folder in (fmu_dir, twins_dir):
+    for folder in folders:
         for f in folder.iterdir():
             if not (d / "fmus" / f.name).exists():
                 (d / "fmus" / f.name).symlink_to(f)
-    assert native.exists() and container_fmu.exists() and container3_fmu.exists()
+    assert container_fmu.exists() and container3_fmu.exists()
     missing = [n for n in expected_fmus() if not (d / "fmus" / f"{n}.fmu").exists()]
     assert not missing, missing
     return d

@@ -14,16 +14,30 @@ calling process, so only load FMUs that were built in another process (``fmu_dir
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import fmpy
+import pytest
 
+from quadtrack.fmus.build import c_compiler
 from quadtrack.orchestration.fmi import FmuFile, FmuInstance
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
 __all__ = ["DISCARD", "ERROR", "FATAL", "OK", "WARNING", "FmuFile", "FmuInstance",
-           "status_of", "unzipped"]
+           "needs_front", "needs_gcc", "status_of", "unzipped"]
+
+#: A test of what the Python FMUs' FMI front (fmus/shim/) does: their build compiles it with the
+#: C compiler it finds (fmus/build.py c_compiler); without one they are built without it, and
+#: the pythonfmu defects it repairs (a refusal answered OK, Fatal on misuse) apply.
+needs_front = pytest.mark.skipif(
+    c_compiler() is None, reason="no C compiler: the Python FMUs were built without their FMI "
+    "front (fmus/shim/), whose answers this test checks")
+#: A test of the native twins (fmus/native/) or the stepping kernel, which only gcc builds.
+needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None,
+                               reason="gcc is not on PATH: the native twins and the stepping "
+                               "kernel are not built")
 
 
 def status_of(method, *args, **kwargs) -> int:

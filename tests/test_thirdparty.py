@@ -177,6 +177,8 @@ def test_fmutool_check_is_clean_on_every_fmu_of_ours(fmu_dir, container_fmu, fmu
 def vendor_dir(fmu_dir, tmp_path_factory):
     """The block FMUs next to the qfmu PIDs and the Modelica FMUs (made in the separate
     third-party environment)."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is not on PATH: qfmu compiles its PID FMUs with it")
     try:
         tp.ensure_thirdparty_env()
     except tp.ThirdPartyError as exc:

@@ -610,6 +610,10 @@ def main(argv=None) -> int:
     unknown = [n for n in args.names if n not in TWIN_BY_NAME]
     if unknown:
         ap.error(f"unknown block(s) {', '.join(unknown)}; known: {', '.join(TWIN_BY_NAME)}")
+    if shutil.which(args.cc) is None:
+        print(f"error: the C compiler {args.cc!r} is not on PATH: the native twins are C "
+              "(install gcc, or name another compiler with --cc)", file=sys.stderr)
+        return 1
     for path in build_all(args.dest, args.cc, args.names, tuple(args.fmi or (2, 3))):
         print(f"built {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
     return 0
