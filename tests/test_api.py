@@ -9,12 +9,14 @@ import sys
 
 import numpy as np
 import pytest
+from fmu_helpers import needs_front
 
 import quadtrack
 from quadtrack.orchestration.catalog import system_file
 from quadtrack.orchestration.cosim import System, simulate
 
 
+@needs_front
 def test_simulate_a_shipped_system_by_its_short_name_from_any_folder(home, tmp_path):
     code = ("import quadtrack; df = quadtrack.simulate('pcstsm', stop_time=2).to_pandas(); "
             "print(df.shape, df['time'].iloc[-1], list(df.columns[:4]))")

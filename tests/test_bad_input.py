@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmu_helpers import needs_front
 
 from quadtrack.orchestration.analysis import metrics
 from quadtrack.orchestration.cosim import Results
@@ -261,6 +262,7 @@ def _no_min(name: str):
     return damage
 
 
+@needs_front
 def test_fmu_refuses_a_value_nothing_is_recorded(systems, tmp_path, out):
     """A value the host cannot judge (the FMU's modelDescription has no range for it) is
     refused by the FMU itself in initialization: its log line, no row made up at t = 0."""
@@ -277,6 +279,7 @@ def test_fmu_refuses_a_value_nothing_is_recorded(systems, tmp_path, out):
     assert "fmi2Terminate" not in p.stderr
 
 
+@needs_front
 def test_diverging_state_is_retried_then_partial_results_kept(systems, out):
     p = simulate(systems / "pcstsm.ssd", "--stop-time", 5, "--start-values",
                  "PaperDisturbance.scale", 400, "--max-retries", 2, "--output-file", out)

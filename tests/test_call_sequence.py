@@ -18,7 +18,6 @@ import ctypes
 import json
 import math
 import re
-import shutil
 import subprocess
 import sys
 
@@ -28,7 +27,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2FMUstate
 from fmpy.fmi3 import FMU3Slave
-from fmu_helpers import ERROR, OK, status_of, unzipped
+from fmu_helpers import ERROR, OK, needs_front, needs_gcc, status_of, unzipped
 
 from quadtrack.controllers.apfpc import APFPC
 from quadtrack.controllers.stsm import STSM
@@ -36,6 +35,9 @@ from quadtrack.fmus.blocks import entries, entry
 from quadtrack.fmus.native.build import TWINS, TWINS3
 from quadtrack.fmus.reference import START, STEP, input_signal, reference_run
 from quadtrack.orchestration.fmi import FmuFile, FmuInstance, LogBook
+
+#: every case here is an answer of the FMI front of the Python FMUs (or of a twin)
+pytestmark = needs_front
 
 NAMES = [s.name for s in entries()]
 VERSIONS = (2, 3)
@@ -555,8 +557,6 @@ TWIN3_OF = {f"{t.block_name}3": t.model_identifier for t in TWINS3}
 MISUSE_FMUS3 = [*PYTHON3, *(t.model_identifier for t in TWINS3)]
 BLOCK_OF = {**{n: n for n in NAMES}, **{v: k for k, v in TWIN_OF.items()}, **PYTHON3,
             **{t.model_identifier: t.block_name for t in TWINS3}}
-needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="the front and the twins "
-                               "need gcc")
 
 
 @pytest.fixture(scope="module")

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmu_helpers import needs_front
 
 from quadtrack.orchestration.analysis.metrics import figures
 from quadtrack.orchestration.campaigns import requirements, store
@@ -146,6 +147,7 @@ def test_samples_depend_on_seed_and_index_only(fmu_dir, tmp_path):
 # -- worker -----------------------------------------------------------------------------------
 
 
+@needs_front
 def test_reused_worker_equals_fresh_run_and_survives_a_bad_sample(serial, fmu_dir):
     spec, _ = serial
     good = tasks(spec)[2]

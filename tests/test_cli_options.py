@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy.simulation import Input
+from fmu_helpers import needs_front
 
 from quadtrack.contract.errors import UsageError
 from quadtrack.orchestration import cli
@@ -365,6 +366,7 @@ def _without_bound(src: Path, dst: Path, name: str) -> Path:
     return dst
 
 
+@needs_front
 def test_fmu_errors_are_shown_as_they_come_without_flags(fmu_dir, tmp_path):
     """m = -1: the validation layer refuses it before anything loads (exit 2, the plant's own
     range); on a plant whose modelDescription gives m no range (an FMU of other code: the

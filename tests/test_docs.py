@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from fmu_helpers import needs_front, needs_gcc
 
 import quadtrack
 from quadtrack.orchestration import cli, cli_args
@@ -159,6 +160,8 @@ def test_api_doc_has_every_public_function_with_its_signature():
     assert f"quadtrack.Results{_signature(quadtrack.Results)}" in text
 
 
+@needs_front
+@needs_gcc
 def test_api_doc_examples_run(home, tmp_path):
     """The ```python blocks of docs/api.md, in order, as one script, from another folder, on
     the session's FMUs."""

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 from fmpy.validation import validate_fmu
-from fmu_helpers import ERROR, OK, status_of, unzipped
+from fmu_helpers import ERROR, OK, needs_front, status_of, unzipped
 
 from quadtrack.fmus.blocks import entries, entry, system
 from quadtrack.fmus.build import fmu_filename
@@ -111,6 +111,7 @@ def test_variables_and_structure_are_the_fmi2_fmus(fmus, name):
     assert structure(md3)[0] == [(o, deps) for o in block.output_names]
 
 
+@needs_front
 @pytest.mark.parametrize("name", NAMES)
 def test_the_fmi3_front_is_in_front_of_pythonfmu3(fmu_dir, name):
     with zipfile.ZipFile(fmu_dir / fmu_filename(name, 3)) as z:
@@ -168,6 +169,7 @@ def test_outputs_equal_the_fmi2_fmus_bit_for_bit(fmus, name):
     assert got3 == [list(y) for y in reference_run(entry(name), stop=START + steps * STEP)[2]]
 
 
+@needs_front
 # -- what FMI 3.0 does differently -------------------------------------------------------------
 def test_the_start_time_reaches_the_slave(fmus):
     """pythonfmu3 drops fmi3EnterInitializationMode's startTime; the front passes it on: the
@@ -187,6 +189,7 @@ def test_the_start_time_reaches_the_slave(fmus):
     assert late == run(fmus[("QuadrotorPlant", 2)], "QuadrotorPlant", 20, start=0.7)
 
 
+@needs_front
 def test_the_start_time_value_reference_is_refused_from_the_importer(fmus):
     inst = FmuInstance("imp", fmus[("TargetTrajectory", 3)])
     try:
@@ -203,6 +206,7 @@ def test_the_start_time_value_reference_is_refused_from_the_importer(fmus):
         inst.free()
 
 
+@needs_front
 def test_time_is_the_independent_variable_and_cannot_be_set(fmus):
     inst = FmuInstance("t", fmus[("QuadrotorPlant", 3)])
     try:
@@ -241,6 +245,7 @@ _UNSUPPORTED = textwrap.dedent("""
 """)
 
 
+@needs_front
 def test_functions_pythonfmu3_does_not_implement_answer_error_not_abort(fmu_dir, tmp_path):
     script = tmp_path / "u.py"
     script.write_text(_UNSUPPORTED)
@@ -264,6 +269,7 @@ def test_functions_pythonfmu3_does_not_implement_answer_error_not_abort(fmu_dir,
         "event mode, clocks or derivatives" in out["messages"]
 
 
+@needs_front
 def test_a_model_exchange_or_scheduled_instance_is_refused(fmus):
     f = fmus[("QuadrotorPlant", 3)]
     lib = f.load()
@@ -312,6 +318,7 @@ def test_a_system_mixing_fmi2_and_fmi3_components_runs_bit_for_bit(systems, tmp_
         path.unlink()
 
 
+@needs_front
 def test_a_discard_of_an_fmi3_plant_is_retried_like_an_fmi2_ones(systems):
     """The paper's disturbance x400 makes the plant leave its domain: the master's Discard
     retries and its final message are the same for both versions, with each version's call."""

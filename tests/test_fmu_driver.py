@@ -15,6 +15,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from fmu_helpers import needs_front
 
 from quadtrack.contract import step
 from quadtrack.controllers.apfpc import APFPC
@@ -164,6 +165,7 @@ def test_an_instance_left_after_fatal_keeps_the_library(twins_dir):
         f.unload()
 
 
+@needs_front
 # -- logging off -----------------------------------------------------------------------------------
 @pytest.mark.parametrize("logging_on", [True, False])
 def test_logging_off_still_delivers_errors_and_discards(fmu_dir, logging_on):
@@ -187,6 +189,7 @@ def test_logging_off_still_delivers_errors_and_discards(fmu_dir, logging_on):
         inst.free()
 
 
+@needs_front
 # -- statuses instead of exceptions ----------------------------------------------------------------
 def test_status_of_gives_each_fmi_status_and_raises_what_is_not_one(fmu_dir):
     with FmuInstance("status", fmu_dir / f"{PLANT}.fmu") as inst:
@@ -218,6 +221,7 @@ def test_status_of_gives_each_fmi_status_and_raises_what_is_not_one(fmu_dir):
         assert inst.messages() == [inst.messages(DISCARD)[0]] * 2  # the two Discards only
 
 
+@needs_front
 # -- conveniences ----------------------------------------------------------------------------------
 def test_values_of_one_type_go_in_one_call(fmu_dir):
     """set_values/get_values make one call per FMI type, so that a relation between two
@@ -271,6 +275,7 @@ def test_initialize_with_inputs_and_serialized_state_into_another_instance(fmu_d
         assert a.get_outputs() == b.get_outputs() == model.outputs(t + H, input_signal(name, t))
 
 
+@needs_front
 def test_an_instance_without_a_logbook_has_its_own_and_closes_it(fmu_dir):
     inst = FmuInstance("own", fmu_dir / "TargetTrajectory.fmu")
     key = inst.logbook.key

@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 from fmpy.util import read_csv
 from fmpy.validation import validate_fmu
-from fmu_helpers import DISCARD, ERROR, FATAL, OK, status_of, unzipped
+from fmu_helpers import DISCARD, ERROR, FATAL, OK, needs_front, status_of, unzipped
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -595,6 +595,7 @@ def test_get_set_and_serialized_state_reproduce_a_step_bit_for_bit(fmus, referen
         other.free()
 
 
+@needs_front
 # -- reset ---------------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", NAMES)
 def test_reset_returns_to_the_initial_state(fmus, name):
@@ -676,6 +677,7 @@ def test_1000_instantiate_free_cycles_per_fmu_do_not_grow_memory(fmus, capsys):
     assert all(sys.path.count(d) <= 1 for d in _resource_dirs(fmus))  # 6000 instances later
 
 
+@needs_front
 # -- bad input -----------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", WITH_INPUTS)
 def test_non_finite_inputs_are_discarded_with_an_error_naming_them(fmus, name):
@@ -707,6 +709,7 @@ def test_non_finite_inputs_are_discarded_with_an_error_naming_them(fmus, name):
             assert inst.get_outputs() == before and finite(before)
 
 
+@needs_front
 @pytest.mark.parametrize(("name", "param", "value", "text", "applied"), [
     ("QuadrotorPlant", "m", -1.0, "parameter m=-1.0 must be > 0", False),
     ("QuadrotorPlant", "theta0", 1.6, "parameter theta0=1.6 must be > -1.5708 and < 1.5708",
@@ -864,6 +867,7 @@ def test_random_abuse_never_kills_the_instance_or_the_process(fmus, name):
         keep.free()
 
 
+@needs_front
 def test_fmu_error_status_is_what_status_of_reads(fmus):
     """The driver's contract that the tests above rely on."""
     with new(fmus, "QuadrotorPlant", "helper") as inst:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmu_helpers import needs_front
 
 from quadtrack.orchestration.catalog import system_file, variation_files
 from quadtrack.orchestration.cosim import (
@@ -352,6 +353,7 @@ def test_system_that_cannot_save_state_is_not_retried(tmp_path, fmu_dir):
             co.run(0.1)
 
 
+@needs_front
 def test_a_real_divergence_is_retried_then_reported_with_the_fmu_reason(fmu_dir, caplog):
     system = load(fmu_dir, **{"PaperDisturbance.scale": 400.0})
     with caplog.at_level(logging.WARNING, "quadtrack.master"):
@@ -365,6 +367,7 @@ def test_a_real_divergence_is_retried_then_reported_with_the_fmu_reason(fmu_dir,
     assert info.value.results.time[-1] == pytest.approx(t_fail, abs=1e-9)
 
 
+@needs_front
 def test_error_logged_in_initialization_records_nothing(fmu_dir):
     """The validation layer refuses a broken relation before any FMU loads, naming the value's
     source; a value it never saw (set on the checked system afterwards, as a third-party

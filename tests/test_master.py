@@ -14,6 +14,7 @@ import fmpy
 import fmpy.validation
 import numpy as np
 import pytest
+from fmu_helpers import needs_front
 
 from quadtrack.contract.errors import UsageError
 from quadtrack.orchestration.analysis import metrics
@@ -195,6 +196,7 @@ def test_invalid_parameter_value_is_refused_before_any_fmu_runs(fmu_dir):
         load(fmu_dir=fmu_dir, **{"QuadrotorPlant.m": -1.0})
 
 
+@needs_front
 @pytest.mark.parametrize(("start", "failing"), [
     ({"QuadrotorPlant.m": -1.0}, "QuadrotorPlant"),  # the 3rd, when its parameters are set
     ({"APFPCPositionController.rho_min": 3.0}, "APFPCPositionController"),  # the 4th, exchange
@@ -228,6 +230,7 @@ def test_a_run_terminates_every_instance_it_initialized(fmu_dir):
     assert all(c.endswith("-> OK") for c in calls if c.startswith("fmi2Terminate"))
 
 
+@needs_front
 def test_failure_mid_run_names_fmu_time_and_log_and_keeps_results(fmu_dir):
     system = load(variation="disturbed", fmu_dir=fmu_dir, **{"PaperDisturbance.scale": 400.0})
     with pytest.raises(MasterError) as info:
@@ -286,6 +289,7 @@ def test_snapshot_and_restore_repeat_a_stretch_bit_for_bit(fmu_dir):
     assert np.array_equal(whole.data[500:], first.data)  # resuming equals one run
 
 
+@needs_front
 def test_fmus_get_debug_logging_only_when_every_message_is_wanted(container_fmu, capsys):
     """loggingOn is FMI's debug logging: off by default (fmpy's container then logs none of
     its internal calls), on with ``echo_level=0`` (``--debug-logging``); an error inside the

@@ -17,6 +17,7 @@ import sys
 import textwrap
 
 import pytest
+from fmu_helpers import needs_front
 
 FMPY = [sys.executable, "-m", "fmpy.cli"]  # the `fmpy` command of the venv
 RUNS = 4
@@ -60,6 +61,7 @@ def test_master_process_exits_cleanly(fmu_dir, tmp_path):
                       for _ in range(2 * RUNS)], 0)
 
 
+@needs_front
 def test_fmpy_simulate_of_a_block_with_a_bad_start_value_fails_cleanly(fmu_dir, tmp_path):
     """Once exit 0 with a 2-row CSV; now the setter's fmi2Error stops fmpy (exit 1)."""
     procs = [_run([*_fmpy_entry(), "simulate", fmu_dir / "QuadrotorPlant.fmu",
@@ -69,6 +71,7 @@ def test_fmpy_simulate_of_a_block_with_a_bad_start_value_fails_cleanly(fmu_dir, 
     assert all("parameter m=-1.0 must be > 0" in p.stdout + p.stderr for p in procs)
 
 
+@needs_front
 @pytest.mark.parametrize("debug", [False, True], ids=["quiet", "debug-logging"])
 def test_assembled_fmu_with_a_bad_start_value_fails_cleanly(container_fmu, tmp_path, debug):
     """Once heap corruption (exit 134), or a segfault with --debug-logging: fmpy's container
@@ -128,6 +131,7 @@ CORRUPT_STATE = textwrap.dedent("""
 """)
 
 
+@needs_front
 def test_corrupted_serialized_state_then_reset_exits_cleanly(fmu_dir, tmp_path):
     """Once fmi2Fatal, and a segfault at exit in 9 of 10 runs after the reset."""
     script = tmp_path / "state.py"

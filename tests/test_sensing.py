@@ -9,7 +9,7 @@ import math
 import fmpy
 import numpy as np
 import pytest
-from fmu_helpers import ERROR, status_of, unzipped
+from fmu_helpers import ERROR, needs_front, status_of, unzipped
 from scipy.stats import chi2
 
 from quadtrack import contract
@@ -303,6 +303,7 @@ def test_sensor_fmu_is_deterministic_and_restores_its_generator(fmu_dir, tmp_pat
         assert not a.messages(ERROR) and not b.messages(ERROR)
 
 
+@needs_front
 def test_sensor_fmu_refuses_bad_parameters_and_inputs_with_a_log_line(fmu_dir, tmp_path):
     with _sensor(fmu_dir, tmp_path, "bad") as inst:
         inst.setup(0.0)
