@@ -43,6 +43,8 @@ FMI_VERSIONS = (2, 3)
 #: the FMI front of each version (fmus/shim/): in front of pythonfmu's library, pythonfmu3's
 SHIM_SOURCES = {2: Path(__file__).resolve().parent / "shim" / "pythonfmu_shim.c",
                 3: Path(__file__).resolve().parent / "shim" / "pythonfmu3_shim.c"}
+#: what the two fronts share (their core, included by both)
+FRONT_CORE = Path(__file__).resolve().parent / "shim" / "qt_front.h"
 #: the fronts' generated header: the FMU's variables and GUID (instantiation token), which
 #: qt_guard.h checks every call against
 FRONT_HEADER = "front_vars.h"
@@ -323,8 +325,9 @@ def compile_front(block, xml_text: bytes, folder: Path, cc: str, fmi: int = 2) -
     (folder / FRONT_HEADER).write_text(front_header(block, token, fmi))
     out = folder / f"front{fmi}.so"
     cmd = [cc, "-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-Wall", "-Wextra",
-           "-pedantic", f"-I{fmi_headers()}", f"-I{folder}", f"-I{GUARD.parent}", "-o", str(out),
-           str(SHIM_SOURCES[fmi]), "-shared", "-Wl,-z,defs", "-Wl,-z,nodelete", "-ldl"]
+           "-pedantic", f"-I{fmi_headers()}", f"-I{folder}", f"-I{FRONT_CORE.parent}",
+           f"-I{GUARD.parent}", "-o", str(out), str(SHIM_SOURCES[fmi]), "-shared", "-Wl,-z,defs",
+           "-Wl,-z,nodelete", "-ldl"]
     proc = process.run_child(cmd, capture_output=True, text=True)
     if proc.returncode != 0 or proc.stderr.strip():
         raise RuntimeError(f"compiling the pythonfmu front failed:\n$ {' '.join(cmd)}\n"

@@ -1,5 +1,5 @@
 /* qt_guard.h: what every quadtrack FMU checks before a call reaches its model, written once
- * for the FMI front of the Python FMUs (fmus/shim/pythonfmu_shim.c) and the native twins'
+ * for the FMI fronts of the Python FMUs (fmus/shim/, their core qt_front.h) and the native twins'
  * shared core (fmus/native/qt_glue.h, under fmi2_glue.c and fmi3_glue.c), so that all of them
  * refuse a careless host's call in the same words (docs/fmus.md, "A careless host"):
  *

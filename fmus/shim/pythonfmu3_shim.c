@@ -51,118 +51,50 @@
  * to Error like after any refused call (fmus/runtime.py BlockSlave.set_string), as the twin does.
  *
  * FMI 3.0 passes the logger by value with its environment (no struct on the importer's
- * stack), so pythonfmu 0.7.0's callback-lifetime defect has no FMI 3.0 counterpart. The front
- * is linked with -z nodelete and never unloads pythonfmu3's library (nodelete also keeps the
- * registry when a host unloads the front and calls it again).
+ * stack), so pythonfmu 0.7.0's callback-lifetime defect has no FMI 3.0 counterpart.
+ *
+ * What this front shares with the FMI 2.0 one (pythonfmu_shim.c) is written once in
+ * qt_front.h: loading the real library, the statuses, the refusals, the FMU state handles.
+ *
+ * The front is linked with -z nodelete and never unloads pythonfmu3's library (nodelete
+ * also keeps the registry when a host unloads the front and calls it again).
  */
 #define _GNU_SOURCE
-#include <dlfcn.h>
 #include <stdio.h>
 #include <stdlib.h>
-#include <string.h>
 
 #include "fmi3Functions.h"
 #include "front_vars.h"
-#define QT_FMI_VERSION 3
-#include "qt_guard.h"
 
 #if !defined(QT_START_TIME_VR) || !defined(QT_TIME_VR)
 #error "front_vars.h of an FMI 3.0 FMU (fmus/build.py front_header with fmi=3) is needed"
 #endif
 
-/* -- the real library ------------------------------------------------------------------------ */
-
-static void *real_lib = NULL;
-static char real_path[4096];
-static char load_error[4600];
-
-#define REAL_FUNCTIONS(X) \
+#define QT_FMI_VERSION 3
+#define QT_REAL_FUNCTIONS(X) \
     X(fmi3InstantiateCoSimulation) X(fmi3FreeInstance) X(fmi3EnterInitializationMode) \
     X(fmi3ExitInitializationMode) X(fmi3Terminate) X(fmi3Reset) X(fmi3GetFloat64) \
     X(fmi3SetFloat64) X(fmi3GetInt32) X(fmi3SetInt32) X(fmi3SetString) X(fmi3GetFMUState) \
-    X(fmi3SetFMUState) \
-    X(fmi3FreeFMUState) X(fmi3SerializedFMUStateSize) X(fmi3SerializeFMUState) \
-    X(fmi3DeserializeFMUState) X(fmi3DoStep)
-
-#define DECLARE(f) static f##TYPE *real_##f = NULL;
-REAL_FUNCTIONS(DECLARE)
-#undef DECLARE
-
-typedef void finalize_fn(void);
-static finalize_fn *real_finalize = NULL;
-
-static void release_interpreter_state(void)
-{
-    /* defect 1: release pythonfmu3's state once, before its own two exit-time releases */
-    if (real_finalize != NULL) {
-        finalize_fn *f = real_finalize;
-        real_finalize = NULL;
-        f();
-    }
-}
-
-/* The real library's path: this library's own path with "_pythonfmu" before ".so". */
-static int locate_real(void)
-{
-    Dl_info info;
-    if (dladdr(real_path, &info) == 0 || info.dli_fname == NULL) {
-        snprintf(load_error, sizeof load_error, "cannot find the path of the FMU's library");
-        return 0;
-    }
-    size_t n = strlen(info.dli_fname);
-    if (n < 3 || strcmp(info.dli_fname + n - 3, ".so") != 0
-        || n - 3 + sizeof "_pythonfmu.so" > sizeof real_path) {
-        snprintf(load_error, sizeof load_error, "unexpected library path %s", info.dli_fname);
-        return 0;
-    }
-    memcpy(real_path, info.dli_fname, n - 3);
-    strcpy(real_path + n - 3, "_pythonfmu.so");
-    return 1;
-}
-
-static int load_real(void)
-{
-    if (real_lib != NULL) return 1;
-    if (!locate_real()) return 0;
-    void *lib = dlopen(real_path, RTLD_NOW | RTLD_LOCAL);
-    if (lib == NULL) {
-        snprintf(load_error, sizeof load_error, "cannot load %s: %s", real_path, dlerror());
-        return 0;
-    }
-    int missing = 0;
-    /* memcpy: ISO C has no cast from an object pointer to a function pointer */
-#define RESOLVE(f) { void *p = dlsym(lib, #f); memcpy(&real_##f, &p, sizeof p); \
-                     missing |= p == NULL; }
-    REAL_FUNCTIONS(RESOLVE)
-#undef RESOLVE
-    if (missing) {
-        snprintf(load_error, sizeof load_error, "%s is not an FMI 3.0 library of pythonfmu3",
-                 real_path);
-        return 0;  /* never dlclose: see the header */
-    }
-    void *fin = dlsym(lib, "finalizePythonInterpreter");
-    memcpy(&real_finalize, &fin, sizeof fin);
-    /* registered after the real library's static destructors, so it runs before them */
-    if (real_finalize != NULL && atexit(release_interpreter_state) != 0) {
-        snprintf(load_error, sizeof load_error, "cannot register the exit handler");
-        return 0;
-    }
-    real_lib = lib;
-    return 1;
-}
-
-/* -- instances -------------------------------------------------------------------------------- */
-
-typedef struct {
-    fmi3Instance inner;
-    fmi3Instance handle;               /* what the host holds: this instance's slot in qt_guard.h */
-    fmi3InstanceEnvironment host_env;  /* the importer's logger and its environment */
+    X(fmi3SetFMUState) X(fmi3FreeFMUState) X(fmi3SerializedFMUStateSize) \
+    X(fmi3SerializeFMUState) X(fmi3DeserializeFMUState) X(fmi3DoStep)
+/* all of them: a library that lacks one is refused at instantiation */
+#define QT_REAL_REQUIRED QT_REAL_FUNCTIONS
+#define QT_REAL_KIND "an FMI 3.0 library of pythonfmu3"
+#define QT_FRONT_FIELDS                                                                      \
+    fmi3InstanceEnvironment host_env;  /* the importer's logger and its environment */      \
     fmi3LogMessageCallback host_log;
-    fmi3Boolean logging_on;            /* the importer's wish; pythonfmu3 always logs to us */
-    fmi3Status worst;                  /* the worst status logged during the current call */
-    int dead;                          /* pythonfmu3 answered fmi3Fatal (defect 3) */
-    char name[256];
-} Front;
+#define QT_REAL_SET_STRING real_fmi3SetString
+#define QT_ONE_STRING(vr, value) vr, 1, value, 1
+#define QT_REAL_FREE_INSTANCE real_fmi3FreeInstance
+#define QT_REAL_GET_STATE real_fmi3GetFMUState
+#define QT_REAL_SET_STATE real_fmi3SetFMUState
+#define QT_REAL_FREE_STATE real_fmi3FreeFMUState
+#define QT_REAL_STATE_SIZE real_fmi3SerializedFMUStateSize
+#define QT_REAL_SERIALIZE real_fmi3SerializeFMUState
+#define QT_REAL_DESERIALIZE real_fmi3DeserializeFMUState
+#include "qt_front.h"
+
+/* -- the importer's logger --------------------------------------------------------------------- */
 
 static void host_log(const Front *s, fmi3Status status, const char *category, const char *text)
 {
@@ -178,6 +110,8 @@ static fmi3Status front_says(Front *s, fmi3Status status, const char *text)
     return status;
 }
 
+static void front_fatal(Front *s, const char *text) { front_says(s, fmi3Fatal, text); }
+
 static void front_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3String category,
                          fmi3String message)
 {
@@ -187,92 +121,6 @@ static void front_logger(fmi3InstanceEnvironment env, fmi3Status status, fmi3Str
     /* the reasons of a failed call always reach the importer; the rest on request */
     if (s->logging_on || status >= fmi3Discard)
         host_log(s, status, category != NULL ? category : "", message != NULL ? message : "");
-}
-
-static fmi3Status merged(Front *s, fmi3Status returned)
-{
-    if (returned == fmi3Fatal) {
-        s->dead = 1;
-        return fmi3Fatal;
-    }
-    fmi3Status logged = s->worst == fmi3Fatal ? fmi3Error : s->worst;
-    return logged > returned ? logged : returned;
-}
-
-static int usable(Front *s, const char *call)
-{
-    if (s->dead) {
-        char text[320];
-        snprintf(text, sizeof text, "%s: the instance answered fmi3Fatal before and cannot be "
-                 "used any more (free it and instantiate a new one)", call);
-        front_says(s, fmi3Fatal, text);
-        return 0;
-    }
-    s->worst = fmi3OK;
-    return 1;
-}
-
-/* Every call starts here: the host's handle to our instance (else fmi3Error: there is no
- * instance to log to), and one that has not died (defect 3). */
-#define FRONT(call)                                                  \
-    Front *s = (Front *)qt_instance(instance);                       \
-    if (s == NULL) return fmi3Error;                                 \
-    if (!usable(s, call)) return fmi3Fatal
-
-#define FORWARD(name, ...)                                           \
-    FRONT(#name);                                                    \
-    return merged(s, real_##name(s->inner, __VA_ARGS__))
-
-#define FORWARD0(name)                                               \
-    FRONT(#name);                                                    \
-    return merged(s, real_##name(s->inner))
-
-/* Refuse a careless call as the slave refuses any call: through the channel, the slave logs
- * "<Block> '<instance>': <why>" at fmi3Error and goes to Error (as the twins' glue does). */
-static fmi3Status refuse(Front *s, const char *why)
-{
-    char text[600];
-    const fmi3ValueReference vr = QT_FRONT_VR;
-    fmi3String value = text;
-    size_t i;
-    snprintf(text, sizeof text, "%s", why);
-    for (i = 0; text[i] != '\0'; i++) /* pythonfmu3 decodes the text as UTF-8 */
-        if ((unsigned char)text[i] > 127) text[i] = '?';
-    s->worst = fmi3OK;
-    {
-        fmi3Status status = merged(s, real_fmi3SetString(s->inner, &vr, 1, &value, 1));
-        if (status == fmi3Fatal) return fmi3Fatal;
-        if (s->worst >= fmi3Error) return fmi3Error;
-    }
-    /* a slave without the channel: the line at least */
-    snprintf(text, sizeof text, "%s '%s': %s", QT_BLOCK_NAME, s->name, why);
-    host_log(s, fmi3Error, "logStatusError", text);
-    return fmi3Error;
-}
-
-/* qt_guard.h's check of a get or set call (nValues must be nvr: the FMU has scalars only):
- * fmi3OK, or the refusal. */
-static fmi3Status check_values(Front *s, const char *call, char type,
-                               const fmi3ValueReference vr[], size_t nvr, const void *values,
-                               size_t nValues)
-{
-    char buf[300];
-    const char *why;
-    if (nvr != nValues) {
-        snprintf(buf, sizeof buf, "%s: %zu values for %zu value references (every variable is "
-                 "a scalar)", call, nValues, nvr);
-        return refuse(s, buf);
-    }
-    why = qt_values_problem(call, type, vr, nvr, values, buf, sizeof buf);
-    return why != NULL ? refuse(s, why) : fmi3OK;
-}
-
-/* A pointer argument that must not be NULL: fmi3OK, or the refusal. */
-static fmi3Status need(Front *s, const char *call, const void *p, const char *what)
-{
-    char buf[200];
-    const char *why = qt_pointer_problem(call, p, what, buf, sizeof buf);
-    return why != NULL ? refuse(s, why) : fmi3OK;
 }
 
 /* A function a quadtrack FMU does not provide (defect 5): fmi3Error and why. */
@@ -403,33 +251,14 @@ fmi3Instance fmi3InstantiateScheduledExecution(
     return NULL;
 }
 
-static void free_inner_state(Front *s, fmi3FMUState inner)
-{
-    if (inner != NULL) real_fmi3FreeFMUState(s->inner, &inner);
-}
-
-/* A second call, or one with a pointer the front never handed out, does nothing. */
-void fmi3FreeInstance(fmi3Instance instance)
-{
-    Front *s = (Front *)qt_instance(instance);
-    void *inner;
-    if (s == NULL) return;
-    while ((inner = qt_pop_state(instance)) != NULL) /* all the instance's memory */
-        if (!s->dead) free_inner_state(s, inner);
-    qt_end_instance(instance);
-    if (s->dead) return;  /* leaked on purpose (defect 3); pythonfmu3 points at s */
-    real_fmi3FreeInstance(s->inner);
-    free(s);
-}
+void fmi3FreeInstance(fmi3Instance instance) { free_front(instance); }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[])
 {
-    FRONT("fmi3SetDebugLogging");
     (void)nCategories;
     (void)categories;
-    s->logging_on = loggingOn;  /* not forwarded: pythonfmu3 must keep logging to the front */
-    return fmi3OK;
+    return set_logging(instance, "fmi3SetDebugLogging", loggingOn);
 }
 
 /* -- the call sequence ---------------------------------------------------------------------- */
@@ -501,57 +330,40 @@ fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance)
 
 /* -- values: checked against the FMU's variables, then pythonfmu3's --------------------------- */
 
-/* One get or set of a type the FMU has variables of: checked, then forwarded. (The front's
+/* Float64 and Int32, the types the FMU has variables of: checked, then forwarded. (The front's
  * start-time value reference is no variable: an importer's is refused here.) */
-#define CHECKED(call, type, vr, nvr, values, nValues)                                     \
-    FRONT("fmi3" #call);                                                                  \
-    if (check_values(s, "fmi3" #call, type, vr, nvr, values, nValues) != fmi3OK)          \
-        return fmi3Error;                                                                 \
-    return merged(s, real_fmi3##call(s->inner, vr, nvr, values, nValues))
-
-fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                          size_t nValueReferences, fmi3Float64 values[], size_t nValues)
-{
-    CHECKED(GetFloat64, 'R', valueReferences, nValueReferences, values, nValues);
-}
-
-fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                          size_t nValueReferences, const fmi3Float64 values[], size_t nValues)
-{
-    CHECKED(SetFloat64, 'R', valueReferences, nValueReferences, values, nValues);
-}
-
-fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                        size_t nValueReferences, fmi3Int32 values[], size_t nValues)
-{
-    CHECKED(GetInt32, 'I', valueReferences, nValueReferences, values, nValues);
-}
-
-fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                        size_t nValueReferences, const fmi3Int32 values[], size_t nValues)
-{
-    CHECKED(SetInt32, 'I', valueReferences, nValueReferences, values, nValues);
-}
-#undef CHECKED
-
-/* Boolean and String: the FMU has none, so any value reference is refused (in the words of
- * FMI 2.0's front and of the twin: the variable it is, and its type), nvr = 0 does nothing. */
-#define TYPELESS(T, ctype, cnst, letter)                                                    \
+#define VALUES(T, ctype, letter)                                                            \
     fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \
                           ctype values[], size_t nValues)                                   \
     {                                                                                       \
-        FRONT("fmi3Get" #T);                                                                \
-        return check_values(s, "fmi3Get" #T, letter, vr, nvr, values, nValues);             \
+        CHECKED(fmi3Get##T, letter, values, nValues, values, nValues);                      \
     }                                                                                       \
     fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \
-                          cnst ctype values[], size_t nValues)                              \
+                          const ctype values[], size_t nValues)                             \
     {                                                                                       \
-        FRONT("fmi3Set" #T);                                                                \
-        return check_values(s, "fmi3Set" #T, letter, vr, nvr, values, nValues);             \
+        CHECKED(fmi3Set##T, letter, values, nValues, values, nValues);                      \
     }
 
-TYPELESS(Boolean, fmi3Boolean, const, 'B')
-TYPELESS(String, fmi3String, const, 'S')
+VALUES(Float64, fmi3Float64, 'R')
+VALUES(Int32, fmi3Int32, 'I')
+#undef VALUES
+
+/* Boolean and String: the FMU has none, so any value reference is refused (in the words of
+ * FMI 2.0's front and of the twin: the variable it is, and its type), nvr = 0 does nothing. */
+#define TYPELESS(T, ctype, letter)                                                          \
+    fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \
+                          ctype values[], size_t nValues)                                   \
+    {                                                                                       \
+        return typeless(instance, "fmi3Get" #T, letter, vr, nvr, values, nValues);          \
+    }                                                                                       \
+    fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, \
+                          const ctype values[], size_t nValues)                             \
+    {                                                                                       \
+        return typeless(instance, "fmi3Set" #T, letter, vr, nvr, values, nValues);          \
+    }
+
+TYPELESS(Boolean, fmi3Boolean, 'B')
+TYPELESS(String, fmi3String, 'S')
 #undef TYPELESS
 
 /* the other types a quadtrack FMU has no variables of: pythonfmu3 would abort or answer Fatal */
@@ -611,125 +423,37 @@ fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueRef
 
 /* -- FMU states: our handles for pythonfmu3's ----------------------------------------------------- */
 
-/* The registry slot of state handle `st` if it is one of s's live states, else NULL
- * (refused). The slot's object is pythonfmu3's state. */
-static QtSlot *own_state(Front *s, const char *call, fmi3FMUState st)
-{
-    char buf[500];
-    int why;
-    void *owner = NULL;
-    const Front *o;
-    QtSlot *slot = qt_state(s->handle, st, &why, &owner);
-    if (slot != NULL) return slot;
-    o = (const Front *)qt_instance(owner);
-    refuse(s, qt_state_problem(call, why, o != NULL ? o->name : "?", buf, sizeof buf));
-    return NULL;
-}
-
-/* pythonfmu3's new state `inner` behind the host's handle: into the slot `reuse` (the old one
- * freed), or a new handle into *FMUState. */
-static fmi3Status keep_state(Front *s, const char *call, QtSlot *reuse, fmi3FMUState inner,
-                             fmi3FMUState *FMUState, fmi3Status status)
-{
-    char text[300];
-    fmi3FMUState h;
-    if (inner == NULL) return status > fmi3Error ? status : fmi3Error;
-    if (reuse != NULL) {
-        fmi3FMUState old = reuse->obj;
-        reuse->obj = inner;
-        free_inner_state(s, old);
-        return status;
-    }
-    h = qt_new_state(s->handle, inner);
-    if (h == NULL) {
-        free_inner_state(s, inner);
-        snprintf(text, sizeof text, "%s: %s", call, QT_TOO_MANY_STATES);
-        return refuse(s, text);
-    }
-    *FMUState = h;
-    return status;
-}
-
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
-    QtSlot *reuse = NULL;
-    fmi3FMUState inner = NULL;
-    FRONT("fmi3GetFMUState");
-    if (need(s, "fmi3GetFMUState", FMUState, "the FMUState pointer") != fmi3OK) return fmi3Error;
-    /* an earlier state of this instance may be handed back for reuse (pythonfmu3 ignores it) */
-    if (*FMUState != NULL && (reuse = own_state(s, "fmi3GetFMUState", *FMUState)) == NULL)
-        return fmi3Error;
-    return keep_state(s, "fmi3GetFMUState", reuse, inner, FMUState,
-                      merged(s, real_fmi3GetFMUState(s->inner, &inner)));
+    return get_state(instance, "fmi3GetFMUState", FMUState);
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
 {
-    QtSlot *slot;
-    FRONT("fmi3SetFMUState");
-    if ((slot = own_state(s, "fmi3SetFMUState", FMUState)) == NULL) return fmi3Error;
-    return merged(s, real_fmi3SetFMUState(s->inner, slot->obj));
+    return set_state(instance, "fmi3SetFMUState", FMUState);
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
-    QtSlot *slot;
-    FRONT("fmi3FreeFMUState");
-    if (FMUState == NULL || *FMUState == NULL) return fmi3OK; /* FMI: ignored */
-    if ((slot = own_state(s, "fmi3FreeFMUState", *FMUState)) == NULL) return fmi3Error;
-    free_inner_state(s, qt_end_state(slot));
-    *FMUState = NULL;
-    return merged(s, fmi3OK);
+    return free_state(instance, "fmi3FreeFMUState", FMUState);
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size)
 {
-    QtSlot *slot;
-    FRONT("fmi3SerializedFMUStateSize");
-    if ((slot = own_state(s, "fmi3SerializedFMUStateSize", FMUState)) == NULL) return fmi3Error;
-    if (need(s, "fmi3SerializedFMUStateSize", size, "the size pointer") != fmi3OK)
-        return fmi3Error;
-    return merged(s, real_fmi3SerializedFMUStateSize(s->inner, slot->obj, size));
+    return state_size(instance, "fmi3SerializedFMUStateSize", FMUState, size);
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
                                  fmi3Byte serializedState[], size_t size)
 {
-    QtSlot *slot;
-    size_t needed = 0;
-    fmi3Status status;
-    char text[200];
-    FRONT("fmi3SerializeFMUState");
-    if ((slot = own_state(s, "fmi3SerializeFMUState", FMUState)) == NULL) return fmi3Error;
-    if (need(s, "fmi3SerializeFMUState", serializedState, "the byte array") != fmi3OK)
-        return fmi3Error;
-    /* pythonfmu3 copies `size` bytes whatever the state's length: give it the length */
-    status = merged(s, real_fmi3SerializedFMUStateSize(s->inner, slot->obj, &needed));
-    if (status > fmi3Warning) return status;
-    if (size < needed) {
-        snprintf(text, sizeof text, "fmi3SerializeFMUState: the byte array of %zu bytes is too "
-                 "small (%zu needed)", size, needed);
-        return refuse(s, text);
-    }
-    return merged(s, real_fmi3SerializeFMUState(s->inner, slot->obj, serializedState, needed));
+    return serialize_state(instance, "fmi3SerializeFMUState", FMUState, serializedState, size);
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],
                                    size_t size, fmi3FMUState *FMUState)
 {
-    QtSlot *reuse = NULL;
-    fmi3FMUState inner = NULL;
-    FRONT("fmi3DeserializeFMUState");
-    if (need(s, "fmi3DeserializeFMUState", FMUState, "the FMUState pointer") != fmi3OK)
-        return fmi3Error;
-    if (*FMUState != NULL && (reuse = own_state(s, "fmi3DeserializeFMUState", *FMUState)) == NULL)
-        return fmi3Error;
-    if (size > 0
-        && need(s, "fmi3DeserializeFMUState", serializedState, "the byte array") != fmi3OK)
-        return fmi3Error;
-    return keep_state(s, "fmi3DeserializeFMUState", reuse, inner, FMUState,
-                      merged(s, real_fmi3DeserializeFMUState(s->inner, serializedState, size,
-                                                             &inner)));
+    return deserialize_state(instance, "fmi3DeserializeFMUState", serializedState, size,
+                             FMUState);
 }
 
 /* -- what a Co-Simulation FMU without events, clocks or derivatives does not provide ---------- */

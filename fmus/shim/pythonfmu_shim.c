@@ -35,28 +35,23 @@
  * no host can reach (the front refuses every String access): the slave logs the line and goes
  * to Error like after any refused call (fmus/runtime.py BlockSlave.set_string).
  *
+ * What this front shares with the FMI 3.0 one (pythonfmu3_shim.c) is written once in
+ * qt_front.h: loading the real library, the statuses, the refusals, the FMU state handles.
+ *
  * The front is linked with -z nodelete and never unloads pythonfmu's library: pythonfmu does
  * not survive being unloaded and loaded again in one process. (nodelete also keeps the
  * registry and the code when a host unloads the front and calls it again.)
  */
 #define _GNU_SOURCE
-#include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
-#include <string.h>
 
 #include "fmi2Functions.h"
 #include "front_vars.h"
-#include "qt_guard.h"
 
-/* -- the real library ------------------------------------------------------------------------ */
-
-static void *real_lib = NULL;
-static char real_path[4096];
-static char load_error[4600];
-
-#define REAL_FUNCTIONS(X) \
+#define QT_FMI_VERSION 2
+#define QT_REAL_FUNCTIONS(X) \
     X(fmi2GetTypesPlatform) X(fmi2GetVersion) X(fmi2SetDebugLogging) X(fmi2Instantiate) \
     X(fmi2FreeInstance) X(fmi2SetupExperiment) X(fmi2EnterInitializationMode) \
     X(fmi2ExitInitializationMode) X(fmi2Terminate) X(fmi2Reset) X(fmi2GetReal) \
@@ -67,89 +62,35 @@ static char load_error[4600];
     X(fmi2GetRealOutputDerivatives) X(fmi2DoStep) X(fmi2CancelStep) X(fmi2GetStatus) \
     X(fmi2GetRealStatus) X(fmi2GetIntegerStatus) X(fmi2GetBooleanStatus) \
     X(fmi2GetStringStatus)
-
-#define DECLARE(f) static f##TYPE *real_##f = NULL;
-REAL_FUNCTIONS(DECLARE)
-#undef DECLARE
-
-typedef void finalize_fn(void);
-static finalize_fn *real_finalize = NULL;
-
-static void release_interpreter_state(void)
-{
-    /* defect 1: release pythonfmu's state once, before its own two exit-time releases */
-    if (real_finalize != NULL) {
-        finalize_fn *f = real_finalize;
-        real_finalize = NULL;
-        f();
-    }
-}
-
-/* The real library's path: this library's own path with "_pythonfmu" before ".so". */
-static int locate_real(void)
-{
-    Dl_info info;
-    if (dladdr(real_path, &info) == 0 || info.dli_fname == NULL) {
-        snprintf(load_error, sizeof load_error, "cannot find the path of the FMU's library");
-        return 0;
-    }
-    size_t n = strlen(info.dli_fname);
-    if (n < 3 || strcmp(info.dli_fname + n - 3, ".so") != 0
-        || n - 3 + sizeof "_pythonfmu.so" > sizeof real_path) {
-        snprintf(load_error, sizeof load_error, "unexpected library path %s", info.dli_fname);
-        return 0;
-    }
-    memcpy(real_path, info.dli_fname, n - 3);
-    strcpy(real_path + n - 3, "_pythonfmu.so");
-    return 1;
-}
-
-static int load_real(void)
-{
-    if (real_lib != NULL) return 1;
-    if (!locate_real()) return 0;
-    void *lib = dlopen(real_path, RTLD_NOW | RTLD_LOCAL);
-    if (lib == NULL) {
-        snprintf(load_error, sizeof load_error, "cannot load %s: %s", real_path, dlerror());
-        return 0;
-    }
-    /* memcpy: ISO C has no cast from an object pointer to a function pointer */
-#define RESOLVE(f) { void *p = dlsym(lib, #f); memcpy(&real_##f, &p, sizeof p); }
-    REAL_FUNCTIONS(RESOLVE)
-#undef RESOLVE
-    if (real_fmi2Instantiate == NULL || real_fmi2FreeInstance == NULL) {
-        snprintf(load_error, sizeof load_error, "%s is not an FMI 2.0 library", real_path);
-        return 0;  /* never dlclose: see the header */
-    }
-    void *fin = dlsym(lib, "finalizePythonInterpreter");
-    memcpy(&real_finalize, &fin, sizeof fin);
-    /* registered after the real library's static destructors, so it runs before them */
-    if (real_finalize != NULL && atexit(release_interpreter_state) != 0) {
-        snprintf(load_error, sizeof load_error, "cannot register the exit handler");
-        return 0;
-    }
-    real_lib = lib;
-    return 1;
-}
-
-/* -- instances -------------------------------------------------------------------------------- */
-
-typedef struct {
-    fmi2Component inner;
-    fmi2Component handle;        /* what the host holds: this instance's slot in qt_guard.h */
-    fmi2CallbackFunctions host;  /* the importer's callbacks, copied (defect 2) */
+/* the others may be missing: a call then answers that pythonfmu does not provide it */
+#define QT_REAL_REQUIRED(X) X(fmi2Instantiate) X(fmi2FreeInstance)
+#define QT_REAL_KIND "an FMI 2.0 library"
+#define QT_FRONT_FIELDS                                                                      \
+    fmi2CallbackFunctions host;  /* the importer's callbacks, copied (defect 2) */          \
     fmi2CallbackFunctions mine;  /* what pythonfmu gets: our logger, environment = this */
-    fmi2Boolean logging_on;      /* the importer's wish; pythonfmu itself always logs to us */
-    fmi2Status worst;            /* the worst status logged during the current call */
-    int dead;                    /* pythonfmu answered fmi2Fatal (defect 4) */
-    char name[256];
-} Front;
+#define QT_REAL_SET_STRING real_fmi2SetString
+#define QT_ONE_STRING(vr, value) vr, 1, value
+#define QT_REAL_FREE_INSTANCE real_fmi2FreeInstance
+#define QT_REAL_GET_STATE real_fmi2GetFMUstate
+#define QT_REAL_SET_STATE real_fmi2SetFMUstate
+#define QT_REAL_FREE_STATE real_fmi2FreeFMUstate
+#define QT_REAL_STATE_SIZE real_fmi2SerializedFMUstateSize
+#define QT_REAL_SERIALIZE real_fmi2SerializeFMUstate
+#define QT_REAL_DESERIALIZE real_fmi2DeSerializeFMUstate
+#include "qt_front.h"
+
+/* -- the importer's logger -------------------------------------------------------------------- */
 
 static void host_log(const Front *s, fmi2Status status, const char *category, const char *text)
 {
     if (s->host.logger == NULL) return;
     /* "%s": pythonfmu passes the message as the format string, and it may contain '%' */
     s->host.logger(s->host.componentEnvironment, s->name, status, category, "%s", text);
+}
+
+static void front_fatal(Front *s, const char *text)
+{
+    host_log(s, fmi2Fatal, "logStatusFatal", text);
 }
 
 static void front_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
@@ -164,127 +105,6 @@ static void front_logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2
     if (s->logging_on || status >= fmi2Warning)
         host_log(s, status, category, message != NULL ? message : "");
 }
-
-static fmi2Status merged(Front *s, fmi2Status returned)
-{
-    if (returned == fmi2Fatal) {
-        s->dead = 1;
-        return fmi2Fatal;
-    }
-    fmi2Status logged = s->worst == fmi2Fatal ? fmi2Error : s->worst;
-    return logged > returned ? logged : returned;
-}
-
-static int usable(Front *s, const char *call)
-{
-    if (s->dead) {
-        char text[320];
-        snprintf(text, sizeof text, "%s: the instance answered fmi2Fatal before and cannot be "
-                 "used any more (free it and instantiate a new one)", call);
-        host_log(s, fmi2Fatal, "logStatusFatal", text);
-        return 0;
-    }
-    s->worst = fmi2OK;
-    return 1;
-}
-
-/* Refuse a careless call as the slave refuses any call: through the channel, the slave logs
- * "<Block> '<instance>': <why>" at fmi2Error and goes to Error (as the twins' glue does). */
-static fmi2Status refuse(Front *s, const char *why)
-{
-    char text[600];
-    fmi2ValueReference vr = QT_FRONT_VR;
-    fmi2String value = text;
-    size_t i;
-    snprintf(text, sizeof text, "%s", why);
-    for (i = 0; text[i] != '\0'; i++) /* pythonfmu decodes the text as UTF-8 */
-        if ((unsigned char)text[i] > 127) text[i] = '?';
-    s->worst = fmi2OK;
-    if (real_fmi2SetString != NULL) {
-        fmi2Status status = merged(s, real_fmi2SetString(s->inner, &vr, 1, &value));
-        if (status == fmi2Fatal) return fmi2Fatal;
-        if (s->worst >= fmi2Error) return fmi2Error;
-    }
-    /* a slave without the channel: the line at least */
-    snprintf(text, sizeof text, "%s '%s': %s", QT_BLOCK_NAME, s->name, why);
-    host_log(s, fmi2Error, "logStatusError", text);
-    return fmi2Error;
-}
-
-/* qt_guard.h's check of a get or set call: fmi2OK, or the refusal. */
-static fmi2Status check_values(Front *s, const char *call, char type,
-                               const fmi2ValueReference vr[], size_t nvr, const void *values)
-{
-    char buf[300];
-    const char *why = qt_values_problem(call, type, vr, nvr, values, buf, sizeof buf);
-    return why != NULL ? refuse(s, why) : fmi2OK;
-}
-
-/* A pointer argument that must not be NULL: fmi2OK, or the refusal. */
-static fmi2Status need(Front *s, const char *call, const void *p, const char *what)
-{
-    char buf[200];
-    const char *why = qt_pointer_problem(call, p, what, buf, sizeof buf);
-    return why != NULL ? refuse(s, why) : fmi2OK;
-}
-
-/* The registry slot of state handle `st` if it is one of s's live states, else NULL
- * (refused). The slot's object is pythonfmu's state. */
-static QtSlot *own_state(Front *s, const char *call, fmi2FMUstate st)
-{
-    char buf[500];
-    int why;
-    fmi2Component owner = NULL;
-    const Front *o;
-    QtSlot *slot = qt_state(s->handle, st, &why, &owner);
-    if (slot != NULL) return slot;
-    o = (const Front *)qt_instance(owner);
-    refuse(s, qt_state_problem(call, why, o != NULL ? o->name : "?", buf, sizeof buf));
-    return NULL;
-}
-
-static void free_inner_state(Front *s, fmi2FMUstate inner)
-{
-    if (inner != NULL && real_fmi2FreeFMUstate != NULL) real_fmi2FreeFMUstate(s->inner, &inner);
-}
-
-/* pythonfmu's new state `inner` behind the host's handle: into the slot `reuse` (the old one
- * freed), or a new handle into *FMUstate. */
-static fmi2Status keep_state(Front *s, const char *call, QtSlot *reuse, fmi2FMUstate inner,
-                             fmi2FMUstate *FMUstate, fmi2Status status)
-{
-    char text[300];
-    fmi2FMUstate h;
-    if (inner == NULL) return status > fmi2Error ? status : fmi2Error;
-    if (reuse != NULL) {
-        fmi2FMUstate old = reuse->obj;
-        reuse->obj = inner;
-        free_inner_state(s, old);
-        return status;
-    }
-    h = qt_new_state(s->handle, inner);
-    if (h == NULL) {
-        free_inner_state(s, inner);
-        snprintf(text, sizeof text, "%s: %s", call, QT_TOO_MANY_STATES);
-        return refuse(s, text);
-    }
-    *FMUstate = h;
-    return status;
-}
-
-/* Every call starts here: the host's handle to our instance (else fmi2Error: there is no
- * instance to log to), and one that has not died (defect 4). */
-#define FRONT(call)                                                  \
-    Front *s = (Front *)qt_instance(c);                              \
-    if (s == NULL) return fmi2Error;                                 \
-    if (!usable(s, call)) return fmi2Fatal
-
-#define FORWARD(name, ...)                                           \
-    if (real_##name == NULL) {                                       \
-        host_log(s, fmi2Error, "logStatusError", #name " is not provided by pythonfmu"); \
-        return fmi2Error;                                            \
-    }                                                                \
-    return merged(s, real_##name(s->inner, __VA_ARGS__))
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 
@@ -320,7 +140,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     s->host = *functions;
     snprintf(s->name, sizeof s->name, "%s", instanceName);
     if (!load_real()) {
-        host_log(s, fmi2Fatal, "logStatusFatal", load_error);
+        front_fatal(s, load_error);
         free(s);
         return NULL;
     }
@@ -345,31 +165,17 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     return s->handle;
 }
 
-/* A second call, or one with a pointer the front never handed out, does nothing. */
-void fmi2FreeInstance(fmi2Component c)
-{
-    Front *s = (Front *)qt_instance(c);
-    void *inner;
-    if (s == NULL) return;
-    while ((inner = qt_pop_state(c)) != NULL) /* FMI 2.0: all the instance's memory */
-        if (!s->dead) free_inner_state(s, inner);
-    qt_end_instance(c);
-    if (s->dead) return;  /* leaked on purpose (defect 4); pythonfmu points into s->mine */
-    real_fmi2FreeInstance(s->inner);
-    free(s);
-}
+void fmi2FreeInstance(fmi2Component instance) { free_front(instance); }
 
-fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
-                               const fmi2String categories[])
+fmi2Status fmi2SetDebugLogging(fmi2Component instance, fmi2Boolean loggingOn,
+                               size_t nCategories, const fmi2String categories[])
 {
-    FRONT("fmi2SetDebugLogging");
     (void)nCategories;
     (void)categories;
-    s->logging_on = loggingOn;  /* not forwarded: pythonfmu must keep logging to the front */
-    return fmi2OK;
+    return set_logging(instance, "fmi2SetDebugLogging", loggingOn);
 }
 
-fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
+fmi2Status fmi2SetupExperiment(fmi2Component instance, fmi2Boolean toleranceDefined,
                                fmi2Real tolerance, fmi2Real startTime,
                                fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
@@ -378,195 +184,120 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
             stopTime);
 }
 
-fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+fmi2Status fmi2EnterInitializationMode(fmi2Component instance)
 {
-    FRONT("fmi2EnterInitializationMode");
-    return merged(s, real_fmi2EnterInitializationMode(s->inner));
+    FORWARD0(fmi2EnterInitializationMode);
 }
 
-fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+fmi2Status fmi2ExitInitializationMode(fmi2Component instance)
 {
-    FRONT("fmi2ExitInitializationMode");
-    return merged(s, real_fmi2ExitInitializationMode(s->inner));
+    FORWARD0(fmi2ExitInitializationMode);
 }
 
-fmi2Status fmi2Terminate(fmi2Component c)
-{
-    FRONT("fmi2Terminate");
-    return merged(s, real_fmi2Terminate(s->inner));
-}
+fmi2Status fmi2Terminate(fmi2Component instance) { FORWARD0(fmi2Terminate); }
 
-fmi2Status fmi2Reset(fmi2Component c)
-{
-    FRONT("fmi2Reset");
-    return merged(s, real_fmi2Reset(s->inner));
-}
+fmi2Status fmi2Reset(fmi2Component instance) { FORWARD0(fmi2Reset); }
 
-/* -- values: checked against the FMU's variables, then pythonfmu's ------------------------------ */
+/* -- values: checked against the FMU's variables, then pythonfmu's ---------------------------- */
 
-fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+fmi2Status fmi2GetReal(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[])
 {
-    FRONT("fmi2GetReal");
-    if (check_values(s, "fmi2GetReal", 'R', vr, nvr, value) != fmi2OK) return fmi2Error;
-    FORWARD(fmi2GetReal, vr, nvr, value);
+    CHECKED(fmi2GetReal, 'R', value, nvr, value);
 }
 
-fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+fmi2Status fmi2GetInteger(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Integer value[])
 {
-    FRONT("fmi2GetInteger");
-    if (check_values(s, "fmi2GetInteger", 'I', vr, nvr, value) != fmi2OK) return fmi2Error;
-    FORWARD(fmi2GetInteger, vr, nvr, value);
+    CHECKED(fmi2GetInteger, 'I', value, nvr, value);
 }
 
 /* No Boolean or String variables: any value reference is refused, nvr = 0 does nothing. */
-fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+fmi2Status fmi2GetBoolean(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr,
                           fmi2Boolean value[])
 {
-    FRONT("fmi2GetBoolean");
-    return check_values(s, "fmi2GetBoolean", 'B', vr, nvr, value);
+    return typeless(instance, "fmi2GetBoolean", 'B', vr, nvr, value, nvr);
 }
 
-fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+fmi2Status fmi2GetString(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr,
                          fmi2String value[])
 {
-    FRONT("fmi2GetString");
-    return check_values(s, "fmi2GetString", 'S', vr, nvr, value);
+    return typeless(instance, "fmi2GetString", 'S', vr, nvr, value, nvr);
 }
 
-fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+fmi2Status fmi2SetReal(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr,
                        const fmi2Real value[])
 {
-    FRONT("fmi2SetReal");
-    if (check_values(s, "fmi2SetReal", 'R', vr, nvr, value) != fmi2OK) return fmi2Error;
-    FORWARD(fmi2SetReal, vr, nvr, value);
+    CHECKED(fmi2SetReal, 'R', value, nvr, value);
 }
 
-fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+fmi2Status fmi2SetInteger(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[])
 {
-    FRONT("fmi2SetInteger");
-    if (check_values(s, "fmi2SetInteger", 'I', vr, nvr, value) != fmi2OK) return fmi2Error;
-    FORWARD(fmi2SetInteger, vr, nvr, value);
+    CHECKED(fmi2SetInteger, 'I', value, nvr, value);
 }
 
-fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+fmi2Status fmi2SetBoolean(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[])
 {
-    FRONT("fmi2SetBoolean");
-    return check_values(s, "fmi2SetBoolean", 'B', vr, nvr, value);
+    return typeless(instance, "fmi2SetBoolean", 'B', vr, nvr, value, nvr);
 }
 
-fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+fmi2Status fmi2SetString(fmi2Component instance, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[])
 {
-    FRONT("fmi2SetString");
-    return check_values(s, "fmi2SetString", 'S', vr, nvr, value);
+    return typeless(instance, "fmi2SetString", 'S', vr, nvr, value, nvr);
 }
 
-/* -- FMU states: our handles for pythonfmu's ------------------------------------------------------ */
+/* -- FMU states: our handles for pythonfmu's (qt_front.h) ------------------------------------- */
 
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+fmi2Status fmi2GetFMUstate(fmi2Component instance, fmi2FMUstate *FMUstate)
 {
-    QtSlot *reuse = NULL;
-    fmi2FMUstate inner = NULL;
-    FRONT("fmi2GetFMUstate");
-    if (need(s, "fmi2GetFMUstate", FMUstate, "the FMUstate pointer") != fmi2OK) return fmi2Error;
-    /* an earlier state of this instance may be handed back for reuse (pythonfmu ignores it) */
-    if (*FMUstate != NULL && (reuse = own_state(s, "fmi2GetFMUstate", *FMUstate)) == NULL)
-        return fmi2Error;
-    if (real_fmi2GetFMUstate == NULL) return refuse(s, "fmi2GetFMUstate is not provided");
-    return keep_state(s, "fmi2GetFMUstate", reuse, inner, FMUstate,
-                      merged(s, real_fmi2GetFMUstate(s->inner, &inner)));
+    return get_state(instance, "fmi2GetFMUstate", FMUstate);
 }
 
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
+fmi2Status fmi2SetFMUstate(fmi2Component instance, fmi2FMUstate FMUstate)
 {
-    QtSlot *slot;
-    FRONT("fmi2SetFMUstate");
-    if ((slot = own_state(s, "fmi2SetFMUstate", FMUstate)) == NULL) return fmi2Error;
-    FORWARD(fmi2SetFMUstate, slot->obj);
+    return set_state(instance, "fmi2SetFMUstate", FMUstate);
 }
 
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+fmi2Status fmi2FreeFMUstate(fmi2Component instance, fmi2FMUstate *FMUstate)
 {
-    QtSlot *slot;
-    FRONT("fmi2FreeFMUstate");
-    if (FMUstate == NULL || *FMUstate == NULL) return fmi2OK; /* FMI 2.0: ignored */
-    if ((slot = own_state(s, "fmi2FreeFMUstate", *FMUstate)) == NULL) return fmi2Error;
-    free_inner_state(s, qt_end_state(slot));
-    *FMUstate = NULL;
-    return merged(s, fmi2OK);
+    return free_state(instance, "fmi2FreeFMUstate", FMUstate);
 }
 
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component instance, fmi2FMUstate FMUstate,
+                                      size_t *size)
 {
-    QtSlot *slot;
-    FRONT("fmi2SerializedFMUstateSize");
-    if ((slot = own_state(s, "fmi2SerializedFMUstateSize", FMUstate)) == NULL) return fmi2Error;
-    if (need(s, "fmi2SerializedFMUstateSize", size, "the size pointer") != fmi2OK)
-        return fmi2Error;
-    FORWARD(fmi2SerializedFMUstateSize, slot->obj, size);
+    return state_size(instance, "fmi2SerializedFMUstateSize", FMUstate, size);
 }
 
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
+fmi2Status fmi2SerializeFMUstate(fmi2Component instance, fmi2FMUstate FMUstate,
                                  fmi2Byte serializedState[], size_t size)
 {
-    QtSlot *slot;
-    size_t needed = 0;
-    fmi2Status status;
-    char text[200];
-    FRONT("fmi2SerializeFMUstate");
-    if ((slot = own_state(s, "fmi2SerializeFMUstate", FMUstate)) == NULL) return fmi2Error;
-    if (need(s, "fmi2SerializeFMUstate", serializedState, "the byte array") != fmi2OK)
-        return fmi2Error;
-    if (real_fmi2SerializedFMUstateSize == NULL || real_fmi2SerializeFMUstate == NULL)
-        return refuse(s, "fmi2SerializeFMUstate is not provided");
-    /* pythonfmu copies `size` bytes whatever the state's length: give it the length */
-    status = merged(s, real_fmi2SerializedFMUstateSize(s->inner, slot->obj, &needed));
-    if (status > fmi2Warning) return status;
-    if (size < needed) {
-        snprintf(text, sizeof text, "fmi2SerializeFMUstate: the byte array of %zu bytes is too "
-                 "small (%zu needed)", size, needed);
-        return refuse(s, text);
-    }
-    return merged(s, real_fmi2SerializeFMUstate(s->inner, slot->obj, serializedState, needed));
+    return serialize_state(instance, "fmi2SerializeFMUstate", FMUstate, serializedState, size);
 }
 
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component instance, const fmi2Byte serializedState[],
                                    size_t size, fmi2FMUstate *FMUstate)
 {
-    QtSlot *reuse = NULL;
-    fmi2FMUstate inner = NULL;
-    FRONT("fmi2DeSerializeFMUstate");
-    if (need(s, "fmi2DeSerializeFMUstate", FMUstate, "the FMUstate pointer") != fmi2OK)
-        return fmi2Error;
-    if (*FMUstate != NULL && (reuse = own_state(s, "fmi2DeSerializeFMUstate", *FMUstate)) == NULL)
-        return fmi2Error;
-    if (size > 0
-        && need(s, "fmi2DeSerializeFMUstate", serializedState, "the byte array") != fmi2OK)
-        return fmi2Error;
-    if (real_fmi2DeSerializeFMUstate == NULL)
-        return refuse(s, "fmi2DeSerializeFMUstate is not provided");
-    return keep_state(s, "fmi2DeSerializeFMUstate", reuse, inner, FMUstate,
-                      merged(s, real_fmi2DeSerializeFMUstate(s->inner, serializedState, size,
-                                                             &inner)));
+    return deserialize_state(instance, "fmi2DeSerializeFMUstate", serializedState, size,
+                             FMUstate);
 }
 
-/* -- the rest: forwarded ------------------------------------------------------------------------ */
+/* -- the rest: forwarded ---------------------------------------------------------------------- */
 
-fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
-                                        size_t nUnknown, const fmi2ValueReference vKnown_ref[],
-                                        size_t nKnown, const fmi2Real dvKnown[],
-                                        fmi2Real dvUnknown[])
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component instance,
+                                        const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
+                                        const fmi2ValueReference vKnown_ref[], size_t nKnown,
+                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
     FRONT("fmi2GetDirectionalDerivative");
     FORWARD(fmi2GetDirectionalDerivative, vUnknown_ref, nUnknown, vKnown_ref, nKnown,
             dvKnown, dvUnknown);
 }
 
-fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component instance, const fmi2ValueReference vr[],
                                        size_t nvr, const fmi2Integer order[],
                                        const fmi2Real value[])
 {
@@ -574,7 +305,7 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
     FORWARD(fmi2SetRealInputDerivatives, vr, nvr, order, value);
 }
 
-fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component instance, const fmi2ValueReference vr[],
                                         size_t nvr, const fmi2Integer order[],
                                         fmi2Real value[])
 {
@@ -584,7 +315,7 @@ fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReferenc
 
 /* the step's arguments (h, the communication point) are checked by the slave, which knows
  * its time (fmus/runtime.py do_step) */
-fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+fmi2Status fmi2DoStep(fmi2Component instance, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     FRONT("fmi2DoStep");
@@ -592,40 +323,23 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
             noSetFMUStatePriorToCurrentPoint);
 }
 
-fmi2Status fmi2CancelStep(fmi2Component c)
-{
-    FRONT("fmi2CancelStep");
-    return merged(s, real_fmi2CancelStep(s->inner));
-}
+fmi2Status fmi2CancelStep(fmi2Component instance) { FORWARD0(fmi2CancelStep); }
 
-fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s_, fmi2Status *value)
-{
-    FRONT("fmi2GetStatus");
-    FORWARD(fmi2GetStatus, s_, value);
-}
+/* The status inquiries, forwarded; the Real and Boolean ones refuse a NULL value pointer
+ * first (`checked`). */
+#define STATUS_OF(T, ctype, checked)                                                        \
+    fmi2Status fmi2Get##T##Status(fmi2Component instance, const fmi2StatusKind s_,          \
+                                  ctype *value)                                             \
+    {                                                                                       \
+        FRONT("fmi2Get" #T "Status");                                                       \
+        if ((checked) && need(s, "fmi2Get" #T "Status", value, "the value pointer") != fmi2OK) \
+            return fmi2Error;                                                               \
+        FORWARD(fmi2Get##T##Status, s_, value);                                             \
+    }
 
-fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s_, fmi2Real *value)
-{
-    FRONT("fmi2GetRealStatus");
-    if (need(s, "fmi2GetRealStatus", value, "the value pointer") != fmi2OK) return fmi2Error;
-    FORWARD(fmi2GetRealStatus, s_, value);
-}
-
-fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s_, fmi2Integer *value)
-{
-    FRONT("fmi2GetIntegerStatus");
-    FORWARD(fmi2GetIntegerStatus, s_, value);
-}
-
-fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s_, fmi2Boolean *value)
-{
-    FRONT("fmi2GetBooleanStatus");
-    if (need(s, "fmi2GetBooleanStatus", value, "the value pointer") != fmi2OK) return fmi2Error;
-    FORWARD(fmi2GetBooleanStatus, s_, value);
-}
-
-fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s_, fmi2String *value)
-{
-    FRONT("fmi2GetStringStatus");
-    FORWARD(fmi2GetStringStatus, s_, value);
-}
+STATUS_OF(, fmi2Status, 0)
+STATUS_OF(Real, fmi2Real, 1)
+STATUS_OF(Integer, fmi2Integer, 0)
+STATUS_OF(Boolean, fmi2Boolean, 1)
+STATUS_OF(String, fmi2String, 0)
+#undef STATUS_OF
