@@ -582,11 +582,13 @@ class Bare:
     """One instance through fmpy's FMU2Slave alone: every call gives its FMI status (fmpy's
     exception caught), the log lines come through the project's logger."""
 
+    host = FMU2Slave  #: fmpy's class for this FMI version
+
     def __init__(self, fmu, name: str = "bare", guid: str | None = None):
         folder, md = fmu
         self.md, self.name, self.block = md, name, md.modelName
         self.book = LogBook()
-        self.slave = FMU2Slave(guid=guid or md.guid, unzipDirectory=folder,
+        self.slave = self.host(guid=guid or md.guid, unzipDirectory=folder,
                                modelIdentifier=md.coSimulation.modelIdentifier,
                                instanceName=name)
         self.var = {v.name: v for v in md.modelVariables}
@@ -594,10 +596,13 @@ class Bare:
         self.outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
         self.seen = 0
         try:
-            self.slave.instantiate(callbacks=self.book.callbacks)
+            self.instantiate()
             self.c = self.slave.component
-        except Exception:  # fmpy: "Failed to instantiate model"
+        except Exception:  # fmpy: "Failed to instantiate model" ("... FMU")
             self.c = None
+
+    def instantiate(self) -> None:
+        self.slave.instantiate(callbacks=self.book.callbacks)
 
     def call(self, fn: str, *args) -> int:
         """The status of ``fmi2<...>`` of fmpy's table (``fn``) on ``args``."""
@@ -626,12 +631,19 @@ class Bare:
             u = input_signal(self.block, t)
             self.slave.setReal(self.ins, u)
 
+    def enter(self) -> None:
+        """Into Initialization Mode at START."""
+        self.slave.setupExperiment(startTime=START)
+        self.slave.enterInitializationMode()
+
+    def outputs(self) -> list[float]:
+        return self.slave.getReal(self.outs)
+
     def bring(self, state: str) -> None:
         """Into ``state`` through allowed calls only (Error: one refused call)."""
         if state == I:
             return
-        self.slave.setupExperiment(startTime=START)
-        self.slave.enterInitializationMode()
+        self.enter()
         if state == N:
             return
         self.set_inputs(START)
@@ -646,16 +658,15 @@ class Bare:
 
     def run(self) -> list[list[float]]:
         """Initialization and three steps from START: the outputs at each point."""
-        self.slave.setupExperiment(startTime=START)
-        self.slave.enterInitializationMode()
+        self.enter()
         self.set_inputs(START)
         self.slave.exitInitializationMode()
-        got = [self.slave.getReal(self.outs)]
+        got = [self.outputs()]
         for k in range(3):
             t = START + k * STEP
             self.set_inputs(t)
             self.slave.doStep(t, (START + (k + 1) * STEP) - t)
-            got.append(self.slave.getReal(self.outs))
+            got.append(self.outputs())
         return got
 
     def get_state(self) -> fmi2FMUstate:
@@ -708,24 +719,12 @@ class Bare3(Bare):
     """One FMI 3.0 Co-Simulation instance through fmpy's FMU3Slave alone, driven with the FMI
     2.0 calls of the cases (:func:`_fmi3_call` makes each the FMI 3.0 call that does the same)."""
 
-    def __init__(self, fmu, name: str = "bare", guid: str | None = None):
-        folder, md = fmu
-        self.md, self.name, self.block = md, name, md.modelName
-        self.book = LogBook()
-        self.slave = FMU3Slave(guid=guid or md.guid, unzipDirectory=folder,
-                               modelIdentifier=md.coSimulation.modelIdentifier,
-                               instanceName=name)
-        self.var = {v.name: v for v in md.modelVariables}
-        self.ins = [v.valueReference for v in md.modelVariables if v.causality == "input"]
-        self.outs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
-        self.seen = 0
-        key = name.encode()
-        try:
-            self.slave.instantiate(logMessage=lambda env, status, category, message:
-                                   self.book.add(key, status, category, message))
-            self.c = self.slave.component
-        except Exception:  # fmpy: "Failed to instantiate FMU"
-            self.c = None
+    host = FMU3Slave
+
+    def instantiate(self) -> None:
+        key = self.name.encode()
+        self.slave.instantiate(logMessage=lambda env, status, category, message:
+                               self.book.add(key, status, category, message))
 
     @staticmethod
     def words(text: str) -> str:
@@ -750,33 +749,11 @@ class Bare3(Bare):
         if self.ins:
             self.slave.setFloat64(self.ins, input_signal(self.block, t))
 
-    def bring(self, state: str) -> None:
-        if state == I:
-            return
+    def enter(self) -> None:
         self.slave.enterInitializationMode(startTime=START)
-        if state == N:
-            return
-        self.set_inputs(START)
-        self.slave.exitInitializationMode()
-        self.set_inputs(START)
-        self.slave.doStep(START, STEP)
-        if state == T:
-            self.slave.terminate()
-        elif state == E:
-            assert self.call("fmi2EnterInitializationMode", self.c) == ERROR
-        self.lines()
 
-    def run(self) -> list[list[float]]:
-        self.slave.enterInitializationMode(startTime=START)
-        self.set_inputs(START)
-        self.slave.exitInitializationMode()
-        got = [self.slave.getFloat64(self.outs)]
-        for k in range(3):
-            t = START + k * STEP
-            self.set_inputs(t)
-            self.slave.doStep(t, (START + (k + 1) * STEP) - t)
-            got.append(self.slave.getFloat64(self.outs))
-        return got
+    def outputs(self) -> list[float]:
+        return self.slave.getFloat64(self.outs)
 
 
 def host_of(ident: str) -> type[Bare]:
