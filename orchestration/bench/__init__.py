@@ -7,8 +7,10 @@ by default); ``python -m quadtrack.orchestration.bench.NAME --help`` shows one's
   through the assembled FMU, and the cost of one step of each block FMU;
 * :mod:`.native`: the native plant against the Python plant;
 * :mod:`.twins`: every route over the native twins, down to the models linked directly;
+* :mod:`.instructions`: what one communication step costs each route in instructions
+  (callgrind), the figure the load does not change;
 * :mod:`.campaigns`: campaign throughput on Dask workers;
 * :mod:`.requirements`: what checking STL requirements adds to a campaign run.
 """
 
-BENCHMARKS = ("routes", "native", "twins", "campaigns", "requirements")
+BENCHMARKS = ("routes", "native", "twins", "instructions", "campaigns", "requirements")
