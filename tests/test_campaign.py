@@ -25,7 +25,13 @@ from quadtrack.orchestration.campaigns.report import wilson, write_campaign_repo
 from quadtrack.orchestration.campaigns.sampling import samples, unit_design
 from quadtrack.orchestration.campaigns.spec import SpecError, load_spec
 from quadtrack.orchestration.campaigns.store import CampaignFolderError
-from quadtrack.orchestration.campaigns.worker import METRICS, drop_all, run_task
+from quadtrack.orchestration.campaigns.worker import (
+    HEARTBEAT_FAILED,
+    METRICS,
+    ClosingHeartbeat,
+    drop_all,
+    run_task,
+)
 from quadtrack.orchestration.cosim import System, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -362,3 +368,23 @@ def test_real_scheduler_and_two_workers_through_the_cli(serial, tmp_path):
     _exit_status(procs[0], "dask scheduler")
     for p in procs[1:]:
         _exit_status(p, "dask worker")
+
+
+def test_a_closing_worker_drops_only_its_heartbeat_failure():
+    """The heartbeat traceback a Dask worker logs when the cluster closes it mid-heartbeat is
+    dropped while it closes, and kept while it runs; other records pass."""
+    import logging
+    from types import SimpleNamespace
+
+    from distributed.core import Status
+
+    def record(msg):
+        return logging.LogRecord("distributed.worker", logging.ERROR, __file__, 1, msg, (), None)
+
+    worker = SimpleNamespace(status=Status.running)
+    f = ClosingHeartbeat(worker)
+    assert f.filter(record(HEARTBEAT_FAILED + "."))  # the scheduler went away: said
+    for status in (Status.closing, Status.closing_gracefully, Status.closed):
+        worker.status = status
+        assert not f.filter(record(HEARTBEAT_FAILED + "."))
+        assert f.filter(record("Compute Failed"))

@@ -17,6 +17,7 @@ worker's event loop under a run still inside its FMUs; the client closes the wor
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -79,9 +80,33 @@ def _decimated_rho(res) -> tuple[float, list[float]]:
     return dt * every, metrics.distance(res)[::every].tolist()
 
 
+#: what a Dask worker logs, with a traceback, when a heartbeat was in flight as the cluster
+#: closed it (distributed 2026.8's shutdown race: the scheduler drops the worker's comm first)
+HEARTBEAT_FAILED = "Failed to communicate with scheduler during heartbeat"
+
+
+class ClosingHeartbeat(logging.Filter):
+    """Drops :data:`HEARTBEAT_FAILED` while ``worker`` is closing: a stopped campaign (a
+    signal, the end of the runs) printed it now and then. While the worker runs, the same
+    failure (the scheduler is gone) is still logged."""
+
+    def __init__(self, worker) -> None:
+        super().__init__()
+        self.worker = worker
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        from distributed.core import Status
+
+        closing = self.worker.status in (Status.closing, Status.closing_gracefully,
+                                         Status.closed)
+        return not (closing and record.getMessage().startswith(HEARTBEAT_FAILED))
+
+
 def dask_setup(worker) -> None:
-    """Dask's preload hook, in the worker process's main thread: signals recorded only."""
+    """Dask's preload hook, in the worker process's main thread: signals recorded only, and
+    no heartbeat traceback while the worker is closed (:class:`ClosingHeartbeat`)."""
     process.worker()
+    logging.getLogger("distributed.worker").addFilter(ClosingHeartbeat(worker))
 
 
 class _Never(StopRequest):
