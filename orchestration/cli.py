@@ -408,18 +408,11 @@ def _run(argv) -> int:
 
         process.arm()  # from here a signal may raise: inside the boundary
         return _boundary(argv, traceback, QuadtrackError, RunError, UsageError)
-    except KeyboardInterrupt:
-        if traceback:
+    except BaseException as exc:
+        if traceback or not process.interruption(exc):
             raise
         _say(f"interrupted ({process.signal_name(process.received() or 2)})")
         return process.exit_status(process.received() or 2)
-    except Exception:
-        # the handler's KeyboardInterrupt, turned by the code it interrupted into another
-        # error (numpy's C extensions raise ImportError when a signal stops their import)
-        if traceback or not process.received():
-            raise
-        _say(f"interrupted ({process.signal_name(process.received())})")
-        return process.exit_status(process.received())
 
 
 def _boundary(argv, traceback: bool, QuadtrackError, RunError, UsageError) -> int:

@@ -332,6 +332,15 @@ def temporary_directory(**kwargs):
         return tempfile.TemporaryDirectory(**kwargs)
 
 
+def interruption(exc: BaseException) -> bool:
+    """True if ``exc`` is how a signal stopped the code it interrupted: the handler's
+    KeyboardInterrupt, or any error raised once a signal has come (code that catches the
+    KeyboardInterrupt and raises its own error instead: numpy's import raises ImportError,
+    Dask's client its own errors)."""
+    return isinstance(exc, KeyboardInterrupt) or (isinstance(exc, Exception) and
+                                                  received() != 0)
+
+
 def main_guarded(main, argv=None) -> int:
     """``main(argv)`` as a command of its own (a ``python -m`` tool of the build): the
     handlers on (:func:`install`, :func:`guard_exit`), armed, and a signal ending it with 128
@@ -344,7 +353,9 @@ def main_guarded(main, argv=None) -> int:
         try:
             arm()
             status = main(argv)
-        except KeyboardInterrupt:
+        except BaseException as exc:
+            if not interruption(exc):
+                raise
             status = exit_status(received() or signal.SIGINT)
     finally:
         exiting(status)
@@ -353,5 +364,6 @@ def main_guarded(main, argv=None) -> int:
 
 __all__ = ["SIGNALS", "acted", "arm", "blocked", "check", "exit_status", "exiting", "guard_exit",
            "held", "hold", "main_guarded", "run_child", "temporary_directory",
-           "hold_acquire", "hold_release", "install", "installed", "pending", "received",
+           "hold_acquire", "hold_release", "install", "installed", "interruption", "pending",
+           "received",
            "reset", "signal_name", "uninstall", "worker"]

@@ -739,3 +739,19 @@ def test_every_subcommand_ends_by_its_own_hand_on_a_signal(tmp_path, args, when)
     time.sleep(1.0)
     assert [k for k in kids if _alive(k)] == []
     assert sorted(tmp.iterdir()) == []
+
+
+def test_an_error_raised_once_a_signal_came_is_the_interruption(monkeypatch):
+    """What the CLI, a campaign and the build tools count as a stop by a signal: the handler's
+    KeyboardInterrupt, or any error once a signal has come (numpy's import turns the
+    KeyboardInterrupt into ImportError, Dask's client into its own errors); never SystemExit,
+    and no error before any signal."""
+    from quadtrack import process
+
+    monkeypatch.setattr(process._state, "first", 0)
+    assert process.interruption(KeyboardInterrupt())
+    assert not process.interruption(ImportError("numpy"))
+    monkeypatch.setattr(process._state, "first", int(signal.SIGHUP))
+    assert process.interruption(ImportError("numpy"))
+    assert process.interruption(OSError("stream closed"))
+    assert not process.interruption(SystemExit(2))

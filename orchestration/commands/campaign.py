@@ -55,6 +55,16 @@ def dry_run_lines(spec, out: Path) -> list[str]:
     return lines
 
 
+def _interrupted(what: str, out: Path) -> int:
+    """A campaign or a search stopped by a signal (any error it raised once the signal came,
+    :func:`quadtrack.process.interruption`): where its results are, and 128 + the signal."""
+    process.acted()
+    signum = process.received() or 2
+    print(f"\ninterrupted ({process.signal_name(signum)}): {what} in {out}; the same command "
+          "resumes", file=sys.stderr)
+    return process.exit_status(signum)
+
+
 def cmd_campaign(args) -> int:
     """The spec, the limits, the folder and the workers checked before any run; a signal
     ends it with every finished run stored (the same command resumes)."""
@@ -98,12 +108,10 @@ def cmd_campaign(args) -> int:
         done = run_campaign(spec, out, workers=workers, scheduler=args.scheduler,
                             save_traces=args.save_traces, progress=progress,
                             connect_timeout=args.connect_timeout, on_dashboard=dashboard)
-    except (KeyboardInterrupt, Interrupted):
-        process.acted()
-        signum = process.received() or 2
-        print(f"\ninterrupted ({process.signal_name(signum)}): the finished runs are in "
-              f"{out}; the same command resumes", file=sys.stderr)
-        return process.exit_status(signum)
+    except BaseException as exc:
+        if not (isinstance(exc, Interrupted) or process.interruption(exc)):
+            raise
+        return _interrupted("the finished runs are", out)
     finally:
         if bar is not None:
             bar.close()
@@ -155,10 +163,10 @@ def cmd_falsify(args) -> int:
         out = falsify(spec, args.requirement, args.out, budget=args.budget,
                       system=args.system, seed=args.seed, workers=args.workers,
                       scheduler=args.scheduler, progress=progress)
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: the evaluations so far are in {args.out}; the same command "
-              "resumes", file=sys.stderr)
-        return 130
+    except BaseException as exc:
+        if not process.interruption(exc):
+            raise
+        return _interrupted("the evaluations so far are", args.out)
     if shown[0]:
         print(file=sys.stderr)
     report = write_report(args.out)
