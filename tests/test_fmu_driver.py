@@ -10,12 +10,11 @@ tests/test_native.py (``test_fmu_instance_*``).
 from __future__ import annotations
 
 import json
-import shutil
 import zipfile
 from pathlib import Path
 
 import pytest
-from fmu_helpers import needs_front
+from fmu_helpers import needs_front, needs_gcc
 
 from quadtrack.contract import step
 from quadtrack.controllers.apfpc import APFPC
@@ -139,7 +138,7 @@ def test_a_pythonfmu_library_is_dropped_not_unloaded_and_loads_again(fmu_dir):
     assert f.unload() is False and f.unload() is False  # nothing loaded: nothing to do
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+@needs_gcc
 def test_a_native_library_is_unloaded_and_loads_again(twins_dir):
     f = FmuFile(twins_dir / f"{PLANT}C.fmu")
     results = []
@@ -153,7 +152,7 @@ def test_a_native_library_is_unloaded_and_loads_again(twins_dir):
     assert f.unload() is False  # already unloaded
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+@needs_gcc
 def test_an_instance_left_after_fatal_keeps_the_library(twins_dir):
     f = FmuFile(twins_dir / f"{PLANT}C.fmu")
     inst = FmuInstance("fatal", f)

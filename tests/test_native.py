@@ -18,7 +18,6 @@ import ctypes
 import io
 import math
 import os
-import shutil
 import struct
 import subprocess
 import sys
@@ -38,6 +37,7 @@ from fmpy.fmi2 import (
     fmi2FMUstate,
 )
 from fmpy.validation import validate_fmu
+from fmu_helpers import needs_gcc
 
 from quadtrack.contract import DivergenceError, ParameterError, step
 from quadtrack.fmus.native.build import MODEL_IDENTIFIER
@@ -55,7 +55,7 @@ FMI_HEADERS = Path(fmpy.__file__).resolve().parent / "c-code"
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 H = 1e-3
 
-pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+pytestmark = needs_gcc
 
 
 # -- fixtures -------------------------------------------------------------------------------------

@@ -11,12 +11,12 @@ the connections applied (Jacobi, no propagation at initialization).
 from __future__ import annotations
 
 import math
-import shutil
 import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
+from fmu_helpers import needs_gcc
 
 from quadtrack.contract import step
 from quadtrack.controllers import APFPC, SMC2
@@ -119,7 +119,7 @@ def _ssp(fmu_dir: Path, out: Path, native: bool) -> Path:
     return out
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="the native set needs gcc")
+@needs_gcc
 def test_fmpy_ssp_master_starts_both_fmu_sets(fmu_dir, twins_dir, tmp_path):
     from fmpy.ssp.simulation import simulate_ssp
 

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fmu_helpers import needs_gcc
 
 from quadtrack.fmus.native.build import TWINS
 from quadtrack.fmus.reference import input_signal
@@ -29,7 +30,7 @@ OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
 H = 1e-3
 NAMES = [t.block_name for t in TWINS]
 
-pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+pytestmark = needs_gcc
 
 
 @pytest.fixture(scope="module")

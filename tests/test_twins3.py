@@ -26,6 +26,7 @@ import fmpy
 import numpy as np
 import pytest
 from fmpy.fmi3 import FMU3Slave
+from fmu_helpers import needs_gcc
 from test_twins import NAMES, Driver, _reference_run, _scenarios, _specific
 
 from quadtrack.fmus.blocks import entry
@@ -35,7 +36,7 @@ from quadtrack.orchestration.fmi import LogBook
 OK, WARNING, DISCARD, ERROR = 0, 1, 2, 3
 H = 1e-3
 
-pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+pytestmark = needs_gcc
 
 #: FMI 2.0 names in the FMI 2.0 twin's answers and their FMI 3.0 counterparts.
 RENAMED = (("fmi2GetFMUstate", "fmi3GetFMUState"), ("fmi2SetFMUstate", "fmi3SetFMUState"),
