@@ -755,3 +755,14 @@ def test_an_error_raised_once_a_signal_came_is_the_interruption(monkeypatch):
     assert process.interruption(ImportError("numpy"))
     assert process.interruption(OSError("stream closed"))
     assert not process.interruption(SystemExit(2))
+
+
+def test_the_twins_build_without_its_compiler_says_so(tmp_path):
+    """``python -m quadtrack.fmus.native.build`` with a compiler that is not on PATH: one
+    error line naming it, exit 1, no traceback and nothing built (it raised FileNotFoundError)."""
+    p = subprocess.run([sys.executable, "-m", "quadtrack.fmus.native.build", "--cc",
+                        "no-such-cc", "-d", str(tmp_path / "out")], capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == 1, p.stderr
+    assert "error: the C compiler 'no-such-cc' is not on PATH" in p.stderr
+    assert "Traceback" not in p.stderr and not (tmp_path / "out").exists()
