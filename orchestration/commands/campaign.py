@@ -115,6 +115,9 @@ def cmd_campaign(args) -> int:
     finally:
         if bar is not None:
             bar.close()
+    if process.pending():  # a signal that a layer below swallowed (Dask's client catches
+        # KeyboardInterrupt in places) still stops the command here, its runs stored
+        return _interrupted("the finished runs are", out)
     report = write_campaign_report(out)
     print(f"{spec.name}: {done.ok + done.failed} runs in {done.wall_s:.1f} s ({done.ok} ok, "
           f"{done.failed} failed), {done.skipped} already stored; total {done.total}")
