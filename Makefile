@@ -1,10 +1,11 @@
-# quadtrack: `make demo` runs the main job, `make test` runs every test. Both set up .venv first.
+# quadtrack: `make demo` runs the main job, `make test` the default tier of the tests (everything
+# but `slow` and `exhaustive`), `make test-all` every test. Each sets up .venv first.
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: venv fmus demo test lint bench clean
+.PHONY: venv fmus demo test test-all lint bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -23,8 +24,15 @@ demo: fmus
 lint: venv
 	$(BIN)/ruff check .
 
+# the two cores: xdist workers (their FMU builds are shared, tests/conftest.py); loadscope
+# keeps a module's tests, and its module fixtures, on one worker
+PYTEST := $(BIN)/python -m pytest -n 2 --dist loadscope
+
 test: venv lint
-	$(BIN)/python -m pytest
+	$(PYTEST) -m "not slow and not exhaustive"
+
+test-all: venv lint
+	$(PYTEST)
 
 bench: fmus
 	$(BIN)/python -m quadtrack.orchestration.bench

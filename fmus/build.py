@@ -4,7 +4,8 @@
 
 For each block of the registry (:mod:`quadtrack.fmus.blocks`) and each FMI version it stages a
 private copy of the model code (``contract/``, ``plant/``, ``controllers/``, the block's own
-package, ``fmus/runtime.py`` and the version's ``fmus/fmi2.py`` or ``fmus/fmi3.py``) with its
+package, ``fmus/runtime.py`` with its state table ``fmus/states.py``, and the version's
+``fmus/fmi2.py`` or ``fmus/fmi3.py``) with its
 hash, writes a uniquely named slave script that loads that copy in isolation, packs it with
 pythonfmu (``<Name>.fmu``) or pythonfmu3 (``<Name>3.fmu``), puts the version's FMI front
 (fmus/shim/) in front of their library, then rewrites ``modelDescription.xml`` with units,
@@ -256,7 +257,8 @@ def stage(spec: Entry, tmp: Path, fmi: int = 2) -> tuple[Path, Path, str]:
 
     The copy ``qtcode/`` is one package (imported in the FMU as ``qt_<name>_<hash>``, FMI 3.0:
     ``qt3_<name>_<hash>``): quadtrack's core subpackages, the block's plug-in package,
-    ``fmus/runtime.py`` and the version's slave module (``fmus/fmi2.py`` or ``fmus/fmi3.py``).
+    ``fmus/runtime.py``, ``fmus/states.py`` and the version's slave module (``fmus/fmi2.py`` or
+    ``fmus/fmi3.py``).
     """
     code = tmp / "qtcode"
     ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
@@ -266,7 +268,7 @@ def stage(spec: Entry, tmp: Path, fmi: int = 2) -> tuple[Path, Path, str]:
     (code / "__init__.py").write_text('"""quadtrack model code (this FMU\'s private copy)."""\n')
     (code / "fmus").mkdir(parents=True)
     (code / "fmus" / "__init__.py").write_text('"""quadtrack FMU runtime (packaged copy)."""\n')
-    for module in ("runtime.py", f"fmi{fmi}.py"):
+    for module in ("runtime.py", "states.py", f"fmi{fmi}.py"):
         shutil.copy2(Path(__file__).with_name(module), code / "fmus" / module)
     digest = tree_digest(code)
     tag = "" if fmi == 2 else str(fmi)  # the FMI 2.0 names as they always were

@@ -48,17 +48,19 @@ import math
 from dataclasses import dataclass
 
 from ..contract.variables import DivergenceError, InputError, ParameterError
+from . import states
+from .states import ERROR, INSTANTIATED, TERMINATED
 
 _STATE_VERSION = 2
 
-# Call-sequence states (FMI 2.0 Co-Simulation). The order matters: the hot paths test
-# ``phase < TERMINATED`` (inputs may be set) and ``phase == STEP_COMPLETE`` with one comparison.
-INSTANTIATED, INITIALIZATION, STEP_COMPLETE, TERMINATED, ERROR = range(5)
-STATE_NAMES = ("Instantiated", "InitializationMode", "StepComplete", "Terminated", "Error")
-_GET = (INITIALIZATION, STEP_COMPLETE, TERMINATED, ERROR)
-_SET_INPUT = (INSTANTIATED, INITIALIZATION, STEP_COMPLETE)
-_SET_FIXED = (INSTANTIATED, INITIALIZATION)
-_ANY_BUT_TERMINATED = (INSTANTIATED, INITIALIZATION, STEP_COMPLETE, ERROR)
+# The call sequence is fmus/states.py's table (the twins' glue is generated from it); the
+# slave is a Co-Simulation instance, so its states are the table's first five.
+INITIALIZATION, STEP_COMPLETE = states.INITIALIZATION, states.STEP
+STATE_NAMES = states.NAMES[2][:len(states.CO_SIMULATION)]
+_GET = states.allowed_in("GetValues")
+_SET_INPUT = states.allowed_in("SetValues")
+_SET_FIXED = states.allowed_in("SetFixedParameter")
+_ANY_BUT_TERMINATED = states.allowed_in("GetFMUState")
 _PARAM, _CALCULATED, _INPUT, _OUTPUT, _INDEPENDENT = range(5)
 _ROLE_NAMES = ("a parameter", "a calculated parameter", "an input", "an output",
                "the independent variable")
@@ -76,26 +78,30 @@ class Fmi:
     (the only thing about a version the generic slave knows)."""
 
     prefix: str  #: "fmi2"
+    version: int  #: 2
     get_real: str  #: the call that gets floating-point values, "fmi2GetReal"
     set_real: str
     get_integer: str
     set_integer: str
     get_state: str  #: "fmi2GetFMUstate"
     set_state: str
-    states: tuple[str, ...]  #: the names of INSTANTIATED ... ERROR
+
+    @property
+    def states(self) -> tuple[str, ...]:
+        """The names of INSTANTIATED ... ERROR."""
+        return states.NAMES[self.version][:len(states.CO_SIMULATION)]
 
     def call(self, name: str) -> str:
         """The full name of the call ``name`` (``DoStep`` -> ``fmi2DoStep``)."""
         return self.prefix + name
 
 
-FMI2 = Fmi("fmi2", "fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2SetInteger",
-           "fmi2GetFMUstate", "fmi2SetFMUstate", STATE_NAMES)
+FMI2 = Fmi("fmi2", 2, "fmi2GetReal", "fmi2SetReal", "fmi2GetInteger", "fmi2SetInteger",
+           "fmi2GetFMUstate", "fmi2SetFMUstate")
 # FMI 3.0 names the state after a step Step Mode (there is no fmi3SetupExperiment: the start
 # time comes with fmi3EnterInitializationMode)
-FMI3 = Fmi("fmi3", "fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetInt32", "fmi3SetInt32",
-           "fmi3GetFMUState", "fmi3SetFMUState",
-           ("Instantiated", "InitializationMode", "StepMode", "Terminated", "Error"))
+FMI3 = Fmi("fmi3", 3, "fmi3GetFloat64", "fmi3SetFloat64", "fmi3GetInt32", "fmi3SetInt32",
+           "fmi3GetFMUState", "fmi3SetFMUState")
 
 
 def experiment_problem(start: float, stop: float | None, tolerance: float | None) -> str | None:
@@ -111,21 +117,6 @@ def experiment_problem(start: float, stop: float | None, tolerance: float | None
     if tolerance is not None and not (tolerance >= 0.0 and math.isfinite(tolerance)):
         return f"tolerance {tolerance!r} is not a finite number >= 0"
     return None
-
-
-def refusal_hint(phase: int, allowed: tuple[int, ...], fmi: Fmi = FMI2) -> str:
-    """What an importer has to do first so that a call allowed in ``allowed`` may be made."""
-    reset, enter, exit_ = (fmi.call(c) for c in ("Reset", "EnterInitializationMode",
-                                                  "ExitInitializationMode"))
-    if phase in (TERMINATED, ERROR):
-        return f"call {reset} first"
-    if INITIALIZATION in allowed and phase == INSTANTIATED:
-        return f"call {enter} first"
-    if STEP_COMPLETE in allowed and phase < STEP_COMPLETE:
-        return f"call {exit_} first"
-    if allowed == (INSTANTIATED,):
-        return f"only allowed before {enter}; {reset} starts over"
-    return f"initialization is over; {reset} starts over"
 
 
 class BlockSlave:
@@ -227,14 +218,22 @@ class BlockSlave:
         """A refused call or write: nothing was changed; logged, the instance goes to Error."""
         self._error(f"{self.block.name} '{self.instance_name}': {msg}")
 
-    def _allowed(self, call: str, allowed: tuple[int, ...]) -> bool:
+    def _allowed(self, call: str, allowed: frozenset[int]) -> bool:
         """True if ``call`` may be made in the current state, else refuse it (logged)."""
         phase = self._phase
         if phase in allowed:
             return True
-        self._refuse(f"{call} is not allowed in state {self.fmi.states[phase]} "
-                     f"({refusal_hint(phase, allowed, self.fmi)})")
+        self._refuse(states.REFUSAL.format(call=call, state=self.fmi.states[phase],
+                                           hint=states.hint(phase, allowed, self.fmi.version)))
         return False
+
+    def _may(self, call: str) -> bool:
+        """:meth:`_allowed` for the call ``call`` of the state table (``"DoStep"``)."""
+        return self._allowed(self.fmi.call(call), states.allowed_in(call))
+
+    def _made(self, call: str) -> None:
+        """The call ``call`` of the state table was made: into the state it leads to."""
+        self._phase = states.CALLS[call].leads_to(self._phase)
 
     # -- setters (FMI -> model) --------------------------------------------------------------
     def set_real(self, vrs, values):
@@ -271,9 +270,8 @@ class BlockSlave:
                 self._refuse(f"{call}: {what}; it cannot be set")
                 return
             p = self._param_by_vr[vr]
-            if phase == STEP_COMPLETE and not p.tunable:
-                self._refuse(f"parameter {p.name} is fixed; it can only be set before "
-                             f"{self.fmi.call('ExitInitializationMode')}")
+            if phase not in _SET_FIXED and not p.tunable:
+                self._refuse(states.FIXED_WORDS.format(name=p.name, fmi=self.fmi.prefix))
                 return
             try:
                 params[vr] = p.check(v)
@@ -431,7 +429,7 @@ class BlockSlave:
 
     # -- FMI calls ---------------------------------------------------------------------------
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        if not self._allowed(self.fmi.call("SetupExperiment"), (INSTANTIATED,)):
+        if not self._may("SetupExperiment"):
             return
         why = experiment_problem(start_time, stop_time, tolerance)
         if why is not None:
@@ -441,21 +439,21 @@ class BlockSlave:
 
     def enter_initialization_mode(self):
         # no model check here: relations may still be repaired during initialization
-        if self._allowed(self.fmi.call("EnterInitializationMode"), (INSTANTIATED,)):
-            self._phase = INITIALIZATION
+        if self._may("EnterInitializationMode"):
+            self._made("EnterInitializationMode")
 
     def exit_initialization_mode(self):
-        if not self._allowed(self.fmi.call("ExitInitializationMode"), (INITIALIZATION,)):
+        if not self._may("ExitInitializationMode"):
             return
         if self._ensure_model() is None:
             return  # logged; in Error
         self._refresh_outputs()
-        if self._phase == INITIALIZATION:
-            self._phase = STEP_COMPLETE
+        if self._phase == INITIALIZATION:  # still (a model failure put it in Error)
+            self._made("ExitInitializationMode")
 
     def terminate(self):
-        if self._allowed(self.fmi.call("Terminate"), (STEP_COMPLETE, ERROR)):
-            self._phase = TERMINATED
+        if self._may("Terminate"):
+            self._made("Terminate")
 
     def do_step(self, current_time, step_size):
         if self._phase != STEP_COMPLETE:
@@ -508,7 +506,7 @@ class BlockSlave:
                      f"state Error (no step after the error \"{self.failed}\"; {reset} clears "
                      f"it)", self.Status.error)
         else:
-            self._allowed(self.fmi.call("DoStep"), (STEP_COMPLETE,))
+            self._may("DoStep")
 
     # fmi2Reset (fmi3Reset): pythonfmu 0.7.0 (pythonfmu3 0.3.4) constructs a new instance of this
     # class, which is exactly "back to the state right after instantiation" (Instantiated);
@@ -588,7 +586,7 @@ class BlockSlave:
         the model state's length. Changes nothing itself."""
         real = [float(v) for v in state["real"]]
         model = None
-        if state["model"] is not None or state["phase"] in (STEP_COMPLETE, TERMINATED):
+        if state["model"] is not None or state["phase"] in states.BUILT:
             try:
                 built = self.model_class(**self._params(real))
                 calculated = [float(fn(built.params)) for _, fn in self.block.calculated]

@@ -103,7 +103,7 @@ def lagrange_terms(phi, theta, phi_dot, theta_dot, psi_dot, Ixx, Iyy, Izz):
     """The independent entries of J(Θ) and the product C(Θ,Θ̇)·Θ̇, fused for speed.
 
     Returns ``(j13, j22, j23, j33, h1, h2, h3)``; J11 = Ixx and J12 = 0. Equal to
-    :func:`inertia_matrix` and :func:`coriolis_matrix` times Θ̇ (tests/test_quadrotor.py).
+    :func:`inertia_matrix` and :func:`coriolis_matrix` times Θ̇ (tests/unit/plant/test_quadrotor.py).
     """
     return _lagrange(math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta),
                      phi_dot, theta_dot, psi_dot, Ixx, Iyy, Izz)

@@ -17,8 +17,7 @@ import numpy as np
 from quadtrack.contract.errors import UsageError
 from quadtrack.orchestration.catalog import is_shipped, parameter_sets, shipped, swap
 from quadtrack.orchestration.catalog import load as _load
-from quadtrack.orchestration.cosim import InputFile, Limits, Results, System
-from quadtrack.orchestration.cosim import simulate as _simulate
+from quadtrack.orchestration.cosim import Limits, Results, RunRequest, System
 
 _log = logging.getLogger("quadtrack.api")
 
@@ -86,26 +85,15 @@ def simulate(system, stop_time: float = 20.0, step: float = 1e-3,
     in ``.results``)."""
     lim = Limits(limits, how="limits={{'{name}': N}}")
     sys_ = load(system, parameters, start_values)
-    options = {}
-    if output_variables is not None:
-        options["outputs"] = sys_.columns_for(output_variables)
-    if input is not None:
-        names, table = _input_table(input)
-        options["inputs"] = InputFile.from_table(names, table, sys_)
-    if max_retries is not None:
-        options["max_retries"] = max_retries
-    warning = sys_.unbound_warning(options["inputs"].targets if "inputs" in options else ())
+    request = RunRequest.of(sys_, stop_time, output_variables=output_variables,
+                            input_table=None if input is None else _input_table(input),
+                            max_retries=max_retries, limits=lim, step=step,
+                            output_interval=output_interval, mode=mode,
+                            start_time=start_time, qualified_names=qualified_names)
+    warning = request.unbound_warning()
     if warning:
         _log.warning("%s", warning)
-    res = _simulate(sys_, stop_time, step, output_interval, mode, start_time, limits=lim,
-                    **options)
-    res.meta["units"] = sys_.units()
-    if qualified_names:
-        names = sys_.qualified_names()
-        units = {names.get(n, n): u for n, u in res.meta["units"].items()}
-        res = Results([names.get(n, n) for n in res.names], res.data,
-                      meta={**res.meta, "units": units})
-    return res
+    return request.named(request.run())
 
 
 def plot(results: Results, file=None, *, title: str = ""):

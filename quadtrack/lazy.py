@@ -7,8 +7,17 @@ package costs nothing, and a caller that needs one light module never loads the 
 from __future__ import annotations
 
 import importlib
+import importlib.util
 
 _MISSING = object()
+
+
+def _is_submodule(package: str, name: str) -> bool:
+    """True if ``package`` has a submodule ``name`` (a file of its folder, not yet loaded)."""
+    try:
+        return importlib.util.find_spec(f"{package}.{name}") is not None
+    except (ImportError, ValueError):
+        return False
 
 
 def face(package: str, modules: tuple[str, ...], namespace: dict):
@@ -16,7 +25,12 @@ def face(package: str, modules: tuple[str, ...], namespace: dict):
     its submodules ``modules`` in order and keeping what it finds in ``namespace``."""
 
     def __getattr__(name: str):
-        for module in () if name.startswith("_") else modules:
+        # a submodule's own name is the import system's to load (``from . import kernel``
+        # asks the package first): searching the modules for it would import them all,
+        # half-initialized ones included
+        if name.startswith("_") or name in modules or _is_submodule(package, name):
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        for module in modules:
             home = f"{package}.{module}"
             value = getattr(importlib.import_module(home), name, _MISSING)
             if value is not _MISSING and getattr(value, "__module__", home) in (home, None):

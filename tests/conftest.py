@@ -1,17 +1,59 @@
-"""Shared fixtures. The FMUs are built once per test session, in a subprocess (a process that
-builds an FMU must not load it: pythonfmu imports the slave script while building)."""
+"""The fixtures every tier shares, and the tiers themselves.
+
+The tiers are the folders: ``tests/unit/<room>/`` (a room is a source folder: models and pure
+functions in process, no FMU build, no subprocess), ``tests/fmus/`` (built FMUs and twins),
+``tests/cli/`` and ``tests/e2e/`` (subprocesses, signals, campaigns, packaging, other tools).
+Each test gets its tier's marker from its folder (``-m unit`` runs the unit tier), and the
+``gcc`` and ``subprocess`` markers from what it uses; ``make test`` runs everything but ``slow``
+and ``exhaustive``, ``make test-all`` everything.
+
+The FMUs are built once per test run, in a subprocess (a process that builds an FMU must not
+load it: pythonfmu imports the slave script while building); the xdist workers of one run share
+the build (the first to need it builds it, the others wait for it).
+"""
 
 from __future__ import annotations
 
+import fcntl
+import os
+import shutil
 import signal
 import subprocess
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from tree import ROOT, TESTS
 
-ROOT = Path(__file__).resolve().parent.parent
+TIERS = ("unit", "fmus", "cli", "e2e")
+#: the fixtures that build or hold FMUs: a unit test may use none of them
+FMU_FIXTURES = frozenset({"fmu_dir", "twins_dir", "home", "systems", "container_fmu",
+                          "container3_fmu", "build_in_subprocess"})
+
+
+def pytest_collection_modifyitems(config, items):
+    """Each test's tier marker from its folder; ``gcc`` for the tests of what only gcc builds;
+    ``subprocess`` for the cli and e2e tiers and every test that builds in a subprocess. A unit
+    test that asks for an FMU fixture is an error of the suite, named here."""
+    misplaced = []
+    for item in items:
+        rel = Path(str(item.path)).relative_to(TESTS).parts
+        tier = rel[0] if len(rel) > 1 and rel[0] in TIERS else None
+        if tier:
+            item.add_marker(tier)
+        names = set(item.fixturenames)
+        if tier == "unit" and names & FMU_FIXTURES:
+            misplaced.append(f"{item.nodeid} uses {sorted(names & FMU_FIXTURES)}")
+        if "twins_dir" in names or any(str(m.kwargs.get("reason", "")).startswith("gcc ")
+                                       for m in item.iter_markers("skipif")):
+            item.add_marker("gcc")
+        if tier in ("cli", "e2e") or "build_in_subprocess" in names:
+            item.add_marker("subprocess")
+    if misplaced:
+        raise pytest.UsageError("unit tests may not build or load FMUs (move them to "
+                                "tests/fmus/):\n  " + "\n  ".join(misplaced))
 
 
 def _foreground_signals() -> None:
@@ -49,7 +91,9 @@ def stepping_kernel(tmp_path_factory, session_tmpdir):
     fmus/build/ holds: the suite then runs the Python loop. The path, or None."""
     from quadtrack.orchestration.cosim import kernel
 
-    path = kernel.build(tmp_path_factory.mktemp("kernel") / kernel.LIBRARY_NAME)
+    folder = shared_folder(tmp_path_factory, "kernel",
+                           lambda d: kernel.build(d / kernel.LIBRARY_NAME))
+    path = folder / kernel.LIBRARY_NAME if (folder / kernel.LIBRARY_NAME).exists() else None
     patch = pytest.MonkeyPatch()
     patch.setenv(kernel.ENV, str(path) if path is not None else "0")
     yield path
@@ -71,12 +115,31 @@ def build_in_subprocess():
     return _build
 
 
+def shared_folder(tmp_path_factory, name: str, make: Callable[[Path], object]) -> Path:
+    """A folder made once per test run by ``make(folder)``: the xdist workers of the run share
+    pytest's temporary root, and the first of them to come makes it under a lock while the
+    others wait. A folder whose making failed is made again by the next to ask (and fails the
+    same way, with the same error)."""
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # the run's root; each worker's basetemp is a folder in it
+    folder, done = root / "shared" / name, root / "shared" / f"{name}.done"
+    folder.parent.mkdir(exist_ok=True)
+    with open(root / "shared" / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            shutil.rmtree(folder, ignore_errors=True)
+            folder.mkdir()
+            make(folder)
+            done.touch()
+    return folder
+
+
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory) -> Path:
-    """A folder with every block FMU and its reference files, freshly built for this session."""
-    out = tmp_path_factory.mktemp("fmus")
-    _build("quadtrack.fmus.build", out)
-    return out
+    """A folder with every block FMU and its reference files, built once for this run."""
+    return shared_folder(tmp_path_factory, "fmus",
+                         lambda out: _build("quadtrack.fmus.build", out))
 
 
 @pytest.fixture(scope="session")
@@ -115,24 +178,23 @@ def systems(fmu_dir, tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def twins_dir(tmp_path_factory) -> Path:
-    """Every native twin (fmus/native/), built once for this session in a subprocess."""
-    import shutil
-
+    """Every native twin (fmus/native/), built once for this run in a subprocess."""
     if shutil.which("gcc") is None:
         pytest.skip("gcc is not on PATH: the native twins are not built")
-    out = tmp_path_factory.mktemp("twins")
-    proc = _build("quadtrack.fmus.native.build", out)
-    assert "warning" not in proc.stderr, proc.stderr  # gcc -Wall -Wextra -pedantic: clean
-    return out
+
+    def make(out: Path) -> None:
+        proc = _build("quadtrack.fmus.native.build", out)
+        # gcc -Wall -Wextra -pedantic: clean
+        assert "warning" not in proc.stderr, proc.stderr
+
+    return shared_folder(tmp_path_factory, "twins", make)
 
 
 @pytest.fixture(scope="session")
 def home(fmu_dir, container_fmu, container3_fmu, tmp_path_factory, request):
     """A QUADTRACK_HOME whose FMU folder holds every FMU of the session's builds (links), as
-    `quadtrack build` would have left it: nothing is rebuilt (tests/test_api.py,
-    tests/test_examples.py). Without gcc, as `quadtrack build` leaves it there: no twins."""
-    import shutil
-
+    `quadtrack build` would have left it: nothing is rebuilt (tests/fmus/test_api.py,
+    tests/e2e/test_examples.py). Without gcc, as `quadtrack build` leaves it there: no twins."""
     from quadtrack.orchestration.build import build_native_container, expected_fmus
 
     folders = [fmu_dir]

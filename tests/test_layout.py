@@ -12,10 +12,10 @@ import re
 from pathlib import Path
 
 import pytest
+from tree import ROOT
 
 from quadtrack.contract.errors import QuadtrackError, RunError, UsageError
 
-ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = {"quadtrack": ROOT / "quadtrack", "quadtrack.contract": ROOT / "contract",
             "quadtrack.plant": ROOT / "plant", "quadtrack.controllers": ROOT / "controllers",
             "quadtrack.fmus": ROOT / "fmus", "quadtrack.orchestration": ROOT / "orchestration"}
@@ -207,3 +207,122 @@ def test_both_routes_record_the_same_times(fmu_dir, interval):
     common = [n for n in ref.names[1:] if n in res]
     assert len(common) >= 30
     assert max(float(np.max(np.abs(ref[n] - res[n]))) for n in common) < 1e-12
+
+
+# -- the test house ------------------------------------------------------------------------------
+TESTS = ROOT / "tests"
+#: the folders where a source folder's tests live: its own room under tests/unit/, and the tier
+#: of what it needs (built FMUs, subprocesses)
+ROOM_TESTS = {"quadtrack.contract": ("unit/contract",), "quadtrack.plant": ("unit/plant",),
+              "quadtrack.controllers": ("unit/controllers",),
+              "quadtrack.fmus": ("unit/fmus", "fmus"),
+              "quadtrack.orchestration": ("unit/orchestration", "fmus", "cli", "e2e"),
+              "quadtrack": ("unit/quadtrack", "fmus", "cli", "e2e")}
+#: modules no test imports by name, and the test that runs them: (its file, the words in it
+#: that run the module: a subcommand, a console script, a -m entry point, a block's FMU)
+THROUGH = {
+    "quadtrack.api": ("fmus/test_api.py", "quadtrack.simulate("),
+    "quadtrack.lazy": ("fmus/test_api.py", "quadtrack.simulate("),
+    "quadtrack.fmus.fmi2": ("fmus/test_call_sequence.py", "FMU2Slave"),
+    "quadtrack.fmus.fmi3": ("fmus/test_call_sequence.py", "FMU3Slave"),
+    "quadtrack.fmus.runtime": ("fmus/test_call_sequence.py", "test_call_in_state"),
+    "quadtrack.fmus.model_description": ("fmus/test_fmus.py",
+                                         "test_model_description_is_the_block_contract"),
+    "quadtrack.orchestration.commands.campaign": ("e2e/test_campaign.py", '"campaign"'),
+    "quadtrack.orchestration.campaigns.falsify_report": ("e2e/test_stl_campaigns.py",
+                                                         '"falsify"'),
+    "quadtrack.orchestration.commands.export": ("e2e/test_ssp_package.py", '"export-ssp"'),
+    "quadtrack.orchestration.commands.reproduce": ("cli/test_bad_input.py", '"reproduce"'),
+    "quadtrack.orchestration.commands.tools": ("cli/test_edges.py", '("systems", "variables")'),
+    # every FmuInstance's fmpy slave is made and logged by it
+    "quadtrack.orchestration.fmi.fmpy_private": ("fmus/test_fmu_driver.py", "FmuInstance("),
+    "quadtrack.orchestration.cosim.inprocess": ("fmus/test_master.py", "inprocess"),
+    "quadtrack.orchestration.cosim.routes": ("fmus/test_master.py", "across routes"),
+    "quadtrack.orchestration.cosim.schedule": ("fmus/test_master.py", "jacobi"),
+    **{f"quadtrack.orchestration.linearize.{m}": ("fmus/test_linearize.py", "linearize")
+       for m in ("attitude", "jacobian", "paths", "position", "systems")},
+    **{f"quadtrack.orchestration.thirdparty.{m}": ("e2e/test_thirdparty.py", "thirdparty")
+       for m in ("cli", "env", "isolate", "libcosim", "modelica", "pid", "systemfiles",
+                 "toolbox")},
+}
+#: the folders whose modules are no product code to test: the benchmarks print figures
+#: (``make bench``); nothing in them is asserted
+NOT_TESTED = ("quadtrack.orchestration.bench.",)
+
+
+def _tested_modules(test: Path) -> set[str]:
+    """The package modules a test file imports by name (a name a package re-exports counts
+    for the module that defines it)."""
+    found = set()
+    for node in ast.walk(ast.parse(test.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("quadtrack"):
+            found.add(node.module)
+            for a in node.names:
+                found.add(f"{node.module}.{a.name}")
+                obj = getattr(importlib.import_module(node.module), a.name, None)
+                found.add(obj.__name__ if inspect.ismodule(obj) else
+                          getattr(obj, "__module__", None))
+    return found & set(MODULES)
+
+
+def _room(module: str) -> tuple[str, ...]:
+    pkg = max((p for p in ROOM_TESTS if module.startswith(p + ".")), key=len)
+    return ROOM_TESTS[pkg]
+
+
+def test_every_source_module_has_tests_in_its_room():
+    """A module's tests are in its room's folder (tests/unit/<room>/ or the tier of what it
+    needs): a test there imports it, or THROUGH names the test that runs it."""
+    by_folder: dict[str, set[str]] = {}
+    for test in TESTS.rglob("test_*.py"):
+        rel = str(test.parent.relative_to(TESTS))
+        by_folder.setdefault(rel, set()).update(_tested_modules(test))
+    missing = []
+    for module, path in MODULES.items():
+        if path.name in ("__init__.py", "__main__.py") or module.startswith(NOT_TESTED):
+            continue
+        if module in THROUGH:
+            test, words = THROUGH[module]
+            assert words in (TESTS / test).read_text(), (module, test, words)
+            assert test.startswith(_room(module)), (module, test)
+            continue
+        rooms = _room(module)
+        if not any(m == module for folder, mods in by_folder.items()
+                   if folder.startswith(rooms) for m in mods):
+            missing.append(f"{module} (tests/{'/, tests/'.join(rooms)}/)")
+    assert not missing, "modules without tests in their room:\n  " + "\n  ".join(missing)
+
+
+def test_test_files_have_unique_names_and_sit_in_a_tier():
+    """One name per test file (a newcomer greps for it), and every test file in a tier folder
+    but this one."""
+    names = [t.name for t in TESTS.rglob("test_*.py")]
+    assert len(names) == len(set(names)), sorted(n for n in names if names.count(n) > 1)
+    loose = [t.name for t in TESTS.glob("test_*.py") if t.name != "test_layout.py"]
+    assert not loose, loose
+
+
+# -- the FMI state table -------------------------------------------------------------------------
+#: a state's name as a string, a C mask built from state names, a Python set of states: what
+#: only fmus/states.py may write
+STATE_COPY = re.compile(
+    r'"(Instantiated|InitializationMode|StepComplete|StepMode|Terminated|EventMode|'
+    r'ContinuousTimeMode)"'
+    r"|IN\((INSTANTIATED|INIT|STEP|TERMINATED|ERROR|EVENT|CONT)\)"
+    r"|[({]\s*(INSTANTIATED|INITIALIZATION|STEP_COMPLETE|TERMINATED|ERROR|EVENT|CONTINUOUS)"
+    r"\s*[,)}]")
+
+
+def test_the_fmi_state_table_is_written_once():
+    """The states, the calls allowed in each and the words of a refusal live in fmus/states.py
+    alone: no other C or Python source spells a state's name or a set of states."""
+    table = ROOT / "fmus" / "states.py"
+    sources = [p for p in MODULES.values() if p != table]
+    sources += [p for d in ("fmus/native", "fmus/shim") for p in (ROOT / d).glob("*.[ch]")]
+    copies = [f"{p.relative_to(ROOT)}:{n}: {line.strip()}" for p in sources
+              for n, line in enumerate(p.read_text().splitlines(), 1)
+              if STATE_COPY.search(line)]
+    assert not copies, "a second copy of the FMI state table:\n  " + "\n  ".join(copies)
+    assert STATE_COPY.search(table.read_text())  # the pattern finds the one copy

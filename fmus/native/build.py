@@ -13,6 +13,8 @@ Nothing of the contract is written twice. From each block's ``Block`` this modul
 
 * ``model_vars.h``: value references, names, kinds, tunability, defaults, ranges (and their
   wording, ``Parameter.bounds_text()``), relations and the GUID, which the C code reads;
+* ``qt_states.h``: the FMI call sequence of ``quadtrack.fmus.states`` (its states, each call's
+  mask and next state, the hints of a refusal), which the glue reads;
 * ``modelDescription.xml``: a skeleton in the shape pythonfmu writes, passed through the same
   ``quadtrack.fmus.model_description.rewrite_model_description`` as the Python FMUs, so names,
   causalities, units, start values, min/max, descriptions and ModelStructure are those of
@@ -43,6 +45,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from quadtrack import process
+from quadtrack.fmus import states
 from quadtrack.fmus.blocks import entry
 from quadtrack.fmus.model_description import (
     TIME_NAME,
@@ -63,6 +66,8 @@ INTERFACE = HERE / "qt_model.h"
 #: Python FMUs' front (fmus/shim/)
 GUARD = HERE / "qt_guard.h"
 HEADER = "model_vars.h"
+#: the call sequence of fmus/states.py as C (per FMI version: the names of its states)
+STATES_HEADER = "qt_states.h"
 
 
 @dataclass(frozen=True)
@@ -481,6 +486,7 @@ def guid_of(twin: Twin = PLANT) -> str:
     for f in twin.sources:
         h.update(f.read_bytes())
     h.update(header_text(twin, PLACEHOLDER).encode())
+    h.update(states.c_header(twin.fmi).encode())
     h.update(model_description(twin, PLACEHOLDER))
     return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=5)) + "}"
 
@@ -537,7 +543,8 @@ def write_sources(twin: Twin, directory: Path, guid: str | None = None) -> list[
         shutil.copy2(f, directory / f.name)
         out.append(directory / f.name)
     (directory / HEADER).write_text(header_text(twin, guid or guid_of(twin)))
-    out.append(directory / HEADER)
+    (directory / STATES_HEADER).write_text(states.c_header(twin.fmi))
+    out += [directory / HEADER, directory / STATES_HEADER]
     return out
 
 

@@ -13,7 +13,7 @@
 #include "fmi2Functions.h"
 
 #define QT_FMI_VERSION 2
-#define QT_STEP_PHASE "StepComplete"
+
 #define QT_FRONT_FIELDS fmi2CallbackFunctions cb;
 #include "qt_glue.h"
 
@@ -79,7 +79,7 @@ FMI2_Export fmi2Status fmi2SetupExperiment(fmi2Component comp, fmi2Boolean toler
 {
     Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
-    if (!allowed(c, "fmi2SetupExperiment", IN(INSTANTIATED))) return fmi2Error;
+    if (!allowed(c, "fmi2SetupExperiment", ALLOWED(SetupExperiment))) return fmi2Error;
     return S(setup_experiment(c, "fmi2SetupExperiment", toleranceDefined, tolerance, startTime,
                               stopTimeDefined, stopTime));
 }
@@ -88,8 +88,8 @@ FMI2_Export fmi2Status fmi2EnterInitializationMode(fmi2Component comp)
 {
     Instance *c = qt_instance(comp);
     if (!c) return fmi2Error;
-    if (!allowed(c, "fmi2EnterInitializationMode", IN(INSTANTIATED))) return fmi2Error;
-    c->s.phase = INIT;
+    if (!allowed(c, "fmi2EnterInitializationMode", ALLOWED(EnterInitializationMode))) return fmi2Error;
+    c->s.phase = QT_NEXT_EnterInitializationMode;
     return fmi2OK;
 }
 
@@ -261,7 +261,7 @@ FMI2_Export fmi2Status fmi2SetRealInputDerivatives(fmi2Component comp,
     (void)order;
     (void)value;
     if (!c) return fmi2Error;
-    if (!allowed(c, "fmi2SetRealInputDerivatives", A_SET)) return fmi2Error;
+    if (!allowed(c, "fmi2SetRealInputDerivatives", ALLOWED(SetValues))) return fmi2Error;
     return nvr ? S(refuse(c, "input derivatives are not supported (canInterpolateInputs=false)"))
                : fmi2OK;
 }
@@ -275,7 +275,7 @@ FMI2_Export fmi2Status fmi2GetRealOutputDerivatives(fmi2Component comp,
     (void)order;
     (void)value;
     if (!c) return fmi2Error;
-    if (!allowed(c, "fmi2GetRealOutputDerivatives", A_GET)) return fmi2Error;
+    if (!allowed(c, "fmi2GetRealOutputDerivatives", ALLOWED(GetValues))) return fmi2Error;
     return nvr ? S(refuse(c, "output derivatives are not provided")) : fmi2OK;
 }
 
@@ -361,7 +361,7 @@ FMI2_Export fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *
     if (!c) return fmi2Error;
     if (need(c, "fmi2NewDiscreteStates", info, "the event info pointer") != QS_OK)
         return fmi2Error;
-    if (!allowed(c, "fmi2NewDiscreteStates", IN(EVENT))) return fmi2Error;
+    if (!allowed(c, "fmi2NewDiscreteStates", ALLOWED(UpdateDiscreteStates))) return fmi2Error;
     info->newDiscreteStatesNeeded = fmi2False; /* no events: a smooth model */
     info->terminateSimulation = fmi2False;
     info->nominalsOfContinuousStatesChanged = fmi2False;

@@ -10,8 +10,8 @@
  *     variable is a scalar, so nValues must equal nValueReferences; the value references are
  *     the FMI 2.0 twin's, the independent variable `time` right after the block's own
  *     (QT_TIME_VR, as in the Python FMU), then the plant's derivatives;
- *   - the instantiation token is the GUID; messages say "fmi3..." and the stepping state is
- *     "StepMode"; every other call, status and log line is the FMI 2.0 twin's;
+ *   - the instantiation token is the GUID; messages say "fmi3..." and name the stepping state
+ *     as FMI 3.0 does (fmus/states.py); every other call, status and log line is the FMI 2.0 twin's;
  *   - what FMI 3.0 adds and a block does not have (clocks, arrays, Binary, configuration mode,
  *     scheduled execution, intermediate update, early return) is refused with Error and a log
  *     line, never a crash;
@@ -22,7 +22,7 @@
 #include "fmi3Functions.h"
 
 #define QT_FMI_VERSION 3
-#define QT_STEP_PHASE "StepMode"
+
 #define QT_LOG_PRINTF 0
 #define QT_FRONT_FIELDS                                                                      \
     fmi3InstanceEnvironment env;                                                             \
@@ -165,11 +165,11 @@ FMI3_Export fmi3Status fmi3EnterInitializationMode(fmi3Instance instance,
 {
     Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
-    if (!allowed(c, "fmi3EnterInitializationMode", IN(INSTANTIATED))) return fmi3Error;
+    if (!allowed(c, "fmi3EnterInitializationMode", ALLOWED(EnterInitializationMode))) return fmi3Error;
     if (setup_experiment(c, "fmi3EnterInitializationMode", toleranceDefined, tolerance,
                          startTime, stopTimeDefined, stopTime) != QS_OK)
         return fmi3Error;
-    c->s.phase = INIT;
+    c->s.phase = QT_NEXT_EnterInitializationMode;
     return fmi3OK;
 }
 
@@ -529,7 +529,7 @@ FMI3_Export fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance,
 {
     Instance *c = qt_instance(instance);
     if (!c) return fmi3Error;
-    if (!allowed(c, "fmi3UpdateDiscreteStates", IN(EVENT))) return fmi3Error;
+    if (!allowed(c, "fmi3UpdateDiscreteStates", ALLOWED(UpdateDiscreteStates))) return fmi3Error;
     if (!discreteStatesNeedUpdate || !terminateSimulation || !nominalsOfContinuousStatesChanged
         || !valuesOfContinuousStatesChanged || !nextEventTimeDefined || !nextEventTime)
         return S(refuse(c, "fmi3UpdateDiscreteStates: NULL argument"));
@@ -610,7 +610,7 @@ FMI3_Export fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance,
     (void)values;
     (void)nValues;
     if (!c) return fmi3Error;
-    if (!allowed(c, "fmi3GetOutputDerivatives", A_GET)) return fmi3Error;
+    if (!allowed(c, "fmi3GetOutputDerivatives", ALLOWED(GetValues))) return fmi3Error;
     return nValueReferences ? S(refuse(c, "output derivatives are not provided")) : fmi3OK;
 }
 

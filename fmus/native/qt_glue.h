@@ -23,8 +23,7 @@
  *     registry, and a front looks every handle up (qt_instance) before it calls this core.
  *
  * A front defines, before including this file: QT_FMI_VERSION (2 or 3: the words of its
- * messages, QT_FMI "fmi2"..., from qt_guard.h), QT_STEP_PHASE (the name of the stepping
- * state, "StepComplete"), QT_FRONT_FIELDS (its members of Instance: the importer's callbacks)
+ * messages, QT_FMI "fmi2"..., from qt_guard.h), QT_FRONT_FIELDS (its members of Instance: the importer's callbacks)
  * and, after it, front_log() (one message to the importer's logger); QT_LOG_PRINTF 0 if that
  * logger does not take the message as a printf format (FMI 3.0). Statuses are the FMI
  * numbers, which FMI 2.0 and 3.0 share (OK 0, Warning 1, Discard 2, Error 3, Fatal 4).
@@ -41,6 +40,7 @@
 #include "model_vars.h"
 #include "qt_model.h"
 #include "qt_guard.h"
+#include "qt_states.h"
 
 #ifndef QT_LOG_PRINTF
 #define QT_LOG_PRINTF 1
@@ -48,19 +48,10 @@
 
 enum { QS_OK = 0, QS_WARNING = 1, QS_DISCARD = 2, QS_ERROR = 3, QS_FATAL = 4 };
 
-/* Call-sequence states; the first five are runtime.py's, in its order (the hints use it). */
-enum { INSTANTIATED, INIT, STEP, TERMINATED, ERROR, EVENT, CONT, NPHASES };
-static const char *const PHASE_NAME[NPHASES] = {"Instantiated", "InitializationMode",
-                                                QT_STEP_PHASE, "Terminated", "Error",
-                                                "EventMode", "ContinuousTimeMode"};
+/* The call sequence (the states, PHASE_NAME, QT_ALLOWED_<call>, QT_NEXT_<call>, QT_HINTS) is
+ * fmus/states.py's table, written into model_vars.h by the build: one bit per state. */
 #define IN(p) (1u << (p))
-#define RUNNING (IN(STEP) | IN(EVENT) | IN(CONT)) /* after initialization, before the end */
-#define A_GET (IN(INIT) | RUNNING | IN(TERMINATED) | IN(ERROR))
-#define A_SET (IN(INSTANTIATED) | IN(INIT) | RUNNING)
-#define A_TERMINATE (RUNNING | IN(ERROR))
-#define A_STATE (IN(INSTANTIATED) | IN(INIT) | RUNNING | IN(TERMINATED) | IN(ERROR))
-#define A_ME (IN(EVENT) | IN(CONT))
-#define A_ME_READ (IN(INIT) | A_ME | IN(TERMINATED) | IN(ERROR))
+#define ALLOWED(call) QT_ALLOWED_##call
 #define TEXT 600
 
 #ifdef QT_HAS_ME
@@ -186,18 +177,16 @@ static int reject(Instance *c, const char *fmt, ...)
     return QS_ERROR;
 }
 
-/* runtime.py refusal_hint: what to call first so that a call allowed in `allowed` may be made */
+/* fmus/states.py hint(): what to call first so that a call allowed in `allowed` may be made */
 static const char *hint(int phase, unsigned allowed)
 {
-    if (phase == TERMINATED || phase == ERROR) return "call " QT_FMI "Reset first";
-    if ((allowed & IN(INIT)) && phase == INSTANTIATED)
-        return "call " QT_FMI "EnterInitializationMode first";
-    if ((allowed & (IN(STEP) | A_ME)) && (phase == INSTANTIATED || phase == INIT))
-        return "call " QT_FMI "ExitInitializationMode first";
-    if (allowed == IN(INSTANTIATED))
-        return "only allowed before " QT_FMI "EnterInitializationMode; " QT_FMI
-               "Reset starts over";
-    return "initialization is over; " QT_FMI "Reset starts over";
+    size_t k;
+    for (k = 0; k + 1 < sizeof QT_HINTS / sizeof QT_HINTS[0]; k++) {
+        const QtHint *h = &QT_HINTS[k];
+        if ((h->in & IN(phase)) && (h->any & allowed) && (!h->only || allowed == h->only))
+            return h->text;
+    }
+    return QT_HINTS[k].text; /* the last one holds always */
 }
 
 /* A careless host's call (qt_guard.h's text): refused like any call, the instance in Error. */
@@ -224,7 +213,7 @@ static int check_values(Instance *c, const char *call, char type, const unsigned
 static int allowed(Instance *c, const char *call, unsigned mask)
 {
     if (mask & IN(c->s.phase)) return 1;
-    refuse(c, "%s is not allowed in state %s (%s)", call, PHASE_NAME[c->s.phase],
+    refuse(c, QT_REFUSAL, call, PHASE_NAME[c->s.phase],
            hint(c->s.phase, mask));
     return 0;
 }
@@ -463,18 +452,18 @@ static int setup_experiment(Instance *c, const char *call, int tolerance_defined
 
 static int exit_initialization(Instance *c)
 {
-    REQUIRE(QT_FMI "ExitInitializationMode", IN(INIT));
+    REQUIRE(QT_FMI "ExitInitializationMode", ALLOWED(ExitInitializationMode));
     if (!ensure_model(c)) return QS_ERROR;
     refresh_outputs(c, 1, 0);
     if (c->s.phase != INIT) return QS_ERROR;
-    c->s.phase = c->s.me ? EVENT : STEP;
+    c->s.phase = c->s.me ? QT_NEXT_ExitInitializationMode_ME : QT_NEXT_ExitInitializationMode;
     return QS_OK;
 }
 
 static int terminate(Instance *c)
 {
-    REQUIRE(QT_FMI "Terminate", A_TERMINATE);
-    c->s.phase = TERMINATED;
+    REQUIRE(QT_FMI "Terminate", ALLOWED(Terminate));
+    c->s.phase = QT_NEXT_Terminate;
     return QS_OK;
 }
 
@@ -500,8 +489,8 @@ static int get_values(Instance *c, const char *call, const unsigned vr[], size_t
         != QS_OK)
         return QS_ERROR;
     if (c->s.phase == INSTANTIATED) {
-        if (!allowed(c, call, A_GET)) status = QS_ERROR;
-    } else if ((IN(c->s.phase) & (IN(INIT) | RUNNING))
+        if (!allowed(c, call, ALLOWED(GetValues))) status = QS_ERROR;
+    } else if ((IN(c->s.phase) & QT_LIVE)
                && (c->s.outputs_stale
                    || (!c->s.cache_valid && QT_BLOCK_KIND == QT_CONTROLLER))) {
         const int before = c->s.phase;
@@ -550,7 +539,7 @@ static int set_values(Instance *c, const char *call, const unsigned vr[], size_t
                                        "an input", "an output", "a derivative"};
     size_t k;
     int params = 0;
-    REQUIRE(call, A_SET);
+    REQUIRE(call, ALLOWED(SetValues));
     for (k = 0; k < nvr && vr[k] < QT_NVR && QT_KIND[vr[k]] == QT_INPUT; k++) {}
     if (k == nvr) { /* the master's case: inputs only */
         for (k = 0; k < nvr; k++) c->s.r[vr[k]] = values[k];
@@ -569,9 +558,8 @@ static int set_values(Instance *c, const char *call, const unsigned vr[], size_t
         if (QT_KIND[r] != QT_PARAM_REAL && QT_KIND[r] != QT_PARAM_INTEGER)
             return refuse(c, "%s: %s is %s; it cannot be set", call, QT_NAME[r],
                           ROLE[QT_KIND[r]]);
-        if ((IN(c->s.phase) & RUNNING) && !QT_TUNABLE[r])
-            return refuse(c, "parameter %s is fixed; it can only be set before "
-                             QT_FMI "ExitInitializationMode", QT_NAME[r]);
+        if (!(IN(c->s.phase) & ALLOWED(SetFixedParameter)) && !QT_TUNABLE[r])
+            return refuse(c, QT_FIXED_WORDS, QT_NAME[r]);
         bound = param_problem(r, v);
         if (bound) {
             char text[40];
@@ -583,7 +571,7 @@ static int set_values(Instance *c, const char *call, const unsigned vr[], size_t
         params = 1;
     }
     if (params) {
-        if (IN(c->s.phase) & RUNNING) {
+        if (!(IN(c->s.phase) & ALLOWED(SetFixedParameter))) { /* between steps */
             if (!retune(c, values, vr, nvr)) return QS_ERROR;
         } else {
             for (k = 0; k < nvr; k++)
@@ -674,7 +662,7 @@ static int get_state(Instance *c, const char *call, void **FMUstate)
     if (need(c, call, FMUstate, "the " QT_FMUSTATE " pointer") != QS_OK) return QS_ERROR;
     /* an earlier state of this instance may be handed back for reuse */
     if (*FMUstate && !(reuse = own_state(c, call, *FMUstate))) return QS_ERROR;
-    if (!allowed(c, call, A_STATE)) status = QS_ERROR; /* returned anyway */
+    if (!allowed(c, call, ALLOWED(GetFMUState))) status = QS_ERROR; /* returned anyway */
     if (reuse) {
         *(State *)reuse->obj = c->s;
         return status;
@@ -687,7 +675,7 @@ static int set_state(Instance *c, const char *call, const void *FMUstate)
 {
     QtSlot *slot = own_state(c, call, FMUstate);
     if (!slot) return QS_ERROR;
-    REQUIRE(call, A_STATE);
+    REQUIRE(call, ALLOWED(SetFMUState));
     c->s = *(const State *)slot->obj;
     return QS_OK;
 }
@@ -852,7 +840,7 @@ static int do_step(Instance *c, double t, double h)
             emit(c, QS_ERROR, text);
             return QS_ERROR;
         }
-        REQUIRE(QT_FMI "DoStep", IN(STEP));
+        REQUIRE(QT_FMI "DoStep", ALLOWED(DoStep));
     }
     if (!(h > 0.0 && isfinite(h))) {
         char text[40];
@@ -914,22 +902,22 @@ static int do_step(Instance *c, double t, double h)
 
 static int enter_event_mode(Instance *c)
 {
-    REQUIRE(QT_FMI "EnterEventMode", A_ME);
-    c->s.phase = EVENT;
+    REQUIRE(QT_FMI "EnterEventMode", ALLOWED(EnterEventMode));
+    c->s.phase = QT_NEXT_EnterEventMode;
     return QS_OK;
 }
 
 static int enter_continuous_time_mode(Instance *c)
 {
-    REQUIRE(QT_FMI "EnterContinuousTimeMode", IN(EVENT));
-    c->s.phase = CONT;
+    REQUIRE(QT_FMI "EnterContinuousTimeMode", ALLOWED(EnterContinuousTimeMode));
+    c->s.phase = QT_NEXT_EnterContinuousTimeMode;
     return QS_OK;
 }
 
 static int completed_integrator_step(Instance *c)
 {
     QtCtx m;
-    REQUIRE(QT_FMI "CompletedIntegratorStep", IN(CONT));
+    REQUIRE(QT_FMI "CompletedIntegratorStep", ALLOWED(CompletedIntegratorStep));
     m = ctx(c, &c->s);
     if (QT_FN(check)(&m)) return fail(c, "%s", c->why); /* the integrator left the domain */
     return QS_OK;
@@ -937,7 +925,7 @@ static int completed_integrator_step(Instance *c)
 
 static int set_time(Instance *c, double time)
 {
-    REQUIRE(QT_FMI "SetTime", A_ME);
+    REQUIRE(QT_FMI "SetTime", ALLOWED(SetTime));
     if (!isfinite(time)) return fail(c, QT_FMI "SetTime: the time is not finite");
     c->s.time = time;
     return QS_OK;
@@ -946,7 +934,7 @@ static int set_time(Instance *c, double time)
 static int set_continuous_states(Instance *c, const double x[], size_t nx)
 {
     size_t k;
-    REQUIRE(QT_FMI "SetContinuousStates", A_ME);
+    REQUIRE(QT_FMI "SetContinuousStates", ALLOWED(SetContinuousStates));
     if (nx != QT_NX || !x)
         return refuse(c, QT_FMI "SetContinuousStates: %zu states, not %d", nx, QT_NX);
     for (k = 0; k < nx; k++) {
@@ -964,7 +952,7 @@ static int set_continuous_states(Instance *c, const double x[], size_t nx)
 static int get_derivatives(Instance *c, const char *call, double dx[], size_t nx)
 {
     QtCtx m;
-    REQUIRE(call, A_ME_READ);
+    REQUIRE(call, ALLOWED(GetContinuousStates));
     if (nx != QT_NX || !dx) return refuse(c, "%s: %zu states, not %d", call, nx, QT_NX);
     if (!ensure_model(c)) return QS_ERROR;
     if (!inputs_finite(c)) return fail(c, "%s", c->why);
@@ -975,7 +963,7 @@ static int get_derivatives(Instance *c, const char *call, double dx[], size_t nx
 
 static int get_continuous_states(Instance *c, double x[], size_t nx)
 {
-    REQUIRE(QT_FMI "GetContinuousStates", A_ME_READ);
+    REQUIRE(QT_FMI "GetContinuousStates", ALLOWED(GetContinuousStates));
     if (nx != QT_NX || !x)
         return refuse(c, QT_FMI "GetContinuousStates: %zu states, not %d", nx, QT_NX);
     if (!ensure_model(c)) return QS_ERROR;

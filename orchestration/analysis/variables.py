@@ -1,7 +1,7 @@
 """Markdown tables of every FMU's variables, generated from the block definitions (the single
 source of defaults, units, ranges and descriptions): docs/variables.md and ``quadtrack
 variables``. ``python -m quadtrack.orchestration.commands.docs`` rewrites docs/variables.md;
-tests/test_docs.py checks it is current."""
+tests/cli/test_docs.py checks it is current."""
 
 from __future__ import annotations
 

@@ -7,7 +7,7 @@ The container's doStep copies each connection (get from the source FMU, set into
 destination) in the order of its configuration, then steps every component. With our
 feedthrough controllers that computes their outputs from the inputs just set, so listing the
 connections in causal order of their sources makes the container run exactly our Gauss-Seidel
-schedule (:mod:`quadtrack.orchestration.cosim.schedule`); tests/test_master.py holds the two
+schedule (:mod:`quadtrack.orchestration.cosim.schedule`); tests/fmus/test_master.py holds the two
 to 1e-9.
 
 Parameters of the container are the blocks' parameters, named ``Component.parameter``

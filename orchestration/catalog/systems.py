@@ -22,7 +22,7 @@ Parameter sets: ``ground.ssv``, ``aerial.ssv`` (the case: initial state, target 
 
 Every file is written by :func:`files` through :func:`~quadtrack.orchestration.cosim.ssp.ssd_text`
 and ``ssv_text``; ``python -m quadtrack.orchestration.catalog`` rewrites them and
-tests/test_master.py checks they are current.
+tests/fmus/test_master.py checks they are current.
 """
 
 from __future__ import annotations

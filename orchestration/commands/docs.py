@@ -1,10 +1,11 @@
 """The generated parts of the user documentation, written from the code so that they cannot
 drift: the lists of README.md (blocks, shipped systems, parameter sets, campaign specs), the
-variable tables of docs/variables.md and the option tables of docs/cli.md.
+variable tables of docs/variables.md, the call-sequence table of docs/fmus.md (from
+fmus/states.py) and the option tables of docs/cli.md.
 
 Each part sits between ``<!-- BEGIN NAME (...) -->`` and ``<!-- END NAME -->`` markers;
 ``python -m quadtrack.orchestration.commands.docs`` rewrites every part of every file, and
-tests/test_docs.py fails when one is not current. It lives beside the CLI because it reads the
+tests/cli/test_docs.py fails when one is not current. It lives beside the CLI because it reads the
 CLI's parser (the option tables)."""
 
 from __future__ import annotations
@@ -52,6 +53,36 @@ def blocks_markdown() -> str:
         rows.append([f"`{e.name}`", e.block.kind, e.block.description,
                      f"`{twin.model_identifier}.fmu`" if twin else "none (Python only)"])
     return _table(["block (`<block>.fmu`)", "kind", "what it is", "native twin"], rows)
+
+
+# -- docs/fmus.md: the call sequence -------------------------------------------------------
+#: the rows of the call-sequence table: (the calls in words, the entry of fmus/states.py)
+_SEQUENCE_ROWS = (
+    ("`fmi2SetupExperiment`", "SetupExperiment"),
+    ("`fmi2EnterInitializationMode`", "EnterInitializationMode"),
+    ("`fmi2ExitInitializationMode`", "ExitInitializationMode"), ("`fmi2DoStep`", "DoStep"),
+    ("set a fixed parameter", "SetFixedParameter"),
+    ("set a tunable parameter, set an input", "SetValues"),
+    ("`fmi2GetReal`, `fmi2GetInteger`", "GetValues"), ("`fmi2Terminate`", "Terminate"),
+    ("`fmi2Reset`", "Reset"), ("`fmi2GetFMUstate`", "GetFMUState"),
+    ("`fmi2SetFMUstate`", "SetFMUState"),
+)
+
+
+def call_sequence_markdown() -> str:
+    """The Co-Simulation call sequence of fmus/states.py: per call, the states where it is
+    allowed (✓) and the state it leads to."""
+    from quadtrack.fmus import states
+
+    names = [states.NAMES[2][s] for s in states.CO_SIMULATION]
+    rows = []
+    for words, key in _SEQUENCE_ROWS:
+        call = states.CALLS[key]
+        to = ("(where it was)" if call.to is None else "the state's"
+              if call.to == states.SAVED else states.NAMES[2][call.to])
+        rows.append([words, *("✓" if s in call.allowed else "–" for s in states.CO_SIMULATION),
+                     to])
+    return _table(["call", *names, "leads to"], rows)
 
 
 def systems_markdown() -> str:
@@ -141,6 +172,7 @@ PARTS = {
                   ("PARAMETER SETS", parameter_sets_markdown),
                   ("CAMPAIGN SPECS", specs_markdown)),
     "docs/variables.md": (("VARIABLES", variables_page),),
+    "docs/fmus.md": (("CALL SEQUENCE", call_sequence_markdown),),
     "docs/cli.md": (("CLI", cli_markdown),),
 }
 

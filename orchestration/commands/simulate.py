@@ -14,14 +14,13 @@ from quadtrack.contract.errors import UsageError
 from ..build import ensure_fmus
 from ..catalog import is_shipped, load, parameter_path, system_path
 from ..cosim import (
-    InputFile,
     Interrupted,
     Limits,
     MasterError,
+    RunRequest,
     check_run,
     file_problem,
     partial_path,
-    simulate,
     stop_on_signals,
 )
 from ..cosim.validate import number
@@ -90,22 +89,19 @@ def validation_problems(system) -> list[str]:
     return problems
 
 
-def run_options(args, system, limits=None) -> dict:
-    """The master's options (:class:`~quadtrack.orchestration.cosim.Cosimulation`) from the
-    simulate flags; UsageError for unknown output names or a bad input file."""
+def master_options(args) -> dict:
+    """The master's options of the simulate flags that only the command has (how the FMUs'
+    messages are shown)."""
     opts = {"echo_level": 0 if args.debug_logging else 2}
     if args.fmi_logging:
         opts["fmi_logger"] = lambda message: print(f"[FMI] {message}", file=sys.stderr)
-    if args.output_variables:
-        opts["outputs"] = system.columns_for(args.output_variables)
-    if args.input_file:
-        opts["inputs"] = InputFile.read(args.input_file, system, limits)
     return opts
 
 
 def _checked(args, limits: Limits):
-    """The system and the master's options, everything checked before any FMU runs; what can
-    be checked without the FMUs is checked before they are built."""
+    """The run's :class:`~quadtrack.orchestration.cosim.RunRequest`, everything checked
+    before any FMU runs; what can be checked without the FMUs is checked before they are
+    built."""
     path = system_path(args.system)
     sets = [parameter_path(p) for p in args.parameters or []]
     start = start_value_pairs(args.start_values)
@@ -137,30 +133,32 @@ def _checked(args, limits: Limits):
         if problems:
             raise UsageError(f"{len(problems)} problem(s) found by fmpy's validation:\n  "
                              + "\n  ".join(problems))
-    options = run_options(args, system, limits)
-    driven = options["inputs"].targets if "inputs" in options else ()
-    warning = system.unbound_warning(driven)
+    request = RunRequest.of(system, args.stop_time, output_variables=args.output_variables,
+                            input_file=args.input_file, max_retries=args.max_retries,
+                            limits=limits, step=args.step,
+                            output_interval=args.output_interval, mode=args.mode,
+                            start_time=args.start_time, qualified_names=args.qualified_names)
+    warning = request.unbound_warning()
     if warning:
         print(f"warning: {warning}", file=sys.stderr)
-    return system, options
+    return request
 
 
 def cmd_simulate(args) -> int:
     """Load and check (a signal then unwinds: nothing is half-made), then run and write as
     one held section (:mod:`quadtrack.process`): a signal stops the run between two steps,
     and the rows recorded so far are written, never lost."""
-    limits = Limits.parse(args.limit)
-    system, options = _checked(args, limits)
+    request = _checked(args, Limits.parse(args.limit))
     with process.hold():
-        done = _run_and_write(args, system, options, limits)
+        done = _run_and_write(args, request)
     if isinstance(done, int):
         return done
     res, where, wall, late = done  # the summary (and a plot window) outside the held part
-    _summary(args, system, res, where, wall)
+    _summary(args, request.system, res, where, wall)
     return process.exit_status(late) if late else 0
 
 
-def _run_and_write(args, system, options, limits):
+def _run_and_write(args, request: RunRequest):
     """The exit status of a run that did not end with a written file, else (results, where
     they went, wall time, a signal that came after the last step or 0)."""
     out = args.output_file
@@ -170,10 +168,7 @@ def _run_and_write(args, system, options, limits):
     t0 = time.perf_counter()
     try:
         with stop_on_signals() as stop:
-            res = simulate(system, args.stop_time, step=args.step,
-                           output_interval=args.output_interval, mode=args.mode,
-                           start_time=args.start_time, progress=progress,
-                           max_retries=args.max_retries, stop=stop, limits=limits, **options)
+            res = request.run(progress=progress, stop=stop, **master_options(args))
     except Interrupted as exc:
         if progress is not None:
             progress.close()
@@ -195,11 +190,8 @@ def _run_and_write(args, system, options, limits):
         process.acted()
         print(f"interrupted ({process.signal_name(late)}) after the last step: the results "
               "are complete", file=sys.stderr)
-    res.meta["units"] = system.units()
     shown = res  # the summary and the plots read the contract names
-    if args.qualified_names:
-        res = qualified(res, system)
-    where, error = write_results(res, out)
+    where, error = write_results(request.named(res), out)
     if error:
         print(f"error: {error}", file=sys.stderr)
         if where is not None:
@@ -210,17 +202,6 @@ def _run_and_write(args, system, options, limits):
 
 _STEPPERS = {"kernel": "stepped by the compiled kernel",
              "python": "stepped by the Python loop"}  # Results.meta["stepper"] of the master
-
-
-def qualified(res, system):
-    """``res`` with every column named ``Component.variable`` (``--qualified-names``)."""
-    from ..cosim import Results
-
-    names = system.qualified_names()
-    meta = dict(res.meta)
-    if "units" in meta:
-        meta["units"] = {names.get(n, n): u for n, u in meta["units"].items()}
-    return Results([names.get(n, n) for n in res.names], res.data, meta=meta)
 
 
 def _progress_bar(span: float):

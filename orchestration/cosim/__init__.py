@@ -9,6 +9,7 @@
 * :mod:`.master`: :class:`Cosimulation`, the one stepping loop over FMUs, and :func:`simulate`;
 * :mod:`.inprocess`: the same schedule on the model objects, without FMI;
 * :mod:`.routes`: :func:`run`, the one entry point both routes go through;
+* :mod:`.request`: :class:`RunRequest`, one run as the CLI and the API both ask for it;
 * :mod:`.inputs`: input files (CSV) that drive unconnected inputs;
 * :mod:`.stop`: stopping a run between two steps (signals);
 * :mod:`.results`: :class:`Results` and the partial file's name;
@@ -23,7 +24,7 @@ from quadtrack import lazy
 #: the submodules, searched in this order for a name first used, so that importing the package
 #: costs nothing and the in-process route never loads the FMI layer (fmpy)
 _MODULES = ("errors", "grid", "schedule", "output", "results", "inputs", "stop", "ssp", "validate",
-            "inprocess", "routes", "system", "master", "package")
+            "inprocess", "routes", "system", "master", "package", "request")
 
 
 __getattr__ = lazy.face(__name__, _MODULES, globals())
@@ -41,6 +42,6 @@ __all__ = [
     "Models", "PackageError", "Results", "SimulationError", "StopRequest", "System",
     "SystemDesc", "SystemFileError", "causal_order", "check_mode", "check_record_size",
     "check_route", "export_ssp", "grid_time", "is_recorded", "package_ssd", "partial_path",
-    "read_ssd", "read_ssv", "run", "schema_problems", "simulate", "stop_on_signals",
+    "read_ssd", "read_ssv", "run", "RunRequest", "schema_problems", "simulate", "stop_on_signals",
     "time_grid", "write_atomic",
 ]

@@ -7,8 +7,8 @@
 * ``copy.copy`` of an ``FMU2Slave``: an instance over an already loaded library (its
   constructor loads the library again).
 
-Checked against the fmpy versions in :data:`CHECKED_FMPY`; tests/test_fmpy_private.py fails on
-any other, so an upgrade of fmpy starts here.
+Checked against the fmpy versions in :data:`CHECKED_FMPY`; tests/test_layout.py
+(test_fmpy_private_api_is_in_one_module) fails on any other, so an upgrade of fmpy starts here.
 """
 
 from __future__ import annotations
