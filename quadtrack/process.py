@@ -30,6 +30,7 @@ startup, before any line of quadtrack runs) cannot be covered from inside the pr
 
 from __future__ import annotations
 
+import os
 import signal
 import threading
 import weakref
@@ -70,11 +71,97 @@ class _State:
 _state = _State()
 
 
+class _Arrivals:
+    """The order the signals arrived in. CPython's C handler only flags a signal; the Python
+    handlers of the signals flagged between two bytecodes then run in the order of their
+    numbers (SIGINT before SIGTERM), not of their arrival: on a loaded machine a SIGTERM
+    followed 10 ms later by a SIGINT was taken for a SIGINT first. The C handler also writes
+    each signal's number into the wakeup fd as it arrives, so a pipe there holds the true
+    order (:func:`_first_arrived`)."""
+
+    read_fd = -1
+    write_fd = -1
+
+
+_arrivals = _Arrivals()
+
+
+def _open_arrivals() -> None:
+    """The pipe of arrivals as this process's wakeup fd, unless another one is set (an event
+    loop's: then the handler falls back to the order it is called in)."""
+    if _arrivals.read_fd >= 0:
+        return
+    r, w = os.pipe()
+    os.set_blocking(r, False)
+    os.set_blocking(w, False)
+    try:
+        old = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+    except ValueError:  # not the main thread
+        old = None
+    if old != -1:
+        if old is not None:
+            signal.set_wakeup_fd(old)
+        os.close(r)
+        os.close(w)
+        return
+    _arrivals.read_fd, _arrivals.write_fd = r, w
+
+
+def _close_arrivals(*, restore: bool = True) -> None:
+    if _arrivals.read_fd < 0:
+        return
+    if restore:
+        try:
+            old = signal.set_wakeup_fd(-1)
+            if old != _arrivals.write_fd:  # not ours any more (an event loop's): put it back
+                signal.set_wakeup_fd(old)
+        except ValueError:  # not the main thread
+            pass
+    for fd in (_arrivals.read_fd, _arrivals.write_fd):
+        os.close(fd)
+    _arrivals.read_fd = _arrivals.write_fd = -1
+
+
+def _after_fork_in_child() -> None:
+    """A forked child writes its signals into its own pipe, never into its parent's."""
+    if _arrivals.read_fd >= 0:
+        _close_arrivals()
+        if installed():
+            _open_arrivals()
+
+
+os.register_at_fork(after_in_child=_after_fork_in_child)
+
+
+def _drain() -> bytes:
+    """Every signal number that arrived since the last look, oldest first."""
+    out = b""
+    while _arrivals.read_fd >= 0:
+        try:
+            chunk = os.read(_arrivals.read_fd, 4096)
+        except (BlockingIOError, InterruptedError):
+            break
+        except OSError:
+            break
+        if not chunk:
+            break
+        out += chunk
+    return out
+
+
+def _first_arrived(signum: int) -> int:
+    """The signal that arrived first among those not yet seen (``signum``, the one whose
+    handler runs, if the pipe of arrivals is not in use)."""
+    ours = {int(s) for s in SIGNALS}  # the pipe has every signal Python handles
+    return next((n for n in _drain() if n in ours), signum)
+
+
 def _handler(signum, frame) -> None:
     st = _state
     st.count += 1
+    arrived = _first_arrived(signum)
     if not st.first:
-        st.first = signum
+        st.first = arrived
     if not st.acted:
         for stop in list(_WATCHED):  # C flags that compiled code polls (the stepping kernel)
             stop.flag.value = stop.flag.value or signum
@@ -115,6 +202,7 @@ def install(*, raising: bool = True) -> bool:
             continue
         previous[s] = old
         signal.signal(s, _handler)
+    _open_arrivals()
     reset(held=False)  # FMU instances made before the handlers are still held sections
     _state.previous = previous
     _state.raising = raising
@@ -127,6 +215,7 @@ def uninstall() -> None:
     previous, _state.previous = _state.previous, None
     for s, h in (previous or {}).items():
         signal.signal(s, h)
+    _close_arrivals()
     reset(held=False)
 
 
@@ -135,6 +224,7 @@ def reset(*, held: bool = True) -> None:
     worker's are its parent's)."""
     _state.first = _state.count = 0
     _state.acted = False
+    _drain()  # what arrived before is forgotten too
     if held:
         _state.held = 0
 

@@ -28,6 +28,8 @@ import pytest
 from tree import ROOT, TESTS
 
 TIERS = ("unit", "fmus", "cli", "e2e")
+#: the timeout (s) of a test of the cli and e2e tiers (pyproject's 120 s is every other's)
+SUBPROCESS_TIMEOUT = 600
 #: the fixtures that build or hold FMUs: a unit test may use none of them
 FMU_FIXTURES = frozenset({"fmu_dir", "twins_dir", "home", "systems", "container_fmu",
                           "container3_fmu", "build_in_subprocess"})
@@ -51,6 +53,9 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker("gcc")
         if tier in ("cli", "e2e") or "build_in_subprocess" in names:
             item.add_marker("subprocess")
+        if tier in ("cli", "e2e") and item.get_closest_marker("timeout") is None:
+            # whole processes, campaigns, installs: several times slower on a loaded machine
+            item.add_marker(pytest.mark.timeout(SUBPROCESS_TIMEOUT))
     if misplaced:
         raise pytest.UsageError("unit tests may not build or load FMUs (move them to "
                                 "tests/fmus/):\n  " + "\n  ".join(misplaced))
