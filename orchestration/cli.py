@@ -195,6 +195,7 @@ def _export_parser(sub) -> None:
                    help="the DefaultExperiment's start time, s (default 0)")
     p.add_argument("--stop-time", type=_positive, default=20.0,
                    help="the DefaultExperiment's stop time, s (default 20)")
+    _limit_option(p)
     p.set_defaults(func="export:cmd_export_ssp")
 
 
@@ -425,6 +426,11 @@ def _boundary(argv, traceback: bool, QuadtrackError, RunError, UsageError) -> in
             sub = next(a for a in ap._actions if a.dest == "command").choices["simulate"]
             positional_after_list(sub, args, "system", _is_parameter_set)
         _warnings_to_stderr()
+        if getattr(args, "limit", None):  # the archive limits hold for the whole process
+            from .cosim.validate import Limits
+            from .fmi.archive import bound_archives
+
+            bound_archives(Limits.parse(args.limit).archives())
         return _command(args.func)(args)
     except SystemExit as exc:  # argparse (--help, a bad option) and sys.exit in a command
         if exc.code is None or isinstance(exc.code, int):

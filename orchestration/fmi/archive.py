@@ -8,9 +8,11 @@ import ctypes
 import multiprocessing.util
 import os
 import shutil
+import stat
 import struct
 import tempfile
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
 from fmpy import extract, read_model_description
@@ -45,12 +47,95 @@ def _remember(key: tuple, folder: Path) -> None:
     multiprocessing.util.Finalize(None, _remove, args=(folder, os.getpid()), exitpriority=0)
 
 
+@dataclass(frozen=True)
+class ArchiveLimits:
+    """What an archive (an FMU, an SSP package) may expand to, checked from its directory
+    before any member is extracted or read: ``members`` at most, each member at most
+    ``member_mib`` MiB, and all together at most ``ratio`` times the archive's own size (or
+    ``floor_mib`` MiB, whichever is more: a small archive of text compresses well). Our own
+    FMUs: at most 474 members (the assembled FMI 3.0 FMU), none above 1.4 MiB, a ratio below 4."""
+
+    members: int = 10_000
+    member_mib: float = 1024
+    ratio: float = 50
+    floor_mib: float = 64
+
+
+#: The limits in force for this process; the CLI's ``--limit archive-members=N`` (and
+#: ``archive-mib``, ``archive-ratio``) set them through :func:`bound_archives`.
+ARCHIVE_LIMITS = ArchiveLimits()
+
+
+def bound_archives(limits: ArchiveLimits) -> None:
+    """Make ``limits`` the archive limits of this process."""
+    global ARCHIVE_LIMITS
+    ARCHIVE_LIMITS = limits
+
+
+def member_problem(info: zipfile.ZipInfo) -> str | None:
+    """Why the archive member ``info`` must not be extracted, or None: its name is absolute,
+    climbs out (``..``), holds a drive or stream separator (``:``) or a backslash (a path
+    on another system), is empty, or it is a symbolic link (it would point anywhere)."""
+    name = info.filename
+    if not name or name.startswith("/"):
+        return "is an absolute path" if name else "has an empty name"
+    if "\\" in name:
+        return "holds a backslash (a path of another system)"
+    if ":" in name:
+        return "holds a colon (a drive or a stream of another system)"
+    if ".." in name.split("/"):
+        return "climbs out of the folder ('..')"
+    if stat.S_ISLNK(info.external_attr >> 16):
+        return "is a symbolic link"
+    return None
+
+
+def archive_problem(z: zipfile.ZipFile, size: int, limits: ArchiveLimits | None = None,
+                    ) -> str | None:
+    """Why the open archive ``z`` (``size`` bytes on disk) must not be extracted, or None:
+    a member's name (:func:`member_problem`), or the member count, a member's size or the
+    total expanded size past ``limits`` (default :data:`ARCHIVE_LIMITS`). The sizes are
+    those the archive's directory declares; Python's zip reader stops at the declared size
+    and fails the CRC of a member that claims less than it holds."""
+    limits = limits or ARCHIVE_LIMITS
+    infos = z.infolist()
+    if len(infos) > limits.members:
+        return (f"{len(infos)} members, more than the limit of {limits.members} "
+                "(--limit archive-members=N raises it)")
+    total = 0
+    cap = max(limits.ratio * size, limits.floor_mib * 2**20)
+    for info in infos:
+        why = member_problem(info)
+        if why:
+            return f"member {info.filename!r} {why}"
+        if info.file_size > limits.member_mib * 2**20:
+            return (f"member {info.filename!r} expands to {info.file_size / 2**20:.1f} MiB, "
+                    f"more than the limit of {limits.member_mib:g} MiB per member "
+                    "(--limit archive-mib=N raises it)")
+        total += info.file_size
+        if total > cap:
+            return (f"member {info.filename!r} brings the expanded size to "
+                    f"{total / 2**20:.1f} MiB, more than {limits.ratio:g} times the "
+                    f"archive's {size / 2**20:.2f} MiB (--limit archive-ratio=N raises it)")
+    return None
+
+
+def checked_zip(path: Path) -> None:
+    """FmuError (one line, naming the member) unless the archive ``path`` passes
+    :func:`archive_problem`; BadZipFile or OSError if it does not read."""
+    with zipfile.ZipFile(path) as z:
+        problem = archive_problem(z, path.stat().st_size)
+    if problem:
+        raise FmuError(f"{path}: {problem}; nothing was extracted")
+
+
 @process.held
 def _extracted(path: Path, key: tuple, prefix: str = "quadtrack_fmu_", include=None) -> Path:
     """``path`` extracted into a new folder, which is removed when this process ends (or at
     once if the extraction fails: a full disk, a damaged archive). A held section of
     :mod:`quadtrack.process`: a signal cannot fall between the folder's creation and its
     registration for removal."""
+    checked_zip(path)  # before anything lands on disk
     d = _ascii_dir(prefix)
     try:
         extract(str(path), str(d), include=include)
@@ -210,6 +295,11 @@ class FmuFile:
         if folder and not (self.path / "modelDescription.xml").is_file():
             raise FmuError(f"{self.path}: a folder without modelDescription.xml (not an "
                            "extracted FMU)")
+        if not folder:
+            try:
+                checked_zip(self.path)
+            except (zipfile.BadZipFile, OSError) as exc:
+                raise FmuError(f"{self.path}: not a readable FMU ({exc})") from exc
         try:
             self.md = read_model_description(str(self.path), validate=False)
         except Exception as exc:  # fmpy raises several kinds for a broken zip / XML
