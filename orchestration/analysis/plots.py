@@ -33,7 +33,7 @@ from quadtrack.orchestration.analysis.tables import (
     parse_name,
 )
 from quadtrack.orchestration.analysis.units import axis_label
-from quadtrack.orchestration.cosim import Results, save_figure
+from quadtrack.orchestration.cosim import Results, save_figure, write
 
 FIGURE_NUMBERS = {"ground": (5, 6), "aerial": (7, 8)}
 CONTROLLER_COLOR = {"pcstsm": "tab:blue", "smc2": "tab:red"}
@@ -340,12 +340,15 @@ def write_signal_plots(res: Results, path, title: str = "", units=None) -> list[
     if path.suffix.lower() == ".pdf":
         from matplotlib.backends.backend_pdf import PdfPages
 
-        with PdfPages(path) as pdf:
-            for fig in figs:
-                pdf.savefig(fig)
+        def pages(f):
+            with PdfPages(f) as pdf:
+                for fig in figs:
+                    pdf.savefig(fig)
+
+        write(path, pages, binary=True)  # the one writer: atomic, links kept, the umask
         return paths
     for fig, p in zip(figs, paths, strict=True):
-        fig.savefig(p, dpi=110)
+        save_figure(fig, p, dpi=110)
     return paths
 
 

@@ -35,6 +35,7 @@ from quadtrack.fmus import blocks as registry
 from quadtrack.paths import BUILD_DIR, SYSTEMS_DIR
 from quadtrack.plant import PAPER_DISTURBANCE, QUADROTOR_PLANT, TARGET_TRAJECTORY
 
+from ..cosim.output import clash_problem, file_problem, write_text
 from ..cosim.ssp import relocated_ssd_text, ssd_text, ssv_text
 from .scenarios import CASES, CONTROLLERS, VARIATIONS, scenario
 from .sensors import ESTIMATOR, GRADES, SENSOR, sensed_name, sensed_system
@@ -357,19 +358,34 @@ def swap(system, component: str, fmu, out) -> Path:
     text = relocated_ssd_text(path, {component: fmu}, {component: connectors},
                               fmu_dir=BUILD_DIR if is_shipped(path) else None)
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.suffix.lower() != ".ssd":
+        raise UsageError(f"out={str(out)!r}: the swapped system is written as a .ssd file")
+    sources = [path, fmu, *_bound_files(path)]
+    problem = clash_problem([("out", out)], sources) or file_problem(
+        out, "out", sources, input_suffixes=())
+    if problem:  # never over a file the system reads (its own .ssd, an .ssv, the FMU)
+        raise UsageError(problem)
     tmp = out.with_name(f".{out.name}.tmp")
     tmp.write_text(text)
     try:
         System.load(tmp)  # every connection and parameter checked against the new FMU
     except UsageError as exc:
-        tmp.unlink()
         raise type(exc)(str(exc).replace(str(tmp), str(out))) from None
-    except BaseException:
-        tmp.unlink()
-        raise
-    tmp.replace(out)
+    finally:
+        tmp.unlink(missing_ok=True)
+    write_text(out, text)  # the one writer: atomic, a link's target, the umask
     return out
+
+
+def _bound_files(path: Path) -> list[Path]:
+    """The .ssv files and FMUs the system file ``path`` names (its inputs besides itself)."""
+    from ..cosim.ssp import read_ssd
+
+    try:
+        desc = read_ssd(path)
+    except UsageError:
+        return []  # the swap itself reports what is wrong with the file
+    return [*desc.files, *(c.source for c in desc.components)]
 
 
 def system_file(controller: str, case: str = "ground") -> Path:

@@ -6,7 +6,7 @@ from quadtrack.contract.errors import UsageError
 
 from ..build import ensure_fmus
 from ..catalog import is_shipped, load, parameter_path, system_path
-from ..cosim import export_ssp
+from ..cosim import export_ssp, file_problem
 from .simulate import start_value_pairs
 
 
@@ -20,12 +20,11 @@ def cmd_export_ssp(args) -> int:
     out = args.out
     if out.suffix.lower() != ".ssp":
         raise UsageError(f"{out}: the package must be a .ssp file")
-    if out.is_dir():
-        raise UsageError(f"{out} is a folder")
-    if not out.parent.is_dir():
-        raise UsageError(f"{out}: {out.parent} does not exist")
-    if out.exists() and out.samefile(path):
-        raise UsageError(f"{out} is the package it would be written from")
+    # the one writer's checks (exit 2 before anything loads): a folder, a missing or
+    # unwritable folder, the package it is written from, a FIFO or device passes
+    problem = file_problem(out, "OUT", [path, *sets], input_suffixes=())
+    if problem:
+        raise UsageError(problem)
     if is_shipped(path):
         ensure_fmus()
     system = load(path, sets, start)

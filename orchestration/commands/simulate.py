@@ -19,6 +19,7 @@ from ..cosim import (
     MasterError,
     RunRequest,
     check_run,
+    clash_problem,
     file_problem,
     partial_path,
     stop_on_signals,
@@ -128,6 +129,11 @@ def _checked(args, limits: Limits):
         from ..analysis.plots import check_plot_file
 
         check_plot_file(args.plot_file)
+    problem = clash_problem(_targets(args, len(system.output_columns())), [
+        path, *sets, *([args.input_file] if args.input_file else []),
+        *{c.source for c in system.desc.components}])
+    if problem:
+        raise UsageError(problem)
     if args.validate:
         problems = validation_problems(system)
         if problems:
@@ -142,6 +148,24 @@ def _checked(args, limits: Limits):
     if warning:
         print(f"warning: {warning}", file=sys.stderr)
     return request
+
+
+def _targets(args, columns: int) -> list[tuple[str, Path]]:
+    """Every file the run may write, named as the refusal names it: the results, the file
+    a run that stops early writes beside them, the plot files (one per figure)."""
+    out = Path(args.output_file)
+    targets = [("--output-file", out)]
+    partial = partial_path(out)
+    if partial != out:
+        targets.append((f"--output-file {out}: its partial file (written if the run stops "
+                        "early)", partial))
+    if args.plot_file:
+        from ..analysis.plots import MAX_PANELS, plot_paths
+
+        pages = plot_paths(args.plot_file, columns // MAX_PANELS + 2)
+        targets += [("--plot-file" if k == 0 else f"--plot-file {args.plot_file}: its page "
+                     f"{k + 1}", p) for k, p in enumerate(pages)]
+    return targets
 
 
 def cmd_simulate(args) -> int:

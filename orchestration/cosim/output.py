@@ -68,10 +68,12 @@ def _probe(folder: Path) -> str | None:
     return None
 
 
-def file_problem(path, option: str = "--output-file", inputs=()) -> str | None:
+def file_problem(path, option: str = "--output-file", inputs=(),
+                 input_suffixes=INPUT_SUFFIXES) -> str | None:
     """Why results cannot be written to the file ``path`` (named ``option`` in the message),
     found before the run, or None. ``inputs``: files of the run that must not be overwritten
-    (any .ssd/.ssv/.ssp/.fmu is refused too)."""
+    (a file ending in one of ``input_suffixes`` is refused too: by default any
+    .ssd/.ssv/.ssp/.fmu)."""
     path = Path(path)
     st = _stat(path)
     if st is not None and not stat.S_ISREG(st.st_mode):
@@ -85,14 +87,11 @@ def file_problem(path, option: str = "--output-file", inputs=()) -> str | None:
         if not os.access(path, os.W_OK):
             return f"{option} {path} is {_kind(mode)} without write permission"
         return None  # a stream: written through in place when the results are there
-    if path.suffix.lower() in INPUT_SUFFIXES:
+    if path.suffix.lower() in input_suffixes:
         return f"{option} {path} would overwrite an input ({path.suffix} file)"
     for i in inputs:
-        try:
-            if st is not None and Path(i).exists() and path.samefile(i):
-                return f"{option} {path} is the input {i}"
-        except OSError:
-            pass
+        if _same(path, i):
+            return f"{option} {path} is the input {i}"
     target = Path(os.path.realpath(path))  # a dangling link: where its target would go
     folder = target.parent
     if not folder.is_dir():
@@ -105,6 +104,39 @@ def file_problem(path, option: str = "--output-file", inputs=()) -> str | None:
     why = _probe(folder)
     if why:
         return f"{option} {path}: cannot create a file in {folder} ({why})"
+    return None
+
+
+def _same(a, b) -> bool:
+    """True if the paths ``a`` and ``b`` name one file: the same path once links are
+    resolved (a file not made yet included), or one existing file (a hard link too)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def clash_problem(targets, inputs=()) -> str | None:
+    """Why the outputs of one run would destroy something of it, found before it runs, or
+    None: ``targets`` are ``(what, path)`` pairs (``("--output-file", p)``, ``("its partial
+    file", q)``, ...), ``inputs`` the files the run reads. Refused: a target that is one of
+    the inputs, or another target of the run (a stream, written through and never
+    replaced, may take several)."""
+    seen: list[tuple[str, Path]] = []
+    for what, path in targets:
+        if path is None:
+            continue
+        for i in inputs:
+            if i is not None and _same(path, i):
+                return f"{what} {path} is the input {i} of the same run"
+        if is_stream(path):
+            continue
+        for other, p in seen:
+            if _same(path, p):
+                return f"{what} {path} is also {other} of the same run"
+        seen.append((what, Path(path)))
     return None
 
 
@@ -237,5 +269,5 @@ def _umask() -> int:
     return mask
 
 
-__all__ = ["INPUT_SUFFIXES", "file_problem", "folder_problem", "is_stream", "save_figure",
+__all__ = ["INPUT_SUFFIXES", "clash_problem", "file_problem", "folder_problem", "is_stream", "save_figure",
            "write", "write_atomic", "write_text"]

@@ -17,14 +17,14 @@ a package against the SSP 1.0 schemas fmpy ships; :func:`~.ssp.read_ssd` (so
 
 from __future__ import annotations
 
-import os
-import tempfile
+import io
 import zipfile
 from pathlib import Path
 
 from quadtrack.contract.errors import RunError, UsageError
 from quadtrack.orchestration.fmi import KINDS, to_fmi
 
+from .output import write
 from .ssp import PACKAGE_SSD, ssd_text, ssv_text
 from .system import System
 
@@ -92,8 +92,9 @@ def export_ssp(system: System, out, *, start_time: float = 0.0,
                stop_time: float = 20.0) -> Path:
     """Write ``system`` (a checked :class:`~.system.System`) as the SSP package ``out``
     (``.ssp``); its ``DefaultExperiment`` runs from ``start_time`` to ``stop_time`` (s).
-    Written to a temporary file beside ``out`` and renamed over it, so ``out`` is whole or
-    as before; then checked against the SSP 1.0 schemas (PackageError on a problem)."""
+    Made in memory and checked against the SSP 1.0 schemas (PackageError on a problem),
+    then written by :func:`~.output.write` (a file atomically, with the umask's mode; a
+    FIFO or a device in place; a link's target)."""
     out = Path(out)
     if out.suffix.lower() != ".ssp":
         raise UsageError(f"{out}: an SSP package is a .ssp file")
@@ -101,29 +102,21 @@ def export_ssp(system: System, out, *, start_time: float = 0.0,
         raise UsageError(f"the stop time {stop_time:g} s must be after the start time "
                          f"{start_time:g} s")
     members = package_files(system, start_time, stop_time)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
+    buf = io.BytesIO()  # whole and checked before the target is touched
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+        for member, data in members.items():
+            if isinstance(data, Path):
+                z.write(data, member)
+            else:
+                z.writestr(member, data)
+    problems = schema_problems(buf)
+    if problems:
+        raise PackageError(f"{out}: the package is not valid SSP 1.0:\n  "
+                           + "\n  ".join(problems))
+    try:  # the one writer: atomic for a file, in place for a FIFO or device, links kept
+        write(out, lambda f: f.write(buf.getbuffer()), binary=True)
     except OSError as exc:
         raise PackageError(f"cannot write {out}: {exc.strerror or exc}") from exc
-    os.close(fd)
-    try:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-            for member, data in members.items():
-                if isinstance(data, Path):
-                    z.write(data, member)
-                else:
-                    z.writestr(member, data)
-        problems = schema_problems(tmp)
-        if problems:
-            raise PackageError(f"{out}: the package is not valid SSP 1.0:\n  "
-                               + "\n  ".join(problems))
-        os.replace(tmp, out)
-    except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise PackageError(f"cannot write {out}: {exc.strerror or exc}") from exc
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return out
 
 
@@ -137,7 +130,7 @@ def _schema(name: str):
 def schema_problems(path) -> list[str]:
     """What the SSP 1.0 schemas fmpy ships (``SystemStructureDescription.xsd``,
     ``SystemStructureParameterValues.xsd``) find wrong with the package ``path``: its
-    ``SystemStructure.ssd`` and every ``.ssv`` in it, one line per problem (none: valid); and
+    ``SystemStructure.ssd`` and every ``.ssv`` in it (``path``: a file or a binary stream), one line per problem (none: valid); and
     a ``source`` that names no file of the package."""
     from lxml import etree
 

@@ -58,6 +58,9 @@ class SystemDesc:
     path: Path | None
     components: list[ComponentDesc]
     connections: list[tuple[str, str, str, str]]
+    #: every file the description was read from, in reading order: the .ssd (an .ssp's
+    #: extracted one), the .ssv files it binds, the parameter sets applied on top
+    files: list[Path] = field(default_factory=list)
 
     def component(self, name: str) -> ComponentDesc:
         for c in self.components:
@@ -198,6 +201,7 @@ def read_ssd(path, parameter_sets=(), fmu_dir=None) -> SystemDesc:
     if system is None:
         raise SystemFileError(f"{path}: no ssd:System element")
     comps = []
+    files = {path: None}
     for c in system.findall("ssd:Elements/ssd:Component", NS):
         name, src = c.get("name"), c.get("source")
         if not name or not src:
@@ -208,6 +212,7 @@ def read_ssd(path, parameter_sets=(), fmu_dir=None) -> SystemDesc:
         where = f"{path} component {name}"
         comp = ComponentDesc(name, source, connectors=_connectors(c, where))
         for values, origin in _bindings(c, path.parent, where, path):
+            files[Path(origin)] = None
             for k, v in values.items():
                 comp.set(k, v, origin)
         comps.append(comp)
@@ -229,9 +234,12 @@ def read_ssd(path, parameter_sets=(), fmu_dir=None) -> SystemDesc:
                 raise SystemFileError(f"{path}: connection {se}.{sc} -> {ee}.{ec} names an "
                                       f"unknown component {el!r}")
     for values, origin in _bindings(system, path.parent, f"{path} system", path):
+        files[Path(origin)] = None
         desc.apply(values, origin)
     for ps in parameter_sets:
+        files[Path(ps)] = None
         desc.apply(read_ssv(ps), str(ps))
+    desc.files = list(files)
     return desc
 
 
