@@ -35,8 +35,8 @@ def __dir__():
 
 
 __all__ = [
-    "LIMITS", "Limit", "LimitError", "Limits", "check_run", "clash_problem", "file_problem", "folder_problem",
-    "is_stream", "save_figure", "write", "write_text",
+    "LIMITS", "Limit", "LimitError", "Limits", "check_run", "clash_problem", "file_problem",
+    "folder_problem", "is_stream", "save_figure", "write", "write_text",
     "MAX_RECORD_BYTES", "MAX_RETRIES", "MODES", "ROUTES", "Component", "ComponentDesc",
     "Cosimulation", "GridError", "InputFile", "InputFileError", "Interrupted", "MasterError",
     "Models", "PackageError", "Results", "SimulationError", "StopRequest", "System",

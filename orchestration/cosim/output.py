@@ -269,5 +269,5 @@ def _umask() -> int:
     return mask
 
 
-__all__ = ["INPUT_SUFFIXES", "clash_problem", "file_problem", "folder_problem", "is_stream", "save_figure",
-           "write", "write_atomic", "write_text"]
+__all__ = ["INPUT_SUFFIXES", "clash_problem", "file_problem", "folder_problem", "is_stream",
+           "save_figure", "write", "write_atomic", "write_text"]

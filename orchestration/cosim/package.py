@@ -130,8 +130,8 @@ def _schema(name: str):
 def schema_problems(path) -> list[str]:
     """What the SSP 1.0 schemas fmpy ships (``SystemStructureDescription.xsd``,
     ``SystemStructureParameterValues.xsd``) find wrong with the package ``path``: its
-    ``SystemStructure.ssd`` and every ``.ssv`` in it (``path``: a file or a binary stream), one line per problem (none: valid); and
-    a ``source`` that names no file of the package."""
+    ``SystemStructure.ssd`` and every ``.ssv`` in it, one line per problem (none: valid); and
+    a ``source`` that names no file of the package. ``path``: a file or a binary stream."""
     from lxml import etree
 
     problems = []
