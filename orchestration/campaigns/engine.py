@@ -120,18 +120,14 @@ def check_folder(spec: CampaignSpec, out: Path) -> None:
         raise CampaignFolderError(f"--out {out} is not a folder")
     meta = store.read_meta(out)
     if meta is None:
-        found = sorted(p.name for p in out.iterdir())
-        if found:
-            shown = ", ".join(found[:3]) + (", ..." if len(found) > 3 else "")
-            raise CampaignFolderError(f"--out {out} is not a campaign folder (it holds "
-                                      f"{shown}, and no {store.META}); give a new or empty "
-                                      "folder, or the folder of a campaign of this spec")
+        store.refuse_foreign(out, store.META)
         return
     fp = spec.fingerprint()
     if meta.get("fingerprint") != fp:
         raise CampaignFolderError(f"{out} holds campaign {meta.get('name')!r} of another spec "
                                   f"(fingerprint {meta.get('fingerprint')} != {fp}); "
                                   "use another --out to start a new campaign")
+    store.check_files(out, meta, spec.files)
 
 
 def _check_meta(spec: CampaignSpec, out: Path) -> None:
@@ -148,7 +144,7 @@ def _check_meta(spec: CampaignSpec, out: Path) -> None:
                            "method": spec.method, "seed": spec.seed,
                            "factors": [f.name for f in spec.factors],
                            "requirements": [vars(r) for r in spec.requirements],
-                           "stop_time_s": spec.stop_time})
+                           "stop_time_s": spec.stop_time, "files": spec.files})
 
 
 def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
@@ -168,7 +164,13 @@ def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
     """
     out = Path(out)
     check_folder(spec, out)
-    out.mkdir(parents=True, exist_ok=True)
+    with store.locked(out, "campaign"):  # one writer at a time; checked again under the lock
+        return _run_locked(spec, out, workers, scheduler, client, save_traces, progress,
+                           on_rows, connect_timeout, on_dashboard)
+
+
+def _run_locked(spec, out, workers, scheduler, client, save_traces, progress, on_rows,
+                connect_timeout, on_dashboard) -> CampaignOutcome:
     _check_meta(spec, out)
     rec = _Recorder(spec, out)
     rec.compact()  # the parts of an interrupted invocation, merged

@@ -28,10 +28,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cosim import write_text
 from . import search, store
 from .engine import CampaignError, Runner, task
 from .sampling import point_values
 from .spec import CampaignSpec, SpecError
+from .store import CampaignFolderError
 
 EVALUATIONS = "evaluations.parquet"
 RANDOM = "random.parquet"
@@ -112,16 +114,35 @@ def robustness_of(row: dict, requirement) -> float:
     return -math.inf if row["status"] != "ok" or math.isnan(value) else float(value)
 
 
-def _check_meta(out: Path, meta: dict) -> None:
+def check_folder(out: Path, meta: dict, files: dict) -> None:
+    """``out`` must be missing, empty, or a falsification of the same search made with the
+    same files; CampaignFolderError (a UsageError, exit 2) otherwise, before anything is
+    written: a user's folder (a report.md of theirs, a campaign's folder) is never written
+    into."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise CampaignFolderError(f"--out {out} is not a folder")
     path = out / META
-    if path.is_file():
-        old = json.loads(path.read_text())
-        if old.get("fingerprint") != meta["fingerprint"]:
-            raise CampaignError(
-                f"{out} holds another falsification ({old.get('requirement')} on "
-                f"{old.get('system')}, seed {old.get('seed')}, budget {old.get('budget')}); "
-                "use another --out")
-    store.write_json(path, meta)
+    if not path.is_file():
+        store.refuse_foreign(out, META)
+        return
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise CampaignFolderError(f"{path} does not read ({exc}); restore it, or give another "
+                                  "--out") from None
+    if not isinstance(old, dict) or old.get("fingerprint") != meta["fingerprint"]:
+        old = old if isinstance(old, dict) else {}
+        raise CampaignFolderError(
+            f"{out} holds another falsification ({old.get('requirement')} on "
+            f"{old.get('system')}, seed {old.get('seed')}, budget {old.get('budget')}); "
+            "use another --out")
+    store.check_files(out, old, files)
+
+
+def _check_meta(out: Path, meta: dict, files: dict) -> None:
+    check_folder(out, meta, files)
+    store.write_json(out / META, {**meta, "files": files})
 
 
 def write_worst_ssv(spec: CampaignSpec, system: str, values: dict[str, float], path: Path):
@@ -134,8 +155,7 @@ def write_worst_ssv(spec: CampaignSpec, system: str, values: dict[str, float], p
         merged.update(read_ssv(p))
     integer = {t for f in spec.factors if f.integer for t in f.targets}
     merged.update({k: int(v) if k in integer else float(v) for k, v in values.items()})
-    path.write_text(ssv_text("worst", merged))
-    return path
+    return write_text(path, ssv_text("worst", merged))  # the one writer
 
 
 def falsify(spec: CampaignSpec, requirement: str, out, *, budget: int,
@@ -145,7 +165,8 @@ def falsify(spec: CampaignSpec, requirement: str, out, *, budget: int,
     (needed when the spec has several) within ``budget`` evaluations, then as many random
     samples; store everything in ``out`` (see the module docstring). ``seed`` defaults to the
     spec's. ``progress(done, total)`` after each batch. SpecError for a bad name or budget,
-    CampaignError for another falsification in ``out``."""
+    CampaignFolderError for a folder that is not this falsification's (a user's, another
+    search's, one made with other files), or one in use."""
     req = next((r for r in spec.requirements if r.name == requirement), None)
     if req is None:
         names = ", ".join(r.name for r in spec.requirements) or "none"
@@ -163,14 +184,21 @@ def falsify(spec: CampaignSpec, requirement: str, out, *, budget: int,
         raise SpecError(f"--budget {budget}: expected at least 1 evaluation")
     seed = spec.seed if seed is None else seed
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     meta = {"fingerprint": _fingerprint(spec, system, requirement, seed, budget),
             "name": spec.name, "spec": spec.raw, "system": system,
             "label": spec.system(system).label, "requirement": req.name, "stl": req.stl,
             "seed": seed, "budget": budget, "parameters": spec.columns,
             "factors": [f.name for f in spec.factors],
             "population": search.population_size(len(spec.factors), budget)}
-    _check_meta(out, meta)
+    check_folder(out, meta, spec.files)
+    with store.locked(out, "falsification"):  # one writer; checked again under the lock
+        return _falsify(spec, req, out, meta, system, budget, seed, workers, scheduler,
+                        client, progress)
+
+
+def _falsify(spec, req, out, meta, system, budget, seed, workers, scheduler, client,
+             progress) -> FalsifyOutcome:
+    _check_meta(out, meta, spec.files)
     dims = len(spec.factors)
     t0 = time.perf_counter()
     simulated = [0]

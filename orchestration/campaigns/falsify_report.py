@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cosim import save_figure, write_text
 from . import store
 from .falsify import EVALUATIONS, META, RANDOM, WORST
 from .report import _table
@@ -52,7 +53,7 @@ def _plot_progress(de: np.ndarray, rnd: np.ndarray | None, path: Path) -> None:
     ax.set_ylabel("robustness")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)  # the one writer
     plt.close(fig)
 
 
@@ -106,7 +107,7 @@ def _plot_worst(trace: dict[str, np.ndarray], meta: dict, path: Path) -> bool:
     axes[0, 0].set_title(f"worst sample: {meta['stl']}", fontsize=9)
     axes[0, 1].set_title("from 1 s on, around the thresholds", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)  # the one writer
     plt.close(fig)
     return True
 
@@ -177,8 +178,4 @@ def write_report(directory) -> Path:
     trace = store.read_trace(directory, meta["system"], best)
     if trace is not None and _plot_worst(trace, meta, figs / "worst_run.png"):
         parts.append("![the worst run](figures/worst_run.png)")
-    path = directory / "report.md"
-    tmp = directory / ".report.md.tmp"
-    tmp.write_text("\n\n".join(parts) + "\n")
-    tmp.replace(path)
-    return path
+    return write_text(directory / "report.md", "\n\n".join(parts) + "\n")  # the one writer

@@ -309,7 +309,7 @@ def _plot_robustness(c, systems, labels, reqs, path: Path) -> bool:
     axes.flat[0].set_ylabel("runs")
     axes.flat[0].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return True
 
@@ -374,7 +374,7 @@ def _plot_indices(rows, outputs, systems, labels, factors, path: Path) -> bool:
                 ax.set_ylabel(o.removeprefix("req."), fontsize=8)
     axes[0, 0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)
     return True
 

@@ -113,8 +113,8 @@ def write(directory, rows) -> Path:
 
     schema = pa.schema([("system", pa.string()), ("output", pa.string()),
                         ("factor", pa.string())] + [(k, pa.float64()) for k in COLUMNS[3:]])
-    path = Path(directory) / "sensitivity.parquet"
-    tmp = path.with_name(f".{path.name}.tmp")
-    pq.write_table(pa.Table.from_pylist(rows, schema=schema), tmp)
-    tmp.replace(path)
-    return path
+    from ..cosim import write
+
+    table = pa.Table.from_pylist(rows, schema=schema)
+    return write(Path(directory) / "sensitivity.parquet",  # the one writer
+                 lambda f: pq.write_table(table, f), binary=True)

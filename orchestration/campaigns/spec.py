@@ -16,6 +16,7 @@ import hashlib
 import json
 import math
 import tomllib
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,6 +37,7 @@ from ..catalog import (
     system_path,
 )
 from ..cosim import MODES, Limits, System, check_run
+from ..cosim.output import name_problem
 from ..cosim.validate import block_of, check_value
 from .requirements import Requirement, RequirementError
 from .requirements import parse as parse_requirements
@@ -118,6 +120,10 @@ class CampaignSpec:
     paired: tuple[str, ...] = ()
     requirements: tuple[Requirement, ...] = ()
     raw: dict = field(default_factory=dict, compare=False, repr=False)
+    #: every file the runs read besides the spec, path -> content digest
+    #: (:func:`digest`): the .ssd files, the .ssv files they bind and the spec
+    #: names, the FMUs (an .ssp package as one); a resume is refused when one changed
+    files: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def points(self) -> int:
@@ -219,6 +225,10 @@ def _systems(entries, base: Path) -> tuple[SystemRef, ...]:
                    str(BUILD_DIR) if is_shipped(ssd) else None)
         out.append(SystemRef(name, str(ssd), ssv, fmu_dir, e.get("label", name)))
     names = [s.name for s in out]
+    for i, name in enumerate(names):  # it names DIR/traces/NAME/
+        problem = name_problem(name, f"[[system]] #{i + 1}: the system's name")
+        if problem:
+            raise SpecError(problem)
     if len(set(names)) != len(names):
         raise SpecError(f"system names must differ, got {names}")
     return tuple(out)
@@ -400,12 +410,57 @@ def parse_spec(raw: dict, path: Path, limits: Limits | None = None) -> CampaignS
                                   period=every, rho_d=rho_d, band=band)
     except RequirementError as exc:
         raise SpecError(f"{path}: {exc}") from None
+    name = str(raw.get("name", path.stem))
+    problem = name_problem(name, "the spec's name")
+    if problem:  # it names the campaign's folder (out/campaigns/NAME)
+        raise SpecError(f"{path}: {problem}")
     return CampaignSpec(
-        name=str(raw.get("name", path.stem)), path=str(path), systems=systems,
+        name=name, path=str(path), systems=systems, files=_read_files(systems, loaded),
         factors=tuple(factors), samples=samples, seed=seed, method=method, stop_time=stop,
         step=step, output_interval=every, mode=mode, rho_d=rho_d, band=band,
         settle_goal=float(_number("settle_goal", raw.get("settle_goal", 2.0), positive=True)),
         paired=paired, requirements=reqs, raw={**raw, "system": [vars(x) for x in systems]})
+
+
+def digest(path) -> str:
+    """The SHA-256 of a file's bytes (of every file under a folder, by relative name, for an
+    FMU extracted into one), hex; "missing" for a path that is neither."""
+    path = Path(path)
+    h = hashlib.sha256()
+    if path.suffix.lower() in (".fmu", ".ssp") and path.is_file():
+        try:  # an archive by its members' names, sizes and CRCs: a rebuild that only
+            # changes the zip's timestamps is the same content
+            with zipfile.ZipFile(path) as z:
+                for info in sorted(z.infolist(), key=lambda i: i.filename):
+                    h.update(f"{info.filename}\0{info.file_size}\0{info.CRC}\n".encode())
+            return h.hexdigest()
+        except (zipfile.BadZipFile, OSError):
+            h = hashlib.sha256()  # not a zip: its bytes
+    if path.is_file():
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+    elif path.is_dir():
+        for p in sorted(q for q in path.rglob("*") if q.is_file()):
+            h.update(str(p.relative_to(path)).encode() + b"\0")
+            h.update(p.read_bytes())
+    else:
+        return "missing"
+    return h.hexdigest()
+
+
+def _read_files(systems, loaded: dict) -> dict[str, str]:
+    """Every file the runs of ``systems`` read, path -> digest (:attr:`CampaignSpec.files`)."""
+    paths: dict[str, None] = {}
+    for ref in systems:
+        paths[ref.ssd] = None
+        paths.update(dict.fromkeys(ref.ssv))
+        if Path(ref.ssd).suffix.lower() == ".ssp":
+            continue  # its digest covers the .ssd, .ssv and FMUs inside it
+        system = loaded[ref.name]
+        paths.update(dict.fromkeys(str(p) for p in system.desc.files))
+        paths.update(dict.fromkeys(str(c.fmu.path) for c in system.components.values()))
+    return {p: digest(p) for p in paths}
 
 
 def _check_size(raw: dict, path: Path, limits: Limits, columns: int = 1) -> None:

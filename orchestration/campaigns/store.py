@@ -11,6 +11,9 @@ asked. :meth:`PartStore.compact` merges the parts into one.
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import fcntl
 import json
 import logging
 import os
@@ -24,6 +27,7 @@ import pyarrow.parquet as pq
 from quadtrack.contract.errors import UsageError
 
 from ..cosim import write_atomic, write_text
+from ..cosim.output import name_problem
 from .worker import METRICS
 
 _log = logging.getLogger("quadtrack.campaign")
@@ -154,7 +158,12 @@ class PartStore:
 
 
 def write_trace(directory: Path, system: str, sample: int, names, data) -> Path:
-    """One run's record as a columnar parquet file (one column per recorded signal)."""
+    """One run's record as a columnar parquet file (one column per recorded signal), in
+    ``traces/<system>/``: ``system`` is a plain name (the spec refused any other), checked
+    again here so that no path leaves ``directory``."""
+    problem = name_problem(system, "system name")
+    if problem:
+        raise CampaignFolderError(problem)
     path = Path(directory) / "traces" / system / f"sample-{sample:06d}.parquet"
     path.parent.mkdir(parents=True, exist_ok=True)
     data = np.asarray(data)
@@ -209,3 +218,75 @@ def read_meta(directory: Path) -> dict | None:
     if not isinstance(meta, dict):
         raise CampaignFolderError(f"{path} is not a campaign's description")
     return meta
+
+
+LOCK = ".quadtrack.lock"
+"""The lock file of a folder a campaign or a falsification owns (DIR/.quadtrack.lock)."""
+
+#: Names in an owned folder that are ours without a description file: the lock, and the
+#: hidden temporaries of a write cut short.
+_OURS = (LOCK,)
+
+
+@contextlib.contextmanager
+def locked(folder: Path, what: str = "campaign"):
+    """Hold ``folder``'s lock (an exclusive ``fcntl.flock`` on DIR/.quadtrack.lock, made
+    with the folder if need be) while the body runs: a second campaign or falsification into
+    the same folder gets CampaignFolderError at once, naming the process that holds it. The
+    kernel drops the lock when the process ends, however it ends; the file stays (removing
+    it would let a third process lock a new file while the second still holds the old)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / LOCK
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            if exc.errno not in (errno.EWOULDBLOCK, errno.EACCES):
+                raise
+            holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "?"
+            raise CampaignFolderError(
+                f"{folder} is in use by another campaign or falsification (process {holder} "
+                f"holds {path}); wait for it to end, or give another --out") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield folder
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def foreign_files(folder: Path, meta: str) -> list[str]:
+    """The names in ``folder`` when it has no description file ``meta`` (campaign.json,
+    falsify.json) but holds anything besides our lock: a user's folder, which is never
+    written into. Empty for a missing or empty folder, or one that is ours."""
+    folder = Path(folder)
+    if not folder.is_dir() or (folder / meta).is_file():
+        return []
+    return sorted(p.name for p in folder.iterdir() if p.name not in _OURS)
+
+
+def refuse_foreign(folder: Path, meta: str, option: str = "--out") -> None:
+    """CampaignFolderError if ``folder`` is a user's folder (:func:`foreign_files`)."""
+    found = foreign_files(folder, meta)
+    if found:
+        shown = ", ".join(found[:3]) + (", ..." if len(found) > 3 else "")
+        raise CampaignFolderError(f"{option} {folder} is not a campaign folder (it holds "
+                                  f"{shown}, and no {meta}); give a new or empty folder, or "
+                                  "the folder of a campaign of this spec")
+
+
+def check_files(folder: Path, meta: dict | None, files: dict[str, str]) -> None:
+    """CampaignFolderError naming every file whose content differs from what the runs in
+    ``folder`` were made with (``meta["files"]``: path -> :func:`~.spec.digest`), or that one has
+    and the other has not; a folder from before files were recorded passes."""
+    old = (meta or {}).get("files")
+    if not isinstance(old, dict):
+        return
+    changed = sorted(p for p in set(old) | set(files) if old.get(p) != files.get(p))
+    if changed:
+        shown = ", ".join(changed[:4]) + (f", and {len(changed) - 4} more"
+                                          if len(changed) > 4 else "")
+        raise CampaignFolderError(
+            f"{folder} was run with other files than these: {shown} changed since; resuming "
+            "would mix old and new runs: restore them, or give another --out")

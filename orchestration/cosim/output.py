@@ -140,6 +140,31 @@ def clash_problem(targets, inputs=()) -> str | None:
     return None
 
 
+#: The longest name of a folder made from user text (a campaign's name and its suffixes,
+#: a system's name), in UTF-8 bytes: below every file system's 255 with room for suffixes.
+NAME_BYTES = 200
+
+
+def name_problem(text, what: str) -> str | None:
+    """Why ``text`` (a spec's or a system's name) cannot name a folder inside its parent, or
+    None: it must be a plain name, neither empty nor ``.`` or ``..``, without ``/``, ``\\``
+    or control characters, at most :data:`NAME_BYTES` bytes."""
+    text = str(text)
+    if not text.strip():
+        return f"{what} {text!r} is empty; it names a folder"
+    if text in (".", ".."):
+        return f"{what} {text!r} would name the folder above or itself"
+    bad = [c for c in text if c in "/\\" or ord(c) < 32 or ord(c) == 127]
+    if bad:
+        return (f"{what} {text!r} holds {bad[0]!r}; it names a folder, so it must be a plain "
+                "name (no '/', '\\' or control characters)")
+    size = len(text.encode("utf-8", "surrogatepass"))
+    if size > NAME_BYTES:
+        return f"{what} {text[:40]!r}... is {size} bytes long; a folder name takes at most " \
+               f"{NAME_BYTES}"
+    return None
+
+
 def _name_max(folder: Path) -> int:
     try:
         return os.pathconf(folder, "PC_NAME_MAX")
@@ -269,5 +294,5 @@ def _umask() -> int:
     return mask
 
 
-__all__ = ["INPUT_SUFFIXES", "clash_problem", "file_problem", "folder_problem", "is_stream",
-           "save_figure", "write", "write_atomic", "write_text"]
+__all__ = ["INPUT_SUFFIXES", "NAME_BYTES", "clash_problem", "file_problem", "folder_problem",
+           "is_stream", "name_problem", "save_figure", "write", "write_atomic", "write_text"]
