@@ -124,7 +124,7 @@ def check_folder(out: Path, meta: dict, files: dict) -> None:
         raise CampaignFolderError(f"--out {out} is not a folder")
     path = out / META
     if not path.is_file():
-        store.refuse_foreign(out, META)
+        store.refuse_foreign(out, META, "falsification")
         return
     try:
         old = json.loads(path.read_text(encoding="utf-8"))

@@ -196,7 +196,8 @@ def _systems(entries, base: Path) -> tuple[SystemRef, ...]:
             except UsageError as exc:
                 raise SpecError(f"{where}: {exc}") from None
             ssv = tuple(str(_parameter_set(p, base)) for p in e.get("parameters", []))
-            name = e.get("name", str(e["system"]))
+            given = str(e["system"])  # a short name, or a path: named by its file then
+            name = e.get("name", given if name_problem(given, "") is None else ssd.stem)
         elif "ssd" in e:
             ssd = (base / e["ssd"]).resolve()
             ssv = tuple(str((base / p).resolve()) for p in e.get("parameters", []))

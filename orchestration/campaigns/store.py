@@ -266,14 +266,16 @@ def foreign_files(folder: Path, meta: str) -> list[str]:
     return sorted(p.name for p in folder.iterdir() if p.name not in _OURS)
 
 
-def refuse_foreign(folder: Path, meta: str, option: str = "--out") -> None:
-    """CampaignFolderError if ``folder`` is a user's folder (:func:`foreign_files`)."""
+def refuse_foreign(folder: Path, meta: str, what: str = "campaign",
+                   option: str = "--out") -> None:
+    """CampaignFolderError if ``folder`` is a user's folder (:func:`foreign_files`), or
+    another kind's (``what``: campaign, falsification)."""
     found = foreign_files(folder, meta)
     if found:
         shown = ", ".join(found[:3]) + (", ..." if len(found) > 3 else "")
-        raise CampaignFolderError(f"{option} {folder} is not a campaign folder (it holds "
+        raise CampaignFolderError(f"{option} {folder} is not a {what} folder (it holds "
                                   f"{shown}, and no {meta}); give a new or empty folder, or "
-                                  "the folder of a campaign of this spec")
+                                  f"the folder of a {what} of this spec")
 
 
 def check_files(folder: Path, meta: dict | None, files: dict[str, str]) -> None:
@@ -288,5 +290,5 @@ def check_files(folder: Path, meta: dict | None, files: dict[str, str]) -> None:
         shown = ", ".join(changed[:4]) + (f", and {len(changed) - 4} more"
                                           if len(changed) > 4 else "")
         raise CampaignFolderError(
-            f"{folder} was run with other files than these: {shown} changed since; resuming "
-            "would mix old and new runs: restore them, or give another --out")
+            f"{folder}: its runs were made before a change of {shown}; resuming would mix "
+            "old and new runs: restore the file(s), or give another --out")
