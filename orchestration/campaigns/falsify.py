@@ -142,7 +142,7 @@ def check_folder(out: Path, meta: dict, files: dict) -> None:
 
 def _check_meta(out: Path, meta: dict, files: dict) -> None:
     check_folder(out, meta, files)
-    store.write_json(out / META, {**meta, "files": files})
+    store.write_json(out / META, meta)
 
 
 def write_worst_ssv(spec: CampaignSpec, system: str, values: dict[str, float], path: Path):
@@ -189,7 +189,8 @@ def falsify(spec: CampaignSpec, requirement: str, out, *, budget: int,
             "label": spec.system(system).label, "requirement": req.name, "stl": req.stl,
             "seed": seed, "budget": budget, "parameters": spec.columns,
             "factors": [f.name for f in spec.factors],
-            "population": search.population_size(len(spec.factors), budget)}
+            "population": search.population_size(len(spec.factors), budget),
+            "files": spec.files}  # what the runs read, by content (a resume checks it)
     check_folder(out, meta, spec.files)
     with store.locked(out, "falsification"):  # one writer; checked again under the lock
         return _falsify(spec, req, out, meta, system, budget, seed, workers, scheduler,
