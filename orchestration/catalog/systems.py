@@ -224,9 +224,7 @@ def write(directory: Path = SYSTEMS_DIR) -> list[Path]:
     directory.mkdir(parents=True, exist_ok=True)
     paths = []
     for name, text in files().items():
-        p = directory / name
-        p.write_text(text)
-        paths.append(p)
+        paths.append(write_text(directory / name, text))  # the one writer
     return paths
 
 

@@ -141,7 +141,7 @@ def test_falsify_finds_replays_and_resumes(systems, tmp_path):
     assert again.returncode == 0, again.stderr
     assert "0 runs simulated" in again.stdout
     other = _quadtrack(*[11 if c == 10 else c for c in cmd])  # another budget: another search
-    assert other.returncode == 1 and "holds another falsification" in other.stderr
+    assert other.returncode == 2 and "holds another falsification" in other.stderr
     # an interrupted search resumes and ends where the whole one did
     stopped = tmp_path / "stopped"
 
