@@ -359,9 +359,12 @@ def swap(system, component: str, fmu, out) -> Path:
     if out.suffix.lower() != ".ssd":
         raise UsageError(f"out={str(out)!r}: the swapped system is written as a .ssd file")
     sources = [path, fmu, *_bound_files(path)]
-    problem = clash_problem([("out", out)], sources) or file_problem(
-        out, "out", sources, input_suffixes=())
+    problem = clash_problem([("out", out)], sources)
     if problem:  # never over a file the system reads (its own .ssd, an .ssv, the FMU)
+        raise UsageError(problem)
+    out.parent.mkdir(parents=True, exist_ok=True)  # a new folder for it is made
+    problem = file_problem(out, "out", sources, input_suffixes=())
+    if problem:
         raise UsageError(problem)
     tmp = out.with_name(f".{out.name}.tmp")
     tmp.write_text(text)

@@ -286,3 +286,27 @@ def test_a_falsification_is_refused_on_another_ones_folder_or_after_a_change(tmp
             f"{out}: its runs were made before a change of {ssv}")
     refused(run(tmp_path, "campaign", spec, "--out", out, "--workers", "0"), 2,
             f"--out {out} is not a campaign folder")
+
+
+def test_swap_never_writes_over_a_file_the_system_reads(systems, fmu_dir, tmp_path):
+    """Before: ``quadtrack.swap(..., out=<the .ssd it reads>)`` overwrote it (the shipped
+    pcstsm.ssd with out="orchestration/systems/pcstsm.ssd"). Its own .ssd under another name
+    (a link) is the same file; an .ssv or the FMU is not a system file at all."""
+    import quadtrack
+
+    ssd = systems / "pcstsm.ssd"
+    before = {p: p.read_bytes() for p in (ssd, systems / "ground.ssv")}
+    alias = tmp_path / "alias.ssd"
+    alias.symlink_to(ssd)
+    fmu = fmu_dir / "STSMAttitudeController.fmu"
+    for out in (ssd, alias):
+        with pytest.raises(quadtrack.UsageError, match=f"^out {out} is the input {ssd} of the "
+                                                       "same run$"):
+            quadtrack.swap(ssd, "STSMAttitudeController", fmu, out=out)
+    for out in (systems / "ground.ssv", fmu):
+        with pytest.raises(quadtrack.UsageError, match="the swapped system is written as a "
+                                                       r"\.ssd file$"):
+            quadtrack.swap(ssd, "STSMAttitudeController", fmu, out=out)
+    assert {p: p.read_bytes() for p in before} == before
+    written = quadtrack.swap(ssd, "STSMAttitudeController", fmu, out=tmp_path / "new.ssd")
+    assert f'source="{systems / "ground.ssv"}"' in written.read_text()
