@@ -33,7 +33,7 @@ from quadtrack.orchestration.analysis.tables import (
     parse_name,
 )
 from quadtrack.orchestration.analysis.units import axis_label
-from quadtrack.orchestration.cosim import Results, save_figure, write
+from quadtrack.orchestration.cosim import Results, file_problem, save_figure, write
 
 FIGURE_NUMBERS = {"ground": (5, 6), "aerial": (7, 8)}
 CONTROLLER_COLOR = {"pcstsm": "tab:blue", "smc2": "tab:red"}
@@ -328,6 +328,9 @@ def check_plot_file(path) -> Path:
                          f"{', '.join(PLOT_SUFFIXES)}")
     if not path.parent.is_dir():
         raise UsageError(f"--plot-file {path}: the folder {path.parent} does not exist")
+    problem = file_problem(path, "--plot-file")  # a folder, one refusing files, a block device
+    if problem:
+        raise UsageError(problem)
     return path
 
 

@@ -152,6 +152,9 @@ def cmd_falsify(args) -> int:
         raise UsageError(f"--workers {args.workers}: expected 0 (serial) or more")
     if args.budget < 1:
         raise UsageError(f"--budget {args.budget}: expected at least 1 evaluation")
+    problem = folder_problem(args.out, "--out")  # unwritable: exit 2 before anything loads
+    if problem:
+        raise UsageError(problem)
     if _uses_project_fmus(args.spec):
         ensure_fmus()
     spec = load_spec(args.spec)

@@ -310,3 +310,16 @@ def test_swap_never_writes_over_a_file_the_system_reads(systems, fmu_dir, tmp_pa
     assert {p: p.read_bytes() for p in before} == before
     written = quadtrack.swap(ssd, "STSMAttitudeController", fmu, out=tmp_path / "new.ssd")
     assert f'source="{systems / "ground.ssv"}"' in written.read_text()
+
+
+def test_an_unwritable_plot_file_or_falsify_folder_is_refused_before_the_run(tmp_path,
+                                                                              systems, fmu_dir):
+    """Before: `--plot-file /sys/p.png` failed after the run (`error: Permission denied`),
+    `falsify --out /sys/x` with exit 1 (`Operation not permitted`)."""
+    p = run(tmp_path, "simulate", systems / "pcstsm.ssd", "--stop-time", "0.1",
+            "--output-file", tmp_path / "r.csv", "--plot-file", "/sys/p.png")
+    refused(p, 2, "--plot-file /sys/p.png: cannot create a file in /sys")
+    assert not (tmp_path / "r.csv").exists()
+    p = run(tmp_path, "falsify", _spec(tmp_path, fmu_dir), "--requirement", "keeps_distance",
+            "--budget", "2", "--out", "/sys/x", "--workers", "0")
+    refused(p, 2, "--out /sys/x: cannot create a file in /sys")
