@@ -323,3 +323,36 @@ def test_an_unwritable_plot_file_or_falsify_folder_is_refused_before_the_run(tmp
     p = run(tmp_path, "falsify", _spec(tmp_path, fmu_dir), "--requirement", "keeps_distance",
             "--budget", "2", "--out", "/sys/x", "--workers", "0")
     refused(p, 2, "--out /sys/x: cannot create a file in /sys")
+
+
+@pytest.mark.slow
+def test_two_campaigns_into_one_folder_at_once(tmp_path, fmu_dir):
+    """Two real processes: the second stops at once with exit 2, the first ends with every
+    run stored and no part set aside (before: one of them reported a corrupt part)."""
+    spec = _spec(tmp_path, fmu_dir)
+    spec.write_text(spec.read_text().replace("samples = 1", "samples = 40"))
+    out = tmp_path / "out"
+    tmp = tmp_path / "tmp-first"  # its own: the second's must be empty when it ends
+    tmp.mkdir()
+    env = dict(os.environ, TMPDIR=str(tmp), MPLBACKEND="Agg")
+    first = subprocess.Popen([sys.executable, "-m", "quadtrack.orchestration.cli", "campaign",
+                              str(spec), "--out", str(out), "--workers", "0"], cwd=tmp_path,
+                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        for _ in range(600):  # until the first holds the lock
+            lock = out / store.LOCK
+            if lock.is_file() and lock.read_text().strip() == str(first.pid):
+                break
+            assert first.poll() is None, first.communicate()
+            threading.Event().wait(0.05)
+        second = run(tmp_path, "campaign", spec, "--out", out, "--workers", "0")
+        refused(second, 2, f"{out} is in use by another campaign or falsification (process "
+                           f"{first.pid} holds")
+        stdout, stderr = first.communicate(timeout=300)
+    finally:
+        if first.poll() is None:
+            first.kill()
+    assert first.returncode == 0 and "Traceback" not in stderr, stderr
+    assert "40 runs" in stdout and "40 ok" in stdout, stdout
+    assert store.read_runs(out).num_rows == 40 and not (out / store.SET_ASIDE).exists()
+    assert sorted(tmp.iterdir()) == []
