@@ -15,7 +15,9 @@
  *                      STEP    fmi2DoStep(t_i, h) of every component
  *
  * with t_i = t0 + (k0 + i) * h (an integer count: no accumulated rounding) and t_n = the stop
- * time. The same calls with the same values in the same order: a run through the kernel and
+ * time. A multi-rate system (cosim/schedule.py) gives each call and step its component's rate
+ * multiple `every`: it is made only at the base steps k = k0 + i with k % every == 0, and a
+ * step then covers h * every (the Python loop's product); the other components hold. The same calls with the same values in the same order: a run through the kernel and
  * one through the Python loop give the same records bit for bit.
  *
  * It returns to Python at the end of a chunk (a position the caller asks for: a checkpoint,
@@ -42,7 +44,7 @@
 #endif
 
 /* The layout of the structs below: kernel.py refuses a library of another version. */
-#define QT_KERNEL_ABI 1
+#define QT_KERNEL_ABI 2
 
 #ifndef QT_KERNEL_SOURCE
 #define QT_KERNEL_SOURCE "unknown"
@@ -58,11 +60,13 @@ typedef struct {
     size_t n;
     fmi2Real *buf;          /* a get writes here (into y); a set sends it */
     const int64_t *src;     /* a set gathers buf[m] = y[src[m]] first; NULL for a get */
+    int64_t every;          /* made at the base steps k % every == 0 only (its rate) */
 } qt_call;
 
 typedef struct {
     fmi2DoStepTYPE *fn;
     fmi2Component c;
+    int64_t every;          /* steps over h * every at the base steps k % every == 0 only */
 } qt_step;
 
 /* the phases of one step, in order; a position is step * QT_PHASES + phase */
@@ -135,12 +139,15 @@ static void record(qt_run *run, double t)
     run->r++;
 }
 
-/* the calls of one table from call j on; the index of a call that did not answer OK, or -1 */
+/* the calls of one table from call j on at base step k; the index of a call that did not
+ * answer OK, or -1 */
 static int64_t call_table(const qt_call *calls, int64_t count, int64_t j, const double *y,
-                          fmi2Status *status)
+                          int64_t k, fmi2Status *status)
 {
     for (; j < count; j++) {
         const qt_call *call = &calls[j];
+        if (call->every != 1 && k % call->every != 0)
+            continue;  /* not this component's step: it holds */
         if (call->src != NULL) {
             size_t m;
             for (m = 0; m < call->n; m++)
@@ -170,7 +177,8 @@ QT_EXPORT int qt_kernel_run(qt_run *run, int64_t until)
         first = 0;
         if (phase == QT_READ) {
             fmi2Status status;
-            int64_t bad = call_table(run->reads, run->n_reads, j, run->y, &status);
+            int64_t bad = call_table(run->reads, run->n_reads, j, run->y, run->k0 + i,
+                                     &status);
             if (bad >= 0) {
                 j = bad;
                 run->status = status;
@@ -200,7 +208,8 @@ QT_EXPORT int qt_kernel_run(qt_run *run, int64_t until)
             phase = QT_SET;
         } else if (phase == QT_SET) {
             fmi2Status status;
-            int64_t bad = call_table(run->sets, run->n_sets, j, run->y, &status);
+            int64_t bad = call_table(run->sets, run->n_sets, j, run->y, run->k0 + i,
+                                     &status);
             if (bad >= 0) {
                 j = bad;
                 run->status = status;
@@ -212,7 +221,14 @@ QT_EXPORT int qt_kernel_run(qt_run *run, int64_t until)
         } else { /* QT_STEP */
             fmi2Status status = fmi2OK;
             for (; j < run->n_steps_fmu; j++) {
-                status = run->steps[j].fn(run->steps[j].c, t, run->h, fmi2True);
+                const qt_step *step = &run->steps[j];
+                if (step->every == 1) {
+                    status = step->fn(step->c, t, run->h, fmi2True);
+                } else if ((run->k0 + i) % step->every == 0) {
+                    status = step->fn(step->c, t, run->h * (double)step->every, fmi2True);
+                } else {
+                    continue;
+                }
                 if (status != fmi2OK)
                     break;
             }

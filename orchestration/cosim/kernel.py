@@ -38,7 +38,7 @@ from quadtrack.paths import BUILD_DIR
 
 SOURCE = Path(__file__).with_name("kernel.c")
 LIBRARY_NAME = "quadtrack_kernel.so"
-ABI = 1  # kernel.c's QT_KERNEL_ABI: the layout of the structs below
+ABI = 2  # kernel.c's QT_KERNEL_ABI: the layout of the structs below
 ENV = "QUADTRACK_KERNEL"
 
 # positions and results, as kernel.c numbers them
@@ -98,11 +98,12 @@ def build(out: Path | None = None, cc: str | None = None) -> Path | None:
 # -- the structs of kernel.c -----------------------------------------------------------------
 class QtCall(ctypes.Structure):
     _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p), ("vrs", ctypes.c_void_p),
-                ("n", ctypes.c_size_t), ("buf", ctypes.c_void_p), ("src", ctypes.c_void_p)]
+                ("n", ctypes.c_size_t), ("buf", ctypes.c_void_p), ("src", ctypes.c_void_p),
+                ("every", ctypes.c_int64)]
 
 
 class QtStep(ctypes.Structure):
-    _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p)]
+    _fields_ = [("fn", ctypes.c_void_p), ("c", ctypes.c_void_p), ("every", ctypes.c_int64)]
 
 
 _i64 = ctypes.c_int64
@@ -229,6 +230,7 @@ class Tables:
                 if fn is None:
                     return None
                 slot.fn, slot.c, slot.n = fn, call.c, call.n
+                slot.every = getattr(call, "every", 1)  # its rate multiple (1: every step)
                 slot.vrs, slot.buf = _pointer(call.vrs), _pointer(call.buf)
                 if call.src is not None:
                     src = np.ascontiguousarray(call.src, dtype=np.int64)
@@ -245,6 +247,7 @@ class Tables:
             if fn is None:
                 return None
             slot.fn, slot.c = fn, step.c
+            slot.every = getattr(step, "every", 1)
             keep.append(step)
         return cls(tables[0], tables[1], (array, len(steps)), keep)
 

@@ -32,7 +32,7 @@ from . import kernel
 from .errors import GridError, Interrupted, MasterError
 from .grid import check_record_size, time_grid
 from .results import Results
-from .schedule import check_mode
+from .schedule import check_mode, is_active
 from .stop import StopRequest
 from .system import System
 from .validate import DEFAULT_LIMITS, Limits, check_run
@@ -67,6 +67,7 @@ class Call(NamedTuple):
     view: np.ndarray | None
     inst: FmuInstance
     what: str
+    every: int = 1  #: made at the base steps k with k % every == 0 only (its rate)
 
 
 class Step(NamedTuple):
@@ -76,12 +77,13 @@ class Step(NamedTuple):
     fn: object
     c: object
     inst: FmuInstance
+    every: int = 1  #: steps over every * h at the base steps k with k % every == 0 only
 
 
 def _call_all(calls, Yn: np.ndarray, t: float) -> None:
     """Make ``calls`` (:class:`Call`) in order at t; FmuError etc. on a status worse than
     Warning (:meth:`FmuInstance.check`). The only place the exchange's statuses are tested."""
-    for fn, c, vrs, n, buf, src, view, inst, what in calls:
+    for fn, c, vrs, n, buf, src, view, inst, what, _ in calls:
         if src is not None:
             view[:] = Yn[src]
         status = fn(c, vrs, n, buf)
@@ -97,11 +99,11 @@ class Port:
     its connected inputs, gathered from the output vector at ``sources`` and set with one
     fmi2SetReal. After :meth:`attach`, ``get`` and ``set`` are those two calls as
     :class:`Call` records (None when it has no output / no connected input) and ``step`` its
-    :class:`Step`.
+    :class:`Step`, made at the base steps its rate multiple ``every`` divides.
     """
 
     __slots__ = ("name", "inst", "feedthrough", "out_vrs", "n_out", "out_ptr", "in_vrs",
-                 "n_in", "in_buf", "in_view", "sources", "get", "set", "step")
+                 "n_in", "in_buf", "in_view", "sources", "get", "set", "step", "every")
 
     def __init__(self, name, out_vrs, out_ptr, in_vrs, sources):
         self.name, self.inst = name, None
@@ -111,18 +113,18 @@ class Port:
         self.in_view = np.frombuffer(self.in_buf, dtype=np.float64) if self.n_in else None
         self.get = self.set = self.step = None
 
-    def attach(self, inst: FmuInstance) -> None:
+    def attach(self, inst: FmuInstance, every: int = 1) -> None:
         """Make its :class:`Call` and :class:`Step` records from the instance's component
-        pointer and raw calls (the instance owns them)."""
-        self.inst, self.feedthrough = inst, inst.feedthrough
+        pointer and raw calls (the instance owns them); ``every``: its rate multiple."""
+        self.inst, self.feedthrough, self.every = inst, inst.feedthrough, every
         get_real, set_real, do_step = inst.raw
         if self.n_out:
             self.get = Call(get_real, inst.c, self.out_vrs, self.n_out, self.out_ptr, None,
-                            None, inst, inst.raw_names[0])
+                            None, inst, inst.raw_names[0], every)
         if self.n_in:
             self.set = Call(set_real, inst.c, self.in_vrs, self.n_in, self.in_buf,
-                            self.sources, self.in_view, inst, inst.raw_names[1])
-        self.step = Step(do_step, inst.c, inst)
+                            self.sources, self.in_view, inst, inst.raw_names[1], every)
+        self.step = Step(do_step, inst.c, inst, every)
 
 
 class _Run:
@@ -160,14 +162,16 @@ class _Run:
             src = np.array([out_index[(s, o)] for _, s, o in comp.inputs], dtype=np.intp)
             self.ports.append(Port(name, out_vrs, out_ptr, in_vrs, src))
 
-    def instantiate(self):
-        """fmi2Instantiate every component, in causal order."""
+    def instantiate(self, multiples: dict[str, int] | None = None):
+        """fmi2Instantiate every component, in causal order; ``multiples``: each one's rate
+        multiple (default 1)."""
+        multiples = multiples or {}
         for port in self.ports:
             comp = self.system.components[port.name]
             inst = FmuInstance(port.name, comp.fmu, self.logbook, fmi_logger=self.fmi_logger,
                                logging_on=self.logging_on)
             self.inst[port.name] = inst
-            port.attach(inst)
+            port.attach(inst, multiples.get(port.name, 1))
 
     def free(self):
         for name, inst in self.inst.items():
@@ -240,15 +244,23 @@ class Cosimulation:
     ``echo_level``, FMU log messages of this status or worse go to stderr as they come (0:
     every message, and the FMUs are instantiated with debug logging on, loggingOn; otherwise
     off, and an FMU logs its warnings and errors only);
-    ``fmi_logger(message)``, called with every FMI call the master makes.
+    ``fmi_logger(message)``, called with every FMI call the master makes; ``rates``
+    (``{component: Hz}``, over the .ssd's rate annotations): a multi-rate system, each such
+    component exchanging and stepping at its own rate, a whole multiple of ``step``, its
+    outputs held between its steps (:mod:`.schedule`; GridError for a bad rate, before any
+    FMU loads). A multi-rate system does not retry a Discard.
     """
 
     def __init__(self, system: System, step: float = 1e-3, mode: str = "gauss-seidel",
                  start_time: float = 0.0, *, outputs=None, inputs=None,
-                 echo_level: int | None = None, fmi_logger=None):
+                 echo_level: int | None = None, fmi_logger=None, rates=None):
         if not (step > 0 and math.isfinite(step)):
             raise GridError(f"step must be a positive number of seconds, got {step!r}")
         self.system, self.step, self.mode = system, step, check_mode(mode)
+        self.multiples = system.rate_multiples(step, rates)
+        self._multirate = any(m > 1 for m in self.multiples.values())
+        #: the exchange's lists at a base step, by which rate multiples divide it
+        self._patterns: dict[tuple, tuple] = {}
         self.start_time = start_time
         self.k = 0
         self._ck = None        # the checkpoint of a run that may retry a Discard
@@ -264,7 +276,7 @@ class Cosimulation:
         self._drive = None
         ports = self._run.ports
         try:
-            self._run.instantiate()
+            self._run.instantiate(self.multiples)
             if inputs is not None:
                 self._drive = inputs.setter(self._run.inst)
             self._initialize()
@@ -281,6 +293,25 @@ class Cosimulation:
         self._set_calls = [p.set for p, e in zip(ports, early, strict=True)
                            if p.set and not e]
         self._steps = [p.step for p in ports]
+        self._periods = sorted({m for m in self.multiples.values() if m > 1})
+
+    def _calls_at(self, k: int):
+        """``(reads, sets, steps)`` at base step ``k``: the whole lists at equal rates; in a
+        multi-rate system those of the components whose rate multiple divides k (the rest
+        hold their outputs: :mod:`.schedule`). The same filter as kernel.c's."""
+        if not self._multirate:
+            return self._read_calls, self._set_calls, self._steps
+        key = tuple(k % m == 0 for m in self._periods)
+        got = self._patterns.get(key)
+        if got is None:
+            got = tuple([r for r in records if is_active(k, r.every)] for records in
+                        (self._read_calls, self._set_calls, self._steps))
+            self._patterns[key] = got
+        return got
+
+    def rates(self) -> dict[str, float]:
+        """``{component: Hz}`` of the components stepping slower than the base step."""
+        return {n: 1.0 / (m * self.step) for n, m in self.multiples.items() if m > 1}
 
     @property
     def time(self) -> float:
@@ -338,9 +369,11 @@ class Cosimulation:
             self._drop_checkpoint()
         if progress is not None:
             progress(1.0)
-        return Results(self.columns, at.rows[:at.r],
-                       meta={"system": self.system.name, "step": self.step, "mode": self.mode,
-                             "runner": "master", "stepper": self._stepper})
+        meta = {"system": self.system.name, "step": self.step, "mode": self.mode,
+                "runner": "master", "stepper": self._stepper}
+        if self._multirate:
+            meta["rates"] = self.rates()
+        return Results(self.columns, at.rows[:at.r], meta=meta)
 
     def _loop(self, at: _At, plan: _Plan) -> None:
         """The Python loop of :meth:`run`: every step's calls made from Python."""
@@ -350,13 +383,16 @@ class Cosimulation:
             plan.retry
         rows, r = at.rows, 0
         Yn, rec, drive = self._run.Yn, self._record, self._drive
-        read_calls, set_calls = self._read_calls, self._set_calls
+        read_calls, set_calls, steps = self._read_calls, self._set_calls, self._steps
+        multirate = self._multirate
         next_ck = 0 if retry is not None else -1  # the step of the next checkpoint
         t = at.t
         try:
             for i in range(n_steps + 1):
                 k = k0 + i
                 t = t0 + k * step if i < n_steps else plan.stop_time
+                if multirate:
+                    read_calls, set_calls, steps = self._calls_at(k)
                 if i == next_ck and i < n_steps:
                     self._checkpoint(k)
                     next_ck += retry
@@ -379,7 +415,7 @@ class Cosimulation:
                     signum = stop.acted()
                     raise Interrupted(signum, t, self._partial(rows[:r]))
                 _call_all(set_calls, Yn, t)  # the other inputs (:meth:`_inputs_at`)
-                bad = self._advance(t, step)
+                bad = self._advance(t, step, steps)
                 if bad is not None:
                     inst, status = bad
                     if status == 2 and max_retries > 0:
@@ -489,13 +525,14 @@ class Cosimulation:
 
     # -- one communication point: the schedule of orchestration/cosim/schedule.py ----------------
     def _outputs_at(self, t: float) -> None:
-        """Every output at t, in causal order; in Gauss-Seidel a feedthrough FMU first takes
-        its inputs from the outputs already read at t."""
-        _call_all(self._read_calls, self._run.Yn, t)
+        """Every output at t (the current step's), in causal order; in Gauss-Seidel a
+        feedthrough FMU first takes its inputs from the outputs already read at t. In a
+        multi-rate system only the components whose step it is."""
+        _call_all(self._calls_at(self.k)[0], self._run.Yn, t)
 
     def _inputs_at(self, t: float) -> None:
         """The inputs not yet set at t (all of them in Jacobi), from the outputs at t."""
-        _call_all(self._set_calls, self._run.Yn, t)
+        _call_all(self._calls_at(self.k)[1], self._run.Yn, t)
 
     def _exchange(self, t: float) -> None:
         """The outputs at t and every input set from them: the same FMU calls in the same
@@ -503,11 +540,12 @@ class Cosimulation:
         self._outputs_at(t)
         self._inputs_at(t)
 
-    def _advance(self, t: float, h: float):
-        """fmi2DoStep(t, h) of every FMU; the instance that did not answer OK/Warning and its
-        status, or None."""
-        for do_step, c, inst in self._steps:
-            status = do_step(c, t, h, 1)
+    def _advance(self, t: float, h: float, steps=None):
+        """fmi2DoStep(t, h) of every FMU of ``steps`` (default all), each over its rate
+        multiple of h (``h * every``, as kernel.c computes it); the instance that did not
+        answer OK/Warning and its status, or None."""
+        for do_step, c, inst, every in (self._steps if steps is None else steps):
+            status = do_step(c, t, h if every == 1 else h * every, 1)
             if status > 1:
                 return inst, status
         return None
@@ -536,7 +574,7 @@ class Cosimulation:
             signum = stop.acted()
             raise Interrupted(signum, t, None)
         try:
-            bad = self._advance(t, self.step)
+            bad = self._advance(t, self.step, self._calls_at(self.k)[2])
             if bad is not None:
                 bad[0].fail(f"{bad[0].raw_names[2]}({t:.9g}, {self.step:g})", bad[1], t)
         except (FmuError, OSError) as exc:
@@ -580,6 +618,9 @@ class Cosimulation:
         an FMU that cannot save its state: then a Discard ends the run, saying why)."""
         self._no_retry = None
         if max_retries <= 0:
+            return None
+        if self._multirate:  # its substeps would cut a slower component's own step
+            self._no_retry = "a multi-rate system does not retry a Discard"
             return None
         for name, inst in self._run.inst.items():
             if not inst.can_save:

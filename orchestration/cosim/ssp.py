@@ -8,7 +8,15 @@ systems the repository generates (orchestration/catalog/systems.py) connect by n
 to the output of the same contract name (contract/signals.py). The format itself, and so the
 reader here, takes any connection from an output to an input of the same type; that is how a
 third-party block with its own port names is wired in (``pcstsm-pid.ssd``). Swapping a block
-whose ports follow the contract means editing its component's ``source`` only."""
+whose ports follow the contract means editing its component's ``source`` only.
+
+A component's own rate (a multi-rate system, orchestration/cosim/schedule.py) is an
+annotation of the component, which importers that do not know it skip (SSP 1.0, 1.5)::
+
+    <ssd:Annotations>
+      <ssc:Annotation type="org.quadtrack.rate"><qt:Rate hz="100"/></ssc:Annotation>
+    </ssd:Annotations>
+"""
 
 from __future__ import annotations
 
@@ -23,6 +31,7 @@ NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "qt": "https://quadtrack.org/ssp/rate",
 }
 for _p, _u in NS.items():
     ET.register_namespace(_p, _u)
@@ -30,6 +39,10 @@ for _p, _u in NS.items():
 
 class SystemFileError(UsageError):
     """A system or parameter file is malformed or refers to something that does not exist."""
+
+
+#: the annotation type of a component's own rate (reverse domain notation, SSP 1.0 4.1.2)
+RATE_ANNOTATION = "org.quadtrack.rate"
 
 
 @dataclass
@@ -43,6 +56,7 @@ class ComponentDesc:
     parameters: dict[str, float] = field(default_factory=dict)
     sources: dict[str, str] = field(default_factory=dict)
     connectors: dict[str, tuple[str, str]] = field(default_factory=dict)
+    rate: float | None = None  #: its own rate (Hz) from its annotation; None: the base step
 
     def set(self, name: str, value, source: str) -> None:
         self.parameters[name] = value
@@ -176,6 +190,32 @@ def _connectors(node: ET.Element, where: str) -> dict[str, tuple[str, str]]:
     return out
 
 
+def _rate(node: ET.Element, where: str) -> float | None:
+    """The component's own rate (Hz) from its :data:`RATE_ANNOTATION`, or None."""
+    found = None
+    for a in node.findall("ssd:Annotations/ssc:Annotation", NS):
+        if a.get("type") != RATE_ANNOTATION:
+            continue
+        r = a.find("qt:Rate", NS)
+        text = None if r is None else r.get("hz")
+        if found is not None or text is None:
+            raise SystemFileError(f"{where}: a {RATE_ANNOTATION} annotation needs one "
+                                  "<qt:Rate hz=...> and a component one such annotation")
+        try:
+            found = float(text)
+        except ValueError:
+            found = float("nan")
+        if not (found > 0 and found < float("inf")):
+            raise SystemFileError(f"{where}: rate {text!r} Hz: expected a positive number")
+    return found
+
+
+def _rate_annotation(parent: ET.Element, hz: float) -> None:
+    anns = ET.SubElement(parent, _q("ssd", "Annotations"))
+    a = ET.SubElement(anns, _q("ssc", "Annotation"), type=RATE_ANNOTATION)
+    ET.SubElement(a, _q("qt", "Rate"), hz=repr(float(hz)))
+
+
 def read_ssd(path, parameter_sets=(), fmu_dir=None) -> SystemDesc:
     """Parse a system file (``.ssd``, or the ``SystemStructure.ssd`` of an ``.ssp`` package),
     then apply the ``.ssv`` files in ``parameter_sets`` in order.
@@ -206,7 +246,8 @@ def read_ssd(path, parameter_sets=(), fmu_dir=None) -> SystemDesc:
             raise SystemFileError(f"{path}: component name {name!r} used twice")
         source = Path(fmu_dir) / Path(src).name if fmu_dir else (path.parent / src).resolve()
         where = f"{path} component {name}"
-        comp = ComponentDesc(name, source, connectors=_connectors(c, where))
+        comp = ComponentDesc(name, source, connectors=_connectors(c, where),
+                             rate=_rate(c, where))
         for values, origin in _bindings(c, path.parent, where, path):
             for k, v in values.items():
                 comp.set(k, v, origin)
@@ -256,11 +297,14 @@ def ssv_text(name: str, values: dict[str, float]) -> str:
 
 
 def ssd_text(name: str, components, connections, bound_ssv: str | None = None,
-             default_experiment: tuple[float, float] | None = None) -> str:
+             default_experiment: tuple[float, float] | None = None,
+             rates: dict | None = None) -> str:
     """An .ssd for ``components`` [(name, source, {connector: (kind, type)}, params)] and
     ``connections`` [(se, sc, ee, ec)], optionally binding a system-level .ssv file.
     ``params``: ``{name: value}`` bound inline, or the path of an ``.ssv`` file (relative to
-    the .ssd) bound to the component. ``default_experiment``: (start, stop) time in s."""
+    the .ssd) bound to the component. ``default_experiment``: (start, stop) time in s.
+    ``rates``: ``{component: Hz}``, each written as the component's rate annotation."""
+    rates = dict(rates or {})
     root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=name)
     system = ET.SubElement(root, _q("ssd", "System"), name=name)
     if bound_ssv:
@@ -282,6 +326,8 @@ def ssd_text(name: str, components, connections, bound_ssv: str | None = None,
             b = ET.SubElement(pb, _q("ssd", "ParameterBinding"))
             pv = ET.SubElement(b, _q("ssd", "ParameterValues"))
             _param_set(pv, f"{cname}-parameters", params)
+        if rates.get(cname) is not None:  # Annotations come last in a Component (SSP 1.0)
+            _rate_annotation(c, rates[cname])
     conns = ET.SubElement(system, _q("ssd", "Connections")) if connections else None
     for se, sc, ee, ec in connections:  # (an empty Connections element is not SSP 1.0)
         ET.SubElement(conns, _q("ssd", "Connection"), startElement=se, startConnector=sc,

@@ -18,7 +18,7 @@ from pathlib import Path
 
 from quadtrack.orchestration.fmi import KINDS, FmuError, FmuFile
 
-from .schedule import causal_order
+from .schedule import causal_order, rate_multiples
 from .ssp import ComponentDesc, SystemDesc, SystemFileError, read_ssd
 from .validate import check_values
 
@@ -31,6 +31,7 @@ class Component:
     feedthrough: bool = False
     inputs: list = field(default_factory=list)   # [(input name, source component, source output)]
     outputs: list = field(default_factory=list)  # every output name, in modelDescription order
+    rate: float | None = None  # its own rate (Hz, the .ssd's annotation); None: the base step
 
 
 class System:
@@ -47,7 +48,7 @@ class System:
             except FmuError as exc:
                 raise SystemFileError(f"{desc.path}: component {c.name}: {exc}") from exc
             files[c.source] = f
-            comp = Component(c.name, f, dict(c.parameters), f.feedthrough())
+            comp = Component(c.name, f, dict(c.parameters), f.feedthrough(), rate=c.rate)
             comp.outputs = [v.name for v in f.md.modelVariables if v.causality == "output"]
             for p in c.parameters:
                 v = f.variables.get(p)
@@ -105,6 +106,23 @@ class System:
         desc = read_ssd(path, parameter_sets, fmu_dir)
         desc.apply(start_values or {}, start_source)
         return cls(desc)
+
+    def rates(self) -> dict[str, float]:
+        """``{component: Hz}`` of the components with their own rate (the .ssd's
+        annotations); the others step at the base step."""
+        return {n: c.rate for n, c in self.components.items() if c.rate is not None}
+
+    def rate_multiples(self, step: float, rates: dict | None = None,
+                       where: str = "rates") -> dict[str, int]:
+        """``{component: m}`` for every component, in causal order: its communication step in
+        base steps ``step`` (s), 1 unless the .ssd or ``rates`` (``{component: Hz}``, over
+        the file's; named ``where`` in errors) gives it a rate. GridError for a bad rate
+        (:func:`~.schedule.rate_multiples`)."""
+        out = dict.fromkeys(self.order, 1)
+        out.update(rate_multiples(self.rates(), step, self.order,
+                                  where=str(self.desc.path or self.name)))
+        out.update(rate_multiples(rates or {}, step, self.order, where=where))
+        return out
 
     def unbound_inputs(self, driven=()) -> list[str]:
         """``Component.input`` of every input that has neither a connection, nor a start
