@@ -170,7 +170,12 @@ def _simulate_parser(sub) -> None:
                    help="no progress bar (it is shown only when stderr is a terminal)")
     p.add_argument("--max-retries", type=_count, default=MAX_RETRIES, metavar="N",
                    help="retry a step an FMU discards with h/2, h/4, ... up to N times "
-                   "(0: stop at the first Discard)")
+                   "(0: stop at the first Discard; a multi-rate system does not retry)")
+    p.add_argument("--rate", action="append", default=[], metavar="COMPONENT=HZ",
+                   help="step COMPONENT at its own rate, Hz, a whole multiple of --step "
+                        "(its inputs sampled at its steps, its outputs held between them); "
+                        "repeatable, over the system file's rates (default: every "
+                        "component at the system file's rate or every --step)")
     _limit_option(p)
     p.set_defaults(func="simulate:cmd_simulate")
 

@@ -63,7 +63,8 @@ def simulate(system, stop_time: float = 20.0, step: float = 1e-3,
              output_interval: float | None = None, parameters=(), start_values=None,
              input=None, mode: str = "gauss-seidel", *, start_time: float = 0.0,
              output_variables=None, max_retries: int | None = None,
-             limits: dict | None = None, qualified_names: bool = False) -> Results:
+             limits: dict | None = None, qualified_names: bool = False,
+             rates: dict | None = None) -> Results:
     """Simulate ``system`` with our master and return its :class:`Results`.
 
     ``system``: a shipped system's short name (:func:`systems`), a path to an ``.ssd`` or an
@@ -76,7 +77,10 @@ def simulate(system, stop_time: float = 20.0, step: float = 1e-3,
     ``"jacobi"``; ``output_variables``: record only these (contract names or
     ``Component.variable``); ``limits``: documented limits raised (``{"steps": 1e8}``,
     docs/fmus.md); ``qualified_names``: name every column ``Component.variable``
-    (``QuadrotorPlant.x``). ``Results.meta["units"]`` holds each column's unit from the
+    (``QuadrotorPlant.x``); ``rates``: ``{"Component": Hz}``, components at their own rate
+    (over the system file's rate annotations), each a whole multiple of ``step``: a slower
+    component samples its inputs at its steps and holds its outputs between them
+    (docs/fmus.md; ``meta["rates"]``). ``Results.meta["units"]`` holds each column's unit from the
     modelDescriptions. Every value goes through the validation layer (finite, in range, the
     limits) before any FMU loads. An input with neither a connection nor a start value is
     logged as a warning (logger ``quadtrack.api``). Raises a
@@ -89,7 +93,8 @@ def simulate(system, stop_time: float = 20.0, step: float = 1e-3,
                             input_table=None if input is None else _input_table(input),
                             max_retries=max_retries, limits=lim, step=step,
                             output_interval=output_interval, mode=mode,
-                            start_time=start_time, qualified_names=qualified_names)
+                            start_time=start_time, qualified_names=qualified_names,
+                            rates=rates)
     warning = request.unbound_warning()
     if warning:
         _log.warning("%s", warning)

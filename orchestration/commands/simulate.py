@@ -23,6 +23,7 @@ from ..cosim import (
     partial_path,
     stop_on_signals,
 )
+from ..cosim.schedule import parse_rates
 from ..cosim.validate import number
 from . import EXIT_FAILED
 
@@ -105,6 +106,7 @@ def _checked(args, limits: Limits):
     path = system_path(args.system)
     sets = [parameter_path(p) for p in args.parameters or []]
     start = start_value_pairs(args.start_values)
+    rates = parse_rates(args.rate)
     if not args.stop_time > args.start_time:
         raise UsageError(f"--stop-time {args.stop_time:g} must be after --start-time "
                          f"{args.start_time:g}")
@@ -137,7 +139,8 @@ def _checked(args, limits: Limits):
                             input_file=args.input_file, max_retries=args.max_retries,
                             limits=limits, step=args.step,
                             output_interval=args.output_interval, mode=args.mode,
-                            start_time=args.start_time, qualified_names=args.qualified_names)
+                            start_time=args.start_time, qualified_names=args.qualified_names,
+                            rates=rates, rates_source="--rate")
     warning = request.unbound_warning()
     if warning:
         print(f"warning: {warning}", file=sys.stderr)

@@ -84,7 +84,7 @@ def package_files(system: System, start_time: float = 0.0, stop_time: float = 20
             members[binding] = ssv_text(name, params).encode()
         comps.append((name, source, _connectors(c.fmu), binding or {}))
     text = ssd_text(system.name, comps, list(system.desc.connections),
-                    default_experiment=(start_time, stop_time))
+                    default_experiment=(start_time, stop_time), rates=system.rates())
     return {PACKAGE_SSD: text.encode(), **members}
 
 

@@ -35,15 +35,18 @@ class RunRequest:
     max_retries: int = MAX_RETRIES  #: Discard-and-halve retries of a step
     limits: Limits | None = None  #: the documented limits (None: the defaults)
     qualified_names: bool = False  #: name every column ``Component.variable``
+    rates: dict | None = None  #: ``{component: Hz}`` over the .ssd's (a multi-rate system)
 
     @classmethod
     def of(cls, system: System, stop_time: float, *, output_variables=None, input_file=None,
            input_table=None, max_retries: int | None = None, limits: Limits | None = None,
-           **run) -> RunRequest:
+           rates=None, rates_source: str = "rates", **run) -> RunRequest:
         """The request for ``system``: ``output_variables`` (names; empty or None: every
         output), the inputs from ``input_file`` (a CSV path) or ``input_table`` (``(names,
-        rows)``, a ``time`` column first); ``run``: the other fields. UsageError for an
-        unknown output or a bad input, before anything runs."""
+        rows)``, a ``time`` column first), ``rates`` (``{component: Hz}``, named
+        ``rates_source`` in errors); ``run``: the other fields. UsageError for an unknown
+        output, a bad input or a bad rate, before anything runs."""
+        system.rate_multiples(run.get("step", cls.step), rates, rates_source)
         outputs = system.columns_for(output_variables) if output_variables else None
         inputs = None
         if input_file:
@@ -52,7 +55,7 @@ class RunRequest:
             inputs = InputFile.from_table(*input_table, system)
         retries = MAX_RETRIES if max_retries is None else max_retries
         return cls(system, stop_time, outputs=outputs, inputs=inputs, max_retries=retries,
-                   limits=limits, **run)
+                   limits=limits, rates=dict(rates) if rates else None, **run)
 
     def unbound_warning(self) -> str | None:
         """The warning for the system's inputs that neither a connection, a start value nor
@@ -68,6 +71,8 @@ class RunRequest:
             options["outputs"] = self.outputs
         if self.inputs is not None:
             options["inputs"] = self.inputs
+        if self.rates:
+            options["rates"] = self.rates
         res = simulate(self.system, self.stop_time, self.step, self.output_interval, self.mode,
                        self.start_time, max_retries=self.max_retries, limits=self.limits,
                        **options)

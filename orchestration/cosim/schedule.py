@@ -120,7 +120,7 @@ def parse_rates(items, option: str = "--rate") -> dict[str, float]:
         name, value = name.strip(), value.strip()
         if not sep or not name or not value:
             raise UsageError(f"{option} {item!r}: expected Component=Hz, e.g. "
-                             "PositionController=100")
+                             "STSMAttitudeController=100")
         try:
             out[name] = float(value)
         except ValueError:

@@ -211,9 +211,23 @@ def _rate(node: ET.Element, where: str) -> float | None:
 
 
 def _rate_annotation(parent: ET.Element, hz: float) -> None:
-    anns = ET.SubElement(parent, _q("ssd", "Annotations"))
+    anns = parent.find("ssd:Annotations", NS)
+    if anns is None:
+        anns = ET.SubElement(parent, _q("ssd", "Annotations"))
     a = ET.SubElement(anns, _q("ssc", "Annotation"), type=RATE_ANNOTATION)
     ET.SubElement(a, _q("qt", "Rate"), hz=repr(float(hz)))
+
+
+def _set_rate(node: ET.Element, hz: float | None) -> None:
+    """Replace the rate annotation of the component ``node`` (None: remove it)."""
+    for anns in node.findall("ssd:Annotations", NS):
+        for a in anns.findall("ssc:Annotation", NS):
+            if a.get("type") == RATE_ANNOTATION:
+                anns.remove(a)
+        if not len(anns):
+            node.remove(anns)
+    if hz is not None:
+        _rate_annotation(node, hz)
 
 
 def read_ssd(path, parameter_sets=(), fmu_dir=None) -> SystemDesc:
@@ -340,14 +354,18 @@ def ssd_text(name: str, components, connections, bound_ssv: str | None = None,
     return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
 
 
-def relocated_ssd_text(path, sources=None, connectors=None, fmu_dir=None) -> str:
+def relocated_ssd_text(path, sources=None, connectors=None, fmu_dir=None,
+                       rates=None) -> str:
     """The text of the system file ``path`` made to work from any folder: every component's
     ``source`` and every bound ``.ssv`` an absolute path (FMUs from ``fmu_dir`` by file name,
     as :func:`read_ssd` takes them). ``sources`` (``{component: FMU path}``) points those
     components at other FMUs and ``connectors`` (``{component: {name: (kind, type)}}``)
-    replaces their Connectors: a block swapped for another FMU (docs/interfaces.md)."""
+    replaces their Connectors: a block swapped for another FMU (docs/interfaces.md).
+    ``rates`` (``{component: Hz}``; None for a component: the base step) replaces those
+    components' rate annotations."""
     path = Path(path)
     sources, connectors = dict(sources or {}), dict(connectors or {})
+    rates = dict(rates or {})
     root = _parse(path)
     system = root.find("ssd:System", NS)
     if system is None:
@@ -373,7 +391,9 @@ def relocated_ssd_text(path, sources=None, connectors=None, fmu_dir=None) -> str
                 k = ET.SubElement(cs, _q("ssd", "Connector"), name=conn, kind=kind)
                 ET.SubElement(k, _q("ssc", typ))
             c.insert(index, cs)
-    unknown = sorted(set(sources) | set(connectors))
+        if name in rates:
+            _set_rate(c, rates.pop(name))
+    unknown = sorted(set(sources) | set(connectors) | set(rates))
     if unknown:
         raise SystemFileError(f"{path}: no component {', '.join(map(repr, unknown))}; its "
                               f"components: {', '.join(names)}")
