@@ -32,6 +32,7 @@ class Job:
     output_interval: float | None = 1e-2
     mode: str = "gauss-seidel"
     fmu_dir: str | None = None  # master route: FMUs from here instead of fmus/build
+    rates: tuple = ()  # master route: ((component, Hz), ...), a multi-rate system
 
 
 @dataclass
@@ -48,7 +49,7 @@ def run_job(job: Job) -> JobOutcome:
     sc = job.scenario
     try:
         res = run_scenario(sc, job.route, job.step, job.output_interval, job.mode,
-                           fmu_dir=job.fmu_dir)
+                           fmu_dir=job.fmu_dir, rates=dict(job.rates) or None)
     except Interrupted:
         raise
     except (QuadtrackError, OSError) as exc:  # reported per job, with the partial results
@@ -156,14 +157,32 @@ class Reproduction:
     wall_s: float
 
 
+def rate_section(*, stop_time: float = 20.0, step: float = 1e-3, workers: int | None = None,
+                 fmu_dir=None) -> tuple[str, str]:
+    """(title, markdown) of the rate section (:mod:`.rates`): its runs through our master in
+    ``workers`` processes (FMUs from ``fmu_dir``, default fmus/build); a run that stops is a
+    row too."""
+    from . import rates
+
+    planned = rates.plan(stop_time)
+    jobs = [Job(sc, "master", step, 1e-2, fmu_dir=None if fmu_dir is None else str(fmu_dir),
+                rates=tuple(sorted(r.items()))) for _, _, sc, r in planned]
+    outcomes = run_all(jobs, workers=workers)
+    rows = [rates.row(c, pair, o.results, o.error)
+            for (c, pair, _, _), o in zip(planned, outcomes, strict=True)]
+    return rates.section(rows, stop_time)
+
+
 def reproduce(out, *, route: str = "master", stop_time: float = 20.0, step: float = 1e-3,
               output_interval: float | None = 1e-2, workers: int | None = None,
-              linearize: bool = True, sensed: bool = True, progress=None) -> Reproduction:
+              linearize: bool = True, sensed: bool = True, rated: bool = True,
+              progress=None) -> Reproduction:
     """Run every paper scenario (:func:`~quadtrack.orchestration.catalog.all_scenarios`) on
     ``route`` in ``workers`` processes, then write ``out/results/*.csv``, ``out/tables/``,
-    ``out/figures/`` and ``out/report.md`` (with the linearization and sensed-runs sections
-    unless turned off). A failed run or section is reported in ``failed``; the report is
-    written all the same. ``progress(done, total, outcome)`` as :func:`run_all`."""
+    ``out/figures/`` and ``out/report.md`` (with the linearization and sensed-runs sections,
+    and on the master route the rate section (:func:`rate_section`), unless turned off). A
+    failed run or section is reported in ``failed``; the report is written all the same.
+    ``progress(done, total, outcome)`` as :func:`run_all`."""
     from .report import write_report
     from .tables import build_tables, to_markdown, write_tables
 
@@ -200,6 +219,11 @@ def reproduce(out, *, route: str = "master", stop_time: float = 20.0, step: floa
             extra.append(sensed_section(out, route=route, stop_time=stop_time, step=step))
         except QuadtrackError as exc:  # the report is still written without it
             failed.append(f"sensed section: {type(exc).__name__}: {exc}")
+    if rated and route == "master":  # the in-process route has no rates
+        try:
+            extra.append(rate_section(stop_time=stop_time, step=step, workers=workers))
+        except QuadtrackError as exc:  # the report is still written without it
+            failed.append(f"rate section: {type(exc).__name__}: {exc}")
     write_tables(results, out / "tables")
     report = write_report(results, out, extra_sections=extra)
     return Reproduction(report, [to_markdown(t) for t in build_tables(results)], failed,

@@ -24,12 +24,13 @@ def scenario_system(sc: Scenario, fmu_dir=None):
 def run_scenario(sc: Scenario, route: str = "master", step: float = 1e-3,
                  output_interval: float | None = None, mode: str = "gauss-seidel", *,
                  fmu_dir=None, models=None, system: str | None = None,
-                 stop_time: float | None = None) -> Results:
+                 stop_time: float | None = None, rates: dict | None = None) -> Results:
     """Run scenario ``sc`` to its stop time (or ``stop_time``, s) on ``route``: ``master`` (our
     master over the FMUs of :func:`scenario_system`) or ``inprocess`` (the model objects
     ``models``, default the registered ``system``'s blocks, default the scenario's
     controller's, with the scenario's values). ``step``, ``output_interval`` (s) and ``mode``
-    as :func:`~quadtrack.orchestration.cosim.routes.run`. Raises SimulationError."""
+    as :func:`~quadtrack.orchestration.cosim.routes.run`; ``rates`` (``{component: Hz}``,
+    master route only): a multi-rate system. Raises SimulationError."""
     check_route(route)
     stop = sc.stop_time if stop_time is None else stop_time
     if route == "master":
@@ -38,7 +39,7 @@ def run_scenario(sc: Scenario, route: str = "master", step: float = 1e-3,
         system = system or sc.controller
         target = Models(list(models) if models is not None else build_models(system, sc.params),
                         system, name=sc.name)
-    res = run(target, stop, step, output_interval, mode)
+    res = run(target, stop, step, output_interval, mode, **({"rates": rates} if rates else {}))
     res.meta["scenario"] = sc.name
     return res
 

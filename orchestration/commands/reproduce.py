@@ -48,7 +48,7 @@ def cmd_reproduce(args) -> int:
     show = sys.stderr.isatty()  # no carriage returns into logs and pipes
     done = reproduce(args.out, route=args.route, stop_time=args.stop_time, step=args.step,
                      output_interval=args.output_interval, workers=workers,
-                     linearize=args.linearize, sensed=args.sensed,
+                     linearize=args.linearize, sensed=args.sensed, rated=args.rated,
                      progress=progress if show else None)
     if show:
         print(file=sys.stderr)
