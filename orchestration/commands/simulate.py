@@ -232,6 +232,9 @@ def _summary(args, system, res, where: Path, wall: float) -> None:
     lines = run_lines(system.name, args.stop_time - args.start_time, wall, args.mode,
                       args.step)
     lines[0] += f", {_STEPPERS.get(res.meta.get('stepper'), 'stepped')}"
+    if res.meta.get("rates"):  # a multi-rate system: which components stepped slower
+        lines[0] += "; at their own rates: " + ", ".join(
+            f"{c} {hz:g} Hz" for c, hz in res.meta["rates"].items())
     lines.append(f"wrote {where} ({len(res)} rows, {len(res.names)} columns)")
     print("\n".join(lines + tracking_lines(res)))
     given = Path(str(args.system)).name

@@ -28,6 +28,8 @@ def test_rate_flags_run_as_the_apis_rates(systems, tmp_path):
                      "STSMAttitudeController=100", "--rate", "APFPCPositionController=50",
                      "--output-file", out, "--quiet")
     assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines()[0].endswith(
+        "; at their own rates: APFPCPositionController 50 Hz, STSMAttitudeController 100 Hz")
     got = Results.read_csv(out)
     want = simulate(System.load(systems / "pcstsm.ssd"), 0.2, 1e-3,
                     rates={"STSMAttitudeController": 100.0, "APFPCPositionController": 50.0})
