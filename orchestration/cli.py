@@ -306,7 +306,7 @@ def parser():
                    help="leave the sensed-target section (sensor grades) out of the report")
     p.add_argument("--no-rates", dest="rated", action="store_false",
                    help="leave the rate section (the controllers at 1000/500/250/100 Hz "
-                        "attitude loops, master route only) out of the report")
+                        "attitude loops) out of the report")
     _limit_option(p)
     p.set_defaults(func="reproduce:cmd_reproduce")
 

@@ -157,15 +157,15 @@ class Reproduction:
     wall_s: float
 
 
-def rate_section(*, stop_time: float = 20.0, step: float = 1e-3, workers: int | None = None,
-                 fmu_dir=None) -> tuple[str, str]:
-    """(title, markdown) of the rate section (:mod:`.rates`): its runs through our master in
-    ``workers`` processes (FMUs from ``fmu_dir``, default fmus/build); a run that stops is a
-    row too."""
+def rate_section(*, route: str = "master", stop_time: float = 20.0, step: float = 1e-3,
+                 workers: int | None = None, fmu_dir=None) -> tuple[str, str]:
+    """(title, markdown) of the rate section (:mod:`.rates`): its runs on ``route`` in
+    ``workers`` processes (the master's FMUs from ``fmu_dir``, default fmus/build); a run
+    that stops is a row too."""
     from . import rates
 
     planned = rates.plan(stop_time)
-    jobs = [Job(sc, "master", step, 1e-2, fmu_dir=None if fmu_dir is None else str(fmu_dir),
+    jobs = [Job(sc, route, step, 1e-2, fmu_dir=None if fmu_dir is None else str(fmu_dir),
                 rates=tuple(sorted(r.items()))) for _, _, sc, r in planned]
     outcomes = run_all(jobs, workers=workers)
     rows = [rates.row(c, pair, o.results, o.error)
@@ -179,8 +179,8 @@ def reproduce(out, *, route: str = "master", stop_time: float = 20.0, step: floa
               progress=None) -> Reproduction:
     """Run every paper scenario (:func:`~quadtrack.orchestration.catalog.all_scenarios`) on
     ``route`` in ``workers`` processes, then write ``out/results/*.csv``, ``out/tables/``,
-    ``out/figures/`` and ``out/report.md`` (with the linearization and sensed-runs sections,
-    and on the master route the rate section (:func:`rate_section`), unless turned off). A
+    ``out/figures/`` and ``out/report.md`` (with the linearization, sensed-runs and rate
+    (:func:`rate_section`) sections unless turned off). A
     failed run or section is reported in ``failed``; the report is written all the same.
     ``progress(done, total, outcome)`` as :func:`run_all`."""
     from .report import write_report
@@ -219,9 +219,10 @@ def reproduce(out, *, route: str = "master", stop_time: float = 20.0, step: floa
             extra.append(sensed_section(out, route=route, stop_time=stop_time, step=step))
         except QuadtrackError as exc:  # the report is still written without it
             failed.append(f"sensed section: {type(exc).__name__}: {exc}")
-    if rated and route == "master":  # the in-process route has no rates
+    if rated:
         try:
-            extra.append(rate_section(stop_time=stop_time, step=step, workers=workers))
+            extra.append(rate_section(route=route, stop_time=stop_time, step=step,
+                                      workers=workers))
         except QuadtrackError as exc:  # the report is still written without it
             failed.append(f"rate section: {type(exc).__name__}: {exc}")
     write_tables(results, out / "tables")

@@ -20,7 +20,7 @@ from quadtrack.fmus import blocks as registry
 from .errors import Interrupted, SimulationError
 from .grid import check_record_size, grid_time, is_recorded, time_grid
 from .results import Results
-from .schedule import causal_order, check_mode
+from .schedule import causal_order, check_mode, rate_multiples
 from .stop import StopRequest
 
 
@@ -75,7 +75,7 @@ def wire(blocks, system: str) -> Wiring:
 
 def simulate_models(models, system: str, stop_time: float, step: float = 1e-3,
         output_interval: float | None = None, mode: str = "gauss-seidel",
-        name: str | None = None) -> Results:
+        name: str | None = None, rates: dict | None = None) -> Results:
     """Simulate the model objects ``models`` (see :func:`build_models`), wired as the
     registered ``system`` (whose links also settle which of two outputs of the same name an
     input reads), from t = 0 to ``stop_time`` (s) at the fixed step ``step`` (s), in the
@@ -83,6 +83,9 @@ def simulate_models(models, system: str, stop_time: float, step: float = 1e-3,
     does not divide the run is refused: GridError). Records every output of every block each
     ``output_interval`` (s, rounded to a multiple of ``step``; default every step) and the
     last point. ``name``: the run's name in messages and ``meta`` (default ``system``).
+    ``rates`` (``{block: Hz}``): blocks at their own rate, as the master runs them
+    (:mod:`.schedule`: a block takes its inputs and gives new outputs at the steps its rate
+    multiple divides, holds them between, and advances over its own step).
     Raises :class:`SimulationError` (with the partial results) if a block rejects an input
     or its state diverges, and :class:`~.errors.Interrupted` between two steps when the
     process received a stop signal (:mod:`quadtrack.process`; a pool worker, whose signals
@@ -94,6 +97,8 @@ def simulate_models(models, system: str, stop_time: float, step: float = 1e-3,
     # every model follows quadtrack.contract.protocol.Model: outputs(t, u) pure, advance(t, u, h)
     order, names, wiring, starts, feed = wire(list(models), system)
     check_record_size(n_rows, len(names))
+    multiples = rate_multiples(rates, step, [a.block.name for a in order])
+    mult = [multiples.get(a.block.name, 1) for a in order]
     stop = StopRequest()
     outs = [None] * len(order)
     ins = [list(s) for s in starts]
@@ -109,6 +114,10 @@ def simulate_models(models, system: str, stop_time: float, step: float = 1e-3,
 
     k = 0
     indices = range(len(order))
+    # where each block's last step ended: (k - 1)·step + step at equal rates, as the master's
+    # FMUs are after doStep((k − 1)·step, step), not always k·step to the last bit
+    own = [0.0] * len(order)
+    now = [True] * len(order)
     try:
         if jacobi:  # initial outputs in causal order at t0, then every block reads old outputs
             for i in indices:
@@ -117,11 +126,10 @@ def simulate_models(models, system: str, stop_time: float, step: float = 1e-3,
                 gather(i)
         for k in range(n_steps + 1):
             t = k * step
-            # read at the time an FMU is at after doStep((k − 1)·step, step), as the master
-            # reads it: (k − 1)·step + step, not always k·step to the last bit
-            t_out = t if k == 0 else (k - 1) * step + step
             for i, a in enumerate(order):
-                outs[i] = a.outputs(t_out, ins[i] if jacobi or not feed[i] else gather(i))
+                now[i] = k % mult[i] == 0  # its step: new outputs; else they hold
+                if now[i]:
+                    outs[i] = a.outputs(own[i], ins[i] if jacobi or not feed[i] else gather(i))
             if is_recorded(k, every, n_steps):
                 row = [grid_time(0.0, step, k, n_steps, stop_time)]
                 for o in outs:
@@ -136,17 +144,21 @@ def simulate_models(models, system: str, stop_time: float, step: float = 1e-3,
                     "scenario": name, "partial": True}))
             if jacobi:  # every block steps with its new inputs
                 for i in indices:
-                    gather(i)
-                for i, a in enumerate(order):
-                    a.advance(t, ins[i], step)
-            else:
-                for i, a in enumerate(order):
-                    a.advance(t, ins[i] if feed[i] else gather(i), step)
+                    if now[i]:
+                        gather(i)
+            for i, a in enumerate(order):
+                if now[i]:
+                    h = step * mult[i]
+                    a.advance(t, ins[i] if jacobi or feed[i] else gather(i), h)
+                    own[i] = t + h
     except (DivergenceError, InputError, ZeroDivisionError, ValueError, OverflowError) as exc:
         partial = Results(names, rows[:r], meta={"scenario": name, "partial": True})
         raise SimulationError(f"{name}: stopped at t={k * step:.6g} s: {exc}",
                               partial) from exc
     meta = {"scenario": name, "step": step, "runner": "inprocess", "mode": mode}
+    if any(m > 1 for m in mult):
+        meta["rates"] = {a.block.name: 1.0 / (m * step) for a, m in zip(order, mult, strict=True)
+                         if m > 1}
     return Results(names, rows[:r], meta=meta)
 
 

@@ -45,7 +45,8 @@ def run(target, stop_time: float, step: float = 1e-3,
 
     ``target``: a :class:`~.system.System` (the master over its FMUs; ``options`` go to
     :func:`.master.simulate`: progress, max_retries, stop, outputs, inputs, echo_level,
-    fmi_logger) or :class:`Models` (the in-process route, from t = 0 only). The grid and the
+    fmi_logger, rates) or :class:`Models` (the in-process route, from t = 0 only; of the
+    options only ``rates``). The grid and the
     record size are checked first by each route with the functions of :mod:`.grid`
 (GridError, a UsageError). Raises
     SimulationError (MasterError for the master) with the results so far."""
@@ -56,11 +57,12 @@ def run(target, stop_time: float, step: float = 1e-3,
                                **options)
     if start_time != 0.0:
         raise UsageError("the in-process route starts at t = 0")
+    rates = options.pop("rates", None)
     if options:
         raise UsageError(f"the in-process route takes no {', '.join(sorted(options))}")
     return inprocess.simulate_models(target.models, target.system, stop_time, step,
                                      output_interval, mode,
-                                     name=target.name or target.system)
+                                     name=target.name or target.system, rates=rates)
 
 
 __all__ = ["ROUTES", "Models", "check_route", "run"]

@@ -17,6 +17,7 @@ import quadtrack
 from quadtrack.contract.errors import UsageError
 from quadtrack.orchestration.catalog import (
     native_system_file,
+    run_scenario,
     scenario,
     system_file,
     variation_files,
@@ -187,6 +188,25 @@ def test_a_multirate_run_equals_the_hand_computed_zero_order_hold(monkeypatch, a
     assert np.all(u2[1:10] == u2[0]) and np.all(u2[11:20] == u2[10]) and u2[10] != u2[0]
     u1 = runs["python"]["U1"]  # the position loop's thrust: every 20 steps
     assert np.all(u1[1:20] == u1[0]) and np.all(u1[21:40] == u1[20]) and u1[20] != u1[0]
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_the_inprocess_route_runs_the_same_rates(all_dir, mode):
+    """The in-process route with the same rates: the master's run and the hand-computed
+    reference, bit for bit; at equal rates, its run without rates."""
+    names, ref = zoh_reference({"APFPCPositionController": 20, "STSMAttitudeController": 10},
+                               0.6, mode)
+    inproc = run_scenario(SC, "inprocess", H, mode=mode, stop_time=0.6, rates=RATES)
+    master = simulate(load("native", all_dir), 0.6, H, mode=mode, rates=RATES)
+    assert inproc.meta["rates"] == RATES
+    assert np.array_equal(columns(inproc, names), ref)
+    assert np.array_equal(columns(master, names), columns(inproc, names))
+    every = {"APFPCPositionController": 1000.0, "STSMAttitudeController": 1000.0}
+    same = run_scenario(SC, "inprocess", H, mode=mode, stop_time=0.6, rates=every)
+    today = run_scenario(SC, "inprocess", H, mode=mode, stop_time=0.6)
+    assert np.array_equal(same.data, today.data) and "rates" not in same.meta
+    with pytest.raises(GridError, match="rates: no component 'Attitude'"):
+        run_scenario(SC, "inprocess", H, stop_time=0.6, rates={"Attitude": 100.0})
 
 
 def test_rates_from_the_system_file_and_over_it(monkeypatch, all_dir, tmp_path):
