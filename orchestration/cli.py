@@ -200,6 +200,10 @@ def _export_parser(sub) -> None:
                    help="the DefaultExperiment's start time, s (default 0)")
     p.add_argument("--stop-time", type=_positive, default=20.0,
                    help="the DefaultExperiment's stop time, s (default 20)")
+    p.add_argument("--rate", action="append", default=[], metavar="COMPONENT=HZ",
+                   help="write COMPONENT's own rate, Hz, as its rate annotation (quadtrack "
+                        "simulate runs it at that rate); repeatable, over the system's rates "
+                        "(default: the system file's)")
     p.set_defaults(func="export:cmd_export_ssp")
 
 

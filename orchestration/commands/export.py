@@ -7,6 +7,7 @@ from quadtrack.contract.errors import UsageError
 from ..build import ensure_fmus
 from ..catalog import is_shipped, load, parameter_path, system_path
 from ..cosim import export_ssp
+from ..cosim.schedule import check_rates, parse_rates
 from .simulate import start_value_pairs
 
 
@@ -17,6 +18,7 @@ def cmd_export_ssp(args) -> int:
     path = system_path(args.system)
     sets = [parameter_path(p) for p in args.parameters or []]
     start = start_value_pairs(args.start_values)
+    rates = parse_rates(args.rate)
     out = args.out
     if out.suffix.lower() != ".ssp":
         raise UsageError(f"{out}: the package must be a .ssp file")
@@ -29,7 +31,8 @@ def cmd_export_ssp(args) -> int:
     if is_shipped(path):
         ensure_fmus()
     system = load(path, sets, start)
-    out = export_ssp(system, out, start_time=args.start_time, stop_time=args.stop_time)
+    out = export_ssp(system, out, start_time=args.start_time, stop_time=args.stop_time,
+                     rates=check_rates(rates, system.components, "--rate"))
     n_fmus = len({c.fmu.path for c in system.components.values()})
     n_values = sum(len(c.parameters) for c in system.components.values())
     n_comps = len(system.components)

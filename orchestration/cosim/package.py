@@ -25,6 +25,7 @@ from pathlib import Path
 from quadtrack.contract.errors import RunError, UsageError
 from quadtrack.orchestration.fmi import KINDS, to_fmi
 
+from .schedule import check_rates
 from .ssp import PACKAGE_SSD, ssd_text, ssv_text
 from .system import System
 
@@ -67,9 +68,12 @@ def _connectors(fmu) -> dict[str, tuple[str, str]]:
     return out
 
 
-def package_files(system: System, start_time: float = 0.0, stop_time: float = 20.0):
+def package_files(system: System, start_time: float = 0.0, stop_time: float = 20.0,
+                  rates: dict | None = None):
     """``{member: bytes or Path}`` of the package of ``system``: the texts and, for the FMUs,
-    the files to copy."""
+    the files to copy. ``rates`` (``{component: Hz}``) over the system's own rates, each
+    written as its component's rate annotation."""
+    rates = {**system.rates(), **check_rates(rates, system.components, "rates")}
     fmus = _resource_names(system)
     members: dict[str, bytes | Path] = {}
     comps = []
@@ -84,14 +88,15 @@ def package_files(system: System, start_time: float = 0.0, stop_time: float = 20
             members[binding] = ssv_text(name, params).encode()
         comps.append((name, source, _connectors(c.fmu), binding or {}))
     text = ssd_text(system.name, comps, list(system.desc.connections),
-                    default_experiment=(start_time, stop_time), rates=system.rates())
+                    default_experiment=(start_time, stop_time), rates=rates)
     return {PACKAGE_SSD: text.encode(), **members}
 
 
 def export_ssp(system: System, out, *, start_time: float = 0.0,
-               stop_time: float = 20.0) -> Path:
+               stop_time: float = 20.0, rates: dict | None = None) -> Path:
     """Write ``system`` (a checked :class:`~.system.System`) as the SSP package ``out``
-    (``.ssp``); its ``DefaultExperiment`` runs from ``start_time`` to ``stop_time`` (s).
+    (``.ssp``); its ``DefaultExperiment`` runs from ``start_time`` to ``stop_time`` (s);
+    ``rates`` (``{component: Hz}``) over the system's own, as rate annotations.
     Written to a temporary file beside ``out`` and renamed over it, so ``out`` is whole or
     as before; then checked against the SSP 1.0 schemas (PackageError on a problem)."""
     out = Path(out)
@@ -100,7 +105,7 @@ def export_ssp(system: System, out, *, start_time: float = 0.0,
     if not stop_time > start_time:
         raise UsageError(f"the stop time {stop_time:g} s must be after the start time "
                          f"{start_time:g} s")
-    members = package_files(system, start_time, stop_time)
+    members = package_files(system, start_time, stop_time, rates)
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
     except OSError as exc:

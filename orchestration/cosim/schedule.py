@@ -72,13 +72,9 @@ def causal_order(names, feedthrough, edges) -> list:
 RATE_TOLERANCE = 1e-9
 
 
-def rate_multiples(rates: dict, step: float, names, where: str = "rates") -> dict[str, int]:
-    """``{component: m}``: each rate of ``rates`` (``{component: Hz}``) as its communication
-    step in base steps ``step`` (s), a whole number m >= 1 (1/Hz = m * step to
-    :data:`RATE_TOLERANCE`). ``names``: the system's components; ``where`` names the source
-    in errors. GridError (a UsageError) for an unknown component, a rate that is not a
-    positive finite number, one faster than the base step (m < 1) or whose step is no
-    whole multiple of it, each saying what would do."""
+def check_rates(rates: dict, names, where: str = "rates") -> dict[str, float]:
+    """``rates`` (``{component: Hz}``) as floats, each of a component of ``names`` and a
+    positive finite number; GridError (a UsageError) naming ``where`` otherwise."""
     known = list(names)
     out = {}
     for name, hz in (rates or {}).items():
@@ -92,6 +88,19 @@ def rate_multiples(rates: dict, step: float, names, where: str = "rates") -> dic
         if not (f > 0 and math.isfinite(f)):
             raise GridError(f"{where}: the rate of {name} must be a positive number of Hz, "
                             f"got {hz!r}")
+        out[name] = f
+    return out
+
+
+def rate_multiples(rates: dict, step: float, names, where: str = "rates") -> dict[str, int]:
+    """``{component: m}``: each rate of ``rates`` (``{component: Hz}``) as its communication
+    step in base steps ``step`` (s), a whole number m >= 1 (1/Hz = m * step to
+    :data:`RATE_TOLERANCE`). ``names``: the system's components; ``where`` names the source
+    in errors. GridError (a UsageError) for an unknown component, a rate that is not a
+    positive finite number, one faster than the base step (m < 1) or whose step is no
+    whole multiple of it, each saying what would do."""
+    out = {}
+    for name, f in check_rates(rates, names, where).items():
         ratio = 1.0 / (f * step)
         m = round(ratio)
         if m < 1 or ratio < 1 - RATE_TOLERANCE:

@@ -64,3 +64,26 @@ def test_bad_rates_exit_2_with_one_line(systems, tmp_path, rate, says):
     assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
     assert says in proc.stderr
     assert not out.exists()
+
+
+def test_export_ssp_carries_rates_into_the_package(systems, tmp_path):
+    """``export-ssp --rate``: the package's components carry their rates; ``simulate`` of
+    the package runs them (the summary names them)."""
+    pkg = tmp_path / "rates.ssp"
+    proc = subprocess.run([sys.executable, "-m", "quadtrack.orchestration.cli", "export-ssp",
+                           str(systems / "pcstsm.ssd"), str(pkg), "--rate",
+                           "STSMAttitudeController=250"], cwd=ROOT, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert System.load(pkg).rates() == {"STSMAttitudeController": 250.0}
+    run = quadtrack(pkg, "--stop-time", 0.1, "--output-file", tmp_path / "r.csv", "--quiet")
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.splitlines()[0].endswith("; at their own rates: "
+                                               "STSMAttitudeController 250 Hz")
+    bad = subprocess.run([sys.executable, "-m", "quadtrack.orchestration.cli", "export-ssp",
+                          str(systems / "pcstsm.ssd"), str(tmp_path / "bad.ssp"), "--rate",
+                          "Attitude=250"], cwd=ROOT, capture_output=True, text=True,
+                         timeout=300)
+    assert bad.returncode == 2 and bad.stderr.startswith("error: --rate: no component "
+                                                         "'Attitude'")
+    assert not (tmp_path / "bad.ssp").exists()

@@ -312,6 +312,22 @@ def test_rates_survive_export_ssp_and_the_round_trip(all_dir, tmp_path):
     assert np.array_equal(simulate(back, 0.4, H).data, simulate(annotated, 0.4, H).data)
 
 
+def test_export_ssp_writes_rates_given_over_the_systems(all_dir, tmp_path):
+    annotated = with_rates("native", all_dir, tmp_path, {"STSMAttitudeController": 250.0})
+    out = export_ssp(annotated, tmp_path / "over.ssp", stop_time=0.4,
+                     rates={"APFPCPositionController": 50.0})
+    assert schema_problems(out) == []
+    back = System.load(out)
+    assert back.rates() == {"APFPCPositionController": 50.0, "STSMAttitudeController": 250.0}
+    assert np.array_equal(simulate(back, 0.4, H).data,
+                          simulate(annotated, 0.4, H, rates=back.rates()).data)
+    for bad, says in (({"Attitude": 1.0}, "no component 'Attitude'"),
+                      ({"STSMAttitudeController": 0.0}, "must be a positive number of Hz")):
+        with pytest.raises(GridError, match=says):
+            export_ssp(annotated, tmp_path / "bad.ssp", rates=bad)
+    assert not (tmp_path / "bad.ssp").exists()
+
+
 def test_an_unknown_component_in_relocated_rates_is_refused(all_dir):
     with pytest.raises(SystemFileError, match="no component 'Attitude'"):
         relocated_ssd_text(load("native", all_dir).desc.path, rates={"Attitude": 100.0})
