@@ -8,10 +8,16 @@ with the zero-order hold written out below, which the master must equal bit for 
 
 from __future__ import annotations
 
+import math
+import os
 import shutil
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
+from tree import ROOT
 
 import quadtrack
 from quadtrack.contract.errors import UsageError
@@ -34,7 +40,7 @@ from quadtrack.orchestration.cosim import (
 )
 from quadtrack.orchestration.cosim import kernel as K
 from quadtrack.orchestration.cosim.inprocess import build_models, wire
-from quadtrack.orchestration.cosim.ssp import relocated_ssd_text
+from quadtrack.orchestration.cosim.ssp import relocated_ssd_text, ssd_text
 from quadtrack.paths import SYSTEMS_DIR
 
 H = 1e-3
@@ -331,3 +337,48 @@ def test_export_ssp_writes_rates_given_over_the_systems(all_dir, tmp_path):
 def test_an_unknown_component_in_relocated_rates_is_refused(all_dir):
     with pytest.raises(SystemFileError, match="no component 'Attitude'"):
         relocated_ssd_text(load("native", all_dir).desc.path, rates={"Attitude": 100.0})
+
+
+# -- a small linear system: a low-pass filter at its own rate ------------------------------------
+PLUGINS = Path(__file__).resolve().parent / "plugins"
+
+
+@pytest.fixture(scope="module")
+def lowpass_ssd(tmp_path_factory):
+    """TargetTrajectory into the plug-in first-order low-pass filter (tests/fmus/plugins), both
+    built as FMUs (in a subprocess), as one system."""
+    d = tmp_path_factory.mktemp("multirate_lowpass")
+    env = {**os.environ, "PYTHONPATH": str(PLUGINS)}
+    proc = subprocess.run([sys.executable, "-m", "quadtrack.fmus.build", "--plugin",
+                           "qtlowpass.plugin", "-d", str(d), "TargetTrajectory",
+                           "LowPassFilter"], cwd=ROOT, env=env, capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    links = [("TargetTrajectory", "target_x", "LowPassFilter", "target_x")]
+    comps = [("TargetTrajectory", "TargetTrajectory.fmu", {"target_x": ("output", "Real")}, {}),
+             ("LowPassFilter", "LowPassFilter.fmu", {"target_x": ("input", "Real"),
+                                                     "target_x_filtered": ("output", "Real")},
+              {"tau": 0.2, "y0": -1.0})]
+    ssd = d / "lowpass.ssd"
+    ssd.write_text(ssd_text("lowpass", comps, links))
+    return ssd
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_a_slow_low_pass_filter_equals_its_closed_form_with_held_input(lowpass_ssd, mode):
+    """The filter y' = (u - y)/τ at 50 Hz behind a 1 kHz source: at each of its steps it
+    samples u and moves y exactly over 20 ms with u held, y_{j+1} = u_j + (y_j - u_j)
+    e^(-20 ms/τ); between its steps the record holds y_j. Bit for bit, both schemes."""
+    res = simulate(System.load(lowpass_ssd), 1.0, H, mode=mode,
+                   rates={"LowPassFilter": 50.0})
+    u, y = res["target_x"], res["target_x_filtered"]
+    m, tau = 20, 0.2
+    want = np.empty_like(y)
+    yj = -1.0
+    for k in range(len(y)):
+        if k % m == 0 and k:
+            uj = u[k - m]  # the input it sampled at its last step
+            yj = uj + (yj - uj) * math.exp(-(H * m) / tau)
+        want[k] = yj
+    assert np.array_equal(y, want)
+    assert np.ptp(u) > 0.5 and len(set(y)) == 51  # a moving input; 50 steps of the filter
