@@ -170,7 +170,12 @@ def _simulate_parser(sub) -> None:
                    help="no progress bar (it is shown only when stderr is a terminal)")
     p.add_argument("--max-retries", type=_count, default=MAX_RETRIES, metavar="N",
                    help="retry a step an FMU discards with h/2, h/4, ... up to N times "
-                   "(0: stop at the first Discard)")
+                   "(0: stop at the first Discard; a multi-rate system does not retry)")
+    p.add_argument("--rate", action="append", default=[], metavar="COMPONENT=HZ",
+                   help="step COMPONENT at its own rate, Hz, a whole multiple of --step "
+                        "(its inputs sampled at its steps, its outputs held between them); "
+                        "repeatable, over the system file's rates (default: every "
+                        "component at the system file's rate or every --step)")
     _limit_option(p)
     p.set_defaults(func="simulate:cmd_simulate")
 
@@ -196,6 +201,10 @@ def _export_parser(sub) -> None:
     p.add_argument("--stop-time", type=_positive, default=20.0,
                    help="the DefaultExperiment's stop time, s (default 20)")
     _limit_option(p)
+    p.add_argument("--rate", action="append", default=[], metavar="COMPONENT=HZ",
+                   help="write COMPONENT's own rate, Hz, as its rate annotation (quadtrack "
+                        "simulate runs it at that rate); repeatable, over the system's rates "
+                        "(default: the system file's)")
     p.set_defaults(func="export:cmd_export_ssp")
 
 
@@ -300,6 +309,9 @@ def parser():
                    help="leave the linearization section out of the report")
     p.add_argument("--no-sensed", dest="sensed", action="store_false",
                    help="leave the sensed-target section (sensor grades) out of the report")
+    p.add_argument("--no-rates", dest="rated", action="store_false",
+                   help="leave the rate section (the controllers at 1000/500/250/100 Hz "
+                        "attitude loops) out of the report")
     _limit_option(p)
     p.set_defaults(func="reproduce:cmd_reproduce")
 

@@ -24,6 +24,7 @@ from ..cosim import (
     partial_path,
     stop_on_signals,
 )
+from ..cosim.schedule import parse_rates
 from ..cosim.validate import number
 from . import EXIT_FAILED
 
@@ -106,6 +107,7 @@ def _checked(args, limits: Limits):
     path = system_path(args.system)
     sets = [parameter_path(p) for p in args.parameters or []]
     start = start_value_pairs(args.start_values)
+    rates = parse_rates(args.rate)
     if not args.stop_time > args.start_time:
         raise UsageError(f"--stop-time {args.stop_time:g} must be after --start-time "
                          f"{args.start_time:g}")
@@ -143,7 +145,8 @@ def _checked(args, limits: Limits):
                             input_file=args.input_file, max_retries=args.max_retries,
                             limits=limits, step=args.step,
                             output_interval=args.output_interval, mode=args.mode,
-                            start_time=args.start_time, qualified_names=args.qualified_names)
+                            start_time=args.start_time, qualified_names=args.qualified_names,
+                            rates=rates, rates_source="--rate")
     warning = request.unbound_warning()
     if warning:
         print(f"warning: {warning}", file=sys.stderr)
@@ -253,6 +256,9 @@ def _summary(args, system, res, where: Path, wall: float) -> None:
     lines = run_lines(system.name, args.stop_time - args.start_time, wall, args.mode,
                       args.step)
     lines[0] += f", {_STEPPERS.get(res.meta.get('stepper'), 'stepped')}"
+    if res.meta.get("rates"):  # a multi-rate system: which components stepped slower
+        lines[0] += "; at their own rates: " + ", ".join(
+            f"{c} {hz:g} Hz" for c, hz in res.meta["rates"].items())
     lines.append(f"wrote {where} ({len(res)} rows, {len(res.names)} columns)")
     print("\n".join(lines + tracking_lines(res)))
     given = Path(str(args.system)).name

@@ -25,6 +25,7 @@ from quadtrack.contract.errors import RunError, UsageError
 from quadtrack.orchestration.fmi import KINDS, to_fmi
 
 from .output import write
+from .schedule import check_rates
 from .ssp import PACKAGE_SSD, ssd_text, ssv_text
 from .system import System
 
@@ -67,9 +68,12 @@ def _connectors(fmu) -> dict[str, tuple[str, str]]:
     return out
 
 
-def package_files(system: System, start_time: float = 0.0, stop_time: float = 20.0):
+def package_files(system: System, start_time: float = 0.0, stop_time: float = 20.0,
+                  rates: dict | None = None):
     """``{member: bytes or Path}`` of the package of ``system``: the texts and, for the FMUs,
-    the files to copy."""
+    the files to copy. ``rates`` (``{component: Hz}``) over the system's own rates, each
+    written as its component's rate annotation."""
+    rates = {**system.rates(), **check_rates(rates, system.components, "rates")}
     fmus = _resource_names(system)
     members: dict[str, bytes | Path] = {}
     comps = []
@@ -84,24 +88,25 @@ def package_files(system: System, start_time: float = 0.0, stop_time: float = 20
             members[binding] = ssv_text(name, params).encode()
         comps.append((name, source, _connectors(c.fmu), binding or {}))
     text = ssd_text(system.name, comps, list(system.desc.connections),
-                    default_experiment=(start_time, stop_time))
+                    default_experiment=(start_time, stop_time), rates=rates)
     return {PACKAGE_SSD: text.encode(), **members}
 
 
 def export_ssp(system: System, out, *, start_time: float = 0.0,
-               stop_time: float = 20.0) -> Path:
+               stop_time: float = 20.0, rates: dict | None = None) -> Path:
     """Write ``system`` (a checked :class:`~.system.System`) as the SSP package ``out``
-    (``.ssp``); its ``DefaultExperiment`` runs from ``start_time`` to ``stop_time`` (s).
-    Made in memory and checked against the SSP 1.0 schemas (PackageError on a problem),
-    then written by :func:`~.output.write` (a file atomically, with the umask's mode; a
-    FIFO or a device in place; a link's target)."""
+    (``.ssp``); its ``DefaultExperiment`` runs from ``start_time`` to ``stop_time`` (s);
+    ``rates`` (``{component: Hz}``) over the system's own, as rate annotations. Made in
+    memory and checked against the SSP 1.0 schemas (PackageError on a problem), then written
+    by :func:`~.output.write` (a file atomically, with the umask's mode; a FIFO or a device
+    in place; a link's target)."""
     out = Path(out)
     if out.suffix.lower() != ".ssp":
         raise UsageError(f"{out}: an SSP package is a .ssp file")
     if not stop_time > start_time:
         raise UsageError(f"the stop time {stop_time:g} s must be after the start time "
                          f"{start_time:g} s")
-    members = package_files(system, start_time, stop_time)
+    members = package_files(system, start_time, stop_time, rates)
     buf = io.BytesIO()  # whole and checked before the target is touched
     with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
         for member, data in members.items():
