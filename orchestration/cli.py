@@ -36,7 +36,12 @@ def _positive(text: str) -> float:
     import argparse
     import math
 
-    v = float(text)
+    from quadtrack.orchestration.cosim.validate import parse_number
+
+    try:
+        v = parse_number(text)  # float() would also take digit separators (4_9)
+    except ValueError:
+        v = math.nan
     if not (v > 0 and math.isfinite(v)):
         raise argparse.ArgumentTypeError(f"{text!r} is not a positive number")
     return v
@@ -46,7 +51,12 @@ def _finite(text: str) -> float:
     import argparse
     import math
 
-    v = float(text)
+    from quadtrack.orchestration.cosim.validate import parse_number
+
+    try:
+        v = parse_number(text)  # float() would also take digit separators (4_9)
+    except ValueError:
+        v = math.nan
     if not math.isfinite(v):
         raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
     return v
@@ -260,6 +270,7 @@ def _campaign_parsers(sub) -> None:
     where.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: a "
                             "local cluster)")
+    _limit_option(p)
     p.set_defaults(func="campaign:cmd_falsify")
 
 

@@ -18,6 +18,7 @@ from quadtrack.contract.errors import UsageError
 from quadtrack.orchestration.catalog import is_shipped, parameter_sets, shipped, swap
 from quadtrack.orchestration.catalog import load as _load
 from quadtrack.orchestration.cosim import Limits, Results, RunRequest, System
+from quadtrack.orchestration.cosim import validate as _check
 
 _log = logging.getLogger("quadtrack.api")
 
@@ -35,11 +36,24 @@ def load(system, parameters=(), start_values=None) -> System:
     paths, in order) and ``start_values`` (``{"Component.variable": value}``) applied; a
     shipped system's FMUs are built first if they are missing or stale. UsageError for any
     problem, before anything runs."""
+    system = _system(system)
+    parameters = _check.names(parameters, "parameters")
+    start_values = _check.mapping(start_values, "start_values",
+                                  "{'QuadrotorPlant.m': 0.65}")
     if is_shipped_name(system):
         from quadtrack.orchestration.build import ensure_fmus
 
         ensure_fmus()
     return _load(system, parameters, start_values, start_source="start_values")
+
+
+def _system(system):
+    """``system`` as :func:`load` takes it: a :class:`System`, or a name or path (str or
+    os.PathLike); UsageError for anything else (``123``)."""
+    if isinstance(system, System | str | Path) or hasattr(system, "__fspath__"):
+        return system
+    raise UsageError(f"system: expected a shipped system's name, a path to an .ssd or .fmu, "
+                     f"or a System, not {system!r}")
 
 
 def _input_table(data):
@@ -83,6 +97,18 @@ def simulate(system, stop_time: float = 20.0, step: float = 1e-3,
     :class:`~quadtrack.contract.errors.UsageError` for bad input (nothing runs) and a
     :class:`~quadtrack.contract.errors.RunError` for a failed run (with the results so far
     in ``.results``)."""
+    # the CLI's options take these as text and check them in argparse; here the same rules
+    # (validate.positive, ...) check them as Python values before anything loads
+    stop_time = _check.positive(stop_time, "stop_time")
+    step = _check.positive(step, "step")
+    start_time = _check.finite(start_time, "start_time")
+    if output_interval is not None:
+        output_interval = _check.positive(output_interval, "output_interval")
+    if max_retries is not None:
+        max_retries = _check.whole(max_retries, "max_retries", 0)
+    if output_variables is not None:
+        output_variables = list(_check.names(output_variables, "output_variables"))
+    qualified_names = _check.choice(qualified_names, "qualified_names")
     lim = Limits(limits, how="limits={{'{name}': N}}")
     sys_ = load(system, parameters, start_values)
     request = RunRequest.of(sys_, stop_time, output_variables=output_variables,
@@ -133,6 +159,16 @@ def campaign(spec, out=None, *, samples: int | None = None, stop_time: float | N
     from quadtrack.orchestration.campaigns.spec import load_spec
     from quadtrack.orchestration.catalog import default_out, spec_path
 
+    if samples is not None:
+        samples = _check.whole(samples, "samples", 1)
+    if stop_time is not None:
+        stop_time = _check.positive(stop_time, "stop_time")
+    # the CLI's --workers rule (negative refused, capped at the cores), in one place
+    workers = Limits().workers(workers, "workers", _log.warning)
+    save_traces = _check.choice(save_traces, "save_traces")
+    if not isinstance(spec, str | Path):
+        raise UsageError(f"spec: expected a shipped spec's name or a path to a .toml, not "
+                         f"{spec!r}")
     path = spec_path(spec)
     ensure_fmus()
     loaded = load_spec(path, samples=samples, stop_time=stop_time)

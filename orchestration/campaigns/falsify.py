@@ -140,12 +140,14 @@ def write_worst_ssv(spec: CampaignSpec, system: str, values: dict[str, float], p
 
 def falsify(spec: CampaignSpec, requirement: str, out, *, budget: int,
             system: str | None = None, seed: int | None = None, workers: int | None = None,
-            scheduler: str | None = None, client=None, progress=None) -> FalsifyOutcome:
+            scheduler: str | None = None, client=None, progress=None,
+            limits=None) -> FalsifyOutcome:
     """Search ``spec``'s box for the lowest robustness of ``requirement`` on ``system``
     (needed when the spec has several) within ``budget`` evaluations, then as many random
     samples; store everything in ``out`` (see the module docstring). ``seed`` defaults to the
-    spec's. ``progress(done, total)`` after each batch. SpecError for a bad name or budget,
-    CampaignError for another falsification in ``out``."""
+    spec's. ``progress(done, total)`` after each batch. SpecError for a bad name, UsageError for a
+    bad budget or seed, LimitError for a budget past the ``samples`` limit of ``limits`` (a
+    :class:`~..cosim.validate.Limits`), CampaignError for another falsification in ``out``."""
     req = next((r for r in spec.requirements if r.name == requirement), None)
     if req is None:
         names = ", ".join(r.name for r in spec.requirements) or "none"
@@ -159,9 +161,12 @@ def falsify(spec: CampaignSpec, requirement: str, out, *, budget: int,
         system = names[0]
     if system not in names:
         raise SpecError(f"{spec.path}: no system named {system!r} ({', '.join(names)})")
-    if budget < 1:
-        raise SpecError(f"--budget {budget}: expected at least 1 evaluation")
-    seed = spec.seed if seed is None else seed
+    from ..cosim.validate import DEFAULT_LIMITS, whole
+
+    budget = whole(budget, "--budget", 1)
+    seed = spec.seed if seed is None else whole(seed, "--seed", 0)
+    # each of the two searches runs ``budget`` simulations: the campaign's sample limit
+    (limits or DEFAULT_LIMITS).check("samples", budget, "--budget")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     meta = {"fingerprint": _fingerprint(spec, system, requirement, seed, budget),

@@ -92,12 +92,15 @@ def differential_evolution(evaluate, dims: int, budget: int, seed: int) -> Searc
 def random_search(evaluate, dims: int, budget: int, seed: int, batch: int) -> SearchResult:
     """The baseline: ``budget`` independent uniform points (the spec's ``random`` design with
     this seed), evaluated ``batch`` at a time."""
-    from .sampling import unit_design
+    from .sampling import _EPS
 
-    u = unit_design("random", dims, budget, seed)
+    # drawn a batch at a time from one generator: the same rows as the spec's whole ``random``
+    # design (row-major draws), without holding budget x dims numbers at once
+    rng = np.random.default_rng(seed)
     out = SearchResult()
     for i in range(0, budget, batch):
-        values = np.asarray(evaluate(u[i:i + batch]), dtype=float)
-        out.points.extend(u[i:i + batch])
+        u = np.clip(rng.random((min(batch, budget - i), dims)), _EPS, 1.0 - _EPS)
+        values = np.asarray(evaluate(u), dtype=float)
+        out.points.extend(u)
         out.values.extend(np.where(np.isnan(values), -np.inf, values).tolist())
     return out

@@ -17,6 +17,7 @@ from ..campaigns.report import write_campaign_report
 from ..campaigns.spec import load_spec
 from ..catalog import default_out, spec_path
 from ..cosim import Interrupted, Limits, folder_problem
+from ..cosim.validate import whole
 
 
 def _uses_project_fmus(spec: Path) -> bool:
@@ -148,10 +149,12 @@ def cmd_falsify(args) -> int:
     from ..campaigns.falsify import EVALUATIONS, WORST, falsify
     from ..campaigns.falsify_report import write_report
 
-    if args.workers is not None and args.workers < 0:
-        raise UsageError(f"--workers {args.workers}: expected 0 (serial) or more")
-    if args.budget < 1:
-        raise UsageError(f"--budget {args.budget}: expected at least 1 evaluation")
+    limits = Limits.parse(args.limit)
+    workers = limits.workers(args.workers, "--workers", _warn)
+    whole(args.budget, "--budget", 1)
+    if args.seed is not None:
+        whole(args.seed, "--seed", 0)
+    limits.check("samples", args.budget, "--budget")
     if _uses_project_fmus(args.spec):
         ensure_fmus()
     spec = load_spec(args.spec)
@@ -164,8 +167,8 @@ def cmd_falsify(args) -> int:
 
     try:
         out = falsify(spec, args.requirement, args.out, budget=args.budget,
-                      system=args.system, seed=args.seed, workers=args.workers,
-                      scheduler=args.scheduler, progress=progress)
+                      system=args.system, seed=args.seed, workers=workers,
+                      scheduler=args.scheduler, progress=progress, limits=limits)
     except BaseException as exc:
         if not process.interruption(exc):
             raise

@@ -74,7 +74,7 @@ def read_table(path, limits=None) -> tuple[list[str], np.ndarray]:
                                  f"{len(names)} columns")
         for j, text in enumerate(row):
             try:
-                data[i, j] = float(text)
+                data[i, j] = validate.parse_number(text)  # not float(): 4_9 is not 49
             except ValueError:
                 raise InputFileError(f"{path}, line {i + 2}, column {names[j]}: {text!r} is "
                                      "not a number") from None

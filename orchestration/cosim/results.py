@@ -10,9 +10,12 @@ stop time go to ``<stem>.partial.csv`` (:func:`partial_path`), never over a comp
 from __future__ import annotations
 
 import csv
+import warnings
 from pathlib import Path
 
 import numpy as np
+
+from quadtrack.contract.errors import UsageError
 
 from .output import is_stream, write_atomic
 
@@ -24,8 +27,23 @@ class Results:
     """
 
     def __init__(self, names, data, *, meta=None):
+        if isinstance(names, str):  # one name's letters are not the columns
+            raise UsageError(f"Results: names must be a list of column names, not the str "
+                             f"{names!r}")
         self.names = tuple(names)
+        bad = next((n for n in self.names if not isinstance(n, str) or not n), None)
+        if bad is not None or not self.names:
+            raise UsageError(f"Results: every column needs a name (a non-empty str), got "
+                             f"{bad!r}" if self.names else "Results: no column names")
+        if len(set(self.names)) != len(self.names):
+            twice = next(n for n in self.names if self.names.count(n) > 1)
+            raise UsageError(f"Results: the column name {twice!r} appears twice")
         self.data = np.asarray(data, dtype=float)
+        if self.data.size == 0:  # no samples: an empty record of these columns
+            self.data = self.data.reshape(0, len(self.names))
+        if self.data.ndim != 2 or self.data.shape[1] != len(self.names):
+            raise UsageError(f"Results: {len(self.names)} names for data of shape "
+                             f"{self.data.shape} (expected (samples, {len(self.names)}))")
         self.meta = dict(meta or {})
         self._index = {n: i for i, n in enumerate(self.names)}
 
@@ -81,11 +99,28 @@ class Results:
     def read_csv(cls, path) -> Results:
         """Read a file written by :meth:`write_csv`; ``meta["partial"]`` tells whether it is
         the result of a run that stopped early (its name ends in ``.partial.csv``)."""
-        with Path(path).open() as f:
-            names = next(csv.reader(f))
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-        return cls([n.strip().strip('"') for n in names], data,
-                   meta={"partial": str(path).endswith(PARTIAL_SUFFIX)})
+        path = Path(path)
+        try:
+            with path.open(encoding="utf-8") as f:
+                names = [n.strip().strip('"') for n in next(csv.reader(f), [])]
+        except (UnicodeDecodeError, csv.Error):
+            names = []
+        if not names or names[0] != "time" or len(names) < 2:
+            raise UsageError(f"{path} is not a results file: its first line must name the "
+                             f"columns, 'time' first (found {names[:3] or 'nothing'})")
+        try:
+            # numpy's own parser: floats only (4_9 and 0x10 refused, as parse_number does)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # a header without rows
+                data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, encoding="utf-8")
+        except ValueError as exc:
+            raise UsageError(f"{path} is not a results file: {exc}") from None
+        if data.size == 0:
+            data = data.reshape(0, len(names))
+        if data.shape[1] != len(names):
+            raise UsageError(f"{path} is not a results file: {data.shape[1]} values a row for "
+                             f"{len(names)} columns")
+        return cls(names, data, meta={"partial": str(path).endswith(PARTIAL_SUFFIX)})
 
 
 PARTIAL_SUFFIX = ".partial.csv"

@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import math
 import os
+import re
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,13 +89,17 @@ class Limits:
     def __init__(self, overrides=None, how: str = "--limit {name}=N"):
         self.values = {n: limit.default for n, limit in LIMITS.items()}
         self.how = how
+        if overrides is not None and not isinstance(overrides, Mapping):
+            raise LimitError(f"limits: expected a dict such as {{'steps': 1e8}}, not "
+                             f"{type(overrides).__name__}")
         for name, value in dict(overrides or {}).items():
             if name not in LIMITS:
                 raise LimitError(f"unknown limit {name!r}; the limits are "
                                  f"{', '.join(LIMITS)}")
             try:
-                v = float(value)
-            except (TypeError, ValueError):
+                v = parse_number(value) if isinstance(value, str) else (
+                    math.nan if isinstance(value, bool) else float(value))
+            except (TypeError, ValueError, OverflowError):
                 v = math.nan
             if not (v > 0 and math.isfinite(v)):
                 raise LimitError(f"limit {name}={value!r}: expected a positive number")
@@ -132,6 +138,10 @@ class Limits:
         for a negative count."""
         if requested is None:
             return None
+        if isinstance(requested, bool) or not isinstance(requested, int | np.integer):
+            raise LimitError(f"{source} {requested!r}: expected a whole number, 0 (serial) "
+                             "or more")
+        requested = int(requested)
         if requested < 0:
             raise LimitError(f"{source} {requested}: expected 0 (serial) or more")
         cap = int(self.values["workers"])
@@ -166,14 +176,100 @@ def check_run(source: str, start: float, stop: float, step: float,
     return n, every, rows
 
 
+# -- numbers written as text, and the API's arguments -------------------------------------
+#: A decimal number as a user writes one (in an input file, on the command line): Python's
+#: float() also takes digit separators (``4_9`` is 49) and surrounding whitespace of any kind,
+#: which a CSV cell or an option never means.
+_NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity|nan)",
+                     re.IGNORECASE)
+
+
+def parse_number(text: str) -> float:
+    """The float written in ``text`` (blanks around it allowed); ValueError for anything
+    else, digit separators (``4_9``) and hexadecimal included."""
+    t = str(text).strip(" \t")
+    if not _NUMBER.fullmatch(t):
+        raise ValueError(f"{text!r} is not a number")
+    return float(t)
+
+
+def _real(value, where: str) -> float:
+    """``value`` (a Python or numpy number, not a bool and not text) as a float."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise UsageError(f"{where}: {value!r} is not a number (a {type(value).__name__})")
+    return float(value)
+
+
+def positive(value, where: str) -> float:
+    """``value`` as a finite float > 0; UsageError in the words of the CLI's options."""
+    v = _real(value, where)
+    if not (v > 0 and math.isfinite(v)):
+        raise UsageError(f"{where}: {value!r} is not a positive number")
+    return v
+
+
+def finite(value, where: str) -> float:
+    """``value`` as a finite float; UsageError in the words of the CLI's options."""
+    v = _real(value, where)
+    if not math.isfinite(v):
+        raise UsageError(f"{where}: {value!r} is not a finite number")
+    return v
+
+
+def whole(value, where: str, least: int) -> int:
+    """``value`` as an int >= ``least`` (a float that is integral counts); UsageError in the
+    words of the CLI's options."""
+    v = _real(value, where)
+    if not (math.isfinite(v) and v == int(v) and v >= least):
+        raise UsageError(f"{where}: {value!r} is not a whole number >= {least}")
+    return int(v)
+
+
+def names(value, where: str) -> tuple[str, ...]:
+    """``value``, one name (a str or a path) or a sequence of them, as a tuple of names: a
+    str is one name, never its letters. UsageError for anything else."""
+    if isinstance(value, str | os.PathLike):
+        return (os.fspath(value),)
+    if isinstance(value, Mapping | bytes) or not hasattr(value, "__iter__"):
+        raise UsageError(f"{where}: expected a name or a list of names, not "
+                         f"{type(value).__name__}")
+    out = tuple(value)
+    for v in out:
+        if not isinstance(v, str | os.PathLike):
+            raise UsageError(f"{where}: expected names (str), found {v!r}")
+    return tuple(os.fspath(v) for v in out)
+
+
+def mapping(value, where: str, example: str) -> dict:
+    """``value`` as a dict with str keys (None: empty); UsageError naming ``example`` (the
+    expected form) for a list of pairs, a str or anything else."""
+    if value is None:
+        return {}
+    if not isinstance(value, Mapping):
+        raise UsageError(f"{where}: expected a dict such as {example}, not "
+                         f"{type(value).__name__}")
+    for k in value:
+        if not isinstance(k, str):
+            raise UsageError(f"{where}: the key {k!r} is not a name (str)")
+    return dict(value)
+
+
+def choice(value, where: str) -> bool:
+    """``value`` as a bool (True, False, or numpy's); UsageError for anything else (the
+    string ``'no'`` is not False)."""
+    if not isinstance(value, bool | np.bool_):
+        raise UsageError(f"{where}: expected True or False, not {value!r}")
+    return bool(value)
+
+
 # -- values --------------------------------------------------------------------------------
 def number(value, where: str) -> float:
     """``value`` as a finite float; ParameterError naming ``where`` otherwise."""
     if isinstance(value, bool) or not isinstance(value, int | float | np.number | str):
         raise ParameterError(f"{where}={value!r} is not a number")
     try:
-        v = float(value)
-    except (TypeError, ValueError):
+        v = parse_number(value) if isinstance(value, str) else float(value)
+    except (TypeError, ValueError, OverflowError):
         raise ParameterError(f"{where}={value!r} is not a number") from None
     if not math.isfinite(v):
         raise ParameterError(f"{where}={value!r} is not finite")
@@ -279,4 +375,5 @@ def check_table(names, data: np.ndarray, where: str, error=UsageError) -> None:
 
 
 __all__ = ["DEFAULT_LIMITS", "LIMITS", "Limit", "LimitError", "Limits", "block_of",
-           "check_run", "check_table", "check_value", "check_values", "number"]
+           "check_run", "check_table", "check_value", "check_values", "choice", "finite",
+           "mapping", "names", "number", "parse_number", "positive", "whole"]
