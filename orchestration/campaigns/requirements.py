@@ -52,6 +52,20 @@ _KEYS = {"name", "stl", "description"}
 _UNIT = re.compile(r"[\d.]\s*(s|ms|us|ns)\s*[,\]]")
 
 
+#: The size of a formula rtamt is given: its parser and monitors recurse once per nesting
+#: level and per operand of a chain (``a and b and ...``), so 400 of either ended in a
+#: RecursionError; these bounds keep well below (200 of each were measured fine).
+MAX_DEPTH = 100
+MAX_TOKENS = 400
+MAX_CHARS = 4000
+_TOKENS = re.compile(r"[A-Za-z_]\w*|(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|\S")
+# a time window: [low, high] (or rtamt's [low:high]) after a temporal operator
+_BOUNDS = re.compile(r"\[\s*([^\[\],:]*?)\s*[,:]\s*([^\[\],:]*?)\s*\]")
+#: What a formula's arithmetic raises on values outside its domain (``sqrt``/``pow`` of a
+#: negative number, ``exp`` overflow, a division by zero).
+DOMAIN_ERRORS = (ValueError, OverflowError, ZeroDivisionError, FloatingPointError)
+
+
 class RequirementError(UsageError):
     """A [[requirement]] entry is malformed or names a signal the runs do not have."""
 
@@ -169,16 +183,73 @@ def robustness(req: Requirement, time, signals: dict[str, np.ndarray], consts: d
     return float(mon.evaluate(data)[0][1])
 
 
-def evaluate(reqs, res, rho_d: float, band: float, period: float) -> dict[str, float]:
+def evaluate(reqs, res, rho_d: float, band: float, period: float,
+             errors: list | None = None) -> dict[str, float]:
     """``{req.column: robustness}`` of every requirement on one run's Results (only the
-    signals the formulas use are computed)."""
+    signals the formulas use are computed). A requirement that cannot be evaluated on this
+    run (its arithmetic leaves its domain: ``sqrt`` of a negative signal, ``exp`` overflow)
+    gets NaN and one line naming it in ``errors``: the requirement's error, not the run's."""
+    from rtamt.exception.exception import RTAMTException
+
     if not reqs:
         return {}
     names = signal_names(res.names)
     needed = {n for r in reqs for n in used(r.stl, names)}
     sig = {n: derived(res, n, rho_d) if n in DERIVED else res[n] for n in needed}
     consts = constants(rho_d, band)
-    return {r.column: robustness(r, res.time, sig, consts, period) for r in reqs}
+    out = {}
+    for r in reqs:
+        try:
+            out[r.column] = robustness(r, res.time, sig, consts, period)
+        except (*DOMAIN_ERRORS, RTAMTException, IndexError) as exc:
+            out[r.column] = math.nan
+            if errors is not None:
+                errors.append(f"requirement {r.name!r} cannot be evaluated on this run: "
+                              f"{_message(exc) or type(exc).__name__}")
+    return out
+
+
+def _check_size(stl: str, where: str) -> None:
+    """RequirementError for a formula past :data:`MAX_CHARS`, :data:`MAX_TOKENS` or
+    :data:`MAX_DEPTH` (found before rtamt, whose recursion would fail on it)."""
+    if len(stl) > MAX_CHARS:
+        raise RequirementError(f"{where}: the formula has {len(stl)} characters, more than "
+                               f"{MAX_CHARS}")
+    tokens = _TOKENS.findall(stl)
+    if len(tokens) > MAX_TOKENS:
+        raise RequirementError(f"{where}: the formula has {len(tokens)} tokens (names, "
+                               f"numbers, operators), more than {MAX_TOKENS}; split it into "
+                               "several requirements")
+    depth = deepest = 0
+    for tok in tokens:
+        if tok in "([":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif tok in ")]":
+            depth -= 1
+    if deepest > MAX_DEPTH:
+        raise RequirementError(f"{where}: parentheses nested {deepest} deep, more than "
+                               f"{MAX_DEPTH}")
+
+
+def _check_bounds(stl: str, where: str) -> None:
+    """RequirementError for a time window ``[low, high]`` that is not 0 <= low <= high (in
+    s); one rtamt cannot read is left to its parser."""
+    from quadtrack.orchestration.cosim.validate import parse_number
+
+    for m in _BOUNDS.finditer(stl):
+        try:
+            low, high = parse_number(m.group(1)), parse_number(m.group(2))
+        except ValueError:
+            continue
+        if not (math.isfinite(low) and math.isfinite(high)):
+            raise RequirementError(f"{where}: the time bounds {m.group(0)} are not finite")
+        if low < 0:
+            raise RequirementError(f"{where}: the time bounds {m.group(0)} start before 0 "
+                                   "(bounds are seconds from now, 0 <= low <= high)")
+        if low > high:
+            raise RequirementError(f"{where}: the time bounds {m.group(0)} are reversed "
+                                   "(0 <= low <= high)")
 
 
 def parse(entries, recorded: dict[str, list[str]], *, stop_time: float, period: float,
@@ -218,6 +289,8 @@ def parse(entries, recorded: dict[str, list[str]], *, stop_time: float, period: 
         if _UNIT.search(stl):
             raise RequirementError(f"{where}: time bounds are in seconds, written without a "
                                    "unit (always[0,0.5], not always[0ms,500ms])")
+        _check_size(stl, where)
+        _check_bounds(stl, where)
         req = Requirement(name, stl.strip(), description)
         for system, names in recorded.items():
             _check(req, signal_names(names), consts, system, stop_time, period, where)
@@ -237,6 +310,9 @@ def _check(req, names, consts, system, stop_time, period, where) -> None:
                                f"{', '.join(consts)})") from None
     except RTAMTException as exc:
         raise RequirementError(f"{where}: {_message(exc)}") from None
+    except RecursionError:  # a shape _check_size did not foresee
+        raise RequirementError(f"{where}: the formula is nested too deeply for the STL "
+                               "parser; split it into several requirements") from None
     if h is not None and h > stop_time + 1e-9:
         raise RequirementError(f"{where} looks {h:g} s ahead, past the runs' stop_time "
                                f"{stop_time:g} s (its windows would be cut at the end of the "
@@ -248,9 +324,13 @@ def _check(req, names, consts, system, stop_time, period, where) -> None:
     except RTAMTException as exc:
         raise RequirementError(f"{where}: {_message(exc)} (output_interval {period:g} s)") \
             from None
-    except (ValueError, ZeroDivisionError, IndexError) as exc:
-        raise RequirementError(f"{where}: cannot be evaluated ({exc}); check its bounds "
-                               "(low <= high)") from None
+    except RecursionError:
+        raise RequirementError(f"{where}: the formula is nested too deeply for the STL "
+                               "monitor; split it into several requirements") from None
+    except (*DOMAIN_ERRORS, IndexError) as exc:
+        raise RequirementError(f"{where}: cannot be evaluated on a constant record of ones "
+                               f"({exc}): its arithmetic leaves its domain (sqrt or pow of a "
+                               "negative number, exp overflow, a division by zero)") from None
     if math.isnan(value):
         raise RequirementError(f"{where}: evaluates to NaN on a constant record")
 

@@ -440,7 +440,7 @@ def load_spec(path, limits: Limits | None = None, *, samples: int | None = None,
     if path.is_dir():
         raise SpecError(f"{path} is a folder, not a campaign spec (.toml)")
     try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+        raw = tomllib.loads(path.read_text(encoding="utf-8-sig"))
     except FileNotFoundError:
         raise SpecError(f"{path} does not exist") from None
     except UnicodeDecodeError as exc:

@@ -135,8 +135,11 @@ def run_task(task: Task, watch: bool = True) -> dict:
             res = co.run(task.stop_time, task.output_interval,
                          stop=StopRequest() if watch else _Never())
             row.update(metrics.figures(res, task.rho_d, task.band))
+            unevaluated: list[str] = []
             row.update(requirements.evaluate(task.requirements, res, task.rho_d, task.band,
-                                             task.output_interval))
+                                             task.output_interval, unevaluated))
+            if unevaluated:  # the run is good; a requirement had no value on it
+                row["error"] = "; ".join(unevaluated)[:_ERROR_CHARS]
         except BaseException:
             _COSIMS.pop(key, None)
             co.close()

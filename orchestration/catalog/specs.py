@@ -89,7 +89,7 @@ def spec_line(raw: dict) -> str:
 
 def spec_lines() -> dict[str, str]:
     """Short name -> :func:`spec_line` of every shipped spec."""
-    return {name: spec_line(tomllib.loads(path.read_text()))
+    return {name: spec_line(tomllib.loads(path.read_text(encoding="utf-8-sig")))
             for name, path in shipped_specs().items()}
 
 

@@ -24,7 +24,7 @@ def _uses_project_fmus(spec: Path) -> bool:
     """True if a system of the spec takes its FMUs from the FMU folder (no fmu_dir of its
     own)."""
     try:
-        systems = tomllib.loads(spec.read_text(encoding="utf-8")).get("system", [])
+        systems = tomllib.loads(spec.read_text(encoding="utf-8-sig")).get("system", [])
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return False  # load_spec reports it
     return isinstance(systems, list) and any(isinstance(s, dict) and not s.get("fmu_dir")

@@ -179,9 +179,9 @@ def check_run(source: str, start: float, stop: float, step: float,
 # -- numbers written as text, and the API's arguments -------------------------------------
 #: A decimal number as a user writes one (in an input file, on the command line): Python's
 #: float() also takes digit separators (``4_9`` is 49) and surrounding whitespace of any kind,
-#: which a CSV cell or an option never means.
+#: which a CSV cell or an option never means; ASCII digits only (float() reads "١٢" too).
 _NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|inf|infinity|nan)",
-                     re.IGNORECASE)
+                     re.IGNORECASE | re.ASCII)
 
 
 def parse_number(text: str) -> float:
