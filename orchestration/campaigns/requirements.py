@@ -248,8 +248,8 @@ def _check_bounds(stl: str, where: str) -> None:
             raise RequirementError(f"{where}: the time bounds {m.group(0)} start before 0 "
                                    "(bounds are seconds from now, 0 <= low <= high)")
         if low > high:
-            raise RequirementError(f"{where}: the time bounds {m.group(0)} are reversed "
-                                   "(0 <= low <= high)")
+            raise RequirementError(f"{where} cannot be evaluated: the time bounds "
+                                   f"{m.group(0)} are reversed (0 <= low <= high)")
 
 
 def parse(entries, recorded: dict[str, list[str]], *, stop_time: float, period: float,
