@@ -35,7 +35,7 @@ from ..contract.variables import (
     check_inputs,
 )
 from ..plant.quadrotor import G
-from .common import NOMINAL_MASS, NOT_FINITE, PSI_REF, RHO_D
+from .common import NOMINAL_MASS, NOT_FINITE, PSI_REF, RHO_D, distance
 
 PARAMETERS = (
     NOMINAL_MASS,
@@ -99,14 +99,14 @@ def apf_potential(rho, a, k, b, c, rho_min, rho_max):
 
 def velocity_field(pr, a, k, b, c, rho_min, rho_max):
     """V_f(P_r) = −J'(ρ)·n (eq. 12), m/s, for the relative position ``pr`` (3, m)."""
-    rho = math.sqrt(pr[0] * pr[0] + pr[1] * pr[1] + pr[2] * pr[2])
+    rho = distance(pr[0], pr[1], pr[2])
     g = apf_gradient(rho, a, k, b, c, rho_min, rho_max) / rho
     return (-g * pr[0], -g * pr[1], -g * pr[2])
 
 
 def field_hessian(pr, a, k, b, c, rho_min, rho_max):
     """H = ∇²J = J''·n·nᵀ + (J'/ρ)(I − n·nᵀ), 1/s; V̇_f = −H·V_r (eq. 12). Rows of a 3x3."""
-    rho = math.sqrt(pr[0] * pr[0] + pr[1] * pr[1] + pr[2] * pr[2])
+    rho = distance(pr[0], pr[1], pr[2])
     n = (pr[0] / rho, pr[1] / rho, pr[2] / rho)
     d1 = apf_gradient(rho, a, k, b, c, rho_min, rho_max)
     d2 = apf_curvature(rho, a, k, b, c, rho_min, rho_max)
@@ -125,7 +125,7 @@ def position_law(u, d_hat, m, a, k, b, c, rho_min, rho_max, alpha, beta):
     x, y, z, vx, vy, vz, tx, ty, tz, tvx, tvy, tvz, tax, tay, taz = u
     px, py, pz = x - tx, y - ty, z - tz
     wx, wy, wz = vx - tvx, vy - tvy, vz - tvz
-    rho = math.sqrt(px * px + py * py + pz * pz)
+    rho = distance(px, py, pz)
     if not rho > 1e-9:
         raise DivergenceError(f"rho={rho!r}: the quadrotor is at the target, n is undefined")
     nx, ny, nz = px / rho, py / rho, pz / rho
@@ -224,7 +224,7 @@ class APFPC:
         except DivergenceError as exc:
             why = str(exc)
         x, y_, z = u[0] - u[6], u[1] - u[7], u[2] - u[8]
-        rho = math.sqrt(x * x + y_ * y_ + z * z)
+        rho = distance(x, y_, z)
         hover = [self._m * self._g, 0.0, 0.0, self._psi,
                  rho if math.isfinite(rho) else sys.float_info.max]
         return hover, why + STARTUP_NOTE

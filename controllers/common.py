@@ -26,6 +26,22 @@ PSI_REF = Parameter("psi_ref", math.pi / 3, "rad", "ψd, yaw reference", min=-ma
 NOT_FINITE = "the law's outputs are not finite"
 
 
+def distance(x: float, y: float, z: float) -> float:
+    """‖(x, y, z)‖ (in the unit of its components, m): √(x² + y² + z²), the same number as
+    before wherever that sum is finite; where it overflows (a component past about 1e154), the
+    components are first divided by the largest one, so that a representable distance is
+    never given as inf. The native twins have the same function, step for step
+    (``qt_distance`` in fmus/native/qt_model.h)."""
+    s = x * x + y * y + z * z
+    if math.isfinite(s):
+        return math.sqrt(s)
+    big = max(abs(x), abs(y), abs(z))
+    if not math.isfinite(big):  # a component that is inf or NaN: so is the distance
+        return math.sqrt(s)
+    a, b, c = x / big, y / big, z / big
+    return big * math.sqrt(a * a + b * b + c * c)
+
+
 def sgn(x: float) -> float:
     """The sign of ``x``: 1, −1, or 0 at 0."""
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)

@@ -29,7 +29,7 @@ import math
 from ..contract.signals import STATE, TARGET, THRUST_TORQUES, take
 from ..contract.variables import Block, DivergenceError, Parameter, check_inputs
 from ..plant.quadrotor import IXX, IYY, IZZ, G
-from .common import NOMINAL_MASS, NOT_FINITE, PSI_REF, RHO_D, sgn
+from .common import NOMINAL_MASS, NOT_FINITE, PSI_REF, RHO_D, distance, sgn
 
 
 def _gain(name, default, unit, text):
@@ -195,7 +195,7 @@ class SMC2:
 def stand_off_direction(u) -> list[float]:
     """n0 = P_r/|P_r| from the 21 inputs ``u``; DivergenceError at ρ = 0."""
     x, y, z, tx, ty, tz = u[0], u[1], u[2], u[12], u[13], u[14]
-    r = math.sqrt((x - tx) ** 2 + (y - ty) ** 2 + (z - tz) ** 2)
+    r = distance(x - tx, y - ty, z - tz)
     if not r > 1e-9:
         raise DivergenceError("rho=0 at the first sample: the stand-off direction is undefined")
     return [(x - tx) / r, (y - ty) / r, (z - tz) / r]

@@ -59,7 +59,7 @@ static int law(QtCtx *c, double *y)
     const double tax = u[12], tay = u[13], taz = u[14];
     double *d_hat = c->x + D_HAT, *ev = c->x + EV;
     /* position_law() */
-    const double rho = sqrt(px * px + py * py + pz * pz);
+    const double rho = qt_distance(px, py, pz);
     if (!(rho > 1e-9)) {
         char v[40];
         qt_repr(rho, v, sizeof v);
@@ -110,7 +110,7 @@ static int startup(QtCtx *c, double *y)
     if (rc == QT_OK) snprintf(c->why, c->nwhy, "%s", QT_C_NOT_FINITE);
     strncat(c->why, QT_C_STARTUP_NOTE, c->nwhy - strlen(c->why) - 1);
     const double x = u[0] - u[6], y_ = u[1] - u[7], z = u[2] - u[8];
-    const double rho = sqrt(x * x + y_ * y_ + z * z);
+    const double rho = qt_distance(x, y_, z);
     y[0] = r[VR_m] * r[VR_g];
     y[1] = 0.0;
     y[2] = 0.0;

@@ -43,6 +43,19 @@ static inline void qt_repr(double v, char *buf, size_t n)
     if (!strpbrk(buf, ".e")) strncat(buf, ".0", n - strlen(buf) - 1);
 }
 
+/* ||(x, y, z)||: controllers/common.py's distance(), step for step (bit for bit): the plain
+ * sqrt(x*x + y*y + z*z) where that sum is finite, else the components scaled by the largest
+ * first, so that a representable distance is never inf. */
+static inline double qt_distance(double x, double y, double z)
+{
+    const double s = x * x + y * y + z * z;
+    if (isfinite(s)) return sqrt(s);
+    const double big = fmax(fabs(x), fmax(fabs(y), fabs(z)));
+    if (!isfinite(big)) return sqrt(s);
+    const double a = x / big, b = y / big, c = z / big;
+    return big * sqrt(a * a + b * b + c * c);
+}
+
 /* The internal state x holds QT_MAXNX doubles, or QT_NX if a model needs more (QT_NX comes
  * from fmus/native/build.py's table TWINS). */
 #define QT_MAXNX 32

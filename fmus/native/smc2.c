@@ -111,7 +111,7 @@ static int stand_off_direction(QtCtx *c, double *n0)
 {
     const double *u = c->r + QT_INPUT_FIRST;
     const double x = u[0], y = u[1], z = u[2], tx = u[12], ty = u[13], tz = u[14];
-    const double rr = sqrt(pow(x - tx, 2.0) + pow(y - ty, 2.0) + pow(z - tz, 2.0));
+    const double rr = qt_distance(x - tx, y - ty, z - tz);
     if (!(rr > 1e-9)) {
         snprintf(c->why, c->nwhy, "rho=0 at the first sample: the stand-off direction is undefined");
         return QT_DIVERGED;

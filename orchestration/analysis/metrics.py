@@ -123,8 +123,19 @@ def wrap_angle(a):
 
 
 def distance(results: Results) -> np.ndarray:
-    """ρ(t) = ‖P − P_d‖ (m), from the columns ``x y z`` and ``target_x target_y target_z``."""
-    return np.sqrt(sum((results[q] - results[f"target_{q}"]) ** 2 for q in "xyz"))
+    """ρ(t) = ‖P − P_d‖ (m), from the columns ``x y z`` and ``target_x target_y target_z``:
+    the controllers' ``distance`` (controllers/common.py), bit for bit, on arrays (where the
+    sum of squares overflows, the components are scaled by the largest first)."""
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        d = [results[q] - results[f"target_{q}"] for q in "xyz"]
+        s = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+        rho = np.sqrt(s)
+        over = ~np.isfinite(s)
+        if over.any():
+            big = np.maximum(np.maximum(np.abs(d[0]), np.abs(d[1])), np.abs(d[2]))
+            a, b, c = (q / big for q in d)
+            rho = np.where(over & np.isfinite(big), big * np.sqrt(a * a + b * b + c * c), rho)
+    return rho
 
 
 def distance_error(results: Results, rho_d: float = RHO_D) -> np.ndarray:
