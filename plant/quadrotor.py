@@ -142,7 +142,9 @@ def solve_inertia(Ixx, j13, j22, j23, j33, r1, r2, r3):
     i22 = Ixx * j33 - j13 * j13
     i23 = -Ixx * j23
     i33 = Ixx * j22
-    inv_det = 1.0 / (Ixx * i11 + j13 * i13)
+    det = Ixx * i11 + j13 * i13
+    # C's 1/0 is ±inf (the twin's): Python's raises, so the sign is given the same way
+    inv_det = 1.0 / det if det != 0.0 else math.copysign(math.inf, det)
     return (
         (i11 * r1 + i12 * r2 + i13 * r3) * inv_det,
         (i12 * r1 + i22 * r2 + i23 * r3) * inv_det,
@@ -158,6 +160,11 @@ def derivatives(s, u, m, g, Ixx, Iyy, Izz, d2_torque=False):
     """
     phi, theta, psi, dp, dt_, dy = s[6], s[7], s[8], s[9], s[10], s[11]
     U1, U2, U3, U4, f1, f2, f3, a1, a2, a3 = u
+    if not math.isfinite(phi + theta + psi):
+        # an angle that overflowed (a huge step): cos/sin of ±inf are NaN in C, where math's
+        # raise; NaN then runs through the step as in the native twin, whose state check
+        # names it (a Discard, not a Python exception)
+        phi, theta, psi = (math.nan if math.isinf(a) else a for a in (phi, theta, psi))
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
