@@ -931,12 +931,20 @@ static int set_time(Instance *c, double time)
     return QS_OK;
 }
 
+/* A Model Exchange array argument of nx states: refused when it is NULL (said so: "NULL",
+ * not "12 states, not 12") or of another length; NULL when it is usable. */
+#define STATES_ARRAY(call, what, arr, nx)                                                   \
+    do {                                                                                   \
+        if (!(arr)) return refuse(c, "%s: the %s array is NULL", (call), (what));          \
+        if ((nx) != QT_NX)                                                                 \
+            return refuse(c, "%s: %zu states, not %d", (call), (size_t)(nx), QT_NX);       \
+    } while (0)
+
 static int set_continuous_states(Instance *c, const double x[], size_t nx)
 {
     size_t k;
     REQUIRE(QT_FMI "SetContinuousStates", ALLOWED(SetContinuousStates));
-    if (nx != QT_NX || !x)
-        return refuse(c, QT_FMI "SetContinuousStates: %zu states, not %d", nx, QT_NX);
+    STATES_ARRAY(QT_FMI "SetContinuousStates", "states", x, nx);
     for (k = 0; k < nx; k++) {
         if (!isfinite(x[k])) {
             char v[40];
@@ -953,7 +961,7 @@ static int get_derivatives(Instance *c, const char *call, double dx[], size_t nx
 {
     QtCtx m;
     REQUIRE(call, ALLOWED(GetContinuousStates));
-    if (nx != QT_NX || !dx) return refuse(c, "%s: %zu states, not %d", call, nx, QT_NX);
+    STATES_ARRAY(call, "derivatives", dx, nx);
     if (!ensure_model(c)) return QS_ERROR;
     if (!inputs_finite(c)) return fail(c, "%s", c->why);
     m = ctx(c, &c->s);
@@ -964,8 +972,7 @@ static int get_derivatives(Instance *c, const char *call, double dx[], size_t nx
 static int get_continuous_states(Instance *c, double x[], size_t nx)
 {
     REQUIRE(QT_FMI "GetContinuousStates", ALLOWED(GetContinuousStates));
-    if (nx != QT_NX || !x)
-        return refuse(c, QT_FMI "GetContinuousStates: %zu states, not %d", nx, QT_NX);
+    STATES_ARRAY(QT_FMI "GetContinuousStates", "states", x, nx);
     if (!ensure_model(c)) return QS_ERROR;
     memcpy(x, c->s.x, nx * sizeof *x);
     return QS_OK;
@@ -974,8 +981,7 @@ static int get_continuous_states(Instance *c, double x[], size_t nx)
 static int get_nominals(Instance *c, double x_nominal[], size_t nx)
 {
     size_t k;
-    if (nx != QT_NX || !x_nominal)
-        return refuse(c, QT_FMI "GetNominalsOfContinuousStates: %zu states, not %d", nx, QT_NX);
+    STATES_ARRAY(QT_FMI "GetNominalsOfContinuousStates", "nominals", x_nominal, nx);
     for (k = 0; k < nx; k++) x_nominal[k] = 1.0;
     return QS_OK;
 }
