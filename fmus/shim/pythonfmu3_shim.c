@@ -150,7 +150,7 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 static void log_direct(fmi3InstanceEnvironment env, fmi3LogMessageCallback logMessage,
                        fmi3String instanceName, const char *problem)
 {
-    char line[600];
+    char line[900];
     if (logMessage == NULL) return;
     snprintf(line, sizeof line, "%s '%s': %s", QT_MODEL_IDENTIFIER, instanceName, problem);
     logMessage(env, fmi3Error, "logStatusError", line);
@@ -164,6 +164,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
     fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate)
 {
     const char *problem;
+    char dir[4096], why[600];
     Front *s;
     (void)requiredIntermediateVariables;
     (void)intermediateUpdate;
@@ -176,6 +177,7 @@ fmi3Instance fmi3InstantiateCoSimulation(
         problem = "intermediate variables are not provided (providesIntermediateUpdate=false)";
     if (problem == NULL && resourcePath == NULL)
         problem = "no resourcePath (the FMU runs the code of its resources folder)";
+    if (problem == NULL) problem = qt_resource_dir(resourcePath, dir, sizeof dir, why, sizeof why);
     if (problem != NULL) {
         log_direct(instanceEnvironment, logMessage, instanceName, problem);
         return NULL;
@@ -198,7 +200,8 @@ fmi3Instance fmi3InstantiateCoSimulation(
     }
     s->logging_on = loggingOn;
     /* pythonfmu3 logs everything but its debug messages anyway; no intermediate updates */
-    s->inner = real_fmi3InstantiateCoSimulation(instanceName, instantiationToken, resourcePath,
+    /* the plain path (pythonfmu3 would misread a URI's other forms) */
+    s->inner = real_fmi3InstantiateCoSimulation(instanceName, instantiationToken, dir,
                                                 visible, fmi3True, fmi3False,
                                                 earlyReturnAllowed, NULL, 0, s, front_logger,
                                                 NULL);

@@ -113,7 +113,7 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 static void log_direct(const fmi2CallbackFunctions *functions, fmi2String instanceName,
                        const char *problem)
 {
-    char line[600];
+    char line[900];
     if (functions->logger == NULL) return;
     snprintf(line, sizeof line, "%s '%s': %s", QT_MODEL_IDENTIFIER, instanceName, problem);
     functions->logger(functions->componentEnvironment, instanceName, fmi2Error,
@@ -126,11 +126,14 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2Boolean loggingOn)
 {
     const char *problem;
+    char dir[4096], why[600], location[4200];
     Front *s;
     if (functions == NULL || instanceName == NULL) return NULL; /* nothing to log to */
     problem = qt_instantiate_problem(fmuType, 0, fmuGUID);
     if (problem == NULL && fmuResourceLocation == NULL)
         problem = "no fmuResourceLocation (the FMU runs the code of its resources folder)";
+    if (problem == NULL)
+        problem = qt_resource_dir(fmuResourceLocation, dir, sizeof dir, why, sizeof why);
     if (problem != NULL) {
         log_direct(functions, instanceName, problem);
         return NULL;
@@ -155,7 +158,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     s->mine.componentEnvironment = s;
     s->logging_on = loggingOn;
     /* pythonfmu logs only with loggingOn: always on, so that the front sees every refusal */
-    s->inner = real_fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation,
+    /* the one form pythonfmu reads right: file:// and the plain path */
+    snprintf(location, sizeof location, "file://%s", dir);
+    s->inner = real_fmi2Instantiate(instanceName, fmuType, fmuGUID, location,
                                     &s->mine, visible, fmi2True);
     if (s->inner == NULL) {
         qt_end_instance(s->handle);

@@ -36,8 +36,158 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
+#include <sys/stat.h>
 
 #include "qt_guard.h"
+
+/* -- the resource location ---------------------------------------------------------------------- */
+
+/* pythonfmu reads its slave from the resource location it is given, stripping "file://" and
+ * nothing else: any other form (file:/p and file://localhost/p, which RFC 8089 allows and
+ * fmpy and other importers write; percent-encoding; a folder that does not exist or is not
+ * this FMU's) made pythonfmu crash (FMI 2.0: SIGSEGV) or hang (FMI 3.0) on its Python
+ * exception. So the front parses the location itself, checks the folder is this FMU's
+ * resources (slavemodule.txt naming this block's slave, and that script), and hands pythonfmu
+ * a form it reads right; anything else is refused with NULL and one log line. */
+static int qt_hex(int ch)
+{
+    if (ch >= '0' && ch <= '9') return ch - '0';
+    if (ch >= 'a' && ch <= 'f') return ch - 'a' + 10;
+    if (ch >= 'A' && ch <= 'F') return ch - 'A' + 10;
+    return -1;
+}
+
+static int qt_alpha(int ch) { return (ch >= 'a' && ch <= 'z') || (ch >= 'A' && ch <= 'Z'); }
+
+static int qt_word(int ch) { return qt_alpha(ch) || (ch >= '0' && ch <= '9') || ch == '_'; }
+
+/* NULL when the slave script `module` is this block's (quadtrack[3]_<block>_<digest>, as
+ * fmus/build.py names it), else why not. */
+static const char *qt_slave_problem(const char *module)
+{
+    const char *p = module, *name = QT_MODEL_IDENTIFIER;
+    size_t n = strlen(name);
+    if (strncmp(p, "quadtrack", 9) != 0) return "it names no quadtrack slave";
+    p += 9;
+#if QT_FMI_VERSION == 3
+    if (*p++ != '3') return "it names the slave of another FMI version";
+#endif
+    if (*p++ != '_' || strncasecmp(p, name, n) != 0 || p[n] != '_')
+        return "it names the slave of another block";
+    for (p += n + 1; *p; p++)
+        if (!qt_word((unsigned char)*p)) return "its slave name is not a module name";
+    return NULL;
+}
+
+/* The FMU's resources folder, as a plain absolute path without a trailing slash, into dir
+ * (n bytes), from the location an importer passed: a file URI (RFC 8089: file:///p, file:/p,
+ * file://localhost/p, percent-encoded: FMI 2.0's fmuResourceLocation) or an absolute path
+ * (FMI 3.0's resourcePath; either version takes both forms, as importers pass both). NULL when
+ * it is usable, else the reason, written into why. */
+static const char *qt_resource_dir(const char *loc, char *dir, size_t n, char *why, size_t nwhy)
+{
+    const char *p = loc, *bad;
+    size_t k = 0;
+    int uri = 0;
+    struct stat st;
+    char file[4400], module[256];
+    FILE *f;
+    if (loc[0] == '\0') {
+        snprintf(why, nwhy, "the resource location is empty (expected this FMU's resources "
+                 "folder, file:///path/resources)");
+        return why;
+    }
+    if (strncasecmp(loc, "file:", 5) == 0) {
+        uri = 1;
+        p = loc + 5;
+        if (p[0] == '/' && p[1] == '/') { /* an authority: empty or localhost only */
+            const char *host = p + 2, *end = strchr(host, '/');
+            size_t len = end != NULL ? (size_t)(end - host) : strlen(host);
+            if (!(len == 0 || (len == 9 && strncasecmp(host, "localhost", 9) == 0))) {
+                snprintf(why, nwhy, "resource location '%.200s' names the host '%.*s': only "
+                         "local files are read (file:///path)", loc, (int)(len > 60 ? 60 : len),
+                         host);
+                return why;
+            }
+            p = end != NULL ? end : host + len;
+        }
+    } else {
+        const char *q = loc; /* another scheme (RFC 3986: ALPHA *(ALPHA / DIGIT / + - .) ":") */
+        if (qt_alpha((unsigned char)*q)) {
+            while (qt_word((unsigned char)*q) || *q == '+' || *q == '-' || *q == '.') q++;
+            if (*q == ':') {
+                snprintf(why, nwhy, "resource location '%.200s' is neither a file: URI nor a "
+                         "path", loc);
+                return why;
+            }
+        }
+    }
+    if (p[0] != '/') {
+        snprintf(why, nwhy, "resource location '%.200s' is not absolute (file:///path or "
+                 "/path)", loc);
+        return why;
+    }
+    for (; *p; p++) {
+        int ch = (unsigned char)*p;
+        if (uri && (ch == '?' || ch == '#')) {
+            snprintf(why, nwhy, "resource location '%.200s' has a query or a fragment (a "
+                     "folder is a path)", loc);
+            return why;
+        }
+        if (uri && ch == '%') {
+            int hi = qt_hex((unsigned char)p[1]), lo = hi < 0 ? -1 : qt_hex((unsigned char)p[2]);
+            if (hi < 0 || lo < 0) {
+                snprintf(why, nwhy, "resource location '%.200s': a '%%' is not followed by two "
+                         "hexadecimal digits", loc);
+                return why;
+            }
+            ch = hi * 16 + lo;
+            p += 2;
+            if (ch == 0) {
+                snprintf(why, nwhy, "resource location '%.200s' encodes a NUL byte", loc);
+                return why;
+            }
+        }
+        if (k + 1 >= n) {
+            snprintf(why, nwhy, "resource location is longer than %zu bytes", n - 1);
+            return why;
+        }
+        dir[k++] = (char)ch;
+    }
+    while (k > 1 && dir[k - 1] == '/') k--;
+    dir[k] = '\0';
+    /* what pythonfmu would read otherwise than written (it replaces %20 and file://) */
+    if (strstr(dir, "%20") != NULL || strstr(dir, "file://") != NULL) {
+        snprintf(why, nwhy, "resource folder %.300s holds '%%20' or 'file://', which "
+                 "pythonfmu misreads", dir);
+        return why;
+    }
+    if (stat(dir, &st) != 0 || !S_ISDIR(st.st_mode)) {
+        snprintf(why, nwhy, "resource location '%.200s': %.200s %s", loc, dir,
+                 stat(dir, &st) != 0 ? "does not exist" : "is not a folder");
+        return why;
+    }
+    snprintf(file, sizeof file, "%s/slavemodule.txt", dir);
+    f = fopen(file, "r");
+    module[0] = '\0';
+    if (f != NULL) {
+        if (fgets(module, sizeof module, f) == NULL) module[0] = '\0';
+        fclose(f);
+        module[strcspn(module, "\r\n")] = '\0';
+    }
+    bad = f == NULL ? "it has no slavemodule.txt" : qt_slave_problem(module);
+    if (bad == NULL) {
+        snprintf(file, sizeof file, "%s/%s.py", dir, module);
+        if (stat(file, &st) != 0 || !S_ISREG(st.st_mode)) bad = "its slave script is missing";
+    }
+    if (bad != NULL) {
+        snprintf(why, nwhy, "resource location '%.200s' is not this FMU's resources folder "
+                 "(%s)", loc, bad);
+        return why;
+    }
+    return NULL;
+}
 
 /* -- the FMI version's types and statuses ----------------------------------------------------- */
 
