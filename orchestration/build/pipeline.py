@@ -56,11 +56,13 @@ def fmus_stale(dest: Path = BUILD_DIR) -> bool:
 
 def kernel_stale(dest: Path = BUILD_DIR) -> bool:
     """True where gcc is found and the master would load the stepping kernel from ``dest``
-    (QUADTRACK_KERNEL neither 0 nor another path) but it is missing or older than kernel.c."""
+    (QUADTRACK_KERNEL neither 0 nor another path) but it is missing, older than kernel.c, or
+    not the library its build recorded (its size and checksum: ``kernel.integrity_problem``)."""
     lib = Path(dest) / kernel.LIBRARY_NAME
     if not shutil.which("gcc") or kernel.requested() != str(lib):
         return False
-    return not lib.exists() or lib.stat().st_mtime < kernel.SOURCE.stat().st_mtime
+    return (not lib.exists() or lib.stat().st_mtime < kernel.SOURCE.stat().st_mtime
+            or kernel.integrity_problem(lib) is not None)  # cut short or changed: rebuilt
 
 
 def build(dest: Path = BUILD_DIR, quiet: bool = False) -> list[Path]:

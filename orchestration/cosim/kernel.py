@@ -11,7 +11,10 @@ taken, an input file drives its inputs, progress is reported) stays in the maste
 The library is ``quadtrack_kernel.so`` in the FMU build folder, built by ``quadtrack build``
 (``python -m quadtrack.orchestration.cosim.kernel -d DIR`` alone) where gcc is found.
 ``QUADTRACK_KERNEL=0`` turns it off; ``QUADTRACK_KERNEL=/path/to/lib.so`` takes another one.
-A library built from another version of kernel.c is not used (its source digest differs).
+A library built from another version of kernel.c is not used (its source digest differs),
+nor one whose size or SHA-256 is not what its build wrote next to it
+(``quadtrack_kernel.so.sha256``: a library cut short would kill the process with SIGBUS once
+mapped).
 
 The GIL: :func:`load` opens the library with ``ctypes.CDLL``, so every kernel call releases
 the GIL, and the tables hold compiled functions only, the FMUs' own C entry points (fmpy's
@@ -91,8 +94,68 @@ def build(out: Path | None = None, cc: str | None = None) -> Path | None:
         part.unlink(missing_ok=True)
         raise KernelError(f"compiling the stepping kernel failed:\n$ {' '.join(cmd)}\n"
                           f"{proc.stdout}{proc.stderr}")
-    part.replace(out)  # atomic: a process loading the old one keeps its mapping
+    record = integrity_path(out)
+    record_part = record.with_name(record.name + ".part")
+    try:
+        # the library's size and checksum, checked before it is ever mapped (load): a
+        # truncated library mapped by dlopen kills the process with SIGBUS on first use
+        record_part.write_text(_integrity_text(part))
+        part.replace(out)  # atomic: a process loading the old one keeps its mapping
+        record_part.replace(record)
+    except BaseException:
+        for f in (part, record_part):
+            f.unlink(missing_ok=True)
+        raise
     return out
+
+
+def integrity_path(lib: Path) -> Path:
+    """Where the size and checksum of the library ``lib`` are written at build time."""
+    lib = Path(lib)
+    return lib.with_name(lib.name + ".sha256")
+
+
+def _digest(path: Path) -> tuple[int, str]:
+    """(size in bytes, SHA-256) of the file at ``path``, read once through one descriptor."""
+    h = hashlib.sha256()
+    size = 0
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 16), b""):
+            size += len(block)
+            h.update(block)
+    return size, h.hexdigest()
+
+
+def _integrity_text(lib: Path) -> str:
+    size, sha = _digest(lib)
+    return f"{sha}  {size}  {LIBRARY_NAME}\n"
+
+
+def integrity_problem(lib: Path) -> str | None:
+    """None if the library at ``lib`` is the one its build recorded (size and SHA-256 in
+    :func:`integrity_path`), else why not, ending with how to rebuild it. Read without mapping
+    it: a file cut short (a full disk, a copy interrupted) is refused here, not met by SIGBUS."""
+    lib = Path(lib)
+    record = integrity_path(lib)
+    rebuild = "rebuild it (quadtrack build)"
+    try:
+        words = record.read_text(encoding="ascii").split()
+    except (OSError, UnicodeDecodeError):
+        return f"{lib}: no record of its size and checksum ({record.name}); {rebuild}"
+    try:
+        sha, size = words[0], int(words[1])
+    except (IndexError, ValueError):
+        return f"{lib}: its record {record.name} is not a size and checksum; {rebuild}"
+    try:
+        got_size, got_sha = _digest(lib)
+    except OSError as exc:
+        return f"{lib}: cannot be read ({exc.strerror or exc}); {rebuild}"
+    if got_size != size:
+        return (f"{lib}: {got_size} bytes, its build wrote {size} (cut short or replaced); "
+                f"{rebuild}")
+    if got_sha != sha:
+        return f"{lib}: its checksum is not the one its build wrote (changed); {rebuild}"
+    return None
 
 
 # -- the structs of kernel.c -----------------------------------------------------------------
@@ -172,8 +235,9 @@ def load() -> Kernel | None:
         if not Path(path).is_file():
             got = f"no kernel library at {path} (quadtrack build makes it where gcc is found)"
         else:
+            got = integrity_problem(Path(path))  # before dlopen maps it
             try:
-                got = Kernel(Path(path))
+                got = got or Kernel(Path(path))
             except KernelError as exc:
                 got = str(exc)
         _LOADED[path] = got
