@@ -19,6 +19,8 @@ from pathlib import Path
 
 from quadtrack.contract.errors import UsageError
 
+from .validate import parse_integer, parse_number
+
 NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -125,7 +127,9 @@ def _values(node: ET.Element, where: str) -> dict[str, float]:
             raise SystemFileError(f"{where}: parameter {name} needs one Real or Integer value")
         text = typed[0].get("value")
         try:
-            out[name] = int(text) if typed[0].tag == _q("ssv", "Integer") else float(text)
+            # the validation layer's readers: int() and float() also take 4_9 (49)
+            out[name] = (parse_integer(text) if typed[0].tag == _q("ssv", "Integer")
+                         else parse_number(text))
         except ValueError:
             raise SystemFileError(f"{where}: parameter {name} has a non-numeric value {text!r}") \
                 from None

@@ -193,6 +193,18 @@ def parse_number(text: str) -> float:
     return float(t)
 
 
+_INTEGER = re.compile(r"[+-]?\d+", re.ASCII)
+
+
+def parse_integer(text: str) -> int:
+    """The int written in ``text`` (blanks around it allowed), as :func:`parse_number` reads
+    floats: int() also takes ``4_9`` (49) and other digits than ASCII's."""
+    t = str(text).strip(" \t")
+    if not _INTEGER.fullmatch(t):
+        raise ValueError(f"{text!r} is not a whole number")
+    return int(t)
+
+
 def _real(value, where: str) -> float:
     """``value`` (a Python or numpy number, not a bool and not text) as a float."""
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
@@ -376,4 +388,5 @@ def check_table(names, data: np.ndarray, where: str, error=UsageError) -> None:
 
 __all__ = ["DEFAULT_LIMITS", "LIMITS", "Limit", "LimitError", "Limits", "block_of",
            "check_run", "check_table", "check_value", "check_values", "choice", "finite",
-           "mapping", "names", "number", "parse_number", "positive", "whole"]
+           "mapping", "names", "number", "parse_integer", "parse_number", "positive",
+           "whole"]

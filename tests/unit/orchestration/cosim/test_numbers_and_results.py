@@ -98,3 +98,25 @@ def test_read_csv_refuses_a_file_that_is_not_a_results_file(tmp_path, text, word
     with pytest.raises(UsageError, match=rf"^{tmp_path}/x\.csv is not a results file: .*"
                                          rf"({words})"):
         Results.read_csv(path)
+
+
+@pytest.mark.parametrize(("value", "kind"), [("4_9", "Real"), ("1_0", "Integer"),
+                                             ("١", "Integer"), ("0x1", "Real")])
+def test_a_parameter_set_with_a_digit_separator_is_refused(tmp_path, value, kind):
+    from quadtrack.orchestration.cosim.ssp import SystemFileError, read_ssv, ssv_text
+
+    path = tmp_path / "p.ssv"
+    text = ssv_text("p", {"QuadrotorPlant.m": 0.65, "QuadrotorPlant.d2_mode": 1})
+    assert read_ssv_values(path, text) == {"QuadrotorPlant.m": 0.65,
+                                           "QuadrotorPlant.d2_mode": 1}
+    shown = "0.65" if kind == "Real" else '"1"'
+    path.write_text(text.replace(shown, value if kind == "Real" else f'"{value}"', 1))
+    with pytest.raises(SystemFileError, match=rf"has a non-numeric value '{value}'"):
+        read_ssv(path)
+
+
+def read_ssv_values(path, text):
+    from quadtrack.orchestration.cosim.ssp import read_ssv
+
+    path.write_text(text)
+    return read_ssv(path)
