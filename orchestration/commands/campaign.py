@@ -17,13 +17,14 @@ from ..campaigns.report import write_campaign_report
 from ..campaigns.spec import load_spec
 from ..catalog import default_out, spec_path
 from ..cosim import Interrupted, Limits, folder_problem
+from ..cosim.validate import whole
 
 
 def _uses_project_fmus(spec: Path) -> bool:
     """True if a system of the spec takes its FMUs from the FMU folder (no fmu_dir of its
     own)."""
     try:
-        systems = tomllib.loads(spec.read_text(encoding="utf-8")).get("system", [])
+        systems = tomllib.loads(spec.read_text(encoding="utf-8-sig")).get("system", [])
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return False  # load_spec reports it
     return isinstance(systems, list) and any(isinstance(s, dict) and not s.get("fmu_dir")
@@ -148,10 +149,12 @@ def cmd_falsify(args) -> int:
     from ..campaigns.falsify import EVALUATIONS, WORST, falsify
     from ..campaigns.falsify_report import write_report
 
-    if args.workers is not None and args.workers < 0:
-        raise UsageError(f"--workers {args.workers}: expected 0 (serial) or more")
-    if args.budget < 1:
-        raise UsageError(f"--budget {args.budget}: expected at least 1 evaluation")
+    limits = Limits.parse(args.limit)
+    workers = limits.workers(args.workers, "--workers", _warn)
+    whole(args.budget, "--budget", 1)
+    if args.seed is not None:
+        whole(args.seed, "--seed", 0)
+    limits.check("samples", args.budget, "--budget")
     problem = folder_problem(args.out, "--out")  # unwritable: exit 2 before anything loads
     if problem:
         raise UsageError(problem)
@@ -167,8 +170,8 @@ def cmd_falsify(args) -> int:
 
     try:
         out = falsify(spec, args.requirement, args.out, budget=args.budget,
-                      system=args.system, seed=args.seed, workers=args.workers,
-                      scheduler=args.scheduler, progress=progress)
+                      system=args.system, seed=args.seed, workers=workers,
+                      scheduler=args.scheduler, progress=progress, limits=limits)
     except BaseException as exc:
         if not process.interruption(exc):
             raise
