@@ -217,7 +217,9 @@ def _campaign_parsers(sub) -> None:
                         "(running again on it resumes; default: out/campaigns/NAME, NAME the "
                         "spec's name with the overrides)")
     p.add_argument("--samples", type=_whole, default=None, metavar="N",
-                   help="run N samples, fewer for a quick try (default: the spec's count)")
+                   help="N parameter sets, fewer for a quick try; for a saltelli spec N base "
+                        "points, which make N·(D + 2) parameter sets, D the varied factors "
+                        "(--dry-run prints the runs; default: the spec's count)")
     p.add_argument("--stop-time", type=_positive, default=None, metavar="T",
                    help="stop every run at T s, sooner for a quick try (default: the spec's "
                         "stop time)")
@@ -243,7 +245,9 @@ def _campaign_parsers(sub) -> None:
     p.set_defaults(func="campaign:cmd_campaign_report")
 
     p = sub.add_parser("falsify", help="search a spec's box for the worst case of a requirement")
-    p.add_argument("spec", type=Path, help="campaign spec (.toml) with [[requirement]] tables")
+    p.add_argument("spec",
+                   help="a shipped spec's short name (claim, robustness, ...; quadtrack systems "
+                        "lists them) or a spec file (.toml) with [[requirement]] tables")
     p.add_argument("--requirement", required=True, metavar="NAME",
                    help="the requirement (its name in the spec) whose robustness is minimized")
     p.add_argument("--budget", type=int, required=True, metavar="N",

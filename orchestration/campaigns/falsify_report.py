@@ -103,7 +103,7 @@ def _plot_worst(trace: dict[str, np.ndarray], meta: dict, path: Path) -> bool:
             row[1].set_ylim(lo - pad, hi + pad)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
-    axes[0, 0].set_title(f"worst sample: {meta['stl']}", fontsize=9)
+    axes[0, 0].set_title(f"worst parameter set: {meta['stl']}", fontsize=9)
     axes[0, 1].set_title("from 1 s on, around the thresholds", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -138,7 +138,8 @@ def write_report(directory) -> Path:
                f"robustness {_fmt(de[best])}, at evaluation {best + 1}."
                if first is not None else
                f"**Not found** within {de.size} of {budget} evaluations: the lowest "
-               f"robustness is {_fmt(de[best])} (positive: every sample tried satisfies it).")
+               f"robustness is {_fmt(de[best])} (positive: every parameter set tried "
+               "satisfies it).")
     rows = [["differential evolution", str(de.size), _fmt(float(de.min())),
              str(first + 1) if first is not None else "–", str(int((de < 0).sum()))]]
     if rnd is not None:
@@ -151,14 +152,14 @@ def write_report(directory) -> Path:
              f"{meta['seed']}; the box: {', '.join(meta['factors'])}.",
              verdict,
              _table(["search", "evaluations", "lowest robustness", "first violation at",
-                     "violating samples"], rows)]
+                     "violating parameter sets"], rows)]
     _plot_progress(de, rnd, figs / "robustness_vs_evaluations.png")
     parts += ["## Robustness against evaluations",
               "Dots: each evaluation (failed runs, −inf, not drawn); lines: the lowest so far.",
               "![robustness against evaluations](figures/robustness_vs_evaluations.png)"]
     status = cols["status"][best]
     params = [[p, f"{cols[p][best]!r}"] for p in meta["parameters"]]
-    parts += ["## The worst sample",
+    parts += ["## The worst parameter set",
               f"Evaluation {best + 1}, status {status}, robustness {_fmt(de[best])}."
               + (f" Error: {cols['error'][best]}" if status != "ok" else ""),
               _table(["parameter", "value"], params)]

@@ -4,12 +4,13 @@ traces for the ρ(t) envelopes, and DIR/campaign.json for labels, when they are 
 Sections: success and settling per system, each requirement's satisfaction rate and
 robustness distribution, the Sobol' indices (a ``saltelli`` design; also written to
 DIR/sensitivity.parquet), settle-time histogram and CDF, settle time against each varied
-parameter, percentile envelopes of ρ(t), the worst samples with their parameters, and the
-paired comparison of two systems on identical samples.
+parameter, percentile envelopes of ρ(t), the worst parameter sets with their values, and the
+paired comparison of two systems on identical parameter sets.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from pathlib import Path
 
@@ -208,7 +209,7 @@ def worst_section(c, systems, labels, params, n: int = 5) -> str:
                 what = f"{c['settle_time_s'][i]:.3f} s"
             rows.append([str(int(c["sample"][i])), what, _fmt(c["overshoot_m"][i], " m")]
                         + [f"{c[p][i]:.4g}" for p in params])
-        out.append(f"**{labels.get(s, s)}**\n\n" + _table(["sample", "settle", "overshoot",
+        out.append(f"**{labels.get(s, s)}**\n\n" + _table(["set", "settle", "overshoot",
                                                           *params], rows))
     return "\n\n".join(out)
 
@@ -220,7 +221,7 @@ def paired_section(c, pair, labels, goal) -> str:
         by.setdefault(int(s), {})[sy] = i
     common = sorted(s for s, d in by.items() if a in d and b in d)
     if not common:
-        return "No sample ran on both systems."
+        return "No parameter set ran on both systems."
     ia = np.array([by[s][a] for s in common])
     ib = np.array([by[s][b] for s in common])
 
@@ -233,7 +234,7 @@ def paired_section(c, pair, labels, goal) -> str:
     d = ta[both] - tb[both]
     la, lb = labels.get(a, a), labels.get(b, b)
     rows = [
-        ["samples on both", str(len(common))],
+        ["parameter sets run on both", str(len(common))],
         [f"both settle / only {la} / only {lb} / neither",
          f"{int(both.sum())} / {int((sa & ~sb).sum())} / {int((~sa & sb).sum())} / "
          f"{int((~sa & ~sb).sum())}"],
@@ -252,7 +253,7 @@ def paired_section(c, pair, labels, goal) -> str:
          f" vs {_fmt(float(np.nanmedian(c['rms_error_m'][ib[both]])) if both.any() else math.nan)}"
          " m"],
     ]
-    return _table(["paired on identical samples", "value"], rows)
+    return _table(["paired on identical parameter sets", "value"], rows)
 
 
 def requirements_section(c, systems, labels, reqs) -> str:
@@ -272,7 +273,7 @@ def requirements_section(c, systems, labels, reqs) -> str:
             lo, hi = wilson(k, n) if n else (math.nan, math.nan)
             if ok.any():
                 low = int(np.argmin(rob[ok]))
-                worst = f"{rob[ok][low]:.4g} (sample {int(c['sample'][sel][ok][low])})"
+                worst = f"{rob[ok][low]:.4g} (set {int(c['sample'][sel][ok][low])})"
             else:
                 worst = "–"
             rows.append([f"`{r['name']}`", labels.get(s, s), str(n),
@@ -316,31 +317,48 @@ def _plot_robustness(c, systems, labels, reqs, path: Path) -> bool:
 
 def sensitivity_section(directory: Path, c, meta, systems, labels, figs: Path) -> list[str]:
     """The Sobol' indices of every output (requirements first, then the metrics) per system:
-    DIR/sensitivity.parquet, a bar chart, and the two largest total indices of each."""
+    DIR/sensitivity.parquet, a bar chart, and the two largest total indices of each; a row
+    whose intervals cannot rank the factors is withheld with the reason
+    (:func:`sensitivity.withheld`). SALib's warnings become one line of the report and one
+    logged warning."""
     factors = meta["factors"]
+    base = int(meta["samples"])
     outputs = [f"req.{r['name']}" for r in meta.get("requirements", [])] + list(METRICS)
     outputs = [o for o in outputs if o in c]
     got, skipped = sensitivity.campaign_outputs(c, systems, outputs, int(meta["points"]))
-    rows, why = sensitivity.table(got, factors, int(meta.get("seed", 0)))
+    notes: dict[str, int] = {}
+    rows, why = sensitivity.table(got, factors, int(meta.get("seed", 0)), notes)
     skipped.update(why)
     sensitivity.write(directory, rows)
-    parts = [f"Saltelli's design: {meta['samples']} base points × ({len(factors)} + 2) = "
-             f"{meta['points']} samples per system. S1: first-order index (the factor alone), "
-             "ST: total index (with its interactions), ± the half-width of a 95 % bootstrap "
-             "interval (SALib). All of them: `sensitivity.parquet`. An interval as wide as "
-             "the index itself (or an index far outside [0, 1]) says the design is too small "
-             "for that output: a nearly constant or heavy-tailed one needs more base points."]
-    table = []
+    parts = [f"Saltelli's design: {base} base points × ({len(factors)} + 2) = "
+             f"{meta['points']} parameter sets, one run of each per system. S1: first-order "
+             "index (the factor alone), ST: total index (with its interactions), ± the "
+             "half-width of a 95 % bootstrap interval (SALib). All of them: "
+             "`sensitivity.parquet`. A row is shown only where its intervals can rank the "
+             f"factors: at least {sensitivity.MIN_BASE_POINTS} base points and every "
+             f"half-width at most ± {sensitivity.MAX_HALF_WIDTH:g} (the indices lie in "
+             "[0, 1]); otherwise it says how many base points would do (the half-width "
+             "shrinks as 1/√N)."]
+    table, shown = [], set()
     for o in outputs:
         for s in systems:
             top = sensitivity.largest_total(rows, s, o)
-            if top:
+            reason = sensitivity.withheld(top, base) if top else None
+            if top and reason is None:
                 cells = [f"{f} ({st:.2f} ± {conf:.2f})" for f, st, conf in top]
+                shown.add((s, o))
             else:
-                cells = [f"– ({skipped.get((s, o), 'no indices')})", ""]
+                cells = [f"– ({reason or skipped.get((s, o), 'no indices')})", ""]
             table.append([f"`{o}`", labels.get(s, s), *cells, *([""] * (2 - len(cells)))])
     parts.append(_table(["output", "system", "largest ST", "second ST"], table))
-    if _plot_indices(rows, outputs, systems, labels, factors, figs / "sensitivity.png"):
+    if notes:
+        line = "; ".join(f"{n} {what}" for what, n in notes.items())
+        parts.append(f"Note from SALib's estimators: {line} (an index from such resamples "
+                     "is less certain than its interval says).")
+        logging.getLogger("quadtrack.campaigns").warning(
+            "Sobol' indices: SALib reported %s (see the report's Sensitivity section)", line)
+    plotted = [r for r in rows if (r["system"], r["output"]) in shown]
+    if _plot_indices(plotted, outputs, systems, labels, factors, figs / "sensitivity.png"):
         parts.append("![Sobol' indices](figures/sensitivity.png)")
     return parts
 
@@ -397,7 +415,7 @@ def write_campaign_report(directory) -> Path:
     figs = directory / "figures"
     figs.mkdir(exist_ok=True)
     parts = [f"# Campaign {meta.get('name', directory.name)}",
-             f"{len(set(c['sample'].astype(int)))} samples × {len(systems)} system(s), "
+             f"{len(set(c['sample'].astype(int)))} parameter sets × {len(systems)} system(s), "
              f"{table.num_rows} runs stored; stop time {meta.get('stop_time_s', '?')} s; "
              f"settling: |ρ − {rho_d:g} m| ≤ {meta.get('band_m', 0.02):g} m held to the end "
              "(and for at least 1 s).",
@@ -432,7 +450,8 @@ def write_campaign_report(directory) -> Path:
                      "![rho envelopes](figures/rho_envelopes.png)")
     else:
         parts.append("No ρ(t) stored (no rho.parquet and no traces).")
-    parts += ["## Worst samples", worst_section(c, systems, labels, params)]
+    parts += ["## Worst parameter sets", "set: the parameter set's number (the `sample` "
+              "column of runs.parquet).", worst_section(c, systems, labels, params)]
     pair = meta.get("paired") or (systems if len(systems) == 2 else [])
     if len(pair) == 2:
         parts += [f"## Paired comparison: {labels.get(pair[0], pair[0])} vs "

@@ -2,7 +2,7 @@
 
 ``method = "saltelli"`` in ``[sampling]`` draws Saltelli's design: N base points of a scrambled
 Sobol' sequence in 2D dimensions give, for each base point i, the D + 2 rows A_i, AB_i^(1) …
-AB_i^(D), B_i (AB^(j) is A with its column j taken from B), N·(D + 2) samples in all. The
+AB_i^(D), B_i (AB^(j) is A with its column j taken from B), N·(D + 2) parameter sets in all. The
 rows are points of the unit cube, mapped through each factor's law like any other design, so
 the indices are those of the factors' distributions (uniform, truncated normal, scale).
 
@@ -11,6 +11,11 @@ first-order index S1 (the share of the output's variance due to the factor alone
 index ST (its share with all its interactions), each with the half-width of a 95 % bootstrap
 confidence interval. An output that is missing in some run (a metric that does not exist, a
 failed run) or constant has no indices (NaN, with the reason).
+
+The report shows an output's indices only where they can rank the factors (:func:`withheld`):
+at least :data:`MIN_BASE_POINTS` base points, and every shown interval's half-width at most
+:data:`MAX_HALF_WIDTH`. Otherwise it says why and how many base points would do, from the
+bootstrap's 1/sqrt(N) shrinking of the half-width.
 """
 
 from __future__ import annotations
@@ -25,10 +30,17 @@ import numpy as np
 RESAMPLES = 200
 CONF_LEVEL = 0.95
 COLUMNS = ("system", "output", "factor", "S1", "S1_conf", "ST", "ST_conf")
+#: Fewer base points than this: a bootstrap of so few blocks says nothing about the spread.
+MIN_BASE_POINTS = 8
+#: A wider 95 % half-width cannot tell factors apart: the indices live in [0, 1].
+MAX_HALF_WIDTH = 0.2
+#: Past this many base points the 1/sqrt(N) estimate says only "far more" (an interval far
+#: outside [0, 1] comes from a heavy-tailed or nearly constant output, not from N alone).
+MAX_SUGGESTED = 4096
 
 
 def rows_per_base(dims: int) -> int:
-    """Samples of Saltelli's design per base point (first and total indices only)."""
+    """Parameter sets of Saltelli's design per base point (first and total indices only)."""
     return dims + 2
 
 
@@ -46,9 +58,46 @@ def saltelli_design(dims: int, n: int, seed: int) -> np.ndarray:
                                        seed=seed))
 
 
-def indices(y, names, seed: int) -> dict[str, np.ndarray] | str:
+def base_points_needed(base_points: int, half_width: float) -> int:
+    """The power of 2 of base points that would bring a 95 % half-width of ``half_width``
+    (found with ``base_points``) down to :data:`MAX_HALF_WIDTH`, at least
+    :data:`MIN_BASE_POINTS`: the half-width shrinks as 1/sqrt(N)."""
+    need = float(MIN_BASE_POINTS)
+    if math.isfinite(half_width) and half_width > MAX_HALF_WIDTH:
+        need = max(need, base_points * (half_width / MAX_HALF_WIDTH) ** 2)
+    elif not math.isfinite(half_width):
+        need = max(need, 4.0 * base_points)
+    return 1 << max(0, math.ceil(math.log2(need) - 1e-9))
+
+
+def _needed(base_points: int, half_width: float) -> str:
+    n = base_points_needed(base_points, half_width)
+    return f"about {n}" if n <= MAX_SUGGESTED else f"more than {MAX_SUGGESTED}"
+
+
+def withheld(cells: list[tuple[str, float, float]], base_points: int) -> str | None:
+    """Why the indices ``cells`` ((factor, index, half-width), from :func:`largest_total`) of
+    a design of ``base_points`` mean nothing, or None when they can be shown."""
+    widest = max((conf for _, _, conf in cells), default=0.0)
+    widest = widest if math.isfinite(widest) else math.inf
+    if base_points < MIN_BASE_POINTS:
+        return (f"withheld: {base_points} base points are too few for a bootstrap interval, "
+                f"{_needed(base_points, widest)} needed")
+    if widest > MAX_HALF_WIDTH:
+        return (f"withheld: interval ± {widest:.2g}, wider than ± {MAX_HALF_WIDTH:g}; "
+                f"{_needed(base_points, widest)} base points needed")
+    return None
+
+
+#: SALib's own warnings, turned into our words (the count goes into one line of the report)
+_SALIB_NOTES = {"Constant values encountered": "bootstrap resamples with constant values"}
+
+
+def indices(y, names, seed: int, notes: dict[str, int] | None = None
+            ) -> dict[str, np.ndarray] | str:
     """S1, S1_conf, ST, ST_conf (arrays over ``names``) of the outputs ``y`` of a whole
-    Saltelli design in its row order; or the reason why there are none."""
+    Saltelli design in its row order; or the reason why there are none. SALib's warnings
+    are counted into ``notes`` (our words -> times), never shown as they come."""
     from SALib.analyze import sobol
 
     y = np.asarray(y, dtype=float)
@@ -62,17 +111,27 @@ def indices(y, names, seed: int) -> dict[str, np.ndarray] | str:
         return "constant: no variance to share"
     problem = {"num_vars": d, "names": list(names), "bounds": [[0.0, 1.0]] * d}
     # SALib draws its bootstrap from an unseeded generator when seed is 0
-    s = sobol.analyze(problem, y, calc_second_order=False, num_resamples=RESAMPLES,
-                      conf_level=CONF_LEVEL, seed=seed + 1)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        s = sobol.analyze(problem, y, calc_second_order=False, num_resamples=RESAMPLES,
+                          conf_level=CONF_LEVEL, seed=seed + 1)
+    if notes is not None:
+        for w in caught:
+            text = str(w.message)
+            key = next((ours for theirs, ours in _SALIB_NOTES.items() if theirs in text),
+                       text.splitlines()[0] if text else type(w.message).__name__)
+            notes[key] = notes.get(key, 0) + 1
     return {k: np.asarray(s[k], dtype=float) for k in ("S1", "S1_conf", "ST", "ST_conf")}
 
 
-def table(outputs: dict[tuple[str, str], np.ndarray], names, seed: int):
+def table(outputs: dict[tuple[str, str], np.ndarray], names, seed: int,
+          notes: dict[str, int] | None = None):
     """Rows of sensitivity.parquet (dicts with :data:`COLUMNS`) for ``{(system, output): y}``,
-    and ``{(system, output): reason}`` for the outputs without indices."""
+    and ``{(system, output): reason}`` for the outputs without indices; SALib's warnings
+    counted into ``notes`` (:func:`indices`)."""
     rows, skipped = [], {}
     for (system, output), y in outputs.items():
-        s = indices(y, names, seed)
+        s = indices(y, names, seed, notes)
         if isinstance(s, str):
             skipped[(system, output)] = s
             continue

@@ -1,6 +1,7 @@
 """The shipped campaign specs (orchestration/campaigns/*.toml) by short name, and one line on
-each, read from the spec itself (its systems, what it varies, how many samples of how long), so
-that the lists in README.md and ``quadtrack systems`` cannot drift from the files."""
+each, read from the spec itself (its systems, what it varies, how many parameter sets and runs
+of how long), so that the lists in README.md and ``quadtrack systems`` cannot drift from the
+files."""
 
 from __future__ import annotations
 
@@ -76,15 +77,25 @@ def _system(entry: dict) -> str:
 
 
 def spec_line(raw: dict) -> str:
-    """One line on a parsed spec: its systems, every varied parameter with its law, and the
-    number and length of the runs."""
+    """One line on a parsed spec: its systems, every varied parameter with its law, the
+    parameter sets (Saltelli's design: base points × (D + 2), D the factors) and the number
+    and length of the runs (parameter sets × systems)."""
     systems = ", ".join(_system(e) for e in raw.get("system", []))
     varied = [f"{name} {_law(e)}" for name, e in (raw.get("parameters") or {}).items()]
     varied += [f"{', '.join(e.get('parameters', []))} together {_law(e)}"
                for e in (raw.get("tied") or {}).values()]
     s = raw.get("sampling") or {}
-    return (f"{systems}; varies {'; '.join(varied)}; {s.get('samples', '?')} "
-            f"{s.get('method', 'sobol')} samples of {_number(raw.get('stop_time', '?'))} s")
+    n, method = s.get("samples", "?"), s.get("method", "sobol")
+    count = len(raw.get("system", []))
+    dims = len(raw.get("parameters") or {}) + len(raw.get("tied") or {})
+    if method == "saltelli" and isinstance(n, int):  # Saltelli's design: N·(D + 2) sets
+        sets = f"{n} base points × ({dims} + 2) = {n * (dims + 2)} Saltelli parameter sets"
+        runs = n * (dims + 2) * count
+    else:
+        sets = f"{n} {method} parameter sets"
+        runs = n * count if isinstance(n, int) else "?"
+    return (f"{systems}; varies {'; '.join(varied)}; {sets}, {runs} runs of "
+            f"{_number(raw.get('stop_time', '?'))} s")
 
 
 def spec_lines() -> dict[str, str]:

@@ -36,8 +36,13 @@ def _warn(text: str) -> None:
 
 def dry_run_lines(spec, out: Path) -> list[str]:
     """What ``quadtrack campaign`` would run: systems, factors, runs, and where."""
+    if spec.method == "saltelli":  # Saltelli's design: N base points, N·(D + 2) sets
+        design = (f"Saltelli's design: {spec.samples} base points × ({len(spec.factors)} + 2), "
+                  f"seed {spec.seed}")
+    else:
+        design = f"{spec.method} design, seed {spec.seed}"
     lines = [f"{spec.name}: {len(spec.systems)} system(s) × {spec.points} parameter sets "
-             f"({spec.samples} {spec.method} samples, seed {spec.seed}) = "
+             f"({design}) = "
              f"{spec.points * len(spec.systems)} runs of {spec.stop_time:g} s at "
              f"{spec.step:g} s steps ({spec.mode})"]
     lines += [f"  system {s.name} ({s.label}): {s.ssd}"
@@ -152,9 +157,10 @@ def cmd_falsify(args) -> int:
         raise UsageError(f"--workers {args.workers}: expected 0 (serial) or more")
     if args.budget < 1:
         raise UsageError(f"--budget {args.budget}: expected at least 1 evaluation")
-    if _uses_project_fmus(args.spec):
+    path = spec_path(args.spec)
+    if _uses_project_fmus(path):
         ensure_fmus()
-    spec = load_spec(args.spec)
+    spec = load_spec(path)
     shown = [0]
 
     def progress(done, total):

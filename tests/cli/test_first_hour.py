@@ -98,7 +98,8 @@ def test_catalog_lists_are_complete():
                                                          "sensed"}
     line = spec_lines()["robustness"]
     for part in ("PC&STSM (ground)", "2-SMC (ground)", "PaperDisturbance.scale uniform 0 … 2",
-                 "QuadrotorPlant.Izz together ×(1 ± 0.3)", "128 saltelli samples of 8 s"):
+                 "QuadrotorPlant.Izz together ×(1 ± 0.3)",
+                 "128 base points × (5 + 2) = 896 Saltelli parameter sets, 1792 runs of 8 s"):
         assert part in line, part
     assert "×1.3" in parameter_set_lines()["heavy"]
     assert "10 Hz, σ 10 cm, latency 100 ms, 10% dropout" in parameter_set_lines()["sensor-poor"]
@@ -118,9 +119,9 @@ def test_campaign_overrides_and_dry_run(fmu_dir, capsys, monkeypatch, tmp_path):
     assert cli.main(["campaign", "robustness", "--samples", "4", "--stop-time", "1.5",
                      "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith(f"{spec.name}: 2 system(s) × 28 parameter sets (4 saltelli samples, "
-                          f"seed {spec.seed}) = 56 runs of 1.5 s at 0.001 s steps "
-                          "(gauss-seidel)"), out
+    assert out.startswith(f"{spec.name}: 2 system(s) × 28 parameter sets (Saltelli's "
+                          f"design: 4 base points × (5 + 2), seed {spec.seed}) = 56 runs of "
+                          "1.5 s at 0.001 s steps (gauss-seidel)"), out
     assert "varies QuadrotorPlant.m, QuadrotorPlant.Ixx, QuadrotorPlant.Iyy, " \
            "QuadrotorPlant.Izz: ×0.7 … ×1.3 of 0.5, 0.004, 0.004, 0.008" in out
     assert out.rstrip().endswith(f"campaigns/{spec.name}-n4-t1.5 (dry run: nothing ran)")

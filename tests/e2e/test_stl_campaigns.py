@@ -79,7 +79,9 @@ def test_campaign_robustness_agrees_with_the_settle_metric_and_gives_indices(sys
     # 2-SMC never settles within these 3 s: no settle-time indices, with the reason said
     assert not any(s == "smc2" and o == "settle_time_s" for s, o, _ in got)
     assert "no value in 16 of 16 runs" in text
-    assert (tmp_path / "out" / "figures" / "sensitivity.png").stat().st_size > 5000
+    # 4 base points: every row withheld with the rule's reason, so no bar chart (issue 33)
+    assert "withheld: 4 base points are too few for a bootstrap interval" in text
+    assert not (tmp_path / "out" / "figures" / "sensitivity.png").exists()
 
 
 def test_saltelli_needs_a_power_of_two(systems, tmp_path):
