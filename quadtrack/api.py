@@ -93,21 +93,66 @@ def simulate(system, stop_time: float = 20.0, step: float = 1e-3,
     warning = request.unbound_warning()
     if warning:
         _log.warning("%s", warning)
-    return request.named(request.run())
+    res = request.named(request.run())
+    res.meta.update(_provenance(system, sys_, parameters, start_values, start_time=start_time,
+                                stop_time=stop_time, step=step,
+                                output_interval=output_interval, mode=mode))
+    return res
 
 
-def plot(results: Results, file=None, *, title: str = ""):
+def _provenance(system, loaded: System, parameters, start_values, **grid) -> dict:
+    """What made a run, for ``Results.meta``: the system as asked for and as loaded, the
+    parameter sets in order, the start values, the grid (s), and the versions that ran it."""
+    import platform
+    from importlib.metadata import PackageNotFoundError, version
+
+    def installed(name: str) -> str:
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return "not installed"
+
+    import quadtrack
+
+    source = system.name if isinstance(system, System) else str(system)
+    return {"source": source,
+            "parameters": [str(p) for p in ([parameters] if isinstance(parameters, str | Path)
+                                            else parameters or ())],
+            "start_values": {str(k): v for k, v in (start_values or {}).items()},
+            **grid,
+            "versions": {"quadtrack": quadtrack.__version__, "python": platform.python_version(),
+                         "fmpy": installed("fmpy"), "numpy": np.__version__}}
+
+
+def _as_results(results) -> Results:
+    """``results`` as :class:`Results`: itself, or a DataFrame with a ``time`` column (one of
+    ``Results.to_pandas`` or ``pandas.read_csv`` of a result file)."""
+    if isinstance(results, Results):
+        return results
+    if hasattr(results, "columns") and hasattr(results, "to_numpy"):
+        return Results.from_pandas(results)
+    raise UsageError("plot takes Results (quadtrack.simulate's) or a pandas DataFrame with a "
+                     f"'time' column, not {type(results).__name__}")
+
+
+def plot(results, file=None, *, title: str = "", signals=None):
     """Plot every recorded signal of ``results`` over time, at most six panels per figure
     (position, attitude, distance, thrust and torques first), each axis with its unit.
 
-    Without ``file``: the matplotlib Figures (a notebook shows them). With ``file`` (``.png``,
-    ``.svg`` or ``.pdf``): write them there (more than one figure: ``<stem>-2.png``, ..., or
-    the pages of one PDF) and return the paths written."""
+    ``results``: :class:`Results` or a pandas DataFrame with a ``time`` column (s), as
+    ``res.to_pandas()`` or ``pandas.read_csv("result.csv")`` give; ``signals``: only these
+    columns (an unknown name: a KeyError naming the nearest). Without ``file``: the
+    matplotlib Figures (a notebook shows them). With ``file`` (``.png``, ``.svg`` or
+    ``.pdf``): write them there (more than one figure: ``<stem>-2.png``, ..., or the pages of
+    one PDF) and return the paths written."""
     from quadtrack.orchestration.analysis.plots import signal_figures, write_signal_plots
 
+    res = _as_results(results)
+    if signals is not None:
+        res = res.select([signals] if isinstance(signals, str) else signals)
     if file is None:
-        return signal_figures(results, title)
-    return write_signal_plots(results, file, title)
+        return signal_figures(res, title)
+    return write_signal_plots(res, file, title)
 
 
 def campaign_specs() -> list[str]:

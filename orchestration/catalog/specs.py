@@ -11,6 +11,8 @@ from pathlib import Path
 from quadtrack.contract.errors import UsageError
 from quadtrack.paths import SPECS_DIR
 
+from ..cosim.results import did_you_mean
+
 
 def shipped_specs() -> dict[str, Path]:
     """Short name (the file name without ``.toml``) -> path of every shipped spec, sorted."""
@@ -27,7 +29,8 @@ def spec_path(spec) -> Path:
         return known[stem]
     path = Path(spec)
     if not path.exists():
-        raise UsageError(f"{text!r} is neither a shipped campaign spec nor an existing file; "
+        raise UsageError(f"{text!r} is neither a shipped campaign spec nor an existing file"
+                         f"{did_you_mean(stem, known)}; "
                          f"the shipped ones: {', '.join(known)}")
     return path
 

@@ -35,6 +35,7 @@ from quadtrack.fmus import blocks as registry
 from quadtrack.paths import BUILD_DIR, SYSTEMS_DIR
 from quadtrack.plant import PAPER_DISTURBANCE, QUADROTOR_PLANT, TARGET_TRAJECTORY
 
+from ..cosim.results import did_you_mean
 from ..cosim.ssp import relocated_ssd_text, ssd_text, ssv_text
 from .scenarios import CASES, CONTROLLERS, VARIATIONS, scenario
 from .sensors import ESTIMATOR, GRADES, SENSOR, sensed_name, sensed_system
@@ -285,7 +286,8 @@ def _named(name, suffix: str, known, what: str) -> Path:
         return SYSTEMS_DIR / f"{stem}{suffix}"
     path = Path(name)
     if not path.exists():
-        raise UsageError(f"{text!r} is neither a shipped {what} nor an existing file; the "
+        raise UsageError(f"{text!r} is neither a shipped {what} nor an existing file"
+                         f"{did_you_mean(stem, known())}; the "
                          f"shipped ones: {', '.join(known())}")
     return path
 
