@@ -198,6 +198,49 @@ def _export_parser(sub) -> None:
     p.set_defaults(func="export:cmd_export_ssp")
 
 
+def _swap_parsers(sub) -> None:
+    """``quadtrack check`` and ``quadtrack swap``: a foreign FMU in place of one of ours."""
+    from pathlib import Path
+
+    from .cli_args import Help
+
+    maps = dict(action="append", default=[], metavar="THEIRS=OURS",
+                help="the FMU's name of one of the block's signals (e.g. tau_roll=U2); "
+                     "repeatable")
+    p = sub.add_parser("check", help="does an FMU fit one of our blocks (names, causalities, "
+                       "types, units)", formatter_class=Help,
+                       description="Compare an FMU's inputs and outputs with the contract "
+                       "of a block (docs/interfaces.md) and print a table: what matches, "
+                       "what is mapped, what is missing and which of the FMU's variables "
+                       "could take it. Exit 0 when it fits, 2 otherwise (docs/swap.md).")
+    p.add_argument("fmu", type=Path, help="the FMU to check (.fmu)")
+    p.add_argument("--as", dest="block", required=True, metavar="BLOCK",
+                   help="the block it should replace, e.g. STSMAttitudeController "
+                        "(quadtrack variables lists them)")
+    p.add_argument("--map", **maps)
+    p.set_defaults(func="swap:cmd_check")
+
+    p = sub.add_parser("swap", help="a system with one block's FMU replaced by yours",
+                       formatter_class=Help,
+                       description="Write a system file in which COMPONENT runs FMU instead "
+                       "of its own, the connections renamed to the FMU's names with --map. "
+                       "The FMU is checked against the block first and the new system is "
+                       "loaded once: nothing is written when either fails (docs/swap.md).")
+    p.add_argument("system", help="a shipped system's short name or a system file (.ssd)")
+    p.add_argument("component", help="the component to replace, e.g. STSMAttitudeController")
+    p.add_argument("fmu", type=Path, help="your FMU (.fmu)")
+    p.add_argument("--map", **maps)
+    p.add_argument("--out", type=Path, required=True, metavar="SSD",
+                   help="the system file to write (.ssd); it runs from any folder")
+    p.add_argument("--as", dest="block", default=None, metavar="BLOCK",
+                   help="the block whose contract the FMU is checked against (default: the "
+                        "component's own block)")
+    p.add_argument("--accept-units", action="store_true",
+                   help="swap even where the FMU declares another unit than the block's "
+                        "(no conversion is made)")
+    p.set_defaults(func="swap:cmd_swap")
+
+
 def _campaign_parsers(sub) -> None:
     """``quadtrack campaign`` and ``quadtrack campaign-report``."""
     from pathlib import Path
@@ -334,6 +377,7 @@ def parser():
     p.set_defaults(func="reproduce:cmd_demo")
 
     _campaign_parsers(sub)
+    _swap_parsers(sub)
     return ap
 
 

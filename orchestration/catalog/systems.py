@@ -335,29 +335,62 @@ def load(system, parameters=(), start_values=None, start_source: str = "start va
     return System.load(path, sets, start_values, fmu_dir=fmu_dir, start_source=start_source)
 
 
-def swap(system, component: str, fmu, out) -> Path:
+def swap(system, component: str, fmu, out, mapping=None, *, accept_units: bool = False,
+         block: str | None = None) -> Path:
     """Write ``out`` (an ``.ssd``): the system ``system`` (a shipped system's short name or an
     ``.ssd`` path) with the component ``component`` running the FMU ``fmu`` instead, every
     other file referred to by absolute path, so that ``out`` runs from any folder. The
-    component keeps its name (its connections and parameter sets address it by name), so
-    ``fmu`` must have the inputs and outputs the connections name (docs/interfaces.md). The
-    written system is loaded once before this returns: any mismatch raises a
+    component keeps its name (its connections and parameter sets address it by name).
+
+    ``mapping`` (``{"their_name": "our_name"}``) renames the component's end of its
+    connections to the FMU's own names, for an FMU not written against our contract
+    (docs/swap.md). Before anything is written the FMU is checked against the block it
+    replaces (``block``, default: the component's name when it is a registered block;
+    :func:`.fit.check`): a connected signal the FMU lacks, of another causality or type, or
+    (unless ``accept_units``) of another declared unit is a UsageError with the check's
+    table. The written system is then loaded once: any other mismatch raises a
     SystemFileError naming it. Returns ``out``."""
+    from quadtrack.fmus import blocks as registry
+
+    from ..cosim.ssp import read_ssd
     from ..cosim.system import System
-    from ..fmi import FmuError, FmuFile
+    from . import fit
 
     path = system_path(system)
     if path.suffix.lower() != ".ssd":
         raise UsageError(f"{path}: a block is swapped in a system file (.ssd)")
-    try:
-        md = FmuFile(fmu).md
-    except FmuError as exc:
-        raise UsageError(f"{fmu}: {exc}") from exc
+    variables = fit.fmu_variables(fmu)
+    mapping = fit.check_mapping(mapping)
+    desc = read_ssd(path)
+    names = [c.name for c in desc.components]
+    if component not in names:
+        raise UsageError(f"{path.name}: no component {component!r}"
+                         f"{did_you_mean(component, names)}; its components: "
+                         f"{', '.join(names)}")
+    wired = {c for a, ca, b, cb in desc.connections for e, c in ((a, ca), (b, cb))
+             if e == component}
+    block = block or (component if component in registry.registered() else None)
+    if block is not None:
+        check = fit.check(fmu, block, mapping)
+        stops = [r for r in check.problems(wired)
+                 if not (accept_units and r.verdict == "unit")]
+        if stops:
+            raise fit.FitError(f"{Path(fmu).name} does not fit {block} as {component} of "
+                               f"{path.name}: {len(stops)} connected signal(s) "
+                               f"{', '.join(f'{r.ours} ({r.verdict})' for r in stops)}",
+                               check.table())
+    else:
+        for theirs in mapping:
+            if theirs not in variables:
+                raise UsageError(f"mapping {theirs}={mapping[theirs]}: {Path(fmu).name} has "
+                                 f"no variable {theirs!r}{did_you_mean(theirs, variables)}")
     kinds = ("input", "output", "parameter")
-    connectors = {v.name: (v.causality, v.type) for v in md.modelVariables
-                  if v.causality in kinds and v.type in ("Real", "Integer", "Boolean")}
+    connectors = {n: (c, t) for n, (c, t, _) in variables.items()
+                  if c in kinds and t in ("Real", "Integer", "Boolean")}
+    renames = {component: {ours: theirs for theirs, ours in mapping.items()}}
     text = relocated_ssd_text(path, {component: fmu}, {component: connectors},
-                              fmu_dir=BUILD_DIR if is_shipped(path) else None)
+                              fmu_dir=BUILD_DIR if is_shipped(path) else None,
+                              renames=renames)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp")

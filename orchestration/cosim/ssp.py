@@ -294,14 +294,18 @@ def ssd_text(name: str, components, connections, bound_ssv: str | None = None,
     return ET.tostring(root, encoding="unicode", xml_declaration=True) + "\n"
 
 
-def relocated_ssd_text(path, sources=None, connectors=None, fmu_dir=None) -> str:
+def relocated_ssd_text(path, sources=None, connectors=None, fmu_dir=None,
+                       renames=None) -> str:
     """The text of the system file ``path`` made to work from any folder: every component's
     ``source`` and every bound ``.ssv`` an absolute path (FMUs from ``fmu_dir`` by file name,
     as :func:`read_ssd` takes them). ``sources`` (``{component: FMU path}``) points those
     components at other FMUs and ``connectors`` (``{component: {name: (kind, type)}}``)
-    replaces their Connectors: a block swapped for another FMU (docs/interfaces.md)."""
+    replaces their Connectors: a block swapped for another FMU (docs/interfaces.md).
+    ``renames`` (``{component: {name in the file: name in the new FMU}}``) renames that
+    component's end of its connections: a foreign FMU's own names (``quadtrack swap --map``)."""
     path = Path(path)
     sources, connectors = dict(sources or {}), dict(connectors or {})
+    renames = {c: dict(m) for c, m in (renames or {}).items()}
     root = _parse(path)
     system = root.find("ssd:System", NS)
     if system is None:
@@ -327,7 +331,12 @@ def relocated_ssd_text(path, sources=None, connectors=None, fmu_dir=None) -> str
                 k = ET.SubElement(cs, _q("ssd", "Connector"), name=conn, kind=kind)
                 ET.SubElement(k, _q("ssc", typ))
             c.insert(index, cs)
-    unknown = sorted(set(sources) | set(connectors))
+    for conn in system.iter(_q("ssd", "Connection")):
+        for end in ("start", "end"):
+            names_of = renames.get(conn.get(f"{end}Element"))
+            if names_of and conn.get(f"{end}Connector") in names_of:
+                conn.set(f"{end}Connector", names_of[conn.get(f"{end}Connector")])
+    unknown = sorted(set(sources) | set(connectors) | (set(renames) - set(names)))
     if unknown:
         raise SystemFileError(f"{path}: no component {', '.join(map(repr, unknown))}; its "
                               f"components: {', '.join(names)}")
