@@ -11,7 +11,10 @@ The public Python API (docstrings give units; SI throughout)::
   ``start_values``, ``input``, ``mode``, ...) returns :class:`Results`;
 * :func:`systems` lists the shipped systems, :func:`parameter_sets` the shipped parameter sets;
 * :func:`plot` draws a run's signals (or writes them to a PNG, SVG or PDF file);
-* :func:`swap` writes a system file with one block swapped for another FMU;
+* :func:`swap` writes a system file with one block swapped for another FMU (``mapping=``: its
+  own names to ours);
+* :func:`fmpy_parameter_set`: what fmpy's ``simulate_ssp`` needs to apply an exported
+  package's parameter values;
 * :func:`campaign` runs a Monte-Carlo campaign (:func:`campaign_specs` lists the shipped
   specs), :func:`campaign_runs` reads its runs as a pandas DataFrame;
 * :class:`System`, a checked system (:func:`load` of a short name or a path, with parameter
@@ -35,15 +38,15 @@ _API = {
     "simulate": "quadtrack.api", "systems": "quadtrack.api",
     "parameter_sets": "quadtrack.api", "plot": "quadtrack.api", "campaign": "quadtrack.api",
     "campaign_runs": "quadtrack.api", "campaign_specs": "quadtrack.api", "swap": "quadtrack.api",
-    "load": "quadtrack.api",
+    "load": "quadtrack.api", "fmpy_parameter_set": "quadtrack.api",
     "System": "quadtrack.orchestration.cosim", "Results": "quadtrack.orchestration.cosim",
     "QuadtrackError": "quadtrack.contract.errors", "UsageError": "quadtrack.contract.errors",
     "RunError": "quadtrack.contract.errors",
 }
 
 __all__ = ["QuadtrackError", "Results", "RunError", "System", "UsageError", "__version__",
-           "campaign", "campaign_runs", "campaign_specs", "parameter_sets", "plot", "simulate",
-           "load", "swap", "systems"]
+           "campaign", "campaign_runs", "campaign_specs", "fmpy_parameter_set",
+           "parameter_sets", "plot", "simulate", "load", "swap", "systems"]
 
 
 def _version() -> str:

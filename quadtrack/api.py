@@ -155,6 +155,37 @@ def plot(results, file=None, *, title: str = "", signals=None):
     return write_signal_plots(res, file, title)
 
 
+def fmpy_parameter_set(package):
+    """The ``parameter_set`` that makes fmpy's ``simulate_ssp`` apply the parameter values of
+    an SSP package written by ``quadtrack export-ssp`` (fmpy 0.3.32 reads no parameter
+    binding of the file, so without it the run is the FMUs' defaults: another scenario).
+    ``package``: the ``.ssp`` path; an ``fmpy.ssp.ssd.ParameterSet`` whose parameters are
+    named ``Component.parameter``, one per value of the package's ``resources/<Component>.ssv``
+    files::
+
+        from fmpy.ssp.simulation import simulate_ssp
+        simulate_ssp("heavy.ssp", parameter_set=quadtrack.fmpy_parameter_set("heavy.ssp"))
+
+    UsageError for a file that is not such a package."""
+    import zipfile
+
+    from fmpy.ssp.ssd import ParameterSet, read_ssv
+
+    path = Path(package)
+    try:
+        members = zipfile.ZipFile(path).namelist()
+    except (OSError, zipfile.BadZipFile) as exc:
+        raise UsageError(f"{path}: not a readable SSP package ({exc})") from None
+    values = ParameterSet(name=path.stem)
+    for member in members:
+        if member.startswith("resources/") and member.endswith(".ssv"):
+            component = member.rpartition("/")[2].removesuffix(".ssv")
+            for p in read_ssv(str(path), resource=member).parameters:
+                p.name = f"{component}.{p.name}"
+                values.parameters.append(p)
+    return values
+
+
 def campaign_specs() -> list[str]:
     """The short names of the shipped campaign specs (``"robustness"``, ...), for
     :func:`campaign` and ``quadtrack campaign``."""
@@ -204,5 +235,5 @@ def is_shipped_name(system) -> bool:
     return name.removesuffix(".ssd") in shipped() or is_shipped(name)
 
 
-__all__ = ["Results", "System", "campaign", "campaign_runs", "campaign_specs", "parameter_sets",
-           "load", "plot", "simulate", "swap", "systems"]
+__all__ = ["Results", "System", "campaign", "campaign_runs", "campaign_specs",
+           "fmpy_parameter_set", "parameter_sets", "load", "plot", "simulate", "swap", "systems"]

@@ -36,4 +36,8 @@ def cmd_export_ssp(args) -> int:
     print(f"wrote {out}: {system.name}, {n_comps} component{'s' * (n_comps != 1)}, {n_fmus} "
           f"FMU{'s' * (n_fmus != 1)}, {n_values} parameter value{'s' * (n_values != 1)}, "
           f"default experiment {args.start_time:g} to {args.stop_time:g} s")
+    if n_values:  # fmpy 0.3.32 reads no binding of the file: say it where it matters
+        print(f"note: fmpy's simulate_ssp ignores these parameter values (it reads no binding "
+              f"of the file); apply them with simulate_ssp('{out}', "
+              f"parameter_set=quadtrack.fmpy_parameter_set('{out}'))")
     return 0
