@@ -204,9 +204,9 @@ def _swap_parsers(sub) -> None:
 
     from .cli_args import Help
 
-    maps = dict(action="append", default=[], metavar="THEIRS=OURS",
+    maps = dict(action="append", default=None, metavar="THEIRS=OURS",
                 help="the FMU's name of one of the block's signals (e.g. tau_roll=U2); "
-                     "repeatable")
+                     "repeatable (default: none, every name as it is)")
     p = sub.add_parser("check", help="does an FMU fit one of our blocks (names, causalities, "
                        "types, units)", formatter_class=Help,
                        description="Compare an FMU's inputs and outputs with the contract "
@@ -295,7 +295,7 @@ def _campaign_parsers(sub) -> None:
                    help="the requirement (its name in the spec) whose robustness is minimized")
     p.add_argument("--budget", type=int, required=True, metavar="N",
                    help="simulations for the search (and as many random samples after it)")
-    p.add_argument("--out", type=Path, required=True,
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
                    help="results folder; running again on it resumes")
     p.add_argument("--system", default=None, metavar="NAME",
                    help="the spec's system to falsify (needed when it has several; default: its "
@@ -310,6 +310,42 @@ def _campaign_parsers(sub) -> None:
     p.set_defaults(func="campaign:cmd_falsify")
 
 
+#: what ``quadtrack --help`` says first: for users (the module's docstring is for developers)
+OVERVIEW = """quadtrack simulates the quadrotor tracking FMUs with its own co-simulation master,
+reproduces the paper's results, runs Monte-Carlo campaigns and checks requirements.
+
+Start with `quadtrack systems` (the shipped systems by short name), then
+`quadtrack simulate pcstsm --plot-file run.png`. `quadtrack COMMAND --help` describes one
+command; docs/cli.md lists every option. A wrong input prints one line `error: ...` and exits
+with status 2, a failed run exits with 1; --traceback adds the Python traceback."""
+
+#: the description of each subcommand's --help that its parser does not write itself
+DESCRIPTIONS = {
+    "build": "Build every FMU (the Python block FMUs, their native C twins where gcc is "
+             "there, and the assembled FMUs) into the FMU folder. The other commands build "
+             "what is missing or older than its sources on first use.",
+    "reproduce": "Run every scenario of the paper (both cases, every variation, both "
+                 "controllers), then write its tables, figures and report.md, next to the "
+                 "paper's claims, into --out.",
+    "linearize": "Linearize the inner (attitude) and outer (position) loops with "
+                 "python-control: poles, margins and step responses, from the models and "
+                 "from the FMUs, into --out (docs/linearization.md).",
+    "systems": "List the shipped systems, parameter sets and campaign specs by short name, "
+               "each with one line on what it is; every command takes these names.",
+    "variables": "Print the variables of every FMU (name, causality, unit, start, "
+                 "description) as Markdown tables, as docs/variables.md has them.",
+    "demo": "Run one scenario of the paper in this process (the models, no FMUs) and print "
+            "the tracking errors over time: a quick look without building anything.",
+    "campaign-report": "Write DIR/report.md and its figures again from the runs a campaign "
+                       "stored in DIR (after a change of the report, or on a copy of the "
+                       "folder).",
+    "falsify": "Search a campaign spec's parameter box for the parameter set that violates "
+               "a requirement most (differential evolution within --budget runs, then as "
+               "many random ones to compare); the worst goes to DIR/worst.ssv, which "
+               "`quadtrack simulate` replays. Running again on DIR resumes.",
+}
+
+
 def parser():
     """The ``quadtrack`` argument parser (every subcommand)."""
     from quadtrack.orchestration.catalog import CASES, VARIATIONS
@@ -319,11 +355,12 @@ def parser():
     from .cli_args import Help
     from .linearize.cli import add_arguments as linearize_arguments
 
-    ap = _parser_class()(prog="quadtrack", description=__doc__, formatter_class=Help)
+    ap = _parser_class()(prog="quadtrack", description=OVERVIEW, formatter_class=Help)
     ap.add_argument("--version", action="version", version=f"quadtrack {_version()}")
     ap.add_argument("--traceback", action="store_true",
                     help="on an error, show the Python traceback too")
-    sub = ap.add_subparsers(dest="command", required=True)
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                            title="commands")
 
     p = sub.add_parser("build", help="build every FMU into the FMU folder", formatter_class=Help)
     p.add_argument("--dest", default=str(BUILD_DIR), help="output folder")
@@ -378,6 +415,12 @@ def parser():
 
     _campaign_parsers(sub)
     _swap_parsers(sub)
+    import textwrap
+
+    for name, p in sub.choices.items():
+        text = p.description or DESCRIPTIONS[name]
+        # the raw formatter keeps line breaks: every description is filled here once
+        p.description = textwrap.fill(" ".join(text.split()), 79)
     return ap
 
 

@@ -217,10 +217,11 @@ def test_swap_writes_a_system_that_runs_anywhere(systems, fmu_dir, twins_dir, tm
                        "TargetTrajectory, PaperDisturbance"):
         swap(systems / "pcstsm.ssd", "Nobody", twins_dir / "STSMAttitudeControllerC.fmu",
              tmp_path / "x.ssd")
-    # a block without the inputs the connections name is refused when the file is loaded
-    with pytest.raises(UsageError, match=f"^{tmp_path / 'y.ssd'}: connection "
-                       "STSMAttitudeController.U2 -> QuadrotorPlant.U2: STSMAttitudeController "
-                       "has no variable 'U2'"):
+    # a block without the inputs the connections name is refused before anything is
+    # written, by the check against the block's contract (issue 33: with its table)
+    with pytest.raises(UsageError, match=r"^TargetTrajectory.fmu does not fit "
+                       r"STSMAttitudeController as STSMAttitudeController of pcstsm.ssd: 12 "
+                       r"connected signal\(s\) phi \(missing\), .* U2 \(missing\)"):
         swap(systems / "pcstsm.ssd", "STSMAttitudeController",
              fmu_dir / "TargetTrajectory.fmu", tmp_path / "y.ssd")
     assert not (tmp_path / "y.ssd").exists() and not (tmp_path / "x.ssd").exists()
