@@ -55,9 +55,15 @@ _VARIANT_LINE = {
     "sensed": ", the target seen through a sensor and an estimator",
     "sensed-native-all": ", the target seen through a sensor and an estimator, every block a "
                          "native C twin (no Python in the loop)",
-    "pid": ", STSM replaced by three vendor PID FMUs (third-party FMUs)",
-    "gust": ", a Modelica ramp gust as the x force (third-party FMUs)",
+    "pid": ", STSM replaced by three vendor PID FMUs (third-party FMUs: set up once with "
+           "`python -m quadtrack.orchestration.thirdparty vendor-fmus`)",
+    "gust": ", a Modelica ramp gust as the x force (third-party FMUs: set up once with "
+            "`python -m quadtrack.orchestration.thirdparty vendor-fmus`)",
 }
+
+#: The set-up step of the third-party FMUs, which `quadtrack build` does not make
+#: (docs/thirdparty.md): qfmu's PIDs and the OpenModelica ramp, from a separate environment.
+VENDOR_SETUP = "python -m quadtrack.orchestration.thirdparty vendor-fmus"
 
 
 def case_suffix(case: str) -> str:
@@ -332,7 +338,30 @@ def load(system, parameters=(), start_values=None, start_source: str = "start va
         return System.single_fmu(path, start_values, start_source)
     sets = [parameter_path(p) for p in parameters]
     fmu_dir = BUILD_DIR if is_shipped(path) else None
+    if fmu_dir is not None:
+        _vendor_fmus_there(path)
     return System.load(path, sets, start_values, fmu_dir=fmu_dir, start_source=start_source)
+
+
+def vendor_fmus() -> tuple[str, ...]:
+    """The file names of the third-party FMUs the shipped systems use (pcstsm-pid's PIDs,
+    pcstsm-gust's ramp), which only :data:`VENDOR_SETUP` makes."""
+    return (*(f"{name}.fmu" for name in PID_AXES), "ramp.fmu")
+
+
+def _vendor_fmus_there(path: Path) -> None:
+    """UsageError naming the set-up step when the shipped system ``path`` uses third-party
+    FMUs that are not in the FMU folder yet (the FMU layer's own hint, `make fmus`, would
+    not make them)."""
+    from ..cosim.ssp import read_ssd
+
+    wanted = {c.source.name for c in read_ssd(path).components} & set(vendor_fmus())
+    missing = sorted(n for n in wanted if not (BUILD_DIR / n).is_file())
+    if missing:
+        raise UsageError(f"{path.stem} runs third-party FMUs that `make fmus` does not build "
+                         f"({', '.join(missing)} not in {BUILD_DIR}): set them up once with "
+                         f"`{VENDOR_SETUP}` (a separate venv with qfmu and gemseo-fmu from "
+                         "PyPI, and gcc; docs/thirdparty.md)")
 
 
 def swap(system, component: str, fmu, out, mapping=None, *, accept_units: bool = False,
