@@ -284,7 +284,9 @@ def _campaign_parsers(sub) -> None:
 
     p = sub.add_parser("campaign-report", help="write DIR/report.md again from DIR's runs",
                        formatter_class=Help)
-    p.add_argument("dir", type=Path, help="a campaign's --out folder")
+    p.add_argument("dir", type=Path,
+                   help="a campaign's --out folder, or a shipped spec's short name for the "
+                        "folder `quadtrack campaign NAME` wrote (out/campaigns/...)")
     p.set_defaults(func="campaign:cmd_campaign_report")
 
     p = sub.add_parser("falsify", help="search a spec's box for the worst case of a requirement")

@@ -81,7 +81,8 @@ def withheld(cells: list[tuple[str, float, float]], base_points: int) -> str | N
     widest = max((conf for _, _, conf in cells), default=0.0)
     widest = widest if math.isfinite(widest) else math.inf
     if base_points < MIN_BASE_POINTS:
-        return (f"withheld: {base_points} base points are too few for a bootstrap interval, "
+        few = "1 base point is" if base_points == 1 else f"{base_points} base points are"
+        return (f"withheld: {few} too few for a bootstrap interval, "
                 f"{_needed(base_points, widest)} needed")
     if widest > MAX_HALF_WIDTH:
         return (f"withheld: interval ± {widest:.2g}, wider than ± {MAX_HALF_WIDTH:g}; "

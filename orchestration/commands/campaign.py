@@ -132,11 +132,31 @@ def cmd_campaign(args) -> int:
     return 0
 
 
+def campaign_folder(given) -> Path:
+    """The folder of ``campaign-report DIR``: DIR itself, or for a shipped spec's short name
+    that is not a folder here, where ``quadtrack campaign NAME`` puts its runs (the spec's
+    own count and stop time; a quick try with --samples or --stop-time has its own folder)."""
+    from ..catalog import shipped_specs
+
+    path = Path(given)
+    specs = shipped_specs()
+    if path.exists() or str(given) not in specs:
+        return path
+    raw = tomllib.loads(specs[str(given)].read_text(encoding="utf-8"))
+    folder = default_out(str(raw.get("name", given)))
+    if not folder.exists():
+        raise UsageError(f"{given}: no campaign of that spec in {folder} yet (run `quadtrack "
+                         f"campaign {given}` first; a quick try with --samples or --stop-time "
+                         "is in its own folder: give that)")
+    return folder
+
+
 def cmd_campaign_report(args) -> int:
     """DIR/report.md again: DIR must hold a campaign's runs, every part readable, and take
     new files; all checked before anything is written."""
     from ..campaigns import store
 
+    args.dir = campaign_folder(args.dir)
     try:
         store.read_runs(args.dir)
     except FileNotFoundError as exc:

@@ -56,3 +56,26 @@ def test_samples_help_says_base_points(capsys):
     assert cli.main(["falsify", "--help"]) == 0
     assert "a shipped spec's short name (claim, robustness, ...;" in " ".join(
         capsys.readouterr().out.split())
+
+
+def test_campaign_report_takes_a_short_name(fmu_dir, capsys, monkeypatch, tmp_path):
+    monkeypatch.setattr("quadtrack.orchestration.commands.campaign.ensure_fmus", lambda: None)
+    monkeypatch.setattr("quadtrack.orchestration.campaigns.spec.BUILD_DIR", fmu_dir)
+    monkeypatch.setattr("quadtrack.paths.OUT_DIR", tmp_path)
+    folder = tmp_path / "campaigns" / "claim-ground"  # where `campaign claim` puts its runs
+    assert cli.main(["campaign-report", "claim"]) == 2
+    assert capsys.readouterr().err == (f"error: claim: no campaign of that spec in {folder} "
+                                       "yet (run `quadtrack campaign claim` first; a quick "
+                                       "try with --samples or --stop-time is in its own "
+                                       "folder: give that)\n")
+    # one base point: 1 × (4 + 2) = 6 parameter sets, 12 runs of 0.2 s, in this process
+    assert cli.main(["campaign", "claim", "--samples", "1", "--stop-time", "0.2", "--workers",
+                     "0", "--out", str(folder)]) == 0
+    assert "12 runs in" in capsys.readouterr().out
+    report = folder / "report.md"
+    report.unlink()
+    assert cli.main(["campaign-report", "claim"]) == 0
+    assert capsys.readouterr().out == f"report: {report}\n"
+    text = report.read_text()
+    assert "6 parameter sets × 2 system(s), 12 runs stored" in text
+    assert "withheld: 1 base point is too few for a bootstrap interval" in text
