@@ -324,8 +324,9 @@ with status 2, a failed run exits with 1; --traceback adds the Python traceback.
 #: the description of each subcommand's --help that its parser does not write itself
 DESCRIPTIONS = {
     "build": "Build every FMU (the Python block FMUs, their native C twins where gcc is "
-             "there, and the assembled FMUs) into the FMU folder. The other commands build "
-             "what is missing or older than its sources on first use.",
+             "there, and the assembled FMUs) into the FMU folder, unless every one is newer "
+             "than the sources it is made from. The other commands build what is missing or "
+             "older than its sources on first use.",
     "reproduce": "Run every scenario of the paper (both cases, every variation, both "
                  "controllers), then write its tables, figures and report.md, next to the "
                  "paper's claims, into --out.",
@@ -366,6 +367,8 @@ def parser():
 
     p = sub.add_parser("build", help="build every FMU into the FMU folder", formatter_class=Help)
     p.add_argument("--dest", default=str(BUILD_DIR), help="output folder")
+    p.add_argument("--force", action="store_true",
+                   help="build every FMU again even where it is newer than its sources")
     p.set_defaults(func="tools:cmd_build")
     _simulate_parser(sub)
     _export_parser(sub)

@@ -63,22 +63,26 @@ def kernel_stale(dest: Path = BUILD_DIR) -> bool:
     return not lib.exists() or lib.stat().st_mtime < kernel.SOURCE.stat().st_mtime
 
 
-def build(dest: Path = BUILD_DIR, quiet: bool = False) -> list[Path]:
+def build(dest: Path = BUILD_DIR, quiet: bool = False, progress=None) -> list[Path]:
     """Build every FMU into ``dest``: the block FMUs, the native C twins, their assembled FMU
     and the stepping kernel (where gcc is found), then the assembled FMU. Returns the paths of
     the assembled FMUs and the kernel; BuildError with the build's output if a step fails,
-    UsageError (before anything is built) if ``dest`` cannot take files."""
+    UsageError (before anything is built) if ``dest`` cannot take files. ``progress(text)``
+    is called as each step begins (the first use's build says what it is doing)."""
     dest = Path(dest)
+    step = progress or (lambda text: None)
     problem = folder_problem(dest, "the FMU folder")
     if problem:
         raise UsageError(f"{problem}; QUADTRACK_HOME chooses another")
     built = []
+    step(f"the block FMUs ({len(entries())} blocks, FMI 2.0 and 3.0; the longest step)")
     proc = process.run_child([sys.executable, "-m", "quadtrack.fmus.build", "-d", str(dest)],
                           cwd=ROOT, capture_output=quiet, text=True)
     if proc.returncode != 0:
         raise BuildError(f"the block FMU build failed (exit {proc.returncode})"
                          + (f":\n{proc.stdout}{proc.stderr}" if quiet else ""))
     if shutil.which("gcc"):
+        step("the native C twins, their assembled FMU and the stepping kernel (gcc)")
         native = process.run_child([sys.executable, "-m", "quadtrack.fmus.native.build", "-d",
                                  str(dest)], cwd=ROOT, capture_output=True, text=True)
         if native.returncode != 0:
@@ -95,6 +99,7 @@ def build(dest: Path = BUILD_DIR, quiet: bool = False) -> list[Path]:
         print("no gcc: skipped the native twins (<Block>C.fmu, <Block>C3.fmu) and "
               f"{NATIVE_CONTAINER}.fmu; the master's stepping kernel is not built either (it "
               "runs its Python loop)")
+    step("the assembled FMUs (QuadrotorTracking, QuadrotorTracking3)")
     system = System.load(system_file("pcstsm", "ground"), fmu_dir=dest)
     built.append(build_container(system, dest / f"{CONTAINER}.fmu"))
     system3 = System.load(system_path("pcstsm-fmi3"), fmu_dir=dest)
@@ -109,8 +114,9 @@ def ensure_fmus(dest: Path = BUILD_DIR) -> None:
     """Build the FMUs into ``dest`` if one is missing or stale, else the stepping kernel alone
     if it is (a line on stdout says so)."""
     if fmus_stale(dest):
-        print(f"building the FMUs ({dest}) ...", flush=True)
-        build(dest, quiet=True)
+        print(f"building the FMUs into {dest}, once (about half a minute; `quadtrack build` "
+              "does it ahead):", flush=True)
+        build(dest, quiet=True, progress=lambda text: print(f"  {text} ...", flush=True))
     elif kernel_stale(dest):
         print(f"building the stepping kernel ({dest}) ...", flush=True)
         try:

@@ -11,12 +11,19 @@ from ..catalog import parameter_set_lines, shipped, spec_lines
 def cmd_build(args) -> int:
     from quadtrack.contract.errors import UsageError
 
+    from ..build.pipeline import fmus_stale, kernel_stale
     from ..cosim import folder_problem
 
     problem = folder_problem(args.dest, "--dest")
     if problem:
         raise UsageError(problem)
-    build(Path(args.dest))
+    dest = Path(args.dest)
+    if not args.force and not fmus_stale(dest) and not kernel_stale(dest):
+        # every FMU newer than every source it is made from: a rebuild would give the same
+        print(f"the FMUs in {dest} are current (newer than their sources): nothing to build "
+              "(--force builds them again)")
+        return 0
+    build(dest, progress=lambda text: print(f"building {text} ...", flush=True))
     return 0
 
 
