@@ -245,14 +245,15 @@ class Results:
     @classmethod
     def read_csv(cls, path) -> Results:
         """Read a file written by :meth:`write_csv`, with the meta beside it when there is
-        one (:func:`meta_path`); ``meta["partial"]`` tells whether it is the result of a run
-        that stopped early (its name ends in ``.partial.csv``)."""
+        one not older than the file (:func:`meta_path`); ``meta["partial"]`` tells whether it
+        is the result of a run that stopped early (its name ends in ``.partial.csv``)."""
         with Path(path).open() as f:
             names = next(csv.reader(f))
         data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
         meta = {}
         side = meta_path(path)
-        if side.is_file():
+        # written after its CSV: a CSV written again since (by the CLI, say) is another run
+        if side.is_file() and side.stat().st_mtime_ns >= Path(path).stat().st_mtime_ns:
             try:
                 meta = json.loads(side.read_text(encoding="utf-8"))
             except (OSError, UnicodeDecodeError, ValueError) as exc:

@@ -81,6 +81,14 @@ def test_meta_goes_beside_a_plain_csv_and_comes_back(tmp_path):
     # results that do not say what made them (a CLI run, a partial file) write no meta file
     Results(res.names, res.data).write_csv(tmp_path / "bare.csv")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bare.csv", "r.csv", "r.meta.json"]
+    # the CSV written again without its meta (quadtrack simulate, say): the old meta is
+    # another run's, and is not taken
+    import os
+
+    Results(res.names, res.data).write_csv(path)
+    os.utime(side, ns=(path.stat().st_mtime_ns - 10**9,) * 2)
+    assert Results.read_csv(path).meta == {"partial": False}
+    os.utime(side, None)
     side.write_text("{not json")
     with pytest.raises(UsageError, match=r"r.meta.json: not the meta of a result file"):
         Results.read_csv(path)
