@@ -43,7 +43,9 @@ def test_a_build_says_its_steps_then_the_next_one_nothing(tmp_path):
     if shutil.which("gcc"):
         expected.append("building the native C twins")
     expected.append("building the assembled FMUs")
-    assert [s.split(" (")[0] for s in steps] == expected
+    assert len(steps) == len(expected) and all(
+        s.startswith(e) and s.endswith(" ...") for s, e in zip(steps, expected, strict=True)), \
+        steps
     assert all((dest / f"{n}.fmu").is_file() for n in expected_fmus())
     before = stamps(dest)
     again = subprocess.run([str(exe), "build", "--dest", str(dest)], capture_output=True,
