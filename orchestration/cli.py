@@ -218,6 +218,49 @@ def _export_parser(sub) -> None:
     p.set_defaults(func="export:cmd_export_ssp")
 
 
+def _swap_parsers(sub) -> None:
+    """``quadtrack check`` and ``quadtrack swap``: a foreign FMU in place of one of ours."""
+    from pathlib import Path
+
+    from .cli_args import Help
+
+    maps = dict(action="append", default=None, metavar="THEIRS=OURS",
+                help="the FMU's name of one of the block's signals (e.g. tau_roll=U2); "
+                     "repeatable (default: none, every name as it is)")
+    p = sub.add_parser("check", help="does an FMU fit one of our blocks (names, causalities, "
+                       "types, units)", formatter_class=Help,
+                       description="Compare an FMU's inputs and outputs with the contract "
+                       "of a block (docs/interfaces.md) and print a table: what matches, "
+                       "what is mapped, what is missing and which of the FMU's variables "
+                       "could take it. Exit 0 when it fits, 2 otherwise (docs/swap.md).")
+    p.add_argument("fmu", type=Path, help="the FMU to check (.fmu)")
+    p.add_argument("--as", dest="block", required=True, metavar="BLOCK",
+                   help="the block it should replace, e.g. STSMAttitudeController "
+                        "(quadtrack variables lists them)")
+    p.add_argument("--map", **maps)
+    p.set_defaults(func="swap:cmd_check")
+
+    p = sub.add_parser("swap", help="a system with one block's FMU replaced by yours",
+                       formatter_class=Help,
+                       description="Write a system file in which COMPONENT runs FMU instead "
+                       "of its own, the connections renamed to the FMU's names with --map. "
+                       "The FMU is checked against the block first and the new system is "
+                       "loaded once: nothing is written when either fails (docs/swap.md).")
+    p.add_argument("system", help="a shipped system's short name or a system file (.ssd)")
+    p.add_argument("component", help="the component to replace, e.g. STSMAttitudeController")
+    p.add_argument("fmu", type=Path, help="your FMU (.fmu)")
+    p.add_argument("--map", **maps)
+    p.add_argument("--out", type=Path, required=True, metavar="SSD",
+                   help="the system file to write (.ssd); it runs from any folder")
+    p.add_argument("--as", dest="block", default=None, metavar="BLOCK",
+                   help="the block whose contract the FMU is checked against (default: the "
+                        "component's own block)")
+    p.add_argument("--accept-units", action="store_true",
+                   help="swap even where the FMU declares another unit than the block's "
+                        "(no conversion is made)")
+    p.set_defaults(func="swap:cmd_swap")
+
+
 def _campaign_parsers(sub) -> None:
     """``quadtrack campaign`` and ``quadtrack campaign-report``."""
     from pathlib import Path
@@ -237,7 +280,9 @@ def _campaign_parsers(sub) -> None:
                         "(running again on it resumes; default: out/campaigns/NAME, NAME the "
                         "spec's name with the overrides)")
     p.add_argument("--samples", type=_whole, default=None, metavar="N",
-                   help="run N samples, fewer for a quick try (default: the spec's count)")
+                   help="N parameter sets, fewer for a quick try; for a saltelli spec N base "
+                        "points, which make N·(D + 2) parameter sets, D the varied factors "
+                        "(--dry-run prints the runs; default: the spec's count)")
     p.add_argument("--stop-time", type=_positive, default=None, metavar="T",
                    help="stop every run at T s, sooner for a quick try (default: the spec's "
                         "stop time)")
@@ -259,16 +304,20 @@ def _campaign_parsers(sub) -> None:
 
     p = sub.add_parser("campaign-report", help="write DIR/report.md again from DIR's runs",
                        formatter_class=Help)
-    p.add_argument("dir", type=Path, help="a campaign's --out folder")
+    p.add_argument("dir", type=Path,
+                   help="a campaign's --out folder, or a shipped spec's short name for the "
+                        "folder `quadtrack campaign NAME` wrote (out/campaigns/...)")
     p.set_defaults(func="campaign:cmd_campaign_report")
 
     p = sub.add_parser("falsify", help="search a spec's box for the worst case of a requirement")
-    p.add_argument("spec", type=Path, help="campaign spec (.toml) with [[requirement]] tables")
+    p.add_argument("spec",
+                   help="a shipped spec's short name (claim, robustness, ...; quadtrack systems "
+                        "lists them) or a spec file (.toml) with [[requirement]] tables")
     p.add_argument("--requirement", required=True, metavar="NAME",
                    help="the requirement (its name in the spec) whose robustness is minimized")
     p.add_argument("--budget", type=int, required=True, metavar="N",
                    help="simulations for the search (and as many random samples after it)")
-    p.add_argument("--out", type=Path, required=True,
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
                    help="results folder; running again on it resumes")
     p.add_argument("--system", default=None, metavar="NAME",
                    help="the spec's system to falsify (needed when it has several; default: its "
@@ -284,6 +333,43 @@ def _campaign_parsers(sub) -> None:
     p.set_defaults(func="campaign:cmd_falsify")
 
 
+#: what ``quadtrack --help`` says first: for users (the module's docstring is for developers)
+OVERVIEW = """quadtrack simulates the quadrotor tracking FMUs with its own co-simulation master,
+reproduces the paper's results, runs Monte-Carlo campaigns and checks requirements.
+
+Start with `quadtrack systems` (the shipped systems by short name), then
+`quadtrack simulate pcstsm --plot-file run.png`. `quadtrack COMMAND --help` describes one
+command; docs/cli.md lists every option. A wrong input prints one line `error: ...` and exits
+with status 2, a failed run exits with 1; --traceback adds the Python traceback."""
+
+#: the description of each subcommand's --help that its parser does not write itself
+DESCRIPTIONS = {
+    "build": "Build every FMU (the Python block FMUs, their native C twins where gcc is "
+             "there, and the assembled FMUs) into the FMU folder, unless every one is newer "
+             "than the sources it is made from. The other commands build what is missing or "
+             "older than its sources on first use.",
+    "reproduce": "Run every scenario of the paper (both cases, every variation, both "
+                 "controllers), then write its tables, figures and report.md, next to the "
+                 "paper's claims, into --out.",
+    "linearize": "Linearize the inner (attitude) and outer (position) loops with "
+                 "python-control: poles, margins and step responses, from the models and "
+                 "from the FMUs, into --out (docs/linearization.md).",
+    "systems": "List the shipped systems, parameter sets and campaign specs by short name, "
+               "each with one line on what it is; every command takes these names.",
+    "variables": "Print the variables of every FMU (name, causality, unit, start, "
+                 "description) as Markdown tables, as docs/variables.md has them.",
+    "demo": "Run one scenario of the paper in this process (the models, no FMUs) and print "
+            "the tracking errors over time: a quick look without building anything.",
+    "campaign-report": "Write DIR/report.md and its figures again from the runs a campaign "
+                       "stored in DIR (after a change of the report, or on a copy of the "
+                       "folder).",
+    "falsify": "Search a campaign spec's parameter box for the parameter set that violates "
+               "a requirement most (differential evolution within --budget runs, then as "
+               "many random ones to compare); the worst goes to DIR/worst.ssv, which "
+               "`quadtrack simulate` replays. Running again on DIR resumes.",
+}
+
+
 def parser():
     """The ``quadtrack`` argument parser (every subcommand)."""
     from quadtrack.orchestration.catalog import CASES, VARIATIONS
@@ -293,14 +379,17 @@ def parser():
     from .cli_args import Help
     from .linearize.cli import add_arguments as linearize_arguments
 
-    ap = _parser_class()(prog="quadtrack", description=__doc__, formatter_class=Help)
+    ap = _parser_class()(prog="quadtrack", description=OVERVIEW, formatter_class=Help)
     ap.add_argument("--version", action="version", version=f"quadtrack {_version()}")
     ap.add_argument("--traceback", action="store_true",
                     help="on an error, show the Python traceback too")
-    sub = ap.add_subparsers(dest="command", required=True)
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                            title="commands")
 
     p = sub.add_parser("build", help="build every FMU into the FMU folder", formatter_class=Help)
     p.add_argument("--dest", default=str(BUILD_DIR), help="output folder")
+    p.add_argument("--force", action="store_true",
+                   help="build every FMU again even where it is newer than its sources")
     p.set_defaults(func="tools:cmd_build")
     _simulate_parser(sub)
     _export_parser(sub)
@@ -354,6 +443,13 @@ def parser():
     p.set_defaults(func="reproduce:cmd_demo")
 
     _campaign_parsers(sub)
+    _swap_parsers(sub)
+    import textwrap
+
+    for name, p in sub.choices.items():
+        text = p.description or DESCRIPTIONS[name]
+        # the raw formatter keeps line breaks: every description is filled here once
+        p.description = textwrap.fill(" ".join(text.split()), 79)
     return ap
 
 

@@ -36,6 +36,7 @@ from quadtrack.paths import BUILD_DIR, SYSTEMS_DIR
 from quadtrack.plant import PAPER_DISTURBANCE, QUADROTOR_PLANT, TARGET_TRAJECTORY
 
 from ..cosim.output import clash_problem, file_problem, write_text
+from ..cosim.results import did_you_mean
 from ..cosim.ssp import relocated_ssd_text, ssd_text, ssv_text
 from .scenarios import CASES, CONTROLLERS, VARIATIONS, scenario
 from .sensors import ESTIMATOR, GRADES, SENSOR, sensed_name, sensed_system
@@ -55,9 +56,15 @@ _VARIANT_LINE = {
     "sensed": ", the target seen through a sensor and an estimator",
     "sensed-native-all": ", the target seen through a sensor and an estimator, every block a "
                          "native C twin (no Python in the loop)",
-    "pid": ", STSM replaced by three vendor PID FMUs (third-party FMUs)",
-    "gust": ", a Modelica ramp gust as the x force (third-party FMUs)",
+    "pid": ", STSM replaced by three vendor PID FMUs (third-party FMUs: set up once with "
+           "`python -m quadtrack.orchestration.thirdparty vendor-fmus`)",
+    "gust": ", a Modelica ramp gust as the x force (third-party FMUs: set up once with "
+            "`python -m quadtrack.orchestration.thirdparty vendor-fmus`)",
 }
+
+#: The set-up step of the third-party FMUs, which `quadtrack build` does not make
+#: (docs/thirdparty.md): qfmu's PIDs and the OpenModelica ramp, from a separate environment.
+VENDOR_SETUP = "python -m quadtrack.orchestration.thirdparty vendor-fmus"
 
 
 def case_suffix(case: str) -> str:
@@ -284,7 +291,8 @@ def _named(name, suffix: str, known, what: str) -> Path:
         return SYSTEMS_DIR / f"{stem}{suffix}"
     path = Path(name)
     if not path.exists():
-        raise UsageError(f"{text!r} is neither a shipped {what} nor an existing file; the "
+        raise UsageError(f"{text!r} is neither a shipped {what} nor an existing file"
+                         f"{did_you_mean(stem, known())}; the "
                          f"shipped ones: {', '.join(known())}")
     return path
 
@@ -329,32 +337,88 @@ def load(system, parameters=(), start_values=None, start_source: str = "start va
         return System.single_fmu(path, start_values, start_source)
     sets = [parameter_path(p) for p in parameters]
     fmu_dir = BUILD_DIR if is_shipped(path) else None
+    if fmu_dir is not None:
+        _vendor_fmus_there(path)
     return System.load(path, sets, start_values, fmu_dir=fmu_dir, start_source=start_source)
 
 
-def swap(system, component: str, fmu, out) -> Path:
+def vendor_fmus() -> tuple[str, ...]:
+    """The file names of the third-party FMUs the shipped systems use (pcstsm-pid's PIDs,
+    pcstsm-gust's ramp), which only :data:`VENDOR_SETUP` makes."""
+    return (*(f"{name}.fmu" for name in PID_AXES), "ramp.fmu")
+
+
+def _vendor_fmus_there(path: Path) -> None:
+    """UsageError naming the set-up step when the shipped system ``path`` uses third-party
+    FMUs that are not in the FMU folder yet (the FMU layer's own hint, `make fmus`, would
+    not make them)."""
+    from ..cosim.ssp import read_ssd
+
+    wanted = {c.source.name for c in read_ssd(path).components} & set(vendor_fmus())
+    missing = sorted(n for n in wanted if not (BUILD_DIR / n).is_file())
+    if missing:
+        raise UsageError(f"{path.stem} runs third-party FMUs that `make fmus` does not build "
+                         f"({', '.join(missing)} not in {BUILD_DIR}): set them up once with "
+                         f"`{VENDOR_SETUP}` (a separate venv with qfmu and gemseo-fmu from "
+                         "PyPI, and gcc; docs/thirdparty.md)")
+
+
+def swap(system, component: str, fmu, out, mapping=None, *, accept_units: bool = False,
+         block: str | None = None) -> Path:
     """Write ``out`` (an ``.ssd``): the system ``system`` (a shipped system's short name or an
     ``.ssd`` path) with the component ``component`` running the FMU ``fmu`` instead, every
     other file referred to by absolute path, so that ``out`` runs from any folder. The
-    component keeps its name (its connections and parameter sets address it by name), so
-    ``fmu`` must have the inputs and outputs the connections name (docs/interfaces.md). The
-    written system is loaded once before this returns: any mismatch raises a
+    component keeps its name (its connections and parameter sets address it by name).
+
+    ``mapping`` (``{"their_name": "our_name"}``) renames the component's end of its
+    connections to the FMU's own names, for an FMU not written against our contract
+    (docs/swap.md). Before anything is written the FMU is checked against the block it
+    replaces (``block``, default: the component's name when it is a registered block;
+    :func:`.fit.check`): a connected signal the FMU lacks, of another causality or type, or
+    (unless ``accept_units``) of another declared unit is a UsageError with the check's
+    table. The written system is then loaded once: any other mismatch raises a
     SystemFileError naming it. Returns ``out``."""
+    from quadtrack.fmus import blocks as registry
+
+    from ..cosim.ssp import read_ssd
     from ..cosim.system import System
-    from ..fmi import FmuError, FmuFile
+    from . import fit
 
     path = system_path(system)
     if path.suffix.lower() != ".ssd":
         raise UsageError(f"{path}: a block is swapped in a system file (.ssd)")
-    try:
-        md = FmuFile(fmu).md
-    except FmuError as exc:
-        raise UsageError(f"{fmu}: {exc}") from exc
+    variables = fit.fmu_variables(fmu)
+    mapping = fit.check_mapping(mapping)
+    desc = read_ssd(path)
+    names = [c.name for c in desc.components]
+    if component not in names:
+        raise UsageError(f"{path.name}: no component {component!r}"
+                         f"{did_you_mean(component, names)}; its components: "
+                         f"{', '.join(names)}")
+    wired = {c for a, ca, b, cb in desc.connections for e, c in ((a, ca), (b, cb))
+             if e == component}
+    block = block or (component if component in registry.registered() else None)
+    if block is not None:
+        check = fit.check(fmu, block, mapping)
+        stops = [r for r in check.problems(wired)
+                 if not (accept_units and r.verdict == "unit")]
+        if stops:
+            raise fit.FitError(f"{Path(fmu).name} does not fit {block} as {component} of "
+                               f"{path.name}: {len(stops)} connected signal(s) "
+                               f"{', '.join(f'{r.ours} ({r.verdict})' for r in stops)}",
+                               check.table())
+    else:
+        for theirs in mapping:
+            if theirs not in variables:
+                raise UsageError(f"mapping {theirs}={mapping[theirs]}: {Path(fmu).name} has "
+                                 f"no variable {theirs!r}{did_you_mean(theirs, variables)}")
     kinds = ("input", "output", "parameter")
-    connectors = {v.name: (v.causality, v.type) for v in md.modelVariables
-                  if v.causality in kinds and v.type in ("Real", "Integer", "Boolean")}
+    connectors = {n: (c, t) for n, (c, t, _) in variables.items()
+                  if c in kinds and t in ("Real", "Integer", "Boolean")}
+    renames = {component: {ours: theirs for theirs, ours in mapping.items()}}
     text = relocated_ssd_text(path, {component: fmu}, {component: connectors},
-                              fmu_dir=BUILD_DIR if is_shipped(path) else None)
+                              fmu_dir=BUILD_DIR if is_shipped(path) else None,
+                              renames=renames)
     out = Path(out)
     if out.suffix.lower() != ".ssd":
         raise UsageError(f"out={str(out)!r}: the swapped system is written as a .ssd file")

@@ -37,8 +37,13 @@ def _warn(text: str) -> None:
 
 def dry_run_lines(spec, out: Path) -> list[str]:
     """What ``quadtrack campaign`` would run: systems, factors, runs, and where."""
+    if spec.method == "saltelli":  # Saltelli's design: N base points, N·(D + 2) sets
+        design = (f"Saltelli's design: {spec.samples} base points × ({len(spec.factors)} + 2), "
+                  f"seed {spec.seed}")
+    else:
+        design = f"{spec.method} design, seed {spec.seed}"
     lines = [f"{spec.name}: {len(spec.systems)} system(s) × {spec.points} parameter sets "
-             f"({spec.samples} {spec.method} samples, seed {spec.seed}) = "
+             f"({design}) = "
              f"{spec.points * len(spec.systems)} runs of {spec.stop_time:g} s at "
              f"{spec.step:g} s steps ({spec.mode})"]
     lines += [f"  system {s.name} ({s.label}): {s.ssd}"
@@ -128,11 +133,31 @@ def cmd_campaign(args) -> int:
     return 0
 
 
+def campaign_folder(given) -> Path:
+    """The folder of ``campaign-report DIR``: DIR itself, or for a shipped spec's short name
+    that is not a folder here, where ``quadtrack campaign NAME`` puts its runs (the spec's
+    own count and stop time; a quick try with --samples or --stop-time has its own folder)."""
+    from ..catalog import shipped_specs
+
+    path = Path(given)
+    specs = shipped_specs()
+    if path.exists() or str(given) not in specs:
+        return path
+    raw = tomllib.loads(specs[str(given)].read_text(encoding="utf-8"))
+    folder = default_out(str(raw.get("name", given)))
+    if not folder.exists():
+        raise UsageError(f"{given}: no campaign of that spec in {folder} yet (run `quadtrack "
+                         f"campaign {given}` first; a quick try with --samples or --stop-time "
+                         "is in its own folder: give that)")
+    return folder
+
+
 def cmd_campaign_report(args) -> int:
     """DIR/report.md again: DIR must hold a campaign's runs, every part readable, and take
     new files; all checked before anything is written."""
     from ..campaigns import store
 
+    args.dir = campaign_folder(args.dir)
     try:
         store.read_runs(args.dir)
     except FileNotFoundError as exc:
@@ -158,9 +183,10 @@ def cmd_falsify(args) -> int:
     problem = folder_problem(args.out, "--out")  # unwritable: exit 2 before anything loads
     if problem:
         raise UsageError(problem)
-    if _uses_project_fmus(args.spec):
+    path = spec_path(args.spec)
+    if _uses_project_fmus(path):
         ensure_fmus()
-    spec = load_spec(args.spec)
+    spec = load_spec(path)
     shown = [0]
 
     def progress(done, total):

@@ -367,17 +367,20 @@ def ssd_text(name: str, components, connections, bound_ssv: str | None = None,
 
 
 def relocated_ssd_text(path, sources=None, connectors=None, fmu_dir=None,
-                       rates=None) -> str:
+                       rates=None, renames=None) -> str:
     """The text of the system file ``path`` made to work from any folder: every component's
     ``source`` and every bound ``.ssv`` an absolute path (FMUs from ``fmu_dir`` by file name,
     as :func:`read_ssd` takes them). ``sources`` (``{component: FMU path}``) points those
     components at other FMUs and ``connectors`` (``{component: {name: (kind, type)}}``)
     replaces their Connectors: a block swapped for another FMU (docs/interfaces.md).
     ``rates`` (``{component: Hz}``; None for a component: the base step) replaces those
-    components' rate annotations."""
+    components' rate annotations. ``renames`` (``{component: {name in the file: name in the
+    new FMU}}``) renames that component's end of its connections: a foreign FMU's own names
+    (``quadtrack swap --map``)."""
     path = Path(path)
     sources, connectors = dict(sources or {}), dict(connectors or {})
     rates = dict(rates or {})
+    renames = {c: dict(m) for c, m in (renames or {}).items()}
     root = _parse(path)
     system = root.find("ssd:System", NS)
     if system is None:
@@ -405,7 +408,12 @@ def relocated_ssd_text(path, sources=None, connectors=None, fmu_dir=None,
             c.insert(index, cs)
         if name in rates:
             _set_rate(c, rates.pop(name))
-    unknown = sorted(set(sources) | set(connectors) | set(rates))
+    for conn in system.iter(_q("ssd", "Connection")):
+        for end in ("start", "end"):
+            names_of = renames.get(conn.get(f"{end}Element"))
+            if names_of and conn.get(f"{end}Connector") in names_of:
+                conn.set(f"{end}Connector", names_of[conn.get(f"{end}Connector")])
+    unknown = sorted(set(sources) | set(connectors) | set(rates) | (set(renames) - set(names)))
     if unknown:
         raise SystemFileError(f"{path}: no component {', '.join(map(repr, unknown))}; its "
                               f"components: {', '.join(names)}")

@@ -98,7 +98,8 @@ def test_catalog_lists_are_complete():
                                                          "sensed"}
     line = spec_lines()["robustness"]
     for part in ("PC&STSM (ground)", "2-SMC (ground)", "PaperDisturbance.scale uniform 0 … 2",
-                 "QuadrotorPlant.Izz together ×(1 ± 0.3)", "128 saltelli samples of 8 s"):
+                 "QuadrotorPlant.Izz together ×(1 ± 0.3)",
+                 "128 base points × (5 + 2) = 896 Saltelli parameter sets, 1792 runs of 8 s"):
         assert part in line, part
     assert "×1.3" in parameter_set_lines()["heavy"]
     assert "10 Hz, σ 10 cm, latency 100 ms, 10% dropout" in parameter_set_lines()["sensor-poor"]
@@ -118,9 +119,9 @@ def test_campaign_overrides_and_dry_run(fmu_dir, capsys, monkeypatch, tmp_path):
     assert cli.main(["campaign", "robustness", "--samples", "4", "--stop-time", "1.5",
                      "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert out.startswith(f"{spec.name}: 2 system(s) × 28 parameter sets (4 saltelli samples, "
-                          f"seed {spec.seed}) = 56 runs of 1.5 s at 0.001 s steps "
-                          "(gauss-seidel)"), out
+    assert out.startswith(f"{spec.name}: 2 system(s) × 28 parameter sets (Saltelli's "
+                          f"design: 4 base points × (5 + 2), seed {spec.seed}) = 56 runs of "
+                          "1.5 s at 0.001 s steps (gauss-seidel)"), out
     assert "varies QuadrotorPlant.m, QuadrotorPlant.Ixx, QuadrotorPlant.Iyy, " \
            "QuadrotorPlant.Izz: ×0.7 … ×1.3 of 0.5, 0.004, 0.004, 0.008" in out
     assert out.rstrip().endswith(f"campaigns/{spec.name}-n4-t1.5 (dry run: nothing ran)")
@@ -216,10 +217,11 @@ def test_swap_writes_a_system_that_runs_anywhere(systems, fmu_dir, twins_dir, tm
                        "TargetTrajectory, PaperDisturbance"):
         swap(systems / "pcstsm.ssd", "Nobody", twins_dir / "STSMAttitudeControllerC.fmu",
              tmp_path / "x.ssd")
-    # a block without the inputs the connections name is refused when the file is loaded
-    with pytest.raises(UsageError, match=f"^{tmp_path / 'y.ssd'}: connection "
-                       "STSMAttitudeController.U2 -> QuadrotorPlant.U2: STSMAttitudeController "
-                       "has no variable 'U2'"):
+    # a block without the inputs the connections name is refused before anything is
+    # written, by the check against the block's contract (issue 33: with its table)
+    with pytest.raises(UsageError, match=r"^TargetTrajectory.fmu does not fit "
+                       r"STSMAttitudeController as STSMAttitudeController of pcstsm.ssd: 12 "
+                       r"connected signal\(s\) phi \(missing\), .* U2 \(missing\)"):
         swap(systems / "pcstsm.ssd", "STSMAttitudeController",
              fmu_dir / "TargetTrajectory.fmu", tmp_path / "y.ssd")
     assert not (tmp_path / "y.ssd").exists() and not (tmp_path / "x.ssd").exists()
