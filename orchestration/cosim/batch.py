@@ -200,11 +200,12 @@ def why_not(system: System) -> str | None:
     return None
 
 
-def plan(system: System) -> Plan:
-    """The tables of ``system`` (check :func:`why_not` first)."""
+def plan(system: System, library: Path | None = None) -> Plan:
+    """The tables of ``system`` (check :func:`why_not` first) for the library at ``library``
+    (default: :func:`default_path`)."""
     from quadtrack.fmus.native.build import TWIN_BY_NAME, variables
 
-    lib = load()
+    lib = load(library)
     prefixes = lib.qt_batch_models().decode().split(",")
     comps = [system.components[n] for n in system.order]
     twins = [TWIN_BY_NAME[c.fmu.md.modelName] for c in comps]
@@ -213,7 +214,7 @@ def plan(system: System) -> Plan:
     for t, rs in zip(twins, rows, strict=True):
         if lib.qt_batch_nvr(prefixes.index(t.prefix)) != len(rs):
             raise BatchError(f"the batched runner's {t.prefix} is not this checkout's "
-                             f"{t.block_name}; delete {default_path()}")
+                             f"{t.block_name}; delete {library or default_path()}")
     r_off = np.cumsum([0] + [len(n) for n in names]).astype(np.int64)
     base = np.concatenate([[r[3] for r in rs] for rs in rows]).astype(np.float64)
     p = Plan(system, twins, names, r_off, base)
@@ -312,14 +313,16 @@ def _with_values(system: System, sample: dict) -> System:
 def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
               output_interval: float | None = None, mode: str = "gauss-seidel", *,
               outputs=None, engine: str = "batch", threads: int | None = None,
-              max_retries: int | None = None, stop=None) -> Batch:
+              max_retries: int | None = None, stop=None, library: Path | None = None) -> Batch:
     """Run every sample of ``samples`` (``{"Component.parameter": value}`` each) on
     ``system`` from t = 0 to ``stop_time`` (s) at ``step`` (s), recording each
     ``output_interval`` (s; default every step) in ``mode``: the outcomes the master gives
     for each (see :class:`Batch`). ``outputs``: the columns to record (default all);
     ``engine``: ``batch`` (the FMU path for a system that cannot run batched, with a note)
     or ``fmu`` (every sample through the master); ``threads`` (default: this process's
-    cores); ``stop``: a :class:`~.stop.StopRequest` (default: the process's signals).
+    cores); ``stop``: a :class:`~.stop.StopRequest` (default: the process's signals);
+    ``library``: the batched runner's library (default: :func:`default_path`, built if
+    missing).
     Raises :class:`~.errors.Interrupted` when stopped, GridError for a bad grid."""
     from quadtrack.contract.errors import UsageError
 
@@ -331,6 +334,9 @@ def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
     mode = check_mode(mode)
     samples = [dict(s) for s in samples]
     n, every, n_rows = time_grid(0.0, stop_time, step, output_interval)
+    cols = [c for c, _, _ in system.output_columns()]
+    recorded = cols if outputs is None else system.columns_for(outputs)
+    outputs = None if outputs is None else recorded
     note = why_not(system) if engine == "batch" else f"{system.name}: engine fmu asked for"
     if note is not None:
         if engine == "batch":
@@ -338,12 +344,10 @@ def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
         return Batch([_fmu_run(system, s, stop_time, step, output_interval, mode, outputs,
                                max_retries) for s in samples], "fmu", note,
                      warnings=[-1] * len(samples))
-    p = plan(system)
-    cols = [c for c, _, _ in system.output_columns()]
-    recorded = cols if outputs is None else system.columns_for(outputs)
+    p = plan(system, library)
     rec = np.array([cols.index(c) for c in recorded], dtype=np.int64)
     stop = stop if stop is not None else StopRequest()
-    lib = load()
+    lib = load(library)
     outcomes: list = [None] * len(samples)
     warnings = [0] * len(samples)
     handed = []
