@@ -7,6 +7,8 @@
 * :mod:`.schedule`: the Gauss-Seidel and Jacobi schemes and the causal order;
 * :mod:`.grid`: the one time grid of both routes;
 * :mod:`.master`: :class:`Cosimulation`, the one stepping loop over FMUs, and :func:`simulate`;
+* :mod:`.batch`: many parameter sets of one system stepped together in C (the twins' model
+  files), each world equal to the master's run;
 * :mod:`.inprocess`: the same schedule on the model objects, without FMI;
 * :mod:`.routes`: :func:`run`, the one entry point both routes go through;
 * :mod:`.request`: :class:`RunRequest`, one run as the CLI and the API both ask for it;
@@ -24,7 +26,7 @@ from quadtrack import lazy
 #: the submodules, searched in this order for a name first used, so that importing the package
 #: costs nothing and the in-process route never loads the FMI layer (fmpy)
 _MODULES = ("errors", "grid", "schedule", "output", "results", "inputs", "stop", "ssp", "validate",
-            "inprocess", "routes", "system", "master", "package", "request")
+            "inprocess", "routes", "system", "master", "package", "request", "batch")
 
 
 __getattr__ = lazy.face(__name__, _MODULES, globals())
@@ -39,9 +41,10 @@ __all__ = [
     "is_stream", "save_figure", "write_text",
     "MAX_RECORD_BYTES", "MAX_RETRIES", "MODES", "ROUTES", "Component", "ComponentDesc",
     "Cosimulation", "GridError", "InputFile", "InputFileError", "Interrupted", "MasterError",
-    "Models", "PackageError", "Results", "SimulationError", "StopRequest", "System",
+    "Batch", "Models", "PackageError", "Results", "SimulationError", "StopRequest", "System",
     "SystemDesc", "SystemFileError", "causal_order", "check_mode", "check_record_size",
     "check_route", "export_ssp", "grid_time", "is_recorded", "package_ssd", "partial_path",
-    "read_ssd", "read_ssv", "run", "RunRequest", "schema_problems", "simulate", "stop_on_signals",
+    "read_ssd", "read_ssv", "run", "run_batch", "RunRequest", "schema_problems", "simulate",
+    "stop_on_signals",
     "time_grid", "write_atomic",
 ]

@@ -296,7 +296,8 @@ def _fmu_run(system: System, sample: dict, stop_time, step, output_interval, mod
     from .master import MAX_RETRIES, simulate
 
     try:
-        return simulate(_with_values(system, sample), stop_time, step, output_interval, mode, outputs=outputs,
+        return simulate(_with_values(system, sample), stop_time, step, output_interval, mode,
+                        outputs=outputs,
                         max_retries=MAX_RETRIES if max_retries is None else max_retries)
     except QuadtrackError as exc:
         return exc
