@@ -234,6 +234,10 @@ def _campaign_parsers(sub) -> None:
                    help="give up on --scheduler after S seconds without an answer")
     p.add_argument("--save-traces", action="store_true",
                    help="also store every run's record (DIR/traces/)")
+    p.add_argument("--engine", choices=("batch", "fmu"), default="batch",
+                   help="batch: the batched runner of the native models for every system "
+                        "whose blocks all have twins (each run equal to the master's), the "
+                        "FMU path for the others; fmu: every run through the master")
     _limit_option(p)
     p.set_defaults(func="campaign:cmd_campaign")
 

@@ -40,7 +40,12 @@ from . import store
 from .sampling import samples
 from .spec import CampaignSpec, SpecError
 from .store import CampaignFolderError
-from .worker import METRICS, Task, drop_all, run_task
+from .worker import METRICS, Task, drop_all, run_chunk
+
+ENGINES = ("batch", "fmu")
+#: runs of one system in one Dask task with the batch engine (one C call steps them all; a
+#: worker holds at most a few chunks' records: its memory stays bounded)
+CHUNK_RUNS = 32
 
 
 class CampaignError(RunError):
@@ -57,20 +62,49 @@ class CampaignOutcome:
     failed: int = 0
     wall_s: float = 0.0
     failures: list[str] = field(default_factory=list)
+    engines: dict[str, str] = field(default_factory=dict)  # system -> batch | fmu
 
 
 def task(spec: CampaignSpec, system: str, sample: int, values: dict[str, float],
-         trace: bool = False) -> Task:
+         trace: bool = False, engine: str = "batch") -> Task:
     """The Task of one parameter set on one system of the spec."""
     return Task(spec.system(system), sample, tuple(values.items()), spec.stop_time, spec.step,
                 spec.output_interval, spec.mode, spec.rho_d, spec.band, trace,
-                spec.requirements)
+                spec.requirements, check_engine(engine))
 
 
-def tasks(spec: CampaignSpec, done=frozenset(), trace: bool = False) -> list[Task]:
+def check_engine(engine: str) -> str:
+    """``engine`` if it is one of :data:`ENGINES`; UsageError otherwise."""
+    if engine not in ENGINES:
+        raise UsageError(f"unknown engine {engine!r}; choose from {', '.join(ENGINES)}")
+    return engine
+
+
+def tasks(spec: CampaignSpec, done=frozenset(), trace: bool = False,
+          engine: str = "batch") -> list[Task]:
     """Every run of the spec not in ``done`` ({(sample, system)}), by sample then system."""
-    return [task(spec, s.name, i, values, trace) for i, values in enumerate(samples(spec))
+    return [task(spec, s.name, i, values, trace, engine) for i, values in enumerate(samples(spec))
             for s in spec.systems if (i, s.name) not in done]
+
+
+def chunks(todo: list[Task], size: int = CHUNK_RUNS):
+    """``todo`` in chunks of at most ``size`` runs of one system and grid, in the order their
+    last run comes (one run each with the fmu engine: one Dask task per run, as before)."""
+    open_: dict[tuple, list[Task]] = {}
+    for t in todo:
+        key = (t.system.key, t.stop_time, t.step, t.output_interval, t.mode, t.engine)
+        got = open_.setdefault(key, [])
+        got.append(t)
+        if t.engine != "batch" or len(got) >= size:
+            yield open_.pop(key)
+    yield from open_.values()
+
+
+def engines(spec: CampaignSpec, engine: str = "batch") -> dict[str, str]:
+    """System name -> the engine that runs it (``batch`` where asked and it can)."""
+    from .worker import engine_of
+
+    return {s.name: engine_of(task(spec, s.name, 0, {}, engine=engine)) for s in spec.systems}
 
 
 def _failed_row(task: Task, exc: BaseException) -> dict:
@@ -154,7 +188,7 @@ def _check_meta(spec: CampaignSpec, out: Path) -> None:
 def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
                  scheduler: str | None = None, client=None, save_traces: bool = False,
                  progress=None, on_rows=None, connect_timeout: float = 30.0,
-                 on_dashboard=None) -> CampaignOutcome:
+                 on_dashboard=None, engine: str = "batch") -> CampaignOutcome:
     """Run every pending run of ``spec`` into the folder ``out``.
 
     ``workers``: processes of the LocalCluster (default: cores; 0 runs serially in this
@@ -162,7 +196,9 @@ def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
     ``connect_timeout`` s without an answer; ``client``: a Dask client to use as it is.
     ``progress(done, failed, total)`` is called after each batch; ``on_rows(rows)`` gets
     every batch stored (tests); ``on_dashboard(link)`` gets the Dask dashboard's address once
-    the cluster is up (not without bokeh, which serves it). Raises CampaignError,
+    the cluster is up (not without bokeh, which serves it); ``engine``: ``batch`` (default:
+    the batched runner for every system that can run batched, :func:`engines`) or ``fmu``
+    (every run through the master). Raises CampaignError,
     CampaignFolderError (the folder), UsageError (the scheduler address), and Interrupted
     when a signal stopped it (every run stored so far is kept; the same call resumes).
     """
@@ -173,8 +209,8 @@ def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
     rec = _Recorder(spec, out)
     rec.compact()  # the parts of an interrupted invocation, merged
     total = spec.points * len(spec.systems)
-    todo = tasks(spec, rec.runs.keys, save_traces)
-    res = CampaignOutcome(total=total, skipped=total - len(todo))
+    todo = tasks(spec, rec.runs.keys, save_traces, engine)
+    res = CampaignOutcome(total=total, skipped=total - len(todo), engines=engines(spec, engine))
     t0 = time.perf_counter()
 
     def stored(rows):
@@ -316,12 +352,13 @@ class Runner:
 
     def stream(self, todo: list[Task], stored) -> None:
         """Run ``todo``, calling ``stored(rows)`` with each batch of finished runs. On Dask at
-        most 4 runs per worker thread are submitted at a time; a run whose future failed
-        (KilledWorker: it took workers down with it) is a failed row."""
+        most 4 chunks (:func:`chunks`) per worker thread are submitted at a time; the runs of
+        a chunk whose future failed (KilledWorker: it took workers down with it) are failed
+        rows."""
         if self.serial:
             try:
-                for t in todo:
-                    stored([run_task(t, watch=True)])
+                for chunk in chunks(todo):
+                    stored(run_chunk(chunk, watch=True))
             finally:
                 drop_all()  # this process's FMU instances, freed
             return
@@ -330,22 +367,24 @@ class Runner:
         client = self.client
         threads = sum(client.nthreads().values()) or 1
         token = uuid.uuid4().hex[:8]
-        pending = iter(todo)
+        pending = chunks(todo)
         owner = {}
 
-        def submit(t):
-            f = client.submit(run_task, t, pure=False,
-                              key=f"quadtrack-{t.system.name}-{t.sample}-{token}")
-            owner[f.key] = t
+        def submit(chunk):
+            t = chunk[0]
+            f = client.submit(run_chunk, chunk, pure=False,
+                              key=f"quadtrack-{t.system.name}-{t.sample}-{len(chunk)}-{token}")
+            owner[f.key] = chunk
             return f
 
-        ac = as_completed([submit(t) for t in itertools.islice(pending, 4 * threads)])
+        ac = as_completed([submit(c) for c in itertools.islice(pending, 4 * threads)])
         for batch in ac.batches():
             rows = []
             for f in batch:
-                t = owner.pop(f.key)
+                chunk = owner.pop(f.key)
+                t = chunk[0]
                 if f.status == "finished":
-                    rows.append(f.result())
+                    rows += f.result()
                 elif f.status == "error" and isinstance(f.exception(), Interrupted):
                     raise CampaignError(f"the run of sample {t.sample} on "
                                         f"{t.system.name} was stopped by a signal in its "
@@ -355,7 +394,7 @@ class Runner:
                     raise CampaignError(f"the run of sample {t.sample} on {t.system.name} "
                                         "was cancelled (scheduler lost?)")
                 else:
-                    rows.append(_failed_row(t, f.exception()))
+                    rows += [_failed_row(c, f.exception()) for c in chunk]
                 f.release()
                 nxt = next(pending, None)
                 if nxt is not None:
@@ -370,5 +409,6 @@ def _scratch() -> str:
     return tempfile.mkdtemp(prefix="quadtrack-dask-")
 
 
-__all__ = ["CampaignError", "CampaignFolderError", "CampaignOutcome", "Runner", "SpecError",
-           "check_folder", "dashboard_link", "run_campaign", "task", "tasks"]
+__all__ = ["CampaignError", "CampaignFolderError", "CampaignOutcome", "ENGINES", "Runner",
+           "SpecError", "check_engine", "check_folder", "chunks", "dashboard_link", "engines",
+           "run_campaign", "task", "tasks"]

@@ -55,6 +55,9 @@ class Task:
     band: float
     trace: bool = False
     requirements: tuple[Requirement, ...] = ()
+    #: ``batch``: the batched runner where the system can run batched (cosim/batch.py), else
+    #: the FMU path; ``fmu``: always the FMU path (a Cosimulation per process)
+    engine: str = "batch"
 
 
 def _cosimulation(task: Task):
@@ -123,20 +126,16 @@ def run_task(task: Task, watch: bool = True) -> dict:
     """Run one sample on one system; a row of runs.parquet (with a ``req.NAME`` robustness
     per requirement, NaN when the run failed) plus ``_rho`` (decimated ρ, m), ``_rho_dt`` (s)
     and, if asked, ``_trace`` (column names, data array). ``watch``: the run stops on the
-    process's signals (Interrupted, raised)."""
+    process's signals (Interrupted, raised). The FMU path, whatever ``task.engine``."""
     t0 = time.perf_counter()
-    row = {"sample": task.sample, "system": task.system.name, "status": "ok", "error": None}
-    row.update(dict(task.values))
-    res = None
+    res = exc_of = None
     try:
         key, co = _cosimulation(task)
         try:
             co.reinitialize(dict(task.values))
             res = co.run(task.stop_time, task.output_interval,
                          stop=StopRequest() if watch else _Never())
-            row.update(metrics.figures(res, task.rho_d, task.band))
-            row.update(requirements.evaluate(task.requirements, res, task.rho_d, task.band,
-                                             task.output_interval))
+            return _row(task, res, None, t0)
         except BaseException:
             _COSIMS.pop(key, None)
             co.close()
@@ -144,6 +143,23 @@ def run_task(task: Task, watch: bool = True) -> dict:
     except Interrupted:
         raise  # a signal is not a failure of the run: not stored, done again on resume
     except (QuadtrackError, OSError) as exc:  # every failure is data: kept with its reason
+        exc_of = exc
+    return _row(task, None, exc_of, t0)
+
+
+def _row(task: Task, res, exc, t0: float) -> dict:
+    """The runs.parquet row of ``task`` from its record ``res`` or its failure ``exc``
+    (figures and requirements computed here; a failure of theirs is the run's)."""
+    row = {"sample": task.sample, "system": task.system.name, "status": "ok", "error": None}
+    row.update(dict(task.values))
+    if exc is None:
+        try:
+            row.update(metrics.figures(res, task.rho_d, task.band))
+            row.update(requirements.evaluate(task.requirements, res, task.rho_d, task.band,
+                                             task.output_interval))
+        except (QuadtrackError, OSError) as e:
+            exc = e
+    if exc is not None:
         row["status"] = "failed"
         row["error"] = f"{type(exc).__name__}: {exc}"[:_ERROR_CHARS]
         row.update(dict.fromkeys(METRICS, math.nan))
@@ -155,3 +171,46 @@ def run_task(task: Task, watch: bool = True) -> dict:
         if task.trace:
             row["_trace"] = (list(res.names), res.data)
     return row
+
+
+_SYSTEMS: dict[tuple, object] = {}
+
+
+def _system(task: Task):
+    """The task's System, loaded once per process."""
+    got = _SYSTEMS.get(task.system.key)
+    if got is None:
+        got = _SYSTEMS[task.system.key] = task.system.load()
+    return got
+
+
+def engine_of(task: Task) -> str:
+    """The engine that runs ``task`` here: ``batch`` where asked and its system can run
+    batched, else ``fmu``."""
+    from ..cosim import batch
+
+    if task.engine != "batch":
+        return "fmu"
+    return "fmu" if batch.why_not(_system(task)) else "batch"
+
+
+def run_chunk(chunk: list[Task], watch: bool = True) -> list[dict]:
+    """Run a chunk of tasks of one system and grid: their rows, in order. With the batch
+    engine (:func:`engine_of`) every sample is stepped by the batched runner in one call (one
+    thread: a worker process is one core's), and a sample it hands back runs on the FMU
+    path (:func:`run_task`), so a row is the one the FMU path gives. Interrupted when a
+    signal stops it (no row is stored then)."""
+    from ..cosim import batch
+
+    first = chunk[0]
+    same = {(t.system.key, t.stop_time, t.step, t.output_interval, t.mode) for t in chunk}
+    if len(same) > 1 or engine_of(first) == "fmu":
+        return [run_task(t, watch) for t in chunk]
+    t0 = time.perf_counter()
+    got = batch.run_batch(_system(first), [dict(t.values) for t in chunk], first.stop_time,
+                          first.step, first.output_interval, first.mode, threads=1,
+                          stop=StopRequest() if watch else _Never(), hand_back=False)
+    wall = (time.perf_counter() - t0) / len(chunk)
+    # a row's wall time: its share of the chunk's stepping, and its own figures
+    return [run_task(t, watch) if res is None else _row(t, res, None, time.perf_counter() - wall)
+            for t, res in zip(chunk, got.outcomes, strict=True)]

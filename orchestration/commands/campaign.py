@@ -107,7 +107,8 @@ def cmd_campaign(args) -> int:
     try:
         done = run_campaign(spec, out, workers=workers, scheduler=args.scheduler,
                             save_traces=args.save_traces, progress=progress,
-                            connect_timeout=args.connect_timeout, on_dashboard=dashboard)
+                            connect_timeout=args.connect_timeout, on_dashboard=dashboard,
+                            engine=args.engine)
     except BaseException as exc:
         if not (isinstance(exc, Interrupted) or process.interruption(exc)):
             raise
@@ -121,6 +122,7 @@ def cmd_campaign(args) -> int:
     report = write_campaign_report(out)
     print(f"{spec.name}: {done.ok + done.failed} runs in {done.wall_s:.1f} s ({done.ok} ok, "
           f"{done.failed} failed), {done.skipped} already stored; total {done.total}")
+    print("engine: " + ", ".join(f"{name} {how}" for name, how in done.engines.items()))
     for line in done.failures[:10]:
         print(f"failed: {line.splitlines()[0]}")
     print(f"results: {out / 'runs.parquet'}\nreport: {report}")

@@ -50,9 +50,10 @@ LIBRARY_NAME = "quadtrack_batch.so"
 ABI = 1  # batch.c's QT_BATCH_ABI
 ENGINES = ("batch", "fmu")
 OK, HANDED, STOPPED = range(3)  # batch.c's QB_*
-#: the most worlds one C call holds records for: the record of a chunk is at most this many
-#: runs' rows (memory stays bounded whatever the number of samples)
+#: the most worlds one C call holds records for, and the most bytes of their records: the
+#: memory of a batch stays bounded whatever the number of samples
 CHUNK = 256
+CHUNK_BYTES = 64 << 20
 
 
 class BatchError(RunError):
@@ -136,10 +137,33 @@ def _compile(cmd: list[str], what: str) -> None:
 _LIB: dict[str, ctypes.CDLL] = {}
 
 
+ENV = "QUADTRACK_BATCH"
+
+
 def default_path() -> Path:
-    """``quadtrack_batch-<digest>.so`` in the FMU folder: a library of other sources has
-    another name, so a process never loads a stale one."""
+    """``quadtrack_batch-<digest>.so`` in the FMU folder (a library of other sources has
+    another name, so a process never loads a stale one), or the path ``QUADTRACK_BATCH``
+    names."""
+    named = os.environ.get(ENV)
+    if named:
+        return Path(named)
     return BUILD_DIR / LIBRARY_NAME.replace(".so", f"-{source_digest()}.so")
+
+
+_UNAVAILABLE: dict[str, str | None] = {}
+
+
+def unavailable(library: Path | None = None) -> str | None:
+    """Why the batched runner cannot be used here (no gcc, a failed build), or None; the
+    library is built on the first call."""
+    key = str(library or default_path())
+    if key not in _UNAVAILABLE:
+        try:
+            load(library)
+            _UNAVAILABLE[key] = None
+        except BatchError as exc:
+            _UNAVAILABLE[key] = str(exc).splitlines()[0]
+    return _UNAVAILABLE[key]
 
 
 def load(path: Path | None = None) -> ctypes.CDLL:
@@ -180,12 +204,17 @@ class Plan:
         return int(self.r_off[block]) + self.names[block].index(name)
 
 
-def why_not(system: System) -> str | None:
+def why_not(system: System, library: Path | None = None) -> str | None:
     """Why ``system`` cannot run batched (None if it can): a component that is not a block of
-    ours with a native twin (the Python FMU or the twin itself)."""
+    ours with a native twin (the Python FMU or the twin itself), or no batched runner here
+    (:func:`unavailable`)."""
     from quadtrack.fmus.native.build import TWIN_BY_NAME
 
     from .validate import block_of
+
+    problem = unavailable(library)
+    if problem is not None:
+        return f"{system.name} runs on the FMU path: {problem}"
 
     for name in system.order:
         fmu = system.components[name].fmu
@@ -314,7 +343,8 @@ def _with_values(system: System, sample: dict) -> System:
 def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
               output_interval: float | None = None, mode: str = "gauss-seidel", *,
               outputs=None, engine: str = "batch", threads: int | None = None,
-              max_retries: int | None = None, stop=None, library: Path | None = None) -> Batch:
+              max_retries: int | None = None, stop=None, library: Path | None = None,
+              hand_back: bool = True) -> Batch:
     """Run every sample of ``samples`` (``{"Component.parameter": value}`` each) on
     ``system`` from t = 0 to ``stop_time`` (s) at ``step`` (s), recording each
     ``output_interval`` (s; default every step) in ``mode``: the outcomes the master gives
@@ -323,7 +353,8 @@ def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
     or ``fmu`` (every sample through the master); ``threads`` (default: this process's
     cores); ``stop``: a :class:`~.stop.StopRequest` (default: the process's signals);
     ``library``: the batched runner's library (default: :func:`default_path`, built if
-    missing).
+    missing); ``hand_back`` False: a world that leaves the OK path is not run on the FMU
+    path here, its outcome is None (the caller runs it its own way; :attr:`Batch.handed`).
     Raises :class:`~.errors.Interrupted` when stopped, GridError for a bad grid."""
     from quadtrack.contract.errors import UsageError
 
@@ -338,7 +369,7 @@ def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
     cols = [c for c, _, _ in system.output_columns()]
     recorded = cols if outputs is None else system.columns_for(outputs)
     outputs = None if outputs is None else recorded
-    note = why_not(system) if engine == "batch" else f"{system.name}: engine fmu asked for"
+    note = why_not(system, library) if engine == "batch" else f"{system.name}: engine fmu asked for"
     if note is not None:
         if engine == "batch":
             _log.warning("%s", note)
@@ -354,8 +385,9 @@ def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
     handed = []
     meta = {"system": system.name, "step": step, "mode": mode, "runner": "master",
             "stepper": "batch"}
-    for lo in range(0, len(samples), CHUNK):
-        chunk = list(range(lo, min(lo + CHUNK, len(samples))))
+    per_call = max(1, min(CHUNK, CHUNK_BYTES // (n_rows * (1 + len(rec)) * 8)))
+    for lo in range(0, len(samples), per_call):
+        chunk = list(range(lo, min(lo + per_call, len(samples))))
         values = [_world_values(p, samples[i]) for i in chunk]
         live = [i for i, v in zip(chunk, values, strict=True) if v is not None]
         handed += [i for i, v in zip(chunk, values, strict=True) if v is None]
@@ -384,7 +416,7 @@ def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
                     warnings[i] = int(warned[j])
                 else:
                     handed.append(i)
-    for i in sorted(handed):
+    for i in sorted(handed) if hand_back else ():
         outcomes[i] = _fmu_run(system, samples[i], stop_time, step, output_interval, mode,
                                outputs, max_retries)
         warnings[i] = -1
