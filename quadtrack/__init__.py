@@ -12,6 +12,9 @@ The public Python API (docstrings give units; SI throughout)::
 * :func:`systems` lists the shipped systems, :func:`parameter_sets` the shipped parameter sets;
 * :func:`plot` draws a run's signals (or writes them to a PNG, SVG or PDF file);
 * :func:`swap` writes a system file with one block swapped for another FMU;
+* :func:`batch` runs one system on every row of a DataFrame of parameter sets at once (the
+  batched runner of the native models) and gives a DataFrame of their figures and
+  requirement robustness;
 * :func:`campaign` runs a Monte-Carlo campaign (:func:`campaign_specs` lists the shipped
   specs), :func:`campaign_runs` reads its runs as a pandas DataFrame;
 * :class:`System`, a checked system (:func:`load` of a short name or a path, with parameter
@@ -35,15 +38,15 @@ _API = {
     "simulate": "quadtrack.api", "systems": "quadtrack.api",
     "parameter_sets": "quadtrack.api", "plot": "quadtrack.api", "campaign": "quadtrack.api",
     "campaign_runs": "quadtrack.api", "campaign_specs": "quadtrack.api", "swap": "quadtrack.api",
-    "load": "quadtrack.api",
+    "load": "quadtrack.api", "batch": "quadtrack.api",
     "System": "quadtrack.orchestration.cosim", "Results": "quadtrack.orchestration.cosim",
     "QuadtrackError": "quadtrack.contract.errors", "UsageError": "quadtrack.contract.errors",
     "RunError": "quadtrack.contract.errors",
 }
 
 __all__ = ["QuadtrackError", "Results", "RunError", "System", "UsageError", "__version__",
-           "campaign", "campaign_runs", "campaign_specs", "parameter_sets", "plot", "simulate",
-           "load", "swap", "systems"]
+           "batch", "campaign", "campaign_runs", "campaign_specs", "parameter_sets", "plot",
+           "simulate", "load", "swap", "systems"]
 
 
 def _version() -> str:

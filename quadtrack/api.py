@@ -110,6 +110,67 @@ def plot(results: Results, file=None, *, title: str = ""):
     return write_signal_plots(results, file, title)
 
 
+def batch(system, table, stop_time: float = 8.0, step: float = 1e-3,
+          output_interval: float = 0.01, *, parameters=(), mode: str = "gauss-seidel",
+          requirements=None, records: bool = False, engine: str = "batch",
+          threads: int | None = None, rho_d: float | None = None, band: float | None = None):
+    """Run ``system`` once per row of ``table`` (a pandas DataFrame whose columns are
+    ``Component.parameter`` names, one parameter set per row) and return a DataFrame of the
+    runs, indexed as ``table``: its parameters, ``status`` (``ok``/``failed``), ``error``,
+    the run figures of a campaign (``settle_time_s``, ``overshoot_m``, ...; docs/campaigns.md)
+    and, for each requirement, its robustness ``req.NAME``; with ``records`` the pair
+    ``(runs, [Results or None per row])``.
+
+    ``system``, ``parameters``: as :func:`simulate` (a short name, a path or a
+    :class:`System`; parameter sets applied before each row's values); ``stop_time``,
+    ``step``, ``output_interval`` in s (from t = 0); ``requirements``: ``{name: "STL"}``
+    (the campaign specs' fragment and signals, docs/campaigns.md); ``rho_d``, ``band`` (m):
+    the figures' desired distance and band (default the campaigns'). ``engine``: ``batch``
+    steps every row in C at once (the batched runner: each run equals :func:`simulate` bit
+    for bit; a system that cannot run batched runs on the FMU path, logged as a warning),
+    ``fmu`` runs each through the master; ``threads``: the batch's threads (default: this
+    process's cores). ``runs.attrs["engine"]`` says which engine ran. UsageError for bad
+    input, before anything runs."""
+    import pandas as pd
+
+    from quadtrack.orchestration.analysis import metrics
+    from quadtrack.orchestration.campaigns import requirements as stl
+    from quadtrack.orchestration.cosim.batch import run_batch
+
+    if not isinstance(table, pd.DataFrame):
+        raise UsageError(f"table: expected a pandas DataFrame of parameter sets, got "
+                         f"{type(table).__name__}")
+    bad = [c for c in table.columns if not isinstance(c, str) or "." not in c]
+    if bad:
+        raise UsageError(f"table: columns must be Component.parameter names, got {bad}")
+    sys_ = system if isinstance(system, System) else load(system, parameters)
+    rho_d = metrics.RHO_D if rho_d is None else rho_d
+    band = metrics.RHO_BAND if band is None else band
+    reqs = stl.parse([{"name": k, "stl": v} for k, v in (requirements or {}).items()],
+                     {sys_.name: [c for c, _, _ in sys_.output_columns()]},
+                     stop_time=stop_time, period=output_interval, rho_d=rho_d, band=band)
+    samples = [{k: (v.item() if hasattr(v, "item") else v) for k, v in row.items()}
+               for row in table.to_dict(orient="records")]
+    got = run_batch(sys_, samples, stop_time, step, output_interval, mode, engine=engine,
+                    threads=threads)
+    rows = []
+    for sample, outcome in zip(samples, got.outcomes, strict=True):
+        row = dict(sample, status="ok", error=None)
+        if isinstance(outcome, Exception):
+            row.update(status="failed", error=f"{type(outcome).__name__}: {outcome}")
+            row.update(dict.fromkeys(metrics.FIGURES, np.nan))
+            row.update(dict.fromkeys((r.column for r in reqs), np.nan))
+        else:
+            row.update(metrics.figures(outcome, rho_d, band))
+            row.update(stl.evaluate(reqs, outcome, rho_d, band, output_interval))
+        rows.append(row)
+    runs = pd.DataFrame(rows, index=table.index)
+    runs.attrs["engine"] = got.engine
+    if not records:
+        return runs
+    return runs, [None if isinstance(o, Exception) else o for o in got.outcomes]
+
+
 def campaign_specs() -> list[str]:
     """The short names of the shipped campaign specs (``"robustness"``, ...), for
     :func:`campaign` and ``quadtrack campaign``."""
