@@ -10,7 +10,10 @@ by default); ``python -m quadtrack.orchestration.bench.NAME --help`` shows one's
 * :mod:`.instructions`: what one communication step costs each route in instructions
   (callgrind), the figure the load does not change;
 * :mod:`.campaigns`: campaign throughput on Dask workers;
-* :mod:`.requirements`: what checking STL requirements adds to a campaign run.
+* :mod:`.requirements`: what checking STL requirements adds to a campaign run;
+* :mod:`.batch`: world-steps per second per core of the batched runner, the floor and the
+  kernel over the twins.
 """
 
-BENCHMARKS = ("routes", "native", "twins", "instructions", "campaigns", "requirements")
+BENCHMARKS = ("routes", "native", "twins", "instructions", "campaigns", "requirements",
+              "batch")

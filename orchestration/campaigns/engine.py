@@ -46,6 +46,9 @@ ENGINES = ("batch", "fmu")
 #: runs of one system in one Dask task with the batch engine (one C call steps them all; a
 #: worker holds at most a few chunks' records: its memory stays bounded)
 CHUNK_RUNS = 32
+#: the same in this process (``workers=0``): smaller, so that the store keeps up with the
+#: runs (a killed client loses at most this many)
+SERIAL_CHUNK_RUNS = 4
 
 
 class CampaignError(RunError):
@@ -357,7 +360,7 @@ class Runner:
         rows."""
         if self.serial:
             try:
-                for chunk in chunks(todo):
+                for chunk in chunks(todo, SERIAL_CHUNK_RUNS):
                     stored(run_chunk(chunk, watch=True))
             finally:
                 drop_all()  # this process's FMU instances, freed

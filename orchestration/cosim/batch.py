@@ -229,9 +229,24 @@ def why_not(system: System, library: Path | None = None) -> str | None:
     return None
 
 
+_PLANS: dict[tuple, tuple] = {}
+
+
 def plan(system: System, library: Path | None = None) -> Plan:
     """The tables of ``system`` (check :func:`why_not` first) for the library at ``library``
-    (default: :func:`default_path`)."""
+    (default: :func:`default_path`); made once per System object."""
+    key = (id(system), str(library or default_path()))
+    got = _PLANS.get(key)
+    if got is not None and got[0] is system:
+        return got[1]
+    made = _plan(system, library)
+    if len(_PLANS) > 64:
+        _PLANS.clear()
+    _PLANS[key] = (system, made)  # the System is held, so its id is not reused
+    return made
+
+
+def _plan(system: System, library: Path | None) -> Plan:
     from quadtrack.fmus.native.build import TWIN_BY_NAME, variables
 
     lib = load(library)

@@ -1,0 +1,157 @@
+"""``make bench``, the batched runner (issue 29): world-steps per second per core of PC&STSM
+ground (every block a native twin, the paper's disturbances; 8 s at 1 ms, recorded every
+10 ms as a campaign records) on three routes, side by side in one run:
+
+* ``floor``: fmus/native/floor.c, the model files linked directly, one world, the loop alone;
+* ``kernel``: our master over the twins' FMUs, stepped by its compiled kernel, as a campaign
+  worker runs a sample (``Cosimulation.reinitialize`` then ``run``), per run;
+* ``batch-1``, ``batch-2``: :func:`~quadtrack.orchestration.cosim.batch.run_batch` of
+  ``--worlds`` samples of robustness.toml's box on 1 and 2 threads (the call as a whole:
+  checking the values, stepping, the Results); per core is the rate over the threads.
+
+Each timed run is a fresh subprocess (``OPENBLAS_NUM_THREADS=1``), the routes interleaved
+round by round so that a slow phase of the shared machine hits them all; medians of
+``--repeats``. Figures, not assertions. The last line projects the stepping of a 100 000-sample
+paired study (200 000 runs of 8 s) on this machine's cores at the batch's rate (stepping only:
+the requirements and the store are not in it).
+
+``python -m quadtrack.orchestration.bench.batch [--repeats N] [--worlds N] [--fmu-dir DIR]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from quadtrack.paths import BUILD_DIR, ROOT
+
+STOP, STEP, INTERVAL = 8.0, 1e-3, 0.01
+ROUTES = ("floor", "kernel", "batch-1", "batch-2")
+KERNEL_RUNS = 10
+
+
+def _system(fmu_dir: Path):
+    from quadtrack.orchestration.catalog import native_system_file, variation_files
+    from quadtrack.orchestration.cosim import System
+
+    return System.load(native_system_file("pcstsm"), variation_files("disturbed"),
+                       fmu_dir=fmu_dir)
+
+
+def _samples(n: int) -> list[dict]:
+    from quadtrack.orchestration.campaigns.sampling import samples
+    from quadtrack.orchestration.campaigns.spec import load_spec
+    from quadtrack.orchestration.catalog.specs import spec_path
+
+    pool = samples(load_spec(spec_path("robustness")))
+    return [pool[i % len(pool)] for i in range(n)]
+
+
+def one(route: str, fmu_dir: Path, worlds: int) -> dict:
+    """One timed measurement of ``route`` in this process: world-steps and seconds."""
+    n = round(STOP / STEP)
+    system = _system(fmu_dir)
+    if route == "kernel":
+        from quadtrack.orchestration.cosim import Cosimulation
+
+        picked = _samples(KERNEL_RUNS)
+        with Cosimulation(system, STEP) as co:
+            co.reinitialize(picked[0])
+            co.run(STOP, INTERVAL)  # warm: the libraries loaded, the kernel's tables made
+            t0 = time.perf_counter()
+            for s in picked:
+                co.reinitialize(s)
+                res = co.run(STOP, INTERVAL)
+            wall = time.perf_counter() - t0
+        assert res.meta["stepper"] == "kernel", res.meta
+        return {"world_steps": n * len(picked), "wall": wall, "threads": 1}
+    from quadtrack.orchestration.cosim import batch
+
+    threads = int(route.split("-")[1])
+    picked = _samples(worlds)
+    batch.run_batch(system, picked[:2], STOP, STEP, INTERVAL, threads=1)  # warm (built)
+    t0 = time.perf_counter()
+    got = batch.run_batch(system, picked, STOP, STEP, INTERVAL, threads=threads)
+    wall = time.perf_counter() - t0
+    assert got.engine == "batch", got.note
+    return {"world_steps": n * (len(picked) - len(got.handed)), "wall": wall,
+            "threads": threads, "handed": len(got.handed)}
+
+
+def _floor(floor: Path, fmu_dir: Path, env: dict) -> dict:
+    system = _system(fmu_dir)
+    args = [f"{comp}.{name}={float(v)!r}" for comp, c in system.components.items()
+            for name, v in c.parameters.items()]
+    out = subprocess.run([str(floor), repr(STOP), repr(STEP), "target", "disturbance", "plant",
+                          "apfpc", "stsm", "--", *args], capture_output=True, text=True,
+                         check=True, env=env)
+    r = json.loads(out.stdout)
+    return {"world_steps": r["steps"], "wall": r["wall"], "threads": 1}
+
+
+def _measure(route: str, fmu_dir: Path, floor: Path, worlds: int) -> dict:
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+    if route == "floor":
+        return _floor(floor, fmu_dir, env)
+    out = subprocess.run([sys.executable, "-m", "quadtrack.orchestration.bench.batch", "--one",
+                          route, "--fmu-dir", str(fmu_dir), "--worlds", str(worlds)], cwd=ROOT,
+                         capture_output=True, text=True, check=True, env=env)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def table(results: dict[str, list[dict]]) -> list[str]:
+    """The markdown table of the medians: world-steps per second per core, its ratio to the
+    floor, and the time of one 8 s run per core."""
+    def rate(r):
+        return r["world_steps"] / r["wall"] / r["threads"]
+
+    med = {k: statistics.median(rate(r) for r in v) for k, v in results.items() if v}
+    floor = med.get("floor", float("nan"))
+    lines = ["| route | world-steps/s per core | × floor | 8 s run per core (ms) |",
+             "|---|---|---|---|"]
+    for route, v in med.items():
+        lines.append(f"| {route} | {v:,.0f} | {v / floor:.2f} | "
+                     f"{1e3 * STOP / STEP / v:.2f} |")
+    return lines
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m quadtrack.orchestration.bench.batch",
+                                 description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--worlds", type=int, default=64, help="samples per batch call")
+    ap.add_argument("--fmu-dir", type=Path, default=BUILD_DIR)
+    ap.add_argument("--one", choices=ROUTES[1:], help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.one:
+        print(json.dumps(one(args.one, args.fmu_dir, args.worlds)))
+        return 0
+    from quadtrack.fmus.native.build import build_floor
+
+    results: dict[str, list[dict]] = {r: [] for r in ROUTES}
+    with tempfile.TemporaryDirectory(prefix="quadtrack_bench_batch_") as t:
+        floor = build_floor(Path(t) / "floor")
+        for _ in range(args.repeats):
+            for route in ROUTES:
+                results[route].append(_measure(route, args.fmu_dir, floor, args.worlds))
+    print(f"PC&STSM ground, native twins, {STOP:g} s at {STEP * 1e3:g} ms, recorded every "
+          f"{INTERVAL * 1e3:g} ms; {args.worlds} worlds per batch; medians of {args.repeats}")
+    print("\n".join(table(results)))
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+    per_core = statistics.median(r["world_steps"] / r["wall"] / r["threads"]
+                                 for r in results["batch-1"])
+    runs = 200_000
+    print(f"stepping of a 100 000-sample paired study ({runs} runs of {STOP:g} s) at batch-1's "
+          f"rate on {cores} cores: {runs * STOP / STEP / per_core / cores / 60:.1f} min")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
