@@ -264,6 +264,10 @@ def _campaign_parsers(sub) -> None:
     where.add_argument("--scheduler", default=None, metavar="ADDRESS",
                        help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: a "
                             "local cluster)")
+    p.add_argument("--engine", choices=("batch", "fmu"), default="batch",
+                   help="batch: the batched runner of the native models where the system's "
+                        "blocks all have twins (each run equal to the master's); fmu: every "
+                        "run through the master")
     p.set_defaults(func="campaign:cmd_falsify")
 
 

@@ -67,8 +67,9 @@ def _fingerprint(spec: CampaignSpec, system: str, requirement: str, seed: int,
 class _Evaluations:
     """One search's evaluations: the stored ones first (checked), new ones on the runner."""
 
-    def __init__(self, spec, system, requirement, folder: Path, runner, counter):
-        self.spec, self.system, self.req = spec, system, requirement
+    def __init__(self, spec, system, requirement, folder: Path, runner, counter,
+                 engine: str = "batch"):
+        self.spec, self.system, self.req, self.engine = spec, system, requirement, engine
         self.runner, self.counter = runner, counter
         self.store = store.PartStore(folder, store.runs_schema(
             spec.columns, [r.column for r in spec.requirements], extra=("robustness",)))
@@ -94,7 +95,7 @@ class _Evaluations:
                                         "point this search asks for (not the same search)")
                 out[k - idx[0]] = rob
             else:
-                todo.append(task(self.spec, self.system, k, v))
+                todo.append(task(self.spec, self.system, k, v, engine=self.engine))
         if todo:
             rows = self.runner(todo)
             for r in rows:
@@ -140,12 +141,15 @@ def write_worst_ssv(spec: CampaignSpec, system: str, values: dict[str, float], p
 
 def falsify(spec: CampaignSpec, requirement: str, out, *, budget: int,
             system: str | None = None, seed: int | None = None, workers: int | None = None,
-            scheduler: str | None = None, client=None, progress=None) -> FalsifyOutcome:
+            scheduler: str | None = None, client=None, progress=None,
+            engine: str = "batch") -> FalsifyOutcome:
     """Search ``spec``'s box for the lowest robustness of ``requirement`` on ``system``
     (needed when the spec has several) within ``budget`` evaluations, then as many random
     samples; store everything in ``out`` (see the module docstring). ``seed`` defaults to the
     spec's. ``progress(done, total)`` after each batch. SpecError for a bad name or budget,
-    CampaignError for another falsification in ``out``."""
+    CampaignError for another falsification in ``out``. ``engine``: as a campaign's
+    (``batch``: each generation's evaluations in chunks on the batched runner where the
+    system can run batched; ``fmu``: every one through the master)."""
     req = next((r for r in spec.requirements if r.name == requirement), None)
     if req is None:
         names = ", ".join(r.name for r in spec.requirements) or "none"
@@ -189,16 +193,16 @@ def falsify(spec: CampaignSpec, requirement: str, out, *, budget: int,
                 return values
             return call
 
-        de_eval = _Evaluations(spec, system, req, out / EVALUATIONS, runner, counted)
+        de_eval = _Evaluations(spec, system, req, out / EVALUATIONS, runner, counted, engine)
         found = search.differential_evolution(tracked(de_eval), dims, budget, seed)
-        rnd_eval = _Evaluations(spec, system, req, out / RANDOM, runner, counted)
+        rnd_eval = _Evaluations(spec, system, req, out / RANDOM, runner, counted, engine)
         rnd = search.random_search(tracked(rnd_eval), dims, budget, seed,
                                    search.population_size(dims, budget))
         for e in (de_eval, rnd_eval):
             e.store.compact()
         worst = point_values(spec.factors, found.points[found.best])
         write_worst_ssv(spec, system, worst, out / WORST)
-        again = runner([task(spec, system, found.best, worst, trace=True)])[0]
+        again = runner([task(spec, system, found.best, worst, trace=True, engine=engine)])[0]
     res = FalsifyOutcome(system, req.name, budget, found, rnd, simulated[0],
                          time.perf_counter() - t0, worst, robustness_of(again, req))
     trace = again.get("_trace")

@@ -167,7 +167,7 @@ def cmd_falsify(args) -> int:
     try:
         out = falsify(spec, args.requirement, args.out, budget=args.budget,
                       system=args.system, seed=args.seed, workers=args.workers,
-                      scheduler=args.scheduler, progress=progress)
+                      scheduler=args.scheduler, progress=progress, engine=args.engine)
     except BaseException as exc:
         if not process.interruption(exc):
             raise
