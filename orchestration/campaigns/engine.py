@@ -370,7 +370,9 @@ class Runner:
         client = self.client
         threads = sum(client.nthreads().values()) or 1
         token = uuid.uuid4().hex[:8]
-        pending = chunks(todo)
+        # at least 4 chunks per worker thread: every worker busy, and rows stored as the
+        # campaign goes (a stop or a killed worker loses few runs)
+        pending = chunks(todo, max(1, min(CHUNK_RUNS, len(todo) // (4 * threads))))
         owner = {}
 
         def submit(chunk):

@@ -276,7 +276,9 @@ def test_a_campaign_stopped_by_a_signal_resumes_without_a_failed_run(tmp_path, f
 
     spec = _spec(tmp_path, fmu_dir, samples=40)
     out = tmp_path / "out"
-    args = ["campaign", spec, "--out", out, "--workers", workers, "--limit", "workers=2"]
+    # the FMU path: the batched runner does these 40 runs before a signal could land
+    args = ["campaign", spec, "--out", out, "--workers", workers, "--limit", "workers=2",
+            "--engine", "fmu"]
 
     def storing():  # the first runs are stored: the campaign is under way
         return any((out / "runs.parquet").glob("part-*.parquet"))
