@@ -299,6 +299,10 @@ def _campaign_parsers(sub) -> None:
                    help="give up on --scheduler after S seconds without an answer")
     p.add_argument("--save-traces", action="store_true",
                    help="also store every run's record (DIR/traces/)")
+    p.add_argument("--engine", choices=("batch", "fmu"), default="batch",
+                   help="batch: the batched runner of the native models for every system "
+                        "whose blocks all have twins (each run equal to the master's), the "
+                        "FMU path for the others; fmu: every run through the master")
     _limit_option(p)
     p.set_defaults(func="campaign:cmd_campaign")
 
@@ -330,6 +334,10 @@ def _campaign_parsers(sub) -> None:
                        help="use a running Dask scheduler, e.g. tcp://127.0.0.1:8786 (default: a "
                             "local cluster)")
     _limit_option(p)
+    p.add_argument("--engine", choices=("batch", "fmu"), default="batch",
+                   help="batch: the batched runner of the native models where the system's "
+                        "blocks all have twins (each run equal to the master's); fmu: every "
+                        "run through the master")
     p.set_defaults(func="campaign:cmd_falsify")
 
 

@@ -15,6 +15,9 @@ The public Python API (docstrings give units; SI throughout)::
   own names to ours);
 * :func:`fmpy_parameter_set`: what fmpy's ``simulate_ssp`` needs to apply an exported
   package's parameter values;
+* :func:`batch` runs one system on every row of a DataFrame of parameter sets at once (the
+  batched runner of the native models) and gives a DataFrame of their figures and
+  requirement robustness;
 * :func:`campaign` runs a Monte-Carlo campaign (:func:`campaign_specs` lists the shipped
   specs), :func:`campaign_runs` reads its runs as a pandas DataFrame;
 * :class:`System`, a checked system (:func:`load` of a short name or a path, with parameter
@@ -38,14 +41,14 @@ _API = {
     "simulate": "quadtrack.api", "systems": "quadtrack.api",
     "parameter_sets": "quadtrack.api", "plot": "quadtrack.api", "campaign": "quadtrack.api",
     "campaign_runs": "quadtrack.api", "campaign_specs": "quadtrack.api", "swap": "quadtrack.api",
-    "load": "quadtrack.api", "fmpy_parameter_set": "quadtrack.api",
+    "load": "quadtrack.api", "fmpy_parameter_set": "quadtrack.api", "batch": "quadtrack.api",
     "System": "quadtrack.orchestration.cosim", "Results": "quadtrack.orchestration.cosim",
     "QuadtrackError": "quadtrack.contract.errors", "UsageError": "quadtrack.contract.errors",
     "RunError": "quadtrack.contract.errors",
 }
 
 __all__ = ["QuadtrackError", "Results", "RunError", "System", "UsageError", "__version__",
-           "campaign", "campaign_runs", "campaign_specs", "fmpy_parameter_set",
+           "batch", "campaign", "campaign_runs", "campaign_specs", "fmpy_parameter_set",
            "parameter_sets", "plot", "simulate", "load", "swap", "systems"]
 
 
