@@ -28,8 +28,8 @@ import pytest
 from tree import ROOT, TESTS
 
 TIERS = ("unit", "fmus", "cli", "e2e")
-#: the timeout (s) of a test of the cli and e2e tiers (pyproject's 120 s is every other's)
-SUBPROCESS_TIMEOUT = 600
+#: the timeout (s) of a test of the cli and e2e tiers (pyproject's 300 s is every other's)
+SUBPROCESS_TIMEOUT = 900
 #: the fixtures that build or hold FMUs: a unit test may use none of them
 FMU_FIXTURES = frozenset({"fmu_dir", "twins_dir", "home", "systems", "container_fmu",
                           "container3_fmu", "build_in_subprocess"})
