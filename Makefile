@@ -7,11 +7,13 @@ STAMP  := $(VENV)/.installed-stamp
 
 .PHONY: venv fmus demo test test-all lint bench clean
 
+# under a lock, checked again inside it: two make commands side by side (make test twice, make
+# demo beside make test) set up .venv once, the second waits for the first
 $(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
-	touch $(STAMP)
+	flock $(VENV).lock sh -c '[ $(STAMP) -nt pyproject.toml ] || { \
+	  $(PYTHON) -m venv $(VENV) && \
+	  $(BIN)/python -m pip install --quiet --upgrade pip && \
+	  $(BIN)/python -m pip install --quiet -e ".[test]" && touch $(STAMP); }'
 
 venv: $(STAMP)
 
