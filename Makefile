@@ -27,8 +27,8 @@ lint: venv
 	$(BIN)/ruff check .
 
 # the two cores: xdist workers (their FMU builds are shared, tests/conftest.py); loadscope
-# keeps a module's tests, and its module fixtures, on one worker
-PYTEST := $(BIN)/python -m pytest -n 2 --dist loadscope
+# keeps a module's tests, and its module fixtures, on one worker; the 20 slowest are named
+PYTEST := $(BIN)/python -m pytest -n 2 --dist loadscope --durations=20
 
 test: venv lint
 	$(PYTEST) -m "not slow and not exhaustive"
