@@ -302,7 +302,8 @@ def _campaign_parsers(sub) -> None:
     p.add_argument("--engine", choices=("batch", "fmu"), default="batch",
                    help="batch: the batched runner of the native models for every system "
                         "whose blocks all have twins (each run equal to the master's), the "
-                        "FMU path for the others; fmu: every run through the master")
+                        "FMU path for the others; fmu: every run through the master (default: "
+                        "batch)")
     _limit_option(p)
     p.set_defaults(func="campaign:cmd_campaign")
 
@@ -337,7 +338,7 @@ def _campaign_parsers(sub) -> None:
     p.add_argument("--engine", choices=("batch", "fmu"), default="batch",
                    help="batch: the batched runner of the native models where the system's "
                         "blocks all have twins (each run equal to the master's); fmu: every "
-                        "run through the master")
+                        "run through the master (default: batch)")
     p.set_defaults(func="campaign:cmd_falsify")
 
 

@@ -27,7 +27,7 @@ FMPY_COUNTERPART = {
     "--validate": "`--validate`", "--show-plot": "`--show-plot`",
     "--debug-logging": "`--debug-logging`", "--fmi-logging": "`--fmi-logging`",
     "--parameters": "–", "--mode": "–", "--max-retries": "–", "--quiet": "–",
-    "--plot-file": "–", "--qualified-names": "–", "--limit": "–",
+    "--plot-file": "–", "--qualified-names": "–", "--limit": "–", "--rate": "–",
 }
 
 
