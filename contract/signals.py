@@ -37,6 +37,11 @@ _ROWS = (
     ("phi_d", "rad", "φd, roll reference"),
     ("theta_d", "rad", "θd, pitch reference"),
     ("psi_d", "rad", "ψd, yaw reference"),
+    ("U1_applied", "N", "U1 the rotors applied at the end of the last step"),
+    ("U2_applied", "N.m", "U2 the rotors applied at the end of the last step"),
+    ("U3_applied", "N.m", "U3 the rotors applied at the end of the last step"),
+    ("U4_applied", "N.m", "U4 the rotors applied at the end of the last step"),
+    ("saturated", "1", "1: a rotor command was clamped to [0, ω_max²] over the last step"),
     ("d1_x", "N", "d1 x, translational disturbance force"),
     ("d1_y", "N", "d1 y, translational disturbance force"),
     ("d1_z", "N", "d1 z, translational disturbance force"),
@@ -66,6 +71,8 @@ POSITION_STATE = STATE[:6]
 ATTITUDE_STATE = STATE[6:]
 TARGET = tuple(f"target_{q}" for q in ("x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az"))
 THRUST_TORQUES = ("U1", "U2", "U3", "U4")
+#: what the plant's actuators made of THRUST_TORQUES (plant/quadrotor.py, ``actuation``)
+APPLIED = ("U1_applied", "U2_applied", "U3_applied", "U4_applied", "saturated")
 ATTITUDE_REFERENCE = ("phi_d", "theta_d", "psi_d")
 MEASUREMENT = ("meas_x", "meas_y", "meas_z", "meas_valid", "meas_age")
 ESTIMATE_VARIANCE = tuple(f"est_var_{q}" for q in ("x", "y", "z", "vx", "vy", "vz", "ax", "ay",

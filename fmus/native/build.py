@@ -45,6 +45,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from quadtrack import process
+from quadtrack.contract.signals import STATE
 from quadtrack.fmus import states
 from quadtrack.fmus.blocks import entry
 from quadtrack.fmus.model_description import (
@@ -102,6 +103,11 @@ class Twin:
     def kind(self) -> str:
         return self.block.kind
 
+    @property
+    def ncont(self) -> int:
+        """The continuous states of its Model Exchange interface (0 without)."""
+        return len(continuous_states(self.block)) if self.me else 0
+
     def constant_values(self) -> dict[str, float]:
         """``constants`` from the block's model module."""
         module = importlib.import_module(entry(self.block_name).module)
@@ -113,7 +119,9 @@ class Twin:
 
 
 TWINS = (
-    Twin("QuadrotorPlant", "plant.c", "plant", 12, me=True),
+    # the plant's state: 12 rigid-body states (its Model Exchange states), the applied U1..U4
+    # and saturated flag, the rotors' four ω² (Quadrotor.get_state())
+    Twin("QuadrotorPlant", "plant.c", "plant", 21, me=True),
     Twin("TargetTrajectory", "target.c", "target", 0),
     Twin("PaperDisturbance", "disturbance.c", "disturbance", 0),
     Twin("APFPCPositionController", "apfpc.c", "apfpc", 7,
@@ -150,6 +158,12 @@ KINDS = ("QT_PARAM_REAL", "QT_PARAM_INTEGER", "QT_CALCULATED", "QT_INPUT", "QT_O
 C_KIND = {"plant": "QT_PLANT", "source": "QT_SOURCE", "controller": "QT_CONTROLLER"}
 
 
+def continuous_states(block) -> tuple:
+    """The outputs of ``block`` that are Model Exchange states (the plant's 12, not its
+    applied thrusts, which only a step makes)."""
+    return tuple(sig for sig in block.outputs if sig.name in STATE)
+
+
 def variables(block=BLOCK, me: bool = False,
               fmi: int = 2) -> list[tuple[int, str, str, float, object]]:
     """``(value reference, name, kind, start, Parameter or Signal)`` in runtime.py's order:
@@ -174,7 +188,7 @@ def variables(block=BLOCK, me: bool = False,
     if fmi == 3:  # the table has a row for it, so the derivatives' rows are their references
         rows.append((len(rows), TIME_NAME, "QT_INDEPENDENT", 0.0, None))
     if me:
-        for sig in block.outputs:
+        for sig in continuous_states(block):
             rows.append((len(rows), f"der({sig.name})", "QT_DERIVATIVE", 0.0, sig))
     return rows
 
@@ -291,6 +305,7 @@ def header_text(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> str:
         f"#define QT_PREFIX {twin.prefix}",
         f"#define QT_BLOCK_KIND {C_KIND[twin.kind]}",
         f"#define QT_NX {twin.nx}",
+        f"#define QT_NCONT {twin.ncont}",
         *(["#define QT_HAS_ME 1", f"#define QT_DERIVATIVE_FIRST {der_first}"] if twin.me else []),
         f"#define QT_HALF_PI {_c_double(HALF_PI)}",
         *(f"#define QT_C_{name} {_c_constant(v)}" for name, v in twin.constant_values().items()),
@@ -393,13 +408,14 @@ def model_description(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> bytes:
     index = {sv.get("name"): i for i, sv in
              enumerate(root.find("ModelVariables").findall("ScalarVariable"), start=1)}
     ders = ET.Element("Derivatives")
-    for s in twin.block.outputs:  # each derivative depends on the states and all inputs
-        deps = [index[n] for n in (*twin.block.output_names, *twin.block.input_names)]
+    states = continuous_states(twin.block)
+    for s in states:  # each derivative depends on the states and all inputs
+        deps = [index[n.name] for n in states] + [index[n] for n in twin.block.input_names]
         ET.SubElement(ders, "Unknown", index=str(index[f"der({s.name})"]),
                       dependencies=" ".join(map(str, sorted(deps))))
     ms.insert(1, ders)
     init = ms.find("InitialUnknowns")
-    for s in twin.block.outputs:
+    for s in states:
         ET.SubElement(init, "Unknown", index=str(index[f"der({s.name})"]))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)

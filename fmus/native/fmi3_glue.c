@@ -746,7 +746,7 @@ FMI3_Export fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance,
         != QS_OK)
         return fmi3Error;
 #ifdef QT_HAS_ME
-    *nContinuousStates = QT_NX;
+    *nContinuousStates = QT_NCONT;
 #else
     *nContinuousStates = 0;
 #endif

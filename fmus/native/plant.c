@@ -1,7 +1,10 @@
 /* QuadrotorPlant's physics: a port of plant/quadrotor.py (derivatives, _lagrange,
- * solve_inertia, rk4_step, check_state) with the same operation order, so that compiled with
- * -ffp-contract=off it reproduces the Python plant bit for bit. The FMI side is fmi2_glue.c.
- * Internal state x: the 12 states, in the order of the outputs.
+ * solve_inertia, _euler_torques, rk4_staged, rotor_command, motor_lag, mixing, check_state)
+ * with the same operation order, so that compiled with -ffp-contract=off it reproduces the
+ * Python plant bit for bit. The FMI side is fmi2_glue.c.
+ * Internal state x (Quadrotor.get_state()): the 12 states, the applied U1..U4 and the
+ * saturated flag (so x[0..16] are the outputs, in order), then the rotors' four omega^2.
+ * Model Exchange integrates the 12 states only (QT_NCONT).
  */
 #include <math.h>
 #include <stdio.h>
@@ -12,24 +15,35 @@
 #include "qt_model.h"
 #include "lagrange.h" /* after qt_model.h: its floating-point pragma */
 
-#define NX 12 /* states = outputs */
+#define NS 12            /* rigid-body states */
+#define APPLIED NS       /* x[APPLIED..+3]: U1..U4 applied; x[SAT]: the saturated flag */
+#define SAT (NS + 4)
+#define ROTORS (NS + 5)  /* x[ROTORS..+3]: the rotors' omega^2 */
+#define NX (NS + 9)
 
-#if QT_NOUTPUTS != NX || QT_NINPUTS != 10
+#if QT_NOUTPUTS != SAT + 1 || QT_NINPUTS != 10 || QT_NX != NX || QT_NCONT != NS
 #error "the contract changed: port plant/quadrotor.py again"
 #endif
 
 /* derivatives(): s' for state s under inputs u (eqs. 1-2), with qt_lagrange (lagrange.h) and
  * solve_inertia inlined, in the same order of operations. */
 static void derivatives(const double *s, const double *u, double m, double g, double Ixx,
-                        double Iyy, double Izz, int d2_torque, double *out)
+                        double Iyy, double Izz, int d2_torque, int body, double *out)
 {
     const double phi = s[6], theta = s[7], psi = s[8];
     const double dp = s[9], dt_ = s[10], dy = s[11];
-    const double U1 = u[0], U2 = u[1], U3 = u[2], U4 = u[3];
+    const double U1 = u[0];
+    double U2 = u[1], U3 = u[2], U4 = u[3];
     const double f1 = u[4], f2 = u[5], f3 = u[6], a1 = u[7], a2 = u[8], a3 = u[9];
     const double cf = cos(phi), sf = sin(phi);
     const double ct = cos(theta), st = sin(theta);
     const double cp = cos(psi), sp = sin(psi);
+    if (body) { /* _euler_torques: tau_Euler = W^T tau_body */
+        const double t1 = U2, t2 = U3, t3 = U4;
+        U2 = t1;
+        U3 = cf * t2 - sf * t3;
+        U4 = -st * t1 + sf * ct * t2 + cf * ct * t3;
+    }
     const double k = U1 / m;
     const QtLagrange L = qt_lagrange(cf, sf, ct, st, dp, dt_, dy, Ixx, Iyy, Izz);
     const double j13 = L.j13, j22 = L.j22, j23 = L.j23, j33 = L.j33;
@@ -74,30 +88,82 @@ static void derivatives(const double *s, const double *u, double m, double g, do
     out[11] = ddy;
 }
 
-/* rk4_step(): one classical RK4 step over dt with u held; new state into out. */
-static void rk4_step(const double *s, const double *u, double dt, double m, double g,
-                     double Ixx, double Iyy, double Izz, int d2_torque, double *out)
+/* rk4_staged(): one classical RK4 step over dt, u1 at t, u2 at t + dt/2, u4 at t + dt; new
+ * state into out (rk4_step: the same u for all). */
+static void rk4_staged(const double *s, const double *u1, const double *u2, const double *u4,
+                       double dt, double m, double g, double Ixx, double Iyy, double Izz,
+                       int d2_torque, int body, double *out)
 {
-    double k1[NX], k2[NX], k3[NX], k4[NX], y[NX];
+    double k1[NS], k2[NS], k3[NS], k4[NS], y[NS];
     const double h2 = 0.5 * dt;
     int j;
-    derivatives(s, u, m, g, Ixx, Iyy, Izz, d2_torque, k1);
-    for (j = 0; j < NX; j++) y[j] = s[j] + h2 * k1[j];
-    derivatives(y, u, m, g, Ixx, Iyy, Izz, d2_torque, k2);
-    for (j = 0; j < NX; j++) y[j] = s[j] + h2 * k2[j];
-    derivatives(y, u, m, g, Ixx, Iyy, Izz, d2_torque, k3);
-    for (j = 0; j < NX; j++) y[j] = s[j] + dt * k3[j];
-    derivatives(y, u, m, g, Ixx, Iyy, Izz, d2_torque, k4);
+    derivatives(s, u1, m, g, Ixx, Iyy, Izz, d2_torque, body, k1);
+    for (j = 0; j < NS; j++) y[j] = s[j] + h2 * k1[j];
+    derivatives(y, u2, m, g, Ixx, Iyy, Izz, d2_torque, body, k2);
+    for (j = 0; j < NS; j++) y[j] = s[j] + h2 * k2[j];
+    derivatives(y, u2, m, g, Ixx, Iyy, Izz, d2_torque, body, k3);
+    for (j = 0; j < NS; j++) y[j] = s[j] + dt * k3[j];
+    derivatives(y, u4, m, g, Ixx, Iyy, Izz, d2_torque, body, k4);
     const double h6 = dt / 6.0;
-    for (j = 0; j < NX; j++) out[j] = s[j] + h6 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
+    for (j = 0; j < NS; j++) out[j] = s[j] + h6 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
 }
 
-/* check_state(): QT_OK if the state is usable, else QT_DIVERGED with the reason. */
+/* omega_sq_max(): each rotor's omega^2 limit. */
+static double w_max_of(const double *r)
+{
+    return r[VR_thrust_to_weight] * r[VR_m] * r[VR_g] / (4.0 * r[VR_b1]);
+}
+
+/* mixing(): U1..U4 from the four omega^2 into U. */
+static void mixing(const double *w, const double *r, double *U)
+{
+    const double b1 = r[VR_b1], l = r[VR_l], c1 = r[VR_c1];
+    U[0] = b1 * (w[0] + w[1] + w[2] + w[3]);
+    U[1] = l * b1 * (w[3] - w[1]);
+    U[2] = l * b1 * (w[2] - w[0]);
+    U[3] = c1 * (w[0] - w[1] + w[2] - w[3]);
+}
+
+/* rotor_command(): inverse_mixing() of U clamped to [0, w_max] into w; 1 if any was clamped. */
+static int rotor_command(const double *U, const double *r, double w_max, double *w)
+{
+    const double b1 = r[VR_b1], l = r[VR_l], c1 = r[VR_c1];
+    const double a = U[0] / (4.0 * b1), rr = U[1] / (2.0 * l * b1);
+    const double p = U[2] / (2.0 * l * b1), q = U[3] / (4.0 * c1);
+    int j, saturated = 0;
+    w[0] = a - p + q;
+    w[1] = a - rr - q;
+    w[2] = a + p + q;
+    w[3] = a + rr - q;
+    for (j = 0; j < 4; j++) {
+        if (w[j] < 0.0) {
+            w[j] = 0.0;
+            saturated = 1;
+        } else if (w[j] > w_max) {
+            w[j] = w_max;
+            saturated = 1;
+        }
+    }
+    return saturated;
+}
+
+/* motor_lag(): the first-order lag from w0 towards w_cmd, exp(-t/tau) = decay, into w. */
+static void motor_lag(const double *w0, const double *w_cmd, double decay, double w_max,
+                      double *w)
+{
+    int j;
+    for (j = 0; j < 4; j++) {
+        const double v = w_cmd[j] + (w0[j] - w_cmd[j]) * decay;
+        w[j] = v < 0.0 ? 0.0 : v > w_max ? w_max : v;
+    }
+}
+
+/* check_state(): QT_OK if the rigid-body state is usable, else QT_DIVERGED with the reason. */
 static int check_state(const double *x, char *why, size_t n)
 {
     char v[40];
     int j;
-    for (j = 0; j < NX; j++) {
+    for (j = 0; j < NS; j++) {
         if (!isfinite(x[j])) {
             qt_repr(x[j], v, sizeof v);
             snprintf(why, n, "state %s=%s is not finite", QT_NAME[QT_OUTPUT_FIRST + j], v);
@@ -117,15 +183,18 @@ static int check_state(const double *x, char *why, size_t n)
 
 int QT_FN(prepare)(QtCtx *c)
 {
-    (void)c;
+    c->r[VR_omega_max] = sqrt(w_max_of(c->r));
     return QT_OK;
 }
 
-/* Quadrotor.reset(): the state from the initial-condition parameters. */
+/* Quadrotor.reset(): the state from the initial-condition parameters, the rotors at hover. */
 void QT_FN(reset)(QtCtx *c)
 {
     const double *r = c->r;
     double *x = c->x;
+    const double w_max = w_max_of(r);
+    double hover = r[VR_m] * r[VR_g] / (4.0 * r[VR_b1]);
+    int j;
     x[0] = r[VR_x0];
     x[1] = r[VR_y0];
     x[2] = r[VR_z0];
@@ -138,37 +207,91 @@ void QT_FN(reset)(QtCtx *c)
     x[9] = 0.0;
     x[10] = 0.0;
     x[11] = 0.0;
+    if (w_max < hover) hover = w_max; /* Python's min(hover, w_max) */
+    for (j = 0; j < 4; j++) x[ROTORS + j] = hover;
+    mixing(x + ROTORS, r, x + APPLIED);
+    x[SAT] = 0.0;
 }
 
 int QT_FN(outputs)(QtCtx *c, double t, double *y)
 {
     (void)t;
-    memcpy(y, c->x, NX * sizeof *y);
+    memcpy(y, c->x, QT_NOUTPUTS * sizeof *y);
     return QT_OK;
 }
 
 int QT_FN(advance)(QtCtx *c, double t, double h)
 {
     const double *r = c->r;
-    double next[NX];
+    const double *u = r + QT_INPUT_FIRST;
+    const int d2_torque = r[VR_d2_mode] == 1.0, body = r[VR_torque_frame] == 1.0;
+    double next[NS], w_cmd[4], w_mid[4], w_end[4], u1[10], u2[10], u4[10];
+    int j, saturated;
     (void)t;
-    rk4_step(c->x, r + QT_INPUT_FIRST, h, r[VR_m], r[VR_g], r[VR_Ixx], r[VR_Iyy], r[VR_Izz],
-             r[VR_d2_mode] == 1.0, next);
+    if (r[VR_actuation] != 1.0) {
+        rk4_staged(c->x, u, u, u, h, r[VR_m], r[VR_g], r[VR_Ixx], r[VR_Iyy], r[VR_Izz],
+                   d2_torque, body, next);
+        if (check_state(next, c->why, c->nwhy) != QT_OK) return QT_DIVERGED;
+        memcpy(c->x, next, sizeof next);
+        memcpy(c->x + APPLIED, u, 4 * sizeof *u);
+        c->x[SAT] = 0.0;
+        return QT_OK;
+    }
+    const double w_max = w_max_of(r), tau = r[VR_tau_motor];
+    saturated = rotor_command(u, r, w_max, w_cmd);
+    memcpy(u1, u, sizeof u1);
+    memcpy(u2, u, sizeof u2);
+    memcpy(u4, u, sizeof u4);
+    if (tau > 0.0) {
+        motor_lag(c->x + ROTORS, w_cmd, exp(-0.5 * h / tau), w_max, w_mid);
+        motor_lag(c->x + ROTORS, w_cmd, exp(-h / tau), w_max, w_end);
+        mixing(c->x + ROTORS, r, u1);
+        mixing(w_mid, r, u2);
+        mixing(w_end, r, u4);
+        rk4_staged(c->x, u1, u2, u4, h, r[VR_m], r[VR_g], r[VR_Ixx], r[VR_Iyy], r[VR_Izz],
+                   d2_torque, body, next);
+    } else {
+        memcpy(w_end, w_cmd, sizeof w_end);
+        mixing(w_end, r, u4);
+        rk4_staged(c->x, u4, u4, u4, h, r[VR_m], r[VR_g], r[VR_Ixx], r[VR_Iyy], r[VR_Izz],
+                   d2_torque, body, next);
+    }
     if (check_state(next, c->why, c->nwhy) != QT_OK) return QT_DIVERGED;
     memcpy(c->x, next, sizeof next);
+    for (j = 0; j < 4; j++) c->x[ROTORS + j] = w_end[j];
+    mixing(w_end, r, c->x + APPLIED);
+    c->x[SAT] = saturated ? 1.0 : 0.0;
     return QT_OK;
 }
 
-void QT_FN(derivatives)(QtCtx *c, const double *x, double *dx)
+/* Model Exchange: the 12 rigid-body states under the inputs as commanded. The rotor model
+ * acts per communication step (its applied thrusts and flag are step outputs), so it is
+ * refused here rather than ignored. */
+int QT_FN(derivatives)(QtCtx *c, const double *x, double *dx)
 {
     const double *r = c->r;
+    if (r[VR_actuation] == 1.0) {
+        snprintf(c->why, c->nwhy,
+                 "actuation=1 (rotors) is available in Co-Simulation only, not Model Exchange");
+        return QT_FAIL;
+    }
     derivatives(x, r + QT_INPUT_FIRST, r[VR_m], r[VR_g], r[VR_Ixx], r[VR_Iyy], r[VR_Izz],
-                r[VR_d2_mode] == 1.0, dx);
+                r[VR_d2_mode] == 1.0, r[VR_torque_frame] == 1.0, dx);
+    return QT_OK;
 }
 
+/* Quadrotor.set_state() accepts what get_state() gives: a usable rigid-body state, the flag 0
+ * or 1, the rotors within [0, omega_max^2]. */
 const char *QT_FN(check)(const QtCtx *c)
 {
-    return check_state(c->x, c->why, c->nwhy) == QT_OK ? NULL : c->why;
+    const double w_max = w_max_of(c->r);
+    int j;
+    if (check_state(c->x, c->why, c->nwhy) != QT_OK) return c->why;
+    if (c->x[SAT] != 0.0 && c->x[SAT] != 1.0) return "the saturated flag is neither 0 nor 1";
+    for (j = 0; j < 4; j++)
+        if (!(c->x[ROTORS + j] >= 0.0 && c->x[ROTORS + j] <= w_max))
+            return "a rotor's omega^2 is outside [0, omega_max^2]";
+    return NULL;
 }
 
 QT_DEFINE_INFO;

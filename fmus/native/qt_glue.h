@@ -502,7 +502,8 @@ static int get_values(Instance *c, const char *call, const unsigned vr[], size_t
         if (vr[k] >= QT_DERIVATIVE_FIRST && vr[k] < QT_NVR) { /* der(x): computed when read */
             QtCtx m = ctx(c, &c->s);
             if (!inputs_finite(c)) return fail(c, "%s", c->why);
-            QT_FN(derivatives)(&m, c->s.x, c->s.r + QT_DERIVATIVE_FIRST);
+            if (QT_FN(derivatives)(&m, c->s.x, c->s.r + QT_DERIVATIVE_FIRST) != QT_OK)
+                return fail(c, "%s", c->why);
             break;
         }
     }
@@ -935,8 +936,8 @@ static int set_continuous_states(Instance *c, const double x[], size_t nx)
 {
     size_t k;
     REQUIRE(QT_FMI "SetContinuousStates", ALLOWED(SetContinuousStates));
-    if (nx != QT_NX || !x)
-        return refuse(c, QT_FMI "SetContinuousStates: %zu states, not %d", nx, QT_NX);
+    if (nx != QT_NCONT || !x)
+        return refuse(c, QT_FMI "SetContinuousStates: %zu states, not %d", nx, QT_NCONT);
     for (k = 0; k < nx; k++) {
         if (!isfinite(x[k])) {
             char v[40];
@@ -945,7 +946,7 @@ static int set_continuous_states(Instance *c, const double x[], size_t nx)
         }
     }
     memcpy(c->s.x, x, nx * sizeof *x);
-    c->s.outputs_stale = 1; /* the outputs are the states */
+    c->s.outputs_stale = 1; /* the first outputs are the states */
     return QS_OK;
 }
 
@@ -953,19 +954,19 @@ static int get_derivatives(Instance *c, const char *call, double dx[], size_t nx
 {
     QtCtx m;
     REQUIRE(call, ALLOWED(GetContinuousStates));
-    if (nx != QT_NX || !dx) return refuse(c, "%s: %zu states, not %d", call, nx, QT_NX);
+    if (nx != QT_NCONT || !dx) return refuse(c, "%s: %zu states, not %d", call, nx, QT_NCONT);
     if (!ensure_model(c)) return QS_ERROR;
     if (!inputs_finite(c)) return fail(c, "%s", c->why);
     m = ctx(c, &c->s);
-    QT_FN(derivatives)(&m, c->s.x, dx);
+    if (QT_FN(derivatives)(&m, c->s.x, dx) != QT_OK) return fail(c, "%s", c->why);
     return QS_OK;
 }
 
 static int get_continuous_states(Instance *c, double x[], size_t nx)
 {
     REQUIRE(QT_FMI "GetContinuousStates", ALLOWED(GetContinuousStates));
-    if (nx != QT_NX || !x)
-        return refuse(c, QT_FMI "GetContinuousStates: %zu states, not %d", nx, QT_NX);
+    if (nx != QT_NCONT || !x)
+        return refuse(c, QT_FMI "GetContinuousStates: %zu states, not %d", nx, QT_NCONT);
     if (!ensure_model(c)) return QS_ERROR;
     memcpy(x, c->s.x, nx * sizeof *x);
     return QS_OK;
@@ -974,8 +975,8 @@ static int get_continuous_states(Instance *c, double x[], size_t nx)
 static int get_nominals(Instance *c, double x_nominal[], size_t nx)
 {
     size_t k;
-    if (nx != QT_NX || !x_nominal)
-        return refuse(c, QT_FMI "GetNominalsOfContinuousStates: %zu states, not %d", nx, QT_NX);
+    if (nx != QT_NCONT || !x_nominal)
+        return refuse(c, QT_FMI "GetNominalsOfContinuousStates: %zu states, not %d", nx, QT_NCONT);
     for (k = 0; k < nx; k++) x_nominal[k] = 1.0;
     return QS_OK;
 }

@@ -93,8 +93,9 @@ int QT_FN(advance)(QtCtx *c, double t, double h);
 const char *QT_FN(check)(const QtCtx *c);
 extern const QtInfo QT_FN(info);
 #ifdef QT_HAS_ME
-/* Model Exchange (the plant): the time derivative dx of the continuous state x (QT_NX). */
-void QT_FN(derivatives)(QtCtx *c, const double *x, double *dx);
+/* Model Exchange (the plant): the time derivative dx of the continuous state x (its first
+ * QT_NCONT values); QT_FAIL with the reason in why if the parameters offer no Model Exchange. */
+int QT_FN(derivatives)(QtCtx *c, const double *x, double *dx);
 #endif
 
 /* A block whose outputs are a function of time alone (a source) has nothing to prepare,

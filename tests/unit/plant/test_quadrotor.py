@@ -224,13 +224,14 @@ def test_quadrotor_step_is_rk4_step():
     q = Quadrotor(m=0.6, Ixx=0.005)
     s0 = q.get_state()
     u = [6.0, 1e-3, -2e-3, 5e-4, 0.1, 0.0, -0.1, 0.2, 0.1, 0.0]
-    assert step(q, 0.0, u, 2e-3) == rk4_step(s0, u, 2e-3, 0.6, 9.8, 0.005, 0.004, 0.008)
+    assert step(q, 0.0, u, 2e-3)[:12] == rk4_step(s0[:12], u, 2e-3, 0.6, 9.8, 0.005, 0.004,
+                                                  0.008)
 
 
 # -- the block: errors leave the state alone, modes, state round trip ---------------------------
 def test_initial_state_from_parameters():
     q = Quadrotor(x0=1.0, y0=2.0, z0=3.0, phi0=0.1, theta0=-0.2, psi0=0.3)
-    assert q.outputs() == [1.0, 2.0, 3.0, 0, 0, 0, 0.1, -0.2, 0.3, 0, 0, 0]
+    assert q.outputs()[:12] == [1.0, 2.0, 3.0, 0, 0, 0, 0.1, -0.2, 0.3, 0, 0, 0]
     assert Quadrotor().outputs()[6:9] == [0.2, 0.2, 0.5]  # paper's ground case Θ(0)
 
 
@@ -254,7 +255,7 @@ def test_divergence_rejected_state_unchanged():
     q.set_state(state)
     with pytest.raises(DivergenceError, match="theta"):
         step(q, 0.0, [M * G, 0, 0, 0, *ZERO_D], 1e-3)
-    assert q.get_state() == state
+    assert q.get_state()[:12] == state
     q.set_state([0, 0, 1, 0, 0, 0, -0.5 * math.pi + 1e-3, 0.0, 0.0, -5.0, 0.0, 0.0])
     with pytest.raises(DivergenceError, match="phi"):
         step(q, 0.0, [M * G, 0, 0, 0, *ZERO_D], 1e-3)
@@ -279,8 +280,8 @@ def test_d2_mode_torque_vs_accel_differ_by_inverse_inertia():
     # the same through the block: from rest, Θ̇ after a tiny step ≈ dt·d2 or dt·J⁻¹·d2
     dt = 1e-6
     u = [M * G, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, *d2]
-    accel_rate = np.array(step(Quadrotor(d2_mode=0), 0.0, u, dt)[9:]) / dt
-    torque_rate = np.array(step(Quadrotor(d2_mode=1), 0.0, u, dt)[9:]) / dt
+    accel_rate = np.array(step(Quadrotor(d2_mode=0), 0.0, u, dt)[9:12]) / dt
+    torque_rate = np.array(step(Quadrotor(d2_mode=1), 0.0, u, dt)[9:12]) / dt
     J0 = J_of([0.2, 0.2, 0.5], I)
     np.testing.assert_allclose(accel_rate, d2, rtol=1e-4)
     np.testing.assert_allclose(torque_rate, np.linalg.solve(J0, d2), rtol=1e-4)
