@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 from fmu_helpers import needs_gcc
 
+from quadtrack.contract.signals import STATE
 from quadtrack.fmus.native.build import TWINS
 from quadtrack.fmus.reference import input_signal
 from quadtrack.orchestration.fmi import FmuFile, FmuInstance, LogBook
@@ -143,8 +144,8 @@ def test_contract_equals_the_python_fmus(name, fmu_dir, twin_dir):
               "start", "min", "max", "description")
     n = len(py.modelVariables)
     assert [v.name for v in nat.modelVariables[n:]] == \
-        ([f"der({v.name})" for v in py.modelVariables if v.causality == "output"]
-         if nat.modelExchange else [])
+        ([f"der({v.name})" for v in py.modelVariables  # the 12 states, not U*_applied
+          if v.causality == "output" and v.name in STATE] if nat.modelExchange else [])
     for a, b in zip(py.modelVariables, nat.modelVariables[:n], strict=True):
         assert {f: getattr(a, f) for f in fields} == {f: getattr(b, f) for f in fields}, a.name
     assert {v.variability for v in py.modelVariables if v.causality == "parameter"} >= \
@@ -643,7 +644,7 @@ def test_floor_loop_computes_what_the_native_system_computes(all_dir, tmp_path):
     last = json.loads(proc.stdout)["last"]
     res = simulate(System.load(native_system_file("pcstsm"), variation_files("disturbed"),
                                fmu_dir=all_dir), 2.0, step=H)
-    assert len(last) == 35  # every output of the five blocks
+    assert len(last) == 40  # every output of the five blocks
     assert {n: float(res[n][-1]) for n in last} == last
 
 

@@ -29,6 +29,7 @@ from fmpy.fmi3 import FMU3Slave
 from fmu_helpers import needs_gcc
 from test_twins import NAMES, Driver, _reference_run, _scenarios, _specific
 
+from quadtrack.contract.signals import STATE
 from quadtrack.fmus.blocks import entry
 from quadtrack.fmus.reference import START, STEP, STOP, input_signal
 from quadtrack.orchestration.fmi import LogBook
@@ -207,8 +208,7 @@ def test_fmi3_twin_lists_the_fmi3_python_fmus_variables(name, twins_dir, fmu_dir
     assert listed(twin) == listed(py)
     assert [v["name"] for v in listed(py)][-1] == "time"
     assert [v.name for v in twin.modelVariables if v.derivative is not None] == \
-        ([f"der({n})" for n in entry(name).block.output_names] if name == "QuadrotorPlant"
-         else [])
+        ([f"der({n})" for n in STATE] if name == "QuadrotorPlant" else [])
     assert [u.name for u in twin.unitDefinitions] == [u.name for u in py.unitDefinitions]
 
 
