@@ -239,7 +239,7 @@ class _ModelLoop:
     def exchange(self, inputs=None):
         for key, value in (inputs or {}).items():
             self.ref[ATTITUDE_REFERENCE.index(key.partition(".")[2])] = value
-        x = list(self.plant.outputs(0.0, self.u_plant))
+        x = list(self.plant.outputs(0.0, self.u_plant))[:len(STATE)]  # not U*_applied
         self.u_ctrl = [*x[6:12], *self.ref]
         tau = list(self.ctrl.outputs(0.0, self.u_ctrl))
         self.y[:] = [*x, *tau]

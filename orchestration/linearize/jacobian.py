@@ -37,8 +37,8 @@ class _PythonPlant:
     def advance(self):
         self.model.advance(0.0, self.u, self.h)
 
-    def outputs(self, names=None):
-        return np.array(self.model.outputs(0.0, self.u), dtype=float)
+    def outputs(self, names=None):  # the states: the plant's first outputs
+        return np.array(self.model.outputs(0.0, self.u)[:len(STATE)], dtype=float)
 
     def snapshot(self):
         return self.model.get_state()

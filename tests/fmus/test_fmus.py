@@ -256,7 +256,8 @@ def test_plant_outputs_at_t0_are_its_initial_state(fmus):
         inst.set_inputs(u0("QuadrotorPlant", 0.4))
         inst.do_step(0.4, STEP)
         y1 = inst.get_outputs()
-    assert y == [1.25, -2.0, 3.5, 0.0, 0.0, 0.0, 0.1, -0.3, 2.5, 0.0, 0.0, 0.0]
+    assert y[:12] == [1.25, -2.0, 3.5, 0.0, 0.0, 0.0, 0.1, -0.3, 2.5, 0.0, 0.0, 0.0]
+    assert y[12:] == Quadrotor(**x0).outputs()[12:]  # hover's applied U, not saturated
     assert y1 == step(Quadrotor(**x0), 0.4, u0("QuadrotorPlant", 0.4), STEP)
 
 

@@ -41,6 +41,7 @@ from fmu_helpers import needs_gcc
 from tree import ROOT
 
 from quadtrack.contract import DivergenceError, ParameterError, step
+from quadtrack.contract.signals import STATE
 from quadtrack.fmus.native.build import MODEL_IDENTIFIER
 from quadtrack.fmus.reference import input_signal
 from quadtrack.orchestration.catalog import files, system_file, variation_files
@@ -262,8 +263,8 @@ def test_model_description_equals_the_python_plants(native_fmu, fmu_dir):
               "max", "description", "declaredType")
     n = len(py.modelVariables)  # then the Model Exchange derivatives der(x) ... der(psi_dot)
     extra = nat.modelVariables[n:]
-    assert [v.name for v in extra] == [f"der({s})" for s in QUADROTOR_PLANT.output_names]
-    assert [v.derivative.name for v in extra] == list(QUADROTOR_PLANT.output_names)
+    assert [v.name for v in extra] == [f"der({s})" for s in STATE]  # not of U*_applied
+    assert [v.derivative.name for v in extra] == list(STATE)
     assert nat.modelExchange.modelIdentifier == MODEL_IDENTIFIER
     for a, b in zip(py.modelVariables, nat.modelVariables[:n], strict=True):
         assert {f: getattr(a, f) for f in fields} == {f: getattr(b, f) for f in fields}, a.name
@@ -311,7 +312,8 @@ def test_pcstsm_with_native_plant_reproduces_the_python_plant(fmu_dir, system_di
 # -- behaviour ------------------------------------------------------------------------------------
 def test_outputs_after_initialization_are_the_initial_state(plant):
     plant.init(start_time=2.5, x0=1.0, y0=-2.0, z0=3.0, phi0=-0.3, theta0=0.1, psi0=-3.0)
-    assert plant.outputs() == [1.0, -2.0, 3.0, 0.0, 0.0, 0.0, -0.3, 0.1, -3.0, 0.0, 0.0, 0.0]
+    assert plant.outputs()[:12] == [1.0, -2.0, 3.0, 0.0, 0.0, 0.0, -0.3, 0.1, -3.0, 0.0, 0.0,
+                                    0.0]
     status = ctypes.c_double()
     assert plant.f["fmi2GetRealStatus"](plant.c, 2, ctypes.byref(status)) == OK  # last time
     assert status.value == 2.5
