@@ -7,7 +7,10 @@ translational disturbance:
     e_v = V_r − V_f(P_r)                                            (16)
     U_P = a_d − H·V_r − (α+β)·e_v − J'(ρ)·n − d̂1/m,   d̂̇1 = λ1·e_v    (18), (26), (29)
 
-then thrust U1 and roll/pitch references from U_P (eqs. 32-34).
+then thrust U1 and roll/pitch references from U_P (eqs. 32-34). Optional limits (issue 31,
+default off, docs/model.md §3.10): the thrust vector within a cone of half-angle ``tilt_max``
+about the vertical and at most ``U1_max``, with d̂1 frozen over a step whose demand was limited
+(anti-windup).
 
 Start-up: the law is undefined at ρ = 0 (the quadrotor "on" the target: n has no direction),
 which is where a master that passes zeros to every input at initialization puts it (fmpy's SSP
@@ -34,7 +37,7 @@ from ..contract.variables import (
     Signal,
     check_inputs,
 )
-from ..plant.quadrotor import G
+from ..plant.quadrotor import HALF_PI, G
 from .common import NOMINAL_MASS, NOT_FINITE, PSI_REF, RHO_D
 
 PARAMETERS = (
@@ -53,6 +56,10 @@ PARAMETERS = (
     Parameter("lam1", 4.0, "kg/s", "λ1, adaptation gain of d̂1 (d̂̇1 = λ1·e_v)", min=0.0,
               tunable=True),
     PSI_REF,
+    Parameter("tilt_max", 0.0, "rad", "largest tilt of the commanded thrust from the vertical "
+              "(a cone on φd, θd); 0 = no limit", min=0.0, max=HALF_PI, max_open=True, tag="X"),
+    Parameter("U1_max", 0.0, "N", "largest commanded thrust U1; 0 = no limit", min=0.0,
+              tag="X"),
 )
 
 
@@ -148,7 +155,34 @@ def position_law(u, d_hat, m, a, k, b, c, rho_min, rho_max, alpha, beta):
 
 def thrust_and_attitude(Ux, Uy, Uz, m, g, psi_d):
     """U1 (N), φd, θd (rad) realising U_P = (U1/m)·R·e3 − g·e3 at yaw ψd (eqs. 32-34)."""
+    return thrust_vector_attitude(Ux, Uy, Uz + g, m, psi_d)
+
+
+def limit_demand(Ux, Uy, Uz, m, g, tan_tilt, U1_max):
+    """The thrust vector (Ux, Uy, w = Uz + g) (m/s²) limited: with ``tan_tilt`` > 0 its vertical
+    part at least 0 (rotors do not pull down) and its horizontal part scaled into the cone
+    |(Ux, Uy)| ≤ w·tan_tilt; then with ``U1_max`` > 0 (N) the whole vector scaled to
+    m·|·| ≤ U1_max, its direction kept. Returns ``(Ux, Uy, w, limited)``."""
     w = Uz + g
+    limited = False
+    if tan_tilt > 0.0:
+        if w < 0.0:
+            w, limited = 0.0, True
+        h = math.sqrt(Ux * Ux + Uy * Uy)
+        h_max = w * tan_tilt
+        if h > h_max:
+            s = h_max / h
+            Ux, Uy, limited = Ux * s, Uy * s, True
+    if U1_max > 0.0:
+        U1 = m * math.sqrt(Ux * Ux + Uy * Uy + w * w)
+        if U1 > U1_max:
+            s = U1_max / U1
+            Ux, Uy, w, limited = Ux * s, Uy * s, w * s, True
+    return Ux, Uy, w, limited
+
+
+def thrust_vector_attitude(Ux, Uy, w, m, psi_d):
+    """:func:`thrust_and_attitude` of the thrust vector (Ux, Uy, w = Uz + g), m/s²."""
     U1 = m * math.sqrt(Ux * Ux + Uy * Uy + w * w)
     cp, sp = math.cos(psi_d), math.sin(psi_d)
     arg = m * (Ux * sp - Uy * cp) / U1 if U1 > 0.0 else 0.0
@@ -187,6 +221,8 @@ class APFPC:
                      p["alpha"], p["beta"])
         self._m, self._g, self._psi = p["m"], p["g"], p["psi_ref"]
         self._lam1 = p["lam1"]
+        self._limits = (p["tilt_max"] > 0.0 or p["U1_max"] > 0.0)
+        self._limit_args = (self._m, self._g, math.tan(p["tilt_max"]), p["U1_max"])
         self.reset()
 
     def reset(self) -> None:
@@ -210,7 +246,11 @@ class APFPC:
 
     def _law_outputs(self, u) -> list[float]:
         Ux, Uy, Uz, _, _, _, rho = self._law_at(u)
-        U1, phi_d, theta_d = thrust_and_attitude(Ux, Uy, Uz, self._m, self._g, self._psi)
+        if self._limits:
+            Ux, Uy, w, _ = limit_demand(Ux, Uy, Uz, *self._limit_args)
+            U1, phi_d, theta_d = thrust_vector_attitude(Ux, Uy, w, self._m, self._psi)
+        else:
+            U1, phi_d, theta_d = thrust_and_attitude(Ux, Uy, Uz, self._m, self._g, self._psi)
         return [U1, phi_d, theta_d, self._psi, rho]
 
     def _startup(self, u) -> tuple[list[float], str | None]:
@@ -236,14 +276,17 @@ class APFPC:
         return self._startup(u)[0]
 
     def advance(self, t: float, u, h: float) -> str | None:
-        """d̂1 += λ1·e_v·h, e_v from the held inputs ``u`` and d̂1 at t. Before the start, a
-        step whose law is undefined changes nothing and returns the warning."""
+        """d̂1 += λ1·e_v·h, e_v from the held inputs ``u`` and d̂1 at t, unless a limit acted on
+        the demand at ``u`` (anti-windup: d̂1 held). Before the start, a step whose law is
+        undefined changes nothing and returns the warning."""
         if not self.started:
             _, note = self._startup(u)
             if note is not None:
                 return note
             self.started = True
-        _, _, _, ex, ey, ez, _ = self._law_at(u)
+        Ux, Uy, Uz, ex, ey, ez, _ = self._law_at(u)
+        if self._limits and limit_demand(Ux, Uy, Uz, *self._limit_args)[3]:
+            return None
         g = self._lam1 * h
         d = self.d_hat
         self.d_hat = [d[0] + g * ex, d[1] + g * ey, d[2] + g * ez]

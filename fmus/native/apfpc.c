@@ -23,12 +23,12 @@ int QT_FN(prepare)(QtCtx *c)
     return QT_OK;
 }
 
-enum { D_HAT = 0, EV = 3, STARTED = 6 };
+enum { D_HAT = 0, EV = 3, STARTED = 6, LIMITED = 7 }; /* EV, LIMITED: of the last law() */
 
 void QT_FN(reset)(QtCtx *c)
 {
     int j;
-    for (j = 0; j < 7; j++) c->x[j] = 0.0;
+    for (j = 0; j < 8; j++) c->x[j] = 0.0;
 }
 
 /* apf_gradient(): J'(ρ), m/s. */
@@ -47,7 +47,40 @@ static double curvature(double rho, double a, double b, double c, double rho_min
     return a * b / c * exp(-(rho - rho_min) / c);
 }
 
-/* position_law() and thrust_and_attitude() (_law_outputs): y, and e_v into the state. */
+/* limit_demand(): the thrust vector (Ux, Uy, w) into the cone and under U1_max; 1 if limited. */
+static int limit_demand(double *Ux, double *Uy, double *w, double m, double tan_tilt,
+                        double U1_max)
+{
+    int limited = 0;
+    if (tan_tilt > 0.0) {
+        if (*w < 0.0) {
+            *w = 0.0;
+            limited = 1;
+        }
+        const double h = sqrt(*Ux * *Ux + *Uy * *Uy);
+        const double h_max = *w * tan_tilt;
+        if (h > h_max) {
+            const double s = h_max / h;
+            *Ux = *Ux * s;
+            *Uy = *Uy * s;
+            limited = 1;
+        }
+    }
+    if (U1_max > 0.0) {
+        const double U1 = m * sqrt(*Ux * *Ux + *Uy * *Uy + *w * *w);
+        if (U1 > U1_max) {
+            const double s = U1_max / U1;
+            *Ux = *Ux * s;
+            *Uy = *Uy * s;
+            *w = *w * s;
+            limited = 1;
+        }
+    }
+    return limited;
+}
+
+/* position_law(), limit_demand() and thrust_and_attitude() (_law_outputs): y, and e_v and
+ * whether the demand was limited into the state. */
 static int law(QtCtx *c, double *y)
 {
     const double *r = c->r, *u = c->r + QT_INPUT_FIRST;
@@ -73,14 +106,17 @@ static int law(QtCtx *c, double *y)
     const double nv = (j2 - tt) * (nx * wx + ny * wy + nz * wz);
     const double hx = nv * nx + tt * wx, hy = nv * ny + tt * wy, hz = nv * nz + tt * wz;
     const double ex = wx + j1 * nx, ey = wy + j1 * ny, ez = wz + j1 * nz;
-    const double Ux = tax - hx - gain * ex - j1 * nx - d_hat[0] / m;
-    const double Uy = tay - hy - gain * ey - j1 * ny - d_hat[1] / m;
+    double Ux = tax - hx - gain * ex - j1 * nx - d_hat[0] / m;
+    double Uy = tay - hy - gain * ey - j1 * ny - d_hat[1] / m;
     const double Uz = taz - hz - gain * ez - j1 * nz - d_hat[2] / m;
     ev[0] = ex;
     ev[1] = ey;
     ev[2] = ez;
     /* thrust_and_attitude() */
-    const double w = Uz + g;
+    double w = Uz + g;
+    c->x[LIMITED] = 0.0;
+    if (r[VR_tilt_max] > 0.0 || r[VR_U1_max] > 0.0)
+        c->x[LIMITED] = limit_demand(&Ux, &Uy, &w, m, tan(r[VR_tilt_max]), r[VR_U1_max]);
     const double U1 = m * sqrt(Ux * Ux + Uy * Uy + w * w);
     const double cp = cos(psi_d), sp = sin(psi_d);
     const double arg = U1 > 0.0 ? m * (Ux * sp - Uy * cp) / U1 : 0.0;
@@ -139,6 +175,7 @@ int QT_FN(advance)(QtCtx *c, double t, double h)
         if (startup(c, y) == QT_NOTE) return QT_NOTE;
         c->x[STARTED] = 1.0;
     }
+    if (c->x[LIMITED] != 0.0) return QT_OK; /* anti-windup: d-hat held */
     d[0] = d[0] + g * e[0];
     d[1] = d[1] + g * e[1];
     d[2] = d[2] + g * e[2];
@@ -147,6 +184,7 @@ int QT_FN(advance)(QtCtx *c, double t, double h)
 
 const char *QT_FN(check)(const QtCtx *c)
 {
+    if (c->x[LIMITED] != 0.0 && c->x[LIMITED] != 1.0) return "limited is neither 0 nor 1";
     return (c->x[STARTED] == 0.0 || c->x[STARTED] == 1.0) ? NULL : "started is neither 0 nor 1";
 }
 

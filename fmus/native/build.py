@@ -124,7 +124,7 @@ TWINS = (
     Twin("QuadrotorPlant", "plant.c", "plant", 21, me=True),
     Twin("TargetTrajectory", "target.c", "target", 0),
     Twin("PaperDisturbance", "disturbance.c", "disturbance", 0),
-    Twin("APFPCPositionController", "apfpc.c", "apfpc", 7,
+    Twin("APFPCPositionController", "apfpc.c", "apfpc", 8,
          constants=("STARTUP_NOTE", "NOT_FINITE")),
     Twin("STSMAttitudeController", "stsm.c", "stsm", 16),
     Twin("SMC2Controller", "smc2.c", "smc2", 4, constants=("STARTUP_NOTE", "NOT_FINITE")),
