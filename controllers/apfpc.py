@@ -7,8 +7,8 @@ translational disturbance:
     e_v = V_r − V_f(P_r)                                            (16)
     U_P = a_d − H·V_r − (α+β)·e_v − J'(ρ)·n − d̂1/m,   d̂̇1 = λ1·e_v    (18), (26), (29)
 
-then thrust U1 and roll/pitch references from U_P (eqs. 32-34). Optional limits (issue 31,
-default off, docs/model.md §3.10): the thrust vector within a cone of half-angle ``tilt_max``
+then thrust U1 and roll/pitch references from U_P (eqs. 32-34). Optional limits (default off,
+docs/model.md §3.10): the thrust vector within a cone of half-angle ``tilt_max``
 about the vertical and at most ``U1_max``, with d̂1 frozen over a step whose demand was limited
 (anti-windup).
 
