@@ -177,8 +177,9 @@ SIGNAL_GROUPS = (
     ("position", ("x", "y", "z", "target_x", "target_y", "target_z")),
     ("attitude", ("phi", "theta", "psi", "phi_d", "theta_d", "psi_d")),
     ("distance ρ", ("rho",)),
-    ("thrust U1", ("U1",)),
-    ("torques U2–U4", ("U2", "U3", "U4")),
+    # what the plant's rotors applied, beside what the controller asked for
+    ("thrust U1", ("U1", "U1_applied")),
+    ("torques U2–U4", ("U2", "U3", "U4", "U2_applied", "U3_applied", "U4_applied")),
 )
 #: readable titles of the other panels, by family (:func:`family`); others keep the family
 FAMILY_TITLE = {"v": "velocity", "*_dot": "angle rate", "target_v": "target velocity",

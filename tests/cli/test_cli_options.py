@@ -23,6 +23,7 @@ from fmpy.simulation import Input
 from fmu_helpers import needs_front
 
 from quadtrack.contract.errors import UsageError
+from quadtrack.contract.signals import APPLIED
 from quadtrack.orchestration import cli
 from quadtrack.orchestration.analysis.plots import (
     signal_figures,
@@ -277,7 +278,7 @@ def test_plant_alone_driven_by_recorded_inputs_reproduces_the_closed_loop(system
                cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     alone = Results.read_csv(alone_csv)
-    assert alone.names == ("time", *STATES)
+    assert alone.names == ("time", *STATES, *APPLIED)
     np.testing.assert_array_equal(alone.time, closed.time)
     for n in STATES:
         np.testing.assert_allclose(alone[n], closed[n], rtol=0, atol=1e-12, err_msg=n)
@@ -345,7 +346,7 @@ def test_fmi_logging_prints_every_call_of_the_run(fmu_dir, tmp_path):
     steps = [ln for ln in calls if ln.startswith("[FMI] fmi2DoStep")]
     assert "currentCommunicationPoint=0.004, communicationStepSize=0.001" in steps[-1]
     gets = [ln for ln in calls if ln.startswith("[FMI] fmi2GetReal")]
-    assert all(ln.endswith("-> OK") and "nvr=12" in ln for ln in gets)
+    assert all(ln.endswith("-> OK") and "nvr=17" in ln for ln in gets)  # 12 states, 5 applied
 
 
 def _without_bound(src: Path, dst: Path, name: str) -> Path:
