@@ -502,7 +502,8 @@ static int get_values(Instance *c, const char *call, const unsigned vr[], size_t
         if (vr[k] >= QT_DERIVATIVE_FIRST && vr[k] < QT_NVR) { /* der(x): computed when read */
             QtCtx m = ctx(c, &c->s);
             if (!inputs_finite(c)) return fail(c, "%s", c->why);
-            QT_FN(derivatives)(&m, c->s.x, c->s.r + QT_DERIVATIVE_FIRST);
+            if (QT_FN(derivatives)(&m, c->s.x, c->s.r + QT_DERIVATIVE_FIRST) != QT_OK)
+                return fail(c, "%s", c->why);
             break;
         }
     }
@@ -936,8 +937,8 @@ static int set_time(Instance *c, double time)
 #define STATES_ARRAY(call, what, arr, nx)                                                   \
     do {                                                                                   \
         if (!(arr)) return refuse(c, "%s: the %s array is NULL", (call), (what));          \
-        if ((nx) != QT_NX)                                                                 \
-            return refuse(c, "%s: %zu states, not %d", (call), (size_t)(nx), QT_NX);       \
+        if ((nx) != QT_NCONT)                                                              \
+            return refuse(c, "%s: %zu states, not %d", (call), (size_t)(nx), QT_NCONT);    \
     } while (0)
 
 static int set_continuous_states(Instance *c, const double x[], size_t nx)
@@ -953,7 +954,7 @@ static int set_continuous_states(Instance *c, const double x[], size_t nx)
         }
     }
     memcpy(c->s.x, x, nx * sizeof *x);
-    c->s.outputs_stale = 1; /* the outputs are the states */
+    c->s.outputs_stale = 1; /* the first outputs are the states */
     return QS_OK;
 }
 
@@ -965,7 +966,7 @@ static int get_derivatives(Instance *c, const char *call, double dx[], size_t nx
     if (!ensure_model(c)) return QS_ERROR;
     if (!inputs_finite(c)) return fail(c, "%s", c->why);
     m = ctx(c, &c->s);
-    QT_FN(derivatives)(&m, c->s.x, dx);
+    if (QT_FN(derivatives)(&m, c->s.x, dx) != QT_OK) return fail(c, "%s", c->why);
     return QS_OK;
 }
 
