@@ -42,6 +42,12 @@ def load(system, parameters=(), start_values=None) -> System:
                                   "{'QuadrotorPlant.m': 0.65}")
     if is_shipped_name(system):
         from quadtrack.orchestration.build import ensure_fmus
+        from quadtrack.orchestration.catalog import parameter_path, system_path
+
+        # what needs no FMU is checked before they are built, as the CLI does
+        system_path(system)
+        for p in parameters:
+            parameter_path(p)
 
         ensure_fmus()
     return _load(system, parameters, start_values, start_source="start_values")

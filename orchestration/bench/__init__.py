@@ -12,8 +12,10 @@ by default); ``python -m quadtrack.orchestration.bench.NAME --help`` shows one's
 * :mod:`.campaigns`: campaign throughput on Dask workers;
 * :mod:`.requirements`: what checking STL requirements adds to a campaign run;
 * :mod:`.batch`: world-steps per second per core of the batched runner, the floor and the
-  kernel over the twins.
+  kernel over the twins;
+* :mod:`.divergence`: the aerial divergence sweep of docs/model.md §3.9 (ideal and real
+  actuators, with and without APF&PC's limits).
 """
 
 BENCHMARKS = ("routes", "native", "twins", "instructions", "campaigns", "requirements",
-              "batch")
+              "batch", "divergence")
