@@ -17,14 +17,8 @@
 #include <string.h>
 #include <time.h>
 
-#include "qt_model.h"
+#include "qt_linked.h"
 
-#define DECLARE(p)                                                                           \
-    extern const QtInfo p##_info;                                                            \
-    int p##_prepare(QtCtx *c);                                                               \
-    void p##_reset(QtCtx *c);                                                                \
-    int p##_outputs(QtCtx *c, double t, double *y);                                          \
-    int p##_advance(QtCtx *c, double t, double h);
 DECLARE(plant)
 DECLARE(target)
 DECLARE(disturbance)
@@ -32,16 +26,6 @@ DECLARE(apfpc)
 DECLARE(stsm)
 DECLARE(smc2)
 
-typedef struct {
-    const char *prefix;
-    const QtInfo *info;
-    int (*prepare)(QtCtx *);
-    void (*reset)(QtCtx *);
-    int (*outputs)(QtCtx *, double, double *);
-    int (*advance)(QtCtx *, double, double);
-} Model;
-
-#define MODEL(p) {#p, &p##_info, p##_prepare, p##_reset, p##_outputs, p##_advance}
 static const Model MODELS[] = {MODEL(plant), MODEL(target), MODEL(disturbance),
                                MODEL(apfpc), MODEL(stsm), MODEL(smc2)};
 #define NMODELS (sizeof MODELS / sizeof MODELS[0])

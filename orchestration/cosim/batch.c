@@ -27,14 +27,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "qt_model.h"
+#include "qt_linked.h"
 
-#define DECLARE(p)                                                                           \
-    extern const QtInfo p##_info;                                                            \
-    int p##_prepare(QtCtx *c);                                                               \
-    void p##_reset(QtCtx *c);                                                                \
-    int p##_outputs(QtCtx *c, double t, double *y);                                          \
-    int p##_advance(QtCtx *c, double t, double h);
 DECLARE(plant)
 DECLARE(target)
 DECLARE(disturbance)
@@ -44,16 +38,6 @@ DECLARE(smc2)
 DECLARE(sensor)
 DECLARE(estimator)
 
-typedef struct {
-    const char *prefix;
-    const QtInfo *info;
-    int (*prepare)(QtCtx *);
-    void (*reset)(QtCtx *);
-    int (*outputs)(QtCtx *, double, double *);
-    int (*advance)(QtCtx *, double, double);
-} Model;
-
-#define MODEL(p) {#p, &p##_info, p##_prepare, p##_reset, p##_outputs, p##_advance}
 static const Model MODELS[] = {MODEL(plant), MODEL(target), MODEL(disturbance), MODEL(apfpc),
                                MODEL(stsm), MODEL(smc2), MODEL(sensor), MODEL(estimator)};
 #define NMODELS ((int64_t)(sizeof MODELS / sizeof MODELS[0]))

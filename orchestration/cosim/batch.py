@@ -82,11 +82,12 @@ def _twins():
 
 def source_digest() -> str:
     """A digest of everything the library is compiled from: batch.c, each twin's model file,
-    the shared headers and its generated model_vars.h."""
-    from quadtrack.fmus.native.build import INTERFACE, header_text
+    the shared headers (qt_linked.h among them) and its generated model_vars.h."""
+    from quadtrack.fmus.native.build import HERE, INTERFACE, header_text
 
     h = hashlib.sha256(SOURCE.read_bytes())
     h.update(INTERFACE.read_bytes())
+    h.update((HERE / "qt_linked.h").read_bytes())
     for twin in _twins():
         for f in twin.sources[1:]:
             h.update(f.read_bytes())
