@@ -195,6 +195,11 @@ def install(*, raising: bool = True) -> bool:
     thread. ``raising``: see the module docstring (False: record only)."""
     if installed() or not _main_thread():
         return False
+    # everything the handler reads is set before it is on: a signal that comes while the
+    # handlers go on is recorded (and raised or not) as asked, never forgotten
+    _state.raising = raising
+    _open_arrivals()
+    reset(held=False)  # FMU instances made before the handlers are still held sections
     previous = {}
     for s in SIGNALS:
         old = signal.getsignal(s)
@@ -202,10 +207,7 @@ def install(*, raising: bool = True) -> bool:
             continue
         previous[s] = old
         signal.signal(s, _handler)
-    _open_arrivals()
-    reset(held=False)  # FMU instances made before the handlers are still held sections
     _state.previous = previous
-    _state.raising = raising
     return True
 
 

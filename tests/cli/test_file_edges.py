@@ -330,13 +330,16 @@ def test_two_campaigns_into_one_folder_at_once(tmp_path, fmu_dir):
     """Two real processes: the second stops at once with exit 2, the first ends with every
     run stored and no part set aside (before: one of them reported a corrupt part)."""
     spec = _spec(tmp_path, fmu_dir)
-    spec.write_text(spec.read_text().replace("samples = 1", "samples = 40"))
+    # through the FMUs, not the batch (which stores 40 runs before a second process is up),
+    # and enough runs that the first holds the folder while the second starts
+    spec.write_text(spec.read_text().replace("samples = 1", "samples = 200"))
     out = tmp_path / "out"
     tmp = tmp_path / "tmp-first"  # its own: the second's must be empty when it ends
     tmp.mkdir()
     env = dict(os.environ, TMPDIR=str(tmp), MPLBACKEND="Agg")
     first = subprocess.Popen([sys.executable, "-m", "quadtrack.orchestration.cli", "campaign",
-                              str(spec), "--out", str(out), "--workers", "0"], cwd=tmp_path,
+                              str(spec), "--out", str(out), "--workers", "0", "--engine",
+                              "fmu"], cwd=tmp_path,
                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         for _ in range(600):  # until the first holds the lock
@@ -353,6 +356,6 @@ def test_two_campaigns_into_one_folder_at_once(tmp_path, fmu_dir):
         if first.poll() is None:
             first.kill()
     assert first.returncode == 0 and "Traceback" not in stderr, stderr
-    assert "40 runs" in stdout and "40 ok" in stdout, stdout
-    assert store.read_runs(out).num_rows == 40 and not (out / store.SET_ASIDE).exists()
+    assert "200 runs" in stdout and "200 ok" in stdout, stdout
+    assert store.read_runs(out).num_rows == 200 and not (out / store.SET_ASIDE).exists()
     assert sorted(tmp.iterdir()) == []
