@@ -207,7 +207,8 @@ class Plan:
 
 def why_not(system: System, library: Path | None = None) -> str | None:
     """Why ``system`` cannot run batched (None if it can): a component that is not a block of
-    ours with a native twin (the Python FMU or the twin itself), or no batched runner here
+    ours with a native twin (the Python FMU or the twin itself), a component with a rate of
+    its own (multi-rate systems are the master's), or no batched runner here
     (:func:`unavailable`)."""
     from quadtrack.fmus.native.build import TWIN_BY_NAME
 
@@ -216,6 +217,10 @@ def why_not(system: System, library: Path | None = None) -> str | None:
     problem = unavailable(library)
     if problem is not None:
         return f"{system.name} runs on the FMU path: {problem}"
+    if system.rates():  # batch.c steps every block at the base step
+        return (f"{system.name} runs on the FMU path: its components "
+                f"{', '.join(sorted(system.rates()))} have rates of their own, which the "
+                "batched runner does not step")
 
     for name in system.order:
         fmu = system.components[name].fmu
