@@ -26,14 +26,19 @@ from .worker import METRICS
 
 _FIXED = {"sample", "system", "status", "error", "wall_s", *METRICS}
 PERCENTILES = (5, 25, 50, 75, 95)
+#: The most runs per system the ρ(t) envelopes are drawn from (every k-th of the ok runs past
+#: it): the matrix is bounded (20 000 runs of 8 s recorded every 10 ms: 128 MB) whatever the
+#: size of the study, and the 5 % and 95 % percentiles of 20 000 draws sit within about 0.3
+#: percentile points of the whole population's (binomial, 95 %).
+ENVELOPE_RUNS = 20_000
 
 
 def _columns(table) -> dict[str, np.ndarray]:
     out = {}
-    for n in table.column_names:
-        col = table[n].to_pylist()
-        out[n] = (np.array(col, dtype=float) if n not in ("system", "status", "error")
-                  else np.array(col, dtype=object))
+    for n in table.column_names:  # numbers without a Python float each (10^6-run studies)
+        col = table[n]
+        out[n] = (np.array(col.to_pylist(), dtype=object) if n in ("system", "status", "error")
+                  else col.cast("float64").to_numpy(zero_copy_only=False))
     return out
 
 
@@ -144,22 +149,31 @@ def _plot_vs_params(c, systems, labels, params, ceiling: float, path: Path):
     plt.close(fig)
 
 
-def rho_matrix(directory: Path, c, system: str):
-    """(t, ρ array of shape (runs, samples)) of the system's ok runs, from rho.parquet or
-    else the traces; None if neither is stored."""
-    ok = {int(s) for s, sy, st in zip(c["sample"], c["system"], c["status"], strict=True)
-          if sy == system and st == "ok"}
-    rho = store.read_rho(directory)
+def envelope_samples(ok: np.ndarray, cap: int = ENVELOPE_RUNS) -> np.ndarray:
+    """The ok runs' samples (sorted) the ρ(t) envelopes are drawn from: all of them up to
+    ``cap``, else every k-th in sample order with k the smallest that keeps at most ``cap``
+    (the design's order is a space-filling sequence, so every k-th sample is spread over the
+    whole box)."""
+    ok = np.unique(np.asarray(ok, dtype=np.int64))
+    return ok if ok.size <= cap else ok[:: -(-ok.size // cap)]
+
+
+def rho_matrix(directory: Path, c, system: str, cap: int = ENVELOPE_RUNS):
+    """(t, ρ array of shape (runs, samples), ok runs of the system) of at most ``cap`` of
+    the system's ok runs (:func:`envelope_samples`), from rho.parquet or else the traces;
+    None if neither is stored."""
+    ok = np.array([int(s) for s, sy, st in zip(c["sample"], c["system"], c["status"],
+                                               strict=True) if sy == system and st == "ok"],
+                  dtype=np.int64)
+    chosen = envelope_samples(ok, cap)
     series, dt = [], None
-    if rho is not None:
-        for s, sy, d, r in zip(*(rho[k].to_pylist() for k in ("sample", "system", "dt_s",
-                                                                "rho_m")), strict=True):
-            if sy == system and s in ok:
-                series.append(r)
-                dt = d
+    if any((Path(directory) / store.RHO).glob("part-*.parquet")):
+        for _, step, r in store.iter_rho(directory, system, chosen):
+            series.append(r)
+            dt = step
     else:
-        for s in sorted(ok):
-            tr = store.read_trace(directory, system, s)
+        for s in chosen:
+            tr = store.read_trace(directory, system, int(s))
             if tr is not None:
                 dt = float(tr["time"][1] - tr["time"][0])
                 series.append(np.sqrt(sum((tr[q] - tr[f"target_{q}"]) ** 2 for q in "xyz")))
@@ -167,7 +181,7 @@ def rho_matrix(directory: Path, c, system: str):
         return None
     n = min(len(r) for r in series)
     m = np.array([r[:n] for r in series], dtype=float)
-    return np.arange(n) * dt, m
+    return np.arange(n) * dt, m, int(ok.size)
 
 
 def _plot_envelopes(directory, c, systems, labels, rho_d, path: Path) -> bool:
@@ -179,14 +193,15 @@ def _plot_envelopes(directory, c, systems, labels, rho_d, path: Path) -> bool:
         return False
     fig, axes = plt.subplots(1, len(data), figsize=(5 * len(data), 3.8), squeeze=False,
                              sharey=True, layout="constrained")
-    for k, (ax, (s, (t, m))) in enumerate(zip(axes.flat, data.items(), strict=True)):
+    for k, (ax, (s, (t, m, total))) in enumerate(zip(axes.flat, data.items(), strict=True)):
         p = np.percentile(m, PERCENTILES, axis=0)
         color = f"C{systems.index(s) if s in systems else k}"
         ax.fill_between(t, p[0], p[4], color=color, alpha=0.2, lw=0, label="5–95 %")
         ax.fill_between(t, p[1], p[3], color=color, alpha=0.45, lw=0, label="25–75 %")
         ax.plot(t, p[2], color=color, lw=1.2, label="median")
         ax.axhline(rho_d, color="k", lw=0.8, ls="--", label=f"ρd = {rho_d:g} m")
-        ax.set_title(f"{labels.get(s, s)} ({m.shape[0]} runs)")
+        ax.set_title(f"{labels.get(s, s)} ({m.shape[0]} runs)" if m.shape[0] == total else
+                     f"{labels.get(s, s)} ({m.shape[0]} of {total} runs)")
         ax.set_xlabel("time (s)")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small")
@@ -516,7 +531,9 @@ def write_campaign_report(directory) -> Path:
                   "![settle vs parameters](figures/settle_vs_parameters.png)"]
     parts.append("## Percentile envelopes of ρ(t)")
     if _plot_envelopes(directory, c, systems, labels, rho_d, figs / "rho_envelopes.png"):
-        parts.append(f"Percentiles {', '.join(map(str, PERCENTILES))} over the ok runs.\n\n"
+        parts.append(f"Percentiles {', '.join(map(str, PERCENTILES))} over the ok runs (at "
+                     f"most {ENVELOPE_RUNS:,} a system: past that, every k-th ok run in "
+                     "sample order, the title says how many).\n\n"
                      "![rho envelopes](figures/rho_envelopes.png)")
     else:
         parts.append("No ρ(t) stored (no rho.parquet and no traces).")

@@ -18,6 +18,7 @@ import json
 import logging
 import os
 import uuid
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -134,14 +135,16 @@ def read_dataset(folder: Path, schema: pa.Schema | None = None, *,
     if not tables:
         return None
     table = pa.concat_tables(tables, promote_options="default")
-    keys = list(zip(table["sample"].to_pylist(), table["system"].to_pylist(), strict=True))
-    first, seen = [], set()
-    for i, k in enumerate(keys):
-        if k not in seen:
-            seen.add(k)
-            first.append(i)
-    table = table.take(pa.array(first, type=pa.int64()))
-    return table.sort_by([("sample", "ascending"), ("system", "ascending")])
+    return _first_of_each(table).sort_by([("sample", "ascending"), ("system", "ascending")])
+
+
+def _first_of_each(table: pa.Table) -> pa.Table:
+    """The first row of each (sample, system) key, found in arrow (a Python tuple per row
+    cost about 150 bytes: 300 MB to read the 2·10^6 rows of a 10^6-sample campaign)."""
+    rows = pa.table({"sample": table["sample"], "system": table["system"],
+                     "row": pa.array(np.arange(table.num_rows, dtype=np.int64))})
+    first = rows.group_by(["sample", "system"], use_threads=False).aggregate([("row", "min")])
+    return table.take(first["row_min"])
 
 
 class Keys:
@@ -294,6 +297,26 @@ def read_runs(directory) -> pa.Table:
 
 def read_rho(directory) -> pa.Table | None:
     return read_dataset(Path(directory) / RHO, RHO_SCHEMA)
+
+
+def iter_rho(directory, system: str, samples) -> Iterator[tuple[int, float, np.ndarray]]:
+    """(sample, dt_s, ρ(t) in m) of the runs of ``system`` whose sample is in ``samples``,
+    each once (the first stored), read one part at a time: the memory is one part's and the
+    runs asked for, whatever the size of the study (the whole of rho.parquet as Python
+    lists took 3.5 GB for 229 376 runs of 8 s)."""
+    pc = require("pyarrow.compute")
+    wanted = pa.array(sorted({int(s) for s in samples}), type=pa.int64())
+    seen: set[int] = set()
+    for path in _parts(Path(directory) / RHO):
+        table = _read_part(path, RHO_SCHEMA, False)
+        mask = pc.and_(pc.equal(table["system"], system), pc.is_in(table["sample"], wanted))
+        table = table.filter(mask)
+        for i, s in enumerate(table["sample"].to_numpy()):
+            if int(s) in seen:
+                continue
+            seen.add(int(s))
+            yield (int(s), float(table["dt_s"][i].as_py()),
+                   table["rho_m"][i].values.to_numpy(zero_copy_only=False))
 
 
 def write_json(path: Path, data: dict) -> None:
