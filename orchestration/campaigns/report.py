@@ -31,6 +31,8 @@ PERCENTILES = (5, 25, 50, 75, 95)
 #: size of the study, and the 5 % and 95 % percentiles of 20 000 draws sit within about 0.3
 #: percentile points of the whole population's (binomial, 95 %).
 ENVELOPE_RUNS = 20_000
+#: The prefix of a requirement's satisfaction output (0 or 1 per run) among the indices.
+SAT = "sat."
 
 
 def _columns(table) -> dict[str, np.ndarray]:
@@ -276,6 +278,12 @@ def paired_section(c, pair, labels, goal) -> str:
     return _table(["paired on identical parameter sets", "value"], rows)
 
 
+def satisfied(c, column: str) -> np.ndarray:
+    """Per run: True where the run is ok and its robustness in ``column`` is > 0 (a failed
+    run, a diverged one among them, does not satisfy; NaN is not > 0)."""
+    return (np.asarray(c[column], dtype=float) > 0) & (c["status"] == "ok")
+
+
 def requirements_section(c, systems, labels, reqs) -> str:
     """Per requirement and system: satisfied runs (robustness > 0; failed runs count as not
     satisfied) with a 95 % Wilson interval, the median and lowest robustness."""
@@ -289,7 +297,7 @@ def requirements_section(c, systems, labels, reqs) -> str:
             n = int(sel.sum())
             rob = col[sel]
             ok = np.isfinite(rob)
-            k = int((rob[ok] > 0).sum())
+            k = int(satisfied(c, f"req.{r['name']}")[sel].sum())
             lo, hi = wilson(k, n) if n else (math.nan, math.nan)
             if ok.any():
                 low = int(np.argmin(rob[ok]))
@@ -342,6 +350,18 @@ def _plot_robustness(c, systems, labels, reqs, path: Path) -> bool:
     return True
 
 
+def index_outputs(c, meta) -> tuple[dict, list[str]]:
+    """The columns with a satisfaction output per requirement (``sat.NAME``: 1.0 where
+    :func:`satisfied`, else 0.0), and the outputs that get Sobol' indices: each
+    requirement's robustness, its satisfaction, then the metrics."""
+    robust = [f"req.{r['name']}" for r in meta.get("requirements", [])
+              if f"req.{r['name']}" in c]
+    # a failed run has no robustness, so one diverged run takes the indices of every
+    # robustness away; whether a run satisfies the requirement (0 or 1) exists for every run
+    sat = {f"{SAT}{o.removeprefix('req.')}": satisfied(c, o).astype(float) for o in robust}
+    return {**c, **sat}, [*robust, *sat, *(m for m in METRICS if m in c)]
+
+
 def sensitivity_section(directory: Path, c, meta, systems, labels, figs: Path) -> list[str]:
     """The Sobol' indices of every output (requirements first, then the metrics) per system:
     DIR/sensitivity.parquet, a bar chart, and the two largest total indices of each; a row
@@ -350,8 +370,7 @@ def sensitivity_section(directory: Path, c, meta, systems, labels, figs: Path) -
     logged warning."""
     factors = meta["factors"]
     base = int(meta["samples"])
-    outputs = [f"req.{r['name']}" for r in meta.get("requirements", [])] + list(METRICS)
-    outputs = [o for o in outputs if o in c]
+    c, outputs = index_outputs(c, meta)
     got, skipped = sensitivity.campaign_outputs(c, systems, outputs, int(meta["points"]))
     notes: dict[str, int] = {}
     rows, why = sensitivity.table(got, factors, int(meta.get("seed", 0)), notes)
@@ -365,7 +384,10 @@ def sensitivity_section(directory: Path, c, meta, systems, labels, figs: Path) -
              f"factors: at least {sensitivity.MIN_BASE_POINTS} base points and every "
              f"half-width at most ± {sensitivity.MAX_HALF_WIDTH:g} (the indices lie in "
              "[0, 1]); otherwise it says how many base points would do (the half-width "
-             "shrinks as 1/√N)."]
+             f"shrinks as 1/√N). `{SAT}NAME`: 1 where the run satisfies requirement NAME, 0 "
+             "where it violates it or fails, so it has indices when failed runs take those "
+             "of the robustness away (what decides whether the requirement holds, rather "
+             "than by how much)."]
     table, shown = [], set()
     for o in outputs:
         for s in systems:
@@ -387,15 +409,18 @@ def sensitivity_section(directory: Path, c, meta, systems, labels, figs: Path) -
     plotted = [r for r in rows if (r["system"], r["output"]) in shown]
     if _plot_indices(plotted, outputs, systems, labels, factors, figs / "sensitivity.png"):
         parts.append("![Sobol' indices](figures/sensitivity.png)")
-    widest = [(r["ST_conf"], r["system"], r["output"], r["factor"]) for r in rows
-              if r["output"].startswith("req.") and math.isfinite(r["ST_conf"])]
-    if widest:
-        w, s_, o, f = max(widest)
-        met = "met" if w <= sensitivity.TARGET_HALF_WIDTH else "not met"
-        parts.append(f"Widest 95 % half-width of a requirement's total index at {base} base "
-                     f"points: ± {w:.3f} ({labels.get(s_, s_)}, `{o}`, {f}); the target "
-                     f"± {sensitivity.TARGET_HALF_WIDTH:g} is {met}.")
-    reqs = [o for o in outputs if o.startswith("req.") and any(k[1] == o for k in got)]
+    for prefix, what in (("req.", "a requirement's robustness"),
+                         (SAT, "a requirement's satisfaction")):
+        widest = [(r[f"{k}_conf"], k, r["system"], r["output"], r["factor"]) for r in rows
+                  for k in ("S1", "ST") if r["output"].startswith(prefix)
+                  and math.isfinite(r[f"{k}_conf"])]
+        if widest:
+            w, k, s_, o, f = max(widest)
+            met = "met" if w <= sensitivity.TARGET_HALF_WIDTH else "not met"
+            parts.append(f"Widest 95 % half-width of {what} indices (S1 and ST) at {base} "
+                         f"base points: ± {w:.3f} ({k}, {labels.get(s_, s_)}, `{o}`, {f}); "
+                         f"the target ± {sensitivity.TARGET_HALF_WIDTH:g} is {met}.")
+    reqs = [o for o in outputs if o.startswith(("req.", SAT)) and any(k[1] == o for k in got)]
     if base > sensitivity.CONVERGENCE_START and reqs and _plot_convergence(
             got, reqs, systems, labels, factors, int(meta.get("seed", 0)), base,
             figs / "sensitivity_convergence.png"):
@@ -404,6 +429,14 @@ def sensitivity_section(directory: Path, c, meta, systems, labels, figs: Path) -
                      "where the curves have flattened and the bars are short, N is enough.\n\n"
                      "![Sobol' indices against N](figures/sensitivity_convergence.png)")
     return parts
+
+
+def _legend(axes) -> None:
+    """The legend on the first panel with labelled curves (the first may be empty: an output
+    without indices for that system); matplotlib warns on a panel without any."""
+    ax = next((a for a in axes.flat if a.get_legend_handles_labels()[0]), None)
+    if ax is not None:
+        ax.legend(fontsize=7)
 
 
 def _plot_convergence(got, reqs, systems, labels, factors, seed, base, path: Path) -> bool:
@@ -435,7 +468,7 @@ def _plot_convergence(got, reqs, systems, labels, factors, seed, base, path: Pat
     if not drawn:
         plt.close(fig)
         return False
-    axes[0, 0].legend(fontsize=7)
+    _legend(axes)
     fig.tight_layout()
     save_figure(fig, path, dpi=100)
     plt.close(fig)
@@ -469,7 +502,7 @@ def _plot_indices(rows, outputs, systems, labels, factors, path: Path) -> bool:
                 ax.set_title(labels.get(s, s), fontsize=10)
             if j == 0:
                 ax.set_ylabel(o.removeprefix("req."), fontsize=8)
-    axes[0, 0].legend(fontsize=7)
+    _legend(axes)
     fig.tight_layout()
     save_figure(fig, path, dpi=100)
     plt.close(fig)
