@@ -213,6 +213,16 @@ class _At:
         self.rows, self.r, self.t = rows, 0, t
 
 
+class _Snapshot(NamedTuple):
+    """A :meth:`Cosimulation.snapshot`: the base step ``k``, ``(instance, FMU state)`` pairs,
+    the output vector ``held`` and the rate ``multiples`` it was taken at."""
+
+    k: int
+    states: list
+    held: np.ndarray
+    multiples: dict
+
+
 def _next_pause(here: int, i: int, next_ck: int, drive: bool, marks: list[int]) -> int:
     """The kernel position (step * PHASES + phase) after ``here`` (in step ``i``) where the
     master has something to do: the top of step ``next_ck`` (a checkpoint; -1: none), the top
@@ -738,7 +748,11 @@ class Cosimulation:
                     f"with {2 ** max_retries} substeps of {h / 2 ** max_retries:g} s")
 
     def snapshot(self):
-        """The whole system state at the current communication point (opaque)."""
+        """The whole system state at the current communication point (opaque): every FMU's
+        state, and what the master itself holds between steps in a multi-rate or clocked
+        run: the output vector (a slower component's outputs held since its last step, the
+        zero-order hold) and the rate multiples, with which the base step k gives each
+        slower component's next step (the first k' >= k that its multiple divides)."""
         states = []
         try:
             for inst in self._run.inst.values():
@@ -747,18 +761,24 @@ class Cosimulation:
             for inst, st in states:
                 inst.free_state(st)
             raise MasterError(str(exc)) from exc
-        return self.k, states
+        return _Snapshot(self.k, states, self._run.Yn.copy(), dict(self.multiples))
 
     def restore(self, snap) -> None:
-        """Go back to a :meth:`snapshot` of this run (it can be restored more than once)."""
-        k, states = snap
-        for inst, st in states:
-            inst.set_state(st, self.start_time + k * self.step)
-        self.k = k
+        """Go back to a :meth:`snapshot` of this run (it can be restored more than once):
+        the FMU states, the held outputs and the base step, so that every slower component
+        steps next where it would have; MasterError for a snapshot of other rates."""
+        if snap.multiples != self.multiples:
+            raise MasterError(f"{self.system.name}: the snapshot was taken at the rate "
+                              f"multiples {snap.multiples}, this run steps at "
+                              f"{self.multiples}; restore it in the run that took it")
+        for inst, st in snap.states:
+            inst.set_state(st, self.start_time + snap.k * self.step)
+        self._run.Yn[:] = snap.held  # in place: the kernel and the calls hold its address
+        self.k = snap.k
 
     def release(self, snap) -> None:
         """Free the FMU states of a snapshot no longer needed."""
-        for inst, st in snap[1]:
+        for inst, st in snap.states:
             inst.free_state(st)
 
     def _initialize(self, values: dict[str, dict] | None = None, *, first: bool = True) -> None:
