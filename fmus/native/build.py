@@ -339,12 +339,23 @@ def header_text(twin: Twin = PLANT, guid: str = PLACEHOLDER) -> str:
     if twin.fmi == 3:  # FMI 3.0's independent variable, read from the time, never set
         lines += [f"#define QT_TIME_VR {by_name[TIME_NAME]}", ""]
     if twin.clocked:  # the input clock and its interval (fmus/clocks.py)
-        lines += ["#define QT_CLOCKED 1", f"#define QT_CLOCK_VR {by_name[clocks.CLOCK_NAME]}",
-                  f"#define QT_INTERVAL_VR {by_name[clocks.INTERVAL.name]}",
-                  f"#define QT_SHIFT {_c_double(clocks.SHIFT)}", ""]
+        lines += clock_defines(by_name, dataclasses.replace(twin, clocked=False).model_identifier
+                               + ".fmu")
     lines += [f"#define VR_{name} {vr}" for vr, name, _, _, _ in rows if name.isidentifier()]
     lines += ["", *_variable_tables(rows, rel, by_name), "", "#endif", ""]
     return "\n".join(lines)
+
+
+def clock_defines(by_name: dict[str, int], unclocked_fmu: str) -> list[str]:
+    """The C defines of the input clock (fmus/clocks.py) for the clocked twin's model_vars.h
+    and the clocked Python FMU's front_vars.h: its value reference, its interval parameter's,
+    the shift, and the line that refuses an instantiation without event mode, naming
+    ``unclocked_fmu``, the same controller without a clock."""
+    return ["#define QT_CLOCKED 1", f"#define QT_CLOCK_VR {by_name[clocks.CLOCK_NAME]}",
+            f"#define QT_INTERVAL_VR {by_name[clocks.INTERVAL.name]}",
+            f"#define QT_SHIFT {_c_double(clocks.SHIFT)}",
+            f"#define QT_NO_EVENT_MODE {_c_string(clocks.NO_EVENT_MODE.format(fmu=unclocked_fmu))}",
+            f"#define QT_CLOCK_FIXED {_c_string(clocks.FIXED_WORDS)}", ""]
 
 
 def _description(twin: Twin) -> str:
@@ -466,7 +477,7 @@ def fmi3_description(md2: bytes, twin: Twin, guid: str) -> bytes:
                                    "license")}})
     for tag, extra in (("ModelExchange", {"needsCompletedIntegratorStep": "true"}),
                        ("CoSimulation", {"canHandleVariableCommunicationStepSize": "true",
-                                         "hasEventMode": str(twin.clocked).lower(),
+                                         "hasEventMode": "false",
                                          "providesIntermediateUpdate": "false",
                                          "mightReturnEarlyFromDoStep": "false"})):
         element = old.find(tag)
@@ -492,8 +503,7 @@ def fmi3_description(md2: bytes, twin: Twin, guid: str) -> bytes:
                                         causality="independent", variability="continuous"))
             continue
         if twin.clocked and name in (clocks.CLOCK_NAME, clocks.INTERVAL.name):
-            _clock_variable(mv, name, vr[name])
-            continue
+            continue  # added with the clock's other parts (clocks.add_clock)
         sv = svs[name]
         (typ,) = list(sv)
         attrs = {"name": name, "valueReference": vr[name],
@@ -501,18 +511,12 @@ def fmi3_description(md2: bytes, twin: Twin, guid: str) -> bytes:
                                            "initial") if sv.get(k) is not None}}
         for k, v in typ.attrib.items():
             attrs[k] = vr_of_index[int(v)] if k == "derivative" else v
-        if twin.clocked and attrs.get("causality") in ("input", "output"):
-            attrs.update(variability="discrete", clocks=vr[clocks.CLOCK_NAME])
         ET.SubElement(mv, _FMI3_TYPE[typ.tag], attrs)
     ms = ET.SubElement(root, "ModelStructure")
-
-    clocked = {vr[s.name] for s in twin.block.outputs} if twin.clocked else set()
 
     def unknowns(section: str, tag: str) -> None:
         for u in old.find("ModelStructure").findall(f"{section}/Unknown"):
             attrs = {"valueReference": vr_of_index[int(u.get("index"))]}
-            if tag == "InitialUnknown" and attrs["valueReference"] in clocked:
-                continue  # FMI 3.0: a clocked output is no initial unknown
             if u.get("dependencies") is not None:
                 attrs["dependencies"] = " ".join(vr_of_index[int(i)]
                                                  for i in u.get("dependencies").split())
@@ -521,21 +525,10 @@ def fmi3_description(md2: bytes, twin: Twin, guid: str) -> bytes:
     unknowns("Outputs", "Output")
     unknowns("Derivatives", "ContinuousStateDerivative")
     unknowns("InitialUnknowns", "InitialUnknown")
+    if twin.clocked:  # the clock's part, written once for the twins and the Python FMUs
+        clocks.add_clock(root, int(vr[clocks.INTERVAL.name]), int(vr[clocks.CLOCK_NAME]))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
-
-
-def _clock_variable(mv, name: str, vr: str) -> None:
-    """The clock ``tick`` or its interval parameter ``T_tick`` (fmus/clocks.py) under
-    ``<ModelVariables>`` ``mv``."""
-    if name == clocks.CLOCK_NAME:
-        ET.SubElement(mv, "Clock", name=name, valueReference=vr,
-                      description=clocks.CLOCK_DESCRIPTION, **clocks.CLOCK_ATTRIBUTES)
-        return
-    p = clocks.INTERVAL
-    ET.SubElement(mv, "Float64", name=name, valueReference=vr, description=p.description,
-                  causality="parameter", variability="fixed", unit=p.unit,
-                  start=repr(float(p.default)), min=repr(float(p.min)))
 
 
 def guid_of(twin: Twin = PLANT) -> str:
@@ -717,7 +710,10 @@ def main(argv=None) -> int:
     built = build_all(args.dest, args.cc, args.names, versions, force=args.force)
     for path in built:
         print(f"built {path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
-    kept = len(args.names or TWIN_BY_NAME) * len(versions) - len(built)
+    names = args.names or list(TWIN_BY_NAME)
+    expected = len(names) * len(versions) + (3 in versions) * sum(n in CLOCKED_BY_NAME
+                                                                   for n in names)
+    kept = expected - len(built)
     if kept:
         print(f"{kept} twin(s) current (their inputs have not changed): not built again")
     return 0

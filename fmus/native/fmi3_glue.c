@@ -73,10 +73,7 @@ static int scalars(Instance *c, const char *call, size_t nvr, size_t nvalues)
     do {                                                                                     \
         Instance *c = qt_instance(instance);                                                 \
         if (!c) return fmi3Error;                                                            \
-        return (n) ? S(refuse(c, call ": the clock's interval is the parameter T_tick and its " \
-                                   "shift 0 (read them with fmi3GetIntervalDecimal and "       \
-                                   "fmi3GetShiftDecimal)"))                                   \
-                   : fmi3OK;                                                                 \
+        return (n) ? S(refuse(c, call ": " QT_CLOCK_FIXED)) : fmi3OK; /* fmus/clocks.py */   \
     } while (0)
 #else
 #define CLOCK_FIXED(call, n) NONE_OF(call, "clocks", n)
@@ -155,9 +152,7 @@ FMI3_Export fmi3Instance fmi3InstantiateCoSimulation(
     (void)intermediateUpdate;
 #ifdef QT_CLOCKED
     if (!eventModeUsed)
-        problem = "the FMU has clocks, so FMI 3.0 requires eventModeUsed=true (an importer "
-                  "without event mode runs " QT_BLOCK_NAME "C3.fmu, the same controller "
-                  "without a clock)";
+        problem = QT_NO_EVENT_MODE; /* fmus/clocks.py */
 #else
     if (eventModeUsed) problem = "event mode is not supported (hasEventMode=false)";
 #endif

@@ -80,9 +80,16 @@
 /* all of them: a library that lacks one is refused at instantiation */
 #define QT_REAL_REQUIRED QT_REAL_FUNCTIONS
 #define QT_REAL_KIND "an FMI 3.0 library of pythonfmu3"
+#ifdef QT_CLOCKED
+/* the clocked variant (<Block>3Clocked.fmu): what the front holds beside pythonfmu3's slave */
+#include "qt_clocked_front.h"
+#else
+#define QT_CLOCK_FIELDS
+#endif
 #define QT_FRONT_FIELDS                                                                      \
     fmi3InstanceEnvironment host_env;  /* the importer's logger and its environment */      \
-    fmi3LogMessageCallback host_log;
+    fmi3LogMessageCallback host_log;                                                         \
+    QT_CLOCK_FIELDS
 #define QT_REAL_SET_STRING real_fmi3SetString
 #define QT_ONE_STRING(vr, value) vr, 1, value, 1
 #define QT_REAL_FREE_INSTANCE real_fmi3FreeInstance
@@ -171,8 +178,12 @@ fmi3Instance fmi3InstantiateCoSimulation(
     if (instanceName == NULL) return NULL; /* no name to log under */
     /* the twin's checks, in its order */
     problem = qt_token_problem(instantiationToken);
+#ifdef QT_CLOCKED
+    if (problem == NULL && !eventModeUsed) problem = QT_NO_EVENT_MODE; /* fmus/clocks.py */
+#else
     if (problem == NULL && eventModeUsed)
         problem = "event mode is not supported (hasEventMode=false)";
+#endif
     else if (problem == NULL && nRequiredIntermediateVariables)
         problem = "intermediate variables are not provided (providesIntermediateUpdate=false)";
     if (problem == NULL && resourcePath == NULL)
@@ -210,6 +221,9 @@ fmi3Instance fmi3InstantiateCoSimulation(
         free(s);
         return NULL;
     }
+#ifdef QT_CLOCKED
+    ck_start(s);
+#endif
     return s->handle;
 }
 
@@ -266,6 +280,7 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
 
 /* -- the call sequence ---------------------------------------------------------------------- */
 
+#ifndef QT_CLOCKED /* the clocked front's: qt_clocked_front.h */
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined,
                                        fmi3Float64 tolerance, fmi3Float64 startTime,
                                        fmi3Boolean stopTimeDefined, fmi3Float64 stopTime)
@@ -318,6 +333,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 fmi3Status fmi3EnterStepMode(fmi3Instance instance) { NOT_CS("fmi3EnterStepMode"); }
 
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) { NOT_CS("fmi3EnterEventMode"); }
+#endif
 
 fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance)
 {
@@ -347,7 +363,9 @@ fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance)
         CHECKED(fmi3Set##T, letter, values, nValues, values, nValues);                      \
     }
 
+#ifndef QT_CLOCKED /* the clocked front's: qt_clocked_front.h */
 VALUES(Float64, fmi3Float64, 'R')
+#endif
 VALUES(Int32, fmi3Int32, 'I')
 #undef VALUES
 
@@ -410,6 +428,7 @@ fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueRe
     NO_SUCH_TYPE("fmi3SetBinary", nValueReferences, "Binary");
 }
 
+#ifndef QT_CLOCKED /* the clocked front's: qt_clocked_front.h */
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                         size_t nValueReferences, fmi3Clock values[])
 {
@@ -423,6 +442,7 @@ fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueRef
     (void)valueReferences; (void)values;
     NO_SUCH_TYPE("fmi3SetClock", nValueReferences, "Clock");
 }
+#endif
 
 /* -- FMU states: our handles for pythonfmu3's ----------------------------------------------------- */
 
@@ -512,6 +532,7 @@ fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance,
     NOT_CS("fmi3GetOutputDerivatives");
 }
 
+#ifndef QT_CLOCKED /* the clocked front's: qt_clocked_front.h */
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[],
                                   size_t nvr, fmi3Float64 intervals[],
                                   fmi3IntervalQualifier qualifiers[])
@@ -571,10 +592,14 @@ fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference 
     NOT_CS("fmi3SetShiftFraction");
 }
 
+#endif
+
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance)
 {
     NOT_CS("fmi3EvaluateDiscreteStates");
 }
+
+#ifndef QT_CLOCKED /* the clocked front's: qt_clocked_front.h */
 
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
                                     fmi3Boolean *terminateSimulation,
@@ -587,6 +612,7 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
     (void)nextEventTimeDefined; (void)nextEventTime;
     NOT_CS("fmi3UpdateDiscreteStates");
 }
+#endif
 
 fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance)
 {
@@ -661,3 +687,7 @@ fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference 
     (void)clockReference; (void)activationTime;
     NOT_CS("fmi3ActivateModelPartition");
 }
+
+#ifdef QT_CLOCKED
+#include "qt_clocked_front.h" /* the clocked variant's calls, over the core */
+#endif

@@ -303,14 +303,37 @@ typedef struct {
 static void host_log(const Front *s, QfStatus status, const char *category, const char *text);
 static void front_fatal(Front *s, const char *text);
 
+/* Optional hooks of a front that holds state of its own beside the slave's (the clocked
+ * FMI 3.0 front, QT_CLOCKED in pythonfmu3_shim.c): QT_ANSWERED(s, status) sees every merged
+ * status (a refused call puts the slave in Error); QT_STATE_EXTRA bytes lead each serialized
+ * state, QT_STATE_KEPT(s, slot) / QT_STATE_SET(s, slot) store the front's part with a state
+ * handle and bring it back (QT_STATE_CHECK(s, slot): NULL, or why a state is refused when
+ * set), QT_STATE_WRITE(s, slot, bytes) / QT_STATE_READ(s, bytes, size) (how many bytes it
+ * took) write and read it. */
+#ifndef QT_ANSWERED
+#define QT_ANSWERED(s, status) ((void)0)
+#endif
+#ifndef QT_STATE_EXTRA
+#define QT_STATE_EXTRA 0
+#define QT_STATE_KEPT(s, slot) ((void)0)
+#define QT_STATE_SET(s, slot) ((void)0)
+#define QT_STATE_WRITE(s, slot, bytes) ((void)0)
+#define QT_STATE_READ(s, bytes, size) ((size_t)0)
+#define QT_STATE_CHECK(s, slot) ((const char *)NULL)
+#define QT_STATE_READ_END(s) ((void)0)
+#endif
+
 static QfStatus merged(Front *s, QfStatus returned)
 {
+    QfStatus logged, out;
     if (returned == QF_FATAL) {
         s->dead = 1;
         return QF_FATAL;
     }
-    QfStatus logged = s->worst == QF_FATAL ? QF_ERROR : s->worst;
-    return logged > returned ? logged : returned;
+    logged = s->worst == QF_FATAL ? QF_ERROR : s->worst;
+    out = logged > returned ? logged : returned;
+    QT_ANSWERED(s, out);
+    return out;
 }
 
 static int usable(Front *s, const char *call)
@@ -481,6 +504,7 @@ static QfStatus keep_state(Front *s, const char *call, QtSlot *reuse, void *inne
         void *old = reuse->obj;
         reuse->obj = inner;
         free_inner_state(s, old);
+        QT_STATE_KEPT(s, reuse);
         return status;
     }
     h = qt_new_state(s->handle, inner);
@@ -489,6 +513,7 @@ static QfStatus keep_state(Front *s, const char *call, QtSlot *reuse, void *inne
         snprintf(text, sizeof text, "%s: %s", call, QT_TOO_MANY_STATES);
         return refuse(s, text);
     }
+    QT_STATE_KEPT(s, (QtSlot *)h);
     *FMUstate = h;
     return status;
 }
@@ -512,7 +537,19 @@ static QfStatus set_state(void *instance, const char *call, void *FMUstate)
     FRONT(call);
     if ((slot = own_state(s, call, FMUstate)) == NULL) return QF_ERROR;
     if (QT_REAL_SET_STATE == NULL) return absent(s, call);
-    return merged(s, QT_REAL_SET_STATE(s->inner, slot->obj));
+    {
+        const char *why = QT_STATE_CHECK(s, slot);
+        QfStatus status;
+        if (why != NULL) {
+            char text[400];
+            snprintf(text, sizeof text, "%s: not a valid state of this FMU (%s); nothing was "
+                     "changed", call, why);
+            return refuse(s, text);
+        }
+        status = merged(s, QT_REAL_SET_STATE(s->inner, slot->obj));
+        if (status <= QF_WARNING) QT_STATE_SET(s, slot);
+        return status;
+    }
 }
 
 static QfStatus free_state(void *instance, const char *call, void **FMUstate)
@@ -533,7 +570,11 @@ static QfStatus state_size(void *instance, const char *call, void *FMUstate, siz
     if ((slot = own_state(s, call, FMUstate)) == NULL) return QF_ERROR;
     if (need(s, call, size, "the size pointer") != QF_OK) return QF_ERROR;
     if (QT_REAL_STATE_SIZE == NULL) return absent(s, call);
-    return merged(s, QT_REAL_STATE_SIZE(s->inner, slot->obj, size));
+    {
+        QfStatus status = merged(s, QT_REAL_STATE_SIZE(s->inner, slot->obj, size));
+        if (status <= QF_WARNING) *size += QT_STATE_EXTRA;
+        return status;
+    }
 }
 
 static QfStatus serialize_state(void *instance, const char *call, void *FMUstate,
@@ -550,12 +591,14 @@ static QfStatus serialize_state(void *instance, const char *call, void *FMUstate
     /* pythonfmu copies `size` bytes whatever the state's length: give it the length */
     status = merged(s, QT_REAL_STATE_SIZE(s->inner, slot->obj, &needed));
     if (status > QF_WARNING) return status;
-    if (size < needed) {
+    if (size < needed + QT_STATE_EXTRA) {
         snprintf(text, sizeof text, "%s: the byte array of %zu bytes is too small (%zu needed)",
-                 call, size, needed);
+                 call, size, needed + (size_t)QT_STATE_EXTRA);
         return refuse(s, text);
     }
-    return merged(s, QT_REAL_SERIALIZE(s->inner, slot->obj, serializedState, needed));
+    QT_STATE_WRITE(s, slot, serializedState);
+    return merged(s, QT_REAL_SERIALIZE(s->inner, slot->obj, serializedState + QT_STATE_EXTRA,
+                                       needed));
 }
 
 static QfStatus deserialize_state(void *instance, const char *call,
@@ -568,8 +611,17 @@ static QfStatus deserialize_state(void *instance, const char *call,
     if (*FMUstate != NULL && (reuse = own_state(s, call, *FMUstate)) == NULL) return QF_ERROR;
     if (size > 0 && need(s, call, serializedState, "the byte array") != QF_OK) return QF_ERROR;
     if (QT_REAL_DESERIALIZE == NULL) return not_provided(s, call);
-    return keep_state(s, call, reuse, inner, FMUstate,
-                      merged(s, QT_REAL_DESERIALIZE(s->inner, serializedState, size, &inner)));
+    {
+        /* the front's part first (as the slave decodes: never refused here; a state that
+         * does not hold it is refused when set) */
+        const size_t skip = QT_STATE_READ(s, serializedState, size);
+        QfStatus status = keep_state(s, call, reuse, inner, FMUstate,
+                                     merged(s, QT_REAL_DESERIALIZE(s->inner, serializedState
+                                                                   + skip, size - skip,
+                                                                   &inner)));
+        QT_STATE_READ_END(s);
+        return status;
+    }
 }
 
 #endif

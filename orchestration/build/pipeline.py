@@ -16,7 +16,14 @@ from pathlib import Path
 from quadtrack import process
 from quadtrack.contract.errors import RunError, UsageError
 from quadtrack.fmus.blocks import entries
-from quadtrack.fmus.build import FMI_VERSIONS, fmu_filename
+from quadtrack.fmus.build import (
+    FMI_VERSIONS,
+    c_compiler,
+    clocked_current,
+    clocked_entries,
+    clocked_filename,
+    fmu_filename,
+)
 from quadtrack.paths import BUILD_DIR, ROOT
 
 from ..catalog import system_file, system_path
@@ -36,6 +43,8 @@ def expected_fmus() -> list[str]:
     """The names (without ``.fmu``) of every FMU :func:`build` makes on this machine."""
     # the block FMUs of every FMI version (<Block>.fmu, <Block>3.fmu)
     names = [fmu_filename(f.name, v).removesuffix(".fmu") for f in entries() for v in FMI_VERSIONS]
+    if c_compiler():  # the clocked FMI 3.0 controllers need the front (<Block>3Clocked.fmu)
+        names += [clocked_filename(e.name).removesuffix(".fmu") for e in clocked_entries()]
     if shutil.which("gcc"):  # the native twins (fmus/native/) and their assembled FMU
         from quadtrack.fmus.native.build import TWINS, TWINS3, TWINS3_CLOCKED
 
@@ -56,12 +65,14 @@ def stale_fmus(dest: Path = BUILD_DIR) -> list[str]:
     """The FMUs (names without ``.fmu``) that a build of ``dest`` would make: missing, or
     built from inputs that have changed since (the content fingerprint stored beside each,
     quadtrack.fmus.fingerprint); an assembled FMU, missing or older than what it packs."""
-    from quadtrack.fmus.build import c_compiler, current
+    from quadtrack.fmus.build import current
 
     dest = Path(dest)
     cc = c_compiler()
     stale = [fmu_filename(e.name, v).removesuffix(".fmu") for e in entries()
              for v in FMI_VERSIONS if not current(e, dest, v, cc)]
+    stale += [clocked_filename(e.name).removesuffix(".fmu") for e in clocked_entries()
+              if not clocked_current(e, dest, cc)]
     blocks2 = [dest / fmu_filename(e.name, 2) for e in entries()]
     blocks3 = [dest / fmu_filename(e.name, 3) for e in entries()]
     if shutil.which("gcc"):
@@ -121,6 +132,8 @@ def build(dest: Path = BUILD_DIR, quiet: bool = False, progress=None,
     again = ["--force"] if force else []
     blocks = [fmu_filename(e.name, v).removesuffix(".fmu") for e in entries()
               for v in FMI_VERSIONS]
+    if c_compiler():  # the clocked variants come with the block FMUs (fmus/build.py)
+        blocks += [clocked_filename(e.name).removesuffix(".fmu") for e in clocked_entries()]
     todo = len(blocks) if force else len(stale & set(blocks))
     if todo:
         step(f"the block FMUs ({todo} of {len(blocks)}: {len(entries())} blocks, FMI 2.0 and "

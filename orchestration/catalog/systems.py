@@ -12,6 +12,8 @@ Systems (short name = file name without ``.ssd``; :func:`shipped` lists them wit
   native twin (``<Block>C3.fmu``, docs/native.md; no Python in the loop);
   ``pcstsm-fmi3-clocked``: ``pcstsm-fmi3-native`` with the controllers clocked
   (``<Block>C3Clocked.fmu``: an input clock ticked in Event Mode, docs/fmus.md);
+  ``pcstsm-fmi3-clocked-python``: ``pcstsm-fmi3`` with the controllers clocked
+  (``<Block>3Clocked.fmu``, the Python FMUs behind the clocked front of fmus/shim/);
 * ``pcstsm-sensed``, ``smc2-sensed`` (and ``-aerial``): the sensed systems of fmus/blocks.py
   (:mod:`.sensors`); ``pcstsm-sensed-native-all``: ``pcstsm-sensed`` with every block's source
   its native C twin (the sensor and the estimator included: no Python in the loop);
@@ -65,6 +67,8 @@ _VARIANT_LINE = {
                          "native C twin (no Python in the loop)",
     "fmi3-clocked": ", every block its FMI 3.0 native C twin, the controllers with an input "
                     "clock ticked in Event Mode (T_tick, or --rate)",
+    "fmi3-clocked-python": ", every block its FMI 3.0 Python FMU, the controllers with an input "
+                           "clock ticked in Event Mode (T_tick, or --rate)",
     "sensed": ", the target seen through a sensor and an estimator",
     "sensed-native-all": ", the target seen through a sensor and an estimator, every block a "
                          "native C twin (no Python in the loop)",
@@ -164,13 +168,20 @@ def native_all_text(text: str, blocks, fmi: int = 2, clocked: bool = False) -> s
     return _swapped(text, blocks, lambda b: twins[b.name].model_identifier)
 
 
-def fmi3_text(text: str, blocks) -> str:
+def fmi3_text(text: str, blocks, clocked: bool = False) -> str:
     """The system file ``text`` with the source of every component of ``blocks`` its FMI 3.0
-    Python FMU (``<Block>3.fmu``), nothing else changed: the same variables, so the same
+    Python FMU (``<Block>3.fmu``; with ``clocked`` a controller's clocked variant,
+    ``<Block>3Clocked.fmu``), nothing else changed: the same variables, so the same
     connectors, connections and parameter sets."""
-    from quadtrack.fmus.build import fmu_filename  # the FMU build's names, when writing only
+    from quadtrack.fmus import clocks  # the FMU build's names, when writing only
+    from quadtrack.fmus.build import clocked_filename, fmu_filename
 
-    return _swapped(text, blocks, lambda b: fmu_filename(b.name, 3).removesuffix(".fmu"))
+    def name(b) -> str:
+        if clocked and b.name in clocks.BLOCKS:
+            return clocked_filename(b.name).removesuffix(".fmu")
+        return fmu_filename(b.name, 3).removesuffix(".fmu")
+
+    return _swapped(text, blocks, name)
 
 
 #: Vendor PID connections: (our output, PID input) per axis, and the torque it drives.
@@ -242,6 +253,7 @@ def _system_files() -> dict[str, str]:
     out["pcstsm-fmi3-native.ssd"] = native_all_text(out["pcstsm.ssd"], blocks, fmi=3)
     out["pcstsm-fmi3-clocked.ssd"] = native_all_text(out["pcstsm.ssd"], blocks, fmi=3,
                                                      clocked=True)
+    out["pcstsm-fmi3-clocked-python.ssd"] = fmi3_text(out["pcstsm.ssd"], blocks, clocked=True)
     out.update(_vendor_files())
     return out
 

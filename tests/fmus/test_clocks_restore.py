@@ -32,13 +32,21 @@ def systems(twins_dir):
     return _systems(twins_dir)
 
 
-@pytest.mark.parametrize("which", ["multirate", "clocked"])
-def test_a_run_restored_between_slow_steps_continues_bit_for_bit(systems, which):
+@pytest.fixture(scope="module")
+def python_clocked(all_dir):
+    """PC&STSM of the FMI 3.0 Python FMUs with the clocked Python controllers."""
+    return System.load(SYSTEMS_DIR / "pcstsm-fmi3-clocked-python.ssd", fmu_dir=all_dir)
+
+
+@pytest.mark.parametrize("which", ["multirate", "clocked", "clocked-python"])
+def test_a_run_restored_between_slow_steps_continues_bit_for_bit(request, systems, which):
     """Snapshot at t = 0.105 s (both controllers between their steps, their outputs held
     since t = 0.1 s), run on to the end, restore, run again: the second run's rows equal the
     first's and the uninterrupted run's, every column (the held outputs were those of the
-    later steps before the master restored them)."""
-    system = systems[which]
+    later steps before the master restored them). The clocked Python controllers' front keeps
+    its part (Step Mode, the held outputs, the model's time) with their FMU states."""
+    system = request.getfixturevalue("python_clocked") if which == "clocked-python" \
+        else systems[which]
     whole = simulate(system, STOP, H, rates=RATES)
     with Cosimulation(system, H, rates=RATES) as co:
         co.run(K_SNAP * H)
