@@ -253,6 +253,8 @@ def _calls(md):
     the front gives for the clocked FMU (T_tick, fmi3DoStep, initialization)."""
     clock, interval = _vr(md, [CLOCK_NAME, INTERVAL.name])
     out = _vr(md, [v.name for v in md.modelVariables if v.causality == "output"])[:1]
+    ins = _vr(md, [v.name for v in md.modelVariables if v.causality == "input"
+                   and v.type != "Clock"])[:1]
     return {
         "init": lambda s: s.enterInitializationMode(startTime=0.0),
         "exit": lambda s: s.exitInitializationMode(),
@@ -270,6 +272,11 @@ def _calls(md):
         "get_T_tick": lambda s: s.getFloat64([interval]),
         "get_output": lambda s: s.getFloat64(out),
         "terminate": lambda s: s.terminate(),
+        # a careless host's calls, checked by the front's guard (qt_guard.h) as the twin's
+        "float_of_clock": lambda s: s.getFloat64([clock]),
+        "unknown_vr": lambda s: s.getFloat64([999]),
+        "clock_of_float": lambda s: s.setClock([interval], [True]),
+        "set_input": lambda s: s.setFloat64(ins, [1.0]),
     }
 
 
@@ -286,7 +293,8 @@ def _answer(slave, log, call) -> tuple[str, str]:
 
 
 CALL_NAMES = ("event_mode", "step_mode", "set_clock", "get_clock", "update", "interval", "shift",
-              "set_interval", "do_step", "set_T_tick", "bad_T_tick", "get_T_tick", "init", "exit")
+              "set_interval", "do_step", "set_T_tick", "bad_T_tick", "get_T_tick", "get_output",
+              "set_input", "init", "exit", "float_of_clock", "unknown_vr", "clock_of_float")
 #: the lines the Python front cannot word as the twin (the slave's prefix, documented)
 DIFFERS = {"bad_T_tick"}
 
