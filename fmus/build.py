@@ -11,6 +11,9 @@ pythonfmu (``<Name>.fmu``) or pythonfmu3 (``<Name>3.fmu``), puts the version's F
 (fmus/shim/) in front of their library, then rewrites ``modelDescription.xml`` with units,
 ranges, descriptions and the model structure, and writes the block's reference results next to
 it (``<Name>_ref.csv``, ``_ref.opt``, ``_in.csv``; the same model, so one set for both).
+The paper's controllers (:data:`.clocks.BLOCKS`) also get a clocked FMI 3.0 variant,
+``<Name>3Clocked.fmu``, made from ``<Name>3.fmu`` with the clocked front (:func:`build_clocked`;
+docs/fmus.md, "The clocked Python controllers").
 
 Run it in its own process: pythonfmu imports the slave script while building, and a process
 that then loaded the FMU would run that import instead of the packaged copy.

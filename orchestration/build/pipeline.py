@@ -1,6 +1,7 @@
 """``quadtrack build``: every FMU the project makes, and whether they are current.
 
-The block FMUs (FMI 2.0 and 3.0) are built in a subprocess (fmus/build.py says why), the native
+The block FMUs (FMI 2.0 and 3.0, and the clocked FMI 3.0 controllers made from them where a
+C compiler builds their front) are built in a subprocess (fmus/build.py says why), the native
 C twins, their assembled FMU and the master's stepping kernel (cosim/kernel.c) where gcc is
 found, then the assembled Python FMUs ``QuadrotorTracking.fmu`` (FMI 2.0) and
 ``QuadrotorTracking3.fmu`` (FMI 3.0). :func:`ensure_fmus` rebuilds when an FMU or the kernel is
