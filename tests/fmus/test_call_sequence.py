@@ -12,6 +12,11 @@ outputs (names, types), the value references past its last, its variables of eac
 size of its serialized state, its GUID or instantiation token. No case runs twice; the full
 product (every block x every case) is marked ``exhaustive`` (``make test-all`` runs it).
 
+The clocked FMI 3.0 controllers of both sets (``<Block>3Clocked.fmu``, ``<Block>C3Clocked.fmu``,
+fmus/clocks.py) get every misuse too, through FMU3Slave with event mode (:class:`Bare3Clocked`):
+MAIN's in Step Mode in the default run, the rest exhaustive; the calls of event mode and the
+clock in every state are tests/fmus/test_clocks_python.py's.
+
 A Python FMU and its twin answer each case with the same status and line: both are checked
 against the same expectation. The expected lines are written in FMI 2.0 names; an FMI 3.0 FMU
 says the same in its names (:func:`spoken`), and has no fmi3SetupExperiment.
@@ -36,9 +41,11 @@ from fmu_helpers import ERROR, OK, needs_front, needs_gcc, status_of, unzipped
 
 from quadtrack.controllers.apfpc import APFPC
 from quadtrack.controllers.stsm import STSM
+from quadtrack.fmus import clocks
 from quadtrack.fmus import states as table
 from quadtrack.fmus.blocks import entries, entry
-from quadtrack.fmus.native.build import TWINS, TWINS3
+from quadtrack.fmus.build import clocked_filename
+from quadtrack.fmus.native.build import TWINS, TWINS3, TWINS3_CLOCKED
 from quadtrack.fmus.reference import START, STEP, input_signal, reference_run
 from quadtrack.orchestration.fmi import FmuFile, FmuInstance, LogBook
 
@@ -400,7 +407,7 @@ def test_call_in_state(request, files, donors, references, backend, name, state,
 
 
 def test_the_matrix_covers_every_state_call_and_backend():
-    core = [p.values for p in CASES if EXHAUSTIVE.mark not in p.marks]
+    core = [p.values for p in CASES if EXHAUSTIVE.mark not in [m.mark for m in p.marks]]
     for backend, (_, v) in BACKENDS.items():
         mine = [(n, st, c) for b, n, st, c in core if b == backend]
         assert {(st, c) for n, st, c in mine if n == MAIN} == {
@@ -632,8 +639,13 @@ PYTHON3 = {f"{n}3": n for n in NAMES}
 TWIN3_OF = {f"{t.block_name}3": t.model_identifier for t in TWINS3}
 #: the FMI 3.0 Python FMUs, then the FMI 3.0 twins, under FMU3Slave (Bare3)
 MISUSE_FMUS3 = [*PYTHON3, *(t.model_identifier for t in TWINS3)]
+#: the clocked FMI 3.0 controllers (fmus/clocks.py), Python (<Block>3Clocked.fmu) and twins
+#: (<Block>C3Clocked.fmu), under FMU3Slave with event mode (Bare3Clocked)
+PYTHON3_CLOCKED = {clocked_filename(n).removesuffix(".fmu"): n for n in clocks.BLOCKS}
+MISUSE_CLOCKED = [*PYTHON3_CLOCKED, *(t.model_identifier for t in TWINS3_CLOCKED)]
 BLOCK_OF = {**{n: n for n in NAMES}, **{v: k for k, v in TWIN_OF.items()}, **PYTHON3,
-            **{t.model_identifier: t.block_name for t in TWINS3}}
+            **{t.model_identifier: t.block_name for t in TWINS3}, **PYTHON3_CLOCKED,
+            **{t.model_identifier: t.block_name for t in TWINS3_CLOCKED}}
 
 
 @pytest.fixture(scope="module")
@@ -641,8 +653,9 @@ def bare_fmus(fmu_dir, twins_dir, tmp_path_factory) -> dict[str, tuple[str, obje
     """model identifier -> (its unzip folder, its modelDescription), for FMU2Slave."""
     root = tmp_path_factory.mktemp("bare")
     out = {}
-    for ident in (*MISUSE_FMUS, *MISUSE_FMUS3):
-        path = (fmu_dir if ident in NAMES or ident in PYTHON3 else twins_dir) / f"{ident}.fmu"
+    for ident in (*MISUSE_FMUS, *MISUSE_FMUS3, *MISUSE_CLOCKED):
+        python = ident in NAMES or ident in PYTHON3 or ident in PYTHON3_CLOCKED
+        path = (fmu_dir if python else twins_dir) / f"{ident}.fmu"
         out[ident] = (fmpy.extract(str(path), str(root / ident)), read_model_description(path))
     return out
 
@@ -833,8 +846,69 @@ class Bare3(Bare):
         return self.slave.getFloat64(self.outs)
 
 
+class Bare3Clocked(Bare3):
+    """A clocked FMI 3.0 controller through FMU3Slave, instantiated with event mode (FMI 3.0
+    requires it): Step Mode for StepComplete, reached through Event Mode and a tick at START;
+    its run ticks the clock (interval T_tick = STEP, its default) so that it reads the outputs
+    the FMUs without a clock answer after each step (:meth:`run`)."""
+
+    def __init__(self, fmu, name: str = "bare", guid: str | None = None):
+        super().__init__(fmu, name, guid)
+        clock = self.var[clocks.CLOCK_NAME]
+        self.ins = [vr for vr in self.ins if vr != clock.valueReference]
+        self.clock = [clock.valueReference]
+        assert clocks.INTERVAL.default == STEP
+
+    def instantiate(self) -> None:
+        key = self.name.encode()
+        self.slave.instantiate(eventModeUsed=True, logMessage=lambda env, status, category,
+                               message: self.book.add(key, status, category, message))
+
+    def bring(self, state: str) -> None:
+        if state == I:
+            return
+        self.enter()
+        if state == N:
+            return
+        self.set_inputs(START)
+        self.slave.exitInitializationMode()  # Event Mode
+        self.set_inputs(START)
+        self.slave.setClock(self.clock, [True])
+        self.slave.updateDiscreteStates()  # the tick at START: the model steps to START + STEP
+        self.slave.enterStepMode()
+        self.slave.doStep(START, STEP)
+        if state == T:
+            self.slave.terminate()
+        elif state == E:
+            assert self.call("fmi2EnterInitializationMode", self.c) == ERROR
+        self.lines()
+
+    def run(self) -> list[list[float]]:
+        """Initialization and three ticks from START: after the tick at t_k (inputs u(t_k))
+        and the step to t_k+1, the outputs read in the next Event Mode with the clock active and
+        the inputs still u(t_k) are those an FMU without a clock answers after its step."""
+        self.enter()
+        self.set_inputs(START)
+        self.slave.exitInitializationMode()
+        got = [self.outputs()]  # held from initialization
+        for k in range(3):
+            t = START + k * STEP
+            self.set_inputs(t)
+            self.slave.setClock(self.clock, [True])
+            self.slave.updateDiscreteStates()
+            self.slave.enterStepMode()
+            self.slave.doStep(t, (START + (k + 1) * STEP) - t)
+            self.slave.enterEventMode()
+            self.slave.setClock(self.clock, [True])
+            got.append(self.outputs())
+        return got
+
+
 def host_of(ident: str) -> type[Bare]:
-    """The host class of an FMU of the matrix: FMU3Slave for the FMI 3.0 FMUs."""
+    """The host class of an FMU of the matrix: FMU3Slave for the FMI 3.0 FMUs, with event mode
+    for the clocked ones."""
+    if ident in MISUSE_CLOCKED:
+        return Bare3Clocked
     return Bare3 if ident in MISUSE_FMUS3 else Bare
 
 
@@ -1058,7 +1132,22 @@ def _cases(fmus) -> list:
     return out
 
 
-MISUSE_CASES = _cases([*MISUSE_FMUS, *MISUSE_FMUS3])
+def _clocked_cases(fmus) -> list:
+    """The clocked controllers: every case in Step Mode on MAIN's (the guard code and the
+    state handles are the front's and the glue's of the FMUs without a clock, checked in every
+    state above; Step Mode is reached through Event Mode and a tick), the rest exhaustive."""
+    out = []
+    for f in fmus:
+        for case, (states, _) in MISUSE.items():
+            if "an Integer" in case and not _has_integer(f):
+                continue
+            for st in states:
+                core = BLOCK_OF[f] == MAIN and st == S
+                out.append(pytest.param(f, case, st, marks=() if core else EXHAUSTIVE))
+    return out
+
+
+MISUSE_CASES = _cases([*MISUSE_FMUS, *MISUSE_FMUS3]) + _clocked_cases(MISUSE_CLOCKED)
 
 
 def _main_first(fmus) -> list:
@@ -1107,7 +1196,8 @@ def test_misuse_is_an_error_never_fatal_and_answered_alike(bare_fmus, references
 
 def test_the_misuse_matrix_covers_every_case_state_and_fmu():
     assert PER_BLOCK <= set(MISUSE)
-    core = [p.values for p in MISUSE_CASES if EXHAUSTIVE.mark not in p.marks]
+    # the default run's cases (a ParameterSet holds MarkDecorators, whose .mark is compared)
+    core = [p.values for p in MISUSE_CASES if EXHAUSTIVE.mark not in [m.mark for m in p.marks]]
     for fmus in (MISUSE_FMUS, MISUSE_FMUS3):
         mains = [f for f in fmus if BLOCK_OF[f] == MAIN]
         assert len(mains) == 2  # its Python FMU and its twin
@@ -1115,11 +1205,20 @@ def test_the_misuse_matrix_covers_every_case_state_and_fmu():
             assert {(c, st) for g, c, st in core if g == f} == {
                 (c, st) for c, (states, _) in MISUSE.items() for st in states}
         assert {f for f, _, _ in core if f in fmus} == set(fmus)  # each FMU: what differs
+    mains = [f for f in MISUSE_CLOCKED if BLOCK_OF[f] == MAIN]
+    assert len(mains) == 2  # the clocked Python FMU and the clocked twin
+    for f in mains:
+        assert {(c, st) for g, c, st in core if g == f} == {
+            (c, S) for c, (states, _) in MISUSE.items() if S in states}
+    assert {(f, c, st) for f, c, st in (p.values for p in MISUSE_CASES) if f in MISUSE_CLOCKED
+            } == {(f, c, st) for f in MISUSE_CLOCKED for c, (states, _) in MISUSE.items()
+                  for st in states if "an Integer" not in c or _has_integer(f)}
     assert len({p.values for p in MISUSE_CASES}) == len(MISUSE_CASES)  # nothing twice
     assert {s for _, _, s in core} == set(STATES)
     with_integer = {"QuadrotorPlant", "SMC2Controller", "TargetSensor", "TargetEstimator"}
     assert {f for f, c, _ in (p.values for p in MISUSE_CASES) if "an Integer" in c} == {
-        f"{n}{suffix}" for n in with_integer for suffix in ("", "3", "C", "C3")}
+        f"{n}{suffix}" for n in with_integer for suffix in ("", "3", "C", "C3")} | {
+        f for f in MISUSE_CLOCKED if _has_integer(f)}
 
 
 @needs_gcc
