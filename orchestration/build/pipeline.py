@@ -1,6 +1,7 @@
 """``quadtrack build``: every FMU the project makes, and whether they are current.
 
-The block FMUs (FMI 2.0 and 3.0) are built in a subprocess (fmus/build.py says why), the native
+The block FMUs (FMI 2.0 and 3.0, and the clocked FMI 3.0 controllers made from them where a
+C compiler builds their front) are built in a subprocess (fmus/build.py says why), the native
 C twins, their assembled FMU and the master's stepping kernel (cosim/kernel.c) where gcc is
 found, then the assembled Python FMUs ``QuadrotorTracking.fmu`` (FMI 2.0) and
 ``QuadrotorTracking3.fmu`` (FMI 3.0). :func:`ensure_fmus` rebuilds when an FMU or the kernel is
@@ -16,7 +17,14 @@ from pathlib import Path
 from quadtrack import process
 from quadtrack.contract.errors import RunError, UsageError
 from quadtrack.fmus.blocks import entries
-from quadtrack.fmus.build import FMI_VERSIONS, fmu_filename
+from quadtrack.fmus.build import (
+    FMI_VERSIONS,
+    c_compiler,
+    clocked_current,
+    clocked_entries,
+    clocked_filename,
+    fmu_filename,
+)
 from quadtrack.paths import BUILD_DIR, ROOT
 
 from ..catalog import system_file, system_path
@@ -36,6 +44,8 @@ def expected_fmus() -> list[str]:
     """The names (without ``.fmu``) of every FMU :func:`build` makes on this machine."""
     # the block FMUs of every FMI version (<Block>.fmu, <Block>3.fmu)
     names = [fmu_filename(f.name, v).removesuffix(".fmu") for f in entries() for v in FMI_VERSIONS]
+    if c_compiler():  # the clocked FMI 3.0 controllers need the front (<Block>3Clocked.fmu)
+        names += [clocked_filename(e.name).removesuffix(".fmu") for e in clocked_entries()]
     if shutil.which("gcc"):  # the native twins (fmus/native/) and their assembled FMU
         from quadtrack.fmus.native.build import TWINS, TWINS3, TWINS3_CLOCKED
 
@@ -56,12 +66,14 @@ def stale_fmus(dest: Path = BUILD_DIR) -> list[str]:
     """The FMUs (names without ``.fmu``) that a build of ``dest`` would make: missing, or
     built from inputs that have changed since (the content fingerprint stored beside each,
     quadtrack.fmus.fingerprint); an assembled FMU, missing or older than what it packs."""
-    from quadtrack.fmus.build import c_compiler, current
+    from quadtrack.fmus.build import current
 
     dest = Path(dest)
     cc = c_compiler()
     stale = [fmu_filename(e.name, v).removesuffix(".fmu") for e in entries()
              for v in FMI_VERSIONS if not current(e, dest, v, cc)]
+    stale += [clocked_filename(e.name).removesuffix(".fmu") for e in clocked_entries()
+              if not clocked_current(e, dest, cc)]
     blocks2 = [dest / fmu_filename(e.name, 2) for e in entries()]
     blocks3 = [dest / fmu_filename(e.name, 3) for e in entries()]
     if shutil.which("gcc"):
@@ -121,6 +133,8 @@ def build(dest: Path = BUILD_DIR, quiet: bool = False, progress=None,
     again = ["--force"] if force else []
     blocks = [fmu_filename(e.name, v).removesuffix(".fmu") for e in entries()
               for v in FMI_VERSIONS]
+    if c_compiler():  # the clocked variants come with the block FMUs (fmus/build.py)
+        blocks += [clocked_filename(e.name).removesuffix(".fmu") for e in clocked_entries()]
     todo = len(blocks) if force else len(stale & set(blocks))
     if todo:
         step(f"the block FMUs ({todo} of {len(blocks)}: {len(entries())} blocks, FMI 2.0 and "
