@@ -20,6 +20,21 @@ def _fmt(v: float) -> str:
     return "–" if v != v else f"{v:.3g}"
 
 
+def _sims(st) -> str:
+    """Mean / median simulations to the first violation over the falsified runs."""
+    return f"{_fmt(st.mean_simulations)} / {_fmt(st.median_simulations)}"
+
+
+def _when() -> str:
+    """The date (UTC) and the load average, which every figure quoted from this is given
+    with."""
+    import datetime
+    import os
+
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    return f"{datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC, load average {load}"
+
+
 def main(argv=None) -> int:
     from ..campaigns.falsify import arch_protocol
     from ..campaigns.falsify_report import write_report
@@ -34,9 +49,11 @@ def main(argv=None) -> int:
     ap.add_argument("--optimizer", default="de")
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args(argv)
-    print(f"runs {args.runs}, budget {args.budget}, optimizer {args.optimizer}")
-    print("| spec | system | requirement | optimizer FR | median sims | random FR | median "
-          "sims | Fisher p | Mann-Whitney p | counterexamples validated | wall (s) |")
+    print(f"runs {args.runs}, budget {args.budget}, optimizer {args.optimizer}; "
+          f"{_when()}", flush=True)
+    print("| spec | system | requirement | optimizer FR | mean / median sims | random FR | "
+          "mean / median sims | Fisher p | Mann-Whitney p | counterexamples validated | "
+          "wall (s) |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     t_all = time.perf_counter()
     for name, path in shipped_specs().items():
@@ -54,11 +71,11 @@ def main(argv=None) -> int:
                 opt, rnd, c = got.stats[args.optimizer], got.stats["random"], got.comparison
                 ok = sum(v.agrees for v in got.validations)
                 print(f"| {name} | {system.label} | `{req.name}` | {opt.k}/{len(opt.runs)} | "
-                      f"{_fmt(opt.median_simulations)} | {rnd.k}/{len(rnd.runs)} | "
-                      f"{_fmt(rnd.median_simulations)} | {_fmt(c.fisher_p)} | "
+                      f"{_sims(opt)} | {rnd.k}/{len(rnd.runs)} | "
+                      f"{_sims(rnd)} | {_fmt(c.fisher_p)} | "
                       f"{_fmt(c.mannwhitney_p)} | {ok}/{len(got.validations)} | "
                       f"{time.perf_counter() - t0:.0f} |", flush=True)
-    print(f"wall time {time.perf_counter() - t_all:.0f} s")
+    print(f"wall time {time.perf_counter() - t_all:.0f} s; {_when()}")
     return 0
 
 

@@ -157,7 +157,10 @@ class _Evaluations:
         self.values: list[dict[str, float]] = []  # every point asked for, in order
         self.wall: list[float] = []  # and its worker seconds
 
-    def __call__(self, points) -> np.ndarray:
+    def ask(self, points, offset: int = 0) -> list:
+        """The Tasks of ``points`` not stored yet, each task's ``sample`` its evaluation's
+        number plus ``offset`` (runs side by side in one runner call must not share a
+        (sample, system) key); :meth:`answer` takes their rows."""
         values = [point_values(self.spec.factors, u) for u in points]
         idx = list(range(self.next, self.next + len(values)))
         self.next += len(values)
@@ -174,19 +177,51 @@ class _Evaluations:
                 out[k - idx[0]], wall[k - idx[0]] = rob, math.nan if w is None else w
             else:  # only the one requirement: the others' robustness would cost as much again
                 todo.append(dataclasses.replace(
-                    task(self.spec, self.system, k, v, engine=self.engine),
+                    task(self.spec, self.system, k + offset, v, engine=self.engine),
                     requirements=(self.req,)))
-        if todo:
-            rows = self.runner(todo)
-            for r in rows:
-                r["robustness"] = robustness_of(r, self.req)
+        self._asked = (idx[0] if idx else self.next, out, wall)
+        return todo
+
+    def answer(self, rows, offset: int = 0) -> np.ndarray:
+        """The values of the points :meth:`ask` was given, ``rows`` the runs of its Tasks
+        (stored here, their ``sample`` the evaluation's number again)."""
+        first, out, wall = self._asked
+        for r in rows:
+            r["sample"] -= offset
+            r["robustness"] = robustness_of(r, self.req)
+        if rows:
             self.store.append(rows)
             self.counter(len(rows))
-            for r in rows:
-                out[r["sample"] - idx[0]] = r["robustness"]
-                wall[r["sample"] - idx[0]] = r.get("wall_s", math.nan)
+        for r in rows:
+            out[r["sample"] - first] = r["robustness"]
+            wall[r["sample"] - first] = r.get("wall_s", math.nan)
         self.wall += wall.tolist()
         return out
+
+    def __call__(self, points) -> np.ndarray:
+        """Evaluate ``points`` alone (one run on the runner)."""
+        todo = self.ask(points)
+        return self.answer(self.runner(todo) if todo else [])
+
+
+#: The sample numbers of run r's Tasks in a round of runs side by side start at r · _STRIDE
+#: (more than any budget the ``samples`` limit allows, 2^40)
+_STRIDE = 1 << 40
+
+
+def _rounds(evaluations: list[_Evaluations], runner, after):
+    """``dispatch`` of :func:`search.side_by_side` for the runs ``evaluations``: every run's
+    points of a round in one runner call; ``after(points)`` once the round is stored."""
+    def dispatch(asked: dict) -> dict:
+        todo = {i: evaluations[i].ask(p, i * _STRIDE) for i, p in asked.items()}
+        flat = [t for ts in todo.values() for t in ts]
+        rows: dict[int, list] = {i: [] for i in asked}
+        for r in (runner(flat) if flat else []):
+            rows[r["sample"] // _STRIDE].append(r)
+        got = {i: evaluations[i].answer(rows[i], i * _STRIDE) for i in asked}
+        after(sum(len(p) for p in asked.values()))
+        return got
+    return dispatch
 
 
 def robustness_of(row: dict, requirement) -> float:
@@ -323,7 +358,8 @@ def falsify(spec: CampaignSpec, requirement: str, out, *, budget: int,
             "optimizer": optimizer, "parameters": spec.columns,
             "factors": [f.name for f in spec.factors],
             "population": search.population_size(len(spec.factors), budget),
-            "files": spec.files}  # what the runs read, by content (a resume checks it)
+            "files": spec.files,  # what the runs read, by content (a resume checks it)
+            **runs_had(spec, system)}
     check_folder(out, meta, spec.files)
     with store.locked(out, "falsification"):  # one writer; checked again under the lock
         return _falsify(spec, req, out, meta, system, workers, scheduler, client, progress,
@@ -342,6 +378,13 @@ def arch_protocol(spec: CampaignSpec, requirement: str, out, *, runs: int = 10,
     ``options``: :func:`falsify`'s others (workers, scheduler, engine, progress, limits)."""
     return falsify(spec, requirement, out, budget=budget, system=system, seed=seed, runs=runs,
                    until="violation", optimizer=optimizer, validate=True, **options)
+
+
+def runs_had(spec: CampaignSpec, system: str) -> dict:
+    """What the runs of ``system`` had, for the report (scenario.py, as a campaign's meta
+    holds it): ``values`` ({system: {"Component.parameter": [value, source, unit]}}) and the
+    spec's stated ``scenario`` (None if it states none)."""
+    return {"values": {system: spec.values[system]}, "scenario": spec.scenario}
 
 
 def _falsify(spec, req, out, meta, system, workers, scheduler, client, progress, engine,
@@ -363,23 +406,23 @@ def _falsify(spec, req, out, meta, system, workers, scheduler, client, progress,
     results: dict[str, list[search.SearchResult]] = {m: [] for m in methods}
     summaries: dict[str, list[arch.RunSummary]] = {m: [] for m in methods}
     with Runner(workers=workers, scheduler=scheduler, client=client) as runner:
-        def tracked(evaluations):
-            def call(points):
-                values = evaluations(points)
-                done[0] += len(points)
-                if progress is not None:
-                    progress(done[0], 2 * runs * budget)
-                return values
-            return call
+        def after(points):
+            done[0] += points
+            if progress is not None:
+                progress(done[0], 2 * runs * budget)
 
-        for r in range(runs):
-            for name, method in methods.items():
-                ev = _Evaluations(spec, system, req, run_folder(out, name, r), runner,
-                                  counted, engine)
-                got = method(tracked(ev), dims, budget, seed + r, stop_at_violation=stop)
+        for name, method in methods.items():
+            # the method's runs side by side: one runner call per generation of all of them
+            evs = [_Evaluations(spec, system, req, run_folder(out, name, r), runner, counted,
+                                engine) for r in range(runs)]
+            got = search.side_by_side(
+                [lambda evaluate, r=r, method=method: method(
+                    evaluate, dims, budget, seed + r, stop_at_violation=stop)
+                 for r in range(runs)], _rounds(evs, runner, after))
+            for ev, res in zip(evs, got, strict=True):
                 ev.store.compact()
-                results[name].append(got)
-                summaries[name].append(arch.summarize(got.values, ev.wall, ev.values, budget))
+                results[name].append(res)
+                summaries[name].append(arch.summarize(res.values, ev.wall, ev.values, budget))
         best = [min(res.values) for res in results[optimizer]]
         worst_run = int(np.argmin(best))
         found = results[optimizer][worst_run]

@@ -1,7 +1,8 @@
 """DIR/report.md of a falsification, from DIR's files alone (falsify.json, runs/, the worst
 sample's trace): the ARCH-COMP protocol's table for the optimizer and for random sampling (FR,
 simulations to the first violation, the lowest robustness of each run, the tests), the
-counterexamples' validation through the Python FMUs, the best robustness against evaluations
+counterexamples' validation through the Python FMUs, what the runs had (every parameter value
+and its source, scenario.py), the best robustness against evaluations
 of every run, the worst sample's parameters and how to replay it, and a figure of its run."""
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 
 from ..analysis import html_report
 from ..cosim import save_figure
-from . import arch, store
+from . import arch, scenario, store
 from .falsify import META, RANDOM, WORST, csv_path, run_folder
 from .report import _table
 
@@ -137,6 +138,17 @@ def _method_rows(meta: dict, directory: Path) -> tuple[dict, dict, list]:
     return series, stats, worst
 
 
+def runs_had_section(meta: dict) -> list[str]:
+    """The report's "What the runs had" (scenario.values_section, as in a campaign's report):
+    every parameter value of the falsified system's runs with its source, the searched ones
+    marked varied; nothing for a folder whose falsify.json predates the values."""
+    if not meta.get("values"):
+        return []
+    labels = {meta["system"]: meta.get("label", meta["system"])}
+    return ["## What the runs had", scenario.values_section(
+        meta["values"], meta.get("parameters", ()), labels, meta.get("scenario"))]
+
+
 def write_report(directory) -> Path:
     """Write DIR/report.md and DIR/figures/ of a falsification; returns the report's path.
     FileNotFoundError if DIR holds none."""
@@ -196,6 +208,7 @@ def write_report(directory) -> Path:
                      + ("." if not bad else "; DIFFERENT: " + ", ".join(
                          f"{v['method']} run {v['run']} ({v['batch']} against {v['replay']})"
                          for v in bad) + "."))
+    parts += runs_had_section(meta)
     _plot_progress(series, figs / "robustness_vs_evaluations.png")
     parts += ["## Robustness against evaluations",
               "Every run of each method. Dots: each evaluation (failed runs, −inf, not drawn); "

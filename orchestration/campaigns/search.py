@@ -175,3 +175,83 @@ def cma_es(evaluate, dims: int, budget: int, seed: int,
 
 #: The optimizers ``quadtrack falsify --optimizer`` offers, by name.
 OPTIMIZERS = {"de": differential_evolution, "cma": cma_es}
+
+
+class _Stopped(BaseException):
+    """Raised in a search's thread when :func:`side_by_side` gives up on it (the caller
+    failed or was interrupted); a BaseException, so that no search catches it."""
+
+
+#: How often (s) the caller's thread wakes while the searches compute: a signal's handler runs
+#: there, between two waits, however long the searches take.
+_POLL_S = 0.1
+
+
+def side_by_side(searches, dispatch) -> list:
+    """Run ``searches`` (callables ``search(evaluate) -> result``, each deterministic given
+    the values ``evaluate`` returns) side by side, and every round of their evaluations in one
+    call: ``dispatch({i: points})`` gets the points every unfinished search asks for at once
+    and returns ``{i: values}``; it runs in the caller's thread (where signals arrive), each
+    search in its own. A search's result is what it would be alone (it sees the same values),
+    but R searches of G generations make G calls of R batches instead of R·G calls of one:
+    the engine gets batches large enough to batch. The results in order; the first exception
+    of a search or of ``dispatch`` is raised here, after every thread has ended."""
+    import threading
+
+    n = len(searches)
+    cond = threading.Condition()
+    asked: dict[int, object] = {}
+    answers: dict[int, object] = {}
+    results: list = [None] * n
+    errors: list[BaseException] = []
+    ended: set[int] = set()
+    stop = [False]
+
+    def body(i):
+        def evaluate(points):
+            with cond:
+                asked[i] = points
+                cond.notify_all()
+                while i not in answers and not stop[0]:
+                    cond.wait()
+                if stop[0]:
+                    raise _Stopped
+                return answers.pop(i)
+        try:
+            results[i] = searches[i](evaluate)
+        except _Stopped:
+            pass
+        except BaseException as exc:  # handed to the caller's thread, raised there
+            with cond:
+                errors.append(exc)
+        finally:
+            with cond:
+                ended.add(i)
+                cond.notify_all()
+
+    threads = [threading.Thread(target=body, args=(i,), daemon=True,
+                                name=f"quadtrack-search-{i}") for i in range(n)]
+    for t in threads:
+        t.start()
+    try:
+        while True:
+            with cond:
+                while not errors and len(asked) + len(ended) < n:
+                    cond.wait(_POLL_S)
+                if errors:
+                    raise errors[0]
+                if len(ended) == n:
+                    break
+                todo = dict(asked)
+                asked.clear()
+            got = dispatch(todo)  # outside the lock: the searches wait for it anyway
+            with cond:
+                answers.update(got)
+                cond.notify_all()
+    finally:
+        with cond:
+            stop[0] = True
+            cond.notify_all()
+        for t in threads:
+            t.join()
+    return results

@@ -2,6 +2,7 @@
 runs get, its words against its [scenario], the batched runner's start table against the
 values the report lists, and the record of the claim's run carrying the paper's disturbance."""
 
+import json
 import re
 from pathlib import Path
 
@@ -84,3 +85,24 @@ def test_a_scenario_that_the_runs_do_not_have_is_refused(tmp_path):
     with pytest.raises(SpecError, match=r"\[scenario\].target: expected one of"):
         load_spec(bad)
 
+
+@pytest.mark.slow
+def test_a_falsification_of_the_claim_reports_the_values_of_its_runs(tmp_path):
+    """claim.toml's runs have the paper's disturbance (disturbed.ssv, a parameter set of the
+    spec's): falsify.json carries every value of the falsified system, and the report's "What
+    the runs had" gives the scale 1 with its source."""
+    from quadtrack.orchestration.campaigns import falsify, falsify_report
+    from quadtrack.orchestration.campaigns.worker import drop_all
+
+    spec = load_spec(shipped_specs()["claim"], stop_time=0.2)
+    got = falsify.arch_protocol(spec, "converges", tmp_path, runs=2, budget=3, seed=5,
+                                system="pcstsm", workers=0)
+    drop_all()
+    meta = json.loads((tmp_path / falsify.META).read_text(encoding="utf-8"))
+    assert meta["values"] == {"pcstsm": spec.values["pcstsm"]}
+    assert meta["scenario"]["disturbance"] == "paper"
+    text = falsify_report.write_report(tmp_path).read_text(encoding="utf-8")
+    assert "| `PaperDisturbance.scale` |  | 1 | spec |" in text
+    assert "PC&STSM: disturbance paper, target ground." in text
+    # a 0.2 s run has not converged: every run falsifies at its first simulation
+    assert got.stats["de"].simulations == [1, 1] and "| differential evolution | 2/2 |" in text

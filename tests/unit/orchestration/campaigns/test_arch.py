@@ -155,3 +155,49 @@ def test_differential_evolution_restarts_a_collapsed_population_until_its_budget
     assert len(got.values) == 100
     first = search.population_size(3, 100)
     assert not np.allclose(got.points[first], got.points[0])  # a new Latin hypercube
+
+
+def test_runs_side_by_side_see_what_they_would_alone_in_one_call_per_generation():
+    """search.side_by_side (falsify.py runs a method's R runs so): each run's evaluations are
+    the ones it makes alone, bit for bit, and a round holds every unfinished run's batch, so
+    R runs of G generations make max G calls instead of their sum."""
+    runs = [lambda ev, s=s: search.differential_evolution(ev, 4, 120, s, stop_at_violation=True)
+            for s in range(4)] + [
+        lambda ev, s=s: search.cma_es(ev, 4, 60, s) for s in range(2)]
+    alone = [r(ball) for r in runs]
+    calls = []
+
+    def dispatch(asked):
+        calls.append(sorted(asked))
+        return {i: ball(np.asarray(p)) for i, p in asked.items()}
+
+    together = search.side_by_side(runs, dispatch)
+    assert [t.values for t in together] == [a.values for a in alone]
+    assert all(np.array_equal(np.asarray(t.points), np.asarray(a.points))
+               for t, a in zip(together, alone, strict=True))
+    size = search.population_size(4, 120)
+    generations = [len(a.values) // size for a in alone[:4]] + [
+        math.ceil(len(a.values) / (4 + int(3 * np.log(4)))) for a in alone[4:]]
+    assert len(calls) <= max(generations) + 2 < sum(generations)  # + cma's cut last batches
+    assert calls[0] == list(range(6))  # the first round: every run's first batch
+
+
+def test_a_failing_search_or_dispatch_ends_every_run_and_is_raised():
+    def dispatch(asked):
+        return {i: planted(np.asarray(p)) for i, p in asked.items()}
+
+    def broken(ev):
+        ev(np.full((2, 3), 0.5))
+        raise ValueError("search broke")
+
+    runs = [lambda ev: search.random_search(ev, 3, 10_000, 1, 4), broken]
+    with pytest.raises(ValueError, match="search broke"):
+        search.side_by_side(runs, dispatch)
+
+    def stopped(asked):
+        raise KeyboardInterrupt  # a signal in the caller's thread, during a round
+
+    with pytest.raises(KeyboardInterrupt):
+        search.side_by_side([lambda ev: search.random_search(ev, 3, 100, 1, 4)] * 3, stopped)
+    import threading
+    assert not [t for t in threading.enumerate() if t.name.startswith("quadtrack-search")]

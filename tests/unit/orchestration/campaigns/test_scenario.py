@@ -2,7 +2,7 @@
 
 import pytest
 
-from quadtrack.orchestration.campaigns import scenario
+from quadtrack.orchestration.campaigns import falsify_report, scenario
 
 
 def test_the_values_table_marks_sources_and_varied_parameters():
@@ -36,3 +36,21 @@ def test_disturbance_and_target_are_read_from_the_values():
 def test_a_malformed_scenario_is_named(entry, word):
     _, bad = scenario.stated(entry)
     assert bad and word in bad[0]
+
+
+def test_a_falsification_report_lists_the_values_its_runs_had():
+    """falsify_report's "What the runs had": the disturbance's scale with its source, the
+    searched parameters marked varied, the stated scenario; nothing for a falsify.json from
+    before the values were stored."""
+    values = {"smc2": {"PaperDisturbance.scale": [1.0, "spec", ""],
+                       "QuadrotorPlant.m": [0.5, "nominal", "kg"]}}
+    meta = {"system": "smc2", "label": "2-SMC", "parameters": ["QuadrotorPlant.m"],
+            "values": values, "scenario": {"case": "ground", "disturbance": "paper",
+                                           "target": "ground"}}
+    head, text = falsify_report.runs_had_section(meta)
+    assert head == "## What the runs had"
+    assert "| parameter | unit | 2-SMC | source |" in text
+    assert "| `PaperDisturbance.scale` |  | 1 | spec |" in text
+    assert "| `QuadrotorPlant.m` | kg | varied | varied |" in text
+    assert "2-SMC: disturbance paper" in text and "disturbance **paper**" in text
+    assert falsify_report.runs_had_section({"system": "smc2"}) == []
