@@ -267,8 +267,8 @@ def verify(out, *, samples: int = SAMPLES, budget: int = BUDGET, points: int = P
                           "(`keeps_distance`, ground and aerial boxes)", "keeps_distance",
                           ["robustness", "aerial"], "aerial"))
     wall = time.perf_counter() - t0
-    write_tables(out, rows, {"samples": samples, "budget": budget, "points": points,
-                             "seed": seed, "wall_s": wall})
+    write_tables(out, rows, {"samples": samples, "budget": budget, "runs": runs,
+                             "points": points, "seed": seed, "wall_s": wall})
     return rows
 
 
@@ -277,9 +277,11 @@ def write_tables(out: Path, rows: list[ClaimResult], settings: dict) -> Path:
     store.write_json(out / "claims.json", {"settings": settings,
                                            "claims": [dataclasses.asdict(r) for r in rows]})
     lines = ["# The paper's claims, verified", "",
-             f"{settings['samples']} uniform random parameter sets per box, a falsifier of "
-             f"budget {settings['budget']} (one seed), the aerial envelope map on "
-             f"{settings['points']} × {settings['points']} cells; {settings['wall_s']:.0f} s. "
+             f"{settings['samples']} uniform random parameter sets per box; the falsifier by "
+             f"the ARCH-COMP protocol, {settings.get('runs', RUNS)} seeded runs of differential "
+             f"evolution and as many of random sampling, {settings['budget']} simulations "
+             f"each; the aerial envelope map on {settings['points']} × {settings['points']} "
+             f"cells; {settings['wall_s']:.0f} s. "
              "Verdicts: holds (no sample, no falsifier point violates it), holds outside "
              "region R (every violating point lies in R, the box of the map's violated "
              "cells), fails. Robustness in the requirement's unit (m or rad).", "",

@@ -31,8 +31,10 @@ def test_the_claims_table_holds_the_evidence(tmp_path):
     bad = ClaimResult("c", "x", "fails", {"falsifier": [{**fals, "validated": False}]})
     assert bad.cells()[4].endswith("; a counterexample did NOT replay to its robustness")
     assert cells[5] == "claim-ground: QuadrotorPlant.m = 0.41"
-    md = write_tables(tmp_path, rows, {"samples": 200, "budget": 30, "points": 32,
+    md = write_tables(tmp_path, rows, {"samples": 200, "budget": 30, "runs": 10, "points": 32,
                                        "wall_s": 12.0}).read_text(encoding="utf-8")
+    assert ("the falsifier by the ARCH-COMP protocol, 10 seeded runs of differential "
+            "evolution and as many of random sampling, 30 simulations each") in md
     assert "ground: converges \\| fast" in md  # a | in a cell is escaped
     assert "![map](env/envelope.png) R: violated on 3 cells" in md
     back = read_table(tmp_path)
