@@ -21,7 +21,8 @@ sampling), and, in the aerial case, the envelope map ``mass-radius``
 of aerial.toml (envelope.py; the folder of ``quadtrack envelope aerial --map mass-radius``
 when it holds that map at the same points, else DIR/envelope-mass-radius-pN-pcstsm, the map
 of PC&STSM alone). Verdict:
-*holds* when no sample and no falsifier's point violates it; *holds outside region R* when
+*holds* when no sample and no falsifier's point (the counterexample of every falsified run of
+both methods, and the optimizer's worst) violates it; *holds outside region R* when
 every violating point lies in the box R of the map's violated cells (mass/inertia scale ×
 helix radius scale); *fails* otherwise. Every run is stored under DIR (campaign folders: the
 same command resumes), the table as data in DIR/claims.json and as Markdown in
@@ -135,7 +136,17 @@ def falsifier(spec: CampaignSpec, requirement: str, out: Path, budget: int,
             "fisher_p": got.comparison.fisher_p, "found": bool(got.found), "lowest": best,
             "random_lowest": float(min(rnd.best)), "replayed": got.replayed,
             "validated": all(v.agrees for v in got.validations),
-            "worst": {k: float(v) for k, v in got.worst.items()}, "folder": str(out)}
+            "worst": {k: float(v) for k, v in got.worst.items()},
+            # every run's first violating point, of both methods: each is a violation the
+            # verdict must place (inside region R or not), not only the worst one
+            "counterexamples": counterexamples(got.stats.values()), "folder": str(out)}
+
+
+def counterexamples(stats) -> list[dict[str, float]]:
+    """The first violating point of every falsified run of the methods' ``stats``
+    (:class:`~.arch.MethodStats`), in order."""
+    return [{k: float(v) for k, v in r.values.items()} for st in stats for r in st.runs
+            if r.falsified]
 
 
 def _rate(c: dict, column: str) -> dict:
@@ -236,6 +247,7 @@ def verify(out, *, samples: int = SAMPLES, budget: int = BUDGET, points: int = P
                       workers, runs)
         evidence = {"boxes": boxes, "falsifier": [f]}
         violating = [p for s in box_specs for p in _violating(columns[s], f"req.{req}")]
+        violating += f["counterexamples"]
         if f["found"]:
             violating.append(f["worst"])
         if not violating:
@@ -295,5 +307,5 @@ def read_table(out) -> dict:
     return json.loads((Path(out) / "claims.json").read_text(encoding="utf-8"))
 
 
-__all__ = ["BUDGET", "ClaimResult", "HEADER", "POINTS", "SAMPLES", "VERDICTS", "falsifier",
-           "random_spec", "read_table", "verify", "write_tables"]
+__all__ = ["BUDGET", "ClaimResult", "HEADER", "POINTS", "SAMPLES", "VERDICTS", "counterexamples",
+           "falsifier", "random_spec", "read_table", "verify", "write_tables"]

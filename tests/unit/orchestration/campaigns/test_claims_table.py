@@ -40,3 +40,14 @@ def test_the_claims_table_holds_the_evidence(tmp_path):
     back = read_table(tmp_path)
     assert [c["verdict"] for c in back["claims"]] == ["fails", "holds outside region R"]
     assert back["claims"][0]["evidence"]["boxes"][0]["k"] == 196
+
+
+def test_every_counterexample_of_both_methods_is_a_violation_the_verdict_places():
+    from quadtrack.orchestration.campaigns import arch
+    from quadtrack.orchestration.campaigns.verify import counterexamples
+
+    de = arch.MethodStats("de", 30, (arch.RunSummary(3, -0.1, 1.0, {"m": 0.4}),
+                                     arch.RunSummary(None, 0.2, 3.0, None)))
+    rnd = arch.MethodStats("random", 30, (arch.RunSummary(None, 0.1, 3.0, None),
+                                          arch.RunSummary(7, -0.3, 2.0, {"m": 0.45})))
+    assert counterexamples([de, rnd]) == [{"m": 0.4}, {"m": 0.45}]
