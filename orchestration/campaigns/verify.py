@@ -293,7 +293,8 @@ def write_tables(out: Path, rows: list[ClaimResult], settings: dict) -> Path:
              f"the ARCH-COMP protocol, {settings.get('runs', RUNS)} seeded runs of differential "
              f"evolution and as many of random sampling, {settings['budget']} simulations "
              f"each; the aerial envelope map on {settings['points']} × {settings['points']} "
-             f"cells; {settings['wall_s']:.0f} s. "
+             f"cells; {settings['wall_s']:.0f} s for this command (a resume takes the stored "
+             "runs and replays the counterexamples again). "
              "Verdicts: holds (no sample, no falsifier point violates it), holds outside "
              "region R (every violating point lies in R, the box of the map's violated "
              "cells), fails. Robustness in the requirement's unit (m or rad).", "",
