@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from quadtrack.contract.errors import RunError
+
 from .sampling import _EPS
 
 #: Generations a small budget is shared into, at least.
@@ -177,9 +179,10 @@ def cma_es(evaluate, dims: int, budget: int, seed: int,
 OPTIMIZERS = {"de": differential_evolution, "cma": cma_es}
 
 
-class _Stopped(BaseException):
+class _Stopped(RunError):
     """Raised in a search's thread when :func:`side_by_side` gives up on it (the caller
-    failed or was interrupted); a BaseException, so that no search catches it."""
+    failed or was interrupted); caught at the top of that thread, never seen outside it (no
+    search catches a RunError of its evaluations)."""
 
 
 #: How often (s) the caller's thread wakes while the searches compute: a signal's handler runs
