@@ -3,7 +3,7 @@ falsify`` runs, with its report in each folder) on every requirement and system 
 specs, one Markdown row each as it finishes, then the wall time.
 
     python -m quadtrack.orchestration.bench.falsify_table --runs 10 --budget 100 \
-        --out out/falsify-table [--only tight] [--optimizer cma] [--workers 2]
+        --out out/falsify-table [--only tight] [--optimizer cma] [--workers 2] [--one-by-one]
 
 Each (spec, system, requirement) goes to OUT/<spec>-<system>-<requirement>/; running again on
 OUT resumes every one of them.
@@ -35,6 +35,13 @@ def _when() -> str:
     return f"{datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC, load average {load}"
 
 
+def _one_by_one(searches, dispatch) -> list:
+    """search.side_by_side's stand-in for ``--one-by-one``: the searches one after the other,
+    each batch its own dispatch."""
+    return [run(lambda points, i=i: dispatch({i: points})[i])
+            for i, run in enumerate(searches)]
+
+
 def main(argv=None) -> int:
     from ..campaigns.falsify import arch_protocol
     from ..campaigns.falsify_report import write_report
@@ -48,7 +55,14 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="*", default=None, help="shipped spec short names")
     ap.add_argument("--optimizer", default="de")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--one-by-one", action="store_true",
+                    help="each run alone, one engine call per batch (as before a method's runs "
+                         "went side by side): the same evaluations, for the wall time")
     args = ap.parse_args(argv)
+    if args.one_by_one:
+        from ..campaigns import search
+
+        search.side_by_side = _one_by_one
     print(f"runs {args.runs}, budget {args.budget}, optimizer {args.optimizer}; "
           f"{_when()}", flush=True)
     print("| spec | system | requirement | optimizer FR | mean / median sims | random FR | "
