@@ -6,18 +6,20 @@ again through the Python FMUs.
 
 A run searches the unit cube of the spec's factors, each point mapped through its factor's law
 like a campaign sample, one population (a batch) at a time on the campaign's engine: the same
-Tasks, the same workers reusing their FMU instances, the batched runner where the system can
-run batched. Run r of a method uses seed ``seed + r``, stores every evaluation in
-``DIR/runs/<method>-<r>.parquet`` (the columns of runs.parquet plus ``robustness``; ``sample``
-is the evaluation's number in the run) and ends at its first violation (``until="violation"``,
-the protocol) or spends its whole budget on the worst one (``until="budget"``). The run with
-the lowest robustness of the optimizer gives ``DIR/worst.ssv`` (every sampled parameter, tied
-ones included, on top of the system's own .ssv files: ``quadtrack simulate SYSTEM.ssd
---parameters DIR/worst.ssv`` replays it), run once more with its record kept for the report's
-figure. Each falsified run's counterexample (its first violating point) goes to
-``DIR/counterexamples/<method>-<r>.ssv`` and is simulated again from that file through the
-master and the Python FMUs, independent of the batched runner; its robustness must be the same
-(:data:`REPLAY_TOLERANCE`).
+Tasks, the same workers reusing their FMU instances, the batched runner where the system can run
+batched. A method's runs go side by side (:func:`~.search.side_by_side`): each round, the
+batches of every run still going are one call to the engine, so that it gets batches large
+enough to batch; each run sees the values it would see alone. Run r of a method uses seed ``seed
++ r``, stores every evaluation in ``DIR/runs/<method>-<r>.parquet`` (the columns of runs.parquet
+plus ``robustness``; ``sample`` is the evaluation's number in the run) and ends at its first
+violation (``until="violation"``, the protocol) or spends its whole budget on the worst one
+(``until="budget"``). The run with the lowest robustness of the optimizer gives
+``DIR/worst.ssv`` (every sampled parameter, tied ones included, on top of the system's own .ssv
+files: ``quadtrack simulate SYSTEM.ssd --parameters DIR/worst.ssv`` replays it), run once more
+with its record kept for the report's figure. Each falsified run's counterexample (its first
+violating point) goes to ``DIR/counterexamples/<method>-<r>.ssv`` and is simulated again from
+that file through the master and the Python FMUs, independent of the batched runner; its
+robustness must be the same (:data:`REPLAY_TOLERANCE`).
 
 Resume: each run is deterministic given its seed and the robustness values it sees, so the
 same command on the same DIR runs it again and takes every evaluation already stored instead of
@@ -323,7 +325,8 @@ def falsify(spec: CampaignSpec, requirement: str, out, *, budget: int,
     of random sampling, each of at most ``budget`` evaluations, run r at seed ``seed + r``
     (``seed`` defaults to the spec's), each ending as ``until`` says (:data:`UNTIL`); store
     everything in ``out`` (see the module docstring) and, with ``validate``, simulate every
-    counterexample again through the Python FMUs. ``progress(done, total)`` after each batch.
+    counterexample again through the Python FMUs. ``progress(done, total)`` after each round
+    (the batches of a method's runs still going, run together).
     SpecError for a bad name, UsageError for a bad budget, run count, seed or option,
     LimitError for ``runs × budget`` past the ``samples`` limit of ``limits`` (a
     :class:`~..cosim.validate.Limits`), CampaignFolderError for a folder that is not this
