@@ -9,11 +9,11 @@ like a campaign sample, one population (a batch) at a time on the campaign's eng
 Tasks, the same workers reusing their FMU instances, the batched runner where the system can run
 batched. A method's runs go side by side (:func:`~.search.side_by_side`): each round, the
 batches of every run still going are one call to the engine, so that it gets batches large
-enough to batch; each run sees the values it would see alone. Run r of a method uses seed ``seed
-+ r``, stores every evaluation in ``DIR/runs/<method>-<r>.parquet`` (the columns of runs.parquet
-plus ``robustness``; ``sample`` is the evaluation's number in the run) and ends at its first
-violation (``until="violation"``, the protocol) or spends its whole budget on the worst one
-(``until="budget"``). The run with the lowest robustness of the optimizer gives
+enough to batch; each run sees the values it would see alone. Run r of a method uses seed
+``seed + r``, stores every evaluation in ``DIR/runs/<method>-<r>.parquet`` (the columns of
+runs.parquet plus ``robustness``; ``sample`` is the evaluation's number in the run) and ends at
+its first violation (``until="violation"``, the protocol) or spends its whole budget on the
+worst one (``until="budget"``). The run with the lowest robustness of the optimizer gives
 ``DIR/worst.ssv`` (every sampled parameter, tied ones included, on top of the system's own .ssv
 files: ``quadtrack simulate SYSTEM.ssd --parameters DIR/worst.ssv`` replays it), run once more
 with its record kept for the report's figure. Each falsified run's counterexample (its first
