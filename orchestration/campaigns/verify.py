@@ -44,7 +44,7 @@ import numpy as np
 from ..cosim import write_text
 from . import envelope, store
 from .engine import run_campaign
-from .report import _columns, wilson
+from .report import _columns, satisfied, wilson
 from .spec import CampaignSpec, load_spec
 
 #: Random parameter sets per box claim, the falsifier's budget, the map's levels per axis.
@@ -150,15 +150,14 @@ def counterexamples(stats) -> list[dict[str, float]]:
 
 
 def _rate(c: dict, column: str) -> dict:
-    ok = np.asarray(c[column], dtype=float) > 0
-    ok &= c["status"] == "ok"  # a failed run does not satisfy
+    ok = satisfied(c, column)
     k, n = int(ok.sum()), int(ok.size)
     low, high = wilson(k, n)
     return {"k": k, "n": n, "rate": k / n if n else math.nan, "low": low, "high": high}
 
 
 def _violating(c: dict, column: str) -> list[dict]:
-    bad = ~(np.asarray(c[column], dtype=float) > 0) | (c["status"] != "ok")
+    bad = ~satisfied(c, column)
     names = [k for k in c if "." in k and not k.startswith("req.")]
     return [{k: float(c[k][i]) for k in names} for i in np.nonzero(bad)[0]]
 
