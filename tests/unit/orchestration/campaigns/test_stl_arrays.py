@@ -290,7 +290,8 @@ def test_the_report_names_the_requirements_rtamt_evaluated():
     from quadtrack.orchestration.campaigns.report import requirements_section
 
     c = {"system": np.array(["s", "s"]), "sample": np.array([0, 1]),
-         "req.fast": np.array([0.1, -0.2]), "req.slow": np.array([0.3, 0.4])}
+         "status": np.array(["ok", "ok"]), "req.fast": np.array([0.1, -0.2]),
+         "req.slow": np.array([0.3, 0.4])}
     reqs = [{"name": "fast", "stl": "always (rho >= rho_min)"},
             {"name": "slow", "stl": "historically (rho >= rho_min)"}]
     lines = requirements_section(c, ["s"], {}, reqs).splitlines()
