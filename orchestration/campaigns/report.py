@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -579,11 +580,23 @@ def write_campaign_report(directory) -> Path:
     failed = [str(e).splitlines()[0] for e, st in zip(c["error"], c["status"], strict=True)
               if st != "ok"]
     if failed:
-        kinds: dict[str, int] = {}
-        for f in failed:
-            key = f[:100]
-            kinds[key] = kinds.get(key, 0) + 1
-        parts += ["## Failure reasons", _table(["reason (first line)", "runs"],
-                                                [[k.replace("|", "/"), str(v)] for k, v in
-                                                 sorted(kinds.items(), key=lambda kv: -kv[1])])]
+        parts += ["## Failure reasons", "Failures that differ only in their numbers (a time, a "
+                  "step) count as one kind; the example is its first run's line.",
+                  failure_kinds(failed)]
     return html_report.write_report(directory / "report.md", "\n\n".join(parts) + "\n")
+
+
+#: A number in a failure's line (a time, a step, a value): kinds differ by their words.
+_NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def failure_kinds(lines: list[str]) -> str:
+    """The table of failure kinds: the first lines with their numbers left out, most
+    frequent first, each with its count and its first line as the example."""
+    kinds: dict[str, list] = {}
+    for line in lines:
+        kind = kinds.setdefault(_NUMBER.sub("#", line), [0, line])
+        kind[0] += 1
+    rows = [[k[:120].replace("|", "/"), str(n), ex[:160].replace("|", "/")]
+            for k, (n, ex) in sorted(kinds.items(), key=lambda kv: -kv[1][0])]
+    return _table(["kind (# a number)", "runs", "example"], rows)
