@@ -36,8 +36,9 @@ COLUMNS = ("system", "output", "factor", "S1", "S1_conf", "ST", "ST_conf")
 MIN_BASE_POINTS = 8
 #: A wider 95 % half-width cannot tell factors apart: the indices live in [0, 1].
 MAX_HALF_WIDTH = 0.2
-#: The half-width a study of the shipped specs aims at (issue 30): 4096 base points give it
-#: on their requirements (docs/campaigns.md, measured figures).
+#: The half-width a study of the shipped specs aims at (issue 30); the report says whether a
+#: design reaches it (robustness.toml needs about 32 768 base points, aerial.toml about
+#: 65 536: docs/campaigns.md, Measured).
 TARGET_HALF_WIDTH = 0.03
 #: The smallest prefix of a convergence study (:func:`convergence`).
 CONVERGENCE_START = 16
