@@ -51,6 +51,15 @@ CHUNK_RUNS = 32
 #: the same in this process (``workers=0``): smaller, so that the store keeps up with the
 #: runs (a killed client loses at most this many)
 SERIAL_CHUNK_RUNS = 4
+#: What distributed keeps for its own debugging, per comm and per log, while our cluster
+#: runs (``distributed.admin.low-level-log-length``, default 1000): each comm's
+#: ``BatchedSend`` keeps its last that many batches sent, so the scheduler (in the client's
+#: process with a LocalCluster) kept each worker's last 1000 ``compute-task`` messages,
+#: every chunk's unpickled Tasks with them (about 1 KB a run: up to 2 x 1000 chunks of 32
+#: runs with 2 workers), and the transition, event and worker stimulus logs as many entries.
+#: A few are kept, enough to read what a stuck cluster did last.
+DASK_LOG_LENGTH = 16
+DASK_CONFIG = {"distributed.admin.low-level-log-length": DASK_LOG_LENGTH}
 
 
 class CampaignError(RunError):
@@ -312,7 +321,7 @@ class Runner:
         self.connect_timeout, self.on_dashboard = connect_timeout, on_dashboard
         self.serial = workers == 0 and client is None and scheduler is None
         self._own = client is None and not self.serial
-        self._cluster = self._scratch = None
+        self._cluster = self._scratch = self._config = None
 
     def __enter__(self) -> Runner:
         if not self._own:
@@ -320,37 +329,48 @@ class Runner:
         dask, distributed = require("dask"), require("distributed")
         Client, LocalCluster = distributed.Client, distributed.LocalCluster
 
-        if self.scheduler:
-            _probe_scheduler(self.scheduler, self.connect_timeout)
-            try:
-                self.client = Client(self.scheduler, timeout=f"{self.connect_timeout}s")
-            except (OSError, ValueError) as exc:
-                raise CampaignError(f"cannot reach the Dask scheduler {self.scheduler}: "
-                                    f"{exc}") from exc
-        else:
-            n = self.workers or os.cpu_count() or 1
-            # dask's scratch folders (the scheduler's, the workers') stay behind in
-            # TMPDIR/dask-scratch-space: the cluster gets a folder of ours, removed with it
-            self._scratch = _scratch()
-            try:
-                # the workers' signals: recorded only (worker.dask_setup); the client stops
-                # them. They start with the signals blocked (the cluster's threads, and so
-                # the processes they start, inherit the mask), so that a Ctrl-C cannot hit a
-                # worker still importing, before its handler is on
-                with process.blocked(), dask.config.set({"temporary-directory": self._scratch}):
-                    self._cluster = LocalCluster(
-                        n_workers=n, threads_per_worker=1, processes=True,
-                        dashboard_address=":0", silence_logs=logging.ERROR,
-                        local_directory=self._scratch,
-                        preload=["quadtrack.orchestration.campaigns.worker"])
-                    self.client = Client(self._cluster)
-            except BaseException:
-                self.__exit__()
-                raise
+        # for the cluster's whole life: a comm made later (a worker restarted by its nanny,
+        # which passes the config on to it) reads the setting when it is made
+        self._config = dask.config.set(DASK_CONFIG)
+        try:
+            if self.scheduler:
+                self._connect(Client)
+            else:
+                self._start_local(dask, LocalCluster, Client)
+        except BaseException:
+            self.__exit__()
+            raise
         link = dashboard_link(self.client) if self.on_dashboard is not None else None
         if link:
             self.on_dashboard(link)
         return self
+
+    def _connect(self, Client) -> None:
+        """The client of the running scheduler at ``self.scheduler``."""
+        _probe_scheduler(self.scheduler, self.connect_timeout)
+        try:
+            self.client = Client(self.scheduler, timeout=f"{self.connect_timeout}s")
+        except (OSError, ValueError) as exc:
+            raise CampaignError(f"cannot reach the Dask scheduler {self.scheduler}: "
+                                f"{exc}") from exc
+
+    def _start_local(self, dask, LocalCluster, Client) -> None:
+        """A LocalCluster of ``self.workers`` processes (default: one per core), its client."""
+        n = self.workers or os.cpu_count() or 1
+        # dask's scratch folders (the scheduler's, the workers') stay behind in
+        # TMPDIR/dask-scratch-space: the cluster gets a folder of ours, removed with it
+        self._scratch = _scratch()
+        # the workers' signals: recorded only (worker.dask_setup); the client stops them.
+        # They start with the signals blocked (the cluster's threads, and so the processes
+        # they start, inherit the mask), so that a Ctrl-C cannot hit a worker still
+        # importing, before its handler is on
+        with process.blocked(), dask.config.set({"temporary-directory": self._scratch}):
+            self._cluster = LocalCluster(
+                n_workers=n, threads_per_worker=1, processes=True,
+                dashboard_address=":0", silence_logs=logging.ERROR,
+                local_directory=self._scratch,
+                preload=["quadtrack.orchestration.campaigns.worker"])
+            self.client = Client(self._cluster)
 
     def __exit__(self, *exc) -> None:
         try:
@@ -361,7 +381,9 @@ class Runner:
         finally:
             if self._scratch is not None:
                 shutil.rmtree(self._scratch, ignore_errors=True)
-            self._cluster = self._scratch = None
+            if self._config is not None:
+                self._config.__exit__(None, None, None)  # dask's own settings back
+            self._cluster = self._scratch = self._config = None
             if self._own:
                 self.client = None
 

@@ -122,3 +122,57 @@ def test_keys_are_a_set_of_sample_system_pairs():
     for k in [*want, (1, "A"), (6, "A"), (1_000_002, "A"), (0, "B"), (2, "B"), (0, "D"),
               (10**9, "A")]:
         assert (k in keys) == (k in want), k
+
+
+LOG_KEY = "distributed.admin.low-level-log-length"
+
+
+def test_a_runners_cluster_keeps_few_of_dasks_debugging_messages(monkeypatch):
+    """distributed's comms keep their last low-level-log-length batches sent (the
+    scheduler's compute-task messages, each chunk's Tasks in them): a Runner makes its
+    cluster and client, and closes them, with DASK_LOG_LENGTH of them (16, not dask's 1000),
+    and dask's own setting is back afterwards, also when the cluster fails to start."""
+    dask = pytest.importorskip("dask")
+    distributed = pytest.importorskip("distributed")
+    seen = []
+
+    class Cluster:
+        fail = False
+
+        def __init__(self, **kw):
+            seen.append(("cluster", dask.config.get(LOG_KEY)))
+            if Cluster.fail:
+                raise OSError("no port")
+
+        def close(self, timeout=None):
+            seen.append(("cluster closed", dask.config.get(LOG_KEY)))
+
+    class Client:
+        def __init__(self, cluster, **kw):
+            seen.append(("client", dask.config.get(LOG_KEY)))
+
+        def close(self, timeout=None):
+            seen.append(("client closed", dask.config.get(LOG_KEY)))
+
+    monkeypatch.setattr(distributed, "LocalCluster", Cluster)
+    monkeypatch.setattr(distributed, "Client", Client)
+    before = dask.config.get(LOG_KEY)
+    with engine.Runner(workers=2):
+        assert dask.config.get(LOG_KEY) == engine.DASK_LOG_LENGTH == 16
+    assert seen == [("cluster", 16), ("client", 16), ("client closed", 16),
+                    ("cluster closed", 16)]
+    assert dask.config.get(LOG_KEY) == before == 1000
+    Cluster.fail = True
+    with pytest.raises(OSError, match="no port"):
+        engine.Runner(workers=2).__enter__()
+    assert dask.config.get(LOG_KEY) == 1000
+
+
+def test_dasks_batched_comms_read_that_setting():
+    """The setting the Runner lowers is the one distributed's BatchedSend sizes its log of
+    sent messages by (a distributed that renamed it would keep 1000 again)."""
+    dask = pytest.importorskip("dask")
+    batched = pytest.importorskip("distributed.batched")
+    with dask.config.set(engine.DASK_CONFIG):
+        assert batched.BatchedSend("5ms", loop=object()).recent_message_log.maxlen == 16
+    assert batched.BatchedSend("5ms", loop=object()).recent_message_log.maxlen == 1000
