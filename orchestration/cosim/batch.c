@@ -88,6 +88,10 @@ typedef struct {
     int early;     /* a Gauss-Seidel controller with connected inputs: set just before read */
     int built, stepped, cache_valid;
     int fresh;     /* its outputs changed since they were copied into the output vector */
+    int out_contig; /* its outputs are its values out_first.. in order: copied by memcpy */
+    /* its inputs checked finite at each compute and step, as the glue checks them; 0 when
+     * the world's inputs and outputs were all finite at its start (see run_world) */
+    int check_inputs;
 } Block;
 
 /* all_finite(): 1 if no value of v[0..n) is inf or NaN (the glue's checks). */
@@ -116,7 +120,7 @@ static int inputs_finite(const Block *b)
 /* compute(): a controller's inputs checked, then the model's outputs at t. */
 static int compute(Block *b, double t, double *y)
 {
-    if (b->kind == QT_CONTROLLER && !inputs_finite(b)) return QT_FAIL;
+    if (b->kind == QT_CONTROLLER && b->check_inputs && !inputs_finite(b)) return QT_FAIL;
     return b->m->outputs(&b->c, t, y);
 }
 
@@ -157,7 +161,9 @@ static int get(Block *b, int outputs_stale, double *Y, const int64_t *out_r, int
     if (outputs_stale || (!b->cache_valid && b->kind == QT_CONTROLLER))
         if (!refresh(b, !b->stepped)) return 0;
     if (!b->fresh) return 1;
-    for (o = o0; o < o1; o++) Y[o] = b->r[out_r[o]];
+    if (b->out_contig) memcpy(Y + o0, b->r + out_r[o0], (size_t)(o1 - o0) * sizeof *Y);
+    else
+        for (o = o0; o < o1; o++) Y[o] = b->r[out_r[o]];
     b->fresh = 0;
     return 1;
 }
@@ -178,7 +184,7 @@ static int do_step(Block *b, double t, double h)
     int rc, status = QT_OK;
     if (!ensure_model(b)) return QT_FAIL;
     if (kind == QT_PLANT) {
-        if (!inputs_finite(b)) return QT_FAIL;
+        if (b->check_inputs && !inputs_finite(b)) return QT_FAIL;
         if (b->m->advance(&b->c, t, h) == QT_DIVERGED) return QT_FAIL;
         b->m->outputs(&b->c, t + h, y);
     } else if (kind == QT_CONTROLLER) {
@@ -204,6 +210,7 @@ static int run_world(const QbRun *p, Block *b, double *r, double *Y, const doubl
 {
     const int64_t nb = p->nb, ncol = 1 + p->nrec;
     int64_t i, j, k, due, row = 0;
+    int finite = 1;
     memcpy(r, r0, (size_t)p->r_off[nb] * sizeof *r);
     memset(Y, 0, (size_t)p->ny * sizeof *Y);
     *at_step = 0;
@@ -215,7 +222,12 @@ static int run_world(const QbRun *p, Block *b, double *r, double *Y, const doubl
         b[i].time = p->t0;
         b[i].built = b[i].stepped = b[i].cache_valid = 0;
         b[i].fresh = 1;
+        finite = finite && inputs_finite(&b[i]) && all_finite(b[i].r + b[i].out_first, b[i].nout);
     }
+    /* Every input is then finite at every step: an input is its start value or is set from
+     * the output vector, whose values are start values of outputs or outputs store() found
+     * finite; so the glue's checks of the inputs cannot fail and are skipped. */
+    for (i = 0; i < nb; i++) b[i].check_inputs = !finite;
     /* initialization: one causal pass setting every input, then the other inputs again,
      * then fmi2ExitInitializationMode's refresh of every block (master._initialize) */
     for (i = 0; i < nb; i++) {
@@ -268,7 +280,7 @@ static void *work(void *arg)
     Block *b = calloc((size_t)nb, sizeof *b);
     double *r = malloc((size_t)p->r_off[nb] * sizeof *r + 1);
     double *Y = malloc((size_t)p->ny * sizeof *Y + 1);
-    int64_t i, world;
+    int64_t i, k, world;
     int ok = b && r && Y;
     for (i = 0; ok && i < nb; i++) {
         b[i].m = &MODELS[p->model[i]];
@@ -279,6 +291,9 @@ static void *work(void *arg)
         b[i].nin = b[i].m->info->ninputs;
         b[i].nin_connected = p->in_off[i + 1] > p->in_off[i];
         b[i].early = !p->jacobi && b[i].kind == QT_CONTROLLER && b[i].nin_connected;
+        b[i].out_contig = 1;
+        for (k = p->out_off[i]; k < p->out_off[i + 1]; k++)
+            b[i].out_contig &= p->out_r[k] == p->out_r[p->out_off[i]] + (k - p->out_off[i]);
         b[i].xbytes = (size_t)(p->nx[i] > QT_MAXNX ? p->nx[i] : QT_MAXNX) * sizeof(double);
         b[i].x = calloc(1, b[i].xbytes);
         b[i].scratch = malloc(b[i].xbytes);

@@ -19,8 +19,9 @@ note (:attr:`Batch.note`). A Python FMU and its twin are equal bit for bit
 (tests/fmus/test_twins.py), so a system of Python FMUs runs batched through their twins.
 
 The library is ``quadtrack_batch.so`` in the FMU build folder, compiled on first use (gcc)
-from batch.c and the model files with the twins' flags (-ffp-contract=off); one built from
-other sources is built again (its source digest is compared).
+from batch.c and the model files with the twins' flags (-ffp-contract=off) and
+-fno-math-errno (:data:`EXTRA_FLAGS`); one built from other sources or flags is built again
+(its source digest is compared).
 """
 
 from __future__ import annotations
@@ -80,6 +81,24 @@ def _twins():
     return TWINS
 
 
+#: What the batched runner is compiled with beyond the twins' flags (fmus/native/build.py
+#: CFLAGS: -ffp-contract=off, no -ffast-math): -fno-math-errno, since nothing reads errno
+#: (the models test an argument before a libm call that would fail): sqrt becomes the
+#: sqrtsd instruction, correctly rounded as libm's is, without a call and a test, and gcc may
+#: treat libm's functions as pure. Every result is the same, bit for bit
+#: (tests/fmus/test_batch*.py); measured with callgrind: -1.1 % of a world-step's
+#: instructions. -flto was measured too (+0.7 %) and is not used.
+EXTRA_FLAGS = ("-fno-math-errno",)
+
+
+def flags() -> list[str]:
+    """The compiler flags of the library (the twins' and :data:`EXTRA_FLAGS`)."""
+    from quadtrack.fmus.native.build import CFLAGS
+
+    return [f for f in CFLAGS if f != "-fvisibility=hidden"] + ["-fvisibility=hidden",
+                                                                 *EXTRA_FLAGS]
+
+
 _DIGESTS: dict[tuple, str] = {}
 
 
@@ -103,6 +122,7 @@ def _digest() -> str:
     from quadtrack.fmus.native.build import HERE, INTERFACE, header_text
 
     h = hashlib.sha256(SOURCE.read_bytes())
+    h.update(" ".join(flags()).encode())  # a library of other flags has another name
     h.update(INTERFACE.read_bytes())
     h.update((HERE / "qt_linked.h").read_bytes())
     for twin in _twins():
@@ -117,25 +137,25 @@ def build(out: Path | None = None, cc: str = "gcc") -> Path:
     BatchError with the compiler's output if it fails or warns, or without gcc."""
     import shutil
 
-    from quadtrack.fmus.native.build import CFLAGS, HERE, write_sources
+    from quadtrack.fmus.native.build import HERE, write_sources
 
     if shutil.which(cc) is None:
         raise BatchError(f"the batched runner needs the C compiler {cc!r}, which is not on PATH")
     out = Path(out) if out is not None else default_path()
     out.parent.mkdir(parents=True, exist_ok=True)
     part = out.with_name(f"{out.name}.{os.getpid()}.part")
-    flags = [f for f in CFLAGS if f != "-fvisibility=hidden"] + ["-fvisibility=hidden"]
+    cflags = flags()
     with process.temporary_directory(prefix="quadtrack_batch_") as t:
         objects = []
         for twin in _twins():
             d = Path(t) / twin.prefix
             write_sources(twin, d, "batch")
             obj = d / f"{twin.prefix}.o"
-            _compile([cc, *flags, f"-I{d}", "-c", "-o", str(obj), str(d / twin.source)],
+            _compile([cc, *cflags, f"-I{d}", "-c", "-o", str(obj), str(d / twin.source)],
                      twin.source)
             objects.append(str(obj))
         try:
-            _compile([cc, *flags, "-pthread", f"-I{HERE}",
+            _compile([cc, *cflags, "-pthread", f"-I{HERE}",
                       f'-DQT_BATCH_SOURCE="{source_digest()}"', "-o", str(part), str(SOURCE),
                       *objects, "-shared", "-Wl,-z,defs", "-lm"], "batch.c")
         except BaseException:
