@@ -10,7 +10,14 @@ instantiation cancelled out. Routes: the floor (fmus/native/floor.c), our master
 twins and over the Python FMUs, each through its kernel and its Python loop
 (``QUADTRACK_KERNEL=0``), and the in-process blocks.
 
-``python -m quadtrack.orchestration.bench.instructions [--fmu-dir DIR] [--routes ...]``
+The route ``batch`` counts the batched runner's C call alone (``qt_batch_run``, one world of
+the same system, the paper's disturbances, recorded every 10 ms): its tables are written by
+this process and the call is made by ``batch_drive.c`` (compiled here), since the
+interpreter's start under valgrind takes minutes; it also prints the records' digest, the
+same for two libraries that step the worlds bit for bit alike.
+
+``python -m quadtrack.orchestration.bench.instructions [--fmu-dir DIR] [--routes ...]
+[--batch-library SO]``
 """
 
 from __future__ import annotations
@@ -31,7 +38,8 @@ from . import twins
 #: simulated seconds of the short and the long run
 SHORT, LONG = 0.4, 2.4
 ROUTES = ("floor", "master-native", "master-native-loop", "inprocess", "master-python",
-          "master-python-loop")
+          "master-python-loop", "batch")
+DRIVER = Path(__file__).with_name("batch_drive.c")
 _COLLECTED = re.compile(r"Collected\s*:\s*(\d+)")
 
 
@@ -68,6 +76,68 @@ def _count(route: str, stop: float, fmu_dir: Path, floor: Path) -> int:
     return int(found[-1])
 
 
+def write_tables(path: Path, stop: float, fmu_dir: Path, worlds: int = 1) -> None:
+    """One batch call's tables (batch.c's QbRun) for ``worlds`` samples of robustness.toml's
+    box on the system of :mod:`.batch`, as ``batch_drive.c`` reads them."""
+    import struct
+
+    import numpy as np
+
+    from quadtrack.orchestration.cosim import batch
+    from quadtrack.orchestration.cosim.grid import time_grid
+
+    from . import batch as bench_batch
+
+    system = bench_batch._system(fmu_dir)
+    plan = batch.plan(system)
+    r0 = np.array([batch._world_values(plan, s) for s in bench_batch._samples(worlds)])
+    n, every, n_rows = time_grid(0.0, stop, bench_batch.STEP, bench_batch.INTERVAL)
+    t = plan.tables
+    with open(path, "wb") as f:
+        f.write(struct.pack("5q", plan.r_off.size - 1, t["ny"], n, every, n_rows))
+        f.write(struct.pack("3d", 0.0, bench_batch.STEP, stop))
+        for a in [*(t[k] for k in ("model", "nx", "r_off", "in_off", "in_dst", "in_src",
+                                   "out_off", "out_r")), np.arange(t["ny"]), r0]:
+            a = np.ascontiguousarray(a, dtype=np.float64 if a.dtype.kind == "f" else np.int64)
+            f.write(struct.pack("q", a.size) + a.tobytes())
+
+
+def batch_driver(out: Path) -> Path:
+    """``batch_drive.c`` compiled into ``out``."""
+    proc = subprocess.run(["gcc", "-O2", "-o", str(out), str(DRIVER), "-ldl"],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"compiling {DRIVER.name} failed:\n{proc.stderr}")
+    return out
+
+
+def batch_per_step(fmu_dir: Path, library: Path | None = None) -> tuple[float, str]:
+    """Instructions per world-step of the batched runner's call (a 2.4 s run less a 0.4 s
+    one, one world), and the digest of 16 worlds of 8 s (the same bits, the same digest)."""
+    from quadtrack.orchestration.cosim import batch
+
+    lib = str(library or batch.default_path())
+    batch.load(library)  # built if missing
+    with tempfile.TemporaryDirectory(prefix="quadtrack_batch_drive_") as t:
+        drive = batch_driver(Path(t) / "drive")
+        counts = []
+        for stop in (SHORT, LONG):
+            tables = Path(t) / f"tables-{stop}"
+            write_tables(tables, stop, fmu_dir)
+            proc = subprocess.run(["valgrind", "--tool=callgrind",
+                                   "--callgrind-out-file=/dev/null", str(drive), lib,
+                                   str(tables)], capture_output=True, text=True)
+            found = _COLLECTED.findall(proc.stderr)
+            if proc.returncode != 0 or not found:
+                raise SystemExit(f"batch: valgrind failed ({proc.returncode}):\n"
+                                 f"{proc.stderr[-2000:]}")
+            counts.append(int(found[-1]))
+        write_tables(Path(t) / "digest", 8.0, fmu_dir, worlds=16)
+        digest = subprocess.run([str(drive), lib, str(Path(t) / "digest")], check=True,
+                                capture_output=True, text=True).stdout.strip()
+    return (counts[1] - counts[0]) / round((LONG - SHORT) / twins.STEP), digest
+
+
 def per_step(route: str, fmu_dir: Path, floor: Path) -> float:
     """Instructions per communication step of ``route``."""
     steps = round((LONG - SHORT) / twins.STEP)
@@ -80,8 +150,8 @@ def table(counts: dict[str, float]) -> str:
     lines = ["| route | FMUs | instructions per step | × floor | × in-process |",
              "|---|---|---|---|---|"]
     for route, n in counts.items():
-        fmus, how = twins.ROUTES[route]
-        native = route == "floor" or "native" in route
+        fmus, how = twins.ROUTES.get(route, ("native", "the batched runner's C call, a world"))
+        native = route in ("floor", "batch") or "native" in route
         vs_floor = f"{n / floor:.2f}" if floor and native else ""
         vs_inproc = f"{n / inproc:.2f}" if inproc and not native else ""
         lines.append(f"| {how} | {fmus} | {n / 1e3:.1f}k | {vs_floor} | {vs_inproc} |")
@@ -95,6 +165,8 @@ def main(argv=None) -> int:
     ap.add_argument("--stop", type=float, help=argparse.SUPPRESS)
     ap.add_argument("--fmu-dir", type=Path, default=twins.FMU_DIR)
     ap.add_argument("--routes", nargs="+", choices=ROUTES, default=list(ROUTES))
+    ap.add_argument("--batch-library", type=Path, help="the batched runner's library to "
+                    "count (default: this checkout's, built if missing)")
     args = ap.parse_args(argv)
     if args.child:
         _child(args.child, args.stop, args.fmu_dir)
@@ -111,7 +183,11 @@ def main(argv=None) -> int:
         floor = build_floor(Path(t) / "floor")
         counts = {}
         for route in args.routes:
-            counts[route] = per_step(route, args.fmu_dir, floor)
+            if route == "batch":
+                counts[route], digest = batch_per_step(args.fmu_dir, args.batch_library)
+                print(f"  batch: {digest}", file=sys.stderr)
+            else:
+                counts[route] = per_step(route, args.fmu_dir, floor)
             print(f"  {route}: {counts[route] / 1e3:.1f}k instructions per step",
                   file=sys.stderr, flush=True)
     print(f"PC&STSM ground, disturbed, at {twins.STEP * 1e3:g} ms: instructions per "

@@ -8,6 +8,10 @@
   asked for). One system (PC&STSM ground, the native twins, the batch engine), no
   requirements. Printed: the peak RSS (MiB, ``ru_maxrss``) of the client (this process) and of
   each worker, and the client's RSS before the campaign.
+* ``store``: the client's store alone, ``--store-runs`` rows (default 300 000) appended in
+  parts of 32 as a campaign stores its chunks (runs.parquet and rho.parquet, their merges
+  included): the peak RSS (MiB) it adds to this process, the part of the client's memory
+  that grows with the campaign once the cluster's logs are bounded (engine.DASK_LOG_LENGTH).
 * ``paired``: robustness.toml's paired study end to end from the command line
   (``quadtrack campaign robustness --samples B --engine batch``, its two systems, 8 s at 1 ms,
   three requirements, the report with Sobol' indices), at least ``--paired-sets`` parameter
@@ -18,7 +22,7 @@
   main) and the store (one part per chunk), with what the whole study would take on this
   machine's cores at those costs.
 
-``python -m quadtrack.orchestration.bench.study [memory|paired ...] [--paired-sets N] ...``
+``python -m quadtrack.orchestration.bench.study [memory|store|paired ...] [--paired-sets N] ...``
 """
 
 from __future__ import annotations
@@ -63,6 +67,30 @@ def memory(samples: int, stop: float, workers: int = 2) -> dict:
             "failed": out.failed, "engine": out.engines, "wall_s": wall,
             "client_rss_before_mb": before, "client_peak_mb": _maxrss_mb(),
             "worker_peak_mb": sorted(peaks.values()), "load": _load()}
+
+
+def store_peak(runs: int, chunk: int = 32) -> dict:
+    """The peak RSS (MiB) that storing ``runs`` rows of the memory campaign's spec in parts
+    of ``chunk`` adds to this process (runs.parquet and rho.parquet, merges included)."""
+    from quadtrack.orchestration.campaigns import store
+    from quadtrack.orchestration.campaigns.worker import METRICS
+
+    with tempfile.TemporaryDirectory(prefix="quadtrack_bench_store_") as d:
+        spec = _spec(Path(d), runs, 0.01)
+        runs_store = store.PartStore(Path(d) / store.RUNS, store.runs_schema(spec.columns))
+        rho = store.PartStore(Path(d) / store.RHO, store.RHO_SCHEMA)
+        before, t0 = _maxrss_mb(), time.perf_counter()
+        for lo in range(0, runs, chunk):
+            rows = [{"sample": i, "system": "pcstsm", "status": "ok", "error": None,
+                     **{c: 0.5 + i for c in spec.columns}, **{m: 0.1 * i for m in METRICS},
+                     "wall_s": 0.01} for i in range(lo, min(lo + chunk, runs))]
+            rho.append([{"sample": r["sample"], "system": "pcstsm", "dt_s": 0.05,
+                         "rho_m": [1.0]} for r in rows])
+            runs_store.append(rows)
+        runs_store.compact()
+        rho.compact()
+    return {"runs": runs, "before_mb": before, "peak_mb": _maxrss_mb(),
+            "wall_s": time.perf_counter() - t0, "load": _load()}
 
 
 def _base_points(sets: int) -> tuple[int, int]:
@@ -151,14 +179,15 @@ def paired(sets: int, split_runs: int, workers: int) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m quadtrack.orchestration.bench.study",
                                  description=__doc__.split("\n")[0])
-    ap.add_argument("what", nargs="*", choices=("memory", "paired"), default=[])
+    ap.add_argument("what", nargs="*", choices=("memory", "store", "paired"), default=[])
     ap.add_argument("--memory-samples", type=int, default=1_000_000)
     ap.add_argument("--memory-stop", type=float, default=0.01)
+    ap.add_argument("--store-runs", type=int, default=300_000)
     ap.add_argument("--paired-sets", type=int, default=100_000)
     ap.add_argument("--split-runs", type=int, default=64)
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args(argv)
-    what = args.what or ["memory", "paired"]
+    what = args.what or ["memory", "store", "paired"]
     if "memory" in what:
         m = memory(args.memory_samples, args.memory_stop, args.workers)
         print(f"memory: {m['runs']:,} runs of {m['stop_time_s']:g} s ({m['failed']} failed, "
@@ -166,6 +195,11 @@ def main(argv=None) -> int:
               f"peak RSS: client {m['client_peak_mb']:.0f} MiB (before the campaign "
               f"{m['client_rss_before_mb']:.0f}), workers "
               f"{', '.join(f'{x:.0f}' for x in m['worker_peak_mb'])} MiB ({m['load']})")
+    if "store" in what:
+        m = store_peak(args.store_runs)
+        print(f"store: {m['runs']:,} rows in parts of 32 in {m['wall_s']:.0f} s; peak RSS "
+              f"{m['peak_mb']:.0f} MiB, {m['peak_mb'] - m['before_mb']:+.0f} MiB over the "
+              f"process before it ({m['load']})")
     if "paired" in what:
         r = paired(args.paired_sets, args.split_runs, args.workers)
         s = r["split"]

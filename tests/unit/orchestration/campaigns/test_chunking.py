@@ -176,3 +176,22 @@ def test_dasks_batched_comms_read_that_setting():
     with dask.config.set(engine.DASK_CONFIG):
         assert batched.BatchedSend("5ms", loop=object()).recent_message_log.maxlen == 16
     assert batched.BatchedSend("5ms", loop=object()).recent_message_log.maxlen == 1000
+
+
+def test_reading_keeps_the_first_row_of_each_key_across_parts(tmp_path):
+    """A (sample, system) stored twice (a crash between a part's write and the next merge)
+    reads once, the first part's row, whatever the parts' order of samples (negative ones
+    too), sorted by (sample, system)."""
+    folder = tmp_path / store.RUNS
+    folder.mkdir()
+    schema = store.runs_schema(["P.a"])
+    first = [(3, "B", 1.0), (1, "A", 2.0), (3, "B", 3.0), (-2, "A", 4.0)]
+    second = [(1, "A", 5.0), (1, "B", 6.0), (-2, "A", 7.0)]
+    for k, rows in enumerate((first, second)):
+        pq.write_table(pa.Table.from_pylist(
+            [{"sample": i, "system": s, "status": "ok", "error": None, "P.a": a, "wall_s": 0.1}
+             for i, s, a in rows], schema=schema), folder / f"part-{k + 1:07d}-x.parquet")
+    t = store.read_dataset(folder, schema)
+    assert list(zip(t["sample"].to_pylist(), t["system"].to_pylist(), t["P.a"].to_pylist(),
+                    strict=True)) == [(-2, "A", 4.0), (1, "A", 2.0), (1, "B", 6.0),
+                                      (3, "B", 1.0)]
