@@ -32,6 +32,7 @@ from .worker import METRICS
 
 pa = require("pyarrow")  # the campaigns extra: a clear error where it is not installed
 pq = require("pyarrow.parquet")
+pc = require("pyarrow.compute")
 
 _log = logging.getLogger("quadtrack.campaign")
 
@@ -135,16 +136,20 @@ def read_dataset(folder: Path, schema: pa.Schema | None = None, *,
     if not tables:
         return None
     table = pa.concat_tables(tables, promote_options="default")
-    return _first_of_each(table).sort_by([("sample", "ascending"), ("system", "ascending")])
+    table = table.take(pa.array(_first_of_each_key(table), type=pa.int64()))
+    return table.sort_by([("sample", "ascending"), ("system", "ascending")])
 
 
-def _first_of_each(table: pa.Table) -> pa.Table:
-    """The first row of each (sample, system) key, found in arrow (a Python tuple per row
-    cost about 150 bytes: 300 MB to read the 2·10^6 rows of a 10^6-sample campaign)."""
-    rows = pa.table({"sample": table["sample"], "system": table["system"],
-                     "row": pa.array(np.arange(table.num_rows, dtype=np.int64))})
-    first = rows.group_by(["sample", "system"], use_threads=False).aggregate([("row", "min")])
-    return table.take(first["row_min"])
+def _first_of_each_key(table: pa.Table) -> np.ndarray:
+    """The rows of ``table`` that are the first of their (sample, system), in order. As
+    arrays (16 bytes a row): a Python tuple per row (about 150 bytes with its set slot) made
+    each merge of a long campaign's parts the client's peak of memory (+296 MiB at 300 000
+    runs, measured on the store alone)."""
+    sample = np.asarray(table["sample"].to_numpy(), dtype=np.int64)
+    system = pc.dictionary_encode(table["system"].combine_chunks()).indices
+    system = np.asarray(system.to_numpy(), dtype=np.int64)
+    _, first = np.unique(np.stack([sample, system]), axis=1, return_index=True)
+    return np.sort(first)
 
 
 class Keys:
@@ -304,7 +309,6 @@ def iter_rho(directory, system: str, samples) -> Iterator[tuple[int, float, np.n
     each once (the first stored), read one part at a time: the memory is one part's and the
     runs asked for, whatever the size of the study (the whole of rho.parquet as Python
     lists took 3.5 GB for 229 376 runs of 8 s)."""
-    pc = require("pyarrow.compute")
     wanted = pa.array(sorted({int(s) for s in samples}), type=pa.int64())
     seen: set[int] = set()
     for path in _parts(Path(directory) / RHO):
