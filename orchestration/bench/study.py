@@ -172,8 +172,12 @@ def paired(sets: int, split_runs: int, workers: int) -> dict:
         wall = time.perf_counter() - t0
         if p.returncode != 0:
             raise SystemExit(f"the study failed ({p.returncode}):\n{p.stderr[-2000:]}")
+    # Linux: the largest RSS of any waited-for descendant (the CLI, or one of its workers)
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    summary = next((line for line in p.stdout.splitlines() if " runs in " in line), "")
     return {"sets": made, "runs": 2 * made, "wall_s": wall, "load_before": load_before,
-            "load_after": _load(), "split": cost, "workers": workers}
+            "load_after": _load(), "split": cost, "workers": workers, "peak_mb": peak,
+            "summary": summary}
 
 
 def main(argv=None) -> int:
@@ -207,7 +211,8 @@ def main(argv=None) -> int:
         print(f"paired study of robustness.toml from the command line: {r['sets']:,} "
               f"parameter sets x 2 systems = {r['runs']:,} runs of 8 s at 1 ms, "
               f"{args.workers} workers: {r['wall_s'] / 60:.1f} min "
-              f"(before: {r['load_before']}; after: {r['load_after']})")
+              f"(before: {r['load_before']}; after: {r['load_after']}); the largest process's "
+              f"peak RSS {r['peak_mb']:.0f} MiB; {r['summary']}")
         print(f"  a run's CPU cost, one thread, on {s['runs']} runs: stepping "
               f"{1e3 * s['stepping']:.2f} ms, figures {1e3 * s['figures']:.2f} ms, "
               f"requirements {1e3 * s['requirements']:.2f} ms, store {1e3 * s['store']:.2f} "

@@ -46,8 +46,10 @@ from .worker import METRICS, Task, drop_all, run_chunk
 
 ENGINES = ("batch", "fmu")
 #: runs of one system in one Dask task with the batch engine (one C call steps them all; a
-#: worker holds at most a few chunks' records: its memory stays bounded)
-CHUNK_RUNS = 32
+#: worker holds at most a few chunks' records: its memory stays bounded). 256, not 32: each
+#: task costs the client and a worker a few ms of Dask and a store part whatever its size;
+#: robustness.toml at --samples 256 took 12.8 ms of CPU a run instead of 15.5 (load 13)
+CHUNK_RUNS = 256
 #: the same in this process (``workers=0``): smaller, so that the store keeps up with the
 #: runs (a killed client loses at most this many)
 SERIAL_CHUNK_RUNS = 4
