@@ -42,8 +42,11 @@ class CampaignFolderError(UsageError):
     not read (the message says which, and how to recover)."""
 
 RUNS = "runs.parquet"
-#: Parts appended before they are merged (keeps a long study's folder to a few files).
-MERGE_EVERY = 500
+#: Rows appended before the parts are merged (keeps a long study's folder to a few files).
+#: Counted in rows, not parts: a merge past MERGE_BYTES holds the rows since the last one,
+#: and with the batch engine's parts of 256 runs, 500 parts held 128 000 runs' ρ(t) and rows
+#: at the end of a campaign (the client's peak: 1367 MiB in the 100 000-set study).
+MERGE_ROWS = 16_000
 #: Above this many bytes of rows (uncompressed) in a folder, a merge leaves the parts merged
 #: before as they are (the memory of a merge stays bounded).
 MERGE_BYTES = 64 << 20
@@ -243,16 +246,16 @@ class PartStore:
         self._seq += 1
         _write_atomic(table, self.folder / f"part-{self._seq:07d}-{uuid.uuid4().hex[:8]}.parquet")
         self.keys |= batch
-        self._since += 1
-        if self._since >= MERGE_EVERY:
+        self._since += len(new)
+        if self._since >= MERGE_ROWS:
             self.compact()
         return len(new)
 
     def compact(self) -> None:
         """Merge the parts into one (written first, then the old parts removed): all of them
         while they hold at most :data:`MERGE_BYTES` (uncompressed), else only those not
-        merged before, so that merging never holds more than MERGE_EVERY appends' rows
-        whatever the size of the study (a 10^6-run folder keeps a few dozen parts)."""
+        merged before, so that merging never holds more than MERGE_ROWS rows
+        whatever the size of the study (the 2·10^6 runs of 10^6 samples: about 125 parts)."""
         parts = _parts(self.folder)
         self._since = 0
         if len(parts) < 2:

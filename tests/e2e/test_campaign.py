@@ -201,7 +201,7 @@ def test_store_deduplicates_and_report_counts(tmp_path, monkeypatch):
     runs.append([row(2, "B", 1.2), row(3, "A", 2.5), row(3, "B", 1.9)])
     runs.compact()
     assert len(list((tmp_path / store.RUNS).glob("part-*"))) == 1
-    monkeypatch.setattr(store, "MERGE_EVERY", 2)  # merged after every 2 appends
+    monkeypatch.setattr(store, "MERGE_ROWS", 2)  # merged after every 2 rows appended
     other = store.PartStore(tmp_path / "other", schema)
     for i in range(5):
         other.append([row(i, "A", 1.0)])
