@@ -29,7 +29,8 @@ from quadtrack.orchestration.fmi import FmuFile, FmuInstance
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
 __all__ = ["DISCARD", "ERROR", "FATAL", "OK", "WARNING", "FmuFile", "FmuInstance",
-           "fmpy_compile_sources", "needs_front", "needs_gcc", "status_of", "unzipped"]
+           "fmpy_compile_sources", "fmu3_slave", "needs_front", "needs_gcc", "status_of",
+           "unzipped", "value_references"]
 
 #: A test of what the Python FMUs' FMI front (fmus/shim/) does: their build compiles it with the
 #: C compiler it finds (fmus/build.py c_compiler); without one they are built without it, and
@@ -68,3 +69,30 @@ def fmpy_compile_sources(built: Path, folder: Path) -> Path:
                           cwd=folder)
     assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
     return bare
+
+
+def fmu3_slave(path: Path, name: str, event_mode: bool = True):
+    """fmpy's FMU3Slave of ``path`` instantiated (``eventModeUsed=event_mode``), its model
+    description and the list its log lines go to: a host driving an FMI 3.0 FMU by hand
+    (tests/fmus/test_clocks*.py)."""
+    from fmpy.fmi3 import FMU3Slave
+
+    md = fmpy.read_model_description(str(path))
+    log: list[str] = []
+    slave = FMU3Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(path)),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+
+    def logger(env, status, category, message):
+        log.append(message.decode())
+
+    try:
+        slave.instantiate(eventModeUsed=event_mode, logMessage=logger)
+    except Exception as exc:  # fmpy raises a plain Exception: keep the FMU's line with it
+        raise RuntimeError(f"{exc}: {log}") from exc
+    return slave, md, log
+
+
+def value_references(md, names) -> list[int]:
+    """The value references of the variables ``names`` of the model description ``md``."""
+    v = {x.name: x.valueReference for x in md.modelVariables}
+    return [v[n] for n in names]

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description
-from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
+from fmu_helpers import fmu3_slave, value_references
 
 from quadtrack.fmus.clocks import BLOCKS, CLOCK_NAME, INTERVAL
 from quadtrack.fmus.native.build import CLOCKED_BY_NAME, TWIN3_BY_NAME, TWIN_BY_NAME
@@ -133,46 +133,21 @@ def test_a_rate_against_the_clocks_interval_is_refused(systems):
 
 
 # -- one controller by hand ------------------------------------------------------------------
-def _slave(path: Path, name: str, event_mode: bool = True) -> tuple[FMU3Slave, object, list]:
-    """fmpy's FMU3Slave of ``path`` instantiated (with ``event_mode``), its model description
-    and the list its log lines go to."""
-    from fmpy import extract
-
-    md = read_model_description(str(path))
-    log: list[str] = []
-    slave = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path)),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-
-    def logger(env, status, category, message):
-        log.append(message.decode())
-
-    try:
-        slave.instantiate(eventModeUsed=event_mode, logMessage=logger)
-    except Exception as exc:  # fmpy raises a plain Exception: keep the FMU's line with it
-        raise RuntimeError(f"{exc}: {log}") from exc
-    return slave, md, log
-
-
-def _vr(md, names):
-    v = {x.name: x.valueReference for x in md.modelVariables}
-    return [v[n] for n in names]
-
-
 def test_one_controller_by_hand_gives_the_masters_outputs(systems, twins_dir):
     """STSM at 500 Hz driven tick by tick through fmpy's FMU3Slave with the inputs the
     master's run recorded at each tick: the outputs of every tick equal the master's."""
     run = simulate(systems["clocked"], 0.2, step=H, rates=RATES)
     name = "STSMAttitudeController"
     path = twins_dir / f"{CLOCKED_BY_NAME[name].model_identifier}.fmu"
-    slave, md, _ = _slave(path, "hand")
+    slave, md, _ = fmu3_slave(path, "hand")
     comp = systems["clocked"].components[name]
     ins = [i for i, _, _ in comp.inputs]
     src = [f"{o}" if f"{o}" in run.names else f"{s}.{o}" for _, s, o in comp.inputs]
     outs = list(comp.outputs)
-    in_vr, out_vr = _vr(md, ins), _vr(md, outs)
-    (clock,) = _vr(md, [CLOCK_NAME])
+    in_vr, out_vr = value_references(md, ins), value_references(md, outs)
+    (clock,) = value_references(md, [CLOCK_NAME])
     slave.enterInitializationMode(startTime=0.0)
-    slave.setFloat64(_vr(md, [INTERVAL.name]), [1.0 / RATES[name]])
+    slave.setFloat64(value_references(md, [INTERVAL.name]), [1.0 / RATES[name]])
     slave.setFloat64(in_vr, [run[c][0] for c in src])
     slave.exitInitializationMode()  # Event Mode
     slave.updateDiscreteStates()
@@ -196,26 +171,27 @@ def test_a_clock_that_never_ticks_holds_the_outputs(twins_dir):
     """Event Modes and steps without fmi3SetClock: the outputs stay those of initialization,
     whatever the inputs; the first tick computes new ones."""
     name = "APFPCPositionController"
-    slave, md, _ = _slave(twins_dir / f"{CLOCKED_BY_NAME[name].model_identifier}.fmu", "idle")
+    slave, md, _ = fmu3_slave(twins_dir / f"{CLOCKED_BY_NAME[name].model_identifier}.fmu", "idle")
     outs = [v.name for v in md.modelVariables if v.causality == "output"]
     ins = [v.name for v in md.modelVariables if v.causality == "input" and v.type != "Clock"]
     slave.enterInitializationMode(startTime=0.0)
     slave.exitInitializationMode()
-    y0 = slave.getFloat64(_vr(md, outs))
+    y0 = slave.getFloat64(value_references(md, outs))
     slave.updateDiscreteStates()
     slave.enterStepMode()
     for k in range(20):
         slave.enterEventMode()
-        slave.setFloat64(_vr(md, ins), [0.1 * (j + 1) * (k + 1) for j in range(len(ins))])
+        slave.setFloat64(value_references(md, ins),
+                         [0.1 * (j + 1) * (k + 1) for j in range(len(ins))])
         slave.updateDiscreteStates()
-        assert slave.getFloat64(_vr(md, outs)) == y0
+        assert slave.getFloat64(value_references(md, outs)) == y0
         slave.enterStepMode()
         slave.doStep(k * H, H)
-        assert slave.getFloat64(_vr(md, outs)) == y0
+        assert slave.getFloat64(value_references(md, outs)) == y0
     slave.enterEventMode()
-    slave.setClock(_vr(md, [CLOCK_NAME]), [True])
+    slave.setClock(value_references(md, [CLOCK_NAME]), [True])
     slave.updateDiscreteStates()
-    assert slave.getFloat64(_vr(md, outs)) != y0
+    assert slave.getFloat64(value_references(md, outs)) != y0
     slave.freeInstance()
 
 
@@ -224,7 +200,7 @@ def test_without_event_mode_the_fmu_says_what_to_run(twins_dir):
     naming the FMU without a clock."""
     name = "SMC2Controller"
     with pytest.raises(RuntimeError, match="Failed to instantiate FMU") as err:
-        _slave(twins_dir / f"{CLOCKED_BY_NAME[name].model_identifier}.fmu", "plain",
+        fmu3_slave(twins_dir / f"{CLOCKED_BY_NAME[name].model_identifier}.fmu", "plain",
                event_mode=False)
     assert ("the FMU has clocks, so FMI 3.0 requires eventModeUsed=true (an importer without "
             "event mode runs SMC2ControllerC3.fmu" in str(err.value))

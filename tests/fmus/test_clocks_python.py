@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi3 import FMU3Slave
+from fmpy import read_model_description
 from fmpy.validation import validate_fmu
+from fmu_helpers import fmu3_slave, value_references
 
 from quadtrack.fmus import clocks, fingerprint
 from quadtrack.fmus.blocks import entry
@@ -105,41 +105,20 @@ def test_the_python_clocked_system_equals_the_clocked_twins(systems, rates):
         assert len(changes) > 10 and np.all(changes % 10 == 0)
 
 
-def _slave(path: Path, name: str, event_mode: bool = True):
-    md = read_model_description(str(path))
-    log: list[str] = []
-    slave = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path)),
-                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-
-    def logger(env, status, category, message):
-        log.append(message.decode())
-
-    try:
-        slave.instantiate(eventModeUsed=event_mode, logMessage=logger)
-    except Exception as exc:  # fmpy raises a plain Exception: keep the FMU's line with it
-        raise RuntimeError(f"{exc}: {log}") from exc
-    return slave, md, log
-
-
-def _vr(md, names):
-    v = {x.name: x.valueReference for x in md.modelVariables}
-    return [v[n] for n in names]
-
-
 def test_one_python_controller_by_hand_gives_the_masters_outputs(systems, fmu_dir):
     """STSM at 500 Hz through fmpy's FMU3Slave, tick by tick, with the inputs the master's
     run of the Python clocked system recorded: every tick's outputs equal the master's."""
     run = simulate(systems["python"], 0.1, step=H, rates=RATES)
     name = "STSMAttitudeController"
-    slave, md, _ = _slave(_python(fmu_dir, name), "hand")
+    slave, md, _ = fmu3_slave(_python(fmu_dir, name), "hand")
     comp = systems["python"].components[name]
     ins = [i for i, _, _ in comp.inputs]
     src = [o if o in run.names else f"{s}.{o}" for _, s, o in comp.inputs]
     outs = list(comp.outputs)
-    in_vr, out_vr = _vr(md, ins), _vr(md, outs)
-    (clock,) = _vr(md, [CLOCK_NAME])
+    in_vr, out_vr = value_references(md, ins), value_references(md, outs)
+    (clock,) = value_references(md, [CLOCK_NAME])
     slave.enterInitializationMode(startTime=0.0)
-    slave.setFloat64(_vr(md, [INTERVAL.name]), [1.0 / RATES[name]])
+    slave.setFloat64(value_references(md, [INTERVAL.name]), [1.0 / RATES[name]])
     slave.setFloat64(in_vr, [run[c][0] for c in src])
     slave.exitInitializationMode()
     slave.updateDiscreteStates()
@@ -163,8 +142,8 @@ def test_a_tick_off_the_clocks_instants_is_refused(fmu_dir):
     """The Python model's time is where its last step ended: a tick after skipped ones is
     refused with a line (the twin would take it), the outputs held until then."""
     name = "APFPCPositionController"
-    slave, md, log = _slave(_python(fmu_dir, name), "skip")
-    outs = _vr(md, [v.name for v in md.modelVariables if v.causality == "output"])
+    slave, md, log = fmu3_slave(_python(fmu_dir, name), "skip")
+    outs = value_references(md, [v.name for v in md.modelVariables if v.causality == "output"])
     slave.enterInitializationMode(startTime=0.0)
     slave.exitInitializationMode()
     y0 = slave.getFloat64(outs)
@@ -174,7 +153,7 @@ def test_a_tick_off_the_clocks_instants_is_refused(fmu_dir):
         slave.doStep(k * H, H)
         assert slave.getFloat64(outs) == y0
     slave.enterEventMode()
-    slave.setClock(_vr(md, [CLOCK_NAME]), [True])
+    slave.setClock(value_references(md, [CLOCK_NAME]), [True])
     with pytest.raises(Exception, match="fmi3UpdateDiscreteStates"):
         slave.updateDiscreteStates()
     assert ("the clock tick ticks at t=0.003 s, but the controller's last step ended at "
@@ -184,7 +163,7 @@ def test_a_tick_off_the_clocks_instants_is_refused(fmu_dir):
 
 def test_without_event_mode_the_fmu_says_what_to_run(fmu_dir):
     with pytest.raises(RuntimeError, match="Failed to instantiate FMU") as err:
-        _slave(_python(fmu_dir, "SMC2Controller"), "plain", event_mode=False)
+        fmu3_slave(_python(fmu_dir, "SMC2Controller"), "plain", event_mode=False)
     assert clocks.NO_EVENT_MODE.format(fmu="SMC2Controller3.fmu") in str(err.value)
 
 
@@ -194,12 +173,12 @@ def test_a_serialized_state_holds_the_fronts_part(fmu_dir):
     as the original does; bytes without the front's part are refused when set, nothing
     changed."""
     name = "SMC2Controller"
-    a, md, _ = _slave(_python(fmu_dir, name), "a")
-    b, _, log_b = _slave(_python(fmu_dir, name), "b")
-    ins = _vr(md, [v.name for v in md.modelVariables if v.causality == "input"
+    a, md, _ = fmu3_slave(_python(fmu_dir, name), "a")
+    b, _, log_b = fmu3_slave(_python(fmu_dir, name), "b")
+    ins = value_references(md, [v.name for v in md.modelVariables if v.causality == "input"
                    and v.type != "Clock"])
-    outs = _vr(md, [v.name for v in md.modelVariables if v.causality == "output"])
-    (clock,) = _vr(md, [CLOCK_NAME])
+    outs = value_references(md, [v.name for v in md.modelVariables if v.causality == "output"])
+    (clock,) = value_references(md, [CLOCK_NAME])
     for s in (a, b):
         s.enterInitializationMode(startTime=0.0)
         s.exitInitializationMode()
@@ -251,9 +230,9 @@ def _shift(slave, clock) -> float:
 def _calls(md):
     """name -> f(slave): every call of event mode and the clock, and the others whose answer
     the front gives for the clocked FMU (T_tick, fmi3DoStep, initialization)."""
-    clock, interval = _vr(md, [CLOCK_NAME, INTERVAL.name])
-    out = _vr(md, [v.name for v in md.modelVariables if v.causality == "output"])[:1]
-    ins = _vr(md, [v.name for v in md.modelVariables if v.causality == "input"
+    clock, interval = value_references(md, [CLOCK_NAME, INTERVAL.name])
+    out = value_references(md, [v.name for v in md.modelVariables if v.causality == "output"])[:1]
+    ins = value_references(md, [v.name for v in md.modelVariables if v.causality == "input"
                    and v.type != "Clock"])[:1]
     return {
         "init": lambda s: s.enterInitializationMode(startTime=0.0),
@@ -313,7 +292,7 @@ def test_event_mode_calls_in_every_state_answer_as_the_twin(fmu_dir, twins_dir, 
     every state: the Python clocked FMU answers with the twin's status, value and line."""
     made = {}
     for which, path in (("python", _python(fmu_dir, block)), ("twin", _twin(twins_dir, block))):
-        slave, md, log = _slave(path, "c")
+        slave, md, log = fmu3_slave(path, "c")
         calls = _calls(md)
         for state, path_calls in PATHS.items():
             for name in CALL_NAMES:
