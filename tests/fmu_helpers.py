@@ -30,7 +30,7 @@ OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
 __all__ = ["DISCARD", "ERROR", "FATAL", "OK", "WARNING", "FmuFile", "FmuInstance",
            "fmpy_compile_sources", "fmu3_slave", "needs_front", "needs_gcc", "status_of",
-           "unzipped", "value_references"]
+           "tick_by_hand", "unzipped", "value_references"]
 
 #: A test of what the Python FMUs' FMI front (fmus/shim/) does: their build compiles it with the
 #: C compiler it finds (fmus/build.py c_compiler); without one they are built without it, and
@@ -96,3 +96,38 @@ def value_references(md, names) -> list[int]:
     """The value references of the variables ``names`` of the model description ``md``."""
     v = {x.name: x.valueReference for x in md.modelVariables}
     return [v[n] for n in names]
+
+
+def tick_by_hand(path: Path, component, run, rate: float, step: float, every: int) -> None:
+    """Drive the clocked FMI 3.0 FMU ``path`` by hand through fmpy's FMU3Slave, as an
+    importer with event mode would: its clock's interval 1/``rate`` s, then a tick every
+    ``every`` base steps of ``step`` s with the inputs the master's ``run`` recorded there
+    (``component``: the system's component of that FMU). Asserts that each tick's outputs
+    equal the run's bit for bit and that the step after it holds them."""
+    from quadtrack.fmus.clocks import CLOCK_NAME, INTERVAL
+
+    slave, md, _ = fmu3_slave(path, "hand")
+    ins = [i for i, _, _ in component.inputs]
+    src = [o if o in run.names else f"{s}.{o}" for _, s, o in component.inputs]
+    outs = list(component.outputs)
+    in_vr, out_vr = value_references(md, ins), value_references(md, outs)
+    (clock,) = value_references(md, [CLOCK_NAME])
+    slave.enterInitializationMode(startTime=0.0)
+    slave.setFloat64(value_references(md, [INTERVAL.name]), [1.0 / rate])
+    slave.setFloat64(in_vr, [run[c][0] for c in src])
+    slave.exitInitializationMode()  # Event Mode
+    slave.updateDiscreteStates()
+    slave.enterStepMode()
+    t = 0.0
+    for k in range(0, len(run["time"]) - 1, every):
+        slave.enterEventMode()
+        slave.setFloat64(in_vr, [run[c][k] for c in src])
+        slave.setClock([clock], [True])
+        slave.updateDiscreteStates()
+        assert slave.getFloat64(out_vr) == [run[o][k] for o in outs], k  # bit for bit
+        slave.enterStepMode()
+        slave.doStep(t, every * step)
+        assert slave.getFloat64(out_vr) == [run[o][k] for o in outs], k  # held
+        t += every * step
+    slave.terminate()
+    slave.freeInstance()

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
-from fmu_helpers import fmu3_slave, value_references
+from fmu_helpers import fmu3_slave, tick_by_hand, value_references
 
 from quadtrack.fmus.clocks import BLOCKS, CLOCK_NAME, INTERVAL
 from quadtrack.fmus.native.build import CLOCKED_BY_NAME, TWIN3_BY_NAME, TWIN_BY_NAME
@@ -138,33 +138,8 @@ def test_one_controller_by_hand_gives_the_masters_outputs(systems, twins_dir):
     master's run recorded at each tick: the outputs of every tick equal the master's."""
     run = simulate(systems["clocked"], 0.2, step=H, rates=RATES)
     name = "STSMAttitudeController"
-    path = twins_dir / f"{CLOCKED_BY_NAME[name].model_identifier}.fmu"
-    slave, md, _ = fmu3_slave(path, "hand")
-    comp = systems["clocked"].components[name]
-    ins = [i for i, _, _ in comp.inputs]
-    src = [f"{o}" if f"{o}" in run.names else f"{s}.{o}" for _, s, o in comp.inputs]
-    outs = list(comp.outputs)
-    in_vr, out_vr = value_references(md, ins), value_references(md, outs)
-    (clock,) = value_references(md, [CLOCK_NAME])
-    slave.enterInitializationMode(startTime=0.0)
-    slave.setFloat64(value_references(md, [INTERVAL.name]), [1.0 / RATES[name]])
-    slave.setFloat64(in_vr, [run[c][0] for c in src])
-    slave.exitInitializationMode()  # Event Mode
-    slave.updateDiscreteStates()
-    slave.enterStepMode()
-    m, t = 2, 0.0
-    for k in range(0, len(run["time"]) - 1, m):
-        slave.enterEventMode()
-        slave.setFloat64(in_vr, [run[c][k] for c in src])
-        slave.setClock([clock], [True])
-        slave.updateDiscreteStates()
-        y = slave.getFloat64(out_vr)
-        assert y == [run[o][k] for o in outs], k  # bit for bit
-        slave.enterStepMode()
-        slave.doStep(t, m * H)
-        t += m * H
-    slave.terminate()
-    slave.freeInstance()
+    tick_by_hand(twins_dir / f"{CLOCKED_BY_NAME[name].model_identifier}.fmu",
+                 systems["clocked"].components[name], run, RATES[name], H, every=2)
 
 
 def test_a_clock_that_never_ticks_holds_the_outputs(twins_dir):

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
-from fmu_helpers import fmu3_slave, value_references
+from fmu_helpers import fmu3_slave, tick_by_hand, value_references
 
 from quadtrack.fmus import clocks, fingerprint
 from quadtrack.fmus.blocks import entry
@@ -110,32 +110,8 @@ def test_one_python_controller_by_hand_gives_the_masters_outputs(systems, fmu_di
     run of the Python clocked system recorded: every tick's outputs equal the master's."""
     run = simulate(systems["python"], 0.1, step=H, rates=RATES)
     name = "STSMAttitudeController"
-    slave, md, _ = fmu3_slave(_python(fmu_dir, name), "hand")
-    comp = systems["python"].components[name]
-    ins = [i for i, _, _ in comp.inputs]
-    src = [o if o in run.names else f"{s}.{o}" for _, s, o in comp.inputs]
-    outs = list(comp.outputs)
-    in_vr, out_vr = value_references(md, ins), value_references(md, outs)
-    (clock,) = value_references(md, [CLOCK_NAME])
-    slave.enterInitializationMode(startTime=0.0)
-    slave.setFloat64(value_references(md, [INTERVAL.name]), [1.0 / RATES[name]])
-    slave.setFloat64(in_vr, [run[c][0] for c in src])
-    slave.exitInitializationMode()
-    slave.updateDiscreteStates()
-    slave.enterStepMode()
-    m, t = 2, 0.0
-    for k in range(0, len(run["time"]) - 1, m):
-        slave.enterEventMode()
-        slave.setFloat64(in_vr, [run[c][k] for c in src])
-        slave.setClock([clock], [True])
-        slave.updateDiscreteStates()
-        assert slave.getFloat64(out_vr) == [run[o][k] for o in outs], k  # bit for bit
-        slave.enterStepMode()
-        slave.doStep(t, m * H)
-        assert slave.getFloat64(out_vr) == [run[o][k] for o in outs], k  # held
-        t += m * H
-    slave.terminate()
-    slave.freeInstance()
+    tick_by_hand(_python(fmu_dir, name), systems["python"].components[name], run,
+                 RATES[name], H, every=2)
 
 
 def test_a_tick_off_the_clocks_instants_is_refused(fmu_dir):
