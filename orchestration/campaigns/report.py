@@ -165,9 +165,8 @@ def rho_matrix(directory: Path, c, system: str, cap: int = ENVELOPE_RUNS):
     """(t, ρ array of shape (runs, samples), ok runs of the system) of at most ``cap`` of
     the system's ok runs (:func:`envelope_samples`), from rho.parquet or else the traces;
     None if neither is stored."""
-    ok = np.array([int(s) for s, sy, st in zip(c["sample"], c["system"], c["status"],
-                                               strict=True) if sy == system and st == "ok"],
-                  dtype=np.int64)
+    ok = np.asarray(c["sample"][(c["system"] == system) & (c["status"] == "ok")],
+                    dtype=np.int64)
     chosen = envelope_samples(ok, cap)
     series, dt = [], None
     if any((Path(directory) / store.RHO).glob("part-*.parquet")):
