@@ -56,10 +56,22 @@ def grid_design(dims: int, n: int) -> np.ndarray:
 
 def point_values(factors: tuple[Factor, ...], u) -> dict[str, float]:
     """The parameter values of one point ``u`` of the unit cube (one coordinate per factor)."""
-    values: dict[str, float] = {}
-    for f, ui in zip(factors, u, strict=True):
-        values.update(f.values(float(ui)))
-    return values
+    return points_values(factors, np.asarray(u, float).reshape(1, -1))[0]
+
+
+def points_values(factors: tuple[Factor, ...], u: np.ndarray) -> list[dict[str, float]]:
+    """:func:`point_values` of each row of ``u`` (shape (n, factors)), the laws applied to
+    whole columns (Factor.values_array: the same bits as one point at a time)."""
+    columns: dict[str, list[float]] = {}
+    for f, ui in zip(factors, u.T, strict=True):
+        columns.update((k, v.tolist()) for k, v in f.values_array(ui).items())
+    names = list(columns)
+    return [dict(zip(names, row, strict=True)) for row in zip(*columns.values(), strict=True)]
+
+
+#: rows of the unit design mapped at a time by :func:`iter_samples` (their dicts, ~1 KB
+#: each, are held only for one block)
+BLOCK = 4096
 
 
 def samples(spec: CampaignSpec) -> list[dict[str, float]]:
@@ -71,5 +83,5 @@ def iter_samples(spec: CampaignSpec):
     """:func:`samples` one at a time: only the unit design is held (8 bytes per factor and
     point), not a dict per sample (about 1 KB each: 10^6 samples would not fit in 1 GiB)."""
     u = unit_design(spec.method, len(spec.factors), spec.samples, spec.seed)
-    for row in u:
-        yield point_values(spec.factors, row)
+    for start in range(0, len(u), BLOCK):
+        yield from points_values(spec.factors, u[start:start + BLOCK])
