@@ -20,7 +20,10 @@
   (uptime) beside it, and the split of a run's cost measured on ``--split-runs`` runs in this
   process: stepping (the batched runner, one thread), figures, requirements (rtamt, as on
   main) and the store (one part per chunk), with what the whole study would take on this
-  machine's cores at those costs.
+  machine's cores at those costs; and the wall split into the runs (the command's own "runs
+  in" figure) and the rest (start, cluster, report), with what the 200 000 runs the issue
+  names (100 000 sets; Saltelli's design takes a power of 2 of base points) take at the
+  runs' rate.
 
 ``python -m quadtrack.orchestration.bench.study [memory|store|paired ...] [--paired-sets N] ...``
 """
@@ -31,6 +34,7 @@ import argparse
 import itertools
 import math
 import os
+import re
 import resource
 import subprocess
 import sys
@@ -175,9 +179,17 @@ def paired(sets: int, split_runs: int, workers: int) -> dict:
     # Linux: the largest RSS of any waited-for descendant (the CLI, or one of its workers)
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     summary = next((line for line in p.stdout.splitlines() if " runs in " in line), "")
+    got = _RUNS_IN.search(summary)
     return {"sets": made, "runs": 2 * made, "wall_s": wall, "load_before": load_before,
             "load_after": _load(), "split": cost, "workers": workers, "peak_mb": peak,
-            "summary": summary}
+            "summary": summary, "runs_s": float(got.group(1)) if got else math.nan}
+
+
+#: the campaign command's summary line: "NAME: N runs in S s (...)"
+_RUNS_IN = re.compile(r" runs in ([0-9.]+) s")
+
+#: the runs of the study the issue names: 100 000 parameter sets x 2 systems
+ISSUE_RUNS = 200_000
 
 
 def main(argv=None) -> int:
@@ -218,6 +230,11 @@ def main(argv=None) -> int:
               f"requirements {1e3 * s['requirements']:.2f} ms, store {1e3 * s['store']:.2f} "
               f"ms; requirements {100 * s['requirements'] / per_run:.0f} % of it, "
               f"{s['requirements'] / s['stepping']:.1f}x the stepping")
+        rest = r["wall_s"] - r["runs_s"]  # start, cluster, report: not per run
+        print(f"  of the wall: the runs {r['runs_s']:.0f} s, the rest (start, cluster, "
+              f"report) {rest:.0f} s; at the runs' rate {ISSUE_RUNS:,} runs (100 000 sets, "
+              f"the Saltelli design takes {r['sets']:,}) would take "
+              f"{(r['runs_s'] * ISSUE_RUNS / r['runs'] + rest) / 60:.1f} min")
         n = 2 * _base_points(100_000)[1]
         print(f"  the 100 000-set study ({n:,} runs) at that cost on {args.workers} free "
               f"cores: {n * per_run / args.workers / 60:.1f} min (stepping alone "
