@@ -11,7 +11,9 @@ any size keeps the scheduler's and the client's memory bounded. A worker
 that dies has its runs rescheduled by Dask; a run that kills workers repeatedly is recorded as
 failed (KilledWorker). Runs already in DIR are skipped, so running again resumes.
 
-The folder DIR must be missing, empty, or a campaign of the same spec (its campaign.json);
+The folder DIR must be missing, empty, or a campaign of the same spec (its campaign.json),
+or of the same spec at fewer samples of a design that grows (sampling.GROWS): then only the
+samples it lacks run, and the folder ends as a fresh campaign of the larger count would;
 anything else is refused before any run, so a campaign never writes into a folder of the
 user's. A part file that does not read is set aside (DIR/set-aside/) and its runs are done
 again (store.py). A scheduler address is tried for ``connect_timeout`` seconds (an address
@@ -39,8 +41,8 @@ from quadtrack.contract.errors import RunError, UsageError
 from ..cosim import Interrupted
 from ..extras import installed, require
 from . import store
-from .sampling import iter_samples
-from .spec import CampaignSpec, SpecError
+from .sampling import growth_problem, iter_samples
+from .spec import CampaignSpec, SpecError, growth_key
 from .store import CampaignFolderError
 from .worker import METRICS, Task, drop_all, run_chunk
 
@@ -190,16 +192,63 @@ def check_folder(spec: CampaignSpec, out: Path) -> None:
         return
     fp = spec.fingerprint()
     if meta.get("fingerprint") != fp:
-        raise CampaignFolderError(f"{out} holds campaign {meta.get('name')!r} of another spec "
-                                  f"(fingerprint {meta.get('fingerprint')} != {fp}); "
-                                  "use another --out to start a new campaign")
+        _check_growth(spec, out, meta)
     store.check_files(out, meta, spec.files)
+
+
+def held_samples(meta: dict) -> int | None:
+    """The sample count of the campaign a folder's ``campaign.json`` describes (its
+    "samples", else its stored spec's), None if it names none."""
+    n = meta.get("samples")
+    if n is None:
+        n = ((meta.get("spec") or {}).get("sampling") or {}).get("samples")
+    return int(n) if isinstance(n, int | float) and not isinstance(n, bool) else None
+
+
+def growing(spec: CampaignSpec, out: Path) -> int | None:
+    """The sample count ``out`` holds when ``spec`` would grow it (the same spec at fewer
+    samples), else None. Checks nothing: :func:`check_folder` does."""
+    meta = store.read_meta(out) if Path(out).is_dir() else None
+    if meta is None or meta.get("fingerprint") == spec.fingerprint():
+        return None
+    held = held_samples(meta)
+    return held if held is not None and held < spec.samples else None
+
+
+def _check_growth(spec: CampaignSpec, out: Path, meta: dict) -> None:
+    """``out`` holds a campaign of another fingerprint: accepted only if it is ``spec`` at
+    fewer samples of a design that grows (sampling.GROWS); CampaignFolderError otherwise.
+    The folder's spec is read as stored (:func:`~.spec.growth_key`), so folders written
+    before campaigns could grow grow too."""
+    raw = meta.get("spec")
+    held = held_samples(meta)
+    if not isinstance(raw, dict) or held is None or growth_key(raw) != spec.growth_key():
+        raise CampaignFolderError(f"{out} holds campaign {meta.get('name')!r} of another spec "
+                                  f"(fingerprint {meta.get('fingerprint')} != "
+                                  f"{spec.fingerprint()}); use another --out to start a new "
+                                  "campaign")
+    why = growth_problem(spec.method)
+    if why is not None:
+        raise CampaignFolderError(f"{out} holds this spec at --samples {held}, and a "
+                                  f"{spec.method} design cannot grow to {spec.samples} ({why}): "
+                                  f"run --samples {spec.samples} into another --out")
+    if spec.samples < held:
+        raise CampaignFolderError(f"{out} holds this spec at --samples {held}; a folder only "
+                                  f"grows, never shrinks to {spec.samples}: give --samples "
+                                  f"{held} or more (its report's convergence figure shows the "
+                                  "indices at smaller prefixes), or another --out")
 
 
 def _check_meta(spec: CampaignSpec, out: Path) -> None:
     check_folder(spec, out)
     fp = spec.fingerprint()
+    old = store.read_meta(out) or {}
+    history = [int(n) for n in old.get("grown_from", ())]
+    held = growing(spec, out)
+    if held is not None:  # the counts this folder held before, oldest first
+        history.append(held)
     store.write_meta(out, {"name": spec.name, "fingerprint": fp, "spec": spec.raw,
+                           "grown_from": history,
                            "parameters": spec.columns,
                            "factor_columns": [f.targets[0] for f in spec.factors],
                            "systems": [s.name for s in spec.systems],
@@ -462,4 +511,4 @@ def _scratch() -> str:
 
 __all__ = ["CampaignError", "CampaignFolderError", "CampaignOutcome", "ENGINES", "Runner",
            "SpecError", "check_engine", "check_folder", "chunks", "dashboard_link", "engines",
-           "iter_tasks", "pending", "run_campaign", "task", "tasks"]
+           "growing", "held_samples", "iter_tasks", "pending", "run_campaign", "task", "tasks"]

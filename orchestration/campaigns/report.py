@@ -509,6 +509,20 @@ def _plot_indices(rows, outputs, systems, labels, factors, path: Path) -> bool:
     return True
 
 
+def samples_note(meta: dict) -> str | None:
+    """The report's line on its sample count N: the design, N, and the counts the folder
+    grew from (campaign.json "grown_from"); None for a folder that names no count."""
+    n, method = meta.get("samples"), meta.get("method", "?")
+    if n is None:
+        return None
+    what = (f"N = {n} base points of Saltelli's design ({meta.get('points', '?')} parameter "
+            "sets)" if method == "saltelli" else f"N = {n} samples of the {method} design")
+    grown = [int(k) for k in meta.get("grown_from", ())]
+    steps = (f"; this folder grew {' → '.join(map(str, [*grown, n]))} (`quadtrack campaign "
+             f"--samples`), the same runs as a fresh campaign of {n}" if grown else "")
+    return f"Samples: {what}, seed {meta.get('seed', '?')}{steps}."
+
+
 def write_campaign_report(directory) -> Path:
     """Write DIR/report.md, DIR/report.html (the same, for a browser) and the figures
     (DIR/figures/); returns the Markdown report's path."""
@@ -532,6 +546,7 @@ def write_campaign_report(directory) -> Path:
              f"{table.num_rows} runs stored; stop time {meta.get('stop_time_s', '?')} s; "
              f"settling: |ρ − {rho_d:g} m| ≤ {meta.get('band_m', 0.02):g} m held to the end "
              "(and for at least 1 s).",
+             *filter(None, [samples_note(meta)]),
              "## Success and settling", success_section(c, systems, labels, goal)]
     if meta.get("values"):
         parts += ["## What the runs had", scenario.values_section(

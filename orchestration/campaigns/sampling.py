@@ -7,6 +7,10 @@ is the full grid of ``samples`` levels per factor (samples^D points, the envelop
 envelope.py), at the centres of equal cells of the unit cube (a factor's quantiles). The
 points are drawn here, once, by the client; workers receive plain parameter values, so the
 results cannot depend on how many workers there are.
+
+A design is *prefix-stable* when its first points do not depend on the sample count: a
+campaign of it can grow (``quadtrack campaign --samples N`` on the folder of fewer runs only
+the points it lacks, :data:`GROWS`).
 """
 
 from __future__ import annotations
@@ -21,6 +25,28 @@ from .spec import CampaignSpec, Factor
 
 # keep draws off the cube's faces: a normal law's inverse CDF is infinite there
 _EPS = 1e-12
+
+#: Whether a design can grow, and why: the prefix-stable designs (their first points are the
+#: same at any count, so a folder of n samples is the first part of one of N > n) map to
+#: None, the others to the reason they cannot. tests/unit/orchestration/campaigns/
+#: test_grow_designs.py checks each claim on the designs themselves.
+GROWS: dict[str, str | None] = {
+    "saltelli": None,  # base point i's block of D + 2 rows is the same whatever N is
+    "sobol": None,  # the first n points of one scrambled sequence
+    "random": None,  # row-major draws of one generator
+    "lhs": "a Latin hypercube stratifies the whole design, so every point moves with the "
+           "count",
+    "grid": "a grid's levels are the centres of samples equal cells, so every point moves "
+            "with the count",
+}
+
+
+def growth_problem(method: str) -> str | None:
+    """None if a campaign of design ``method`` can grow to more samples (:data:`GROWS`),
+    else why it cannot."""
+    if method not in GROWS:
+        raise ValueError(f"unknown sampling method {method!r}")
+    return GROWS[method]
 
 
 def unit_design(method: str, dims: int, n: int, seed: int) -> np.ndarray:

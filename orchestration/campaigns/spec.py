@@ -151,11 +151,31 @@ class CampaignSpec:
 
     def fingerprint(self) -> str:
         """A hash of everything that decides the samples and the results."""
-        text = json.dumps(self.raw, sort_keys=True, default=str)
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+        return fingerprint(self.raw)
+
+    def growth_key(self) -> str:
+        """:meth:`fingerprint` without the sample count (:func:`growth_key`)."""
+        return growth_key(self.raw)
 
     def system(self, name: str) -> SystemRef:
         return next(s for s in self.systems if s.name == name)
+
+
+def fingerprint(raw: dict) -> str:
+    """A hash of a spec as parsed (:attr:`CampaignSpec.raw`, or a campaign folder's
+    ``campaign.json`` "spec", which is the same dict through JSON: the same hash)."""
+    text = json.dumps(raw, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def growth_key(raw: dict) -> str:
+    """The :func:`fingerprint` of ``raw`` without ``sampling.samples``: two specs with the
+    same key differ at most in their sample count, so with a prefix-stable design
+    (sampling.GROWS) the runs of the smaller are the first runs of the larger. Computed
+    from a folder's stored spec, it needs nothing that folders did not always store."""
+    sampling = {k: v for k, v in (raw.get("sampling") or {}).items() if k != "samples"}
+    rest = {k: v for k, v in raw.items() if k != "sampling"}
+    return fingerprint({**rest, "sampling": sampling} if sampling else rest)
 
 
 _TOP = {"name", "stop_time", "step", "output_interval", "mode", "rho_d", "band", "settle_goal",
