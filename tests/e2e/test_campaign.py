@@ -257,7 +257,8 @@ def test_local_cluster_two_workers_equals_serial_bit_for_bit(serial, tmp_path):
 
 def test_other_spec_in_the_same_folder_is_refused(serial, fmu_dir, tmp_path):
     _, ref = serial
-    other = load_spec(write_spec(tmp_path / "o.toml", fmu_dir, samples=5))
+    # another stop time: another spec (more samples of the same one would grow the folder)
+    other = load_spec(write_spec(tmp_path / "o.toml", fmu_dir, samples=5, stop=0.6))
     with pytest.raises(CampaignFolderError, match="of another spec"):  # a UsageError: exit 2
         run_campaign(other, ref, workers=0)
 
@@ -394,3 +395,105 @@ def test_a_closing_worker_drops_only_its_heartbeat_failure():
         worker.status = status
         assert not f.filter(record(HEARTBEAT_FAILED + "."))
         assert f.filter(record("Compute Failed"))
+
+
+# -- growing a folder (issue 30) -------------------------------------------------------------
+
+
+def _grow_spec(tmp_path, fmu_dir, samples: int, method: str = "saltelli", stop: float = 0.3):
+    """The small spec at ``samples``, its file rewritten (the same study: the same file)."""
+    return load_spec(write_spec(tmp_path / "grow.toml", fmu_dir, samples=samples, stop=stop,
+                                method=method))
+
+
+def _report_lines(directory) -> list[str]:
+    """report.md without its line on N (a grown folder's names the counts it grew from)."""
+    return [line for line in (Path(directory) / "report.md").read_text().splitlines()
+            if not line.startswith("Samples: N = ")]
+
+
+@pytest.mark.slow
+def test_grow_8_16_32_equals_a_fresh_32(fmu_dir, tmp_path):
+    """8 -> 16 (on two workers) -> 32 base points of Saltelli's design: the rows, ρ(t), the
+    Sobol' indices and the report of a fresh campaign of 32, bit for bit; each step runs only
+    the base points it lacks."""
+    from pyarrow import parquet
+
+    rows = 5 * 2  # (D + 2) parameter sets of a base point, D = 3 factors; 2 systems
+    grown, fresh = tmp_path / "grown", tmp_path / "fresh"
+    for n, workers, skipped in ((8, 0, 0), (16, 2, 8 * rows), (32, 0, 16 * rows)):
+        out = run_campaign(_grow_spec(tmp_path, fmu_dir, n), grown, workers=workers)
+        assert (out.skipped, out.ok + out.failed, out.total) == (skipped, n * rows - skipped,
+                                                                 n * rows)
+    run_campaign(_grow_spec(tmp_path, fmu_dir, 32), fresh, workers=0)
+    drop_all()
+    assert_same(columns(fresh), columns(grown))
+    assert store.read_rho(fresh).equals(store.read_rho(grown))
+    reports = [write_campaign_report(d).read_text() for d in (grown, fresh)]
+    assert parquet.read_table(grown / "sensitivity.parquet").equals(
+        parquet.read_table(fresh / "sensitivity.parquet"))
+    assert _report_lines(grown) == _report_lines(fresh)
+    assert "base points of Saltelli's design (160 parameter sets), seed 11; this folder grew " \
+           "8 → 16 → 32" in reports[0]
+    assert "Samples: N = 32 base points of Saltelli's design (160 parameter sets), seed 11.\n" \
+        in reports[1]
+    assert store.read_meta(grown)["grown_from"] == [8, 16]
+
+
+def test_growth_is_refused_in_one_line_for_a_shrink_a_latin_hypercube_and_a_held_folder(
+        fmu_dir, tmp_path, capsys):
+    """Through the CLI: exit 2, one line, the folder untouched; and a growth into a folder
+    another campaign holds is refused by the lock, before any run."""
+    from quadtrack.orchestration import cli
+    from quadtrack.orchestration.campaigns.engine import _check_meta
+
+    def state(folder):
+        return {p.name: p.stat().st_mtime_ns for p in folder.iterdir()}
+
+    for method, held, asked, message in (
+            ("lhs", 2, 4, "a lhs design cannot grow to 4 (a Latin hypercube stratifies"),
+            ("sobol", 4, 2, "a folder only grows, never shrinks to 2: give --samples 4")):
+        out = tmp_path / method
+        out.mkdir()
+        spec = _grow_spec(tmp_path, fmu_dir, held, method)
+        _check_meta(spec, out)  # the folder of a campaign of ``held`` samples (no run needed)
+        before = state(out)
+        code = cli.main(["campaign", spec.path, "--samples", str(asked), "--out", str(out),
+                         "--workers", "0"])
+        err = capsys.readouterr().err
+        assert code == 2 and message in err and err.count("\n") == 1, err
+        assert state(out) == before
+    bigger = _grow_spec(tmp_path, fmu_dir, 8, "sobol")
+    with store.locked(tmp_path / "sobol"), \
+            pytest.raises(CampaignFolderError, match="is in use by another campaign"):
+        run_campaign(bigger, tmp_path / "sobol", workers=0)
+    assert store.read_meta(tmp_path / "sobol")["samples"] == 4  # nothing written
+
+
+@pytest.mark.slow
+def test_a_signal_during_growth_keeps_what_is_stored_and_the_same_command_resumes(
+        fmu_dir, tmp_path, monkeypatch):
+    _own_tmpdir(tmp_path, monkeypatch)
+    out = tmp_path / "out"
+    run_campaign(_grow_spec(tmp_path, fmu_dir, 4, "sobol", stop=1.0), out, workers=0)
+    spec_path = write_spec(tmp_path / "grow.toml", fmu_dir, samples=4, stop=1.0)
+    cmd = [str(BIN / "quadtrack"), "campaign", str(spec_path), "--samples", "16", "--out",
+           str(out), "--workers", "0"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    # the 4 samples' merged part, then 2 parts of the growth
+    while time.monotonic() < deadline and len(list((out / store.RUNS).glob("part-*"))) < 3:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "the same command resumes" in err, err
+    before = store.read_runs(out).num_rows
+    assert 8 < before < 32, "the growth was to be stopped midway"
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert f"{before} already stored; total 32" in proc.stdout
+    run_campaign(_grow_spec(tmp_path, fmu_dir, 16, "sobol", stop=1.0), tmp_path / "ref",
+                 workers=0)
+    drop_all()
+    assert_same(columns(tmp_path / "ref"), columns(out))
+    assert store.read_meta(out)["grown_from"] == [4]
