@@ -286,7 +286,9 @@ def _campaign_parsers(sub) -> None:
     p.add_argument("--samples", type=_whole, default=None, metavar="N",
                    help="N parameter sets, fewer for a quick try; for a saltelli spec N base "
                         "points, which make N·(D + 2) parameter sets, D the varied factors "
-                        "(--dry-run prints the runs; default: the spec's count)")
+                        "(--dry-run prints the runs; default: the spec's count). On an --out "
+                        "DIR of the same spec at fewer samples (saltelli, sobol, random) only "
+                        "the samples it lacks run: a study grows in steps")
     p.add_argument("--stop-time", type=_positive, default=None, metavar="T",
                    help="stop every run at T s, sooner for a quick try (default: the spec's "
                         "stop time)")

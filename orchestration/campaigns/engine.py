@@ -223,6 +223,11 @@ def _check_growth(spec: CampaignSpec, out: Path, meta: dict) -> None:
     raw = meta.get("spec")
     held = held_samples(meta)
     if not isinstance(raw, dict) or held is None or growth_key(raw) != spec.growth_key():
+        moved = _moved(raw, spec)
+        if moved:
+            raise CampaignFolderError(f"{out} holds campaign {meta.get('name')!r} of this spec "
+                                      f"with its systems' files elsewhere ({moved}): run it "
+                                      "from there, or use another --out")
         raise CampaignFolderError(f"{out} holds campaign {meta.get('name')!r} of another spec "
                                   f"(fingerprint {meta.get('fingerprint')} != "
                                   f"{spec.fingerprint()}); use another --out to start a new "
@@ -237,6 +242,19 @@ def _check_growth(spec: CampaignSpec, out: Path, meta: dict) -> None:
                                   f"grows, never shrinks to {spec.samples}: give --samples "
                                   f"{held} or more (its report's convergence figure shows the "
                                   "indices at smaller prefixes), or another --out")
+
+
+def _moved(raw, spec: CampaignSpec) -> str:
+    """Where a folder's stored spec differs from ``spec`` only in where the systems' files
+    are (the spec holds their absolute paths: the same spec from another checkout is another
+    spec), the first system's path there and here; else ""."""
+    if not isinstance(raw, dict) or not isinstance(raw.get("system"), list):
+        return ""
+    if growth_key({**raw, "system": None}) != growth_key({**spec.raw, "system": None}):
+        return ""
+    theirs, here = (next((e.get("ssd") for e in r.get("system") or () if isinstance(e, dict)),
+                         "?") for r in (raw, spec.raw))
+    return f"{theirs}, here {here}"
 
 
 def _check_meta(spec: CampaignSpec, out: Path) -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import sys
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 from quadtrack import process
@@ -13,7 +14,7 @@ from quadtrack.contract.errors import UsageError
 
 from ..analysis.html_report import report_line
 from ..build import ensure_fmus
-from ..campaigns.engine import check_folder, run_campaign
+from ..campaigns.engine import check_folder, growing, run_campaign
 from ..campaigns.report import write_campaign_report
 from ..campaigns.spec import load_spec
 from ..catalog import default_out, spec_path
@@ -58,6 +59,11 @@ def dry_run_lines(spec, out: Path) -> list[str]:
         else:
             law = f"uniform {f.a:g} … {f.b:g}"
         lines.append(f"  varies {', '.join(f.targets)}: {law}")
+    held = growing(spec, out)
+    if held is not None:  # the folder holds the first samples: only the others would run
+        had = replace(spec, samples=held).points * len(spec.systems)
+        lines.append(f"  grows {out} from {held} to {spec.samples} samples: the "
+                     f"{spec.points * len(spec.systems) - had} runs beyond its {had}")
     lines.append(f"results would go to {out} (dry run: nothing ran)")
     return lines
 

@@ -55,14 +55,15 @@ def test_a_design_grows_exactly_when_its_first_points_stay(method):
     assert same == (growth_problem(method) is None), method
 
 
-def _spec(samples: int = 8, method: str = "saltelli", seed: int = 3) -> CampaignSpec:
+def _spec(samples: int = 8, method: str = "saltelli", seed: int = 3,
+          ssd: str = "/x/s.ssd") -> CampaignSpec:
     """A spec as load_spec makes one, without loading any FMU: ``raw`` is what the
     fingerprint and the growth key read."""
     factor = Factor("P.a", "uniform", 0.0, 1.0, ("P.a",), (0.5,))
     raw = {"name": "g", "stop_time": 1.0,
            "sampling": {"samples": samples, "seed": seed, "method": method},
            "parameters": {"P.a": {"uniform": [0.0, 1.0]}},
-           "system": [{"name": "s", "ssd": "/x/s.ssd", "ssv": [], "fmu_dir": None,
+           "system": [{"name": "s", "ssd": ssd, "ssv": [], "fmu_dir": None,
                        "label": "s"}]}
     return CampaignSpec(name="g", path="/x/g.toml", systems=(), factors=(factor,),
                         samples=samples, seed=seed, method=method, stop_time=1.0,
@@ -132,6 +133,9 @@ def test_a_fresh_folder_says_its_n_and_no_history(tmp_path):
     (_spec(4), "holds this spec at --samples 8; a folder only grows, never shrinks to 4: "
                "give --samples 8 or more"),
     (_spec(32, seed=4), "of another spec"),
+    # the same spec read in another checkout: its systems' absolute paths differ
+    (_spec(32, ssd="/y/s.ssd"), "of this spec with its systems' files elsewhere "
+                                r"\(/x/s.ssd, here /y/s.ssd\): run it from there"),
 ])
 def test_a_shrink_or_another_spec_is_refused_untouched(tmp_path, spec, message):
     out = _old_folder(tmp_path, _spec(8))
