@@ -565,9 +565,14 @@ def test_campaign_folder_must_be_new_empty_or_the_same_campaign(tmp_path, fmu_di
     assert run(tmp_path, "campaign", spec, "--out", empty, "--workers", 0).returncode == 0
     again = run(tmp_path, "campaign", spec, "--out", empty, "--workers", 0)
     assert again.returncode == 0 and "2 already stored" in again.stdout
-    other = _spec(tmp_path, fmu_dir, samples=3, name="other.toml")
+    other = _spec(tmp_path, fmu_dir, samples=2, name="other.toml")
+    other.write_text(other.read_text().replace("stop_time = 2.0", "stop_time = 1.0"))
     p = run(tmp_path, "campaign", other, "--out", empty, "--workers", 0)
     assert p.returncode == 2 and "of another spec" in p.stderr
+    # more samples of the same (sobol) spec: the folder grows by the one it lacks
+    more = run(tmp_path, "campaign", spec, "--samples", 3, "--out", empty, "--workers", 0)
+    assert more.returncode == 0 and "1 runs in" in more.stdout
+    assert "2 already stored; total 3" in more.stdout
 
 
 @pytest.mark.slow
