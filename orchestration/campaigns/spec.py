@@ -587,7 +587,8 @@ def load_spec(path, limits: Limits | None = None, *, samples: int | None = None,
     """Read and validate a spec file; raises SpecError (also for a file that is missing, a
     folder, not UTF-8 text or not valid TOML). ``samples`` and ``stop_time`` (s) replace the
     spec's own (a quick try); they are part of the spec's fingerprint, so such a campaign
-    needs a folder of its own."""
+    needs a folder of its own, except that a folder of fewer samples of a design that grows
+    takes more (:func:`growth_key`, engine.check_folder)."""
     path = Path(path).resolve()
     if path.is_dir():
         raise SpecError(f"{path} is a folder, not a campaign spec (.toml)")
