@@ -464,6 +464,12 @@ def test_growth_is_refused_in_one_line_for_a_shrink_a_latin_hypercube_and_a_held
         assert code == 2 and message in err and err.count("\n") == 1, err
         assert state(out) == before
     bigger = _grow_spec(tmp_path, fmu_dir, 8, "sobol")
+    before = state(tmp_path / "sobol")
+    assert cli.main(["campaign", bigger.path, "--out", str(tmp_path / "sobol"),
+                     "--dry-run"]) == 0  # what a growth would run: 4 samples x 2 systems
+    assert f"  grows {tmp_path / 'sobol'} from 4 to 8 samples: the 8 runs beyond its 8\n" \
+        in capsys.readouterr().out
+    assert state(tmp_path / "sobol") == before
     with store.locked(tmp_path / "sobol"), \
             pytest.raises(CampaignFolderError, match="is in use by another campaign"):
         run_campaign(bigger, tmp_path / "sobol", workers=0)
