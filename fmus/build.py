@@ -39,7 +39,7 @@ from pathlib import Path
 from quadtrack import process
 from quadtrack.paths import BUILD_DIR, ROOT
 
-from . import blocks, clocks, fingerprint, states
+from . import blocks, clocks, fingerprint, reproducible, states
 from .blocks import Entry
 from .model_description import rewrite_model_description
 
@@ -419,35 +419,78 @@ def bytecode(member: str, source: bytes) -> tuple[str, bytes]:
     return f"{folder}/__pycache__/{file[:-3]}.{sys.implementation.cache_tag}.pyc", data
 
 
+def front_sources(fmi: int = 2) -> list[Path]:
+    """The files the FMI ``fmi`` front is compiled from besides its generated header: the
+    version's front and every header of fmus/shim/ and fmus/native/ (it includes some)."""
+    from .native.build import GUARD
+
+    return [SHIM_SOURCES[fmi], *sorted(FRONT_CORE.parent.glob("*.h")),
+            *sorted(GUARD.parent.glob("*.h"))]
+
+
+def python_fmu_guid(members, xml_text: bytes, block, fmi: int, cc: str | None) -> str:
+    """The GUID (FMI 3.0: instantiation token) of a Python FMU: the twins' rule
+    (fmus/native/build.py digest_guid) over what it is made of, ``members`` ((name, bytes)
+    of pythonfmu's archive, its modelDescription.xml left out), the rewritten description
+    ``xml_text`` with a placeholder for the GUID, and with the compiler ``cc`` the front's
+    sources (:func:`front_sources`, the header with the placeholder) and the compiler's
+    version. pythonfmu's own is random (uuid1): every build was a new FMU."""
+    from .native.build import PLACEHOLDER, digest_guid
+
+    chunks = [b"%s\0%s\0" % (name.encode(), data) for name, data in sorted(members)
+              if name != "modelDescription.xml"]
+    chunks.append(stamp_description(xml_text, fmi, PLACEHOLDER))
+    if cc is not None:
+        chunks += [f.read_bytes() for f in front_sources(fmi)]
+        chunks += [front_header(block, PLACEHOLDER, fmi).encode(),
+                   fingerprint.compiler_version(cc).encode()]
+    return digest_guid(chunks)
+
+
+def stamp_description(xml_text: bytes, fmi: int, guid: str) -> bytes:
+    """``xml_text`` with the GUID (FMI 3.0: instantiation token) ``guid`` and the fixed
+    ``generationDateAndTime`` (fmus/reproducible.py generation_time) in place of pythonfmu's
+    (a random GUID and the clock's time)."""
+    root = ET.fromstring(xml_text)
+    root.set("guid" if fmi == 2 else "instantiationToken", guid)
+    root.set("generationDateAndTime", reproducible.generation_time())
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
 def _rewrite_fmu(path: Path, name: str, block, cc: str | None, fmi: int = 2) -> None:
-    """Rewrite modelDescription.xml; with the C compiler ``cc``, the Linux binary becomes the
-    front (:func:`compile_front`) and pythonfmu's (pythonfmu3's) library moves next to it as
-    ``<modelIdentifier>_pythonfmu.so``. Every module of the packaged model code gets its
-    :func:`bytecode` next to it."""
+    """Rewrite modelDescription.xml (its GUID the digest of :func:`python_fmu_guid`); with
+    the C compiler ``cc``, the Linux binary becomes the front (:func:`compile_front`) and
+    pythonfmu's (pythonfmu3's) library moves next to it as ``<modelIdentifier>_pythonfmu.so``.
+    Every module of the packaged model code gets its :func:`bytecode` next to it. The archive
+    is written reproducibly (fmus/reproducible.py)."""
     tmp = path.with_suffix(".tmp")
     # pythonfmu(3): modelIdentifier = the class name = the block name
     binary = f"{LINUX_BINARIES[fmi]}/{name}.so"
-    with zipfile.ZipFile(path) as zin:
-        xml_text = rewrite_model_description(zin.read("modelDescription.xml"), block)
+    members = reproducible.read_members(path)
+    xml_text = rewrite_model_description(dict(members)["modelDescription.xml"], block)
     check_value_references(xml_text, block, fmi)
+    xml_text = stamp_description(xml_text, fmi,
+                                 python_fmu_guid(members, xml_text, block, fmi, cc))
     with process.temporary_directory(prefix="quadtrack_front_") as t:
         shim = None if cc is None else compile_front(block, xml_text, Path(t), cc, fmi)
-        _repack(path, tmp, binary, xml_text, shim)
+        reproducible.write_archive(tmp, _repacked(members, binary, xml_text, shim))
     tmp.replace(path)
 
 
-def _repack(path: Path, tmp: Path, binary: str, xml_text: bytes, shim: Path | None) -> None:
-    with zipfile.ZipFile(path) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            data = zin.read(item.filename)
-            if item.filename == "modelDescription.xml":
-                data = xml_text
-            elif item.filename == binary and shim is not None:
-                zout.writestr(binary[:-3] + REAL_SUFFIX, data)
-                data = shim.read_bytes()
-            elif item.filename.startswith(CODE_PREFIX) and item.filename.endswith(".py"):
-                zout.writestr(*bytecode(item.filename, data))
-            zout.writestr(item, data)
+def _repacked(members, binary: str, xml_text: bytes, shim: Path | None) -> list:
+    """The members of the rewritten Python FMU from pythonfmu's ``members``."""
+    out = []
+    for name, data in members:
+        if name == "modelDescription.xml":
+            data = xml_text
+        elif name == binary and shim is not None:
+            out.append((binary[:-3] + REAL_SUFFIX, data))
+            data = shim.read_bytes()
+        elif name.startswith(CODE_PREFIX) and name.endswith(".py"):
+            out.append(bytecode(name, data))
+        out.append((name, data))
+    return out
 
 
 def build_one(spec: Entry, outdir: Path, cc: str | None = None, fmi: int = 2,
@@ -516,18 +559,16 @@ def build_clocked(spec: Entry, outdir: Path, cc: str) -> Path:
     with process.temporary_directory(prefix="quadtrack_clocked_") as t:
         shim = compile_front(spec.block, xml_text, Path(t), cc, 3, clocked=True)
         part = dest.with_suffix(".fmu.part")
-        with zipfile.ZipFile(src) as zin, \
-                zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zout:
-            for item in zin.infolist():
-                if item.filename.startswith("binaries/") and not item.filename.startswith(
-                        LINUX_BINARIES[3] + "/"):
-                    continue  # no front there: no clocks
-                data = zin.read(item.filename)
-                if item.filename == "modelDescription.xml":
-                    data = xml_text
-                elif item.filename == binary:
-                    data = shim.read_bytes()
-                zout.writestr(item, data)
+        members = []
+        for name, data in reproducible.read_members(src):
+            if name.startswith("binaries/") and not name.startswith(LINUX_BINARIES[3] + "/"):
+                continue  # no front there: no clocks
+            if name == "modelDescription.xml":
+                data = xml_text
+            elif name == binary:
+                data = shim.read_bytes()
+            members.append((name, data))
+        reproducible.write_archive(part, members)
         part.replace(dest)
     return dest
 

@@ -40,7 +40,6 @@ import shutil
 import sys
 import uuid
 import xml.etree.ElementTree as ET
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -54,6 +53,7 @@ from quadtrack.fmus.model_description import (
     describe_time,
     rewrite_model_description,
 )
+from quadtrack.fmus.reproducible import write_archive
 from quadtrack.paths import BUILD_DIR, ROOT
 from quadtrack.plant.quadrotor import HALF_PI, QUADROTOR_PLANT
 from quadtrack.plant.sensor import MAX_IN_FLIGHT, STATE_HEAD
@@ -531,15 +531,21 @@ def fmi3_description(md2: bytes, twin: Twin, guid: str) -> bytes:
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
+def digest_guid(chunks) -> str:
+    """The GUID (FMI 3.0: instantiation token) of an FMU made of ``chunks`` (bytes, in a
+    fixed order): a UUID of the sha256 of their concatenation, so it changes exactly when
+    one of them does. The rule of every FMU ``quadtrack build`` makes (fmus/reproducible.py)."""
+    h = hashlib.sha256()
+    for chunk in chunks:
+        h.update(chunk)
+    return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=5)) + "}"
+
+
 def guid_of(twin: Twin = PLANT) -> str:
     """A GUID that changes exactly when the C sources, the header or the XML change."""
-    h = hashlib.sha256()
-    for f in twin.sources:
-        h.update(f.read_bytes())
-    h.update(header_text(twin, PLACEHOLDER).encode())
-    h.update(states.c_header(twin.fmi).encode())
-    h.update(model_description(twin, PLACEHOLDER))
-    return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=5)) + "}"
+    return digest_guid([*(f.read_bytes() for f in twin.sources),
+                        header_text(twin, PLACEHOLDER).encode(),
+                        states.c_header(twin.fmi).encode(), model_description(twin, PLACEHOLDER)])
 
 
 def build_description(twin: Twin) -> str:
@@ -613,12 +619,12 @@ def build(dest: Path = BUILD_DIR, cc: str = "gcc", twin: Twin = PLANT) -> Path:
         files = write_sources(twin, tmp, guid)
         compile_library(tmp, tmp / lib_name, twin, cc)
         part = fmu.with_suffix(".fmu.part")
-        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
-            z.writestr("modelDescription.xml", md)
-            z.write(tmp / lib_name, f"binaries/{platform(twin.fmi)}/{lib_name}")
-            for f in files:
-                z.write(f, f"sources/{f.name}")
-            z.writestr("sources/buildDescription.xml", build_description(twin))
+        # fixed member times and order: the same sources, the same bytes (fmus/reproducible.py)
+        write_archive(part, [("modelDescription.xml", md),
+                             (f"binaries/{platform(twin.fmi)}/{lib_name}",
+                              (tmp / lib_name).read_bytes()),
+                             *((f"sources/{f.name}", f.read_bytes()) for f in files),
+                             ("sources/buildDescription.xml", build_description(twin).encode())])
         part.replace(fmu)
     return fmu
 

@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import shutil
 import tempfile
-import uuid
-import zipfile
 from pathlib import Path
 
 import attrs
@@ -43,6 +41,8 @@ from fmpy.model_description import (
 )
 
 from quadtrack.contract.errors import RunError, UsageError
+from quadtrack.fmus.native.build import digest_guid
+from quadtrack.fmus.reproducible import read_members, write_archive
 from quadtrack.paths import BUILD_DIR
 
 from ..cosim import System
@@ -52,6 +52,8 @@ NAME = "QuadrotorTracking"
 DEFAULT_OUT = BUILD_DIR / f"{NAME}.fmu"
 #: the FMI 3.0 container, of pcstsm-fmi3.ssd (every component an FMI 3.0 FMU)
 NAME3 = "QuadrotorTracking3"
+#: the instantiation token the container is packed with, then replaced by its digest (sealed)
+TOKEN_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 
 
 class NoCommonPlatform(RunError):
@@ -77,13 +79,25 @@ def keep_platforms(fmu: Path, platforms) -> None:
     :data:`FMI3_PLATFORMS`; the components' binaries under ``resources/`` are theirs)."""
     keep = set(platforms) | {f3 for f3, f2 in FMI3_PLATFORMS.items() if f2 in platforms}
     part = fmu.with_name(fmu.name + ".part")
-    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zout:
-        for item in zin.infolist():
-            parts = item.filename.split("/")
-            if parts[0] == "binaries" and len(parts) > 1 and parts[1] and parts[1] not in keep:
-                continue
-            zout.writestr(item, zin.read(item.filename))
+    members = []
+    for name, data in read_members(fmu):
+        parts = name.split("/")
+        if parts[0] == "binaries" and len(parts) > 1 and parts[1] and parts[1] not in keep:
+            continue
+        members.append((name, data))
+    write_archive(part, sealed(members))  # fixed times and order: fmus/reproducible.py
     part.replace(fmu)
+
+
+def sealed(members) -> list[tuple[str, bytes]]:
+    """The container's ``members`` ((name, bytes)) with :data:`TOKEN_PLACEHOLDER` replaced,
+    in modelDescription.xml and fmpy's resources/container.json (the two places fmpy writes
+    it), by the digest of every member as it is (fmus/native/build.py digest_guid, the rule
+    of every FMU we build): the same components and configuration, the same token."""
+    token = digest_guid(b"%s\0%s\0" % (name.encode(), data) for name, data in sorted(members))
+    holders = ("modelDescription.xml", "resources/container.json")
+    return [(name, data.replace(TOKEN_PLACEHOLDER.encode(), token.encode())
+             if name in holders else data) for name, data in members]
 
 
 def _values(system: System, comp, v: ModelVariable):
@@ -150,7 +164,7 @@ def build_container(system: System, out: Path = DEFAULT_OUT, step: float = 1e-3,
             connections.append(CConnection(components[se], [vs], components[ee], [vd]))
     md = ModelDescription(
         fmiVersion="3.0" if fmi3 else "2.0", modelName=name,
-        instantiationToken=f"{{{uuid.uuid4()}}}",
+        instantiationToken=TOKEN_PLACEHOLDER,  # the digest of the archive, once packed (sealed)
         description=description or "PC&STSM quadrotor target tracking: target, disturbance, "
                                    "plant, APF&PC and STSM FMUs in one container (Gauss-Seidel, "
                                    "fixed step)",
