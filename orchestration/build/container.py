@@ -52,6 +52,10 @@ NAME = "QuadrotorTracking"
 DEFAULT_OUT = BUILD_DIR / f"{NAME}.fmu"
 #: the FMI 3.0 container, of pcstsm-fmi3.ssd (every component an FMI 3.0 FMU)
 NAME3 = "QuadrotorTracking3"
+#: what fmpy 0.3's create_container_fmu packs by mistake: it zips its folder into an archive
+#: inside that same folder, so the FMU held a part of itself (read by nothing; its bytes
+#: differed from build to build)
+STRAY_MEMBER = "Container.zip"
 #: the instantiation token the container is packed with, then replaced by its digest (sealed)
 TOKEN_PLACEHOLDER = "{00000000-0000-0000-0000-000000000000}"
 
@@ -76,13 +80,16 @@ FMI3_PLATFORMS = {"x86_64-linux": "linux64", "x86_64-windows": "win64",
 def keep_platforms(fmu: Path, platforms) -> None:
     """Rewrite the archive ``fmu`` without its own ``binaries/<platform>/`` of any platform not
     in ``platforms`` (FMI 2.0 names; an FMI 3.0 folder counts by its FMI 2.0 name, see
-    :data:`FMI3_PLATFORMS`; the components' binaries under ``resources/`` are theirs)."""
+    :data:`FMI3_PLATFORMS`; the components' binaries under ``resources/`` are theirs) and
+    without :data:`STRAY_MEMBER`, reproducibly, its token :func:`sealed`."""
     keep = set(platforms) | {f3 for f3, f2 in FMI3_PLATFORMS.items() if f2 in platforms}
     part = fmu.with_name(fmu.name + ".part")
     members = []
     for name, data in read_members(fmu):
         parts = name.split("/")
         if parts[0] == "binaries" and len(parts) > 1 and parts[1] and parts[1] not in keep:
+            continue
+        if name == STRAY_MEMBER:
             continue
         members.append((name, data))
     write_archive(part, sealed(members))  # fixed times and order: fmus/reproducible.py

@@ -40,7 +40,7 @@ from quadtrack.contract.errors import RunError, UsageError
 
 from ..cosim import Interrupted
 from ..extras import installed, require
-from . import store
+from . import recheck, store
 from .sampling import growth_problem, iter_samples
 from .spec import CampaignSpec, SpecError, growth_key
 from .store import CampaignFolderError
@@ -178,9 +178,16 @@ class _Recorder:
         self.rho.compact()
 
 
-def check_folder(spec: CampaignSpec, out: Path) -> None:
+#: what a refusal for changed files offers (store.check_files)
+RECHECK_HINT = ("restore the file(s); or --recheck-files re-runs a sample of the stored runs "
+                "with them and goes on if every value is the same; or give another --out")
+
+
+def check_folder(spec: CampaignSpec, out: Path, recheck_files: bool = False) -> None:
     """``out`` must be missing, an empty folder, or a campaign of ``spec`` (the same
-    fingerprint); CampaignFolderError (a UsageError) otherwise, before anything is written."""
+    fingerprint, or fewer samples of it); CampaignFolderError (a UsageError) otherwise,
+    before anything is written. The files its runs read must be those it recorded, unless
+    ``recheck_files`` (then the campaign rechecks them: :mod:`.recheck`)."""
     out = Path(out)
     if not out.exists():
         return
@@ -193,7 +200,8 @@ def check_folder(spec: CampaignSpec, out: Path) -> None:
     fp = spec.fingerprint()
     if meta.get("fingerprint") != fp:
         _check_growth(spec, out, meta)
-    store.check_files(out, meta, spec.files)
+    if not recheck_files:
+        store.check_files(out, meta, spec.files, RECHECK_HINT)
 
 
 def held_samples(meta: dict) -> int | None:
@@ -257,16 +265,30 @@ def _moved(raw, spec: CampaignSpec) -> str:
     return f"{theirs}, here {here}"
 
 
-def _check_meta(spec: CampaignSpec, out: Path) -> None:
-    check_folder(spec, out)
+def files_changed(spec: CampaignSpec, out: Path) -> list[str]:
+    """The files whose digest differs from the one the campaign folder ``out`` recorded
+    (store.changed_files); none if it records none."""
+    old = (store.read_meta(out) or {}).get("files") if Path(out).is_dir() else None
+    return store.changed_files(old, spec.files) if isinstance(old, dict) else []
+
+
+def _check_meta(spec: CampaignSpec, out: Path, rerun=None, engine: str = "batch") -> None:
+    """Check the folder again (under its lock) and write its campaign.json. ``rerun`` (a
+    Runner's call, or None): recheck a folder whose files changed with it (:mod:`.recheck`)
+    before anything is written, and record the recheck."""
+    check_folder(spec, out, recheck_files=rerun is not None)
     fp = spec.fingerprint()
     old = store.read_meta(out) or {}
+    rechecks = list(old.get("rechecks", ()))
+    if rerun is not None and files_changed(spec, out):
+        counts = recheck.recheck(spec, out, rerun, lambda *a: task(*a, engine=engine))
+        rechecks.append(recheck.history_entry(old["files"], spec.files, counts))
     history = [int(n) for n in old.get("grown_from", ())]
     held = growing(spec, out)
     if held is not None:  # the counts this folder held before, oldest first
         history.append(held)
     store.write_meta(out, {"name": spec.name, "fingerprint": fp, "spec": spec.raw,
-                           "grown_from": history,
+                           "grown_from": history, "rechecks": rechecks,
                            "parameters": spec.columns,
                            "factor_columns": [f.targets[0] for f in spec.factors],
                            "systems": [s.name for s in spec.systems],
@@ -285,7 +307,8 @@ def _check_meta(spec: CampaignSpec, out: Path) -> None:
 def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
                  scheduler: str | None = None, client=None, save_traces: bool = False,
                  progress=None, on_rows=None, connect_timeout: float = 30.0,
-                 on_dashboard=None, engine: str = "batch") -> CampaignOutcome:
+                 on_dashboard=None, engine: str = "batch",
+                 recheck_files: bool = False) -> CampaignOutcome:
     """Run every pending run of ``spec`` into the folder ``out``.
 
     ``workers``: processes of the LocalCluster (default: cores; 0 runs serially in this
@@ -295,20 +318,26 @@ def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
     every batch stored (tests); ``on_dashboard(link)`` gets the Dask dashboard's address once
     the cluster is up (not without bokeh, which serves it); ``engine``: ``batch`` (default:
     the batched runner for every system that can run batched, :func:`engines`) or ``fmu``
-    (every run through the master). Raises CampaignError,
+    (every run through the master); ``recheck_files``: a folder whose recorded files changed
+    is rechecked (:mod:`.recheck`: a sample of its runs again, every value compared) instead
+    of refused. Raises CampaignError,
     CampaignFolderError (the folder), UsageError (the scheduler address), and Interrupted
     when a signal stopped it (every run stored so far is kept; the same call resumes).
     """
     out = Path(out)
-    check_folder(spec, out)
+    check_folder(spec, out, recheck_files)
     with store.locked(out, "campaign"):  # one writer at a time; checked again under the lock
         return _run_locked(spec, out, workers, scheduler, client, save_traces, progress,
-                           on_rows, connect_timeout, on_dashboard, engine)
+                           on_rows, connect_timeout, on_dashboard, engine, recheck_files)
 
 
 def _run_locked(spec, out, workers, scheduler, client, save_traces, progress, on_rows,
-                connect_timeout, on_dashboard, engine) -> CampaignOutcome:
-    _check_meta(spec, out)
+                connect_timeout, on_dashboard, engine, recheck_files) -> CampaignOutcome:
+    def rerun(todo):  # the recheck's runs, on the campaign's engine and cluster settings
+        with Runner(workers, scheduler, client, connect_timeout) as runner:
+            return runner(todo)
+
+    _check_meta(spec, out, rerun if recheck_files else None, engine)
     rec = _Recorder(spec, out)
     rec.compact()  # the parts of an interrupted invocation, merged
     total = spec.points * len(spec.systems)

@@ -411,17 +411,29 @@ def refuse_foreign(folder: Path, meta: str, what: str = "campaign",
                                   f"the folder of a {what} of this spec")
 
 
-def check_files(folder: Path, meta: dict | None, files: dict[str, str]) -> None:
+def changed_files(old: dict, files: dict[str, str]) -> list[str]:
+    """The paths, sorted, whose digest in ``files`` differs from the one recorded in ``old``
+    (path -> digest), or that one has and the other has not."""
+    return sorted(p for p in set(old) | set(files) if old.get(p) != files.get(p))
+
+
+#: what a refusal for changed files offers by default
+RESTORE_HINT = "restore the file(s), or give another --out"
+
+
+def check_files(folder: Path, meta: dict | None, files: dict[str, str],
+                hint: str = RESTORE_HINT) -> None:
     """CampaignFolderError naming every file whose content differs from what the runs in
     ``folder`` were made with (``meta["files"]``: path -> :func:`~.spec.digest`), or that one has
-    and the other has not; a folder from before files were recorded passes."""
+    and the other has not, and ``hint`` (what to do); a folder from before files were
+    recorded passes."""
     old = (meta or {}).get("files")
     if not isinstance(old, dict):
         return
-    changed = sorted(p for p in set(old) | set(files) if old.get(p) != files.get(p))
+    changed = changed_files(old, files)
     if changed:
         shown = ", ".join(changed[:4]) + (f", and {len(changed) - 4} more"
                                           if len(changed) > 4 else "")
         raise CampaignFolderError(
             f"{folder}: its runs were made before a change of {shown}; resuming would mix "
-            "old and new runs: restore the file(s), or give another --out")
+            f"old and new runs: {hint}")
