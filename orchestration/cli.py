@@ -295,6 +295,12 @@ def _campaign_parsers(sub) -> None:
     p.add_argument("--dry-run", action="store_true",
                    help="check the spec against the FMUs and print what would run; run "
                         "nothing")
+    p.add_argument("--recheck-files", action="store_true",
+                   help="on an --out DIR whose runs were made with other files (an FMU "
+                        "rebuilt, an .ssv edited), re-run a sample of the stored runs of each "
+                        "system with the current ones (docs/campaigns.md) and go on only if "
+                        "every stored value is the same bit for bit (the new digests are "
+                        "recorded); else refused, the folder untouched")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes of the local cluster (default: one per core, capped "
                         "at the cores; 0: serially in this process)")

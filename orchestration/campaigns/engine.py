@@ -81,6 +81,8 @@ class CampaignOutcome:
     wall_s: float = 0.0
     failures: list[str] = field(default_factory=list)
     engines: dict[str, str] = field(default_factory=dict)  # system -> batch | fmu
+    #: the recheck of changed files that held: campaign.json's entry (recheck.history_entry)
+    rechecked: dict | None = None
 
 
 def task(spec: CampaignSpec, system: str, sample: int, values: dict[str, float],
@@ -272,17 +274,19 @@ def files_changed(spec: CampaignSpec, out: Path) -> list[str]:
     return store.changed_files(old, spec.files) if isinstance(old, dict) else []
 
 
-def _check_meta(spec: CampaignSpec, out: Path, rerun=None, engine: str = "batch") -> None:
+def _check_meta(spec: CampaignSpec, out: Path, rerun=None,
+                engine: str = "batch") -> dict | None:
     """Check the folder again (under its lock) and write its campaign.json. ``rerun`` (a
     Runner's call, or None): recheck a folder whose files changed with it (:mod:`.recheck`)
-    before anything is written, and record the recheck."""
+    before anything is written, and record the recheck; its entry, or None."""
     check_folder(spec, out, recheck_files=rerun is not None)
     fp = spec.fingerprint()
     old = store.read_meta(out) or {}
-    rechecks = list(old.get("rechecks", ()))
+    rechecks, entry = list(old.get("rechecks", ())), None
     if rerun is not None and files_changed(spec, out):
         counts = recheck.recheck(spec, out, rerun, lambda *a: task(*a, engine=engine))
-        rechecks.append(recheck.history_entry(old["files"], spec.files, counts))
+        entry = recheck.history_entry(old["files"], spec.files, counts)
+        rechecks.append(entry)
     history = [int(n) for n in old.get("grown_from", ())]
     held = growing(spec, out)
     if held is not None:  # the counts this folder held before, oldest first
@@ -302,6 +306,7 @@ def _check_meta(spec: CampaignSpec, out: Path, rerun=None, engine: str = "batch"
                            "stop_time_s": spec.stop_time, "files": spec.files,
                            # what every run had, for the report (scenario.py)
                            "values": spec.values, "scenario": spec.scenario})
+    return entry
 
 
 def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
@@ -337,13 +342,14 @@ def _run_locked(spec, out, workers, scheduler, client, save_traces, progress, on
         with Runner(workers, scheduler, client, connect_timeout) as runner:
             return runner(todo)
 
-    _check_meta(spec, out, rerun if recheck_files else None, engine)
+    entry = _check_meta(spec, out, rerun if recheck_files else None, engine)
     rec = _Recorder(spec, out)
     rec.compact()  # the parts of an interrupted invocation, merged
     total = spec.points * len(spec.systems)
     count = pending(spec, rec.runs.keys)
     todo = iter_tasks(spec, rec.runs.keys, save_traces, engine)  # made as chunks are submitted
-    res = CampaignOutcome(total=total, skipped=total - count, engines=engines(spec, engine))
+    res = CampaignOutcome(total=total, skipped=total - count, engines=engines(spec, engine),
+                          rechecked=entry)
     t0 = time.perf_counter()
 
     def stored(rows):

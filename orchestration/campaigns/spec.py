@@ -12,6 +12,7 @@ in docs/campaigns.md.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -61,13 +62,16 @@ class SystemRef:
     ssv: tuple[str, ...] = ()
     fmu_dir: str | None = None
     label: str = ""
+    #: a digest of the files it reads (:func:`_read_files`), so that a worker's cache
+    #: (worker.py) takes a changed file for another system; not part of the spec's raw form
+    stamp: str = ""
 
     def load(self) -> System:
         return System.load(self.ssd, list(self.ssv), fmu_dir=self.fmu_dir)
 
     @property
     def key(self) -> tuple:
-        return (self.ssd, self.ssv, self.fmu_dir)
+        return (self.ssd, self.ssv, self.fmu_dir, self.stamp)
 
 
 @dataclass(frozen=True)
@@ -452,8 +456,11 @@ def parse_spec(raw: dict, path: Path, limits: Limits | None = None) -> CampaignS
     problem = name_problem(name, "the spec's name")
     if problem:  # it names the campaign's folder (out/campaigns/NAME)
         raise SpecError(f"{path}: {problem}")
+    files = _read_files(systems, loaded)
+    # raw keeps the systems unstamped: the spec's fingerprint is that of its words
+    stamped = tuple(dataclasses.replace(x, stamp=_stamp(x, loaded, files)) for x in systems)
     return CampaignSpec(
-        name=name, path=str(path), systems=systems, files=_read_files(systems, loaded),
+        name=name, path=str(path), systems=stamped, files=files,
         factors=tuple(factors), samples=samples, seed=seed, method=method, stop_time=stop,
         step=step, output_interval=every, mode=mode, rho_d=rho_d, band=band,
         settle_goal=float(_number("settle_goal", raw.get("settle_goal", 2.0), positive=True)),
@@ -546,18 +553,29 @@ def digest(path) -> str:
     return h.hexdigest()
 
 
+def _system_files(ref: SystemRef, loaded: dict) -> list[str]:
+    """The files the runs of the system ``ref`` read: its .ssd (or .ssp), .ssv files and
+    FMUs."""
+    paths = [ref.ssd, *ref.ssv]
+    if Path(ref.ssd).suffix.lower() != ".ssp":  # an .ssp's digest covers what is inside it
+        system = loaded[ref.name]
+        paths += [str(p) for p in system.desc.files]
+        paths += [str(c.fmu.path) for c in system.components.values()]
+    return paths
+
+
 def _read_files(systems, loaded: dict) -> dict[str, str]:
     """Every file the runs of ``systems`` read, path -> digest (:attr:`CampaignSpec.files`)."""
     paths: dict[str, None] = {}
     for ref in systems:
-        paths[ref.ssd] = None
-        paths.update(dict.fromkeys(ref.ssv))
-        if Path(ref.ssd).suffix.lower() == ".ssp":
-            continue  # its digest covers the .ssd, .ssv and FMUs inside it
-        system = loaded[ref.name]
-        paths.update(dict.fromkeys(str(p) for p in system.desc.files))
-        paths.update(dict.fromkeys(str(c.fmu.path) for c in system.components.values()))
+        paths.update(dict.fromkeys(_system_files(ref, loaded)))
     return {p: digest(p) for p in paths}
+
+
+def _stamp(ref: SystemRef, loaded: dict, files: dict[str, str]) -> str:
+    """:attr:`SystemRef.stamp`: a digest of the digests of the files ``ref`` reads."""
+    text = "\0".join(f"{p}={files[p]}" for p in sorted(set(_system_files(ref, loaded))))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _check_size(raw: dict, path: Path, limits: Limits, columns: int = 1) -> None:

@@ -95,7 +95,7 @@ def cmd_campaign(args) -> int:
     problem = folder_problem(out, "--out")
     if problem:
         raise UsageError(problem)
-    check_folder(spec, out)
+    check_folder(spec, out, args.recheck_files)
     if args.dry_run:
         print("\n".join(dry_run_lines(spec, out)))
         return 0
@@ -121,7 +121,7 @@ def cmd_campaign(args) -> int:
         done = run_campaign(spec, out, workers=workers, scheduler=args.scheduler,
                             save_traces=args.save_traces, progress=progress,
                             connect_timeout=args.connect_timeout, on_dashboard=dashboard,
-                            engine=args.engine)
+                            engine=args.engine, recheck_files=args.recheck_files)
     except BaseException as exc:
         if not (isinstance(exc, Interrupted) or process.interruption(exc)):
             raise
@@ -132,6 +132,11 @@ def cmd_campaign(args) -> int:
     if process.pending():  # a signal that a layer below swallowed (Dask's client catches
         # KeyboardInterrupt in places) still stops the command here, its runs stored
         return _interrupted("the finished runs are", out)
+    if done.rechecked is not None:
+        r = done.rechecked
+        print(f"rechecked {r['total_runs']} stored runs with the changed file(s) "
+              f"{', '.join(Path(f).name for f in r['files'])}: every value the same; their "
+              "digests recorded (campaign.json rechecks)")
     report = write_campaign_report(out)
     print(f"{spec.name}: {done.ok + done.failed} runs in {done.wall_s:.1f} s ({done.ok} ok, "
           f"{done.failed} failed), {done.skipped} already stored; total {done.total}")

@@ -1,0 +1,148 @@
+"""A campaign folder whose recorded files changed, rechecked (issue 30): a sample of its stored
+runs again with the current files, every value compared bit for bit; the folder goes on only
+if all are equal, and is left as it was otherwise (refused, or stopped by a signal)."""
+
+from __future__ import annotations
+
+import shutil
+import signal
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from quadtrack.orchestration.campaigns import engine, store
+from quadtrack.orchestration.campaigns.engine import run_campaign
+from quadtrack.orchestration.campaigns.spec import load_spec
+from quadtrack.orchestration.campaigns.store import CampaignFolderError
+from quadtrack.orchestration.campaigns.worker import drop_all
+from quadtrack.orchestration.cosim import Interrupted
+from quadtrack.orchestration.cosim.ssp import ssv_text
+
+#: the FMUs the two systems of the spec read (pcstsm and smc2 on the ground case)
+BLOCKS = ("TargetTrajectory", "PaperDisturbance", "QuadrotorPlant", "APFPCPositionController",
+          "STSMAttitudeController", "SMC2Controller")
+#: the initial position the spec's own parameter set gives the pcstsm system (m)
+X0 = 0.25
+
+
+def _setup(tmp_path: Path, fmu_dir: Path) -> Path:
+    """A private FMU folder (a test may change an FMU in it), a parameter set of the spec's
+    own, and the spec: 4 sobol samples on two systems, 0.3 s each."""
+    fmus = tmp_path / "fmus"
+    fmus.mkdir()
+    for f in fmu_dir.iterdir():
+        if f.is_file() and f.name.split(".")[0].rstrip("3") in BLOCKS:
+            shutil.copy2(f, fmus / f.name)
+    (tmp_path / "start.ssv").write_text(ssv_text("start", {"QuadrotorPlant.x0": X0}))
+    spec = tmp_path / "spec.toml"
+    spec.write_text(f'name = "rc"\nstop_time = 0.3\nstep = 0.001\noutput_interval = 0.01\n'
+                    '[sampling]\nsamples = 4\nseed = 11\nmethod = "sobol"\n'
+                    f'[[system]]\ncontroller = "pcstsm"\nfmu_dir = "{fmus}"\n'
+                    f'parameters = ["{tmp_path / "start.ssv"}"]\n'
+                    f'[[system]]\ncontroller = "smc2"\nfmu_dir = "{fmus}"\n'
+                    '[parameters."PaperDisturbance.scale"]\nuniform = [0.0, 2.0]\n'
+                    '[[requirement]]\nname = "keeps_distance"\nstl = "always (rho >= rho_min)"\n')
+    return spec
+
+
+def _state(folder: Path) -> dict[str, bytes]:
+    """Every file of ``folder`` (relative path -> bytes)."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+def _repack(fmu: Path) -> None:
+    """The same members in another order with other times: another archive, the same FMU."""
+    with zipfile.ZipFile(fmu) as z:
+        members = [(i.filename, z.read(i.filename)) for i in z.infolist()]
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in reversed(members):
+            z.writestr(zipfile.ZipInfo(name, (2001, 2, 3, 4, 5, 6)), data)
+
+
+@pytest.fixture
+def folder(fmu_dir, tmp_path):
+    """The spec's campaign, run serially: (spec path, folder)."""
+    path = _setup(tmp_path, fmu_dir)
+    out = tmp_path / "out"
+    done = run_campaign(load_spec(path), out, workers=0)
+    drop_all()
+    assert (done.ok, done.failed) == (8, 0)
+    return path, out
+
+
+@pytest.mark.slow
+def test_a_rebuilt_fmu_with_the_same_results_is_rechecked_and_the_folder_grows(folder):
+    """An FMU archive changed (not its model): refused as before without the option; with it,
+    every stored run is run again (4 per system, fewer than the 32), all equal, the new
+    digest recorded with a history entry, and the folder grows from 4 to 8 samples."""
+    path, out = folder
+    fmu = Path(load_spec(path).system("pcstsm").fmu_dir) / "TargetTrajectory.fmu"
+    old = store.read_meta(out)["files"][str(fmu)]
+    _repack(fmu)
+    bigger = load_spec(path, samples=8)
+    assert store.changed_files(store.read_meta(out)["files"], bigger.files) == [str(fmu)]
+    with pytest.raises(CampaignFolderError, match="--recheck-files re-runs a sample"):
+        run_campaign(bigger, out, workers=0)
+    done = run_campaign(bigger, out, workers=0, recheck_files=True)
+    drop_all()
+    assert (done.skipped, done.ok, done.total) == (8, 8, 16)
+    meta = store.read_meta(out)
+    assert meta["files"] == bigger.files and meta["grown_from"] == [4]
+    (entry,) = meta["rechecks"]
+    assert entry["files"] == {str(fmu): {"was": old, "now": bigger.files[str(fmu)]}}
+    assert entry["runs"] == {"pcstsm": 4, "smc2": 4} and entry["total_runs"] == 8
+    assert done.rechecked == entry
+    # the same files now: the next run checks nothing again, and keeps the history
+    again = run_campaign(bigger, out, workers=0, recheck_files=True)
+    assert again.rechecked is None and (again.skipped, again.ok) == (16, 0)
+    assert store.read_meta(out)["rechecks"] == [entry]
+
+
+@pytest.mark.slow
+def test_a_changed_parameter_value_is_caught_and_the_folder_is_untouched(folder, capsys):
+    """The spec's .ssv moves the plant's start 1 cm: its runs' figures differ at the first
+    stored sample, the CLI refuses in one line (exit 2) naming it, nothing is written."""
+    from quadtrack.orchestration import cli
+
+    path, out = folder
+    ssv = path.parent / "start.ssv"
+    ssv.write_text(ssv_text("start", {"QuadrotorPlant.x0": X0 + 0.01}))
+    before = _state(out)
+    code = cli.main(["campaign", str(path), "--out", str(out), "--workers", "0",
+                     "--recheck-files"])
+    drop_all()
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert "recheck with the current files: sample 0 on pcstsm: " in err
+    assert "(the folder is unchanged)" in err
+    assert _state(out) == before
+
+
+@pytest.mark.slow
+def test_a_signal_during_the_recheck_leaves_the_folder_as_it_was(folder, monkeypatch):
+    """Stopped in the recheck's second chunk: Interrupted, and not a byte of the folder
+    changed (no digest recorded, no run stored); the same call then rechecks and goes on."""
+    path, out = folder
+    _repack(Path(load_spec(path).system("smc2").fmu_dir) / "SMC2Controller.fmu")
+    spec = load_spec(path, samples=8)
+    before = _state(out)
+    calls = []
+    real = engine.run_chunk
+
+    def stopped(chunk, watch=True):
+        calls.append(len(chunk))
+        if len(calls) == 2:
+            raise Interrupted(signal.SIGINT, 0.1, None)
+        return real(chunk, watch)
+
+    monkeypatch.setattr(engine, "run_chunk", stopped)
+    with pytest.raises(Interrupted):
+        run_campaign(spec, out, workers=0, recheck_files=True)
+    drop_all()
+    assert _state(out) == before
+    monkeypatch.setattr(engine, "run_chunk", real)
+    done = run_campaign(spec, out, workers=0, recheck_files=True)
+    drop_all()
+    assert done.rechecked["total_runs"] == 8 and done.ok == 8
