@@ -4,6 +4,7 @@ if all are equal, and is left as it was otherwise (refused, or stopped by a sign
 
 from __future__ import annotations
 
+import re
 import shutil
 import signal
 import zipfile
@@ -52,13 +53,19 @@ def _state(folder: Path) -> dict[str, bytes]:
             if p.is_file()}
 
 
-def _repack(fmu: Path) -> None:
-    """The same members in another order with other times: another archive, the same FMU."""
+def _rebuilt(fmu: Path) -> None:
+    """What an FMU build before reproducible builds did to an unchanged model: another
+    generationDateAndTime in modelDescription.xml (and other member times): another file, the
+    same FMU."""
     with zipfile.ZipFile(fmu) as z:
         members = [(i.filename, z.read(i.filename)) for i in z.infolist()]
     with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as z:
-        for name, data in reversed(members):
-            z.writestr(zipfile.ZipInfo(name, (2001, 2, 3, 4, 5, 6)), data)
+        for name, data in members:
+            if name == "modelDescription.xml":
+                data, n = re.subn(rb'generationDateAndTime="[^"]*"',
+                                  b'generationDateAndTime="2026-12-25T04:38:00Z"', data)
+                assert n == 1
+            z.writestr(zipfile.ZipInfo(name, (2026, 12, 25, 4, 38, 0)), data)
 
 
 @pytest.fixture
@@ -72,7 +79,6 @@ def folder(fmu_dir, tmp_path):
     return path, out
 
 
-@pytest.mark.slow
 def test_a_rebuilt_fmu_with_the_same_results_is_rechecked_and_the_folder_grows(folder):
     """An FMU archive changed (not its model): refused as before without the option; with it,
     every stored run is run again (4 per system, fewer than the 32), all equal, the new
@@ -80,7 +86,7 @@ def test_a_rebuilt_fmu_with_the_same_results_is_rechecked_and_the_folder_grows(f
     path, out = folder
     fmu = Path(load_spec(path).system("pcstsm").fmu_dir) / "TargetTrajectory.fmu"
     old = store.read_meta(out)["files"][str(fmu)]
-    _repack(fmu)
+    _rebuilt(fmu)
     bigger = load_spec(path, samples=8)
     assert store.changed_files(store.read_meta(out)["files"], bigger.files) == [str(fmu)]
     with pytest.raises(CampaignFolderError, match="--recheck-files re-runs a sample"):
@@ -100,7 +106,6 @@ def test_a_rebuilt_fmu_with_the_same_results_is_rechecked_and_the_folder_grows(f
     assert store.read_meta(out)["rechecks"] == [entry]
 
 
-@pytest.mark.slow
 def test_a_changed_parameter_value_is_caught_and_the_folder_is_untouched(folder, capsys):
     """The spec's .ssv moves the plant's start 1 cm: its runs' figures differ at the first
     stored sample, the CLI refuses in one line (exit 2) naming it, nothing is written."""
@@ -120,12 +125,11 @@ def test_a_changed_parameter_value_is_caught_and_the_folder_is_untouched(folder,
     assert _state(out) == before
 
 
-@pytest.mark.slow
 def test_a_signal_during_the_recheck_leaves_the_folder_as_it_was(folder, monkeypatch):
     """Stopped in the recheck's second chunk: Interrupted, and not a byte of the folder
     changed (no digest recorded, no run stored); the same call then rechecks and goes on."""
     path, out = folder
-    _repack(Path(load_spec(path).system("smc2").fmu_dir) / "SMC2Controller.fmu")
+    _rebuilt(Path(load_spec(path).system("smc2").fmu_dir) / "SMC2Controller.fmu")
     spec = load_spec(path, samples=8)
     before = _state(out)
     calls = []
