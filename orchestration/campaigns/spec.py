@@ -73,6 +73,12 @@ class SystemRef:
     def key(self) -> tuple:
         return (self.ssd, self.ssv, self.fmu_dir, self.stamp)
 
+    def words(self) -> dict:
+        """The system as a spec's raw form holds it (:attr:`CampaignSpec.raw`): every field
+        but :attr:`stamp`, so that a spec's fingerprint is that of its words, whatever the
+        files' contents (store.check_files and the recheck judge those)."""
+        return {k: v for k, v in vars(self).items() if k != "stamp"}
+
 
 @dataclass(frozen=True)
 class Factor:
@@ -457,14 +463,13 @@ def parse_spec(raw: dict, path: Path, limits: Limits | None = None) -> CampaignS
     if problem:  # it names the campaign's folder (out/campaigns/NAME)
         raise SpecError(f"{path}: {problem}")
     files = _read_files(systems, loaded)
-    # raw keeps the systems unstamped: the spec's fingerprint is that of its words
     stamped = tuple(dataclasses.replace(x, stamp=_stamp(x, loaded, files)) for x in systems)
     return CampaignSpec(
         name=name, path=str(path), systems=stamped, files=files,
         factors=tuple(factors), samples=samples, seed=seed, method=method, stop_time=stop,
         step=step, output_interval=every, mode=mode, rho_d=rho_d, band=band,
         settle_goal=float(_number("settle_goal", raw.get("settle_goal", 2.0), positive=True)),
-        paired=paired, requirements=reqs, raw={**raw, "system": [vars(x) for x in systems]},
+        paired=paired, requirements=reqs, raw={**raw, "system": [x.words() for x in systems]},
         scenario=stated, values=values, envelopes=maps)
 
 

@@ -111,7 +111,7 @@ def random_spec(spec: CampaignSpec, samples: int, seed: int) -> CampaignSpec:
     ref = spec.system(SYSTEM)
     raw = {**spec.raw, "name": f"verify-{spec.name}",
            "sampling": {"method": "random", "samples": samples, "seed": seed},
-           "system": [vars(ref)], "paired": []}
+           "system": [ref.words()], "paired": []}
     return dataclasses.replace(spec, name=raw["name"], systems=(ref,), method="random",
                                samples=samples, seed=seed, paired=(), raw=raw,
                                values={SYSTEM: spec.values[SYSTEM]})
@@ -225,7 +225,7 @@ def verify(out, *, samples: int = SAMPLES, budget: int = BUDGET, points: int = P
         # no `quadtrack envelope` map of both systems here: the claims' system alone
         ref = aerial.system(SYSTEM)
         env = dataclasses.replace(env, systems=(ref,), paired=(),
-                                  raw={**env.raw, "system": [vars(ref)], "paired": []})
+                                  raw={**env.raw, "system": [ref.words()], "paired": []})
         env_dir = out / f"envelope-{MAP}-p{points}-{SYSTEM}"
     say(f"aerial envelope {MAP}: {points} x {points} on {len(env.systems)} systems")
     run_campaign(env, env_dir, workers=workers)
