@@ -24,6 +24,9 @@ Run only when named (``make bench-study``, or by its name), since they take long
 :mod:`.study`, the memory of a 10^6-sample campaign and the 100 000-set paired study of
 robustness.toml; :mod:`.install`, the install's size, the core against the full set of extras
 (it installs from the package index).
+
+Run by its module with a folder of yours: :mod:`.recheck`, what ``--recheck-files`` finds on a
+campaign folder with this checkout's files, and how long it takes.
 """
 
 BENCHMARKS = ("routes", "native", "twins", "instructions", "campaigns", "requirements",

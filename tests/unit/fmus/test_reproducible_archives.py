@@ -1,5 +1,5 @@
 """Reproducible archives (fmus/reproducible.py): the build time, the members' headers and
-order, without building an FMU (tests/fmus/test_reproducible.py builds two twice)."""
+order, without building an FMU (tests/fmus/test_reproducible.py builds a block twice)."""
 
 from __future__ import annotations
 
