@@ -312,14 +312,18 @@ def campaign_specs() -> list[str]:
 
 
 def campaign(spec, out=None, *, samples: int | None = None, stop_time: float | None = None,
-             workers: int | None = None, save_traces: bool = False) -> Path:
+             workers: int | None = None, save_traces: bool = False,
+             recheck_files: bool = False) -> Path:
     """Run the Monte-Carlo campaign ``spec`` (a shipped spec's short name, or a ``.toml``
     path; docs/campaigns.md) into the folder ``out`` and write its report; the folder.
 
     ``samples`` and ``stop_time`` (s) replace the spec's for a quick try; ``out`` defaults to
     ``out/campaigns/<name>`` (with ``-n<samples>``, ``-t<stop_time>``); ``workers``: local
     Dask worker processes (default one per core; ``0`` runs serially in this process).
-    Running again on the same folder resumes. :func:`campaign_runs` reads the results."""
+    Running again on the same folder resumes; ``recheck_files``: a folder whose recorded files
+    changed (an FMU rebuilt, an .ssv edited) is rechecked, a sample of its runs again with the
+    current files and every value compared bit for bit, instead of refused (docs/campaigns.md,
+    "Rechecking changed files"). :func:`campaign_runs` reads the results."""
     from quadtrack.orchestration.build import ensure_fmus
     from quadtrack.orchestration.campaigns.engine import run_campaign
     from quadtrack.orchestration.campaigns.report import write_campaign_report
@@ -333,6 +337,7 @@ def campaign(spec, out=None, *, samples: int | None = None, stop_time: float | N
     # the CLI's --workers rule (negative refused, capped at the cores), in one place
     workers = Limits().workers(workers, "workers", _log.warning)
     save_traces = _check.choice(save_traces, "save_traces")
+    recheck_files = _check.choice(recheck_files, "recheck_files")
     if not isinstance(spec, str | Path):
         raise UsageError(f"spec: expected a shipped spec's name or a path to a .toml, not "
                          f"{spec!r}")
@@ -340,7 +345,8 @@ def campaign(spec, out=None, *, samples: int | None = None, stop_time: float | N
     ensure_fmus()
     loaded = load_spec(path, samples=samples, stop_time=stop_time)
     folder = Path(out) if out is not None else default_out(loaded.name, samples, stop_time)
-    run_campaign(loaded, folder, workers=workers, save_traces=save_traces)
+    run_campaign(loaded, folder, workers=workers, save_traces=save_traces,
+                 recheck_files=recheck_files)
     write_campaign_report(folder)
     return folder
 

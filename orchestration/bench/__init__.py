@@ -25,8 +25,9 @@ Run only when named (``make bench-study``, or by its name), since they take long
 robustness.toml; :mod:`.install`, the install's size, the core against the full set of extras
 (it installs from the package index).
 
-Run by its module with a folder of yours: :mod:`.recheck`, what ``--recheck-files`` finds on a
-campaign folder with this checkout's files, and how long it takes.
+Run by their modules: :mod:`.reproducible`, every FMU built twice and compared byte for byte;
+:mod:`.recheck`, what ``--recheck-files`` finds on a campaign folder of yours with this
+checkout's files, and how long it takes.
 """
 
 BENCHMARKS = ("routes", "native", "twins", "instructions", "campaigns", "requirements",

@@ -283,8 +283,10 @@ def _check_meta(spec: CampaignSpec, out: Path, rerun=None,
     fp = spec.fingerprint()
     old = store.read_meta(out) or {}
     rechecks, entry = list(old.get("rechecks", ())), None
-    if rerun is not None and files_changed(spec, out):
-        counts = recheck.recheck(spec, out, rerun, lambda *a: task(*a, engine=engine))
+    changed = files_changed(spec, out) if rerun is not None else []
+    if changed:
+        counts = recheck.recheck(spec, out, rerun, lambda *a: task(*a, engine=engine),
+                                 changed=changed)
         entry = recheck.history_entry(old["files"], spec.files, counts)
         rechecks.append(entry)
     history = [int(n) for n in old.get("grown_from", ())]

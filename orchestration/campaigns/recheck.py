@@ -19,6 +19,7 @@ from __future__ import annotations
 import struct
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
@@ -103,10 +104,11 @@ def chosen(out, runs_per_system: int = RECHECK_RUNS) -> dict[str, list[dict]]:
 
 
 def recheck(spec: CampaignSpec, out, run: Callable[[list], list[dict]], task,
-            runs_per_system: int = RECHECK_RUNS) -> dict[str, int]:
+            runs_per_system: int = RECHECK_RUNS, changed: Sequence[str] = ()) -> dict[str, int]:
     """Re-run, with the current files, the stored runs :func:`chosen` picks, through ``run``
     (a list of Tasks -> their rows in order; the campaign's runner) with Tasks made by
-    ``task(spec, system, sample, values)``, and compare each with what the folder holds.
+    ``task(spec, system, sample, values)``, and compare each with what the folder holds
+    (``changed``: the files that changed, named in the refusal).
     Returns system -> runs rechecked; CampaignFolderError at the first difference (nothing
     is written). A stored system the spec has not, or a sample beyond its design, is a
     difference too (the folder is not this campaign's)."""
@@ -139,9 +141,16 @@ def recheck(spec: CampaignSpec, out, run: Callable[[list], list[dict]], task,
         if why is not None:
             raise CampaignFolderError(
                 f"{out}: recheck with the current files: sample {old['sample']} on {system}: "
-                f"{why}; its runs do not hold for the changed file(s): restore them, or give "
-                "another --out (the folder is unchanged)")
+                f"{why}; its runs do not hold for the changed file(s) {_named(changed)}: "
+                "restore them, or give another --out (the folder is unchanged)")
     return {system: len(rows) for system, rows in picked.items()}
+
+
+def _named(paths: Sequence[str], most: int = 4) -> str:
+    """The file names of ``paths``, at most ``most`` of them and how many more."""
+    names = [Path(p).name for p in paths]
+    more = f" and {len(names) - most} more" if len(names) > most else ""
+    return (", ".join(names[:most]) + more) or "(none named)"
 
 
 def history_entry(old_files: dict, files: dict, counts: dict[str, int],

@@ -120,7 +120,8 @@ def test_a_changed_parameter_value_is_caught_and_the_folder_is_untouched(folder,
     drop_all()
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1, err
-    assert "recheck with the current files: sample 0 on pcstsm: " in err
+    assert "recheck with the current files: sample 0 on pcstsm: final_band_m was " in err
+    assert "do not hold for the changed file(s) start.ssv: restore them" in err
     assert "(the folder is unchanged)" in err
     assert _state(out) == before
 
