@@ -93,8 +93,11 @@ def rho_difference(stored, row: dict) -> str | None:
 
 def chosen(out, runs_per_system: int = RECHECK_RUNS) -> dict[str, list[dict]]:
     """System -> the stored rows (as dicts) a recheck runs again: :func:`spread` over the
-    samples the folder holds of it."""
-    table = store.read_runs(out)
+    samples the folder holds of it; none for a folder that holds no run (nothing to mix)."""
+    try:
+        table = store.read_runs(out)
+    except FileNotFoundError:
+        return {}
     rows: dict[str, list[dict]] = {}
     for system in sorted(set(table["system"].to_pylist())):
         of = table.filter(pc.equal(table["system"], system))
@@ -141,12 +144,12 @@ def recheck(spec: CampaignSpec, out, run: Callable[[list], list[dict]], task,
         if why is not None:
             raise CampaignFolderError(
                 f"{out}: recheck with the current files: sample {old['sample']} on {system}: "
-                f"{why}; its runs do not hold for the changed file(s) {_named(changed)}: "
+                f"{why}; its runs do not hold for the changed file(s) {named_files(changed)}: "
                 "restore them, or give another --out (the folder is unchanged)")
     return {system: len(rows) for system, rows in picked.items()}
 
 
-def _named(paths: Sequence[str], most: int = 4) -> str:
+def named_files(paths: Sequence[str], most: int = 4) -> str:
     """The file names of ``paths``, at most ``most`` of them and how many more."""
     names = [Path(p).name for p in paths]
     more = f" and {len(names) - most} more" if len(names) > most else ""

@@ -14,7 +14,8 @@ from quadtrack.contract.errors import UsageError
 
 from ..analysis.html_report import report_line
 from ..build import ensure_fmus
-from ..campaigns.engine import check_folder, growing, run_campaign
+from ..campaigns.engine import check_folder, files_changed, growing, run_campaign
+from ..campaigns.recheck import RECHECK_RUNS, named_files
 from ..campaigns.report import write_campaign_report
 from ..campaigns.spec import load_spec
 from ..catalog import default_out, spec_path
@@ -37,8 +38,9 @@ def _warn(text: str) -> None:
     print(f"warning: {text}", file=sys.stderr)
 
 
-def dry_run_lines(spec, out: Path) -> list[str]:
-    """What ``quadtrack campaign`` would run: systems, factors, runs, and where."""
+def dry_run_lines(spec, out: Path, recheck_files: bool = False) -> list[str]:
+    """What ``quadtrack campaign`` would run: systems, factors, runs, and where (and, with
+    ``recheck_files``, the recheck of the files that changed)."""
     if spec.method == "saltelli":  # Saltelli's design: N base points, N·(D + 2) sets
         design = (f"Saltelli's design: {spec.samples} base points × ({len(spec.factors)} + 2), "
                   f"seed {spec.seed}")
@@ -64,6 +66,10 @@ def dry_run_lines(spec, out: Path) -> list[str]:
         had = replace(spec, samples=held).points * len(spec.systems)
         lines.append(f"  grows {out} from {held} to {spec.samples} samples: the "
                      f"{spec.points * len(spec.systems) - had} runs beyond its {had}")
+    changed = files_changed(spec, out) if recheck_files else []
+    if changed:
+        lines.append(f"  rechecks up to {RECHECK_RUNS} stored runs of each system with the "
+                     f"{len(changed)} changed file(s) first: {named_files(changed)}")
     lines.append(f"results would go to {out} (dry run: nothing ran)")
     return lines
 
@@ -97,7 +103,7 @@ def cmd_campaign(args) -> int:
         raise UsageError(problem)
     check_folder(spec, out, args.recheck_files)
     if args.dry_run:
-        print("\n".join(dry_run_lines(spec, out)))
+        print("\n".join(dry_run_lines(spec, out, args.recheck_files)))
         return 0
     bar = None
 
@@ -135,7 +141,7 @@ def cmd_campaign(args) -> int:
     if done.rechecked is not None:
         r = done.rechecked
         print(f"rechecked {r['total_runs']} stored runs with the changed file(s) "
-              f"{', '.join(Path(f).name for f in r['files'])}: every value the same; their "
+              f"{named_files(list(r['files']))}: every value the same; their "
               "digests recorded (campaign.json rechecks)")
     report = write_campaign_report(out)
     print(f"{spec.name}: {done.ok + done.failed} runs in {done.wall_s:.1f} s ({done.ok} ok, "

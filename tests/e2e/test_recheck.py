@@ -151,3 +151,26 @@ def test_a_signal_during_the_recheck_leaves_the_folder_as_it_was(folder, monkeyp
     done = run_campaign(spec, out, workers=0, recheck_files=True)
     drop_all()
     assert done.rechecked["total_runs"] == 8 and done.ok == 8
+
+
+@pytest.mark.slow  # the report the campaign writes: 2.5 s
+def test_through_the_cli_the_dry_run_says_what_it_would_recheck_and_the_run_says_it_held(
+        folder, capsys):
+    """``--dry-run --recheck-files`` names the changed FMU and touches nothing; the campaign
+    then prints that its 8 stored runs held, and resumes (nothing left to run)."""
+    from quadtrack.orchestration import cli
+
+    path, out = folder
+    _rebuilt(Path(load_spec(path).system("pcstsm").fmu_dir) / "QuadrotorPlant.fmu")
+    before = _state(out)
+    cmd = ["campaign", str(path), "--out", str(out), "--workers", "0", "--recheck-files"]
+    assert cli.main([*cmd, "--dry-run"]) == 0
+    assert ("  rechecks up to 32 stored runs of each system with the 1 changed file(s) "
+            "first: QuadrotorPlant.fmu\n") in capsys.readouterr().out
+    assert _state(out) == before
+    assert cli.main(cmd) == 0
+    drop_all()
+    printed = capsys.readouterr().out
+    assert ("rechecked 8 stored runs with the changed file(s) QuadrotorPlant.fmu: every value "
+            "the same") in printed
+    assert "0 runs in" in printed and "8 already stored; total 8" in printed

@@ -11,6 +11,7 @@ import pytest
 from quadtrack.orchestration.campaigns import store
 from quadtrack.orchestration.campaigns.recheck import (
     RECHECK_RUNS,
+    chosen,
     first_difference,
     history_entry,
     rho_difference,
@@ -73,3 +74,7 @@ def test_history_entry_records_each_changed_file_and_the_runs():
                                "gone.ssv": {"was": "d3", "now": None},
                                "new.fmu": {"was": None, "now": "d4"}},
                      "runs": {"pcstsm": 32, "smc2": 7}, "total_runs": 39}
+
+
+def test_a_folder_without_runs_has_nothing_to_recheck(tmp_path):
+    assert chosen(tmp_path) == {}
