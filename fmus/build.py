@@ -582,7 +582,8 @@ def clocked_inputs(spec: Entry, outdir: Path, cc: str) -> str:
     here = Path(__file__).resolve().parent
     files = [outdir / fmu_filename(spec.name, 3), SHIM_SOURCES[3], FRONT_CORE, CLOCKED_FRONT,
              GUARD, INTERFACE, here / "native" / "build.py", *sorted(here.glob("*.py"))]
-    return fingerprint.fingerprint(files, ("fmi 3 clocked", fingerprint.compiler_version(cc)))
+    return fingerprint.fingerprint(files, ("fmi 3 clocked", fingerprint.compiler_version(cc),
+                                           reproducible.epoch_text()))
 
 
 def clocked_current(spec: Entry, outdir: Path, cc: str | None) -> bool:
@@ -599,8 +600,9 @@ def clocked_current(spec: Entry, outdir: Path, cc: str | None) -> bool:
 def inputs(spec: Entry, fmi: int, cc: str | None) -> str:
     """The fingerprint (:mod:`.fingerprint`) of what the FMU of ``spec`` for FMI ``fmi``
     is built from: the block's model module and what it imports when loaded, the build's own
-    code (every ``fmus/*.py``), the version's FMI front (with a compiler), and the versions of
-    Python, pythonfmu or pythonfmu3 and the compiler. Equal fingerprints, equal FMUs."""
+    code (every ``fmus/*.py``), the version's FMI front (with a compiler), the versions of
+    Python, pythonfmu or pythonfmu3 and the compiler, and the build time (SOURCE_DATE_EPOCH:
+    fmus/reproducible.py). Equal fingerprints, equal FMUs."""
     from importlib.metadata import version
 
     here = Path(__file__).resolve().parent
@@ -611,7 +613,8 @@ def inputs(spec: Entry, fmi: int, cc: str | None) -> str:
     tool = "pythonfmu" if fmi == 2 else "pythonfmu3"
     return fingerprint.fingerprint(files, (f"fmi {fmi}", f"python {sys.version}",
                                            f"{tool} {version(tool)}",
-                                           fingerprint.compiler_version(cc)))
+                                           fingerprint.compiler_version(cc),
+                                           reproducible.epoch_text()))
 
 
 def current(spec: Entry, outdir: Path, fmi: int, cc: str | None) -> bool:

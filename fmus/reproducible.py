@@ -49,6 +49,12 @@ def build_epoch() -> int:
     return epoch
 
 
+def epoch_text() -> str:
+    """The build time as the FMU fingerprints hold it (fmus/fingerprint.py): a build with
+    another SOURCE_DATE_EPOCH makes other bytes, so its FMUs are not current."""
+    return f"epoch {build_epoch()}"
+
+
 def generation_time() -> str:
     """``generationDateAndTime`` of every FMU: the build time as ISO 8601 UTC,
     ``2021-01-01T00:00:00Z``."""

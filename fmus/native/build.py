@@ -53,7 +53,7 @@ from quadtrack.fmus.model_description import (
     describe_time,
     rewrite_model_description,
 )
-from quadtrack.fmus.reproducible import write_archive
+from quadtrack.fmus.reproducible import epoch_text, write_archive
 from quadtrack.paths import BUILD_DIR, ROOT
 from quadtrack.plant.quadrotor import HALF_PI, QUADROTOR_PLANT
 from quadtrack.plant.sensor import MAX_IN_FLIGHT, STATE_HEAD
@@ -633,7 +633,8 @@ def inputs(twin: Twin, cc: str = "gcc") -> str:
     """The fingerprint (:mod:`quadtrack.fmus.fingerprint`) of what ``twin`` is built from:
     its C sources, this build and the modules it generates the header and description from
     (the block's model module and its imports, the plant's and the sensor's constants, the
-    call sequence, the modelDescription writer), fmpy's FMI headers, and the compiler."""
+    call sequence, the modelDescription writer), fmpy's FMI headers, the compiler, and the
+    build time of the archive's members (SOURCE_DATE_EPOCH: fmus/reproducible.py)."""
     from importlib.metadata import version
 
     core = ("quadtrack.contract", "quadtrack.plant", "quadtrack.controllers")
@@ -643,7 +644,7 @@ def inputs(twin: Twin, cc: str = "gcc") -> str:
              *fingerprint.module_closure("quadtrack.plant.quadrotor", core),
              *fingerprint.module_closure("quadtrack.plant.sensor", core)]
     return fingerprint.fingerprint(files, (f"fmi {twin.fmi}", f"fmpy {version('fmpy')}",
-                                           fingerprint.compiler_version(cc)))
+                                           fingerprint.compiler_version(cc), epoch_text()))
 
 
 def current(twin: Twin, dest: Path = BUILD_DIR, cc: str = "gcc") -> bool:

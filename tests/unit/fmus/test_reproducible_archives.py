@@ -18,6 +18,8 @@ def test_the_build_time_is_source_date_epoch_or_the_constant(monkeypatch):
     monkeypatch.setenv(EPOCH_VARIABLE, "1735689600")
     assert reproducible.generation_time() == "2025-01-01T00:00:00Z"
     assert reproducible.member("a").date_time == (2025, 1, 1, 0, 0, 0)
+    # another build time makes other bytes: the FMUs' fingerprints hold it
+    assert reproducible.epoch_text() == "epoch 1735689600"
     monkeypatch.setenv(EPOCH_VARIABLE, "0")  # before the zip format's 1980: clamped there
     assert reproducible.member("a").date_time == (1980, 1, 1, 0, 0, 0)
     for bad in ("soon", "-5", "1.5"):
