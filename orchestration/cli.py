@@ -411,6 +411,12 @@ def _campaign_parsers(sub) -> None:
                    help="batch: the batched runner of the native models where the system's "
                         "blocks all have twins (each run equal to the master's); fmu: every "
                         "run through the master (default: batch)")
+    p.add_argument("--recheck-files", action="store_true",
+                   help="on an --out DIR whose evaluations were made with other files (an FMU "
+                        "rebuilt, an .ssv edited), re-run a sample of its stored evaluations of "
+                        "each method with the current ones (docs/campaigns.md) and go on only "
+                        "if every stored value is the same bit for bit; else refused, the "
+                        "folder untouched")
     p.set_defaults(func="campaign:cmd_falsify")
 
 

@@ -41,7 +41,8 @@ import numpy as np
 
 from ..cosim import write_text
 from . import arch, search, store
-from .engine import CampaignError, Runner, task
+from . import recheck as recheck_mod
+from .engine import RECHECK_HINT, CampaignError, Runner, task
 from .sampling import point_values
 from .spec import CampaignSpec, SpecError
 from .store import CampaignFolderError
@@ -232,11 +233,12 @@ def robustness_of(row: dict, requirement) -> float:
     return -math.inf if row["status"] != "ok" or math.isnan(value) else float(value)
 
 
-def check_folder(out: Path, meta: dict, files: dict) -> None:
+def check_folder(out: Path, meta: dict, files: dict, recheck_files: bool = False) -> None:
     """``out`` must be missing, empty, or a falsification of the same search made with the
-    same files; CampaignFolderError (a UsageError, exit 2) otherwise, before anything is
-    written: a user's folder (a report.md of theirs, a campaign's folder) is never written
-    into."""
+    same files (with ``recheck_files``, other files: the falsification rechecks them,
+    :func:`.recheck.recheck_falsification`); CampaignFolderError (a UsageError, exit 2)
+    otherwise, before anything is written: a user's folder (a report.md of theirs, a
+    campaign's folder) is never written into."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise CampaignFolderError(f"--out {out} is not a folder")
@@ -256,12 +258,27 @@ def check_folder(out: Path, meta: dict, files: dict) -> None:
             f"{out} holds another falsification ({old.get('requirement')} on "
             f"{old.get('system')}, seed {old.get('seed')}, budget {old.get('budget')}{runs}); "
             "use another --out")
-    store.check_files(out, old, files)
+    if not recheck_files:
+        store.check_files(out, old, files, RECHECK_HINT)
 
 
-def _check_meta(out: Path, meta: dict, files: dict) -> None:
-    check_folder(out, meta, files)
-    store.write_json(out / META, meta)
+def _check_meta(out: Path, meta: dict, files: dict, recheck=None) -> dict | None:
+    """Check the folder again (under its lock) and write its falsify.json. ``recheck(old
+    files, changed)`` (or None): recheck a folder whose files changed before anything is
+    written, and record it (``rechecks``, as a campaign's); its entry, or None."""
+    check_folder(out, meta, files, recheck_files=recheck is not None)
+    path = out / META
+    old = json.loads(path.read_text(encoding="utf-8")) if path.is_file() else {}
+    old_files = old.get("files")
+    changed = (store.changed_files(old_files, files)
+               if recheck is not None and isinstance(old_files, dict) else [])
+    entry = None
+    if changed:
+        entry = recheck_mod.history_entry(old_files, files, recheck(changed))
+    # kept in ``meta``: the falsification writes it again at its end
+    meta["rechecks"] = [*old.get("rechecks", ()), *([entry] if entry else [])]
+    store.write_json(path, meta)
+    return entry
 
 
 def write_worst_ssv(spec: CampaignSpec, system: str, values: dict[str, float], path: Path):
@@ -319,7 +336,8 @@ def falsify(spec: CampaignSpec, requirement: str, out, *, budget: int,
             system: str | None = None, seed: int | None = None, runs: int = 1,
             until: str = "budget", optimizer: str = "de", validate: bool = True,
             workers: int | None = None, scheduler: str | None = None, client=None,
-            progress=None, limits=None, engine: str = "batch") -> FalsifyOutcome:
+            progress=None, limits=None, engine: str = "batch",
+            recheck_files: bool = False) -> FalsifyOutcome:
     """Search ``spec``'s box for violations of ``requirement`` on ``system`` (needed when the
     spec has several): ``runs`` runs of ``optimizer`` (:data:`~.search.OPTIMIZERS`) and as many
     of random sampling, each of at most ``budget`` evaluations, run r at seed ``seed + r``
@@ -333,8 +351,10 @@ def falsify(spec: CampaignSpec, requirement: str, out, *, budget: int,
     falsification's (a user's, another search's, one made with other files), or one in use.
     ``engine``: as a campaign's (``batch``: each generation's evaluations in chunks on the
     batched runner where the system can run batched; ``fmu``: every one through the
-    master). The defaults are the one worst-case search of before; :func:`arch_protocol` has
-    the protocol's."""
+    master). ``recheck_files``: a folder made with other files is rechecked (a sample of
+    its evaluations again, every value compared: :mod:`.recheck`) instead of refused. The
+    defaults are the one worst-case search of before; :func:`arch_protocol` has the
+    protocol's."""
     from quadtrack.contract.errors import UsageError
 
     from ..cosim.validate import DEFAULT_LIMITS, whole
@@ -363,10 +383,10 @@ def falsify(spec: CampaignSpec, requirement: str, out, *, budget: int,
             "population": search.population_size(len(spec.factors), budget),
             "files": spec.files,  # what the runs read, by content (a resume checks it)
             **runs_had(spec, system)}
-    check_folder(out, meta, spec.files)
+    check_folder(out, meta, spec.files, recheck_files)
     with store.locked(out, "falsification"):  # one writer; checked again under the lock
         return _falsify(spec, req, out, meta, system, workers, scheduler, client, progress,
-                        engine, validate)
+                        engine, validate, recheck_files)
 
 
 def arch_protocol(spec: CampaignSpec, requirement: str, out, *, runs: int = 10,
@@ -391,8 +411,16 @@ def runs_had(spec: CampaignSpec, system: str) -> dict:
 
 
 def _falsify(spec, req, out, meta, system, workers, scheduler, client, progress, engine,
-             validate) -> FalsifyOutcome:
-    _check_meta(out, meta, spec.files)
+             validate, recheck_files=False) -> FalsifyOutcome:
+    def recheck(changed):  # the stored evaluations again, on the search's engine and workers
+        def rerun(todo):
+            with Runner(workers=workers, scheduler=scheduler, client=client) as runner:
+                return runner(todo)
+
+        return recheck_mod.recheck_falsification(
+            spec, out, system, req, rerun, lambda *a: task(*a, engine=engine), changed=changed)
+
+    _check_meta(out, meta, spec.files, recheck if recheck_files else None)
     dims, budget, runs, seed = len(spec.factors), meta["budget"], meta["runs"], meta["seed"]
     stop = meta["until"] == "violation"
     optimizer = meta["optimizer"]

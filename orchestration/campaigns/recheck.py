@@ -167,3 +167,56 @@ def history_entry(old_files: dict, files: dict, counts: dict[str, int],
     return {"when": stamp, "files": {p: {"was": old_files.get(p), "now": files.get(p)}
                                      for p in changed},
             "runs": dict(counts), "total_runs": sum(counts.values())}
+
+
+def falsification_rows(out, runs_per_method: int = RECHECK_RUNS) -> list[tuple[str, dict]]:
+    """The stored evaluations of the falsification folder ``out`` a recheck runs again:
+    (run folder's name, row) for :func:`spread` over each method's evaluations (its runs'
+    rows one after the other, run by run, in evaluation order)."""
+    from .falsify import RUNS
+
+    by_method: dict[str, list[tuple[str, dict]]] = {}
+    for folder in sorted((Path(out) / RUNS).glob("*.parquet")):
+        table = store.read_dataset(folder)
+        if table is None:
+            continue
+        method = folder.stem.rpartition("-")[0]
+        by_method.setdefault(method, []).extend((folder.stem, r) for r in table.to_pylist())
+    picked = []
+    for rows in by_method.values():
+        picked += [rows[i] for i in spread(range(len(rows)), runs_per_method)]
+    return picked
+
+
+def recheck_falsification(spec: CampaignSpec, out, system: str, requirement,
+                          run: Callable[[list], list[dict]], task,
+                          runs_per_method: int = RECHECK_RUNS,
+                          changed: Sequence[str] = ()) -> dict[str, int]:
+    """:func:`recheck` for a falsification folder: the evaluations
+    :func:`falsification_rows` picks, run again on ``system`` with ``requirement`` alone (as
+    the search ran them) from the parameter values they stored, every stored column but
+    ``wall_s`` compared bit for bit (the requirement's and the search's ``robustness``
+    included). Returns run folder's method -> evaluations rechecked; CampaignFolderError at
+    the first difference (nothing is written)."""
+    import dataclasses
+
+    from .falsify import robustness_of
+
+    picked = falsification_rows(out, runs_per_method)
+    todo = [dataclasses.replace(task(spec, system, k, {c: row[c] for c in spec.columns}),
+                                requirements=(requirement,))
+            for k, (_, row) in enumerate(picked)]
+    got = run(todo) if todo else []
+    counts: dict[str, int] = {}
+    for (name, old), new in zip(picked, got, strict=True):
+        new = {**new, "sample": old["sample"], "robustness": robustness_of(new, requirement)}
+        diff = first_difference(old, new, old.keys())
+        if diff is not None:
+            raise CampaignFolderError(
+                f"{out}: recheck with the current files: evaluation {old['sample']} of run "
+                f"{name}: {diff[0]} was {diff[1]!r}, now {diff[2]!r}; its evaluations do not "
+                f"hold for the changed file(s) {named_files(changed)}: restore them, or give "
+                "another --out (the folder is unchanged)")
+        method = name.rpartition("-")[0]
+        counts[method] = counts.get(method, 0) + 1
+    return counts

@@ -220,7 +220,8 @@ def cmd_falsify(args) -> int:
         out = falsify(spec, args.requirement, args.out, budget=args.budget,
                       system=args.system, seed=args.seed, runs=args.runs, until=args.until,
                       optimizer=args.optimizer, workers=workers, scheduler=args.scheduler,
-                      progress=progress, limits=limits, engine=args.engine)
+                      progress=progress, limits=limits, engine=args.engine,
+                      recheck_files=args.recheck_files)
     except BaseException as exc:
         if not process.interruption(exc):
             raise

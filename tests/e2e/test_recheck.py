@@ -4,6 +4,7 @@ if all are equal, and is left as it was otherwise (refused, or stopped by a sign
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 import signal
@@ -174,3 +175,42 @@ def test_through_the_cli_the_dry_run_says_what_it_would_recheck_and_the_run_says
     assert ("rechecked 8 stored runs with the changed file(s) QuadrotorPlant.fmu: every value "
             "the same") in printed
     assert "0 runs in" in printed and "8 already stored; total 8" in printed
+
+
+@pytest.mark.slow  # two searches and three rechecks: 2.2 s
+def test_a_falsification_folder_is_rechecked_the_same_way(fmu_dir, tmp_path):
+    """A search of 6 evaluations per method: a rebuilt FMU is refused without the option;
+    with it, every stored evaluation (6 per method) runs again, all equal, and the search
+    resumes from what is stored (no simulation); then a changed .ssv is caught at the first
+    evaluation, the folder untouched."""
+    from quadtrack.orchestration.campaigns import falsify as fz
+
+    spec_path = _setup(tmp_path, fmu_dir)
+    out = tmp_path / "fz"
+
+    def search(recheck_files=False):
+        got = fz.falsify(load_spec(spec_path), "keeps_distance", out, budget=6, system="pcstsm",
+                         seed=11, workers=0, validate=False, recheck_files=recheck_files)
+        drop_all()
+        return got
+
+    assert search().simulated == 12
+    meta = json.loads((out / fz.META).read_text())
+    assert meta["rechecks"] == []
+    _rebuilt(Path(load_spec(spec_path).system("pcstsm").fmu_dir) / "STSMAttitudeController.fmu")
+    with pytest.raises(CampaignFolderError, match="--recheck-files re-runs a sample"):
+        search()
+    again = search(recheck_files=True)
+    assert again.simulated == 0
+    meta = json.loads((out / fz.META).read_text())
+    (entry,) = meta["rechecks"]
+    assert entry["runs"] == {"de": 6, "random": 6} and list(entry["files"]) == [
+        str(Path(load_spec(spec_path).system("pcstsm").fmu_dir) / "STSMAttitudeController.fmu")]
+    assert meta["files"] == load_spec(spec_path).files
+    (tmp_path / "start.ssv").write_text(ssv_text("start", {"QuadrotorPlant.x0": X0 + 0.01}))
+    before = _state(out)
+    with pytest.raises(CampaignFolderError, match="evaluation 0 of run de-00: ") as caught:
+        search(recheck_files=True)
+    drop_all()
+    assert "changed file(s) start.ssv" in str(caught.value)
+    assert _state(out) == before
