@@ -286,13 +286,21 @@ def _campaign_parsers(sub) -> None:
     p.add_argument("--samples", type=_whole, default=None, metavar="N",
                    help="N parameter sets, fewer for a quick try; for a saltelli spec N base "
                         "points, which make N·(D + 2) parameter sets, D the varied factors "
-                        "(--dry-run prints the runs; default: the spec's count)")
+                        "(--dry-run prints the runs; default: the spec's count). On an --out "
+                        "DIR of the same spec at fewer samples (saltelli, sobol, random) only "
+                        "the samples it lacks run: a study grows in steps")
     p.add_argument("--stop-time", type=_positive, default=None, metavar="T",
                    help="stop every run at T s, sooner for a quick try (default: the spec's "
                         "stop time)")
     p.add_argument("--dry-run", action="store_true",
                    help="check the spec against the FMUs and print what would run; run "
                         "nothing")
+    p.add_argument("--recheck-files", action="store_true",
+                   help="on an --out DIR whose runs were made with other files (an FMU "
+                        "rebuilt, an .ssv edited), re-run a sample of the stored runs of each "
+                        "system with the current ones (docs/campaigns.md) and go on only if "
+                        "every stored value is the same bit for bit (the new digests are "
+                        "recorded); else refused, the folder untouched")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes of the local cluster (default: one per core, capped "
                         "at the cores; 0: serially in this process)")
@@ -403,6 +411,12 @@ def _campaign_parsers(sub) -> None:
                    help="batch: the batched runner of the native models where the system's "
                         "blocks all have twins (each run equal to the master's); fmu: every "
                         "run through the master (default: batch)")
+    p.add_argument("--recheck-files", action="store_true",
+                   help="on an --out DIR whose evaluations were made with other files (an FMU "
+                        "rebuilt, an .ssv edited), re-run a sample of its stored evaluations of "
+                        "each method with the current ones (docs/campaigns.md) and go on only "
+                        "if every stored value is the same bit for bit; else refused, the "
+                        "folder untouched")
     p.set_defaults(func="campaign:cmd_falsify")
 
 

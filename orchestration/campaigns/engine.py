@@ -11,7 +11,9 @@ any size keeps the scheduler's and the client's memory bounded. A worker
 that dies has its runs rescheduled by Dask; a run that kills workers repeatedly is recorded as
 failed (KilledWorker). Runs already in DIR are skipped, so running again resumes.
 
-The folder DIR must be missing, empty, or a campaign of the same spec (its campaign.json);
+The folder DIR must be missing, empty, or a campaign of the same spec (its campaign.json),
+or of the same spec at fewer samples of a design that grows (sampling.GROWS): then only the
+samples it lacks run, and the folder ends as a fresh campaign of the larger count would;
 anything else is refused before any run, so a campaign never writes into a folder of the
 user's. A part file that does not read is set aside (DIR/set-aside/) and its runs are done
 again (store.py). A scheduler address is tried for ``connect_timeout`` seconds (an address
@@ -38,9 +40,9 @@ from quadtrack.contract.errors import RunError, UsageError
 
 from ..cosim import Interrupted
 from ..extras import installed, require
-from . import store
-from .sampling import iter_samples
-from .spec import CampaignSpec, SpecError
+from . import recheck, store
+from .sampling import growth_problem, iter_samples
+from .spec import CampaignSpec, SpecError, growth_key
 from .store import CampaignFolderError
 from .worker import METRICS, Task, drop_all, run_chunk
 
@@ -79,6 +81,8 @@ class CampaignOutcome:
     wall_s: float = 0.0
     failures: list[str] = field(default_factory=list)
     engines: dict[str, str] = field(default_factory=dict)  # system -> batch | fmu
+    #: the recheck of changed files that held: campaign.json's entry (recheck.history_entry)
+    rechecked: dict | None = None
 
 
 def task(spec: CampaignSpec, system: str, sample: int, values: dict[str, float],
@@ -176,9 +180,16 @@ class _Recorder:
         self.rho.compact()
 
 
-def check_folder(spec: CampaignSpec, out: Path) -> None:
+#: what a refusal for changed files offers (store.check_files)
+RECHECK_HINT = ("restore the file(s); or --recheck-files re-runs a sample of the stored runs "
+                "with them and goes on if every value is the same; or give another --out")
+
+
+def check_folder(spec: CampaignSpec, out: Path, recheck_files: bool = False) -> None:
     """``out`` must be missing, an empty folder, or a campaign of ``spec`` (the same
-    fingerprint); CampaignFolderError (a UsageError) otherwise, before anything is written."""
+    fingerprint, or fewer samples of it); CampaignFolderError (a UsageError) otherwise,
+    before anything is written. The files its runs read must be those it recorded, unless
+    ``recheck_files`` (then the campaign rechecks them: :mod:`.recheck`)."""
     out = Path(out)
     if not out.exists():
         return
@@ -190,16 +201,100 @@ def check_folder(spec: CampaignSpec, out: Path) -> None:
         return
     fp = spec.fingerprint()
     if meta.get("fingerprint") != fp:
+        _check_growth(spec, out, meta)
+    if not recheck_files:
+        store.check_files(out, meta, spec.files, RECHECK_HINT)
+
+
+def held_samples(meta: dict) -> int | None:
+    """The sample count of the campaign a folder's ``campaign.json`` describes (its
+    "samples", else its stored spec's), None if it names none."""
+    n = meta.get("samples")
+    if n is None:
+        n = ((meta.get("spec") or {}).get("sampling") or {}).get("samples")
+    return int(n) if isinstance(n, int | float) and not isinstance(n, bool) else None
+
+
+def growing(spec: CampaignSpec, out: Path) -> int | None:
+    """The sample count ``out`` holds when ``spec`` would grow it (the same spec at fewer
+    samples), else None. Checks nothing: :func:`check_folder` does."""
+    meta = store.read_meta(out) if Path(out).is_dir() else None
+    if meta is None or meta.get("fingerprint") == spec.fingerprint():
+        return None
+    held = held_samples(meta)
+    return held if held is not None and held < spec.samples else None
+
+
+def _check_growth(spec: CampaignSpec, out: Path, meta: dict) -> None:
+    """``out`` holds a campaign of another fingerprint: accepted only if it is ``spec`` at
+    fewer samples of a design that grows (sampling.GROWS); CampaignFolderError otherwise.
+    The folder's spec is read as stored (:func:`~.spec.growth_key`), so folders written
+    before campaigns could grow grow too."""
+    raw = meta.get("spec")
+    held = held_samples(meta)
+    if not isinstance(raw, dict) or held is None or growth_key(raw) != spec.growth_key():
+        moved = _moved(raw, spec)
+        if moved:
+            raise CampaignFolderError(f"{out} holds campaign {meta.get('name')!r} of this spec "
+                                      f"with its systems' files elsewhere ({moved}): run it "
+                                      "from there, or use another --out")
         raise CampaignFolderError(f"{out} holds campaign {meta.get('name')!r} of another spec "
-                                  f"(fingerprint {meta.get('fingerprint')} != {fp}); "
-                                  "use another --out to start a new campaign")
-    store.check_files(out, meta, spec.files)
+                                  f"(fingerprint {meta.get('fingerprint')} != "
+                                  f"{spec.fingerprint()}); use another --out to start a new "
+                                  "campaign")
+    why = growth_problem(spec.method)
+    if why is not None:
+        raise CampaignFolderError(f"{out} holds this spec at --samples {held}, and a "
+                                  f"{spec.method} design cannot grow to {spec.samples} ({why}): "
+                                  f"run --samples {spec.samples} into another --out")
+    if spec.samples < held:
+        raise CampaignFolderError(f"{out} holds this spec at --samples {held}; a folder only "
+                                  f"grows, never shrinks to {spec.samples}: give --samples "
+                                  f"{held} or more (its report's convergence figure shows the "
+                                  "indices at smaller prefixes), or another --out")
 
 
-def _check_meta(spec: CampaignSpec, out: Path) -> None:
-    check_folder(spec, out)
+def _moved(raw, spec: CampaignSpec) -> str:
+    """Where a folder's stored spec differs from ``spec`` only in where the systems' files
+    are (the spec holds their absolute paths: the same spec from another checkout is another
+    spec), the first system's path there and here; else ""."""
+    if not isinstance(raw, dict) or not isinstance(raw.get("system"), list):
+        return ""
+    if growth_key({**raw, "system": None}) != growth_key({**spec.raw, "system": None}):
+        return ""
+    theirs, here = (next((e.get("ssd") for e in r.get("system") or () if isinstance(e, dict)),
+                         "?") for r in (raw, spec.raw))
+    return f"{theirs}, here {here}"
+
+
+def files_changed(spec: CampaignSpec, out: Path) -> list[str]:
+    """The files whose digest differs from the one the campaign folder ``out`` recorded
+    (store.changed_files); none if it records none."""
+    old = (store.read_meta(out) or {}).get("files") if Path(out).is_dir() else None
+    return store.changed_files(old, spec.files) if isinstance(old, dict) else []
+
+
+def _check_meta(spec: CampaignSpec, out: Path, rerun=None,
+                engine: str = "batch") -> dict | None:
+    """Check the folder again (under its lock) and write its campaign.json. ``rerun`` (a
+    Runner's call, or None): recheck a folder whose files changed with it (:mod:`.recheck`)
+    before anything is written, and record the recheck; its entry, or None."""
+    check_folder(spec, out, recheck_files=rerun is not None)
     fp = spec.fingerprint()
+    old = store.read_meta(out) or {}
+    rechecks, entry = list(old.get("rechecks", ())), None
+    changed = files_changed(spec, out) if rerun is not None else []
+    if changed:
+        counts = recheck.recheck(spec, out, rerun, lambda *a: task(*a, engine=engine),
+                                 changed=changed)
+        entry = recheck.history_entry(old["files"], spec.files, counts)
+        rechecks.append(entry)
+    history = [int(n) for n in old.get("grown_from", ())]
+    held = growing(spec, out)
+    if held is not None:  # the counts this folder held before, oldest first
+        history.append(held)
     store.write_meta(out, {"name": spec.name, "fingerprint": fp, "spec": spec.raw,
+                           "grown_from": history, "rechecks": rechecks,
                            "parameters": spec.columns,
                            "factor_columns": [f.targets[0] for f in spec.factors],
                            "systems": [s.name for s in spec.systems],
@@ -213,12 +308,14 @@ def _check_meta(spec: CampaignSpec, out: Path) -> None:
                            "stop_time_s": spec.stop_time, "files": spec.files,
                            # what every run had, for the report (scenario.py)
                            "values": spec.values, "scenario": spec.scenario})
+    return entry
 
 
 def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
                  scheduler: str | None = None, client=None, save_traces: bool = False,
                  progress=None, on_rows=None, connect_timeout: float = 30.0,
-                 on_dashboard=None, engine: str = "batch") -> CampaignOutcome:
+                 on_dashboard=None, engine: str = "batch",
+                 recheck_files: bool = False) -> CampaignOutcome:
     """Run every pending run of ``spec`` into the folder ``out``.
 
     ``workers``: processes of the LocalCluster (default: cores; 0 runs serially in this
@@ -228,26 +325,33 @@ def run_campaign(spec: CampaignSpec, out, *, workers: int | None = None,
     every batch stored (tests); ``on_dashboard(link)`` gets the Dask dashboard's address once
     the cluster is up (not without bokeh, which serves it); ``engine``: ``batch`` (default:
     the batched runner for every system that can run batched, :func:`engines`) or ``fmu``
-    (every run through the master). Raises CampaignError,
+    (every run through the master); ``recheck_files``: a folder whose recorded files changed
+    is rechecked (:mod:`.recheck`: a sample of its runs again, every value compared) instead
+    of refused. Raises CampaignError,
     CampaignFolderError (the folder), UsageError (the scheduler address), and Interrupted
     when a signal stopped it (every run stored so far is kept; the same call resumes).
     """
     out = Path(out)
-    check_folder(spec, out)
+    check_folder(spec, out, recheck_files)
     with store.locked(out, "campaign"):  # one writer at a time; checked again under the lock
         return _run_locked(spec, out, workers, scheduler, client, save_traces, progress,
-                           on_rows, connect_timeout, on_dashboard, engine)
+                           on_rows, connect_timeout, on_dashboard, engine, recheck_files)
 
 
 def _run_locked(spec, out, workers, scheduler, client, save_traces, progress, on_rows,
-                connect_timeout, on_dashboard, engine) -> CampaignOutcome:
-    _check_meta(spec, out)
+                connect_timeout, on_dashboard, engine, recheck_files) -> CampaignOutcome:
+    def rerun(todo):  # the recheck's runs, on the campaign's engine and cluster settings
+        with Runner(workers, scheduler, client, connect_timeout) as runner:
+            return runner(todo)
+
+    entry = _check_meta(spec, out, rerun if recheck_files else None, engine)
     rec = _Recorder(spec, out)
     rec.compact()  # the parts of an interrupted invocation, merged
     total = spec.points * len(spec.systems)
     count = pending(spec, rec.runs.keys)
     todo = iter_tasks(spec, rec.runs.keys, save_traces, engine)  # made as chunks are submitted
-    res = CampaignOutcome(total=total, skipped=total - count, engines=engines(spec, engine))
+    res = CampaignOutcome(total=total, skipped=total - count, engines=engines(spec, engine),
+                          rechecked=entry)
     t0 = time.perf_counter()
 
     def stored(rows):
@@ -462,4 +566,4 @@ def _scratch() -> str:
 
 __all__ = ["CampaignError", "CampaignFolderError", "CampaignOutcome", "ENGINES", "Runner",
            "SpecError", "check_engine", "check_folder", "chunks", "dashboard_link", "engines",
-           "iter_tasks", "pending", "run_campaign", "task", "tasks"]
+           "growing", "held_samples", "iter_tasks", "pending", "run_campaign", "task", "tasks"]

@@ -12,6 +12,7 @@ in docs/campaigns.md.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -63,13 +64,22 @@ class SystemRef:
     ssv: tuple[str, ...] = ()
     fmu_dir: str | None = None
     label: str = ""
+    #: a digest of the files it reads (:func:`_read_files`), so that a worker's cache
+    #: (worker.py) takes a changed file for another system; not part of the spec's raw form
+    stamp: str = ""
 
     def load(self) -> System:
         return System.load(self.ssd, list(self.ssv), fmu_dir=self.fmu_dir)
 
     @property
     def key(self) -> tuple:
-        return (self.ssd, self.ssv, self.fmu_dir)
+        return (self.ssd, self.ssv, self.fmu_dir, self.stamp)
+
+    def words(self) -> dict:
+        """The system as a spec's raw form holds it (:attr:`CampaignSpec.raw`): every field
+        but :attr:`stamp`, so that a spec's fingerprint is that of its words, whatever the
+        files' contents (store.check_files and the recheck judge those)."""
+        return {k: v for k, v in vars(self).items() if k != "stamp"}
 
 
 @dataclass(frozen=True)
@@ -161,11 +171,31 @@ class CampaignSpec:
 
     def fingerprint(self) -> str:
         """A hash of everything that decides the samples and the results."""
-        text = json.dumps(self.raw, sort_keys=True, default=str)
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+        return fingerprint(self.raw)
+
+    def growth_key(self) -> str:
+        """:meth:`fingerprint` without the sample count (:func:`growth_key`)."""
+        return growth_key(self.raw)
 
     def system(self, name: str) -> SystemRef:
         return next(s for s in self.systems if s.name == name)
+
+
+def fingerprint(raw: dict) -> str:
+    """A hash of a spec as parsed (:attr:`CampaignSpec.raw`, or a campaign folder's
+    ``campaign.json`` "spec", which is the same dict through JSON: the same hash)."""
+    text = json.dumps(raw, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def growth_key(raw: dict) -> str:
+    """The :func:`fingerprint` of ``raw`` without ``sampling.samples``: two specs with the
+    same key differ at most in their sample count, so with a prefix-stable design
+    (sampling.GROWS) the runs of the smaller are the first runs of the larger. Computed
+    from a folder's stored spec, it needs nothing that folders did not always store."""
+    sampling = {k: v for k, v in (raw.get("sampling") or {}).items() if k != "samples"}
+    rest = {k: v for k, v in raw.items() if k != "sampling"}
+    return fingerprint({**rest, "sampling": sampling} if sampling else rest)
 
 
 _TOP = {"name", "stop_time", "step", "output_interval", "mode", "rho_d", "band", "settle_goal",
@@ -442,12 +472,14 @@ def parse_spec(raw: dict, path: Path, limits: Limits | None = None) -> CampaignS
     problem = name_problem(name, "the spec's name")
     if problem:  # it names the campaign's folder (out/campaigns/NAME)
         raise SpecError(f"{path}: {problem}")
+    files = _read_files(systems, loaded)
+    stamped = tuple(dataclasses.replace(x, stamp=_stamp(x, loaded, files)) for x in systems)
     return CampaignSpec(
-        name=name, path=str(path), systems=systems, files=_read_files(systems, loaded),
+        name=name, path=str(path), systems=stamped, files=files,
         factors=tuple(factors), samples=samples, seed=seed, method=method, stop_time=stop,
         step=step, output_interval=every, mode=mode, rho_d=rho_d, band=band,
         settle_goal=float(_number("settle_goal", raw.get("settle_goal", 2.0), positive=True)),
-        paired=paired, requirements=reqs, raw={**raw, "system": [vars(x) for x in systems]},
+        paired=paired, requirements=reqs, raw={**raw, "system": [x.words() for x in systems]},
         scenario=stated, values=values, envelopes=maps)
 
 
@@ -536,18 +568,29 @@ def digest(path) -> str:
     return h.hexdigest()
 
 
+def _system_files(ref: SystemRef, loaded: dict) -> list[str]:
+    """The files the runs of the system ``ref`` read: its .ssd (or .ssp), .ssv files and
+    FMUs."""
+    paths = [ref.ssd, *ref.ssv]
+    if Path(ref.ssd).suffix.lower() != ".ssp":  # an .ssp's digest covers what is inside it
+        system = loaded[ref.name]
+        paths += [str(p) for p in system.desc.files]
+        paths += [str(c.fmu.path) for c in system.components.values()]
+    return paths
+
+
 def _read_files(systems, loaded: dict) -> dict[str, str]:
     """Every file the runs of ``systems`` read, path -> digest (:attr:`CampaignSpec.files`)."""
     paths: dict[str, None] = {}
     for ref in systems:
-        paths[ref.ssd] = None
-        paths.update(dict.fromkeys(ref.ssv))
-        if Path(ref.ssd).suffix.lower() == ".ssp":
-            continue  # its digest covers the .ssd, .ssv and FMUs inside it
-        system = loaded[ref.name]
-        paths.update(dict.fromkeys(str(p) for p in system.desc.files))
-        paths.update(dict.fromkeys(str(c.fmu.path) for c in system.components.values()))
+        paths.update(dict.fromkeys(_system_files(ref, loaded)))
     return {p: digest(p) for p in paths}
+
+
+def _stamp(ref: SystemRef, loaded: dict, files: dict[str, str]) -> str:
+    """:attr:`SystemRef.stamp`: a digest of the digests of the files ``ref`` reads."""
+    text = "\0".join(f"{p}={files[p]}" for p in sorted(set(_system_files(ref, loaded))))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _check_size(raw: dict, path: Path, limits: Limits, columns: int = 1) -> None:
@@ -577,7 +620,8 @@ def load_spec(path, limits: Limits | None = None, *, samples: int | None = None,
     """Read and validate a spec file; raises SpecError (also for a file that is missing, a
     folder, not UTF-8 text or not valid TOML). ``samples`` and ``stop_time`` (s) replace the
     spec's own (a quick try); they are part of the spec's fingerprint, so such a campaign
-    needs a folder of its own."""
+    needs a folder of its own, except that a folder of fewer samples of a design that grows
+    takes more (:func:`growth_key`, engine.check_folder)."""
     path = Path(path).resolve()
     if path.is_dir():
         raise SpecError(f"{path} is a folder, not a campaign spec (.toml)")

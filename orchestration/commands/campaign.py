@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import sys
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 from quadtrack import process
@@ -13,7 +14,8 @@ from quadtrack.contract.errors import UsageError
 
 from ..analysis.html_report import report_line
 from ..build import ensure_fmus
-from ..campaigns.engine import check_folder, run_campaign
+from ..campaigns.engine import check_folder, files_changed, growing, run_campaign
+from ..campaigns.recheck import RECHECK_RUNS, named_files
 from ..campaigns.report import write_campaign_report
 from ..campaigns.spec import load_spec
 from ..catalog import default_out, spec_path
@@ -36,8 +38,9 @@ def _warn(text: str) -> None:
     print(f"warning: {text}", file=sys.stderr)
 
 
-def dry_run_lines(spec, out: Path) -> list[str]:
-    """What ``quadtrack campaign`` would run: systems, factors, runs, and where."""
+def dry_run_lines(spec, out: Path, recheck_files: bool = False) -> list[str]:
+    """What ``quadtrack campaign`` would run: systems, factors, runs, and where (and, with
+    ``recheck_files``, the recheck of the files that changed)."""
     if spec.method == "saltelli":  # Saltelli's design: N base points, N·(D + 2) sets
         design = (f"Saltelli's design: {spec.samples} base points × ({len(spec.factors)} + 2), "
                   f"seed {spec.seed}")
@@ -58,6 +61,15 @@ def dry_run_lines(spec, out: Path) -> list[str]:
         else:
             law = f"uniform {f.a:g} … {f.b:g}"
         lines.append(f"  varies {', '.join(f.targets)}: {law}")
+    held = growing(spec, out)
+    if held is not None:  # the folder holds the first samples: only the others would run
+        had = replace(spec, samples=held).points * len(spec.systems)
+        lines.append(f"  grows {out} from {held} to {spec.samples} samples: the "
+                     f"{spec.points * len(spec.systems) - had} runs beyond its {had}")
+    changed = files_changed(spec, out) if recheck_files else []
+    if changed:
+        lines.append(f"  rechecks up to {RECHECK_RUNS} stored runs of each system with the "
+                     f"{len(changed)} changed file(s) first: {named_files(changed)}")
     lines.append(f"results would go to {out} (dry run: nothing ran)")
     return lines
 
@@ -89,9 +101,9 @@ def cmd_campaign(args) -> int:
     problem = folder_problem(out, "--out")
     if problem:
         raise UsageError(problem)
-    check_folder(spec, out)
+    check_folder(spec, out, args.recheck_files)
     if args.dry_run:
-        print("\n".join(dry_run_lines(spec, out)))
+        print("\n".join(dry_run_lines(spec, out, args.recheck_files)))
         return 0
     bar = None
 
@@ -115,7 +127,7 @@ def cmd_campaign(args) -> int:
         done = run_campaign(spec, out, workers=workers, scheduler=args.scheduler,
                             save_traces=args.save_traces, progress=progress,
                             connect_timeout=args.connect_timeout, on_dashboard=dashboard,
-                            engine=args.engine)
+                            engine=args.engine, recheck_files=args.recheck_files)
     except BaseException as exc:
         if not (isinstance(exc, Interrupted) or process.interruption(exc)):
             raise
@@ -126,6 +138,11 @@ def cmd_campaign(args) -> int:
     if process.pending():  # a signal that a layer below swallowed (Dask's client catches
         # KeyboardInterrupt in places) still stops the command here, its runs stored
         return _interrupted("the finished runs are", out)
+    if done.rechecked is not None:
+        r = done.rechecked
+        print(f"rechecked {r['total_runs']} stored runs with the changed file(s) "
+              f"{named_files(list(r['files']))}: every value the same; their "
+              "digests recorded (campaign.json rechecks)")
     report = write_campaign_report(out)
     print(f"{spec.name}: {done.ok + done.failed} runs in {done.wall_s:.1f} s ({done.ok} ok, "
           f"{done.failed} failed), {done.skipped} already stored; total {done.total}")
@@ -203,7 +220,8 @@ def cmd_falsify(args) -> int:
         out = falsify(spec, args.requirement, args.out, budget=args.budget,
                       system=args.system, seed=args.seed, runs=args.runs, until=args.until,
                       optimizer=args.optimizer, workers=workers, scheduler=args.scheduler,
-                      progress=progress, limits=limits, engine=args.engine)
+                      progress=progress, limits=limits, engine=args.engine,
+                      recheck_files=args.recheck_files)
     except BaseException as exc:
         if not process.interruption(exc):
             raise
