@@ -34,6 +34,7 @@ import hashlib
 import json
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -236,7 +237,7 @@ def robustness_of(row: dict, requirement) -> float:
 def check_folder(out: Path, meta: dict, files: dict, recheck_files: bool = False) -> None:
     """``out`` must be missing, empty, or a falsification of the same search made with the
     same files (with ``recheck_files``, other files: the falsification rechecks them,
-    :func:`.recheck.recheck_falsification`); CampaignFolderError (a UsageError, exit 2)
+    :func:`recheck_folder`); CampaignFolderError (a UsageError, exit 2)
     otherwise, before anything is written: a user's folder (a report.md of theirs, a
     campaign's folder) is never written into."""
     out = Path(out)
@@ -410,6 +411,53 @@ def runs_had(spec: CampaignSpec, system: str) -> dict:
     return {"values": {system: spec.values[system]}, "scenario": spec.scenario}
 
 
+def recheck_rows(out, runs_per_method: int = recheck_mod.RECHECK_RUNS) -> list[tuple[str, dict]]:
+    """The stored evaluations of the falsification folder ``out`` a recheck runs again:
+    (run folder's name, row) for :func:`.recheck.spread` over each method's evaluations (its runs'
+    rows one after the other, run by run, in evaluation order)."""
+    by_method: dict[str, list[tuple[str, dict]]] = {}
+    for folder in sorted((Path(out) / RUNS).glob("*.parquet")):
+        table = store.read_dataset(folder)
+        if table is None:
+            continue
+        method = folder.stem.rpartition("-")[0]
+        by_method.setdefault(method, []).extend((folder.stem, r) for r in table.to_pylist())
+    picked = []
+    for rows in by_method.values():
+        picked += [rows[i] for i in recheck_mod.spread(range(len(rows)), runs_per_method)]
+    return picked
+
+
+def recheck_folder(spec: CampaignSpec, out, system: str, requirement,
+                          run: Callable[[list], list[dict]], task,
+                          runs_per_method: int = recheck_mod.RECHECK_RUNS,
+                          changed: Sequence[str] = ()) -> dict[str, int]:
+    """:func:`.recheck.recheck` for a falsification folder: the evaluations
+    :func:`recheck_rows` picks, run again on ``system`` with ``requirement`` alone (as
+    the search ran them) from the parameter values they stored, every stored column but
+    ``wall_s`` compared bit for bit (the requirement's and the search's ``robustness``
+    included). Returns run folder's method -> evaluations rechecked; CampaignFolderError at
+    the first difference (nothing is written)."""
+    picked = recheck_rows(out, runs_per_method)
+    todo = [dataclasses.replace(task(spec, system, k, {c: row[c] for c in spec.columns}),
+                                requirements=(requirement,))
+            for k, (_, row) in enumerate(picked)]
+    got = run(todo) if todo else []
+    counts: dict[str, int] = {}
+    for (name, old), new in zip(picked, got, strict=True):
+        new = {**new, "sample": old["sample"], "robustness": robustness_of(new, requirement)}
+        diff = recheck_mod.first_difference(old, new, old.keys())
+        if diff is not None:
+            raise CampaignFolderError(
+                f"{out}: recheck with the current files: evaluation {old['sample']} of run "
+                f"{name}: {diff[0]} was {diff[1]!r}, now {diff[2]!r}; its evaluations do not "
+                f"hold for the changed file(s) {recheck_mod.named_files(changed)}: restore "
+                "them, or give another --out (the folder is unchanged)")
+        method = name.rpartition("-")[0]
+        counts[method] = counts.get(method, 0) + 1
+    return counts
+
+
 def _falsify(spec, req, out, meta, system, workers, scheduler, client, progress, engine,
              validate, recheck_files=False) -> FalsifyOutcome:
     def recheck(changed):  # the stored evaluations again, on the search's engine and workers
@@ -417,7 +465,7 @@ def _falsify(spec, req, out, meta, system, workers, scheduler, client, progress,
             with Runner(workers=workers, scheduler=scheduler, client=client) as runner:
                 return runner(todo)
 
-        return recheck_mod.recheck_falsification(
+        return recheck_folder(
             spec, out, system, req, rerun, lambda *a: task(*a, engine=engine), changed=changed)
 
     _check_meta(out, meta, spec.files, recheck if recheck_files else None)
