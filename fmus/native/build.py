@@ -120,7 +120,9 @@ class Twin:
 
     @property
     def sources(self) -> list[Path]:
-        return [self.glue, HERE / self.source, CORE, INTERFACE, HERE / "lagrange.h", GUARD]
+        extra = [HERE / "plant_rk4.h"] if self.source == "plant.c" else []  # its template
+        return [self.glue, HERE / self.source, CORE, INTERFACE, HERE / "lagrange.h", GUARD,
+                *extra]
 
 
 TWINS = (

@@ -12,8 +12,7 @@
 #include <string.h>
 
 #include "model_vars.h"
-#include "qt_model.h"
-#include "lagrange.h" /* after qt_model.h: its floating-point pragma */
+#include "qt_model.h" /* before plant_rk4.h: its floating-point pragma */
 
 #define NS 12            /* rigid-body states */
 #define APPLIED NS       /* x[APPLIED..+3]: U1..U4 applied; x[SAT]: the saturated flag */
@@ -25,88 +24,8 @@
 #error "the contract changed: port plant/quadrotor.py again"
 #endif
 
-/* derivatives(): s' for state s under inputs u (eqs. 1-2), with qt_lagrange (lagrange.h) and
- * solve_inertia inlined, in the same order of operations. */
-static void derivatives(const double *s, const double *u, double m, double g, double Ixx,
-                        double Iyy, double Izz, int d2_torque, int body, double *out)
-{
-    const double phi = s[6], theta = s[7], psi = s[8];
-    const double dp = s[9], dt_ = s[10], dy = s[11];
-    const double U1 = u[0];
-    double U2 = u[1], U3 = u[2], U4 = u[3];
-    const double f1 = u[4], f2 = u[5], f3 = u[6], a1 = u[7], a2 = u[8], a3 = u[9];
-    const double cf = cos(phi), sf = sin(phi);
-    const double ct = cos(theta), st = sin(theta);
-    const double cp = cos(psi), sp = sin(psi);
-    if (body) { /* _euler_torques: tau_Euler = W^T tau_body */
-        const double t1 = U2, t2 = U3, t3 = U4;
-        U2 = t1;
-        U3 = cf * t2 - sf * t3;
-        U4 = -st * t1 + sf * ct * t2 + cf * ct * t3;
-    }
-    const double k = U1 / m;
-    const QtLagrange L = qt_lagrange(cf, sf, ct, st, dp, dt_, dy, Ixx, Iyy, Izz);
-    const double j13 = L.j13, j22 = L.j22, j23 = L.j23, j33 = L.j33;
-    const double h1 = L.h1, h2 = L.h2, h3 = L.h3;
-    double r1, r2, r3;
-    if (d2_torque) {
-        r1 = U2 + a1 - h1;
-        r2 = U3 + a2 - h2;
-        r3 = U4 + a3 - h3;
-    } else {
-        r1 = U2 - h1;
-        r2 = U3 - h2;
-        r3 = U4 - h3;
-    }
-    /* solve_inertia(Ixx, j13, j22, j23, j33, r1, r2, r3) */
-    const double i11 = j22 * j33 - j23 * j23;
-    const double i12 = j23 * j13;
-    const double i13 = -j22 * j13;
-    const double i22 = Ixx * j33 - j13 * j13;
-    const double i23 = -Ixx * j23;
-    const double i33 = Ixx * j22;
-    const double inv_det = 1.0 / (Ixx * i11 + j13 * i13);
-    double ddp = (i11 * r1 + i12 * r2 + i13 * r3) * inv_det;
-    double ddt = (i12 * r1 + i22 * r2 + i23 * r3) * inv_det;
-    double ddy = (i13 * r1 + i23 * r2 + i33 * r3) * inv_det;
-    if (!d2_torque) {
-        ddp += a1;
-        ddt += a2;
-        ddy += a3;
-    }
-    out[0] = s[3];
-    out[1] = s[4];
-    out[2] = s[5];
-    out[3] = k * (cp * st * cf + sp * sf) + f1 / m;
-    out[4] = k * (sp * st * cf - cp * sf) + f2 / m;
-    out[5] = k * ct * cf - g + f3 / m;
-    out[6] = dp;
-    out[7] = dt_;
-    out[8] = dy;
-    out[9] = ddp;
-    out[10] = ddt;
-    out[11] = ddy;
-}
-
-/* rk4_staged(): one classical RK4 step over dt, u1 at t, u2 at t + dt/2, u4 at t + dt; new
- * state into out (rk4_step: the same u for all). */
-static void rk4_staged(const double *s, const double *u1, const double *u2, const double *u4,
-                       double dt, double m, double g, double Ixx, double Iyy, double Izz,
-                       int d2_torque, int body, double *out)
-{
-    double k1[NS], k2[NS], k3[NS], k4[NS], y[NS];
-    const double h2 = 0.5 * dt;
-    int j;
-    derivatives(s, u1, m, g, Ixx, Iyy, Izz, d2_torque, body, k1);
-    for (j = 0; j < NS; j++) y[j] = s[j] + h2 * k1[j];
-    derivatives(y, u2, m, g, Ixx, Iyy, Izz, d2_torque, body, k2);
-    for (j = 0; j < NS; j++) y[j] = s[j] + h2 * k2[j];
-    derivatives(y, u2, m, g, Ixx, Iyy, Izz, d2_torque, body, k3);
-    for (j = 0; j < NS; j++) y[j] = s[j] + dt * k3[j];
-    derivatives(y, u4, m, g, Ixx, Iyy, Izz, d2_torque, body, k4);
-    const double h6 = dt / 6.0;
-    for (j = 0; j < NS; j++) out[j] = s[j] + h6 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
-}
+/* derivatives() and rk4_staged() on double; the batched runner's lanes (QT_LANES) at the end */
+#include "plant_rk4.h"
 
 /* omega_sq_max(): each rotor's omega^2 limit. */
 static double w_max_of(const double *r)
@@ -181,6 +100,18 @@ static int check_state(const double *x, char *why, size_t n)
     return QT_OK;
 }
 
+/* commit_rigid(): the end of a step without the rotor model: the new rigid-body state next
+ * checked and taken, U1..U4 applied as commanded, not saturated; QT_DIVERGED (state kept) if
+ * next is not a usable state. */
+static int commit_rigid(QtCtx *c, const double *next)
+{
+    if (check_state(next, c->why, c->nwhy) != QT_OK) return QT_DIVERGED;
+    memcpy(c->x, next, NS * sizeof *next);
+    memcpy(c->x + APPLIED, c->r + QT_INPUT_FIRST, 4 * sizeof *next);
+    c->x[SAT] = 0.0;
+    return QT_OK;
+}
+
 int QT_FN(prepare)(QtCtx *c)
 {
     c->r[VR_omega_max] = sqrt(w_max_of(c->r));
@@ -231,11 +162,7 @@ int QT_FN(advance)(QtCtx *c, double t, double h)
     if (r[VR_actuation] != 1.0) {
         rk4_staged(c->x, u, u, u, h, r[VR_m], r[VR_g], r[VR_Ixx], r[VR_Iyy], r[VR_Izz],
                    d2_torque, body, next);
-        if (check_state(next, c->why, c->nwhy) != QT_OK) return QT_DIVERGED;
-        memcpy(c->x, next, sizeof next);
-        memcpy(c->x + APPLIED, u, 4 * sizeof *u);
-        c->x[SAT] = 0.0;
-        return QT_OK;
+        return commit_rigid(c, next);
     }
     const double w_max = w_max_of(r), tau = r[VR_tau_motor];
     saturated = rotor_command(u, r, w_max, w_cmd);
@@ -293,5 +220,72 @@ const char *QT_FN(check)(const QtCtx *c)
             return "a rotor's omega^2 is outside [0, omega_max^2]";
     return NULL;
 }
+
+#ifdef QT_LANES
+/* The batched runner's lanes (orchestration/cosim/batch.c, built with -DQT_LANES=W): the RK4
+ * step of up to W worlds at once, each world in a lane of a GCC vector of W doubles, through
+ * the same template (plant_rk4.h) as the scalar step, so each world's new state is bit for bit
+ * the one advance() gives it alone. */
+typedef double qt_vd __attribute__((vector_size(8 * QT_LANES)));
+
+/* cos and sin of every lane: libm's scalar functions, lane by lane, as advance() calls them
+ * (a vector libm rounds otherwise). */
+static void qt_vcossin(const qt_vd *x, qt_vd *c, qt_vd *s)
+{
+    int l;
+    for (l = 0; l < QT_LANES; l++) {
+        (*c)[l] = cos((*x)[l]);
+        (*s)[l] = sin((*x)[l]);
+    }
+}
+
+#define QT_R qt_vd
+#define QT_RN(name) name##_lanes
+#define QT_COSSIN(x, c, s)                                                                    \
+    QT_R c, s;                                                                                \
+    qt_vcossin(&(x), &c, &s)
+#include "lagrange.h"
+#include "plant_rk4.h"
+#undef QT_R
+#undef QT_RN
+#undef QT_COSSIN
+
+/* Which worlds may share a lane group: -1 for none (the rotor model, stepped by advance()),
+ * else a key of the flags the arithmetic branches on (worlds of one key step together). */
+int QT_FN(lane_key)(const QtCtx *c)
+{
+    const double *r = c->r;
+    if (r[VR_actuation] == 1.0) return -1;
+    return 2 * (r[VR_d2_mode] == 1.0) + (r[VR_torque_frame] == 1.0);
+}
+
+/* advance() of n (1..QT_LANES) worlds of one lane_key() >= 0 over [t, t+h]: rc[i] is world
+ * c[i]'s result, its state changed as advance() changes it. Lanes past n repeat world 0 (their
+ * results are dropped). */
+void QT_FN(advance_lanes)(QtCtx *const *c, int n, double h, int *rc)
+{
+    qt_vd s[NS], u[QT_NINPUTS], next[NS], m, g, Ixx, Iyy, Izz;
+    const double *r0 = c[0]->r;
+    double one[NS];
+    int j, l;
+    for (l = 0; l < QT_LANES; l++) {
+        const QtCtx *w = c[l < n ? l : 0];
+        const double *r = w->r;
+        for (j = 0; j < NS; j++) s[j][l] = w->x[j];
+        for (j = 0; j < QT_NINPUTS; j++) u[j][l] = r[QT_INPUT_FIRST + j];
+        m[l] = r[VR_m];
+        g[l] = r[VR_g];
+        Ixx[l] = r[VR_Ixx];
+        Iyy[l] = r[VR_Iyy];
+        Izz[l] = r[VR_Izz];
+    }
+    rk4_staged_lanes(s, u, u, u, h, m, g, Ixx, Iyy, Izz, r0[VR_d2_mode] == 1.0,
+                     r0[VR_torque_frame] == 1.0, next);
+    for (l = 0; l < n; l++) {
+        for (j = 0; j < NS; j++) one[j] = next[j][l];
+        rc[l] = commit_rigid(c[l], one);
+    }
+}
+#endif
 
 QT_DEFINE_INFO;

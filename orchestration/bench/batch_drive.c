@@ -1,7 +1,7 @@
 /* The batched runner's call without the interpreter, for callgrind (bench/instructions.py,
- * route "batch"): batch_drive LIBRARY TABLES [THREADS] loads the library, reads one call's
+ * route "batch"): batch_drive LIBRARY TABLES [THREADS [LANES]] loads the library, reads one call's
  * tables (written by instructions.py: batch.c's QbRun, every array as its length and its
- * values), calls qt_batch_run and prints a digest of the records (FNV-1a of their bytes), so
+ * values), calls qt_batch_run (LANES 1: one world at a time; default: lane groups) and prints a digest of the records (FNV-1a of their bytes), so
  * that two libraries can be compared bit for bit as well as counted. */
 #include <dlfcn.h>
 #include <stdint.h>
@@ -9,7 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef struct { /* batch.c's QbRun (QT_BATCH_ABI 1) */
+typedef struct { /* batch.c's QbRun (QT_BATCH_ABI 2) */
     int64_t nb;
     const int64_t *model, *nx, *r_off, *in_off, *in_dst, *in_src, *out_off, *out_r;
     int64_t ny, jacobi;
@@ -22,6 +22,7 @@ typedef struct { /* batch.c's QbRun (QT_BATCH_ABI 1) */
     int64_t *status, *at_step, *warnings;
     int64_t threads;
     volatile int *stop;
+    int64_t lanes;
 } QbRun;
 
 static void *array(FILE *f, int64_t *n)
@@ -43,12 +44,18 @@ int main(int argc, char **argv)
     FILE *f = argc > 2 ? fopen(argv[2], "rb") : NULL;
     void *lib = argc > 2 ? dlopen(argv[1], RTLD_NOW) : NULL;
     int (*run)(const QbRun *);
+    int (*abi)(void);
     size_t i, bytes;
     if (!lib || !f) {
-        fprintf(stderr, "usage: batch_drive LIBRARY TABLES [THREADS] (%s)\n", dlerror());
+        fprintf(stderr, "usage: batch_drive LIBRARY TABLES [THREADS [LANES]] (%s)\n", dlerror());
         return 2;
     }
     *(void **)&run = dlsym(lib, "qt_batch_run");
+    *(void **)&abi = dlsym(lib, "qt_batch_abi");
+    if (!abi || abi() != 2) { /* this file's QbRun is that layout's */
+        fprintf(stderr, "batch_drive: %s is not a batched runner of QT_BATCH_ABI 2\n", argv[1]);
+        return 2;
+    }
     memset(&p, 0, sizeof p);
     if (!run || fread(head, 8, 5, f) != 5 || fread(d, 8, 3, f) != 3) return 2;
     p.nb = head[0], p.ny = head[1], p.n = head[2], p.every = head[3], p.n_rows = head[4];
@@ -65,6 +72,7 @@ int main(int argc, char **argv)
     p.warnings = calloc((size_t)p.nworlds, 8);
     p.threads = argc > 3 ? atoi(argv[3]) : 1;
     p.stop = &stop;
+    p.lanes = argc > 4 ? atoi(argv[4]) : 0;
     if (!p.rows || !p.status || !p.at_step || !p.warnings || run(&p) != 0) return 1;
     for (i = 0; i < bytes; i++) {
         digest ^= ((const unsigned char *)p.rows)[i];

@@ -10,11 +10,12 @@ instantiation cancelled out. Routes: the floor (fmus/native/floor.c), our master
 twins and over the Python FMUs, each through its kernel and its Python loop
 (``QUADTRACK_KERNEL=0``), and the in-process blocks.
 
-The route ``batch`` counts the batched runner's C call alone (``qt_batch_run``, one world of
-the same system, the paper's disturbances, recorded every 10 ms): its tables are written by
-this process and the call is made by ``batch_drive.c`` (compiled here), since the
-interpreter's start under valgrind takes minutes; it also prints the records' digest, the
-same for two libraries that step the worlds bit for bit alike.
+The route ``batch`` counts the batched runner's C call alone (``qt_batch_run``, :data:`WORLDS`
+worlds of the same system, the paper's disturbances, recorded every 10 ms, in lane groups),
+per world-step; ``batch-alone`` the same call with the worlds one after the other (no lanes):
+its tables are written by this process and the call is made by ``batch_drive.c`` (compiled
+here), since the interpreter's start under valgrind takes minutes; each also prints the
+records' digest, the same for two libraries (or ways) that step the worlds bit for bit alike.
 
 ``python -m quadtrack.orchestration.bench.instructions [--fmu-dir DIR] [--routes ...]
 [--batch-library SO]``
@@ -38,8 +39,11 @@ from . import twins
 #: simulated seconds of the short and the long run
 SHORT, LONG = 0.4, 2.4
 ROUTES = ("floor", "master-native", "master-native-loop", "inprocess", "master-python",
-          "master-python-loop", "batch")
+          "master-python-loop", "batch", "batch-alone")
 DRIVER = Path(__file__).with_name("batch_drive.c")
+#: worlds of the batch routes' call: two lane groups of batch.LANES = 4, so that the count is
+#: of full groups (one world would leave three lanes idle)
+WORLDS = 8
 _COLLECTED = re.compile(r"Collected\s*:\s*(\d+)")
 
 
@@ -111,31 +115,34 @@ def batch_driver(out: Path) -> Path:
     return out
 
 
-def batch_per_step(fmu_dir: Path, library: Path | None = None) -> tuple[float, str]:
+def batch_per_step(fmu_dir: Path, library: Path | None = None, alone: bool = False,
+                   worlds: int = WORLDS) -> tuple[float, str]:
     """Instructions per world-step of the batched runner's call (a 2.4 s run less a 0.4 s
-    one, one world), and the digest of 16 worlds of 8 s (the same bits, the same digest)."""
+    one, of ``worlds`` worlds; ``alone``: one after the other, without lanes), and the digest
+    of 16 worlds of 8 s (the same bits, the same digest)."""
     from quadtrack.orchestration.cosim import batch
 
     lib = str(library or batch.default_path())
+    lanes = "1" if alone else "0"  # batch_drive's LANES: 1 one world at a time, 0 groups
     batch.load(library)  # built if missing
     with tempfile.TemporaryDirectory(prefix="quadtrack_batch_drive_") as t:
         drive = batch_driver(Path(t) / "drive")
         counts = []
         for stop in (SHORT, LONG):
             tables = Path(t) / f"tables-{stop}"
-            write_tables(tables, stop, fmu_dir)
+            write_tables(tables, stop, fmu_dir, worlds)
             proc = subprocess.run(["valgrind", "--tool=callgrind",
                                    "--callgrind-out-file=/dev/null", str(drive), lib,
-                                   str(tables)], capture_output=True, text=True)
+                                   str(tables), "1", lanes], capture_output=True, text=True)
             found = _COLLECTED.findall(proc.stderr)
             if proc.returncode != 0 or not found:
                 raise SystemExit(f"batch: valgrind failed ({proc.returncode}):\n"
                                  f"{proc.stderr[-2000:]}")
             counts.append(int(found[-1]))
         write_tables(Path(t) / "digest", 8.0, fmu_dir, worlds=16)
-        digest = subprocess.run([str(drive), lib, str(Path(t) / "digest")], check=True,
-                                capture_output=True, text=True).stdout.strip()
-    return (counts[1] - counts[0]) / round((LONG - SHORT) / twins.STEP), digest
+        digest = subprocess.run([str(drive), lib, str(Path(t) / "digest"), "1", lanes],
+                                check=True, capture_output=True, text=True).stdout.strip()
+    return (counts[1] - counts[0]) / round((LONG - SHORT) / twins.STEP) / worlds, digest
 
 
 def per_step(route: str, fmu_dir: Path, floor: Path) -> float:
@@ -144,14 +151,19 @@ def per_step(route: str, fmu_dir: Path, floor: Path) -> float:
     return (_count(route, LONG, fmu_dir, floor) - _count(route, SHORT, fmu_dir, floor)) / steps
 
 
+BATCH_ROUTES = {
+    "batch": ("native", f"the batched runner's C call, per world ({WORLDS}, in lane groups)"),
+    "batch-alone": ("native", f"the batched runner's C call, per world ({WORLDS}, one by one)")}
+
+
 def table(counts: dict[str, float]) -> str:
     """The markdown table: instructions per step, against the floor and the in-process route."""
     floor, inproc = counts.get("floor"), counts.get("inprocess")
     lines = ["| route | FMUs | instructions per step | × floor | × in-process |",
              "|---|---|---|---|---|"]
     for route, n in counts.items():
-        fmus, how = twins.ROUTES.get(route, ("native", "the batched runner's C call, a world"))
-        native = route in ("floor", "batch") or "native" in route
+        fmus, how = twins.ROUTES.get(route) or BATCH_ROUTES[route]
+        native = route in ("floor", *BATCH_ROUTES) or "native" in route
         vs_floor = f"{n / floor:.2f}" if floor and native else ""
         vs_inproc = f"{n / inproc:.2f}" if inproc and not native else ""
         lines.append(f"| {how} | {fmus} | {n / 1e3:.1f}k | {vs_floor} | {vs_inproc} |")
@@ -183,9 +195,10 @@ def main(argv=None) -> int:
         floor = build_floor(Path(t) / "floor")
         counts = {}
         for route in args.routes:
-            if route == "batch":
-                counts[route], digest = batch_per_step(args.fmu_dir, args.batch_library)
-                print(f"  batch: {digest}", file=sys.stderr)
+            if route in BATCH_ROUTES:
+                counts[route], digest = batch_per_step(args.fmu_dir, args.batch_library,
+                                                       alone=route == "batch-alone")
+                print(f"  {route}: {digest}", file=sys.stderr)
             else:
                 counts[route] = per_step(route, args.fmu_dir, floor)
             print(f"  {route}: {counts[route] / 1e3:.1f}k instructions per step",

@@ -18,6 +18,16 @@
  * path (QB_HANDED): the master then runs it and gives its outcome, failure and message
  * included. Worlds are independent; `threads` POSIX threads share them (ctypes releases the
  * GIL for the whole call).
+ *
+ * Lanes: a thread takes QT_LANES worlds at a time (a lane group) and steps them in lockstep,
+ * each through the same per-block sequence as one alone (world_start, world_reads,
+ * world_steps); only the plant's RK4 is made for the group at once, between the reads and the
+ * steps, by plant_advance_lanes (fmus/native/plant.c: the scalar step's own arithmetic,
+ * plant_rk4.h, on a vector of worlds). That is the same step as the one do_step would make:
+ * the plant's advance reads its own state and inputs only, which nothing between the reads
+ * and its do_step changes. A world whose plant cannot share lanes (the rotor model, its
+ * inputs checked, another key of flags) is advanced alone; a world that stops (handed back,
+ * stopped) leaves the group and the others go on.
  */
 #define _POSIX_C_SOURCE 200809L
 #define QT_PREFIX batch_unused /* qt_model.h declares the functions of one model per file */
@@ -37,6 +47,8 @@ DECLARE(stsm)
 DECLARE(smc2)
 DECLARE(sensor)
 DECLARE(estimator)
+int plant_lane_key(const QtCtx *c);
+void plant_advance_lanes(QtCtx *const *c, int n, double h, int *rc);
 
 static const Model MODELS[] = {MODEL(plant), MODEL(target), MODEL(disturbance), MODEL(apfpc),
                                MODEL(stsm), MODEL(smc2), MODEL(sensor), MODEL(estimator)};
@@ -47,7 +59,7 @@ static const Model MODELS[] = {MODEL(plant), MODEL(target), MODEL(disturbance), 
 enum { QB_OK = 0, QB_HANDED = 1, QB_STOPPED = 2 };
 
 /* The layout of batch.py's QbRun (QT_BATCH_ABI). */
-#define QT_BATCH_ABI 1
+#define QT_BATCH_ABI 2
 typedef struct {
     int64_t nb;               /* blocks, in the system's causal order */
     const int64_t *model;     /* nb: index into MODELS */
@@ -72,6 +84,8 @@ typedef struct {
     int64_t *warnings;        /* nworlds: steps a controller made with a warning */
     int64_t threads;
     volatile int *stop;       /* nonzero: stop between two steps (StopRequest.flag) */
+    int64_t lanes;            /* 1: one world at a time, the plant stepped alone; else groups
+                                 of QT_LANES worlds */
 } QbRun;
 
 /* A block of one world. The model's static information is copied in (kind, layout), so
@@ -92,6 +106,10 @@ typedef struct {
     /* its inputs checked finite at each compute and step, as the glue checks them; 0 when
      * the world's inputs and outputs were all finite at its start (see run_world) */
     int check_inputs;
+    /* the plant's advance over the coming step, made for a lane group (QT_OK or not), or -1:
+     * do_step makes it */
+    int lane_rc;
+    int key; /* the plant's plant_lane_key() once built (-1: it steps alone); -1 otherwise */
 } Block;
 
 /* all_finite(): 1 if no value of v[0..n) is inf or NaN (the glue's checks). */
@@ -184,8 +202,14 @@ static int do_step(Block *b, double t, double h)
     int rc, status = QT_OK;
     if (!ensure_model(b)) return QT_FAIL;
     if (kind == QT_PLANT) {
-        if (b->check_inputs && !inputs_finite(b)) return QT_FAIL;
-        if (b->m->advance(&b->c, t, h) == QT_DIVERGED) return QT_FAIL;
+        if (b->lane_rc < 0) {
+            if (b->check_inputs && !inputs_finite(b)) return QT_FAIL;
+            if (b->m->advance(&b->c, t, h) == QT_DIVERGED) return QT_FAIL;
+        } else {
+            rc = b->lane_rc;
+            b->lane_rc = -1;
+            if (rc != QT_OK) return QT_FAIL;
+        }
         b->m->outputs(&b->c, t + h, y);
     } else if (kind == QT_CONTROLLER) {
         if (!b->cache_valid) {
@@ -204,17 +228,34 @@ static int do_step(Block *b, double t, double h)
     return status;
 }
 
-/* One world from its values r0 to the end, recording into rows; QB_*. */
-static int run_world(const QbRun *p, Block *b, double *r, double *Y, const double *r0,
-                     double *rows, int64_t *at_step, int64_t *warnings)
+/* One world of a thread: its blocks, values and output vector, and where its results go. */
+typedef struct {
+    Block *b;
+    double *r, *Y;
+    double *rows;
+    int64_t world, *at_step, *warnings;
+    int status; /* RUNNING or its QB_* */
+} World;
+
+enum { RUNNING = -1 };
+
+/* world_start(): world `world`'s values from r0, then the master's initialization; RUNNING
+ * or QB_HANDED. */
+static int world_start(const QbRun *p, World *w, int64_t world)
 {
-    const int64_t nb = p->nb, ncol = 1 + p->nrec;
-    int64_t i, j, k, due, row = 0;
+    const int64_t nb = p->nb;
+    Block *b = w->b;
+    double *r = w->r, *Y = w->Y;
+    int64_t i;
     int finite = 1;
-    memcpy(r, r0, (size_t)p->r_off[nb] * sizeof *r);
+    w->world = world;
+    w->rows = p->rows + world * p->n_rows * (1 + p->nrec);
+    w->at_step = p->at_step + world;
+    w->warnings = p->warnings + world;
+    memcpy(r, p->r0 + world * p->r_off[nb], (size_t)p->r_off[nb] * sizeof *r);
     memset(Y, 0, (size_t)p->ny * sizeof *Y);
-    *at_step = 0;
-    *warnings = 0;
+    *w->at_step = 0;
+    *w->warnings = 0;
     for (i = 0; i < nb; i++) {
         memset(b[i].x, 0, b[i].xbytes);
         b[i].r = r + p->r_off[i];
@@ -222,6 +263,7 @@ static int run_world(const QbRun *p, Block *b, double *r, double *Y, const doubl
         b[i].time = p->t0;
         b[i].built = b[i].stepped = b[i].cache_valid = 0;
         b[i].fresh = 1;
+        b[i].lane_rc = -1;
         finite = finite && inputs_finite(&b[i]) && all_finite(b[i].r + b[i].out_first, b[i].nout);
     }
     /* Every input is then finite at every step: an input is its start value or is set from
@@ -238,31 +280,110 @@ static int run_world(const QbRun *p, Block *b, double *r, double *Y, const doubl
         if (b[i].kind != QT_CONTROLLER && p->in_off[i + 1] > p->in_off[i]) set(&b[i], Y, p, i);
     for (i = 0; i < nb; i++)
         if (!refresh(&b[i], 1)) return QB_HANDED;
-    for (k = 0, due = 0; k <= p->n; k++, due--) {
-        const double t = k < p->n ? p->t0 + (double)k * p->h : p->stop_time;
-        *at_step = k;
-        for (i = 0; i < nb; i++) { /* the reads at t, with Gauss-Seidel's early inputs */
-            if (b[i].early) set(&b[i], Y, p, i);
-            if (!get(&b[i], 0, Y, p->out_r, p->out_off[i], p->out_off[i + 1])) return QB_HANDED;
+    for (i = 0; i < nb; i++) /* the flags it is keyed on are parameters: fixed from here on */
+        b[i].key = b[i].m->advance == plant_advance ? plant_lane_key(&b[i].c) : -1;
+    return RUNNING;
+}
+
+/* world_reads(): step k's reads at t (with Gauss-Seidel's early inputs), its record into row
+ * `row` (none if negative), and, unless it is the last (`last`), the other inputs; RUNNING or
+ * QB_HANDED. */
+static int world_reads(const QbRun *p, World *w, int64_t k, double t, int64_t row, int last)
+{
+    Block *b = w->b;
+    double *Y = w->Y;
+    int64_t i, j;
+    *w->at_step = k;
+    for (i = 0; i < p->nb; i++) {
+        if (b[i].early) set(&b[i], Y, p, i);
+        if (!get(&b[i], 0, Y, p->out_r, p->out_off[i], p->out_off[i + 1])) return QB_HANDED;
+    }
+    if (row >= 0) {
+        double *out = w->rows + row * (1 + p->nrec);
+        out[0] = t;
+        for (j = 0; j < p->nrec; j++) out[1 + j] = Y[p->rec[j]];
+    }
+    if (last) return RUNNING;
+    for (i = 0; i < p->nb; i++) /* the other inputs */
+        if (!b[i].early && b[i].nin_connected) set(&b[i], Y, p, i);
+    return RUNNING;
+}
+
+/* world_steps(): every block's do_step over [t, t + h], in order; RUNNING or QB_HANDED. */
+static int world_steps(const QbRun *p, World *w, double t)
+{
+    int64_t i;
+    for (i = 0; i < p->nb; i++) {
+        const int rc = do_step(&w->b[i], t, p->h);
+        if (rc == QT_NOTE) ++*w->warnings;
+        else if (rc != QT_OK) return QB_HANDED;
+    }
+    return RUNNING;
+}
+
+/* The plant's advance of the running worlds of a group, for each block that is the plant:
+ * those of one lane key together (plant_advance_lanes), leaving the others (key -1, inputs to
+ * check) to do_step. */
+static void lanes_advance(const QbRun *p, World *w, int nw, double h)
+{
+    QtCtx *c[QT_LANES];
+    Block *member[QT_LANES];
+    int rc[QT_LANES], key[QT_LANES], done[QT_LANES];
+    int64_t i;
+    int a, n, l, k;
+    for (i = 0; i < p->nb; i++) {
+        if (w[0].b[i].m->advance != plant_advance) continue;
+        for (a = 0; a < nw; a++) {
+            const Block *pb = &w[a].b[i];
+            key[a] = w[a].status == RUNNING && !pb->check_inputs ? pb->key : -1;
+            done[a] = key[a] < 0;
         }
-        if (due == 0 || k == p->n) { /* a row each `every` steps (k % every == 0), and the last */
-            double *out = rows + row * ncol;
-            out[0] = t;
-            for (j = 0; j < p->nrec; j++) out[1 + j] = Y[p->rec[j]];
-            row++;
-            if (due == 0) due = p->every;
-        }
-        if (k == p->n) break;
-        if (p->stop && *p->stop) return QB_STOPPED;
-        for (i = 0; i < nb; i++) /* the other inputs */
-            if (!b[i].early && b[i].nin_connected) set(&b[i], Y, p, i);
-        for (i = 0; i < nb; i++) {
-            const int rc = do_step(&b[i], t, p->h);
-            if (rc == QT_NOTE) ++*warnings;
-            else if (rc != QT_OK) return QB_HANDED;
+        for (a = 0; a < nw; a++) {
+            if (done[a]) continue;
+            for (n = 0, l = a; l < nw; l++)
+                if (!done[l] && key[l] == key[a]) {
+                    member[n] = &w[l].b[i];
+                    c[n++] = &w[l].b[i].c;
+                    done[l] = 1;
+                }
+            plant_advance_lanes(c, n, h, rc);
+            for (k = 0; k < n; k++) member[k]->lane_rc = rc[k];
         }
     }
-    return QB_OK;
+}
+
+/* A lane group of nw (1..QT_LANES) worlds from first on, in lockstep to the end; each world's
+ * QB_* into p->status. With one world and lanes == 1 this is the plain scalar run. */
+static void run_group(const QbRun *p, World *w, int nw, int64_t first, int lanes)
+{
+    int64_t k, due, row = 0;
+    int a, running = 0;
+    for (a = 0; a < nw; a++) {
+        w[a].status = world_start(p, &w[a], first + a);
+        running += w[a].status == RUNNING;
+    }
+    for (k = 0, due = 0; running && k <= p->n; k++, due--) {
+        const double t = k < p->n ? p->t0 + (double)k * p->h : p->stop_time;
+        const int last = k == p->n;
+        /* a row each `every` steps (k % every == 0), and the last */
+        const int64_t at = due == 0 || last ? row : -1;
+        for (a = 0; a < nw; a++)
+            if (w[a].status == RUNNING && (w[a].status = world_reads(p, &w[a], k, t, at, last))
+                                              != RUNNING)
+                running--;
+        if (at >= 0) row++;
+        if (due == 0) due = p->every;
+        if (last || (p->stop && *p->stop)) {
+            for (a = 0; a < nw; a++)
+                if (w[a].status == RUNNING) w[a].status = last ? QB_OK : QB_STOPPED;
+            break;
+        }
+        if (lanes != 1) lanes_advance(p, w, nw, p->h);
+        for (a = 0; a < nw; a++)
+            if (w[a].status == RUNNING && (w[a].status = world_steps(p, &w[a], t)) != RUNNING)
+                running--;
+    }
+    for (a = 0; a < nw; a++) p->status[first + a] = w[a].status;
 }
 
 typedef struct {
@@ -272,17 +393,17 @@ typedef struct {
     int failed;
 } Worker;
 
-static void *work(void *arg)
+/* world_alloc(): a world's blocks and buffers; 0 without memory (what there is stays for
+ * world_free). */
+static int world_alloc(const QbRun *p, World *w)
 {
-    Worker *w = arg;
-    const QbRun *p = w->p;
     const int64_t nb = p->nb;
-    Block *b = calloc((size_t)nb, sizeof *b);
-    double *r = malloc((size_t)p->r_off[nb] * sizeof *r + 1);
-    double *Y = malloc((size_t)p->ny * sizeof *Y + 1);
-    int64_t i, k, world;
-    int ok = b && r && Y;
-    for (i = 0; ok && i < nb; i++) {
+    Block *b = w->b = calloc((size_t)nb, sizeof *b);
+    int64_t i, k;
+    w->r = malloc((size_t)p->r_off[nb] * sizeof *w->r + 1);
+    w->Y = malloc((size_t)p->ny * sizeof *w->Y + 1);
+    if (!b || !w->r || !w->Y) return 0;
+    for (i = 0; i < nb; i++) {
         b[i].m = &MODELS[p->model[i]];
         b[i].kind = b[i].m->info->kind;
         b[i].out_first = b[i].m->info->output_first;
@@ -297,32 +418,52 @@ static void *work(void *arg)
         b[i].xbytes = (size_t)(p->nx[i] > QT_MAXNX ? p->nx[i] : QT_MAXNX) * sizeof(double);
         b[i].x = calloc(1, b[i].xbytes);
         b[i].scratch = malloc(b[i].xbytes);
-        ok = b[i].x && b[i].scratch;
+        if (!b[i].x || !b[i].scratch) return 0;
         b[i].c.x = b[i].x;
         b[i].c.why = b[i].why;
         b[i].c.nwhy = sizeof b[i].why;
+        b[i].lane_rc = -1;
     }
+    return 1;
+}
+
+static void world_free(const QbRun *p, World *w)
+{
+    int64_t i;
+    for (i = 0; w->b && i < p->nb; i++) {
+        free(w->b[i].x);
+        free(w->b[i].scratch);
+    }
+    free(w->b);
+    free(w->r);
+    free(w->Y);
+}
+
+static void *work(void *arg)
+{
+    Worker *wk = arg;
+    const QbRun *p = wk->p;
+    const int lanes = p->lanes == 1 ? 1 : QT_LANES;
+    World w[QT_LANES];
+    int64_t first, a, nw;
+    int ok = 1;
+    memset(w, 0, sizeof w);
+    for (a = 0; a < lanes; a++) ok = world_alloc(p, &w[a]) && ok;
     while (ok) {
-        pthread_mutex_lock(w->lock);
-        world = (*w->next)++;
-        pthread_mutex_unlock(w->lock);
-        if (world >= p->nworlds) break;
+        pthread_mutex_lock(wk->lock);
+        first = *wk->next;
+        nw = p->nworlds - first < lanes ? p->nworlds - first : lanes;
+        if (nw > 0) *wk->next += nw;
+        pthread_mutex_unlock(wk->lock);
+        if (nw <= 0) break;
         if (p->stop && *p->stop) {
-            p->status[world] = QB_STOPPED;
+            for (a = 0; a < nw; a++) p->status[first + a] = QB_STOPPED;
             continue;
         }
-        p->status[world] = run_world(p, b, r, Y, p->r0 + world * p->r_off[nb],
-                                     p->rows + world * p->n_rows * (1 + p->nrec),
-                                     p->at_step + world, p->warnings + world);
+        run_group(p, w, (int)nw, first, lanes);
     }
-    w->failed = !ok;
-    for (i = 0; b && i < nb; i++) {
-        free(b[i].x);
-        free(b[i].scratch);
-    }
-    free(b);
-    free(r);
-    free(Y);
+    wk->failed = !ok;
+    for (a = 0; a < lanes; a++) world_free(p, &w[a]);
     return NULL;
 }
 
@@ -332,6 +473,9 @@ __attribute__((visibility("default"))) const char *qt_batch_source(void)
 {
     return QT_BATCH_SOURCE;
 }
+
+/* Worlds per lane group (-DQT_LANES, batch.py's LANES). */
+__attribute__((visibility("default"))) int qt_batch_lanes(void) { return QT_LANES; }
 
 /* The model prefixes in MODELS order, comma-separated: batch.py's indices. */
 __attribute__((visibility("default"))) const char *qt_batch_models(void)

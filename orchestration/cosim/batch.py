@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from quadtrack import process
-from quadtrack.contract.errors import QuadtrackError, RunError
+from quadtrack.contract.errors import QuadtrackError, RunError, UsageError
 from quadtrack.paths import BUILD_DIR
 
 from .grid import time_grid
@@ -48,7 +48,7 @@ _log = logging.getLogger("quadtrack.batch")
 
 SOURCE = Path(__file__).with_name("batch.c")
 LIBRARY_NAME = "quadtrack_batch.so"
-ABI = 1  # batch.c's QT_BATCH_ABI
+ABI = 2  # batch.c's QT_BATCH_ABI
 ENGINES = ("batch", "fmu")
 OK, HANDED, STOPPED = range(3)  # batch.c's QB_*
 #: the most worlds one C call holds records for, and the most bytes of their records: the
@@ -72,7 +72,8 @@ class QbRun(ctypes.Structure):
                 ("t0", ctypes.c_double), ("h", ctypes.c_double),
                 ("stop_time", ctypes.c_double), ("n", _i64), ("every", _i64),
                 ("n_rows", _i64), ("nworlds", _i64), ("r0", _p), ("rows", _p), ("status", _p),
-                ("at_step", _p), ("warnings", _p), ("threads", _i64), ("stop", _p)]
+                ("at_step", _p), ("warnings", _p), ("threads", _i64), ("stop", _p),
+                ("lanes", _i64)]
 
 
 def _twins():
@@ -88,41 +89,53 @@ def _twins():
 #: treat libm's functions as pure. Every result is the same, bit for bit
 #: (tests/fmus/test_batch*.py); measured with callgrind: -1.1 % of a world-step's
 #: instructions. -flto was measured too (+0.7 %) and is not used.
-EXTRA_FLAGS = ("-fno-math-errno",)
+#: -Wno-psabi: gcc notes that a 32-byte vector (the lanes of LANES = 4) passed by value
+#: between two static functions of plant.c would be passed otherwise with AVX; nothing
+#: outside the library sees them.
+EXTRA_FLAGS = ("-fno-math-errno", "-Wno-psabi")
+#: Worlds a thread steps in lockstep, the plant's RK4 of all of them in the lanes of one GCC
+#: vector (fmus/native/plant_rk4.h); the library's -DQT_LANES. Measured: docs/native.md "The
+#: batched runner".
+LANES = 4
 
 
-def flags() -> list[str]:
-    """The compiler flags of the library (the twins' and :data:`EXTRA_FLAGS`)."""
+def flags(lanes: int = LANES) -> list[str]:
+    """The compiler flags of the library (the twins' and :data:`EXTRA_FLAGS`) with ``lanes``
+    worlds per lane group."""
     from quadtrack.fmus.native.build import CFLAGS
 
+    if not isinstance(lanes, int) or isinstance(lanes, bool) or not 1 <= lanes <= 16:
+        raise UsageError(f"lanes must be an integer from 1 to 16, not {lanes!r}")
     return [f for f in CFLAGS if f != "-fvisibility=hidden"] + ["-fvisibility=hidden",
-                                                                 *EXTRA_FLAGS]
+                                                                 *EXTRA_FLAGS,
+                                                                 f"-DQT_LANES={lanes}"]
 
 
 _DIGESTS: dict[tuple, str] = {}
 
 
-def source_digest() -> str:
+def source_digest(lanes: int = LANES) -> str:
     """A digest of everything the library is compiled from: batch.c, each twin's model file,
-    the shared headers (qt_linked.h among them) and its generated model_vars.h. Made again
+    the shared headers (qt_linked.h among them) and its generated model_vars.h, and its
+    flags (``lanes`` among them). Made again
     only when one of those files changed (their sizes and times): it took ~20 ms, paid
     three times by every :func:`run_batch` call (a campaign chunk's)."""
     from quadtrack.fmus.native.build import HERE, INTERFACE
 
     files = [SOURCE, INTERFACE, HERE / "qt_linked.h",
              *(f for twin in _twins() for f in twin.sources[1:])]
-    key = tuple((str(f), st.st_size, st.st_mtime_ns) for f in files if (st := f.stat()))
+    key = (lanes, *((str(f), st.st_size, st.st_mtime_ns) for f in files if (st := f.stat())))
     got = _DIGESTS.get(key)
     if got is None:
-        got = _DIGESTS[key] = _digest()
+        got = _DIGESTS[key] = _digest(lanes)
     return got
 
 
-def _digest() -> str:
+def _digest(lanes: int) -> str:
     from quadtrack.fmus.native.build import HERE, INTERFACE, header_text
 
     h = hashlib.sha256(SOURCE.read_bytes())
-    h.update(" ".join(flags()).encode())  # a library of other flags has another name
+    h.update(" ".join(flags(lanes)).encode())  # a library of other flags has another name
     h.update(INTERFACE.read_bytes())
     h.update((HERE / "qt_linked.h").read_bytes())
     for twin in _twins():
@@ -132,9 +145,10 @@ def _digest() -> str:
     return h.hexdigest()[:16]
 
 
-def build(out: Path | None = None, cc: str = "gcc") -> Path:
-    """Compile batch.c with every twin's model file into ``out`` (default: the FMU folder);
-    BatchError with the compiler's output if it fails or warns, or without gcc."""
+def build(out: Path | None = None, cc: str = "gcc", lanes: int = LANES) -> Path:
+    """Compile batch.c with every twin's model file into ``out`` (default: the FMU folder),
+    ``lanes`` worlds per lane group; BatchError with the compiler's output if it fails or
+    warns, or without gcc."""
     import shutil
 
     from quadtrack.fmus.native.build import HERE, write_sources
@@ -144,7 +158,7 @@ def build(out: Path | None = None, cc: str = "gcc") -> Path:
     out = Path(out) if out is not None else default_path()
     out.parent.mkdir(parents=True, exist_ok=True)
     part = out.with_name(f"{out.name}.{os.getpid()}.part")
-    cflags = flags()
+    cflags = flags(lanes)
     with process.temporary_directory(prefix="quadtrack_batch_") as t:
         objects = []
         for twin in _twins():
@@ -156,7 +170,7 @@ def build(out: Path | None = None, cc: str = "gcc") -> Path:
             objects.append(str(obj))
         try:
             _compile([cc, *cflags, "-pthread", f"-I{HERE}",
-                      f'-DQT_BATCH_SOURCE="{source_digest()}"', "-o", str(part), str(SOURCE),
+                      f'-DQT_BATCH_SOURCE="{source_digest(lanes)}"', "-o", str(part), str(SOURCE),
                       *objects, "-shared", "-Wl,-z,defs", "-lm"], "batch.c")
         except BaseException:
             part.unlink(missing_ok=True)
@@ -217,7 +231,9 @@ def load(path: Path | None = None) -> ctypes.CDLL:
     lib.qt_batch_source.restype = ctypes.c_char_p
     lib.qt_batch_models.restype = ctypes.c_char_p
     lib.qt_batch_run.argtypes = [ctypes.POINTER(QbRun)]
-    if lib.qt_batch_abi() != ABI or lib.qt_batch_source().decode() != source_digest():
+    # the ABI first: a library older than qt_batch_lanes() has no such function
+    if lib.qt_batch_abi() != ABI or not 1 <= (lanes := lib.qt_batch_lanes()) <= 16 \
+            or lib.qt_batch_source().decode() != source_digest(lanes):
         raise BatchError(f"{path} is not the batched runner of these sources; delete it")
     _LIB[str(path)] = lib
     return lib
@@ -368,13 +384,16 @@ class Batch:
     :class:`~quadtrack.contract.errors.QuadtrackError` the master raised for it. ``engine``:
     ``batch`` or ``fmu`` (the whole system on the FMU path, ``note`` saying why);
     ``handed``: the samples the batch handed to the FMU path; ``warnings``: per sample, the
-    steps a controller made with a warning (batched worlds; -1 on the FMU path)."""
+    steps a controller made with a warning (batched worlds; -1 on the FMU path);
+    ``handed_at``: per handed sample, the step of the grid at which the batch stopped it (0
+    for values refused before the run)."""
 
     outcomes: list
     engine: str
     note: str | None = None
     handed: list[int] = field(default_factory=list)
     warnings: list[int] = field(default_factory=list)
+    handed_at: dict[int, int] = field(default_factory=dict)
 
 
 def _fmu_run(system: System, sample: dict, stop_time, step, output_interval, mode, outputs,
@@ -403,7 +422,7 @@ def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
               output_interval: float | None = None, mode: str = "gauss-seidel", *,
               outputs=None, engine: str = "batch", threads: int | None = None,
               max_retries: int | None = None, stop=None, library: Path | None = None,
-              hand_back: bool = True) -> Batch:
+              hand_back: bool = True, lanes: bool = True) -> Batch:
     """Run every sample of ``samples`` (``{"Component.parameter": value}`` each) on
     ``system`` from t = 0 to ``stop_time`` (s) at ``step`` (s), recording each
     ``output_interval`` (s; default every step) in ``mode``: the outcomes the master gives
@@ -413,7 +432,9 @@ def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
     cores); ``stop``: a :class:`~.stop.StopRequest` (default: the process's signals);
     ``library``: the batched runner's library (default: :func:`default_path`, built if
     missing); ``hand_back`` False: a world that leaves the OK path is not run on the FMU
-    path here, its outcome is None (the caller runs it its own way; :attr:`Batch.handed`).
+    path here, its outcome is None (the caller runs it its own way; :attr:`Batch.handed`);
+    ``lanes`` False: one world after the other, each plant step alone (the same records, bit
+    for bit: the reference the lane groups are tested against).
     Raises :class:`~.errors.Interrupted` when stopped, GridError for a bad grid."""
     from quadtrack.contract.errors import UsageError
 
@@ -442,6 +463,7 @@ def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
     outcomes: list = [None] * len(samples)
     warnings = [0] * len(samples)
     handed = []
+    handed_at: dict[int, int] = {}
     meta = {"system": system.name, "step": step, "mode": mode, "runner": "master",
             "stepper": "batch"}
     per_call = max(1, min(CHUNK, CHUNK_BYTES // (n_rows * (1 + len(rec)) * 8)))
@@ -463,7 +485,8 @@ def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
                         int(mode == "jacobi"), _ptr(rec), len(rec), 0.0, step, stop_time, n,
                         every, n_rows, len(live), _ptr(r0), _ptr(rows), _ptr(status),
                         _ptr(at_step), _ptr(warned), threads or _cores(),
-                        ctypes.cast(ctypes.pointer(stop.flag), ctypes.c_void_p))
+                        ctypes.cast(ctypes.pointer(stop.flag), ctypes.c_void_p),
+                        0 if lanes else 1)
             if lib.qt_batch_run(ctypes.byref(run)) != 0:
                 raise BatchError("the batched runner ran out of memory or threads")
             if (status == STOPPED).any():
@@ -475,11 +498,14 @@ def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
                     warnings[i] = int(warned[j])
                 else:
                     handed.append(i)
+                    handed_at[i] = int(at_step[j])
+    handed_at.update((i, 0) for i in handed if i not in handed_at)
     for i in sorted(handed) if hand_back else ():
         outcomes[i] = _fmu_run(system, samples[i], stop_time, step, output_interval, mode,
                                outputs, max_retries)
         warnings[i] = -1
-    return Batch(outcomes, "batch", None, sorted(handed), warnings)
+    return Batch(outcomes, "batch", None, sorted(handed), warnings,
+                 dict(sorted(handed_at.items())))
 
 
 def _ptr(a: np.ndarray) -> int:
