@@ -3,17 +3,20 @@
  * nominal J0, C0).
  *
  * A template over the real type: included plainly it defines QtLagrange and qt_lagrange() on
- * double (what every twin uses); included with QT_R (a real type) and QT_RN(name) (the names
- * of that instantiation) defined, it defines them on QT_R, e.g. the batched runner's lanes of
+ * double (what every twin uses); included with QT_R (a real type), QT_RN(name) (the names
+ * of that instantiation) and QT_INLINE (its functions' specifiers) defined, it defines them
+ * on QT_R, e.g. the batched runner's lanes of
  * worlds (plant_rk4.h), with the same operations in the same order. */
 #ifndef QT_R
 #ifndef QT_LAGRANGE_H
 #define QT_LAGRANGE_H
 #define QT_R double
 #define QT_RN(name) name
+#define QT_INLINE
 #include "lagrange.h"
 #undef QT_R
 #undef QT_RN
+#undef QT_INLINE
 #endif
 #else
 
@@ -21,8 +24,9 @@ typedef struct {
     QT_R j13, j22, j23, j33, h1, h2, h3;
 } QT_RN(QtLagrange);
 
-static QT_RN(QtLagrange) QT_RN(qt_lagrange)(QT_R cf, QT_R sf, QT_R ct, QT_R st, QT_R dp,
-                                             QT_R dt_, QT_R dy, QT_R Ixx, QT_R Iyy, QT_R Izz)
+static QT_INLINE QT_RN(QtLagrange) QT_RN(qt_lagrange)(QT_R cf, QT_R sf, QT_R ct, QT_R st,
+                                                       QT_R dp, QT_R dt_, QT_R dy, QT_R Ixx,
+                                                       QT_R Iyy, QT_R Izz)
 {
     QT_RN(QtLagrange) L;
     const QT_R cf2 = cf * cf, sf2 = sf * sf, ct2 = ct * ct;

@@ -230,7 +230,8 @@ typedef double qt_vd __attribute__((vector_size(8 * QT_LANES)));
 
 /* cos and sin of every lane: libm's scalar functions, lane by lane, as advance() calls them
  * (a vector libm rounds otherwise). */
-static void qt_vcossin(const qt_vd *x, qt_vd *c, qt_vd *s)
+static inline __attribute__((always_inline)) void qt_vcossin(const qt_vd *x, qt_vd *c,
+                                                             qt_vd *s)
 {
     int l;
     for (l = 0; l < QT_LANES; l++) {
@@ -241,6 +242,7 @@ static void qt_vcossin(const qt_vd *x, qt_vd *c, qt_vd *s)
 
 #define QT_R qt_vd
 #define QT_RN(name) name##_lanes
+#define QT_INLINE inline __attribute__((always_inline))
 #define QT_COSSIN(x, c, s)                                                                    \
     QT_R c, s;                                                                                \
     qt_vcossin(&(x), &c, &s)
@@ -249,6 +251,7 @@ static void qt_vcossin(const qt_vd *x, qt_vd *c, qt_vd *s)
 #undef QT_R
 #undef QT_RN
 #undef QT_COSSIN
+#undef QT_INLINE
 
 /* Which worlds may share a lane group: -1 for none (the rotor model, stepped by advance()),
  * else a key of the flags the arithmetic branches on (worlds of one key step together). */
@@ -262,7 +265,8 @@ int QT_FN(lane_key)(const QtCtx *c)
 /* advance() of n (1..QT_LANES) worlds of one lane_key() >= 0 over [t, t+h]: rc[i] is world
  * c[i]'s result, its state changed as advance() changes it. Lanes past n repeat world 0 (their
  * results are dropped). */
-void QT_FN(advance_lanes)(QtCtx *const *c, int n, double h, int *rc)
+__attribute__((target_clones("avx2", "default"))) void QT_FN(advance_lanes)(
+    QtCtx *const *c, int n, double h, int *rc)
 {
     qt_vd s[NS], u[QT_NINPUTS], next[NS], m, g, Ixx, Iyy, Izz;
     const double *r0 = c[0]->r;

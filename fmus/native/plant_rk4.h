@@ -4,8 +4,9 @@
  *
  * Included plainly (plant.c) it defines derivatives() and rk4_staged() on double. Included with
  * QT_R (a real type: orchestration/cosim/batch.c's lanes use a GCC vector of doubles),
- * QT_RN(name) (the instantiation's names) and QT_COSSIN(x, c, s) (declares c = cos(x) and
- * s = sin(x)) defined, after lagrange.h was included with the same QT_R, it defines them on
+ * QT_RN(name) (the instantiation's names), QT_INLINE (its functions' specifiers: the lanes
+ * inline them into their caller, compiled for AVX2 where the CPU has it) and
+ * QT_COSSIN(x, c, s) (declares c = cos(x) and s = sin(x)) defined, after lagrange.h was included with the same QT_R, it defines them on
  * QT_R. IEEE +, -, *, / round the same in a vector lane as in a scalar register and nothing
  * here contracts (qt_model.h, -ffp-contract=off), so each lane is bit for bit the scalar
  * result; sin and cos stay libm's scalar ones, lane by lane (QT_COSSIN), as Python's are.
@@ -17,18 +18,21 @@
 #include "lagrange.h"
 #define QT_R double
 #define QT_RN(name) name
+#define QT_INLINE
 #define QT_COSSIN(x, c, s) const double c = cos(x), s = sin(x)
 #include "plant_rk4.h"
 #undef QT_R
 #undef QT_RN
+#undef QT_INLINE
 #undef QT_COSSIN
 #endif
 #else
 
 /* derivatives(): s' for state s under inputs u (eqs. 1-2), with qt_lagrange (lagrange.h) and
  * solve_inertia inlined, in the same order of operations. */
-static void QT_RN(derivatives)(const QT_R *s, const QT_R *u, QT_R m, QT_R g, QT_R Ixx,
-                               QT_R Iyy, QT_R Izz, int d2_torque, int body, QT_R *out)
+static QT_INLINE void QT_RN(derivatives)(const QT_R *s, const QT_R *u, QT_R m, QT_R g,
+                                         QT_R Ixx, QT_R Iyy, QT_R Izz, int d2_torque,
+                                         int body, QT_R *out)
 {
     const QT_R phi = s[6], theta = s[7], psi = s[8];
     const QT_R dp = s[9], dt_ = s[10], dy = s[11];
@@ -90,9 +94,10 @@ static void QT_RN(derivatives)(const QT_R *s, const QT_R *u, QT_R m, QT_R g, QT_
 
 /* rk4_staged(): one classical RK4 step over dt, u1 at t, u2 at t + dt/2, u4 at t + dt; new
  * state into out (rk4_step: the same u for all). */
-static void QT_RN(rk4_staged)(const QT_R *s, const QT_R *u1, const QT_R *u2, const QT_R *u4,
-                              double dt, QT_R m, QT_R g, QT_R Ixx, QT_R Iyy, QT_R Izz,
-                              int d2_torque, int body, QT_R *out)
+static QT_INLINE void QT_RN(rk4_staged)(const QT_R *s, const QT_R *u1, const QT_R *u2,
+                                        const QT_R *u4, double dt, QT_R m, QT_R g, QT_R Ixx,
+                                        QT_R Iyy, QT_R Izz, int d2_torque, int body,
+                                        QT_R *out)
 {
     QT_R k1[NS], k2[NS], k3[NS], k4[NS], y[NS];
     const double h2 = 0.5 * dt;

@@ -110,6 +110,7 @@ typedef struct {
      * do_step makes it */
     int lane_rc;
     int key; /* the plant's plant_lane_key() once built (-1: it steps alone); -1 otherwise */
+    int nrun, *run; /* its connections (in_off..): nrun runs of (input, column, length) */
 } Block;
 
 /* all_finite(): 1 if no value of v[0..n) is inf or NaN (the glue's checks). */
@@ -121,13 +122,36 @@ static int all_finite(const double *v, int n)
     return 1;
 }
 
-/* store(): finite outputs copied; 0 if any is not finite (the glue's Error). */
-static int store(Block *b, const double *y)
+/* the glue of the hot loop, inlined into it: a call each costs about as much as its body */
+#define QB_HOT inline __attribute__((always_inline))
+
+#define QT_EXP 0x7ff0000000000000ULL /* a double's exponent bits */
+typedef uint64_t qb_u2 __attribute__((vector_size(16)));
+
+/* store(): the outputs y copied into the block's values; 0 if any is not finite (the glue's
+ * Error). The test is on the bits, in the copy's loop and without a branch per value: a
+ * value is inf or NaN when its exponent bits are all ones, i.e. when adding 1 to the
+ * exponent carries into the sign bit. A world whose store fails is handed back at once, so
+ * the values it copied before the test are never read. Measured: docs/native.md. */
+static QB_HOT int store(Block *b, const double *y)
 {
-    if (!all_finite(y, b->nout)) return 0;
-    memcpy(b->r + b->out_first, y, (size_t)b->nout * sizeof *y);
+    double *to = b->r + b->out_first;
+    const int n = b->nout;
+    qb_u2 two, carry2 = {0, 0};
+    uint64_t bits, carry = 0;
+    int k;
+    for (k = 0; k + 2 <= n; k += 2) { /* two at a time: a vector of SSE2 */
+        memcpy(&two, y + k, sizeof two);
+        carry2 |= (two & QT_EXP) + (1ULL << 52);
+        memcpy(to + k, &two, sizeof two);
+    }
+    for (; k < n; k++) {
+        memcpy(&bits, y + k, sizeof bits);
+        carry |= (bits & QT_EXP) + (1ULL << 52);
+        to[k] = y[k];
+    }
     b->fresh = 1;
-    return 1;
+    return !((carry | carry2[0] | carry2[1]) >> 63);
 }
 
 static int inputs_finite(const Block *b)
@@ -172,7 +196,7 @@ static int refresh(Block *b, int provisional)
 
 /* get_values of the block's outputs into the output vector; 0 on the glue's Error. The
  * copy is skipped where the outputs are the ones copied last (the same values). */
-static int get(Block *b, int outputs_stale, double *Y, const int64_t *out_r, int64_t o0,
+static QB_HOT int get(Block *b, int outputs_stale, double *Y, const int64_t *out_r, int64_t o0,
                int64_t o1)
 {
     int64_t o;
@@ -186,16 +210,24 @@ static int get(Block *b, int outputs_stale, double *Y, const int64_t *out_r, int
     return 1;
 }
 
-static void set(Block *b, const double *Y, const QbRun *p, int64_t i)
+/* set_values of the block's connected inputs from the output vector: its connections as
+ * runs of consecutive inputs set from consecutive columns (made once, runs_of()). */
+static QB_HOT void set(Block *b, const double *Y)
 {
-    int64_t k;
-    for (k = p->in_off[i]; k < p->in_off[i + 1]; k++) b->r[p->in_dst[k]] = Y[p->in_src[k]];
+    const int *run = b->run, *end = b->run + 3 * b->nrun;
+    int k;
+    for (; run < end; run += 3) {
+        double *to = b->r + run[0];
+        const double *from = Y + run[1];
+        for (k = 0; k + 2 <= run[2]; k += 2) memcpy(to + k, from + k, 2 * sizeof *to);
+        if (k < run[2]) to[k] = from[k];
+    }
     b->cache_valid = 0;
 }
 
 /* do_step(t, h): QT_OK, QT_NOTE (made, with a warning), or QT_FAIL (anything the master does
  * not pass: Discard or Error). */
-static int do_step(Block *b, double t, double h)
+static QB_HOT int do_step(Block *b, double t, double h)
 {
     double y[MAXOUT];
     const int kind = b->kind;
@@ -273,11 +305,11 @@ static int world_start(const QbRun *p, World *w, int64_t world)
     /* initialization: one causal pass setting every input, then the other inputs again,
      * then fmi2ExitInitializationMode's refresh of every block (master._initialize) */
     for (i = 0; i < nb; i++) {
-        if (p->in_off[i + 1] > p->in_off[i]) set(&b[i], Y, p, i);
+        if (p->in_off[i + 1] > p->in_off[i]) set(&b[i], Y);
         if (!get(&b[i], 1, Y, p->out_r, p->out_off[i], p->out_off[i + 1])) return QB_HANDED;
     }
     for (i = 0; i < nb; i++)
-        if (b[i].kind != QT_CONTROLLER && p->in_off[i + 1] > p->in_off[i]) set(&b[i], Y, p, i);
+        if (b[i].kind != QT_CONTROLLER && p->in_off[i + 1] > p->in_off[i]) set(&b[i], Y);
     for (i = 0; i < nb; i++)
         if (!refresh(&b[i], 1)) return QB_HANDED;
     for (i = 0; i < nb; i++) /* the flags it is keyed on are parameters: fixed from here on */
@@ -295,7 +327,7 @@ static int world_reads(const QbRun *p, World *w, int64_t k, double t, int64_t ro
     int64_t i, j;
     *w->at_step = k;
     for (i = 0; i < p->nb; i++) {
-        if (b[i].early) set(&b[i], Y, p, i);
+        if (b[i].early) set(&b[i], Y);
         if (!get(&b[i], 0, Y, p->out_r, p->out_off[i], p->out_off[i + 1])) return QB_HANDED;
     }
     if (row >= 0) {
@@ -305,7 +337,7 @@ static int world_reads(const QbRun *p, World *w, int64_t k, double t, int64_t ro
     }
     if (last) return RUNNING;
     for (i = 0; i < p->nb; i++) /* the other inputs */
-        if (!b[i].early && b[i].nin_connected) set(&b[i], Y, p, i);
+        if (!b[i].early && b[i].nin_connected) set(&b[i], Y);
     return RUNNING;
 }
 
@@ -395,6 +427,26 @@ typedef struct {
 
 /* world_alloc(): a world's blocks and buffers; 0 without memory (what there is stays for
  * world_free). */
+/* runs_of(): block i's connections as runs (input, column, length) of consecutive inputs
+ * from consecutive columns, in order, into run (3 ints a connection at most); their number. */
+static int runs_of(const QbRun *p, int64_t i, int *run)
+{
+    int64_t k;
+    int n = 0;
+    for (k = p->in_off[i]; k < p->in_off[i + 1]; k++) {
+        if (n && p->in_dst[k] == run[3 * n - 3] + run[3 * n - 1]
+            && p->in_src[k] == run[3 * n - 2] + run[3 * n - 1]) {
+            run[3 * n - 1]++;
+            continue;
+        }
+        run[3 * n] = (int)p->in_dst[k];
+        run[3 * n + 1] = (int)p->in_src[k];
+        run[3 * n + 2] = 1;
+        n++;
+    }
+    return n;
+}
+
 static int world_alloc(const QbRun *p, World *w)
 {
     const int64_t nb = p->nb;
@@ -418,7 +470,9 @@ static int world_alloc(const QbRun *p, World *w)
         b[i].xbytes = (size_t)(p->nx[i] > QT_MAXNX ? p->nx[i] : QT_MAXNX) * sizeof(double);
         b[i].x = calloc(1, b[i].xbytes);
         b[i].scratch = malloc(b[i].xbytes);
-        if (!b[i].x || !b[i].scratch) return 0;
+        b[i].run = malloc(3 * sizeof *b[i].run * (size_t)(p->in_off[i + 1] - p->in_off[i]) + 1);
+        if (!b[i].x || !b[i].scratch || !b[i].run) return 0;
+        b[i].nrun = runs_of(p, i, b[i].run);
         b[i].c.x = b[i].x;
         b[i].c.why = b[i].why;
         b[i].c.nwhy = sizeof b[i].why;
@@ -433,6 +487,7 @@ static void world_free(const QbRun *p, World *w)
     for (i = 0; w->b && i < p->nb; i++) {
         free(w->b[i].x);
         free(w->b[i].scratch);
+        free(w->b[i].run);
     }
     free(w->b);
     free(w->r);
