@@ -27,6 +27,12 @@
 /* derivatives() and rk4_staged() on double; the batched runner's lanes (QT_LANES) at the end */
 #include "plant_rk4.h"
 
+/* The flags the plant's arithmetic branches on, from its parameters: d2 acts as a torque
+ * (d2_mode 1), the torques are in body axes (torque_frame 1), the rotor model (actuation 1). */
+static int d2_torque_of(const double *r) { return r[VR_d2_mode] == 1.0; }
+static int body_of(const double *r) { return r[VR_torque_frame] == 1.0; }
+static int rotors_of(const double *r) { return r[VR_actuation] == 1.0; }
+
 /* omega_sq_max(): each rotor's omega^2 limit. */
 static double w_max_of(const double *r)
 {
@@ -155,11 +161,11 @@ int QT_FN(advance)(QtCtx *c, double t, double h)
 {
     const double *r = c->r;
     const double *u = r + QT_INPUT_FIRST;
-    const int d2_torque = r[VR_d2_mode] == 1.0, body = r[VR_torque_frame] == 1.0;
+    const int d2_torque = d2_torque_of(r), body = body_of(r);
     double next[NS], w_cmd[4], w_mid[4], w_end[4], u1[10], u2[10], u4[10];
     int j, saturated;
     (void)t;
-    if (r[VR_actuation] != 1.0) {
+    if (!rotors_of(r)) {
         rk4_staged(c->x, u, u, u, h, r[VR_m], r[VR_g], r[VR_Ixx], r[VR_Iyy], r[VR_Izz],
                    d2_torque, body, next);
         return commit_rigid(c, next);
@@ -197,13 +203,13 @@ int QT_FN(advance)(QtCtx *c, double t, double h)
 int QT_FN(derivatives)(QtCtx *c, const double *x, double *dx)
 {
     const double *r = c->r;
-    if (r[VR_actuation] == 1.0) {
+    if (rotors_of(r)) {
         snprintf(c->why, c->nwhy,
                  "actuation=1 (rotors) is available in Co-Simulation only, not Model Exchange");
         return QT_FAIL;
     }
     derivatives(x, r + QT_INPUT_FIRST, r[VR_m], r[VR_g], r[VR_Ixx], r[VR_Iyy], r[VR_Izz],
-                r[VR_d2_mode] == 1.0, r[VR_torque_frame] == 1.0, dx);
+                d2_torque_of(r), body_of(r), dx);
     return QT_OK;
 }
 
@@ -258,8 +264,8 @@ static inline __attribute__((always_inline)) void qt_vcossin(const qt_vd *x, qt_
 int QT_FN(lane_key)(const QtCtx *c)
 {
     const double *r = c->r;
-    if (r[VR_actuation] == 1.0) return -1;
-    return 2 * (r[VR_d2_mode] == 1.0) + (r[VR_torque_frame] == 1.0);
+    if (rotors_of(r)) return -1;
+    return 2 * d2_torque_of(r) + body_of(r);
 }
 
 /* advance() of n (1..QT_LANES) worlds of one lane_key() >= 0 over [t, t+h]: rc[i] is world
@@ -283,8 +289,8 @@ __attribute__((target_clones("avx2", "default"))) void QT_FN(advance_lanes)(
         Iyy[l] = r[VR_Iyy];
         Izz[l] = r[VR_Izz];
     }
-    rk4_staged_lanes(s, u, u, u, h, m, g, Ixx, Iyy, Izz, r0[VR_d2_mode] == 1.0,
-                     r0[VR_torque_frame] == 1.0, next);
+    rk4_staged_lanes(s, u, u, u, h, m, g, Ixx, Iyy, Izz, d2_torque_of(r0), body_of(r0),
+                     next);
     for (l = 0; l < n; l++) {
         for (j = 0; j < NS; j++) one[j] = next[j][l];
         rc[l] = commit_rigid(c[l], one);

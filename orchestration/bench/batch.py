@@ -7,7 +7,10 @@ ground (every block a native twin, the paper's disturbances; 8 s at 1 ms, record
   worker runs a sample (``Cosimulation.reinitialize`` then ``run``), per run;
 * ``batch-1``, ``batch-2``: :func:`~quadtrack.orchestration.cosim.batch.run_batch` of
   ``--worlds`` samples of robustness.toml's box on 1 and 2 threads (the call as a whole:
-  checking the values, stepping, the Results); per core is the rate over the threads.
+  checking the values, stepping, the Results); per core is the rate over the threads; the
+  worlds in lane groups of W (batch.LANES, printed) as run_batch steps them;
+* ``batch-1-alone``: the same on 1 thread with the worlds one after the other, no lanes
+  (``run_batch(lanes=False)``): what the lanes gain.
 
 Each timed run is a fresh subprocess (``OPENBLAS_NUM_THREADS=1``), the routes interleaved
 round by round so that a slow phase of the shared machine hits them all; medians of
@@ -37,7 +40,7 @@ from pathlib import Path
 from quadtrack.paths import BUILD_DIR, ROOT
 
 STOP, STEP, INTERVAL = 8.0, 1e-3, 0.01
-ROUTES = ("floor", "kernel", "batch-1", "batch-2")
+ROUTES = ("floor", "kernel", "batch-1-alone", "batch-1", "batch-2")
 KERNEL_RUNS = 10
 
 
@@ -79,10 +82,11 @@ def one(route: str, fmu_dir: Path, worlds: int) -> dict:
     from quadtrack.orchestration.cosim import batch
 
     threads = int(route.split("-")[1])
+    lanes = not route.endswith("-alone")
     picked = _samples(worlds)
     batch.run_batch(system, picked[:2], STOP, STEP, INTERVAL, threads=1)  # warm (built)
     t0, c0 = time.perf_counter(), time.process_time()
-    got = batch.run_batch(system, picked, STOP, STEP, INTERVAL, threads=threads)
+    got = batch.run_batch(system, picked, STOP, STEP, INTERVAL, threads=threads, lanes=lanes)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     assert got.engine == "batch", got.note
     return {"world_steps": n * (len(picked) - len(got.handed)), "wall": wall, "cpu": cpu,
@@ -166,6 +170,10 @@ def main(argv=None) -> int:
     print(f"PC&STSM ground, native twins, {STOP:g} s at {STEP * 1e3:g} ms, recorded every "
           f"{INTERVAL * 1e3:g} ms; {args.worlds} worlds per batch; medians of {args.repeats}")
     print("\n".join(table(results)))
+    from quadtrack.orchestration.cosim import batch
+
+    print(f"lanes: W = {batch.load().qt_batch_lanes()} worlds per lane group (batch.LANES; "
+          "batch-1-alone: one world at a time)")
     print(f"load average: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
     runs = 200_000

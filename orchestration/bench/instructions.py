@@ -131,8 +131,10 @@ def batch_per_step(fmu_dir: Path, library: Path | None = None, alone: bool = Fal
         for stop in (SHORT, LONG):
             tables = Path(t) / f"tables-{stop}"
             write_tables(tables, stop, fmu_dir, worlds)
+            # the call alone: not the driver's reading of the tables and digest of the rows
             proc = subprocess.run(["valgrind", "--tool=callgrind",
-                                   "--callgrind-out-file=/dev/null", str(drive), lib,
+                                   "--callgrind-out-file=/dev/null",
+                                   "--toggle-collect=qt_batch_run", str(drive), lib,
                                    str(tables), "1", lanes], capture_output=True, text=True)
             found = _COLLECTED.findall(proc.stderr)
             if proc.returncode != 0 or not found:

@@ -39,6 +39,10 @@
 
 #include "qt_linked.h"
 
+#ifndef QT_LANES
+#error "build with -DQT_LANES=W (batch.py's flags(): the worlds of a lane group)"
+#endif
+
 DECLARE(plant)
 DECLARE(target)
 DECLARE(disturbance)
