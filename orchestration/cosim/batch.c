@@ -132,6 +132,15 @@ static int all_finite(const double *v, int n)
 #define QT_EXP 0x7ff0000000000000ULL /* a double's exponent bits */
 typedef uint64_t qb_u2 __attribute__((vector_size(16)));
 
+/* copy(): n doubles from `from` to `to` (not overlapping), two at a time: the few values of a
+ * run of a block's inputs, without a call of memcpy (which costs more for so few). */
+static QB_HOT void copy(double *to, const double *from, int n)
+{
+    int k;
+    for (k = 0; k + 2 <= n; k += 2) memcpy(to + k, from + k, 2 * sizeof *to);
+    if (k < n) to[k] = from[k];
+}
+
 /* store(): the outputs y copied into the block's values; 0 if any is not finite (the glue's
  * Error). The test is on the bits, in the copy's loop and without a branch per value: a
  * value is inf or NaN when its exponent bits are all ones, i.e. when adding 1 to the
@@ -219,12 +228,8 @@ static QB_HOT int get(Block *b, int outputs_stale, double *Y, const int64_t *out
 static QB_HOT void set(Block *b, const double *Y)
 {
     const int *run = b->run, *end = b->run + 3 * b->nrun;
-    int k;
     for (; run < end; run += 3) {
-        double *to = b->r + run[0];
-        const double *from = Y + run[1];
-        for (k = 0; k + 2 <= run[2]; k += 2) memcpy(to + k, from + k, 2 * sizeof *to);
-        if (k < run[2]) to[k] = from[k];
+        copy(b->r + run[0], Y + run[1], run[2]);
     }
     b->cache_valid = 0;
 }
