@@ -120,10 +120,15 @@ class Twin:
 
     @property
     def sources(self) -> list[Path]:
-        extra = [HERE / "plant_rk4.h"] if self.source == "plant.c" else []  # its template
+        extra = TEMPLATES.get(self.source, [])
         return [self.glue, HERE / self.source, CORE, INTERFACE, HERE / "lagrange.h", GUARD,
                 *extra]
 
+
+#: the template headers a model file includes beyond the shared ones (their arithmetic on
+#: double for the twin, on the batched runner's lanes with -DQT_LANES: qt_lanes.h)
+TEMPLATES = {"plant.c": [HERE / "plant_rk4.h", HERE / "qt_lanes.h"],
+             "stsm.c": [HERE / "stsm_law.h", HERE / "qt_lanes.h"]}
 
 TWINS = (
     # the plant's state: 12 rigid-body states (its Model Exchange states), the applied U1..U4

@@ -232,26 +232,12 @@ const char *QT_FN(check)(const QtCtx *c)
  * step of up to W worlds at once, each world in a lane of a GCC vector of W doubles, through
  * the same template (plant_rk4.h) as the scalar step, so each world's new state is bit for bit
  * the one advance() gives it alone. */
-typedef double qt_vd __attribute__((vector_size(8 * QT_LANES)));
-
-/* cos and sin of every lane: libm's scalar functions, lane by lane, as advance() calls them
- * (a vector libm rounds otherwise). */
-static inline __attribute__((always_inline)) void qt_vcossin(const qt_vd *x, qt_vd *c,
-                                                             qt_vd *s)
-{
-    int l;
-    for (l = 0; l < QT_LANES; l++) {
-        (*c)[l] = cos((*x)[l]);
-        (*s)[l] = sin((*x)[l]);
-    }
-}
+#include "qt_lanes.h"
 
 #define QT_R qt_vd
 #define QT_RN(name) name##_lanes
-#define QT_INLINE inline __attribute__((always_inline))
-#define QT_COSSIN(x, c, s)                                                                    \
-    QT_R c, s;                                                                                \
-    qt_vcossin(&(x), &c, &s)
+#define QT_INLINE QT_LANE_INLINE
+#define QT_COSSIN QT_LANE_COSSIN
 #include "lagrange.h"
 #include "plant_rk4.h"
 #undef QT_R

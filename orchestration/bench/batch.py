@@ -44,11 +44,13 @@ ROUTES = ("floor", "kernel", "batch-1-alone", "batch-1", "batch-2")
 KERNEL_RUNS = 10
 
 
-def _system(fmu_dir: Path):
+def _system(fmu_dir: Path, controller: str = "pcstsm"):
+    """The bench's system: ``controller``'s all-native ground system (pcstsm | smc2), with the
+    paper's disturbances."""
     from quadtrack.orchestration.catalog import native_system_file, variation_files
     from quadtrack.orchestration.cosim import System
 
-    return System.load(native_system_file("pcstsm"), variation_files("disturbed"),
+    return System.load(native_system_file(controller), variation_files("disturbed"),
                        fmu_dir=fmu_dir)
 
 

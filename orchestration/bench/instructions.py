@@ -13,6 +13,7 @@ twins and over the Python FMUs, each through its kernel and its Python loop
 The route ``batch`` counts the batched runner's C call alone (``qt_batch_run``, :data:`WORLDS`
 worlds of the same system, the paper's disturbances, recorded every 10 ms, in lane groups),
 per world-step; ``batch-alone`` the same call with the worlds one after the other (no lanes):
+``batch-smc2`` and ``batch-smc2-alone`` the same for the 2-SMC system;
 its tables are written by this process and the call is made by ``batch_drive.c`` (compiled
 here), since the interpreter's start under valgrind takes minutes; each also prints the
 records' digest, the same for two libraries (or ways) that step the worlds bit for bit alike.
@@ -39,7 +40,7 @@ from . import twins
 #: simulated seconds of the short and the long run
 SHORT, LONG = 0.4, 2.4
 ROUTES = ("floor", "master-native", "master-native-loop", "inprocess", "master-python",
-          "master-python-loop", "batch", "batch-alone")
+          "master-python-loop", "batch", "batch-alone", "batch-smc2", "batch-smc2-alone")
 DRIVER = Path(__file__).with_name("batch_drive.c")
 #: worlds of the batch routes' call: two lane groups of batch.LANES = 4, so that the count is
 #: of full groups (one world would leave three lanes idle)
@@ -80,9 +81,11 @@ def _count(route: str, stop: float, fmu_dir: Path, floor: Path) -> int:
     return int(found[-1])
 
 
-def write_tables(path: Path, stop: float, fmu_dir: Path, worlds: int = 1) -> None:
+def write_tables(path: Path, stop: float, fmu_dir: Path, worlds: int = 1,
+                 controller: str = "pcstsm") -> None:
     """One batch call's tables (batch.c's QbRun) for ``worlds`` samples of robustness.toml's
-    box on the system of :mod:`.batch`, as ``batch_drive.c`` reads them."""
+    box on the system of :mod:`.batch` with ``controller`` (pcstsm | smc2), as
+    ``batch_drive.c`` reads them."""
     import struct
 
     import numpy as np
@@ -92,7 +95,7 @@ def write_tables(path: Path, stop: float, fmu_dir: Path, worlds: int = 1) -> Non
 
     from . import batch as bench_batch
 
-    system = bench_batch._system(fmu_dir)
+    system = bench_batch._system(fmu_dir, controller)
     plan = batch.plan(system)
     r0 = np.array([batch._world_values(plan, s) for s in bench_batch._samples(worlds)])
     n, every, n_rows = time_grid(0.0, stop, bench_batch.STEP, bench_batch.INTERVAL)
@@ -116,10 +119,10 @@ def batch_driver(out: Path) -> Path:
 
 
 def batch_per_step(fmu_dir: Path, library: Path | None = None, alone: bool = False,
-                   worlds: int = WORLDS) -> tuple[float, str]:
+                   worlds: int = WORLDS, controller: str = "pcstsm") -> tuple[float, str]:
     """Instructions per world-step of the batched runner's call (a 2.4 s run less a 0.4 s
-    one, of ``worlds`` worlds; ``alone``: one after the other, without lanes), and the digest
-    of 16 worlds of 8 s (the same bits, the same digest)."""
+    one, of ``worlds`` worlds of ``controller``'s system; ``alone``: one after the other,
+    without lanes), and the digest of 16 worlds of 8 s (the same bits, the same digest)."""
     from quadtrack.orchestration.cosim import batch
 
     lib = str(library or batch.default_path())
@@ -130,7 +133,7 @@ def batch_per_step(fmu_dir: Path, library: Path | None = None, alone: bool = Fal
         counts = []
         for stop in (SHORT, LONG):
             tables = Path(t) / f"tables-{stop}"
-            write_tables(tables, stop, fmu_dir, worlds)
+            write_tables(tables, stop, fmu_dir, worlds, controller)
             # the call alone: not the driver's reading of the tables and digest of the rows
             proc = subprocess.run(["valgrind", "--tool=callgrind",
                                    "--callgrind-out-file=/dev/null",
@@ -141,7 +144,7 @@ def batch_per_step(fmu_dir: Path, library: Path | None = None, alone: bool = Fal
                 raise SystemExit(f"batch: valgrind failed ({proc.returncode}):\n"
                                  f"{proc.stderr[-2000:]}")
             counts.append(int(found[-1]))
-        write_tables(Path(t) / "digest", 8.0, fmu_dir, worlds=16)
+        write_tables(Path(t) / "digest", 8.0, fmu_dir, 16, controller)
         digest = subprocess.run([str(drive), lib, str(Path(t) / "digest"), "1", lanes],
                                 check=True, capture_output=True, text=True).stdout.strip()
     return (counts[1] - counts[0]) / round((LONG - SHORT) / twins.STEP) / worlds, digest
@@ -155,7 +158,9 @@ def per_step(route: str, fmu_dir: Path, floor: Path) -> float:
 
 BATCH_ROUTES = {
     "batch": ("native", f"the batched runner's C call, per world ({WORLDS}, in lane groups)"),
-    "batch-alone": ("native", f"the batched runner's C call, per world ({WORLDS}, one by one)")}
+    "batch-alone": ("native", f"the batched runner's C call, per world ({WORLDS}, one by one)"),
+    "batch-smc2": ("native", f"the same, 2-SMC's system ({WORLDS}, in lane groups)"),
+    "batch-smc2-alone": ("native", f"the same, 2-SMC's system ({WORLDS}, one by one)")}
 
 
 def table(counts: dict[str, float]) -> str:
@@ -198,12 +203,13 @@ def main(argv=None) -> int:
         counts = {}
         for route in args.routes:
             if route in BATCH_ROUTES:
-                counts[route], digest = batch_per_step(args.fmu_dir, args.batch_library,
-                                                       alone=route == "batch-alone")
+                counts[route], digest = batch_per_step(
+                    args.fmu_dir, args.batch_library, alone=route.endswith("-alone"),
+                    controller="smc2" if "smc2" in route else "pcstsm")
                 print(f"  {route}: {digest}", file=sys.stderr)
             else:
                 counts[route] = per_step(route, args.fmu_dir, floor)
-            print(f"  {route}: {counts[route] / 1e3:.1f}k instructions per step",
+            print(f"  {route}: {counts[route]:,.0f} instructions per step",
                   file=sys.stderr, flush=True)
     print(f"PC&STSM ground, disturbed, at {twins.STEP * 1e3:g} ms: instructions per "
           f"communication step (callgrind, a {LONG:g} s run less a {SHORT:g} s one):\n")

@@ -20,7 +20,7 @@
  * GIL for the whole call).
  *
  * Lanes: a thread takes QT_LANES worlds at a time (a lane group) and steps them in lockstep,
- * each through the same per-block sequence as one alone (world_start, world_reads,
+ * each through the same per-block sequence as one alone (world_start, group_reads,
  * world_steps); only the plant's RK4 is made for the group at once, between the reads and the
  * steps, by plant_advance_lanes (fmus/native/plant.c: the scalar step's own arithmetic,
  * plant_rk4.h, on a vector of worlds). That is the same step as the one do_step would make:
@@ -53,10 +53,27 @@ DECLARE(sensor)
 DECLARE(estimator)
 int plant_lane_key(const QtCtx *c);
 void plant_advance_lanes(QtCtx *const *c, int n, double h, int *rc);
+void stsm_outputs_lanes(QtCtx *const *c, int n, double *const *y);
+void stsm_advance_lanes(QtCtx *const *c, int n, double h, int *rc);
 
 static const Model MODELS[] = {MODEL(plant), MODEL(target), MODEL(disturbance), MODEL(apfpc),
                                MODEL(stsm), MODEL(smc2), MODEL(sensor), MODEL(estimator)};
 #define NMODELS ((int64_t)(sizeof MODELS / sizeof MODELS[0]))
+
+/* A model's functions over the lanes of a group (NULL: none; the model file's QT_LANES part):
+ * outputs(c, n, y) makes the n worlds' outputs as outputs() does, each QT_OK; advance(c, n,
+ * h, rc) advances them as advance() does, rc[i] its result. */
+typedef struct {
+    void (*outputs)(QtCtx *const *c, int n, double *const *y);
+    void (*advance)(QtCtx *const *c, int n, double h, int *rc);
+} LaneModel;
+
+/* in MODELS' order */
+static const LaneModel LANE_MODELS[] = {
+    {NULL, plant_advance_lanes}, {NULL, NULL}, {NULL, NULL}, {NULL, NULL},
+    {stsm_outputs_lanes, stsm_advance_lanes}, {NULL, NULL}, {NULL, NULL}, {NULL, NULL}};
+_Static_assert(sizeof LANE_MODELS / sizeof LANE_MODELS[0] == sizeof MODELS / sizeof MODELS[0],
+               "a LANE_MODELS row for each model");
 #define MAXOUT 64
 
 /* What batch.py reads back per world. */
@@ -96,6 +113,7 @@ typedef struct {
  * that the hot loop reads it from the block itself rather than through two pointers. */
 typedef struct {
     const Model *m;
+    const LaneModel *lm;
     double *r, *x, *scratch;
     size_t xbytes;
     char why[400];
@@ -110,10 +128,12 @@ typedef struct {
     /* its inputs checked finite at each compute and step, as the glue checks them; 0 when
      * the world's inputs and outputs were all finite at its start (see run_world) */
     int check_inputs;
-    /* the plant's advance over the coming step, made for a lane group (QT_OK or not), or -1:
+    /* its advance over the coming step, made for a lane group (the advance's result), or -1:
      * do_step makes it */
     int lane_rc;
-    int key; /* the plant's plant_lane_key() once built (-1: it steps alone); -1 otherwise */
+    /* once built: worlds of one key >= 0 share lanes (the plant's plant_lane_key(), 0 for
+     * another model with lanes); -1: it steps alone */
+    int key;
     int nrun, *run; /* its connections (in_off..): nrun runs of (input, column, length) */
 } Block;
 
@@ -253,10 +273,15 @@ static QB_HOT int do_step(Block *b, double t, double h)
         }
         b->m->outputs(&b->c, t + h, y);
     } else if (kind == QT_CONTROLLER) {
-        if (!b->cache_valid) {
-            if (compute(b, t, y) != QT_OK || !store(b, y)) return QT_FAIL;
+        if (b->lane_rc >= 0) { /* made for its group: its outputs at t were valid */
+            rc = b->lane_rc;
+            b->lane_rc = -1;
+        } else {
+            if (!b->cache_valid) {
+                if (compute(b, t, y) != QT_OK || !store(b, y)) return QT_FAIL;
+            }
+            rc = b->m->advance(&b->c, t, h);
         }
-        rc = b->m->advance(&b->c, t, h);
         if (rc == QT_NOTE) status = QT_NOTE;
         else if (rc != QT_OK) return QT_FAIL;
     } else if (b->m->outputs(&b->c, t + h, y) != QT_OK) {
@@ -322,23 +347,60 @@ static int world_start(const QbRun *p, World *w, int64_t world)
     for (i = 0; i < nb; i++)
         if (!refresh(&b[i], 1)) return QB_HANDED;
     for (i = 0; i < nb; i++) /* the flags it is keyed on are parameters: fixed from here on */
-        b[i].key = b[i].m->advance == plant_advance ? plant_lane_key(&b[i].c) : -1;
+        b[i].key = b[i].m->advance == plant_advance ? plant_lane_key(&b[i].c)
+                   : b[i].lm->advance || b[i].lm->outputs ? 0
+                                                            : -1;
     return RUNNING;
 }
 
-/* world_reads(): step k's reads at t (with Gauss-Seidel's early inputs), its record into row
- * `row` (none if negative), and, unless it is the last (`last`), the other inputs; RUNNING or
- * QB_HANDED. */
-static int world_reads(const QbRun *p, World *w, int64_t k, double t, int64_t row, int last)
+/* lanes_outputs(): block i's outputs at t for the running worlds of a group that would
+ * compute them when read (stepped, inputs changed, not checked), in lanes where its model has
+ * them, and stored as refresh() stores them; a world whose store fails is handed back, as its
+ * get() would hand it back. The others are left to get(). */
+static void lanes_outputs(World *w, int nw, int64_t i, int *running)
+{
+    QtCtx *c[QT_LANES];
+    Block *member[QT_LANES];
+    double y[QT_LANES][MAXOUT], *yp[QT_LANES];
+    int a, n = 0, k, world[QT_LANES];
+    if (!w[0].b[i].lm->outputs) return;
+    for (a = 0; a < nw; a++) {
+        Block *b = &w[a].b[i];
+        if (w[a].status == RUNNING && b->key >= 0 && b->built && b->stepped && !b->cache_valid
+            && !b->check_inputs) {
+            member[n] = b;
+            world[n] = a;
+            yp[n] = y[n];
+            c[n++] = &b->c;
+        }
+    }
+    if (n < 2) return; /* one world: its own scalar call costs less than the lanes' */
+    w[0].b[i].lm->outputs(c, n, yp);
+    for (k = 0; k < n; k++) {
+        member[k]->cache_valid = 1;
+        if (!store(member[k], y[k])) {
+            w[world[k]].status = QB_HANDED;
+            --*running;
+        }
+    }
+}
+
+/* world_reads(): blocks i0.. 's reads at t of one world (with Gauss-Seidel's early inputs);
+ * from the first on, its step k (*at_step). With i0 past the first block, that is the
+ * remainder of the reads: then its record into row `row` (none if negative), and, unless it
+ * is the last (`last`), the other inputs. RUNNING or QB_HANDED. */
+static int world_reads(const QbRun *p, World *w, int64_t i0, int64_t i1, int64_t k, double t,
+                       int64_t row, int last)
 {
     Block *b = w->b;
     double *Y = w->Y;
     int64_t i, j;
-    *w->at_step = k;
-    for (i = 0; i < p->nb; i++) {
+    if (i0 == 0) *w->at_step = k;
+    for (i = i0; i < i1; i++) {
         if (b[i].early) set(&b[i], Y);
         if (!get(&b[i], 0, Y, p->out_r, p->out_off[i], p->out_off[i + 1])) return QB_HANDED;
     }
+    if (i1 < p->nb) return RUNNING;
     if (row >= 0) {
         double *out = w->rows + row * (1 + p->nrec);
         out[0] = t;
@@ -348,6 +410,37 @@ static int world_reads(const QbRun *p, World *w, int64_t k, double t, int64_t ro
     for (i = 0; i < p->nb; i++) /* the other inputs */
         if (!b[i].early && b[i].nin_connected) set(&b[i], Y);
     return RUNNING;
+}
+
+/* group_reads(): step k's reads at t of a group's running worlds (world_reads). Each world
+ * reads its blocks in order as alone; at a block with lanes (lanes_outputs) every world's
+ * reads up to it are made first, then its early inputs, then its outputs for the group (the
+ * worlds are independent, so only each world's own order matters). A world handed back
+ * (QB_HANDED) reads nothing more; *running counts down. */
+static void group_reads(const QbRun *p, World *w, int nw, int64_t k, double t, int64_t row,
+                        int last, int lanes, int *running)
+{
+    int64_t i, i0 = 0;
+    int a;
+    for (i = 0; i <= p->nb; i++) {
+        if (i < p->nb && (lanes == 1 || !w[0].b[i].lm->outputs)) continue;
+        for (a = 0; a < nw; a++) /* blocks i0..i, and block i's early inputs */
+            if (w[a].status == RUNNING) {
+                if ((w[a].status = world_reads(p, &w[a], i0, i, k, t, row, last)) != RUNNING)
+                    --*running;
+                else if (i < p->nb && w[a].b[i].early)
+                    set(&w[a].b[i], w[a].Y);
+            }
+        if (i == p->nb) break;
+        lanes_outputs(w, nw, i, running);
+        for (a = 0; a < nw; a++) /* its outputs got: the lanes' or its own */
+            if (w[a].status == RUNNING
+                && !get(&w[a].b[i], 0, w[a].Y, p->out_r, p->out_off[i], p->out_off[i + 1])) {
+                w[a].status = QB_HANDED;
+                --*running;
+            }
+        i0 = i + 1;
+    }
 }
 
 /* world_steps(): every block's do_step over [t, t + h], in order; RUNNING or QB_HANDED. */
@@ -362,9 +455,9 @@ static int world_steps(const QbRun *p, World *w, double t)
     return RUNNING;
 }
 
-/* The plant's advance of the running worlds of a group, for each block that is the plant:
- * those of one lane key together (plant_advance_lanes), leaving the others (key -1, inputs to
- * check) to do_step. */
+/* The advance of the running worlds of a group, for each block whose model has lanes: those
+ * of one lane key together, leaving the others (key -1; a plant whose inputs are checked; a
+ * controller whose outputs at t are not valid, which do_step computes first) to do_step. */
 static void lanes_advance(const QbRun *p, World *w, int nw, double h)
 {
     QtCtx *c[QT_LANES];
@@ -373,10 +466,12 @@ static void lanes_advance(const QbRun *p, World *w, int nw, double h)
     int64_t i;
     int a, n, l, k;
     for (i = 0; i < p->nb; i++) {
-        if (w[0].b[i].m->advance != plant_advance) continue;
+        const LaneModel *lm = w[0].b[i].lm;
+        if (!lm->advance) continue;
         for (a = 0; a < nw; a++) {
             const Block *pb = &w[a].b[i];
-            key[a] = w[a].status == RUNNING && !pb->check_inputs ? pb->key : -1;
+            const int ready = pb->kind == QT_CONTROLLER ? pb->cache_valid : !pb->check_inputs;
+            key[a] = w[a].status == RUNNING && ready ? pb->key : -1;
             done[a] = key[a] < 0;
         }
         for (a = 0; a < nw; a++) {
@@ -387,7 +482,7 @@ static void lanes_advance(const QbRun *p, World *w, int nw, double h)
                     c[n++] = &w[l].b[i].c;
                     done[l] = 1;
                 }
-            plant_advance_lanes(c, n, h, rc);
+            lm->advance(c, n, h, rc);
             for (k = 0; k < n; k++) member[k]->lane_rc = rc[k];
         }
     }
@@ -408,10 +503,7 @@ static void run_group(const QbRun *p, World *w, int nw, int64_t first, int lanes
         const int last = k == p->n;
         /* a row each `every` steps (k % every == 0), and the last */
         const int64_t at = due == 0 || last ? row : -1;
-        for (a = 0; a < nw; a++)
-            if (w[a].status == RUNNING && (w[a].status = world_reads(p, &w[a], k, t, at, last))
-                                              != RUNNING)
-                running--;
+        group_reads(p, w, nw, k, t, at, last, lanes, &running);
         if (at >= 0) row++;
         if (due == 0) due = p->every;
         if (last || (p->stop && *p->stop)) {
@@ -466,6 +558,7 @@ static int world_alloc(const QbRun *p, World *w)
     if (!b || !w->r || !w->Y) return 0;
     for (i = 0; i < nb; i++) {
         b[i].m = &MODELS[p->model[i]];
+        b[i].lm = &LANE_MODELS[p->model[i]];
         b[i].kind = b[i].m->info->kind;
         b[i].out_first = b[i].m->info->output_first;
         b[i].nout = b[i].m->info->noutputs;
