@@ -107,14 +107,19 @@ static int check_state(const double *x, char *why, size_t n)
 }
 
 /* commit_rigid(): the end of a step without the rotor model: the new rigid-body state next
- * checked and taken, U1..U4 applied as commanded, not saturated; QT_DIVERGED (state kept) if
- * next is not a usable state. */
-static int commit_rigid(QtCtx *c, const double *next)
+ * checked and taken (take_rigid), U1..U4 applied as commanded, not saturated; QT_DIVERGED
+ * (state kept) if next is not a usable state. */
+static void take_rigid(QtCtx *c, const double *next)
 {
-    if (check_state(next, c->why, c->nwhy) != QT_OK) return QT_DIVERGED;
     memcpy(c->x, next, NS * sizeof *next);
     memcpy(c->x + APPLIED, c->r + QT_INPUT_FIRST, 4 * sizeof *next);
     c->x[SAT] = 0.0;
+}
+
+static int commit_rigid(QtCtx *c, const double *next)
+{
+    if (check_state(next, c->why, c->nwhy) != QT_OK) return QT_DIVERGED;
+    take_rigid(c, next);
     return QT_OK;
 }
 
@@ -254,6 +259,22 @@ int QT_FN(lane_key)(const QtCtx *c)
     return 2 * d2_torque_of(r) + body_of(r);
 }
 
+/* check_state()'s test of every lane at once: nonzero in a lane whose state is not usable (a
+ * value not finite: its exponent bits all ones, so adding 1 to them carries into the sign
+ * bit; or |φ| or |θ| >= π/2), without a branch. A lane it flags is checked again by
+ * check_state(), which gives the reason; the others pass check_state(), the same test. */
+static QT_LANE_INLINE qt_vi unusable_lanes(const qt_vd *x)
+{
+    const qt_vi exp_bits = (qt_vi){0} + 0x7ff0000000000000LL;
+    const qt_vi sign = (qt_vi){0} + INT64_MIN;
+    qt_vi carry = {0};
+    int j;
+    for (j = 0; j < NS; j++) carry |= ((qt_vi)x[j] & exp_bits) + (1LL << 52);
+    const qt_vd phi = (qt_vd)((qt_vi)x[6] & ~sign), theta = (qt_vd)((qt_vi)x[7] & ~sign);
+    const qt_vd half_pi = QT_LANE_SPLAT(QT_HALF_PI);
+    return (carry & sign) | (phi >= half_pi) | (theta >= half_pi);
+}
+
 /* advance() of n (1..QT_LANES) worlds of one lane_key() >= 0 over [t, t+h]: rc[i] is world
  * c[i]'s result, its state changed as advance() changes it. Lanes past n repeat world 0 (their
  * results are dropped). */
@@ -277,9 +298,14 @@ __attribute__((target_clones("avx2", "default"))) void QT_FN(advance_lanes)(
     }
     rk4_staged_lanes(s, u, u, u, h, m, g, Ixx, Iyy, Izz, d2_torque_of(r0), body_of(r0),
                      next);
+    const qt_vi bad = unusable_lanes(next);
     for (l = 0; l < n; l++) {
         for (j = 0; j < NS; j++) one[j] = next[j][l];
-        rc[l] = commit_rigid(c[l], one);
+        if (bad[l]) rc[l] = commit_rigid(c[l], one); /* check_state() says why */
+        else {
+            take_rigid(c[l], one);
+            rc[l] = QT_OK;
+        }
     }
 }
 #endif
