@@ -1,5 +1,6 @@
-"""The batched runner's lane groups (batch.c run_group, fmus/native/plant_rk4.h): worlds stepped
-in lockstep, the plant's RK4 of a group in the lanes of one vector, give each world exactly
+"""The batched runner's lane groups (batch.c run_group, fmus/native/plant_rk4.h, stsm_law.h):
+worlds stepped in lockstep, the plant's RK4 and STSM's outputs and advance of a group in the
+lanes of one vector, the plant's check_state of them at once, give each world exactly
 the record it has stepped alone (one world after the other, the plant's scalar step), whatever
 its neighbours do: diverge and leave the group at other steps, step with other flags
 (torques in body axes, d2 as a torque), or with the rotor model (stepped alone); and the
@@ -68,6 +69,40 @@ def test_each_world_of_a_lane_group_is_its_world_alone(batch_library, twins_dir)
         assert (a is None) == (b is None)
         if a is not None:
             np.testing.assert_array_equal(a.data, b.data)
+
+
+#: STSM's gains and filter otherwise in each world of a group (its sliding variables change
+#: sign at other steps in each lane): no integral, no reaching terms, a slow filter, a fast
+#: integral without the linear term; the last group also has a world that diverges at 655
+STSM = "STSMAttitudeController."
+GAINS = [{STSM + "k1": 0.0, STSM + "k2": 0.0, STSM + "k3": 0.0},
+         {STSM + "lam": 3.0, STSM + "filter_wn": 15.0, STSM + "filter_zeta": 0.9},
+         {STSM + "k2": 5.0, STSM + "k4": 0.0, "PaperDisturbance.scale": 2.0},
+         {STSM + "k1": 2.0, STSM + "k3": 0.3, "QuadrotorPlant.theta0": 0.4},
+         FINE, {**TILT, STSM + "lam": 6.0}, {STSM + "filter_wn": 80.0}]
+
+
+def test_stsm_lanes_of_other_gains_are_each_world_alone(batch_library, twins_dir):
+    """7 worlds of other STSM gains (two lane groups, one world diverging), 1 s at 1 ms: each
+    world's record (STSM's torques among its columns) equals its run alone without lanes, bit
+    for bit, and the gains acted (no two worlds' torques are the same)."""
+    system = System.load(SYSTEMS_DIR / "pcstsm-native-all.ssd", fmu_dir=twins_dir)
+    run = dict(stop_time=1.0, step=1e-3, output_interval=0.01, library=batch_library,
+               hand_back=False)
+    grouped = B.run_batch(system, GAINS, threads=1, **run)
+    assert grouped.handed_at == {5: 655}
+    torques = []
+    for i, sample in enumerate(GAINS):
+        alone = B.run_batch(system, [sample], lanes=False, **run)
+        if i in grouped.handed:
+            assert alone.handed == [0] and alone.handed_at[0] == 655
+            continue
+        np.testing.assert_array_equal(grouped.outcomes[i].data, alone.outcomes[0].data)
+        names = grouped.outcomes[i].names
+        torques.append(grouped.outcomes[i].data[:, [names.index(n) for n in ("U2", "U3", "U4")]])
+    for a in range(len(torques)):
+        for b in range(a):
+            assert not np.array_equal(torques[a], torques[b])
 
 
 @pytest.mark.parametrize("abi,lanes,source", [(1, 4, "x"), (B.ABI, 4, "0123456789abcdef"),
