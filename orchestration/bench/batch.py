@@ -21,12 +21,19 @@ assertions. The last lines project the stepping of a 100 000-sample paired study
 runs of 8 s) on this machine's cores at the batch's wall and CPU rates (stepping only: the
 requirements and the store are not in it).
 
-``python -m quadtrack.orchestration.bench.batch [--repeats N] [--worlds N] [--fmu-dir DIR]``
+``--drive``: instead, the CPU (user) time of one ``qt_batch_run`` call of ``--worlds`` worlds
+of 8 s on one thread without the interpreter (``batch_drive.c``, as bench.instructions
+drives it), in lane groups and one world at a time, for PC&STSM and 2-SMC: the least of
+``--repeats`` runs, interleaved (a figure less swung by the load than the rates).
+
+``python -m quadtrack.orchestration.bench.batch [--repeats N] [--worlds N] [--fmu-dir DIR]
+[--drive]``
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import resource
@@ -150,6 +157,36 @@ def table(results: dict[str, list[dict]]) -> list[str]:
     return lines
 
 
+def drive_cpu(fmu_dir: Path, worlds: int, runs: int,
+              against: Path | None = None) -> dict[tuple[str, str], float]:
+    """{(controller, "lanes" | "alone"): the least user CPU seconds of ``runs`` interleaved
+    ``batch_drive`` calls of ``worlds`` worlds of :data:`STOP` s on one thread}; with
+    ``against`` (another build of the library, e.g. of an older commit: the same QbRun ABI),
+    its calls too, interleaved, as (controller, "against lanes" | "against alone")."""
+    from quadtrack.orchestration.cosim import batch
+
+    from . import instructions
+
+    lib = str(batch.default_path())
+    batch.load()  # built if missing
+    best: dict[tuple[str, str], float] = {}
+    with tempfile.TemporaryDirectory(prefix="quadtrack_bench_drive_") as t:
+        drive = str(instructions.batch_driver(Path(t) / "drive"))
+        for controller in ("pcstsm", "smc2"):
+            instructions.write_tables(Path(t) / controller, STOP, fmu_dir, worlds, controller)
+        libs = [("", lib)] + ([("against ", str(against))] if against else [])
+        for _ in range(runs):
+            for (name, so), controller, (how, lanes) in itertools.product(
+                    libs, ("pcstsm", "smc2"), (("lanes", "0"), ("alone", "1"))):
+                before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
+                subprocess.run([drive, so, str(Path(t) / controller), "1", lanes],
+                               check=True, capture_output=True)
+                used = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - before
+                key = (controller, name + how)
+                best[key] = min(best.get(key, used), used)
+    return best
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m quadtrack.orchestration.bench.batch",
                                  description=__doc__.split("\n")[0])
@@ -157,9 +194,28 @@ def main(argv=None) -> int:
     ap.add_argument("--worlds", type=int, default=64, help="samples per batch call")
     ap.add_argument("--fmu-dir", type=Path, default=BUILD_DIR)
     ap.add_argument("--one", choices=ROUTES[1:], help=argparse.SUPPRESS)
+    ap.add_argument("--drive", action="store_true", help="the CPU time of one call without "
+                    "the interpreter, lanes and one world at a time (see above)")
+    ap.add_argument("--against", type=Path, help="with --drive: another build of the "
+                    "library (same ABI) timed in the same interleaving")
     args = ap.parse_args(argv)
     if args.one:
         print(json.dumps(one(args.one, args.fmu_dir, args.worlds)))
+        return 0
+    if args.repeats < 1 or args.worlds < 1:
+        print("--repeats and --worlds must be at least 1", file=sys.stderr)
+        return 2
+    if args.drive:
+        if args.against is not None and not args.against.is_file():
+            print(f"--against: no such library {args.against}", file=sys.stderr)
+            return 2
+        best = drive_cpu(args.fmu_dir, args.worlds, args.repeats, args.against)
+        print(f"one qt_batch_run call of {args.worlds} worlds of {STOP:g} s on one thread "
+              f"(batch_drive), user CPU, the least of {args.repeats} interleaved runs:")
+        for (controller, how), sec in best.items():
+            print(f"  {controller} {how}: {sec * 1e3:.0f} ms ({sec * 1e3 / args.worlds:.2f} ms "
+                  "per world)")
+        print(f"load average: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
         return 0
     from quadtrack.fmus.native.build import build_floor
 
