@@ -49,6 +49,9 @@ from quadtrack.paths import BUILD_DIR, ROOT
 STOP, STEP, INTERVAL = 8.0, 1e-3, 0.01
 ROUTES = ("floor", "kernel", "batch-1-alone", "batch-1", "batch-2")
 KERNEL_RUNS = 10
+#: the batched runner's call without the interpreter (bench.instructions counts it, --drive
+#: times it)
+DRIVER = Path(__file__).with_name("batch_drive.c")
 
 
 def _system(fmu_dir: Path, controller: str = "pcstsm"):
@@ -157,6 +160,41 @@ def table(results: dict[str, list[dict]]) -> list[str]:
     return lines
 
 
+def write_tables(path: Path, stop: float, fmu_dir: Path, worlds: int = 1,
+                 controller: str = "pcstsm") -> None:
+    """One batch call's tables (batch.c's QbRun) for ``worlds`` samples of robustness.toml's
+    box on the bench's system with ``controller`` (pcstsm | smc2), as
+    ``batch_drive.c`` reads them."""
+    import struct
+
+    import numpy as np
+
+    from quadtrack.orchestration.cosim import batch
+    from quadtrack.orchestration.cosim.grid import time_grid
+
+    system = _system(fmu_dir, controller)
+    plan = batch.plan(system)
+    r0 = np.array([batch._world_values(plan, s) for s in _samples(worlds)])
+    n, every, n_rows = time_grid(0.0, stop, STEP, INTERVAL)
+    t = plan.tables
+    with open(path, "wb") as f:
+        f.write(struct.pack("5q", plan.r_off.size - 1, t["ny"], n, every, n_rows))
+        f.write(struct.pack("3d", 0.0, STEP, stop))
+        for a in [*(t[k] for k in ("model", "nx", "r_off", "in_off", "in_dst", "in_src",
+                                   "out_off", "out_r")), np.arange(t["ny"]), r0]:
+            a = np.ascontiguousarray(a, dtype=np.float64 if a.dtype.kind == "f" else np.int64)
+            f.write(struct.pack("q", a.size) + a.tobytes())
+
+
+def batch_driver(out: Path) -> Path:
+    """``batch_drive.c`` compiled into ``out``."""
+    proc = subprocess.run(["gcc", "-O2", "-o", str(out), str(DRIVER), "-ldl"],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"compiling {DRIVER.name} failed:\n{proc.stderr}")
+    return out
+
+
 def drive_cpu(fmu_dir: Path, worlds: int, runs: int,
               against: Path | None = None) -> dict[tuple[str, str], float]:
     """{(controller, "lanes" | "alone"): the least user CPU seconds of ``runs`` interleaved
@@ -165,15 +203,13 @@ def drive_cpu(fmu_dir: Path, worlds: int, runs: int,
     its calls too, interleaved, as (controller, "against lanes" | "against alone")."""
     from quadtrack.orchestration.cosim import batch
 
-    from . import instructions
-
     lib = str(batch.default_path())
     batch.load()  # built if missing
     best: dict[tuple[str, str], float] = {}
     with tempfile.TemporaryDirectory(prefix="quadtrack_bench_drive_") as t:
-        drive = str(instructions.batch_driver(Path(t) / "drive"))
+        drive = str(batch_driver(Path(t) / "drive"))
         for controller in ("pcstsm", "smc2"):
-            instructions.write_tables(Path(t) / controller, STOP, fmu_dir, worlds, controller)
+            write_tables(Path(t) / controller, STOP, fmu_dir, worlds, controller)
         libs = [("", lib)] + ([("against ", str(against))] if against else [])
         for _ in range(runs):
             for (name, so), controller, (how, lanes) in itertools.product(

@@ -41,7 +41,6 @@ from . import twins
 SHORT, LONG = 0.4, 2.4
 ROUTES = ("floor", "master-native", "master-native-loop", "inprocess", "master-python",
           "master-python-loop", "batch", "batch-alone", "batch-smc2", "batch-smc2-alone")
-DRIVER = Path(__file__).with_name("batch_drive.c")
 #: worlds of the batch routes' call: two lane groups of batch.LANES = 4, so that the count is
 #: of full groups (one world would leave three lanes idle)
 WORLDS = 8
@@ -81,49 +80,14 @@ def _count(route: str, stop: float, fmu_dir: Path, floor: Path) -> int:
     return int(found[-1])
 
 
-def write_tables(path: Path, stop: float, fmu_dir: Path, worlds: int = 1,
-                 controller: str = "pcstsm") -> None:
-    """One batch call's tables (batch.c's QbRun) for ``worlds`` samples of robustness.toml's
-    box on the system of :mod:`.batch` with ``controller`` (pcstsm | smc2), as
-    ``batch_drive.c`` reads them."""
-    import struct
-
-    import numpy as np
-
-    from quadtrack.orchestration.cosim import batch
-    from quadtrack.orchestration.cosim.grid import time_grid
-
-    from . import batch as bench_batch
-
-    system = bench_batch._system(fmu_dir, controller)
-    plan = batch.plan(system)
-    r0 = np.array([batch._world_values(plan, s) for s in bench_batch._samples(worlds)])
-    n, every, n_rows = time_grid(0.0, stop, bench_batch.STEP, bench_batch.INTERVAL)
-    t = plan.tables
-    with open(path, "wb") as f:
-        f.write(struct.pack("5q", plan.r_off.size - 1, t["ny"], n, every, n_rows))
-        f.write(struct.pack("3d", 0.0, bench_batch.STEP, stop))
-        for a in [*(t[k] for k in ("model", "nx", "r_off", "in_off", "in_dst", "in_src",
-                                   "out_off", "out_r")), np.arange(t["ny"]), r0]:
-            a = np.ascontiguousarray(a, dtype=np.float64 if a.dtype.kind == "f" else np.int64)
-            f.write(struct.pack("q", a.size) + a.tobytes())
-
-
-def batch_driver(out: Path) -> Path:
-    """``batch_drive.c`` compiled into ``out``."""
-    proc = subprocess.run(["gcc", "-O2", "-o", str(out), str(DRIVER), "-ldl"],
-                          capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise SystemExit(f"compiling {DRIVER.name} failed:\n{proc.stderr}")
-    return out
-
-
 def batch_per_step(fmu_dir: Path, library: Path | None = None, alone: bool = False,
                    worlds: int = WORLDS, controller: str = "pcstsm") -> tuple[float, str]:
     """Instructions per world-step of the batched runner's call (a 2.4 s run less a 0.4 s
     one, of ``worlds`` worlds of ``controller``'s system; ``alone``: one after the other,
     without lanes), and the digest of 16 worlds of 8 s (the same bits, the same digest)."""
     from quadtrack.orchestration.cosim import batch
+
+    from .batch import batch_driver, write_tables
 
     lib = str(library or batch.default_path())
     lanes = "1" if alone else "0"  # batch_drive's LANES: 1 one world at a time, 0 groups
