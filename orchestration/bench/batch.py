@@ -7,7 +7,10 @@ ground (every block a native twin, the paper's disturbances; 8 s at 1 ms, record
   worker runs a sample (``Cosimulation.reinitialize`` then ``run``), per run;
 * ``batch-1``, ``batch-2``: :func:`~quadtrack.orchestration.cosim.batch.run_batch` of
   ``--worlds`` samples of robustness.toml's box on 1 and 2 threads (the call as a whole:
-  checking the values, stepping, the Results); per core is the rate over the threads.
+  checking the values, stepping, the Results); per core is the rate over the threads; the
+  worlds in lane groups of W (batch.LANES, printed) as run_batch steps them;
+* ``batch-1-alone``: the same on 1 thread with the worlds one after the other, no lanes
+  (``run_batch(lanes=False)``): what the lanes gain.
 
 Each timed run is a fresh subprocess (``OPENBLAS_NUM_THREADS=1``), the routes interleaved
 round by round so that a slow phase of the shared machine hits them all; medians of
@@ -18,12 +21,19 @@ assertions. The last lines project the stepping of a 100 000-sample paired study
 runs of 8 s) on this machine's cores at the batch's wall and CPU rates (stepping only: the
 requirements and the store are not in it).
 
-``python -m quadtrack.orchestration.bench.batch [--repeats N] [--worlds N] [--fmu-dir DIR]``
+``--drive``: instead, the CPU (user) time of one ``qt_batch_run`` call of ``--worlds`` worlds
+of 8 s on one thread without the interpreter (``batch_drive.c``, as bench.instructions
+drives it), in lane groups and one world at a time, for PC&STSM and 2-SMC: the least of
+``--repeats`` runs, interleaved (a figure less swung by the load than the rates).
+
+``python -m quadtrack.orchestration.bench.batch [--repeats N] [--worlds N] [--fmu-dir DIR]
+[--drive]``
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import resource
@@ -37,15 +47,20 @@ from pathlib import Path
 from quadtrack.paths import BUILD_DIR, ROOT
 
 STOP, STEP, INTERVAL = 8.0, 1e-3, 0.01
-ROUTES = ("floor", "kernel", "batch-1", "batch-2")
+ROUTES = ("floor", "kernel", "batch-1-alone", "batch-1", "batch-2")
 KERNEL_RUNS = 10
+#: the batched runner's call without the interpreter (bench.instructions counts it, --drive
+#: times it)
+DRIVER = Path(__file__).with_name("batch_drive.c")
 
 
-def _system(fmu_dir: Path):
+def _system(fmu_dir: Path, controller: str = "pcstsm"):
+    """The bench's system: ``controller``'s all-native ground system (pcstsm | smc2), with the
+    paper's disturbances."""
     from quadtrack.orchestration.catalog import native_system_file, variation_files
     from quadtrack.orchestration.cosim import System
 
-    return System.load(native_system_file("pcstsm"), variation_files("disturbed"),
+    return System.load(native_system_file(controller), variation_files("disturbed"),
                        fmu_dir=fmu_dir)
 
 
@@ -79,10 +94,11 @@ def one(route: str, fmu_dir: Path, worlds: int) -> dict:
     from quadtrack.orchestration.cosim import batch
 
     threads = int(route.split("-")[1])
+    lanes = not route.endswith("-alone")
     picked = _samples(worlds)
     batch.run_batch(system, picked[:2], STOP, STEP, INTERVAL, threads=1)  # warm (built)
     t0, c0 = time.perf_counter(), time.process_time()
-    got = batch.run_batch(system, picked, STOP, STEP, INTERVAL, threads=threads)
+    got = batch.run_batch(system, picked, STOP, STEP, INTERVAL, threads=threads, lanes=lanes)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     assert got.engine == "batch", got.note
     return {"world_steps": n * (len(picked) - len(got.handed)), "wall": wall, "cpu": cpu,
@@ -144,6 +160,69 @@ def table(results: dict[str, list[dict]]) -> list[str]:
     return lines
 
 
+def write_tables(path: Path, stop: float, fmu_dir: Path, worlds: int = 1,
+                 controller: str = "pcstsm") -> None:
+    """One batch call's tables (batch.c's QbRun) for ``worlds`` samples of robustness.toml's
+    box on the bench's system with ``controller`` (pcstsm | smc2), as
+    ``batch_drive.c`` reads them."""
+    import struct
+
+    import numpy as np
+
+    from quadtrack.orchestration.cosim import batch
+    from quadtrack.orchestration.cosim.grid import time_grid
+
+    system = _system(fmu_dir, controller)
+    plan = batch.plan(system)
+    r0 = np.array([batch._world_values(plan, s) for s in _samples(worlds)])
+    n, every, n_rows = time_grid(0.0, stop, STEP, INTERVAL)
+    t = plan.tables
+    with open(path, "wb") as f:
+        f.write(struct.pack("5q", plan.r_off.size - 1, t["ny"], n, every, n_rows))
+        f.write(struct.pack("3d", 0.0, STEP, stop))
+        for a in [*(t[k] for k in ("model", "nx", "r_off", "in_off", "in_dst", "in_src",
+                                   "out_off", "out_r")), np.arange(t["ny"]), r0]:
+            a = np.ascontiguousarray(a, dtype=np.float64 if a.dtype.kind == "f" else np.int64)
+            f.write(struct.pack("q", a.size) + a.tobytes())
+
+
+def batch_driver(out: Path) -> Path:
+    """``batch_drive.c`` compiled into ``out``."""
+    proc = subprocess.run(["gcc", "-O2", "-o", str(out), str(DRIVER), "-ldl"],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"compiling {DRIVER.name} failed:\n{proc.stderr}")
+    return out
+
+
+def drive_cpu(fmu_dir: Path, worlds: int, runs: int,
+              against: Path | None = None) -> dict[tuple[str, str], float]:
+    """{(controller, "lanes" | "alone"): the least user CPU seconds of ``runs`` interleaved
+    ``batch_drive`` calls of ``worlds`` worlds of :data:`STOP` s on one thread}; with
+    ``against`` (another build of the library, e.g. of an older commit: the same QbRun ABI),
+    its calls too, interleaved, as (controller, "against lanes" | "against alone")."""
+    from quadtrack.orchestration.cosim import batch
+
+    lib = str(batch.default_path())
+    batch.load()  # built if missing
+    best: dict[tuple[str, str], float] = {}
+    with tempfile.TemporaryDirectory(prefix="quadtrack_bench_drive_") as t:
+        drive = str(batch_driver(Path(t) / "drive"))
+        for controller in ("pcstsm", "smc2"):
+            write_tables(Path(t) / controller, STOP, fmu_dir, worlds, controller)
+        libs = [("", lib)] + ([("against ", str(against))] if against else [])
+        for _ in range(runs):
+            for (name, so), controller, (how, lanes) in itertools.product(
+                    libs, ("pcstsm", "smc2"), (("lanes", "0"), ("alone", "1"))):
+                before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
+                subprocess.run([drive, so, str(Path(t) / controller), "1", lanes],
+                               check=True, capture_output=True)
+                used = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - before
+                key = (controller, name + how)
+                best[key] = min(best.get(key, used), used)
+    return best
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m quadtrack.orchestration.bench.batch",
                                  description=__doc__.split("\n")[0])
@@ -151,9 +230,28 @@ def main(argv=None) -> int:
     ap.add_argument("--worlds", type=int, default=64, help="samples per batch call")
     ap.add_argument("--fmu-dir", type=Path, default=BUILD_DIR)
     ap.add_argument("--one", choices=ROUTES[1:], help=argparse.SUPPRESS)
+    ap.add_argument("--drive", action="store_true", help="the CPU time of one call without "
+                    "the interpreter, lanes and one world at a time (see above)")
+    ap.add_argument("--against", type=Path, help="with --drive: another build of the "
+                    "library (same ABI) timed in the same interleaving")
     args = ap.parse_args(argv)
     if args.one:
         print(json.dumps(one(args.one, args.fmu_dir, args.worlds)))
+        return 0
+    if args.repeats < 1 or args.worlds < 1:
+        print("--repeats and --worlds must be at least 1", file=sys.stderr)
+        return 2
+    if args.drive:
+        if args.against is not None and not args.against.is_file():
+            print(f"--against: no such library {args.against}", file=sys.stderr)
+            return 2
+        best = drive_cpu(args.fmu_dir, args.worlds, args.repeats, args.against)
+        print(f"one qt_batch_run call of {args.worlds} worlds of {STOP:g} s on one thread "
+              f"(batch_drive), user CPU, the least of {args.repeats} interleaved runs:")
+        for (controller, how), sec in best.items():
+            print(f"  {controller} {how}: {sec * 1e3:.0f} ms ({sec * 1e3 / args.worlds:.2f} ms "
+                  "per world)")
+        print(f"load average: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
         return 0
     from quadtrack.fmus.native.build import build_floor
 
@@ -166,6 +264,10 @@ def main(argv=None) -> int:
     print(f"PC&STSM ground, native twins, {STOP:g} s at {STEP * 1e3:g} ms, recorded every "
           f"{INTERVAL * 1e3:g} ms; {args.worlds} worlds per batch; medians of {args.repeats}")
     print("\n".join(table(results)))
+    from quadtrack.orchestration.cosim import batch
+
+    print(f"lanes: W = {batch.load().qt_batch_lanes()} worlds per lane group (batch.LANES; "
+          "batch-1-alone: one world at a time)")
     print(f"load average: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
     runs = 200_000

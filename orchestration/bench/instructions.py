@@ -10,11 +10,13 @@ instantiation cancelled out. Routes: the floor (fmus/native/floor.c), our master
 twins and over the Python FMUs, each through its kernel and its Python loop
 (``QUADTRACK_KERNEL=0``), and the in-process blocks.
 
-The route ``batch`` counts the batched runner's C call alone (``qt_batch_run``, one world of
-the same system, the paper's disturbances, recorded every 10 ms): its tables are written by
-this process and the call is made by ``batch_drive.c`` (compiled here), since the
-interpreter's start under valgrind takes minutes; it also prints the records' digest, the
-same for two libraries that step the worlds bit for bit alike.
+The route ``batch`` counts the batched runner's C call alone (``qt_batch_run``, :data:`WORLDS`
+worlds of the same system, the paper's disturbances, recorded every 10 ms, in lane groups),
+per world-step; ``batch-alone`` the same call with the worlds one after the other (no lanes):
+``batch-smc2`` and ``batch-smc2-alone`` the same for the 2-SMC system;
+its tables are written by this process and the call is made by ``batch_drive.c`` (compiled
+here), since the interpreter's start under valgrind takes minutes; each also prints the
+records' digest, the same for two libraries (or ways) that step the worlds bit for bit alike.
 
 ``python -m quadtrack.orchestration.bench.instructions [--fmu-dir DIR] [--routes ...]
 [--batch-library SO]``
@@ -38,8 +40,10 @@ from . import twins
 #: simulated seconds of the short and the long run
 SHORT, LONG = 0.4, 2.4
 ROUTES = ("floor", "master-native", "master-native-loop", "inprocess", "master-python",
-          "master-python-loop", "batch")
-DRIVER = Path(__file__).with_name("batch_drive.c")
+          "master-python-loop", "batch", "batch-alone", "batch-smc2", "batch-smc2-alone")
+#: worlds of the batch routes' call: two lane groups of batch.LANES = 4, so that the count is
+#: of full groups (one world would leave three lanes idle)
+WORLDS = 8
 _COLLECTED = re.compile(r"Collected\s*:\s*(\d+)")
 
 
@@ -76,66 +80,38 @@ def _count(route: str, stop: float, fmu_dir: Path, floor: Path) -> int:
     return int(found[-1])
 
 
-def write_tables(path: Path, stop: float, fmu_dir: Path, worlds: int = 1) -> None:
-    """One batch call's tables (batch.c's QbRun) for ``worlds`` samples of robustness.toml's
-    box on the system of :mod:`.batch`, as ``batch_drive.c`` reads them."""
-    import struct
-
-    import numpy as np
-
-    from quadtrack.orchestration.cosim import batch
-    from quadtrack.orchestration.cosim.grid import time_grid
-
-    from . import batch as bench_batch
-
-    system = bench_batch._system(fmu_dir)
-    plan = batch.plan(system)
-    r0 = np.array([batch._world_values(plan, s) for s in bench_batch._samples(worlds)])
-    n, every, n_rows = time_grid(0.0, stop, bench_batch.STEP, bench_batch.INTERVAL)
-    t = plan.tables
-    with open(path, "wb") as f:
-        f.write(struct.pack("5q", plan.r_off.size - 1, t["ny"], n, every, n_rows))
-        f.write(struct.pack("3d", 0.0, bench_batch.STEP, stop))
-        for a in [*(t[k] for k in ("model", "nx", "r_off", "in_off", "in_dst", "in_src",
-                                   "out_off", "out_r")), np.arange(t["ny"]), r0]:
-            a = np.ascontiguousarray(a, dtype=np.float64 if a.dtype.kind == "f" else np.int64)
-            f.write(struct.pack("q", a.size) + a.tobytes())
-
-
-def batch_driver(out: Path) -> Path:
-    """``batch_drive.c`` compiled into ``out``."""
-    proc = subprocess.run(["gcc", "-O2", "-o", str(out), str(DRIVER), "-ldl"],
-                          capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise SystemExit(f"compiling {DRIVER.name} failed:\n{proc.stderr}")
-    return out
-
-
-def batch_per_step(fmu_dir: Path, library: Path | None = None) -> tuple[float, str]:
+def batch_per_step(fmu_dir: Path, library: Path | None = None, alone: bool = False,
+                   worlds: int = WORLDS, controller: str = "pcstsm") -> tuple[float, str]:
     """Instructions per world-step of the batched runner's call (a 2.4 s run less a 0.4 s
-    one, one world), and the digest of 16 worlds of 8 s (the same bits, the same digest)."""
+    one, of ``worlds`` worlds of ``controller``'s system; ``alone``: one after the other,
+    without lanes), and the digest of 16 worlds of 8 s (the same bits, the same digest)."""
     from quadtrack.orchestration.cosim import batch
+
+    from .batch import batch_driver, write_tables
 
     lib = str(library or batch.default_path())
+    lanes = "1" if alone else "0"  # batch_drive's LANES: 1 one world at a time, 0 groups
     batch.load(library)  # built if missing
     with tempfile.TemporaryDirectory(prefix="quadtrack_batch_drive_") as t:
         drive = batch_driver(Path(t) / "drive")
         counts = []
         for stop in (SHORT, LONG):
             tables = Path(t) / f"tables-{stop}"
-            write_tables(tables, stop, fmu_dir)
+            write_tables(tables, stop, fmu_dir, worlds, controller)
+            # the call alone: not the driver's reading of the tables and digest of the rows
             proc = subprocess.run(["valgrind", "--tool=callgrind",
-                                   "--callgrind-out-file=/dev/null", str(drive), lib,
-                                   str(tables)], capture_output=True, text=True)
+                                   "--callgrind-out-file=/dev/null",
+                                   "--toggle-collect=qt_batch_run", str(drive), lib,
+                                   str(tables), "1", lanes], capture_output=True, text=True)
             found = _COLLECTED.findall(proc.stderr)
             if proc.returncode != 0 or not found:
                 raise SystemExit(f"batch: valgrind failed ({proc.returncode}):\n"
                                  f"{proc.stderr[-2000:]}")
             counts.append(int(found[-1]))
-        write_tables(Path(t) / "digest", 8.0, fmu_dir, worlds=16)
-        digest = subprocess.run([str(drive), lib, str(Path(t) / "digest")], check=True,
-                                capture_output=True, text=True).stdout.strip()
-    return (counts[1] - counts[0]) / round((LONG - SHORT) / twins.STEP), digest
+        write_tables(Path(t) / "digest", 8.0, fmu_dir, 16, controller)
+        digest = subprocess.run([str(drive), lib, str(Path(t) / "digest"), "1", lanes],
+                                check=True, capture_output=True, text=True).stdout.strip()
+    return (counts[1] - counts[0]) / round((LONG - SHORT) / twins.STEP) / worlds, digest
 
 
 def per_step(route: str, fmu_dir: Path, floor: Path) -> float:
@@ -144,14 +120,21 @@ def per_step(route: str, fmu_dir: Path, floor: Path) -> float:
     return (_count(route, LONG, fmu_dir, floor) - _count(route, SHORT, fmu_dir, floor)) / steps
 
 
+BATCH_ROUTES = {
+    "batch": ("native", f"the batched runner's C call, per world ({WORLDS}, in lane groups)"),
+    "batch-alone": ("native", f"the batched runner's C call, per world ({WORLDS}, one by one)"),
+    "batch-smc2": ("native", f"the same, 2-SMC's system ({WORLDS}, in lane groups)"),
+    "batch-smc2-alone": ("native", f"the same, 2-SMC's system ({WORLDS}, one by one)")}
+
+
 def table(counts: dict[str, float]) -> str:
     """The markdown table: instructions per step, against the floor and the in-process route."""
     floor, inproc = counts.get("floor"), counts.get("inprocess")
     lines = ["| route | FMUs | instructions per step | × floor | × in-process |",
              "|---|---|---|---|---|"]
     for route, n in counts.items():
-        fmus, how = twins.ROUTES.get(route, ("native", "the batched runner's C call, a world"))
-        native = route in ("floor", "batch") or "native" in route
+        fmus, how = twins.ROUTES.get(route) or BATCH_ROUTES[route]
+        native = route in ("floor", *BATCH_ROUTES) or "native" in route
         vs_floor = f"{n / floor:.2f}" if floor and native else ""
         vs_inproc = f"{n / inproc:.2f}" if inproc and not native else ""
         lines.append(f"| {how} | {fmus} | {n / 1e3:.1f}k | {vs_floor} | {vs_inproc} |")
@@ -183,12 +166,14 @@ def main(argv=None) -> int:
         floor = build_floor(Path(t) / "floor")
         counts = {}
         for route in args.routes:
-            if route == "batch":
-                counts[route], digest = batch_per_step(args.fmu_dir, args.batch_library)
-                print(f"  batch: {digest}", file=sys.stderr)
+            if route in BATCH_ROUTES:
+                counts[route], digest = batch_per_step(
+                    args.fmu_dir, args.batch_library, alone=route.endswith("-alone"),
+                    controller="smc2" if "smc2" in route else "pcstsm")
+                print(f"  {route}: {digest}", file=sys.stderr)
             else:
                 counts[route] = per_step(route, args.fmu_dir, floor)
-            print(f"  {route}: {counts[route] / 1e3:.1f}k instructions per step",
+            print(f"  {route}: {counts[route]:,.0f} instructions per step",
                   file=sys.stderr, flush=True)
     print(f"PC&STSM ground, disturbed, at {twins.STEP * 1e3:g} ms: instructions per "
           f"communication step (callgrind, a {LONG:g} s run less a {SHORT:g} s one):\n")

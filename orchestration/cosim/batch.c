@@ -18,6 +18,16 @@
  * path (QB_HANDED): the master then runs it and gives its outcome, failure and message
  * included. Worlds are independent; `threads` POSIX threads share them (ctypes releases the
  * GIL for the whole call).
+ *
+ * Lanes: a thread takes QT_LANES worlds at a time (a lane group) and steps them in lockstep,
+ * each through the same per-block sequence as one alone (world_start, group_reads,
+ * world_steps); only the plant's RK4 is made for the group at once, between the reads and the
+ * steps, by plant_advance_lanes (fmus/native/plant.c: the scalar step's own arithmetic,
+ * plant_rk4.h, on a vector of worlds). That is the same step as the one do_step would make:
+ * the plant's advance reads its own state and inputs only, which nothing between the reads
+ * and its do_step changes. A world whose plant cannot share lanes (the rotor model, its
+ * inputs checked, another key of flags) is advanced alone; a world that stops (handed back,
+ * stopped) leaves the group and the others go on.
  */
 #define _POSIX_C_SOURCE 200809L
 #define QT_PREFIX batch_unused /* qt_model.h declares the functions of one model per file */
@@ -29,6 +39,10 @@
 
 #include "qt_linked.h"
 
+#ifndef QT_LANES
+#error "build with -DQT_LANES=W (batch.py's flags(): the worlds of a lane group)"
+#endif
+
 DECLARE(plant)
 DECLARE(target)
 DECLARE(disturbance)
@@ -37,17 +51,36 @@ DECLARE(stsm)
 DECLARE(smc2)
 DECLARE(sensor)
 DECLARE(estimator)
+int plant_lane_key(const QtCtx *c);
+void plant_advance_lanes(QtCtx *const *c, int n, double h, int *rc);
+void stsm_outputs_lanes(QtCtx *const *c, int n, double *const *y);
+void stsm_advance_lanes(QtCtx *const *c, int n, double h, int *rc);
 
 static const Model MODELS[] = {MODEL(plant), MODEL(target), MODEL(disturbance), MODEL(apfpc),
                                MODEL(stsm), MODEL(smc2), MODEL(sensor), MODEL(estimator)};
 #define NMODELS ((int64_t)(sizeof MODELS / sizeof MODELS[0]))
+
+/* A model's functions over the lanes of a group (NULL: none; the model file's QT_LANES part):
+ * outputs(c, n, y) makes the n worlds' outputs as outputs() does, each QT_OK; advance(c, n,
+ * h, rc) advances them as advance() does, rc[i] its result. */
+typedef struct {
+    void (*outputs)(QtCtx *const *c, int n, double *const *y);
+    void (*advance)(QtCtx *const *c, int n, double h, int *rc);
+} LaneModel;
+
+/* in MODELS' order */
+static const LaneModel LANE_MODELS[] = {
+    {NULL, plant_advance_lanes}, {NULL, NULL}, {NULL, NULL}, {NULL, NULL},
+    {stsm_outputs_lanes, stsm_advance_lanes}, {NULL, NULL}, {NULL, NULL}, {NULL, NULL}};
+_Static_assert(sizeof LANE_MODELS / sizeof LANE_MODELS[0] == sizeof MODELS / sizeof MODELS[0],
+               "a LANE_MODELS row for each model");
 #define MAXOUT 64
 
 /* What batch.py reads back per world. */
 enum { QB_OK = 0, QB_HANDED = 1, QB_STOPPED = 2 };
 
 /* The layout of batch.py's QbRun (QT_BATCH_ABI). */
-#define QT_BATCH_ABI 1
+#define QT_BATCH_ABI 2
 typedef struct {
     int64_t nb;               /* blocks, in the system's causal order */
     const int64_t *model;     /* nb: index into MODELS */
@@ -72,12 +105,15 @@ typedef struct {
     int64_t *warnings;        /* nworlds: steps a controller made with a warning */
     int64_t threads;
     volatile int *stop;       /* nonzero: stop between two steps (StopRequest.flag) */
+    int64_t lanes;            /* 1: one world at a time, the plant stepped alone; else groups
+                                 of QT_LANES worlds */
 } QbRun;
 
 /* A block of one world. The model's static information is copied in (kind, layout), so
  * that the hot loop reads it from the block itself rather than through two pointers. */
 typedef struct {
     const Model *m;
+    const LaneModel *lm;
     double *r, *x, *scratch;
     size_t xbytes;
     char why[400];
@@ -92,6 +128,13 @@ typedef struct {
     /* its inputs checked finite at each compute and step, as the glue checks them; 0 when
      * the world's inputs and outputs were all finite at its start (see run_world) */
     int check_inputs;
+    /* its advance over the coming step, made for a lane group (the advance's result), or -1:
+     * do_step makes it */
+    int lane_rc;
+    /* once built: worlds of one key >= 0 share lanes (the plant's plant_lane_key(), 0 for
+     * another model with lanes); -1: it steps alone */
+    int key;
+    int nrun, *run; /* its connections (in_off..): nrun runs of (input, column, length) */
 } Block;
 
 /* all_finite(): 1 if no value of v[0..n) is inf or NaN (the glue's checks). */
@@ -103,13 +146,45 @@ static int all_finite(const double *v, int n)
     return 1;
 }
 
-/* store(): finite outputs copied; 0 if any is not finite (the glue's Error). */
-static int store(Block *b, const double *y)
+/* the glue of the hot loop, inlined into it: a call each costs about as much as its body */
+#define QB_HOT inline __attribute__((always_inline))
+
+#define QT_EXP 0x7ff0000000000000ULL /* a double's exponent bits */
+typedef uint64_t qb_u2 __attribute__((vector_size(16)));
+
+/* copy(): n doubles from `from` to `to` (not overlapping), two at a time: the few values of a
+ * run of a block's inputs, without a call of memcpy (which costs more for so few). */
+static QB_HOT void copy(double *to, const double *from, int n)
 {
-    if (!all_finite(y, b->nout)) return 0;
-    memcpy(b->r + b->out_first, y, (size_t)b->nout * sizeof *y);
+    int k;
+    for (k = 0; k + 2 <= n; k += 2) memcpy(to + k, from + k, 2 * sizeof *to);
+    if (k < n) to[k] = from[k];
+}
+
+/* store(): the outputs y copied into the block's values; 0 if any is not finite (the glue's
+ * Error). The test is on the bits, in the copy's loop and without a branch per value: a
+ * value is inf or NaN when its exponent bits are all ones, i.e. when adding 1 to the
+ * exponent carries into the sign bit. A world whose store fails is handed back at once, so
+ * the values it copied before the test are never read. Measured: docs/native.md. */
+static QB_HOT int store(Block *b, const double *y)
+{
+    double *to = b->r + b->out_first;
+    const int n = b->nout;
+    qb_u2 two, carry2 = {0, 0};
+    uint64_t bits, carry = 0;
+    int k;
+    for (k = 0; k + 2 <= n; k += 2) { /* two at a time: a vector of SSE2 */
+        memcpy(&two, y + k, sizeof two);
+        carry2 |= (two & QT_EXP) + (1ULL << 52);
+        memcpy(to + k, &two, sizeof two);
+    }
+    for (; k < n; k++) {
+        memcpy(&bits, y + k, sizeof bits);
+        carry |= (bits & QT_EXP) + (1ULL << 52);
+        to[k] = y[k];
+    }
     b->fresh = 1;
-    return 1;
+    return !((carry | carry2[0] | carry2[1]) >> 63);
 }
 
 static int inputs_finite(const Block *b)
@@ -154,7 +229,7 @@ static int refresh(Block *b, int provisional)
 
 /* get_values of the block's outputs into the output vector; 0 on the glue's Error. The
  * copy is skipped where the outputs are the ones copied last (the same values). */
-static int get(Block *b, int outputs_stale, double *Y, const int64_t *out_r, int64_t o0,
+static QB_HOT int get(Block *b, int outputs_stale, double *Y, const int64_t *out_r, int64_t o0,
                int64_t o1)
 {
     int64_t o;
@@ -168,30 +243,45 @@ static int get(Block *b, int outputs_stale, double *Y, const int64_t *out_r, int
     return 1;
 }
 
-static void set(Block *b, const double *Y, const QbRun *p, int64_t i)
+/* set_values of the block's connected inputs from the output vector: its connections as
+ * runs of consecutive inputs set from consecutive columns (made once, runs_of()). */
+static QB_HOT void set(Block *b, const double *Y)
 {
-    int64_t k;
-    for (k = p->in_off[i]; k < p->in_off[i + 1]; k++) b->r[p->in_dst[k]] = Y[p->in_src[k]];
+    const int *run = b->run, *end = b->run + 3 * b->nrun;
+    for (; run < end; run += 3) {
+        copy(b->r + run[0], Y + run[1], run[2]);
+    }
     b->cache_valid = 0;
 }
 
 /* do_step(t, h): QT_OK, QT_NOTE (made, with a warning), or QT_FAIL (anything the master does
  * not pass: Discard or Error). */
-static int do_step(Block *b, double t, double h)
+static QB_HOT int do_step(Block *b, double t, double h)
 {
     double y[MAXOUT];
     const int kind = b->kind;
     int rc, status = QT_OK;
     if (!ensure_model(b)) return QT_FAIL;
     if (kind == QT_PLANT) {
-        if (b->check_inputs && !inputs_finite(b)) return QT_FAIL;
-        if (b->m->advance(&b->c, t, h) == QT_DIVERGED) return QT_FAIL;
+        if (b->lane_rc < 0) {
+            if (b->check_inputs && !inputs_finite(b)) return QT_FAIL;
+            if (b->m->advance(&b->c, t, h) == QT_DIVERGED) return QT_FAIL;
+        } else {
+            rc = b->lane_rc;
+            b->lane_rc = -1;
+            if (rc != QT_OK) return QT_FAIL;
+        }
         b->m->outputs(&b->c, t + h, y);
     } else if (kind == QT_CONTROLLER) {
-        if (!b->cache_valid) {
-            if (compute(b, t, y) != QT_OK || !store(b, y)) return QT_FAIL;
+        if (b->lane_rc >= 0) { /* made for its group: its outputs at t were valid */
+            rc = b->lane_rc;
+            b->lane_rc = -1;
+        } else {
+            if (!b->cache_valid) {
+                if (compute(b, t, y) != QT_OK || !store(b, y)) return QT_FAIL;
+            }
+            rc = b->m->advance(&b->c, t, h);
         }
-        rc = b->m->advance(&b->c, t, h);
         if (rc == QT_NOTE) status = QT_NOTE;
         else if (rc != QT_OK) return QT_FAIL;
     } else if (b->m->outputs(&b->c, t + h, y) != QT_OK) {
@@ -204,17 +294,34 @@ static int do_step(Block *b, double t, double h)
     return status;
 }
 
-/* One world from its values r0 to the end, recording into rows; QB_*. */
-static int run_world(const QbRun *p, Block *b, double *r, double *Y, const double *r0,
-                     double *rows, int64_t *at_step, int64_t *warnings)
+/* One world of a thread: its blocks, values and output vector, and where its results go. */
+typedef struct {
+    Block *b;
+    double *r, *Y;
+    double *rows;
+    int64_t world, *at_step, *warnings;
+    int status; /* RUNNING or its QB_* */
+} World;
+
+enum { RUNNING = -1 };
+
+/* world_start(): world `world`'s values from r0, then the master's initialization; RUNNING
+ * or QB_HANDED. */
+static int world_start(const QbRun *p, World *w, int64_t world)
 {
-    const int64_t nb = p->nb, ncol = 1 + p->nrec;
-    int64_t i, j, k, due, row = 0;
+    const int64_t nb = p->nb;
+    Block *b = w->b;
+    double *r = w->r, *Y = w->Y;
+    int64_t i;
     int finite = 1;
-    memcpy(r, r0, (size_t)p->r_off[nb] * sizeof *r);
+    w->world = world;
+    w->rows = p->rows + world * p->n_rows * (1 + p->nrec);
+    w->at_step = p->at_step + world;
+    w->warnings = p->warnings + world;
+    memcpy(r, p->r0 + world * p->r_off[nb], (size_t)p->r_off[nb] * sizeof *r);
     memset(Y, 0, (size_t)p->ny * sizeof *Y);
-    *at_step = 0;
-    *warnings = 0;
+    *w->at_step = 0;
+    *w->warnings = 0;
     for (i = 0; i < nb; i++) {
         memset(b[i].x, 0, b[i].xbytes);
         b[i].r = r + p->r_off[i];
@@ -222,6 +329,7 @@ static int run_world(const QbRun *p, Block *b, double *r, double *Y, const doubl
         b[i].time = p->t0;
         b[i].built = b[i].stepped = b[i].cache_valid = 0;
         b[i].fresh = 1;
+        b[i].lane_rc = -1;
         finite = finite && inputs_finite(&b[i]) && all_finite(b[i].r + b[i].out_first, b[i].nout);
     }
     /* Every input is then finite at every step: an input is its start value or is set from
@@ -231,38 +339,184 @@ static int run_world(const QbRun *p, Block *b, double *r, double *Y, const doubl
     /* initialization: one causal pass setting every input, then the other inputs again,
      * then fmi2ExitInitializationMode's refresh of every block (master._initialize) */
     for (i = 0; i < nb; i++) {
-        if (p->in_off[i + 1] > p->in_off[i]) set(&b[i], Y, p, i);
+        if (p->in_off[i + 1] > p->in_off[i]) set(&b[i], Y);
         if (!get(&b[i], 1, Y, p->out_r, p->out_off[i], p->out_off[i + 1])) return QB_HANDED;
     }
     for (i = 0; i < nb; i++)
-        if (b[i].kind != QT_CONTROLLER && p->in_off[i + 1] > p->in_off[i]) set(&b[i], Y, p, i);
+        if (b[i].kind != QT_CONTROLLER && p->in_off[i + 1] > p->in_off[i]) set(&b[i], Y);
     for (i = 0; i < nb; i++)
         if (!refresh(&b[i], 1)) return QB_HANDED;
-    for (k = 0, due = 0; k <= p->n; k++, due--) {
-        const double t = k < p->n ? p->t0 + (double)k * p->h : p->stop_time;
-        *at_step = k;
-        for (i = 0; i < nb; i++) { /* the reads at t, with Gauss-Seidel's early inputs */
-            if (b[i].early) set(&b[i], Y, p, i);
-            if (!get(&b[i], 0, Y, p->out_r, p->out_off[i], p->out_off[i + 1])) return QB_HANDED;
-        }
-        if (due == 0 || k == p->n) { /* a row each `every` steps (k % every == 0), and the last */
-            double *out = rows + row * ncol;
-            out[0] = t;
-            for (j = 0; j < p->nrec; j++) out[1 + j] = Y[p->rec[j]];
-            row++;
-            if (due == 0) due = p->every;
-        }
-        if (k == p->n) break;
-        if (p->stop && *p->stop) return QB_STOPPED;
-        for (i = 0; i < nb; i++) /* the other inputs */
-            if (!b[i].early && b[i].nin_connected) set(&b[i], Y, p, i);
-        for (i = 0; i < nb; i++) {
-            const int rc = do_step(&b[i], t, p->h);
-            if (rc == QT_NOTE) ++*warnings;
-            else if (rc != QT_OK) return QB_HANDED;
+    for (i = 0; i < nb; i++) /* the flags it is keyed on are parameters: fixed from here on */
+        b[i].key = b[i].m->advance == plant_advance ? plant_lane_key(&b[i].c)
+                   : b[i].lm->advance || b[i].lm->outputs ? 0
+                                                            : -1;
+    return RUNNING;
+}
+
+/* lanes_outputs(): block i's outputs at t for the running worlds of a group that would
+ * compute them when read (stepped, inputs changed, not checked), in lanes where its model has
+ * them, and stored as refresh() stores them; a world whose store fails is handed back, as its
+ * get() would hand it back. The others are left to get(). */
+static void lanes_outputs(World *w, int nw, int64_t i, int *running)
+{
+    QtCtx *c[QT_LANES];
+    Block *member[QT_LANES];
+    double y[QT_LANES][MAXOUT], *yp[QT_LANES];
+    int a, n = 0, k, world[QT_LANES];
+    if (!w[0].b[i].lm->outputs) return;
+    for (a = 0; a < nw; a++) {
+        Block *b = &w[a].b[i];
+        if (w[a].status == RUNNING && b->key >= 0 && b->built && b->stepped && !b->cache_valid
+            && !b->check_inputs) {
+            member[n] = b;
+            world[n] = a;
+            yp[n] = y[n];
+            c[n++] = &b->c;
         }
     }
-    return QB_OK;
+    if (n < 2) return; /* one world: its own scalar call costs less than the lanes' */
+    w[0].b[i].lm->outputs(c, n, yp);
+    for (k = 0; k < n; k++) {
+        member[k]->cache_valid = 1;
+        if (!store(member[k], y[k])) {
+            w[world[k]].status = QB_HANDED;
+            --*running;
+        }
+    }
+}
+
+/* world_reads(): blocks i0.. 's reads at t of one world (with Gauss-Seidel's early inputs);
+ * from the first on, its step k (*at_step). With i0 past the first block, that is the
+ * remainder of the reads: then its record into row `row` (none if negative), and, unless it
+ * is the last (`last`), the other inputs. RUNNING or QB_HANDED. */
+static int world_reads(const QbRun *p, World *w, int64_t i0, int64_t i1, int64_t k, double t,
+                       int64_t row, int last)
+{
+    Block *b = w->b;
+    double *Y = w->Y;
+    int64_t i, j;
+    if (i0 == 0) *w->at_step = k;
+    for (i = i0; i < i1; i++) {
+        if (b[i].early) set(&b[i], Y);
+        if (!get(&b[i], 0, Y, p->out_r, p->out_off[i], p->out_off[i + 1])) return QB_HANDED;
+    }
+    if (i1 < p->nb) return RUNNING;
+    if (row >= 0) {
+        double *out = w->rows + row * (1 + p->nrec);
+        out[0] = t;
+        for (j = 0; j < p->nrec; j++) out[1 + j] = Y[p->rec[j]];
+    }
+    if (last) return RUNNING;
+    for (i = 0; i < p->nb; i++) /* the other inputs */
+        if (!b[i].early && b[i].nin_connected) set(&b[i], Y);
+    return RUNNING;
+}
+
+/* group_reads(): step k's reads at t of a group's running worlds (world_reads). Each world
+ * reads its blocks in order as alone; at a block with lanes (lanes_outputs) every world's
+ * reads up to it are made first, then its early inputs, then its outputs for the group (the
+ * worlds are independent, so only each world's own order matters). A world handed back
+ * (QB_HANDED) reads nothing more; *running counts down. */
+static void group_reads(const QbRun *p, World *w, int nw, int64_t k, double t, int64_t row,
+                        int last, int lanes, int *running)
+{
+    int64_t i, i0 = 0;
+    int a;
+    for (i = 0; i <= p->nb; i++) {
+        if (i < p->nb && (lanes == 1 || !w[0].b[i].lm->outputs)) continue;
+        for (a = 0; a < nw; a++) /* blocks i0..i, and block i's early inputs */
+            if (w[a].status == RUNNING) {
+                if ((w[a].status = world_reads(p, &w[a], i0, i, k, t, row, last)) != RUNNING)
+                    --*running;
+                else if (i < p->nb && w[a].b[i].early)
+                    set(&w[a].b[i], w[a].Y);
+            }
+        if (i == p->nb) break;
+        lanes_outputs(w, nw, i, running);
+        for (a = 0; a < nw; a++) /* its outputs got: the lanes' or its own */
+            if (w[a].status == RUNNING
+                && !get(&w[a].b[i], 0, w[a].Y, p->out_r, p->out_off[i], p->out_off[i + 1])) {
+                w[a].status = QB_HANDED;
+                --*running;
+            }
+        i0 = i + 1;
+    }
+}
+
+/* world_steps(): every block's do_step over [t, t + h], in order; RUNNING or QB_HANDED. */
+static int world_steps(const QbRun *p, World *w, double t)
+{
+    int64_t i;
+    for (i = 0; i < p->nb; i++) {
+        const int rc = do_step(&w->b[i], t, p->h);
+        if (rc == QT_NOTE) ++*w->warnings;
+        else if (rc != QT_OK) return QB_HANDED;
+    }
+    return RUNNING;
+}
+
+/* The advance of the running worlds of a group, for each block whose model has lanes: those
+ * of one lane key together, leaving the others (key -1; a plant whose inputs are checked; a
+ * controller whose outputs at t are not valid, which do_step computes first) to do_step. */
+static void lanes_advance(const QbRun *p, World *w, int nw, double h)
+{
+    QtCtx *c[QT_LANES];
+    Block *member[QT_LANES];
+    int rc[QT_LANES], key[QT_LANES], done[QT_LANES];
+    int64_t i;
+    int a, n, l, k;
+    for (i = 0; i < p->nb; i++) {
+        const LaneModel *lm = w[0].b[i].lm;
+        if (!lm->advance) continue;
+        for (a = 0; a < nw; a++) {
+            const Block *pb = &w[a].b[i];
+            const int ready = pb->kind == QT_CONTROLLER ? pb->cache_valid : !pb->check_inputs;
+            key[a] = w[a].status == RUNNING && ready ? pb->key : -1;
+            done[a] = key[a] < 0;
+        }
+        for (a = 0; a < nw; a++) {
+            if (done[a]) continue;
+            for (n = 0, l = a; l < nw; l++)
+                if (!done[l] && key[l] == key[a]) {
+                    member[n] = &w[l].b[i];
+                    c[n++] = &w[l].b[i].c;
+                    done[l] = 1;
+                }
+            lm->advance(c, n, h, rc);
+            for (k = 0; k < n; k++) member[k]->lane_rc = rc[k];
+        }
+    }
+}
+
+/* A lane group of nw (1..QT_LANES) worlds from first on, in lockstep to the end; each world's
+ * QB_* into p->status. With one world and lanes == 1 this is the plain scalar run. */
+static void run_group(const QbRun *p, World *w, int nw, int64_t first, int lanes)
+{
+    int64_t k, due, row = 0;
+    int a, running = 0;
+    for (a = 0; a < nw; a++) {
+        w[a].status = world_start(p, &w[a], first + a);
+        running += w[a].status == RUNNING;
+    }
+    for (k = 0, due = 0; running && k <= p->n; k++, due--) {
+        const double t = k < p->n ? p->t0 + (double)k * p->h : p->stop_time;
+        const int last = k == p->n;
+        /* a row each `every` steps (k % every == 0), and the last */
+        const int64_t at = due == 0 || last ? row : -1;
+        group_reads(p, w, nw, k, t, at, last, lanes, &running);
+        if (at >= 0) row++;
+        if (due == 0) due = p->every;
+        if (last || (p->stop && *p->stop)) {
+            for (a = 0; a < nw; a++)
+                if (w[a].status == RUNNING) w[a].status = last ? QB_OK : QB_STOPPED;
+            break;
+        }
+        if (lanes != 1) lanes_advance(p, w, nw, p->h);
+        for (a = 0; a < nw; a++)
+            if (w[a].status == RUNNING && (w[a].status = world_steps(p, &w[a], t)) != RUNNING)
+                running--;
+    }
+    for (a = 0; a < nw; a++) p->status[first + a] = w[a].status;
 }
 
 typedef struct {
@@ -272,18 +526,39 @@ typedef struct {
     int failed;
 } Worker;
 
-static void *work(void *arg)
+/* world_alloc(): a world's blocks and buffers; 0 without memory (what there is stays for
+ * world_free). */
+/* runs_of(): block i's connections as runs (input, column, length) of consecutive inputs
+ * from consecutive columns, in order, into run (3 ints a connection at most); their number. */
+static int runs_of(const QbRun *p, int64_t i, int *run)
 {
-    Worker *w = arg;
-    const QbRun *p = w->p;
+    int64_t k;
+    int n = 0;
+    for (k = p->in_off[i]; k < p->in_off[i + 1]; k++) {
+        if (n && p->in_dst[k] == run[3 * n - 3] + run[3 * n - 1]
+            && p->in_src[k] == run[3 * n - 2] + run[3 * n - 1]) {
+            run[3 * n - 1]++;
+            continue;
+        }
+        run[3 * n] = (int)p->in_dst[k];
+        run[3 * n + 1] = (int)p->in_src[k];
+        run[3 * n + 2] = 1;
+        n++;
+    }
+    return n;
+}
+
+static int world_alloc(const QbRun *p, World *w)
+{
     const int64_t nb = p->nb;
-    Block *b = calloc((size_t)nb, sizeof *b);
-    double *r = malloc((size_t)p->r_off[nb] * sizeof *r + 1);
-    double *Y = malloc((size_t)p->ny * sizeof *Y + 1);
-    int64_t i, k, world;
-    int ok = b && r && Y;
-    for (i = 0; ok && i < nb; i++) {
+    Block *b = w->b = calloc((size_t)nb, sizeof *b);
+    int64_t i, k;
+    w->r = malloc((size_t)p->r_off[nb] * sizeof *w->r + 1);
+    w->Y = malloc((size_t)p->ny * sizeof *w->Y + 1);
+    if (!b || !w->r || !w->Y) return 0;
+    for (i = 0; i < nb; i++) {
         b[i].m = &MODELS[p->model[i]];
+        b[i].lm = &LANE_MODELS[p->model[i]];
         b[i].kind = b[i].m->info->kind;
         b[i].out_first = b[i].m->info->output_first;
         b[i].nout = b[i].m->info->noutputs;
@@ -297,32 +572,55 @@ static void *work(void *arg)
         b[i].xbytes = (size_t)(p->nx[i] > QT_MAXNX ? p->nx[i] : QT_MAXNX) * sizeof(double);
         b[i].x = calloc(1, b[i].xbytes);
         b[i].scratch = malloc(b[i].xbytes);
-        ok = b[i].x && b[i].scratch;
+        b[i].run = malloc(3 * sizeof *b[i].run * (size_t)(p->in_off[i + 1] - p->in_off[i]) + 1);
+        if (!b[i].x || !b[i].scratch || !b[i].run) return 0;
+        b[i].nrun = runs_of(p, i, b[i].run);
         b[i].c.x = b[i].x;
         b[i].c.why = b[i].why;
         b[i].c.nwhy = sizeof b[i].why;
+        b[i].lane_rc = -1;
     }
+    return 1;
+}
+
+static void world_free(const QbRun *p, World *w)
+{
+    int64_t i;
+    for (i = 0; w->b && i < p->nb; i++) {
+        free(w->b[i].x);
+        free(w->b[i].scratch);
+        free(w->b[i].run);
+    }
+    free(w->b);
+    free(w->r);
+    free(w->Y);
+}
+
+static void *work(void *arg)
+{
+    Worker *wk = arg;
+    const QbRun *p = wk->p;
+    const int lanes = p->lanes == 1 ? 1 : QT_LANES;
+    World w[QT_LANES];
+    int64_t first, a, nw;
+    int ok = 1;
+    memset(w, 0, sizeof w);
+    for (a = 0; a < lanes; a++) ok = world_alloc(p, &w[a]) && ok;
     while (ok) {
-        pthread_mutex_lock(w->lock);
-        world = (*w->next)++;
-        pthread_mutex_unlock(w->lock);
-        if (world >= p->nworlds) break;
+        pthread_mutex_lock(wk->lock);
+        first = *wk->next;
+        nw = p->nworlds - first < lanes ? p->nworlds - first : lanes;
+        if (nw > 0) *wk->next += nw;
+        pthread_mutex_unlock(wk->lock);
+        if (nw <= 0) break;
         if (p->stop && *p->stop) {
-            p->status[world] = QB_STOPPED;
+            for (a = 0; a < nw; a++) p->status[first + a] = QB_STOPPED;
             continue;
         }
-        p->status[world] = run_world(p, b, r, Y, p->r0 + world * p->r_off[nb],
-                                     p->rows + world * p->n_rows * (1 + p->nrec),
-                                     p->at_step + world, p->warnings + world);
+        run_group(p, w, (int)nw, first, lanes);
     }
-    w->failed = !ok;
-    for (i = 0; b && i < nb; i++) {
-        free(b[i].x);
-        free(b[i].scratch);
-    }
-    free(b);
-    free(r);
-    free(Y);
+    wk->failed = !ok;
+    for (a = 0; a < lanes; a++) world_free(p, &w[a]);
     return NULL;
 }
 
@@ -332,6 +630,9 @@ __attribute__((visibility("default"))) const char *qt_batch_source(void)
 {
     return QT_BATCH_SOURCE;
 }
+
+/* Worlds per lane group (-DQT_LANES, batch.py's LANES). */
+__attribute__((visibility("default"))) int qt_batch_lanes(void) { return QT_LANES; }
 
 /* The model prefixes in MODELS order, comma-separated: batch.py's indices. */
 __attribute__((visibility("default"))) const char *qt_batch_models(void)
