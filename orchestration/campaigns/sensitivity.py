@@ -102,6 +102,63 @@ def withheld(cells: list[tuple[str, float, float]], base_points: int) -> str | N
 _SALIB_NOTES = {"Constant values encountered": "bootstrap resamples with constant values"}
 
 
+#: bootstrap resamples evaluated at a time by :func:`analyze` (at least 2): SALib's own
+#: analyze holds every resample at once (five arrays of base points x resamples: about 400 MB
+#: at 32 768 base points, the report's peak), this 16 (about 30 MB there)
+RESAMPLE_BLOCK = 16
+#: base points from which :func:`analyze` takes the resamples in blocks; below, SALib's own
+#: analyze (numpy reduces a small matrix's columns in an order that depends on its shape, so
+#: a block of a small design need not give the whole matrix's bits; from here on it does,
+#: tests/unit/orchestration/campaigns/test_sobol_blocks.py)
+BLOCKS_FROM = 2048
+
+
+def analyze(sobol, y: np.ndarray, d: int, seed: int) -> dict[str, np.ndarray]:
+    """SALib's ``sobol.analyze(problem, y, calc_second_order=False, num_resamples=RESAMPLES,
+    conf_level=CONF_LEVEL, seed=seed)`` for ``d`` factors and ``seed`` >= 1, the same numbers
+    bit for bit (tests/unit/orchestration/campaigns/test_sobol_blocks.py), in bounded memory:
+    SALib's estimators (``sobol`` is SALib.analyze.sobol) on the same resample indices, a
+    block of :data:`RESAMPLE_BLOCK` resamples at a time from :data:`BLOCKS_FROM` base points
+    on (SALib's analyze below). Every block has at least 2 resamples, so that numpy reduces
+    each column as it does in the whole matrix (a single column would be summed pairwise).
+    S1, S1_conf, ST, ST_conf: arrays over the factors."""
+    from scipy.stats import norm
+
+    n = y.size // rows_per_base(d)
+    if n < BLOCKS_FROM:
+        problem = {"num_vars": d, "names": [f"x{j}" for j in range(d)],
+                   "bounds": [[0.0, 1.0]] * d}
+        return sobol.analyze(problem, y, calc_second_order=False, num_resamples=RESAMPLES,
+                             conf_level=CONF_LEVEL, seed=seed)
+    y = (y - y.mean()) / y.std()  # SALib's normalization
+    a, b, ab, _ = sobol.separate_output_values(y, d, n, False)
+    r = np.random.default_rng(seed).integers(n, size=(n, RESAMPLES))  # SALib's draw
+    z = norm.ppf(0.5 + CONF_LEVEL / 2)
+    cuts = list(range(0, RESAMPLES, max(2, RESAMPLE_BLOCK))) + [RESAMPLES]
+    if len(cuts) > 2 and cuts[-1] - cuts[-2] < 2:
+        del cuts[-2]
+    blocks = [np.ascontiguousarray(r[:, i:k]) for i, k in zip(cuts, cuts[1:], strict=False)]
+    # SALib's ptp of every resample of A and B at once, as the max and the min of the blocks'
+    hi = max(max(a[rb].max(), b[rb].max()) for rb in blocks)
+    lo = min(min(a[rb].min(), b[rb].min()) for rb in blocks)
+    spread = hi - lo != 0.0
+    constant = hi - lo <= np.finfo(float).eps  # SALib's estimators' test of all resamples
+    out = {k: np.zeros(d) for k in ("S1", "S1_conf", "ST", "ST_conf")}
+    for j in range(d):
+        for name, estimator in (("S1", sobol.first_order), ("ST", sobol.total_order)):
+            out[name][j] = estimator(a, ab[:, j], b)
+            if constant:  # SALib warns once for the call and every resample is 0
+                warnings.warn(sobol.CONST_RESULT_MSG, stacklevel=2)
+                boot = np.zeros(RESAMPLES)
+            else:  # a constant block is 0 as its columns are in the whole (no variance)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    boot = np.concatenate([estimator(a[rb], ab[rb, j], b[rb])
+                                           for rb in blocks])
+            out[f"{name}_conf"][j] = z * boot.std(ddof=1) if spread else 0.0
+    return out
+
+
 def indices(y, names, seed: int, notes: dict[str, int] | None = None
             ) -> dict[str, np.ndarray] | str:
     """S1, S1_conf, ST, ST_conf (arrays over ``names``) of the outputs ``y`` of a whole
@@ -118,12 +175,10 @@ def indices(y, names, seed: int, notes: dict[str, int] | None = None
         return f"no value in {missing} of {y.size} runs"
     if np.ptp(y) == 0:
         return "constant: no variance to share"
-    problem = {"num_vars": d, "names": list(names), "bounds": [[0.0, 1.0]] * d}
     # SALib draws its bootstrap from an unseeded generator when seed is 0
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        s = sobol.analyze(problem, y, calc_second_order=False, num_resamples=RESAMPLES,
-                          conf_level=CONF_LEVEL, seed=seed + 1)
+        s = analyze(sobol, y, d, seed + 1)
     if notes is not None:
         for w in caught:
             text = str(w.message)
