@@ -22,13 +22,11 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.compute as pc
 
 from . import store
 from .sampling import iter_samples
 from .spec import CampaignSpec
-from .store import CampaignFolderError
+from .store import CampaignFolderError, pa, pc  # the campaigns extra, required by store
 
 #: the stored runs of each system run again by a recheck (all of them if it holds fewer)
 RECHECK_RUNS = 32
