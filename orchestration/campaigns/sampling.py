@@ -29,7 +29,7 @@ _EPS = 1e-12
 #: Whether a design can grow, and why: the prefix-stable designs (their first points are the
 #: same at any count, so a folder of n samples is the first part of one of N > n) map to
 #: None, the others to the reason they cannot. tests/unit/orchestration/campaigns/
-#: test_grow_designs.py checks each claim on the designs themselves.
+#: test_grow.py checks each claim on the designs themselves.
 GROWS: dict[str, str | None] = {
     "saltelli": None,  # base point i's block of D + 2 rows is the same whatever N is
     "sobol": None,  # the first n points of one scrambled sequence
