@@ -170,17 +170,24 @@ def test_a_signal_outside_the_run_ends_with_its_status(tmp_path, signum):
         assert sorted(tmp.iterdir()) == []
 
 
-def _pool_with_signals(tmp_path, args, ready, signums, group: bool):
+def _pool_with_signals(tmp_path, args, ready, signums, group: bool, hold: bool = False):
     """``quadtrack ARGS`` in its own session; ``signums`` once ``ready()`` (polled), to its
     process group (a terminal's Ctrl-C) or to it alone (kill); (status, stderr, its
-    descendants still alive after it ended, its descendants when signalled)."""
+    descendants still alive after it ended, its descendants when signalled). ``hold``: the
+    first descendant that starts a run (:func:`_running_an_fmu`) is stopped (SIGSTOP) before
+    ``ready()`` is polled, and continued only once the signals are sent, so its runs are
+    still to do when they land, however late this process sees ``ready()`` (a loaded machine
+    once let every run finish first)."""
     env, tmp = own_tmp(tmp_path)
     proc = subprocess.Popen(quadtrack(*args), cwd=tmp_path, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     t0 = time.time()
-    while not ready():
+    held = None
+    while (hold and held is None) or not ready():
         assert proc.poll() is None, proc.communicate()
         assert time.time() - t0 < 300
+        if hold and held is None:
+            held = _running_an_fmu(proc.pid, tmp)
         time.sleep(0.05)
     kids = _descendants(proc.pid)
     for s in signums:
@@ -189,6 +196,8 @@ def _pool_with_signals(tmp_path, args, ready, signums, group: bool):
         else:
             proc.send_signal(s)
         time.sleep(0.05)
+    if held is not None:
+        os.kill(held, signal.SIGCONT)
     try:
         _, stderr = proc.communicate(timeout=300)
     finally:
@@ -214,6 +223,21 @@ def _descendants(pid: int) -> list[int]:
             out.append(k)
             todo.append(k)
     return out
+
+
+def _running_an_fmu(pid: int, tmp: Path) -> int | None:
+    """A descendant of ``pid`` that has mapped a binary from ``tmp`` (an FMU it extracted
+    there for its first run), stopped with SIGSTOP; None while there is none. A worker is
+    only found once it took a task, so the cluster has started and its other workers go on."""
+    for k in _descendants(pid):
+        try:
+            maps = Path(f"/proc/{k}/maps").read_text()
+        except OSError:  # ended meanwhile
+            continue
+        if str(tmp) in maps:
+            os.kill(k, signal.SIGSTOP)
+            return k
+    return None
 
 
 def _alive(pid: int) -> bool:
@@ -286,8 +310,9 @@ def test_a_campaign_stopped_by_a_signal_resumes_without_a_failed_run(tmp_path, f
     def storing():  # the first runs are stored: the campaign is under way
         return any((out / "runs.parquet").glob("part-*.parquet"))
 
+    # a worker stopped while the others store: the signal lands with runs left to do
     status, stderr, alive, _ = _pool_with_signals(tmp_path, args, storing, [signal.SIGTERM],
-                                                  False)
+                                                  False, hold=workers > 0)
     own_end(status, stderr)
     assert status == 143 and alive == [], stderr
     assert "the same command resumes" in stderr
