@@ -20,14 +20,19 @@ from quadtrack.fmus.reproducible import EPOCH_VARIABLE, FIXED_EPOCH
 BLOCK = "STSMAttitudeController"  # a paper controller: it has a clocked variant too
 
 
-def _build_twice(tmp_path, module: str, *args: str) -> list[str]:
-    """``python -m module -d DIR BLOCK args`` into two folders, without SOURCE_DATE_EPOCH;
-    the names of the FMUs of the first."""
+def _built_twice_alike(tmp_path, module: str, suffix: str) -> list[str]:
+    """``python -m module -d DIR --force BLOCK`` into two folders, without SOURCE_DATE_EPOCH:
+    the three FMUs of BLOCK + ``suffix`` (FMI 2.0, 3.0 and clocked) in each, the same bytes in
+    both; their names."""
     env = {k: v for k, v in os.environ.items() if k != EPOCH_VARIABLE}
     for d in ("a", "b"):
-        subprocess.run([sys.executable, "-m", module, "-d", str(tmp_path / d), BLOCK, *args],
+        subprocess.run([sys.executable, "-m", module, "-d", str(tmp_path / d), BLOCK, "--force"],
                        cwd=ROOT, env=env, check=True, capture_output=True, timeout=300)
-    return sorted(p.name for p in (tmp_path / "a").glob("*.fmu"))
+    names = sorted(p.name for p in (tmp_path / "a").glob("*.fmu"))
+    assert names == [f"{BLOCK}{suffix}{v}.fmu" for v in ("", "3", "3Clocked")]
+    for name in names:
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    return names
 
 
 def _build_id(path) -> str | None:
@@ -43,12 +48,8 @@ def _build_id(path) -> str | None:
 @pytest.mark.slow
 @needs_front
 def test_a_python_fmu_built_twice_is_the_same_bytes(tmp_path):
-    names = _build_twice(tmp_path, "quadtrack.fmus.build", "--force")
-    assert names == [f"{BLOCK}.fmu", f"{BLOCK}3.fmu", f"{BLOCK}3Clocked.fmu"]
-    for name in names:
-        a, b = (tmp_path / d / name for d in "ab")
-        assert a.read_bytes() == b.read_bytes(), name
-        with zipfile.ZipFile(a) as z:
+    for name in _built_twice_alike(tmp_path, "quadtrack.fmus.build", ""):
+        with zipfile.ZipFile(tmp_path / "a" / name) as z:
             xml = z.read("modelDescription.xml").decode()
             assert {i.date_time for i in z.infolist()} == {(2021, 1, 1, 0, 0, 0)}
             front = z.read(next(n for n in z.namelist() if n.endswith(f"/{BLOCK}.so")))
@@ -64,11 +65,7 @@ def test_a_python_fmu_built_twice_is_the_same_bytes(tmp_path):
 @pytest.mark.slow
 @needs_gcc
 def test_a_twin_built_twice_is_the_same_bytes(tmp_path):
-    names = _build_twice(tmp_path, "quadtrack.fmus.native.build", "--force")
-    assert names == [f"{BLOCK}C.fmu", f"{BLOCK}C3.fmu", f"{BLOCK}C3Clocked.fmu"]
-    for name in names:
-        a, b = (tmp_path / d / name for d in "ab")
-        assert a.read_bytes() == b.read_bytes(), name
+    _built_twice_alike(tmp_path, "quadtrack.fmus.native.build", "C")
     with zipfile.ZipFile(tmp_path / "a" / f"{BLOCK}C.fmu") as z:
         lib = z.read(f"binaries/linux64/{BLOCK}C.so")
     for d in "ab":
