@@ -739,12 +739,20 @@ class Bare:
         self.set_inputs(START)
         self.slave.exitInitializationMode()
         self.set_inputs(START)
-        self.slave.doStep(START, STEP)
+        self.step(START, STEP)
         if state == T:
             self.slave.terminate()
         elif state == E:
             assert self.call("fmi2EnterInitializationMode", self.c) == ERROR
         self.lines()
+
+    def step(self, t: float, h: float) -> None:
+        """One communication step from ``t`` (s) of ``h`` (s), the inputs set."""
+        self.slave.doStep(t, h)
+
+    def stepped_outputs(self) -> list[float]:
+        """The outputs after a :meth:`step`."""
+        return self.outputs()
 
     def run(self) -> list[list[float]]:
         """Initialization and three steps from START: the outputs at each point."""
@@ -755,8 +763,8 @@ class Bare:
         for k in range(3):
             t = START + k * STEP
             self.set_inputs(t)
-            self.slave.doStep(t, (START + (k + 1) * STEP) - t)
-            got.append(self.outputs())
+            self.step(t, (START + (k + 1) * STEP) - t)
+            got.append(self.stepped_outputs())
         return got
 
     def get_state(self) -> fmi2FMUstate:
@@ -864,44 +872,19 @@ class Bare3Clocked(Bare3):
         self.slave.instantiate(eventModeUsed=True, logMessage=lambda env, status, category,
                                message: self.book.add(key, status, category, message))
 
-    def bring(self, state: str) -> None:
-        if state == I:
-            return
-        self.enter()
-        if state == N:
-            return
-        self.set_inputs(START)
-        self.slave.exitInitializationMode()  # Event Mode
-        self.set_inputs(START)
+    def step(self, t: float, h: float) -> None:
+        """The tick at ``t`` (the model steps to t + STEP in it), then the step of ``h``."""
         self.slave.setClock(self.clock, [True])
-        self.slave.updateDiscreteStates()  # the tick at START: the model steps to START + STEP
+        self.slave.updateDiscreteStates()
         self.slave.enterStepMode()
-        self.slave.doStep(START, STEP)
-        if state == T:
-            self.slave.terminate()
-        elif state == E:
-            assert self.call("fmi2EnterInitializationMode", self.c) == ERROR
-        self.lines()
+        self.slave.doStep(t, h)
 
-    def run(self) -> list[list[float]]:
-        """Initialization and three ticks from START: after the tick at t_k (inputs u(t_k))
-        and the step to t_k+1, the outputs read in the next Event Mode with the clock active and
-        the inputs still u(t_k) are those an FMU without a clock answers after its step."""
-        self.enter()
-        self.set_inputs(START)
-        self.slave.exitInitializationMode()
-        got = [self.outputs()]  # held from initialization
-        for k in range(3):
-            t = START + k * STEP
-            self.set_inputs(t)
-            self.slave.setClock(self.clock, [True])
-            self.slave.updateDiscreteStates()
-            self.slave.enterStepMode()
-            self.slave.doStep(t, (START + (k + 1) * STEP) - t)
-            self.slave.enterEventMode()
-            self.slave.setClock(self.clock, [True])
-            got.append(self.outputs())
-        return got
+    def stepped_outputs(self) -> list[float]:
+        """The outputs read in the next Event Mode with the clock active and the inputs still
+        those of the tick: those an FMU without a clock answers after its step."""
+        self.slave.enterEventMode()
+        self.slave.setClock(self.clock, [True])
+        return self.outputs()
 
 
 def host_of(ident: str) -> type[Bare]:
