@@ -115,6 +115,18 @@ def _limit_option(p) -> None:
                                     for n, lim in LIMITS.items()))
 
 
+def _recheck_option(p, stored: str, each: str, folder: str = "an --out DIR") -> None:
+    """``--recheck-files``: a results folder made with other files is rechecked (a sample of
+    its ``stored`` runs or evaluations, ``each`` system or method, run again) instead of
+    refused (campaigns/recheck.py)."""
+    p.add_argument("--recheck-files", action="store_true",
+                   help=f"on {folder} whose {stored} were made with other files (an FMU "
+                        f"rebuilt, an .ssv edited), re-run a sample of its stored {stored} "
+                        f"{each} with the current ones (docs/campaigns.md) and go on only if "
+                        "every stored value is the same bit for bit (the new digests are "
+                        "recorded); else refused, the folder untouched")
+
+
 def _simulate_parser(sub) -> None:
     """``quadtrack simulate``: the options of ``fmpy simulate`` and the master's own."""
     from pathlib import Path
@@ -295,12 +307,7 @@ def _campaign_parsers(sub) -> None:
     p.add_argument("--dry-run", action="store_true",
                    help="check the spec against the FMUs and print what would run; run "
                         "nothing")
-    p.add_argument("--recheck-files", action="store_true",
-                   help="on an --out DIR whose runs were made with other files (an FMU "
-                        "rebuilt, an .ssv edited), re-run a sample of the stored runs of each "
-                        "system with the current ones (docs/campaigns.md) and go on only if "
-                        "every stored value is the same bit for bit (the new digests are "
-                        "recorded); else refused, the folder untouched")
+    _recheck_option(p, "runs", "of each system")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes of the local cluster (default: one per core, capped "
                         "at the cores; 0: serially in this process)")
@@ -345,6 +352,7 @@ def _campaign_parsers(sub) -> None:
                    help="worker processes (default: one per core; 0: serially in this process)")
     p.add_argument("--engine", choices=("batch", "fmu"), default="batch",
                    help="batch: the batched runner where the system can; fmu: the master")
+    _recheck_option(p, "runs", "of each system", "a map's folder")
     _limit_option(p)
     p.set_defaults(func="envelope:cmd_envelope")
 
@@ -371,6 +379,7 @@ def _campaign_parsers(sub) -> None:
                    help="levels per axis of the aerial envelope map")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes (default: one per core; 0: serially in this process)")
+    _recheck_option(p, "runs", "in each of its folders (samples, map, falsifier)")
     _limit_option(p)
     p.set_defaults(func="verify:cmd_verify")
 
@@ -411,12 +420,7 @@ def _campaign_parsers(sub) -> None:
                    help="batch: the batched runner of the native models where the system's "
                         "blocks all have twins (each run equal to the master's); fmu: every "
                         "run through the master (default: batch)")
-    p.add_argument("--recheck-files", action="store_true",
-                   help="on an --out DIR whose evaluations were made with other files (an FMU "
-                        "rebuilt, an .ssv edited), re-run a sample of its stored evaluations of "
-                        "each method with the current ones (docs/campaigns.md) and go on only "
-                        "if every stored value is the same bit for bit; else refused, the "
-                        "folder untouched")
+    _recheck_option(p, "evaluations", "of each method")
     p.set_defaults(func="campaign:cmd_falsify")
 
 

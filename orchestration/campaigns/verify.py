@@ -118,17 +118,18 @@ def random_spec(spec: CampaignSpec, samples: int, seed: int) -> CampaignSpec:
 
 
 def falsifier(spec: CampaignSpec, requirement: str, out: Path, budget: int,
-              workers: int | None, runs: int = RUNS) -> dict:
+              workers: int | None, runs: int = RUNS, recheck_files: bool = False) -> dict:
     """The ARCH-COMP protocol on ``requirement`` of :data:`SYSTEM` (falsify.arch_protocol:
     ``runs`` seeded runs of the optimizer and as many of uniform random sampling, ``budget``
     simulations each, every counterexample simulated again through the Python FMUs), as
     evidence: both falsification rates, the optimizer's median simulations to a violation,
     Fisher's p, the lowest robustness and its parameter values, whether every counterexample
-    replayed to the same robustness."""
+    replayed to the same robustness. ``recheck_files``: a folder made with other files is
+    rechecked, not refused (falsify.py)."""
     from .falsify import RANDOM, arch_protocol
 
     got = arch_protocol(spec, requirement, out, runs=runs, budget=budget, system=SYSTEM,
-                        workers=workers)
+                        workers=workers, recheck_files=recheck_files)
     opt, rnd = got.stats[got.optimizer], got.stats[RANDOM]
     best = float(got.search.values[got.search.best])
     return {"spec": spec.name, "requirement": requirement, "budget": budget, "runs": runs,
@@ -198,9 +199,10 @@ def _in_box(point: dict, region: dict, tx: str, ty: str, nominal: dict, half: tu
 
 def verify(out, *, samples: int = SAMPLES, budget: int = BUDGET, points: int = POINTS,
            runs: int = RUNS, workers: int | None = None, seed: int = 20250,
-           progress=None) -> list[ClaimResult]:
+           progress=None, recheck_files: bool = False) -> list[ClaimResult]:
     """Run every claim's evidence into the folder ``out`` and return the claims table rows;
-    ``progress(text)`` gets a line per step."""
+    ``progress(text)`` gets a line per step; ``recheck_files``: a folder of ``out`` made with
+    other files is rechecked (a sample of its runs again), not refused."""
     from ..catalog import shipped_specs
 
     out = Path(out)
@@ -216,7 +218,7 @@ def verify(out, *, samples: int = SAMPLES, budget: int = BUDGET, points: int = P
         rs = random_spec(specs[name], samples, seed)
         folder = out / f"random-{name}"
         say(f"{name}: {samples} random parameter sets on {SYSTEM} into {folder}")
-        run_campaign(rs, folder, workers=workers)
+        run_campaign(rs, folder, workers=workers, recheck_files=recheck_files)
         columns[name] = _columns(store.read_runs(folder))
     aerial = specs["aerial"]
     env = envelope.map_spec(aerial, MAP, points)
@@ -228,7 +230,7 @@ def verify(out, *, samples: int = SAMPLES, budget: int = BUDGET, points: int = P
                                   raw={**env.raw, "system": [ref.words()], "paired": []})
         env_dir = out / f"envelope-{MAP}-p{points}-{SYSTEM}"
     say(f"aerial envelope {MAP}: {points} x {points} on {len(env.systems)} systems")
-    run_campaign(env, env_dir, workers=workers)
+    run_campaign(env, env_dir, workers=workers, recheck_files=recheck_files)
     from .report import write_campaign_report
 
     write_campaign_report(env_dir)
@@ -243,7 +245,7 @@ def verify(out, *, samples: int = SAMPLES, budget: int = BUDGET, points: int = P
                  for s in box_specs]
         say(f"{name}: falsifier on {falsify_spec}.{req}, {runs} runs of {budget} per method")
         f = falsifier(specs[falsify_spec], req, out / f"falsify-{falsify_spec}-{req}", budget,
-                      workers, runs)
+                      workers, runs, recheck_files)
         evidence = {"boxes": boxes, "falsifier": [f]}
         violating = [p for s in box_specs for p in _violating(columns[s], f"req.{req}")]
         violating += f["counterexamples"]

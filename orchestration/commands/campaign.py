@@ -38,6 +38,16 @@ def _warn(text: str) -> None:
     print(f"warning: {text}", file=sys.stderr)
 
 
+def say_rechecked(done) -> None:
+    """The line of a campaign run (:class:`~..campaigns.engine.CampaignOutcome` ``done``)
+    whose folder's changed files were rechecked, if they were."""
+    if done.rechecked is not None:
+        r = done.rechecked
+        print(f"rechecked {r['total_runs']} stored runs with the changed file(s) "
+              f"{named_files(list(r['files']))}: every value the same; their "
+              "digests recorded (campaign.json rechecks)")
+
+
 def dry_run_lines(spec, out: Path, recheck_files: bool = False) -> list[str]:
     """What ``quadtrack campaign`` would run: systems, factors, runs, and where (and, with
     ``recheck_files``, the recheck of the files that changed)."""
@@ -138,11 +148,7 @@ def cmd_campaign(args) -> int:
     if process.pending():  # a signal that a layer below swallowed (Dask's client catches
         # KeyboardInterrupt in places) still stops the command here, its runs stored
         return _interrupted("the finished runs are", out)
-    if done.rechecked is not None:
-        r = done.rechecked
-        print(f"rechecked {r['total_runs']} stored runs with the changed file(s) "
-              f"{named_files(list(r['files']))}: every value the same; their "
-              "digests recorded (campaign.json rechecks)")
+    say_rechecked(done)
     report = write_campaign_report(out)
     print(f"{spec.name}: {done.ok + done.failed} runs in {done.wall_s:.1f} s ({done.ok} ok, "
           f"{done.failed} failed), {done.skipped} already stored; total {done.total}")

@@ -15,7 +15,7 @@ from ..campaigns.report import write_campaign_report
 from ..campaigns.spec import load_spec
 from ..catalog import spec_path
 from ..cosim import Interrupted, Limits, folder_problem
-from .campaign import _interrupted, _uses_project_fmus, _warn
+from .campaign import _interrupted, _uses_project_fmus, _warn, say_rechecked
 
 
 def cmd_envelope(args) -> int:
@@ -43,17 +43,19 @@ def cmd_envelope(args) -> int:
         problem = folder_problem(out, "--out")
         if problem:
             raise UsageError(problem)
-        check_folder(m, out)
+        check_folder(m, out, args.recheck_files)
         plans.append((m, out))
     for m, out in plans:
         try:
-            done = run_campaign(m, out, workers=workers, engine=args.engine)
+            done = run_campaign(m, out, workers=workers, engine=args.engine,
+                                recheck_files=args.recheck_files)
         except BaseException as exc:
             if not (isinstance(exc, Interrupted) or process.interruption(exc)):
                 raise
             return _interrupted("the finished runs are", out)
         if process.pending():
             return _interrupted("the finished runs are", out)
+        say_rechecked(done)
         report = write_campaign_report(out)
         print(f"{m.name}: {done.ok + done.failed} runs in {done.wall_s:.1f} s ({done.ok} ok, "
               f"{done.failed} failed), {done.skipped} already stored; total {done.total}")

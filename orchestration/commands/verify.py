@@ -36,6 +36,7 @@ def cmd_verify(args) -> int:
     try:
         rows = verify.verify(args.out, samples=args.samples, budget=args.budget,
                              points=args.points, runs=args.runs, workers=workers,
+                             recheck_files=args.recheck_files,
                              progress=lambda text: print(text, file=sys.stderr, flush=True))
     except BaseException as exc:
         if not (isinstance(exc, Interrupted) or process.interruption(exc)):

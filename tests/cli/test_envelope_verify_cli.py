@@ -24,3 +24,30 @@ def test_bad_input_stops_before_the_runs(args, words, tmp_path, capsys):
     assert cli.main(args) == 2
     assert words in capsys.readouterr().err
     assert not (tmp_path / "x").exists() and not (tmp_path / "v").exists()
+
+
+def test_verify_rechecks_its_folders_when_asked(tmp_path, monkeypatch):
+    """``quadtrack verify --recheck-files`` reaches the campaigns it runs (a folder of its
+    --out made with other files is rechecked there, not refused: tests/e2e/test_recheck.py)."""
+    from quadtrack.orchestration.campaigns import verify
+
+    asked, seen = [], []
+
+    class Stop(Exception):
+        pass
+
+    def campaign(spec, folder, **options):
+        seen.append(options["recheck_files"])
+        raise Stop
+
+    monkeypatch.setattr(verify_cmd, "ensure_fmus", lambda: None)
+    monkeypatch.setattr(verify, "verify", lambda out, **options: asked.append(options) or [])
+    assert cli.main(["verify", "--out", str(tmp_path / "v"), "--recheck-files"]) == 0
+    assert cli.main(["verify", "--out", str(tmp_path / "v")]) == 0
+    assert [a["recheck_files"] for a in asked] == [True, False]
+    monkeypatch.undo()
+    monkeypatch.setattr(verify, "run_campaign", campaign)
+    monkeypatch.setattr(verify, "_ground_convergence", lambda: None)
+    with pytest.raises(Stop):
+        verify.verify(tmp_path / "v", recheck_files=True)
+    assert seen == [True]

@@ -214,3 +214,31 @@ def test_a_falsification_folder_is_rechecked_the_same_way(fmu_dir, tmp_path):
     drop_all()
     assert "changed file(s) start.ssv" in str(caught.value)
     assert _state(out) == before
+
+
+@pytest.mark.slow  # two maps of 8 runs and their reports: about 4 s
+def test_an_envelope_folder_is_rechecked_through_its_command(fmu_dir, tmp_path, capsys):
+    """``quadtrack envelope`` refuses a map folder whose FMU was rebuilt with a hint it can
+    follow (its own ``--recheck-files``), and with the option rechecks the 8 stored runs and
+    goes on."""
+    from quadtrack.orchestration import cli
+
+    path = _setup(tmp_path, fmu_dir)
+    path.write_text(path.read_text() + '[parameters."QuadrotorPlant.x0"]\nuniform = [0.2, 0.3]\n'
+                    '[[envelope]]\nname = "scale-x0"\nx = "PaperDisturbance.scale"\n'
+                    'y = "QuadrotorPlant.x0"\n')
+    out = tmp_path / "map"
+    cmd = ["envelope", str(path), "--out", str(out), "--points", "2", "--workers", "0"]
+    assert cli.main(cmd) == 0
+    drop_all()
+    assert "scale-x0: 8 runs in" in capsys.readouterr().out
+    _rebuilt(Path(load_spec(path).system("pcstsm").fmu_dir) / "QuadrotorPlant.fmu")
+    before = _state(out)
+    assert cli.main(cmd) == 2
+    assert "--recheck-files re-runs a sample" in capsys.readouterr().err
+    assert _state(out) == before
+    assert cli.main([*cmd, "--recheck-files"]) == 0
+    drop_all()
+    printed = capsys.readouterr().out
+    assert "rechecked 8 stored runs with the changed file(s) QuadrotorPlant.fmu" in printed
+    assert "0 runs in" in printed and "8 already stored; total 8" in printed
