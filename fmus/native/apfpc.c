@@ -118,7 +118,8 @@ static int law(QtCtx *c, double *y)
     if (r[VR_tilt_max] > 0.0 || r[VR_U1_max] > 0.0)
         c->x[LIMITED] = limit_demand(&Ux, &Uy, &w, m, tan(r[VR_tilt_max]), r[VR_U1_max]);
     const double U1 = m * sqrt(Ux * Ux + Uy * Uy + w * w);
-    const double cp = cos(psi_d), sp = sin(psi_d);
+    double cp, sp;
+    qt_cossin(QT_CTX_MEMO(c), psi_d, &cp, &sp); /* the batched runner's memo: a parameter */
     const double arg = U1 > 0.0 ? m * (Ux * sp - Uy * cp) / U1 : 0.0;
     y[0] = U1;
     y[1] = asin(arg > 1.0 ? 1.0 : (arg < -1.0 ? -1.0 : arg));

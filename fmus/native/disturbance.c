@@ -17,7 +17,8 @@ int QT_FN(outputs)(QtCtx *c, double t, double *y)
         snprintf(c->why, c->nwhy, "math domain error");
         return QT_FAIL;
     }
-    const double s = sin(arg), co = cos(arg);
+    double s, co;
+    qt_cossin(QT_CTX_MEMO(c), arg, &co, &s); /* the batched runner's memo: one t, every world */
     y[0] = scale * 0.1 * s;
     y[1] = scale * 0.1 * co;
     y[2] = scale * 0.1 * co;

@@ -172,7 +172,7 @@ int QT_FN(advance)(QtCtx *c, double t, double h)
     (void)t;
     if (!rotors_of(r)) {
         rk4_staged(c->x, u, u, u, h, r[VR_m], r[VR_g], r[VR_Ixx], r[VR_Iyy], r[VR_Izz],
-                   d2_torque, body, next);
+                   d2_torque, body, QT_CTX_MEMO(c), next);
         return commit_rigid(c, next);
     }
     const double w_max = w_max_of(r), tau = r[VR_tau_motor];
@@ -187,12 +187,12 @@ int QT_FN(advance)(QtCtx *c, double t, double h)
         mixing(w_mid, r, u2);
         mixing(w_end, r, u4);
         rk4_staged(c->x, u1, u2, u4, h, r[VR_m], r[VR_g], r[VR_Ixx], r[VR_Iyy], r[VR_Izz],
-                   d2_torque, body, next);
+                   d2_torque, body, QT_CTX_MEMO(c), next);
     } else {
         memcpy(w_end, w_cmd, sizeof w_end);
         mixing(w_end, r, u4);
         rk4_staged(c->x, u4, u4, u4, h, r[VR_m], r[VR_g], r[VR_Ixx], r[VR_Iyy], r[VR_Izz],
-                   d2_torque, body, next);
+                   d2_torque, body, QT_CTX_MEMO(c), next);
     }
     if (check_state(next, c->why, c->nwhy) != QT_OK) return QT_DIVERGED;
     memcpy(c->x, next, sizeof next);
@@ -214,7 +214,7 @@ int QT_FN(derivatives)(QtCtx *c, const double *x, double *dx)
         return QT_FAIL;
     }
     derivatives(x, r + QT_INPUT_FIRST, r[VR_m], r[VR_g], r[VR_Ixx], r[VR_Iyy], r[VR_Izz],
-                d2_torque_of(r), body_of(r), dx);
+                d2_torque_of(r), body_of(r), NULL, dx);
     return QT_OK;
 }
 
@@ -297,7 +297,7 @@ __attribute__((target_clones("avx2", "default"))) void QT_FN(advance_lanes)(
         Izz[l] = r[VR_Izz];
     }
     rk4_staged_lanes(s, u, u, u, h, m, g, Ixx, Iyy, Izz, d2_torque_of(r0), body_of(r0),
-                     next);
+                     c[0]->memo, next); /* the group's worlds are one thread's: one memo */
     const qt_vi bad = unusable_lanes(next);
     for (l = 0; l < n; l++) {
         for (j = 0; j < NS; j++) one[j] = next[j][l];

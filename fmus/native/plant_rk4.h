@@ -6,7 +6,8 @@
  * QT_R (a real type: orchestration/cosim/batch.c's lanes use a GCC vector of doubles),
  * QT_RN(name) (the instantiation's names), QT_INLINE (its functions' specifiers: the lanes
  * inline them into their caller, compiled for AVX2 where the CPU has it) and
- * QT_COSSIN(x, c, s) (declares c = cos(x) and s = sin(x)) defined, after lagrange.h was included with the same QT_R, it defines them on
+ * QT_COSSIN(m, x, c, s) (declares c = cos(x) and s = sin(x), through the memo m: qt_model.h's
+ * qt_cossin) defined, after lagrange.h was included with the same QT_R, it defines them on
  * QT_R. IEEE +, -, *, / round the same in a vector lane as in a scalar register and nothing
  * here contracts (qt_model.h, -ffp-contract=off), so each lane is bit for bit the scalar
  * result; sin and cos stay libm's scalar ones, lane by lane (QT_COSSIN), as Python's are.
@@ -19,7 +20,9 @@
 #define QT_R double
 #define QT_RN(name) name
 #define QT_INLINE
-#define QT_COSSIN(x, c, s) const double c = cos(x), s = sin(x)
+#define QT_COSSIN(m, x, c, s)                                                                 \
+    double c, s;                                                                              \
+    qt_cossin((m), (x), &c, &s)
 #include "plant_rk4.h"
 #undef QT_R
 #undef QT_RN
@@ -32,16 +35,16 @@
  * solve_inertia inlined, in the same order of operations. */
 static QT_INLINE void QT_RN(derivatives)(const QT_R *s, const QT_R *u, QT_R m, QT_R g,
                                          QT_R Ixx, QT_R Iyy, QT_R Izz, int d2_torque,
-                                         int body, QT_R *out)
+                                         int body, QtMemo *memo, QT_R *out)
 {
     const QT_R phi = s[6], theta = s[7], psi = s[8];
     const QT_R dp = s[9], dt_ = s[10], dy = s[11];
     const QT_R U1 = u[0];
     QT_R U2 = u[1], U3 = u[2], U4 = u[3];
     const QT_R f1 = u[4], f2 = u[5], f3 = u[6], a1 = u[7], a2 = u[8], a3 = u[9];
-    QT_COSSIN(phi, cf, sf);
-    QT_COSSIN(theta, ct, st);
-    QT_COSSIN(psi, cp, sp);
+    QT_COSSIN(memo, phi, cf, sf);
+    QT_COSSIN(memo, theta, ct, st);
+    QT_COSSIN(memo, psi, cp, sp);
     if (body) { /* _euler_torques: tau_Euler = W^T tau_body */
         const QT_R t1 = U2, t2 = U3, t3 = U4;
         U2 = t1;
@@ -93,22 +96,24 @@ static QT_INLINE void QT_RN(derivatives)(const QT_R *s, const QT_R *u, QT_R m, Q
 }
 
 /* rk4_staged(): one classical RK4 step over dt, u1 at t, u2 at t + dt/2, u4 at t + dt; new
- * state into out (rk4_step: the same u for all). */
+ * state into out (rk4_step: the same u for all). Stage 1's cos and sin through memo (the
+ * state at t, whose attitude a controller read at t: the batched runner's; NULL: none), the
+ * other stages' computed (their arguments are new). */
 static QT_INLINE void QT_RN(rk4_staged)(const QT_R *s, const QT_R *u1, const QT_R *u2,
                                         const QT_R *u4, double dt, QT_R m, QT_R g, QT_R Ixx,
                                         QT_R Iyy, QT_R Izz, int d2_torque, int body,
-                                        QT_R *out)
+                                        QtMemo *memo, QT_R *out)
 {
     QT_R k1[NS], k2[NS], k3[NS], k4[NS], y[NS];
     const double h2 = 0.5 * dt;
     int j;
-    QT_RN(derivatives)(s, u1, m, g, Ixx, Iyy, Izz, d2_torque, body, k1);
+    QT_RN(derivatives)(s, u1, m, g, Ixx, Iyy, Izz, d2_torque, body, memo, k1);
     for (j = 0; j < NS; j++) y[j] = s[j] + h2 * k1[j];
-    QT_RN(derivatives)(y, u2, m, g, Ixx, Iyy, Izz, d2_torque, body, k2);
+    QT_RN(derivatives)(y, u2, m, g, Ixx, Iyy, Izz, d2_torque, body, NULL, k2);
     for (j = 0; j < NS; j++) y[j] = s[j] + h2 * k2[j];
-    QT_RN(derivatives)(y, u2, m, g, Ixx, Iyy, Izz, d2_torque, body, k3);
+    QT_RN(derivatives)(y, u2, m, g, Ixx, Iyy, Izz, d2_torque, body, NULL, k3);
     for (j = 0; j < NS; j++) y[j] = s[j] + dt * k3[j];
-    QT_RN(derivatives)(y, u4, m, g, Ixx, Iyy, Izz, d2_torque, body, k4);
+    QT_RN(derivatives)(y, u4, m, g, Ixx, Iyy, Izz, d2_torque, body, NULL, k4);
     const double h6 = dt / 6.0;
     for (j = 0; j < NS; j++) out[j] = s[j] + h6 * (k1[j] + 2.0 * (k2[j] + k3[j]) + k4[j]);
 }

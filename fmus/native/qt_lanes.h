@@ -19,20 +19,22 @@ typedef int64_t qt_vi __attribute__((vector_size(8 * QT_LANES)));
 #define QT_LANE_INLINE inline __attribute__((always_inline))
 
 /* c = cos(x), s = sin(x) lane by lane, libm's scalar functions (a vector libm rounds
- * otherwise). */
-static QT_LANE_INLINE void qt_vcossin(const qt_vd *x, qt_vd *c, qt_vd *s)
+ * otherwise), through memo m (qt_model.h's qt_cossin; NULL: none). */
+static QT_LANE_INLINE void qt_vcossin(QtMemo *m, const qt_vd *x, qt_vd *c, qt_vd *s)
 {
     int l;
     for (l = 0; l < QT_LANES; l++) {
-        (*c)[l] = cos((*x)[l]);
-        (*s)[l] = sin((*x)[l]);
+        double cl, sl;
+        qt_cossin(m, (*x)[l], &cl, &sl);
+        (*c)[l] = cl;
+        (*s)[l] = sl;
     }
 }
 
-/* QT_COSSIN(x, c, s) of a template on qt_vd: declares c and s */
-#define QT_LANE_COSSIN(x, c, s)                                                               \
+/* QT_COSSIN(m, x, c, s) of a template on qt_vd: declares c and s */
+#define QT_LANE_COSSIN(m, x, c, s)                                                            \
     qt_vd c, s;                                                                               \
-    qt_vcossin(&(x), &c, &s)
+    qt_vcossin((m), &(x), &c, &s)
 
 /* k in every lane (0.0 + k is k, exactly: the scalar constant's value) */
 #define QT_LANE_SPLAT(k) ((qt_vd){0} + (k))

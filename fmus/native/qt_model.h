@@ -67,12 +67,82 @@ static inline double qt_distance(double x, double y, double z)
  * made, with a warning (the Python advance() returned a note). The reason is written to why. */
 enum { QT_OK = 0, QT_DIVERGED = 1, QT_FAIL = 2, QT_PARAMETER = 3, QT_NOTE = 4 };
 
+typedef struct QtMemo QtMemo; /* the batched runner's memo of cos and sin (below) */
+
 typedef struct {
     double *r;    /* values by value reference */
     double *x;    /* the model's internal state (QT_MAXNX doubles, or QT_NX if more) */
     char *why;    /* the reason of a failure, nwhy bytes */
     size_t nwhy;
+#ifdef QT_LANES
+    QtMemo *memo; /* the batched runner's build only: its thread's memo, or NULL */
+#endif
 } QtCtx;
+
+#ifdef QT_LANES
+#include <stdint.h>
+/* The batched runner's memo of libm's cos and sin (orchestration/cosim/batch.c, built with
+ * -DQT_LANES): the values of the last arguments seen, keyed by the argument's bits (not by
+ * ==: -0.0 == +0.0, but sin(-0.0) is -0.0), so a value found is bit for bit the one libm
+ * gives that argument. It pays where one argument comes back: a controller's cos/sin of the
+ * plant's attitude at t are the plant's RK4 stage 1's; a source's argument (a function of t)
+ * is the same in every world of a lane group, which step in lockstep; a parameter's (APF&PC's
+ * ψd) in every step. One memo per thread (its worlds only), direct-mapped: a slot's argument
+ * is replaced by the next one hashed to it. Measured: docs/native.md "The batched runner". */
+#define QT_MEMO_BITS 8
+typedef struct {
+    uint64_t key; /* the argument's bits */
+    double c, s;  /* libm's cos and sin of it */
+} QtMemoSlot;
+struct QtMemo {
+    QtMemoSlot slot[1 << QT_MEMO_BITS];
+};
+
+/* qt_memo_init(): every slot holds +0.0 and libm's cos and sin of it, so that no slot is empty. */
+static inline void qt_memo_init(QtMemo *m)
+{
+    const double zero = 0.0, c = cos(zero), s = sin(zero);
+    size_t k;
+    for (k = 0; k < sizeof m->slot / sizeof m->slot[0]; k++) {
+        m->slot[k].key = 0;
+        m->slot[k].c = c;
+        m->slot[k].s = s;
+    }
+}
+
+/* *c = cos(x), *s = sin(x), libm's, from memo m where it holds x, else computed (and kept);
+ * without a memo (m NULL) computed. */
+static inline void qt_cossin(QtMemo *m, double x, double *c, double *s)
+{
+    uint64_t bits;
+    QtMemoSlot *e;
+    /* libm's sincos, named: gcc makes the twins' cos(x), sin(x) one call of it, but not always
+     * where the results go to memory (the same values: tests/fmus/test_batch_memo.py) */
+    if (!m) {
+        __builtin_sincos(x, s, c);
+        return;
+    }
+    memcpy(&bits, &x, sizeof bits);
+    /* Fibonacci hashing: every bit of the argument moves the slot */
+    e = &m->slot[(bits * 0x9e3779b97f4a7c15ULL) >> (64 - QT_MEMO_BITS)];
+    if (e->key != bits) {
+        e->key = bits;
+        __builtin_sincos(x, &e->s, &e->c);
+    }
+    *c = e->c;
+    *s = e->s;
+}
+#define QT_CTX_MEMO(c) ((c)->memo)
+#else
+/* *c = cos(x), *s = sin(x), libm's (a twin has no memo: m is NULL). */
+static inline void qt_cossin(QtMemo *m, double x, double *c, double *s)
+{
+    (void)m;
+    *c = cos(x);
+    *s = sin(x);
+}
+#define QT_CTX_MEMO(c) ((QtMemo *)0)
+#endif
 
 /* Which static information a model exposes to a program that links it without the glue
  * (fmus/native/floor.c): the generated tables. */

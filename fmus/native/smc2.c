@@ -43,8 +43,11 @@ static int law(QtCtx *c, const double *n0, double *out)
     const double ez = z - tz - rd * n0[2];
     double dex = vx - tvx, dey = vy - tvy;
     const double dez = vz - tvz;
-    const double cf = cos(phi), sf = sin(phi), ct = cos(theta), st = sin(theta);
-    const double cp = cos(psi), sp = sin(psi);
+    double cf, sf, ct, st, cp, sp;
+    /* through the batched runner's memo: the plant's RK4 stage 1 takes them up */
+    qt_cossin(QT_CTX_MEMO(c), phi, &cf, &sf);
+    qt_cossin(QT_CTX_MEMO(c), theta, &ct, &st);
+    qt_cossin(QT_CTX_MEMO(c), psi, &cp, &sp);
     /* B1: altitude */
     const double sz = r[VR_cz] * ez + dez;
     const double cfct = cf * ct;

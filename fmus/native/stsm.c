@@ -48,7 +48,8 @@ int QT_FN(outputs)(QtCtx *c, double t, double *y)
     (void)t;
     start_filter(x, u);
     stsm_law(u, x + REF, x + REF_DOT, x + V, r[VR_lam], r[VR_k1], r[VR_k3], r[VR_k4],
-             r[VR_filter_wn], r[VR_filter_zeta], r[VR_Ixx], r[VR_Iyy], r[VR_Izz], s, y);
+             r[VR_filter_wn], r[VR_filter_zeta], r[VR_Ixx], r[VR_Iyy], r[VR_Izz], QT_CTX_MEMO(c),
+             s, y);
     x[RAW] = u[6];
     x[RAW + 1] = u[7];
     x[RAW + 2] = u[8];
@@ -126,7 +127,7 @@ __attribute__((target_clones("avx2", "default"))) void QT_FN(outputs_lanes)(
         Iyy[l] = r[VR_Iyy];
         Izz[l] = r[VR_Izz];
     }
-    stsm_law_lanes(u, f, g, v, lam, k1, k3, k4, wn, zeta, Ixx, Iyy, Izz, s, out);
+    stsm_law_lanes(u, f, g, v, lam, k1, k3, k4, wn, zeta, Ixx, Iyy, Izz, c[0]->memo, s, out);
     for (l = 0; l < n; l++) {
         double *x = c[l]->x;
         for (j = 0; j < 3; j++) {

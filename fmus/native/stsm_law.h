@@ -1,7 +1,7 @@
 /* STSM's arithmetic (controllers/stsm.py outputs, reaching_term, filter_coefficients and
  * advance), a template over the real type, like plant_rk4.h: included plainly (stsm.c) it
  * defines stsm_law() and stsm_step() on double, what the twin computes; included with QT_R,
- * QT_RN(name), QT_INLINE, QT_COSSIN(x, c, s), QT_SGN(x), QT_SQRT_ABS(x) and QT_SPLAT(k) (k in
+ * QT_RN(name), QT_INLINE, QT_COSSIN(m, x, c, s) (through the memo m, as plant_rk4.h's), QT_SGN(x), QT_SQRT_ABS(x) and QT_SPLAT(k) (k in
  * every lane) defined, after lagrange.h with the same QT_R, it defines them on QT_R: the
  * batched runner's lanes of worlds (qt_lanes.h), with the same operations in the same order.
  * The branches on values of the scalar code (sgn) are QT_SGN: compares and selects. */
@@ -13,7 +13,9 @@ static double qt_sgn(double x) { return x > 0.0 ? 1.0 : (x < 0.0 ? -1.0 : 0.0); 
 #define QT_R double
 #define QT_RN(name) name
 #define QT_INLINE
-#define QT_COSSIN(x, c, s) const double c = cos(x), s = sin(x)
+#define QT_COSSIN(m, x, c, s)                                                                 \
+    double c, s;                                                                              \
+    qt_cossin((m), (x), &c, &s)
 #define QT_SGN(x) qt_sgn(x)
 #define QT_SQRT_ABS(x) sqrt(fabs(x))
 #define QT_SPLAT(k) (k)
@@ -37,11 +39,12 @@ static QT_INLINE QT_R QT_RN(stsm_reaching)(QT_R s, QT_R v, QT_R k1, QT_R k3, QT_
 
 /* outputs(): the torques y (3, N·m) and the sliding variables s (3) from the inputs u (Θ,
  * Θ̇ in rad and rad/s, the raw reference Θr in rad: 9), the filter's state f (Θd), g (Θ̇d)
- * and the integral v (3 each), and the gains and inertias. */
+ * and the integral v (3 each), and the gains and inertias; cos and sin of Θ through memo
+ * (the batched runner's: the plant's RK4 stage 1 takes them up; NULL: none). */
 static QT_INLINE void QT_RN(stsm_law)(const QT_R *u, const QT_R *f, const QT_R *g,
                                       const QT_R *v, QT_R lam, QT_R k1, QT_R k3, QT_R k4,
                                       QT_R wn, QT_R zeta, QT_R Ixx, QT_R Iyy, QT_R Izz,
-                                      QT_R *s, QT_R *y)
+                                      QtMemo *memo, QT_R *s, QT_R *y)
 {
     const QT_R phi = u[0], theta = u[1], psi = u[2], dp = u[3], dt_ = u[4], dy = u[5];
     const QT_R rp = u[6], rt = u[7], ry = u[8];
@@ -56,8 +59,8 @@ static QT_INLINE void QT_RN(stsm_law)(const QT_R *u, const QT_R *f, const QT_R *
     const QT_R wa = w2 * (rp - f1) - d * g1 - lam * e2a + QT_RN(stsm_reaching)(sa, v1, k1, k3, k4);
     const QT_R wb = w2 * (rt - f2) - d * g2 - lam * e2b + QT_RN(stsm_reaching)(sb, v2, k1, k3, k4);
     const QT_R wc = w2 * (ry - f3) - d * g3 - lam * e2c + QT_RN(stsm_reaching)(sc, v3, k1, k3, k4);
-    QT_COSSIN(phi, cf, sf);
-    QT_COSSIN(theta, ct, st);
+    QT_COSSIN(memo, phi, cf, sf);
+    QT_COSSIN(memo, theta, ct, st);
     const QT_RN(QtLagrange) L = QT_RN(qt_lagrange)(cf, sf, ct, st, dp, dt_, dy, Ixx, Iyy, Izz);
     s[0] = sa;
     s[1] = sb;

@@ -8,9 +8,11 @@
 
 QT_DEFINE_STATELESS
 
-/* axis(): (q, q', q'') of one axis at t; p = offset, rate, amp, freq, phase (by VR). */
-static int axis(const double *p, double t, double *q, double *dq, double *ddq, char *why,
-                size_t n)
+/* axis(): (q, q', q'') of one axis at t; p = offset, rate, amp, freq, phase (by VR); sin and
+ * cos through memo (the batched runner's: the argument is the same in every world of a lane
+ * group whose freq and phase are; NULL: none). */
+static int axis(const double *p, double t, double *q, double *dq, double *ddq, QtMemo *memo,
+                char *why, size_t n)
 {
     const double offset = p[0], rate = p[1], amp = p[2], freq = p[3], phase = p[4];
     const double arg = freq * t + phase;
@@ -18,7 +20,8 @@ static int axis(const double *p, double t, double *q, double *dq, double *ddq, c
         snprintf(why, n, "math domain error");
         return QT_FAIL;
     }
-    const double sn = sin(arg), cs = cos(arg);
+    double sn, cs;
+    qt_cossin(memo, arg, &cs, &sn);
     *q = offset + rate * t + amp * sn;
     *dq = rate + amp * freq * cs;
     *ddq = -amp * freq * freq * sn;
@@ -28,9 +31,10 @@ static int axis(const double *p, double t, double *q, double *dq, double *ddq, c
 int QT_FN(outputs)(QtCtx *c, double t, double *y)
 {
     const double *r = c->r;
-    if (axis(r + VR_x_offset, t, y + 0, y + 3, y + 6, c->why, c->nwhy)
-        || axis(r + VR_y_offset, t, y + 1, y + 4, y + 7, c->why, c->nwhy)
-        || axis(r + VR_z_offset, t, y + 2, y + 5, y + 8, c->why, c->nwhy))
+    QtMemo *memo = QT_CTX_MEMO(c);
+    if (axis(r + VR_x_offset, t, y + 0, y + 3, y + 6, memo, c->why, c->nwhy)
+        || axis(r + VR_y_offset, t, y + 1, y + 4, y + 7, memo, c->why, c->nwhy)
+        || axis(r + VR_z_offset, t, y + 2, y + 5, y + 8, memo, c->why, c->nwhy))
         return QT_FAIL;
     return QT_OK;
 }

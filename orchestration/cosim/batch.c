@@ -548,7 +548,7 @@ static int runs_of(const QbRun *p, int64_t i, int *run)
     return n;
 }
 
-static int world_alloc(const QbRun *p, World *w)
+static int world_alloc(const QbRun *p, World *w, QtMemo *memo)
 {
     const int64_t nb = p->nb;
     Block *b = w->b = calloc((size_t)nb, sizeof *b);
@@ -578,6 +578,7 @@ static int world_alloc(const QbRun *p, World *w)
         b[i].c.x = b[i].x;
         b[i].c.why = b[i].why;
         b[i].c.nwhy = sizeof b[i].why;
+        b[i].c.memo = memo;
         b[i].lane_rc = -1;
     }
     return 1;
@@ -602,10 +603,12 @@ static void *work(void *arg)
     const QbRun *p = wk->p;
     const int lanes = p->lanes == 1 ? 1 : QT_LANES;
     World w[QT_LANES];
+    QtMemo memo; /* the thread's memo of cos and sin (qt_model.h), shared by its worlds */
     int64_t first, a, nw;
     int ok = 1;
     memset(w, 0, sizeof w);
-    for (a = 0; a < lanes; a++) ok = world_alloc(p, &w[a]) && ok;
+    qt_memo_init(&memo);
+    for (a = 0; a < lanes; a++) ok = world_alloc(p, &w[a], &memo) && ok;
     while (ok) {
         pthread_mutex_lock(wk->lock);
         first = *wk->next;
