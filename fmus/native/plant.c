@@ -277,7 +277,9 @@ static QT_LANE_INLINE qt_vi unusable_lanes(const qt_vd *x)
 
 /* advance() of n (1..QT_LANES) worlds of one lane_key() >= 0 over [t, t+h]: rc[i] is world
  * c[i]'s result, its state changed as advance() changes it. Lanes past n repeat world 0 (their
- * results are dropped). */
+ * results are dropped). A world's outputs after QT_OK are finite if its inputs are (batch.c
+ * then does not test them): the 12 states passed check_state's finiteness test, U1..U4
+ * applied are the inputs, the saturated flag is 0. */
 __attribute__((target_clones("avx2", "default"))) void QT_FN(advance_lanes)(
     QtCtx *const *c, int n, double h, int *rc)
 {

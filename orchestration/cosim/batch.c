@@ -62,16 +62,20 @@ static const Model MODELS[] = {MODEL(plant), MODEL(target), MODEL(disturbance), 
 
 /* A model's functions over the lanes of a group (NULL: none; the model file's QT_LANES part):
  * outputs(c, n, y) makes the n worlds' outputs as outputs() does, each QT_OK; advance(c, n,
- * h, rc) advances them as advance() does, rc[i] its result. */
+ * h, rc) advances them as advance() does, rc[i] its result. finite: a plant's outputs after
+ * a lane advance that succeeded are finite when its inputs are (the model file says why), so
+ * do_step does not test them. */
 typedef struct {
     void (*outputs)(QtCtx *const *c, int n, double *const *y);
     void (*advance)(QtCtx *const *c, int n, double h, int *rc);
+    int finite;
 } LaneModel;
 
 /* in MODELS' order */
 static const LaneModel LANE_MODELS[] = {
-    {NULL, plant_advance_lanes}, {NULL, NULL}, {NULL, NULL}, {NULL, NULL},
-    {stsm_outputs_lanes, stsm_advance_lanes}, {NULL, NULL}, {NULL, NULL}, {NULL, NULL}};
+    {NULL, plant_advance_lanes, 1}, {NULL, NULL, 0}, {NULL, NULL, 0}, {NULL, NULL, 0},
+    {stsm_outputs_lanes, stsm_advance_lanes, 0}, {NULL, NULL, 0}, {NULL, NULL, 0},
+    {NULL, NULL, 0}};
 _Static_assert(sizeof LANE_MODELS / sizeof LANE_MODELS[0] == sizeof MODELS / sizeof MODELS[0],
                "a LANE_MODELS row for each model");
 #define MAXOUT 64
@@ -153,7 +157,8 @@ static int all_finite(const double *v, int n)
 typedef uint64_t qb_u2 __attribute__((vector_size(16)));
 
 /* copy(): n doubles from `from` to `to` (not overlapping), two at a time: the few values of a
- * run of a block's inputs, without a call of memcpy (which costs more for so few). */
+ * run of a block's inputs or a block's outputs, without a call of memcpy (which costs more
+ * for so few). */
 static QB_HOT void copy(double *to, const double *from, int n)
 {
     int k;
@@ -161,31 +166,33 @@ static QB_HOT void copy(double *to, const double *from, int n)
     if (k < n) to[k] = from[k];
 }
 
-/* store(): the outputs y copied into the block's values; 0 if any is not finite (the glue's
- * Error). The test is on the bits, in the copy's loop and without a branch per value: a
- * value is inf or NaN when its exponent bits are all ones, i.e. when adding 1 to the
- * exponent carries into the sign bit. A world whose store fails is handed back at once, so
- * the values it copied before the test are never read. Measured: docs/native.md. */
-static QB_HOT int store(Block *b, const double *y)
+/* stored(): 0 if any of the outputs the model wrote into the block's values is not finite
+ * (the glue's Error), and marks them fresh. The test is on the bits, two at a time and without
+ * a branch per value: a value is inf or NaN when its exponent bits are all ones, i.e. when
+ * adding 1 to the exponent carries into the sign bit. A world whose test fails is handed back
+ * at once, so the values it wrote are never read. Measured: docs/native.md. */
+static QB_HOT int stored(Block *b)
 {
-    double *to = b->r + b->out_first;
+    const double *v = b->r + b->out_first;
     const int n = b->nout;
     qb_u2 two, carry2 = {0, 0};
     uint64_t bits, carry = 0;
     int k;
     for (k = 0; k + 2 <= n; k += 2) { /* two at a time: a vector of SSE2 */
-        memcpy(&two, y + k, sizeof two);
+        memcpy(&two, v + k, sizeof two);
         carry2 |= (two & QT_EXP) + (1ULL << 52);
-        memcpy(to + k, &two, sizeof two);
     }
     for (; k < n; k++) {
-        memcpy(&bits, y + k, sizeof bits);
+        memcpy(&bits, v + k, sizeof bits);
         carry |= (bits & QT_EXP) + (1ULL << 52);
-        to[k] = y[k];
     }
     b->fresh = 1;
     return !((carry | carry2[0] | carry2[1]) >> 63);
 }
+
+/* out(): where the model writes the block's outputs: its values, directly (a failed call or
+ * test hands the world back, so what it wrote is never read) */
+static QB_HOT double *out(const Block *b) { return b->r + b->out_first; }
 
 static int inputs_finite(const Block *b)
 {
@@ -209,13 +216,20 @@ static int ensure_model(Block *b)
     return 1;
 }
 
-/* refresh_outputs(provisional, quiet = 0): 0 where the glue would go to Error. */
+/* refresh_outputs(provisional, quiet = 0): 0 where the glue would go to Error. A provisional
+ * failure is silent and leaves the outputs as they were: they are made aside (y) first. */
 static int refresh(Block *b, int provisional)
 {
     double y[MAXOUT];
     int rc;
     if (!ensure_model(b)) return 0;
-    if (provisional && b->kind == QT_CONTROLLER) {
+    if (!provisional) {
+        rc = compute(b, b->time, out(b));
+        if (rc != QT_OK) return 0;
+        b->cache_valid = 1;
+        return stored(b);
+    }
+    if (b->kind == QT_CONTROLLER) {
         memcpy(b->scratch, b->x, b->xbytes);
         rc = compute(b, b->time, y);
         memcpy(b->x, b->scratch, b->xbytes);
@@ -223,8 +237,9 @@ static int refresh(Block *b, int provisional)
         rc = compute(b, b->time, y);
         if (rc == QT_OK) b->cache_valid = 1;
     }
-    if (rc != QT_OK) return provisional; /* provisional failures are silent */
-    return store(b, y);
+    if (rc != QT_OK) return 1;
+    memcpy(out(b), y, (size_t)b->nout * sizeof *y);
+    return stored(b);
 }
 
 /* get_values of the block's outputs into the output vector; 0 on the glue's Error. The
@@ -258,18 +273,19 @@ static QB_HOT void set(Block *b, const double *Y)
  * not pass: Discard or Error). */
 static QB_HOT int do_step(Block *b, double t, double h)
 {
-    double y[MAXOUT];
+    double *const y = out(b);
     const int kind = b->kind;
-    int rc, status = QT_OK;
+    int rc, status = QT_OK, finite = 0; /* finite: its outputs need no test */
     if (!ensure_model(b)) return QT_FAIL;
     if (kind == QT_PLANT) {
         if (b->lane_rc < 0) {
             if (b->check_inputs && !inputs_finite(b)) return QT_FAIL;
             if (b->m->advance(&b->c, t, h) == QT_DIVERGED) return QT_FAIL;
-        } else {
+        } else { /* made for its group, its inputs finite (lanes_advance) */
             rc = b->lane_rc;
             b->lane_rc = -1;
             if (rc != QT_OK) return QT_FAIL;
+            finite = b->lm->finite;
         }
         b->m->outputs(&b->c, t + h, y);
     } else if (kind == QT_CONTROLLER) {
@@ -278,7 +294,7 @@ static QB_HOT int do_step(Block *b, double t, double h)
             b->lane_rc = -1;
         } else {
             if (!b->cache_valid) {
-                if (compute(b, t, y) != QT_OK || !store(b, y)) return QT_FAIL;
+                if (compute(b, t, y) != QT_OK || !stored(b)) return QT_FAIL;
             }
             rc = b->m->advance(&b->c, t, h);
         }
@@ -290,7 +306,8 @@ static QB_HOT int do_step(Block *b, double t, double h)
     b->stepped = 1;
     b->time = t + h;
     b->cache_valid = 0;
-    if (kind != QT_CONTROLLER && !store(b, y)) return QT_FAIL;
+    if (finite) b->fresh = 1;
+    else if (kind != QT_CONTROLLER && !stored(b)) return QT_FAIL;
     return status;
 }
 
@@ -333,7 +350,7 @@ static int world_start(const QbRun *p, World *w, int64_t world)
         finite = finite && inputs_finite(&b[i]) && all_finite(b[i].r + b[i].out_first, b[i].nout);
     }
     /* Every input is then finite at every step: an input is its start value or is set from
-     * the output vector, whose values are start values of outputs or outputs store() found
+     * the output vector, whose values are start values of outputs or outputs stored() found
      * finite; so the glue's checks of the inputs cannot fail and are skipped. */
     for (i = 0; i < nb; i++) b[i].check_inputs = !finite;
     /* initialization: one causal pass setting every input, then the other inputs again,
@@ -355,13 +372,13 @@ static int world_start(const QbRun *p, World *w, int64_t world)
 
 /* lanes_outputs(): block i's outputs at t for the running worlds of a group that would
  * compute them when read (stepped, inputs changed, not checked), in lanes where its model has
- * them, and stored as refresh() stores them; a world whose store fails is handed back, as its
+ * them, and tested as refresh() tests them; a world whose test fails is handed back, as its
  * get() would hand it back. The others are left to get(). */
 static void lanes_outputs(World *w, int nw, int64_t i, int *running)
 {
     QtCtx *c[QT_LANES];
     Block *member[QT_LANES];
-    double y[QT_LANES][MAXOUT], *yp[QT_LANES];
+    double *yp[QT_LANES];
     int a, n = 0, k, world[QT_LANES];
     if (!w[0].b[i].lm->outputs) return;
     for (a = 0; a < nw; a++) {
@@ -370,7 +387,7 @@ static void lanes_outputs(World *w, int nw, int64_t i, int *running)
             && !b->check_inputs) {
             member[n] = b;
             world[n] = a;
-            yp[n] = y[n];
+            yp[n] = out(b);
             c[n++] = &b->c;
         }
     }
@@ -378,7 +395,7 @@ static void lanes_outputs(World *w, int nw, int64_t i, int *running)
     w[0].b[i].lm->outputs(c, n, yp);
     for (k = 0; k < n; k++) {
         member[k]->cache_valid = 1;
-        if (!store(member[k], y[k])) {
+        if (!stored(member[k])) {
             w[world[k]].status = QB_HANDED;
             --*running;
         }
