@@ -1,9 +1,10 @@
 /* STSM's arithmetic (controllers/stsm.py outputs, reaching_term, filter_coefficients and
  * advance), a template over the real type, like plant_rk4.h: included plainly (stsm.c) it
  * defines stsm_law() and stsm_step() on double, what the twin computes; included with QT_R,
- * QT_RN(name), QT_INLINE, QT_COSSIN(m, x, c, s) (through the memo m, as plant_rk4.h's), QT_SGN(x), QT_SQRT_ABS(x) and QT_SPLAT(k) (k in
- * every lane) defined, after lagrange.h with the same QT_R, it defines them on QT_R: the
- * batched runner's lanes of worlds (qt_lanes.h), with the same operations in the same order.
+ * QT_RN(name), QT_INLINE, QT_COSSIN(m, x, c, s) (through the memo m, as plant_rk4.h's),
+ * QT_SGN(x), QT_SQRT_ABS(x) and QT_SPLAT(k) (k in every lane) defined, after lagrange.h with
+ * the same QT_R, it defines them on QT_R: the batched runner's lanes of worlds (qt_lanes.h),
+ * with the same operations in the same order.
  * The branches on values of the scalar code (sgn) are QT_SGN: compares and selects. */
 #ifndef QT_R
 #ifndef QT_STSM_LAW_H

@@ -10,9 +10,10 @@ QT_DEFINE_STATELESS
 
 /* axis(): (q, q', q'') of one axis at t; p = offset, rate, amp, freq, phase (by VR); sin and
  * cos through memo (the batched runner's: the argument is the same in every world of a lane
- * group whose freq and phase are; NULL: none). */
-static int axis(const double *p, double t, double *q, double *dq, double *ddq, QtMemo *memo,
-                char *why, size_t n)
+ * group whose freq and phase are; NULL: none). Inline: a call of it cost about a third of it
+ * (callgrind, the batched runner). */
+static inline int axis(const double *p, double t, double *q, double *dq, double *ddq,
+                       QtMemo *memo, char *why, size_t n)
 {
     const double offset = p[0], rate = p[1], amp = p[2], freq = p[3], phase = p[4];
     const double arg = freq * t + phase;

@@ -200,7 +200,7 @@ static int inputs_finite(const Block *b)
 }
 
 /* compute(): a controller's inputs checked, then the model's outputs at t. */
-static int compute(Block *b, double t, double *y)
+static QB_HOT int compute(Block *b, double t, double *y)
 {
     if (b->kind == QT_CONTROLLER && b->check_inputs && !inputs_finite(b)) return QT_FAIL;
     return b->m->outputs(&b->c, t, y);
@@ -218,7 +218,7 @@ static int ensure_model(Block *b)
 
 /* refresh_outputs(provisional, quiet = 0): 0 where the glue would go to Error. A provisional
  * failure is silent and leaves the outputs as they were: they are made aside (y) first. */
-static int refresh(Block *b, int provisional)
+static QB_HOT int refresh(Block *b, int provisional)
 {
     double y[MAXOUT];
     int rc;
