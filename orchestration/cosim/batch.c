@@ -113,6 +113,14 @@ typedef struct {
                                  of QT_LANES worlds */
 } QbRun;
 
+/* n consecutive inputs of a block, from its input `dst` on, set from n consecutive values
+ * from `src` on: another block's outputs in the world's values, or the output vector's. */
+typedef struct {
+    const double *src;
+    int dst, n;
+    int direct; /* src is in the world's values (else the output vector) */
+} Run;
+
 /* A block of one world. The model's static information is copied in (kind, layout), so
  * that the hot loop reads it from the block itself rather than through two pointers. */
 typedef struct {
@@ -129,6 +137,9 @@ typedef struct {
     int built, stepped, cache_valid;
     int fresh;     /* its outputs changed since they were copied into the output vector */
     int out_contig; /* its outputs are its values out_first.. in order: copied by memcpy */
+    /* its outputs are copied into the output vector when got: a Gauss-Seidel controller
+     * earlier in the order reads them from there before this block is got (see runs_of) */
+    int keep_y;
     /* its inputs checked finite at each compute and step, as the glue checks them; 0 when
      * the world's inputs and outputs were all finite at its start (see run_world) */
     int check_inputs;
@@ -138,7 +149,10 @@ typedef struct {
     /* once built: worlds of one key >= 0 share lanes (the plant's plant_lane_key(), 0 for
      * another model with lanes); -1: it steps alone */
     int key;
-    int nrun, *run; /* its connections (in_off..): nrun runs of (input, column, length) */
+    /* its connections (in_off..) as runs: set early (before the reads of the step are over,
+     * runs_of()) and late (after them) */
+    int nearly, nlate;
+    Run *run_early, *run_late;
 } Block;
 
 /* all_finite(): 1 if no value of v[0..n) is inf or NaN (the glue's checks). */
@@ -242,15 +256,18 @@ static QB_HOT int refresh(Block *b, int provisional)
     return stored(b);
 }
 
-/* get_values of the block's outputs into the output vector; 0 on the glue's Error. The
- * copy is skipped where the outputs are the ones copied last (the same values). */
+/* get_values of the block's outputs into the output vector; 0 on the glue's Error. Once got,
+ * its outputs in its values are the ones the master's output vector holds until its next
+ * step, so they are read from there (runs_of(), the record); the copy into the output vector
+ * is made only for a block whose outputs are read before it is got (keep_y), and skipped
+ * where they are the ones copied last (the same values). */
 static QB_HOT int get(Block *b, int outputs_stale, double *Y, const int64_t *out_r, int64_t o0,
                int64_t o1)
 {
     int64_t o;
     if (outputs_stale || (!b->cache_valid && b->kind == QT_CONTROLLER))
         if (!refresh(b, !b->stepped)) return 0;
-    if (!b->fresh) return 1;
+    if (!b->fresh || !b->keep_y) return 1;
     if (b->out_contig) memcpy(Y + o0, b->r + out_r[o0], (size_t)(o1 - o0) * sizeof *Y);
     else
         for (o = o0; o < o1; o++) Y[o] = b->r[out_r[o]];
@@ -258,14 +275,13 @@ static QB_HOT int get(Block *b, int outputs_stale, double *Y, const int64_t *out
     return 1;
 }
 
-/* set_values of the block's connected inputs from the output vector: its connections as
- * runs of consecutive inputs set from consecutive columns (made once, runs_of()). */
-static QB_HOT void set(Block *b, const double *Y)
+/* set_values of the block's connected inputs from the output vector's values: its runs
+ * (runs_of()), early (before every block was got at this step) or late (after). */
+static QB_HOT void set(Block *b, int late)
 {
-    const int *run = b->run, *end = b->run + 3 * b->nrun;
-    for (; run < end; run += 3) {
-        copy(b->r + run[0], Y + run[1], run[2]);
-    }
+    const Run *run = late ? b->run_late : b->run_early;
+    const Run *const end = run + (late ? b->nlate : b->nearly);
+    for (; run < end; run++) copy(b->r + run->dst, run->src, run->n);
     b->cache_valid = 0;
 }
 
@@ -316,6 +332,7 @@ typedef struct {
     Block *b;
     double *r, *Y;
     double *rows;
+    const double **rec; /* nrec: where the record reads each recorded column (runs_of()) */
     int64_t world, *at_step, *warnings;
     int status; /* RUNNING or its QB_* */
 } World;
@@ -356,11 +373,11 @@ static int world_start(const QbRun *p, World *w, int64_t world)
     /* initialization: one causal pass setting every input, then the other inputs again,
      * then fmi2ExitInitializationMode's refresh of every block (master._initialize) */
     for (i = 0; i < nb; i++) {
-        if (p->in_off[i + 1] > p->in_off[i]) set(&b[i], Y);
+        if (p->in_off[i + 1] > p->in_off[i]) set(&b[i], 0);
         if (!get(&b[i], 1, Y, p->out_r, p->out_off[i], p->out_off[i + 1])) return QB_HANDED;
     }
     for (i = 0; i < nb; i++)
-        if (b[i].kind != QT_CONTROLLER && p->in_off[i + 1] > p->in_off[i]) set(&b[i], Y);
+        if (b[i].kind != QT_CONTROLLER && p->in_off[i + 1] > p->in_off[i]) set(&b[i], 1);
     for (i = 0; i < nb; i++)
         if (!refresh(&b[i], 1)) return QB_HANDED;
     for (i = 0; i < nb; i++) /* the flags it is keyed on are parameters: fixed from here on */
@@ -414,18 +431,18 @@ static int world_reads(const QbRun *p, World *w, int64_t i0, int64_t i1, int64_t
     int64_t i, j;
     if (i0 == 0) *w->at_step = k;
     for (i = i0; i < i1; i++) {
-        if (b[i].early) set(&b[i], Y);
+        if (b[i].early) set(&b[i], 0);
         if (!get(&b[i], 0, Y, p->out_r, p->out_off[i], p->out_off[i + 1])) return QB_HANDED;
     }
     if (i1 < p->nb) return RUNNING;
     if (row >= 0) {
         double *out = w->rows + row * (1 + p->nrec);
         out[0] = t;
-        for (j = 0; j < p->nrec; j++) out[1 + j] = Y[p->rec[j]];
+        for (j = 0; j < p->nrec; j++) out[1 + j] = *w->rec[j]; /* every block got */
     }
     if (last) return RUNNING;
     for (i = 0; i < p->nb; i++) /* the other inputs */
-        if (!b[i].early && b[i].nin_connected) set(&b[i], Y);
+        if (!b[i].early && b[i].nin_connected) set(&b[i], 1);
     return RUNNING;
 }
 
@@ -446,7 +463,7 @@ static void group_reads(const QbRun *p, World *w, int nw, int64_t k, double t, i
                 if ((w[a].status = world_reads(p, &w[a], i0, i, k, t, row, last)) != RUNNING)
                     --*running;
                 else if (i < p->nb && w[a].b[i].early)
-                    set(&w[a].b[i], w[a].Y);
+                    set(&w[a].b[i], 0);
             }
         if (i == p->nb) break;
         lanes_outputs(w, nw, i, running);
@@ -543,28 +560,54 @@ typedef struct {
     int failed;
 } Worker;
 
-/* world_alloc(): a world's blocks and buffers; 0 without memory (what there is stays for
- * world_free). */
-/* runs_of(): block i's connections as runs (input, column, length) of consecutive inputs
- * from consecutive columns, in order, into run (3 ints a connection at most); their number. */
-static int runs_of(const QbRun *p, int64_t i, int *run)
+/* producer(): the block whose outputs column col of the output vector holds, or nb. */
+static int64_t producer(const QbRun *p, int64_t col)
+{
+    int64_t j;
+    for (j = 0; j < p->nb && col >= p->out_off[j + 1]; j++) {}
+    return j;
+}
+
+/* column_at(): where column col of world w's output vector is read from once every block
+ * was got at a step, or before block `before` is got (before < 0: after): the producer's
+ * outputs in the world's values if it was got (its values are then the column's: get()),
+ * else the output vector itself, which its producer then keeps (keep_y). *direct: which. */
+static const double *column_at(const QbRun *p, World *w, int64_t col, int64_t before,
+                               int *direct)
+{
+    const int64_t j = producer(p, col);
+    *direct = j < p->nb && (before < 0 || j < before);
+    if (*direct) return w->r + p->r_off[j] + p->out_r[col];
+    if (j < p->nb) w->b[j].keep_y = 1;
+    return w->Y + col;
+}
+
+/* runs_of(): block i's connections as runs (Run) of consecutive inputs set from consecutive
+ * values of one kind (the world's values, or the output vector), in order, into run (one a
+ * connection at most); their number. Early: the sets before block i is got (a Gauss-Seidel
+ * controller's, the initialization's causal pass); late: after every block was got. */
+static int runs_of(const QbRun *p, int64_t i, World *w, int late, Run *run)
 {
     int64_t k;
-    int n = 0;
+    int n = 0, direct;
     for (k = p->in_off[i]; k < p->in_off[i + 1]; k++) {
-        if (n && p->in_dst[k] == run[3 * n - 3] + run[3 * n - 1]
-            && p->in_src[k] == run[3 * n - 2] + run[3 * n - 1]) {
-            run[3 * n - 1]++;
+        const double *src = column_at(p, w, p->in_src[k], late ? -1 : i, &direct);
+        if (n && direct == run[n - 1].direct && p->in_dst[k] == run[n - 1].dst + run[n - 1].n
+            && src == run[n - 1].src + run[n - 1].n) {
+            run[n - 1].n++;
             continue;
         }
-        run[3 * n] = (int)p->in_dst[k];
-        run[3 * n + 1] = (int)p->in_src[k];
-        run[3 * n + 2] = 1;
+        run[n].src = src;
+        run[n].dst = (int)p->in_dst[k];
+        run[n].n = 1;
+        run[n].direct = direct;
         n++;
     }
     return n;
 }
 
+/* world_alloc(): a world's blocks and buffers; 0 without memory (what there is stays for
+ * world_free). */
 static int world_alloc(const QbRun *p, World *w, QtMemo *memo)
 {
     const int64_t nb = p->nb;
@@ -572,7 +615,8 @@ static int world_alloc(const QbRun *p, World *w, QtMemo *memo)
     int64_t i, k;
     w->r = malloc((size_t)p->r_off[nb] * sizeof *w->r + 1);
     w->Y = malloc((size_t)p->ny * sizeof *w->Y + 1);
-    if (!b || !w->r || !w->Y) return 0;
+    w->rec = malloc((size_t)p->nrec * sizeof *w->rec + 1);
+    if (!b || !w->r || !w->Y || !w->rec) return 0;
     for (i = 0; i < nb; i++) {
         b[i].m = &MODELS[p->model[i]];
         b[i].lm = &LANE_MODELS[p->model[i]];
@@ -589,14 +633,22 @@ static int world_alloc(const QbRun *p, World *w, QtMemo *memo)
         b[i].xbytes = (size_t)(p->nx[i] > QT_MAXNX ? p->nx[i] : QT_MAXNX) * sizeof(double);
         b[i].x = calloc(1, b[i].xbytes);
         b[i].scratch = malloc(b[i].xbytes);
-        b[i].run = malloc(3 * sizeof *b[i].run * (size_t)(p->in_off[i + 1] - p->in_off[i]) + 1);
-        if (!b[i].x || !b[i].scratch || !b[i].run) return 0;
-        b[i].nrun = runs_of(p, i, b[i].run);
+        b[i].run_early = malloc(sizeof(Run) * (size_t)(p->in_off[i + 1] - p->in_off[i]) + 1);
+        b[i].run_late = malloc(sizeof(Run) * (size_t)(p->in_off[i + 1] - p->in_off[i]) + 1);
+        if (!b[i].x || !b[i].scratch || !b[i].run_early || !b[i].run_late) return 0;
         b[i].c.x = b[i].x;
         b[i].c.why = b[i].why;
         b[i].c.nwhy = sizeof b[i].why;
         b[i].c.memo = memo;
         b[i].lane_rc = -1;
+    }
+    for (i = 0; i < nb; i++) { /* every block's keep_y set before any is got */
+        b[i].nearly = runs_of(p, i, w, 0, b[i].run_early);
+        b[i].nlate = runs_of(p, i, w, 1, b[i].run_late);
+    }
+    for (k = 0; k < p->nrec; k++) { /* the record: after every block was got */
+        int direct;
+        w->rec[k] = column_at(p, w, p->rec[k], -1, &direct);
     }
     return 1;
 }
@@ -607,9 +659,11 @@ static void world_free(const QbRun *p, World *w)
     for (i = 0; w->b && i < p->nb; i++) {
         free(w->b[i].x);
         free(w->b[i].scratch);
-        free(w->b[i].run);
+        free(w->b[i].run_early);
+        free(w->b[i].run_late);
     }
     free(w->b);
+    free(w->rec);
     free(w->r);
     free(w->Y);
 }
