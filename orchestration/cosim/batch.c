@@ -571,15 +571,13 @@ static int64_t producer(const QbRun *p, int64_t col)
 /* column_at(): where column col of world w's output vector is read from once every block
  * was got at a step, or before block `before` is got (before < 0: after): the producer's
  * outputs in the world's values if it was got (its values are then the column's: get()),
- * else the output vector itself, which its producer then keeps (keep_y). *direct: which. */
+ * else the output vector itself (its producer keeps it: keep_y). *direct: which. */
 static const double *column_at(const QbRun *p, World *w, int64_t col, int64_t before,
                                int *direct)
 {
     const int64_t j = producer(p, col);
     *direct = j < p->nb && (before < 0 || j < before);
-    if (*direct) return w->r + p->r_off[j] + p->out_r[col];
-    if (j < p->nb) w->b[j].keep_y = 1;
-    return w->Y + col;
+    return *direct ? w->r + p->r_off[j] + p->out_r[col] : w->Y + col;
 }
 
 /* runs_of(): block i's connections as runs (Run) of consecutive inputs set from consecutive
@@ -642,9 +640,16 @@ static int world_alloc(const QbRun *p, World *w, QtMemo *memo)
         b[i].c.memo = memo;
         b[i].lane_rc = -1;
     }
-    for (i = 0; i < nb; i++) { /* every block's keep_y set before any is got */
+    for (i = 0; i < nb; i++) {
         b[i].nearly = runs_of(p, i, w, 0, b[i].run_early);
         b[i].nlate = runs_of(p, i, w, 1, b[i].run_late);
+        /* a Gauss-Seidel controller reads a later block's (or its own) columns from the
+         * output vector: as they were got at the step before. The initialization's causal
+         * pass reads such columns too, before anything was got: the zeros of world_start. */
+        for (k = p->in_off[i]; b[i].early && k < p->in_off[i + 1]; k++) {
+            const int64_t j = producer(p, p->in_src[k]);
+            if (j >= i && j < nb) b[j].keep_y = 1;
+        }
     }
     for (k = 0; k < p->nrec; k++) { /* the record: after every block was got */
         int direct;
