@@ -170,13 +170,17 @@ static int all_finite(const double *v, int n)
 #define QT_EXP 0x7ff0000000000000ULL /* a double's exponent bits */
 typedef uint64_t qb_u2 __attribute__((vector_size(16)));
 
-/* copy(): n doubles from `from` to `to` (not overlapping), two at a time: the few values of a
+/* copy(): n doubles from `from` to `to` (not overlapping), four at a time: the few values of a
  * run of a block's inputs or a block's outputs, without a call of memcpy (which costs more
  * for so few). */
 static QB_HOT void copy(double *to, const double *from, int n)
 {
     int k;
-    for (k = 0; k + 2 <= n; k += 2) memcpy(to + k, from + k, 2 * sizeof *to);
+    for (k = 0; k + 4 <= n; k += 4) memcpy(to + k, from + k, 4 * sizeof *to);
+    if (k + 2 <= n) {
+        memcpy(to + k, from + k, 2 * sizeof *to);
+        k += 2;
+    }
     if (k < n) to[k] = from[k];
 }
 
