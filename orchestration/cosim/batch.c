@@ -138,7 +138,8 @@ typedef struct {
     int fresh;     /* its outputs changed since they were copied into the output vector */
     int out_contig; /* its outputs are its values out_first.. in order: copied by memcpy */
     /* its outputs are copied into the output vector when got: a Gauss-Seidel controller
-     * earlier in the order reads them from there before this block is got (see runs_of) */
+     * earlier in the order (or itself) reads them from there before this block is got at a
+     * step (world_alloc); no other block's are read from there */
     int keep_y;
     /* its inputs checked finite at each compute and step, as the glue checks them; 0 when
      * the world's inputs and outputs were all finite at its start (see run_world) */
@@ -296,7 +297,8 @@ static QB_HOT int do_step(Block *b, double t, double h)
     double *const y = out(b);
     const int kind = b->kind;
     int rc, status = QT_OK, finite = 0; /* finite: its outputs need no test */
-    if (!ensure_model(b)) return QT_FAIL;
+    /* no ensure_model(): a running world's blocks were all built by world_start's first
+     * pass (each get() refreshes, and a block without a model hands the world back) */
     if (kind == QT_PLANT) {
         if (b->lane_rc < 0) {
             if (b->check_inputs && !inputs_finite(b)) return QT_FAIL;
@@ -506,11 +508,19 @@ static void lanes_advance(const QbRun *p, World *w, int nw, double h)
     for (i = 0; i < p->nb; i++) {
         const LaneModel *lm = w[0].b[i].lm;
         if (!lm->advance) continue;
+        int one_key = 1; /* every world of the group ready, with one key: one call */
         for (a = 0; a < nw; a++) {
             const Block *pb = &w[a].b[i];
             const int ready = pb->kind == QT_CONTROLLER ? pb->cache_valid : !pb->check_inputs;
             key[a] = w[a].status == RUNNING && ready ? pb->key : -1;
             done[a] = key[a] < 0;
+            one_key &= !done[a] && key[a] == key[0];
+        }
+        if (one_key) {
+            for (a = 0; a < nw; a++) c[a] = &w[a].b[i].c;
+            lm->advance(c, nw, h, rc);
+            for (a = 0; a < nw; a++) w[a].b[i].lane_rc = rc[a];
+            continue;
         }
         for (a = 0; a < nw; a++) {
             if (done[a]) continue;
