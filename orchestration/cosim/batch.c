@@ -62,16 +62,20 @@ static const Model MODELS[] = {MODEL(plant), MODEL(target), MODEL(disturbance), 
 
 /* A model's functions over the lanes of a group (NULL: none; the model file's QT_LANES part):
  * outputs(c, n, y) makes the n worlds' outputs as outputs() does, each QT_OK; advance(c, n,
- * h, rc) advances them as advance() does, rc[i] its result. */
+ * h, rc) advances them as advance() does, rc[i] its result. finite: a plant's outputs after
+ * a lane advance that succeeded are finite when its inputs are (the model file says why), so
+ * do_step does not test them. */
 typedef struct {
     void (*outputs)(QtCtx *const *c, int n, double *const *y);
     void (*advance)(QtCtx *const *c, int n, double h, int *rc);
+    int finite;
 } LaneModel;
 
 /* in MODELS' order */
 static const LaneModel LANE_MODELS[] = {
-    {NULL, plant_advance_lanes}, {NULL, NULL}, {NULL, NULL}, {NULL, NULL},
-    {stsm_outputs_lanes, stsm_advance_lanes}, {NULL, NULL}, {NULL, NULL}, {NULL, NULL}};
+    {NULL, plant_advance_lanes, 1}, {NULL, NULL, 0}, {NULL, NULL, 0}, {NULL, NULL, 0},
+    {stsm_outputs_lanes, stsm_advance_lanes, 0}, {NULL, NULL, 0}, {NULL, NULL, 0},
+    {NULL, NULL, 0}};
 _Static_assert(sizeof LANE_MODELS / sizeof LANE_MODELS[0] == sizeof MODELS / sizeof MODELS[0],
                "a LANE_MODELS row for each model");
 #define MAXOUT 64
@@ -109,6 +113,14 @@ typedef struct {
                                  of QT_LANES worlds */
 } QbRun;
 
+/* n consecutive inputs of a block, from its input `dst` on, set from n consecutive values
+ * from `src` on: another block's outputs in the world's values, or the output vector's. */
+typedef struct {
+    const double *src;
+    int dst, n;
+    int direct; /* src is in the world's values (else the output vector) */
+} Run;
+
 /* A block of one world. The model's static information is copied in (kind, layout), so
  * that the hot loop reads it from the block itself rather than through two pointers. */
 typedef struct {
@@ -125,6 +137,10 @@ typedef struct {
     int built, stepped, cache_valid;
     int fresh;     /* its outputs changed since they were copied into the output vector */
     int out_contig; /* its outputs are its values out_first.. in order: copied by memcpy */
+    /* its outputs are copied into the output vector when got: a Gauss-Seidel controller
+     * earlier in the order (or itself) reads them from there before this block is got at a
+     * step (world_alloc); no other block's are read from there */
+    int keep_y;
     /* its inputs checked finite at each compute and step, as the glue checks them; 0 when
      * the world's inputs and outputs were all finite at its start (see run_world) */
     int check_inputs;
@@ -134,7 +150,10 @@ typedef struct {
     /* once built: worlds of one key >= 0 share lanes (the plant's plant_lane_key(), 0 for
      * another model with lanes); -1: it steps alone */
     int key;
-    int nrun, *run; /* its connections (in_off..): nrun runs of (input, column, length) */
+    /* its connections (in_off..) as runs: set early (before the reads of the step are over,
+     * runs_of()) and late (after them) */
+    int nearly, nlate;
+    Run *run_early, *run_late;
 } Block;
 
 /* all_finite(): 1 if no value of v[0..n) is inf or NaN (the glue's checks). */
@@ -152,40 +171,47 @@ static int all_finite(const double *v, int n)
 #define QT_EXP 0x7ff0000000000000ULL /* a double's exponent bits */
 typedef uint64_t qb_u2 __attribute__((vector_size(16)));
 
-/* copy(): n doubles from `from` to `to` (not overlapping), two at a time: the few values of a
- * run of a block's inputs, without a call of memcpy (which costs more for so few). */
+/* copy(): n doubles from `from` to `to` (not overlapping), four at a time: the few values of a
+ * run of a block's inputs or a block's outputs, without a call of memcpy (which costs more
+ * for so few). */
 static QB_HOT void copy(double *to, const double *from, int n)
 {
     int k;
-    for (k = 0; k + 2 <= n; k += 2) memcpy(to + k, from + k, 2 * sizeof *to);
+    for (k = 0; k + 4 <= n; k += 4) memcpy(to + k, from + k, 4 * sizeof *to);
+    if (k + 2 <= n) {
+        memcpy(to + k, from + k, 2 * sizeof *to);
+        k += 2;
+    }
     if (k < n) to[k] = from[k];
 }
 
-/* store(): the outputs y copied into the block's values; 0 if any is not finite (the glue's
- * Error). The test is on the bits, in the copy's loop and without a branch per value: a
- * value is inf or NaN when its exponent bits are all ones, i.e. when adding 1 to the
- * exponent carries into the sign bit. A world whose store fails is handed back at once, so
- * the values it copied before the test are never read. Measured: docs/native.md. */
-static QB_HOT int store(Block *b, const double *y)
+/* stored(): 0 if any of the outputs the model wrote into the block's values is not finite
+ * (the glue's Error), and marks them fresh. The test is on the bits, two at a time and without
+ * a branch per value: a value is inf or NaN when its exponent bits are all ones, i.e. when
+ * adding 1 to the exponent carries into the sign bit. A world whose test fails is handed back
+ * at once, so the values it wrote are never read. Measured: docs/native.md. */
+static QB_HOT int stored(Block *b)
 {
-    double *to = b->r + b->out_first;
+    const double *v = b->r + b->out_first;
     const int n = b->nout;
     qb_u2 two, carry2 = {0, 0};
     uint64_t bits, carry = 0;
     int k;
     for (k = 0; k + 2 <= n; k += 2) { /* two at a time: a vector of SSE2 */
-        memcpy(&two, y + k, sizeof two);
+        memcpy(&two, v + k, sizeof two);
         carry2 |= (two & QT_EXP) + (1ULL << 52);
-        memcpy(to + k, &two, sizeof two);
     }
     for (; k < n; k++) {
-        memcpy(&bits, y + k, sizeof bits);
+        memcpy(&bits, v + k, sizeof bits);
         carry |= (bits & QT_EXP) + (1ULL << 52);
-        to[k] = y[k];
     }
     b->fresh = 1;
     return !((carry | carry2[0] | carry2[1]) >> 63);
 }
+
+/* out(): where the model writes the block's outputs: its values, directly (a failed call or
+ * test hands the world back, so what it wrote is never read) */
+static QB_HOT double *out(const Block *b) { return b->r + b->out_first; }
 
 static int inputs_finite(const Block *b)
 {
@@ -193,7 +219,7 @@ static int inputs_finite(const Block *b)
 }
 
 /* compute(): a controller's inputs checked, then the model's outputs at t. */
-static int compute(Block *b, double t, double *y)
+static QB_HOT int compute(Block *b, double t, double *y)
 {
     if (b->kind == QT_CONTROLLER && b->check_inputs && !inputs_finite(b)) return QT_FAIL;
     return b->m->outputs(&b->c, t, y);
@@ -209,13 +235,20 @@ static int ensure_model(Block *b)
     return 1;
 }
 
-/* refresh_outputs(provisional, quiet = 0): 0 where the glue would go to Error. */
-static int refresh(Block *b, int provisional)
+/* refresh_outputs(provisional, quiet = 0): 0 where the glue would go to Error. A provisional
+ * failure is silent and leaves the outputs as they were: they are made aside (y) first. */
+static QB_HOT int refresh(Block *b, int provisional)
 {
     double y[MAXOUT];
     int rc;
     if (!ensure_model(b)) return 0;
-    if (provisional && b->kind == QT_CONTROLLER) {
+    if (!provisional) {
+        rc = compute(b, b->time, out(b));
+        if (rc != QT_OK) return 0;
+        b->cache_valid = 1;
+        return stored(b);
+    }
+    if (b->kind == QT_CONTROLLER) {
         memcpy(b->scratch, b->x, b->xbytes);
         rc = compute(b, b->time, y);
         memcpy(b->x, b->scratch, b->xbytes);
@@ -223,19 +256,23 @@ static int refresh(Block *b, int provisional)
         rc = compute(b, b->time, y);
         if (rc == QT_OK) b->cache_valid = 1;
     }
-    if (rc != QT_OK) return provisional; /* provisional failures are silent */
-    return store(b, y);
+    if (rc != QT_OK) return 1;
+    memcpy(out(b), y, (size_t)b->nout * sizeof *y);
+    return stored(b);
 }
 
-/* get_values of the block's outputs into the output vector; 0 on the glue's Error. The
- * copy is skipped where the outputs are the ones copied last (the same values). */
+/* get_values of the block's outputs into the output vector; 0 on the glue's Error. Once got,
+ * its outputs in its values are the ones the master's output vector holds until its next
+ * step, so they are read from there (runs_of(), the record); the copy into the output vector
+ * is made only for a block whose outputs are read before it is got (keep_y), and skipped
+ * where they are the ones copied last (the same values). */
 static QB_HOT int get(Block *b, int outputs_stale, double *Y, const int64_t *out_r, int64_t o0,
                int64_t o1)
 {
     int64_t o;
     if (outputs_stale || (!b->cache_valid && b->kind == QT_CONTROLLER))
         if (!refresh(b, !b->stepped)) return 0;
-    if (!b->fresh) return 1;
+    if (!b->fresh || !b->keep_y) return 1;
     if (b->out_contig) memcpy(Y + o0, b->r + out_r[o0], (size_t)(o1 - o0) * sizeof *Y);
     else
         for (o = o0; o < o1; o++) Y[o] = b->r[out_r[o]];
@@ -243,14 +280,13 @@ static QB_HOT int get(Block *b, int outputs_stale, double *Y, const int64_t *out
     return 1;
 }
 
-/* set_values of the block's connected inputs from the output vector: its connections as
- * runs of consecutive inputs set from consecutive columns (made once, runs_of()). */
-static QB_HOT void set(Block *b, const double *Y)
+/* set_values of the block's connected inputs from the output vector's values: its runs
+ * (runs_of()), early (before every block was got at this step) or late (after). */
+static QB_HOT void set(Block *b, int late)
 {
-    const int *run = b->run, *end = b->run + 3 * b->nrun;
-    for (; run < end; run += 3) {
-        copy(b->r + run[0], Y + run[1], run[2]);
-    }
+    const Run *run = late ? b->run_late : b->run_early;
+    const Run *const end = run + (late ? b->nlate : b->nearly);
+    for (; run < end; run++) copy(b->r + run->dst, run->src, run->n);
     b->cache_valid = 0;
 }
 
@@ -258,18 +294,20 @@ static QB_HOT void set(Block *b, const double *Y)
  * not pass: Discard or Error). */
 static QB_HOT int do_step(Block *b, double t, double h)
 {
-    double y[MAXOUT];
+    double *const y = out(b);
     const int kind = b->kind;
-    int rc, status = QT_OK;
-    if (!ensure_model(b)) return QT_FAIL;
+    int rc, status = QT_OK, finite = 0; /* finite: its outputs need no test */
+    /* no ensure_model(): a running world's blocks were all built by world_start's first
+     * pass (each get() refreshes, and a block without a model hands the world back) */
     if (kind == QT_PLANT) {
         if (b->lane_rc < 0) {
             if (b->check_inputs && !inputs_finite(b)) return QT_FAIL;
             if (b->m->advance(&b->c, t, h) == QT_DIVERGED) return QT_FAIL;
-        } else {
+        } else { /* made for its group, its inputs finite (lanes_advance) */
             rc = b->lane_rc;
             b->lane_rc = -1;
             if (rc != QT_OK) return QT_FAIL;
+            finite = b->lm->finite;
         }
         b->m->outputs(&b->c, t + h, y);
     } else if (kind == QT_CONTROLLER) {
@@ -278,7 +316,7 @@ static QB_HOT int do_step(Block *b, double t, double h)
             b->lane_rc = -1;
         } else {
             if (!b->cache_valid) {
-                if (compute(b, t, y) != QT_OK || !store(b, y)) return QT_FAIL;
+                if (compute(b, t, y) != QT_OK || !stored(b)) return QT_FAIL;
             }
             rc = b->m->advance(&b->c, t, h);
         }
@@ -290,7 +328,8 @@ static QB_HOT int do_step(Block *b, double t, double h)
     b->stepped = 1;
     b->time = t + h;
     b->cache_valid = 0;
-    if (kind != QT_CONTROLLER && !store(b, y)) return QT_FAIL;
+    if (finite) b->fresh = 1;
+    else if (kind != QT_CONTROLLER && !stored(b)) return QT_FAIL;
     return status;
 }
 
@@ -299,6 +338,7 @@ typedef struct {
     Block *b;
     double *r, *Y;
     double *rows;
+    const double **rec; /* nrec: where the record reads each recorded column (runs_of()) */
     int64_t world, *at_step, *warnings;
     int status; /* RUNNING or its QB_* */
 } World;
@@ -333,17 +373,17 @@ static int world_start(const QbRun *p, World *w, int64_t world)
         finite = finite && inputs_finite(&b[i]) && all_finite(b[i].r + b[i].out_first, b[i].nout);
     }
     /* Every input is then finite at every step: an input is its start value or is set from
-     * the output vector, whose values are start values of outputs or outputs store() found
+     * the output vector, whose values are start values of outputs or outputs stored() found
      * finite; so the glue's checks of the inputs cannot fail and are skipped. */
     for (i = 0; i < nb; i++) b[i].check_inputs = !finite;
     /* initialization: one causal pass setting every input, then the other inputs again,
      * then fmi2ExitInitializationMode's refresh of every block (master._initialize) */
     for (i = 0; i < nb; i++) {
-        if (p->in_off[i + 1] > p->in_off[i]) set(&b[i], Y);
+        if (p->in_off[i + 1] > p->in_off[i]) set(&b[i], 0);
         if (!get(&b[i], 1, Y, p->out_r, p->out_off[i], p->out_off[i + 1])) return QB_HANDED;
     }
     for (i = 0; i < nb; i++)
-        if (b[i].kind != QT_CONTROLLER && p->in_off[i + 1] > p->in_off[i]) set(&b[i], Y);
+        if (b[i].kind != QT_CONTROLLER && p->in_off[i + 1] > p->in_off[i]) set(&b[i], 1);
     for (i = 0; i < nb; i++)
         if (!refresh(&b[i], 1)) return QB_HANDED;
     for (i = 0; i < nb; i++) /* the flags it is keyed on are parameters: fixed from here on */
@@ -355,13 +395,13 @@ static int world_start(const QbRun *p, World *w, int64_t world)
 
 /* lanes_outputs(): block i's outputs at t for the running worlds of a group that would
  * compute them when read (stepped, inputs changed, not checked), in lanes where its model has
- * them, and stored as refresh() stores them; a world whose store fails is handed back, as its
+ * them, and tested as refresh() tests them; a world whose test fails is handed back, as its
  * get() would hand it back. The others are left to get(). */
 static void lanes_outputs(World *w, int nw, int64_t i, int *running)
 {
     QtCtx *c[QT_LANES];
     Block *member[QT_LANES];
-    double y[QT_LANES][MAXOUT], *yp[QT_LANES];
+    double *yp[QT_LANES];
     int a, n = 0, k, world[QT_LANES];
     if (!w[0].b[i].lm->outputs) return;
     for (a = 0; a < nw; a++) {
@@ -370,7 +410,7 @@ static void lanes_outputs(World *w, int nw, int64_t i, int *running)
             && !b->check_inputs) {
             member[n] = b;
             world[n] = a;
-            yp[n] = y[n];
+            yp[n] = out(b);
             c[n++] = &b->c;
         }
     }
@@ -378,7 +418,7 @@ static void lanes_outputs(World *w, int nw, int64_t i, int *running)
     w[0].b[i].lm->outputs(c, n, yp);
     for (k = 0; k < n; k++) {
         member[k]->cache_valid = 1;
-        if (!store(member[k], y[k])) {
+        if (!stored(member[k])) {
             w[world[k]].status = QB_HANDED;
             --*running;
         }
@@ -397,18 +437,18 @@ static int world_reads(const QbRun *p, World *w, int64_t i0, int64_t i1, int64_t
     int64_t i, j;
     if (i0 == 0) *w->at_step = k;
     for (i = i0; i < i1; i++) {
-        if (b[i].early) set(&b[i], Y);
+        if (b[i].early) set(&b[i], 0);
         if (!get(&b[i], 0, Y, p->out_r, p->out_off[i], p->out_off[i + 1])) return QB_HANDED;
     }
     if (i1 < p->nb) return RUNNING;
     if (row >= 0) {
         double *out = w->rows + row * (1 + p->nrec);
         out[0] = t;
-        for (j = 0; j < p->nrec; j++) out[1 + j] = Y[p->rec[j]];
+        for (j = 0; j < p->nrec; j++) out[1 + j] = *w->rec[j]; /* every block got */
     }
     if (last) return RUNNING;
     for (i = 0; i < p->nb; i++) /* the other inputs */
-        if (!b[i].early && b[i].nin_connected) set(&b[i], Y);
+        if (!b[i].early && b[i].nin_connected) set(&b[i], 1);
     return RUNNING;
 }
 
@@ -429,7 +469,7 @@ static void group_reads(const QbRun *p, World *w, int nw, int64_t k, double t, i
                 if ((w[a].status = world_reads(p, &w[a], i0, i, k, t, row, last)) != RUNNING)
                     --*running;
                 else if (i < p->nb && w[a].b[i].early)
-                    set(&w[a].b[i], w[a].Y);
+                    set(&w[a].b[i], 0);
             }
         if (i == p->nb) break;
         lanes_outputs(w, nw, i, running);
@@ -468,11 +508,19 @@ static void lanes_advance(const QbRun *p, World *w, int nw, double h)
     for (i = 0; i < p->nb; i++) {
         const LaneModel *lm = w[0].b[i].lm;
         if (!lm->advance) continue;
+        int one_key = 1; /* every world of the group ready, with one key: one call */
         for (a = 0; a < nw; a++) {
             const Block *pb = &w[a].b[i];
             const int ready = pb->kind == QT_CONTROLLER ? pb->cache_valid : !pb->check_inputs;
             key[a] = w[a].status == RUNNING && ready ? pb->key : -1;
             done[a] = key[a] < 0;
+            one_key &= !done[a] && key[a] == key[0];
+        }
+        if (one_key) {
+            for (a = 0; a < nw; a++) c[a] = &w[a].b[i].c;
+            lm->advance(c, nw, h, rc);
+            for (a = 0; a < nw; a++) w[a].b[i].lane_rc = rc[a];
+            continue;
         }
         for (a = 0; a < nw; a++) {
             if (done[a]) continue;
@@ -526,36 +574,61 @@ typedef struct {
     int failed;
 } Worker;
 
-/* world_alloc(): a world's blocks and buffers; 0 without memory (what there is stays for
- * world_free). */
-/* runs_of(): block i's connections as runs (input, column, length) of consecutive inputs
- * from consecutive columns, in order, into run (3 ints a connection at most); their number. */
-static int runs_of(const QbRun *p, int64_t i, int *run)
+/* producer(): the block whose outputs column col of the output vector holds, or nb. */
+static int64_t producer(const QbRun *p, int64_t col)
+{
+    int64_t j;
+    for (j = 0; j < p->nb && col >= p->out_off[j + 1]; j++) {}
+    return j;
+}
+
+/* column_at(): where column col of world w's output vector is read from once every block
+ * was got at a step, or before block `before` is got (before < 0: after): the producer's
+ * outputs in the world's values if it was got (its values are then the column's: get()),
+ * else the output vector itself (its producer keeps it: keep_y). *direct: which. */
+static const double *column_at(const QbRun *p, World *w, int64_t col, int64_t before,
+                               int *direct)
+{
+    const int64_t j = producer(p, col);
+    *direct = j < p->nb && (before < 0 || j < before);
+    return *direct ? w->r + p->r_off[j] + p->out_r[col] : w->Y + col;
+}
+
+/* runs_of(): block i's connections as runs (Run) of consecutive inputs set from consecutive
+ * values of one kind (the world's values, or the output vector), in order, into run (one a
+ * connection at most); their number. Early: the sets before block i is got (a Gauss-Seidel
+ * controller's, the initialization's causal pass); late: after every block was got. */
+static int runs_of(const QbRun *p, int64_t i, World *w, int late, Run *run)
 {
     int64_t k;
-    int n = 0;
+    int n = 0, direct;
     for (k = p->in_off[i]; k < p->in_off[i + 1]; k++) {
-        if (n && p->in_dst[k] == run[3 * n - 3] + run[3 * n - 1]
-            && p->in_src[k] == run[3 * n - 2] + run[3 * n - 1]) {
-            run[3 * n - 1]++;
+        const double *src = column_at(p, w, p->in_src[k], late ? -1 : i, &direct);
+        if (n && direct == run[n - 1].direct && p->in_dst[k] == run[n - 1].dst + run[n - 1].n
+            && src == run[n - 1].src + run[n - 1].n) {
+            run[n - 1].n++;
             continue;
         }
-        run[3 * n] = (int)p->in_dst[k];
-        run[3 * n + 1] = (int)p->in_src[k];
-        run[3 * n + 2] = 1;
+        run[n].src = src;
+        run[n].dst = (int)p->in_dst[k];
+        run[n].n = 1;
+        run[n].direct = direct;
         n++;
     }
     return n;
 }
 
-static int world_alloc(const QbRun *p, World *w)
+/* world_alloc(): a world's blocks and buffers; 0 without memory (what there is stays for
+ * world_free). */
+static int world_alloc(const QbRun *p, World *w, QtMemo *memo)
 {
     const int64_t nb = p->nb;
     Block *b = w->b = calloc((size_t)nb, sizeof *b);
     int64_t i, k;
     w->r = malloc((size_t)p->r_off[nb] * sizeof *w->r + 1);
     w->Y = malloc((size_t)p->ny * sizeof *w->Y + 1);
-    if (!b || !w->r || !w->Y) return 0;
+    w->rec = malloc((size_t)p->nrec * sizeof *w->rec + 1);
+    if (!b || !w->r || !w->Y || !w->rec) return 0;
     for (i = 0; i < nb; i++) {
         b[i].m = &MODELS[p->model[i]];
         b[i].lm = &LANE_MODELS[p->model[i]];
@@ -572,13 +645,29 @@ static int world_alloc(const QbRun *p, World *w)
         b[i].xbytes = (size_t)(p->nx[i] > QT_MAXNX ? p->nx[i] : QT_MAXNX) * sizeof(double);
         b[i].x = calloc(1, b[i].xbytes);
         b[i].scratch = malloc(b[i].xbytes);
-        b[i].run = malloc(3 * sizeof *b[i].run * (size_t)(p->in_off[i + 1] - p->in_off[i]) + 1);
-        if (!b[i].x || !b[i].scratch || !b[i].run) return 0;
-        b[i].nrun = runs_of(p, i, b[i].run);
+        b[i].run_early = malloc(sizeof(Run) * (size_t)(p->in_off[i + 1] - p->in_off[i]) + 1);
+        b[i].run_late = malloc(sizeof(Run) * (size_t)(p->in_off[i + 1] - p->in_off[i]) + 1);
+        if (!b[i].x || !b[i].scratch || !b[i].run_early || !b[i].run_late) return 0;
         b[i].c.x = b[i].x;
         b[i].c.why = b[i].why;
         b[i].c.nwhy = sizeof b[i].why;
+        b[i].c.memo = memo;
         b[i].lane_rc = -1;
+    }
+    for (i = 0; i < nb; i++) {
+        b[i].nearly = runs_of(p, i, w, 0, b[i].run_early);
+        b[i].nlate = runs_of(p, i, w, 1, b[i].run_late);
+        /* a Gauss-Seidel controller reads a later block's (or its own) columns from the
+         * output vector: as they were got at the step before. The initialization's causal
+         * pass reads such columns too, before anything was got: the zeros of world_start. */
+        for (k = p->in_off[i]; b[i].early && k < p->in_off[i + 1]; k++) {
+            const int64_t j = producer(p, p->in_src[k]);
+            if (j >= i && j < nb) b[j].keep_y = 1;
+        }
+    }
+    for (k = 0; k < p->nrec; k++) { /* the record: after every block was got */
+        int direct;
+        w->rec[k] = column_at(p, w, p->rec[k], -1, &direct);
     }
     return 1;
 }
@@ -589,9 +678,11 @@ static void world_free(const QbRun *p, World *w)
     for (i = 0; w->b && i < p->nb; i++) {
         free(w->b[i].x);
         free(w->b[i].scratch);
-        free(w->b[i].run);
+        free(w->b[i].run_early);
+        free(w->b[i].run_late);
     }
     free(w->b);
+    free(w->rec);
     free(w->r);
     free(w->Y);
 }
@@ -602,10 +693,12 @@ static void *work(void *arg)
     const QbRun *p = wk->p;
     const int lanes = p->lanes == 1 ? 1 : QT_LANES;
     World w[QT_LANES];
+    QtMemo memo; /* the thread's memo of cos and sin (qt_model.h), shared by its worlds */
     int64_t first, a, nw;
     int ok = 1;
     memset(w, 0, sizeof w);
-    for (a = 0; a < lanes; a++) ok = world_alloc(p, &w[a]) && ok;
+    qt_memo_init(&memo);
+    for (a = 0; a < lanes; a++) ok = world_alloc(p, &w[a], &memo) && ok;
     while (ok) {
         pthread_mutex_lock(wk->lock);
         first = *wk->next;
