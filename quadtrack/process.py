@@ -375,6 +375,45 @@ def worker() -> None:
         signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
 
 
+#: glibc's mallopt parameters (malloc.h): the size of free memory at the top of the heap
+#: above which free() gives it back to the kernel, and the size of a request above which
+#: malloc maps pages of its own (unmapped again by free)
+_M_TRIM_THRESHOLD = -1
+_M_MMAP_THRESHOLD = -3
+#: What a campaign process keeps of the memory it frees (bytes, :func:`keep_freed`): at most
+#: this much free memory at the heap's top stays in the process (its RSS is at most its
+#: live memory plus this), and a request above MMAP_ABOVE is mapped and unmapped as glibc
+#: does by default. MMAP_ABOVE is above the records of one call of the batched runner
+#: (cosim/batch.py CHUNK_BYTES, checked by tests/unit/quadtrack/test_keep_freed.py), so a
+#: chunk's records are reused too.
+KEEP_FREED = 256 << 20
+MMAP_ABOVE = 128 << 20
+
+
+def keep_freed(keep: int = KEEP_FREED, mmap_above: int = MMAP_ABOVE) -> bool:
+    """Have this process keep up to ``keep`` bytes of freed memory for its next requests
+    (glibc's ``mallopt``: M_TRIM_THRESHOLD ``keep``, M_MMAP_THRESHOLD ``mmap_above``); True if
+    both were set. A campaign's worker allocates and frees the same temporaries for every
+    chunk (the records, the signals stacked over the worlds, a few MB each); glibc's default
+    (its mmap threshold raised as big blocks are freed, the heap trimmed past twice that)
+    gave most of them back to the kernel and faulted them in again: ~35 minor page faults
+    and ~0.4 ms of system time a run of robustness.toml, about a tenth of its CPU (141 s of
+    1453 s in the 100 000-set study, 18.8 M faults). docs/campaigns.md gives the figures
+    with this call. Elsewhere (musl, macOS, Windows: no ``mallopt``, or another allocator
+    with its own policy) it does nothing and returns False: the figures are glibc's."""
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # no such symbol: not glibc
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    # each returns 1 when glibc took the value (it refuses an mmap threshold above its
+    # heaps' limit on older versions); the trim first: setting it fixes the mmap threshold
+    return bool(mallopt(_M_TRIM_THRESHOLD, int(keep)) & mallopt(_M_MMAP_THRESHOLD,
+                                                                 int(mmap_above)))
+
+
 @contextmanager
 def blocked():
     """Within the block, the main thread's SIGINT, SIGTERM and SIGHUP are blocked (delivered
@@ -460,7 +499,7 @@ def main_guarded(main, argv=None) -> int:
 
 
 __all__ = ["SIGNALS", "acted", "arm", "blocked", "check", "end_now", "exit_status", "exiting",
-           "guard_exit",
+           "guard_exit", "keep_freed",
            "held", "hold", "main_guarded", "run_child", "temporary_directory",
            "hold_acquire", "hold_release", "install", "installed", "interruption", "pending",
            "received",

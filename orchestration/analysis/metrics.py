@@ -255,9 +255,15 @@ def figures(results: Results, rho_d: float = RHO_D, band: float = RHO_BAND,
     ``max_attitude_error_rad``: max ‖Θ − Θd‖∞ over the whole run; ``final_band_m``: max
     |ρ − ρd| over the last ``window`` s (the narrowest band the run ends in);
     ``max_attitude_error_settled_rad``: max ‖Θ − Θd‖∞ after settling (NaN if never)."""
-    t = results.time
-    err = distance_error(results, rho_d)
-    e_att = attitude_error_inf(results)
+    return figures_of(results.time, distance_error(results, rho_d),
+                      attitude_error_inf(results), band, window)
+
+
+def figures_of(t: np.ndarray, err: np.ndarray, e_att: np.ndarray, band: float = RHO_BAND,
+               window: float = WINDOW) -> dict[str, float]:
+    """:func:`figures` from a run's arrays: its times ``t`` (s), ρ − ρd ``err`` (m) and
+    ‖Θ − Θd‖∞ ``e_att`` (rad), each (samples,); a campaign's worker computes those for a
+    whole chunk of runs at once (elementwise, so each row is the run's own, bit for bit)."""
     ts = settling_time(t, err, band)
     settled = math.isfinite(ts)
     after = t >= ts if settled else np.zeros(t.shape, dtype=bool)
@@ -335,7 +341,8 @@ def summary(results: Results, rho_d: float = RHO_D, *, rho_band: float = RHO_BAN
 __all__ = [
     "ATTITUDE_AXES", "attitude_convergence_time", "attitude_error", "attitude_error_inf",
     "FIGURES", "attitude_overshoot", "attitude_rms", "distance", "distance_convergence_time",
-    "distance_error", "distance_iae", "distance_overshoot", "distance_rms", "figures", "overshoot",
+    "distance_error", "distance_iae", "distance_overshoot", "distance_rms", "figures",
+    "figures_of", "overshoot",
     "rms",
     "settling_time", "summary", "tail_max", "wrap_angle",
 ]

@@ -214,20 +214,26 @@ def fallback_reason(stl: str) -> str | None:
     return arrays.why_not(stl, CONSTANTS)
 
 
-def stacked(runs, names, rho_d: float) -> dict[str, np.ndarray]:
+def stacked(runs, names, rho_d: float, cols: Stacked | None = None) -> dict[str, np.ndarray]:
     """The signals ``names`` (recorded or :data:`DERIVED`) of runs of one system and length,
-    each an array (runs, samples): what the array evaluator reads."""
-    cols = _Stacked(runs)
-    return {n: derived(cols, n, rho_d) if n in DERIVED else cols[n] for n in names}
+    each an array (runs, samples): what the array evaluator reads. ``cols``: the runs'
+    :class:`Stacked` columns, made before (what a derived signal computed there is reused)."""
+    cols = Stacked(runs) if cols is None else cols
+    return {n: cols.derived(n, rho_d) if n in DERIVED else cols[n] for n in names}
 
 
-class _Stacked:
+class Stacked:
     """The columns of runs of one system and length as arrays (runs, samples), each stacked
-    once; what :func:`derived` and the metrics read (``stacked[name]``)."""
+    once, and the :data:`DERIVED` signals computed from them once per ρd
+    (:meth:`derived`): what the array evaluator, the metrics and a campaign's worker read
+    (``stacked[name]``). A chunk's worker computes ρ and the attitude error here once for
+    the figures, the requirements and the decimated ρ: they cost a run ~0.5 ms each time
+    (sin, cos and arctan2 of three columns)."""
 
     def __init__(self, runs) -> None:
         self.runs = runs
         self.cols: dict[str, np.ndarray] = {}
+        self._derived: dict[tuple[str, float], np.ndarray] = {}
 
     def __getitem__(self, name: str) -> np.ndarray:
         got = self.cols.get(name)
@@ -236,16 +242,51 @@ class _Stacked:
                                               for r in self.runs])
         return got
 
+    def derived(self, name: str, rho_d: float) -> np.ndarray:
+        """The :data:`DERIVED` signal ``name`` of the runs (runs, samples), computed once
+        (:func:`derived`, elementwise: each row equals that run's own, bit for bit)."""
+        key = (name, float(rho_d))
+        got = self._derived.get(key)
+        if got is None:
+            if name == "rho_error":
+                got = self.derived("rho", rho_d) - rho_d
+            elif name in ("e_phi", "e_theta", "e_psi", "att_error"):
+                e = self._attitude_error()
+                got = (np.max(np.abs(e), axis=1) if name == "att_error" else
+                       e[:, ("e_phi", "e_theta", "e_psi").index(name)])
+            else:
+                got = derived(self, name, rho_d)
+            self._derived[key] = got
+        return got
+
+    def _attitude_error(self) -> np.ndarray:
+        got = self._derived.get(("attitude", 0.0))
+        if got is None:
+            got = self._derived[("attitude", 0.0)] = metrics.attitude_error(self)
+        return got
+
+
+def groups(runs) -> dict[tuple, list[int]]:
+    """The indices of ``runs`` (Results, or None) by (length, column names): the runs that
+    stack together; a None is in none."""
+    out: dict[tuple, list[int]] = {}
+    for i, res in enumerate(runs):
+        if res is not None:
+            out.setdefault((len(res), tuple(res.names)), []).append(i)
+    return out
+
 
 def evaluate_many(reqs, runs, rho_d: float, band: float, period: float, *,
-                  reference: bool = False):
+                  reference: bool = False, stacks: dict | None = None):
     """The requirements of many runs at once: ``(values, errors)``, per run of ``runs``
     (Results, or None for a run without a record: ``{}`` and ``[]``) ``{req.column:
     robustness}`` and the lines of :func:`evaluate`'s ``errors``. Runs of one length and
     columns are stacked (runs, samples) and each formula of the fragment is computed on all
     of them in one call of the array evaluator; rtamt evaluates a formula outside it and a
     run it defers. ``reference``: rtamt evaluates everything, run by run (tests, the
-    benchmark)."""
+    benchmark). ``stacks``: {group key of :func:`groups`: :class:`Stacked`} of these runs,
+    read where it holds a group's and filled where not (the caller reuses the derived
+    signals)."""
     RTAMTException = require("rtamt.exception.exception").RTAMTException
 
     runs = list(runs)
@@ -254,14 +295,14 @@ def evaluate_many(reqs, runs, rho_d: float, band: float, period: float, *,
     if not reqs:
         return values, errors
     consts = constants(rho_d, band)
-    groups: dict[tuple, list[int]] = {}
-    for i, res in enumerate(runs):
-        if res is not None:
-            groups.setdefault((len(res), tuple(res.names)), []).append(i)
-    for (_, names), idx in groups.items():
+    stacks = {} if stacks is None else stacks
+    for key, idx in groups(runs).items():
         group = [runs[i] for i in idx]
-        known = signal_names(names)
-        sig = stacked(group, {n for r in reqs for n in used(r.stl, known)}, rho_d)
+        known = signal_names(key[1])
+        cols = stacks.get(key)
+        if cols is None or len(cols.runs) != len(idx):
+            cols = stacks[key] = Stacked(group)
+        sig = stacked(group, {n for r in reqs for n in used(r.stl, known)}, rho_d, cols)
         for r in reqs:
             got = "the reference" if reference else _array_formula(r.stl, consts, period)
             if not isinstance(got, str):

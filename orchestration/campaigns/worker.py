@@ -12,7 +12,8 @@ a failed run: it is raised, never stored, so a resume does it again.
 Used as a Dask preload (``LocalCluster(preload=[this module])``), :func:`dask_setup` makes
 the worker process only record SIGINT, SIGTERM and SIGHUP (:mod:`quadtrack.process`): a
 terminal's Ctrl-C reaches every process of its group, and dask's own handler would end the
-worker's event loop under a run still inside its FMUs; the client closes the workers.
+worker's event loop under a run still inside its FMUs; the client closes the workers. It
+also keeps the memory a chunk frees for the next chunk (:func:`quadtrack.process.keep_freed`).
 """
 
 from __future__ import annotations
@@ -79,11 +80,14 @@ def drop_all() -> None:
         co.close()
 
 
-def _decimated_rho(res) -> tuple[float, list[float]]:
+def _decimated_rho(res, rho=None) -> tuple[float, list[float]]:
+    """The run's ρ(t) every :data:`RHO_INTERVAL` (its interval, s; ρ, m); ``rho``: the
+    run's ρ computed before (metrics.distance)."""
     t = res.time
     dt = float(t[1] - t[0]) if len(t) > 1 else RHO_INTERVAL
     every = max(1, int(round(RHO_INTERVAL / dt)))
-    return dt * every, metrics.distance(res)[::every].tolist()
+    rho = metrics.distance(res) if rho is None else rho
+    return dt * every, rho[::every].tolist()
 
 
 #: what a Dask worker logs, with a traceback, when a heartbeat was in flight as the cluster
@@ -109,9 +113,12 @@ class ClosingHeartbeat(logging.Filter):
 
 
 def dask_setup(worker) -> None:
-    """Dask's preload hook, in the worker process's main thread: signals recorded only, and
-    no heartbeat traceback while the worker is closed (:class:`ClosingHeartbeat`)."""
+    """Dask's preload hook, in the worker process's main thread: signals recorded only, no
+    heartbeat traceback while the worker is closed (:class:`ClosingHeartbeat`), and the
+    memory a chunk frees kept for the next one (:func:`quadtrack.process.keep_freed`: a
+    run's minor page faults and system time, measured by bench.chunks)."""
     process.worker()
+    process.keep_freed()
     logging.getLogger("distributed.worker").addFilter(ClosingHeartbeat(worker))
 
 
@@ -174,15 +181,17 @@ def run_task(task: Task, watch: bool = True) -> dict:
     return _row(task, None, exc_of, t0)
 
 
-def _row(task: Task, res, exc, t0: float, evaluated=None) -> dict:
+def _row(task: Task, res, exc, t0: float, evaluated=None, arrays=None) -> dict:
     """The runs.parquet row of ``task`` from its record ``res`` or its failure ``exc``
     (figures and requirements computed here, or the requirements ``evaluated`` already:
-    ``(values, errors)`` of requirements.evaluate_many; a failure of theirs is the run's)."""
+    ``(values, errors)`` of requirements.evaluate_many; a failure of theirs is the run's).
+    ``arrays``: the run's ρ − ρd, ‖Θ − Θd‖∞ and ρ computed before (:func:`_derived`)."""
     row = {"sample": task.sample, "system": task.system.name, "status": "ok", "error": None}
-    row.update(dict(task.values))
+    row.update(task.values)
     if exc is None:
         try:
-            row.update(metrics.figures(res, task.rho_d, task.band))
+            row.update(metrics.figures(res, task.rho_d, task.band) if arrays is None else
+                       metrics.figures_of(res.time, arrays[0], arrays[1], task.band))
             unevaluated: list[str] = []
             if evaluated is None:
                 evaluated = (requirements.evaluate(task.requirements, res, task.rho_d,
@@ -200,12 +209,34 @@ def _row(task: Task, res, exc, t0: float, evaluated=None) -> dict:
         row.update(dict.fromkeys(METRICS, math.nan))
         row.update(dict.fromkeys((r.column for r in task.requirements), math.nan))
         res = exc.results if isinstance(exc, RunError) else None
+        arrays = None
     row["wall_s"] = time.perf_counter() - t0
     if res is not None and len(res) > 1 and all(f"target_{q}" in res for q in "xyz"):
-        row["_rho_dt"], row["_rho"] = _decimated_rho(res)
+        row["_rho_dt"], row["_rho"] = _decimated_rho(res, None if arrays is None
+                                                     else arrays[2])
         if task.trace:
             row["_trace"] = (list(res.names), res.data)
     return row
+
+
+def _derived(outcomes, rho_d: float) -> tuple[dict, list]:
+    """The signals of a chunk's records stacked (requirements.Stacked, per group of
+    requirements.groups) and, per outcome, its rows of ρ − ρd, ‖Θ − Θd‖∞ and ρ (None for a
+    run without a record, or a group whose records lack the columns: its row computes them
+    itself, and says what is missing). Each is computed once for the figures, the
+    requirements and the decimated ρ."""
+    stacks: dict = {}
+    arrays: list = [None] * len(outcomes)
+    for key, idx in requirements.groups(outcomes).items():
+        cols = stacks[key] = requirements.Stacked([outcomes[i] for i in idx])
+        try:
+            err, e_att, rho = (cols.derived(n, rho_d) for n in ("rho_error", "att_error",
+                                                                 "rho"))
+        except (QuadtrackError, KeyError):
+            continue
+        for j, i in enumerate(idx):
+            arrays[i] = (err[j], e_att[j], rho[j])
+    return stacks, arrays
 
 
 _SYSTEMS: dict[tuple, object] = {}
@@ -235,21 +266,32 @@ def run_chunk(chunk: list[Task], watch: bool = True) -> list[dict]:
     thread: a worker process is one core's), and a sample it hands back runs on the FMU
     path (:func:`run_task`), so a row is the one the FMU path gives. Interrupted when a
     signal stops it (no row is stored then)."""
-    from ..cosim import batch
-
     first = chunk[0]
-    same = {(t.system.key, t.stop_time, t.step, t.output_interval, t.mode) for t in chunk}
+    same = {(t.system.key, t.stop_time, t.step, t.output_interval, t.mode, t.rho_d, t.band,
+             t.requirements) for t in chunk}
     if len(same) > 1 or engine_of(first) == "fmu":
         return [run_task(t, watch) for t in chunk]
     t0 = time.perf_counter()
-    got = batch.run_batch(_system(first), [dict(t.values) for t in chunk], first.stop_time,
-                          first.step, first.output_interval, first.mode, threads=1,
-                          stop=StopRequest() if watch else _Never(), hand_back=False)
-    # every world's requirements at once (arrays over the worlds, campaigns/stl.py)
+    got = step_chunk(chunk, watch)
+    # every world's derived signals and requirements at once (arrays over the worlds)
+    stacks, arrays = _derived(got.outcomes, first.rho_d)
     values, errors = requirements.evaluate_many(first.requirements, got.outcomes, first.rho_d,
-                                                first.band, first.output_interval)
+                                                first.band, first.output_interval,
+                                                stacks=stacks)
     wall = (time.perf_counter() - t0) / len(chunk)
     # a row's wall time: its share of the chunk's stepping and requirements, its own figures
     return [run_task(t, watch) if res is None
-            else _row(t, res, None, time.perf_counter() - wall, (v, e))
-            for t, res, v, e in zip(chunk, got.outcomes, values, errors, strict=True)]
+            else _row(t, res, None, time.perf_counter() - wall, (v, e), a)
+            for t, res, v, e, a in zip(chunk, got.outcomes, values, errors, arrays,
+                                       strict=True)]
+
+
+def step_chunk(chunk: list[Task], watch: bool = True):
+    """The batched runner's :class:`~quadtrack.orchestration.cosim.batch.Batch` of a chunk
+    of one system and grid (one thread; a sample it hands back has the outcome None)."""
+    from ..cosim import batch
+
+    first = chunk[0]
+    return batch.run_batch(_system(first), [dict(t.values) for t in chunk], first.stop_time,
+                           first.step, first.output_interval, first.mode, threads=1,
+                           stop=StopRequest() if watch else _Never(), hand_back=False)
