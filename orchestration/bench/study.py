@@ -16,22 +16,26 @@
   (``quadtrack campaign robustness --samples B --engine batch``, its two systems, 8 s at 1 ms,
   three requirements, the report with Sobol' indices), at least ``--paired-sets`` parameter
   sets (default 100 000: B = 16 384 Saltelli base points, the power of 2 that makes at least
-  that many, 114 688 sets); the wall time, the machine's load
-  (uptime) beside it, and the split of a run's cost measured on ``--split-runs`` runs in this
-  process: stepping (the batched runner, one thread), figures, requirements (rtamt, as on
-  main) and the store (one part per chunk), with what the whole study would take on this
-  machine's cores at those costs; and the wall split into the runs (the command's own "runs
-  in" figure) and the rest (start, cluster, report), with what the 200 000 runs the issue
-  names (100 000 sets; Saltelli's design takes a power of 2 of base points) take at the
-  runs' rate.
+  that many, 114 688 sets); the wall time, the machine's load (uptime) beside it, and the
+  split of a run's cost (below) on ``--split-runs`` runs, with what the whole study would
+  take on this machine's cores at those costs; and the wall split into the runs (the
+  command's own "runs in" figure) and the rest (start, cluster, report), with what the
+  200 000 runs the issue names (100 000 sets; Saltelli's design takes a power of 2 of base
+  points) take at the runs' rate.
+* ``split`` (not in the default set): a campaign run's cost as its worker and the client pay
+  it (:func:`chunk_costs`: run_chunk's own path in a worker thread, the batched runner's
+  call, the requirements on arrays, the figures and rows, the system time and minor page
+  faults, the rows' pickling, the client's unpickling and store), medians of ``--rounds``
+  fresh processes, with glibc's default malloc beside keep_freed's; ``--other CHECKOUT``
+  measures another checkout alternately (before and after a change).
 
-``python -m quadtrack.orchestration.bench.study [memory|store|paired ...] [--paired-sets N] ...``
+``python -m quadtrack.orchestration.bench.study [memory|store|paired|split ...] [--paired-sets N]
+[--other CHECKOUT] ...``
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
 import math
 import os
 import re
@@ -110,61 +114,169 @@ def _base_points(sets: int) -> tuple[int, int]:
     return base, base * rows
 
 
-def split(spec, runs: int) -> dict:
-    """CPU seconds per run of each part of a campaign run (this thread's CPU time, which
-    the other jobs of a loaded machine do not enter), on the first ``runs`` runs of ``spec``
-    (chunks of the engine's size, one thread): stepping, figures, requirements, store."""
-    from quadtrack.orchestration.analysis import metrics
-    from quadtrack.orchestration.campaigns import requirements, store
-    from quadtrack.orchestration.campaigns.engine import CHUNK_RUNS, chunks, iter_tasks
-    from quadtrack.orchestration.campaigns.worker import _row, _system
+def chunk_costs(runs: int, skip: int = 0, memory: str = "ours") -> dict:
+    """A campaign worker's cost per run, as it runs: ``runs`` runs of robustness.toml from
+    its run ``skip`` on, after two chunks not counted (both systems, 8 s at 1 ms, three
+    requirements), in chunks of the engine's size through ``worker.run_chunk``, in a thread
+    of its own as a Dask worker runs its tasks; that thread's CPU time and minor page faults
+    are read around each chunk and around the calls inside it (wrapped in place, so another
+    checkout's worker is measured the same way: :func:`chunk_costs_in`); then the rows are
+    sent to the client and stored there (pickled, unpickled, ``engine._Recorder.record``).
+
+    ``memory``: ``ours`` (quadtrack.process.keep_freed first, as the worker's setup calls
+    it), ``none`` (glibc's default), or ``TRIM,MMAP`` (those mallopt settings, for a checkout
+    without keep_freed). Per run, CPU (user and system) of the thread, ms: ``c_ms`` in
+    batch.run_batch (the C call and its Python), ``requirements_ms`` in
+    requirements.evaluate_many and the derived signals (worker._derived, where the checkout
+    has it), ``rows_ms`` the rest of run_chunk (the figures, the rows), ``pickle_ms`` the
+    rows' pickling (the worker's), ``client_ms`` their unpickling and storing (the
+    client's); of the whole chunks, ``sys_ms`` the system CPU and ``faults`` the minor page
+    faults (getrusage's system time is sampled at the clock's ticks: only the chunks' sum
+    is read);
+    ``peak_mib`` the process's peak RSS. Self-contained (its imports inside): it is sent as
+    source to another checkout's Python."""
+    import itertools
+    import pickle
+    import resource
+    import tempfile
+    import time
+    from concurrent.futures import ThreadPoolExecutor
+    from pathlib import Path
+
+    from quadtrack.orchestration.campaigns import engine, requirements, worker
+    from quadtrack.orchestration.campaigns.spec import load_spec
+    from quadtrack.orchestration.catalog.specs import spec_path
     from quadtrack.orchestration.cosim import batch
 
-    cost = dict.fromkeys(("stepping", "figures", "requirements", "store"), 0.0)
-    done = 0
-    for ref in spec.systems:  # warm: each System loaded, its plan made, the library loaded
-        warm = next(t for t in iter_tasks(spec) if t.system.name == ref.name)
-        batch.run_batch(_system(warm), [dict(warm.values)], 10 * warm.step, warm.step,
-                        None, warm.mode, threads=1)
-    with tempfile.TemporaryDirectory(prefix="quadtrack_bench_split_") as d:
-        runs_store = store.PartStore(Path(d) / store.RUNS, store.runs_schema(
-            spec.columns, [r.column for r in spec.requirements]))
-        for chunk in chunks(itertools.islice(iter_tasks(spec), runs), CHUNK_RUNS):
-            first = chunk[0]
+    if memory == "ours":
+        from quadtrack import process
+
+        process.keep_freed()
+    elif memory != "none":
+        import ctypes
+
+        trim, mmap = (int(x) for x in memory.split(","))
+        libc = ctypes.CDLL(None)
+        libc.mallopt(-1, trim)  # M_TRIM_THRESHOLD
+        libc.mallopt(-3, mmap)  # M_MMAP_THRESHOLD
+    spec = load_spec(spec_path("robustness"))
+    # two chunks more, one of each system, run first and not counted: the first chunk of a
+    # process faults its memory in (with keep_freed the next ones fault none)
+    warm = 2 * engine.CHUNK_RUNS
+    todo = list(engine.chunks(list(itertools.islice(engine.iter_tasks(spec), skip,
+                                                    skip + warm + runs)), engine.CHUNK_RUNS))
+
+    def ru():
+        r = resource.getrusage(resource.RUSAGE_THREAD)
+        return r.ru_utime, r.ru_stime, r.ru_minflt
+
+    spent = {"c": 0.0, "requirements": 0.0}
+
+    def wrapped(module, name, part):
+        inner = getattr(module, name)
+
+        def timed(*a, **k):
             t0 = time.thread_time()
-            got = batch.run_batch(_system(first), [dict(t.values) for t in chunk],
-                                  first.stop_time, first.step, first.output_interval,
-                                  first.mode, threads=1)
-            t1 = time.thread_time()
-            rows = []
-            for t, res in zip(chunk, got.outcomes, strict=True):
-                a = time.thread_time()
-                metrics.figures(res, t.rho_d, t.band)
-                b = time.thread_time()
-                requirements.evaluate(t.requirements, res, t.rho_d, t.band,
-                                      t.output_interval, [])
-                c = time.thread_time()
-                cost["figures"] += b - a
-                cost["requirements"] += c - b
-                row = _row(t, res, None, time.perf_counter())  # wall_s: not used here
-                row.pop("_rho", None), row.pop("_rho_dt", None)
-                rows.append(row)
-            t2 = time.thread_time()
-            runs_store.append(rows)
-            cost["store"] += time.thread_time() - t2
-            cost["stepping"] += t1 - t0
-            done += len(chunk)
-    # _row evaluates the figures and requirements again: only the timed calls are counted
-    return {k: v / done for k, v in cost.items()} | {"runs": done}
+            try:
+                return inner(*a, **k)
+            finally:
+                spent[part] += time.thread_time() - t0
+        setattr(module, name, timed)
+
+    def work():
+        for c in todo[:2]:  # warm: each system's library, plan, monitors and memory
+            worker.run_chunk(c, watch=False)
+        wrapped(batch, "run_batch", "c")
+        wrapped(requirements, "evaluate_many", "requirements")
+        if hasattr(worker, "_derived"):
+            wrapped(worker, "_derived", "requirements")
+        total = [0.0, 0.0, 0.0]
+        sent, made = 0.0, []
+        for c in todo[2:]:
+            a = (time.thread_time(), *ru()[1:])
+            rows = worker.run_chunk(c, watch=False)
+            b = (time.thread_time(), *ru()[1:])
+            made.append(pickle.dumps(rows, protocol=pickle.HIGHEST_PROTOCOL))
+            sent += time.thread_time() - b[0]
+            total = [t + (y - x) for t, x, y in zip(total, a, b, strict=True)]
+        return total, sent, made
+
+    with ThreadPoolExecutor(1) as pool:  # a Dask worker runs its tasks in a thread
+        (cpu, system, faults), sent, made = pool.submit(work).result()
+    done = sum(len(c) for c in todo[2:])
+    with tempfile.TemporaryDirectory(prefix="quadtrack_bench_split_") as d:
+        rec = engine._Recorder(spec, Path(d))
+        t0 = time.thread_time()
+        for blob in made:
+            rec.record(pickle.loads(blob))
+        client = time.thread_time() - t0
+    ms = 1e3 / done
+    return {"runs": done, "c_ms": spent["c"] * ms, "requirements_ms": spent["requirements"] * ms,
+            "rows_ms": (cpu - spent["c"] - spent["requirements"]) * ms, "sys_ms": system * ms,
+            "faults": faults / done, "pickle_ms": sent * ms, "client_ms": client * ms,
+            "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+
+
+def chunk_costs_in(python, cwd, runs: int, skip: int = 0, memory: str = "ours") -> dict:
+    """:func:`chunk_costs` in a fresh process of ``python`` (this checkout's, or another
+    checkout's with ``cwd`` its root: the function's source is sent to it)."""
+    import inspect
+    import json
+
+    code = (inspect.getsource(chunk_costs) + "\nimport json\n"
+            f"print(json.dumps(chunk_costs({runs}, {skip}, {memory!r})))\n")
+    out = subprocess.run([str(python), "-c", code], cwd=cwd, capture_output=True, text=True)
+    if out.returncode != 0:
+        raise SystemExit(f"chunk_costs in {cwd} failed:\n{out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+#: chunk_costs' figures, per run, in the order printed
+COSTS = ("c_ms", "requirements_ms", "rows_ms", "sys_ms", "faults", "pickle_ms", "client_ms",
+         "peak_mib")
+
+
+def split(runs: int, rounds: int = 1, other: Path | None = None) -> dict:
+    """Medians over ``rounds`` of :func:`chunk_costs` on ``runs`` runs, each round in fresh
+    processes: this checkout as a campaign's worker runs it (keep_freed), this checkout
+    with glibc's default, and with ``other`` (another checkout with its .venv) that checkout
+    as it is and with this checkout's mallopt settings; the variants alternate within a
+    round so that a loaded machine's slow phases hit them all."""
+    import statistics
+
+    from quadtrack import process
+
+    variants = {"this checkout": (sys.executable, ROOT, "ours"),
+                "this checkout, glibc's default malloc": (sys.executable, ROOT, "none")}
+    if other is not None:
+        py = Path(other) / ".venv" / "bin" / "python"
+        variants[f"{other}"] = (py, Path(other), "none")
+        variants[f"{other} with keep_freed's mallopt"] = (
+            py, Path(other), f"{process.KEEP_FREED},{process.MMAP_ABOVE}")
+    got: dict[str, list[dict]] = {v: [] for v in variants}
+    for _ in range(rounds):
+        for name, (python, cwd, memory) in variants.items():
+            got[name].append(chunk_costs_in(python, cwd, runs, 0, memory))
+    return {name: {k: statistics.median(r[k] for r in rows) for k in COSTS} | {"runs": runs}
+            for name, rows in got.items()}
+
+
+def print_split(costs: dict, rounds: int) -> None:
+    """One line per variant of :func:`split`."""
+    for name, c in costs.items():
+        worker_ms = c["c_ms"] + c["requirements_ms"] + c["rows_ms"] + c["pickle_ms"]
+        print(f"  {name}: a run's CPU, {c['runs']} runs, medians of {rounds} round(s): "
+              f"worker {worker_ms:.2f} ms (run_batch {c['c_ms']:.2f}, requirements "
+              f"{c['requirements_ms']:.2f}, figures and rows {c['rows_ms']:.2f}, pickling "
+              f"{c['pickle_ms']:.2f}; of it system {c['sys_ms']:.2f} with "
+              f"{c['faults']:.1f} minor faults); the client's unpickling and store "
+              f"{c['client_ms']:.2f} ms; worker peak RSS {c['peak_mib']:.0f} MiB")
 
 
 def paired(sets: int, split_runs: int, workers: int) -> dict:
     """The paired study from the command line, its wall time and load, and the split."""
-    from quadtrack.orchestration.campaigns.spec import load_spec
-    from quadtrack.orchestration.catalog.specs import spec_path
-
     base, made = _base_points(sets)
-    cost = split(load_spec(spec_path("robustness")), split_runs)
+    cost = split(split_runs)["this checkout"]
     with tempfile.TemporaryDirectory(prefix="quadtrack_bench_paired_") as d:
         load_before = _load()
         t0 = time.perf_counter()
@@ -195,15 +307,24 @@ ISSUE_RUNS = 200_000
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m quadtrack.orchestration.bench.study",
                                  description=__doc__.split("\n")[0])
-    ap.add_argument("what", nargs="*", choices=("memory", "store", "paired"), default=[])
+    ap.add_argument("what", nargs="*", choices=("memory", "store", "paired", "split"),
+                    default=[])
     ap.add_argument("--memory-samples", type=int, default=1_000_000)
     ap.add_argument("--memory-stop", type=float, default=0.01)
     ap.add_argument("--store-runs", type=int, default=300_000)
     ap.add_argument("--paired-sets", type=int, default=100_000)
-    ap.add_argument("--split-runs", type=int, default=64)
+    ap.add_argument("--split-runs", type=int, default=512)
+    ap.add_argument("--rounds", type=int, default=5, help="split: rounds of each variant")
+    ap.add_argument("--other", type=Path, help="split: another checkout (with .venv/ and "
+                    "its FMUs: a git worktree of an older commit), measured alternately")
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args(argv)
     what = args.what or ["memory", "store", "paired"]
+    if "split" in what:
+        costs = split(args.split_runs, args.rounds, args.other)
+        print(f"split of a campaign run (robustness.toml, 8 s at 1 ms, three requirements: "
+              f"run_chunk in a worker thread; {_load()} after):")
+        print_split(costs, args.rounds)
     if "memory" in what:
         m = memory(args.memory_samples, args.memory_stop, args.workers)
         print(f"memory: {m['runs']:,} runs of {m['stop_time_s']:g} s ({m['failed']} failed, "
@@ -219,17 +340,16 @@ def main(argv=None) -> int:
     if "paired" in what:
         r = paired(args.paired_sets, args.split_runs, args.workers)
         s = r["split"]
-        per_run = s["stepping"] + s["figures"] + s["requirements"] + s["store"]
+        worker = s["c_ms"] + s["requirements_ms"] + s["rows_ms"] + s["pickle_ms"]
+        per_run = (worker + s["client_ms"]) / 1e3  # s of CPU a run, the client's included
         print(f"paired study of robustness.toml from the command line: {r['sets']:,} "
               f"parameter sets x 2 systems = {r['runs']:,} runs of 8 s at 1 ms, "
               f"{args.workers} workers: {r['wall_s'] / 60:.1f} min "
               f"(before: {r['load_before']}; after: {r['load_after']}); the largest process's "
               f"peak RSS {r['peak_mb']:.0f} MiB; {r['summary']}")
-        print(f"  a run's CPU cost, one thread, on {s['runs']} runs: stepping "
-              f"{1e3 * s['stepping']:.2f} ms, figures {1e3 * s['figures']:.2f} ms, "
-              f"requirements {1e3 * s['requirements']:.2f} ms, store {1e3 * s['store']:.2f} "
-              f"ms; requirements {100 * s['requirements'] / per_run:.0f} % of it, "
-              f"{s['requirements'] / s['stepping']:.1f}x the stepping")
+        print_split({"this checkout": s}, 1)
+        print(f"  requirements {100 * s['requirements_ms'] / worker:.0f} % of a worker's run, "
+              f"{s['requirements_ms'] / s['c_ms']:.2f}x the stepping")
         rest = r["wall_s"] - r["runs_s"]  # start, cluster, report: not per run
         print(f"  of the wall: the runs {r['runs_s']:.0f} s, the rest (start, cluster, "
               f"report) {rest:.0f} s; at the runs' rate {ISSUE_RUNS:,} runs (100 000 sets, "
@@ -238,7 +358,7 @@ def main(argv=None) -> int:
         n = 2 * _base_points(100_000)[1]
         print(f"  the 100 000-set study ({n:,} runs) at that cost on {args.workers} free "
               f"cores: {n * per_run / args.workers / 60:.1f} min (stepping alone "
-              f"{n * s['stepping'] / args.workers / 60:.1f} min)")
+              f"{n * s['c_ms'] / 1e3 / args.workers / 60:.1f} min)")
     return 0
 
 
