@@ -234,12 +234,17 @@ class Stacked:
         self.runs = runs
         self.cols: dict[str, np.ndarray] = {}
         self._derived: dict[tuple[str, float], np.ndarray] = {}
+        self._slabs = _slabs(runs)
 
     def __getitem__(self, name: str) -> np.ndarray:
         got = self.cols.get(name)
         if got is None:
-            got = self.cols[name] = np.stack([np.asarray(r[name], dtype=float)
-                                              for r in self.runs])
+            if self._slabs is None:
+                got = np.stack([np.asarray(r[name], dtype=float) for r in self.runs])
+            else:  # the same values, copied by one take per block of records
+                c = self.runs[0].names.index(name)
+                got = np.concatenate([base[at, :, c] for base, at in self._slabs])
+            self.cols[name] = got
         return got
 
     def derived(self, name: str, rho_d: float) -> np.ndarray:
@@ -264,6 +269,31 @@ class Stacked:
         if got is None:
             got = self._derived[("attitude", 0.0)] = metrics.attitude_error(self)
         return got
+
+
+def _slabs(runs) -> list[tuple[np.ndarray, slice | np.ndarray]] | None:
+    """The runs' records as (block, indices) when each is a whole slab ``block[i]`` of a 3-D
+    float64 block (the batched runner's records of one call: a chunk's runs come from one
+    or two), consecutive runs of one block together; None otherwise (a column is then
+    stacked run by run, ~20 µs a run and column)."""
+    out: list[tuple[np.ndarray, list[int]]] = []
+    for r in runs:
+        data = getattr(r, "data", None)
+        base = getattr(data, "base", None)
+        if not isinstance(base, np.ndarray) or base.ndim != 3 or base.dtype != np.float64 \
+                or data.shape != base.shape[1:] or data.strides != base.strides[1:]:
+            return None
+        offset = data.__array_interface__["data"][0] - base.__array_interface__["data"][0]
+        i, rest = divmod(offset, base.strides[0])
+        if rest or not 0 <= i < base.shape[0]:
+            return None
+        if out and out[-1][0] is base:
+            out[-1][1].append(i)
+        else:
+            out.append((base, [i]))
+    # a block's whole range is read as a view (a strided copy), a part of it by a take
+    return [(base, slice(at[0], at[-1] + 1) if at == list(range(at[0], at[-1] + 1)) else
+             np.array(at)) for base, at in out] if out else None
 
 
 def groups(runs) -> dict[tuple, list[int]]:

@@ -350,32 +350,59 @@ def _world_values(p: Plan, sample: dict) -> np.ndarray | None:
     then gives its error)."""
     from quadtrack.contract.variables import ParameterError
 
-    from .validate import block_of, check_value
+    from .validate import check_value
 
     r = p.base.copy()
     by_comp: dict[str, dict] = {}
-    blocks = p.tables.setdefault("blocks", {})  # block_of() per component, once per plan
+    slots = p.tables.setdefault("slots", {})  # what a sample's key names, once per plan
     try:
         for key, value in sample.items():
-            comp, sep, name = key.partition(".")
-            if not sep or comp not in p.system.components:
+            slot = slots.get(key)
+            if slot is None:
+                slot = slots[key] = _slot(p, key)
+            if slot is False:
                 return None
-            fmu = p.system.components[comp].fmu
-            block = blocks.get(comp) or blocks.setdefault(comp, block_of(fmu))
-            if name not in block.parameter_names:
-                return None
+            comp, name, fmu, block, at = slot
             v = check_value(fmu, name, value, key, block)
             by_comp.setdefault(comp, {})[name] = v
-            r[p.index(p.system.order.index(comp), name)] = float(v)
+            r[at] = float(v)
         for comp, vals in by_comp.items():
-            c = p.system.components[comp]
-            block = blocks[comp]
-            values = {**block.defaults(), **c.parameters, **vals}
+            block, fixed = _relations_of(p, comp)
+            values = {**fixed, **vals}
             if not all(rel.holds(values) for rel in block.relations):
                 return None
     except (ParameterError, QuadtrackError, TypeError, ValueError):
         return None
     return r
+
+
+def _slot(p: Plan, key: str):
+    """What the sample key ``Component.parameter`` names in the plan: (component, parameter,
+    its FMU, its block, its index in a world's values), or False for a key the batched
+    runner cannot set (no such component, not a parameter of its block)."""
+    from .validate import block_of
+
+    comp, sep, name = key.partition(".")
+    if not sep or comp not in p.system.components:
+        return False
+    fmu = p.system.components[comp].fmu
+    blocks = p.tables.setdefault("blocks", {})  # block_of() per component, once per plan
+    block = blocks.get(comp) or blocks.setdefault(comp, block_of(fmu))
+    if name not in block.parameter_names:
+        return False
+    return comp, name, fmu, block, p.index(p.system.order.index(comp), name)
+
+
+def _relations_of(p: Plan, comp: str):
+    """The block of ``comp`` and its values before a sample's (the block's defaults, then the
+    system's values), which a sample's values go over before its relations are checked;
+    once per plan."""
+    got = p.tables.setdefault("fixed", {}).get(comp)
+    if got is None:
+        block = p.tables["blocks"][comp]
+        got = p.tables["fixed"][comp] = (block, {**block.defaults(),
+                                                 **p.system.components[comp].parameters})
+    return got
 
 
 @dataclass
