@@ -120,7 +120,7 @@ def chunk_costs(runs: int, skip: int = 0, memory: str = "ours") -> dict:
     requirements), in chunks of the engine's size through ``worker.run_chunk``, in a thread
     of its own as a Dask worker runs its tasks; that thread's CPU time and minor page faults
     are read around each chunk and around the calls inside it (wrapped in place, so another
-    checkout's worker is measured the same way: :func:`chunk_costs_in`); then the rows are
+    checkout's worker is measured the same way: :func:`costs_in`); then the rows are
     sent to the client and stored there (pickled, unpickled, ``engine._Recorder.record``).
 
     ``memory``: ``ours`` (quadtrack.process.keep_freed first, as the worker's setup calls
@@ -217,17 +217,23 @@ def chunk_costs(runs: int, skip: int = 0, memory: str = "ours") -> dict:
             "peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
-def chunk_costs_in(python, cwd, runs: int, skip: int = 0, memory: str = "ours") -> dict:
-    """:func:`chunk_costs` in a fresh process of ``python`` (this checkout's, or another
-    checkout's with ``cwd`` its root: the function's source is sent to it)."""
+def costs_in(python, cwd, function, *args) -> dict:
+    """``function(*args)`` (:func:`chunk_costs`, :func:`client_costs`: self-contained) in a
+    fresh process of ``python``: this checkout's, or another checkout's with ``cwd`` its
+    root (the function's source is sent to it, so it measures that checkout's code)."""
     import inspect
     import json
 
-    code = (inspect.getsource(chunk_costs) + "\nimport json\n"
-            f"print(json.dumps(chunk_costs({runs}, {skip}, {memory!r})))\n")
-    out = subprocess.run([str(python), "-c", code], cwd=cwd, capture_output=True, text=True)
+    call = f"{function.__name__}({', '.join(repr(a) for a in args)})"
+    code = (inspect.getsource(function) + "\nimport json\n"
+            f"if __name__ == '__main__':\n    print(json.dumps({call}))\n")
+    with tempfile.TemporaryDirectory(prefix="quadtrack_bench_costs_") as d:
+        script = Path(d) / "costs.py"  # a file: a cluster's workers start from its name
+        script.write_text(code)
+        out = subprocess.run([str(python), str(script)], cwd=cwd, capture_output=True,
+                             text=True)
     if out.returncode != 0:
-        raise SystemExit(f"chunk_costs in {cwd} failed:\n{out.stderr[-2000:]}")
+        raise SystemExit(f"{call} in {cwd} failed:\n{out.stderr[-2000:]}")
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -256,7 +262,7 @@ def split(runs: int, rounds: int = 1, other: Path | None = None) -> dict:
     got: dict[str, list[dict]] = {v: [] for v in variants}
     for _ in range(rounds):
         for name, (python, cwd, memory) in variants.items():
-            got[name].append(chunk_costs_in(python, cwd, runs, 0, memory))
+            got[name].append(costs_in(python, cwd, chunk_costs, runs, 0, memory))
     return {name: {k: statistics.median(r[k] for r in rows) for k in COSTS} | {"runs": runs}
             for name, rows in got.items()}
 
@@ -271,6 +277,50 @@ def print_split(costs: dict, rounds: int) -> None:
               f"{c['pickle_ms']:.2f}; of it system {c['sys_ms']:.2f} with "
               f"{c['faults']:.1f} minor faults); the client's unpickling and store "
               f"{c['client_ms']:.2f} ms; worker peak RSS {c['peak_mib']:.0f} MiB")
+
+
+def client_costs(samples: int, workers: int = 2, memory: str = "ours") -> dict:
+    """The client's CPU per run in a real campaign: robustness.toml at ``samples`` base
+    points (``samples`` x 7 parameter sets x 2 systems, 8 s at 1 ms, three requirements) on
+    a LocalCluster of ``workers`` started first (its start not counted), through
+    ``engine.run_campaign``. The client's process also runs the scheduler (a LocalCluster's
+    lives in its event loop thread): its CPU (``process_time``, every thread) is split into
+    the main thread's (the rows received, the store: ``thread_time``) and the others' (the
+    scheduler, the comms); the workers' CPU (``client.run``: their ``process_time``) beside
+    it. Per run, ms, and the client's peak RSS (MiB). ``memory``: ``ours``, the client
+    keeps freed memory as the quadtrack command's does (quadtrack.process.keep_freed), or
+    ``none``. Self-contained, as :func:`chunk_costs` (:func:`costs_in` runs it in another
+    checkout)."""
+    import os
+    import resource
+    import tempfile
+    import time
+    from pathlib import Path
+
+    from quadtrack.orchestration.campaigns.engine import Runner, run_campaign
+    from quadtrack.orchestration.campaigns.spec import load_spec
+    from quadtrack.orchestration.catalog.specs import spec_path
+
+    if memory == "ours":
+        from quadtrack import process
+
+        process.keep_freed()
+    spec = load_spec(spec_path("robustness"), samples=samples)
+    with tempfile.TemporaryDirectory(prefix="quadtrack_bench_client_") as d:
+        with Runner(workers) as runner:
+            before = runner.client.run(time.process_time)
+            p0, t0, w0 = time.process_time(), time.thread_time(), time.perf_counter()
+            out = run_campaign(spec, Path(d) / "out", client=runner.client)
+            p1, t1, w1 = time.process_time(), time.thread_time(), time.perf_counter()
+            after = runner.client.run(time.process_time)
+    runs = out.ok + out.failed
+    ms = 1e3 / runs
+    worker_cpu = sum(after[k] - before[k] for k in after)
+    return {"runs": runs, "failed": out.failed, "wall_s": w1 - w0,
+            "client_ms": (p1 - p0) * ms, "main_ms": (t1 - t0) * ms,
+            "others_ms": ((p1 - p0) - (t1 - t0)) * ms, "workers_ms": worker_cpu * ms,
+            "client_peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "load": os.getloadavg()[0]}
 
 
 def paired(sets: int, split_runs: int, workers: int) -> dict:

@@ -63,7 +63,17 @@ SERIAL_CHUNK_RUNS = 4
 #: runs with 2 workers), and the transition, event and worker stimulus logs as many entries.
 #: A few are kept, enough to read what a stuck cluster did last.
 DASK_LOG_LENGTH = 16
-DASK_CONFIG = {"distributed.admin.low-level-log-length": DASK_LOG_LENGTH}
+#: How often distributed's own periodic callbacks run in our cluster's processes (the client
+#: holds a LocalCluster's scheduler and nannies): its event loops' tick watch (default 20 ms;
+#: it warns of a loop blocked past ``distributed.admin.tick.limit``, 3 s, either way), the
+#: system monitor behind the dashboard's plots (500 ms) and the nanny's check of its worker's
+#: memory against the limit (100 ms). At dask's defaults an idle cluster of 2 workers cost
+#: the client 5 to 6 % of a core and a worker 3 to 4.5 %; with these 1.1 to 1.3 % and 3.1 to
+#: 3.7 % (docs/campaigns.md, "The client's and a worker's CPU").
+DASK_INTERVALS = {"distributed.admin.tick.interval": "1s",
+                  "distributed.admin.system-monitor.interval": "2s",
+                  "distributed.worker.memory.monitor-interval": "1s"}
+DASK_CONFIG = {"distributed.admin.low-level-log-length": DASK_LOG_LENGTH, **DASK_INTERVALS}
 
 
 class CampaignError(RunError):

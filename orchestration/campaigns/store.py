@@ -70,7 +70,16 @@ RHO_SCHEMA = pa.schema([("sample", pa.int64()), ("system", pa.string()),
 
 
 def _write_atomic(table: pa.Table, path: Path) -> None:
-    write_atomic(path, lambda f: pq.write_table(table, f), binary=True)
+    write_atomic(path, lambda f: pq.write_table(table, f, use_dictionary=_dictionary(table)),
+                 binary=True)
+
+
+def _dictionary(table: pa.Table) -> list[str]:
+    """The columns a part stores dictionary-encoded: its strings (a system's name, a status,
+    repeated on every row). Not the floats, nearly all distinct: encoding them so was 80 % of
+    writing a part of 256 runs' ρ(t) (3.8 of 4.6 ms) and made it larger (415 KB, 332 KB
+    without). An encoding only: every value reads back the same."""
+    return [f.name for f in table.schema if pa.types.is_string(f.type)]
 
 
 def _size(path: Path) -> int:

@@ -195,3 +195,45 @@ def test_reading_keeps_the_first_row_of_each_key_across_parts(tmp_path):
     assert list(zip(t["sample"].to_pylist(), t["system"].to_pylist(), t["P.a"].to_pylist(),
                     strict=True)) == [(-2, "A", 4.0), (1, "A", 2.0), (1, "B", 6.0),
                                       (3, "B", 1.0)]
+
+
+def test_the_clusters_intervals_are_distributeds_own_settings():
+    """Each interval the Runner lengthens is a setting distributed has (a renamed one would
+    be ignored silently), longer than its default, and under the tick's own warning limit."""
+    dask = pytest.importorskip("dask")
+    pytest.importorskip("distributed")
+    from dask.utils import parse_timedelta
+
+    for key, value in engine.DASK_INTERVALS.items():
+        default = dask.config.get(key)  # KeyError for a setting distributed does not have
+        assert parse_timedelta(value) > parse_timedelta(default), key
+    assert parse_timedelta(engine.DASK_INTERVALS["distributed.admin.tick.interval"]) < \
+        parse_timedelta(dask.config.get("distributed.admin.tick.limit"))
+    assert engine.DASK_INTERVALS.items() <= engine.DASK_CONFIG.items()
+
+
+def test_a_part_dictionary_encodes_its_strings_only_and_reads_back_every_value(tmp_path):
+    """A part's float columns (ρ(t) lists included) are written plainly, its strings as
+    dictionaries; every value reads back bit for bit (NaN, -0.0, subnormals, inf)."""
+    import numpy as np
+
+    floats = [0.1, -0.0, 5e-324, float("inf"), float("nan"), 1 / 3]
+    runs = store.PartStore(tmp_path / store.RUNS, store.runs_schema(["P.a"]))
+    rho = store.PartStore(tmp_path / store.RHO, store.RHO_SCHEMA)
+    rows = [{"sample": i, "system": "pcstsm", "status": "ok", "error": None, "P.a": a,
+             "wall_s": 0.1} for i, a in enumerate(floats)]
+    runs.append(rows)
+    rho.append([{"sample": i, "system": "pcstsm", "dt_s": 0.05, "rho_m": floats[i:]}
+                for i in range(len(floats))])
+    for folder in (tmp_path / store.RUNS, tmp_path / store.RHO):
+        (part,) = folder.glob("part-*.parquet")
+        md = pq.read_metadata(part).row_group(0)
+        for j in range(md.num_columns):
+            col = md.column(j)
+            dictionary = any("DICTIONARY" in e for e in col.encodings)
+            assert dictionary == (col.physical_type == "BYTE_ARRAY"), col.path_in_schema
+    got = store.read_dataset(tmp_path / store.RUNS)["P.a"].to_numpy()
+    assert got.tobytes() == np.array(floats).tobytes()
+    lists = store.read_rho(tmp_path)["rho_m"].to_pylist()
+    assert [np.array(v).tobytes() for v in lists] == [np.array(floats[i:]).tobytes()
+                                                      for i in range(len(floats))]
