@@ -493,7 +493,7 @@ def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
     handed_at: dict[int, int] = {}
     meta = {"system": system.name, "step": step, "mode": mode, "runner": "master",
             "stepper": "batch"}
-    per_call = max(1, min(CHUNK, CHUNK_BYTES // (n_rows * (1 + len(rec)) * 8)))
+    per_call = worlds_per_call(len(samples), n_rows * (1 + len(rec)) * 8)
     for lo in range(0, len(samples), per_call):
         chunk = list(range(lo, min(lo + per_call, len(samples))))
         values = [_world_values(p, samples[i]) for i in chunk]
@@ -533,6 +533,18 @@ def run_batch(system: System, samples, stop_time: float, step: float = 1e-3,
         warnings[i] = -1
     return Batch(outcomes, "batch", None, sorted(handed), warnings,
                  dict(sorted(handed_at.items())))
+
+
+def worlds_per_call(worlds: int, record_bytes: int, lanes: int = LANES) -> int:
+    """How many of ``worlds`` one C call steps, each recording ``record_bytes``: at most
+    :data:`CHUNK` and :data:`CHUNK_BYTES` of records, and the calls of equal size, a whole
+    number of lane groups where that stays within both (a campaign chunk of 256 worlds of
+    8 s was one call of 255 and one of a lone world; it is two of 128)."""
+    most = max(1, min(CHUNK, CHUNK_BYTES // max(1, record_bytes)))
+    calls = -(-max(1, worlds) // most)
+    even = -(-max(1, worlds) // calls)
+    grouped = -(-even // lanes) * lanes
+    return grouped if grouped <= most else even
 
 
 def _ptr(a: np.ndarray) -> int:
