@@ -380,6 +380,9 @@ def worker() -> None:
 #: malloc maps pages of its own (unmapped again by free)
 _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
+#: and the most arenas (glibc gives a thread that allocates an arena of its own: heaps of at
+#: most 64 MiB, each unmapped whole when it empties, whatever the trim threshold)
+_M_ARENA_MAX = -8
 #: What a campaign process keeps of the memory it frees (bytes, :func:`keep_freed`): at most
 #: this much free memory at the heap's top stays in the process (its RSS is at most its
 #: live memory plus this), and a request above MMAP_ABOVE is mapped and unmapped as glibc
@@ -392,15 +395,21 @@ MMAP_ABOVE = 128 << 20
 
 def keep_freed(keep: int = KEEP_FREED, mmap_above: int = MMAP_ABOVE) -> bool:
     """Have this process keep up to ``keep`` bytes of freed memory for its next requests
-    (glibc's ``mallopt``: M_TRIM_THRESHOLD ``keep``, M_MMAP_THRESHOLD ``mmap_above``); True if
-    both were set. A campaign's worker allocates and frees the same temporaries for every
-    chunk (the records, the signals stacked over the worlds, a few MB each); glibc's default
-    (its mmap threshold raised as big blocks are freed, the heap trimmed past twice that)
-    gave most of them back to the kernel and faulted them in again: ~35 minor page faults
-    and ~0.4 ms of system time a run of robustness.toml, about a tenth of its CPU (141 s of
-    1453 s in the 100 000-set study, 18.8 M faults). docs/campaigns.md gives the figures
-    with this call. Elsewhere (musl, macOS, Windows: no ``mallopt``, or another allocator
-    with its own policy) it does nothing and returns False: the figures are glibc's."""
+    (glibc's ``mallopt``: M_TRIM_THRESHOLD ``keep``, M_MMAP_THRESHOLD ``mmap_above``, and one
+    arena, M_ARENA_MAX 1); True if all three were set. Call it before the process starts
+    threads (a thread that allocated before keeps its own arena). A campaign's worker
+    allocates and frees the same temporaries for every chunk (the records, the signals
+    stacked over the worlds, a few MB each); glibc's default (its mmap threshold raised as
+    big blocks are freed, the heap trimmed past twice that) gave most of them back to the
+    kernel and faulted them in again: ~35 minor page faults and ~0.4 ms of system time a run
+    of robustness.toml, about a tenth of its CPU (141 s of 1453 s in the 100 000-set study,
+    18.8 M faults). A Dask worker runs its tasks in a thread of its own, which glibc gives an
+    arena of 64 MiB heaps, each unmapped as it empties whatever the trim threshold: with the
+    two thresholds alone a chunk of one system in two still faulted ~9 pages a run; with one
+    arena none (bench.study split; docs/campaigns.md gives the figures). The threads then
+    share the main arena's lock: our C threads allocate only before they step. Elsewhere
+    (musl, macOS, Windows: no ``mallopt``, or another allocator with its own policy) it does
+    nothing and returns False: the figures are glibc's."""
     import ctypes
 
     try:
@@ -411,7 +420,8 @@ def keep_freed(keep: int = KEEP_FREED, mmap_above: int = MMAP_ABOVE) -> bool:
     # each returns 1 when glibc took the value (it refuses an mmap threshold above its
     # heaps' limit on older versions); the trim first: setting it fixes the mmap threshold
     return bool(mallopt(_M_TRIM_THRESHOLD, int(keep)) & mallopt(_M_MMAP_THRESHOLD,
-                                                                 int(mmap_above)))
+                                                                 int(mmap_above))
+                & mallopt(_M_ARENA_MAX, 1))
 
 
 @contextmanager

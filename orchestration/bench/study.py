@@ -124,8 +124,8 @@ def chunk_costs(runs: int, skip: int = 0, memory: str = "ours") -> dict:
     sent to the client and stored there (pickled, unpickled, ``engine._Recorder.record``).
 
     ``memory``: ``ours`` (quadtrack.process.keep_freed first, as the worker's setup calls
-    it), ``none`` (glibc's default), or ``TRIM,MMAP`` (those mallopt settings, for a checkout
-    without keep_freed). Per run, CPU (user and system) of the thread, ms: ``c_ms`` in
+    it), ``none`` (glibc's default), or ``TRIM,MMAP,ARENAS`` (those mallopt settings, for a
+    checkout without keep_freed). Per run, CPU (user and system) of the thread, ms: ``c_ms`` in
     batch.run_batch (the C call and its Python), ``requirements_ms`` in
     requirements.evaluate_many and the derived signals (worker._derived, where the checkout
     has it), ``rows_ms`` the rest of run_chunk (the figures, the rows), ``pickle_ms`` the
@@ -155,10 +155,11 @@ def chunk_costs(runs: int, skip: int = 0, memory: str = "ours") -> dict:
     elif memory != "none":
         import ctypes
 
-        trim, mmap = (int(x) for x in memory.split(","))
+        trim, mmap, arenas = (int(x) for x in memory.split(","))
         libc = ctypes.CDLL(None)
         libc.mallopt(-1, trim)  # M_TRIM_THRESHOLD
         libc.mallopt(-3, mmap)  # M_MMAP_THRESHOLD
+        libc.mallopt(-8, arenas)  # M_ARENA_MAX
     spec = load_spec(spec_path("robustness"))
     # two chunks more, one of each system, run first and not counted: the first chunk of a
     # process faults its memory in (with keep_freed the next ones fault none)
@@ -258,7 +259,7 @@ def split(runs: int, rounds: int = 1, other: Path | None = None) -> dict:
         py = Path(other) / ".venv" / "bin" / "python"
         variants[f"{other}"] = (py, Path(other), "none")
         variants[f"{other} with keep_freed's mallopt"] = (
-            py, Path(other), f"{process.KEEP_FREED},{process.MMAP_ABOVE}")
+            py, Path(other), f"{process.KEEP_FREED},{process.MMAP_ABOVE},1")
     got: dict[str, list[dict]] = {v: [] for v in variants}
     for _ in range(rounds):
         for name, (python, cwd, memory) in variants.items():
@@ -286,8 +287,10 @@ def client_costs(samples: int, workers: int = 2, memory: str = "ours") -> dict:
     ``engine.run_campaign``. The client's process also runs the scheduler (a LocalCluster's
     lives in its event loop thread): its CPU (``process_time``, every thread) is split into
     the main thread's (the rows received, the store: ``thread_time``) and the others' (the
-    scheduler, the comms); the workers' CPU (``client.run``: their ``process_time``) beside
-    it. Per run, ms, and the client's peak RSS (MiB). ``memory``: ``ours``, the client
+    scheduler, the comms); the workers' CPU, system CPU and minor faults (``client.run``,
+    every thread) beside it. Per run (ms, faults), and the client's and the largest
+    worker's peak RSS (MiB); the workers' figures include each one's first chunk (its
+    libraries, systems and memory made). ``memory``: ``ours``, the client
     keeps freed memory as the quadtrack command's does (quadtrack.process.keep_freed), or
     ``none``. Self-contained, as :func:`chunk_costs` (:func:`costs_in` runs it in another
     checkout)."""
@@ -305,20 +308,26 @@ def client_costs(samples: int, workers: int = 2, memory: str = "ours") -> dict:
         from quadtrack import process
 
         process.keep_freed()
+    def usage():  # a worker's CPU, system CPU (s) and minor faults, all its threads
+        r = resource.getrusage(resource.RUSAGE_SELF)
+        return time.process_time(), r.ru_stime, r.ru_minflt, r.ru_maxrss / 1024
+
     spec = load_spec(spec_path("robustness"), samples=samples)
     with tempfile.TemporaryDirectory(prefix="quadtrack_bench_client_") as d:
         with Runner(workers) as runner:
-            before = runner.client.run(time.process_time)
+            before = runner.client.run(usage)
             p0, t0, w0 = time.process_time(), time.thread_time(), time.perf_counter()
             out = run_campaign(spec, Path(d) / "out", client=runner.client)
             p1, t1, w1 = time.process_time(), time.thread_time(), time.perf_counter()
-            after = runner.client.run(time.process_time)
+            after = runner.client.run(usage)
     runs = out.ok + out.failed
     ms = 1e3 / runs
-    worker_cpu = sum(after[k] - before[k] for k in after)
+    worker = [sum(after[k][i] - before[k][i] for k in after) for i in range(3)]
     return {"runs": runs, "failed": out.failed, "wall_s": w1 - w0,
             "client_ms": (p1 - p0) * ms, "main_ms": (t1 - t0) * ms,
-            "others_ms": ((p1 - p0) - (t1 - t0)) * ms, "workers_ms": worker_cpu * ms,
+            "others_ms": ((p1 - p0) - (t1 - t0)) * ms, "workers_ms": worker[0] * ms,
+            "workers_sys_ms": worker[1] * ms, "workers_faults": worker[2] / runs,
+            "worker_peak_mib": max(a[3] for a in after.values()),
             "client_peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "load": os.getloadavg()[0]}
 
