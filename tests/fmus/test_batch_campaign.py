@@ -115,3 +115,36 @@ def test_chunks_and_engine_names(fmu_dir, tmp_path):
     assert all(len(c) == 1 for c in chunks(tasks(spec, engine="fmu")))
     with pytest.raises(UsageError, match="unknown engine"):
         tasks(spec, engine="gpu")
+
+
+def test_a_chunks_rows_equal_each_runs_own_figures_bit_for_bit(batch_library, fmu_dir,
+                                                               tmp_path):
+    """run_chunk computes ρ, ρ − ρd and ‖Θ − Θd‖∞ once for a chunk (stacked over its worlds
+    from the batched runner's records) for the figures, the requirements and the decimated
+    ρ: every value equals the one computed from that run's own record alone (figures,
+    decimated ρ; the requirements run by run), bit for bit, on 128 runs of both systems."""
+    from quadtrack.orchestration.analysis import metrics
+    from quadtrack.orchestration.campaigns import requirements
+    from quadtrack.orchestration.campaigns.worker import _decimated_rho, step_chunk
+
+    spec_in(tmp_path, fmu_dir)
+    spec = load_spec(tmp_path / "spec.toml", samples=64)
+    todo = tasks(spec)
+    assert len(todo) == 128
+    for chunk in chunks(todo, size=64):
+        rows = run_chunk(chunk, watch=False)
+        got = step_chunk(chunk, watch=False)
+        assert requirements.Stacked(got.outcomes)._slabs is not None  # the one-copy path
+        first = chunk[0]
+        for t, res, row in zip(chunk, got.outcomes, rows, strict=True):
+            assert row["status"] == "ok"
+            want = metrics.figures(res, t.rho_d, t.band)
+            alone, _ = requirements.evaluate_many(t.requirements, [res], t.rho_d, t.band,
+                                                  t.output_interval)
+            dt, rho = _decimated_rho(res)
+            for k, v in {**want, **alone[0]}.items():
+                assert np.float64(row[k]).tobytes() == np.float64(v).tobytes(), k
+            assert row["_rho_dt"] == dt
+            assert np.array(row["_rho"]).tobytes() == np.array(rho).tobytes()
+        assert first.requirements
+    drop_all()
