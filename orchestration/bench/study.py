@@ -22,6 +22,8 @@
   command's own "runs in" figure) and the rest (start, cluster, report), with what the
   200 000 runs the issue names (100 000 sets; Saltelli's design takes a power of 2 of base
   points) take at the runs' rate.
+* ``client`` (not in the default set): :func:`client_costs`, the client's CPU per run in a
+  real campaign (and the workers'), this checkout against ``--other`` alternately.
 * ``split`` (not in the default set): a campaign run's cost as its worker and the client pay
   it (:func:`chunk_costs`: run_chunk's own path in a worker thread, the batched runner's
   call, the requirements on arrays, the figures and rows, the system time and minor page
@@ -29,8 +31,8 @@
   fresh processes, with glibc's default malloc beside keep_freed's; ``--other CHECKOUT``
   measures another checkout alternately (before and after a change).
 
-``python -m quadtrack.orchestration.bench.study [memory|store|paired|split ...] [--paired-sets N]
-[--other CHECKOUT] ...``
+``python -m quadtrack.orchestration.bench.study [memory|store|paired|split|client ...]
+[--paired-sets N] [--other CHECKOUT] ...``
 """
 
 from __future__ import annotations
@@ -332,6 +334,32 @@ def client_costs(samples: int, workers: int = 2, memory: str = "ours") -> dict:
             "load": os.getloadavg()[0]}
 
 
+def clients(samples: int, workers: int, rounds: int, other: Path | None) -> None:
+    """:func:`client_costs` of this checkout (its client keeping freed memory as the
+    quadtrack command does) and of ``other`` as it is, alternately, ``rounds`` each: medians
+    printed."""
+    import statistics
+
+    variants = {"this checkout": (sys.executable, ROOT, "ours")}
+    if other is not None:
+        variants[str(other)] = (Path(other) / ".venv" / "bin" / "python", Path(other), "none")
+    got: dict[str, list[dict]] = {v: [] for v in variants}
+    for _ in range(rounds):
+        for name, (python, cwd, memory) in variants.items():
+            got[name].append(costs_in(python, cwd, client_costs, samples, workers, memory))
+    print(f"the client of a campaign of robustness.toml at {samples} base points on "
+          f"{workers} workers (cluster start not counted), medians of {rounds} round(s) per "
+          f"run ({_load()} after):")
+    for name, rows in got.items():
+        m = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
+        print(f"  {name}: {m['runs']:.0f} runs in {m['wall_s']:.1f} s; client CPU "
+              f"{m['client_ms']:.2f} ms (main thread {m['main_ms']:.2f}, the scheduler and "
+              f"the rest {m['others_ms']:.2f}); workers' CPU {m['workers_ms']:.2f} ms, of it "
+              f"system {m['workers_sys_ms']:.2f}, {m['workers_faults']:.1f} minor faults; "
+              f"peak RSS client {m['client_peak_mib']:.0f} MiB, worker "
+              f"{m['worker_peak_mib']:.0f} MiB")
+
+
 def paired(sets: int, split_runs: int, workers: int) -> dict:
     """The paired study from the command line, its wall time and load, and the split."""
     base, made = _base_points(sets)
@@ -366,8 +394,8 @@ ISSUE_RUNS = 200_000
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m quadtrack.orchestration.bench.study",
                                  description=__doc__.split("\n")[0])
-    ap.add_argument("what", nargs="*", choices=("memory", "store", "paired", "split"),
-                    default=[])
+    ap.add_argument("what", nargs="*", choices=("memory", "store", "paired", "split",
+                                                "client"), default=[])
     ap.add_argument("--memory-samples", type=int, default=1_000_000)
     ap.add_argument("--memory-stop", type=float, default=0.01)
     ap.add_argument("--store-runs", type=int, default=300_000)
@@ -376,6 +404,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=5, help="split: rounds of each variant")
     ap.add_argument("--other", type=Path, help="split: another checkout (with .venv/ and "
                     "its FMUs: a git worktree of an older commit), measured alternately")
+    ap.add_argument("--client-samples", type=int, default=128,
+                    help="client: robustness.toml's base points (x 14 runs)")
     ap.add_argument("--workers", type=int, default=2)
     args = ap.parse_args(argv)
     what = args.what or ["memory", "store", "paired"]
@@ -384,6 +414,8 @@ def main(argv=None) -> int:
         print(f"split of a campaign run (robustness.toml, 8 s at 1 ms, three requirements: "
               f"run_chunk in a worker thread; {_load()} after):")
         print_split(costs, args.rounds)
+    if "client" in what:
+        clients(args.client_samples, args.workers, args.rounds, args.other)
     if "memory" in what:
         m = memory(args.memory_samples, args.memory_stop, args.workers)
         print(f"memory: {m['runs']:,} runs of {m['stop_time_s']:g} s ({m['failed']} failed, "
