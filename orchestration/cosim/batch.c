@@ -339,6 +339,7 @@ typedef struct {
     double *r, *Y;
     double *rows;
     const double **rec; /* nrec: where the record reads each recorded column (runs_of()) */
+    int nlate, *late;   /* the blocks whose inputs are set after the reads (not early) */
     int64_t world, *at_step, *warnings;
     int status; /* RUNNING or its QB_* */
 } World;
@@ -447,8 +448,7 @@ static int world_reads(const QbRun *p, World *w, int64_t i0, int64_t i1, int64_t
         for (j = 0; j < p->nrec; j++) out[1 + j] = *w->rec[j]; /* every block got */
     }
     if (last) return RUNNING;
-    for (i = 0; i < p->nb; i++) /* the other inputs */
-        if (!b[i].early && b[i].nin_connected) set(&b[i], 1);
+    for (j = 0; j < w->nlate; j++) set(&b[w->late[j]], 1); /* the other inputs */
     return RUNNING;
 }
 
@@ -628,7 +628,8 @@ static int world_alloc(const QbRun *p, World *w, QtMemo *memo)
     w->r = malloc((size_t)p->r_off[nb] * sizeof *w->r + 1);
     w->Y = malloc((size_t)p->ny * sizeof *w->Y + 1);
     w->rec = malloc((size_t)p->nrec * sizeof *w->rec + 1);
-    if (!b || !w->r || !w->Y || !w->rec) return 0;
+    w->late = malloc((size_t)nb * sizeof *w->late + 1);
+    if (!b || !w->r || !w->Y || !w->rec || !w->late) return 0;
     for (i = 0; i < nb; i++) {
         b[i].m = &MODELS[p->model[i]];
         b[i].lm = &LANE_MODELS[p->model[i]];
@@ -654,7 +655,8 @@ static int world_alloc(const QbRun *p, World *w, QtMemo *memo)
         b[i].c.memo = memo;
         b[i].lane_rc = -1;
     }
-    for (i = 0; i < nb; i++) {
+    for (i = 0, w->nlate = 0; i < nb; i++) {
+        if (!b[i].early && b[i].nin_connected) w->late[w->nlate++] = (int)i;
         b[i].nearly = runs_of(p, i, w, 0, b[i].run_early);
         b[i].nlate = runs_of(p, i, w, 1, b[i].run_late);
         /* a Gauss-Seidel controller reads a later block's (or its own) columns from the
@@ -683,6 +685,7 @@ static void world_free(const QbRun *p, World *w)
     }
     free(w->b);
     free(w->rec);
+    free(w->late);
     free(w->r);
     free(w->Y);
 }
