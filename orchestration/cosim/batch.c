@@ -141,6 +141,9 @@ typedef struct {
      * earlier in the order (or itself) reads them from there before this block is got at a
      * step (world_alloc); no other block's are read from there */
     int keep_y;
+    /* its read at a step does something: it is a controller (get() may compute its outputs)
+     * or keeps the output vector; another block's get() at a step is nothing */
+    int read;
     /* its inputs checked finite at each compute and step, as the glue checks them; 0 when
      * the world's inputs and outputs were all finite at its start (see run_world) */
     int check_inputs;
@@ -438,6 +441,7 @@ static int world_reads(const QbRun *p, World *w, int64_t i0, int64_t i1, int64_t
     int64_t i, j;
     if (i0 == 0) *w->at_step = k;
     for (i = i0; i < i1; i++) {
+        if (!b[i].read) continue;
         if (b[i].early) set(&b[i], 0);
         if (!get(&b[i], 0, Y, p->out_r, p->out_off[i], p->out_off[i + 1])) return QB_HANDED;
     }
@@ -667,6 +671,7 @@ static int world_alloc(const QbRun *p, World *w, QtMemo *memo)
             if (j >= i && j < nb) b[j].keep_y = 1;
         }
     }
+    for (i = 0; i < nb; i++) b[i].read = b[i].kind == QT_CONTROLLER || b[i].keep_y;
     for (k = 0; k < p->nrec; k++) { /* the record: after every block was got */
         int direct;
         w->rec[k] = column_at(p, w, p->rec[k], -1, &direct);
