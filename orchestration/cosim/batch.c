@@ -141,6 +141,9 @@ typedef struct {
      * earlier in the order (or itself) reads them from there before this block is got at a
      * step (world_alloc); no other block's are read from there */
     int keep_y;
+    /* its read at a step does something: it is a controller (get() may compute its outputs)
+     * or keeps the output vector; another block's get() at a step is nothing */
+    int read;
     /* its inputs checked finite at each compute and step, as the glue checks them; 0 when
      * the world's inputs and outputs were all finite at its start (see run_world) */
     int check_inputs;
@@ -339,6 +342,7 @@ typedef struct {
     double *r, *Y;
     double *rows;
     const double **rec; /* nrec: where the record reads each recorded column (runs_of()) */
+    int nlate, *late;   /* the blocks whose inputs are set after the reads (not early) */
     int64_t world, *at_step, *warnings;
     int status; /* RUNNING or its QB_* */
 } World;
@@ -437,6 +441,7 @@ static int world_reads(const QbRun *p, World *w, int64_t i0, int64_t i1, int64_t
     int64_t i, j;
     if (i0 == 0) *w->at_step = k;
     for (i = i0; i < i1; i++) {
+        if (!b[i].read) continue;
         if (b[i].early) set(&b[i], 0);
         if (!get(&b[i], 0, Y, p->out_r, p->out_off[i], p->out_off[i + 1])) return QB_HANDED;
     }
@@ -447,8 +452,7 @@ static int world_reads(const QbRun *p, World *w, int64_t i0, int64_t i1, int64_t
         for (j = 0; j < p->nrec; j++) out[1 + j] = *w->rec[j]; /* every block got */
     }
     if (last) return RUNNING;
-    for (i = 0; i < p->nb; i++) /* the other inputs */
-        if (!b[i].early && b[i].nin_connected) set(&b[i], 1);
+    for (j = 0; j < w->nlate; j++) set(&b[w->late[j]], 1); /* the other inputs */
     return RUNNING;
 }
 
@@ -628,7 +632,8 @@ static int world_alloc(const QbRun *p, World *w, QtMemo *memo)
     w->r = malloc((size_t)p->r_off[nb] * sizeof *w->r + 1);
     w->Y = malloc((size_t)p->ny * sizeof *w->Y + 1);
     w->rec = malloc((size_t)p->nrec * sizeof *w->rec + 1);
-    if (!b || !w->r || !w->Y || !w->rec) return 0;
+    w->late = malloc((size_t)nb * sizeof *w->late + 1);
+    if (!b || !w->r || !w->Y || !w->rec || !w->late) return 0;
     for (i = 0; i < nb; i++) {
         b[i].m = &MODELS[p->model[i]];
         b[i].lm = &LANE_MODELS[p->model[i]];
@@ -654,7 +659,8 @@ static int world_alloc(const QbRun *p, World *w, QtMemo *memo)
         b[i].c.memo = memo;
         b[i].lane_rc = -1;
     }
-    for (i = 0; i < nb; i++) {
+    for (i = 0, w->nlate = 0; i < nb; i++) {
+        if (!b[i].early && b[i].nin_connected) w->late[w->nlate++] = (int)i;
         b[i].nearly = runs_of(p, i, w, 0, b[i].run_early);
         b[i].nlate = runs_of(p, i, w, 1, b[i].run_late);
         /* a Gauss-Seidel controller reads a later block's (or its own) columns from the
@@ -665,6 +671,7 @@ static int world_alloc(const QbRun *p, World *w, QtMemo *memo)
             if (j >= i && j < nb) b[j].keep_y = 1;
         }
     }
+    for (i = 0; i < nb; i++) b[i].read = b[i].kind == QT_CONTROLLER || b[i].keep_y;
     for (k = 0; k < p->nrec; k++) { /* the record: after every block was got */
         int direct;
         w->rec[k] = column_at(p, w, p->rec[k], -1, &direct);
@@ -683,6 +690,7 @@ static void world_free(const QbRun *p, World *w)
     }
     free(w->b);
     free(w->rec);
+    free(w->late);
     free(w->r);
     free(w->Y);
 }
