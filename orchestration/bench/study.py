@@ -22,6 +22,8 @@
   command's own "runs in" figure) and the rest (start, cluster, report), with what the
   200 000 runs the issue names (100 000 sets; Saltelli's design takes a power of 2 of base
   points) take at the runs' rate.
+* ``idle`` (not in the default set): what an idle LocalCluster's client and workers cost,
+  with engine.DASK_INTERVALS and at distributed's own intervals, alternately.
 * ``client`` (not in the default set): :func:`client_costs`, the client's CPU per run in a
   real campaign (and the workers'), this checkout against ``--other`` alternately.
 * ``split`` (not in the default set): a campaign run's cost as its worker and the client pay
@@ -31,7 +33,7 @@
   fresh processes, with glibc's default malloc beside keep_freed's; ``--other CHECKOUT``
   measures another checkout alternately (before and after a change).
 
-``python -m quadtrack.orchestration.bench.study [memory|store|paired|split|client ...]
+``python -m quadtrack.orchestration.bench.study [memory|store|paired|split|client|idle ...]
 [--paired-sets N] [--other CHECKOUT] ...``
 """
 
@@ -318,19 +320,48 @@ def client_costs(samples: int, workers: int = 2, memory: str = "ours") -> dict:
     with tempfile.TemporaryDirectory(prefix="quadtrack_bench_client_") as d:
         with Runner(workers) as runner:
             before = runner.client.run(usage)
+            f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
             p0, t0, w0 = time.process_time(), time.thread_time(), time.perf_counter()
             out = run_campaign(spec, Path(d) / "out", client=runner.client)
             p1, t1, w1 = time.process_time(), time.thread_time(), time.perf_counter()
+            f1 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
             after = runner.client.run(usage)
     runs = out.ok + out.failed
     ms = 1e3 / runs
     worker = [sum(after[k][i] - before[k][i] for k in after) for i in range(3)]
     return {"runs": runs, "failed": out.failed, "wall_s": w1 - w0,
             "client_ms": (p1 - p0) * ms, "main_ms": (t1 - t0) * ms,
-            "others_ms": ((p1 - p0) - (t1 - t0)) * ms, "workers_ms": worker[0] * ms,
+            "others_ms": ((p1 - p0) - (t1 - t0)) * ms, "client_faults": (f1 - f0) / runs,
+            "workers_ms": worker[0] * ms,
             "workers_sys_ms": worker[1] * ms, "workers_faults": worker[2] / runs,
             "worker_peak_mib": max(a[3] for a in after.values()),
             "client_peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "load": os.getloadavg()[0]}
+
+
+def idle_costs(seconds: float = 20.0, intervals: bool = True, workers: int = 2) -> dict:
+    """What an idle LocalCluster of ``workers`` costs, in cores (CPU seconds per second of
+    wall): the client's process (the scheduler, the nannies, the comms) and each worker's,
+    over ``seconds`` after its start; ``intervals`` False: at distributed's own periodic
+    intervals (engine.DASK_INTERVALS left out). Self-contained, as :func:`chunk_costs`."""
+    import os
+    import time
+
+    from quadtrack.orchestration.campaigns import engine
+
+    if not intervals:
+        for key in engine.DASK_INTERVALS:
+            engine.DASK_CONFIG.pop(key, None)
+    with engine.Runner(workers) as runner:
+        time.sleep(3.0)  # the workers' start done
+        before = runner.client.run(time.process_time)
+        p0, w0 = time.process_time(), time.perf_counter()
+        time.sleep(seconds)
+        p1, w1 = time.process_time(), time.perf_counter()
+        after = runner.client.run(time.process_time)
+    wall = w1 - w0
+    return {"client": (p1 - p0) / wall,
+            "workers": sorted((after[k] - before[k]) / wall for k in after),
             "load": os.getloadavg()[0]}
 
 
@@ -340,7 +371,9 @@ def clients(samples: int, workers: int, rounds: int, other: Path | None) -> None
     printed."""
     import statistics
 
-    variants = {"this checkout": (sys.executable, ROOT, "ours")}
+    variants = {"this checkout": (sys.executable, ROOT, "ours"),
+                "this checkout, the client on glibc's default malloc": (sys.executable, ROOT,
+                                                                        "none")}
     if other is not None:
         variants[str(other)] = (Path(other) / ".venv" / "bin" / "python", Path(other), "none")
     got: dict[str, list[dict]] = {v: [] for v in variants}
@@ -354,10 +387,24 @@ def clients(samples: int, workers: int, rounds: int, other: Path | None) -> None
         m = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
         print(f"  {name}: {m['runs']:.0f} runs in {m['wall_s']:.1f} s; client CPU "
               f"{m['client_ms']:.2f} ms (main thread {m['main_ms']:.2f}, the scheduler and "
-              f"the rest {m['others_ms']:.2f}); workers' CPU {m['workers_ms']:.2f} ms, of it "
+              f"the rest {m['others_ms']:.2f}; {m['client_faults']:.1f} minor faults); "
+              f"workers' CPU {m['workers_ms']:.2f} ms, of it "
               f"system {m['workers_sys_ms']:.2f}, {m['workers_faults']:.1f} minor faults; "
               f"peak RSS client {m['client_peak_mib']:.0f} MiB, worker "
               f"{m['worker_peak_mib']:.0f} MiB")
+
+
+def idle(workers: int, rounds: int) -> None:
+    """:func:`idle_costs` with engine.DASK_INTERVALS and without, alternately, ``rounds``
+    each, each in a fresh process: the cores an idle cluster costs, printed per round."""
+    print(f"an idle LocalCluster of {workers} workers, 20 s after its start, cores used "
+          "(CPU s per s of wall):")
+    for _ in range(rounds):
+        for on in (False, True):
+            r = costs_in(sys.executable, ROOT, idle_costs, 20.0, on, workers)
+            print(f"  {'engine.DASK_INTERVALS' if on else 'distributed defaults  '}: client "
+                  f"{r['client']:.4f}, workers {', '.join(f'{x:.4f}' for x in r['workers'])} "
+                  f"(load average {r['load']:.2f})")
 
 
 def paired(sets: int, split_runs: int, workers: int) -> dict:
@@ -395,7 +442,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m quadtrack.orchestration.bench.study",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("what", nargs="*", choices=("memory", "store", "paired", "split",
-                                                "client"), default=[])
+                                                "client", "idle"), default=[])
     ap.add_argument("--memory-samples", type=int, default=1_000_000)
     ap.add_argument("--memory-stop", type=float, default=0.01)
     ap.add_argument("--store-runs", type=int, default=300_000)
@@ -416,6 +463,8 @@ def main(argv=None) -> int:
         print_split(costs, args.rounds)
     if "client" in what:
         clients(args.client_samples, args.workers, args.rounds, args.other)
+    if "idle" in what:
+        idle(args.workers, args.rounds)
     if "memory" in what:
         m = memory(args.memory_samples, args.memory_stop, args.workers)
         print(f"memory: {m['runs']:,} runs of {m['stop_time_s']:g} s ({m['failed']} failed, "

@@ -116,7 +116,7 @@ def dask_setup(worker) -> None:
     """Dask's preload hook, in the worker process's main thread: signals recorded only, no
     heartbeat traceback while the worker is closed (:class:`ClosingHeartbeat`), and the
     memory a chunk frees kept for the next one (:func:`quadtrack.process.keep_freed`: a
-    run's minor page faults and system time, measured by bench.chunks)."""
+    run's minor page faults and system time: bench.study split)."""
     process.worker()
     process.keep_freed()
     logging.getLogger("distributed.worker").addFilter(ClosingHeartbeat(worker))
