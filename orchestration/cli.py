@@ -700,7 +700,6 @@ def entry(argv=None) -> None:
     (:func:`quadtrack.process.guard_exit`)."""
     process.install(raising=False)  # record only until main's boundary arms it
     process.guard_exit()
-    process.keep_freed()  # a campaign run here (serial, or a cluster's client) reuses its memory
     status = EXIT_FAILED
     try:
         status = main(argv)

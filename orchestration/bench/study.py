@@ -284,7 +284,7 @@ def print_split(costs: dict, rounds: int) -> None:
               f"{c['client_ms']:.2f} ms; worker peak RSS {c['peak_mib']:.0f} MiB")
 
 
-def client_costs(samples: int, workers: int = 2, memory: str = "ours") -> dict:
+def client_costs(samples: int, workers: int = 2, memory: str = "none") -> dict:
     """The client's CPU per run in a real campaign: robustness.toml at ``samples`` base
     points (``samples`` x 7 parameter sets x 2 systems, 8 s at 1 ms, three requirements) on
     a LocalCluster of ``workers`` started first (its start not counted), through
@@ -294,8 +294,8 @@ def client_costs(samples: int, workers: int = 2, memory: str = "ours") -> dict:
     scheduler, the comms); the workers' CPU, system CPU and minor faults (``client.run``,
     every thread) beside it. Per run (ms, faults), and the client's and the largest
     worker's peak RSS (MiB); the workers' figures include each one's first chunk (its
-    libraries, systems and memory made). ``memory``: ``ours``, the client
-    keeps freed memory as the quadtrack command's does (quadtrack.process.keep_freed), or
+    libraries, systems and memory made). ``memory``: ``keep``, the client keeps freed memory
+    as a worker does (quadtrack.process.keep_freed; a campaign's client does not), or
     ``none``. Self-contained, as :func:`chunk_costs` (:func:`costs_in` runs it in another
     checkout)."""
     import os
@@ -308,10 +308,11 @@ def client_costs(samples: int, workers: int = 2, memory: str = "ours") -> dict:
     from quadtrack.orchestration.campaigns.spec import load_spec
     from quadtrack.orchestration.catalog.specs import spec_path
 
-    if memory == "ours":
+    if memory == "keep":
         from quadtrack import process
 
         process.keep_freed()
+
     def usage():  # a worker's CPU, system CPU (s) and minor faults, all its threads
         r = resource.getrusage(resource.RUSAGE_SELF)
         return time.process_time(), r.ru_stime, r.ru_minflt, r.ru_maxrss / 1024
@@ -366,14 +367,13 @@ def idle_costs(seconds: float = 20.0, intervals: bool = True, workers: int = 2) 
 
 
 def clients(samples: int, workers: int, rounds: int, other: Path | None) -> None:
-    """:func:`client_costs` of this checkout (its client keeping freed memory as the
-    quadtrack command does) and of ``other`` as it is, alternately, ``rounds`` each: medians
-    printed."""
+    """:func:`client_costs` of this checkout (and with its client keeping freed memory as a
+    worker does) and of ``other``, alternately, ``rounds`` each: medians printed."""
     import statistics
 
-    variants = {"this checkout": (sys.executable, ROOT, "ours"),
-                "this checkout, the client on glibc's default malloc": (sys.executable, ROOT,
-                                                                        "none")}
+    variants = {"this checkout": (sys.executable, ROOT, "none"),
+                "this checkout, the client keeping freed memory": (sys.executable, ROOT,
+                                                                   "keep")}
     if other is not None:
         variants[str(other)] = (Path(other) / ".venv" / "bin" / "python", Path(other), "none")
     got: dict[str, list[dict]] = {v: [] for v in variants}

@@ -68,8 +68,8 @@ DASK_LOG_LENGTH = 16
 #: it warns of a loop blocked past ``distributed.admin.tick.limit``, 3 s, either way), the
 #: system monitor behind the dashboard's plots (500 ms) and the nanny's check of its worker's
 #: memory against the limit (100 ms). At dask's defaults an idle cluster of 2 workers cost
-#: the client 5 to 6 % of a core and a worker 3 to 4.5 %; with these 1.1 to 1.3 % and 3.1 to
-#: 3.7 % (docs/campaigns.md, "The client's and a worker's CPU").
+#: the client about 5 % of a core; with these about 1 % (a worker's 3 to 4 % stays: bench.study
+#: idle; docs/campaigns.md, "A run's cost beside the C call").
 DASK_INTERVALS = {"distributed.admin.tick.interval": "1s",
                   "distributed.admin.system-monitor.interval": "2s",
                   "distributed.worker.memory.monitor-interval": "1s"}
@@ -518,7 +518,8 @@ class Runner:
         chunk whose future failed (KilledWorker: it took workers down with it) are failed
         rows."""
         count = len(todo) if count is None else count
-        if self.serial:
+        if self.serial:  # this process is the worker: it keeps what a chunk frees, as one
+            process.keep_freed()  # (a cluster's client gains nothing by it: bench.study)
             try:
                 for chunk in chunks(todo, SERIAL_CHUNK_RUNS):
                     stored(run_chunk(chunk, watch=True))
