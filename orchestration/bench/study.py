@@ -22,6 +22,8 @@
   command's own "runs in" figure) and the rest (start, cluster, report), with what the
   200 000 runs the issue names (100 000 sets; Saltelli's design takes a power of 2 of base
   points) take at the runs' rate.
+* ``parts`` (not in the default set): writing one store part of 256 runs' ρ(t), the store's
+  way (its strings dictionary-encoded only) against every column dictionary-encoded.
 * ``idle`` (not in the default set): what an idle LocalCluster's client and workers cost,
   with engine.DASK_INTERVALS and at distributed's own intervals, alternately.
 * ``client`` (not in the default set): :func:`client_costs`, the client's CPU per run in a
@@ -33,7 +35,7 @@
   fresh processes, with glibc's default malloc beside keep_freed's; ``--other CHECKOUT``
   measures another checkout alternately (before and after a change).
 
-``python -m quadtrack.orchestration.bench.study [memory|store|paired|split|client|idle ...]
+``python -m quadtrack.orchestration.bench.study [memory|store|paired|split|client|idle|parts ...]
 [--paired-sets N] [--other CHECKOUT] ...``
 """
 
@@ -103,6 +105,39 @@ def store_peak(runs: int, chunk: int = 32) -> dict:
         rho.compact()
     return {"runs": runs, "before_mb": before, "peak_mb": _maxrss_mb(),
             "wall_s": time.perf_counter() - t0, "load": _load()}
+
+
+def part_writes(runs: int = 256, samples: int = 161, repeats: int = 7) -> dict:
+    """Writing one store part of ``runs`` runs' ρ(t) (``samples`` values each, random: nearly
+    all distinct, as a run's are) to memory, as the store writes it (its strings
+    dictionary-encoded only: store._dictionary) and with every column dictionary-encoded
+    (pyarrow's default): the fastest of ``repeats`` CPU times (ms) and the bytes."""
+    import io
+
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from quadtrack.orchestration.campaigns import store
+
+    rng = np.random.default_rng(0)
+    offsets = pa.array(np.arange(0, (runs + 1) * samples, samples, dtype=np.int32))
+    table = pa.table({"sample": pa.array(np.arange(runs)), "system": ["pcstsm"] * runs,
+                      "dt_s": np.full(runs, 0.05),
+                      "rho_m": pa.ListArray.from_arrays(offsets,
+                                                        pa.array(rng.random(runs * samples)))},
+                     schema=store.RHO_SCHEMA)
+    out = {}
+    for name, dictionary in (("store", store._dictionary(table)), ("all", True)):
+        best, size = math.inf, 0
+        for _ in range(repeats):
+            buf = io.BytesIO()
+            t0 = time.thread_time()
+            pq.write_table(table, buf, use_dictionary=dictionary)
+            best = min(best, time.thread_time() - t0)
+            size = len(buf.getvalue())
+        out[name] = {"ms": 1e3 * best, "bytes": size}
+    return out
 
 
 def _base_points(sets: int) -> tuple[int, int]:
@@ -442,7 +477,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m quadtrack.orchestration.bench.study",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("what", nargs="*", choices=("memory", "store", "paired", "split",
-                                                "client", "idle"), default=[])
+                                                "client", "idle", "parts"), default=[])
     ap.add_argument("--memory-samples", type=int, default=1_000_000)
     ap.add_argument("--memory-stop", type=float, default=0.01)
     ap.add_argument("--store-runs", type=int, default=300_000)
@@ -472,6 +507,12 @@ def main(argv=None) -> int:
               f"peak RSS: client {m['client_peak_mb']:.0f} MiB (before the campaign "
               f"{m['client_rss_before_mb']:.0f}), workers "
               f"{', '.join(f'{x:.0f}' for x in m['worker_peak_mb'])} MiB ({m['load']})")
+    if "parts" in what:
+        m = part_writes()
+        print(f"a store part of 256 runs' rho(t), written: the store's way (strings "
+              f"dictionary-encoded) {m['store']['ms']:.2f} ms, {m['store']['bytes']:,} bytes; "
+              f"every column dictionary-encoded {m['all']['ms']:.2f} ms, "
+              f"{m['all']['bytes']:,} bytes ({_load()})")
     if "store" in what:
         m = store_peak(args.store_runs)
         print(f"store: {m['runs']:,} rows in parts of 32 in {m['wall_s']:.0f} s; peak RSS "

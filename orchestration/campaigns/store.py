@@ -76,9 +76,9 @@ def _write_atomic(table: pa.Table, path: Path) -> None:
 
 def _dictionary(table: pa.Table) -> list[str]:
     """The columns a part stores dictionary-encoded: its strings (a system's name, a status,
-    repeated on every row). Not the floats, nearly all distinct: encoding them so was 80 % of
-    writing a part of 256 runs' ρ(t) (3.8 of 4.6 ms) and made it larger (415 KB, 332 KB
-    without). An encoding only: every value reads back the same."""
+    repeated on every row). Not the floats, nearly all distinct: encoding them too made
+    writing a part of 256 runs' ρ(t) take 2.74 ms instead of 0.40 and 415 KB instead of 332
+    (bench.study parts). An encoding only: every value reads back the same."""
     return [f.name for f in table.schema if pa.types.is_string(f.type)]
 
 
