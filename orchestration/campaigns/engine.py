@@ -66,13 +66,17 @@ DASK_LOG_LENGTH = 16
 #: How often distributed's own periodic callbacks run in our cluster's processes (the client
 #: holds a LocalCluster's scheduler and nannies): its event loops' tick watch (default 20 ms;
 #: it warns of a loop blocked past ``distributed.admin.tick.limit``, 3 s, either way), the
-#: system monitor behind the dashboard's plots (500 ms) and the nanny's check of its worker's
-#: memory against the limit (100 ms). At dask's defaults an idle cluster of 2 workers cost
-#: the client about 5 % of a core; with these about 1 % (a worker's 3 to 4 % stays: bench.study
-#: idle; docs/campaigns.md, "A run's cost beside the C call").
+#: system monitor behind the dashboard's plots (500 ms), the nanny's check of its worker's
+#: memory against the limit (100 ms), and each worker's statistical profiler (the
+#: dashboard's profile page: a sample of the running thread's stack every 10 ms, rolled up
+#: every second). At dask's defaults an idle cluster of 2 workers cost the client about 5 %
+#: of a core and each worker about 3.5 %; with these about 1 % and 0.7 % (bench.study idle;
+#: docs/campaigns.md, "A run's cost beside the C call").
 DASK_INTERVALS = {"distributed.admin.tick.interval": "1s",
                   "distributed.admin.system-monitor.interval": "2s",
-                  "distributed.worker.memory.monitor-interval": "1s"}
+                  "distributed.worker.memory.monitor-interval": "1s",
+                  "distributed.worker.profile.interval": "100ms",
+                  "distributed.worker.profile.cycle": "10s"}
 DASK_CONFIG = {"distributed.admin.low-level-log-length": DASK_LOG_LENGTH, **DASK_INTERVALS}
 
 
