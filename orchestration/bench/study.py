@@ -31,7 +31,7 @@
 * ``split`` (not in the default set): a campaign run's cost as its worker and the client pay
   it (:func:`chunk_costs`: run_chunk's own path in a worker thread, the batched runner's
   call, the requirements on arrays, the figures and rows, the system time and minor page
-  faults, the rows' pickling, the client's unpickling and store), medians of ``--rounds``
+  faults, the rows' pickling, the client's unpickling and store), medians of ``--repeats``
   fresh processes, with glibc's default malloc beside keep_freed's; ``--other CHECKOUT``
   measures another checkout alternately (before and after a change).
 
@@ -483,7 +483,8 @@ def main(argv=None) -> int:
     ap.add_argument("--store-runs", type=int, default=300_000)
     ap.add_argument("--paired-sets", type=int, default=100_000)
     ap.add_argument("--split-runs", type=int, default=512)
-    ap.add_argument("--rounds", type=int, default=5, help="split: rounds of each variant")
+    ap.add_argument("--repeats", type=int, default=5,
+                    help="split, client, idle: fresh processes of each variant")
     ap.add_argument("--other", type=Path, help="split: another checkout (with .venv/ and "
                     "its FMUs: a git worktree of an older commit), measured alternately")
     ap.add_argument("--client-samples", type=int, default=128,
@@ -492,14 +493,14 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     what = args.what or ["memory", "store", "paired"]
     if "split" in what:
-        costs = split(args.split_runs, args.rounds, args.other)
+        costs = split(args.split_runs, args.repeats, args.other)
         print(f"split of a campaign run (robustness.toml, 8 s at 1 ms, three requirements: "
               f"run_chunk in a worker thread; {_load()} after):")
-        print_split(costs, args.rounds)
+        print_split(costs, args.repeats)
     if "client" in what:
-        clients(args.client_samples, args.workers, args.rounds, args.other)
+        clients(args.client_samples, args.workers, args.repeats, args.other)
     if "idle" in what:
-        idle(args.workers, args.rounds)
+        idle(args.workers, args.repeats)
     if "memory" in what:
         m = memory(args.memory_samples, args.memory_stop, args.workers)
         print(f"memory: {m['runs']:,} runs of {m['stop_time_s']:g} s ({m['failed']} failed, "
