@@ -282,18 +282,21 @@ COSTS = ("c_ms", "requirements_ms", "rows_ms", "sys_ms", "faults", "pickle_ms", 
          "peak_mib")
 
 
-def split(runs: int, rounds: int = 1, other: Path | None = None) -> dict:
+def split(runs: int, rounds: int = 1, other: Path | None = None, *,
+          default_malloc: bool = True) -> dict:
     """Medians over ``rounds`` of :func:`chunk_costs` on ``runs`` runs, each round in fresh
     processes: this checkout as a campaign's worker runs it (keep_freed), this checkout
     with glibc's default, and with ``other`` (another checkout with its .venv) that checkout
     as it is and with this checkout's mallopt settings; the variants alternate within a
-    round so that a loaded machine's slow phases hit them all."""
+    round so that a loaded machine's slow phases hit them all; ``default_malloc`` False: no
+    glibc-default variant of this checkout."""
     import statistics
 
     from quadtrack import process
 
-    variants = {"this checkout": (sys.executable, ROOT, "ours"),
-                "this checkout, glibc's default malloc": (sys.executable, ROOT, "none")}
+    variants = {"this checkout": (sys.executable, ROOT, "ours")}
+    if default_malloc:
+        variants["this checkout, glibc's default malloc"] = (sys.executable, ROOT, "none")
     if other is not None:
         py = Path(other) / ".venv" / "bin" / "python"
         variants[f"{other}"] = (py, Path(other), "none")
@@ -445,7 +448,7 @@ def idle(workers: int, rounds: int) -> None:
 def paired(sets: int, split_runs: int, workers: int) -> dict:
     """The paired study from the command line, its wall time and load, and the split."""
     base, made = _base_points(sets)
-    cost = split(split_runs)["this checkout"]
+    cost = split(split_runs, default_malloc=False)["this checkout"]
     with tempfile.TemporaryDirectory(prefix="quadtrack_bench_paired_") as d:
         load_before = _load()
         t0 = time.perf_counter()
