@@ -98,13 +98,15 @@ def constants(rho_d: float, band: float) -> dict[str, float]:
     return {k: float(v) for k, v in zip(CONSTANTS, values, strict=True)}
 
 
-def derived(res, name: str, rho_d: float) -> np.ndarray:
+def derived(res, name: str, rho_d: float, *, rho=None, attitude=None) -> np.ndarray:
     """One :data:`DERIVED` signal of a run's Results (samples,), or of runs stacked
-    (runs, samples) when ``res[column]`` gives such arrays (the metrics are elementwise)."""
+    (runs, samples) when ``res[column]`` gives such arrays (the metrics are elementwise).
+    ``rho``, ``attitude``: ``metrics.distance(res)`` and ``metrics.attitude_error(res)``
+    computed before (:class:`Stacked` computes each once)."""
     if name in ("rho", "rho_error"):
-        rho = metrics.distance(res)
+        rho = metrics.distance(res) if rho is None else rho
         return rho if name == "rho" else rho - rho_d
-    e = metrics.attitude_error(res)
+    e = metrics.attitude_error(res) if attitude is None else attitude
     if name == "att_error":
         return np.max(np.abs(e), axis=1)
     return e[:, ("e_phi", "e_theta", "e_psi").index(name)]
@@ -227,13 +229,13 @@ class Stacked:
     once, and the :data:`DERIVED` signals computed from them once per ρd
     (:meth:`derived`): what the array evaluator, the metrics and a campaign's worker read
     (``stacked[name]``). A chunk's worker computes ρ and the attitude error here once for
-    the figures, the requirements and the decimated ρ: they cost a run ~0.5 ms each time
-    (sin, cos and arctan2 of three columns)."""
+    the figures, the requirements and the decimated ρ: they cost a run about 0.4 ms each
+    time (the angle wrapping is sin, cos and arctan2 of three columns)."""
 
     def __init__(self, runs) -> None:
         self.runs = runs
         self.cols: dict[str, np.ndarray] = {}
-        self._derived: dict[tuple[str, float], np.ndarray] = {}
+        self._derived: dict[tuple[str, float | None], np.ndarray] = {}
         self._slabs = _slabs(runs)
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -253,21 +255,18 @@ class Stacked:
         key = (name, float(rho_d))
         got = self._derived.get(key)
         if got is None:
-            if name == "rho_error":
-                got = self.derived("rho", rho_d) - rho_d
-            elif name in ("e_phi", "e_theta", "e_psi", "att_error"):
-                e = self._attitude_error()
-                got = (np.max(np.abs(e), axis=1) if name == "att_error" else
-                       e[:, ("e_phi", "e_theta", "e_psi").index(name)])
-            else:
-                got = derived(self, name, rho_d)
-            self._derived[key] = got
+            distance = name in ("rho", "rho_error")
+            got = self._derived[key] = derived(
+                self, name, rho_d, rho=self._once("distance", metrics.distance) if distance
+                else None, attitude=None if distance else
+                self._once("attitude", metrics.attitude_error))
         return got
 
-    def _attitude_error(self) -> np.ndarray:
-        got = self._derived.get(("attitude", 0.0))
+    def _once(self, what: str, metric) -> np.ndarray:
+        """``metric(self)`` (a metrics function of the columns), computed once."""
+        got = self._derived.get((what, None))
         if got is None:
-            got = self._derived[("attitude", 0.0)] = metrics.attitude_error(self)
+            got = self._derived[(what, None)] = metric(self)
         return got
 
 
