@@ -26,6 +26,9 @@ non-interactive shell's ``&`` ignores SIGINT) stays ignored, as Python itself do
 SIGINT. Only the main thread can install handlers; elsewhere :func:`install` does nothing.
 The interval between the interpreter's start and :func:`install` (the interpreter's own
 startup, before any line of quadtrack runs) cannot be covered from inside the process.
+
+:func:`keep_freed` is the process's memory: a campaign's worker keeps the memory it frees for
+its next chunk, up to a bound (glibc's mallopt).
 """
 
 from __future__ import annotations
