@@ -22,16 +22,20 @@
   command's own "runs in" figure) and the rest (start, cluster, report), with what the
   200 000 runs the issue names (100 000 sets; Saltelli's design takes a power of 2 of base
   points) take at the runs' rate.
+* ``parts`` (not in the default set): writing one store part of 256 runs' ρ(t), the store's
+  way (its strings dictionary-encoded only) against every column dictionary-encoded.
+* ``idle`` (not in the default set): what an idle LocalCluster's client and workers cost,
+  with engine.DASK_INTERVALS and at distributed's own intervals, alternately.
 * ``client`` (not in the default set): :func:`client_costs`, the client's CPU per run in a
   real campaign (and the workers'), this checkout against ``--other`` alternately.
 * ``split`` (not in the default set): a campaign run's cost as its worker and the client pay
   it (:func:`chunk_costs`: run_chunk's own path in a worker thread, the batched runner's
   call, the requirements on arrays, the figures and rows, the system time and minor page
-  faults, the rows' pickling, the client's unpickling and store), medians of ``--rounds``
+  faults, the rows' pickling, the client's unpickling and store), medians of ``--repeats``
   fresh processes, with glibc's default malloc beside keep_freed's; ``--other CHECKOUT``
   measures another checkout alternately (before and after a change).
 
-``python -m quadtrack.orchestration.bench.study [memory|store|paired|split|client ...]
+``python -m quadtrack.orchestration.bench.study [memory|store|paired|split|client|idle|parts ...]
 [--paired-sets N] [--other CHECKOUT] ...``
 """
 
@@ -101,6 +105,39 @@ def store_peak(runs: int, chunk: int = 32) -> dict:
         rho.compact()
     return {"runs": runs, "before_mb": before, "peak_mb": _maxrss_mb(),
             "wall_s": time.perf_counter() - t0, "load": _load()}
+
+
+def part_writes(runs: int = 256, samples: int = 161, repeats: int = 7) -> dict:
+    """Writing one store part of ``runs`` runs' ρ(t) (``samples`` values each, random: nearly
+    all distinct, as a run's are) to memory, as the store writes it (its strings
+    dictionary-encoded only: store._dictionary) and with every column dictionary-encoded
+    (pyarrow's default): the fastest of ``repeats`` CPU times (ms) and the bytes."""
+    import io
+
+    import numpy as np
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from quadtrack.orchestration.campaigns import store
+
+    rng = np.random.default_rng(0)
+    offsets = pa.array(np.arange(0, (runs + 1) * samples, samples, dtype=np.int32))
+    table = pa.table({"sample": pa.array(np.arange(runs)), "system": ["pcstsm"] * runs,
+                      "dt_s": np.full(runs, 0.05),
+                      "rho_m": pa.ListArray.from_arrays(offsets,
+                                                        pa.array(rng.random(runs * samples)))},
+                     schema=store.RHO_SCHEMA)
+    out = {}
+    for name, dictionary in (("store", store._dictionary(table)), ("all", True)):
+        best, size = math.inf, 0
+        for _ in range(repeats):
+            buf = io.BytesIO()
+            t0 = time.thread_time()
+            pq.write_table(table, buf, use_dictionary=dictionary)
+            best = min(best, time.thread_time() - t0)
+            size = len(buf.getvalue())
+        out[name] = {"ms": 1e3 * best, "bytes": size}
+    return out
 
 
 def _base_points(sets: int) -> tuple[int, int]:
@@ -245,18 +282,21 @@ COSTS = ("c_ms", "requirements_ms", "rows_ms", "sys_ms", "faults", "pickle_ms", 
          "peak_mib")
 
 
-def split(runs: int, rounds: int = 1, other: Path | None = None) -> dict:
+def split(runs: int, rounds: int = 1, other: Path | None = None, *,
+          default_malloc: bool = True) -> dict:
     """Medians over ``rounds`` of :func:`chunk_costs` on ``runs`` runs, each round in fresh
     processes: this checkout as a campaign's worker runs it (keep_freed), this checkout
     with glibc's default, and with ``other`` (another checkout with its .venv) that checkout
     as it is and with this checkout's mallopt settings; the variants alternate within a
-    round so that a loaded machine's slow phases hit them all."""
+    round so that a loaded machine's slow phases hit them all; ``default_malloc`` False: no
+    glibc-default variant of this checkout."""
     import statistics
 
     from quadtrack import process
 
-    variants = {"this checkout": (sys.executable, ROOT, "ours"),
-                "this checkout, glibc's default malloc": (sys.executable, ROOT, "none")}
+    variants = {"this checkout": (sys.executable, ROOT, "ours")}
+    if default_malloc:
+        variants["this checkout, glibc's default malloc"] = (sys.executable, ROOT, "none")
     if other is not None:
         py = Path(other) / ".venv" / "bin" / "python"
         variants[f"{other}"] = (py, Path(other), "none")
@@ -282,7 +322,7 @@ def print_split(costs: dict, rounds: int) -> None:
               f"{c['client_ms']:.2f} ms; worker peak RSS {c['peak_mib']:.0f} MiB")
 
 
-def client_costs(samples: int, workers: int = 2, memory: str = "ours") -> dict:
+def client_costs(samples: int, workers: int = 2, memory: str = "none") -> dict:
     """The client's CPU per run in a real campaign: robustness.toml at ``samples`` base
     points (``samples`` x 7 parameter sets x 2 systems, 8 s at 1 ms, three requirements) on
     a LocalCluster of ``workers`` started first (its start not counted), through
@@ -292,8 +332,8 @@ def client_costs(samples: int, workers: int = 2, memory: str = "ours") -> dict:
     scheduler, the comms); the workers' CPU, system CPU and minor faults (``client.run``,
     every thread) beside it. Per run (ms, faults), and the client's and the largest
     worker's peak RSS (MiB); the workers' figures include each one's first chunk (its
-    libraries, systems and memory made). ``memory``: ``ours``, the client
-    keeps freed memory as the quadtrack command's does (quadtrack.process.keep_freed), or
+    libraries, systems and memory made). ``memory``: ``keep``, the client keeps freed memory
+    as a worker does (quadtrack.process.keep_freed; a campaign's client does not), or
     ``none``. Self-contained, as :func:`chunk_costs` (:func:`costs_in` runs it in another
     checkout)."""
     import os
@@ -306,10 +346,11 @@ def client_costs(samples: int, workers: int = 2, memory: str = "ours") -> dict:
     from quadtrack.orchestration.campaigns.spec import load_spec
     from quadtrack.orchestration.catalog.specs import spec_path
 
-    if memory == "ours":
+    if memory == "keep":
         from quadtrack import process
 
         process.keep_freed()
+
     def usage():  # a worker's CPU, system CPU (s) and minor faults, all its threads
         r = resource.getrusage(resource.RUSAGE_SELF)
         return time.process_time(), r.ru_stime, r.ru_minflt, r.ru_maxrss / 1024
@@ -318,29 +359,59 @@ def client_costs(samples: int, workers: int = 2, memory: str = "ours") -> dict:
     with tempfile.TemporaryDirectory(prefix="quadtrack_bench_client_") as d:
         with Runner(workers) as runner:
             before = runner.client.run(usage)
+            f0 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
             p0, t0, w0 = time.process_time(), time.thread_time(), time.perf_counter()
             out = run_campaign(spec, Path(d) / "out", client=runner.client)
             p1, t1, w1 = time.process_time(), time.thread_time(), time.perf_counter()
+            f1 = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
             after = runner.client.run(usage)
     runs = out.ok + out.failed
     ms = 1e3 / runs
     worker = [sum(after[k][i] - before[k][i] for k in after) for i in range(3)]
     return {"runs": runs, "failed": out.failed, "wall_s": w1 - w0,
             "client_ms": (p1 - p0) * ms, "main_ms": (t1 - t0) * ms,
-            "others_ms": ((p1 - p0) - (t1 - t0)) * ms, "workers_ms": worker[0] * ms,
+            "others_ms": ((p1 - p0) - (t1 - t0)) * ms, "client_faults": (f1 - f0) / runs,
+            "workers_ms": worker[0] * ms,
             "workers_sys_ms": worker[1] * ms, "workers_faults": worker[2] / runs,
             "worker_peak_mib": max(a[3] for a in after.values()),
             "client_peak_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "load": os.getloadavg()[0]}
 
 
+def idle_costs(seconds: float = 20.0, intervals: bool = True, workers: int = 2) -> dict:
+    """What an idle LocalCluster of ``workers`` costs, in cores (CPU seconds per second of
+    wall): the client's process (the scheduler, the nannies, the comms) and each worker's,
+    over ``seconds`` after its start; ``intervals`` False: at distributed's own periodic
+    intervals (engine.DASK_INTERVALS left out). Self-contained, as :func:`chunk_costs`."""
+    import os
+    import time
+
+    from quadtrack.orchestration.campaigns import engine
+
+    if not intervals:
+        for key in engine.DASK_INTERVALS:
+            engine.DASK_CONFIG.pop(key, None)
+    with engine.Runner(workers) as runner:
+        time.sleep(3.0)  # the workers' start done
+        before = runner.client.run(time.process_time)
+        p0, w0 = time.process_time(), time.perf_counter()
+        time.sleep(seconds)
+        p1, w1 = time.process_time(), time.perf_counter()
+        after = runner.client.run(time.process_time)
+    wall = w1 - w0
+    return {"client": (p1 - p0) / wall,
+            "workers": sorted((after[k] - before[k]) / wall for k in after),
+            "load": os.getloadavg()[0]}
+
+
 def clients(samples: int, workers: int, rounds: int, other: Path | None) -> None:
-    """:func:`client_costs` of this checkout (its client keeping freed memory as the
-    quadtrack command does) and of ``other`` as it is, alternately, ``rounds`` each: medians
-    printed."""
+    """:func:`client_costs` of this checkout (and with its client keeping freed memory as a
+    worker does) and of ``other``, alternately, ``rounds`` each: medians printed."""
     import statistics
 
-    variants = {"this checkout": (sys.executable, ROOT, "ours")}
+    variants = {"this checkout": (sys.executable, ROOT, "none"),
+                "this checkout, the client keeping freed memory": (sys.executable, ROOT,
+                                                                   "keep")}
     if other is not None:
         variants[str(other)] = (Path(other) / ".venv" / "bin" / "python", Path(other), "none")
     got: dict[str, list[dict]] = {v: [] for v in variants}
@@ -354,16 +425,30 @@ def clients(samples: int, workers: int, rounds: int, other: Path | None) -> None
         m = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
         print(f"  {name}: {m['runs']:.0f} runs in {m['wall_s']:.1f} s; client CPU "
               f"{m['client_ms']:.2f} ms (main thread {m['main_ms']:.2f}, the scheduler and "
-              f"the rest {m['others_ms']:.2f}); workers' CPU {m['workers_ms']:.2f} ms, of it "
+              f"the rest {m['others_ms']:.2f}; {m['client_faults']:.1f} minor faults); "
+              f"workers' CPU {m['workers_ms']:.2f} ms, of it "
               f"system {m['workers_sys_ms']:.2f}, {m['workers_faults']:.1f} minor faults; "
               f"peak RSS client {m['client_peak_mib']:.0f} MiB, worker "
               f"{m['worker_peak_mib']:.0f} MiB")
 
 
+def idle(workers: int, rounds: int) -> None:
+    """:func:`idle_costs` with engine.DASK_INTERVALS and without, alternately, ``rounds``
+    each, each in a fresh process: the cores an idle cluster costs, printed per round."""
+    print(f"an idle LocalCluster of {workers} workers, 20 s after its start, cores used "
+          "(CPU s per s of wall):")
+    for _ in range(rounds):
+        for on in (False, True):
+            r = costs_in(sys.executable, ROOT, idle_costs, 20.0, on, workers)
+            print(f"  {'engine.DASK_INTERVALS' if on else 'distributed defaults  '}: client "
+                  f"{r['client']:.4f}, workers {', '.join(f'{x:.4f}' for x in r['workers'])} "
+                  f"(load average {r['load']:.2f})")
+
+
 def paired(sets: int, split_runs: int, workers: int) -> dict:
     """The paired study from the command line, its wall time and load, and the split."""
     base, made = _base_points(sets)
-    cost = split(split_runs)["this checkout"]
+    cost = split(split_runs, default_malloc=False)["this checkout"]
     with tempfile.TemporaryDirectory(prefix="quadtrack_bench_paired_") as d:
         load_before = _load()
         t0 = time.perf_counter()
@@ -395,13 +480,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m quadtrack.orchestration.bench.study",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("what", nargs="*", choices=("memory", "store", "paired", "split",
-                                                "client"), default=[])
+                                                "client", "idle", "parts"), default=[])
     ap.add_argument("--memory-samples", type=int, default=1_000_000)
     ap.add_argument("--memory-stop", type=float, default=0.01)
     ap.add_argument("--store-runs", type=int, default=300_000)
     ap.add_argument("--paired-sets", type=int, default=100_000)
     ap.add_argument("--split-runs", type=int, default=512)
-    ap.add_argument("--rounds", type=int, default=5, help="split: rounds of each variant")
+    ap.add_argument("--repeats", type=int, default=5,
+                    help="split, client, idle: fresh processes of each variant")
     ap.add_argument("--other", type=Path, help="split: another checkout (with .venv/ and "
                     "its FMUs: a git worktree of an older commit), measured alternately")
     ap.add_argument("--client-samples", type=int, default=128,
@@ -410,12 +496,14 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     what = args.what or ["memory", "store", "paired"]
     if "split" in what:
-        costs = split(args.split_runs, args.rounds, args.other)
+        costs = split(args.split_runs, args.repeats, args.other)
         print(f"split of a campaign run (robustness.toml, 8 s at 1 ms, three requirements: "
               f"run_chunk in a worker thread; {_load()} after):")
-        print_split(costs, args.rounds)
+        print_split(costs, args.repeats)
     if "client" in what:
-        clients(args.client_samples, args.workers, args.rounds, args.other)
+        clients(args.client_samples, args.workers, args.repeats, args.other)
+    if "idle" in what:
+        idle(args.workers, args.repeats)
     if "memory" in what:
         m = memory(args.memory_samples, args.memory_stop, args.workers)
         print(f"memory: {m['runs']:,} runs of {m['stop_time_s']:g} s ({m['failed']} failed, "
@@ -423,6 +511,12 @@ def main(argv=None) -> int:
               f"peak RSS: client {m['client_peak_mb']:.0f} MiB (before the campaign "
               f"{m['client_rss_before_mb']:.0f}), workers "
               f"{', '.join(f'{x:.0f}' for x in m['worker_peak_mb'])} MiB ({m['load']})")
+    if "parts" in what:
+        m = part_writes()
+        print(f"a store part of 256 runs' rho(t), written: the store's way (strings "
+              f"dictionary-encoded) {m['store']['ms']:.2f} ms, {m['store']['bytes']:,} bytes; "
+              f"every column dictionary-encoded {m['all']['ms']:.2f} ms, "
+              f"{m['all']['bytes']:,} bytes ({_load()})")
     if "store" in what:
         m = store_peak(args.store_runs)
         print(f"store: {m['runs']:,} rows in parts of 32 in {m['wall_s']:.0f} s; peak RSS "

@@ -66,13 +66,17 @@ DASK_LOG_LENGTH = 16
 #: How often distributed's own periodic callbacks run in our cluster's processes (the client
 #: holds a LocalCluster's scheduler and nannies): its event loops' tick watch (default 20 ms;
 #: it warns of a loop blocked past ``distributed.admin.tick.limit``, 3 s, either way), the
-#: system monitor behind the dashboard's plots (500 ms) and the nanny's check of its worker's
-#: memory against the limit (100 ms). At dask's defaults an idle cluster of 2 workers cost
-#: the client 5 to 6 % of a core and a worker 3 to 4.5 %; with these 1.1 to 1.3 % and 3.1 to
-#: 3.7 % (docs/campaigns.md, "The client's and a worker's CPU").
+#: system monitor behind the dashboard's plots (500 ms), the nanny's check of its worker's
+#: memory against the limit (100 ms), and each worker's statistical profiler (the
+#: dashboard's profile page: a sample of the running thread's stack every 10 ms, rolled up
+#: every second). At dask's defaults an idle cluster of 2 workers cost the client about 5 %
+#: of a core and each worker about 3.5 %; with these about 1 % and 0.7 % (bench.study idle;
+#: docs/campaigns.md, "A run's cost beside the C call").
 DASK_INTERVALS = {"distributed.admin.tick.interval": "1s",
                   "distributed.admin.system-monitor.interval": "2s",
-                  "distributed.worker.memory.monitor-interval": "1s"}
+                  "distributed.worker.memory.monitor-interval": "1s",
+                  "distributed.worker.profile.interval": "100ms",
+                  "distributed.worker.profile.cycle": "10s"}
 DASK_CONFIG = {"distributed.admin.low-level-log-length": DASK_LOG_LENGTH, **DASK_INTERVALS}
 
 
@@ -518,7 +522,8 @@ class Runner:
         chunk whose future failed (KilledWorker: it took workers down with it) are failed
         rows."""
         count = len(todo) if count is None else count
-        if self.serial:
+        if self.serial:  # this process is the worker: it keeps what a chunk frees, as one
+            process.keep_freed()  # (a cluster's client gains nothing by it: bench.study)
             try:
                 for chunk in chunks(todo, SERIAL_CHUNK_RUNS):
                     stored(run_chunk(chunk, watch=True))
