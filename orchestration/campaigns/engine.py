@@ -38,7 +38,7 @@ from pathlib import Path
 from quadtrack import process
 from quadtrack.contract.errors import RunError, UsageError
 
-from ..cosim import Interrupted
+from ..cosim import Interrupted, StopRequest
 from ..extras import installed, require
 from . import recheck, store
 from .sampling import growth_problem, iter_samples
@@ -547,8 +547,14 @@ class Runner:
             owner[f.key] = chunk
             return f
 
+        # the process's signals also set this request's flag: a KeyboardInterrupt the client
+        # swallowed (distributed catches it in places) still stops the stream at the next
+        # batch, which is then not stored (a resume runs it again)
+        stop = StopRequest()
         ac = as_completed([submit(c) for c in itertools.islice(queued, 4 * threads)])
         for batch in ac.batches():
+            if stop.flag.value:
+                raise Interrupted(stop.flag.value, 0.0, None)
             rows = []
             for f in batch:
                 chunk = owner.pop(f.key)
