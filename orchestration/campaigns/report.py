@@ -21,6 +21,7 @@ import numpy as np
 
 from ..analysis import html_report
 from ..cosim import save_figure
+from ..extras import require
 from . import envelope, scenario, sensitivity, store
 from .requirements import fallback_reason
 from .worker import METRICS
@@ -36,11 +37,20 @@ ENVELOPE_RUNS = 20_000
 SAT = "sat."
 
 
+def _strings(col) -> np.ndarray:
+    """A string column as an object array of its values (None where null) that shares one
+    Python str per distinct value: a str per run (``to_pylist``) took about 56 bytes a run
+    and column (150 MiB for the three of 917 504 runs), the pointers take 8."""
+    enc = require("pyarrow.compute").dictionary_encode(col.combine_chunks())
+    values = np.array([*enc.dictionary.to_pylist(), None], dtype=object)
+    return values[enc.indices.fill_null(len(enc.dictionary)).to_numpy(zero_copy_only=False)]
+
+
 def _columns(table) -> dict[str, np.ndarray]:
     out = {}
     for n in table.column_names:  # numbers without a Python float each (10^6-run studies)
         col = table[n]
-        out[n] = (np.array(col.to_pylist(), dtype=object) if n in ("system", "status", "error")
+        out[n] = (_strings(col) if n in ("system", "status", "error")
                   else col.cast("float64").to_numpy(zero_copy_only=False))
     return out
 
@@ -168,42 +178,61 @@ def rho_matrix(directory: Path, c, system: str, cap: int = ENVELOPE_RUNS):
     ok = np.asarray(c["sample"][(c["system"] == system) & (c["status"] == "ok")],
                     dtype=np.int64)
     chosen = envelope_samples(ok, cap)
-    series, dt = [], None
-    if any((Path(directory) / store.RHO).glob("part-*.parquet")):
-        for _, step, r in store.iter_rho(directory, system, chosen):
-            series.append(r)
-            dt = step
-    else:
+
+    def series():
+        if any((Path(directory) / store.RHO).glob("part-*.parquet")):
+            yield from ((step, r) for _, step, r in store.iter_rho(directory, system, chosen))
+            return
         for s in chosen:
             tr = store.read_trace(directory, system, int(s))
             if tr is not None:
-                dt = float(tr["time"][1] - tr["time"][0])
-                series.append(np.sqrt(sum((tr[q] - tr[f"target_{q}"]) ** 2 for q in "xyz")))
-    if not series:
+                yield (float(tr["time"][1] - tr["time"][0]),
+                       np.sqrt(sum((tr[q] - tr[f"target_{q}"]) ** 2 for q in "xyz")))
+
+    # each run's row goes into the matrix as it is read (no run is longer than the first
+    # one's n, the shortest's length in the end): a list of the rows and the matrix made
+    # of it were two copies (2 x 160 MB at the cap)
+    m, k, n, dt = None, 0, 0, None
+    for step, r in series():
+        dt = step
+        if m is None:
+            n = len(r)
+            m = np.empty((len(chosen), n))
+        n = min(n, len(r))
+        m[k, :n] = r[:n]
+        k += 1
+    if m is None:
         return None
-    n = min(len(r) for r in series)
-    m = np.array([r[:n] for r in series], dtype=float)
+    if k < len(chosen) or n < m.shape[1]:
+        m = np.ascontiguousarray(m[:k, :n])
     return np.arange(n) * dt, m, int(ok.size)
 
 
 def _plot_envelopes(directory, c, systems, labels, rho_d, path: Path) -> bool:
     import matplotlib.pyplot as plt
 
-    data = {s: rho_matrix(directory, c, s) for s in systems}
-    data = {s: d for s, d in data.items() if d is not None}
+    data = {}
+    for s in systems:  # a system's matrix at a time: only its percentiles are kept
+        d = rho_matrix(directory, c, s)
+        if d is not None:
+            t, m, total = d
+            # the matrix is not read again: its partition in place saves a copy of it
+            data[s] = t, np.percentile(m, PERCENTILES, axis=0, overwrite_input=True), \
+                m.shape[0], total
+            del d, m
     if not data:
         return False
     fig, axes = plt.subplots(1, len(data), figsize=(5 * len(data), 3.8), squeeze=False,
                              sharey=True, layout="constrained")
-    for k, (ax, (s, (t, m, total))) in enumerate(zip(axes.flat, data.items(), strict=True)):
-        p = np.percentile(m, PERCENTILES, axis=0)
+    for k, (ax, (s, (t, p, runs, total))) in enumerate(zip(axes.flat, data.items(),
+                                                             strict=True)):
         color = f"C{systems.index(s) if s in systems else k}"
         ax.fill_between(t, p[0], p[4], color=color, alpha=0.2, lw=0, label="5–95 %")
         ax.fill_between(t, p[1], p[3], color=color, alpha=0.45, lw=0, label="25–75 %")
         ax.plot(t, p[2], color=color, lw=1.2, label="median")
         ax.axhline(rho_d, color="k", lw=0.8, ls="--", label=f"ρd = {rho_d:g} m")
-        ax.set_title(f"{labels.get(s, s)} ({m.shape[0]} runs)" if m.shape[0] == total else
-                     f"{labels.get(s, s)} ({m.shape[0]} of {total} runs)")
+        ax.set_title(f"{labels.get(s, s)} ({runs} runs)" if runs == total else
+                     f"{labels.get(s, s)} ({runs} of {total} runs)")
         ax.set_xlabel("time (s)")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small")
@@ -533,9 +562,14 @@ def write_campaign_report(directory) -> Path:
     table = store.read_runs(directory)
     meta = store.read_meta(directory) or {}
     c = _columns(table)
+    names, stored = table.column_names, table.num_rows
+    # the arrays of c are all the report reads: the table (what of it c does not share) and
+    # the pool's cached pages go back before the phases that allocate (Sobol', envelopes)
+    del table
+    store.pa.default_memory_pool().release_unused()
     systems = meta.get("systems") or sorted(set(c["system"]))
     labels = meta.get("labels", {})
-    params = [n for n in table.column_names if n not in _FIXED and not n.startswith("req.")]
+    params = [n for n in names if n not in _FIXED and not n.startswith("req.")]
     shown = meta.get("factor_columns") or params
     goal = float(meta.get("settle_goal_s", 2.0))
     rho_d = float(meta.get("rho_d_m", 2.0))
@@ -543,7 +577,7 @@ def write_campaign_report(directory) -> Path:
     figs.mkdir(exist_ok=True)
     parts = [f"# Campaign {meta.get('name', directory.name)}",
              f"{len(set(c['sample'].astype(int)))} parameter sets × {len(systems)} system(s), "
-             f"{table.num_rows} runs stored; stop time {meta.get('stop_time_s', '?')} s; "
+             f"{stored} runs stored; stop time {meta.get('stop_time_s', '?')} s; "
              f"settling: |ρ − {rho_d:g} m| ≤ {meta.get('band_m', 0.02):g} m held to the end "
              "(and for at least 1 s).",
              *filter(None, [samples_note(meta)]),

@@ -138,6 +138,7 @@ def analyze(sobol, y: np.ndarray, d: int, seed: int) -> dict[str, np.ndarray]:
     if len(cuts) > 2 and cuts[-1] - cuts[-2] < 2:
         del cuts[-2]
     blocks = [np.ascontiguousarray(r[:, i:k]) for i, k in zip(cuts, cuts[1:], strict=False)]
+    del r  # the blocks are copies of its columns: a second matrix of resamples (105 MB there)
     # SALib's ptp of every resample of A and B at once, as the max and the min of the blocks'
     hi = max(max(a[rb].max(), b[rb].max()) for rb in blocks)
     lo = min(min(a[rb].min(), b[rb].min()) for rb in blocks)

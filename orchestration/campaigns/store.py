@@ -148,8 +148,13 @@ def read_dataset(folder: Path, schema: pa.Schema | None = None, *,
     if not tables:
         return None
     table = pa.concat_tables(tables, promote_options="default")
-    table = table.take(pa.array(_first_of_each_key(table), type=pa.int64()))
-    return table.sort_by([("sample", "ascending"), ("system", "ascending")])
+    first = pa.array(_first_of_each_key(table), type=pa.int64())
+    # sort_by's order from the keys alone, then one take of the whole table: a take and a
+    # sort_by were two copies of it (the report's read of 917 504 runs peaked at 858 MiB)
+    keys = table.select(["sample", "system"]).take(first)
+    order = pc.sort_indices(keys, sort_keys=[("sample", "ascending"), ("system", "ascending")])
+    del tables, keys
+    return table.take(pc.take(first, order))
 
 
 def _first_of_each_key(table: pa.Table) -> np.ndarray:
