@@ -34,9 +34,12 @@
   faults, the rows' pickling, the client's unpickling and store), medians of ``--repeats``
   fresh processes, with glibc's default malloc beside keep_freed's; ``--other CHECKOUT``
   measures another checkout alternately (before and after a change).
+* ``report`` (not in the default set): the peak RSS (MiB, ``ru_maxrss``) and wall time of
+  ``quadtrack campaign-report`` on the campaign folder ``--folder`` (a copy: the report is
+  written into it), the report a campaign writes at its end in the client process.
 
-``python -m quadtrack.orchestration.bench.study [memory|store|paired|split|client|idle|parts ...]
-[--paired-sets N] [--other CHECKOUT] ...``
+``python -m quadtrack.orchestration.bench.study [memory|store|paired|split|client|idle|parts|
+report ...] [--paired-sets N] [--other CHECKOUT] [--folder DIR] ...``
 """
 
 from __future__ import annotations
@@ -469,6 +472,24 @@ def paired(sets: int, split_runs: int, workers: int) -> dict:
             "summary": summary, "runs_s": float(got.group(1)) if got else math.nan}
 
 
+def report_peak(folder: Path) -> dict:
+    """The peak RSS (MiB) and wall time (s) of ``quadtrack campaign-report folder`` in a
+    fresh process (it writes report.md, sensitivity.parquet and the figures into
+    ``folder``)."""
+    load_before = _load()
+    t0 = time.perf_counter()
+    p = subprocess.run([sys.executable, "-m", "quadtrack.orchestration.cli",
+                        "campaign-report", str(folder)], cwd=ROOT, capture_output=True,
+                       text=True)
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise SystemExit(f"campaign-report failed ({p.returncode}):\n{p.stderr[-2000:]}")
+    # Linux: the largest RSS of any waited-for child, here the one report process
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    return {"folder": str(folder), "peak_mb": peak, "wall_s": wall,
+            "load_before": load_before, "load_after": _load()}
+
+
 #: the campaign command's summary line: "NAME: N runs in S s (...)"
 _RUNS_IN = re.compile(r" runs in ([0-9.]+) s")
 
@@ -480,7 +501,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m quadtrack.orchestration.bench.study",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("what", nargs="*", choices=("memory", "store", "paired", "split",
-                                                "client", "idle", "parts"), default=[])
+                                                "client", "idle", "parts", "report"),
+                    default=[])
     ap.add_argument("--memory-samples", type=int, default=1_000_000)
     ap.add_argument("--memory-stop", type=float, default=0.01)
     ap.add_argument("--store-runs", type=int, default=300_000)
@@ -493,7 +515,11 @@ def main(argv=None) -> int:
     ap.add_argument("--client-samples", type=int, default=128,
                     help="client: robustness.toml's base points (x 14 runs)")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--folder", type=Path, help="report: a campaign folder (a copy: the "
+                    "report is written into it)")
     args = ap.parse_args(argv)
+    if "report" in args.what and args.folder is None:
+        ap.error("report needs --folder")
     what = args.what or ["memory", "store", "paired"]
     if "split" in what:
         costs = split(args.split_runs, args.repeats, args.other)
@@ -517,6 +543,10 @@ def main(argv=None) -> int:
               f"dictionary-encoded) {m['store']['ms']:.2f} ms, {m['store']['bytes']:,} bytes; "
               f"every column dictionary-encoded {m['all']['ms']:.2f} ms, "
               f"{m['all']['bytes']:,} bytes ({_load()})")
+    if "report" in what:
+        m = report_peak(args.folder)
+        print(f"campaign-report {m['folder']}: peak RSS {m['peak_mb']:.0f} MiB in "
+              f"{m['wall_s']:.0f} s (before: {m['load_before']}; after: {m['load_after']})")
     if "store" in what:
         m = store_peak(args.store_runs)
         print(f"store: {m['runs']:,} rows in parts of 32 in {m['wall_s']:.0f} s; peak RSS "

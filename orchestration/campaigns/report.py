@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from quadtrack import process
+
 from ..analysis import html_report
 from ..cosim import save_figure
 from ..extras import require
@@ -267,14 +269,21 @@ def worst_section(c, systems, labels, params, n: int = 5) -> str:
 
 def paired_section(c, pair, labels, goal) -> str:
     a, b = pair
-    by = {}
-    for i, (s, sy) in enumerate(zip(c["sample"], c["system"], strict=True)):
-        by.setdefault(int(s), {})[sy] = i
-    common = sorted(s for s, d in by.items() if a in d and b in d)
-    if not common:
+    sample = c["sample"].astype(np.int64)  # int() of each, truncated as int() does
+
+    def last(system):
+        """The sample numbers of the system's runs (sorted, each once) and the row of each
+        one's last run: as arrays, not a dict per parameter set (150 MiB at 458 752)."""
+        rows = np.flatnonzero(c["system"] == system)[::-1]
+        got, first = np.unique(sample[rows], return_index=True)
+        return got, rows[first]
+
+    (sa_, ra), (sb_, rb) = last(a), last(b)
+    common = np.intersect1d(sa_, sb_, assume_unique=True)
+    if not common.size:
         return "No parameter set ran on both systems."
-    ia = np.array([by[s][a] for s in common])
-    ib = np.array([by[s][b] for s in common])
+    ia = ra[np.searchsorted(sa_, common)]
+    ib = rb[np.searchsorted(sb_, common)]
 
     def settle(ix):
         return np.where(c["status"][ix] == "ok", c["settle_time_s"][ix], np.nan)
@@ -600,6 +609,7 @@ def write_campaign_report(directory) -> Path:
     if meta.get("method") == "saltelli":
         parts += ["## Sensitivity (Sobol' indices)",
                   *sensitivity_section(directory, c, meta, systems, labels, figs)]
+        process.give_back()  # its outputs' arrays, freed, under the envelopes' matrix
     _plot_settle(c, systems, labels, goal, figs / "settle_time.png",
                  float(meta.get("band_m", 0.02)))
     parts += ["## Settle time: histogram and CDF",
@@ -612,7 +622,9 @@ def write_campaign_report(directory) -> Path:
                   f"Crosses at {ceiling:g} s: not settled or failed.",
                   "![settle vs parameters](figures/settle_vs_parameters.png)"]
     parts.append("## Percentile envelopes of ρ(t)")
-    if _plot_envelopes(directory, c, systems, labels, rho_d, figs / "rho_envelopes.png"):
+    drawn = _plot_envelopes(directory, c, systems, labels, rho_d, figs / "rho_envelopes.png")
+    process.give_back()  # the ρ(t) matrix and the parts read for it
+    if drawn:
         parts.append(f"Percentiles {', '.join(map(str, PERCENTILES))} over the ok runs (at "
                      f"most {ENVELOPE_RUNS:,} a system: past that, every k-th ok run in "
                      "sample order, the title says how many).\n\n"

@@ -63,3 +63,33 @@ def test_rho_matrix_draws_the_envelopes_from_the_capped_runs(tmp_path):
     np.testing.assert_array_equal(np.percentile(m, 50, axis=0),
                                   np.percentile([[s, s + 1.0, 2.0 * s] for s in chosen], 50,
                                                 axis=0))
+
+
+def test_string_columns_are_the_values_of_to_pylist_one_str_per_value():
+    col = pa.chunked_array([["ok", None, "failed: x"], ["ok", "ok", None]])
+    got = report._strings(col)
+    assert got.dtype == object and list(got) == col.to_pylist()
+    assert got[0] is got[3]  # one str shared by the runs of a value, not one a run
+
+
+def test_rho_matrix_cuts_every_row_to_the_shortest_run(tmp_path):
+    _rho_part(tmp_path / store.RHO, "part-0000001-a.parquet",
+              [(0, "a", [1.0, 2.0, 3.0]), (1, "a", [4.0, 5.0]), (2, "a", [6.0, 7.0, 8.0, 9.0])])
+    c = {"sample": np.array([0.0, 1.0, 2.0]), "system": np.array(["a"] * 3, dtype=object),
+         "status": np.array(["ok"] * 3, dtype=object)}
+    t, m, total = report.rho_matrix(tmp_path, c, "a")
+    np.testing.assert_array_equal(m, [[1.0, 2.0], [4.0, 5.0], [6.0, 7.0]])
+    assert m.flags.c_contiguous and total == 3
+    np.testing.assert_allclose(t, [0.0, 0.1])
+
+
+def test_paired_section_pairs_the_last_run_of_each_set_on_both_systems():
+    c = {"sample": np.array([0.0, 0.0, 1.0, 2.0, 2.0, 2.0]),
+         "system": np.array(["a", "b", "a", "b", "a", "b"], dtype=object),
+         "status": np.array(["ok"] * 6, dtype=object),
+         "settle_time_s": np.array([1.0, 2.0, 9.0, 9.0, 1.0, 0.5]),
+         "overshoot_m": np.zeros(6), "rms_error_m": np.zeros(6)}
+    text = report.paired_section(c, ("a", "b"), {}, 1.5)
+    assert "| parameter sets run on both | 2 |" in text  # sets 0 and 2; set 1 only on a
+    assert "| both settle / only a / only b / neither | 2 / 0 / 0 / 0 |" in text
+    assert "| P(settle < 1.5 s): a vs b | 100.0% vs 50.0% |" in text  # set 2's last b: 0.5
