@@ -323,15 +323,36 @@ def read_rho(directory) -> pa.Table | None:
 
 def iter_rho(directory, system: str, samples) -> Iterator[tuple[int, float, np.ndarray]]:
     """(sample, dt_s, ρ(t) in m) of the runs of ``system`` whose sample is in ``samples``,
-    each once (the first stored), read one part at a time: the memory is one part's and the
-    runs asked for, whatever the size of the study (the whole of rho.parquet as Python
-    lists took 3.5 GB for 229 376 runs of 8 s)."""
+    each once (the first stored), read one part at a time: the memory is a part's keys, a
+    batch of its rows (:data:`RHO_BATCH_ROWS`) and the runs asked for, whatever the size of
+    the study (the whole of rho.parquet as Python lists took 3.5 GB for 229 376 runs of
+    8 s)."""
     wanted = pa.array(sorted({int(s) for s in samples}), type=pa.int64())
     seen: set[int] = set()
     for path in _parts(Path(directory) / RHO):
-        table = _read_part(path, RHO_SCHEMA, False)
-        mask = pc.and_(pc.equal(table["system"], system), pc.is_in(table["sample"], wanted))
-        table = table.filter(mask)
+        # the keys first (and the part's types checked), then ρ(t) a batch of rows at a time
+        # for the rows asked for: a whole part's ρ(t) is 260 MB at 32 352 runs of 10 s
+        keys = _read_part(path, RHO_SCHEMA, False, ["sample", "system"])
+        mask = pc.and_(pc.equal(keys["system"], system), pc.is_in(keys["sample"], wanted))
+        rows = np.flatnonzero(mask.fill_null(False).to_numpy(zero_copy_only=False))
+        if rows.size:
+            yield from _rho_rows(path, rows, seen)
+
+
+#: rows of a part's ρ(t) that :func:`iter_rho` decodes at a time (8 MB of runs of 10 s)
+RHO_BATCH_ROWS = 1024
+
+
+def _rho_rows(path: Path, rows: np.ndarray, seen: set[int]):
+    """(sample, dt_s, ρ(t)) of the part's ``rows`` (ascending) not in ``seen``, in order."""
+    at = 0
+    for batch in pq.ParquetFile(path).iter_batches(batch_size=RHO_BATCH_ROWS,
+                                                    columns=["sample", "dt_s", "rho_m"]):
+        sel = rows[(rows >= at) & (rows < at + batch.num_rows)] - at
+        at += batch.num_rows
+        if not sel.size:
+            continue
+        table = batch.take(pa.array(sel, type=pa.int64()))
         for i, s in enumerate(table["sample"].to_numpy()):
             if int(s) in seen:
                 continue

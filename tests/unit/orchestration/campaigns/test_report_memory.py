@@ -93,3 +93,12 @@ def test_paired_section_pairs_the_last_run_of_each_set_on_both_systems():
     assert "| parameter sets run on both | 2 |" in text  # sets 0 and 2; set 1 only on a
     assert "| both settle / only a / only b / neither | 2 / 0 / 0 / 0 |" in text
     assert "| P(settle < 1.5 s): a vs b | 100.0% vs 50.0% |" in text  # set 2's last b: 0.5
+
+
+def test_iter_rho_reads_a_part_in_batches_with_the_same_runs(tmp_path, monkeypatch):
+    folder = tmp_path / store.RHO
+    _rho_part(folder, "part-0000001-a.parquet",
+              [(i, "ab"[i % 2], [float(i), i + 0.5]) for i in range(9)])
+    monkeypatch.setattr(store, "RHO_BATCH_ROWS", 2)  # rows asked for in several batches
+    got = [(s, r.tolist()) for s, _, r in store.iter_rho(tmp_path, "a", [0, 2, 3, 8])]
+    assert got == [(0, [0.0, 0.5]), (2, [2.0, 2.5]), (8, [8.0, 8.5])]
