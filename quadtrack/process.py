@@ -427,22 +427,6 @@ def keep_freed(keep: int = KEEP_FREED, mmap_above: int = MMAP_ABOVE) -> bool:
                 & mallopt(_M_ARENA_MAX, 1))
 
 
-def give_back() -> bool:
-    """Hand the memory this process has freed back to the kernel now (glibc's
-    ``malloc_trim(0)``, whatever M_TRIM_THRESHOLD says); True if it was given back. Freed
-    blocks of a few MB (below glibc's raised mmap threshold) stay in the heap otherwise: the
-    campaign report's Sobol' phase left about 230 MiB of 917 504 runs mapped under the
-    phases after it. Elsewhere (no ``malloc_trim``: not glibc) it does nothing, False."""
-    import ctypes
-
-    try:
-        trim = ctypes.CDLL(None).malloc_trim
-    except (OSError, AttributeError):
-        return False
-    trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int
-    return bool(trim(0))
-
-
 @contextmanager
 def blocked():
     """Within the block, the main thread's SIGINT, SIGTERM and SIGHUP are blocked (delivered

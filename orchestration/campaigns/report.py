@@ -19,8 +19,6 @@ from pathlib import Path
 
 import numpy as np
 
-from quadtrack import process
-
 from ..analysis import html_report
 from ..cosim import save_figure
 from ..extras import require
@@ -609,7 +607,6 @@ def write_campaign_report(directory) -> Path:
     if meta.get("method") == "saltelli":
         parts += ["## Sensitivity (Sobol' indices)",
                   *sensitivity_section(directory, c, meta, systems, labels, figs)]
-        process.give_back()  # its outputs' arrays, freed, under the envelopes' matrix
     _plot_settle(c, systems, labels, goal, figs / "settle_time.png",
                  float(meta.get("band_m", 0.02)))
     parts += ["## Settle time: histogram and CDF",
@@ -622,9 +619,7 @@ def write_campaign_report(directory) -> Path:
                   f"Crosses at {ceiling:g} s: not settled or failed.",
                   "![settle vs parameters](figures/settle_vs_parameters.png)"]
     parts.append("## Percentile envelopes of ρ(t)")
-    drawn = _plot_envelopes(directory, c, systems, labels, rho_d, figs / "rho_envelopes.png")
-    process.give_back()  # the ρ(t) matrix and the parts read for it
-    if drawn:
+    if _plot_envelopes(directory, c, systems, labels, rho_d, figs / "rho_envelopes.png"):
         parts.append(f"Percentiles {', '.join(map(str, PERCENTILES))} over the ok runs (at "
                      f"most {ENVELOPE_RUNS:,} a system: past that, every k-th ok run in "
                      "sample order, the title says how many).\n\n"
